@@ -1,0 +1,309 @@
+"""The multi-robot SLAM model: differential-drive robots and static landmarks (paper, section V).
+
+State layout (DESIGN.md)::
+
+    (x1, y1, phi1, ..., xR, yR, phiR, px1, py1, ..., pxL, pyL)      n = 3R + 2L
+
+Motion, eqs. (13)-(19) and (21)-(22): each robot ``r`` is commanded a linear speed ``V_r`` and a
+rotational speed ``omega_r``; its wheels run at ``V1 = V + alpha*omega/2`` and
+``V2 = V - alpha*omega/2`` and the odometer reads them with additive Gaussian noise
+``w = (w1, w2)``, ``Sigma_w = diag(sigma_1^2, sigma_2^2)``. Per step of length ``dt``::
+
+    x'   = x   + (V + (w1 + w2)/2) cos(phi) dt
+    y'   = y   + (V + (w1 + w2)/2) sin(phi) dt
+    phi' = phi + (omega + (w1 - w2)/alpha) dt
+
+i.e. ``x' = f(x, u) + g(x) w dt`` with ``g`` of eq. (18). The paper writes eq. (16) without the
+``dt`` on the noise; we keep it because the wheel noise is a *speed* error (eq. 13 multiplies the
+measured speed by ``dt``), so the process-noise covariance is ``Q = dt^2 g Sigma_w g^T``.
+Landmarks are static (``dp/dt = 0``), so the state Jacobian ``Phi`` is the identity outside the
+3x3 robot blocks.
+
+Measurements, eqs. (20) and (23)-(26): robot ``r`` observes a target ``t`` (a landmark or
+another robot) as its position relative to the robot, expressed in the robot frame::
+
+    z = R(phi_r)^T (p_t - p_r) + v,      v ~ N(0, Sigma_v_r)
+
+taken only when ``||p_t - p_r|| <= sensing_range`` on the *true* state. A sighting's Jacobian
+touches only the observer's three columns and the target's two.
+
+Sightings are indexed by ``j`` over ``pairs`` (``(J, 2)`` int array of ``(observer, target)``,
+target ``t < R`` a robot, ``t >= R`` landmark ``t - R``), in this order, which is also the order
+in which the estimators process a step's visible measurements: observer robot 1 first, its
+landmarks in index order, then the other robots in index order; then observer robot 2; etc.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from activeslam.validation import as_finite_array, check_scalar
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Wrap angles to ``[-pi, pi)``."""
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _per_robot(name: str, value, n_robots: int) -> np.ndarray:
+    """Broadcast a scalar, a pair or an ``(R, 2)`` array of standard deviations to ``(R, 2)``."""
+    arr = as_finite_array(name, value)
+    try:
+        arr = np.broadcast_to(arr, (n_robots, 2)).astype(float)
+    except ValueError as exc:
+        raise ValueError(
+            f"{name}: expected a scalar, a pair or an ({n_robots}, 2) array, got shape {arr.shape}"
+        ) from exc
+    if np.any(arr < 0):
+        raise ValueError(f"{name}: expected non-negative standard deviations, got {value!r}")
+    return arr
+
+
+@dataclass(frozen=True)
+class System:
+    """R >= 1 differential-drive robots and L static landmarks, discretised with step ``dt``.
+
+    Args:
+        n_robots: number of robots R (>= 1).
+        landmarks: ``(L, 2)`` true landmark positions (L may be 0).
+        dt: time step, s (> 0).
+        wheel_base: the paper's ``alpha``, m (> 0).
+        wheel_noise_std: std of the wheel-speed noise ``(w1, w2)``, m/s: scalar, pair or ``(R, 2)``.
+        measurement_noise_std: std of the relative-position measurement ``(v1, v2)``, m, per
+            observing robot: scalar, pair or ``(R, 2)``.
+        sensing_range: a target is seen when its true distance is ``<= sensing_range`` (> 0).
+        robot_sensing: whether robots measure each other (eqs. 25-26).
+    """
+
+    n_robots: int
+    landmarks: np.ndarray
+    dt: float
+    wheel_base: float
+    wheel_noise_std: np.ndarray
+    measurement_noise_std: np.ndarray
+    sensing_range: float
+    robot_sensing: bool = True
+    pairs: np.ndarray = field(init=False, repr=False)
+
+    #: estimators may use the structured fast paths (``robot_jacobian_blocks``,
+    #: ``process_noise_blocks``, ``measurement_columns``/``measurement_jacobian_blocks``)
+    has_structure = True
+
+    def __post_init__(self):
+        n_robots = check_scalar("n_robots", self.n_robots, integer=True, minimum=1)
+        object.__setattr__(self, "n_robots", n_robots)
+        lms = as_finite_array("landmarks", self.landmarks)
+        if lms.size == 0:
+            lms = np.zeros((0, 2))
+        if lms.ndim != 2 or lms.shape[1] != 2:
+            raise ValueError(f"landmarks: expected shape (L, 2), got {lms.shape}")
+        lms = lms.copy()
+        lms.setflags(write=False)
+        object.__setattr__(self, "landmarks", lms)
+        object.__setattr__(self, "dt", check_scalar("dt", self.dt, positive=True))
+        object.__setattr__(self, "wheel_base",
+                           check_scalar("wheel_base", self.wheel_base, positive=True))
+        object.__setattr__(self, "sensing_range",
+                           check_scalar("sensing_range", self.sensing_range, positive=True))
+        for name in ("wheel_noise_std", "measurement_noise_std"):
+            arr = _per_robot(name, getattr(self, name), n_robots)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        pairs = []
+        for r in range(n_robots):
+            pairs += [(r, n_robots + i) for i in range(lms.shape[0])]
+            if self.robot_sensing:
+                pairs += [(r, s) for s in range(n_robots) if s != r]
+        pairs = np.array(pairs, dtype=int).reshape(-1, 2)
+        pairs.setflags(write=False)
+        object.__setattr__(self, "pairs", pairs)
+
+    # ------------------------------------------------------------------ layout
+    @property
+    def n_landmarks(self) -> int:
+        return self.landmarks.shape[0]
+
+    @property
+    def n(self) -> int:
+        """State dimension ``3R + 2L``."""
+        return 3 * self.n_robots + 2 * self.n_landmarks
+
+    @property
+    def n_measurements(self) -> int:
+        """Number ``J`` of possible sightings (observer, target) per step."""
+        return self.pairs.shape[0]
+
+    @property
+    def angle_indices(self) -> np.ndarray:
+        """State indices that are angles (the robot headings), for wrapped residuals."""
+        return 3 * np.arange(self.n_robots) + 2
+
+    def target_index(self, target: int) -> int:
+        """State index of the x coordinate of a target (robot ``t < R`` or landmark ``t - R``)."""
+        if target < self.n_robots:
+            return 3 * target
+        return 3 * self.n_robots + 2 * (target - self.n_robots)
+
+    def measurement_columns(self, j: int) -> np.ndarray:
+        """The five state columns sighting ``j``'s Jacobian touches (observer x, y, phi; target)."""
+        r, t = self.pairs[j]
+        ti = self.target_index(t)
+        return np.array([3 * r, 3 * r + 1, 3 * r + 2, ti, ti + 1])
+
+    def stack_state(self, robot_poses, landmarks=None) -> np.ndarray:
+        """Build a state vector from ``(R, 3)`` poses and ``(L, 2)`` landmarks (default: true)."""
+        poses = as_finite_array("robot_poses", robot_poses, shape=(self.n_robots, 3))
+        lms = self.landmarks if landmarks is None else as_finite_array(
+            "landmarks", landmarks, shape=(self.n_landmarks, 2))
+        return np.concatenate([poses.ravel(), lms.ravel()])
+
+    def check_state(self, name: str, x) -> np.ndarray:
+        """Validate a batch of states ``(K, n)``."""
+        return as_finite_array(name, x, shape=(None, self.n))
+
+    def check_controls(self, name: str, u) -> np.ndarray:
+        """Validate controls ``(K, R, 2)`` holding ``(V, omega)`` per robot."""
+        return as_finite_array(name, u, shape=(None, self.n_robots, 2))
+
+    # ------------------------------------------------------------------ motion
+    def _robot_views(self, x: np.ndarray):
+        robots = x[:, : 3 * self.n_robots].reshape(x.shape[0], self.n_robots, 3)
+        return robots[..., 0], robots[..., 1], robots[..., 2]
+
+    def motion(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Noise-free motion ``f(x, u)``, eq. (17)/(22). ``x: (K, n)``, ``u: (K, R, 2)`` -> ``(K, n)``."""
+        out = np.array(x, dtype=float, copy=True)
+        _, _, phi = self._robot_views(x)
+        speed, omega = u[..., 0], u[..., 1]
+        robots = out[:, : 3 * self.n_robots].reshape(x.shape[0], self.n_robots, 3)
+        robots[..., 0] += speed * np.cos(phi) * self.dt
+        robots[..., 1] += speed * np.sin(phi) * self.dt
+        robots[..., 2] += omega * self.dt
+        out[:, : 3 * self.n_robots] = robots.reshape(x.shape[0], -1)
+        return out
+
+    def robot_jacobian_blocks(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The 3x3 robot blocks of ``Phi = df/dx``: ``(K, R, 3, 3)``."""
+        _, _, phi = self._robot_views(x)
+        speed = u[..., 0]
+        blocks = np.zeros(phi.shape + (3, 3))
+        blocks[..., 0, 0] = blocks[..., 1, 1] = blocks[..., 2, 2] = 1.0
+        blocks[..., 0, 2] = -speed * np.sin(phi) * self.dt
+        blocks[..., 1, 2] = speed * np.cos(phi) * self.dt
+        return blocks
+
+    def motion_jacobian(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Dense ``Phi = df/dx``: ``(K, n, n)`` (identity outside the robot blocks)."""
+        F = np.broadcast_to(np.eye(self.n), (x.shape[0], self.n, self.n)).copy()
+        blocks = self.robot_jacobian_blocks(x, u)
+        for r in range(self.n_robots):
+            F[:, 3 * r: 3 * r + 3, 3 * r: 3 * r + 3] = blocks[:, r]
+        return F
+
+    @property
+    def wheel_noise_cov(self) -> np.ndarray:
+        """``Sigma_w``: ``(2R, 2R)`` diagonal covariance of all wheel-speed noises."""
+        return np.diag((self.wheel_noise_std ** 2).ravel())
+
+    def noise_gain_blocks(self, x: np.ndarray) -> np.ndarray:
+        """``g(x_r) dt`` of eq. (18) per robot: ``(K, R, 3, 2)``."""
+        _, _, phi = self._robot_views(x)
+        g = np.zeros(phi.shape + (3, 2))
+        g[..., 0, :] = 0.5 * np.cos(phi)[..., None]
+        g[..., 1, :] = 0.5 * np.sin(phi)[..., None]
+        g[..., 2, 0] = 1.0 / self.wheel_base
+        g[..., 2, 1] = -1.0 / self.wheel_base
+        return g * self.dt
+
+    def noise_gain(self, x: np.ndarray) -> np.ndarray:
+        """Dense ``G(x) dt`` of eq. (22): ``(K, n, 2R)``."""
+        G = np.zeros((x.shape[0], self.n, 2 * self.n_robots))
+        blocks = self.noise_gain_blocks(x)
+        for r in range(self.n_robots):
+            G[:, 3 * r: 3 * r + 3, 2 * r: 2 * r + 2] = blocks[:, r]
+        return G
+
+    def process_noise_blocks(self, x: np.ndarray) -> np.ndarray:
+        """Robot blocks of ``Q = G Sigma_w G^T``: ``(K, R, 3, 3)`` (zero elsewhere)."""
+        g = self.noise_gain_blocks(x)
+        var = self.wheel_noise_std ** 2  # (R, 2)
+        return np.einsum("krij,rj,krlj->kril", g, var, g)
+
+    def process_noise(self, x: np.ndarray) -> np.ndarray:
+        """Dense ``Q = G Sigma_w G^T``: ``(K, n, n)``."""
+        G = self.noise_gain(x)
+        return np.einsum("kij,j,klj->kil", G, np.diag(self.wheel_noise_cov), G)
+
+    def sample_motion(self, x: np.ndarray, u: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """True-state step with wheel-speed noise: ``f(x, u) + G(x) w``, ``w ~ N(0, Sigma_w)``."""
+        w = rng.standard_normal((x.shape[0], self.n_robots, 2)) * self.wheel_noise_std
+        out = self.motion(x, u)
+        g = self.noise_gain_blocks(x)
+        delta = np.einsum("krij,krj->kri", g, w).reshape(x.shape[0], -1)
+        out[:, : 3 * self.n_robots] += delta
+        return out
+
+    # ------------------------------------------------------------ measurements
+    def measure(self, x: np.ndarray, j: int) -> np.ndarray:
+        """Noise-free sighting ``h_j(x) = R(phi_r)^T (p_t - p_r)``: ``(K, 2)``, eqs. (20), (23)-(26)."""
+        cols = self.measurement_columns(j)
+        return self._relative(x[:, cols])
+
+    @staticmethod
+    def _relative(sub: np.ndarray) -> np.ndarray:
+        """``R(phi)^T (p_t - p_r)`` from the five touched components ``(..., 5)``."""
+        dx, dy = sub[..., 3] - sub[..., 0], sub[..., 4] - sub[..., 1]
+        c, s = np.cos(sub[..., 2]), np.sin(sub[..., 2])
+        return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)
+
+    def measurement_jacobian_blocks(self, x: np.ndarray, j: int) -> np.ndarray:
+        """Nonzero columns of ``H_j`` (those of :meth:`measurement_columns`): ``(K, 2, 5)``."""
+        sub = x[:, self.measurement_columns(j)]
+        dx, dy = sub[:, 3] - sub[:, 0], sub[:, 4] - sub[:, 1]
+        c, s = np.cos(sub[:, 2]), np.sin(sub[:, 2])
+        z0, z1 = c * dx + s * dy, -s * dx + c * dy
+        H = np.empty((x.shape[0], 2, 5))
+        H[:, 0] = np.stack([-c, -s, z1, c, s], axis=-1)
+        H[:, 1] = np.stack([s, -c, -z0, -s, c], axis=-1)
+        return H
+
+    def measurement_jacobian(self, x: np.ndarray, j: int) -> np.ndarray:
+        """Dense ``H_j = dh_j/dx``: ``(K, 2, n)``."""
+        H = np.zeros((x.shape[0], 2, self.n))
+        H[:, :, self.measurement_columns(j)] = self.measurement_jacobian_blocks(x, j)
+        return H
+
+    def measurement_noise(self, j: int) -> np.ndarray:
+        """``R_j = Sigma_v`` of the observing robot: ``(2, 2)``."""
+        return np.diag(self.measurement_noise_std[self.pairs[j, 0]] ** 2)
+
+    def _all_subs(self, x: np.ndarray) -> np.ndarray:
+        """The five touched components of every sighting: ``(K, J, 5)``."""
+        cols = np.array([self.measurement_columns(j) for j in range(self.n_measurements)],
+                        dtype=int).reshape(-1, 5)
+        return x[:, cols]
+
+    def measure_all(self, x: np.ndarray) -> np.ndarray:
+        """Noise-free ``h_j(x)`` for every sighting: ``(K, J, 2)``."""
+        return self._relative(self._all_subs(x))
+
+    def visible(self, x: np.ndarray) -> np.ndarray:
+        """Which sightings are within ``sensing_range`` on the (true) state ``x``: ``(K, J)``."""
+        sub = self._all_subs(x)
+        dist2 = (sub[..., 3] - sub[..., 0]) ** 2 + (sub[..., 4] - sub[..., 1]) ** 2
+        return dist2 <= self.sensing_range ** 2
+
+    def sample_measurements(self, x: np.ndarray, rng: np.random.Generator | None):
+        """Noisy measurements of the true state ``x``; ``rng=None`` gives the noise-free ones.
+
+        Returns :class:`estimators.base.Measurements` with ``z (K, J, 2)`` and ``visible (K, J)``.
+        """
+        from estimators.base import Measurements
+
+        z = self.measure_all(x)
+        if rng is not None:
+            std = self.measurement_noise_std[self.pairs[:, 0]]  # (J, 2)
+            z = z + rng.standard_normal(z.shape) * std
+        return Measurements(z=z, visible=self.visible(x))
