@@ -1,0 +1,57 @@
+"""The final Monte Carlo evaluation every optimizer's plan goes through.
+
+The best plan is executed ``runs`` times with process and measurement noise, on noise drawn from
+one fixed evaluation seed, identical for every optimizer, estimator and cost, so result rows
+compare fairly. The metrics are the result table's (DESIGN.md, "Results"): cost terms are means
+over the runs; ``final_goal_error`` is the mean over runs and robots of the terminal distance to
+the target; ``final_trace`` the mean terminal ``trace(Sigma_T)``; ``final_position_rmse`` the RMSE
+of the estimated robot positions at ``T`` over runs and robots; ``nees`` the mean over runs of the
+full-state NEES at ``T`` (its expectation is ``n`` for a consistent filter, reported with
+``nees_dof``); sightings are per run; ``min_obstacle_clearance`` the smallest distance of any run's
+true path to an obstacle's safety circle (NaN without obstacles).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from activeslam.problem import PlanningProblem
+from activeslam.rollout import RolloutBatch, nees
+
+
+def evaluate_plan(problem: PlanningProblem, theta: np.ndarray, runs: int,
+                  seed: int) -> tuple[dict, RolloutBatch]:
+    """Monte Carlo metrics of plan ``theta (m,)`` over ``runs`` noisy executions.
+
+    Returns ``(metrics, batch)``; ``batch`` holds the runs with their per-step recording.
+    """
+    rng = np.random.default_rng(seed)
+    thetas = np.repeat(np.asarray(theta, float)[None], runs, axis=0)
+    batch = problem.simulate(thetas, rng, record=True)
+    sc, system = problem.scenario, problem.scenario.system
+    terms = problem.cost(batch, sc)
+    R = sc.n_robots
+    true_xy = batch.final_true[:, : 3 * R].reshape(runs, R, 3)[..., :2]
+    est_xy = batch.final_belief.mean[:, : 3 * R].reshape(runs, R, 3)[..., :2]
+    goal_dist = np.linalg.norm(true_xy - sc.targets, axis=-1)  # (runs, R)
+    clearance = batch.min_clearance
+    metrics = {
+        "cost_total": float(np.mean(terms.total)),
+        "cost_goal": float(np.mean(terms.terms["goal"])),
+        "cost_uncertainty": float(np.mean(terms.terms["uncertainty"])),
+        "cost_control": float(np.mean(terms.terms["control"])),
+        "infeasible_fraction": float(np.mean(~terms.feasible)),
+        "final_goal_error": float(goal_dist.mean()),
+        "final_trace": float(np.mean(np.einsum("kii->k", batch.final_belief.cov))),
+        "final_position_rmse": float(np.sqrt(np.mean(np.sum((true_xy - est_xy) ** 2, -1)))),
+        "nees": float(np.mean(nees(system, batch.final_true, batch.final_belief))),
+        "nees_dof": system.n,
+        "landmark_sightings": float(np.mean(batch.landmark_sightings)),
+        "robot_sightings": float(np.mean(batch.robot_sightings)),
+        "mutual_visibility_fraction": (float(np.mean(batch.mutual_steps)) / batch.horizon_steps
+                                       if R > 1 else float("nan")),
+        "min_obstacle_clearance": (float(np.min(clearance)) if sc.obstacle_list
+                                   else float("nan")),
+        "evaluation_runs": int(runs),
+    }
+    return metrics, batch

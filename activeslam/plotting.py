@@ -1,0 +1,115 @@
+"""Figures in the paper's style (Figs. 1-11), drawn with matplotlib's non-interactive backend.
+
+* :func:`plot_plan`: sampled plans faint (orange / magenta per robot), the chosen plan bold (blue /
+  green), wider where the robots see each other, landmarks with dotted sensing circles, targets,
+  starts and obstacles (red dashed safety circle).
+* :func:`plot_errors`: estimation error (blue) against the 3-sigma bounds (red) of x, y, phi for
+  each robot (Figs. 3-5), from one noisy execution of the plan.
+* :func:`plot_trace`: trace of the covariance over time.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+SAMPLE_COLORS = ("tab:orange", "m", "tab:olive", "tab:cyan")
+BEST_COLORS = ("tab:blue", "tab:green", "tab:purple", "tab:brown")
+
+
+def _color(palette, r):
+    return palette[r % len(palette)]
+
+
+def plot_plan(path: Path, scenario, best_poses: np.ndarray, sample_poses: np.ndarray | None,
+              mutual: np.ndarray | None, title: str = "") -> Path:
+    """Plan figure.
+
+    Args:
+        best_poses: ``(N+1, R, 3)`` poses of the chosen plan (noise-free).
+        sample_poses: ``(S, N+1, R, 3)`` sampled plans from the optimizer, or ``None``.
+        mutual: ``(N+1,)`` bool, steps where the robots see each other, or ``None``.
+    """
+    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    R = best_poses.shape[1]
+    if sample_poses is not None:
+        for s in range(sample_poses.shape[0]):
+            for r in range(R):
+                ax.plot(sample_poses[s, :, r, 0], sample_poses[s, :, r, 1],
+                        color=_color(SAMPLE_COLORS, r), lw=0.5, alpha=0.25, zorder=1)
+    for lm in scenario.landmarks:
+        ax.add_patch(plt.Circle(lm, scenario.sensing_range, fill=False, ls=":", lw=0.8,
+                                color="0.4", zorder=2))
+    if len(scenario.landmarks):
+        ax.plot(*scenario.landmarks.T, "k*", ms=8, label="landmarks", zorder=4)
+    for o, obs in enumerate(scenario.obstacle_list):
+        ax.add_patch(plt.Circle(obs.center, obs.radius, fill=False, ls="--", lw=1.5, color="r",
+                                zorder=3, label="obstacle (safety circle)" if o == 0 else None))
+        ax.plot(*obs.center, "r+", ms=8)
+    for r in range(R):
+        c = _color(BEST_COLORS, r)
+        ax.plot(best_poses[:, r, 0], best_poses[:, r, 1], color=c, lw=2, zorder=5,
+                label=f"robot {r + 1} plan")
+        if mutual is not None and R > 1 and mutual.any():
+            seen = np.where(mutual, best_poses[:, r, 1], np.nan)
+            ax.plot(best_poses[:, r, 0], seen, color=c, lw=5, alpha=0.8, zorder=6,
+                    label="robots see each other" if r == 0 else None)
+        ax.plot(*scenario.starts[r, :2], "o", color=c, ms=7, zorder=7)
+        ax.plot(*scenario.targets[r], "X", color=c, mec="k", ms=11, zorder=7,
+                label=f"target {r + 1}")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title)
+    ax.legend(loc="best", fontsize=7)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_errors(path: Path, times: np.ndarray, true_poses: np.ndarray, est_poses: np.ndarray,
+                pose_var: np.ndarray, title: str = "") -> Path:
+    """Error against 3-sigma bounds: arrays ``(N+1, R, 3)``; one column per robot."""
+    R = true_poses.shape[1]
+    err = true_poses - est_poses
+    err[..., 2] = (err[..., 2] + np.pi) % (2 * np.pi) - np.pi
+    bound = 3 * np.sqrt(np.clip(pose_var, 0, None))
+    fig, axes = plt.subplots(3, R, figsize=(4.5 * R, 7), sharex=True, squeeze=False)
+    for r in range(R):
+        for i, name in enumerate(("x [m]", "y [m]", "phi [rad]")):
+            ax = axes[i, r]
+            ax.plot(times, err[:, r, i], color="tab:blue", lw=1, label="error")
+            ax.plot(times, bound[:, r, i], color="r", lw=1, label="3-sigma")
+            ax.plot(times, -bound[:, r, i], color="r", lw=1)
+            ax.set_ylabel(name)
+            ax.grid(alpha=0.3)
+            if i == 0:
+                ax.set_title(f"robot {r + 1}")
+        axes[-1, r].set_xlabel("t [s]")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=8)
+    return _save(fig, path)
+
+
+def plot_trace(path: Path, times: np.ndarray, trace: np.ndarray, title: str = "") -> Path:
+    """Trace of the covariance over time: ``trace (N+1,)``."""
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.semilogy(times, trace, color="k")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("trace(Sigma)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3, which="both")
+    return _save(fig, path)
+
+
+def _save(fig, path: Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

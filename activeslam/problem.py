@@ -1,0 +1,91 @@
+"""The planning problem every optimizer sees: plans ``theta (K, m)`` in, costs ``(K,)`` out.
+
+``PlanningProblem`` ties a :class:`~activeslam.scenario.Scenario` (robots, landmarks, plan
+space), an :class:`~estimators.base.Estimator` and a cost together. Optimizers only rely on the
+small protocol below (``dim``, ``lower``, ``upper``, ``init_mean``, ``init_std``,
+``evaluate``), so test functions (quadratic, Rosenbrock) can stand in for it.
+
+``evaluate`` counts every plan it rolls out in ``rollouts`` so that budgets are enforced and
+reported in the same unit for every optimizer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from activeslam.costs import CostTerms
+from activeslam.rollout import RolloutBatch, simulate
+from activeslam.scenario import Scenario
+from estimators.base import Estimator
+
+
+@dataclass
+class PlanningProblem:
+    """Plans for ``scenario``, scored by ``cost`` on rollouts with ``estimator`` running along.
+
+    Args:
+        scenario: validated scenario.
+        estimator: the filter run along every rollout.
+        cost: a cost (``__call__(batch, scenario) -> CostTerms``).
+        rollout_noise: simulate process and measurement noise in the planning rollouts (each
+            sampled plan gets its own noise draw); ``False`` (default) plans on the
+            deterministic belief rollout with maximum-likelihood measurements, which makes
+            plan costs comparable across optimizers (gradient methods included).
+        chunk_size: evaluate at most this many plans at once (bounds memory).
+    """
+
+    scenario: Scenario
+    estimator: Estimator
+    cost: object
+    rollout_noise: bool = False
+    chunk_size: int = 256
+
+    def __post_init__(self):
+        self.controls_map = self.scenario.controls_map()
+        self.lower, self.upper = self.scenario.plan_bounds()
+        self.init_mean, self.init_std = self.scenario.initial_distribution()
+        self.rollouts = 0
+
+    @property
+    def dim(self) -> int:
+        return self.controls_map.dim
+
+    def clip(self, thetas: np.ndarray) -> np.ndarray:
+        return np.clip(thetas, self.lower, self.upper)
+
+    def simulate(self, thetas: np.ndarray, rng: np.random.Generator | None,
+                 record: bool = False) -> RolloutBatch:
+        """Roll out plans ``thetas (K, m)`` (not counted in the budget)."""
+        thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
+        sc = self.scenario
+        return simulate(sc.system, self.estimator, sc.true_initial_state(), sc.prior_cov(),
+                        self.controls_map.controls(thetas), rng, sc.obstacle_list, record)
+
+    def evaluate(self, thetas: np.ndarray, rng: np.random.Generator | None = None) -> CostTerms:
+        """Costs of plans ``thetas (K, m)``: :class:`CostTerms` with ``total (K,)``.
+
+        ``rng`` feeds the rollout noise when ``rollout_noise`` is on (ignored otherwise).
+        Plans are projected onto the bounds before the rollout (optimizers are expected to stay
+        inside the box); a plan with a non-finite entry costs ``+inf``.
+        """
+        thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
+        if thetas.shape[1] != self.dim:
+            raise ValueError(f"thetas: expected shape (K, {self.dim}), got {thetas.shape}")
+        out = []
+        for start in range(0, thetas.shape[0], self.chunk_size):
+            chunk = thetas[start: start + self.chunk_size]
+            finite = np.all(np.isfinite(chunk), axis=1)
+            safe = np.where(finite[:, None], np.clip(chunk, self.lower, self.upper),
+                            self.init_mean)
+            noise = rng if (self.rollout_noise and rng is not None) else None
+            if self.rollout_noise and rng is None:
+                raise ValueError("rng: rollout_noise is on, so evaluate needs a Generator")
+            terms = self.cost(self.simulate(safe, noise), self.scenario)
+            total = np.where(finite, terms.total, np.inf)
+            out.append(CostTerms(total, terms.terms, terms.feasible & finite))
+        self.rollouts += thetas.shape[0]
+        return CostTerms(np.concatenate([c.total for c in out]),
+                         {k: np.concatenate([c.terms[k] for c in out]) for k in out[0].terms},
+                         np.concatenate([c.feasible for c in out]))

@@ -1,0 +1,185 @@
+"""Batched rollouts: simulate K plans with the chosen estimator running along.
+
+For each of K control sequences ``u (K, N, R, 2)`` the true state is propagated (with wheel-speed
+noise, or without) and measured (with measurement noise, or the noise-free, maximum-likelihood
+measurements), and the estimator is run along it::
+
+    x_{k+1} = f(x_k, u_k) + G w_k                      (true state)
+    belief  = update(predict(belief, u_k), y_{k+1})   (estimate)
+
+In the noisy mode the estimator's prior mean is the true initial state plus a draw from the prior
+covariance, so the estimation error is consistent with the prior. In the noise-free mode
+(``rng=None``) truth and estimate coincide and only the covariance evolves: the deterministic
+belief rollout the planners optimise by default.
+
+What the costs and the result table need is accumulated on the fly (sightings, information gain,
+obstacle clearance, control effort); the full per-step record that the figures need is kept only
+when ``record=True`` (meant for a handful of plans).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from activeslam.system import System, wrap_angle
+from estimators.base import Belief, Estimator
+
+
+@dataclass(frozen=True)
+class Recording:
+    """Per-step record of a rollout (index 0 is t_0): for figures and the trajectory artifact."""
+
+    true_poses: np.ndarray  # (K, N+1, R, 3)
+    est_poses: np.ndarray  # (K, N+1, R, 3)
+    pose_var: np.ndarray  # (K, N+1, R, 3) diagonal of each robot block of the covariance
+    trace: np.ndarray  # (K, N+1)
+    visible: np.ndarray  # (K, N+1, J) sightings taken at each step (none at t_0)
+    est_landmarks: np.ndarray  # (K, L, 2) final landmark estimates
+
+
+@dataclass(frozen=True)
+class RolloutBatch:
+    """What K rollouts produced. All per-sample arrays have leading dimension K."""
+
+    final_true: np.ndarray  # (K, n)
+    final_belief: Belief
+    landmark_sightings: np.ndarray  # (K,) landmark sightings over the horizon
+    robot_sightings: np.ndarray  # (K,) robot-robot sightings over the horizon
+    mutual_steps: np.ndarray  # (K,) steps in which some pair of robots sees each other
+    information_gain: np.ndarray  # (K,) sum_k trace(P_k|k) - trace(P_k|k-1)  (<= 0)
+    control_sq: np.ndarray  # (K,) sum_k sum_r omega_r(t_k)^2 dt
+    min_clearance: np.ndarray  # (K,) min over time/robots/obstacles of distance - radius
+    horizon_steps: int
+    recording: Recording | None = None
+
+    @property
+    def K(self) -> int:
+        return self.final_true.shape[0]
+
+
+def _trace(P: np.ndarray) -> np.ndarray:
+    return np.einsum("kii->k", P)
+
+
+def _robot_xy(x: np.ndarray, n_robots: int) -> np.ndarray:
+    return x[:, : 3 * n_robots].reshape(x.shape[0], n_robots, 3)[..., :2]
+
+
+def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np.ndarray,
+             controls: np.ndarray, rng: np.random.Generator | None = None,
+             obstacles=(), record: bool = False) -> RolloutBatch:
+    """Roll out K control sequences.
+
+    Args:
+        system: the SLAM model.
+        estimator: any :class:`~estimators.base.Estimator`.
+        x0: ``(n,)`` true initial state (start poses, true landmarks).
+        prior_cov: ``(n, n)`` initial covariance.
+        controls: ``(K, N, R, 2)`` = ``(V, omega)`` per step and robot.
+        rng: noise source; ``None`` for the noise-free (maximum-likelihood) rollout.
+        obstacles: sequence of :class:`~activeslam.scenario.Obstacle` (for the clearance).
+        record: keep the per-step :class:`Recording`.
+    """
+    controls = np.asarray(controls, dtype=float)
+    if controls.ndim != 4 or controls.shape[2:] != (system.n_robots, 2):
+        raise ValueError(f"controls: expected shape (K, N, {system.n_robots}, 2), "
+                         f"got {controls.shape}")
+    K, N = controls.shape[:2]
+    R = system.n_robots
+    prior = Belief.tile(x0, prior_cov, K)
+    truth = prior.mean.copy()
+    if rng is not None:
+        w, V = np.linalg.eigh(prior.cov[0])  # a square root that allows zero variances
+        root = V * np.sqrt(np.clip(w, 0.0, None))
+        prior = Belief(truth + rng.standard_normal((K, system.n)) @ root.T, prior.cov)
+    belief = prior
+
+    is_robot_target = system.pairs[:, 1] < R  # (J,)
+    landmark_sightings = np.zeros(K, dtype=int)
+    robot_sightings = np.zeros(K, dtype=int)
+    mutual_steps = np.zeros(K, dtype=int)
+    info_gain = np.zeros(K)
+    centers = np.array([o.center for o in obstacles]).reshape(-1, 2)
+    radii = np.array([o.radius for o in obstacles])
+    min_clearance = np.full(K, np.inf)
+
+    def clearance(x):
+        if len(radii) == 0:
+            return np.full(K, np.inf)
+        xy = _robot_xy(x, R)  # (K, R, 2)
+        d = np.linalg.norm(xy[:, :, None, :] - centers[None, None], axis=-1) - radii
+        return d.min(axis=(1, 2))
+
+    min_clearance = np.minimum(min_clearance, clearance(truth))
+    if record:
+        J = system.n_measurements
+        true_poses = np.empty((K, N + 1, R, 3))
+        est_poses = np.empty((K, N + 1, R, 3))
+        pose_var = np.empty((K, N + 1, R, 3))
+        traces = np.empty((K, N + 1))
+        visible_rec = np.zeros((K, N + 1, J), dtype=bool)
+        robot_diag = np.arange(3 * R)
+
+        def store(k, truth_k, bel):
+            true_poses[:, k] = truth_k[:, : 3 * R].reshape(K, R, 3)
+            est_poses[:, k] = bel.mean[:, : 3 * R].reshape(K, R, 3)
+            pose_var[:, k] = bel.cov[:, robot_diag, robot_diag].reshape(K, R, 3)
+            traces[:, k] = _trace(bel.cov)
+
+        store(0, truth, belief)
+
+    for k in range(N):
+        u = controls[:, k]
+        truth = system.motion(truth, u) if rng is None else system.sample_motion(truth, u, rng)
+        predicted = estimator.predict(belief, system, u)
+        meas = system.sample_measurements(truth, rng)
+        belief = estimator.update(predicted, system, meas)
+        info_gain += _trace(belief.cov) - _trace(predicted.cov)
+        vis = meas.visible
+        robot_seen = vis[:, is_robot_target]
+        landmark_sightings += vis[:, ~is_robot_target].sum(axis=1)
+        robot_sightings += robot_seen.sum(axis=1)
+        mutual_steps += robot_seen.any(axis=1)
+        min_clearance = np.minimum(min_clearance, clearance(truth))
+        if record:
+            store(k + 1, truth, belief)
+            visible_rec[:, k + 1] = vis
+
+    control_sq = (controls[..., 1] ** 2).sum(axis=(1, 2)) * system.dt
+    recording = None
+    if record:
+        lm = belief.mean[:, 3 * R:].reshape(K, system.n_landmarks, 2)
+        recording = Recording(true_poses, est_poses, pose_var, traces, visible_rec, lm)
+    return RolloutBatch(truth, belief, landmark_sightings, robot_sightings, mutual_steps,
+                        info_gain, control_sq, min_clearance, N, recording)
+
+
+def estimation_error(system: System, truth: np.ndarray, mean: np.ndarray) -> np.ndarray:
+    """``truth - mean`` with the heading components wrapped: ``(K, n)``."""
+    err = truth - mean
+    err[:, system.angle_indices] = wrap_angle(err[:, system.angle_indices])
+    return err
+
+
+def nees(system: System, truth: np.ndarray, belief: Belief) -> np.ndarray:
+    """Normalised estimation error squared ``e^T P^-1 e`` of the full state: ``(K,)``."""
+    err = estimation_error(system, truth, belief.mean)
+    return np.einsum("ki,ki->k", err, np.linalg.solve(belief.cov, err[..., None])[..., 0])
+
+
+def nominal_poses(system: System, x0: np.ndarray, controls: np.ndarray) -> np.ndarray:
+    """Noise-free robot poses along K control sequences, no estimator: ``(K, N+1, R, 3)``."""
+    K, N = controls.shape[:2]
+    R = system.n_robots
+    x = np.tile(np.asarray(x0, float)[: 3 * R], (K, 1))
+    robots_only = System(R, np.zeros((0, 2)), system.dt, system.wheel_base,
+                         system.wheel_noise_std, system.measurement_noise_std,
+                         system.sensing_range, system.robot_sensing)
+    poses = np.empty((K, N + 1, R, 3))
+    poses[:, 0] = x.reshape(K, R, 3)
+    for k in range(N):
+        x = robots_only.motion(x, controls[:, k])
+        poses[:, k + 1] = x.reshape(K, R, 3)
+    return poses

@@ -1,0 +1,240 @@
+"""A planning scenario: robots with starts and targets, landmarks, obstacles, noise, plan space.
+
+A scenario is data (one YAML in ``conf/scenario/``), validated here once, from which the
+:class:`~activeslam.system.System`, the :class:`~activeslam.controls.PiecewiseAcceleration` map
+and the estimator prior are built. Every validation error names the config key
+(``scenario.<key>``) and what was expected.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from activeslam.controls import PiecewiseAcceleration
+from activeslam.system import System
+from activeslam.validation import as_finite_array, check_scalar
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A circular obstacle: trajectories must stay outside ``radius`` (the safety circle)."""
+
+    center: np.ndarray
+    radius: float
+
+
+def _key(name: str) -> str:
+    return f"scenario.{name}"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Validated scenario definition (all lengths in m, times in s, angles in rad).
+
+    Args:
+        name: the scenario's option name.
+        dt: step, s (> 0).
+        horizon_steps: N (>= 1).
+        segments: S, acceleration segments per robot (>= 1).
+        robots: list of ``{start: [x, y, phi], target: [x, y], speed: V, initial_omega: w0}``.
+        landmarks: ``(L, 2)`` true landmark positions (may be empty).
+        sensing_range: range of the relative-position sensor (> 0).
+        wheel_base: the paper's ``alpha`` (> 0).
+        wheel_noise_std: wheel-speed noise std (>= 0): scalar, pair or per robot pairs.
+        measurement_noise_std: measurement noise std (>= 0): scalar, pair or per robot pairs.
+        prior: ``{robot_pose_std: [sx, sy, sphi], landmark_std: s}`` of the initial belief.
+        obstacles: list of ``{center: [x, y], radius: r}``.
+        safety_margin: extra clearance used when *planning* (>= 0): a sampled trajectory
+            closer than ``radius + safety_margin`` is discarded, so that the executed (noisy)
+            trajectories keep out of the safety circle itself.
+        robot_sensing: whether robots measure each other.
+        duration_bounds: ``[lo, hi]`` for the raw segment durations (``0 < lo < hi``).
+        acceleration_bounds: ``[lo, hi]`` for the segment accelerations, rad/s^2.
+        acceleration_init_std: std of the initial sampling distribution of the accelerations
+            (mean 0); the durations start at mean ``T/S`` with std ``duration_init_std``.
+        duration_init_std: see above (> 0).
+    """
+
+    name: str
+    dt: float
+    horizon_steps: int
+    segments: int
+    robots: list
+    landmarks: np.ndarray
+    sensing_range: float
+    wheel_base: float
+    wheel_noise_std: object
+    measurement_noise_std: object
+    prior: dict
+    duration_bounds: tuple
+    acceleration_bounds: tuple
+    acceleration_init_std: float
+    duration_init_std: float
+    obstacles: list = field(default_factory=list)
+    safety_margin: float = 0.0
+    robot_sensing: bool = True
+    description: str = ""
+
+    def __post_init__(self):
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
+        set_("dt", check_scalar(_key("dt"), self.dt, positive=True))
+        set_("horizon_steps", check_scalar(_key("horizon_steps"), self.horizon_steps,
+                                           integer=True, minimum=1))
+        set_("segments", check_scalar(_key("segments"), self.segments, integer=True, minimum=1))
+        if not isinstance(self.robots, (list, tuple)) or len(self.robots) < 1:
+            raise ValueError(f"{_key('robots')}: expected a list of at least one robot")
+        starts, targets, speeds, omegas = [], [], [], []
+        for i, robot in enumerate(self.robots):
+            k = _key(f"robots[{i}]")
+            if not isinstance(robot, dict):
+                raise ValueError(f"{k}: expected a mapping with start, target, speed")
+            unknown = set(robot) - {"start", "target", "speed", "initial_omega"}
+            if unknown or not {"start", "target", "speed"} <= set(robot):
+                raise ValueError(f"{k}: expected keys start, target, speed[, initial_omega], "
+                                 f"got {sorted(robot)}")
+            starts.append(as_finite_array(f"{k}.start", robot["start"], shape=(3,)))
+            targets.append(as_finite_array(f"{k}.target", robot["target"], shape=(2,)))
+            speeds.append(check_scalar(f"{k}.speed", robot["speed"], positive=True))
+            omegas.append(check_scalar(f"{k}.initial_omega", robot.get("initial_omega", 0.0)))
+        set_("_starts", np.array(starts))
+        set_("_targets", np.array(targets))
+        set_("_speeds", np.array(speeds))
+        set_("_omegas", np.array(omegas))
+        lms = as_finite_array(_key("landmarks"), self.landmarks if len(self.landmarks) else
+                              np.zeros((0, 2)))
+        if lms.ndim != 2 or lms.shape[1] != 2:
+            raise ValueError(f"{_key('landmarks')}: expected a list of [x, y] pairs, "
+                             f"got shape {lms.shape}")
+        set_("landmarks", lms)
+        set_("sensing_range", check_scalar(_key("sensing_range"), self.sensing_range,
+                                           positive=True))
+        set_("wheel_base", check_scalar(_key("wheel_base"), self.wheel_base, positive=True))
+        set_("safety_margin", check_scalar(_key("safety_margin"), self.safety_margin,
+                                           nonnegative=True))
+        if not isinstance(self.prior, dict) or set(self.prior) != {"robot_pose_std",
+                                                                  "landmark_std"}:
+            raise ValueError(f"{_key('prior')}: expected keys robot_pose_std, landmark_std")
+        pose_std = as_finite_array(_key("prior.robot_pose_std"), self.prior["robot_pose_std"],
+                                   shape=(3,))
+        lm_std = check_scalar(_key("prior.landmark_std"), self.prior["landmark_std"],
+                              nonnegative=True)
+        if np.any(pose_std < 0):
+            raise ValueError(f"{_key('prior.robot_pose_std')}: expected values >= 0")
+        set_("_pose_std", pose_std)
+        set_("_landmark_std", lm_std)
+        obstacles = []
+        for i, obs in enumerate(self.obstacles or []):
+            k = _key(f"obstacles[{i}]")
+            if not isinstance(obs, dict) or set(obs) != {"center", "radius"}:
+                raise ValueError(f"{k}: expected keys center, radius")
+            obstacles.append(Obstacle(as_finite_array(f"{k}.center", obs["center"], shape=(2,)),
+                                      check_scalar(f"{k}.radius", obs["radius"], positive=True)))
+        set_("_obstacles", tuple(obstacles))
+        for i, (start, target) in enumerate(zip(starts, targets, strict=True)):
+            for o, obs in enumerate(obstacles):
+                keep_out = obs.radius + self.safety_margin
+                if np.hypot(*(start[:2] - obs.center)) <= keep_out:
+                    raise ValueError(f"{_key(f'robots[{i}].start')}: lies inside obstacle {o}'s "
+                                     f"safety circle (radius {obs.radius} + margin "
+                                     f"{self.safety_margin}); expected a start outside it")
+                if np.hypot(*(target - obs.center)) <= keep_out:
+                    raise ValueError(f"{_key(f'robots[{i}].target')}: lies inside obstacle {o}'s "
+                                     f"safety circle (radius {obs.radius} + margin "
+                                     f"{self.safety_margin}); expected a target outside it")
+        for key in ("duration_bounds", "acceleration_bounds"):
+            lo_hi = as_finite_array(_key(key), getattr(self, key), shape=(2,))
+            if not lo_hi[0] < lo_hi[1]:
+                raise ValueError(f"{_key(key)}: expected [lo, hi] with lo < hi, got {list(lo_hi)}")
+            set_(key, tuple(float(v) for v in lo_hi))
+        if not self.duration_bounds[0] > 0:
+            raise ValueError(f"{_key('duration_bounds')}: expected a lower bound > 0")
+        set_("acceleration_init_std", check_scalar(_key("acceleration_init_std"),
+                                                   self.acceleration_init_std, positive=True))
+        set_("duration_init_std", check_scalar(_key("duration_init_std"),
+                                               self.duration_init_std, positive=True))
+        mean_duration = self.horizon_steps * self.dt / self.segments
+        if not self.duration_bounds[0] <= mean_duration <= self.duration_bounds[1]:
+            raise ValueError(f"{_key('duration_bounds')}: expected bounds containing the "
+                             f"initial mean duration T/S = {mean_duration:g}")
+        lo, hi = self.acceleration_bounds
+        if not lo <= 0.0 <= hi:
+            raise ValueError(f"{_key('acceleration_bounds')}: expected bounds containing 0 "
+                             f"(the initial mean acceleration)")
+        # Build once: errors in noise settings surface here with the scenario key.
+        try:
+            set_("_system", System(len(starts), lms, self.dt, self.wheel_base,
+                                   self.wheel_noise_std, self.measurement_noise_std,
+                                   self.sensing_range, bool(self.robot_sensing)))
+        except ValueError as exc:
+            raise ValueError(f"scenario.{exc}") from None
+
+    # -------------------------------------------------------------- accessors
+    @classmethod
+    def from_dict(cls, d: dict) -> "Scenario":
+        """Build from a plain mapping (e.g. ``OmegaConf.to_container(cfg.scenario)``)."""
+        d = dict(d)
+        d.pop("_target_", None)
+        known = set(cls.__dataclass_fields__)
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"scenario: unknown keys {sorted(unknown)}; expected {sorted(known)}")
+        try:  # a missing key is a TypeError from the dataclass: report it as a config error
+            return cls(**d)
+        except TypeError as exc:
+            raise ValueError(f"scenario: {exc}") from None
+
+    @property
+    def system(self) -> System:
+        return self._system
+
+    @property
+    def n_robots(self) -> int:
+        return len(self._starts)
+
+    @property
+    def starts(self) -> np.ndarray:
+        """``(R, 3)`` start poses."""
+        return self._starts
+
+    @property
+    def targets(self) -> np.ndarray:
+        """``(R, 2)`` target positions ``p*``."""
+        return self._targets
+
+    @property
+    def obstacle_list(self) -> tuple[Obstacle, ...]:
+        return self._obstacles
+
+    @property
+    def horizon(self) -> float:
+        return self.horizon_steps * self.dt
+
+    def controls_map(self) -> PiecewiseAcceleration:
+        return PiecewiseAcceleration(self.n_robots, self.segments, self.horizon_steps, self.dt,
+                                     self._speeds, self._omegas)
+
+    def true_initial_state(self) -> np.ndarray:
+        """``(n,)`` true state at t_0: the start poses and the true landmarks."""
+        return self.system.stack_state(self._starts)
+
+    def prior_cov(self) -> np.ndarray:
+        """``(n, n)`` diagonal initial covariance (robot poses, then landmarks)."""
+        var = np.concatenate([np.tile(self._pose_std ** 2, self.n_robots),
+                              np.full(2 * self.system.n_landmarks, self._landmark_std ** 2)])
+        return np.diag(var)
+
+    def plan_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lower (m,), upper (m,))`` box on theta."""
+        mask = self.controls_map().duration_mask()
+        lower = np.where(mask, self.duration_bounds[0], self.acceleration_bounds[0])
+        upper = np.where(mask, self.duration_bounds[1], self.acceleration_bounds[1])
+        return lower, upper
+
+    def initial_distribution(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(mean (m,), std (m,))`` of the Gaussian every optimizer starts from."""
+        mask = self.controls_map().duration_mask()
+        mean = np.where(mask, self.horizon / self.segments, 0.0)
+        std = np.where(mask, self.duration_init_std, self.acceleration_init_std)
+        return mean, std

@@ -1,0 +1,37 @@
+# Paper, section VI-A and Fig. 1: one robot to p* = [5, 14], V = 0.31, dt = 0.05, 1000 steps.
+# The paper gives no start pose, landmark layout, sensing range, noise levels or prior; ours:
+name: single_robot
+description: "One robot to [5, 14] past a line of landmarks (paper Fig. 1)"
+dt: 0.05            # paper
+horizon_steps: 1000 # paper (T = 50 s)
+segments: 6         # paper, eq. (29)
+robots:
+  # Start at the origin heading straight at the target (atan2(14, 5) = 1.2278 rad): the path
+  # length V*T = 15.5 m exceeds the 14.87 m distance by 0.63 m, which leaves room for a detour
+  # of about 2 m sideways -- enough to visit the landmark line below, not enough to wander off.
+  - {start: [0.0, 0.0, 1.2278], target: [5.0, 14.0], speed: 0.31, initial_omega: 0.0}
+# Five landmarks on a line 2.6 m left of the straight start-target segment (at 2.5, 5, ..., 12.5 m
+# along it) and one just past the target. With a 2.5 m sensing range the straight path (the
+# w_trace = 0 optimum) sees only the last one, while a bow to the left sees the line: the choice
+# Fig. 1 shows.
+landmarks:
+  - [-1.61, 3.23]
+  - [-0.77, 5.58]
+  - [0.07, 7.94]
+  - [0.91, 10.29]
+  - [1.76, 12.65]
+  - [6.3, 15.6]
+sensing_range: 2.5        # m; chosen with the layout above
+wheel_base: 0.5           # m, the paper's alpha (a small differential-drive robot)
+wheel_noise_std: 0.005    # m/s per wheel (about 1.6% of V)
+measurement_noise_std: 0.02   # m, relative-position sensor (a laser scanner, per axis)
+prior:
+  robot_pose_std: [0.01, 0.01, 0.005]   # start pose well known (m, m, rad)
+  landmark_std: 0.05                    # "map known with an initial uncertainty" (m)
+obstacles: []
+safety_margin: 0.0
+robot_sensing: true
+duration_bounds: [0.5, 30.0]      # raw segment durations, s (normalised to sum to T)
+acceleration_bounds: [-0.05, 0.05] # rad/s^2
+duration_init_std: 2.0            # s
+acceleration_init_std: 0.01       # rad/s^2
