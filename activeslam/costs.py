@@ -69,11 +69,15 @@ class _Cost(ABC):
     def uncertainty(self, batch) -> np.ndarray:
         """The uncertainty term ``(K,)`` of a batch of rollouts."""
 
-    def __call__(self, batch, scenario) -> CostTerms:
+    def __call__(self, batch, scenario, margin: float | None = None) -> CostTerms:
+        """Costs of ``batch``; a trajectory closer than ``radius + margin`` to an obstacle is
+        infeasible (``margin`` defaults to the scenario's planning ``safety_margin``; the final
+        evaluation passes 0, the paper's safety circle itself)."""
         goal = self.goal_weight * goal_term(batch, scenario)
         uncertainty = self.uncertainty(batch)
         control = 0.5 * self.control_weight * batch.control_sq
-        feasible = batch.min_clearance > scenario.safety_margin
+        margin = scenario.safety_margin if margin is None else margin
+        feasible = batch.min_clearance > margin
         total = np.where(feasible, goal + uncertainty + control, np.inf)
         total = np.where(np.isnan(total), np.inf, total)
         return CostTerms(total, {"goal": goal, "uncertainty": uncertainty, "control": control},

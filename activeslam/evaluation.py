@@ -7,7 +7,8 @@ over the runs; ``final_goal_error`` is the mean over runs and robots of the term
 the target; ``final_trace`` the mean terminal ``trace(Sigma_T)``; ``final_position_rmse`` the RMSE
 of the estimated robot positions at ``T`` over runs and robots; ``nees`` the mean over runs of the
 full-state NEES at ``T`` (its expectation is ``n`` for a consistent filter, reported with
-``nees_dof``); sightings are per run; ``min_obstacle_clearance`` the smallest distance of any run's
+``nees_dof``); sightings are per run; a run that enters a safety circle costs ``inf``
+(``infeasible_fraction`` counts them; the planning ``safety_margin`` does not apply here); ``min_obstacle_clearance`` the smallest distance of any run's
 true path to an obstacle's safety circle (NaN without obstacles).
 """
 
@@ -29,7 +30,7 @@ def evaluate_plan(problem: PlanningProblem, theta: np.ndarray, runs: int,
     thetas = np.repeat(np.asarray(theta, float)[None], runs, axis=0)
     batch = problem.simulate(thetas, rng, record=True)
     sc, system = problem.scenario, problem.scenario.system
-    terms = problem.cost(batch, sc)
+    terms = problem.cost(batch, sc, margin=0.0)  # the safety circle itself, not the planning margin
     R = sc.n_robots
     true_xy = batch.final_true[:, : 3 * R].reshape(runs, R, 3)[..., :2]
     est_xy = batch.final_belief.mean[:, : 3 * R].reshape(runs, R, 3)[..., :2]

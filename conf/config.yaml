@@ -6,6 +6,7 @@ defaults:
   - cost: terminal_trace
   - optimizer: cem
   - _self_
+  - experiment: null    # a preset from conf/experiment/, e.g. experiment=fig1_trace
 
 seed: 0                  # seeds the optimizer (and the planning rollouts' noise if enabled)
 

@@ -1,0 +1,28 @@
+# Paper, section VI-B, Figs. 4-7: targets p1* = [15, 0] and p2* = [13, 8], no landmarks; V, dt and
+# horizon as in single_robot. With w_trace > 0 the planner keeps the robots within sensing range
+# of each other for longer (Fig. 7) than with w_trace = 0 (Fig. 6). Our starts:
+name: two_robot_no_landmarks
+description: "Two robots to [15, 0] and [13, 8] without landmarks (paper Figs. 4-7)"
+dt: 0.05
+horizon_steps: 1000
+segments: 6
+robots:
+  # Start 2 m apart (inside the 2.5 m sensing range), each heading at its target: straight
+  # paths diverge and leave sensing range after a few metres; staying together costs a detour.
+  - {start: [0.0, 0.0, 0.0], target: [15.0, 0.0], speed: 0.31, initial_omega: 0.0}
+  - {start: [0.0, 2.0, 0.4324], target: [13.0, 8.0], speed: 0.31, initial_omega: 0.0}
+landmarks: []
+sensing_range: 2.5        # m, as in single_robot (all scenarios share the sensor and noise)
+wheel_base: 0.5           # m, the paper's alpha
+wheel_noise_std: 0.005    # m/s per wheel, as in single_robot
+measurement_noise_std: 0.02   # m per axis, as in single_robot
+prior:
+  robot_pose_std: [0.01, 0.01, 0.005]   # as in single_robot
+  landmark_std: 0.05                    # as in single_robot
+robot_sensing: true       # robots measure each other (eqs. 25-26)
+obstacles: []
+safety_margin: 0.0
+duration_bounds: [0.5, 30.0]
+acceleration_bounds: [-0.05, 0.05]
+duration_init_std: 2.0
+acceleration_init_std: 0.01

@@ -1,0 +1,44 @@
+# Paper, section VI-B, Fig. 11: an obstacle at [-1.5, 10] with safety radius 2 that no
+# trajectory may enter; targets p1* = [-7, 17] and p2* = [-4.5, 18]; horizon and V as in
+# two_robot_landmarks. Starts and landmarks as in two_robot_landmarks (so the two compare).
+name: two_robot_obstacle
+description: "Two robots to [-7, 17] and [-4.5, 18] around an obstacle (paper Fig. 11)"
+dt: 0.05
+horizon_steps: 1500
+segments: 8
+robots:
+  # Both straight start-target lines cross the safety circle (robot 1 passes 1.2 m from the
+  # centre, robot 2 1.4 m), so each plan has to bend around the obstacle.
+  - {start: [3.0, 0.0, 2.1025], target: [-7.0, 17.0], speed: 0.3, initial_omega: 0.0}
+  - {start: [-1.0, 0.0, 1.7628], target: [-4.5, 18.0], speed: 0.3, initial_omega: 0.0}
+landmarks:
+  # two early along robot 1's way (on the right): it sees landmarks first, robot 2 none
+  - [2.2, 3.0]
+  - [0.3, 5.2]
+  # one off robot 2's way on the left, reachable with a detour
+  - [-5.0, 4.0]
+  # the middle of the field, around where the paths cross
+  - [-6.5, 11.0]
+  - [-2.0, 12.5]
+  # near the targets: seen late, by both robots once they are close to each other
+  - [-7.0, 15.0]
+  - [-3.0, 16.0]
+  - [-8.5, 18.5]
+  - [-6.0, 18.8]
+sensing_range: 2.5        # m, as in single_robot (all scenarios share the sensor and noise)
+wheel_base: 0.5           # m, the paper's alpha
+wheel_noise_std: 0.005    # m/s per wheel, as in single_robot
+measurement_noise_std: 0.02   # m per axis, as in single_robot
+prior:
+  robot_pose_std: [0.01, 0.01, 0.005]   # as in single_robot
+  landmark_std: 0.05                    # as in single_robot
+robot_sensing: true       # robots measure each other (eqs. 25-26)
+obstacles:
+  - {center: [-1.5, 10.0], radius: 2.0}   # paper
+# Planning keeps 0.3 m more than the safety circle, so that the noisy executions of the plan
+# (position drift of a few cm) never enter the circle itself.
+safety_margin: 0.3
+duration_bounds: [0.5, 40.0]
+acceleration_bounds: [-0.05, 0.05]
+duration_init_std: 2.0
+acceleration_init_std: 0.01
