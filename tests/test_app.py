@@ -1,0 +1,117 @@
+"""The Hydra app end to end: CLI runs, artifacts, bad input, user plug-ins (reduced budgets)."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from activeslam.app import run
+from activeslam.results import METRIC_COLUMNS
+from compose_helpers import FAST, compose_cfg
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def cli(args, cwd, check_rc=None):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(REPO), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run([sys.executable, "-m", "activeslam", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=300)
+    if check_rc is not None:
+        assert proc.returncode == check_rc, proc.stdout + proc.stderr
+    return proc
+
+
+def test_run_writes_row_trajectory_and_figures(tmp_path):
+    row = run(compose_cfg(["scenario=two_robot_meet"]), tmp_path, verbose=False)
+    assert row["status"] == "ok" and row["scenario"] == "two_robot_meet"
+    assert row["estimator"] == "joseph_ekf" and row["optimizer"] == "cem"
+    table = pd.read_parquet(tmp_path / "result.parquet")
+    assert len(table) == 1
+    for col in ("scenario", "estimator", "cost", "optimizer", "seed", "status", "error",
+                *METRIC_COLUMNS, "cfg.scenario.dt", "cfg.optimizer.population",
+                "cfg.cost.w_trace", "cfg.evaluation.runs"):
+        assert col in table.columns, col
+    assert table["cfg.scenario.horizon_steps"].iloc[0] == 200
+    assert 0.0 <= table["mutual_visibility_fraction"].iloc[0] <= 1.0
+    traj = np.load(tmp_path / "trajectory.npz")
+    assert traj["nominal_poses"].shape == (201, 2, 3)
+    assert traj["pose_var"].shape == (201, 2, 3)
+    assert not any(f.endswith(".pkl") for f in os.listdir(tmp_path))
+    for fig in ("plan.png", "errors.png", "trace.png"):
+        assert (tmp_path / fig).stat().st_size > 10_000
+    history = pd.read_parquet(tmp_path / "history.parquet")
+    assert len(history) == row["iterations"]
+
+
+def test_same_config_and_seed_give_the_same_row(tmp_path):
+    a = run(compose_cfg(["seed=3"]), tmp_path / "a", verbose=False)
+    b = run(compose_cfg(["seed=3"]), tmp_path / "b", verbose=False)
+    c = run(compose_cfg(["seed=4"]), tmp_path / "c", verbose=False)
+    keys = [k for k in a if k != "wall_time_s"]
+    pd.testing.assert_frame_equal(pd.DataFrame([a])[keys], pd.DataFrame([b])[keys])
+    assert a["plan_cost"] != c["plan_cost"]
+
+
+def test_cli_from_another_directory_prints_summary_and_paths(tmp_path):
+    out = tmp_path / "run"
+    proc = cli([*FAST, f"hydra.run.dir={out}"], cwd=tmp_path, check_rc=0)
+    assert "[cem] iter   1" in proc.stdout
+    assert "final_goal_error" in proc.stdout and str(out / "result.parquet") in proc.stdout
+    assert pd.read_parquet(out / "result.parquet")["status"].iloc[0] == "ok"
+
+
+def test_unknown_option_gets_hydras_error(tmp_path):
+    proc = cli(["scenario=nowhere", f"hydra.run.dir={tmp_path}"], cwd=tmp_path)
+    assert proc.returncode != 0
+    assert "nowhere" in proc.stderr and "scenario" in proc.stderr
+
+
+@pytest.mark.parametrize("override, key", [
+    ("scenario.dt=0", "scenario.dt"),
+    ("scenario.horizon_steps=-5", "scenario.horizon_steps"),
+    ("scenario.segments=0", "scenario.segments"),
+    ("optimizer.rho=1.5", "optimizer.rho"),
+    ("optimizer.population=1", "optimizer.population"),
+    ("cost.w_trace=-1", "cost.w_trace"),
+    ("cost.control_weight=-0.5", "cost.control_weight"),
+    ("scenario.sensing_range=0", "scenario.sensing_range"),
+    ("scenario.wheel_noise_std=-0.1", "scenario.wheel_noise_std"),
+    ("scenario.dt=.nan", "scenario.dt"),
+    ("scenario.robots.0.target=[-1.5,10.0]", "scenario.robots[0].target"),
+    ("scenario.robots.1.start=[-1.0,9.0,0.0]", "scenario.robots[1].start"),
+])
+def test_invalid_value_is_named_exits_nonzero_and_writes_no_success(tmp_path, override, key):
+    overrides = [*FAST, override]
+    if "robots" in override:
+        overrides.insert(0, "scenario=two_robot_obstacle")
+    proc = cli([*overrides, f"hydra.run.dir={tmp_path}"], cwd=tmp_path)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    errors = [line for line in proc.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and key in errors[0], proc.stderr
+    row = pd.read_parquet(tmp_path / "result.parquet").iloc[0]
+    assert row["status"] == "failed" and key in row["error"]
+    assert np.isnan(row["cost_total"])
+    assert not (tmp_path / "trajectory.npz").exists()
+
+
+def test_user_config_dir_plugin_cost(tmp_path):
+    plugin = tmp_path / "myconf"
+    (plugin / "cost").mkdir(parents=True)
+    (plugin / "my_costs.py").write_text(
+        "import numpy as np\n"
+        "from activeslam.costs import TerminalTrace\n"
+        "class GoalOnly(TerminalTrace):\n"
+        "    name = 'goal_only'\n"
+        "    def uncertainty(self, batch):\n"
+        "        return np.zeros(batch.K)\n")
+    (plugin / "cost" / "goal_only.yaml").write_text("_target_: my_costs.GoalOnly\nw_trace: 0.0\n")
+    out = tmp_path / "run"
+    cli(["--config-dir", str(plugin), "cost=goal_only", *FAST, f"hydra.run.dir={out}"],
+        cwd=REPO.parent, check_rc=0)
+    row = pd.read_parquet(out / "result.parquet").iloc[0]
+    assert row["cost"] == "goal_only" and row["cost_uncertainty"] == 0.0

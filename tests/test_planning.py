@@ -1,0 +1,95 @@
+"""Rollouts, costs and the planning problem on the paper's scenarios (reduced horizons)."""
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from activeslam.app import build
+from activeslam.costs import InformationGain, TerminalTrace
+from compose_helpers import compose_cfg
+
+
+def problem_for(scenario="single_robot", extra=()):
+    cfg = compose_cfg([f"scenario={scenario}", *extra])
+    return build(cfg)[1]
+
+
+def test_noise_free_rollout_keeps_estimate_on_truth_and_reports_terms():
+    problem = problem_for()
+    thetas = np.repeat(problem.init_mean[None], 3, axis=0)
+    batch = problem.simulate(thetas, None)
+    np.testing.assert_allclose(batch.final_true, batch.final_belief.mean, atol=1e-12)
+    terms = problem.evaluate(thetas)
+    np.testing.assert_allclose(terms.total, terms.terms["goal"] + terms.terms["uncertainty"]
+                               + terms.terms["control"])
+    assert np.all(batch.information_gain <= 1e-15)
+    assert problem.rollouts == 3
+
+
+def test_noisy_rollouts_are_reproducible_and_differ_between_seeds():
+    problem = problem_for()
+    thetas = np.repeat(problem.init_mean[None], 2, axis=0)
+    a = problem.simulate(thetas, np.random.default_rng(5))
+    b = problem.simulate(thetas, np.random.default_rng(5))
+    c = problem.simulate(thetas, np.random.default_rng(6))
+    np.testing.assert_array_equal(a.final_true, b.final_true)
+    assert not np.allclose(a.final_true, c.final_true)
+    assert not np.allclose(a.final_true[0], a.final_true[1])  # each sample its own noise
+
+
+def test_trace_weight_scales_uncertainty_term_only():
+    problem = problem_for()
+    theta = problem.init_mean[None]
+    batch = problem.simulate(theta, None)
+    t0 = TerminalTrace(w_trace=0.0)(batch, problem.scenario)
+    t1 = TerminalTrace(w_trace=10.0)(batch, problem.scenario)
+    assert t0.terms["uncertainty"][0] == 0.0
+    assert t1.terms["uncertainty"][0] == pytest.approx(10 * np.trace(batch.final_belief.cov[0]))
+    assert t1.terms["goal"][0] == t0.terms["goal"][0]
+
+
+def test_information_gain_is_summed_uncertainty_reduction():
+    problem = problem_for()
+    theta = problem.init_mean[None]
+    batch = problem.simulate(theta, None)
+    terms = InformationGain(w_info=2.0)(batch, problem.scenario)
+    assert terms.terms["uncertainty"][0] == pytest.approx(2.0 * batch.information_gain[0])
+    assert batch.landmark_sightings[0] > 0 and batch.information_gain[0] < 0
+
+
+def test_control_cost_is_half_weighted_omega_squared():
+    problem = problem_for(extra=["cost.control_weight=4.0"])
+    theta = problem.init_mean.copy()
+    theta[1] = 0.01  # a non-zero acceleration in the first segment
+    batch = problem.simulate(theta[None], None)
+    omega = problem.controls_map.omegas(theta[None])[0]
+    expected = 0.5 * 4.0 * np.sum(omega ** 2) * problem.scenario.dt
+    assert problem.cost(batch, problem.scenario).terms["control"][0] == pytest.approx(expected)
+
+
+def test_obstacle_entering_plan_is_discarded_with_infinite_cost():
+    problem = problem_for("two_robot_obstacle", ["scenario.dt=0.5", "scenario.horizon_steps=150"])
+    # the initial mean (straight ahead) runs both robots through the safety circle
+    terms = problem.evaluate(problem.init_mean[None])
+    assert not terms.feasible[0] and terms.total[0] == np.inf
+    assert np.isfinite(terms.terms["goal"][0])  # terms still reported
+
+
+def test_non_finite_plans_cost_infinity():
+    problem = problem_for()
+    thetas = np.repeat(problem.init_mean[None], 2, axis=0)
+    thetas[1, 0] = np.nan
+    total = problem.evaluate(thetas).total
+    assert np.isfinite(total[0]) and total[1] == np.inf
+
+
+def test_every_scenario_builds_and_rolls_out():
+    from estimators.registry import config_options
+
+    for name in config_options("scenario"):
+        cfg = compose_cfg([f"scenario={name}", "scenario.horizon_steps=20"])
+        scenario, problem, _, _ = build(cfg)
+        assert scenario.name == name
+        assert OmegaConf.select(cfg, "scenario.name") == name
+        terms = problem.evaluate(problem.init_mean[None])
+        assert terms.total.shape == (1,)
