@@ -10,8 +10,7 @@ and returns an :class:`OptimizeResult`. Every optimizer honours the same budget 
 (``max_iterations``, ``max_rollouts``, ``max_wall_time_s``) so that runs compare at equal compute.
 
 :class:`GaussianSearch` owns everything sampling planners have in common: sampling around the
-current mean inside the bounds, NaN/inf costs ranked last, smoothed mean and std updates with a
-std floor, best-so-far bookkeeping (the start mean included, so the result is never worse than
+current mean inside the bounds, NaN/inf costs ranked last, smoothed mean and covariance (diagonal or full) updates with a std floor, best-so-far bookkeeping (the start mean included, so the result is never worse than
 the start), the stopping rule on the level ``gamma`` (no improvement beyond a tolerance for
 ``patience`` iterations, the paper's rule) and the per-iteration history. A subclass says only
 how costs become sample weights (:meth:`GaussianSearch.weights`) and what its level is.
@@ -112,12 +111,16 @@ class GaussianSearch(Optimizer):
         std_floor: lower bound on each std, as a fraction of the initial std (>= 0).
         tol: relative improvement of ``gamma`` below which an iteration counts as a stall.
         patience: stop after this many consecutive stalls (the paper's rule).
+        covariance: ``"diagonal"`` (independent stds) or ``"full"`` (a full covariance refitted
+            from the weighted samples: follows curved valleys, costs an ``m x m`` Cholesky per
+            iteration).
     """
 
     def __init__(self, population: int = 100, max_iterations: int | None = 50,
                  max_rollouts: int | None = None, max_wall_time_s: float | None = None,
-                 mean_smoothing: float = 0.9, std_smoothing: float = 0.7,
-                 std_floor: float = 1e-3, tol: float = 1e-3, patience: int = 3):
+                 mean_smoothing: float = 0.9, std_smoothing: float = 0.5,
+                 std_floor: float = 1e-3, tol: float = 1e-3, patience: int = 3,
+                 covariance: str = "diagonal"):
         self.population = check_scalar("optimizer.population", population, integer=True,
                                        minimum=2)
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
@@ -128,6 +131,10 @@ class GaussianSearch(Optimizer):
         self.std_floor = check_scalar("optimizer.std_floor", std_floor, nonnegative=True)
         self.tol = check_scalar("optimizer.tol", tol, nonnegative=True)
         self.patience = check_scalar("optimizer.patience", patience, integer=True, minimum=1)
+        if covariance not in ("diagonal", "full"):
+            raise ValueError(f"optimizer.covariance: expected 'diagonal' or 'full', "
+                             f"got {covariance!r}")
+        self.covariance = covariance
 
     # --------------------------------------------------------------- the hooks
     @abstractmethod
@@ -141,10 +148,14 @@ class GaussianSearch(Optimizer):
     def level(self, costs: np.ndarray, weights: np.ndarray) -> tuple[float, float]:
         """``(gamma, elite_mean_cost)`` of an iteration: the level the stopping rule watches."""
 
-    def update_std(self, samples: np.ndarray, weights: np.ndarray, new_mean: np.ndarray,
-                   std: np.ndarray, iteration: int) -> np.ndarray:
-        """Next (unsmoothed) std: by default the weighted sample std around the new mean."""
-        return np.sqrt(weights @ (samples - new_mean) ** 2)
+    def update_cov(self, samples: np.ndarray, weights: np.ndarray, new_mean: np.ndarray,
+                   cov: np.ndarray, iteration: int) -> np.ndarray:
+        """Next (unsmoothed) covariance ``(m, m)``: by default the weighted sample covariance
+        around the new mean (its diagonal only, for ``covariance="diagonal"``)."""
+        dev = samples - new_mean
+        if self.covariance == "diagonal":
+            return np.diag(weights @ dev ** 2)
+        return (weights[:, None] * dev).T @ dev
 
     # -------------------------------------------------------------- the loop
     def minimize(self, problem, rng: np.random.Generator, callback=None) -> OptimizeResult:
@@ -152,8 +163,8 @@ class GaussianSearch(Optimizer):
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
         mean = np.clip(np.asarray(problem.init_mean, float), lower, upper)
         std0 = np.asarray(problem.init_std, float)
-        std = std0.copy()
-        floor = self.std_floor * std0
+        cov = np.diag(std0 ** 2)
+        floor_var = (self.std_floor * std0) ** 2
         start_rollouts = problem.rollouts
 
         best_cost = float(finite_costs(problem.evaluate(mean[None], rng).total)[0])
@@ -166,7 +177,8 @@ class GaussianSearch(Optimizer):
                                            self.population)
             if status is not None:
                 break
-            samples = np.clip(mean + std * rng.standard_normal((self.population, mean.size)),
+            root = np.linalg.cholesky(cov + 1e-300 * np.eye(mean.size))
+            samples = np.clip(mean + rng.standard_normal((self.population, mean.size)) @ root.T,
                               lower, upper)
             costs = finite_costs(problem.evaluate(samples, rng).total)
             population = samples
@@ -179,15 +191,17 @@ class GaussianSearch(Optimizer):
                 w = self.weights(costs)
                 gamma, elite_mean = self.level(costs, w)
                 new_mean = w @ samples
-                new_std = self.update_std(samples, w, new_mean, std, iteration)
+                new_cov = self.update_cov(samples, w, new_mean, cov, iteration)
                 mean = np.clip(self.mean_smoothing * new_mean + (1 - self.mean_smoothing) * mean,
                                lower, upper)
-                std = np.maximum(self.std_smoothing * new_std + (1 - self.std_smoothing) * std,
-                                 floor)
+                cov = self.std_smoothing * new_cov + (1 - self.std_smoothing) * cov
+                cov = 0.5 * (cov + cov.T)
+                # the floor: raise small variances (adds a PSD diagonal, so cov stays PSD)
+                cov[np.diag_indices_from(cov)] = np.maximum(np.diag(cov), floor_var)
             else:  # nothing feasible: keep the distribution and sample again
                 gamma, elite_mean = np.inf, np.inf
             row = {"iteration": iteration, "gamma": gamma, "best": best_cost,
-                   "elite_mean_cost": elite_mean, "std_norm": float(np.linalg.norm(std)),
+                   "elite_mean_cost": elite_mean, "std_norm": float(np.sqrt(np.trace(cov))),
                    "rollouts": problem.rollouts - start_rollouts,
                    "feasible_fraction": float(finite.mean()),
                    "wall_time_s": time.perf_counter() - t0}

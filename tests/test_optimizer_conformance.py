@@ -1,0 +1,134 @@
+"""Optimizer conformance: every ``conf/optimizer/*.yaml`` goes through the same checks.
+
+No per-name branches: an optimizer is built from its YAML with a common rollout budget
+(``max_rollouts``) and must converge on a bounded quadratic and Rosenbrock function, keep every
+evaluated plan inside the bounds, be deterministic under a seed, never return a plan worse than
+its starting mean, survive NaN and infinite costs from part of a population, and report the
+common history columns.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from hydra.utils import instantiate
+
+from activeslam.costs import CostTerms
+from estimators.registry import config_options, load_option
+from optimizers.base import HISTORY_COLUMNS, OptimizeResult, Optimizer
+from optimizers.problems import quadratic, rosenbrock
+
+BUDGET = 3000  # rollouts, the same for every optimizer
+
+
+def build(option: str, **overrides) -> Optimizer:
+    cfg = load_option("optimizer", option)
+    cfg.max_rollouts = overrides.pop("max_rollouts", BUDGET)
+    cfg.max_iterations = None  # the rollout budget is the common limit
+    for key, value in overrides.items():
+        cfg[key] = value
+    opt = instantiate(cfg, _convert_="all")
+    assert isinstance(opt, Optimizer)
+    return opt
+
+
+@pytest.fixture(params=config_options("optimizer"))
+def option(request):
+    return request.param
+
+
+class Recorder:
+    """Wraps a problem: records every evaluated plan; optionally poisons part of them."""
+
+    def __init__(self, problem, poison: bool = False):
+        self.inner, self.poison, self.seen = problem, poison, []
+        for key in ("lower", "upper", "init_mean", "init_std", "dim"):
+            setattr(self, key, getattr(problem, key))
+
+    @property
+    def rollouts(self):
+        return self.inner.rollouts
+
+    def symbolic(self, sharpness=None):
+        return self.inner.symbolic(sharpness)
+
+    def value(self, theta):
+        return self.inner.value(theta)
+
+    def evaluate(self, thetas, rng=None) -> CostTerms:
+        thetas = np.atleast_2d(thetas)
+        self.seen.append(np.array(thetas, copy=True))
+        terms = self.inner.evaluate(thetas, rng)
+        total = terms.total.copy()
+        if self.poison:  # NaN on one side of the box, +inf in another corner
+            total[thetas[:, 0] > 1.2] = np.nan
+            total[thetas[:, 1] < -1.2] = np.inf
+        return CostTerms(total, terms.terms, np.isfinite(total))
+
+
+def minimize(option, problem, seed=0, **overrides) -> OptimizeResult:
+    return build(option, **overrides).minimize(problem, np.random.default_rng(seed))
+
+
+def test_converges_on_bounded_quadratic(option):
+    problem = quadratic(8)
+    start = problem.value(problem.init_mean)
+    result = minimize(option, problem)
+    assert problem.value(result.theta) < 1e-3 * start
+    assert result.cost == pytest.approx(problem.value(result.theta), rel=1e-9, abs=1e-12)
+    assert np.linalg.norm(result.theta - problem.optimum) < 0.05
+
+
+def test_converges_on_bounded_rosenbrock(option):
+    problem = rosenbrock(2)
+    start = problem.value(problem.init_mean)  # 404, on the far side of the curved valley
+    result = minimize(option, problem)
+    assert problem.value(result.theta) < 1e-3 * start
+    assert np.linalg.norm(result.theta - problem.optimum) < 0.5
+
+
+def test_respects_bounds_and_budget(option):
+    problem = Recorder(quadratic(6))
+    # shift the optimum outside the box: the answer lies on the bound
+    problem.lower = np.full(6, 0.0)
+    problem.inner.lower = problem.lower
+    result = minimize(option, problem, max_rollouts=800)
+    seen = np.concatenate(problem.seen)
+    assert np.all(seen >= problem.lower - 1e-12) and np.all(seen <= problem.upper + 1e-12)
+    assert np.all(result.theta >= problem.lower) and np.all(result.theta <= problem.upper)
+    assert result.rollouts <= 800
+    assert result.rollouts == problem.rollouts
+
+
+def test_same_seed_same_result(option):
+    a = minimize(option, rosenbrock(4), seed=7, max_rollouts=600)
+    b = minimize(option, rosenbrock(4), seed=7, max_rollouts=600)
+    np.testing.assert_array_equal(a.theta, b.theta)
+    assert a.cost == b.cost and a.rollouts == b.rollouts
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_never_worse_than_start_mean(option, seed):
+    problem = rosenbrock(4)
+    problem.init_mean = np.array([0.9, 0.8, 0.65, 0.4])  # near the valley: hard to improve on
+    result = minimize(option, problem, seed=seed, max_rollouts=150)
+    assert result.cost <= problem.value(problem.init_mean) + 1e-12
+
+
+def test_survives_nan_and_infinite_costs(option):
+    problem = Recorder(quadratic(6), poison=True)
+    result = minimize(option, problem, max_rollouts=1500)
+    assert np.isfinite(result.cost)
+    assert result.theta[0] <= 1.2 and result.theta[1] >= -1.2
+    assert problem.value(result.theta) < 0.1 * problem.value(problem.init_mean)
+
+
+def test_reports_history_with_common_columns(option):
+    result = minimize(option, quadratic(4), max_rollouts=400)
+    assert isinstance(result.history, pd.DataFrame) and len(result.history) >= 1
+    assert set(HISTORY_COLUMNS) <= set(result.history.columns)
+    assert result.history["rollouts"].is_monotonic_increasing
+    assert result.history["rollouts"].iloc[-1] <= result.rollouts
+    assert result.iterations == len(result.history)
+    assert result.wall_time_s > 0 and isinstance(result.status, str) and result.status
