@@ -137,6 +137,22 @@ class Estimator(ABC):
     def update(self, belief: Belief, system, measurements: Measurements) -> Belief:
         """Fuse one step's visible sightings, in ``system.pairs`` order."""
 
+    def innovation(self, belief: Belief, system, measurements: Measurements, j: int):
+        """Innovation of sighting ``j`` against ``belief``, for every sample (visible or not).
+
+        Returns ``(residual (K, q), S (K, q, q))``: the measured ``z_j`` minus the filter's
+        predicted measurement, and the innovation covariance the filter would use for this
+        sighting's update; used for NIS consistency checks (the caller masks the samples for which
+        ``j`` is not visible). This default is the first-order (EKF) form
+        ``z_j - h_j(m)``, ``S = H_j P H_j^T + R_j``; an estimator with another moment
+        approximation (e.g. sigma points) overrides it.
+        """
+        check_inputs(belief, system, measurements=measurements)
+        m, P = belief.mean, belief.cov
+        H = system.measurement_jacobian(m, j)
+        S = H @ P @ np.swapaxes(H, -1, -2) + system.measurement_noise(j)
+        return measurements.z[:, j] - system.measure(m, j), 0.5 * (S + np.swapaxes(S, -1, -2))
+
     def step(self, belief: Belief, system, u: np.ndarray, measurements: Measurements) -> Belief:
         """``update(predict(belief, u), measurements)``."""
         return self.update(self.predict(belief, system, u), system, measurements)

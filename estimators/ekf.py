@@ -91,7 +91,12 @@ class KalmanFilter(Estimator):
 
     @staticmethod
     def _propagate_structured(P, system, m, u):
-        """``Phi P Phi^T + Q`` with ``Phi = I + E``, ``E`` nonzero only at (x_r, phi_r), (y_r, phi_r)."""
+        """``Phi P Phi^T + Q`` with ``Phi = I + E``, ``E`` nonzero only at (x_r, phi_r), (y_r, phi_r).
+
+        Only the rows and columns ``x_r, y_r`` change. The result is made exactly symmetric (its
+        robot-robot block is symmetrised; the rest is symmetric by construction), so that the
+        symmetric rank-2/rank-4 updates below keep every covariance exactly symmetric.
+        """
         R = system.n_robots
         ix, iy, iphi = 3 * np.arange(R), 3 * np.arange(R) + 1, 3 * np.arange(R) + 2
         blocks = system.robot_jacobian_blocks(m, u)  # (K, R, 3, 3)
@@ -104,15 +109,25 @@ class KalmanFilter(Estimator):
         cov[:, :, ix] += a[:, None, :] * cols_phi
         cov[:, :, iy] += b[:, None, :] * cols_phi
         Q = system.process_noise_blocks(m)
+        nr = 3 * R
+        robot = cov[:, :nr, :nr]  # a view
         for r in range(R):
-            cov[:, 3 * r: 3 * r + 3, 3 * r: 3 * r + 3] += Q[:, r]
+            robot[:, 3 * r: 3 * r + 3, 3 * r: 3 * r + 3] += Q[:, r]
+        robot[...] = 0.5 * (robot + np.swapaxes(robot, -1, -2))
         return cov
 
     # ------------------------------------------------------------------- update
+    #: structured path: a sighting seen by at least this share of the batch is applied to every
+    #: sample in place, with a zero gain where it is not seen; rarer sightings are applied to a
+    #: gathered copy of the samples that see them (measured break-even, see benchmarks/)
+    mask_fraction: float = 0.7
+
     def update(self, belief: Belief, system, measurements: Measurements) -> Belief:
         check_inputs(belief, system, measurements=measurements)
         mean, cov = belief.mean.copy(), belief.cov.copy()
-        structured = self._use_structure(system)
+        if self._use_structure(system):
+            self._update_structured(mean, cov, system, measurements)
+            return Belief(mean, cov)
         vis_any = measurements.visible.any(axis=0)
         for j in np.flatnonzero(vis_any):
             vis = measurements.visible[:, j]
@@ -121,12 +136,19 @@ class KalmanFilter(Estimator):
             m, P = mean[idx], cov[idx]
             residual = measurements.z[idx, j] - system.measure(m, j)
             Rj = system.measurement_noise(j)
-            if structured:
-                m_new, P_new = self._update_structured(m, P, residual, system, j, Rj)
-            else:
-                m_new, P_new = self._update_dense(m, P, residual, system, j, Rj)
+            m_new, P_new = self._update_dense(m, P, residual, system, j, Rj)
             mean[idx], cov[idx] = m_new, P_new
         return Belief(mean, cov)
+
+    def step(self, belief: Belief, system, u, measurements: Measurements) -> Belief:
+        """``update(predict(belief, u), measurements)``; the structured path updates the freshly
+        predicted arrays in place instead of copying them again."""
+        if not self._use_structure(system):
+            return super().step(belief, system, u, measurements)
+        predicted = self.predict(belief, system, u)
+        check_inputs(predicted, system, measurements=measurements)
+        self._update_structured(predicted.mean, predicted.cov, system, measurements)
+        return predicted
 
     def _update_dense(self, m, P, residual, system, j, Rj):
         H = system.measurement_jacobian(m, j)
@@ -138,20 +160,81 @@ class KalmanFilter(Estimator):
             P_new = _sym(standard_covariance_update(P, H, K))
         return m_new, P_new
 
-    def _update_structured(self, m, P, residual, system, j, Rj):
+    def _update_structured(self, mean, cov, system, measurements):
+        """Fuse the visible sightings into ``mean (K, n)``, ``cov (K, n, n)`` in place."""
+        visible, z = measurements.visible, measurements.z
+        n_samples, n = mean.shape
+        counts = np.count_nonzero(visible, axis=0)
+        sightings = np.flatnonzero(counts)
+        if sightings.size == 0:
+            return
+        # scratch for the (k, n, n) correction terms, shared by this step's sightings
+        work = np.empty((2 if self.joseph else 1, n_samples, n, n))
+        for j in sightings:
+            Rj = system.measurement_noise(j)
+            if counts[j] >= self.mask_fraction * n_samples:
+                unseen = None if counts[j] == n_samples else ~visible[:, j]
+                self._sighting(mean, cov, z[:, j], system, j, Rj, unseen, work)
+            else:
+                idx = np.flatnonzero(visible[:, j])
+                m, P = mean[idx], cov[idx]
+                self._sighting(m, P, z[idx, j], system, j, Rj, None, work)
+                mean[idx], cov[idx] = m, P
+
+    def _sighting(self, m, P, z, system, j, Rj, unseen, work):
+        """One sighting ``j`` for ``m (k, n)``, ``P (k, n, n)``, in place.
+
+        ``unseen (k,)`` (or ``None``) marks samples that do not see it: their gain is zero, so
+        they are left exactly unchanged. ``H`` touches only five columns, so with ``P`` exactly
+        symmetric ``U^T = H P`` is ``(k, 2, n)`` from five rows of ``P`` and ``S`` is
+        ``(k, 2, 2)``, inverted in closed form.
+
+        * standard: ``P - U S^-1 U^T = P - V V^T`` with ``V = U L^-T``, ``S = L L^T``
+          (``V V^T`` is evaluated as a symmetric rank-2 product);
+        * Joseph: ``P + K Z^T + Z K^T``, ``Z = K S / 2 - U``, with ``Z K^T`` taken as
+          ``(K Z^T)^T`` and the correction summed before it is added.
+
+        Both corrections are exactly symmetric, so an exactly symmetric ``P`` stays so.
+        """
+        k = m.shape[0]
         cols = system.measurement_columns(j)
         Hs = system.measurement_jacobian_blocks(m, j)  # (k, 2, 5)
-        HsT = np.swapaxes(Hs, -1, -2)
-        U = P[:, :, cols] @ HsT  # P H^T, (k, n, 2)
-        S = Hs @ U[:, cols, :] + Rj  # (k, 2, 2)
-        K = np.swapaxes(np.linalg.solve(S, np.swapaxes(U, -1, -2)), -1, -2)  # (k, n, 2)
-        m_new = m + (K @ residual[..., None])[..., 0]
+        residual = z - system.measure(m, j)  # (k, 2)
+        Ut = Hs @ P[:, cols, :]  # (P H^T)^T = H P, (k, 2, n)
+        S = Ut[:, :, cols] @ np.swapaxes(Hs, -1, -2) + Rj  # (k, 2, 2)
+        if unseen is not None:
+            residual[unseen] = 0.0  # z need not be finite where unseen
+        M = work[0, :k]
         if self.joseph:
-            Z = 0.5 * (K @ S) - U
-            P_new = P + K @ np.swapaxes(Z, -1, -2) + Z @ np.swapaxes(K, -1, -2)
+            a, b, c, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
+            inv_det = 1.0 / (a * d - b * c)
+            Sinv = np.stack([d * inv_det, -b * inv_det, -c * inv_det, a * inv_det],
+                            axis=-1).reshape(k, 2, 2)
+            if unseen is not None:
+                Sinv[unseen] = 0.0
+            Kt = Sinv @ Ut  # K^T = S^-1 U^T, (k, 2, n)
+            Zt = 0.5 * (np.swapaxes(S, -1, -2) @ Kt) - Ut  # Z^T = (K S / 2 - U)^T
+            np.matmul(np.swapaxes(Kt, -1, -2), Zt, out=M)  # K Z^T
+            C = work[1, :k]
+            np.add(M, np.swapaxes(M, -1, -2), out=C)
+            P += C
         else:
-            P_new = _sym(P - K @ np.swapaxes(U, -1, -2))
-        return m_new, P_new
+            # Cholesky S = L L^T of the symmetrised S; W = L^-1, V^T = W U^T
+            l00 = np.sqrt(S[:, 0, 0])
+            l10 = 0.5 * (S[:, 0, 1] + S[:, 1, 0]) / l00
+            w11 = 1.0 / np.sqrt(S[:, 1, 1] - l10 * l10)
+            w00 = 1.0 / l00
+            W = np.stack([w00, np.zeros_like(w00), -l10 * w00 * w11, w11],
+                         axis=-1).reshape(k, 2, 2)
+            if unseen is not None:
+                W[unseen] = 0.0
+            Kt = W @ Ut  # V^T, (k, 2, n)
+            residual = (W @ residual[..., None])[..., 0]  # whitened
+            Vt = Kt
+            np.matmul(np.swapaxes(Vt, -1, -2), Vt, out=M)  # V V^T (symmetric rank-2 product)
+            P -= M
+        m += Kt[:, 0] * residual[:, 0, None]
+        m += Kt[:, 1] * residual[:, 1, None]
 
 
 class EKF(KalmanFilter):
