@@ -115,3 +115,12 @@ def test_user_config_dir_plugin_cost(tmp_path):
         cwd=REPO.parent, check_rc=0)
     row = pd.read_parquet(out / "result.parquet").iloc[0]
     assert row["cost"] == "goal_only" and row["cost_uncertainty"] == 0.0
+
+
+def test_readme_plugin_optimizer_runs_from_its_config_dir(tmp_path):
+    out = tmp_path / "run"
+    cli(["--config-dir", str(REPO / "examples" / "plugins"), "optimizer=random_search", *FAST,
+         "optimizer.max_iterations=2", f"hydra.run.dir={out}"], cwd=tmp_path, check_rc=0)
+    row = pd.read_parquet(out / "result.parquet").iloc[0]
+    assert row["optimizer"] == "random_search" and row["status"] == "ok"
+    assert row["rollouts"] == 1 + 2 * 16  # the start, then two iterations of 16 samples

@@ -5,25 +5,51 @@ No per-name branches: an optimizer is built from its YAML with a common rollout 
 evaluated plan inside the bounds, be deterministic under a seed, never return a plan worse than
 its starting mean, survive NaN and infinite costs from part of a population, and report the
 common history columns.
+
+Besides ``conf/optimizer/`` the suite checks every optimizer YAML in the folders named by the
+environment variable ``ACTIVESLAM_PLUGIN_DIRS`` (``os.pathsep``-separated; default: the
+README's example, ``examples/plugins``), the same folders a user passes with ``--config-dir``:
+``ACTIVESLAM_PLUGIN_DIRS=~/my_conf python -m pytest tests/test_optimizer_conformance.py``.
 """
 
 from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 from hydra.utils import instantiate
+from omegaconf import OmegaConf
 
 from activeslam.costs import CostTerms
-from estimators.registry import config_options, load_option
+from estimators.registry import CONF_DIR
 from optimizers.base import HISTORY_COLUMNS, OptimizeResult, Optimizer
 from optimizers.problems import quadratic, rosenbrock
 
 BUDGET = 3000  # rollouts, the same for every optimizer
+PLUGIN_DIRS = [Path(p) for p in os.environ.get(
+    "ACTIVESLAM_PLUGIN_DIRS", str(CONF_DIR.parent / "examples" / "plugins")).split(os.pathsep) if p]
+
+
+def optimizer_configs() -> dict[str, Path]:
+    """Option name -> YAML, for the repository's options and every plug-in folder's."""
+    found = {p.stem: p for p in sorted((CONF_DIR / "optimizer").glob("*.yaml"))}
+    for folder in PLUGIN_DIRS:
+        for path in sorted((folder / "optimizer").glob("*.yaml")):
+            found[f"{folder.name}/{path.stem}"] = path
+        if str(folder.resolve()) not in sys.path:  # as the app does for --config-dir
+            sys.path.insert(0, str(folder.resolve()))
+    return found
+
+
+CONFIGS = optimizer_configs()
 
 
 def build(option: str, **overrides) -> Optimizer:
-    cfg = load_option("optimizer", option)
+    cfg = OmegaConf.load(CONFIGS[option])
     cfg.max_rollouts = overrides.pop("max_rollouts", BUDGET)
     cfg.max_iterations = None  # the rollout budget is the common limit
     for key, value in overrides.items():
@@ -33,7 +59,7 @@ def build(option: str, **overrides) -> Optimizer:
     return opt
 
 
-@pytest.fixture(params=config_options("optimizer"))
+@pytest.fixture(params=list(CONFIGS))
 def option(request):
     return request.param
 

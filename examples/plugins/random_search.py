@@ -1,0 +1,63 @@
+"""A user's optimizer plug-in, written outside the package: adaptive random search.
+
+Each iteration perturbs the incumbent plan with Gaussian noise of one common step size (scaled
+per coordinate by the problem's initial std), keeps the best sample if it improves, and adapts
+the step: grow it after a success, shrink it after a failure (a batched 1/5th-success rule).
+"""
+
+import time
+
+import numpy as np
+import pandas as pd
+
+from optimizers.base import HISTORY_COLUMNS, Budget, OptimizeResult, Optimizer
+
+
+class RandomSearch(Optimizer):
+    name = "random_search"
+
+    def __init__(self, population=20, step=1.0, grow=1.5, shrink=0.7, min_step=1e-6,
+                 max_iterations=100, max_rollouts=None, max_wall_time_s=None):
+        if int(population) < 1:
+            raise ValueError(f"optimizer.population: expected >= 1, got {population!r}")
+        if not step > 0:
+            raise ValueError(f"optimizer.step: expected > 0, got {step!r}")
+        self.population, self.step = int(population), float(step)
+        self.grow, self.shrink, self.min_step = float(grow), float(shrink), float(min_step)
+        self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
+
+    def minimize(self, problem, rng, callback=None):
+        t0, start = time.perf_counter(), problem.rollouts
+        lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
+        scale = np.asarray(problem.init_std, float)
+        best = np.clip(np.asarray(problem.init_mean, float), lower, upper)
+        best_cost = float(np.nan_to_num(problem.evaluate(best[None], rng).total[0], nan=np.inf))
+        step, rows, it, samples = self.step, [], 0, None
+        status = None
+        while step > self.min_step:
+            status = self.budget.exhausted(it, problem.rollouts - start,
+                                           time.perf_counter() - t0, self.population)
+            if status:
+                break
+            samples = np.clip(best + step * scale * rng.standard_normal(
+                (self.population, best.size)), lower, upper)
+            costs = np.nan_to_num(problem.evaluate(samples, rng).total, nan=np.inf)
+            it += 1
+            i = int(np.argmin(costs))
+            if costs[i] < best_cost:
+                best, best_cost, step = samples[i].copy(), float(costs[i]), step * self.grow
+            else:
+                step *= self.shrink
+            finite = costs[np.isfinite(costs)]
+            rows.append({"iteration": it, "gamma": best_cost, "best": best_cost,
+                         "elite_mean_cost": float(finite.mean()) if finite.size else np.inf,
+                         "std_norm": step * float(np.linalg.norm(scale)),
+                         "rollouts": problem.rollouts - start,
+                         "feasible_fraction": float(np.isfinite(costs).mean()),
+                         "wall_time_s": time.perf_counter() - t0})
+            if callback:
+                callback(rows[-1])
+        return OptimizeResult(best, best_cost, problem.rollouts - start, it,
+                              time.perf_counter() - t0,
+                              pd.DataFrame(rows, columns=list(HISTORY_COLUMNS)),
+                              status or "converged", samples)
