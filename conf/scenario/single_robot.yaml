@@ -34,4 +34,4 @@ robot_sensing: true
 duration_bounds: [0.5, 30.0]      # raw segment durations, s (normalised to sum to T)
 acceleration_bounds: [-0.05, 0.05] # rad/s^2
 duration_init_std: 2.0            # s
-acceleration_init_std: 0.01       # rad/s^2
+acceleration_init_std: 0.005      # rad/s^2: gentle initial plans (0.01 gives loops that trap the search)

@@ -39,4 +39,4 @@ safety_margin: 0.0
 duration_bounds: [0.5, 40.0]
 acceleration_bounds: [-0.05, 0.05]
 duration_init_std: 2.0
-acceleration_init_std: 0.01
+acceleration_init_std: 0.005     # as in single_robot
