@@ -120,7 +120,9 @@ class KalmanFilter(Estimator):
     #: structured path: a sighting seen by at least this share of the batch is applied to every
     #: sample in place, with a zero gain where it is not seen; rarer sightings are applied to a
     #: gathered copy of the samples that see them (measured break-even, see benchmarks/)
-    mask_fraction: float = 0.7
+    mask_fraction: float = 0.6
+    #: structured path: bytes of covariance per chunk of samples processed together
+    chunk_bytes: int = 4 << 20
 
     def update(self, belief: Belief, system, measurements: Measurements) -> Belief:
         check_inputs(belief, system, measurements=measurements)
@@ -161,25 +163,34 @@ class KalmanFilter(Estimator):
         return m_new, P_new
 
     def _update_structured(self, mean, cov, system, measurements):
-        """Fuse the visible sightings into ``mean (K, n)``, ``cov (K, n, n)`` in place."""
+        """Fuse the visible sightings into ``mean (K, n)``, ``cov (K, n, n)`` in place.
+
+        The batch is processed in chunks of samples small enough that a chunk's covariances and
+        the scratch stay in cache through all of the step's sightings.
+        """
         visible, z = measurements.visible, measurements.z
         n_samples, n = mean.shape
-        counts = np.count_nonzero(visible, axis=0)
-        sightings = np.flatnonzero(counts)
-        if sightings.size == 0:
+        if not visible.any():
             return
-        # scratch for the (k, n, n) correction terms, shared by this step's sightings
-        work = np.empty((2 if self.joseph else 1, n_samples, n, n))
-        for j in sightings:
-            Rj = system.measurement_noise(j)
-            if counts[j] >= self.mask_fraction * n_samples:
-                unseen = None if counts[j] == n_samples else ~visible[:, j]
-                self._sighting(mean, cov, z[:, j], system, j, Rj, unseen, work)
-            else:
-                idx = np.flatnonzero(visible[:, j])
-                m, P = mean[idx], cov[idx]
-                self._sighting(m, P, z[idx, j], system, j, Rj, None, work)
-                mean[idx], cov[idx] = m, P
+        n_chunks = -(-n_samples * 8 * n * n // self.chunk_bytes)  # ceil
+        chunk = -(-n_samples // n_chunks)  # balanced chunks
+        noise = [system.measurement_noise(j) for j in range(system.n_measurements)]
+        # scratch for the (k, n, n) correction terms, shared by the chunks and sightings
+        work = np.empty((2 if self.joseph else 1, chunk, n, n))
+        for start in range(0, n_samples, chunk):
+            sl = slice(start, start + chunk)
+            vis = visible[sl]
+            counts = np.count_nonzero(vis, axis=0)
+            m, P, k = mean[sl], cov[sl], vis.shape[0]
+            for j in np.flatnonzero(counts):
+                if counts[j] >= self.mask_fraction * k:
+                    unseen = None if counts[j] == k else ~vis[:, j]
+                    self._sighting(m, P, z[sl, j], system, j, noise[j], unseen, work)
+                else:
+                    idx = np.flatnonzero(vis[:, j])
+                    ms, Ps = m[idx], P[idx]
+                    self._sighting(ms, Ps, z[sl][idx, j], system, j, noise[j], None, work)
+                    m[idx], P[idx] = ms, Ps
 
     def _sighting(self, m, P, z, system, j, Rj, unseen, work):
         """One sighting ``j`` for ``m (k, n)``, ``P (k, n, n)``, in place.
