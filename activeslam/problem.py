@@ -55,6 +55,31 @@ class PlanningProblem:
     def clip(self, thetas: np.ndarray) -> np.ndarray:
         return np.clip(thetas, self.lower, self.upper)
 
+    def symbolic(self, sharpness: float | None = None, *, time_sharpness: float | None = None,
+                 constraint_stride: int = 1, sensing: str = "sigmoid"):
+        """The smoothed CasADi form of this problem for gradient methods (not counted here).
+
+        Returns a :class:`~activeslam.symbolic.SymbolicPlan`: ``cost(theta)`` (a CasADi scalar
+        for an MX/SX/numeric ``theta (m, 1)``), ``constraints(theta)`` (obstacle clearances, a
+        list of ``(expr, lower, upper)``), and ready ``cost_function``,
+        ``cost_gradient_function``, ``constraint_function`` (+ ``lbg``, ``ubg``). ``sharpness``
+        (1/m, ``None``: :data:`~activeslam.symbolic.DEFAULT_SHARPNESS`) smooths the sensing
+        range, ``time_sharpness`` (1/s, ``None``: ``sharpness * min V``) the segment
+        boundaries; ``constraint_stride`` checks the clearance every that many steps; ``sensing``
+        (``"sigmoid"`` or ``"smoothstep"``) the sensing-range weight. The sharpness-independent
+        part (:class:`~activeslam.symbolic.SymbolicCore`) is built once per problem and reused.
+        """
+        from activeslam.symbolic import SymbolicCore, build_symbolic
+
+        cache = self.__dict__.setdefault("_symbolic_cores", {})
+        key = (id(self.scenario), id(self.cost), repr(self.cost), int(constraint_stride),
+               sensing)
+        if key not in cache:
+            cache[key] = SymbolicCore(self.scenario, self.cost, constraint_stride,
+                                      sensing=sensing)
+        return build_symbolic(self.scenario, self.cost, sharpness, time_sharpness,
+                              core=cache[key])
+
     def simulate(self, thetas: np.ndarray, rng: np.random.Generator | None,
                  record: bool = False) -> RolloutBatch:
         """Roll out plans ``thetas (K, m)`` (not counted in the budget)."""

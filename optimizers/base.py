@@ -13,7 +13,8 @@ and returns an :class:`OptimizeResult`. Every optimizer honours the same budget 
 current mean inside the bounds, NaN/inf costs ranked last, smoothed mean and covariance (diagonal or full) updates with a std floor, best-so-far bookkeeping (the start mean included, so the result is never worse than
 the start), the stopping rule on the level ``gamma`` (no improvement beyond a tolerance for
 ``patience`` iterations, the paper's rule) and the per-iteration history. A subclass says only
-how costs become sample weights (:meth:`GaussianSearch.weights`) and what its level is.
+how costs become sample weights (:meth:`GaussianSearch.weights`) and what its level is, and may
+replace the covariance rule (:meth:`GaussianSearch.update_cov`; PI² decays it instead).
 """
 
 from __future__ import annotations
@@ -148,14 +149,21 @@ class GaussianSearch(Optimizer):
     def level(self, costs: np.ndarray, weights: np.ndarray) -> tuple[float, float]:
         """``(gamma, elite_mean_cost)`` of an iteration: the level the stopping rule watches."""
 
-    def update_cov(self, samples: np.ndarray, weights: np.ndarray, new_mean: np.ndarray,
-                   cov: np.ndarray, iteration: int) -> np.ndarray:
-        """Next (unsmoothed) covariance ``(m, m)``: by default the weighted sample covariance
-        around the new mean (its diagonal only, for ``covariance="diagonal"``)."""
+    def update_cov(self, samples: np.ndarray, weights: np.ndarray, mean: np.ndarray,
+                   new_mean: np.ndarray, cov: np.ndarray, iteration: int) -> np.ndarray:
+        """Next covariance ``(m, m)`` (the base then symmetrises it and applies the floor).
+
+        By default the weighted sample covariance around the new mean (its diagonal only, for
+        ``covariance="diagonal"``), smoothed: ``C <- b C_fit + (1 - b) C`` with
+        ``b = std_smoothing``. ``mean`` is the mean the samples were drawn around (before this
+        iteration's update), for rules that refit around it or ignore the samples altogether.
+        """
         dev = samples - new_mean
         if self.covariance == "diagonal":
-            return np.diag(weights @ dev ** 2)
-        return (weights[:, None] * dev).T @ dev
+            fit = np.diag(weights @ dev ** 2)
+        else:
+            fit = (weights[:, None] * dev).T @ dev
+        return self.std_smoothing * fit + (1 - self.std_smoothing) * cov
 
     # -------------------------------------------------------------- the loop
     def minimize(self, problem, rng: np.random.Generator, callback=None) -> OptimizeResult:
@@ -177,7 +185,11 @@ class GaussianSearch(Optimizer):
                                            self.population)
             if status is not None:
                 break
-            root = np.linalg.cholesky(cov + 1e-300 * np.eye(mean.size))
+            try:
+                root = np.linalg.cholesky(cov + 1e-300 * np.eye(mean.size))
+            except np.linalg.LinAlgError:  # singular (a rank-deficient full refit): sqrt by eigh
+                eigval, eigvec = np.linalg.eigh(cov)
+                root = eigvec * np.sqrt(np.clip(eigval, 0.0, None))
             samples = np.clip(mean + rng.standard_normal((self.population, mean.size)) @ root.T,
                               lower, upper)
             costs = finite_costs(problem.evaluate(samples, rng).total)
@@ -191,10 +203,9 @@ class GaussianSearch(Optimizer):
                 w = self.weights(costs)
                 gamma, elite_mean = self.level(costs, w)
                 new_mean = w @ samples
-                new_cov = self.update_cov(samples, w, new_mean, cov, iteration)
+                cov = self.update_cov(samples, w, mean, new_mean, cov, iteration)
                 mean = np.clip(self.mean_smoothing * new_mean + (1 - self.mean_smoothing) * mean,
                                lower, upper)
-                cov = self.std_smoothing * new_cov + (1 - self.std_smoothing) * cov
                 cov = 0.5 * (cov + cov.T)
                 # the floor: raise small variances (adds a PSD diagonal, so cov stays PSD)
                 cov[np.diag_indices_from(cov)] = np.maximum(np.diag(cov), floor_var)

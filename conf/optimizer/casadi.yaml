@@ -1,17 +1,24 @@
-# Gradient baseline: IPOPT (L-BFGS) on the problem's smoothed CasADi form, multi-start; every
-# start's plan is scored by the same numpy evaluation as the other optimizers
+# Gradient baseline: IPOPT (L-BFGS) on the problem's smoothed CasADi form, multi-start; each
+# start's plans are scored by the same numpy evaluation as every other optimizer's
 # (optimizers/casadi_opt.py; the smoothed model: activeslam/symbolic.py).
 _target_: optimizers.casadi_opt.CasadiGradient
 restarts: 2            # starts after the first (the init mean), drawn from N(init_mean, init_std^2)
 sharpness: null        # sensing-range smoothing, 1/m (null: the problem's default, 10); a list
-                       # such as [3.0, 10.0, 30.0] solves each start coarse-to-fine (continuation)
+                       # such as [5.0, 20.0, 80.0] solves each start coarse to fine (continuation)
 max_iter: 100          # IPOPT iterations per start (per stage with a sharpness list)
 max_iterations: 300    # budget: IPOPT iterations summed over all starts (null: no limit)
 max_rollouts: null     # budget in rollout-equivalents (null: no limit); set it for equal-compute
                        # comparisons with the sampling methods
 max_wall_time_s: null  # budget: wall-clock seconds (null: no limit)
 tol: 1.0e-6            # IPOPT's tol (acceptable_tol is 100x)
-gradient_rollout_equivalents: 4   # rollouts charged per gradient (measured gradient/cost time
-                                  # ratio, 3.5-4.2 on the paper scenarios; a cost is 1)
+stall_tol: 1.0e-4      # a start stops when its smoothed objective stayed within this relative
+stall_patience: 10     #   band for this many feasible iterations (stall_tol 0: IPOPT's tests only)
+score_iterates: 10     # plans per start scored by problem.evaluate (one batch): the plan it ends
+                       # with and iterates spread along its path; the best numpy score wins
+gradient_rollout_equivalents: 6  # rollouts charged per gradient (a cost evaluation is 1): the
+                                 # measured gradient/cost time ratio is 4.7-5.5 (mean per
+                                 # scenario), plus <= 0.14 for the clearance Jacobian
 constraint_margin: 1.0e-3  # tighten each finite constraint bound by this x max(1, |bound|)
+constraint_stride: 10  # constrain obstacle clearance every this many steps (and the last)
 lbfgs_memory: 10       # L-BFGS history (IPOPT's limited_memory_max_history)
+ipopt_options: {}      # further IPOPT options by name, overriding ours (e.g. {mu_strategy: adaptive})

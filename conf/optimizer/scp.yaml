@@ -1,26 +1,38 @@
-# Sequential convex programming: trust-region steps from convex QP subproblems (cvxpy), the
-# cost linearised with a damped-BFGS quadratic model, obstacle constraints linearised; steps
-# accepted by actual (numeric evaluate) vs predicted reduction. See optimizers/scp.py.
+# Sequential convex programming: trust-region steps from convex QP subproblems (cvxpy) on the
+# problem's smoothed CasADi form -- cost linearised plus a damped-BFGS quadratic model, obstacle
+# clearances linearised (L1 slacks) -- each step accepted by its actual (numeric evaluate) vs
+# predicted reduction. A local method from init_mean; see optimizers/scp.py.
 _target_: optimizers.scp.SequentialConvex
-max_iterations: 200     # subproblems solved (null: no limit)
+max_iterations: 200     # iterations (batches of subproblems); null: no limit
 max_rollouts: null      # budget in rollout-equivalents: 1 per evaluated plan, gradient_cost per
-                        # gradient sweep (null: no limit); set it for equal-compute comparisons
+                        # gradient (null: no limit); set it for equal-compute comparisons
 max_wall_time_s: null   # seconds (null: no limit)
 hessian: bfgs           # quadratic model: bfgs (damped BFGS) | exact (PSD-projected CasADi
                         # Hessian, charged m gradients) | proximal (proximal_weight * identity)
 initial_radius: 1.0     # trust-region box half-width, in units of the problem's init_std
 max_radius: 10.0        # largest half-width (units of init_std)
-min_radius: 1.0e-6      # a start has converged when the radius falls below this
+min_radius: 1.0e-4      # a start has converged when the radius falls below this
 shrink: 0.25            # poor or rejected step: radius <- shrink * min(radius, |step|_inf)
 grow: 2.0               # good step that reached the box: radius <- min(grow * radius, max_radius)
-accept_ratio: 1.0e-3    # accept when actual / predicted reduction >= this
+accept_ratio: 1.0e-3    # accept when actual / predicted reduction (of the L1 merit) >= this
 shrink_below: 0.25      # shrink when the ratio is below this
 grow_above: 0.75        # grow when the ratio is above this (and the step reached the box)
 pred_tol: 1.0e-10       # converged when predicted reduction <= pred_tol * max(1, |cost|)
 proximal_weight: 1.0    # B = proximal_weight * I (hessian: proximal only)
 constraint_penalty: 1.0e4  # L1 weight of the slacks on linearised constraints (keeps QP feasible)
-solver: CLARABEL        # cvxpy QP solver: CLARABEL (interior point) or OSQP (ADMM), installed ones
-restarts: 0             # extra starts from N(init_mean, init_std^2) after a start converges
-sharpness: null         # smoothing of the symbolic form's sensing range (null: problem default)
-symbol: MX              # CasADi symbol type: MX (keeps a folded rollout one call) or SX (scalar graph)
-gradient_cost: 3        # rollout-equivalents charged per gradient sweep
+constraint_margin: 1.0e-3  # constraint bounds tightened by this * max(1, |bound|): a plan on a
+                           # safety circle is discarded by the numeric check
+solver: CLARABEL        # cvxpy QP solver (installed): CLARABEL (interior point) or OSQP (ADMM)
+candidates: 4           # subproblems per iteration at radii r, grow*r (from 3 on), r*shrink,
+                        # r*shrink^2, ..., evaluated in one batch (1 plan costs about the wall
+                        # time of 8 on the planning problem)
+initial_samples: 0      # screen the first start (init_mean) against this many draws from
+                        # N(init_mean, init_std^2), one batch; start from the lowest cost
+restarts: 1             # extra starts after a start converges (SCP is local: the start picks
+                        # the basin; two_robot_obstacle's init_mean crosses the safety circle)
+restart_samples: 50     # each restart: the best of this many draws (one batch)
+sharpness: 100.0        # sensing-range smoothing of the symbolic form, 1/m (null: the problem's
+                        # default, 10): at 100 the smoothed cost matches the numeric one, so the
+                        # predicted reductions are trustworthy (10 and 30 stall on single_robot)
+symbol: MX              # CasADi symbol type: MX (a folded rollout stays one call) or SX
+gradient_cost: 4        # rollout-equivalents per gradient (measured gradient/cost time 3.8-5)

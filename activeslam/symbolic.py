@@ -1,0 +1,467 @@
+"""The planning problem written for CasADi: a smoothed, differentiable belief rollout.
+
+Gradient-based planners (the CasADi/IPOPT baseline, SCP) need the cost of a plan ``theta`` as a
+differentiable expression. This module builds it from the *same* definitions the numpy problem
+uses -- :class:`~activeslam.scenario.Scenario` (starts, targets, landmarks, obstacles and
+``safety_margin``, prior covariance), :class:`~activeslam.system.System` (``dt``, speeds, wheel
+base, wheel and measurement noise, sensing range, the sighting order ``pairs``),
+:class:`~activeslam.controls.PiecewiseAcceleration` (eq. 29, durations normalised to sum to the
+horizon) and the cost (:class:`~activeslam.costs.TerminalTrace` or
+:class:`~activeslam.costs.InformationGain` with their weights) -- as the deterministic belief
+rollout the planners optimise: noise-free truth equal to the mean and maximum-likelihood
+measurements, so the mean follows the nominal motion and only the covariance is filtered.
+
+Per step ``k`` (one ``casadi.Function`` of SX pieces, called once per step: the graph holds
+``N`` call nodes, not ``N`` unrolled copies of the step's scalar operations)::
+
+    pose' = f(pose, V, omega_k)                               eqs. (13)-(17), (21)-(22)
+    P     = Phi P Phi^T + dt^2 g Sigma_w g^T                  eq. (11), g of eq. (18)
+    for j in system.pairs order (eqs. 20, 23-26):             sequential updates, eq. (28)
+        U = P H_j^T,  S = H_j P H_j^T + R_j
+        P = P - s_j U S^-1 U^T
+    omega_{k+1} = omega_k + a(t_k) dt                         eq. (29)
+
+``P - U S^-1 U^T`` is the Joseph form, eq. (12), at the optimal gain (``K = U S^-1``:
+``(I-KH)P(I-KH)^T + K R K^T = P - U S^-1 U^T``). Only the lower triangle is computed and
+mirrored, so ``P`` stays exactly symmetric.
+
+Smoothing (``sharpness`` in 1/m; the exact model is the limit ``sharpness -> inf``):
+
+* sensing range: sighting ``j`` is weighted by
+  ``s_j = sigmoid(sharpness * (sensing_range^2 - d_j^2) / (2 sensing_range))``, ``d_j`` the
+  observer-target distance. Near the boundary ``(r^2 - d^2) / (2r) = (r - d)(r + d) / (2r)
+  ~ r - d`` (so ``sharpness`` is the slope per metre there), and unlike ``r - d`` it is smooth at
+  ``d = 0``. The update ``P - s U S^-1 U^T = (1 - s) P + s P_Joseph`` is a convex combination of
+  two PSD matrices (PSD for every ``s`` in [0, 1]) and is exact at ``s`` in {0, 1}, i.e. equals the
+  numpy filter (``visible = d^2 <= r^2``) wherever the sigmoid saturates.
+* segment membership: the acceleration at ``t_k`` is
+  ``a(t_k) = a_1 + sum_{i<S} (a_{i+1} - a_i) sigmoid(time_sharpness * (t_k - e_i))`` with
+  ``e_i`` the (normalised) segment ends; the exact map takes segment ``#{i: t_k >= e_i}``.
+  ``time_sharpness`` (1/s) defaults to ``sharpness * min_r V_r``: the same blur of
+  ``1/sharpness`` metres, measured along the path. Without it the cost would be piecewise
+  constant in the durations (zero gradient).
+* ``sigmoid(z) = (1 + tanh(z/2)) / 2``: overflow-free, and exactly 0 or 1 in floating point
+  once ``|z| > ~40``, so a large sharpness reproduces the numpy model to round-off
+  (``tests/test_symbolic.py``).
+* caveat, measured: the sigmoid's tail leaks information -- a landmark 0.3 m beyond the range
+  still gets ``s = 0.05`` at sharpness 10, i.e. a measurement with ~4.5x the noise std, and the
+  trace term sums that over hundreds of steps. An IPOPT-optimised reduced two_robot_obstacle
+  plan scored 1663 smoothed (sharpness 10), 2243 (100) and 3070 exact. Gradient planners must
+  therefore judge plans with the numpy model (the CasADi optimizer scores iterates). The
+  alternative ``sensing="smoothstep"`` (a cubic step of the same slope, exactly 0 / 1 beyond
+  ``3 / sharpness`` m of the boundary) has no tail.
+* a sighting whose weight is below ``skip_below`` (default 1e-12) is skipped: an ``if_else``
+  with short-circuit, so neither it nor its derivative is computed. Only the few targets near
+  a robot cost anything (2-4x faster on the paper scenarios).
+
+Cost (symbolic, same weights as the numpy cost)::
+
+    goal_weight sum_r ||p*_r - p_r(T)||^2 + uncertainty + 1/2 control_weight sum_k omega_k^2 dt
+    uncertainty = w_trace trace(P_T)                                    (terminal_trace)
+                | w_info sum_k [trace(P_k|k) - trace(P_k|k-1)]          (information_gain)
+
+Obstacles are not in the cost (the numpy cost makes a plan that enters a safety circle
+infinite); :meth:`SymbolicPlan.constraints` gives them as smooth inequalities
+``(x_r(t_k) - c_x)^2 + (y_r(t_k) - c_y)^2 >= (radius + safety_margin)^2`` for every robot and
+obstacle at steps ``k = stride, 2 stride, ..., N`` (and ``N``), from a cheap pose-only rollout.
+
+What the UKF does differently (sigma points) is not modelled: the symbolic covariance is the
+EKF / Joseph-EKF one (identical for the optimal gain); the numpy ``problem.evaluate`` scores
+every plan with the configured estimator in the end anyway.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from activeslam.costs import InformationGain, TerminalTrace
+from activeslam.validation import check_scalar
+
+#: default sensing-range smoothing, 1/m: the sigmoid goes from 0.05 to 0.95 over +-0.3 m
+DEFAULT_SHARPNESS = 10.0
+#: sightings weighted below this are skipped (not computed, nor differentiated)
+DEFAULT_SKIP_BELOW = 1e-12
+
+
+def sigmoid(z):
+    """``1 / (1 + exp(-z))`` written as ``(1 + tanh(z / 2)) / 2`` (no overflow, saturates)."""
+    return 0.5 * (1.0 + ca.tanh(0.5 * z))
+
+
+def smoothstep(z):
+    """Compact-support step with the sigmoid's slope at 0 (1/4): ``0`` for ``z <= -3``,
+    ``1`` for ``z >= 3``, the cubic ``x^2 (3 - 2x)``, ``x = (z + 3) / 6``, in between (C^1)."""
+    x = ca.fmin(ca.fmax((z + 3.0) / 6.0, 0.0), 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+#: sensing-range weights by name: ``s = weight(sharpness * margin)``
+SENSING_WEIGHTS = {"sigmoid": sigmoid, "smoothstep": smoothstep}
+
+
+def _uncertainty_kind(cost) -> tuple[str, float]:
+    if isinstance(cost, TerminalTrace):
+        return "trace", float(cost.w_trace)
+    if isinstance(cost, InformationGain):
+        return "info", float(cost.w_info)
+    raise ValueError(f"cost: {type(cost).__name__} has no symbolic form; gradient-based "
+                     "optimizers support TerminalTrace and InformationGain")
+
+
+class SymbolicCore:
+    """The sharpness-independent CasADi Functions of one scenario and cost (built once).
+
+    Sharpness values are inputs of these Functions, so one build serves every smoothing level
+    (:class:`SymbolicPlan` binds them).
+
+    Args:
+        scenario: :class:`~activeslam.scenario.Scenario`.
+        cost: :class:`~activeslam.costs.TerminalTrace` or :class:`~activeslam.costs.InformationGain`.
+        constraint_stride: check obstacle clearance every this many steps (and at step N).
+        skip_below: a sighting whose weight ``s_j`` is below this is not applied (its update,
+            at most ``skip_below`` times a full update, is dropped; 0: apply every sighting).
+        sensing: the sensing-range weight, ``"sigmoid"`` or ``"smoothstep"`` (see the module).
+    """
+
+    def __init__(self, scenario, cost, constraint_stride: int = 1,
+                 skip_below: float = DEFAULT_SKIP_BELOW, sensing: str = "sigmoid"):
+        self.scenario = scenario
+        if sensing not in SENSING_WEIGHTS:
+            raise ValueError(f"sensing: expected one of {sorted(SENSING_WEIGHTS)}, got {sensing!r}")
+        self.sensing = sensing
+        self.skip_below = check_scalar("skip_below", skip_below, nonnegative=True)
+        self.constraint_stride = check_scalar("constraint_stride", constraint_stride,
+                                              integer=True, minimum=1)
+        self.kind, self.weight = _uncertainty_kind(cost)
+        self.goal_weight = float(cost.goal_weight)
+        self.control_weight = float(cost.control_weight)
+        system = scenario.system
+        ctl = scenario.controls_map()
+        self.system, self.controls_map = system, ctl
+        self.R, self.n, self.S, self.N = system.n_robots, system.n, ctl.segments, ctl.horizon_steps
+        self.dim = ctl.dim
+        self.speeds = np.asarray(ctl.speeds, float)
+        self.n_cov = self.n * (self.n + 1) // 2  # packed lower triangle (column-major)
+        self._cov_sparsity = ca.Sparsity.lower(self.n)
+        self.step = self._build_step()
+        self.pose_step = self._build_pose_step()
+        self._build_rollouts()
+
+    # ----------------------------------------------------------------- layout
+    #: accumulated state of one step: robot poses (3R), omegas (R), packed covariance,
+    #: information gain so far, sum of omega^2 dt so far
+    def _slices(self):
+        R, nc = self.R, self.n_cov
+        return (slice(0, 3 * R), slice(3 * R, 4 * R), slice(4 * R, 4 * R + nc),
+                4 * R + nc, 4 * R + nc + 1)
+
+    @property
+    def state_size(self) -> int:
+        return 4 * self.R + self.n_cov + 2
+
+    def pack(self, P: np.ndarray) -> np.ndarray:
+        """``(n, n)`` symmetric -> packed lower triangle ``(n(n+1)/2,)`` (the state's layout)."""
+        rows, cols = self._cov_sparsity.get_triplet()
+        return np.asarray(P, float)[rows, cols]
+
+    def unpack(self, p) -> np.ndarray:
+        """Packed lower triangle -> ``(n, n)`` symmetric numpy array."""
+        return np.asarray(ca.tril2symm(ca.DM(self._cov_sparsity, ca.DM(p))), float)
+
+    # ------------------------------------------------------------------- step
+    def _build_step(self) -> ca.Function:
+        """``(state, acc (R,), sharpness) -> state'``: one predict + all sequential updates.
+
+        An MX Function of SX pieces: the prediction, the sighting weights ``s_j`` and one
+        update per sighting. A sighting whose weight is below ``skip_below`` is skipped (an
+        ``if_else`` with short-circuit, so neither it nor its derivative is computed): with a
+        handful of the ``J`` targets near a robot at any time, that is most of them.
+        """
+        R, nc = self.R, self.n_cov
+        sl_pose, sl_omega, sl_cov, i_ig, i_csq = self._slices()
+        predict, weights, updates = self._predict_fn(), self._weights_fn(), self._update_fns()
+        state = ca.MX.sym("state", self.state_size)
+        acc = ca.MX.sym("acc", R)
+        sharp = ca.MX.sym("sharpness")
+        omega = state[sl_omega]
+        pose, p = predict(state[sl_pose], omega, state[sl_cov])
+        trace_pred = ca.sum1(p[self._diag_index])
+        w = weights(pose, sharp)
+        for j, update in enumerate(updates):
+            if self.skip_below > 0:
+                p = update(w[j] >= self.skip_below, p, pose, w[j])
+            else:
+                p = update(1, p, pose, w[j])
+        ig = state[i_ig] + ca.sum1(p[self._diag_index]) - trace_pred
+        csq = state[i_csq] + ca.sumsqr(omega) * self.system.dt
+        out = ca.vertcat(pose, omega + acc * self.system.dt, p, ig, csq)
+        assert out.numel() == self.state_size and nc == p.numel()
+        return ca.Function("belief_step", [state, acc, sharp], [out],
+                           ["state", "acc", "sharpness"], ["next"])
+
+    @property
+    def _diag_index(self) -> list:
+        """Positions of the diagonal entries in the packed lower triangle."""
+        rows, cols = self._cov_sparsity.get_triplet()
+        return [k for k, (i, j) in enumerate(zip(rows, cols, strict=True)) if i == j]
+
+    def _unpacked(self, p):
+        return ca.tril2symm(ca.SX(self._cov_sparsity, p))
+
+    def _packed(self, P):
+        return ca.project(ca.tril(P), self._cov_sparsity).nz[:]
+
+    def _predict_fn(self) -> ca.Function:
+        """``(poses (3R,), omegas (R,), packed P) -> (poses', packed Phi P Phi^T + Q)``, eq. (11)."""
+        system, R, n, dt = self.system, self.R, self.n, self.system.dt
+        pose = ca.SX.sym("pose", 3 * R)
+        omega = ca.SX.sym("omega", R)
+        p = ca.SX.sym("cov", self.n_cov)
+        P = self._unpacked(p)
+        Phi = ca.SX.eye(n)  # identity outside the heading columns of the robot blocks
+        Q = ca.SX(n, n)
+        new_pose = []
+        for r in range(R):
+            x, y, phi = pose[3 * r], pose[3 * r + 1], pose[3 * r + 2]
+            V = float(self.speeds[r])
+            c, s = ca.cos(phi), ca.sin(phi)
+            new_pose += [x + V * c * dt, y + V * s * dt, phi + omega[r] * dt]
+            Phi[3 * r, 3 * r + 2] = -V * s * dt
+            Phi[3 * r + 1, 3 * r + 2] = V * c * dt
+            g = ca.vertcat(ca.horzcat(0.5 * c, 0.5 * c), ca.horzcat(0.5 * s, 0.5 * s),
+                           ca.horzcat(1.0 / system.wheel_base, -1.0 / system.wheel_base)) * dt
+            var = ca.diag(ca.DM(system.wheel_noise_std[r] ** 2))
+            Q[3 * r: 3 * r + 3, 3 * r: 3 * r + 3] = g @ var @ g.T
+        P = Phi @ P @ Phi.T + Q
+        return ca.Function("predict", [pose, omega, p], [ca.vertcat(*new_pose), self._packed(P)])
+
+    def _geometry(self, pose, j):
+        """Observer heading and the target offset ``(phi_r, dx, dy)`` of sighting ``j``."""
+        R, lms = self.R, self.system.landmarks
+        obs, tgt = (int(v) for v in self.system.pairs[j])
+        if tgt < R:
+            tx, ty = pose[3 * tgt], pose[3 * tgt + 1]
+        else:
+            tx, ty = float(lms[tgt - R, 0]), float(lms[tgt - R, 1])
+        return pose[3 * obs + 2], tx - pose[3 * obs], ty - pose[3 * obs + 1]
+
+    def _weights_fn(self) -> ca.Function:
+        """``(poses, sharpness) -> s (J,)``: the smoothed sensing-range indicator of each
+        sighting, ``sigmoid(sharpness (r^2 - d^2) / (2 r))``."""
+        pose = ca.SX.sym("pose", 3 * self.R)
+        sharp = ca.SX.sym("sharpness")
+        r = self.system.sensing_range
+        w = []
+        for j in range(self.system.n_measurements):
+            _, dx, dy = self._geometry(pose, j)
+            margin = (r * r - dx * dx - dy * dy) / (2.0 * r)  # ~ r - d near the boundary
+            w.append(SENSING_WEIGHTS[self.sensing](sharp * margin))
+        return ca.Function("sighting_weights", [pose, sharp], [ca.vertcat(*w)])
+
+    def _update_fns(self) -> list:
+        """Per sighting ``j`` a Function ``(skip?, packed P, poses, s_j) -> packed P'`` with
+        ``P' = P - s_j U S^-1 U^T`` (``U = P H_j^T``, ``S = H_j P H_j^T + R_j``), eq. (28)."""
+        system = self.system
+        p = ca.SX.sym("cov", self.n_cov)
+        pose = ca.SX.sym("pose", 3 * self.R)
+        weight = ca.SX.sym("weight")
+        keep = ca.Function("no_sighting", [p, pose, weight], [p])
+        out = []
+        for j in range(system.n_measurements):
+            P = self._unpacked(p)
+            phi, dx, dy = self._geometry(pose, j)
+            c, s = ca.cos(phi), ca.sin(phi)
+            z0, z1 = c * dx + s * dy, -s * dx + c * dy
+            Hs = ca.vertcat(ca.horzcat(-c, -s, z1, c, s), ca.horzcat(s, -c, -z0, -s, c))
+            cols = [int(i) for i in system.measurement_columns(j)]
+            U = P[:, cols] @ Hs.T  # P H^T, (n, 2)
+            Sm = Hs @ P[cols, cols] @ Hs.T + ca.DM(system.measurement_noise(j))
+            a, b, cc, d = Sm[0, 0], Sm[0, 1], Sm[1, 0], Sm[1, 1]
+            Sinv = ca.vertcat(ca.horzcat(d, -b), ca.horzcat(-cc, a)) / (a * d - b * cc)
+            P_new = P - (weight * (U @ Sinv)) @ U.T
+            update = ca.Function(f"sighting_{j}", [p, pose, weight], [self._packed(P_new)])
+            out.append(ca.Function.if_else(f"maybe_sighting_{j}", update, keep))
+        return out
+
+    def _build_pose_step(self) -> ca.Function:
+        """``(poses+omegas (4R,), acc (R,)) -> next``: the motion alone (for the constraints)."""
+        R, dt = self.R, self.system.dt
+        state = ca.SX.sym("pose_state", 4 * self.R)
+        acc = ca.SX.sym("acc", R)
+        out = []
+        for r in range(R):
+            x, y, phi = state[3 * r], state[3 * r + 1], state[3 * r + 2]
+            V = float(self.speeds[r])
+            out += [x + V * ca.cos(phi) * dt, y + V * ca.sin(phi) * dt,
+                    phi + state[3 * R + r] * dt]
+        out = ca.vertcat(*out, state[3 * R:] + acc * dt)
+        return ca.Function("pose_step", [state, acc], [out])
+
+    # -------------------------------------------------------------- controls
+    def accelerations(self, theta, time_sharpness):
+        """Smoothed ``a_r(t_k)``: ``(R, N)`` expression of ``theta (m, 1)``."""
+        ctl, R, S, N = self.controls_map, self.R, self.S, self.N
+        t = ca.DM(np.arange(N) * ctl.dt)  # (N, 1) the t_k
+        rows = []
+        for r in range(R):
+            block = theta[2 * S * r: 2 * S * (r + 1)]
+            raw = ca.vertcat(*[block[2 * i] for i in range(S)])
+            acc = ca.vertcat(*[block[2 * i + 1] for i in range(S)])
+            a_t = ca.repmat(acc[0], N, 1)
+            if S > 1:
+                durations = ctl.horizon * raw / ca.sum1(raw)
+                ends = ca.cumsum(durations)[: S - 1]  # (S-1, 1)
+                arg = time_sharpness * (ca.repmat(t, 1, S - 1) - ca.repmat(ends.T, N, 1))
+                a_t = a_t + sigmoid(arg) @ (acc[1:] - acc[: S - 1])
+            rows.append(a_t.T)
+        return ca.vertcat(*rows)
+
+    def _build_rollouts(self):
+        R, N = self.R, self.N
+        sc = self.scenario
+        theta = ca.MX.sym("theta", self.dim)
+        sharp = ca.MX.sym("sharpness")
+        tsharp = ca.MX.sym("time_sharpness")
+        acc = self.accelerations(theta, tsharp)  # (R, N)
+        omega0 = np.asarray(self.controls_map.initial_omega, float)
+        x0 = np.concatenate([sc.starts.ravel(), omega0, self.pack(sc.prior_cov()), [0.0, 0.0]])
+        # One call node of the step Function per step, chained (an O(N)-node MX graph; the SX
+        # work stays inside the step). Measured with CasADi 3.8: the same forward cost as
+        # ``step.fold(N)``, and a gradient about twice as fast (reverse mode through a fold
+        # re-runs the steps' forward pass once more).
+        final = ca.DM(x0)
+        for k in range(N):
+            final = self.step(final, acc[:, k], sharp)
+        sl_pose, _, sl_cov, i_ig, i_csq = self._slices()
+        pose = final[sl_pose]
+        P = ca.tril2symm(ca.MX(self._cov_sparsity, final[sl_cov]))
+        xy = ca.vertcat(*[pose[3 * r: 3 * r + 2] for r in range(R)])
+        goal = self.goal_weight * ca.sumsqr(xy - ca.DM(sc.targets.ravel()))
+        trace = ca.trace(P)
+        uncertainty = self.weight * (trace if self.kind == "trace" else final[i_ig])
+        control = 0.5 * self.control_weight * final[i_csq]
+        total = goal + uncertainty + control
+        #: (theta, sharpness, time_sharpness) -> total, goal, uncertainty, control, trace,
+        #: information gain, final covariance (n, n), final poses (3R,)
+        self.terms_function = ca.Function(
+            "terms", [theta, sharp, tsharp],
+            [total, goal, uncertainty, control, trace, final[i_ig], ca.densify(P), pose],
+            ["theta", "sharpness", "time_sharpness"],
+            ["total", "goal", "uncertainty", "control", "trace", "information_gain", "cov",
+             "poses"])
+        self.cost_function = ca.Function("cost", [theta, sharp, tsharp], [total],
+                                         ["theta", "sharpness", "time_sharpness"], ["cost"])
+        # clearances: squared distances of every robot to every obstacle at the checked steps
+        steps = list(range(self.constraint_stride, N + 1, self.constraint_stride))
+        if not steps or steps[-1] != N:
+            steps.append(N)
+        self.constraint_steps = np.array(steps)
+        obstacles = sc.obstacle_list
+        self.n_constraints = len(steps) * R * len(obstacles)
+        states = self.pose_step.mapaccum(N)(ca.DM(np.concatenate([sc.starts.ravel(), omega0])),
+                                            acc)  # (4R, N): column k-1 is step k
+        cols = [k - 1 for k in steps]
+        exprs, lower = [], []
+        for r in range(R):
+            for obs in obstacles:
+                dx = states[3 * r, cols] - float(obs.center[0])
+                dy = states[3 * r + 1, cols] - float(obs.center[1])
+                exprs.append((dx * dx + dy * dy).T)
+                lower.append((obs.radius + sc.safety_margin) ** 2)
+        self.constraint_lower = lower
+        self.clearance_function = ca.Function(
+            "clearance_sq", [theta, tsharp], [ca.horzcat(*exprs) if exprs else ca.MX(len(steps), 0)],
+            ["theta", "time_sharpness"], ["distance_sq"])
+
+    def default_time_sharpness(self, sharpness: float) -> float:
+        return float(sharpness) * float(self.speeds.min())
+
+
+@dataclass
+class SymbolicPlan:
+    """What ``PlanningProblem.symbolic(sharpness)`` returns: the smoothed problem at one
+    smoothing level.
+
+    Attributes:
+        core: the :class:`SymbolicCore` (shared between smoothing levels).
+        sharpness: sensing-range smoothing, 1/m.
+        time_sharpness: segment-boundary smoothing, 1/s.
+        cost_function: ``casadi.Function`` ``theta (m, 1) -> cost (1, 1)``.
+        cost_gradient_function: ``casadi.Function`` ``theta -> (cost, gradient (m, 1))``
+            (reverse mode: one forward and one backward sweep).
+        constraint_function: ``casadi.Function`` ``theta -> g (n_g, 1)``, all clearances
+            stacked (robot-major, then obstacle, then step); ``lbg``, ``ubg`` its bounds ``(n_g,)``.
+    """
+
+    core: SymbolicCore
+    sharpness: float
+    time_sharpness: float
+
+    def __post_init__(self):
+        self.sharpness = check_scalar("sharpness", self.sharpness, positive=True)
+        self.time_sharpness = check_scalar("time_sharpness", self.time_sharpness, positive=True)
+        core = self.core
+        theta = ca.MX.sym("theta", core.dim)
+        f = core.cost_function(theta, self.sharpness, self.time_sharpness)
+        self.cost_function = ca.Function("cost", [theta], [f], ["theta"], ["cost"])
+        self.cost_gradient_function = ca.Function(
+            "cost_gradient", [theta], [f, ca.gradient(f, theta)], ["theta"], ["cost", "gradient"])
+        g = ca.vec(core.clearance_function(theta, self.time_sharpness))
+        self.constraint_function = ca.Function("constraints", [theta], [g], ["theta"], ["g"])
+        n_per = len(core.constraint_steps)
+        self.lbg = np.repeat(np.asarray(core.constraint_lower, float), n_per)
+        self.ubg = np.full(self.lbg.shape, np.inf)
+
+    @property
+    def dim(self) -> int:
+        return self.core.dim
+
+    # ------------------------------------------------------- the shared interface
+    def cost(self, theta):
+        """Smoothed cost of ``theta (m, 1)`` (MX, SX or numeric): a scalar expression.
+
+        With an MX (or numeric) ``theta`` the rollout stays one call of the cost Function
+        (``N`` step calls inside); with an SX
+        ``theta`` CasADi inlines all ``N`` steps into one scalar graph (fine for short
+        horizons, large for 1000+ steps: prefer MX or :attr:`cost_gradient_function`).
+        """
+        return self.core.cost_function(theta, self.sharpness, self.time_sharpness)
+
+    def constraints(self, theta) -> list:
+        """Obstacle clearances: a list of ``(expr (n_steps, 1), lower, upper)``, one per robot
+        and obstacle (robot-major): ``expr`` the squared distances to the obstacle centre at the
+        checked steps (:attr:`SymbolicCore.constraint_steps`), ``lower = (radius +
+        safety_margin)^2`` and ``upper = inf`` (floats, broadcast over the rows). Empty
+        without obstacles."""
+        D = self.core.clearance_function(theta, self.time_sharpness)
+        return [(D[:, i], lo, np.inf) for i, lo in enumerate(self.core.constraint_lower)]
+
+    # ----------------------------------------------------------- numeric helpers
+    def terms(self, theta) -> dict:
+        """Numeric smoothed terms of one plan ``theta (m,)``: ``total``, ``goal``,
+        ``uncertainty``, ``control``, ``trace``, ``information_gain`` (floats), ``cov (n, n)``
+        and ``poses (R, 3)`` at ``T``."""
+        out = self.core.terms_function(np.asarray(theta, float).reshape(-1, 1),
+                                       self.sharpness, self.time_sharpness)
+        names = self.core.terms_function.name_out()
+        res = dict(zip(names, out, strict=True))
+        terms = {k: float(res[k]) for k in ("total", "goal", "uncertainty", "control", "trace",
+                                           "information_gain")}
+        terms["cov"] = np.asarray(res["cov"], float)
+        terms["poses"] = np.asarray(res["poses"], float).reshape(self.core.R, 3)
+        return terms
+
+
+def build_symbolic(scenario, cost, sharpness: float | None = None,
+                   time_sharpness: float | None = None, constraint_stride: int = 1,
+                   core: SymbolicCore | None = None) -> SymbolicPlan:
+    """The :class:`SymbolicPlan` of a scenario and cost (``sharpness=None``: the default)."""
+    core = core or SymbolicCore(scenario, cost, constraint_stride)
+    sharpness = DEFAULT_SHARPNESS if sharpness is None else sharpness
+    sharpness = check_scalar("sharpness", sharpness, positive=True)
+    if time_sharpness is None:
+        time_sharpness = core.default_time_sharpness(sharpness)
+    return SymbolicPlan(core, sharpness, time_sharpness)

@@ -1,0 +1,178 @@
+"""CasADi helpers shared by the gradient-based optimizers (SCP, the IPOPT baseline).
+
+A problem that offers ``symbolic(sharpness=None)`` returns an object with ``cost(theta)`` (an
+expression in a CasADi symbol ``theta (m,)``) and ``constraints(theta)`` (a list of
+``(expr, lower, upper)``). :class:`SymbolicModel` turns that into compiled CasADi Functions:
+the cost, its gradient, the stacked constraint values ``g (n_g,)`` with their bounds, the
+constraint Jacobian ``(n_g, m)`` and, on request, the cost Hessian.
+
+Rollout-equivalent accounting (the budget's unit, so gradient methods compare with sampling ones
+at equal compute; see :class:`~optimizers.base.Budget`), shared with
+:mod:`optimizers.casadi_opt`:
+
+* a numeric ``problem.evaluate`` of K plans: K (counted by the problem itself);
+* a symbolic cost: :data:`COST_COST` = 1;
+* a gradient (cost and reverse-mode gradient in one call): :data:`GRADIENT_COST` = 4 -- the
+  measured ratio of gradient to cost time is 3.8-5.0 on ``single_robot`` and
+  ``two_robot_obstacle`` (CasADi 3.8, MX with the folded belief step); reverse-mode theory
+  bounds it by a small constant (Griewank & Walther, *Evaluating Derivatives*);
+* a cost Hessian: ``GRADIENT_COST * m`` (m Hessian-vector products, each about a gradient);
+* constraint values and their Jacobian: not charged. The planning problem's obstacle
+  clearances come from a pose-only rollout (measured on ``two_robot_obstacle``, m = 32, 3000
+  rows: values 1 %, Jacobian 16 % of one symbolic belief cost); problems whose constraints are
+  expensive should fold them into the cost's rollout.
+
+:func:`charge_rollouts` adds such symbolic work to ``problem.rollouts`` so that
+``result.rollouts == problem.rollouts - start`` holds for every optimizer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+#: rollout-equivalents of one gradient (cost + one reverse sweep), see the module docstring
+GRADIENT_COST = 4
+#: rollout-equivalents of one symbolic cost evaluation
+COST_COST = 1
+
+
+def charge_rollouts(problem, n: int) -> bool:
+    """Add ``n`` rollout-equivalents to ``problem.rollouts``; ``True`` when it could.
+
+    A wrapper that exposes ``rollouts`` as a read-only property delegating to a wrapped problem
+    (the convention of the conformance suite's recorder: ``.inner``) is charged through the
+    wrapped problem, which its ``rollouts`` then reflects. ``False`` if neither accepts it.
+    """
+    target = problem
+    for _ in range(8):
+        try:
+            target.rollouts = target.rollouts + int(n)
+            return True
+        except AttributeError:
+            target = getattr(target, "inner", None)
+            if target is None:
+                return False
+    return False
+
+
+def _bound(value, n: int, name: str) -> np.ndarray:
+    """A constraint bound (scalar or ``(n,)``, +-inf allowed) as an ``(n,)`` array."""
+    arr = np.asarray(value, float).ravel()
+    if arr.size == 1:
+        return np.full(n, arr[0])
+    if arr.size != n or np.any(np.isnan(arr)):
+        raise ValueError(f"{name}: expected a number or {n} numbers (no NaN), got {value!r}")
+    return arr.copy()
+
+
+@dataclass
+class Linearization:
+    """First-order data at one plan ``theta``: cost, gradient ``(m,)``, ``g (n_g,)``, ``J``."""
+
+    cost: float
+    grad: np.ndarray
+    g: np.ndarray
+    jac: np.ndarray  # (n_g, m)
+
+    @property
+    def finite(self) -> bool:
+        return bool(np.isfinite(self.cost) and np.all(np.isfinite(self.grad)) and
+                    np.all(np.isfinite(self.g)) and np.all(np.isfinite(self.jac)))
+
+
+class SymbolicModel:
+    """Compiled CasADi Functions of a problem's ``symbolic()`` form.
+
+    Args:
+        problem: offers ``dim`` and ``symbolic(sharpness)`` (see the module docstring).
+        sharpness: passed to ``problem.symbolic`` (``None``: the problem's default smoothing).
+        symbol: ``"MX"`` (matrix graph: a problem's folded rollout Functions stay one call) or
+            ``"SX"`` (scalar graph: inlines everything; fine for small expressions only).
+
+    Raises:
+        ValueError: the problem has no ``symbolic`` form, or it is malformed.
+    """
+
+    def __init__(self, problem, sharpness=None, symbol: str = "MX"):
+        if not callable(getattr(problem, "symbolic", None)):
+            raise ValueError(  # noqa: TRY004 (the project reports bad input as ValueError)
+                f"problem: {type(problem).__name__} has no symbolic() form, which "
+                "gradient-based optimizers need")
+        if symbol not in ("SX", "MX"):
+            raise ValueError(f"symbol: expected 'SX' or 'MX', got {symbol!r}")
+        sym = problem.symbolic() if sharpness is None else problem.symbolic(sharpness)
+        m = int(problem.dim)
+        theta = (ca.SX if symbol == "SX" else ca.MX).sym("theta", m)
+        f = sym.cost(theta)
+        if not isinstance(f, (ca.SX, ca.MX)) or f.numel() != 1:
+            raise ValueError(f"problem.symbolic: cost(theta) must be a scalar CasADi expression "
+                             f"of theta, got {type(f).__name__}")
+        exprs, lbs, ubs = [], [], []
+        for k, item in enumerate(sym.constraints(theta)):
+            try:
+                expr, lo, hi = item
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"problem.symbolic: constraint {k}: expected "
+                                 f"(expr, lower, upper), got {item!r}") from exc
+            expr = ca.vec(expr)
+            n = expr.numel()
+            exprs.append(expr)
+            lbs.append(_bound(lo, n, f"problem.symbolic: constraint {k} lower bound"))
+            ubs.append(_bound(hi, n, f"problem.symbolic: constraint {k} upper bound"))
+        g = ca.vertcat(*exprs) if exprs else (ca.SX if symbol == "SX" else ca.MX)(0, 1)
+        self.dim = m
+        self.n_constraints = int(g.numel())
+        self.lbg = np.concatenate(lbs) if lbs else np.zeros(0)
+        self.ubg = np.concatenate(ubs) if ubs else np.zeros(0)
+        self._theta, self._f_expr = theta, f
+        self._f = ca.Function("cost", [theta], [f])
+        self._g = ca.Function("constraints", [theta], [g])
+        self._lin = ca.Function("linearize", [theta],
+                                [f, ca.gradient(f, theta), g, ca.jacobian(g, theta)])
+        self._hess = None
+
+    # ------------------------------------------------------------ evaluation
+    def cost(self, theta) -> float:
+        """The symbolic (smoothed) cost at ``theta (m,)``; ``COST_COST`` rollout-equivalents."""
+        return float(self._f(np.asarray(theta, float)))
+
+    def constraint_values(self, theta) -> np.ndarray:
+        """The stacked constraints ``g (n_g,)`` at ``theta`` (not charged, see the module
+        docstring)."""
+        return np.asarray(self._g(np.asarray(theta, float)), float).ravel()
+
+    def violation(self, g: np.ndarray) -> float:
+        """L1 constraint violation ``sum max(0, lbg - g) + sum max(0, g - ubg)``."""
+        g = np.asarray(g, float)
+        with np.errstate(invalid="ignore"):
+            low = np.where(np.isfinite(self.lbg), np.maximum(self.lbg - g, 0.0), 0.0)
+            high = np.where(np.isfinite(self.ubg), np.maximum(g - self.ubg, 0.0), 0.0)
+        total = float(np.sum(low) + np.sum(high))
+        return total if np.all(np.isfinite(g)) else np.inf
+
+    def linearize(self, theta) -> Linearization:
+        """Cost, gradient, constraint values and Jacobian at ``theta (m,)``
+        (:meth:`linearization_cost` rollout-equivalents)."""
+        f, grad, g, jac = self._lin(np.asarray(theta, float))
+        return Linearization(float(f), np.asarray(grad, float).ravel(),
+                             np.asarray(g, float).ravel(),
+                             np.asarray(jac, float).reshape(self.n_constraints, self.dim))
+
+    def hessian(self, theta) -> np.ndarray:
+        """The cost Hessian ``(m, m)`` at ``theta`` (:meth:`hessian_cost` rollout-equivalents)."""
+        if self._hess is None:
+            self._hess = ca.Function("hessian", [self._theta],
+                                     [ca.hessian(self._f_expr, self._theta)[0]])
+        return np.asarray(self._hess(np.asarray(theta, float)), float)
+
+    # ------------------------------------------------------------ accounting
+    def linearization_cost(self, gradient_cost: int = GRADIENT_COST) -> int:
+        """Rollout-equivalents of :meth:`linearize`: one gradient (constraints are free)."""
+        return int(gradient_cost)
+
+    def hessian_cost(self, gradient_cost: int = GRADIENT_COST) -> int:
+        """Rollout-equivalents of :meth:`hessian`: ``gradient_cost * m``."""
+        return int(gradient_cost) * self.dim
