@@ -36,12 +36,13 @@ Budget, in rollout-equivalents (what ``problem.rollouts`` and ``result.rollouts`
 * each numeric ``problem.evaluate`` of K plans: K (counted by the problem);
 * each symbolic cost evaluation at a new point: 1;
 * each symbolic gradient (the cost and its reverse-mode gradient in one call):
-  ``gradient_rollout_equivalents``, default 6. Measured (CasADi 3.8 virtual machine, full
+  ``gradient_rollout_equivalents``, default :data:`optimizers.casadi_tools.GRADIENT_COST`
+  (5, the constant SCP charges too). Measured (CasADi 3.8 virtual machine, full
   horizons, 6 random plans each; ``time(cost_gradient_function) / time(cost_function)``):
   mean 5.15 single_robot, 5.07 two_robot_meet, 4.71 two_robot_no_landmarks, 5.48
   two_robot_landmarks, 4.97 two_robot_obstacle (range 4.3-8.0); the obstacle clearances' value
   and Jacobian (a pose-only rollout, no covariance; forward mode) add at most 0.14 per
-  iteration (two_robot_obstacle, stride 10) and are not charged separately: 6 covers both.
+  iteration (two_robot_obstacle, stride 10) and are not charged separately (as in SCP).
 
 The objective and its gradient run inside IPOPT through CasADi ``Callback`` s that charge every
 evaluation to ``problem.rollouts`` as it happens (via
@@ -78,7 +79,7 @@ import pandas as pd
 
 from activeslam.validation import check_scalar
 from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
-from optimizers.casadi_tools import charge_rollouts
+from optimizers.casadi_tools import GRADIENT_COST, charge_rollouts
 
 #: history columns beyond the common ones
 EXTRA_COLUMNS = ("start", "stage", "sharpness", "ipopt_iter", "max_violation")
@@ -342,7 +343,7 @@ class CasadiGradient(Optimizer):
     def __init__(self, restarts: int = 2, sharpness=None, max_iter: int = 100,
                  max_iterations: int | None = 300, max_rollouts: int | None = None,
                  max_wall_time_s: float | None = None, tol: float = 1e-6,
-                 gradient_rollout_equivalents: int = 6, constraint_margin: float = 1e-3,
+                 gradient_rollout_equivalents: int = GRADIENT_COST, constraint_margin: float = 1e-3,
                  lbfgs_memory: int = 10, score_iterates: int = 10,
                  stall_tol: float = 1e-4, stall_patience: int = 10, constraint_stride: int = 10,
                  ipopt_options: dict | None = None):

@@ -12,10 +12,12 @@ at equal compute; see :class:`~optimizers.base.Budget`), shared with
 
 * a numeric ``problem.evaluate`` of K plans: K (counted by the problem itself);
 * a symbolic cost: :data:`COST_COST` = 1;
-* a gradient (cost and reverse-mode gradient in one call): :data:`GRADIENT_COST` = 4 -- the
+* a gradient (cost and reverse-mode gradient in one call): :data:`GRADIENT_COST` = 5 -- the
   measured ratio of gradient to cost time is 3.8-5.0 on ``single_robot`` and
-  ``two_robot_obstacle`` (CasADi 3.8, MX with the folded belief step); reverse-mode theory
-  bounds it by a small constant (Griewank & Walther, *Evaluating Derivatives*);
+  ``two_robot_obstacle`` with the folded belief step and 4.7-5.5 (mean over the five
+  scenarios) with the chained step :mod:`activeslam.symbolic` builds (CasADi 3.8, MX);
+  reverse-mode theory bounds it by a small constant (Griewank & Walther, *Evaluating
+  Derivatives*). Both gradient optimizers charge this one constant;
 * a cost Hessian: ``GRADIENT_COST * m`` (m Hessian-vector products, each about a gradient);
 * constraint values and their Jacobian: not charged. The planning problem's obstacle
   clearances come from a pose-only rollout (measured on ``two_robot_obstacle``, m = 32, 3000
@@ -34,7 +36,7 @@ import casadi as ca
 import numpy as np
 
 #: rollout-equivalents of one gradient (cost + one reverse sweep), see the module docstring
-GRADIENT_COST = 4
+GRADIENT_COST = 5
 #: rollout-equivalents of one symbolic cost evaluation
 COST_COST = 1
 

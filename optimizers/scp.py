@@ -82,7 +82,7 @@ Measured (sharpness 100, candidates 4; numeric plan cost; CE with its YAML for s
 
                           init_mean      best of 50 draws    CE (conf/optimizer/cem.yaml)
     single_robot           476 (137)       980 (102)          480 (1902 rollouts)
-    two_robot_obstacle    3249 (186)       466 (280)         1005 (502 rollouts)
+    two_robot_obstacle    3457 (228)       466 (280)         1005 (502 rollouts)
 
 (rollout-equivalents in brackets; ``two_robot_obstacle``'s initial plan crosses the safety
 circle, and repairing it locally ends in a loop near the starts). Hence the YAML's default: a

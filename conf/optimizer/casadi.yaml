@@ -15,9 +15,9 @@ stall_tol: 1.0e-4      # a start stops when its smoothed objective stayed within
 stall_patience: 10     #   band for this many feasible iterations (stall_tol 0: IPOPT's tests only)
 score_iterates: 10     # plans per start scored by problem.evaluate (one batch): the plan it ends
                        # with and iterates spread along its path; the best numpy score wins
-gradient_rollout_equivalents: 6  # rollouts charged per gradient (a cost evaluation is 1): the
+gradient_rollout_equivalents: 5  # rollouts charged per gradient (a cost evaluation is 1): the
                                  # measured gradient/cost time ratio is 4.7-5.5 (mean per
-                                 # scenario), plus <= 0.14 for the clearance Jacobian
+                                 # scenario); the same constant SCP charges (casadi_tools)
 constraint_margin: 1.0e-3  # tighten each finite constraint bound by this x max(1, |bound|)
 constraint_stride: 10  # constrain obstacle clearance every this many steps (and the last)
 lbfgs_memory: 10       # L-BFGS history (IPOPT's limited_memory_max_history)
