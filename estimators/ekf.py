@@ -19,10 +19,16 @@ Two code paths compute the same numbers:
 * ``structured=True`` (default): ``Phi`` differs from the identity only in the heading column of
   each robot block, so ``Phi P Phi^T`` is two rank-R row/column updates; a sighting's ``H``
   touches five columns, so ``U = P H^T`` is an ``(n, 2)`` product and the updates are rank-2
-  (standard, ``P - K U^T``) or rank-4 (Joseph). The rank-4 Joseph correction is written in the
-  symmetric form ``P + K Z^T + Z K^T`` with ``Z = K S / 2 - U``; the algebraically equal
+  (standard, ``P - U S^-1 U^T``, evaluated as ``P - V V^T`` with ``V = U L^-T``, ``S = L L^T``)
+  or rank-4 (Joseph). The rank-4 Joseph correction is written in the symmetric form
+  ``P + K Z^T + Z K^T`` with ``Z = K S / 2 - U``; the algebraically equal
   ``P + [K, -U] [K S - U, K]^T`` is not symmetric in floating point and drifts exponentially
-  away from the dense filter over a long horizon.
+  away from the dense filter over a long horizon. Every covariance this path returns is exactly
+  symmetric. For speed it works in place on one copy per step, inverts the 2x2 ``S`` in closed
+  form, applies a sighting seen by most of the batch to every sample with a zero gain where it
+  is not seen (instead of gathering and scattering copies), and works through the batch in
+  cache-sized chunks of samples (``benchmarks/bench_estimators.py`` measures it against a
+  per-sample dense loop).
 * ``structured=False``: the textbook dense ``n x n`` products, kept as the reference. It is also
   used for any system that does not declare ``has_structure`` (e.g. a linear-Gaussian model),
   since only the dense forms ``f, F, Q, h_j, H_j, R_j`` are part of every system's contract.
@@ -120,7 +126,7 @@ class KalmanFilter(Estimator):
     #: structured path: a sighting seen by at least this share of the batch is applied to every
     #: sample in place, with a zero gain where it is not seen; rarer sightings are applied to a
     #: gathered copy of the samples that see them (measured break-even, see benchmarks/)
-    mask_fraction: float = 0.6
+    mask_fraction: float = 0.5
     #: structured path: bytes of covariance per chunk of samples processed together
     chunk_bytes: int = 4 << 20
 
@@ -165,18 +171,19 @@ class KalmanFilter(Estimator):
     def _update_structured(self, mean, cov, system, measurements):
         """Fuse the visible sightings into ``mean (K, n)``, ``cov (K, n, n)`` in place.
 
-        The batch is processed in chunks of samples small enough that a chunk's covariances and
-        the scratch stay in cache through all of the step's sightings.
+        The batch is processed in chunks of samples (about ``chunk_bytes`` of covariance each) so
+        that a chunk's covariances and the scratch stay in cache through the step's sightings.
         """
         visible, z = measurements.visible, measurements.z
         n_samples, n = mean.shape
-        if not visible.any():
+        seen = np.flatnonzero(visible.any(axis=0))
+        if seen.size == 0:
             return
+        noise = {j: system.measurement_noise(j) for j in seen}
         n_chunks = -(-n_samples * 8 * n * n // self.chunk_bytes)  # ceil
         chunk = -(-n_samples // n_chunks)  # balanced chunks
-        noise = [system.measurement_noise(j) for j in range(system.n_measurements)]
         # scratch for the (k, n, n) correction terms, shared by the chunks and sightings
-        work = np.empty((2 if self.joseph else 1, chunk, n, n))
+        work = np.empty((2, chunk, n, n))
         for start in range(0, n_samples, chunk):
             sl = slice(start, start + chunk)
             vis = visible[sl]
@@ -193,19 +200,21 @@ class KalmanFilter(Estimator):
                     m[idx], P[idx] = ms, Ps
 
     def _sighting(self, m, P, z, system, j, Rj, unseen, work):
-        """One sighting ``j`` for ``m (k, n)``, ``P (k, n, n)``, in place.
+        """One sighting ``j`` for ``m (k, n)``, ``P (k, n, n)`` (exactly symmetric), in place.
 
         ``unseen (k,)`` (or ``None``) marks samples that do not see it: their gain is zero, so
-        they are left exactly unchanged. ``H`` touches only five columns, so with ``P`` exactly
-        symmetric ``U^T = H P`` is ``(k, 2, n)`` from five rows of ``P`` and ``S`` is
-        ``(k, 2, 2)``, inverted in closed form.
+        they are left exactly unchanged. ``H`` touches five columns, so ``U^T = H P`` (``P``
+        symmetric) takes five rows of ``P`` and is ``(k, 2, n)``; ``S`` is ``(k, 2, 2)`` and is
+        inverted (or factored) in closed form.
 
-        * standard: ``P - U S^-1 U^T = P - V V^T`` with ``V = U L^-T``, ``S = L L^T``
-          (``V V^T`` is evaluated as a symmetric rank-2 product);
+        * standard: ``P - U S^-1 U^T = P - V V^T`` with ``V = U L^-T``, ``S = L L^T``; numpy
+          evaluates ``V V^T`` with BLAS ``syrk`` and mirrors the triangle, so it is exactly
+          symmetric. (Should ``S`` not be positive definite, e.g. once the standard form has
+          lost PSD, the gain form ``P - (K U^T + U K^T) / 2`` is used instead.)
         * Joseph: ``P + K Z^T + Z K^T``, ``Z = K S / 2 - U``, with ``Z K^T`` taken as
-          ``(K Z^T)^T`` and the correction summed before it is added.
+          ``(K Z^T)^T`` and the two summed before they are added to ``P``.
 
-        Both corrections are exactly symmetric, so an exactly symmetric ``P`` stays so.
+        Either correction is exactly symmetric, so ``P`` stays exactly symmetric.
         """
         k = m.shape[0]
         cols = system.measurement_columns(j)
@@ -215,37 +224,44 @@ class KalmanFilter(Estimator):
         S = Ut[:, :, cols] @ np.swapaxes(Hs, -1, -2) + Rj  # (k, 2, 2)
         if unseen is not None:
             residual[unseen] = 0.0  # z need not be finite where unseen
-        M = work[0, :k]
+        if not self.joseph:
+            # Cholesky S = L L^T of the symmetrised S, W = L^-1: V^T = W U^T, K r = V (W r)
+            s00 = S[:, 0, 0]
+            with np.errstate(invalid="ignore", divide="ignore"):  # checked just below
+                l00 = np.sqrt(s00)
+                l10 = 0.5 * (S[:, 0, 1] + S[:, 1, 0]) / l00
+                d11 = S[:, 1, 1] - l10 * l10
+            if np.all(s00 > 0) and np.all(d11 > 0):
+                w00, w11 = 1.0 / l00, 1.0 / np.sqrt(d11)
+                W = np.stack([w00, np.zeros_like(w00), -l10 * w00 * w11, w11],
+                             axis=-1).reshape(k, 2, 2)
+                if unseen is not None:
+                    W[unseen] = 0.0
+                Vt = W @ Ut  # (k, 2, n)
+                M = np.matmul(np.swapaxes(Vt, -1, -2), Vt, out=work[0, :k])  # V V^T
+                P -= M
+                _add_gain_times_residual(m, Vt, (W @ residual[..., None])[..., 0])
+                return
+        a, b, c, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
+        inv_det = 1.0 / (a * d - b * c)
+        Sinv = np.stack([d * inv_det, -b * inv_det, -c * inv_det, a * inv_det],
+                        axis=-1).reshape(k, 2, 2)
+        if unseen is not None:
+            Sinv[unseen] = 0.0
+        Kt = Sinv @ Ut  # K^T = S^-1 U^T, (k, 2, n)
         if self.joseph:
-            a, b, c, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
-            inv_det = 1.0 / (a * d - b * c)
-            Sinv = np.stack([d * inv_det, -b * inv_det, -c * inv_det, a * inv_det],
-                            axis=-1).reshape(k, 2, 2)
-            if unseen is not None:
-                Sinv[unseen] = 0.0
-            Kt = Sinv @ Ut  # K^T = S^-1 U^T, (k, 2, n)
             Zt = 0.5 * (np.swapaxes(S, -1, -2) @ Kt) - Ut  # Z^T = (K S / 2 - U)^T
-            np.matmul(np.swapaxes(Kt, -1, -2), Zt, out=M)  # K Z^T
-            C = work[1, :k]
-            np.add(M, np.swapaxes(M, -1, -2), out=C)
-            P += C
         else:
-            # Cholesky S = L L^T of the symmetrised S; W = L^-1, V^T = W U^T
-            l00 = np.sqrt(S[:, 0, 0])
-            l10 = 0.5 * (S[:, 0, 1] + S[:, 1, 0]) / l00
-            w11 = 1.0 / np.sqrt(S[:, 1, 1] - l10 * l10)
-            w00 = 1.0 / l00
-            W = np.stack([w00, np.zeros_like(w00), -l10 * w00 * w11, w11],
-                         axis=-1).reshape(k, 2, 2)
-            if unseen is not None:
-                W[unseen] = 0.0
-            Kt = W @ Ut  # V^T, (k, 2, n)
-            residual = (W @ residual[..., None])[..., 0]  # whitened
-            Vt = Kt
-            np.matmul(np.swapaxes(Vt, -1, -2), Vt, out=M)  # V V^T (symmetric rank-2 product)
-            P -= M
-        m += Kt[:, 0] * residual[:, 0, None]
-        m += Kt[:, 1] * residual[:, 1, None]
+            Zt = -0.5 * Ut
+        M = np.matmul(np.swapaxes(Kt, -1, -2), Zt, out=work[0, :k])  # K Z^T
+        P += np.add(M, np.swapaxes(M, -1, -2), out=work[1, :k])
+        _add_gain_times_residual(m, Kt, residual)
+
+
+def _add_gain_times_residual(m: np.ndarray, Gt: np.ndarray, r: np.ndarray) -> None:
+    """``m += G r`` in place for ``m (k, n)``, ``Gt = G^T (k, 2, n)``, ``r (k, 2)``."""
+    m += Gt[:, 0] * r[:, 0, None]
+    m += Gt[:, 1] * r[:, 1, None]
 
 
 class EKF(KalmanFilter):
