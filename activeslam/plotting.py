@@ -15,8 +15,8 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 SAMPLE_COLORS = ("tab:orange", "m", "tab:olive", "tab:cyan")
 BEST_COLORS = ("tab:blue", "tab:green", "tab:purple", "tab:brown")

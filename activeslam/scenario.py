@@ -78,7 +78,7 @@ class Scenario:
     description: str = ""
 
     def __post_init__(self):
-        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
+        set_ = lambda k, v: object.__setattr__(self, k, v)
         set_("dt", check_scalar(_key("dt"), self.dt, positive=True))
         set_("horizon_steps", check_scalar(_key("horizon_steps"), self.horizon_steps,
                                            integer=True, minimum=1))
@@ -172,7 +172,7 @@ class Scenario:
 
     # -------------------------------------------------------------- accessors
     @classmethod
-    def from_dict(cls, d: dict) -> "Scenario":
+    def from_dict(cls, d: dict) -> Scenario:
         """Build from a plain mapping (e.g. ``OmegaConf.to_container(cfg.scenario)``)."""
         d = dict(d)
         d.pop("_target_", None)

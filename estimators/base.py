@@ -44,7 +44,7 @@ class Belief:
             )
 
     @classmethod
-    def checked(cls, mean, cov, name: str = "belief") -> "Belief":
+    def checked(cls, mean, cov, name: str = "belief") -> Belief:
         mean = as_finite_array(f"{name}.mean", mean, ndim=2)
         cov = check_covariance(f"{name}.cov", cov, mean.shape[1], batched=True)
         if cov.shape[0] != mean.shape[0]:
@@ -52,7 +52,7 @@ class Belief:
         return cls(mean, cov)
 
     @classmethod
-    def tile(cls, mean, cov, K: int) -> "Belief":
+    def tile(cls, mean, cov, K: int) -> Belief:
         """The same prior ``mean (n,)``, ``cov (n, n)`` for K samples (validated)."""
         mean = as_finite_array("prior_mean", mean, ndim=1)
         cov = check_covariance("prior_cov", cov, mean.shape[0])
@@ -66,7 +66,7 @@ class Belief:
     def n(self) -> int:
         return self.mean.shape[1]
 
-    def __getitem__(self, idx) -> "Belief":
+    def __getitem__(self, idx) -> Belief:
         """Select samples: ``belief[idx]`` keeps the batch axis."""
         idx = np.atleast_1d(np.arange(self.K)[idx])
         return Belief(self.mean[idx], self.cov[idx])
@@ -92,7 +92,7 @@ class Measurements:
                 f"got {vis.dtype} {vis.shape}"
             )
 
-    def __getitem__(self, idx) -> "Measurements":
+    def __getitem__(self, idx) -> Measurements:
         idx = np.atleast_1d(np.arange(self.z.shape[0])[idx])
         return Measurements(self.z[idx], self.visible[idx])
 

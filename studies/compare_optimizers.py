@@ -20,12 +20,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import pandas as pd  # noqa: E402
-from hydra import compose, initialize_config_dir  # noqa: E402
+import matplotlib.pyplot as plt
+import pandas as pd
+from hydra import compose, initialize_config_dir
 
-from activeslam.app import CONF_DIR, run  # noqa: E402
-from activeslam.results import make_row, write_row  # noqa: E402
+from activeslam.app import CONF_DIR, run
+from activeslam.results import make_row, write_row
 
 
 def main(argv=None):

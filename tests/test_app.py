@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from compose_helpers import FAST, compose_cfg
 
 from activeslam.app import run
 from activeslam.results import METRIC_COLUMNS
-from compose_helpers import FAST, compose_cfg
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -6,9 +6,9 @@ single_robot (Fig. 1) with half the steps (dt = 0.1, 500 steps: the same 50 s an
 
 import numpy as np
 import pytest
+from compose_helpers import compose_cfg
 
 from activeslam.app import run
-from compose_helpers import compose_cfg
 
 REDUCED = ["scenario.dt=0.1", "scenario.horizon_steps=500", "optimizer.population=40",
            "optimizer.rho=0.2", "optimizer.max_iterations=15", "evaluation.runs=8",

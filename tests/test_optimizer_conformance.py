@@ -26,7 +26,7 @@ from omegaconf import OmegaConf
 
 from activeslam.costs import CostTerms
 from estimators.registry import CONF_DIR
-from optimizers.base import HISTORY_COLUMNS, OptimizeResult, Optimizer
+from optimizers.base import HISTORY_COLUMNS, Optimizer, OptimizeResult
 from optimizers.problems import quadratic, rosenbrock
 
 BUDGET = 3000  # rollouts, the same for every optimizer

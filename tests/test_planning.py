@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
+from compose_helpers import compose_cfg
 from omegaconf import OmegaConf
 
 from activeslam.app import build
 from activeslam.costs import InformationGain, TerminalTrace
-from compose_helpers import compose_cfg
 
 
 def problem_for(scenario="single_robot", extra=()):

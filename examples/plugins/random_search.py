@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pandas as pd
 
-from optimizers.base import HISTORY_COLUMNS, Budget, OptimizeResult, Optimizer
+from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult
 
 
 class RandomSearch(Optimizer):
