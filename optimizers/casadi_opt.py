@@ -79,7 +79,7 @@ import pandas as pd
 
 from activeslam.validation import check_scalar
 from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
-from optimizers.casadi_tools import GRADIENT_COST, charge_rollouts
+from optimizers.casadi_tools import GRADIENT_COST, charge_rollouts, stack_constraints
 
 #: history columns beyond the common ones
 EXTRA_COLUMNS = ("start", "stage", "sharpness", "ipopt_iter", "max_violation")
@@ -109,23 +109,8 @@ def _functions(sym, m: int):
     g_fn = getattr(sym, "constraint_function", None)
     if g_fn is not None:
         return f_fn, fg_fn, g_fn, np.asarray(sym.lbg, float), np.asarray(sym.ubg, float)
-    exprs, lbs, ubs = [], [], []
-    for k, item in enumerate(sym.constraints(theta)):
-        try:
-            expr, lo, hi = item
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"problem.symbolic: constraint {k}: expected (expr, lower, upper), "
-                             f"got {item!r}") from exc
-        expr = ca.vec(expr)
-        n = expr.numel()
-        exprs.append(expr)
-        lbs.append(np.broadcast_to(np.asarray(lo, float).ravel(), (n,)))
-        ubs.append(np.broadcast_to(np.asarray(hi, float).ravel(), (n,)))
-    g = ca.vertcat(*exprs) if exprs else ca.MX(0, 1)
-    g_fn = ca.Function("constraints", [theta], [g])
-    lbg = np.concatenate(lbs) if lbs else np.zeros(0)
-    ubg = np.concatenate(ubs) if ubs else np.zeros(0)
-    return f_fn, fg_fn, g_fn, lbg, ubg
+    g, lbg, ubg = stack_constraints(sym, theta)
+    return f_fn, fg_fn, ca.Function("constraints", [theta], [g]), lbg, ubg
 
 
 def _accepts(fn, name: str) -> bool:

@@ -70,6 +70,29 @@ def _bound(value, n: int, name: str) -> np.ndarray:
     return arr.copy()
 
 
+def stack_constraints(sym, theta):
+    """``sym.constraints(theta)`` stacked into one column: ``(g, lbg (n,), ubg (n,))``.
+
+    Each item is ``(expr, lower, upper)`` with scalar or per-row bounds; raises ``ValueError``
+    naming the bad item. Shared by every gradient optimizer.
+    """
+    exprs, lbs, ubs = [], [], []
+    for k, item in enumerate(sym.constraints(theta)):
+        try:
+            expr, lo, hi = item
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"problem.symbolic: constraint {k}: expected "
+                             f"(expr, lower, upper), got {item!r}") from exc
+        expr = ca.vec(expr)
+        n = expr.numel()
+        exprs.append(expr)
+        lbs.append(_bound(lo, n, f"problem.symbolic: constraint {k} lower bound"))
+        ubs.append(_bound(hi, n, f"problem.symbolic: constraint {k} upper bound"))
+    g = ca.vertcat(*exprs) if exprs else type(theta)(0, 1)
+    return (g, np.concatenate(lbs) if lbs else np.zeros(0),
+            np.concatenate(ubs) if ubs else np.zeros(0))
+
+
 @dataclass
 class Linearization:
     """First-order data at one plan ``theta``: cost, gradient ``(m,)``, ``g (n_g,)``, ``J``."""
@@ -112,23 +135,9 @@ class SymbolicModel:
         if not isinstance(f, (ca.SX, ca.MX)) or f.numel() != 1:
             raise ValueError(f"problem.symbolic: cost(theta) must be a scalar CasADi expression "
                              f"of theta, got {type(f).__name__}")
-        exprs, lbs, ubs = [], [], []
-        for k, item in enumerate(sym.constraints(theta)):
-            try:
-                expr, lo, hi = item
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"problem.symbolic: constraint {k}: expected "
-                                 f"(expr, lower, upper), got {item!r}") from exc
-            expr = ca.vec(expr)
-            n = expr.numel()
-            exprs.append(expr)
-            lbs.append(_bound(lo, n, f"problem.symbolic: constraint {k} lower bound"))
-            ubs.append(_bound(hi, n, f"problem.symbolic: constraint {k} upper bound"))
-        g = ca.vertcat(*exprs) if exprs else (ca.SX if symbol == "SX" else ca.MX)(0, 1)
+        g, self.lbg, self.ubg = stack_constraints(sym, theta)
         self.dim = m
         self.n_constraints = int(g.numel())
-        self.lbg = np.concatenate(lbs) if lbs else np.zeros(0)
-        self.ubg = np.concatenate(ubs) if ubs else np.zeros(0)
         self._theta, self._f_expr = theta, f
         self._f = ca.Function("cost", [theta], [f])
         self._g = ca.Function("constraints", [theta], [g])
