@@ -53,6 +53,7 @@ class PlanningProblem:
         return self.controls_map.dim
 
     def clip(self, thetas: np.ndarray) -> np.ndarray:
+        """Project plans onto the bounds (what :meth:`evaluate` does before a rollout)."""
         return np.clip(thetas, self.lower, self.upper)
 
     def symbolic(self, sharpness: float | None = None, *, time_sharpness: float | None = None,
@@ -98,15 +99,14 @@ class PlanningProblem:
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         if thetas.shape[1] != self.dim:
             raise ValueError(f"thetas: expected shape (K, {self.dim}), got {thetas.shape}")
+        if self.rollout_noise and rng is None:
+            raise ValueError("rng: rollout_noise is on, so evaluate needs a Generator")
+        noise = rng if self.rollout_noise else None
         out = []
         for start in range(0, thetas.shape[0], self.chunk_size):
             chunk = thetas[start: start + self.chunk_size]
             finite = np.all(np.isfinite(chunk), axis=1)
-            safe = np.where(finite[:, None], np.clip(chunk, self.lower, self.upper),
-                            self.init_mean)
-            noise = rng if (self.rollout_noise and rng is not None) else None
-            if self.rollout_noise and rng is None:
-                raise ValueError("rng: rollout_noise is on, so evaluate needs a Generator")
+            safe = np.where(finite[:, None], self.clip(chunk), self.init_mean)
             terms = self.cost(self.simulate(safe, noise), self.scenario)
             total = np.where(finite, terms.total, np.inf)
             out.append(CostTerms(total, terms.terms, terms.feasible & finite))
