@@ -113,3 +113,93 @@ def _save(fig, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+# ---------------------------------------------------------------------------------------------
+# Array-based helpers for studies (e.g. studies/paper): they take the arrays of a
+# ``trajectory.npz`` instead of a Scenario, so figures can be drawn from saved runs.
+
+
+def robot_sightings_mask(visible: np.ndarray, pairs: np.ndarray, n_robots: int) -> np.ndarray:
+    """``(N+1,)`` bool: steps with any robot-robot sighting (``pairs[j, 1] < n_robots``)."""
+    pairs = np.asarray(pairs, int).reshape(-1, 2)
+    return np.asarray(visible, bool)[:, pairs[:, 1] < n_robots].any(axis=1)
+
+
+def draw_map(ax, landmarks, sensing_range, starts, targets, obstacles=()) -> None:
+    """Landmarks with dotted visibility circles, obstacles (red dashed safety circle), starts
+    and targets (black; the plans carry the colours)."""
+    landmarks = np.asarray(landmarks, float).reshape(-1, 2)
+    if sensing_range is not None and np.isfinite(sensing_range):
+        for lm in landmarks:
+            ax.add_patch(plt.Circle(lm, sensing_range, fill=False, ls=":", lw=0.8, color="0.4",
+                                    zorder=2))
+    if len(landmarks):
+        ax.plot(*landmarks.T, "k*", ms=8, label="landmarks", zorder=4)
+    for o, (cx, cy, rad) in enumerate(np.asarray(obstacles, float).reshape(-1, 3)):
+        ax.add_patch(plt.Circle((cx, cy), rad, fill=False, ls="--", lw=1.5, color="r", zorder=3,
+                                label="obstacle (safety circle)" if o == 0 else None))
+        ax.plot(cx, cy, "r+", ms=8)
+    starts = np.asarray(starts, float).reshape(-1, 3)
+    for r, target in enumerate(np.asarray(targets, float).reshape(-1, 2)):
+        ax.plot(*starts[r, :2], "ko", ms=6, zorder=7, label="start" if r == 0 else None)
+        ax.plot(*target, "kX", ms=10, zorder=7, label="target" if r == 0 else None)
+
+
+def plot_plan_overlay(path: Path, plans: list[dict], landmarks, sensing_range, starts, targets,
+                      obstacles=(), title: str = "") -> Path:
+    """Several plans on one map (e.g. Fig. 1: ``w = 0`` blue, with the trace red).
+
+    Each plan is a dict: ``poses`` ``(N+1, R, 3)``, ``color`` (one colour, or one per robot),
+    ``label``, optional ``faint`` (a list of ``(N+1, R, 3)`` drawn thin and transparent in the
+    same colour) and optional ``mutual`` ``(N+1,)`` bool, drawn with a wider line (Figs. 6, 7, 9).
+    """
+    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    draw_map(ax, landmarks, sensing_range, starts, targets, obstacles)
+    for plan in plans:
+        poses = np.asarray(plan["poses"], float)
+        R = poses.shape[1]
+        colors = plan["color"] if isinstance(plan["color"], (list, tuple)) else [plan["color"]] * R
+        for faint in plan.get("faint") or ():
+            for r in range(R):
+                ax.plot(faint[:, r, 0], faint[:, r, 1], color=colors[r], lw=0.5, alpha=0.25,
+                        zorder=1)
+        mutual = plan.get("mutual")
+        for r in range(R):
+            label = plan.get("label", "")
+            if R > 1:
+                label = f"{label} robot {r + 1}".strip()
+            ax.plot(poses[:, r, 0], poses[:, r, 1], color=colors[r], lw=2, zorder=5, label=label)
+            if mutual is not None and np.any(mutual):
+                seen = np.where(mutual, poses[:, r, 1], np.nan)
+                ax.plot(poses[:, r, 0], seen, color=colors[r], lw=6, alpha=0.6, zorder=6,
+                        label="robots see each other" if r == 0 else None)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title, fontsize=9)
+    ax.legend(loc="best", fontsize=7)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_bounds(path: Path, times: np.ndarray, pose_var: np.ndarray, mark_time: float | None = None,
+                mark_label: str = "first mutual sighting", title: str = "") -> Path:
+    """3-sigma bound of each robot state against time (Fig. 10): ``pose_var (N+1, R, 3)``, one
+    colour per robot, one panel per state; ``mark_time`` drawn as a vertical line."""
+    bound = 3 * np.sqrt(np.clip(np.asarray(pose_var, float), 0, None))
+    R = bound.shape[1]
+    fig, axes = plt.subplots(3, 1, figsize=(6.5, 7), sharex=True)
+    for i, name in enumerate(("3-sigma x [m]", "3-sigma y [m]", "3-sigma phi [rad]")):
+        ax = axes[i]
+        for r in range(R):
+            ax.plot(times, bound[:, r, i], color=_color(BEST_COLORS, r), lw=1.5,
+                    label=f"robot {r + 1}")
+        if mark_time is not None:
+            ax.axvline(mark_time, color="k", ls="--", lw=1, label=mark_label if i == 0 else None)
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(title, fontsize=9)
+    return _save(fig, path)

@@ -1,0 +1,392 @@
+"""The paper's claims as pure functions of the study's results table and trajectory artifacts.
+
+The table has one row per job with at least ``study_experiment``, ``preset``, ``variant``,
+``seed``, ``status`` and the metric columns of :mod:`activeslam.results`. Every claim returns a
+:class:`Claim`: the statement, the measured quantity, its mean and 95% interval over seeds, and
+whether it holds.
+
+Statistics (decided here; the paper gives none):
+
+* Intervals are Student-t over seeds: ``mean +- t_{0.975, n-1} s / sqrt(n)``. Where a claim
+  compares two conditions, the quantity is computed per seed on the seeds both conditions share
+  (a paired comparison: the seed fixes the optimizer's random stream, the evaluation noise is the
+  same for every job), and the interval is that of the per-seed values.
+* Non-finite values and rows whose ``status`` is not ``ok`` are left out; ``n`` counts what is
+  left, and ``detail`` says how many were left out.
+* A claim that compares conditions holds when its mean meets the paper's threshold **and** its
+  interval excludes "no effect". With ``n < 2`` there is no interval: the claim is undetermined
+  (``holds = None``), never silently true.
+* A claim about every run (goal reached, no collision) holds when every seed meets it; it needs
+  no interval, so ``n = 1`` decides it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+GOAL_TOLERANCE = 0.5  # m, issue 8: Monte Carlo mean final goal error below 0.5 m
+SIGHTINGS_FACTOR = 1.3  # Fig. 1: at least 1.3x the landmark sightings with the trace term
+TRACE_REDUCTION = 0.2  # Fig. 1: at least 20% lower final trace
+#: Fig. 10: a "sharp" reduction. Decided here: at least half of the robot's position variance
+#: (its 3-sigma bound shrinks by >= 29%) removed by the one step that takes the first mutual
+#: sighting; odometry alone only grows the variance, so any drop comes from the sighting.
+SIGHTING_DROP = 0.5
+GAP_FRACTION = 0.5  # issue 8: at least half of the gap between random and the best known closed
+LEVEL = 0.95
+
+
+@dataclass
+class Claim:
+    experiment: str
+    claim: str
+    quantity: str
+    n: int
+    mean: float
+    lo: float
+    hi: float
+    holds: bool | None
+    detail: str = ""
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def t_interval(values, level: float = LEVEL) -> tuple[int, float, float, float]:
+    """``(n, mean, lo, hi)`` over the finite values; NaN interval when ``n < 2``."""
+    x = np.asarray(values, float).ravel()
+    x = x[np.isfinite(x)]
+    n = int(x.size)
+    if n == 0:
+        return 0, math.nan, math.nan, math.nan
+    mean = float(x.mean())
+    if n < 2:
+        return 1, mean, math.nan, math.nan
+    half = float(stats.t.ppf(0.5 + level / 2, n - 1) * x.std(ddof=1) / math.sqrt(n))
+    return n, mean, mean - half, mean + half
+
+
+def ok_rows(df: pd.DataFrame) -> pd.DataFrame:
+    return df[df["status"] == "ok"] if "status" in df else df
+
+
+def select(df: pd.DataFrame, preset: str, variant: str | None = None) -> pd.DataFrame:
+    out = df[df["preset"] == preset]
+    if variant is not None:
+        out = out[out["variant"].fillna("") == variant]
+    return out
+
+
+def per_seed(df: pd.DataFrame, column: str) -> pd.Series:
+    """Values of ``column`` indexed by seed (ok rows; the first row of a duplicated seed)."""
+    rows = ok_rows(df)
+    if column not in rows:
+        return pd.Series(dtype=float)
+    s = pd.to_numeric(rows[column], errors="coerce")
+    s.index = rows["seed"].astype(int).to_numpy()
+    return s[~s.index.duplicated()]
+
+
+def paired(a: pd.Series, b: pd.Series) -> tuple[pd.Series, pd.Series]:
+    """``a`` and ``b`` on the seeds where both are finite."""
+    common = a.index.intersection(b.index)
+    a, b = a.loc[common], b.loc[common]
+    keep = np.isfinite(a.to_numpy(float)) & np.isfinite(b.to_numpy(float))
+    return a[keep], b[keep]
+
+
+def _left_out(df: pd.DataFrame, n_used: int) -> str:
+    total = len(df)
+    return "" if total == n_used else f"; {total - n_used} of {total} rows left out (not ok or NaN)"
+
+
+def _fmt(x) -> str:
+    if x is None or np.isnan(x):
+        return "nan"
+    return f"{x:.4g}"
+
+
+# ---------------------------------------------------------------------------------------------
+# claims about every run
+
+
+def goal_reached(df, experiment: str, preset: str, tolerance: float = GOAL_TOLERANCE) -> Claim:
+    """Every seed's Monte Carlo mean final goal error (over runs and robots) below ``tolerance``."""
+    rows = select(df, preset)
+    s = per_seed(rows, "final_goal_error")
+    n, mean, lo, hi = t_interval(s)
+    finite = s[np.isfinite(s.to_numpy(float))]
+    holds = None if n == 0 else bool((finite < tolerance).all())
+    worst = float(finite.max()) if n else math.nan
+    return Claim(experiment, f"`{preset}`: every robot reaches its target (mean final goal error "
+                 f"< {tolerance} m in every seed)", "final_goal_error [m]", n, mean, lo, hi,
+                 holds, f"max over seeds {_fmt(worst)}" + _left_out(rows, n))
+
+
+def obstacle_safe(df, experiment: str, preset: str) -> Claim:
+    """No Monte Carlo run enters a safety circle: clearance > 0 and no infeasible run, every seed."""
+    rows = select(df, preset)
+    clear = per_seed(rows, "min_obstacle_clearance")
+    infeasible = per_seed(rows, "infeasible_fraction")
+    clear, infeasible = paired(clear, infeasible)
+    n, mean, lo, hi = t_interval(clear)
+    holds = None if n == 0 else bool((clear > 0).all() and (infeasible == 0).all())
+    return Claim(experiment, f"`{preset}`: no run enters the safety circle", 
+                 "min_obstacle_clearance [m] (infeasible_fraction == 0 required)", n, mean, lo, hi,
+                 holds, f"min over seeds {_fmt(clear.min() if n else math.nan)}, max "
+                 f"infeasible_fraction {_fmt(infeasible.max() if n else math.nan)}"
+                 + _left_out(rows, n))
+
+
+# ---------------------------------------------------------------------------------------------
+# paired comparisons of two conditions on the same seeds
+
+
+def _compare(df, experiment, base, treat, column, transform, threshold, null, direction,
+             claim, quantity, base_variant=None, treat_variant=None) -> Claim:
+    """Generic paired claim. ``transform(a, b)`` gives the per-seed quantity; it must reach
+    ``threshold`` in ``direction`` (+1: at least, -1: at most) with the interval beyond ``null``."""
+    a_rows, b_rows = select(df, base, base_variant), select(df, treat, treat_variant)
+    a, b = paired(per_seed(a_rows, column), per_seed(b_rows, column))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        values = transform(a.to_numpy(float), b.to_numpy(float))
+    n, mean, lo, hi = t_interval(values)
+    if n < 2:
+        holds = None
+    elif direction > 0:
+        holds = bool(mean >= threshold and lo > null)
+    else:
+        holds = bool(mean <= threshold and hi < null)
+    detail = (f"paired over {n} seeds; {base}{'/' + base_variant if base_variant else ''} mean "
+              f"{_fmt(np.nanmean(a) if len(a) else math.nan)}, "
+              f"{treat}{'/' + treat_variant if treat_variant else ''} mean "
+              f"{_fmt(np.nanmean(b) if len(b) else math.nan)}")
+    if n < 2:
+        detail += "; undetermined: fewer than 2 paired seeds"
+    return Claim(experiment, claim, quantity, n, mean, lo, hi, holds, detail)
+
+
+def ratio_at_least(df, experiment, base, treat, column, factor, what) -> Claim:
+    """``mean(treat) >= factor * mean(base)`` on paired seeds.
+
+    A per-seed ratio is undefined where the base is 0 (the ``w = 0`` plan may see no landmark),
+    so the quantity is the per-seed excess ``treat - factor * base``: its mean is >= 0 exactly
+    when the ratio of the means reaches ``factor``. The claim holds when that mean is >= 0 and
+    the interval of the plain paired difference ``treat - base`` is above 0.
+    """
+    c = _compare(df, experiment, base, treat, column, lambda a, b: b - factor * a, 0.0, -np.inf,
+                 +1, f"with the trace term >= {factor}x the {what}",
+                 f"{column}(`{treat}`) - {factor} x {column}(`{base}`) per seed")
+    a, b = paired(per_seed(select(df, base), column), per_seed(select(df, treat), column))
+    n, _, lo, _ = t_interval(b.to_numpy(float) - a.to_numpy(float))
+    ratio = math.nan if not n else (float(b.mean() / a.mean()) if a.mean() > 0 else
+                                    (math.inf if b.mean() > 0 else math.nan))
+    c.detail += f"; ratio of the means {_fmt(ratio)}"
+    if c.holds is not None:
+        c.holds = bool(c.holds and lo > 0)
+    return c
+
+
+def reduction_at_least(df, experiment, base, treat, column, fraction, what) -> Claim:
+    return _compare(df, experiment, base, treat, column, lambda a, b: 1 - b / a, fraction, 0.0,
+                    +1, f"with the trace term >= {fraction:.0%} lower {what}",
+                    f"1 - {column}(`{treat}`) / {column}(`{base}`) per seed")
+
+
+def lower(df, experiment, base, treat, column, what, **variants) -> Claim:
+    return _compare(df, experiment, base, treat, column, lambda a, b: b - a, 0.0, 0.0, -1,
+                    f"with the trace term a lower {what}",
+                    f"{column}(`{treat}`) - {column}(`{base}`) per seed", **variants)
+
+
+def higher(df, experiment, base, treat, column, what, **variants) -> Claim:
+    return _compare(df, experiment, base, treat, column, lambda a, b: b - a, 0.0, 0.0, +1,
+                    f"with the trace term a larger {what}",
+                    f"{column}(`{treat}`) - {column}(`{base}`) per seed", **variants)
+
+
+# ---------------------------------------------------------------------------------------------
+# filter consistency
+
+
+def nees_band(runs: int, dof: int, level: float = LEVEL) -> tuple[float, float]:
+    """Band of the mean of ``runs`` independent chi2_dof variables."""
+    q = np.array([(1 - level) / 2, (1 + level) / 2])
+    lo, hi = stats.chi2.ppf(q, runs * dof) / runs
+    return float(lo), float(hi)
+
+
+def nees_consistent(df, experiment: str, preset: str) -> Claim:
+    """Mean terminal NEES over the seeds' Monte Carlo runs inside its chi-square band.
+
+    Each row's ``nees`` is the mean over ``evaluation_runs`` = M runs of the terminal full-state
+    NEES (``nees_dof`` = n). Pooled over S seeds it is the mean of S*M chi2_n variables for a
+    consistent filter, so its band is ``chi2.ppf([0.025, 0.975], S*M*n) / (S*M)``. The runs of
+    different seeds share the evaluation noise (the same evaluation seed) but not the plan, so
+    the pooled band treats them as independent; the detail also gives the fraction of seeds
+    inside their own band (about 95% expected).
+    """
+    rows = ok_rows(select(df, preset))
+    cols = ["nees", "nees_dof", "evaluation_runs"]
+    if rows.empty or any(c not in rows for c in cols):
+        return Claim(experiment, f"`{preset}`: the filter is consistent (NEES in its chi2 band)",
+                     "terminal NEES", 0, math.nan, math.nan, math.nan, None, "no rows")
+    vals = rows[cols].apply(pd.to_numeric, errors="coerce").dropna()
+    n, mean, lo, hi = t_interval(vals["nees"])
+    if n == 0:
+        return Claim(experiment, f"`{preset}`: the filter is consistent (NEES in its chi2 band)",
+                     "terminal NEES", 0, math.nan, math.nan, math.nan, None, "no finite NEES")
+    dof = int(vals["nees_dof"].iloc[0])
+    runs = vals["evaluation_runs"].astype(int)
+    pooled = float((vals["nees"] * runs).sum() / runs.sum())
+    band = nees_band(int(runs.sum()), dof)
+    inside = [nees_band(int(m), dof)[0] <= x <= nees_band(int(m), dof)[1]
+              for x, m in zip(vals["nees"], runs)]
+    holds = bool(band[0] <= pooled <= band[1])
+    return Claim(experiment, f"`{preset}`: the filter is consistent (NEES inside its chi2 band "
+                 "over the Monte Carlo runs)", f"terminal NEES (n = {dof} states)", n, mean, lo,
+                 hi, holds, f"pooled mean over {int(runs.sum())} runs {_fmt(pooled)}, band "
+                 f"[{_fmt(band[0])}, {_fmt(band[1])}]; {np.mean(inside):.0%} of seeds inside "
+                 "their own band" + _left_out(select(df, preset), n))
+
+
+# ---------------------------------------------------------------------------------------------
+# Fig. 10: the first robot-robot sighting
+
+
+def first_mutual_drop(art: dict) -> dict | None:
+    """Drop of a landmark-blind robot's position variance at the first robot-robot sighting.
+
+    From the noise-free record of the plan: ``nominal_visible[k, j]`` is the sighting of pair
+    ``pairs[j] = (observer, target)`` taken at step k (target < R: a robot), and
+    ``nominal_pose_var[k]`` the variance after it. At the first step k with a robot-robot
+    sighting, each robot of the sighting pairs that saw no landmark at any step before k
+    (as observer) is "blind"; its drop is ``1 - P(k) / P(k-1)`` with P = var_x + var_y.
+    Returns ``{"drop", "robot", "step"}`` (mean drop over the blind robots), or ``None`` when
+    there is no robot-robot sighting or every robot saw a landmark first.
+    """
+    vis = np.asarray(art["nominal_visible"], bool)
+    pairs = np.asarray(art["pairs"], int).reshape(-1, 2)
+    var = np.asarray(art["nominal_pose_var"], float)
+    R = var.shape[1]
+    robot_pair = pairs[:, 1] < R
+    steps = np.flatnonzero(vis[:, robot_pair].any(axis=1))
+    if steps.size == 0 or steps[0] == 0:
+        return None
+    k = int(steps[0])
+    involved = set(pairs[robot_pair & vis[k]].ravel().tolist())
+    drops, robots = [], []
+    for r in sorted(involved):
+        landmark_cols = (pairs[:, 0] == r) & ~robot_pair
+        if vis[:k, landmark_cols].any():
+            continue
+        before, after = var[k - 1, r, :2].sum(), var[k, r, :2].sum()
+        drops.append(1 - after / before)
+        robots.append(r)
+    if not drops:
+        return None
+    return {"drop": float(np.mean(drops)), "robot": robots, "step": k}
+
+
+def sighting_drop(experiment: str, preset: str, artifacts: dict,
+                  threshold: float = SIGHTING_DROP) -> Claim:
+    """``artifacts``: seed -> trajectory arrays (dict-like) of the preset's runs."""
+    drops, skipped = [], 0
+    for seed, art in sorted(artifacts.items()):
+        got = first_mutual_drop(art)
+        if got is None:
+            skipped += 1
+        else:
+            drops.append(got["drop"])
+    n, mean, lo, hi = t_interval(drops)
+    holds = None if n < 2 else bool(mean >= threshold and lo > 0)
+    detail = f"{skipped} of {len(artifacts)} seeds without a landmark-blind robot at a first " \
+             "mutual sighting" if skipped else f"{n} seeds"
+    if n < 2:
+        detail += "; undetermined: fewer than 2 seeds measured"
+    return Claim(experiment, f"`{preset}`: a robot-robot sighting sharply reduces the bound of a "
+                 f"robot that has seen no landmark (>= {threshold:.0%} of its position variance)",
+                 "1 - P(k)/P(k-1) at the first mutual sighting k, P = var_x + var_y (plan)",
+                 n, mean, lo, hi, holds, detail)
+
+
+# ---------------------------------------------------------------------------------------------
+# cost comparison
+
+
+def cost_comparison(df, experiment: str, preset: str) -> list[Claim]:
+    """Terminal trace against information gain on one scenario (same preset, same seeds).
+
+    The paper's Discussion warns that information gain may reward a few large reductions; the
+    claim tested is that terminal trace ends with the lower final trace. Sightings and goal
+    error are reported as paired differences with no verdict.
+    """
+    tt, ig = "terminal_trace", "information_gain"
+    out = [_compare(df, experiment, preset, preset, "final_trace", lambda a, b: b - a, 0.0, 0.0,
+                    +1, f"`{preset}`: terminal trace ends with a lower final trace than "
+                    "information gain", "final_trace(IG) - final_trace(TT) per seed",
+                    base_variant=tt, treat_variant=ig)]
+    for column, what in (("landmark_sightings", "landmark sightings"),
+                         ("final_goal_error", "final goal error [m]")):
+        c = _compare(df, experiment, preset, preset, column, lambda a, b: b - a, 0.0, 0.0, +1,
+                     f"`{preset}`: {what}, information gain against terminal trace (reported)",
+                     f"{column}(IG) - {column}(TT) per seed", base_variant=tt, treat_variant=ig)
+        c.holds = None
+        out.append(c)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# optimizers against random at equal budget
+
+
+def best_known(df: pd.DataFrame, preset: str) -> pd.Series:
+    """Per seed, the lowest Monte Carlo cost any run of the preset found (every method, every
+    budget, the references at ten times the budget included)."""
+    rows = ok_rows(select(df, preset))
+    cost = pd.to_numeric(rows["cost_total"], errors="coerce")
+    return cost.groupby(rows["seed"].astype(int).to_numpy()).min()
+
+
+def gap_closed(random_cost, method_cost, best_cost) -> np.ndarray:
+    """``(c_random - c_method) / (c_random - c_best)`` per seed; NaN where there is no gap."""
+    r, m, b = (np.asarray(x, float) for x in (random_cost, method_cost, best_cost))
+    gap = r - b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = (r - m) / gap
+    out[~(gap > 1e-12 * np.maximum(1.0, np.abs(r)))] = np.nan
+    return out
+
+
+def optimizer_vs_random(df, experiment: str, preset: str, method: str,
+                        random: str = "random") -> list[Claim]:
+    """Two claims for one method on one preset at equal budget (variants without ``_x``)."""
+    rows = select(df, preset)
+    m_rows, r_rows = select(rows, preset, method), select(rows, preset, random)
+    diff = _compare(df, experiment, preset, preset, "cost_total", lambda a, b: b - a, 0.0, 0.0,
+                    -1, f"`{preset}`: {method} beats random at equal budget (lower mean cost)",
+                    f"cost_total({method}) - cost_total({random}) per seed",
+                    base_variant=random, treat_variant=method)
+    best = best_known(df, preset)
+    m, r = paired(per_seed(m_rows, "cost_total"), per_seed(r_rows, "cost_total"))
+    seeds = m.index.intersection(best.index)
+    values = gap_closed(r.loc[seeds], m.loc[seeds], best.loc[seeds])
+    n, mean, lo, hi = t_interval(values)
+    holds = None if n < 2 else bool(mean >= GAP_FRACTION)
+    no_gap = int(np.sum(~np.isfinite(values)))
+    detail = f"{n} seeds" + (f"; {no_gap} seeds with no gap (random already best) left out"
+                             if no_gap else "")
+    if n < 2:
+        detail += "; undetermined: fewer than 2 seeds"
+    gap = Claim(experiment, f"`{preset}`: {method} closes >= {GAP_FRACTION:.0%} of the gap "
+                "between random and the best known plan", "(c_random - c_method) / (c_random - "
+                "c_best) per seed", n, mean, lo, hi, holds, detail)
+    return [diff, gap]
+
+
+def claims_table(claims: list[Claim]) -> pd.DataFrame:
+    return pd.DataFrame([c.as_dict() for c in claims])

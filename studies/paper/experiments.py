@@ -1,0 +1,245 @@
+"""The paper study's experiments as named Hydra multirun sweeps.
+
+Each experiment of the paper (Figs. 1-11, the cost comparison and the optimizer comparison) is a
+list of :class:`Sweep` s. A sweep is one ``python -m activeslam -m ...`` call over the seeds, with
+one experiment preset from ``conf/experiment/`` (the preset holds the weights; the study never
+sets a weight) and, where the experiment compares options, a retargeted group
+(``cost=information_gain``, ``optimizer=pi2``, ...).
+
+Why one sweep per preset and option, not one big grid: a preset may set keys of its own cost or
+optimizer (``cost.w_trace``) that another option does not have; switching the group therefore
+also deletes those keys (``~cost.w_trace``), and which keys to delete depends on the preset and
+the option. The reduced profile's horizon also depends on the preset's scenario.
+
+Profiles:
+
+* ``paper`` (default): no scale overrides; the scenario YAMLs hold the paper's ``dt = 0.05`` and
+  horizons.
+* ``reduced``: the repository's ``profile=reduced`` group when it exists; otherwise
+  ``scenario.dt = 0.25`` with ``horizon_steps`` = paper steps / 5 (the same horizon in seconds).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+REPO = Path(__file__).resolve().parents[2]
+CONF_DIR = REPO / "conf"
+
+#: the reduced profile's time step and its ratio to the paper's 0.05 s (same horizon in seconds)
+REDUCED_DT = 0.25
+REDUCED_FACTOR = 5
+
+#: rollout budget per run of the optimizer comparison, by profile: 3000 is the cross-entropy
+#: default's compute (100 samples x 30 iterations) and PI2's (30 x 100); the reduced profile is a
+#: quick check, so it uses a third of it. ``--budget`` overrides it.
+DEFAULT_BUDGET = {"paper": 3000, "reduced": 1000}
+#: the reference runs that define the "best known" plan get this multiple of the budget (issue 8)
+REFERENCE_FACTOR = 10
+
+#: the optimizers compared at equal budget (``random`` is the floor, when it exists on this
+#: checkout) and those run at the reference budget
+COMPARED_OPTIMIZERS = ("cem", "pi2", "casadi", "scp", "random")
+REFERENCE_OPTIMIZERS = ("cem", "pi2", "casadi", "scp")
+
+#: the trace-weighted preset of each paper scenario: the cost and optimizer comparisons run on these
+SCENARIO_PRESETS = ("fig1_trace", "fig2_meet", "fig5_7_no_landmarks_trace",
+                    "fig9_10_landmarks_trace", "fig11_obstacle")
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A paper experiment. ``base``/``treat``: the presets compared (without / with the trace)."""
+
+    name: str
+    title: str
+    presets: tuple[str, ...]
+    base: str | None = None
+    treat: str | None = None
+    kind: str = "figure"  # figure | costs | optimizers
+
+
+EXPERIMENTS = {
+    e.name: e for e in (
+        Experiment("fig1", "Fig. 1: single robot, without and with the trace term",
+                   ("fig1_no_trace", "fig1_trace"), "fig1_no_trace", "fig1_trace"),
+        Experiment("fig2_3", "Figs. 2-3: two robots meet", ("fig2_meet",)),
+        Experiment("fig4_7", "Figs. 4-7: two robots, no landmarks, without and with the trace term",
+                   ("fig4_6_no_landmarks_no_trace", "fig5_7_no_landmarks_trace"),
+                   "fig4_6_no_landmarks_no_trace", "fig5_7_no_landmarks_trace"),
+        Experiment("fig8_10", "Figs. 8-10: two robots through landmarks, without and with the "
+                   "trace term", ("fig8_landmarks_no_trace", "fig9_10_landmarks_trace"),
+                   "fig8_landmarks_no_trace", "fig9_10_landmarks_trace"),
+        Experiment("fig11", "Fig. 11: two robots around an obstacle", ("fig11_obstacle",)),
+        Experiment("costs", "Terminal trace against information gain on the same scenarios",
+                   SCENARIO_PRESETS, kind="costs"),
+        Experiment("optimizers", "Optimizers against random search at equal budget",
+                   SCENARIO_PRESETS, kind="optimizers"),
+    )
+}
+
+
+@dataclass
+class Sweep:
+    """One multirun: a preset, a variant label, and the constant overrides of every job."""
+
+    experiment: str
+    preset: str
+    variant: str            # "" | cost option | optimizer option (+ "_x10" for references)
+    overrides: dict         # key -> value (constant over the jobs); "~key" -> None deletes
+    seeds: list[int]
+    budget: int | None = None
+    budget_factor: int | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def folder(self) -> str:
+        return self.preset if not self.variant else f"{self.preset}/{self.variant}"
+
+    def spec(self) -> dict:
+        return {"experiment": self.experiment, "preset": self.preset, "variant": self.variant,
+                "overrides": self.override_list(), "seeds": list(self.seeds),
+                "budget": self.budget, "budget_factor": self.budget_factor}
+
+    def override_list(self) -> list[str]:
+        out = []
+        for key, value in self.overrides.items():
+            out.append(key if value is None else f"{key}={_hydra_value(value)}")
+        return out
+
+
+def _hydra_value(value) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return str(value)
+
+
+def compose_config(overrides: list[str]):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose("config", overrides=overrides)
+
+
+def available_options(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+
+
+def _has_profile_group() -> bool:
+    return (CONF_DIR / "profile" / "reduced.yaml").exists()
+
+
+def profile_overrides(preset: str, profile: str) -> dict:
+    """Scale overrides of a profile for one preset (see the module docstring)."""
+    if profile == "paper":
+        return {}
+    if profile != "reduced":
+        raise ValueError(f"--profile: expected paper or reduced, got {profile!r}")
+    if _has_profile_group():
+        defaults = OmegaConf.load(CONF_DIR / "config.yaml").get("defaults", [])
+        in_defaults = any(isinstance(d, dict) and "profile" in d for d in defaults)
+        return {("profile" if in_defaults else "+profile"): "reduced"}
+    scenario = compose_config([f"experiment={preset}"]).scenario
+    out = {"scenario.dt": REDUCED_DT}
+    if scenario.get("horizon_steps") is not None:
+        steps = int(scenario.horizon_steps)
+        if steps % REDUCED_FACTOR:
+            raise ValueError(f"experiment={preset}: scenario.horizon_steps = {steps} is not a "
+                             f"multiple of {REDUCED_FACTOR}; the reduced profile needs one")
+        out["scenario.horizon_steps"] = steps // REDUCED_FACTOR
+    return out
+
+
+def retarget(preset: str, group: str, option: str) -> dict:
+    """Overrides that switch ``group`` of a preset to ``option``.
+
+    Keys the preset sets in the group that the option's own YAML lacks are deleted, so the option
+    is built from its YAML plus the preset's values for the keys both share (e.g. the control and
+    goal weights of a cost).
+    """
+    if option not in available_options(group):
+        raise ValueError(f"{group}={option}: no conf/{group}/{option}.yaml")
+    merged = compose_config([f"experiment={preset}", f"{group}={option}"])[group]
+    own = OmegaConf.load(CONF_DIR / group / f"{option}.yaml")
+    out = {f"{group}": option}
+    for key in merged:
+        if key not in own:
+            out[f"~{group}.{key}"] = None
+    return out
+
+
+def budget_overrides(preset: str, option: str, budget: int) -> dict:
+    """A rollout budget for ``optimizer=option``: the top-level ``budget`` keys when this checkout
+    has them, else ``optimizer.max_rollouts``; iteration caps are lifted so the rollouts bind."""
+    cfg = compose_config([f"experiment={preset}", f"optimizer={option}"])
+    out = {}
+    if "budget" in cfg and cfg.budget is not None:
+        out["budget.max_rollouts"] = budget
+        if "max_iterations" in cfg.budget:
+            out["budget.max_iterations"] = None
+    else:
+        out["optimizer.max_rollouts"] = budget
+    if "max_iterations" in cfg.optimizer:
+        out["optimizer.max_iterations"] = None
+    return out
+
+
+def plan_sweeps(name: str, profile: str = "paper", seeds=range(10), budget: int | None = None,
+                optimizers=COMPARED_OPTIMIZERS, reference_optimizers=REFERENCE_OPTIMIZERS,
+                extra: dict | None = None) -> list[Sweep]:
+    """The sweeps of one experiment. ``extra``: overrides applied to every job, last."""
+    if name not in EXPERIMENTS:
+        raise ValueError(f"experiment: expected one of {', '.join(EXPERIMENTS)} or all, got "
+                         f"{name!r}")
+    exp = EXPERIMENTS[name]
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError("--seeds: expected at least 1 seed")
+    extra = dict(extra or {})
+    sweeps = []
+
+    def add(preset, variant="", group_overrides=None, budget_value=None, factor=None, notes=()):
+        overrides = {"experiment": preset, **profile_overrides(preset, profile),
+                     **(group_overrides or {}), **extra}
+        sweeps.append(Sweep(name, preset, variant, overrides, seeds, budget_value, factor,
+                            list(notes)))
+
+    if exp.kind == "figure":
+        for preset in exp.presets:
+            add(preset)
+    elif exp.kind == "costs":
+        for preset in exp.presets:
+            for cost in ("terminal_trace", "information_gain"):
+                add(preset, cost, retarget(preset, "cost", cost))
+    else:
+        budget = int(budget if budget is not None else DEFAULT_BUDGET[profile])
+        if budget < 1:
+            raise ValueError(f"--budget: expected >= 1 rollouts, got {budget}")
+        have = set(available_options("optimizer"))
+        for preset in exp.presets:
+            for factor, chosen in ((1, optimizers), (REFERENCE_FACTOR, reference_optimizers)):
+                for option in chosen:
+                    if option not in have:
+                        continue
+                    b = budget * factor
+                    variant = option if factor == 1 else f"{option}_x{factor}"
+                    add(preset, variant, {**retarget(preset, "optimizer", option),
+                                          **budget_overrides(preset, option, b)}, b, factor)
+    return sweeps
+
+
+def missing_optimizers(optimizers) -> list[str]:
+    have = set(available_options("optimizer"))
+    return [o for o in optimizers if o not in have]
+
+
+def write_spec(sweep: Sweep, folder: Path) -> Path:
+    path = Path(folder) / "sweep.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(sweep.spec(), indent=1))
+    return path

@@ -1,0 +1,386 @@
+"""Collect the study's sweeps, evaluate the claims, draw the figures, write ``REPORT.md``.
+
+Layout of a study folder (``run.py`` writes it)::
+
+    OUT/<experiment>/<preset>[/<variant>]/sweep.json   # what the sweep ran (seeds, overrides)
+    OUT/<experiment>/<preset>[/<variant>]/<job>/       # Hydra's job folders: result.parquet,
+                                                       #   trajectory.npz, history.parquet
+    OUT/REPORT.md, OUT/claims.csv, OUT/results.csv, OUT/figures/*.png
+
+A sweep's rows come from its ``results.parquet`` when ``python -m activeslam.collect`` wrote one,
+else from the job folders' ``result.parquet``. A seed the sweep asked for that left no row is a
+``status = missing`` row, so a gap is never read as a result.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from activeslam import plotting
+from activeslam.results import GROUPS, METRIC_COLUMNS
+from studies.paper import claims as C
+from studies.paper.experiments import EXPERIMENTS
+
+STUDY_COLUMNS = ("study_experiment", "preset", "variant", "budget", "budget_factor", "seed",
+                 "status", "error", "run_dir")
+KEEP = STUDY_COLUMNS + GROUPS + METRIC_COLUMNS + ("cfg.scenario.sensing_range", "cfg.scenario.dt",
+                                                   "cfg.scenario.horizon_steps")
+
+
+def _sweep_rows(sweep_dir: Path) -> pd.DataFrame:
+    table = sweep_dir / "results.parquet"
+    if table.exists():
+        df = pd.read_parquet(table)
+        if "run_dir" not in df:
+            df["run_dir"] = ""
+        df["run_dir"] = [str(_resolve(sweep_dir, d)) for d in df["run_dir"].fillna("")]
+        return df
+    frames = []
+    for path in sorted(sweep_dir.rglob("result.parquet")):
+        row = pd.read_parquet(path)
+        row["run_dir"] = str(path.parent)
+        frames.append(row)
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def _resolve(sweep_dir: Path, run_dir: str) -> Path:
+    p = Path(run_dir)
+    if not run_dir or p.is_absolute():
+        return p
+    return p if p.exists() else sweep_dir / p
+
+
+def load_results(out: Path) -> pd.DataFrame:
+    """One row per (sweep, seed) over every ``sweep.json`` under ``out``."""
+    frames = []
+    for spec_path in sorted(Path(out).rglob("sweep.json")):
+        spec = json.loads(spec_path.read_text())
+        df = _sweep_rows(spec_path.parent)
+        if not df.empty and "seed" in df:
+            df = df[df["seed"].notna()].copy()
+            df["seed"] = df["seed"].astype(int)
+            df = df.drop_duplicates("seed", keep="last")
+        present = set(df["seed"]) if not df.empty and "seed" in df else set()
+        missing = [s for s in spec["seeds"] if s not in present]
+        if missing:
+            df = pd.concat([df, pd.DataFrame({"seed": missing, "status": "missing",
+                                              "error": "the job left no row"})],
+                           ignore_index=True)
+        df["study_experiment"] = spec["experiment"]
+        df["preset"] = spec["preset"]
+        df["variant"] = spec["variant"]
+        df["budget"] = spec.get("budget")
+        df["budget_factor"] = spec.get("budget_factor")
+        df["sweep_dir"] = str(spec_path.parent)
+        frames.append(df[[c for c in (*KEEP, "sweep_dir") if c in df]])
+    if not frames:
+        return pd.DataFrame(columns=[*KEEP, "sweep_dir"])
+    out_df = pd.concat(frames, ignore_index=True)
+    out_df["status"] = out_df["status"].fillna("missing")
+    return out_df
+
+
+def load_artifact(run_dir) -> dict | None:
+    path = Path(str(run_dir)) / "trajectory.npz"
+    if not run_dir or not path.exists():
+        return None
+    with np.load(path) as z:
+        return {k: z[k] for k in z.files}
+
+
+def artifacts_of(df: pd.DataFrame, preset: str, variant: str = "") -> dict:
+    rows = C.ok_rows(C.select(df, preset, variant))
+    out = {}
+    for seed, run_dir in zip(rows["seed"].astype(int), rows["run_dir"]):
+        art = load_artifact(run_dir)
+        if art is not None:
+            out[seed] = art
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# claims
+
+
+def evaluate_claims(df: pd.DataFrame) -> list[C.Claim]:
+    """Every claim whose experiment is in ``df``."""
+    out = []
+    for name, exp in EXPERIMENTS.items():
+        sub = df[df["study_experiment"] == name]
+        if sub.empty:
+            continue
+        if exp.kind == "figure":
+            for preset in exp.presets:
+                out.append(C.goal_reached(sub, name, preset))
+            if name == "fig1":
+                b, t = exp.base, exp.treat
+                out.append(C.ratio_at_least(sub, name, b, t, "landmark_sightings",
+                                            C.SIGHTINGS_FACTOR, "landmark sightings"))
+                out.append(C.reduction_at_least(sub, name, b, t, "final_trace",
+                                                C.TRACE_REDUCTION, "final trace"))
+                out.append(C.lower(sub, name, b, t, "final_position_rmse", "position RMSE"))
+            if name in ("fig4_7", "fig8_10"):
+                b, t = exp.base, exp.treat
+                out.append(C.higher(sub, name, b, t, "mutual_visibility_fraction",
+                                    "mutual visibility fraction"))
+                out.append(C.lower(sub, name, b, t, "final_trace", "final trace (tighter final "
+                                   "bounds)"))
+            if name == "fig8_10":
+                out.append(C.sighting_drop(name, exp.treat, artifacts_of(sub, exp.treat)))
+            if name == "fig2_3":
+                out.append(C.nees_consistent(sub, name, exp.presets[0]))
+            if name == "fig11":
+                out.append(C.obstacle_safe(sub, name, exp.presets[0]))
+        elif exp.kind == "costs":
+            for preset in exp.presets:
+                if not C.select(sub, preset).empty:
+                    out.extend(C.cost_comparison(sub, name, preset))
+        else:
+            for preset in exp.presets:
+                rows = C.select(sub, preset)
+                if rows.empty:
+                    continue
+                equal = rows[rows["budget_factor"] == 1]
+                methods = [v for v in dict.fromkeys(equal["variant"]) if v != "random"]
+                if "random" not in set(equal["variant"]):
+                    out.append(C.Claim(name, f"`{preset}`: optimizers against random at equal "
+                                       "budget", "cost_total", 0, math.nan, math.nan, math.nan,
+                                       None, "no `random` runs (conf/optimizer/random.yaml is "
+                                       "not on this checkout)"))
+                    continue
+                for method in methods:
+                    out.extend(C.optimizer_vs_random(rows, name, preset, method))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# figures
+
+
+def _common_seed(df: pd.DataFrame, presets, variants=("",)) -> int | None:
+    seeds = None
+    for preset in presets:
+        for variant in variants:
+            s = set(C.ok_rows(C.select(df, preset, variant))["seed"].astype(int))
+            seeds = s if seeds is None else seeds & s
+    return min(seeds) if seeds else None
+
+
+def _sensing_range(df, preset) -> float:
+    rows = C.ok_rows(C.select(df, preset))
+    if "cfg.scenario.sensing_range" not in rows or rows.empty:
+        return math.nan
+    return float(pd.to_numeric(rows["cfg.scenario.sensing_range"], errors="coerce").iloc[0])
+
+
+def _mutual(art) -> np.ndarray:
+    return plotting.robot_sightings_mask(art["nominal_visible"], art["pairs"],
+                                         art["nominal_poses"].shape[1])
+
+
+def _faint(arts: dict, seed: int, art: dict) -> list:
+    if "sample_poses" in art:  # the optimizer's own samples, when the run saved them
+        return list(art["sample_poses"])
+    return [a["nominal_poses"] for s, a in sorted(arts.items()) if s != seed]
+
+
+def _plan(fig_dir, name, df, arts, preset, seed, title, colors=None, label=""):
+    art = arts[seed]
+    R = art["nominal_poses"].shape[1]
+    colors = colors or [plotting._color(plotting.BEST_COLORS, r) for r in range(R)]
+    plan = {"poses": art["nominal_poses"], "color": colors, "label": label or preset,
+            "faint": _faint(arts, seed, art), "mutual": _mutual(art) if R > 1 else None}
+    return plotting.plot_plan_overlay(fig_dir / name, [plan], art["landmarks"],
+                                      _sensing_range(df, preset), art["starts"], art["targets"],
+                                      art["obstacles"], title)
+
+
+def _errors(fig_dir, name, art, title):
+    return plotting.plot_errors(fig_dir / name, art["times"], art["true_poses"], art["est_poses"],
+                                art["pose_var"], title)
+
+
+def make_figures(df: pd.DataFrame, fig_dir: Path) -> dict:
+    """Figures per experiment from the job folders' ``trajectory.npz``: ``{experiment: [paths]}``.
+
+    The bold plan is that of the smallest seed every compared condition finished; the faint
+    lines are the optimizer's sampled plans when the artifact has ``sample_poses``, else the
+    best plans of the other seeds (the spread of the planner over seeds).
+    """
+    fig_dir = Path(fig_dir)
+    figs: dict[str, list[Path]] = {}
+    for name, exp in EXPERIMENTS.items():
+        sub = df[df["study_experiment"] == name]
+        if sub.empty:
+            continue
+        paths = figs.setdefault(name, [])
+        if exp.kind == "figure":
+            seed = _common_seed(sub, exp.presets)
+            if seed is None:
+                continue
+            arts = {p: artifacts_of(sub, p) for p in exp.presets}
+            if any(seed not in a for a in arts.values()):
+                continue
+            if exp.base:  # Fig. 1 style overlay of both conditions on one map
+                b, t = arts[exp.base][seed], arts[exp.treat][seed]
+                R = b["nominal_poses"].shape[1]
+                plans = []
+                for preset, art, color in ((exp.base, b, "tab:blue"), (exp.treat, t, "tab:red")):
+                    colors = [color] * R if R == 1 else \
+                        ([color, {"tab:blue": "tab:cyan", "tab:red": "tab:orange"}[color]] * R)[:R]
+                    plans.append({"poses": art["nominal_poses"], "color": colors, "label": preset,
+                                  "faint": _faint(arts[preset], seed, art),
+                                  "mutual": _mutual(art) if R > 1 else None})
+                paths.append(plotting.plot_plan_overlay(
+                    fig_dir / f"{name}_overlay.png", plans, b["landmarks"],
+                    _sensing_range(sub, exp.base), b["starts"], b["targets"], b["obstacles"],
+                    f"{exp.title} (seed {seed}; faint: other seeds)"))
+            for preset in exp.presets:
+                art = arts[preset][seed]
+                if art["nominal_poses"].shape[1] > 1 or not exp.base:
+                    paths.append(_plan(fig_dir, f"{name}_{preset}_plan.png", sub, arts[preset],
+                                       preset, seed, f"{preset} (seed {seed}; wide: robots see "
+                                       "each other)"))
+                paths.append(_errors(fig_dir, f"{name}_{preset}_errors.png", art,
+                                     f"{preset}: estimation error and 3-sigma bounds (seed "
+                                     f"{seed}, one noisy execution)"))
+            if name == "fig8_10":
+                art = arts[exp.treat][seed]
+                got = C.first_mutual_drop(art)
+                mutual = np.flatnonzero(_mutual(art))
+                mark = float(art["times"][mutual[0]]) if mutual.size else None
+                extra = f", drop {got['drop']:.0%} (robot {[r + 1 for r in got['robot']]})" \
+                    if got else ""
+                paths.append(plotting.plot_bounds(
+                    fig_dir / f"{name}_{exp.treat}_bounds.png", art["times"],
+                    art["nominal_pose_var"], mark, title=f"{exp.treat}: 3-sigma bounds of the "
+                    f"plan (seed {seed}){extra}"))
+        elif exp.kind == "costs":
+            for preset in exp.presets:
+                variants = ("terminal_trace", "information_gain")
+                seed = _common_seed(sub, [preset], variants)
+                if seed is None:
+                    continue
+                arts = {v: artifacts_of(sub, preset, v) for v in variants}
+                if any(seed not in a for a in arts.values()):
+                    continue
+                plans = []
+                for v, color in zip(variants, ("tab:red", "tab:green")):
+                    art = arts[v][seed]
+                    R = art["nominal_poses"].shape[1]
+                    plans.append({"poses": art["nominal_poses"], "color": [color] * R,
+                                  "label": v, "faint": _faint(arts[v], seed, art),
+                                  "mutual": _mutual(art) if R > 1 else None})
+                a0 = arts[variants[0]][seed]
+                paths.append(plotting.plot_plan_overlay(
+                    fig_dir / f"costs_{preset}_overlay.png", plans, a0["landmarks"],
+                    _sensing_range(sub, preset), a0["starts"], a0["targets"], a0["obstacles"],
+                    f"{preset}: terminal trace (red) vs information gain (green), seed {seed}"))
+        else:
+            paths.extend(_optimizer_figures(sub, fig_dir))
+    return figs
+
+
+def _optimizer_figures(sub: pd.DataFrame, fig_dir: Path) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    out = []
+    for preset in dict.fromkeys(sub["preset"]):
+        rows = C.ok_rows(C.select(sub, preset))
+        if rows.empty:
+            continue
+        variants = list(dict.fromkeys(rows["variant"]))
+        stats_ = [C.t_interval(pd.to_numeric(rows[rows["variant"] == v]["cost_total"],
+                                             errors="coerce")) for v in variants]
+        fig, ax = plt.subplots(figsize=(1.0 + 0.8 * len(variants), 3.8))
+        means = np.array([s[1] for s in stats_])
+        err = np.array([[s[1] - s[2], s[3] - s[1]] for s in stats_]).T
+        ax.bar(range(len(variants)), means, color="0.7")
+        ax.errorbar(range(len(variants)), means, yerr=np.nan_to_num(err), fmt="none", ecolor="k",
+                    capsize=3)
+        ax.set_xticks(range(len(variants)), variants, rotation=45, ha="right", fontsize=8)
+        ax.set_ylabel("Monte Carlo cost (mean, 95% CI)")
+        ax.set_title(preset, fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+        out.append(plotting._save(fig, fig_dir / f"optimizers_{preset}_cost.png"))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# REPORT.md
+
+
+def _cell(x) -> str:
+    return "" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.4g}"
+
+
+def _verdict(h) -> str:
+    return "undetermined" if h is None else ("**yes**" if h else "**no**")
+
+
+RULES = """\
+Intervals are 95% Student-t intervals over seeds. A claim that compares two conditions is paired:
+its quantity is computed per seed on the seeds both conditions finished, and it holds when the
+mean meets the paper's threshold *and* the interval excludes "no effect"; with fewer than 2
+paired seeds it is undetermined. A claim about every run (goal reached, no collision) holds when
+every seed meets it. Rows that failed, are missing or are NaN are left out of every statistic and
+listed at the end. The rules are in `studies/paper/claims.py`.
+"""
+
+
+def write_report(out: Path) -> Path:
+    """Rebuild ``OUT/REPORT.md``, ``claims.csv``, ``results.csv`` and ``figures/``."""
+    out = Path(out)
+    df = load_results(out)
+    if df.empty:
+        raise ValueError(f"--out: no sweeps (sweep.json) under {out}")
+    claims = evaluate_claims(df)
+    table = C.claims_table(claims)
+    table.to_csv(out / "claims.csv", index=False)
+    df.to_csv(out / "results.csv", index=False)
+    figs = make_figures(df, out / "figures")
+    lines = ["# The paper study: claims report", ""]
+    dts = sorted(set(pd.to_numeric(df.get("cfg.scenario.dt"), errors="coerce").dropna()))
+    lines += [f"Folder `{out}`. Jobs: {len(df)} ({int((df['status'] == 'ok').sum())} ok, "
+              f"{int((df['status'] == 'failed').sum())} failed, "
+              f"{int((df['status'] == 'missing').sum())} missing). Time steps: "
+              f"{', '.join(f'{d:g} s' for d in dts) or 'n/a'}.", "", RULES]
+    n_hold = sum(c.holds is True for c in claims)
+    n_fail = sum(c.holds is False for c in claims)
+    lines += [f"**{n_hold} claims hold, {n_fail} do not, "
+              f"{len(claims) - n_hold - n_fail} undetermined or reported only.**", ""]
+    for name, exp in EXPERIMENTS.items():
+        rows = [c for c in claims if c.experiment == name]
+        if not rows:
+            continue
+        seeds = sorted(set(df[df["study_experiment"] == name]["seed"].dropna().astype(int)))
+        lines += [f"## {exp.title}", "", f"Seeds: {len(seeds)} ({seeds[0]}-{seeds[-1]}).", "",
+                  "| claim | measured quantity | n | mean | 95% CI | holds | detail |",
+                  "| --- | --- | --- | --- | --- | --- | --- |"]
+        for c in rows:
+            ci = f"[{_cell(c.lo)}, {_cell(c.hi)}]" if np.isfinite(c.lo) else ""
+            lines.append(f"| {c.claim} | {c.quantity} | {c.n} | {_cell(c.mean)} | {ci} | "
+                         f"{_verdict(c.holds)} | {c.detail} |")
+        lines.append("")
+        for path in figs.get(name, []):
+            lines.append(f"![{Path(path).stem}](figures/{Path(path).name})")
+        lines.append("")
+    bad = df[df["status"] != "ok"]
+    if not bad.empty:
+        lines += ["## Failed and missing jobs", "", "| experiment | preset | variant | seed | "
+                  "status | error |", "| --- | --- | --- | --- | --- | --- |"]
+        for _, r in bad.iterrows():
+            err = str(r.get("error", "")).replace("|", "/").replace("\n", " ")[:200]
+            lines.append(f"| {r['study_experiment']} | {r['preset']} | {r['variant']} | "
+                         f"{r['seed']} | {r['status']} | {err} |")
+        lines.append("")
+    path = out / "REPORT.md"
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text("\n".join(lines))
+    tmp.replace(path)
+    return path
