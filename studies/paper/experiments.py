@@ -23,10 +23,11 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 REPO = Path(__file__).resolve().parents[2]
 CONF_DIR = REPO / "conf"
@@ -109,7 +110,8 @@ class Sweep:
     def override_list(self) -> list[str]:
         out = []
         for key, value in self.overrides.items():
-            out.append(key if value is None else f"{key}={_hydra_value(value)}")
+            deletion = key.startswith("~") and value is None
+            out.append(key if deletion else f"{key}={_hydra_value(value)}")
         return out
 
 
@@ -121,9 +123,16 @@ def _hydra_value(value) -> str:
     return str(value)
 
 
-def compose_config(overrides: list[str]):
+def compose_config(overrides) -> DictConfig:
+    """The composed config for ``overrides`` (cached: planning composes the same ones often;
+    callers only read it)."""
+    return _compose(tuple(overrides))
+
+
+@lru_cache(maxsize=256)
+def _compose(overrides: tuple) -> DictConfig:
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return compose("config", overrides=overrides)
+        return compose("config", overrides=list(overrides))
 
 
 def available_options(group: str) -> list[str]:
@@ -191,8 +200,9 @@ def budget_overrides(preset: str, option: str, budget: int) -> dict:
 
 def plan_sweeps(name: str, profile: str = "paper", seeds=range(10), budget: int | None = None,
                 optimizers=COMPARED_OPTIMIZERS, reference_optimizers=REFERENCE_OPTIMIZERS,
-                extra: dict | None = None) -> list[Sweep]:
-    """The sweeps of one experiment. ``extra``: overrides applied to every job, last."""
+                extra: dict | None = None, presets=None) -> list[Sweep]:
+    """The sweeps of one experiment. ``extra``: overrides applied to every job, last;
+    ``presets``: run only these of the experiment's presets (``None``: all)."""
     if name not in EXPERIMENTS:
         raise ValueError(f"experiment: expected one of {', '.join(EXPERIMENTS)} or all, got "
                          f"{name!r}")
@@ -201,6 +211,13 @@ def plan_sweeps(name: str, profile: str = "paper", seeds=range(10), budget: int 
     if not seeds:
         raise ValueError("--seeds: expected at least 1 seed")
     extra = dict(extra or {})
+    chosen_presets = exp.presets
+    if presets is not None:
+        unknown = [p for p in presets if p not in exp.presets]
+        if unknown:
+            raise ValueError(f"--presets: {', '.join(unknown)} not in experiment {name} "
+                             f"({', '.join(exp.presets)})")
+        chosen_presets = tuple(p for p in exp.presets if p in presets)
     sweeps = []
 
     def add(preset, variant="", group_overrides=None, budget_value=None, factor=None, notes=()):
@@ -210,10 +227,10 @@ def plan_sweeps(name: str, profile: str = "paper", seeds=range(10), budget: int 
                             list(notes)))
 
     if exp.kind == "figure":
-        for preset in exp.presets:
+        for preset in chosen_presets:
             add(preset)
     elif exp.kind == "costs":
-        for preset in exp.presets:
+        for preset in chosen_presets:
             for cost in ("terminal_trace", "information_gain"):
                 add(preset, cost, retarget(preset, "cost", cost))
     else:
@@ -221,7 +238,7 @@ def plan_sweeps(name: str, profile: str = "paper", seeds=range(10), budget: int 
         if budget < 1:
             raise ValueError(f"--budget: expected >= 1 rollouts, got {budget}")
         have = set(available_options("optimizer"))
-        for preset in exp.presets:
+        for preset in chosen_presets:
             for factor, chosen in ((1, optimizers), (REFERENCE_FACTOR, reference_optimizers)):
                 for option in chosen:
                     if option not in have:

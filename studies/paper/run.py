@@ -127,6 +127,9 @@ def main(argv=None) -> int:
                     "reduced 1000); the references get 10x")
     ap.add_argument("--optimizers", default=",".join(E.COMPARED_OPTIMIZERS))
     ap.add_argument("--reference-optimizers", default=",".join(E.REFERENCE_OPTIMIZERS))
+    ap.add_argument("--presets", default=None,
+                    help="comma-separated subset of an experiment's presets (e.g. the optimizer "
+                    "comparison on fig1_trace only); default: all")
     ap.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="extra Hydra overrides for every job (space separated; repeatable), "
                     "applied last, e.g. --set 'evaluation.runs=20 optimizer.population=50'")
@@ -153,10 +156,14 @@ def main(argv=None) -> int:
         optimizers = [o for o in args.optimizers.split(",") if o]
         references = [o for o in args.reference_optimizers.split(",") if o]
         extra = _parse_set(args.set)
+        presets = None if args.presets is None else [p for p in args.presets.split(",") if p]
         sweeps = []
         for name in names:
+            chosen = presets
+            if presets is not None and len(names) > 1:  # each experiment takes its own presets
+                chosen = [p for p in presets if p in E.EXPERIMENTS[name].presets]
             sweeps += E.plan_sweeps(name, args.profile, seeds, args.budget, optimizers,
-                                    references, extra)
+                                    references, extra, chosen)
             if E.EXPERIMENTS[name].kind == "optimizers":
                 gone = E.missing_optimizers(optimizers + references)
                 if gone:

@@ -1,0 +1,217 @@
+"""The paper study's machinery (studies/paper): claims on synthetic tables with known answers,
+the sweep plans built from conf/, and one end-to-end run of an experiment at a tiny size.
+
+These check the machinery, not the paper's numbers.
+"""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats
+
+from studies.paper import claims as C
+from studies.paper import experiments as E
+from studies.paper import run as study_run
+
+
+def table(rows):
+    base = {"study_experiment": "x", "variant": "", "status": "ok", "error": ""}
+    return pd.DataFrame([{**base, **r} for r in rows])
+
+
+def test_t_interval_known_answer_nan_and_n1():
+    n, mean, lo, hi = C.t_interval([1.0, 2.0, 3.0, np.nan])
+    half = stats.t.ppf(0.975, 2) * 1.0 / math.sqrt(3)
+    assert n == 3 and mean == pytest.approx(2.0)
+    assert (lo, hi) == pytest.approx((2 - half, 2 + half))
+    n, mean, lo, hi = C.t_interval([4.0])
+    assert n == 1 and mean == 4.0 and math.isnan(lo) and math.isnan(hi)
+    assert C.t_interval([])[0] == 0
+
+
+def test_goal_reached_holds_fails_and_skips_nan_and_failed_rows():
+    good = table([{"preset": "p", "seed": s, "final_goal_error": 0.1 + 0.01 * s} for s in range(4)])
+    assert C.goal_reached(good, "x", "p").holds is True
+    bad = table([{"preset": "p", "seed": s, "final_goal_error": e}
+                 for s, e in enumerate([0.1, 0.2, 0.7])])
+    c = C.goal_reached(bad, "x", "p")
+    assert c.holds is False and c.n == 3
+    mixed = table([{"preset": "p", "seed": 0, "final_goal_error": 0.1},
+                   {"preset": "p", "seed": 1, "final_goal_error": np.nan},
+                   {"preset": "p", "seed": 2, "final_goal_error": 9.0, "status": "failed"}])
+    c = C.goal_reached(mixed, "x", "p")
+    assert c.n == 1 and c.holds is True and c.mean == pytest.approx(0.1)
+    assert "left out" in c.detail
+    assert C.goal_reached(mixed, "x", "absent").holds is None
+
+
+def _pair(column, base_values, treat_values):
+    rows = [{"preset": "b", "seed": s, column: v} for s, v in enumerate(base_values)]
+    rows += [{"preset": "t", "seed": s, column: v} for s, v in enumerate(treat_values)]
+    return table(rows)
+
+
+def test_reduction_claim_holds_fails_and_n1_is_undetermined():
+    df = _pair("final_trace", [1.0, 1.0, 1.0, 1.0], [0.70, 0.72, 0.68, 0.70])
+    c = C.reduction_at_least(df, "x", "b", "t", "final_trace", 0.2, "trace")
+    assert c.holds is True and c.mean == pytest.approx(0.3) and c.n == 4
+    df = _pair("final_trace", [1.0, 1.0, 1.0], [0.90, 0.88, 0.92])
+    assert C.reduction_at_least(df, "x", "b", "t", "final_trace", 0.2, "trace").holds is False
+    df = _pair("final_trace", [1.0], [0.5])
+    c = C.reduction_at_least(df, "x", "b", "t", "final_trace", 0.2, "trace")
+    assert c.holds is None and c.n == 1 and c.mean == pytest.approx(0.5)
+    # a seed only one condition finished is not paired
+    df = _pair("final_trace", [1.0, 1.0, 1.0], [0.7, 0.7, np.nan])
+    assert C.reduction_at_least(df, "x", "b", "t", "final_trace", 0.2, "trace").n == 2
+
+
+def test_ratio_claim_with_zero_base_and_a_large_spread():
+    df = _pair("landmark_sightings", [0, 0, 0], [10, 12, 11])
+    c = C.ratio_at_least(df, "x", "b", "t", "landmark_sightings", 1.3, "sightings")
+    assert c.holds is True and "inf" in c.detail
+    df = _pair("landmark_sightings", [100, 100, 100], [120, 125, 118])
+    assert C.ratio_at_least(df, "x", "b", "t", "landmark_sightings", 1.3, "s").holds is False
+    # mean ratio reached but the spread leaves "no effect" inside the interval
+    df = _pair("landmark_sightings", [100, 100, 100], [10, 300, 100])
+    assert C.ratio_at_least(df, "x", "b", "t", "landmark_sightings", 1.3, "s").holds is False
+
+
+def test_lower_and_higher():
+    df = _pair("final_position_rmse", [0.5, 0.6, 0.55], [0.3, 0.35, 0.32])
+    assert C.lower(df, "x", "b", "t", "final_position_rmse", "rmse").holds is True
+    assert C.higher(df, "x", "b", "t", "final_position_rmse", "rmse").holds is False
+
+
+def test_obstacle_claim():
+    ok = table([{"preset": "o", "seed": s, "min_obstacle_clearance": 0.3,
+                 "infeasible_fraction": 0.0} for s in range(3)])
+    assert C.obstacle_safe(ok, "x", "o").holds is True
+    hit = ok.copy()
+    hit.loc[1, "infeasible_fraction"] = 0.02
+    assert C.obstacle_safe(hit, "x", "o").holds is False
+
+
+def test_nees_band_and_claim():
+    lo, hi = C.nees_band(50, 6)
+    assert lo < 6 < hi
+    assert (lo, hi) == pytest.approx(tuple(stats.chi2.ppf([0.025, 0.975], 300) / 50))
+    rows = [{"preset": "m", "seed": s, "nees": 6.0 + 0.1 * (s - 1), "nees_dof": 6,
+             "evaluation_runs": 50} for s in range(3)]
+    assert C.nees_consistent(table(rows), "x", "m").holds is True
+    for r in rows:
+        r["nees"] = 18.0
+    assert C.nees_consistent(table(rows), "x", "m").holds is False
+
+
+def _artifact(blind_robot_saw_landmark=False):
+    """Two robots, one landmark: pairs (0,1), (1,0) robot-robot; (0,2), (1,2) landmark."""
+    N = 10
+    pairs = np.array([[0, 1], [1, 0], [0, 2], [1, 2]])
+    vis = np.zeros((N + 1, 4), bool)
+    vis[2:4, 2] = True          # robot 0 sees the landmark at steps 2-3
+    if blind_robot_saw_landmark:
+        vis[3, 3] = True
+    vis[6:8, 0] = True          # first robot-robot sighting at step 6 (robot 0 sees robot 1)
+    var = np.ones((N + 1, 2, 3))
+    var[:, 1, :2] = np.linspace(1.0, 2.0, N + 1)[:, None]
+    var[6:, 1, :2] *= 0.3       # robot 1's position variance drops by 70% at step 6
+    return {"nominal_visible": vis, "pairs": pairs, "nominal_pose_var": var}
+
+
+def test_first_mutual_drop_picks_the_landmark_blind_robot():
+    got = C.first_mutual_drop(_artifact())
+    assert got["robot"] == [1] and got["step"] == 6
+    assert got["drop"] == pytest.approx(1 - 0.3 * 1.6 / 1.5)  # the sighting, net of one step of growth
+    assert C.first_mutual_drop(_artifact(blind_robot_saw_landmark=True)) is None
+    claim = C.sighting_drop("x", "p", {0: _artifact(), 1: _artifact(), 2: _artifact(True)})
+    assert claim.n == 2 and claim.mean == pytest.approx(0.68)
+    # zero spread: the interval collapses to the mean, which is above the threshold
+    assert claim.holds is True and "1 of 3" in claim.detail
+    assert C.sighting_drop("x", "p", {0: _artifact()}).holds is None
+
+
+def test_gap_closed_and_optimizer_claims():
+    assert C.gap_closed([10.0], [7.0], [4.0]) == pytest.approx([0.5])
+    assert np.isnan(C.gap_closed([4.0], [4.0], [4.0])[0])
+    rows = []
+    for s in range(4):
+        rows.append({"preset": "p", "variant": "random", "budget_factor": 1, "seed": s,
+                     "cost_total": 10.0 + s})
+        rows.append({"preset": "p", "variant": "good", "budget_factor": 1, "seed": s,
+                     "cost_total": 5.0 + s + 0.1 * (s % 2)})
+        rows.append({"preset": "p", "variant": "weak", "budget_factor": 1, "seed": s,
+                     "cost_total": 9.5 + s - 0.05 * (s % 2)})
+        rows.append({"preset": "p", "variant": "good_x10", "budget_factor": 10, "seed": s,
+                     "cost_total": 4.0 + s})
+    df = table(rows)
+    beats, gap = C.optimizer_vs_random(df, "x", "p", "good")
+    assert beats.holds is True and beats.mean < 0
+    assert gap.holds is True and 0.8 < gap.mean < 0.85
+    beats, gap = C.optimizer_vs_random(df, "x", "p", "weak")
+    assert beats.holds is True and gap.holds is False
+
+
+def test_sweep_plans_from_conf():
+    fig1 = E.plan_sweeps("fig1", "reduced", range(3))
+    assert [s.preset for s in fig1] == ["fig1_no_trace", "fig1_trace"]
+    if not (E.CONF_DIR / "profile" / "reduced.yaml").exists():
+        paper_steps = E.compose_config(["experiment=fig1_trace"]).scenario.horizon_steps
+        assert fig1[0].overrides["scenario.horizon_steps"] == paper_steps // 5
+        assert fig1[0].overrides["scenario.dt"] == E.REDUCED_DT
+    assert E.plan_sweeps("fig1", "paper", range(3))[0].overrides == {"experiment": "fig1_no_trace"}
+    costs = E.plan_sweeps("costs", "paper", range(2))
+    ig = [s for s in costs if s.variant == "information_gain"]
+    assert len(ig) == len(E.SCENARIO_PRESETS)
+    for sweep in ig:  # each builds: the preset's terminal-trace-only keys are deleted
+        cfg = E.compose_config(sweep.override_list())
+        assert set(cfg.cost) <= set(E.compose_config(["cost=information_gain"]).cost)
+    opt = E.plan_sweeps("optimizers", "paper", range(2), budget=500, optimizers=["cem", "pi2"],
+                        reference_optimizers=["cem"], presets=["fig1_trace"])
+    assert {s.preset for s in opt} == {"fig1_trace"}
+    assert {(s.variant, s.budget) for s in opt if s.preset == "fig1_trace"} == \
+        {("cem", 500), ("pi2", 500), ("cem_x10", 5000)}
+    for sweep in opt[:3]:
+        cfg = E.compose_config(sweep.override_list())
+        budget = cfg.budget.max_rollouts if "budget" in cfg else cfg.optimizer.max_rollouts
+        assert budget == sweep.budget
+    with pytest.raises(ValueError, match="experiment"):
+        E.plan_sweeps("fig99")
+
+
+def test_bad_input_exits_1(tmp_path, capsys):
+    assert study_run.main(["fig99", "--out", str(tmp_path)]) == 1
+    assert "experiment" in capsys.readouterr().err
+    assert study_run.main(["fig1", "--seeds", "0", "--out", str(tmp_path)]) == 1
+    assert "--seeds" in capsys.readouterr().err
+    assert study_run.main(["fig1", "--set", "novalue", "--out", str(tmp_path)]) == 1
+    assert "--set" in capsys.readouterr().err
+    assert not (tmp_path / "REPORT.md").exists()
+
+
+def test_end_to_end_tiny_fig8_10(tmp_path, capsys):
+    """Two seeds, a 10 s horizon, 120 rollouts: sweeps, rows, claims, figures, REPORT.md."""
+    args = ["fig8_10", "--profile", "reduced", "--seeds", "2", "--out", str(tmp_path),
+            "--set", "scenario.horizon_steps=40 optimizer.max_rollouts=120 "
+            "optimizer.population=20 evaluation.runs=4 output.figures=false"]
+    assert study_run.main(args) == 0
+    report = (tmp_path / "REPORT.md").read_text()
+    for text in ("fig8_landmarks_no_trace", "fig9_10_landmarks_trace",
+                 "mutual visibility fraction", "first mutual sighting"):
+        assert text in report
+    results = pd.read_csv(tmp_path / "results.csv")
+    assert len(results) == 4 and (results["status"] == "ok").all()
+    assert sorted(results["seed"]) == [0, 0, 1, 1]
+    claims = pd.read_csv(tmp_path / "claims.csv")
+    assert len(claims) == 5 and (claims["n"] <= 2).all()
+    for name in ("fig8_10_overlay.png", "fig8_10_fig9_10_landmarks_trace_plan.png",
+                 "fig8_10_fig9_10_landmarks_trace_errors.png",
+                 "fig8_10_fig9_10_landmarks_trace_bounds.png"):
+        assert (tmp_path / "figures" / name).stat().st_size > 0
+    # a finished sweep is reused, not rerun; a different spec in the same folder is refused
+    capsys.readouterr()
+    assert study_run.main(args) == 0
+    assert capsys.readouterr().out.count("reused") == 2
+    assert study_run.main(args[:-1] + [args[-1].replace("runs=4", "runs=3")]) == 1
+    assert "--force" in capsys.readouterr().err
