@@ -126,9 +126,9 @@ def robot_sightings_mask(visible: np.ndarray, pairs: np.ndarray, n_robots: int) 
     return np.asarray(visible, bool)[:, pairs[:, 1] < n_robots].any(axis=1)
 
 
-def draw_map(ax, landmarks, sensing_range, starts, targets, obstacles=()) -> None:
-    """Landmarks with dotted visibility circles, obstacles (red dashed safety circle), starts
-    and targets (black; the plans carry the colours)."""
+def _draw_map_arrays(ax, landmarks, sensing_range, obstacles=()) -> None:
+    """Landmarks with dotted visibility circles and obstacles (red dashed safety circle), from
+    the arrays of a ``trajectory.npz`` (``obstacles`` rows ``[cx, cy, radius]``)."""
     landmarks = np.asarray(landmarks, float).reshape(-1, 2)
     if sensing_range is not None and np.isfinite(sensing_range):
         for lm in landmarks:
@@ -140,10 +140,6 @@ def draw_map(ax, landmarks, sensing_range, starts, targets, obstacles=()) -> Non
         ax.add_patch(plt.Circle((cx, cy), rad, fill=False, ls="--", lw=1.5, color="r", zorder=3,
                                 label="obstacle (safety circle)" if o == 0 else None))
         ax.plot(cx, cy, "r+", ms=8)
-    starts = np.asarray(starts, float).reshape(-1, 3)
-    for r, target in enumerate(np.asarray(targets, float).reshape(-1, 2)):
-        ax.plot(*starts[r, :2], "ko", ms=6, zorder=7, label="start" if r == 0 else None)
-        ax.plot(*target, "kX", ms=10, zorder=7, label="target" if r == 0 else None)
 
 
 def plot_plan_overlay(path: Path, plans: list[dict], landmarks, sensing_range, starts, targets,
@@ -155,7 +151,11 @@ def plot_plan_overlay(path: Path, plans: list[dict], landmarks, sensing_range, s
     same colour) and optional ``mutual`` ``(N+1,)`` bool, drawn with a wider line (Figs. 6, 7, 9).
     """
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
-    draw_map(ax, landmarks, sensing_range, starts, targets, obstacles)
+    _draw_map_arrays(ax, landmarks, sensing_range, obstacles)
+    starts = np.asarray(starts, float).reshape(-1, 3)
+    for r, target in enumerate(np.asarray(targets, float).reshape(-1, 2)):
+        ax.plot(*starts[r, :2], "ko", ms=6, zorder=7, label="start" if r == 0 else None)
+        ax.plot(*target, "kX", ms=10, zorder=7, label="target" if r == 0 else None)
     for plan in plans:
         poses = np.asarray(plan["poses"], float)
         R = poses.shape[1]

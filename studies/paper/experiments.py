@@ -150,7 +150,8 @@ def profile_overrides(preset: str, profile: str) -> dict:
     if profile != "reduced":
         raise ValueError(f"--profile: expected paper or reduced, got {profile!r}")
     if _has_profile_group():
-        defaults = OmegaConf.load(CONF_DIR / "config.yaml").get("defaults", [])
+        defaults = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "config.yaml")).get(
+            "defaults", [])
         in_defaults = any(isinstance(d, dict) and "profile" in d for d in defaults)
         return {("profile" if in_defaults else "+profile"): "reduced"}
     scenario = compose_config([f"experiment={preset}"]).scenario
@@ -183,15 +184,14 @@ def retarget(preset: str, group: str, option: str) -> dict:
 
 
 def budget_overrides(preset: str, option: str, budget: int) -> dict:
-    """A rollout budget for ``optimizer=option``: the top-level ``budget`` keys when this checkout
-    has them, else ``optimizer.max_rollouts``; iteration caps are lifted so the rollouts bind."""
+    """A rollout budget for ``optimizer=option``: the top-level ``budget.max_rollouts`` when this
+    checkout has it, and the optimizer's own ``max_rollouts`` (both the same number, so either
+    precedence rule gives it); the optimizer's iteration cap is lifted so the rollouts bind."""
     cfg = compose_config([f"experiment={preset}", f"optimizer={option}"])
     out = {}
     if "budget" in cfg and cfg.budget is not None:
         out["budget.max_rollouts"] = budget
-        if "max_iterations" in cfg.budget:
-            out["budget.max_iterations"] = None
-    else:
+    if "max_rollouts" in cfg.optimizer or "budget" not in cfg:
         out["optimizer.max_rollouts"] = budget
     if "max_iterations" in cfg.optimizer:
         out["optimizer.max_iterations"] = None
