@@ -135,6 +135,11 @@ def _compose(overrides: tuple) -> DictConfig:
         return compose("config", overrides=list(overrides))
 
 
+def supports_resume() -> bool:
+    """Whether the app's config has the ``resume`` key (rerun only missing / failed jobs)."""
+    return "resume" in compose_config([])
+
+
 def available_options(group: str) -> list[str]:
     return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
 

@@ -333,6 +333,23 @@ listed at the end. The rules are in `studies/paper/claims.py`.
 """
 
 
+def _commit() -> str:
+    import subprocess
+
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, cwd=Path(__file__).parent, timeout=10)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, cwd=Path(__file__).parent,
+                               timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return "git commit unknown"
+    if rev.returncode:
+        return "git commit unknown"
+    return f"git commit {rev.stdout.strip()}" + (" (with uncommitted changes)"
+                                                  if dirty.stdout.strip() else "")
+
+
 def write_report(out: Path) -> Path:
     """Rebuild ``OUT/REPORT.md``, ``claims.csv``, ``results.csv`` and ``figures/``."""
     out = Path(out)
@@ -344,7 +361,7 @@ def write_report(out: Path) -> Path:
     table.to_csv(out / "claims.csv", index=False)
     df.to_csv(out / "results.csv", index=False)
     figs = make_figures(df, out / "figures")
-    lines = ["# The paper study: claims report", ""]
+    lines = ["# The paper study: claims report", "", f"Code: {_commit()}.", ""]
     dts = sorted(set(pd.to_numeric(df.get("cfg.scenario.dt"), errors="coerce").dropna()))
     lines += [f"Folder `{out}`. Jobs: {len(df)} ({int((df['status'] == 'ok').sum())} ok, "
               f"{int((df['status'] == 'failed').sum())} failed, "
@@ -370,6 +387,15 @@ def write_report(out: Path) -> Path:
         for path in figs.get(name, []):
             lines.append(f"![{Path(path).stem}](figures/{Path(path).name})")
         lines.append("")
+    lines += ["## Sweeps", "", "Each sweep is `python -m activeslam -m <overrides> seed=<seeds>`; "
+              "its command and output are in its folder's `sweep.log`.", "",
+              "| folder | seeds | overrides |", "| --- | --- | --- |"]
+    for spec_path in sorted(out.rglob("sweep.json")):
+        spec = json.loads(spec_path.read_text())
+        seeds = spec["seeds"]
+        lines.append(f"| `{spec_path.parent.relative_to(out)}` | {len(seeds)} ({seeds[0]}-"
+                     f"{seeds[-1]}) | `{' '.join(spec['overrides'])}` |")
+    lines.append("")
     bad = df[df["status"] != "ok"]
     if not bad.empty:
         lines += ["## Failed and missing jobs", "", "| experiment | preset | variant | seed | "

@@ -14,8 +14,9 @@ whether it holds), ``OUT/claims.csv``, ``OUT/results.csv`` and ``OUT/figures/`` 
 every sweep in ``OUT``.
 
 A sweep folder whose jobs all finished with the same spec is reused (so ``all`` after ``fig1``
-does not redo Fig. 1); an unfinished or different one is an error unless ``--force`` (which
-deletes and reruns it). Exit status 1 when any job failed or is missing.
+does not redo Fig. 1); an unfinished one is resumed with the app's ``resume=true`` where the app
+has it (only the missing and failed jobs run); a different one, or an unfinished one without
+``resume``, is an error unless ``--force`` (which deletes and reruns it). Exit status 1 when any job failed or is missing.
 """
 
 from __future__ import annotations
@@ -89,17 +90,21 @@ def run_sweep(sweep: E.Sweep, out: Path, jobs: int, force: bool) -> int:
     if state == "foreign":
         raise ValueError(f"--out: {folder} exists and is not a study sweep (no sweep.json); "
                          "choose another --out")
-    if state in ("different", "incomplete", "complete"):
+    resume = state == "incomplete" and not force and E.supports_resume()
+    if resume:
+        print(f"[{sweep.experiment}] {sweep.folder}: incomplete, resumed (resume=true)",
+              flush=True)
+    elif state in ("different", "incomplete", "complete"):
         if not force:
             raise ValueError(f"--out: {folder} holds an {state} sweep "
                              f"{'of another spec' if state == 'different' else ''}; pass "
                              "--force to delete and rerun it, or choose another --out")
         shutil.rmtree(folder)
     E.write_spec(sweep, folder)
-    cmd = sweep_command(sweep, folder, jobs)
+    cmd = sweep_command(sweep, folder, jobs) + (["resume=true"] if resume else [])
     t0 = time.perf_counter()
     env = {**os.environ, **THREAD_ENV}
-    with open(folder / "sweep.log", "w") as log:
+    with open(folder / "sweep.log", "a" if resume else "w") as log:
         log.write(" ".join(cmd) + "\n")
         log.flush()
         rc = subprocess.call(cmd, cwd=REPO, stdout=log, stderr=subprocess.STDOUT, env=env)
