@@ -51,6 +51,7 @@ class Claim:
     hi: float
     holds: bool | None
     detail: str = ""
+    kind: str = "claim"  # "claim": a verdict is due; "reported": a measurement shown, no verdict
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -335,7 +336,7 @@ def cost_comparison(df, experiment: str, preset: str) -> list[Claim]:
         c = _compare(df, experiment, preset, preset, column, lambda a, b: b - a, 0.0, 0.0, +1,
                      f"`{preset}`: {what}, information gain against terminal trace (reported)",
                      f"{column}(IG) - {column}(TT) per seed", base_variant=tt, treat_variant=ig)
-        c.holds = None
+        c.holds, c.kind = None, "reported"
         out.append(c)
     return out
 

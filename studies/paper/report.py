@@ -55,6 +55,19 @@ def _resolve(sweep_dir: Path, run_dir: str) -> Path:
     return p if p.exists() else sweep_dir / p
 
 
+def _log_error(sweep_dir: Path) -> str:
+    """Why a sweep's job left no row, as far as its ``sweep.log`` tells (the last error line)."""
+    log = sweep_dir / "sweep.log"
+    lines = log.read_text(errors="replace").splitlines() if log.exists() else []
+    for line in reversed(lines):
+        text = line.strip()
+        if text.startswith("error:") or "Error" in text or "Exception" in text or \
+                "not in struct" in text:
+            if not text.startswith("Set the environment variable"):
+                return f"the job left no row; sweep.log: {text[:200]}"
+    return "the job left no row"
+
+
 def load_results(out: Path) -> pd.DataFrame:
     """One row per (sweep, seed) over every ``sweep.json`` under ``out``."""
     frames = []
@@ -69,7 +82,7 @@ def load_results(out: Path) -> pd.DataFrame:
         missing = [s for s in spec["seeds"] if s not in present]
         if missing:
             df = pd.concat([df, pd.DataFrame({"seed": missing, "status": "missing",
-                                              "error": "the job left no row"})],
+                                              "error": _log_error(spec_path.parent)})],
                            ignore_index=True)
         df["study_experiment"] = spec["experiment"]
         df["preset"] = spec["preset"]
@@ -147,6 +160,15 @@ def evaluate_claims(df: pd.DataFrame) -> list[C.Claim]:
                     continue
                 equal = rows[rows["budget_factor"] == 1]
                 methods = [v for v in dict.fromkeys(equal["variant"]) if v != "random"]
+                for variant in dict.fromkeys(rows["variant"]):
+                    vrows = C.select(rows, preset, variant)
+                    budget = vrows["budget"].dropna()
+                    n, mean, lo, hi = C.t_interval(C.per_seed(vrows, "cost_total"))
+                    out.append(C.Claim(name, f"`{preset}`: {variant} at "
+                                       f"{int(budget.iloc[0]) if len(budget) else '?'} rollouts "
+                                       "(reported)", "cost_total (Monte Carlo)", n, mean, lo, hi,
+                                       None, f"{int((vrows['status'] != 'ok').sum())} of "
+                                       f"{len(vrows)} runs not ok", kind="reported"))
                 if "random" not in set(equal["variant"]):
                     out.append(C.Claim(name, f"`{preset}`: optimizers against random at equal "
                                        "budget", "cost_total", 0, math.nan, math.nan, math.nan,
@@ -319,9 +341,22 @@ def _cell(x) -> str:
     return "" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.4g}"
 
 
-def _verdict(h) -> str:
-    return "undetermined" if h is None else ("**yes**" if h else "**no**")
+def _verdict(c) -> str:
+    if c.kind == "reported":
+        return "(reported)"
+    return "undetermined" if c.holds is None else ("**yes**" if c.holds else "**no**")
 
+
+CAPTIONS = {
+    "_overlay": "the compared conditions' plans on one map (as Fig. 1); faint: the other seeds' "
+                "plans, or the optimizer's samples when the run saved them",
+    "_plan": "the plan; the line is wider where the robots see each other (Figs. 6, 7, 9, 11)",
+    "_errors": "estimation error of one noisy execution against its 3-sigma bounds, per robot "
+               "state (Figs. 2-5)",
+    "_bounds": "3-sigma bound of each robot state of the plan over time; dashed: the first "
+               "robot-robot sighting (Fig. 10)",
+    "_cost": "Monte Carlo cost per method, mean and 95% interval over seeds",
+}
 
 RULES = """\
 Intervals are 95% Student-t intervals over seeds. A claim that compares two conditions is paired:
@@ -369,8 +404,10 @@ def write_report(out: Path) -> Path:
               f"{', '.join(f'{d:g} s' for d in dts) or 'n/a'}.", "", RULES]
     n_hold = sum(c.holds is True for c in claims)
     n_fail = sum(c.holds is False for c in claims)
+    n_rep = sum(c.kind == "reported" for c in claims)
     lines += [f"**{n_hold} claims hold, {n_fail} do not, "
-              f"{len(claims) - n_hold - n_fail} undetermined or reported only.**", ""]
+              f"{len(claims) - n_hold - n_fail - n_rep} undetermined; {n_rep} rows are "
+              "measurements reported without a verdict.**", ""]
     for name, exp in EXPERIMENTS.items():
         rows = [c for c in claims if c.experiment == name]
         if not rows:
@@ -382,10 +419,12 @@ def write_report(out: Path) -> Path:
         for c in rows:
             ci = f"[{_cell(c.lo)}, {_cell(c.hi)}]" if np.isfinite(c.lo) else ""
             lines.append(f"| {c.claim} | {c.quantity} | {c.n} | {_cell(c.mean)} | {ci} | "
-                         f"{_verdict(c.holds)} | {c.detail} |")
+                         f"{_verdict(c)} | {c.detail} |")
         lines.append("")
         for path in figs.get(name, []):
-            lines.append(f"![{Path(path).stem}](figures/{Path(path).name})")
+            stem = Path(path).stem
+            caption = next((c for k, c in CAPTIONS.items() if stem.endswith(k)), "")
+            lines += [f"![{stem}](figures/{Path(path).name})", "", f"*{stem}: {caption}*", ""]
         lines.append("")
     lines += ["## Sweeps", "", "Each sweep is `python -m activeslam -m <overrides> seed=<seeds>`; "
               "its command and output are in its folder's `sweep.log`.", "",
