@@ -61,10 +61,10 @@ def _log_error(sweep_dir: Path) -> str:
     lines = log.read_text(errors="replace").splitlines() if log.exists() else []
     for line in reversed(lines):
         text = line.strip()
-        if text.startswith("error:") or "Error" in text or "Exception" in text or \
-                "not in struct" in text:
-            if not text.startswith("Set the environment variable"):
-                return f"the job left no row; sweep.log: {text[:200]}"
+        hint = text.startswith("error:") or any(w in text for w in ("Error", "Exception",
+                                                                     "not in struct"))
+        if hint and not text.startswith("Set the environment variable"):
+            return f"the job left no row; sweep.log: {text[:200]}"
     return "the job left no row"
 
 
@@ -347,6 +347,9 @@ def _verdict(c) -> str:
     return "undetermined" if c.holds is None else ("**yes**" if c.holds else "**no**")
 
 
+SWEEPS_NOTE = ("Each sweep is `python -m activeslam -m <overrides> seed=<seeds>`; its command "
+               "and output are in its folder's `sweep.log`.")
+
 CAPTIONS = {
     "_overlay": "the compared conditions' plans on one map (as Fig. 1); faint: the other seeds' "
                 "plans, or the optimizer's samples when the run saved them",
@@ -373,10 +376,10 @@ def _commit() -> str:
 
     try:
         rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                             text=True, cwd=Path(__file__).parent, timeout=10)
+                             text=True, cwd=Path(__file__).parent, timeout=10, check=False)
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
                                capture_output=True, text=True, cwd=Path(__file__).parent,
-                               timeout=10)
+                               timeout=10, check=False)
     except (OSError, subprocess.SubprocessError):
         return "git commit unknown"
     if rev.returncode:
@@ -398,16 +401,18 @@ def write_report(out: Path) -> Path:
     figs = make_figures(df, out / "figures")
     lines = ["# The paper study: claims report", "", f"Code: {_commit()}.", ""]
     dts = sorted(set(pd.to_numeric(df.get("cfg.scenario.dt"), errors="coerce").dropna()))
-    lines += [f"Folder `{out}`. Jobs: {len(df)} ({int((df['status'] == 'ok').sum())} ok, "
-              f"{int((df['status'] == 'failed').sum())} failed, "
-              f"{int((df['status'] == 'missing').sum())} missing). Time steps: "
-              f"{', '.join(f'{d:g} s' for d in dts) or 'n/a'}.", "", RULES]
+    counts = {k: int((df["status"] == k).sum()) for k in ("ok", "failed", "missing")}
+    steps = ", ".join(f"{d:g} s" for d in dts) or "n/a"
+    summary = (f"Folder `{out}`. Jobs: {len(df)} ({counts['ok']} ok, {counts['failed']} failed, "
+               f"{counts['missing']} missing). Time steps: {steps}.")
+    lines += [summary, "", RULES]
     n_hold = sum(c.holds is True for c in claims)
     n_fail = sum(c.holds is False for c in claims)
     n_rep = sum(c.kind == "reported" for c in claims)
-    lines += [f"**{n_hold} claims hold, {n_fail} do not, "
-              f"{len(claims) - n_hold - n_fail - n_rep} undetermined; {n_rep} rows are "
-              "measurements reported without a verdict.**", ""]
+    n_open = len(claims) - n_hold - n_fail - n_rep
+    verdicts = (f"**{n_hold} claims hold, {n_fail} do not, {n_open} undetermined; {n_rep} rows "
+                "are measurements reported without a verdict.**")
+    lines += [verdicts, ""]
     for name, exp in EXPERIMENTS.items():
         rows = [c for c in claims if c.experiment == name]
         if not rows:
@@ -426,9 +431,8 @@ def write_report(out: Path) -> Path:
             caption = next((c for k, c in CAPTIONS.items() if stem.endswith(k)), "")
             lines += [f"![{stem}](figures/{Path(path).name})", "", f"*{stem}: {caption}*", ""]
         lines.append("")
-    lines += ["## Sweeps", "", "Each sweep is `python -m activeslam -m <overrides> seed=<seeds>`; "
-              "its command and output are in its folder's `sweep.log`.", "",
-              "| folder | seeds | overrides |", "| --- | --- | --- |"]
+    lines += ["## Sweeps", "", SWEEPS_NOTE, "", "| folder | seeds | overrides |",
+              "| --- | --- | --- |"]
     for spec_path in sorted(out.rglob("sweep.json")):
         spec = json.loads(spec_path.read_text())
         seeds = spec["seeds"]
@@ -437,8 +441,9 @@ def write_report(out: Path) -> Path:
     lines.append("")
     bad = df[df["status"] != "ok"]
     if not bad.empty:
-        lines += ["## Failed and missing jobs", "", "| experiment | preset | variant | seed | "
-                  "status | error |", "| --- | --- | --- | --- | --- | --- |"]
+        lines += ["## Failed and missing jobs", "",
+                  "| experiment | preset | variant | seed | status | error |",
+                  "| --- | --- | --- | --- | --- | --- |"]
         for _, r in bad.iterrows():
             err = str(r.get("error", "")).replace("|", "/").replace("\n", " ")[:200]
             lines.append(f"| {r['study_experiment']} | {r['preset']} | {r['variant']} | "

@@ -35,8 +35,8 @@ REPO = Path(__file__).resolve().parents[2]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from studies.paper import experiments as E  # noqa: E402
-from studies.paper.report import load_results, write_report  # noqa: E402
+from studies.paper import experiments as E
+from studies.paper.report import load_results, write_report
 
 THREAD_ENV = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
 
