@@ -28,8 +28,10 @@ from studies.paper.experiments import EXPERIMENTS
 
 STUDY_COLUMNS = ("study_experiment", "preset", "variant", "budget", "budget_factor", "seed",
                  "status", "error", "run_dir")
-KEEP = STUDY_COLUMNS + GROUPS + METRIC_COLUMNS + ("cfg.scenario.sensing_range", "cfg.scenario.dt",
-                                                   "cfg.scenario.horizon_steps")
+KEEP = STUDY_COLUMNS + GROUPS + METRIC_COLUMNS + (
+    "cfg.scenario.sensing_range", "cfg.scenario.dt", "cfg.scenario.horizon_steps",
+    "cfg.scenario.duration_s", "cfg.scenario.wheel_noise_density")
+PAPER_DT = 0.05  # s, the paper's time step (Sec. VI)
 
 
 def _sweep_rows(sweep_dir: Path) -> pd.DataFrame:
@@ -347,6 +349,12 @@ def _verdict(c) -> str:
     return "undetermined" if c.holds is None else ("**yes**" if c.holds else "**no**")
 
 
+PER_STEP_WARNING = (
+    "**Warning:** these runs use a coarser step than the paper's 0.05 s on a checkout whose "
+    "wheel noise is given per step (no `scenario.wheel_noise_density`), so their noise per "
+    "second is larger than at paper scale: read them as a check of the machinery, not of the "
+    "paper's numbers (issue 8, item 1).")
+
 SWEEPS_NOTE = ("Each sweep is `python -m activeslam -m <overrides> seed=<seeds>`; its command "
                "and output are in its folder's `sweep.log`.")
 
@@ -405,7 +413,10 @@ def write_report(out: Path) -> Path:
     steps = ", ".join(f"{d:g} s" for d in dts) or "n/a"
     summary = (f"Folder `{out}`. Jobs: {len(df)} ({counts['ok']} ok, {counts['failed']} failed, "
                f"{counts['missing']} missing). Time steps: {steps}.")
-    lines += [summary, "", RULES]
+    lines += [summary, ""]
+    if any(d > PAPER_DT + 1e-12 for d in dts) and "cfg.scenario.wheel_noise_density" not in df:
+        lines += [PER_STEP_WARNING, ""]
+    lines += [RULES]
     n_hold = sum(c.holds is True for c in claims)
     n_fail = sum(c.holds is False for c in claims)
     n_rep = sum(c.kind == "reported" for c in claims)
