@@ -7,7 +7,8 @@ over the runs; ``final_goal_error`` is the mean over runs and robots of the term
 the target; ``final_trace`` the mean terminal ``trace(Sigma_T)``; ``final_position_rmse`` the RMSE
 of the estimated robot positions at ``T`` over runs and robots; ``nees`` the mean over runs of the
 full-state NEES at ``T`` (its expectation is ``n`` for a consistent filter, reported with
-``nees_dof``); sightings are per run; a run that enters a safety circle costs ``inf``
+``nees_dof``); sightings are per run; ``mutual_visibility_fraction`` is the share of *sensing* steps
+(those with a sensor tick) in which some pair of robots sees each other; a run that enters a safety circle costs ``inf``
 (``infeasible_fraction`` counts them; the planning ``safety_margin`` does not apply here); ``min_obstacle_clearance`` the smallest distance of any run's
 true path to an obstacle's safety circle (NaN without obstacles).
 """
@@ -49,8 +50,9 @@ def evaluate_plan(problem: PlanningProblem, theta: np.ndarray, runs: int,
         "nees_dof": system.n,
         "landmark_sightings": float(np.mean(batch.landmark_sightings)),
         "robot_sightings": float(np.mean(batch.robot_sightings)),
-        "mutual_visibility_fraction": (float(np.mean(batch.mutual_steps)) / batch.horizon_steps
-                                       if R > 1 else float("nan")),
+        # per sensing step, so the fraction does not depend on dt (nor on the sensor rate)
+        "mutual_visibility_fraction": (float(np.mean(batch.mutual_steps)) / batch.sensing_steps
+                                       if R > 1 and batch.sensing_steps > 0 else float("nan")),
         "min_obstacle_clearance": (float(np.min(clearance)) if sc.obstacle_list
                                    else float("nan")),
         "evaluation_runs": int(runs),

@@ -4,8 +4,14 @@ For each of K control sequences ``u (K, N, R, 2)`` the true state is propagated 
 noise, or without) and measured (with measurement noise, or the noise-free, maximum-likelihood
 measurements), and the estimator is run along it::
 
-    x_{k+1} = f(x_k, u_k) + G w_k                      (true state)
-    belief  = update(predict(belief, u_k), y_{k+1})   (estimate)
+    x_{k+1} = f(x_k, u_k) + G0 dW_k                    (true state)
+    belief  = predict(belief, u_k)                    (every step)
+    belief  = update(belief, y_{k+1})                 (only at sensing steps)
+
+A step is a *sensing step* when a sensor tick falls in ``(t_k, t_{k+1}]``
+(:meth:`~activeslam.system.System.sensing_steps`): measurements, the estimator update and
+everything counted from them (sightings, mutual-sight steps, information gain) happen only
+there, so that these quantities mean the same per second whatever ``dt`` is.
 
 In the noisy mode the estimator's prior mean is the true initial state plus a draw from the prior
 covariance, so the estimation error is consistent with the prior. In the noise-free mode
@@ -19,6 +25,7 @@ when ``record=True`` (meant for a handful of plans).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,7 +42,8 @@ class Recording:
     est_poses: np.ndarray  # (K, N+1, R, 3)
     pose_var: np.ndarray  # (K, N+1, R, 3) diagonal of each robot block of the covariance
     trace: np.ndarray  # (K, N+1)
-    visible: np.ndarray  # (K, N+1, J) sightings taken at each step (none at t_0)
+    visible: np.ndarray  # (K, N+1, J) sightings taken at each step (none at t_0 and at
+    #                      steps without a sensor tick)
     est_landmarks: np.ndarray  # (K, L, 2) final landmark estimates
 
 
@@ -47,11 +55,12 @@ class RolloutBatch:
     final_belief: Belief
     landmark_sightings: np.ndarray  # (K,) landmark sightings over the horizon
     robot_sightings: np.ndarray  # (K,) robot-robot sightings over the horizon
-    mutual_steps: np.ndarray  # (K,) steps in which some pair of robots sees each other
+    mutual_steps: np.ndarray  # (K,) sensing steps in which some pair of robots sees each other
     information_gain: np.ndarray  # (K,) sum_k trace(P_k|k) - trace(P_k|k-1)  (<= 0)
     control_sq: np.ndarray  # (K,) sum_k sum_r omega_r(t_k)^2 dt
     min_clearance: np.ndarray  # (K,) min over time/robots/obstacles of distance - radius
     horizon_steps: int
+    sensing_steps: int  # number of sensing steps in the horizon (the measurements taken)
     recording: Recording | None = None
 
     @property
@@ -130,10 +139,17 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
 
         store(0, truth, belief)
 
+    sensing = system.sensing_steps(N)
     for k in range(N):
         u = controls[:, k]
         truth = system.motion(truth, u) if rng is None else system.sample_motion(truth, u, rng)
         predicted = estimator.predict(belief, system, u)
+        min_clearance = np.minimum(min_clearance, clearance(truth))
+        if not sensing[k]:
+            belief = predicted
+            if record:
+                store(k + 1, truth, belief)
+            continue
         meas = system.sample_measurements(truth, rng)
         belief = estimator.update(predicted, system, meas)
         info_gain += _trace(belief.cov) - _trace(predicted.cov)
@@ -142,7 +158,6 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
         landmark_sightings += vis[:, ~is_robot_target].sum(axis=1)
         robot_sightings += robot_seen.sum(axis=1)
         mutual_steps += robot_seen.any(axis=1)
-        min_clearance = np.minimum(min_clearance, clearance(truth))
         if record:
             store(k + 1, truth, belief)
             visible_rec[:, k + 1] = vis
@@ -153,7 +168,7 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
         lm = belief.mean[:, 3 * R:].reshape(K, system.n_landmarks, 2)
         recording = Recording(true_poses, est_poses, pose_var, traces, visible_rec, lm)
     return RolloutBatch(truth, belief, landmark_sightings, robot_sightings, mutual_steps,
-                        info_gain, control_sq, min_clearance, N, recording)
+                        info_gain, control_sq, min_clearance, N, int(sensing.sum()), recording)
 
 
 def estimation_error(system: System, truth: np.ndarray, mean: np.ndarray) -> np.ndarray:
@@ -174,9 +189,7 @@ def nominal_poses(system: System, x0: np.ndarray, controls: np.ndarray) -> np.nd
     K, N = controls.shape[:2]
     R = system.n_robots
     x = np.tile(np.asarray(x0, float)[: 3 * R], (K, 1))
-    robots_only = System(R, np.zeros((0, 2)), system.dt, system.wheel_base,
-                         system.wheel_noise_std, system.measurement_noise_std,
-                         system.sensing_range, system.robot_sensing)
+    robots_only = dataclasses.replace(system, landmarks=np.zeros((0, 2)))
     poses = np.empty((K, N + 1, R, 3))
     poses[:, 0] = x.reshape(K, R, 3)
     for k in range(N):

@@ -35,16 +35,25 @@ class Scenario:
 
     Args:
         name: the scenario's option name.
-        dt: step, s (> 0).
-        horizon_steps: N (>= 1).
+        dt: step, s (> 0, at most ``1 / sensor_rate``).
+        duration_s: the horizon ``T`` in seconds (> 0). The number of steps
+            ``N = duration_s / dt`` is derived and must be an integer (within 1e-9), so changing
+            ``dt`` alone rescales a scenario without any arithmetic.
+        horizon_steps: optional ``N``; when given it must agree with ``duration_s / dt`` (it
+            exists so that a stated step count is checked, never silently ignored). Without
+            ``duration_s`` it sets the horizon by itself.
         segments: S, acceleration segments per robot (>= 1).
         robots: list of ``{start: [x, y, phi], target: [x, y], speed: V, initial_omega: w0}``.
         landmarks: ``(L, 2)`` true landmark positions (may be empty).
         sensing_range: range of the relative-position sensor (> 0).
         wheel_base: the paper's ``alpha`` (> 0).
-        wheel_noise_std: wheel-speed noise std (>= 0): scalar, pair or per robot pairs.
-        measurement_noise_std: measurement noise std (>= 0): scalar, pair or per robot pairs.
-        prior: ``{robot_pose_std: [sx, sy, sphi], landmark_std: s}`` of the initial belief.
+        wheel_noise_density: continuous-time wheel-speed noise density, m/sqrt(s) (>= 0):
+            scalar, pair or per robot pairs (see :mod:`activeslam.system`).
+        measurement_noise_std: measurement noise std (> 0): scalar, pair or per robot pairs.
+        sensor_rate: measurements per second, Hz (> 0); ``dt <= 1 / sensor_rate``.
+        prior: ``{robot_pose_std: [sx, sy, sphi], landmark_std: s}`` of the initial belief,
+            every std > 0: a zero prior (or measurement) variance makes the covariance
+            singular, which the evaluation's NEES cannot invert.
         obstacles: list of ``{center: [x, y], radius: r}``.
         safety_margin: extra clearance used when *planning* (>= 0): a sampled trajectory
             closer than ``radius + safety_margin`` is discarded, so that the executed (noisy)
@@ -59,14 +68,14 @@ class Scenario:
 
     name: str
     dt: float
-    horizon_steps: int
     segments: int
     robots: list
     landmarks: np.ndarray
     sensing_range: float
     wheel_base: float
-    wheel_noise_std: object
+    wheel_noise_density: object
     measurement_noise_std: object
+    sensor_rate: float
     prior: dict
     duration_bounds: tuple
     acceleration_bounds: tuple
@@ -76,13 +85,24 @@ class Scenario:
     safety_margin: float = 0.0
     robot_sensing: bool = True
     description: str = ""
+    duration_s: float | None = None
+    horizon_steps: int | None = None
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)
         set_("dt", check_scalar(_key("dt"), self.dt, positive=True))
-        set_("horizon_steps", check_scalar(_key("horizon_steps"), self.horizon_steps,
-                                           integer=True, minimum=1))
+        self._set_horizon()
         set_("segments", check_scalar(_key("segments"), self.segments, integer=True, minimum=1))
+        if self.segments > self.horizon_steps:
+            raise ValueError(f"{_key('segments')}: expected at most horizon_steps = "
+                             f"{self.horizon_steps} segments (one step each at least), got "
+                             f"{self.segments}")
+        rate = check_scalar(_key("sensor_rate"), self.sensor_rate, positive=True)
+        set_("sensor_rate", rate)
+        if self.dt > (1.0 + 1e-9) / rate:
+            raise ValueError(f"{_key('dt')}: expected at most 1/{_key('sensor_rate')} = "
+                             f"{1.0 / rate:g} s (at most one measurement per step), got "
+                             f"dt = {self.dt:g} s with sensor_rate = {rate:g} Hz")
         if not isinstance(self.robots, (list, tuple)) or len(self.robots) < 1:
             raise ValueError(f"{_key('robots')}: expected a list of at least one robot")
         starts, targets, speeds, omegas = [], [], [], []
@@ -119,9 +139,11 @@ class Scenario:
         pose_std = as_finite_array(_key("prior.robot_pose_std"), self.prior["robot_pose_std"],
                                    shape=(3,))
         lm_std = check_scalar(_key("prior.landmark_std"), self.prior["landmark_std"],
-                              nonnegative=True)
-        if np.any(pose_std < 0):
-            raise ValueError(f"{_key('prior.robot_pose_std')}: expected values >= 0")
+                              positive=True)
+        if np.any(pose_std <= 0):
+            raise ValueError(f"{_key('prior.robot_pose_std')}: expected values > 0 (a zero "
+                             f"prior variance makes the covariance singular), got "
+                             f"{[float(v) for v in pose_std]}")
         set_("_pose_std", pose_std)
         set_("_landmark_std", lm_std)
         obstacles = []
@@ -154,10 +176,19 @@ class Scenario:
                                                    self.acceleration_init_std, positive=True))
         set_("duration_init_std", check_scalar(_key("duration_init_std"),
                                                self.duration_init_std, positive=True))
-        mean_duration = self.horizon_steps * self.dt / self.segments
-        if not self.duration_bounds[0] <= mean_duration <= self.duration_bounds[1]:
-            raise ValueError(f"{_key('duration_bounds')}: expected bounds containing the "
-                             f"initial mean duration T/S = {mean_duration:g}")
+        mean_duration = self.horizon / self.segments
+        lo, hi = self.duration_bounds
+        if not lo <= mean_duration <= hi:
+            # The horizon and the segment count set the mean T/S; the bounds are usually the
+            # key left at its default, so the horizon's and the segments' keys lead.
+            horizon_key = _key("duration_s") if self.duration_s is not None else _key(
+                "horizon_steps")
+            raise ValueError(f"{horizon_key} / {_key('segments')}: the horizon T = "
+                             f"{self.horizon:g} s in {self.segments} segments gives a mean "
+                             f"segment duration T/S = {mean_duration:g} s outside "
+                             f"{_key('duration_bounds')} = [{lo:g}, {hi:g}]; expected a "
+                             f"horizon and segment count with T/S inside the bounds (or "
+                             f"other bounds)")
         lo, hi = self.acceleration_bounds
         if not lo <= 0.0 <= hi:
             raise ValueError(f"{_key('acceleration_bounds')}: expected bounds containing 0 "
@@ -165,10 +196,39 @@ class Scenario:
         # Build once: errors in noise settings surface here with the scenario key.
         try:
             set_("_system", System(len(starts), lms, self.dt, self.wheel_base,
-                                   self.wheel_noise_std, self.measurement_noise_std,
-                                   self.sensing_range, bool(self.robot_sensing)))
+                                   self.wheel_noise_density, self.measurement_noise_std,
+                                   self.sensing_range, bool(self.robot_sensing),
+                                   self.sensor_rate))
         except ValueError as exc:
             raise ValueError(f"scenario.{exc}") from None
+        if np.any(self._system.measurement_noise_std <= 0):
+            raise ValueError(f"{_key('measurement_noise_std')}: expected values > 0 (a "
+                             f"noise-free measurement makes the covariance singular)")
+
+    def _set_horizon(self):
+        """Derive ``horizon_steps`` from ``duration_s / dt`` (and check a given one)."""
+        steps = self.horizon_steps
+        if steps is not None:
+            steps = check_scalar(_key("horizon_steps"), steps, integer=True, minimum=1)
+        if self.duration_s is None:
+            if steps is None:
+                raise ValueError(f"{_key('duration_s')}: expected the horizon in seconds "
+                                 f"(or {_key('horizon_steps')})")
+            object.__setattr__(self, "horizon_steps", steps)
+            return
+        duration = check_scalar(_key("duration_s"), self.duration_s, positive=True)
+        object.__setattr__(self, "duration_s", duration)
+        ratio = duration / self.dt
+        derived = int(round(ratio))
+        if abs(ratio - derived) > 1e-9 * max(1.0, ratio) or derived < 1:
+            raise ValueError(f"{_key('dt')}: expected a step that divides "
+                             f"{_key('duration_s')} = {duration:g} s into a whole number of "
+                             f"steps, got dt = {self.dt:g} s ({ratio:.6g} steps)")
+        if steps is not None and steps != derived:
+            raise ValueError(f"{_key('horizon_steps')}: {steps} steps disagree with "
+                             f"{_key('duration_s')} / {_key('dt')} = {duration:g} / "
+                             f"{self.dt:g} = {derived}; give one of them")
+        object.__setattr__(self, "horizon_steps", derived)
 
     # -------------------------------------------------------------- accessors
     @classmethod
@@ -209,6 +269,7 @@ class Scenario:
 
     @property
     def horizon(self) -> float:
+        """``T = horizon_steps * dt``, s."""
         return self.horizon_steps * self.dt
 
     def controls_map(self) -> PiecewiseAcceleration:

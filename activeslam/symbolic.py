@@ -15,8 +15,9 @@ Per step ``k`` (one ``casadi.Function`` of SX pieces, called once per step: the 
 ``N`` call nodes, not ``N`` unrolled copies of the step's scalar operations)::
 
     pose' = f(pose, V, omega_k)                               eqs. (13)-(17), (21)-(22)
-    P     = Phi P Phi^T + dt^2 g Sigma_w g^T                  eq. (11), g of eq. (18)
-    for j in system.pairs order (eqs. 20, 23-26):             sequential updates, eq. (28)
+    P     = Phi P Phi^T + g0 diag(sigma_c^2 dt) g0^T          eq. (11), g0 of eq. (18), Q ~ dt
+    if step k is a sensing step (System.sensing_steps):
+      for j in system.pairs order (eqs. 20, 23-26):           sequential updates, eq. (28)
         U = P H_j^T,  S = H_j P H_j^T + R_j
         P = P - s_j U S^-1 U^T
     omega_{k+1} = omega_k + a(t_k) dt                         eq. (29)
@@ -186,10 +187,11 @@ class SymbolicCore:
         state = ca.MX.sym("state", self.state_size)
         acc = ca.MX.sym("acc", R)
         sharp = ca.MX.sym("sharpness")
+        sense = ca.MX.sym("sense")  # 1 at a sensing step, 0 otherwise (no update)
         omega = state[sl_omega]
         pose, p = predict(state[sl_pose], omega, state[sl_cov])
         trace_pred = ca.sum1(p[self._diag_index])
-        w = weights(pose, sharp)
+        w = weights(pose, sharp) * sense
         for j, update in enumerate(updates):
             if self.skip_below > 0:
                 p = update(w[j] >= self.skip_below, p, pose, w[j])
@@ -199,8 +201,8 @@ class SymbolicCore:
         csq = state[i_csq] + ca.sumsqr(omega) * self.system.dt
         out = ca.vertcat(pose, omega + acc * self.system.dt, p, ig, csq)
         assert out.numel() == self.state_size and nc == p.numel()
-        return ca.Function("belief_step", [state, acc, sharp], [out],
-                           ["state", "acc", "sharpness"], ["next"])
+        return ca.Function("belief_step", [state, acc, sharp, sense], [out],
+                           ["state", "acc", "sharpness", "sense"], ["next"])
 
     @property
     def _diag_index(self) -> list:
@@ -232,8 +234,8 @@ class SymbolicCore:
             Phi[3 * r, 3 * r + 2] = -V * s * dt
             Phi[3 * r + 1, 3 * r + 2] = V * c * dt
             g = ca.vertcat(ca.horzcat(0.5 * c, 0.5 * c), ca.horzcat(0.5 * s, 0.5 * s),
-                           ca.horzcat(1.0 / system.wheel_base, -1.0 / system.wheel_base)) * dt
-            var = ca.diag(ca.DM(system.wheel_noise_std[r] ** 2))
+                           ca.horzcat(1.0 / system.wheel_base, -1.0 / system.wheel_base))
+            var = ca.diag(ca.DM(system.wheel_increment_var[r]))  # sigma_c^2 dt, m^2
             Q[3 * r: 3 * r + 3, 3 * r: 3 * r + 3] = g @ var @ g.T
         P = Phi @ P @ Phi.T + Q
         return ca.Function("predict", [pose, omega, p], [ca.vertcat(*new_pose), self._packed(P)])
@@ -333,8 +335,9 @@ class SymbolicCore:
         # ``step.fold(N)``, and a gradient about twice as fast (reverse mode through a fold
         # re-runs the steps' forward pass once more).
         final = ca.DM(x0)
+        sensing = self.system.sensing_steps(N)
         for k in range(N):
-            final = self.step(final, acc[:, k], sharp)
+            final = self.step(final, acc[:, k], sharp, float(sensing[k]))
         sl_pose, _, sl_cov, i_ig, i_csq = self._slices()
         pose = final[sl_pose]
         P = ca.tril2symm(ca.MX(self._cov_sparsity, final[sl_cov]))

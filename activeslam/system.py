@@ -6,16 +6,40 @@ State layout (DESIGN.md)::
 
 Motion, eqs. (13)-(19) and (21)-(22): each robot ``r`` is commanded a linear speed ``V_r`` and a
 rotational speed ``omega_r``; its wheels run at ``V1 = V + alpha*omega/2`` and
-``V2 = V - alpha*omega/2`` and the odometer reads them with additive Gaussian noise
-``w = (w1, w2)``, ``Sigma_w = diag(sigma_1^2, sigma_2^2)``. Per step of length ``dt``::
+``V2 = V - alpha*omega/2`` and the odometer reads them with additive noise ``w = (w1, w2)``.
 
-    x'   = x   + (V + (w1 + w2)/2) cos(phi) dt
-    y'   = y   + (V + (w1 + w2)/2) sin(phi) dt
-    phi' = phi + (omega + (w1 - w2)/alpha) dt
+Process noise is defined *per second*, so that the physics does not depend on ``dt``. The wheel
+speed error is continuous-time white noise of density ``sigma_c`` (``wheel_noise_density``,
+m/sqrt(s)): the wheel travel error over a time ``tau`` is a Brownian motion ``sigma_c W(tau)``
+with variance ``sigma_c^2 tau``. Integrating eqs. (13)-(16) with Euler-Maruyama over one step::
 
-i.e. ``x' = f(x, u) + g(x) w dt`` with ``g`` of eq. (18). The paper writes eq. (16) without the
-``dt`` on the noise; we keep it because the wheel noise is a *speed* error (eq. 13 multiplies the
-measured speed by ``dt``), so the process-noise covariance is ``Q = dt^2 g Sigma_w g^T``.
+    x'   = x   + V cos(phi) dt + (dW1 + dW2)/2 cos(phi)
+    y'   = y   + V sin(phi) dt + (dW1 + dW2)/2 sin(phi)
+    phi' = phi + omega dt      + (dW1 - dW2)/alpha
+
+i.e. ``x' = f(x, u) + g0(x) dW`` with ``g0`` the matrix of eq. (18) *without* ``dt`` (rows
+``[cos/2, cos/2]``, ``[sin/2, sin/2]``, ``[1/alpha, -1/alpha]``) and the wheel-travel increment
+``dW ~ N(0, diag(sigma_c^2 dt))`` (:attr:`System.wheel_increment_var`, m^2). The covariance of a
+step is ``Q = g0 diag(sigma_c^2 dt) g0^T``, proportional to ``dt``: over a fixed time the sum of
+``T/dt`` steps' ``Q`` is the same for every ``dt`` (to the O(dt) Euler error in the heading along
+the way). The previous per-step model, ``Q = dt^2 g Sigma_w g^T`` with a fixed speed std, gave a
+noise per second growing with ``dt`` (a 50 s plan ended with 4.4x the trace at ``dt = 0.25`` as at
+``0.05``). The scenarios set ``sigma_c = 0.005 sqrt(0.05)`` m/sqrt(s): at the paper's
+``dt = 0.05`` that is exactly the former 0.005 m/s per-step speed std, so paper-scale runs keep
+their physics.
+
+Measurements come at a sensor rate ``sensor_rate`` (Hz) that does not depend on ``dt`` either:
+after motion step ``k`` (at ``t_{k+1}``) the robots measure iff a sensor tick ``i / sensor_rate``
+falls in ``(t_k, t_{k+1}]`` (:meth:`System.sensing_steps`), which needs
+``dt <= 1 / sensor_rate`` (at most one measurement per step). We chose a fixed rate rather than a
+noise scaled with ``dt`` (one measurement per step with variance ``~ 1/dt``) because it is what
+a real sensor does and keeps the measurement model of eqs. (20), (23)-(26) unchanged; the price
+is a tick timing offset of at most ``dt``. The information a sensor delivers per second on a
+target it sees is ``sensor_rate / sigma_v^2``; the scenarios use 4 Hz (so the reduced profile's
+``dt = 0.25`` is allowed) with ``sigma_v = 0.02 sqrt(4 / 20)`` m, the same information per second
+as the former one-measurement-per-step 20 Hz (``dt = 0.05``) sensor of 0.02 m.
+``sensor_rate=None`` measures after every step (a rate of ``1/dt``), which the filter tests use.
+
 Landmarks are static (``dp/dt = 0``), so the state Jacobian ``Phi`` is the identity outside the
 3x3 robot blocks.
 
@@ -70,21 +94,26 @@ class System:
         landmarks: ``(L, 2)`` true landmark positions (L may be 0).
         dt: time step, s (> 0).
         wheel_base: the paper's ``alpha``, m (> 0).
-        wheel_noise_std: std of the wheel-speed noise ``(w1, w2)``, m/s: scalar, pair or ``(R, 2)``.
+        wheel_noise_density: continuous-time density ``sigma_c`` of the wheel-speed noise
+            ``(w1, w2)``, m/sqrt(s) (the std of the wheel travel error after one second):
+            scalar, pair or ``(R, 2)``.
         measurement_noise_std: std of the relative-position measurement ``(v1, v2)``, m, per
             observing robot: scalar, pair or ``(R, 2)``.
         sensing_range: a target is seen when its true distance is ``<= sensing_range`` (> 0).
         robot_sensing: whether robots measure each other (eqs. 25-26).
+        sensor_rate: measurements per second, Hz (``dt <= 1/sensor_rate``); ``None``: one
+            after every step.
     """
 
     n_robots: int
     landmarks: np.ndarray
     dt: float
     wheel_base: float
-    wheel_noise_std: np.ndarray
+    wheel_noise_density: np.ndarray
     measurement_noise_std: np.ndarray
     sensing_range: float
     robot_sensing: bool = True
+    sensor_rate: float | None = None
     pairs: np.ndarray = field(init=False, repr=False)
 
     #: estimators may use the structured fast paths (``robot_jacobian_blocks``,
@@ -107,7 +136,14 @@ class System:
                            check_scalar("wheel_base", self.wheel_base, positive=True))
         object.__setattr__(self, "sensing_range",
                            check_scalar("sensing_range", self.sensing_range, positive=True))
-        for name in ("wheel_noise_std", "measurement_noise_std"):
+        if self.sensor_rate is not None:
+            rate = check_scalar("sensor_rate", self.sensor_rate, positive=True)
+            if self.dt > 1.0 / rate * (1.0 + 1e-9):
+                raise ValueError(f"dt: expected a step of at most 1/sensor_rate = {1.0 / rate:g} s "
+                                 f"(at most one measurement per step), got dt = {self.dt:g} s "
+                                 f"with sensor_rate = {rate:g} Hz")
+            object.__setattr__(self, "sensor_rate", rate)
+        for name in ("wheel_noise_density", "measurement_noise_std"):
             arr = _per_robot(name, getattr(self, name), n_robots)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
@@ -203,22 +239,29 @@ class System:
         return F
 
     @property
-    def wheel_noise_cov(self) -> np.ndarray:
-        """``Sigma_w``: ``(2R, 2R)`` diagonal covariance of all wheel-speed noises."""
-        return np.diag((self.wheel_noise_std ** 2).ravel())
+    def wheel_increment_var(self) -> np.ndarray:
+        """``(R, 2)`` variance of the per-step wheel-travel increment ``dW``, m^2:
+        ``sigma_c^2 dt`` (Euler-Maruyama, see the module docstring)."""
+        return self.wheel_noise_density ** 2 * self.dt
+
+    @property
+    def wheel_increment_cov(self) -> np.ndarray:
+        """``(2R, 2R)`` diagonal covariance of all robots' wheel-travel increments, m^2."""
+        return np.diag(self.wheel_increment_var.ravel())
 
     def noise_gain_blocks(self, x: np.ndarray) -> np.ndarray:
-        """``g(x_r) dt`` of eq. (18) per robot: ``(K, R, 3, 2)``."""
+        """``g0(x_r)`` of eq. (18) without ``dt`` (it maps the wheel *travel* increments, m),
+        per robot: ``(K, R, 3, 2)``."""
         _, _, phi = self._robot_views(x)
         g = np.zeros(phi.shape + (3, 2))
         g[..., 0, :] = 0.5 * np.cos(phi)[..., None]
         g[..., 1, :] = 0.5 * np.sin(phi)[..., None]
         g[..., 2, 0] = 1.0 / self.wheel_base
         g[..., 2, 1] = -1.0 / self.wheel_base
-        return g * self.dt
+        return g
 
     def noise_gain(self, x: np.ndarray) -> np.ndarray:
-        """Dense ``G(x) dt`` of eq. (22): ``(K, n, 2R)``."""
+        """Dense ``G0(x)`` of eq. (22) (without ``dt``): ``(K, n, 2R)``."""
         G = np.zeros((x.shape[0], self.n, 2 * self.n_robots))
         blocks = self.noise_gain_blocks(x)
         for r in range(self.n_robots):
@@ -226,24 +269,37 @@ class System:
         return G
 
     def process_noise_blocks(self, x: np.ndarray) -> np.ndarray:
-        """Robot blocks of ``Q = G Sigma_w G^T``: ``(K, R, 3, 3)`` (zero elsewhere)."""
+        """Robot blocks of ``Q = g0 diag(sigma_c^2 dt) g0^T``: ``(K, R, 3, 3)`` (zero elsewhere)."""
         g = self.noise_gain_blocks(x)
-        var = self.wheel_noise_std ** 2  # (R, 2)
-        return np.einsum("krij,rj,krlj->kril", g, var, g)
+        return np.einsum("krij,rj,krlj->kril", g, self.wheel_increment_var, g)
 
     def process_noise(self, x: np.ndarray) -> np.ndarray:
-        """Dense ``Q = G Sigma_w G^T``: ``(K, n, n)``."""
+        """Dense ``Q = G0 diag(sigma_c^2 dt) G0^T``: ``(K, n, n)``."""
         G = self.noise_gain(x)
-        return np.einsum("kij,j,klj->kil", G, np.diag(self.wheel_noise_cov), G)
+        return np.einsum("kij,j,klj->kil", G, self.wheel_increment_var.ravel(), G)
 
     def sample_motion(self, x: np.ndarray, u: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """True-state step with wheel-speed noise: ``f(x, u) + G(x) w``, ``w ~ N(0, Sigma_w)``."""
-        w = rng.standard_normal((x.shape[0], self.n_robots, 2)) * self.wheel_noise_std
+        """True-state step with wheel noise: ``f(x, u) + G0(x) dW``,
+        ``dW ~ N(0, diag(wheel_increment_var))``."""
+        dw = rng.standard_normal((x.shape[0], self.n_robots, 2)) * np.sqrt(
+            self.wheel_increment_var)
         out = self.motion(x, u)
         g = self.noise_gain_blocks(x)
-        delta = np.einsum("krij,krj->kri", g, w).reshape(x.shape[0], -1)
+        delta = np.einsum("krij,krj->kri", g, dw).reshape(x.shape[0], -1)
         out[:, : 3 * self.n_robots] += delta
         return out
+
+    def sensing_steps(self, n_steps: int) -> np.ndarray:
+        """``(N,)`` bool: entry ``k`` says whether the robots measure after motion step ``k``
+        (at ``t_{k+1}``), i.e. whether a sensor tick ``i / sensor_rate`` lies in
+        ``(t_k, t_{k+1}]``. All True when ``sensor_rate`` is None."""
+        n_steps = check_scalar("n_steps", n_steps, integer=True, minimum=0)
+        if self.sensor_rate is None:
+            return np.ones(n_steps, dtype=bool)
+        # ticks up to t_k, with a tolerance so that a tick landing on t_k (e.g. 5 * 0.05 * 4 = 1)
+        # is not lost to round-off
+        ticks = np.floor(np.arange(n_steps + 1) * self.dt * self.sensor_rate + 1e-9)
+        return np.diff(ticks) > 0
 
     # ------------------------------------------------------------ measurements
     def measure(self, x: np.ndarray, j: int) -> np.ndarray:

@@ -208,7 +208,7 @@ def build_scenario(n_robots: int, n_landmarks: int, K: int, steps: int, sighting
 
     def make_system(landmarks, sensing_range=1.0):
         return System(n_robots=n_robots, landmarks=landmarks, dt=dt, wheel_base=0.5,
-                      wheel_noise_std=0.05, measurement_noise_std=0.1,
+                      wheel_noise_density=0.05 * np.sqrt(dt), measurement_noise_std=0.1,
                       sensing_range=sensing_range)
 
     # landmarks scattered (+-3 m) around points of the nominal paths

@@ -7,6 +7,8 @@ defaults:
   - optimizer: cem
   - _self_
   - experiment: null    # a preset from conf/experiment/, e.g. experiment=fig1_trace
+  - profile: paper      # paper scale, or profile=reduced (dt = 0.25, fewer evaluation runs);
+                        # last, so that it overrides the scenario and the experiment
 
 seed: 0                  # seeds the optimizer (and the planning rollouts' noise if enabled)
 

@@ -6,9 +6,10 @@ from hydra import compose, initialize_config_dir
 
 from activeslam.app import CONF_DIR
 
-#: a reduced single_robot: same geometry (V T = 15.5 m), coarser steps, small budgets
+#: reduced scale: the scenario's own horizon in seconds (so the same geometry), steps of 0.25 s
+#: (horizon_steps derived, e.g. 200 for single_robot), small budgets
 FAST = [
-    "scenario.dt=0.25", "scenario.horizon_steps=200",
+    "scenario.dt=0.25",
     "optimizer.population=16", "optimizer.max_iterations=3",
     "evaluation.runs=4", "output.sampled_trajectories=5",
 ]

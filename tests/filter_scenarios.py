@@ -93,7 +93,8 @@ def two_robot_circles(K: int = 2, steps: int = 1500, seed: int = 0) -> Case:
              for c in centres for r, off in ((2.5, 0.2), (5.5, 0.6))]
     landmarks = np.concatenate(rings)[::2]  # 14 landmarks, alternating rings
     system = System(n_robots=2, landmarks=landmarks, dt=dt, wheel_base=0.5,
-                    wheel_noise_std=0.03, measurement_noise_std=0.1, sensing_range=3.0)
+                    wheel_noise_density=0.03 * np.sqrt(dt), measurement_noise_std=0.1,
+                    sensing_range=3.0)  # 0.03 m/s per step of dt, as noise per second
     poses = np.array([[0.0, 0.0, 0.0], [6.0, 0.0, np.pi]])
     omega = speed / radius
     u = np.array([[speed, omega], [speed, -omega]])
@@ -115,27 +116,31 @@ def long_horizon_case() -> Case:
 #: (measured here: time-averaged NEES 3-5 % above n with a 2 m range and 0.3 m landmark prior),
 #: which is a property of the measurement model, not of the estimator under test.
 MC_SENSING_RANGE = 100.0
+#: wheel-speed noise density, m/sqrt(s): a speed std of 0.05 m/s per step of dt = 0.05
+MC_WHEEL_NOISE_DENSITY = 0.05 * np.sqrt(0.05)
 
 
-def single_robot_mc(K: int = 200, steps: int = 100, seed: int = 1, *, wheel_noise_std=0.05,
+def single_robot_mc(K: int = 200, steps: int = 100, seed: int = 1, *,
+                    wheel_noise_density=MC_WHEEL_NOISE_DENSITY,
                     sensing_range=MC_SENSING_RANGE, **prior) -> Case:
     """One robot driving a gentle left arc past 4 landmarks (n = 11, J = 4)."""
     landmarks = np.array([[0.8, 1.2], [1.8, -1.0], [2.5, 1.6], [3.2, -0.4]])
     system = System(n_robots=1, landmarks=landmarks, dt=0.05, wheel_base=0.5,
-                    wheel_noise_std=wheel_noise_std, measurement_noise_std=0.1,
+                    wheel_noise_density=wheel_noise_density, measurement_noise_std=0.1,
                     sensing_range=sensing_range)
     controls = np.broadcast_to(np.array([[0.31, 0.1]]), (steps, K, 1, 2)).copy()
     mean, cov = consistency_prior(system, [[0.0, 0.0, 0.0]], **prior)
     return simulate(system, mean, cov, controls, np.random.default_rng(seed), K=K)
 
 
-def two_robot_mc(K: int = 200, steps: int = 100, seed: int = 2, *, wheel_noise_std=0.05,
+def two_robot_mc(K: int = 200, steps: int = 100, seed: int = 2, *,
+                 wheel_noise_density=MC_WHEEL_NOISE_DENSITY,
                  sensing_range=MC_SENSING_RANGE, **prior) -> Case:
     """Two robots driving towards each other past 3 landmarks, seeing each other (n = 12,
     J = 8)."""
     landmarks = np.array([[1.0, 1.5], [2.5, -1.0], [3.0, 1.8]])
     system = System(n_robots=2, landmarks=landmarks, dt=0.05, wheel_base=0.5,
-                    wheel_noise_std=wheel_noise_std, measurement_noise_std=0.1,
+                    wheel_noise_density=wheel_noise_density, measurement_noise_std=0.1,
                     sensing_range=sensing_range)
     u = np.array([[0.31, 0.05], [0.31, -0.05]])
     controls = np.broadcast_to(u, (steps, K, 2, 2)).copy()

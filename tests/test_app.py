@@ -36,7 +36,7 @@ def test_run_writes_row_trajectory_and_figures(tmp_path):
                 *METRIC_COLUMNS, "cfg.scenario.dt", "cfg.optimizer.population",
                 "cfg.cost.w_trace", "cfg.evaluation.runs"):
         assert col in table.columns, col
-    assert table["cfg.scenario.horizon_steps"].iloc[0] == 200
+    assert table["cfg.scenario.duration_s"].iloc[0] == 50  # horizon_steps derived: 200 (below)
     assert 0.0 <= table["mutual_visibility_fraction"].iloc[0] <= 1.0
     traj = np.load(tmp_path / "trajectory.npz")
     assert traj["nominal_poses"].shape == (201, 2, 3)
@@ -80,7 +80,7 @@ def test_unknown_option_gets_hydras_error(tmp_path):
     ("cost.w_trace=-1", "cost.w_trace"),
     ("cost.control_weight=-0.5", "cost.control_weight"),
     ("scenario.sensing_range=0", "scenario.sensing_range"),
-    ("scenario.wheel_noise_std=-0.1", "scenario.wheel_noise_std"),
+    ("scenario.wheel_noise_density=-0.1", "scenario.wheel_noise_density"),
     ("scenario.dt=.nan", "scenario.dt"),
     ("scenario.robots.0.target=[-1.5,10.0]", "scenario.robots[0].target"),
     ("scenario.robots.1.start=[-1.0,9.0,0.0]", "scenario.robots[1].start"),

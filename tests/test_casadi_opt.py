@@ -16,7 +16,7 @@ from activeslam.app import build
 from optimizers.base import HISTORY_COLUMNS
 from optimizers.casadi_opt import EXTRA_COLUMNS, CasadiGradient
 
-REDUCED = ["scenario.dt=0.25", "scenario.horizon_steps=200"]
+REDUCED = ["scenario.dt=0.25"]  # the horizon in seconds stays; horizon_steps derived
 
 
 def problem_for(scenario: str = "single_robot", extra=()):

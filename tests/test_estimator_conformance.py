@@ -199,7 +199,7 @@ def test_consistency_checks_reject_an_overconfident_filter():
     """Negative control: the same checks fail for an EKF told the noise is 20 % smaller."""
     case = single_robot_mc()
     s = case.system
-    told = dataclasses.replace(s, wheel_noise_std=0.8 * s.wheel_noise_std,
+    told = dataclasses.replace(s, wheel_noise_density=0.8 * s.wheel_noise_density,
                                measurement_noise_std=0.8 * s.measurement_noise_std)
     nees, nis, dof, n = _monte_carlo(EKF(), case, filter_system=told)
     assert not nees_check(nees, n)[0]

@@ -68,7 +68,7 @@ def test_control_cost_is_half_weighted_omega_squared():
 
 
 def test_obstacle_entering_plan_is_discarded_with_infinite_cost():
-    problem = problem_for("two_robot_obstacle", ["scenario.dt=0.5", "scenario.horizon_steps=150"])
+    problem = problem_for("two_robot_obstacle", ["scenario.dt=0.25"])
     # the initial mean (straight ahead) runs both robots through the safety circle
     terms = problem.evaluate(problem.init_mean[None])
     assert not terms.feasible[0] and terms.total[0] == np.inf
@@ -87,7 +87,7 @@ def test_every_scenario_builds_and_rolls_out():
     from estimators.registry import config_options
 
     for name in config_options("scenario"):
-        cfg = compose_cfg([f"scenario={name}", "scenario.horizon_steps=20"])
+        cfg = compose_cfg([f"scenario={name}", "scenario.duration_s=5"])  # 20 steps
         scenario, problem, _, _ = build(cfg)
         assert scenario.name == name
         assert OmegaConf.select(cfg, "scenario.name") == name

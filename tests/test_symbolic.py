@@ -147,7 +147,7 @@ def test_smoothed_covariance_is_symmetric_positive_definite():
 
 def test_cost_accepts_mx_sx_and_numbers_and_core_is_shared():
     # a very short horizon: an SX theta inlines every step into one scalar graph
-    problem = problem_for("single_robot", extra=["scenario.horizon_steps=20"])
+    problem = problem_for("single_robot", extra=["scenario.duration_s=5"])  # 20 steps
     sym = problem.symbolic()
     theta = plan(problem, 7)
     mx, sx = ca.MX.sym("theta", problem.dim), ca.SX.sym("theta", problem.dim)

@@ -11,7 +11,7 @@ from activeslam.system import System, wrap_angle
 
 def make_system(**overrides):
     kwargs = {"n_robots": 2, "landmarks": [[1.0, 2.0], [-1.5, 0.5], [3.0, -1.0]], "dt": 0.1,
-                  "wheel_base": 0.4, "wheel_noise_std": [[0.05, 0.07], [0.03, 0.04]],
+                  "wheel_base": 0.4, "wheel_noise_density": [[0.05, 0.07], [0.03, 0.04]],
                   "measurement_noise_std": [[0.1, 0.2], [0.15, 0.05]], "sensing_range": 3.0}
     kwargs.update(overrides)
     return System(**kwargs)
@@ -73,9 +73,10 @@ def test_noise_gain_matches_finite_differences_and_q_is_g_sigma_gt():
     numeric = central_difference(lambda w: _noisy_motion(system, x, u, w.reshape(K, R, 2)),
                                  np.zeros((K, 2 * R)))
     G = system.noise_gain(x)
-    np.testing.assert_allclose(G, numeric, atol=1e-8)
+    # a wheel-speed error w held over a step is a wheel-travel increment w dt, on which G acts
+    np.testing.assert_allclose(G * system.dt, numeric, atol=1e-8)
     Q = system.process_noise(x)
-    np.testing.assert_allclose(Q, G @ system.wheel_noise_cov @ np.swapaxes(G, 1, 2),
+    np.testing.assert_allclose(Q, G @ system.wheel_increment_cov @ np.swapaxes(G, 1, 2),
                                rtol=1e-13, atol=1e-16)
     for r in range(R):
         block = slice(3 * r, 3 * r + 3)
@@ -110,7 +111,7 @@ def test_sample_motion_is_f_plus_g_w():
     x, u = random_state(system), random_controls(system)
     out = system.sample_motion(x, u, np.random.default_rng(7))
     w = np.random.default_rng(7).standard_normal((x.shape[0], system.n_robots, 2))
-    w *= system.wheel_noise_std
+    w *= np.sqrt(system.wheel_increment_var)
     expected = system.motion(x, u) + np.einsum("kij,kj->ki", system.noise_gain(x),
                                                w.reshape(x.shape[0], -1))
     np.testing.assert_allclose(out, expected, rtol=1e-13, atol=1e-14)
@@ -174,7 +175,7 @@ def test_layout_helpers():
     np.testing.assert_array_equal(x, [1, 2, 3, 4, 5, 6, 1, 2, -1.5, 0.5, 3, -1])
     no_robot_sensing = make_system(robot_sensing=False)
     assert all(t >= R for _, t in no_robot_sensing.pairs)
-    lone = make_system(landmarks=np.zeros((0, 2)), n_robots=1, wheel_noise_std=0.1,
+    lone = make_system(landmarks=np.zeros((0, 2)), n_robots=1, wheel_noise_density=0.1,
                        measurement_noise_std=0.1)
     assert lone.n_measurements == 0 and lone.n == 3
     np.testing.assert_allclose(wrap_angle([np.pi, -np.pi, 3 * np.pi + 0.1]),
@@ -198,8 +199,8 @@ def test_system_arrays_are_read_only():
     ({"sensing_range": np.nan}, "sensing_range"),
     ({"dt": 0.0}, "dt"),
     ({"wheel_base": -0.4}, "wheel_base"),
-    ({"wheel_noise_std": -0.1}, "wheel_noise_std"),
-    ({"wheel_noise_std": [[0.1, 0.1]] * 3}, "wheel_noise_std"),
+    ({"wheel_noise_density": -0.1}, "wheel_noise_density"),
+    ({"wheel_noise_density": [[0.1, 0.1]] * 3}, "wheel_noise_density"),
     ({"measurement_noise_std": [0.1, -0.2]}, "measurement_noise_std"),
     ({"measurement_noise_std": np.inf}, "measurement_noise_std"),
     ({"landmarks": [1.0, 2.0, 3.0]}, "landmarks"),

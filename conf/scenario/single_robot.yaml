@@ -2,8 +2,9 @@
 # The paper gives no start pose, landmark layout, sensing range, noise levels or prior; ours:
 name: single_robot
 description: "One robot to [5, 14] past a line of landmarks (paper Fig. 1)"
-dt: 0.05            # paper
-horizon_steps: 1000 # paper (T = 50 s)
+dt: 0.05            # paper; any dt <= 1/sensor_rate dividing duration_s (profile=reduced: 0.25)
+duration_s: 50      # paper (1000 steps of 0.05 s)
+horizon_steps: null   # derived: duration_s / dt (give it only to have it checked)
 segments: 6         # paper, eq. (29)
 robots:
   # Start at the origin heading straight at the target (atan2(14, 5) = 1.2278 rad): the path
@@ -23,8 +24,16 @@ landmarks:
   - [6.3, 15.6]
 sensing_range: 2.5        # m; chosen with the layout above
 wheel_base: 0.5           # m, the paper's alpha (a small differential-drive robot)
-wheel_noise_std: 0.005    # m/s per wheel (about 1.6% of V)
-measurement_noise_std: 0.02   # m, relative-position sensor (a laser scanner, per axis)
+# Wheel-speed noise per second (white noise density, m/sqrt(s); see activeslam/system.py):
+# 0.005 * sqrt(0.05) so that at the paper's dt = 0.05 one step has exactly the former per-step
+# speed std of 0.005 m/s (about 1.6% of V). Any dt now gives the same noise per second.
+wheel_noise_density: 1.1180340e-3   # m/sqrt(s)
+# Relative-position sensor (a laser scanner, per axis) at a fixed rate, independent of dt.
+# 4 Hz allows the reduced profile's dt = 0.25 (dt <= 1/sensor_rate). Rule: keep the information
+# per second (rate / sigma^2) of the former 20 Hz (one per 0.05 s step) 0.02 m sensor:
+# sigma = 0.02 * sqrt(4 / 20).
+sensor_rate: 4.0               # Hz
+measurement_noise_std: 0.00894 # m
 prior:
   robot_pose_std: [0.01, 0.01, 0.005]   # start pose well known (m, m, rad)
   landmark_std: 0.05                    # "map known with an initial uncertainty" (m)

@@ -3,7 +3,8 @@
 name: two_robot_meet
 description: "Two robots meet at [5, 14] past the single_robot landmark line (paper Figs. 2-3)"
 dt: 0.05
-horizon_steps: 1000
+duration_s: 50        # 1000 steps at dt = 0.05 (paper)
+horizon_steps: null   # derived: duration_s / dt (give it only to have it checked)
 segments: 6
 robots:
   # Robot 1 as in single_robot; robot 2 starts 4 m to its right, heading at the common target
@@ -20,8 +21,9 @@ landmarks:
   - [6.3, 15.6]
 sensing_range: 2.5        # m, as in single_robot (all scenarios share the sensor and noise)
 wheel_base: 0.5           # m, the paper's alpha
-wheel_noise_std: 0.005    # m/s per wheel, as in single_robot
-measurement_noise_std: 0.02   # m per axis, as in single_robot
+wheel_noise_density: 1.1180340e-3  # m/sqrt(s), as in single_robot (0.005 m/s per step at dt 0.05)
+sensor_rate: 4.0                # Hz, as in single_robot
+measurement_noise_std: 0.00894  # m per axis, as in single_robot (0.02 * sqrt(4 / 20))
 prior:
   robot_pose_std: [0.01, 0.01, 0.005]   # as in single_robot
   landmark_std: 0.05                    # as in single_robot
