@@ -9,7 +9,20 @@ the acceleration from its initial value, eq. (29)::
 
     omega(t_k) = omega(t_{k-1}) + a(t_{k-1}) dt
 
-and the linear speed ``V_r`` is constant. The durations are kept positive and summing to the
+and the linear speed ``V_r`` is constant.
+
+Time discretisation (our choice; the paper integrates with ``dt`` and says no more). Step ``k``
+covers ``[t_k, t_{k+1}]``. Its acceleration ``a_k`` is the *mean* of the piecewise-constant
+``a(t)`` over the step (a step that straddles a segment end mixes the two segments by their
+overlap), so ``omega(t_k) = omega(t_0) + sum_{i<k} a_i dt`` (eq. 29) equals the continuous
+``omega(t_k)`` exactly: a segment end is not rounded to the step grid (rounding it would leave
+a persistent rotational-speed error of up to ``|a_{i+1} - a_i| dt``, i.e. a heading error growing
+with the rest of the horizon -- 0.6 m of final position on a 75 s plan at ``dt = 0.1``). The
+robot turns at the step's mean rotational speed ``omega(t_k) + a_k dt / 2``, the exact integral
+of the linear ``omega(t)`` over the step (up to O(dt^2) in the one step that holds a segment end).
+So the heading is exact at every ``t_k``, and the remaining discretisation error is the Euler
+step of the position (heading held over a step): O(dt), small enough that one plan -- durations
+and accelerations in seconds -- gives the same path at any ``dt`` (``tests/test_physics.py``). The durations are kept positive and summing to the
 horizon ``T = horizon_steps * dt`` by normalisation: the raw duration parameters (kept
 ``>= min_duration > 0`` by the bounds) are rescaled to ``dT_i = T * dT_i / sum_j dT_j``. So every
 theta inside the bounds is a valid plan, which is what lets every optimizer (sampling or
@@ -86,22 +99,25 @@ class PiecewiseAcceleration:
         return durations, per_robot[..., 1]
 
     def accelerations(self, thetas: np.ndarray) -> np.ndarray:
-        """Angular acceleration at each step ``a(t_k)``: ``(K, N, R)``."""
+        """Mean angular acceleration over each step, ``a_k = (A(t_{k+1}) - A(t_k)) / dt``
+        with ``A(t) = int_0^t a``: ``(K, N, R)``."""
         durations, acc = self.split(thetas)
-        ends = np.cumsum(durations, axis=-1)  # (K, R, S)
-        t = np.arange(self.horizon_steps) * self.dt  # t_k
-        # segment of step k: number of segment ends <= t_k (clipped for round-off at the end)
-        seg = (t[None, :, None, None] >= ends[:, None, :, :-1]).sum(axis=-1)  # (K, N, R)
-        return np.take_along_axis(acc[:, None, :, :], seg[..., None], axis=-1)[..., 0]
+        starts = np.cumsum(durations, axis=-1) - durations  # (K, R, S)
+        t = np.arange(self.horizon_steps + 1) * self.dt  # t_k
+        # time spent in segment i by t: clip(t - start_i, 0, duration_i); A(t) weights it by a_i
+        inside = np.clip(t[None, :, None, None] - starts[:, None], 0.0, durations[:, None])
+        integral = np.einsum("knrs,krs->knr", inside, acc)  # (K, N+1, R)
+        return np.diff(integral, axis=1) / self.dt
 
     def omegas(self, thetas: np.ndarray) -> np.ndarray:
-        """Rotational speed ``omega(t_k)``, eq. (29): ``(K, N, R)`` (``omega(t_0)`` = initial)."""
+        """Mean rotational speed over each step, ``omega(t_k) + a_k dt / 2``: ``(K, N, R)``,
+        with ``omega(t_k)`` of eq. (29) (``omega(t_0)`` = initial)."""
         acc = self.accelerations(thetas)
         increments = np.cumsum(acc[:, :-1] * self.dt, axis=1)
         omega = np.empty_like(acc)
         omega[:, 0] = self.initial_omega
         omega[:, 1:] = self.initial_omega + increments
-        return omega
+        return omega + 0.5 * self.dt * acc
 
     def controls(self, thetas: np.ndarray) -> np.ndarray:
         """``u (K, N, R, 2)`` with ``u[..., 0] = V_r`` and ``u[..., 1] = omega_r(t_k)``."""

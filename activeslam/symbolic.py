@@ -14,13 +14,14 @@ measurements, so the mean follows the nominal motion and only the covariance is 
 Per step ``k`` (one ``casadi.Function`` of SX pieces, called once per step: the graph holds
 ``N`` call nodes, not ``N`` unrolled copies of the step's scalar operations)::
 
-    pose' = f(pose, V, omega_k)                               eqs. (13)-(17), (21)-(22)
+    pose' = f(pose, V, omega_k + a_k dt/2)                    eqs. (13)-(17), (21)-(22)
     P     = Phi P Phi^T + g0 diag(sigma_c^2 dt) g0^T          eq. (11), g0 of eq. (18), Q ~ dt
     if step k is a sensing step (System.sensing_steps):
       for j in system.pairs order (eqs. 20, 23-26):           sequential updates, eq. (28)
         U = P H_j^T,  S = H_j P H_j^T + R_j
         P = P - s_j U S^-1 U^T
-    omega_{k+1} = omega_k + a(t_k) dt                         eq. (29)
+    omega_{k+1} = omega_k + a_k dt                           eq. (29), a_k: mean of a(t) over the step
+    (the pose step turns at the step's mean rate omega_k + a_k dt/2, as in controls.py)
 
 ``P - U S^-1 U^T`` is the Joseph form, eq. (12), at the optimal gain (``K = U S^-1``:
 ``(I-KH)P(I-KH)^T + K R K^T = P - U S^-1 U^T``). Only the lower triangle is computed and
@@ -35,9 +36,11 @@ Smoothing (``sharpness`` in 1/m; the exact model is the limit ``sharpness -> inf
   ``d = 0``. The update ``P - s U S^-1 U^T = (1 - s) P + s P_Joseph`` is a convex combination of
   two PSD matrices (PSD for every ``s`` in [0, 1]) and is exact at ``s`` in {0, 1}, i.e. equals the
   numpy filter (``visible = d^2 <= r^2``) wherever the sigmoid saturates.
-* segment membership: the acceleration at ``t_k`` is
-  ``a(t_k) = a_1 + sum_{i<S} (a_{i+1} - a_i) sigmoid(time_sharpness * (t_k - e_i))`` with
-  ``e_i`` the (normalised) segment ends; the exact map takes segment ``#{i: t_k >= e_i}``.
+* segment membership: the acceleration is
+  ``a(t) = a_1 + sum_{i<S} (a_{i+1} - a_i) sigmoid(time_sharpness * (t - e_i))`` with
+  ``e_i`` the (normalised) segment ends, and a step takes its mean over ``[t_k, t_{k+1}]``
+  (a softplus difference, see :meth:`SymbolicCore.accelerations`); the exact map takes the
+  mean of the piecewise-constant ``a(t)`` (:mod:`activeslam.controls`).
   ``time_sharpness`` (1/s) defaults to ``sharpness * min_r V_r``: the same blur of
   ``1/sharpness`` metres, measured along the path. Without it the cost would be piecewise
   constant in the durations (zero gradient).
@@ -90,6 +93,12 @@ DEFAULT_SKIP_BELOW = 1e-12
 def sigmoid(z):
     """``1 / (1 + exp(-z))`` written as ``(1 + tanh(z / 2)) / 2`` (no overflow, saturates)."""
     return 0.5 * (1.0 + ca.tanh(0.5 * z))
+
+
+def softplus(z):
+    """``log(1 + exp(z))`` written overflow-free: ``max(z, 0) + log1p(exp(-|z|))`` (the
+    integral of :func:`sigmoid`)."""
+    return ca.fmax(z, 0.0) + ca.log1p(ca.exp(-ca.fabs(z)))
 
 
 def smoothstep(z):
@@ -189,7 +198,8 @@ class SymbolicCore:
         sharp = ca.MX.sym("sharpness")
         sense = ca.MX.sym("sense")  # 1 at a sensing step, 0 otherwise (no update)
         omega = state[sl_omega]
-        pose, p = predict(state[sl_pose], omega, state[sl_cov])
+        omega_mean = omega + 0.5 * self.system.dt * acc  # the step's mean rotational speed
+        pose, p = predict(state[sl_pose], omega_mean, state[sl_cov])
         trace_pred = ca.sum1(p[self._diag_index])
         w = weights(pose, sharp) * sense
         for j, update in enumerate(updates):
@@ -198,7 +208,7 @@ class SymbolicCore:
             else:
                 p = update(1, p, pose, w[j])
         ig = state[i_ig] + ca.sum1(p[self._diag_index]) - trace_pred
-        csq = state[i_csq] + ca.sumsqr(omega) * self.system.dt
+        csq = state[i_csq] + ca.sumsqr(omega_mean) * self.system.dt
         out = ca.vertcat(pose, omega + acc * self.system.dt, p, ig, csq)
         assert out.numel() == self.state_size and nc == p.numel()
         return ca.Function("belief_step", [state, acc, sharp, sense], [out],
@@ -298,15 +308,23 @@ class SymbolicCore:
             x, y, phi = state[3 * r], state[3 * r + 1], state[3 * r + 2]
             V = float(self.speeds[r])
             out += [x + V * ca.cos(phi) * dt, y + V * ca.sin(phi) * dt,
-                    phi + state[3 * R + r] * dt]
+                    phi + (state[3 * R + r] + 0.5 * dt * acc[r]) * dt]
         out = ca.vertcat(*out, state[3 * R:] + acc * dt)
         return ca.Function("pose_step", [state, acc], [out])
 
     # -------------------------------------------------------------- controls
     def accelerations(self, theta, time_sharpness):
-        """Smoothed ``a_r(t_k)``: ``(R, N)`` expression of ``theta (m, 1)``."""
+        """Smoothed mean step accelerations ``a_r,k`` (the step means of
+        :meth:`~activeslam.controls.PiecewiseAcceleration.accelerations`): ``(R, N)``
+        expression of ``theta (m, 1)``.
+
+        The mean over ``[t_k, t_{k+1}]`` of ``sigmoid(s (t - e))`` is
+        ``(softplus(s (t_{k+1} - e)) - softplus(s (t_k - e))) / (s dt)``, which tends to the
+        exact overlap fraction ``(max(t_{k+1} - e, 0) - max(t_k - e, 0)) / dt`` as ``s -> inf``.
+        """
         ctl, R, S, N = self.controls_map, self.R, self.S, self.N
-        t = ca.DM(np.arange(N) * ctl.dt)  # (N, 1) the t_k
+        t0 = ca.DM(np.arange(N) * ctl.dt)  # (N, 1) the t_k
+        t1 = ca.DM(np.arange(1, N + 1) * ctl.dt)  # t_{k+1}
         rows = []
         for r in range(R):
             block = theta[2 * S * r: 2 * S * (r + 1)]
@@ -316,8 +334,11 @@ class SymbolicCore:
             if S > 1:
                 durations = ctl.horizon * raw / ca.sum1(raw)
                 ends = ca.cumsum(durations)[: S - 1]  # (S-1, 1)
-                arg = time_sharpness * (ca.repmat(t, 1, S - 1) - ca.repmat(ends.T, N, 1))
-                a_t = a_t + sigmoid(arg) @ (acc[1:] - acc[: S - 1])
+                e = ca.repmat(ends.T, N, 1)
+                z1 = time_sharpness * (ca.repmat(t1, 1, S - 1) - e)
+                z0 = time_sharpness * (ca.repmat(t0, 1, S - 1) - e)
+                frac = (softplus(z1) - softplus(z0)) / (time_sharpness * ctl.dt)
+                a_t = a_t + frac @ (acc[1:] - acc[: S - 1])
             rows.append(a_t.T)
         return ca.vertcat(*rows)
 

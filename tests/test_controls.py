@@ -25,11 +25,28 @@ def test_omega_integrates_piecewise_constant_acceleration():
     ctl = make(S=2, N=100, dt=0.1, omega0=0.05)
     theta = np.array([[1.0, 0.02, 1.0, -0.02]])
     acc = ctl.accelerations(theta)[0, :, 0]
-    assert np.all(acc[:50] == 0.02) and np.all(acc[50:] == -0.02)
-    omega = ctl.omegas(theta)[0, :, 0]
+    np.testing.assert_allclose(acc[:50], 0.02, rtol=1e-12)
+    np.testing.assert_allclose(acc[50:], -0.02, rtol=1e-12)
+    mean = ctl.omegas(theta)[0, :, 0]  # mean rate over each step
+    omega = mean - 0.5 * 0.1 * acc  # omega(t_k)
     assert omega[0] == pytest.approx(0.05)
     np.testing.assert_allclose(np.diff(omega), acc[:-1] * 0.1)  # eq. (29)
     assert omega.argmax() == 50
+    # the heading change is the exact integral of the triangle profile omega(t):
+    # omega0 T + 2 * (a (T/2)^2 / 2) = 0.05 * 10 + 0.02 * 5^2
+    assert mean.sum() * 0.1 == pytest.approx(0.05 * 10.0 + 0.02 * 5.0 ** 2, rel=1e-12)
+
+
+def test_a_step_straddling_a_segment_end_takes_the_mean_acceleration():
+    # the first segment ends at 2.65 s, inside step 26 = [2.6, 2.7]: half of it at +a, half at -a
+    ctl = make(S=2, N=100, dt=0.1)
+    acc = ctl.accelerations(np.array([[2.65, 0.01, 7.35, -0.01]]))[0, :, 0]
+    np.testing.assert_allclose(acc[:26], 0.01, rtol=1e-9)
+    assert acc[26] == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(acc[27:], -0.01, rtol=1e-9)
+    # so omega(t_k) is the continuous one at every step: peak 2.65 s * 0.01 at the end
+    omega_end = ctl.omegas(np.array([[2.65, 0.01, 7.35, -0.01]]))[0, :, 0] - 0.05 * acc
+    assert omega_end[27] == pytest.approx(0.01 * 2.65 - 0.01 * 0.05, rel=1e-9)
 
 
 def test_controls_hold_constant_speed_and_multi_robot_concatenation():

@@ -35,14 +35,15 @@ def boundary_margins(problem, theta):
     """(min |d - sensing_range| over sightings and steps 1..N, min |t_k - segment end|)."""
     sc, system = problem.scenario, problem.scenario.system
     rec = problem.simulate(theta[None], None, record=True).recording
-    poses = rec.true_poses[0, 1:]  # (N, R, 3)
+    sensing = system.sensing_steps(sc.horizon_steps)
+    poses = rec.true_poses[0, 1:][sensing]  # (sensing steps, R, 3): where sightings are taken
     targets = np.concatenate([poses[..., :2], np.broadcast_to(
         system.landmarks, (poses.shape[0],) + system.landmarks.shape)], axis=1)
     obs, tgt = system.pairs[:, 0], system.pairs[:, 1]
     d = np.linalg.norm(targets[:, tgt] - poses[:, obs, :2], axis=-1)
     durations, _ = problem.controls_map.split(theta[None])
     ends = np.cumsum(durations[0], axis=-1)[:, :-1]  # (R, S-1)
-    t = np.arange(sc.horizon_steps) * sc.dt
+    t = np.arange(sc.horizon_steps + 1) * sc.dt  # the t_k (a step's mean acceleration)
     return np.abs(d - system.sensing_range).min(), np.abs(t[:, None, None] - ends).min(), rec
 
 
