@@ -32,7 +32,7 @@ def plan(problem, seed: int) -> np.ndarray:
 
 
 def boundary_margins(problem, theta):
-    """(min |d - sensing_range| over sightings and steps 1..N, min |t_k - segment end|)."""
+    """(min |d - sensing_range| over sightings at the sensing steps, min |t_k - segment end|)."""
     sc, system = problem.scenario, problem.scenario.system
     rec = problem.simulate(theta[None], None, record=True).recording
     sensing = system.sensing_steps(sc.horizon_steps)
@@ -48,7 +48,7 @@ def boundary_margins(problem, theta):
 
 
 #: (scenario, cost, seed of a plan that sees landmarks / robots and keeps every sighting
-#: >= 5 mm off the sensing boundary and every step >= 5 ms off a segment end; there the sharp
+#: >= 5 mm off the sensing boundary and every t_k >= 5 ms off a segment end; there the sharp
 #: sigmoids are saturated, SHARP * 5e-3 * min V > 40, so the two models must agree exactly)
 CASES = [("single_robot", "terminal_trace", 4), ("single_robot", "information_gain", 4),
          ("two_robot_obstacle", "terminal_trace", 5),
