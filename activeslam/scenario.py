@@ -93,10 +93,12 @@ class Scenario:
         set_("dt", check_scalar(_key("dt"), self.dt, positive=True))
         self._set_horizon()
         set_("segments", check_scalar(_key("segments"), self.segments, integer=True, minimum=1))
+        horizon_key = _key("duration_s") if self.duration_s is not None else _key(
+            "horizon_steps")
         if self.segments > self.horizon_steps:
-            raise ValueError(f"{_key('segments')}: expected at most horizon_steps = "
-                             f"{self.horizon_steps} segments (one step each at least), got "
-                             f"{self.segments}")
+            raise ValueError(f"{horizon_key} / {_key('segments')}: {self.segments} segments "
+                             f"over a horizon of horizon_steps = {self.horizon_steps} steps; "
+                             f"expected at most one segment per step")
         rate = check_scalar(_key("sensor_rate"), self.sensor_rate, positive=True)
         set_("sensor_rate", rate)
         if self.dt > (1.0 + 1e-9) / rate:
@@ -179,10 +181,8 @@ class Scenario:
         mean_duration = self.horizon / self.segments
         lo, hi = self.duration_bounds
         if not lo <= mean_duration <= hi:
-            # The horizon and the segment count set the mean T/S; the bounds are usually the
-            # key left at its default, so the horizon's and the segments' keys lead.
-            horizon_key = _key("duration_s") if self.duration_s is not None else _key(
-                "horizon_steps")
+            # The horizon and the segment count set the mean T/S (which of the two is wrong the
+            # values cannot tell): both keys lead, the bounds are named as what is violated.
             raise ValueError(f"{horizon_key} / {_key('segments')}: the horizon T = "
                              f"{self.horizon:g} s in {self.segments} segments gives a mean "
                              f"segment duration T/S = {mean_duration:g} s outside "

@@ -93,3 +93,50 @@ def test_every_scenario_builds_and_rolls_out():
         assert OmegaConf.select(cfg, "scenario.name") == name
         terms = problem.evaluate(problem.init_mean[None])
         assert terms.total.shape == (1,)
+
+
+@pytest.mark.parametrize("overrides, key, other", [
+    (["scenario.prior.landmark_std=0"], "scenario.prior.landmark_std", None),
+    (["scenario.prior.robot_pose_std=[0.01,0.0,0.005]"], "scenario.prior.robot_pose_std", None),
+    (["scenario.measurement_noise_std=0"], "scenario.measurement_noise_std", None),
+    (["scenario.dt=0.3"], "scenario.dt", "scenario.duration_s"),        # 50 / 0.3 steps
+    (["scenario.dt=0.5"], "scenario.dt", "scenario.sensor_rate"),       # slower than the sensor
+    (["scenario.horizon_steps=20"], "scenario.horizon_steps", "scenario.duration_s"),
+    # T/S < 0.5 s: the horizon or the segment count is wrong (which, the values cannot tell):
+    # both are named, first, and the bounds only as what they violate
+    (["scenario.duration_s=1"], "scenario.duration_s / scenario.segments", None),
+    (["scenario.segments=150"], "scenario.duration_s / scenario.segments", None),
+    (["scenario.segments=201", "scenario.duration_bounds=[0.01,30]"],
+     "scenario.duration_s / scenario.segments", "horizon_steps = 200"),      # > 200 steps
+    (["scenario.duration_s=0"], "scenario.duration_s", None),
+])
+def test_bad_scenario_values_name_the_key_that_is_wrong(overrides, key, other):
+    """Bad priors are rejected before any rollout; a wrong dt, horizon or segment count names
+    its own key (and the key it conflicts with), not ``scenario.duration_bounds``."""
+    with pytest.raises(ValueError) as info:
+        build(compose_cfg(overrides))
+    message = str(info.value)
+    assert message.startswith(key), message
+    if other:
+        assert other in message, message
+    assert not message.startswith("scenario.duration_bounds")
+
+
+def test_horizon_in_seconds_and_a_consistent_step_count_are_accepted():
+    scenario = build(compose_cfg(["scenario.horizon_steps=200"]))[0]  # FAST: dt = 0.25, T = 50
+    assert scenario.horizon_steps == 200 and scenario.horizon == pytest.approx(50.0)
+    paper = build(compose_cfg(["scenario.dt=0.05"]))[0]
+    assert paper.horizon_steps == 1000
+
+
+def test_reduced_profile_overrides_the_scenario_and_experiment():
+    from hydra import compose, initialize_config_dir
+
+    from activeslam.app import CONF_DIR
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=["profile=reduced", "experiment=fig9_10_landmarks_trace"])
+        paper = compose("config", overrides=["experiment=fig9_10_landmarks_trace"])
+    assert cfg.scenario.name == "two_robot_landmarks" and cfg.scenario.dt == 0.25
+    assert cfg.evaluation.runs < paper.evaluation.runs and paper.scenario.dt == 0.05
+    assert build(cfg)[0].horizon_steps == 300  # the paper's 75 s
