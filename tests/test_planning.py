@@ -140,3 +140,18 @@ def test_reduced_profile_overrides_the_scenario_and_experiment():
     assert cfg.scenario.name == "two_robot_landmarks" and cfg.scenario.dt == 0.25
     assert cfg.evaluation.runs < paper.evaluation.runs and paper.scenario.dt == 0.05
     assert build(cfg)[0].horizon_steps == 300  # the paper's 75 s
+
+
+def test_measurements_only_at_sensing_steps():
+    """At dt = 0.05 the 4 Hz sensor ticks every 5th step: no sighting, update or information
+    gain in between, and the mutual-sight fraction is per sensing step."""
+    problem = problem_for("two_robot_meet", ["scenario.dt=0.05"])
+    batch = problem.simulate(problem.init_mean[None], None, record=True)
+    sensing = problem.scenario.system.sensing_steps(problem.scenario.horizon_steps)
+    rec = batch.recording
+    assert batch.sensing_steps == sensing.sum() == 200  # 50 s at 4 Hz
+    assert not rec.visible[0, 1:][~sensing].any() and rec.visible[0, 1:][sensing].any()
+    # between ticks the trace only grows (prediction), at a tick with sightings it drops
+    grows = np.diff(rec.trace[0])
+    assert np.all(grows[~sensing] >= 0)
+    assert batch.mutual_steps[0] <= batch.sensing_steps

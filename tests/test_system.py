@@ -221,3 +221,28 @@ def test_bad_states_and_controls_raise():
         system.check_state("x", np.zeros((3, system.n + 1)))
     with pytest.raises(ValueError, match=r"^robot_poses\b"):
         system.stack_state([[0, 0, 0]])
+
+
+def test_process_noise_grows_linearly_with_dt():
+    """Q ~ dt (Euler-Maruyama): the increment variance is density^2 dt, so N steps of dt/N add
+    up to one step of dt (for a fixed heading the blocks are exactly additive)."""
+    coarse, fine = make_system(dt=0.2), make_system(dt=0.05)
+    np.testing.assert_allclose(coarse.wheel_increment_var, coarse.wheel_noise_density ** 2 * 0.2)
+    x = random_state(coarse)
+    np.testing.assert_allclose(coarse.process_noise(x), 4 * fine.process_noise(x), rtol=1e-12)
+
+
+@pytest.mark.parametrize("dt, rate, expected", [
+    (0.05, 4.0, [k % 5 == 4 for k in range(20)]),       # t_5 = 0.25 s, t_10 = 0.5 s, ...
+    (0.25, 4.0, [True] * 20),                            # one tick per step
+    (0.1, 4.0, [k in (2, 4, 7, 9, 12, 14, 17, 19) for k in range(20)]),  # 0.25 in (0.2, 0.3]
+])
+def test_sensing_steps_follow_the_sensor_ticks(dt, rate, expected):
+    system = make_system(dt=dt, sensor_rate=rate)
+    np.testing.assert_array_equal(system.sensing_steps(20), expected)
+    assert make_system(dt=dt).sensing_steps(3).all()  # no rate: every step
+
+
+def test_step_longer_than_the_sensor_period_is_refused():
+    with pytest.raises(ValueError, match="dt: .*sensor_rate"):
+        make_system(dt=0.5, sensor_rate=4.0)
