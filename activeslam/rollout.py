@@ -15,6 +15,24 @@ belief rollout the planners optimise by default.
 What the costs and the result table need is accumulated on the fly (sightings, information gain,
 obstacle clearance, control effort); the full per-step record that the figures need is kept only
 when ``record=True`` (meant for a handful of plans).
+
+Measurements are taken, and the estimator updated, only at the sensing steps (``sense (N,)``
+bool, entry k: after motion step k); the estimator predicts at every step, and the sighting
+counters and the information gain accumulate only at sensing steps.
+
+Random numbers, in one documented order so that every backend consumes the same stream: first
+the prior draw ``(K, n)`` standard normals (noisy mode only), then per step ``k`` the wheel
+increments ``(K, R, 2)`` followed by the measurement noise ``(K, J, 2)`` (drawn at every step,
+sensing or not). The numpy path draws step by step; the compiled path draws a block of steps at
+once as ``(steps, K*2R + K*2J)``, which is the same stream.
+
+Backends (``backend``): ``"numpy"`` runs the estimator's own ``predict`` / ``update`` (the
+reference, any :class:`~estimators.base.Estimator`); ``"numba"`` runs the compiled kernel of
+:mod:`activeslam.kernel`, which exists for exactly the built-in :class:`~estimators.ekf.EKF` and
+:class:`~estimators.ekf.JosephEKF` on their structured path and the built-in
+:class:`~activeslam.system.System` (a subclass -- a user's plug-in -- may change the maths, so it
+never silently runs the built-in kernel); ``"auto"`` (default) picks the kernel where it applies
+and ``record`` is off, the reference otherwise.
 """
 
 from __future__ import annotations
@@ -24,7 +42,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from activeslam.system import System, wrap_angle
-from estimators.base import Belief, Estimator
+from estimators.base import Belief, Estimator, Measurements
+from estimators.ekf import EKF, JosephEKF
+
+BACKENDS = ("auto", "numpy", "numba")
+#: exactly these estimator classes have a compiled kernel (value: use the Joseph form)
+_KERNELS = {EKF: False, JosephEKF: True}
+#: noise draws per compiled block are capped at this many doubles (bounds the memory)
+_NOISE_BLOCK_DOUBLES = 1 << 19
 
 
 @dataclass(frozen=True)
@@ -69,7 +94,7 @@ def _robot_xy(x: np.ndarray, n_robots: int) -> np.ndarray:
 
 def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np.ndarray,
              controls: np.ndarray, rng: np.random.Generator | None = None,
-             obstacles=(), record: bool = False) -> RolloutBatch:
+             obstacles=(), record: bool = False, backend: str = "auto") -> RolloutBatch:
     """Roll out K control sequences.
 
     Args:
@@ -80,21 +105,38 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
         controls: ``(K, N, R, 2)`` = ``(V, omega)`` per step and robot.
         rng: noise source; ``None`` for the noise-free (maximum-likelihood) rollout.
         obstacles: sequence of :class:`~activeslam.scenario.Obstacle` (for the clearance).
-        record: keep the per-step :class:`Recording`.
+        record: keep the per-step :class:`Recording` (reference path only).
+        backend: ``"auto"``, ``"numpy"`` or ``"numba"`` (see the module docstring).
     """
     controls = np.asarray(controls, dtype=float)
     if controls.ndim != 4 or controls.shape[2:] != (system.n_robots, 2):
         raise ValueError(f"controls: expected shape (K, N, {system.n_robots}, 2), "
                          f"got {controls.shape}")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend: expected one of {BACKENDS}, got {backend!r}")
+    use_kernel = kernel_applies(system, estimator) and not record
+    if backend == "numba" and not use_kernel:
+        raise ValueError(
+            f"backend: 'numba' has a kernel only for exactly EKF / JosephEKF with "
+            f"structured=True on the built-in System and record=False; got {estimator!r}"
+            f"{' with record=True' if record else ''}")
+    if backend == "numpy":
+        use_kernel = False
     K, N = controls.shape[:2]
     R = system.n_robots
+    sense = sensing_mask(system, N)
     prior = Belief.tile(x0, prior_cov, K)
     truth = prior.mean.copy()
     if rng is not None:
         w, V = np.linalg.eigh(prior.cov[0])  # a square root that allows zero variances
         root = V * np.sqrt(np.clip(w, 0.0, None))
         prior = Belief(truth + rng.standard_normal((K, system.n)) @ root.T, prior.cov)
+    if use_kernel:
+        return _simulate_kernel(system, _KERNELS[type(estimator)], truth, prior, controls, rng,
+                                obstacles, sense)
     belief = prior
+    J = system.n_measurements
+    meas_std = system.measurement_noise_std[system.pairs[:, 0]]  # (J, 2)
 
     is_robot_target = system.pairs[:, 1] < R  # (J,)
     landmark_sightings = np.zeros(K, dtype=int)
@@ -114,7 +156,6 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
 
     min_clearance = np.minimum(min_clearance, clearance(truth))
     if record:
-        J = system.n_measurements
         true_poses = np.empty((K, N + 1, R, 3))
         est_poses = np.empty((K, N + 1, R, 3))
         pose_var = np.empty((K, N + 1, R, 3))
@@ -132,16 +173,27 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
 
     for k in range(N):
         u = controls[:, k]
-        truth = system.motion(truth, u) if rng is None else system.sample_motion(truth, u, rng)
+        if rng is None:
+            truth = system.motion(truth, u)
+        else:
+            truth = sample_truth(system, truth, u, rng.standard_normal((K, R, 2)))
+            meas_noise = rng.standard_normal((K, J, 2))
         predicted = estimator.predict(belief, system, u)
-        meas = system.sample_measurements(truth, rng)
-        belief = estimator.update(predicted, system, meas)
-        info_gain += _trace(belief.cov) - _trace(predicted.cov)
-        vis = meas.visible
-        robot_seen = vis[:, is_robot_target]
-        landmark_sightings += vis[:, ~is_robot_target].sum(axis=1)
-        robot_sightings += robot_seen.sum(axis=1)
-        mutual_steps += robot_seen.any(axis=1)
+        if sense[k]:
+            z = system.measure_all(truth)
+            if rng is not None:
+                z = z + meas_noise * meas_std
+            meas = Measurements(z=z, visible=system.visible(truth))
+            belief = estimator.update(predicted, system, meas)
+            info_gain += _trace(belief.cov) - _trace(predicted.cov)
+            vis = meas.visible
+            robot_seen = vis[:, is_robot_target]
+            landmark_sightings += vis[:, ~is_robot_target].sum(axis=1)
+            robot_sightings += robot_seen.sum(axis=1)
+            mutual_steps += robot_seen.any(axis=1)
+        else:
+            belief = predicted
+            vis = np.zeros((K, J), dtype=bool)
         min_clearance = np.minimum(min_clearance, clearance(truth))
         if record:
             store(k + 1, truth, belief)
@@ -154,6 +206,94 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
         recording = Recording(true_poses, est_poses, pose_var, traces, visible_rec, lm)
     return RolloutBatch(truth, belief, landmark_sightings, robot_sightings, mutual_steps,
                         info_gain, control_sq, min_clearance, N, recording)
+
+
+def sensing_mask(system: System, N: int) -> np.ndarray:
+    """``(N,)`` bool: the steps after which measurements are taken (here: every step)."""
+    return np.ones(N, dtype=bool)
+
+
+def wheel_gain(system: System, x: np.ndarray) -> np.ndarray:
+    """``g0`` of eq. (18) without ``dt`` per robot at states ``x (K, n)``: ``(K, R, 3, 2)``.
+
+    It maps the per-step wheel-travel increments ``delta_r`` to the pose increment; their
+    covariance is :attr:`~activeslam.system.System.wheel_increment_var`.
+    """
+    phi = x[:, 2: 3 * system.n_robots: 3]
+    g = np.empty(phi.shape + (3, 2))
+    g[..., 0, :] = 0.5 * np.cos(phi)[..., None]
+    g[..., 1, :] = 0.5 * np.sin(phi)[..., None]
+    g[..., 2, 0] = 1.0 / system.wheel_base
+    g[..., 2, 1] = -1.0 / system.wheel_base
+    return g
+
+
+def sample_truth(system: System, x: np.ndarray, u: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """True-state step ``f(x, u) + g0(x) delta``, ``delta = w * sqrt(var)`` from standard normals
+    ``w (K, R, 2)`` (``var`` = ``system.wheel_increment_var``)."""
+    out = system.motion(x, u)
+    delta = w * np.sqrt(system.wheel_increment_var)
+    out[:, : 3 * system.n_robots] += np.einsum(
+        "krij,krj->kri", wheel_gain(system, x), delta).reshape(x.shape[0], -1)
+    return out
+
+
+def kernel_applies(system: System, estimator: Estimator) -> bool:
+    """Whether the compiled kernel reproduces ``estimator`` on ``system`` (exact types only)."""
+    return (type(estimator) in _KERNELS and estimator.structured
+            and type(system) is System and system.has_structure)
+
+
+def _simulate_kernel(system, joseph, truth, prior, controls, rng, obstacles, sense):
+    """The compiled rollout (:mod:`activeslam.kernel`), fed the reference's noise stream."""
+    from activeslam.kernel import rollout_block
+
+    K, N = controls.shape[:2]
+    R, J = system.n_robots, system.n_measurements
+    P = np.ascontiguousarray(prior.cov, dtype=float).copy()
+    m = np.ascontiguousarray(prior.mean, dtype=float).copy()
+    truth = np.ascontiguousarray(truth, dtype=float).copy()
+    noisy = rng is not None
+    cols = np.array([system.measurement_columns(j) for j in range(J)],
+                    dtype=np.int64).reshape(J, 5)
+    obs = system.pairs[:, 0]
+    meas_std = np.ascontiguousarray(system.measurement_noise_std[obs], dtype=float).reshape(J, 2)
+    meas_var = np.ascontiguousarray(
+        np.array([np.diag(system.measurement_noise(j)) for j in range(J)], dtype=float)
+    ).reshape(J, 2)
+    robot_target = np.ascontiguousarray(system.pairs[:, 1] < R)
+    wheel_var = np.ascontiguousarray(system.wheel_increment_var, dtype=float)
+    wheel_std = np.sqrt(wheel_var)
+    centers = np.array([o.center for o in obstacles], dtype=float).reshape(-1, 2)
+    radii = np.array([o.radius for o in obstacles], dtype=float).reshape(-1)
+    lm = np.zeros(K, dtype=np.int64)
+    rb = np.zeros(K, dtype=np.int64)
+    mutual = np.zeros(K, dtype=np.int64)
+    info = np.zeros(K)
+    min_clear = np.full(K, np.inf)
+    if len(radii):
+        xy = _robot_xy(truth if noisy else m, R)
+        d = np.linalg.norm(xy[:, :, None, :] - centers[None, None], axis=-1) - radii
+        min_clear = np.minimum(min_clear, d.min(axis=(1, 2)))
+    per_step = K * 2 * (R + J)
+    block = max(1, min(N, _NOISE_BLOCK_DOUBLES // max(per_step, 1))) if noisy else max(N, 1)
+    empty = np.zeros((0, 0, 0, 0))
+    for s0 in range(0, N, block):
+        s1 = min(N, s0 + block)
+        if noisy:
+            e = rng.standard_normal((s1 - s0, per_step))
+            nw = np.ascontiguousarray(e[:, : K * 2 * R].reshape(s1 - s0, K, R, 2))
+            nv = np.ascontiguousarray(e[:, K * 2 * R:].reshape(s1 - s0, K, J, 2))
+        else:
+            nw = nv = empty
+        rollout_block(P, m, truth if noisy else m, np.ascontiguousarray(controls[:, s0:s1]),
+                      wheel_std, wheel_var, nw, nv, noisy, np.ascontiguousarray(sense[s0:s1]),
+                      cols, meas_var, meas_std, robot_target, float(system.dt),
+                      float(system.wheel_base), float(system.sensing_range) ** 2, centers, radii,
+                      bool(joseph), lm, rb, mutual, info, min_clear)
+    final_true = truth if noisy else m.copy()
+    control_sq = (controls[..., 1] ** 2).sum(axis=(1, 2)) * system.dt
+    return RolloutBatch(final_true, Belief(m, P), lm, rb, mutual, info, control_sq, min_clear, N)
 
 
 def estimation_error(system: System, truth: np.ndarray, mean: np.ndarray) -> np.ndarray:

@@ -207,6 +207,17 @@ class System:
         """``Sigma_w``: ``(2R, 2R)`` diagonal covariance of all wheel-speed noises."""
         return np.diag((self.wheel_noise_std ** 2).ravel())
 
+    @property
+    def wheel_increment_var(self) -> np.ndarray:
+        """``(R, 2)`` variance of the per-step wheel-travel increment ``w dt``, m^2.
+
+        The process noise of robot ``r`` is ``Q_r = g0 diag(var_r) g0^T`` with ``g0`` the eq. (18)
+        matrix without ``dt``; with the wheel-speed noise of this model the increment is ``w dt``,
+        so ``var = (sigma dt)^2`` reproduces ``Q = dt^2 g Sigma_w g^T``. The compiled rollout
+        (:mod:`activeslam.kernel`) takes the process noise only through this property.
+        """
+        return (self.wheel_noise_std * self.dt) ** 2
+
     def noise_gain_blocks(self, x: np.ndarray) -> np.ndarray:
         """``g(x_r) dt`` of eq. (18) per robot: ``(K, R, 3, 2)``."""
         _, _, phi = self._robot_views(x)
