@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from activeslam.costs import CostTerms
-from activeslam.rollout import RolloutBatch, simulate
+from activeslam.rollout import BACKENDS, RolloutBatch, simulate
 from activeslam.scenario import Scenario
 from estimators.base import Estimator
 
@@ -34,6 +34,9 @@ class PlanningProblem:
             deterministic belief rollout with maximum-likelihood measurements, which makes
             plan costs comparable across optimizers (gradient methods included).
         chunk_size: evaluate at most this many plans at once (bounds memory).
+        backend: rollout backend, ``"auto"`` (default: the compiled kernel where one exists for
+            the estimator, see :func:`activeslam.rollout.simulate`), ``"numpy"`` (force the
+            reference path) or ``"numba"`` (require the kernel).
     """
 
     scenario: Scenario
@@ -41,8 +44,11 @@ class PlanningProblem:
     cost: object
     rollout_noise: bool = False
     chunk_size: int = 256
+    backend: str = "auto"
 
     def __post_init__(self):
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend: expected one of {BACKENDS}, got {self.backend!r}")
         self.controls_map = self.scenario.controls_map()
         self.lower, self.upper = self.scenario.plan_bounds()
         self.init_mean, self.init_std = self.scenario.initial_distribution()
@@ -87,7 +93,8 @@ class PlanningProblem:
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         sc = self.scenario
         return simulate(sc.system, self.estimator, sc.true_initial_state(), sc.prior_cov(),
-                        self.controls_map.controls(thetas), rng, sc.obstacle_list, record)
+                        self.controls_map.controls(thetas), rng, sc.obstacle_list, record,
+                        backend="numpy" if record and self.backend == "numba" else self.backend)
 
     def evaluate(self, thetas: np.ndarray, rng: np.random.Generator | None = None) -> CostTerms:
         """Costs of plans ``thetas (K, m)``: :class:`CostTerms` with ``total (K,)``.

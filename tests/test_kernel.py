@@ -1,0 +1,167 @@
+"""The compiled rollout (:mod:`activeslam.kernel`) against the numpy reference path.
+
+Every scenario in ``conf/scenario/`` (built from its YAML, the horizon shortened by taking five
+times fewer, five times longer steps so the paths and the sightings along them stay the same) and
+the estimator test cases of ``tests/filter_scenarios.py``, for the EKF and the Joseph EKF, noisy
+and noise-free: the final covariance, mean and truth and every accumulated quantity agree to
+1e-12 (relative to the largest entry). Dispatch: a subclass, the dense path and ``record=True``
+run on the reference path; the sensing mask is honoured by both paths alike.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from filter_scenarios import single_robot_mc, two_robot_circles, two_robot_mc
+
+import activeslam.rollout as rollout
+from activeslam.problem import PlanningProblem
+from activeslam.rollout import kernel_applies, simulate
+from activeslam.scenario import Scenario
+from estimators.ekf import EKF, JosephEKF
+from estimators.registry import make_estimator
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIOS = sorted((REPO / "conf" / "scenario").glob("*.yaml"))
+TOL = 1e-12
+
+
+def _rel(a, b) -> float:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    fin = np.isfinite(b)
+    assert np.array_equal(fin, np.isfinite(a))
+    if not fin.any():
+        return 0.0
+    return float(np.max(np.abs(a[fin] - b[fin])) / max(np.max(np.abs(b[fin])), 1e-300))
+
+
+def _assert_match(kern, ref):
+    assert _rel(kern.final_belief.cov, ref.final_belief.cov) <= TOL
+    assert _rel(kern.final_belief.mean, ref.final_belief.mean) <= TOL
+    assert _rel(kern.final_true, ref.final_true) <= TOL
+    assert _rel(kern.information_gain, ref.information_gain) <= TOL
+    assert _rel(kern.min_clearance, ref.min_clearance) <= TOL
+    assert _rel(kern.control_sq, ref.control_sq) <= TOL
+    np.testing.assert_array_equal(kern.landmark_sightings, ref.landmark_sightings)
+    np.testing.assert_array_equal(kern.robot_sightings, ref.robot_sightings)
+    np.testing.assert_array_equal(kern.mutual_steps, ref.mutual_steps)
+    np.testing.assert_array_equal(kern.final_belief.cov, np.swapaxes(kern.final_belief.cov, 1, 2))
+
+
+def _both(system, est, x0, P0, controls, seed, obstacles=()):
+    out = []
+    for backend in ("numba", "numpy"):
+        rng = None if seed is None else np.random.default_rng(seed)
+        out.append(simulate(system, est, x0, P0, controls, rng, obstacles, backend=backend))
+    return out
+
+
+def _scenario(path: Path, factor: int = 5) -> Scenario:
+    d = yaml.safe_load(path.read_text())
+    d["dt"] = d["dt"] * factor
+    d["horizon_steps"] = d["horizon_steps"] // factor
+    return Scenario.from_dict(d)
+
+
+def _plans(sc: Scenario, K: int, seed: int) -> np.ndarray:
+    lo, hi = sc.plan_bounds()
+    mean, std = sc.initial_distribution()
+    rng = np.random.default_rng(seed)
+    return np.clip(mean + std * rng.standard_normal((K, mean.size)), lo, hi)
+
+
+@pytest.mark.parametrize("noisy", [False, True], ids=["noise_free", "noisy"])
+@pytest.mark.parametrize("est_cls", [EKF, JosephEKF])
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
+def test_kernel_matches_reference_on_every_scenario(path, est_cls, noisy):
+    sc = _scenario(path)
+    controls = sc.controls_map().controls(_plans(sc, 5, 0))
+    kern, ref = _both(sc.system, est_cls(), sc.true_initial_state(), sc.prior_cov(), controls,
+                      3 if noisy else None, sc.obstacle_list)
+    assert (ref.landmark_sightings + ref.robot_sightings).sum() > 0  # the updates were exercised
+    _assert_match(kern, ref)
+
+
+@pytest.mark.parametrize("noisy", [False, True], ids=["noise_free", "noisy"])
+@pytest.mark.parametrize("est_cls", [EKF, JosephEKF])
+@pytest.mark.parametrize("case_fn", [single_robot_mc, two_robot_mc, two_robot_circles])
+def test_kernel_matches_reference_on_filter_scenarios(case_fn, est_cls, noisy):
+    case = case_fn(K=4, steps=120, seed=1)
+    controls = np.ascontiguousarray(np.swapaxes(case.controls, 0, 1))
+    kern, ref = _both(case.system, est_cls(), case.prior.mean[0], case.prior.cov[0], controls,
+                      5 if noisy else None)
+    assert (ref.landmark_sightings + ref.robot_sightings).sum() > 0
+    _assert_match(kern, ref)
+
+
+def test_sensing_mask_is_honoured_by_both_paths(monkeypatch):
+    sc = _scenario(REPO / "conf" / "scenario" / "two_robot_meet.yaml")
+    controls = sc.controls_map().controls(_plans(sc, 4, 1))
+    N = controls.shape[1]
+    monkeypatch.setattr(rollout, "sensing_mask", lambda system, n: np.arange(n) % 3 == 0)
+    kern, ref = _both(sc.system, JosephEKF(), sc.true_initial_state(), sc.prior_cov(), controls,
+                      7)
+    _assert_match(kern, ref)
+    monkeypatch.undo()
+    full = simulate(sc.system, JosephEKF(), sc.true_initial_state(), sc.prior_cov(), controls,
+                    np.random.default_rng(7))
+    assert N > 3 and ref.landmark_sightings.sum() < full.landmark_sightings.sum()
+
+
+class InflatedEKF(EKF):
+    """A plug-in: an EKF that trusts the sensor four times less (changes the maths)."""
+
+    def update(self, belief, system, measurements):
+        from dataclasses import replace
+        return super().update(belief, replace(system, measurement_noise_std=(
+            2 * system.measurement_noise_std)), measurements)
+
+
+def test_plugins_and_unsupported_modes_run_on_the_reference_path():
+    sc = _scenario(REPO / "conf" / "scenario" / "single_robot.yaml")
+    controls = sc.controls_map().controls(_plans(sc, 3, 2))
+    args = (sc.system, sc.true_initial_state(), sc.prior_cov(), controls, None)
+    assert kernel_applies(sc.system, EKF()) and kernel_applies(sc.system, JosephEKF())
+    for est in (InflatedEKF(), EKF(structured=False), make_estimator("ukf")):
+        assert not kernel_applies(sc.system, est)
+        with pytest.raises(ValueError, match="backend"):
+            simulate(sc.system, est, *args[1:], backend="numba")
+    plug = simulate(sc.system, InflatedEKF(), *args[1:])
+    plug_ref = simulate(sc.system, InflatedEKF(), *args[1:], backend="numpy")
+    plain = simulate(sc.system, EKF(), *args[1:])
+    np.testing.assert_array_equal(plug.final_belief.cov, plug_ref.final_belief.cov)
+    assert _rel(plug.final_belief.cov, plain.final_belief.cov) > 1e-6
+    rec = simulate(sc.system, EKF(), *args[1:], record=True)  # auto: reference, recorded
+    assert rec.recording is not None
+    assert _rel(rec.final_belief.cov, plain.final_belief.cov) <= TOL
+    with pytest.raises(ValueError, match="backend"):
+        simulate(sc.system, EKF(), *args[1:], backend="torch")
+    with pytest.raises(ValueError, match="backend"):
+        simulate(sc.system, EKF(), *args[1:], record=True, backend="numba")
+
+
+def test_planning_problem_backend_argument():
+    from activeslam.costs import TerminalTrace
+
+    sc = _scenario(REPO / "conf" / "scenario" / "two_robot_obstacle.yaml")
+    thetas = _plans(sc, 6, 4)
+    costs = {}
+    for backend in ("auto", "numpy", "numba"):
+        prob = PlanningProblem(sc, JosephEKF(), TerminalTrace(), backend=backend)
+        costs[backend] = prob.evaluate(thetas).total
+    assert _rel(costs["auto"], costs["numpy"]) <= TOL
+    assert _rel(costs["numba"], costs["numpy"]) <= TOL
+    with pytest.raises(ValueError, match="backend"):
+        PlanningProblem(sc, JosephEKF(), TerminalTrace(), backend="cuda")
+
+
+def test_quick_benchmark_runs():
+    res = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench_rollout.py"), "--quick"],
+                         capture_output=True, text=True, timeout=300, cwd=REPO)
+    assert res.returncode == 0, res.stderr
+    assert "(c) kernel" in res.stdout and "JosephEKF  2" in res.stdout
