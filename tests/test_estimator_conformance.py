@@ -375,3 +375,34 @@ def test_bad_input_raises_value_error_naming_it(estimator, case):
     meas = Measurements(meas.z, vis)
     with pytest.raises(ValueError, match=rf"^{name}\b"):
         call(estimator, data.prior, data.system, data.controls[0], meas)
+
+
+# ------------------------------------------------------------------ compiled rollout
+@pytest.mark.parametrize("noisy", [False, True], ids=["noise_free", "noisy"])
+def test_compiled_rollout_matches_reference(estimator, noisy):
+    """Where a compiled kernel exists for the estimator (``activeslam.kernel``), the rollout it
+    runs matches the numpy reference to 1e-12; where none exists, ``backend="auto"`` is the
+    reference and ``backend="numba"`` is refused."""
+    from activeslam.rollout import kernel_applies, simulate
+
+    case = two_robot_circles(K=3, steps=300, seed=4)
+    controls = np.ascontiguousarray(np.swapaxes(case.controls, 0, 1))
+    args = (case.system, estimator, case.prior.mean[0], case.prior.cov[0], controls)
+
+    def go(backend):
+        rng = np.random.default_rng(9) if noisy else None
+        return simulate(*args, rng, backend=backend)
+
+    ref = go("numpy")
+    if kernel_applies(case.system, estimator):
+        got = go("numba")
+        for a, b in ((got.final_belief.cov, ref.final_belief.cov),
+                     (got.final_belief.mean, ref.final_belief.mean),
+                     (got.information_gain, ref.information_gain)):
+            assert _rel(a, b) <= 1e-12
+        np.testing.assert_array_equal(got.landmark_sightings, ref.landmark_sightings)
+        np.testing.assert_array_equal(got.mutual_steps, ref.mutual_steps)
+    else:
+        with pytest.raises(ValueError, match="backend"):
+            go("numba")
+        np.testing.assert_array_equal(go("auto").final_belief.cov, ref.final_belief.cov)
