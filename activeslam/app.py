@@ -107,7 +107,9 @@ def run(cfg: DictConfig, out_dir: Path | str, verbose: bool = True) -> dict:
     rng = np.random.default_rng(int(cfg.seed))
     t0 = time.perf_counter()
     callback = _progress(choices["optimizer"]) if verbose else None
-    result = optimizer.minimize(problem, rng, callback=callback)
+    budget = cfg.get("budget")  # the shared budget keys: they override the optimizer's own
+    budget = OmegaConf.to_container(budget, resolve=True) if budget is not None else None
+    result = optimizer.run(problem, rng, budget=budget, callback=callback)
     metrics, batch = evaluate_plan(problem, result.theta, runs, eval_seed)
     metrics.update(plan_cost=result.cost, rollouts=result.rollouts,
                    iterations=result.iterations, wall_time_s=result.wall_time_s,

@@ -10,6 +10,11 @@ defaults:
 
 seed: 0                  # seeds the optimizer (and the planning rollouts' noise if enabled)
 
+budget:                  # shared by every optimizer, built-in or plug-in (optimizers/base.py);
+  max_rollouts: null     #   null: the optimizer's own YAML value. Set e.g. budget.max_rollouts=1000
+  max_iterations: null   #   for an equal-compute sweep over optimizers (gradient methods are
+  max_wall_time_s: null  #   charged 5 rollouts per gradient)
+
 planning:
   rollout_noise: false   # plan on the deterministic belief rollout (maximum-likelihood
                          # measurements); true: each sampled plan gets its own noise draw

@@ -36,8 +36,8 @@ Budget, in rollout-equivalents (what ``problem.rollouts`` and ``result.rollouts`
 * each numeric ``problem.evaluate`` of K plans: K (counted by the problem);
 * each symbolic cost evaluation at a new point: 1;
 * each symbolic gradient (the cost and its reverse-mode gradient in one call):
-  ``gradient_rollout_equivalents``, default :data:`optimizers.casadi_tools.GRADIENT_COST`
-  (5, the constant SCP charges too). Measured (CasADi 3.8 virtual machine, full
+  :data:`optimizers.casadi_tools.GRADIENT_COST` (5, the one constant SCP charges too; no key
+  changes it, so "equal budget" means the same for both). Measured (CasADi 3.8 virtual machine, full
   horizons, 6 random plans each; ``time(cost_gradient_function) / time(cost_function)``):
   mean 5.15 single_robot, 5.07 two_robot_meet, 4.71 two_robot_no_landmarks, 5.48
   two_robot_landmarks, 4.97 two_robot_obstacle (range 4.3-8.0); the obstacle clearances' value
@@ -45,13 +45,14 @@ Budget, in rollout-equivalents (what ``problem.rollouts`` and ``result.rollouts`
   iteration (two_robot_obstacle, stride 10) and are not charged separately (as in SCP).
 
 The objective and its gradient run inside IPOPT through CasADi ``Callback`` s that charge every
-evaluation to ``problem.rollouts`` as it happens (via
-:func:`optimizers.casadi_tools.charge_rollouts`; points already evaluated are served from a
-small cache, uncharged). An evaluation that would exceed ``max_rollouts`` (keeping the
+evaluation to the run's count as it happens (via
+:meth:`optimizers.base.BudgetedProblem.charge`; points already evaluated are served from a
+small cache, uncharged). CasADi swallows exceptions raised inside IPOPT callbacks (it reports a
+failed evaluation and carries on), so the ledger never relies on one: it checks the budget first. An evaluation that would exceed ``max_rollouts`` (keeping the
 start's scoring batch in reserve) or come after ``max_wall_time_s`` is refused (NaN,
 uncharged) and the iteration callback stops IPOPT; ``max_iterations`` caps the IPOPT
 iterations summed over all starts, ``max_iter`` those of one stage. So
-``result.rollouts == problem.rollouts - start <= max_rollouts``.
+``result.rollouts <= max_rollouts``.
 
 History: one row per IPOPT iteration (iteration 0 of a stage, its start point, is not a row):
 ``gamma`` the smoothed objective at the iterate, ``elite_mean_cost`` the lowest smoothed
@@ -79,7 +80,7 @@ import pandas as pd
 
 from activeslam.validation import check_scalar
 from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
-from optimizers.casadi_tools import GRADIENT_COST, charge_rollouts, stack_constraints
+from optimizers.casadi_tools import GRADIENT_COST, stack_constraints
 
 #: history columns beyond the common ones
 EXTRA_COLUMNS = ("start", "stage", "sharpness", "ipopt_iter", "max_violation")
@@ -146,9 +147,7 @@ class _Ledger:
             self.spent() + k + self.reserve <= budget.max_rollouts
 
     def _charge(self, k: int):
-        if not charge_rollouts(self.problem, k):
-            raise ValueError("problem: its rollouts counter cannot be charged with the symbolic "
-                             "evaluations (expected a writable 'rollouts' attribute)")
+        self.problem.charge(k)  # the BudgetedProblem of Optimizer.run
 
     def _lookup(self, key):
         for entry in self._cache:
@@ -179,7 +178,7 @@ class _Ledger:
         hit = self._lookup(key)
         if hit is not None and hit[2] is not None:
             return hit[2]
-        cost = self.opt.gradient_rollout_equivalents
+        cost = GRADIENT_COST
         if not self.affordable(cost):
             self.refused = True
             self.n_refused += 1
@@ -305,7 +304,6 @@ class CasadiGradient(Optimizer):
         max_iterations, max_rollouts, max_wall_time_s: the :class:`~optimizers.base.Budget`
             (iterations: IPOPT iterations over all starts; rollouts: rollout-equivalents).
         tol: IPOPT's convergence tolerance (``tol``; ``acceptable_tol`` is 100x).
-        gradient_rollout_equivalents: rollouts charged per gradient evaluation (integer >= 1).
         constraint_margin: relative tightening of the finite constraint bounds (>= 0).
         lbfgs_memory: L-BFGS history length (IPOPT's ``limited_memory_max_history``).
         stall_tol, stall_patience: a stage stops (status ``Stalled``, counted as solved) when
@@ -328,7 +326,7 @@ class CasadiGradient(Optimizer):
     def __init__(self, restarts: int = 2, sharpness=None, max_iter: int = 100,
                  max_iterations: int | None = 300, max_rollouts: int | None = None,
                  max_wall_time_s: float | None = None, tol: float = 1e-6,
-                 gradient_rollout_equivalents: int = GRADIENT_COST, constraint_margin: float = 1e-3,
+                 constraint_margin: float = 1e-3,
                  lbfgs_memory: int = 10, score_iterates: int = 10,
                  stall_tol: float = 1e-4, stall_patience: int = 10, constraint_stride: int = 10,
                  ipopt_options: dict | None = None):
@@ -345,9 +343,6 @@ class CasadiGradient(Optimizer):
         self.max_iter = check_scalar("optimizer.max_iter", max_iter, integer=True, minimum=1)
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
         self.tol = check_scalar("optimizer.tol", tol, positive=True)
-        self.gradient_rollout_equivalents = check_scalar(
-            "optimizer.gradient_rollout_equivalents", gradient_rollout_equivalents,
-            integer=True, minimum=1)
         self.constraint_margin = check_scalar("optimizer.constraint_margin", constraint_margin,
                                               nonnegative=True)
         self.lbfgs_memory = check_scalar("optimizer.lbfgs_memory", lbfgs_memory, integer=True,
@@ -365,6 +360,10 @@ class CasadiGradient(Optimizer):
         self.ipopt_options = dict(ipopt_options or {})
 
     # ------------------------------------------------------------------ pieces
+    def rollouts_per_iteration(self) -> int:
+        """A start's first cost and gradient, and one plan to score."""
+        return 2 + GRADIENT_COST
+
     def _ipopt_options(self, max_iter: int, callback) -> dict:
         return {
             "ipopt.hessian_approximation": "limited-memory",
@@ -401,8 +400,8 @@ class CasadiGradient(Optimizer):
         start_rollouts = problem.rollouts
         ledger = _Ledger(self, problem, start_rollouts, t0)
 
-        best_cost = float(finite_costs(problem.evaluate(mean[None], rng).total)[0])
-        best_theta, best_start = mean.copy(), -1
+        # the start mean is scored by Optimizer.run before this hook
+        best_cost, best_theta, best_start = problem.best_cost, problem.best_theta.copy(), -1
         starts = [mean] + [np.clip(mean + scale * rng.standard_normal(m), lower, upper)
                            for _ in range(self.restarts)]
 
@@ -454,7 +453,7 @@ class CasadiGradient(Optimizer):
                 return True
             reason = self.budget.exhausted(iterations, ledger.spent(),
                                            time.perf_counter() - t0,
-                                           1 + self.gradient_rollout_equivalents + ledger.reserve)
+                                           1 + GRADIENT_COST + ledger.reserve)
             if reason is not None:
                 state["stop"] = reason
                 return True
@@ -463,14 +462,14 @@ class CasadiGradient(Optimizer):
         for i_start, z_theta in enumerate(starts):
             # a start needs its first cost and gradient, plus one rollout to score a plan
             reason = self.budget.exhausted(iterations, ledger.spent(), time.perf_counter() - t0,
-                                           2 + self.gradient_rollout_equivalents)
+                                           2 + GRADIENT_COST)
             if reason is not None:
                 stop_reason = stop_reason or reason
                 break
             ledger.reserve = self.score_iterates
             if self.budget.max_rollouts is not None:  # keep enough for at least one iteration
                 room = self.budget.max_rollouts - ledger.spent() - 2 \
-                    - self.gradient_rollout_equivalents
+                    - GRADIENT_COST
                 ledger.reserve = max(1, min(self.score_iterates, room))
             theta = z_theta
             visited = []  # every iterate of this start (all stages), in order
@@ -518,7 +517,6 @@ class CasadiGradient(Optimizer):
             "ipopt_status": ";".join(statuses), "ipopt_iterations": int(sum(ipopt_iters)),
             "cost_evaluations": ledger.n_cost, "gradient_evaluations": ledger.n_grad,
             "refused_evaluations": ledger.n_refused,
-            "gradient_rollout_equivalents": self.gradient_rollout_equivalents,
             "sharpness": ";".join("default" if s is None else f"{s:g}" for s in self.sharpness),
             "candidate_costs": ";".join(f"{c:.6g}" for c in candidate_costs),
             "symbolic_build_s": build_s,

@@ -24,8 +24,9 @@ at equal compute; see :class:`~optimizers.base.Budget`), shared with
   rows: values 1 %, Jacobian 16 % of one symbolic belief cost); problems whose constraints are
   expensive should fold them into the cost's rollout.
 
-:func:`charge_rollouts` adds such symbolic work to ``problem.rollouts`` so that
-``result.rollouts == problem.rollouts - start`` holds for every optimizer.
+:meth:`optimizers.base.BudgetedProblem.charge` adds such symbolic work to the run's count, so
+``result.rollouts`` is the same unit for every optimizer. :data:`GRADIENT_COST` is the only
+place the constant is stated: neither gradient optimizer has a key for it.
 """
 
 from __future__ import annotations
@@ -39,25 +40,6 @@ import numpy as np
 GRADIENT_COST = 5
 #: rollout-equivalents of one symbolic cost evaluation
 COST_COST = 1
-
-
-def charge_rollouts(problem, n: int) -> bool:
-    """Add ``n`` rollout-equivalents to ``problem.rollouts``; ``True`` when it could.
-
-    A wrapper that exposes ``rollouts`` as a read-only property delegating to a wrapped problem
-    (the convention of the conformance suite's recorder: ``.inner``) is charged through the
-    wrapped problem, which its ``rollouts`` then reflects. ``False`` if neither accepts it.
-    """
-    target = problem
-    for _ in range(8):
-        try:
-            target.rollouts = target.rollouts + int(n)
-            return True
-        except AttributeError:
-            target = getattr(target, "inner", None)
-            if target is None:
-                return False
-    return False
 
 
 def _bound(value, n: int, name: str) -> np.ndarray:

@@ -90,10 +90,10 @@ start from ``init_mean`` and one restart from the best of 50 draws.
 
 Budget (:class:`~optimizers.base.Budget`), in rollout-equivalents (:mod:`optimizers.casadi_tools`,
 the accounting the CasADi baseline shares): each numeric evaluation 1 per plan; each
-linearisation ``gradient_cost`` (a gradient; constraint values and Jacobians come from a
-pose-only rollout and are not charged); each exact Hessian ``gradient_cost * m``. Symbolic work
-is added to ``problem.rollouts`` (:func:`~optimizers.casadi_tools.charge_rollouts`), so
-``result.rollouts == problem.rollouts - start``; ``max_iterations`` counts subproblem batches.
+linearisation :data:`~optimizers.casadi_tools.GRADIENT_COST` (a gradient, the constant the
+CasADi baseline charges too; constraint values and Jacobians come from a
+pose-only rollout and are not charged); each exact Hessian ``GRADIENT_COST * m``. Symbolic work
+is charged to the run (:meth:`~optimizers.base.BudgetedProblem.charge`); ``max_iterations`` counts subproblem batches.
 The result is the best numerically evaluated plan (the start mean included: never worse than
 the start).
 
@@ -107,8 +107,7 @@ searches' ``sqrt(trace(cov))``); plus ``radius`` (in units of ``init_std``, at t
 iteration), ``accepted``, ``ratio``, ``predicted``, ``actual``, ``step`` (``|delta|_inf``),
 ``solver_status``, ``start`` (0, then one per restart) and ``candidates`` (evaluated). ``info``
 (the result row's ``optimizer_*`` columns): ``accepted_steps``, ``final_radius``, ``starts``,
-``hessian``, ``numeric_rollouts``, ``symbolic_rollouts``, ``rollouts_uncharged`` (symbolic work
-a read-only ``problem.rollouts`` refused) and ``solver_<status>`` counts.
+``hessian``, ``numeric_rollouts``, ``symbolic_rollouts`` and ``solver_<status>`` counts.
 
 Reference: Conn, Gould & Toint, *Trust-Region Methods* (SIAM 2000), ch. 6 and 15; Mao, Szmuk &
 Acikmese, "Successive convexification of non-convex optimal control problems" (2016).
@@ -126,7 +125,7 @@ import pandas as pd
 
 from activeslam.validation import check_scalar
 from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
-from optimizers.casadi_tools import GRADIENT_COST, SymbolicModel, charge_rollouts
+from optimizers.casadi_tools import GRADIENT_COST, SymbolicModel
 
 #: history columns beyond the common ones
 SCP_COLUMNS = ("radius", "accepted", "ratio", "predicted", "actual", "step", "solver_status",
@@ -258,7 +257,6 @@ class SequentialConvex(Optimizer):
         sharpness: passed to ``problem.symbolic`` (smoothing of the sensing range; ``None``:
             the problem's default; > 0 otherwise).
         symbol: CasADi symbol type for the symbolic form, ``"SX"`` or ``"MX"``.
-        gradient_cost: rollout-equivalents charged per gradient sweep (integer >= 1).
 
     Raises:
         ValueError: naming ``optimizer.<key>`` for an invalid argument.
@@ -276,8 +274,7 @@ class SequentialConvex(Optimizer):
                  constraint_margin: float = 1e-3,
                  solver: str = "CLARABEL", candidates: int = 1, initial_samples: int = 0,
                  restarts: int = 0, restart_samples: int = 1, sharpness: float | None = None,
-                 symbol: str = "MX",
-                 gradient_cost: int = GRADIENT_COST):
+                 symbol: str = "MX"):
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
         if hessian not in HESSIANS:
             raise ValueError(f"optimizer.hessian: expected one of {list(HESSIANS)}, "
@@ -327,8 +324,10 @@ class SequentialConvex(Optimizer):
         if symbol not in ("SX", "MX"):
             raise ValueError(f"optimizer.symbol: expected 'SX' or 'MX', got {symbol!r}")
         self.symbol = symbol
-        self.gradient_cost = check_scalar("optimizer.gradient_cost", gradient_cost,
-                                          integer=True, minimum=1)
+
+    def rollouts_per_iteration(self) -> int:
+        """Its first start's batch, the first linearisation and one candidate."""
+        return 2 + GRADIENT_COST
 
     def _radii(self, radius: float) -> list[float]:
         """Trust-region radii tried in one iteration: ``r``; with ``candidates >= 3`` also a
@@ -377,10 +376,10 @@ class SequentialConvex(Optimizer):
                            np.maximum(1.0, np.abs(model.ubg)), model.ubg)
         rows_lo, rows_hi = np.flatnonzero(np.isfinite(lbg)), np.flatnonzero(np.isfinite(ubg))
         qp = TrustRegionSubproblem(m, rows_lo.size, rows_hi.size, rho, self.solver)
-        lin_cost = model.linearization_cost(self.gradient_cost) + \
-            (model.hessian_cost(self.gradient_cost) if self.hessian == "exact" else 0)
+        lin_cost = model.linearization_cost(GRADIENT_COST) + \
+            (model.hessian_cost(GRADIENT_COST) if self.hessian == "exact" else 0)
         per_candidate = 1  # its rollout (constraint values are not charged)
-        spent = {"numeric": 0, "symbolic": 0, "uncharged": 0}
+        spent = {"numeric": 0, "symbolic": 0}
         rows, path, statuses = [], [], Counter()
         iteration, n_accepted, start_index = 0, 0, 0
 
@@ -392,8 +391,7 @@ class SequentialConvex(Optimizer):
 
         def charge(n: int):
             spent["symbolic"] += n
-            if not charge_rollouts(problem, n):
-                spent["uncharged"] += n
+            problem.charge(n)  # the BudgetedProblem of Optimizer.run
 
         def evaluate(thetas: np.ndarray) -> np.ndarray:
             spent["numeric"] += thetas.shape[0]
@@ -573,8 +571,7 @@ class SequentialConvex(Optimizer):
         history = pd.DataFrame(rows, columns=list(HISTORY_COLUMNS) + list(SCP_COLUMNS))
         info = {"accepted_steps": n_accepted, "final_radius": float(radius),
                 "starts": start_index + 1, "hessian": self.hessian,
-                "numeric_rollouts": spent["numeric"], "symbolic_rollouts": spent["symbolic"],
-                "rollouts_uncharged": spent["uncharged"]}
+                "numeric_rollouts": spent["numeric"], "symbolic_rollouts": spent["symbolic"]}
         info.update({f"solver_{k}": int(v) for k, v in sorted(statuses.items())})
         return OptimizeResult(best["theta"], best["cost"], used(), iteration,
                               time.perf_counter() - t0, history, status, np.array(path), info)

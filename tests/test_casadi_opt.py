@@ -15,6 +15,7 @@ from compose_helpers import compose_cfg
 from activeslam.app import build
 from optimizers.base import HISTORY_COLUMNS
 from optimizers.casadi_opt import EXTRA_COLUMNS, CasadiGradient
+from optimizers.casadi_tools import GRADIENT_COST
 
 REDUCED = ["scenario.dt=0.25", "scenario.horizon_steps=200"]
 
@@ -28,14 +29,15 @@ def test_improves_on_the_start_mean_and_charges_every_evaluation():
     start = float(problem.evaluate(problem.init_mean[None]).total[0])
     problem.rollouts = 0
     opt = CasadiGradient(restarts=0, max_iter=15, max_iterations=None, max_rollouts=400)
-    result = opt.minimize(problem, np.random.default_rng(0))
+    result = opt.run(problem, np.random.default_rng(0))
     assert result.cost < 0.5 * start
     assert result.cost == pytest.approx(float(problem.evaluate(result.theta[None]).total[0]))
     info = result.info
-    charged = info["cost_evaluations"] + opt.gradient_rollout_equivalents * info["gradient_evaluations"]
-    n_scored = result.rollouts - charged - 1  # 1: the start mean
+    charged = info["cost_evaluations"] + GRADIENT_COST * info["gradient_evaluations"]
+    n_scored = result.rollouts - charged - 1  # 1: the start mean (scored by Optimizer.run)
     assert 1 <= n_scored <= opt.score_iterates
-    assert result.rollouts == problem.rollouts - 1  # the evaluate call just above
+    # numeric evaluations: the start mean, the scored plans, and the check just above
+    assert problem.rollouts == 1 + n_scored + 1
     assert result.rollouts <= 400
     assert set(HISTORY_COLUMNS) | set(EXTRA_COLUMNS) <= set(result.history.columns)
     assert len(result.history) == result.iterations == info["ipopt_iterations"]
@@ -46,8 +48,8 @@ def test_improves_on_the_start_mean_and_charges_every_evaluation():
 def test_rollout_budget_is_never_exceeded():
     problem = problem_for()
     opt = CasadiGradient(restarts=3, max_iterations=None, max_rollouts=60)
-    result = opt.minimize(problem, np.random.default_rng(1))
-    assert result.rollouts == problem.rollouts <= 60
+    result = opt.run(problem, np.random.default_rng(1))
+    assert problem.rollouts <= result.rollouts <= 60  # symbolic work charged on top
     assert result.status == "max_rollouts"
     assert np.isfinite(result.cost)
 
@@ -58,7 +60,7 @@ def test_obstacle_constraints_give_a_feasible_plan():
     assert not start.feasible[0]  # the straight plans cross the safety circle
     opt = CasadiGradient(restarts=0, max_iter=10, max_iterations=None, max_rollouts=600,
                          score_iterates=3)
-    result = opt.minimize(problem, np.random.default_rng(0))
+    result = opt.run(problem, np.random.default_rng(0))
     assert np.isfinite(result.cost)
     assert problem.evaluate(result.theta[None]).feasible[0]
     assert result.history["max_violation"].iloc[-1] == 0.0
@@ -69,8 +71,8 @@ def test_seeded_restarts_are_reproducible_and_drawn_from_the_initial_distributio
     problem = problem_for()
     opt = CasadiGradient(restarts=2, max_iter=3, stall_tol=0.0, max_iterations=None,
                          max_rollouts=400, score_iterates=2)
-    a = opt.minimize(problem, np.random.default_rng(3))
-    b = opt.minimize(problem, np.random.default_rng(3))
+    a = opt.run(problem, np.random.default_rng(3))
+    b = opt.run(problem, np.random.default_rng(3))
     np.testing.assert_array_equal(a.theta, b.theta)
     assert a.cost == b.cost and a.info == {**b.info, "symbolic_build_s": a.info[
         "symbolic_build_s"]}
@@ -82,7 +84,7 @@ def test_sharpness_continuation_runs_every_stage_per_start():
     problem = problem_for()
     opt = CasadiGradient(restarts=0, sharpness=[3.0, 30.0], max_iter=4, max_iterations=None,
                          max_rollouts=400)
-    result = opt.minimize(problem, np.random.default_rng(0))
+    result = opt.run(problem, np.random.default_rng(0))
     assert list(result.history.groupby("stage")["sharpness"].first()) == [3.0, 30.0]
     assert result.info["sharpness"] == "3;30"
     assert len(result.info["ipopt_status"].split(";")) == 2
@@ -90,16 +92,15 @@ def test_sharpness_continuation_runs_every_stage_per_start():
 
 def test_wall_time_and_iteration_budgets_stop_it():
     problem = problem_for()
-    result = CasadiGradient(restarts=5, max_iterations=7).minimize(
+    result = CasadiGradient(restarts=5, max_iterations=7).run(
         problem, np.random.default_rng(0))
     assert result.iterations == 7 and result.status == "max_iterations"
-    result = CasadiGradient(restarts=5, max_iterations=None, max_wall_time_s=1.0).minimize(
+    result = CasadiGradient(restarts=5, max_iterations=None, max_wall_time_s=1.0).run(
         problem, np.random.default_rng(0))
     assert result.status == "max_wall_time" and result.wall_time_s < 10.0
 
 
 @pytest.mark.parametrize("bad", [{"restarts": -1}, {"sharpness": []}, {"sharpness": 0.0},
-                                 {"gradient_rollout_equivalents": 0},
                                  {"ipopt_options": "adaptive"}])
 def test_invalid_settings_name_the_key(bad):
     with pytest.raises(ValueError, match="optimizer"):

@@ -1,10 +1,14 @@
 """Optimizer conformance: every ``conf/optimizer/*.yaml`` goes through the same checks.
 
 No per-name branches: an optimizer is built from its YAML with a common rollout budget
-(``max_rollouts``) and must converge on a bounded quadratic and Rosenbrock function, keep every
-evaluated plan inside the bounds, be deterministic under a seed, never return a plan worse than
-its starting mean, survive NaN and infinite costs from part of a population, and report the
-common history columns.
+(``max_rollouts``), run through the base class's ``Optimizer.run`` as the app runs it, and must
+converge on a bounded quadratic and Rosenbrock function (a baseline that declares
+``converges = False`` must instead return the best plan it evaluated and improve on the start),
+keep every evaluated plan inside the bounds, be deterministic under a seed, never return a plan
+worse than its starting mean, survive NaN and infinite costs from part of a population and
+batches in which every plan is infeasible, honour ``max_iterations``, ``max_wall_time_s`` and
+the shared ``budget.*`` keys, refuse a budget smaller than one iteration naming the key, and
+report the common history columns.
 
 Besides ``conf/optimizer/`` the suite checks every optimizer YAML in the folders named by the
 environment variable ``ACTIVESLAM_PLUGIN_DIRS`` (``os.pathsep``-separated; default: the
@@ -69,7 +73,7 @@ class Recorder:
 
     def __init__(self, problem, poison: bool = False):
         self.inner, self.poison, self.seen = problem, poison, []
-        for key in ("lower", "upper", "init_mean", "init_std", "dim"):
+        for key in ("lower", "upper", "init_mean", "init_std", "dim", "optimum"):
             setattr(self, key, getattr(problem, key))
 
     @property
@@ -93,25 +97,37 @@ class Recorder:
         return CostTerms(total, terms.terms, np.isfinite(total))
 
 
-def minimize(option, problem, seed=0, **overrides) -> OptimizeResult:
-    return build(option, **overrides).minimize(problem, np.random.default_rng(seed))
+def minimize(option, problem, seed=0, budget=None, **overrides) -> OptimizeResult:
+    return build(option, **overrides).run(problem, np.random.default_rng(seed), budget=budget)
+
+
+def converges(option) -> bool:
+    return bool(getattr(build(option), "converges", True))
 
 
 def test_converges_on_bounded_quadratic(option):
-    problem = quadratic(8)
+    problem = Recorder(quadratic(8))
     start = problem.value(problem.init_mean)
     result = minimize(option, problem)
-    assert problem.value(result.theta) < 1e-3 * start
     assert result.cost == pytest.approx(problem.value(result.theta), rel=1e-9, abs=1e-12)
-    assert np.linalg.norm(result.theta - problem.optimum) < 0.05
+    if converges(option):
+        assert problem.value(result.theta) < 1e-3 * start
+        assert np.linalg.norm(result.theta - problem.optimum) < 0.05
+    else:  # a baseline: the best plan it evaluated, better than the start
+        seen = np.concatenate(problem.seen)
+        assert result.cost == pytest.approx(min(problem.value(t) for t in seen), rel=1e-12)
+        assert result.cost < start
 
 
 def test_converges_on_bounded_rosenbrock(option):
     problem = rosenbrock(2)
     start = problem.value(problem.init_mean)  # 404, on the far side of the curved valley
     result = minimize(option, problem)
-    assert problem.value(result.theta) < 1e-3 * start
-    assert np.linalg.norm(result.theta - problem.optimum) < 1.0  # started 2.83 away
+    if converges(option):
+        assert problem.value(result.theta) < 1e-3 * start
+        assert np.linalg.norm(result.theta - problem.optimum) < 1.0  # started 2.83 away
+    else:
+        assert problem.value(result.theta) < start
 
 
 def test_respects_bounds_and_budget(option):
@@ -124,7 +140,8 @@ def test_respects_bounds_and_budget(option):
     assert np.all(seen >= problem.lower - 1e-12) and np.all(seen <= problem.upper + 1e-12)
     assert np.all(result.theta >= problem.lower) and np.all(result.theta <= problem.upper)
     assert result.rollouts <= 800
-    assert result.rollouts == problem.rollouts
+    # every numeric evaluation is charged (gradient methods also charge their symbolic work)
+    assert result.rollouts >= sum(len(batch) for batch in problem.seen)
 
 
 def test_same_seed_same_result(option):
@@ -147,7 +164,87 @@ def test_survives_nan_and_infinite_costs(option):
     result = minimize(option, problem, max_rollouts=1500)
     assert np.isfinite(result.cost)
     assert result.theta[0] <= 1.2 and result.theta[1] >= -1.2
-    assert problem.value(result.theta) < 0.1 * problem.value(problem.init_mean)
+    if converges(option):
+        assert problem.value(result.theta) < 0.1 * problem.value(problem.init_mean)
+    else:
+        assert problem.value(result.theta) < problem.value(problem.init_mean)
+
+
+class Infeasible(Recorder):
+    """Every plan of the first ``n_batches`` batches (after the start plan) is infeasible."""
+
+    def __init__(self, problem, n_batches: int):
+        super().__init__(problem)
+        self.n_batches = n_batches
+
+    def evaluate(self, thetas, rng=None) -> CostTerms:
+        terms = super().evaluate(thetas, rng)
+        if len(self.seen) > 1 and len(self.seen) <= 1 + self.n_batches:
+            total = np.full(len(terms.total), np.inf)
+            return CostTerms(total, terms.terms, np.zeros(len(total), bool))
+        return terms
+
+
+@pytest.mark.parametrize("n_batches", [2, 10**9])
+def test_survives_batches_where_every_plan_is_infeasible(option, n_batches):
+    problem = Infeasible(quadratic(4), n_batches)
+    start = problem.value(problem.init_mean)
+    result = minimize(option, problem, max_rollouts=400)
+    assert np.isfinite(result.cost) and result.rollouts <= 400
+    assert result.cost <= start + 1e-12
+    if n_batches > 100:  # nothing but the start was feasible: the start is the answer
+        np.testing.assert_array_equal(result.theta, problem.init_mean)
+
+
+def test_honours_max_iterations(option):
+    result = minimize(option, quadratic(4), max_rollouts=None, max_iterations=3)
+    assert 1 <= result.iterations <= 3 and len(result.history) == result.iterations
+    assert result.status in ("max_iterations", "converged") or result.status.startswith("ipopt")
+
+
+class Slow(Recorder):
+    """Each evaluation takes at least ``delay`` seconds."""
+
+    def __init__(self, problem, delay: float):
+        super().__init__(problem)
+        self.delay = delay
+
+    def evaluate(self, thetas, rng=None) -> CostTerms:
+        import time
+        time.sleep(self.delay)
+        return super().evaluate(thetas, rng)
+
+
+def test_honours_max_wall_time(option):
+    result = minimize(option, Slow(quadratic(4), 0.02), max_rollouts=None, max_iterations=None,
+                      max_wall_time_s=0.3)
+    # stopped by the clock, or done before it (a gradient method's numeric work is small)
+    assert result.status == "max_wall_time" or result.wall_time_s < 0.3
+    assert result.iterations >= 1
+    assert result.wall_time_s < 0.3 + 0.3  # at most one evaluation (+ overhead) past the limit
+
+
+def test_shared_budget_keys_override_the_optimizers(option):
+    problem = Recorder(quadratic(4))
+    result = minimize(option, problem, budget={"max_rollouts": 300, "max_iterations": None})
+    assert result.rollouts <= 300 < BUDGET  # the YAML's max_rollouts (BUDGET) is overridden
+    assert result.rollouts >= sum(len(batch) for batch in problem.seen)
+    few = minimize(option, quadratic(4), max_rollouts=None, budget={"max_iterations": 2})
+    assert 1 <= few.iterations <= 2
+    timed = minimize(option, Slow(quadratic(4), 0.02), max_rollouts=None,
+                     budget={"max_wall_time_s": 0.3})
+    assert timed.wall_time_s < 0.6 and timed.status in ("max_wall_time", "converged")
+
+
+def test_budget_below_one_iteration_names_the_key(option):
+    opt = build(option)
+    too_small = opt.rollouts_per_iteration()  # the start plan needs one more
+    with pytest.raises(ValueError, match=r"^budget\.max_rollouts: "):
+        opt.run(quadratic(4), np.random.default_rng(0), budget={"max_rollouts": too_small})
+    with pytest.raises(ValueError, match=r"^optimizer\.max_rollouts: "):
+        build(option, max_rollouts=too_small).run(quadratic(4), np.random.default_rng(0))
+    with pytest.raises(ValueError, match=r"^budget\.max_rolouts: unknown"):
+        opt.run(quadratic(4), np.random.default_rng(0), budget={"max_rolouts": 100})
 
 
 def test_reports_history_with_common_columns(option):

@@ -75,7 +75,7 @@ def test_level_is_the_weighted_mean_cost_over_finite_costs():
 
 # ------------------------------------------------------------- exploration
 def history(opt, problem, seed=0):
-    return opt.minimize(problem, np.random.default_rng(seed)).history
+    return opt.run(problem, np.random.default_rng(seed)).history
 
 
 def test_decay_shrinks_the_covariance_geometrically():
@@ -135,7 +135,7 @@ def covariances(opt, problem, seed=0):
         return seen[-1]
 
     opt.update_cov = spy
-    result = opt.minimize(problem, np.random.default_rng(seed))
+    result = opt.run(problem, np.random.default_rng(seed))
     return result, seen
 
 
@@ -175,8 +175,8 @@ def test_same_seed_same_result_in_both_modes():
     for exploration in ("decay", "adapt"):
         a = PI2(exploration=exploration, max_rollouts=300, max_iterations=None, population=15)
         b = PI2(exploration=exploration, max_rollouts=300, max_iterations=None, population=15)
-        ra = a.minimize(rosenbrock(3), np.random.default_rng(5))
-        rb = b.minimize(rosenbrock(3), np.random.default_rng(5))
+        ra = a.run(rosenbrock(3), np.random.default_rng(5))
+        rb = b.run(rosenbrock(3), np.random.default_rng(5))
         np.testing.assert_array_equal(ra.theta, rb.theta)
 
 
@@ -195,8 +195,12 @@ def test_bad_arguments_raise_naming_the_key(key, value):
 
 
 def test_no_budget_at_all_is_refused():
-    with pytest.raises(ValueError, match="optimizer"):
-        PI2(max_iterations=None, max_rollouts=None, max_wall_time_s=None)
+    # refused when it runs (the shared budget.* keys may still supply one)
+    opt = PI2(max_iterations=None, max_rollouts=None, max_wall_time_s=None)
+    with pytest.raises(ValueError, match="^optimizer: expected at least one of"):
+        opt.run(rosenbrock(3), np.random.default_rng(0))
+    result = opt.run(rosenbrock(3), np.random.default_rng(0), budget={"max_rollouts": 100})
+    assert result.rollouts <= 100
 
 
 def test_yaml_lists_every_argument_and_matches_the_class_defaults():

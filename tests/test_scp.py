@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from activeslam.costs import CostTerms
-from optimizers.casadi_tools import GRADIENT_COST, SymbolicModel, charge_rollouts
+from optimizers.casadi_tools import GRADIENT_COST, SymbolicModel
 from optimizers.problems import FunctionProblem, SymbolicFunction, quadratic, rosenbrock
 from optimizers.scp import SequentialConvex, TrustRegionSubproblem, _damped_bfgs, _psd_factor
 
@@ -84,7 +84,7 @@ def test_rejected_step_shrinks_the_trust_region(kind):
         def distort(t, f):
             return f + 1e3 * np.sum((t - start) ** 2)
     problem = Recorder(base, distort)
-    result = scp(max_rollouts=200).minimize(problem, np.random.default_rng(0))
+    result = scp(max_rollouts=200).run(problem, np.random.default_rng(0))
     h = result.history
     assert not h["accepted"].iloc[0]
     assert h["radius"].iloc[1] < h["radius"].iloc[0]
@@ -101,18 +101,19 @@ def test_candidates_backtrack_within_one_batch():
     base = quadratic(4)
     start = base.init_mean.copy()
     problem = Recorder(base, lambda t, f: np.nan if np.max(np.abs(t - start)) > 0.2 else f)
-    result = scp(candidates=3, max_rollouts=200).minimize(problem, np.random.default_rng(0))
+    result = scp(candidates=3, max_rollouts=200).run(problem, np.random.default_rng(0))
     first = result.history.iloc[0]
     assert first["candidates"] == 3 and first["accepted"]  # the r / 4 or r / 16 step passed
     assert first["step"] < first["radius"] and 0 < first["feasible_fraction"] < 1
-    assert problem.seen[1].shape[0] == 3  # one evaluate call for the three candidates
-    assert result.rollouts == problem.rollouts
+    # seen[0]: the start (Optimizer.run), seen[1]: SCP's first start; then the candidates
+    assert problem.seen[2].shape[0] == 3  # one evaluate call for the three candidates
+    assert result.rollouts == problem.rollouts + result.info["symbolic_rollouts"]
 
 
 def test_initial_samples_screen_the_start():
     problem = Recorder(rosenbrock(2), lambda t, f: f)
-    result = scp(initial_samples=10).minimize(problem, np.random.default_rng(0))
-    screened = problem.seen[0]  # the init mean and 10 draws, one evaluate call
+    result = scp(initial_samples=10).run(problem, np.random.default_rng(0))
+    screened = problem.seen[1]  # the init mean and 10 draws, one evaluate call (after run's start)
     assert screened.shape == (11, 2)
     np.testing.assert_array_equal(screened[0], problem.init_mean)
     costs = [problem.inner.value(t) for t in screened]
@@ -122,7 +123,7 @@ def test_initial_samples_screen_the_start():
 
 def test_radius_grows_on_good_agreement():
     problem = quadratic(4)
-    result = scp(hessian="exact", initial_radius=0.1).minimize(problem,
+    result = scp(hessian="exact", initial_radius=0.1).run(problem,
                                                                np.random.default_rng(0))
     assert result.history["radius"].max() > 0.1
     assert result.history["std_norm"].iloc[0] == pytest.approx(
@@ -155,7 +156,7 @@ def test_constrained_problem_stays_feasible_and_reaches_the_boundary():
         return inner_evaluate(thetas, rng)
 
     problem.evaluate = recording
-    result = scp(constraint_margin=0.0).minimize(problem, np.random.default_rng(0))
+    result = scp(constraint_margin=0.0).run(problem, np.random.default_rng(0))
     seen = np.concatenate(evaluated)
     # the disc constraint is convex, so its linearisation is conservative: no plan enters it
     assert np.all(((seen - problem.centre) ** 2).sum(axis=1) >= problem.radius ** 2 - 1e-9)
@@ -163,14 +164,14 @@ def test_constrained_problem_stays_feasible_and_reaches_the_boundary():
     assert result.cost == pytest.approx(0.09, abs=1e-4)
     assert result.status == "converged"
     # the default margin keeps the solution strictly outside: 1e-3 * max(1, 0.25) on ||.||^2
-    tight = scp().minimize(disc_problem(), np.random.default_rng(0))
+    tight = scp().run(disc_problem(), np.random.default_rng(0))
     assert np.sum(tight.theta ** 2) == pytest.approx(0.251, abs=1e-6)
 
 
 def test_infeasible_linearisation_uses_slacks_not_a_failure():
     problem = disc_problem()
     problem.init_mean = np.array([0.1, 0.05])  # inside the disc: numeric cost +inf
-    result = scp().minimize(problem, np.random.default_rng(0))
+    result = scp().run(problem, np.random.default_rng(0))
     assert np.isfinite(result.cost)
     assert np.sum((result.theta - problem.centre) ** 2) >= problem.radius ** 2 - 1e-9
     assert result.info.get("solver_solver_error", 0) == 0
@@ -179,45 +180,37 @@ def test_infeasible_linearisation_uses_slacks_not_a_failure():
 # ------------------------------------------------------------- accounting / info
 def test_rollouts_count_numeric_and_symbolic_work():
     problem = rosenbrock(3)
-    result = scp(max_rollouts=100).minimize(problem, np.random.default_rng(0))
-    assert result.rollouts == problem.rollouts <= 100
-    assert result.rollouts == result.info["numeric_rollouts"] + result.info["symbolic_rollouts"]
+    result = scp(max_rollouts=100).run(problem, np.random.default_rng(0))
+    assert result.rollouts <= 100
+    # the start mean (scored by Optimizer.run) + SCP's numeric and symbolic work
+    assert result.rollouts == 1 + result.info["numeric_rollouts"] + \
+        result.info["symbolic_rollouts"]
+    assert problem.rollouts == 1 + result.info["numeric_rollouts"]
     # one gradient at the start and per accepted step (but the last, when the budget ran out
     # before its gradient): GRADIENT_COST each, no constraints
     n_grad = result.info["symbolic_rollouts"] / GRADIENT_COST
     assert n_grad in (result.info["accepted_steps"], result.info["accepted_steps"] + 1)
-    assert result.info["rollouts_uncharged"] == 0
     assert result.info["final_radius"] > 0
     assert sum(v for k, v in result.info.items() if k.startswith("solver_")) >= \
         result.iterations
 
 
 def test_budget_is_never_exceeded_with_tiny_budgets():
-    for budget in (1, 2, 4, 5, 9):
+    smallest = 3 + GRADIENT_COST  # run's start plan, SCP's start, a linearisation, a candidate
+    for budget in (smallest, smallest + 1, smallest + 4, 2 * smallest):
         problem = quadratic(3)
-        result = scp(max_rollouts=budget).minimize(problem, np.random.default_rng(0))
-        assert result.rollouts == problem.rollouts <= budget
+        result = scp(max_rollouts=budget).run(problem, np.random.default_rng(0))
+        assert problem.rollouts <= result.rollouts <= budget
         assert result.cost <= problem.value(problem.init_mean)
-
-
-def test_charge_rollouts_reaches_a_wrapped_problem():
-    class ReadOnly:
-        def __init__(self, inner):
-            self.inner = inner
-
-        @property
-        def rollouts(self):
-            return self.inner.rollouts
-
-    inner = quadratic(2)
-    assert charge_rollouts(ReadOnly(inner), 5) and inner.rollouts == 5
-    assert not charge_rollouts(type("Frozen", (), {"rollouts": property(lambda s: 0)})(), 1)
+    for budget in (1, smallest - 1):  # below one iteration: an error naming the key
+        with pytest.raises(ValueError, match=r"^optimizer\.max_rollouts: expected at least"):
+            scp(max_rollouts=budget).run(quadratic(3), np.random.default_rng(0))
 
 
 def test_restarts_are_seeded_and_never_worse():
-    a = scp(restarts=2, restart_samples=5, max_rollouts=1500).minimize(
+    a = scp(restarts=2, restart_samples=5, max_rollouts=1500).run(
         rosenbrock(4), np.random.default_rng(3))
-    b = scp(restarts=2, restart_samples=5, max_rollouts=1500).minimize(
+    b = scp(restarts=2, restart_samples=5, max_rollouts=1500).run(
         rosenbrock(4), np.random.default_rng(3))
     np.testing.assert_array_equal(a.theta, b.theta)
     assert a.info["starts"] == 3
@@ -231,7 +224,7 @@ def test_bfgs_needs_fewer_rollouts_than_proximal():
     costs = {}
     for hessian in ("bfgs", "proximal"):
         problem = quadratic(8)
-        costs[hessian] = scp(hessian=hessian, max_rollouts=300).minimize(
+        costs[hessian] = scp(hessian=hessian, max_rollouts=300).run(
             problem, np.random.default_rng(0)).cost
     assert costs["bfgs"] < 1e-8 < costs["proximal"]
 
@@ -264,7 +257,7 @@ def test_symbolic_model_stacks_constraints():
     ("proximal_weight", 0.0), ("constraint_penalty", -1.0), ("constraint_margin", -1e-3),
     ("solver", "NOPE"),
     ("solver", 3), ("restarts", -1), ("restarts", 1.5), ("sharpness", 0.0),
-    ("symbol", "XX"), ("gradient_cost", 0), ("candidates", 0), ("initial_samples", -1),
+    ("symbol", "XX"), ("candidates", 0), ("initial_samples", -1),
     ("restart_samples", 0), ("max_rollouts", 0), ("max_iterations", 0),
     ("max_wall_time_s", -1.0),
 ])
@@ -279,5 +272,8 @@ def test_problem_without_symbolic_form_raises():
         lower, upper = -np.ones(2), np.ones(2)
         init_mean, init_std = np.zeros(2), np.ones(2)
 
+        def evaluate(self, thetas, rng=None):
+            return quadratic(2).evaluate(thetas)
+
     with pytest.raises(ValueError, match="problem"):
-        scp().minimize(Plain(), np.random.default_rng(0))
+        scp().run(Plain(), np.random.default_rng(0))

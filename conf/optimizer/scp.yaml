@@ -4,8 +4,8 @@
 # predicted reduction. A local method from init_mean; see optimizers/scp.py.
 _target_: optimizers.scp.SequentialConvex
 max_iterations: 200     # iterations (batches of subproblems); null: no limit
-max_rollouts: null      # budget in rollout-equivalents: 1 per evaluated plan, gradient_cost per
-                        # gradient (null: no limit); set it for equal-compute comparisons
+max_rollouts: null      # budget in rollout-equivalents: 1 per evaluated plan, 5 per gradient
+                        # (casadi_tools.GRADIENT_COST; null: no limit)
 max_wall_time_s: null   # seconds (null: no limit)
 hessian: bfgs           # quadratic model: bfgs (damped BFGS) | exact (PSD-projected CasADi
                         # Hessian, charged m gradients) | proximal (proximal_weight * identity)
@@ -35,4 +35,3 @@ sharpness: 100.0        # sensing-range smoothing of the symbolic form, 1/m (nul
                         # default, 10): at 100 the smoothed cost matches the numeric one, so the
                         # predicted reductions are trustworthy (10 and 30 stall on single_robot)
 symbol: MX              # CasADi symbol type: MX (a folded rollout stays one call) or SX
-gradient_cost: 4        # rollout-equivalents per gradient (measured gradient/cost time 3.8-5)

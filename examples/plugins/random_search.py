@@ -3,14 +3,16 @@
 Each iteration perturbs the incumbent plan with Gaussian noise of one common step size (scaled
 per coordinate by the problem's initial std), keeps the best sample if it improves, and adapts
 the step: grow it after a success, shrink it after a failure (a batched 1/5th-success rule).
-"""
 
-import time
+The base class does the bookkeeping: ``Optimizer.run`` scores the start plan, counts rollouts,
+iterations and wall time against the budget (this YAML's keys, or the shared ``budget.*``),
+keeps the best plan evaluated and assembles the result. The plug-in only searches.
+"""
 
 import numpy as np
 import pandas as pd
 
-from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult
+from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
 
 
 class RandomSearch(Optimizer):
@@ -27,21 +29,18 @@ class RandomSearch(Optimizer):
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
 
     def minimize(self, problem, rng, callback=None):
-        t0, start = time.perf_counter(), problem.rollouts
+        # problem: the base's BudgetedProblem, start plan already scored
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
         scale = np.asarray(problem.init_std, float)
-        best = np.clip(np.asarray(problem.init_mean, float), lower, upper)
-        best_cost = float(np.nan_to_num(problem.evaluate(best[None], rng).total[0], nan=np.inf))
-        step, rows, it, samples = self.step, [], 0, None
-        status = None
+        best, best_cost = problem.best_theta.copy(), problem.best_cost
+        step, rows, it, status = self.step, [], 0, "converged"
         while step > self.min_step:
-            status = self.budget.exhausted(it, problem.rollouts - start,
-                                           time.perf_counter() - t0, self.population)
-            if status:
+            status = problem.exhausted(it, self.population) or status
+            if status != "converged":
                 break
             samples = np.clip(best + step * scale * rng.standard_normal(
                 (self.population, best.size)), lower, upper)
-            costs = np.nan_to_num(problem.evaluate(samples, rng).total, nan=np.inf)
+            costs = finite_costs(problem.evaluate(samples, rng).total)  # NaN -> +inf
             it += 1
             i = int(np.argmin(costs))
             if costs[i] < best_cost:
@@ -52,12 +51,10 @@ class RandomSearch(Optimizer):
             rows.append({"iteration": it, "gamma": best_cost, "best": best_cost,
                          "elite_mean_cost": float(finite.mean()) if finite.size else np.inf,
                          "std_norm": step * float(np.linalg.norm(scale)),
-                         "rollouts": problem.rollouts - start,
+                         "rollouts": problem.rollouts,
                          "feasible_fraction": float(np.isfinite(costs).mean()),
-                         "wall_time_s": time.perf_counter() - t0})
+                         "wall_time_s": problem.elapsed()})
             if callback:
                 callback(rows[-1])
-        return OptimizeResult(best, best_cost, problem.rollouts - start, it,
-                              time.perf_counter() - t0,
-                              pd.DataFrame(rows, columns=list(HISTORY_COLUMNS)),
-                              status or "converged", samples)
+        return OptimizeResult(best, best_cost, problem.rollouts, it, problem.elapsed(),
+                              pd.DataFrame(rows, columns=list(HISTORY_COLUMNS)), status)

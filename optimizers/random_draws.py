@@ -1,0 +1,73 @@
+"""Random draws: the best of N plans drawn from the problem's initial distribution.
+
+No search at all: each iteration draws ``population`` plans from the same distribution every
+sampling planner starts from, ``N(init_mean, diag(init_std^2))`` clipped to the bounds, and the
+result is the best plan evaluated (the start mean included). It is the floor of every
+comparison: a planner that does not beat it at equal budget has not planned, it has only
+sampled. Drawing in batches of ``population`` keeps the evaluation vectorised; the last batch is
+shrunk to what the rollout budget has left, so "best of N" uses exactly the budget it was given.
+
+The draws are independent of what was seen, so the method never converges: it stops only at a
+budget (``max_iterations`` batches, ``max_rollouts``, ``max_wall_time_s``, or the shared
+``budget.*`` keys, see :class:`~optimizers.base.Budget`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from activeslam.validation import check_scalar
+from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
+
+
+class RandomDraws(Optimizer):
+    """Best of independent draws from the initial distribution.
+
+    Args:
+        population: plans per batch (>= 1).
+        max_iterations, max_rollouts, max_wall_time_s: the :class:`~optimizers.base.Budget`
+            (at least one must be set: the method has no stopping rule of its own).
+    """
+
+    name = "random"
+    converges = False  # no search: the conformance suite checks best-of-N, not convergence
+
+    def __init__(self, population: int, max_iterations: int | None,
+                 max_rollouts: int | None, max_wall_time_s: float | None):
+        self.population = check_scalar("optimizer.population", population, integer=True,
+                                       minimum=1)
+        self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
+
+    def rollouts_per_iteration(self) -> int:
+        return 1  # the last batch shrinks to the budget left
+
+    def minimize(self, problem, rng: np.random.Generator, callback=None) -> OptimizeResult:
+        lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
+        mean, std = np.asarray(problem.init_mean, float), np.asarray(problem.init_std, float)
+        start = problem.rollouts
+        rows, iteration, status = [], 0, None
+        while status is None:
+            k = self.population
+            if self.budget.max_rollouts is not None:
+                k = min(k, self.budget.max_rollouts - (problem.rollouts - start))
+            status = self.budget.exhausted(iteration, problem.rollouts - start,
+                                           problem.elapsed(), max(k, 1))
+            if status is not None:
+                break
+            draws = np.clip(mean + std * rng.standard_normal((k, mean.size)), lower, upper)
+            costs = finite_costs(problem.evaluate(draws, rng).total)
+            iteration += 1
+            finite = costs[np.isfinite(costs)]
+            row = {"iteration": iteration, "gamma": float(costs.min()),
+                   "best": problem.best_cost,
+                   "elite_mean_cost": float(finite.mean()) if finite.size else np.inf,
+                   "std_norm": float(np.linalg.norm(std)), "rollouts": problem.rollouts,
+                   "feasible_fraction": float(np.isfinite(costs).mean()),
+                   "wall_time_s": problem.elapsed()}
+            rows.append(row)
+            if callback is not None:
+                callback(row)
+        return OptimizeResult(problem.best_theta, problem.best_cost, problem.rollouts, iteration,
+                              problem.elapsed(), pd.DataFrame(rows, columns=list(HISTORY_COLUMNS)),
+                              status)
