@@ -7,8 +7,15 @@ defaults:
   - optimizer: cem
   - _self_
   - experiment: null    # a preset from conf/experiment/, e.g. experiment=fig1_trace
+  - profile: paper      # paper scale, or profile=reduced (dt = 0.25, fewer evaluation runs);
+                        # last, so that it overrides the scenario and the experiment
 
 seed: 0                  # seeds the optimizer (and the planning rollouts' noise if enabled)
+
+budget:                  # shared by every optimizer, built-in or plug-in (optimizers/base.py);
+  max_rollouts: null     #   null: the optimizer's own YAML value. Set e.g. budget.max_rollouts=1000
+  max_iterations: null   #   for an equal-compute sweep over optimizers (gradient methods are
+  max_wall_time_s: null  #   charged 5 rollouts per gradient)
 
 planning:
   rollout_noise: false   # plan on the deterministic belief rollout (maximum-likelihood
