@@ -192,7 +192,7 @@ def test_bad_input_exits_1(tmp_path, capsys):
 
 def test_end_to_end_tiny_fig8_10(tmp_path, capsys):
     """Two seeds, a 10 s horizon, 120 rollouts: sweeps, rows, claims, figures, REPORT.md."""
-    tiny = ("scenario.horizon_steps=40 optimizer.max_rollouts=120 optimizer.population=20 "
+    tiny = ("scenario.duration_s=10 optimizer.max_rollouts=120 optimizer.population=20 "
             "evaluation.runs=4 output.figures=false")
     args = ["fig8_10", "--profile", "reduced", "--seeds", "2", "--out", str(tmp_path),
             "--set", tiny]
