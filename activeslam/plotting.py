@@ -177,10 +177,17 @@ def plot_plan_overlay(path: Path, plans: list[dict], landmarks, sensing_range, s
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(title, fontsize=9)
+    ax.set_title(_wrapped(title, 75), fontsize=9)
     ax.legend(loc="best", fontsize=7)
     ax.grid(alpha=0.3)
     return _save(fig, path)
+
+
+def _wrapped(title: str, width: int) -> str:
+    """``title`` in lines of at most ``width`` characters (a 6.5 in figure at 9 pt holds ~75)."""
+    import textwrap
+
+    return textwrap.fill(title, width=width, break_long_words=False)
 
 
 def plot_bounds(path: Path, times: np.ndarray, pose_var: np.ndarray, mark_time: float | None = None,
@@ -201,5 +208,5 @@ def plot_bounds(path: Path, times: np.ndarray, pose_var: np.ndarray, mark_time: 
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     axes[-1].set_xlabel("t [s]")
-    fig.suptitle(title, fontsize=9)
+    fig.suptitle(_wrapped(title, 75), fontsize=9)
     return _save(fig, path)

@@ -42,8 +42,12 @@ def test_goal_reached_holds_fails_and_skips_nan_and_failed_rows():
                    {"preset": "p", "seed": 1, "final_goal_error": np.nan},
                    {"preset": "p", "seed": 2, "final_goal_error": 9.0, "status": "failed"}])
     c = C.goal_reached(mixed, "x", "p")
-    assert c.n == 1 and c.holds is True and c.mean == pytest.approx(0.1)
-    assert "left out" in c.detail
+    assert c.n == 1 and c.mean == pytest.approx(0.1)
+    assert c.holds is None and "left out" in c.detail  # the failed seed might be the bad one
+    mixed.loc[0, "final_goal_error"] = 0.9  # a measured failure decides it
+    assert C.goal_reached(mixed, "x", "p").holds is False
+    one = table([{"preset": "p", "seed": 0, "final_goal_error": 0.2}])
+    assert C.goal_reached(one, "x", "p").holds is True  # n = 1 decides a claim about every run
     assert C.goal_reached(mixed, "x", "absent").holds is None
 
 

@@ -17,7 +17,8 @@ Statistics (decided here; the paper gives none):
   interval excludes "no effect". With ``n < 2`` there is no interval: the claim is undetermined
   (``holds = None``), never silently true.
 * A claim about every run (goal reached, no collision) holds when every seed meets it; it needs
-  no interval, so ``n = 1`` decides it.
+  no interval, so ``n = 1`` decides it. One seed that fails it decides it too; a seed left out
+  (failed, missing, NaN) leaves it undetermined unless another seed already fails it.
 """
 
 from __future__ import annotations
@@ -121,11 +122,21 @@ def goal_reached(df, experiment: str, preset: str, tolerance: float = GOAL_TOLER
     s = per_seed(rows, "final_goal_error")
     n, mean, lo, hi = t_interval(s)
     finite = s[np.isfinite(s.to_numpy(float))]
-    holds = None if n == 0 else bool((finite < tolerance).all())
+    holds = _every(bool((finite < tolerance).all()), n, len(rows))
     worst = float(finite.max()) if n else math.nan
     return Claim(experiment, f"`{preset}`: every robot reaches its target (mean final goal error "
                  f"< {tolerance} m in every seed)", "final_goal_error [m]", n, mean, lo, hi,
                  holds, f"max over seeds {_fmt(worst)}" + _left_out(rows, n))
+
+
+def _every(all_measured_pass: bool, n: int, total: int) -> bool | None:
+    """Verdict of a claim about every run: a measured failure decides it; otherwise it holds
+    only when no seed is left out (a failed or missing run might be the one that fails)."""
+    if n and not all_measured_pass:
+        return False
+    if n == 0 or n < total:
+        return None
+    return True
 
 
 def obstacle_safe(df, experiment: str, preset: str) -> Claim:
@@ -135,7 +146,7 @@ def obstacle_safe(df, experiment: str, preset: str) -> Claim:
     infeasible = per_seed(rows, "infeasible_fraction")
     clear, infeasible = paired(clear, infeasible)
     n, mean, lo, hi = t_interval(clear)
-    holds = None if n == 0 else bool((clear > 0).all() and (infeasible == 0).all())
+    holds = _every(bool((clear > 0).all() and (infeasible == 0).all()), n, len(rows))
     return Claim(experiment, f"`{preset}`: no run enters the safety circle", 
                  "min_obstacle_clearance [m] (infeasible_fraction == 0 required)", n, mean, lo, hi,
                  holds, f"min over seeds {_fmt(clear.min() if n else math.nan)}, max "

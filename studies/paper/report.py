@@ -374,7 +374,7 @@ Intervals are 95% Student-t intervals over seeds. A claim that compares two cond
 its quantity is computed per seed on the seeds both conditions finished, and it holds when the
 mean meets the paper's threshold *and* the interval excludes "no effect"; with fewer than 2
 paired seeds it is undetermined. A claim about every run (goal reached, no collision) holds when
-every seed meets it. Rows that failed, are missing or are NaN are left out of every statistic and
+every seed meets it (one failing seed decides it; a seed left out leaves it undetermined). Rows that failed, are missing or are NaN are left out of every statistic and
 listed at the end. The rules are in `studies/paper/claims.py`.
 """
 
