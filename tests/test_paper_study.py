@@ -129,6 +129,8 @@ def test_first_mutual_drop_picks_the_landmark_blind_robot():
     assert got["robot"] == [1] and got["step"] == 6
     assert got["drop"] == pytest.approx(1 - 0.3 * 1.6 / 1.5)  # the sighting, net of one step of growth
     assert C.first_mutual_drop(_artifact(blind_robot_saw_landmark=True)) is None
+    anyway = C.first_mutual_drop(_artifact(blind_robot_saw_landmark=True), require_blind=False)
+    assert anyway["robot"] == [1] and anyway["drop"] == pytest.approx(1 - 0.3 * 1.6 / 1.5)
     claim = C.sighting_drop("x", "p", {0: _artifact(), 1: _artifact(), 2: _artifact(True)})
     assert claim.n == 2 and claim.mean == pytest.approx(0.68)
     # zero spread: the interval collapses to the mean, which is above the threshold
@@ -209,7 +211,7 @@ def test_end_to_end_tiny_fig8_10(tmp_path, capsys):
     assert len(results) == 4 and (results["status"] == "ok").all()
     assert sorted(results["seed"]) == [0, 0, 1, 1]
     claims = pd.read_csv(tmp_path / "claims.csv")
-    assert len(claims) == 5 and (claims["n"] <= 2).all()
+    assert len(claims) == 6 and (claims["n"] <= 2).all()
     for name in ("fig8_10_overlay.png", "fig8_10_fig9_10_landmarks_trace_plan.png",
                  "fig8_10_fig9_10_landmarks_trace_errors.png",
                  "fig8_10_fig9_10_landmarks_trace_bounds.png"):

@@ -270,7 +270,7 @@ def nees_consistent(df, experiment: str, preset: str) -> Claim:
 # Fig. 10: the first robot-robot sighting
 
 
-def first_mutual_drop(art: dict) -> dict | None:
+def first_mutual_drop(art: dict, require_blind: bool = True) -> dict | None:
     """Drop of a landmark-blind robot's position variance at the first robot-robot sighting.
 
     From the noise-free record of the plan: ``nominal_visible[k, j]`` is the sighting of pair
@@ -280,6 +280,8 @@ def first_mutual_drop(art: dict) -> dict | None:
     (as observer) is "blind"; its drop is ``1 - P(k) / P(k-1)`` with P = var_x + var_y.
     Returns ``{"drop", "robot", "step"}`` (mean drop over the blind robots), or ``None`` when
     there is no robot-robot sighting or every robot saw a landmark first.
+    ``require_blind=False``: the robot of the sighting with the larger position variance just
+    before it, whatever it saw (a reported companion of the claim when no robot is blind).
     """
     vis = np.asarray(art["nominal_visible"], bool)
     pairs = np.asarray(art["pairs"], int).reshape(-1, 2)
@@ -292,6 +294,10 @@ def first_mutual_drop(art: dict) -> dict | None:
     k = int(steps[0])
     involved = set(pairs[robot_pair & vis[k]].ravel().tolist())
     drops, robots = [], []
+    if not require_blind:
+        r = max(sorted(involved), key=lambda i: var[k - 1, i, :2].sum())
+        return {"drop": float(1 - var[k, r, :2].sum() / var[k - 1, r, :2].sum()), "robot": [r],
+                "step": k}
     for r in sorted(involved):
         landmark_cols = (pairs[:, 0] == r) & ~robot_pair
         if vis[:k, landmark_cols].any():
@@ -324,6 +330,18 @@ def sighting_drop(experiment: str, preset: str, artifacts: dict,
                  f"robot that has seen no landmark (>= {threshold:.0%} of its position variance)",
                  "1 - P(k)/P(k-1) at the first mutual sighting k, P = var_x + var_y (plan)",
                  n, mean, lo, hi, holds, detail)
+
+
+def sighting_drop_any(experiment: str, preset: str, artifacts: dict) -> Claim:
+    """Reported companion of :func:`sighting_drop`: the drop of the less certain robot of the
+    first mutual sighting, whether or not it saw a landmark before."""
+    got = [first_mutual_drop(a, require_blind=False) for _, a in sorted(artifacts.items())]
+    drops = [g["drop"] for g in got if g is not None]
+    n, mean, lo, hi = t_interval(drops)
+    return Claim(experiment, f"`{preset}`: drop of the less certain robot's position variance at "
+                 "the first mutual sighting (reported)", "1 - P(k)/P(k-1), P = var_x + var_y "
+                 "(plan)", n, mean, lo, hi, None, f"{len(artifacts) - len(drops)} of "
+                 f"{len(artifacts)} seeds without a mutual sighting", kind="reported")
 
 
 # ---------------------------------------------------------------------------------------------

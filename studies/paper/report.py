@@ -146,7 +146,9 @@ def evaluate_claims(df: pd.DataFrame) -> list[C.Claim]:
                 out.append(C.lower(sub, name, b, t, "final_trace", "final trace (tighter final "
                                    "bounds)"))
             if name == "fig8_10":
-                out.append(C.sighting_drop(name, exp.treat, artifacts_of(sub, exp.treat)))
+                arts = artifacts_of(sub, exp.treat)
+                out.append(C.sighting_drop(name, exp.treat, arts))
+                out.append(C.sighting_drop_any(name, exp.treat, arts))
             if name == "fig2_3":
                 out.append(C.nees_consistent(sub, name, exp.presets[0]))
             if name == "fig11":
