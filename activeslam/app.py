@@ -2,23 +2,30 @@
 
 One run: build the scenario, estimator, cost and optimizer from the config groups; optimise; score
 the best plan by the Monte Carlo evaluation (fixed evaluation seed, identical for every
-optimizer); write in the run's output folder:
+optimizer); write in the run's output folder (the files and columns: ``docs/results.md``):
 
 * ``result.parquet`` -- the result row (:mod:`activeslam.results`);
 * ``history.parquet`` -- the optimizer's per-iteration history;
 * ``trajectory.npz`` -- the best plan: theta, controls, the noise-free poses and covariance
   record, and one noisy execution (true and estimated poses, 3-sigma record, sightings);
-* ``plan.png``, ``errors.png``, ``trace.png`` -- figures in the paper's style.
+* ``plan.png``, ``errors.png``, ``trace.png`` -- figures in the paper's style;
+* ``job.json`` -- the job marker (:mod:`activeslam.sweep`), ``traceback.txt`` when it failed.
 
-``run(cfg, out_dir)`` is the plain function tests call; :func:`main` is the thin Hydra entry.
-Invalid values raise ``ValueError`` naming the key; the app then prints one line ``error: ...``,
-writes a ``status = failed`` row and exits with status 1.
+``run(cfg, out_dir)`` is the plain function tests call; :func:`main` is the command. A job never
+lets an exception escape: any exception (a ``ValueError`` naming the key, or anything else) gives a
+``status = failed`` row with ``error_type`` and a one-line ``error``, and the traceback goes to
+``traceback.txt``. A single run then prints one ``error: ...`` line and exits 1; in a multirun
+every job runs, the sweep's table is written at the end, one line is printed per job that did
+not end ``ok``, and the command exits 1 if there was one.
 """
 
 from __future__ import annotations
 
+import functools
+import subprocess
 import sys
 import time
+import traceback
 from pathlib import Path
 
 import hydra
@@ -29,12 +36,15 @@ from omegaconf import DictConfig, OmegaConf
 from activeslam import plotting
 from activeslam.evaluation import evaluate_plan
 from activeslam.problem import PlanningProblem
+from activeslam import __version__, sweep
 from activeslam.results import GROUPS, make_row, write_row
 from activeslam.rollout import nominal_poses
 from activeslam.scenario import Scenario
-from activeslam.validation import check_scalar
+from activeslam.validation import check_bool, check_scalar
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+#: largest seed: the result tables store seeds as int64
+SEED_MAX = 2**63 - 1
 
 
 def _instantiate(cfg: DictConfig, group: str):
@@ -73,13 +83,33 @@ def _choices(cfg: DictConfig, built: dict) -> dict:
 
 def build(cfg: DictConfig):
     """Config -> ``(scenario, problem, optimizer, built)``; raises ``ValueError`` on bad values."""
+    if isinstance(cfg.seed, int) and not isinstance(cfg.seed, bool) and cfg.seed > SEED_MAX:
+        raise ValueError(f"seed: expected an integer in [0, 2^63 - 1], got {cfg.seed}")
     check_scalar("seed", cfg.seed, integer=True, nonnegative=True)
     scenario = Scenario.from_dict(OmegaConf.to_container(cfg.scenario, resolve=True))
     built = {group: _instantiate(cfg, group) for group in ("estimator", "cost", "optimizer")}
+    _check_kinds(cfg, built)
     planning = cfg.get("planning", {})
+    rollout_noise = check_bool("planning.rollout_noise", planning.get("rollout_noise", False))
     problem = PlanningProblem(scenario, built["estimator"], built["cost"],
-                              rollout_noise=bool(planning.get("rollout_noise", False)))
+                              rollout_noise=rollout_noise)
     return scenario, problem, built["optimizer"], built
+
+
+def _check_kinds(cfg: DictConfig, built: dict) -> None:
+    """A group's ``_target_`` must build that group's kind of object (a plug-in may not)."""
+    from estimators.base import Estimator
+    from optimizers.base import Optimizer
+
+    kinds = {"estimator": (Estimator, "an estimators.base.Estimator"),
+             "optimizer": (Optimizer, "an optimizers.base.Optimizer")}
+    for group, (kind, what) in kinds.items():
+        if not isinstance(built[group], kind):
+            raise ValueError(f"{group}: _target_ {cfg[group]._target_} built a "
+                             f"{type(built[group]).__name__}, expected {what}")
+    if not callable(built["cost"]):
+        raise ValueError(f"cost: _target_ {cfg.cost._target_} built a "
+                         f"{type(built['cost']).__name__}, expected a callable cost")
 
 
 def _progress(name: str):
@@ -90,11 +120,13 @@ def _progress(name: str):
     return show
 
 
-def run(cfg: DictConfig, out_dir: Path | str, verbose: bool = True) -> dict:
+def run(cfg: DictConfig, out_dir: Path | str, verbose: bool = True,
+        identity: dict | None = None) -> dict:
     """Optimise, evaluate, write the artifacts in ``out_dir``; returns the result row.
 
     Raises ``ValueError`` for invalid config values (nothing is written in that case; the Hydra
-    entry point writes the failed row).
+    entry point writes the failed row). ``identity``: the row's job columns
+    (:data:`activeslam.results.IDENTITY_COLUMNS`), filled by the app.
     """
     out_dir = Path(out_dir)
     scenario, problem, optimizer, built = build(cfg)
@@ -113,11 +145,12 @@ def run(cfg: DictConfig, out_dir: Path | str, verbose: bool = True) -> dict:
                    iterations=result.iterations, wall_time_s=result.wall_time_s,
                    optimizer_status=result.status)
     metrics.update({f"optimizer_{k}": v for k, v in result.info.items()})
-    row = make_row(plain_cfg, choices, metrics)
+    row = make_row(plain_cfg, choices, metrics, identity=identity)
 
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = _write_artifacts(out_dir, cfg, scenario, problem, result, batch, choices)
     result.history.to_parquet(out_dir / "history.parquet", index=False)
+    paths["history"] = out_dir / "history.parquet"
     paths["result"] = write_row(row, out_dir / "result.parquet")
     if verbose:
         _print_summary(row, paths, time.perf_counter() - t0)
@@ -164,7 +197,8 @@ def _write_artifacts(out_dir, cfg, scenario, problem, result, batch, choices) ->
 
 
 def _print_summary(row: dict, paths: dict, elapsed: float):
-    keys = ["scenario", "estimator", "cost", "optimizer", "seed", "cost_total", "cost_goal",
+    keys = ["scenario", "estimator", "cost", "optimizer", "seed", "plan_cost", "cost_total",
+            "cost_goal",
             "cost_uncertainty", "final_goal_error", "final_trace", "final_position_rmse", "nees",
             "landmark_sightings", "robot_sightings", "mutual_visibility_fraction",
             "min_obstacle_clearance", "rollouts", "iterations", "wall_time_s",
@@ -173,6 +207,10 @@ def _print_summary(row: dict, paths: dict, elapsed: float):
     print("\nResult (Monte Carlo evaluation of the best plan, "
           f"{row.get('evaluation_runs')} runs):")
     print(table.to_string())
+    print("  plan_cost: the best plan's cost as the optimizer saw it (the 'best' of the progress "
+          "lines; noise-free belief rollout unless planning.rollout_noise)\n"
+          "  cost_total: the mean cost of the same plan over the Monte Carlo evaluation's noisy "
+          "executions (the number to compare across runs)")
     print(f"\nwrote ({elapsed:.1f}s):")
     for name, path in paths.items():
         print(f"  {name:14s} {Path(path).resolve()}")
@@ -190,20 +228,143 @@ def _add_user_config_dirs_to_path():
                 sys.path.insert(0, path)
 
 
-@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
-def main(cfg: DictConfig) -> None:
-    from hydra.core.hydra_config import HydraConfig
+@functools.lru_cache(maxsize=1)
+def git_commit() -> str:
+    """The checkout's commit (``+dirty`` when modified), or "" outside a git checkout."""
+    repo = CONF_DIR.parent
+    if not (repo / ".git").exists():
+        return ""
+    try:
+        commit = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True,
+                                text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(repo), "status", "--porcelain",
+                                "--untracked-files=no"], capture_output=True, text=True,
+                               timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return f"{commit}+dirty" if commit and dirty else commit
 
-    out_dir = Path(HydraConfig.get().runtime.output_dir)
+
+def _identity(hc, out_dir: Path, config_hash: str) -> dict:
+    from hydra.types import RunMode
+
+    multirun = hc.mode == RunMode.MULTIRUN
+    job = (str(out_dir.relative_to(Path(hc.sweep.dir).resolve()))
+           if multirun and out_dir.is_relative_to(Path(hc.sweep.dir).resolve()) else out_dir.name)
+    return {"experiment": str(hc.runtime.choices.get("experiment") or ""), "job": job,
+            "overrides": " ".join(hc.overrides.task), "run_dir": str(out_dir),
+            "started_at": sweep.now_iso(), "config_hash": config_hash,
+            "activeslam_version": __version__, "git_commit": git_commit()}
+
+
+class Refused(Exception):
+    """The job's folder holds another job's finished result: nothing may be written there."""
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    if isinstance(exc, ValueError):
+        return text or "ValueError"
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _guard_folder(out_dir: Path, config_hash: str, resume: bool) -> str | None:
+    """Decide what may happen in ``out_dir``: ``"skip"``, ``None`` (run), or raise Refused."""
+    marker = sweep.read_marker(out_dir)
+    has_result = (out_dir / "result.parquet").exists()
+    if marker is None and not has_result:
+        return None
+    stored = (marker or {}).get("config_hash")
+    status = (marker or {}).get("status")
+    if stored != config_hash and (has_result or status in sweep.FINAL_STATES):
+        raise Refused(f"{out_dir} already holds a finished job with a different config "
+                      f"(config hash {stored} here, {config_hash} now); choose another "
+                      f"hydra.sweep.dir / hydra.run.dir")
+    if status == "ok" and has_result:
+        if resume:
+            return "skip"
+        raise Refused(f"resume: {out_dir} already holds this job's ok result; pass resume=true "
+                      f"to skip finished jobs, or choose another hydra.sweep.dir / hydra.run.dir")
+    return None
+
+
+def _job(cfg: DictConfig):
+    """One job (a single run, or one job of a multirun); never raises except on Ctrl-C."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    hc = HydraConfig.get()
+    out_dir = Path(hc.runtime.output_dir).resolve()
+    multirun = hc.mode == RunMode.MULTIRUN
+    try:
+        plain = OmegaConf.to_container(cfg, resolve=True)
+    except Exception:  # an unresolvable config still gets a failed row
+        plain = {}
+    config_hash = sweep.config_hash(plain) if plain else ""
+    identity = _identity(hc, out_dir, config_hash)
+    choices = {g: str(hc.runtime.choices.get(g)) for g in GROUPS}
+    try:
+        resume = check_bool("resume", cfg.get("resume", False))
+        threads = cfg.get("threads")
+        if threads is not None or multirun:
+            n = 1 if threads is None else check_scalar("threads", threads, integer=True,
+                                                       minimum=1)
+            sweep.pin_threads(n)
+        if _guard_folder(out_dir, config_hash, resume) == "skip":
+            print(f"[{identity['job']}] skipped: finished ok before (resume=true)", flush=True)
+            return "skipped"
+    except (Refused, ValueError) as exc:
+        print(f"error: {_one_line(exc)}", file=sys.stderr, flush=True)
+        if multirun:
+            with open(sweep.conflicts_path(Path(hc.sweep.dir)), "a") as log:
+                log.write(f"job {identity['job']}: {_one_line(exc)}\n")
+            return "refused"
+        sys.exit(1)
+
+    for stale in ("result.parquet", sweep.TRACEBACK):
+        (out_dir / stale).unlink(missing_ok=True)
+    marker = {"status": "running", "config_hash": config_hash,
+              "overrides": identity["overrides"], "started_at": identity["started_at"]}
+    sweep.write_marker(out_dir, **marker)
     _add_user_config_dirs_to_path()
     try:
-        run(cfg, out_dir)
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        try:
-            plain = OmegaConf.to_container(cfg, resolve=True)
-        except Exception:  # an unresolvable config still gets a failed row
-            plain = {}
-        choices = {g: str(HydraConfig.get().runtime.choices.get(g)) for g in GROUPS}
-        write_row(make_row(plain, choices, error=str(exc)), out_dir / "result.parquet")
+        run(cfg, out_dir, identity=identity)
+    except KeyboardInterrupt:
+        sweep.write_marker(out_dir, **{**marker, "status": "interrupted",
+                                       "finished_at": sweep.now_iso()})
+        raise
+    except Exception as exc:  # noqa: BLE001 -- any failure of a job is that job's failed row
+        message = _one_line(exc)
+        (out_dir / sweep.TRACEBACK).write_text(traceback.format_exc())
+        write_row(make_row(plain, choices, error=message, error_type=type(exc).__name__,
+                           identity=identity), out_dir / "result.parquet")
+        sweep.write_marker(out_dir, **{**marker, "status": "failed",
+                                       "finished_at": sweep.now_iso()})
+        where = f" (traceback: {out_dir / sweep.TRACEBACK})"
+        if multirun:
+            print(f"[{identity['job']}] failed: {message}{where}", file=sys.stderr, flush=True)
+            return "failed"
+        print(f"error: {message}{where}", file=sys.stderr, flush=True)
         sys.exit(1)
+    sweep.write_marker(out_dir, **{**marker, "status": "ok", "finished_at": sweep.now_iso()})
+    return "ok"
+
+
+_hydra_main = hydra.main(version_base="1.3", config_path=str(CONF_DIR),
+                         config_name="config")(_job)
+
+
+def main() -> None:
+    """The command: Hydra runs the job(s); a multirun then exits 1 if any job was not ok."""
+    sweep.SweepState.sweep_dir = None
+    sweep.SweepState.exit_code = 0
+    try:
+        _hydra_main()
+    except KeyboardInterrupt:
+        if sweep.SweepState.sweep_dir is not None and sweep.SweepState.sweep_dir.is_dir():
+            sweep.finish_sweep(sweep.SweepState.sweep_dir, interrupted=True)
+        print("interrupted: rerun the same command with resume=true to run what is missing",
+              file=sys.stderr)
+        sys.exit(130)
+    if sweep.SweepState.exit_code:
+        sys.exit(sweep.SweepState.exit_code)

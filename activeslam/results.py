@@ -1,11 +1,17 @@
-"""Result rows: the documented, stable schema of one run (DESIGN.md, "Results").
+"""Result rows: the documented, stable schema of one run (``docs/results.md``).
 
-A row is a flat mapping: the four group choices, ``seed``, every other config value flattened to
-``cfg.<dotted.key>`` (lists and mappings inside a value are stored as JSON text so that every
-column is a scalar), ``status`` / ``error``, and the metrics of
-:mod:`activeslam.evaluation` plus the optimizer's compute (``rollouts``, ``iterations``,
-``wall_time_s``). A failed run still writes its row, with ``status = "failed"`` and the error, and
-NaN metrics: it never looks like a success.
+A row is a flat mapping: the four group choices, ``seed``, the job's identity (``experiment``,
+``job``, ``overrides``, ``run_dir``, ``started_at``, ``config_hash``, ``activeslam_version``,
+``git_commit``), every other config value flattened to ``cfg.<dotted.key>`` (lists and mappings
+inside a value are stored as JSON text so that every column is a scalar), ``status`` /
+``error_type`` / ``error``, and the metrics of :mod:`activeslam.evaluation` plus the optimizer's
+compute (``rollouts``, ``iterations``, ``wall_time_s``). A failed run still writes its row, with
+``status = "failed"`` and the error, and NaN metrics: it never looks like a success.
+
+Rows of different runs go into one table (:func:`write_table`). A config value can change type
+between runs (``cfg.optimizer.sharpness`` is null for one optimizer, a number or a list for
+others; an integer can exceed 64 bits); :func:`normalize` stores such a column in one stable form,
+the JSON text of every value, so that any mix of rows saves.
 """
 
 from __future__ import annotations
@@ -28,6 +34,15 @@ METRIC_COLUMNS = (
     "wall_time_s", "optimizer_status",
 )
 
+#: identity columns every row has (set by the app; empty outside it)
+IDENTITY_COLUMNS = ("experiment", "job", "overrides", "run_dir", "started_at", "config_hash",
+                    "activeslam_version", "git_commit")
+
+#: row states: ``ok`` and ``failed`` are written by the job; ``missing`` only by the collector
+STATUSES = ("ok", "failed", "missing")
+
+_INT64 = (-(2**63), 2**63 - 1)
+
 
 def flatten(mapping, prefix: str = "") -> dict:
     """``{"a": {"b": 1}, "c": [1, 2]}`` -> ``{"a.b": 1, "c": "[1, 2]"}``."""
@@ -43,20 +58,34 @@ def flatten(mapping, prefix: str = "") -> dict:
     return out
 
 
-def base_row(cfg: dict, choices: dict) -> dict:
+def _seed(value):
+    """The seed column holds int64 seeds only; anything else (a bad seed) is left out as None."""
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool) \
+            and _INT64[0] <= int(value) <= _INT64[1]:
+        return int(value)
+    return None
+
+
+def base_row(cfg: dict, choices: dict, identity: dict | None = None) -> dict:
     """The config part of a row. ``cfg``: the resolved config as plain containers."""
     row = {group: choices.get(group) for group in GROUPS}
-    row["seed"] = cfg.get("seed")
-    for key, value in flatten({k: v for k, v in cfg.items() if k not in ("seed", "hydra")}).items():
+    row["seed"] = _seed(cfg.get("seed"))
+    identity = identity or {}
+    for col in IDENTITY_COLUMNS:
+        row[col] = identity.get(col, "")
+    skip = ("seed", "hydra", "resume", "threads")
+    for key, value in flatten({k: v for k, v in cfg.items() if k not in skip}).items():
         row[f"cfg.{key}"] = value
     return row
 
 
 def make_row(cfg: dict, choices: dict, metrics: dict | None = None,
-             error: str | None = None) -> dict:
-    """A complete row: config columns, status, and metrics (NaN where absent)."""
-    row = base_row(cfg, choices)
+             error: str | None = None, error_type: str | None = None,
+             identity: dict | None = None) -> dict:
+    """A complete row: identity and config columns, status, and metrics (NaN where absent)."""
+    row = base_row(cfg, choices, identity)
     row["status"] = "ok" if error is None else "failed"
+    row["error_type"] = "" if error is None else (error_type or "ValueError")
     row["error"] = "" if error is None else error
     metrics = metrics or {}
     for col in METRIC_COLUMNS:
@@ -66,11 +95,70 @@ def make_row(cfg: dict, choices: dict, metrics: dict | None = None,
     return row
 
 
-def write_row(row: dict, path: Path) -> Path:
-    """Write one row to ``path`` (parquet) atomically: a reader never sees half a file."""
+def _kind(value) -> str | None:
+    if value is None or (isinstance(value, float) and np.isnan(value)):
+        return None
+    if isinstance(value, (bool, np.bool_)):
+        return "bool"
+    if isinstance(value, (int, np.integer)):
+        return "int" if _INT64[0] <= int(value) <= _INT64[1] else "text"
+    if isinstance(value, (float, np.floating)):
+        return "float"
+    if isinstance(value, str):
+        return "str"
+    return "text"
+
+
+def _json_text(value):
+    if _kind(value) is None:
+        return None
+    if isinstance(value, np.generic):
+        value = value.item()
+    return value if isinstance(value, str) else json.dumps(value)
+
+
+def normalize(table: pd.DataFrame) -> pd.DataFrame:
+    """One stable type per column, so that any mix of rows saves to parquet.
+
+    A column whose non-null values are all booleans, all numbers (ints and floats mix as
+    numbers) or all strings keeps its type. Any other mix -- null / float / list text for
+    ``cfg.optimizer.sharpness``, a bool beside a number, an integer beyond int64 -- is stored as
+    text: strings as they are, every other value as its JSON text (``10.0``, ``[5.0, 20.0]``,
+    ``true``), nulls as null.
+    """
+    table = table.copy()
+    for col in table.columns:
+        if table[col].dtype != object:
+            continue
+        kinds = {_kind(v) for v in table[col]} - {None}
+        if kinds <= {"int", "float"} and kinds:
+            table[col] = pd.to_numeric(table[col])
+        elif len(kinds) > 1 or "text" in kinds:
+            table[col] = pd.Series([_json_text(v) for v in table[col]], index=table.index,
+                                   dtype=object)
+    return table
+
+
+def _atomic_parquet(table: pd.DataFrame, path: Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
-    pd.DataFrame([row]).to_parquet(tmp, index=False)
+    normalize(table).to_parquet(tmp, index=False)
     os.replace(tmp, path)
+    return path
+
+
+def write_row(row: dict, path: Path) -> Path:
+    """Write one row to ``path`` (parquet) atomically: a reader never sees half a file."""
+    return _atomic_parquet(pd.DataFrame([row]), path)
+
+
+def write_table(rows, path: Path) -> Path:
+    """Write many rows (dicts or a DataFrame) to ``path`` (parquet) and a ``.csv`` beside it."""
+    table = normalize(rows if isinstance(rows, pd.DataFrame) else pd.DataFrame(list(rows)))
+    path = _atomic_parquet(table, path)
+    csv = path.with_suffix(".csv")
+    tmp = csv.with_suffix(".csv.tmp")
+    table.to_csv(tmp, index=False)
+    os.replace(tmp, csv)
     return path

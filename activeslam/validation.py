@@ -12,6 +12,32 @@ from collections.abc import Sequence
 import numpy as np
 
 
+def fmt(value) -> str:
+    """A value as a user typed it: plain numbers (``30.0``, not ``np.float64(30.0)``), lists and
+    tuples element by element, strings quoted so that ``'false'`` reads as text."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        inner = ", ".join(fmt(v) for v in value)
+        return f"[{inner}]" if isinstance(value, list) else f"({inner})"
+    return repr(value)
+
+
+def fmt_bound(value) -> str:
+    """A bound of a check, to 6 significant digits (``1``, not ``1.000000000001``)."""
+    return f"{float(value):.6g}"
+
+
+def check_bool(name: str, value) -> bool:
+    """Accept only a real boolean (YAML ``true`` / ``false``); ``'false'``, ``0`` or ``'maybe'``
+    raise ``ValueError`` naming ``name`` -- ``bool('false')`` would silently be True."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise ValueError(f"{name}: expected a boolean (true or false, unquoted), got {fmt(value)}")
+
+
 def as_finite_array(name: str, value, ndim: int | None = None, shape: Sequence | None = None,
                     dtype=float) -> np.ndarray:
     """Convert ``value`` to an array and check its finiteness, rank and (optional) shape.
@@ -21,7 +47,7 @@ def as_finite_array(name: str, value, ndim: int | None = None, shape: Sequence |
     try:
         arr = np.asarray(value, dtype=dtype)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: expected a numeric array, got {value!r}") from exc
+        raise ValueError(f"{name}: expected a numeric array, got {fmt(value)}") from exc
     if ndim is not None and arr.ndim != ndim:
         raise ValueError(f"{name}: expected a {ndim}-d array, got shape {arr.shape}")
     if shape is not None:
@@ -40,25 +66,26 @@ def check_scalar(name: str, value, *, positive: bool = False, nonnegative: bool 
                  open_interval: tuple[float, float] | None = None) -> float | int:
     """Check a scalar parameter; returns it as ``float`` (or ``int`` when ``integer``)."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name}: expected a number, got {value!r}")
+        raise ValueError(f"{name}: expected a number, got {fmt(value)}")
     if not math.isfinite(float(value)):
-        raise ValueError(f"{name}: expected a finite number, got {value!r}")
+        raise ValueError(f"{name}: expected a finite number, got {fmt(value)}")
     if integer:
         if float(value) != int(value):
-            raise ValueError(f"{name}: expected an integer, got {value!r}")
+            raise ValueError(f"{name}: expected an integer, got {fmt(value)}")
         value = int(value)
     else:
         value = float(value)
     if positive and not value > 0:
-        raise ValueError(f"{name}: expected a value > 0, got {value!r}")
+        raise ValueError(f"{name}: expected a value > 0, got {fmt(value)}")
     if nonnegative and not value >= 0:
-        raise ValueError(f"{name}: expected a value >= 0, got {value!r}")
+        raise ValueError(f"{name}: expected a value >= 0, got {fmt(value)}")
     if minimum is not None and value < minimum:
-        raise ValueError(f"{name}: expected a value >= {minimum}, got {value!r}")
+        raise ValueError(f"{name}: expected a value >= {fmt_bound(minimum)}, got {fmt(value)}")
     if open_interval is not None:
         lo, hi = open_interval
         if not lo < value < hi:
-            raise ValueError(f"{name}: expected a value in ({lo}, {hi}), got {value!r}")
+            raise ValueError(f"{name}: expected a value in ({fmt_bound(lo)}, {fmt_bound(hi)}), got "
+                             f"{fmt(value)}")
     return value
 
 

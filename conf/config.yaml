@@ -7,6 +7,7 @@ defaults:
   - optimizer: cem
   - _self_
   - experiment: null    # a preset from conf/experiment/, e.g. experiment=fig1_trace
+  - override hydra/job_logging: stdout   # log lines to the screen only: no empty app.log
 
 seed: 0                  # seeds the optimizer (and the planning rollouts' noise if enabled)
 
@@ -22,11 +23,24 @@ output:
   figures: true
   sampled_trajectories: 30   # sampled plans drawn faintly in plan.png
 
+resume: false            # multirun into an existing sweep folder: skip the jobs whose row is ok,
+                         # run the missing and failed ones (docs/results.md, "Resume")
+threads: null            # BLAS / OpenMP / numba threads per job; null: 1 in a multirun (parallel
+                         # jobs must not oversubscribe the cores), the libraries' default otherwise
+
 hydra:
   run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${hydra:runtime.choices.scenario}_${hydra:runtime.choices.optimizer}
+    # microseconds in the name: two single runs started in the same second never share a folder
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}_${hydra:runtime.choices.scenario}_${hydra:runtime.choices.optimizer}
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra:job.num}
+    # a job's folder is named by its overrides, so a rerun (resume=true) finds it again
+    subdir: ${activeslam_job_dir:${hydra:job.override_dirname}}
   job:
     chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [resume]
+  callbacks:
+    sweep:               # pins threads; writes results.parquet / .csv when the sweep ends
+      _target_: activeslam.sweep.SweepCallback

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from activeslam.validation import check_bool
 from estimators.base import Belief, Estimator, Measurements, check_inputs
 
 
@@ -74,7 +75,8 @@ class KalmanFilter(Estimator):
     joseph: bool = False
 
     def __init__(self, structured: bool = True):
-        self.structured = bool(structured)
+        # only a real boolean: bool('false') would be True
+        self.structured = check_bool("estimator.structured", structured)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(structured={self.structured})"

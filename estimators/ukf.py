@@ -102,9 +102,9 @@ class UKF(Estimator):
     name = "ukf"
 
     def __init__(self, alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0):
-        self.alpha = check_scalar("alpha", alpha, positive=True)
-        self.beta = check_scalar("beta", beta)
-        self.kappa = check_scalar("kappa", kappa)
+        self.alpha = check_scalar("estimator.alpha", alpha, positive=True)
+        self.beta = check_scalar("estimator.beta", beta)
+        self.kappa = check_scalar("estimator.kappa", kappa)
 
     def __repr__(self) -> str:
         return f"UKF(alpha={self.alpha}, beta={self.beta}, kappa={self.kappa})"
@@ -113,11 +113,11 @@ class UKF(Estimator):
     def weights(self, n: int) -> tuple[np.ndarray, np.ndarray, float]:
         """Mean weights ``Wm (2n+1,)``, covariance weights ``Wc (2n+1,)``, ``c = sqrt(n+lambda)``.
 
-        Raises ``ValueError`` naming ``kappa`` when ``n + kappa <= 0``.
+        Raises ``ValueError`` naming ``estimator.kappa`` when ``n + kappa <= 0``.
         """
         if not n + self.kappa > 0:
-            raise ValueError(f"kappa: expected n + kappa > 0 for state dimension n={n}, "
-                             f"got kappa={self.kappa}")
+            raise ValueError(f"estimator.kappa: expected n + kappa > 0 for state dimension "
+                             f"n={n}, got kappa={self.kappa:g}")
         scaled = self.alpha ** 2 * (n + self.kappa)  # n + lambda
         lam = scaled - n
         Wm = np.full(2 * n + 1, 0.5 / scaled)
