@@ -251,13 +251,15 @@ def _identity(hc, out_dir: Path, config_hash: str) -> dict:
     multirun = hc.mode == RunMode.MULTIRUN
     job = (str(out_dir.relative_to(Path(hc.sweep.dir).resolve()))
            if multirun and out_dir.is_relative_to(Path(hc.sweep.dir).resolve()) else out_dir.name)
-    return {"experiment": str(hc.runtime.choices.get("experiment") or ""), "job": job,
+    choices = hc.runtime.choices
+    experiment = choices.get("experiment") or choices.get("study") or ""
+    return {"experiment": str(experiment), "job": job,
             "overrides": " ".join(hc.overrides.task), "run_dir": str(out_dir),
             "started_at": sweep.now_iso(), "config_hash": config_hash,
             "activeslam_version": __version__, "git_commit": git_commit()}
 
 
-class Refused(Exception):
+class Refused(ValueError):
     """The job's folder holds another job's finished result: nothing may be written there."""
 
 
