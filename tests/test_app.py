@@ -84,6 +84,9 @@ def test_unknown_option_gets_hydras_error(tmp_path):
     ("scenario.dt=.nan", "scenario.dt"),
     ("scenario.robots.0.target=[-1.5,10.0]", "scenario.robots[0].target"),
     ("scenario.robots.1.start=[-1.0,9.0,0.0]", "scenario.robots[1].start"),
+    ("planning.rollout_noise='false'", "planning.rollout_noise"),
+    ("estimator.structured=maybe", "estimator.structured"),
+    ("seed=99999999999999999999999", "seed"),
 ])
 def test_invalid_value_is_named_exits_nonzero_and_writes_no_success(tmp_path, override, key):
     overrides = [*FAST, override]
@@ -124,3 +127,74 @@ def test_readme_plugin_optimizer_runs_from_its_config_dir(tmp_path):
     row = pd.read_parquet(out / "result.parquet").iloc[0]
     assert row["optimizer"] == "random_search" and row["status"] == "ok"
     assert row["rollouts"] == 1 + 2 * 16  # the start, then two iterations of 16 samples
+
+
+def test_messages_show_plain_numbers():
+    from activeslam.validation import check_bool, check_scalar
+
+    with pytest.raises(ValueError, match=r"^x: expected a value > 0, got 0\.0$"):
+        check_scalar("x", np.float64(0.0), positive=True)
+    with pytest.raises(ValueError, match=r"in \(0, 1\), got 1\.5$"):
+        check_scalar("x", 1.5, open_interval=(0.0, 1.000000000001))
+    with pytest.raises(ValueError, match="estimator.alpha"):
+        compose_and_build(["estimator=ukf", "estimator.alpha=0"])
+    assert check_bool("b", np.bool_(True)) is True
+    for bad in ("false", "true", 0, 1, None):
+        with pytest.raises(ValueError, match="b: expected a boolean"):
+            check_bool("b", bad)
+
+
+def compose_and_build(overrides):
+    from activeslam.app import build
+
+    return build(compose_cfg(overrides))
+
+
+def test_single_run_failure_of_any_kind_is_one_line_and_a_row(tmp_path):
+    """A non-ValueError (a plug-in optimizer that raises) still gives one error line, exit 1, a
+    failed row with its error_type, and the traceback in the run folder, not on the screen."""
+    plugin = tmp_path / "myconf"
+    (plugin / "optimizer").mkdir(parents=True)
+    (plugin / "boom.py").write_text(
+        "from optimizers.cem import CrossEntropy\n"
+        "class Boom(CrossEntropy):\n"
+        "    def minimize(self, problem, rng, callback=None):\n"
+        "        raise ZeroDivisionError('boom')\n")
+    (plugin / "optimizer" / "boom.yaml").write_text(
+        "_target_: boom.Boom\npopulation: 4\nmax_iterations: 2\n")
+    (plugin / "optimizer" / "wrong.yaml").write_text(
+        "_target_: collections.OrderedDict\npopulation: 4\nmax_iterations: 2\n")
+    out = tmp_path / "run"
+    proc = cli(["--config-dir", str(plugin), "optimizer=boom", *FAST, f"hydra.run.dir={out}"],
+               cwd=tmp_path, check_rc=1)
+    errors = [line for line in proc.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and "ZeroDivisionError: boom" in errors[0]
+    assert "Traceback" not in proc.stderr
+    row = pd.read_parquet(out / "result.parquet").iloc[0]
+    assert row["status"] == "failed" and row["error_type"] == "ZeroDivisionError"
+    assert "ZeroDivisionError" in (out / "traceback.txt").read_text()
+    # a plug-in YAML that builds the wrong kind of object: named, not a crash later
+    out = tmp_path / "wrong"
+    proc = cli(["--config-dir", str(plugin), "optimizer=wrong", *FAST, f"hydra.run.dir={out}"],
+               cwd=tmp_path, check_rc=1)
+    assert "error: optimizer: _target_ collections.OrderedDict built a" in proc.stderr
+
+
+def test_two_single_runs_in_the_same_second_get_two_folders(tmp_path):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(REPO), os.environ.get("PYTHONPATH", "")]))
+    args = [sys.executable, "-m", "activeslam", *FAST, "optimizer.max_iterations=1",
+            "output.figures=false"]
+    procs = [subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    for proc in procs:
+        assert proc.wait(timeout=300) == 0, proc.stderr.read()
+    rows = [pd.read_parquet(p) for p in tmp_path.glob("outputs/*/*/result.parquet")]
+    assert len(rows) == 2 and rows[0]["run_dir"].iloc[0] != rows[1]["run_dir"].iloc[0]
+
+
+def test_readme_override_example_composes_and_builds():
+    readme = (REPO / "README.md").read_text()
+    start = readme.index("Any value can be overridden (`") + len("Any value can be overridden (`")
+    example = readme[start:readme.index("`", start)].split()
+    compose_and_build(example)
