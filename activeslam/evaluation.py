@@ -2,7 +2,7 @@
 
 The best plan is executed ``runs`` times with process and measurement noise, on noise drawn from
 one fixed evaluation seed, identical for every optimizer, estimator and cost, so result rows
-compare fairly. The metrics are the result table's (DESIGN.md, "Results"): cost terms are means
+compare fairly. The metrics are the result table's (``docs/results.md``): cost terms are means
 over the runs; ``final_goal_error`` is the mean over runs and robots of the terminal distance to
 the target; ``final_trace`` the mean terminal ``trace(Sigma_T)``; ``final_position_rmse`` the RMSE
 of the estimated robot positions at ``T`` over runs and robots; ``nees`` the mean over runs of the

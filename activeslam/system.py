@@ -1,6 +1,6 @@
 """The multi-robot SLAM model: differential-drive robots and static landmarks (paper, section V).
 
-State layout (DESIGN.md)::
+State layout::
 
     (x1, y1, phi1, ..., xR, yR, phiR, px1, py1, ..., pxL, pyL)      n = 3R + 2L
 
