@@ -33,10 +33,9 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
-from activeslam import plotting
+from activeslam import __version__, plotting, sweep
 from activeslam.evaluation import evaluate_plan
 from activeslam.problem import PlanningProblem
-from activeslam import __version__, sweep
 from activeslam.results import GROUPS, make_row, write_row
 from activeslam.rollout import nominal_poses
 from activeslam.scenario import Scenario
@@ -105,10 +104,10 @@ def _check_kinds(cfg: DictConfig, built: dict) -> None:
              "optimizer": (Optimizer, "an optimizers.base.Optimizer")}
     for group, (kind, what) in kinds.items():
         if not isinstance(built[group], kind):
-            raise ValueError(f"{group}: _target_ {cfg[group]._target_} built a "
+            raise ValueError(f"{group}: _target_ {cfg[group]._target_} built a "  # noqa: TRY004
                              f"{type(built[group]).__name__}, expected {what}")
     if not callable(built["cost"]):
-        raise ValueError(f"cost: _target_ {cfg.cost._target_} built a "
+        raise ValueError(f"cost: _target_ {cfg.cost._target_} built a "  # noqa: TRY004
                          f"{type(built['cost']).__name__}, expected a callable cost")
 
 
@@ -236,10 +235,10 @@ def git_commit() -> str:
         return ""
     try:
         commit = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True,
-                                text=True, timeout=10).stdout.strip()
+                                text=True, timeout=10, check=False).stdout.strip()
         dirty = subprocess.run(["git", "-C", str(repo), "status", "--porcelain",
                                 "--untracked-files=no"], capture_output=True, text=True,
-                               timeout=10).stdout.strip()
+                               timeout=10, check=False).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return ""
     return f"{commit}+dirty" if commit and dirty else commit
@@ -300,7 +299,7 @@ def _job(cfg: DictConfig):
     multirun = hc.mode == RunMode.MULTIRUN
     try:
         plain = OmegaConf.to_container(cfg, resolve=True)
-    except Exception:  # an unresolvable config still gets a failed row
+    except Exception:  # noqa: BLE001 -- an unresolvable config still gets a failed row
         plain = {}
     config_hash = sweep.config_hash(plain) if plain else ""
     identity = _identity(hc, out_dir, config_hash)

@@ -84,7 +84,8 @@ def sweep_cmd(plugins, sweep_dir, *args):
 
 def sweep(plugins, sweep_dir, *args, timeout=240):
     return subprocess.run(sweep_cmd(plugins, sweep_dir, *args), cwd=sweep_dir.parent,
-                          env=_env(), capture_output=True, text=True, timeout=timeout)
+                          env=_env(), capture_output=True, text=True, timeout=timeout,
+                          check=False)
 
 
 def table(sweep_dir):
@@ -150,7 +151,7 @@ def test_failures_are_rows_and_every_job_runs(tmp_path, plugins):
     (ghost / ".hydra").mkdir(parents=True)
     (ghost / ".hydra" / "overrides.yaml").write_text("- seed=7\n- optimizer=probe\n")
     again = subprocess.run([sys.executable, "-m", "activeslam.collect", str(out)], env=_env(),
-                           capture_output=True, text=True, timeout=60)
+                           capture_output=True, text=True, timeout=60, check=False)
     assert again.returncode == 0, again.stderr
     rows = table(out)
     assert len(rows) == 5 and rows["job"].is_unique
