@@ -67,8 +67,9 @@ if not OmegaConf.has_resolver("activeslam_job_dir"):
 
 
 def config_hash(plain_cfg: dict) -> str:
-    """Hash of a resolved config (without ``hydra`` and ``resume``): what makes a job this job."""
-    cfg = {k: v for k, v in plain_cfg.items() if k not in ("hydra", "resume")}
+    """Hash of a resolved config: what makes a job this job (``hydra``, ``resume`` and ``threads``
+    left out: none of them changes a result)."""
+    cfg = {k: v for k, v in plain_cfg.items() if k not in ("hydra", "resume", "threads")}
     text = json.dumps(cfg, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -124,8 +125,12 @@ def conflicts_path(sweep_dir: Path) -> Path:
 
 
 def _threads(config) -> int:
+    """``threads`` for the workers; a bad value is left to each job to report (as a failed row)."""
     value = config.get("threads")
-    return 1 if value is None else int(value)
+    try:
+        return max(1, int(value)) if value is not None else 1
+    except (TypeError, ValueError):
+        return 1
 
 
 class SweepCallback(Callback):

@@ -40,7 +40,7 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [resume]
+        exclude_keys: [resume, threads]   # neither changes a result
   callbacks:
     sweep:               # pins threads; writes results.parquet / .csv when the sweep ends
       _target_: activeslam.sweep.SweepCallback
