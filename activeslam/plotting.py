@@ -6,10 +6,13 @@
 * :func:`plot_errors`: estimation error (blue) against the 3-sigma bounds (red) of x, y, phi for
   each robot (Figs. 3-5), from one noisy execution of the plan.
 * :func:`plot_trace`: trace of the covariance over time.
+* :func:`plot_overlay`: several runs' plans on one map, one colour per compared setting (the
+  report's plan overlays, :mod:`activeslam.report`); :func:`draw_map` is the map both share.
 """
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -42,15 +45,8 @@ def plot_plan(path: Path, scenario, best_poses: np.ndarray, sample_poses: np.nda
             for r in range(R):
                 ax.plot(sample_poses[s, :, r, 0], sample_poses[s, :, r, 1],
                         color=_color(SAMPLE_COLORS, r), lw=0.5, alpha=0.25, zorder=1)
-    for lm in scenario.landmarks:
-        ax.add_patch(plt.Circle(lm, scenario.sensing_range, fill=False, ls=":", lw=0.8,
-                                color="0.4", zorder=2))
-    if len(scenario.landmarks):
-        ax.plot(*scenario.landmarks.T, "k*", ms=8, label="landmarks", zorder=4)
-    for o, obs in enumerate(scenario.obstacle_list):
-        ax.add_patch(plt.Circle(obs.center, obs.radius, fill=False, ls="--", lw=1.5, color="r",
-                                zorder=3, label="obstacle (safety circle)" if o == 0 else None))
-        ax.plot(*obs.center, "r+", ms=8)
+    obstacles = np.array([[*o.center, o.radius] for o in scenario.obstacle_list]).reshape(-1, 3)
+    draw_map(ax, scenario.landmarks, scenario.sensing_range, obstacles)
     for r in range(R):
         c = _color(BEST_COLORS, r)
         ax.plot(best_poses[:, r, 0], best_poses[:, r, 1], color=c, lw=2, zorder=5,
@@ -62,12 +58,70 @@ def plot_plan(path: Path, scenario, best_poses: np.ndarray, sample_poses: np.nda
         ax.plot(*scenario.starts[r, :2], "o", color=c, ms=7, zorder=7)
         ax.plot(*scenario.targets[r], "X", color=c, mec="k", ms=11, zorder=7,
                 label=f"target {r + 1}")
+    _finish_map(ax, title)
+    return _save(fig, path)
+
+
+def draw_map(ax, landmarks: np.ndarray, sensing_range: float | None,
+             obstacles: np.ndarray) -> None:
+    """The scenario's fixed map on ``ax``: landmarks (black stars) with their dotted sensing
+    circles (radius ``sensing_range``; ``None``: no circles), and each obstacle's safety circle
+    (red dashed) with its centre.
+
+    Args:
+        landmarks: ``(L, 2)`` positions.
+        obstacles: ``(k, 3)`` rows ``[cx, cy, radius]`` (the layout ``trajectory.npz`` stores).
+    """
+    landmarks = np.asarray(landmarks, float).reshape(-1, 2)
+    if sensing_range is not None and np.isfinite(sensing_range):
+        for lm in landmarks:
+            ax.add_patch(plt.Circle(lm, sensing_range, fill=False, ls=":", lw=0.8, color="0.4",
+                                    zorder=2))
+    if len(landmarks):
+        ax.plot(*landmarks.T, "k*", ms=8, label="landmarks", zorder=4)
+    for o, (cx, cy, radius) in enumerate(np.asarray(obstacles, float).reshape(-1, 3)):
+        ax.add_patch(plt.Circle((cx, cy), radius, fill=False, ls="--", lw=1.5, color="r",
+                                zorder=3, label="obstacle (safety circle)" if o == 0 else None))
+        ax.plot(cx, cy, "r+", ms=8)
+
+
+def _finish_map(ax, title: str) -> None:
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(title)
+    ax.set_title(wrap_title(title, ax.figure, 9), fontsize=9)
     ax.legend(loc="best", fontsize=7)
     ax.grid(alpha=0.3)
+
+
+def plot_overlay(path: Path, landmarks: np.ndarray, sensing_range: float | None,
+                 obstacles: np.ndarray, starts: np.ndarray, targets: np.ndarray,
+                 plans: list, title: str = "") -> Path:
+    """Several runs' plans on one map (the paper's Fig. 1: one colour per compared setting).
+
+    Args:
+        starts: ``(R, 3)`` start poses; targets: ``(R, 2)``.
+        plans: ``(label, color, poses_list, best_index)`` per level: ``poses_list`` the
+            noise-free ``(N+1, R, 3)`` poses of that level's runs; the run at ``best_index``
+            (its lowest cost) is drawn bold, the others thin, so the spread over seeds shows.
+    """
+    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    draw_map(ax, landmarks, sensing_range, obstacles)
+    for label, color, poses_list, best in plans:
+        for i, poses in enumerate(poses_list):
+            bold = i == best
+            for r in range(poses.shape[1]):
+                ax.plot(poses[:, r, 0], poses[:, r, 1], color=color, lw=2.2 if bold else 0.8,
+                        alpha=1.0 if bold else 0.45, zorder=6 if bold else 5,
+                        label=label if bold and r == 0 else None)
+    starts = np.asarray(starts, float).reshape(-1, 3)
+    targets = np.asarray(targets, float).reshape(-1, 2)
+    for r in range(len(starts)):
+        ax.plot(*starts[r, :2], "ko", ms=6, zorder=7, label="start" if r == 0 else None)
+    for r in range(len(targets)):
+        ax.plot(*targets[r], "X", color="w", mec="k", ms=11, zorder=7,
+                label="target" if r == 0 else None)
+    _finish_map(ax, title)
     return _save(fig, path)
 
 
@@ -78,7 +132,10 @@ def plot_errors(path: Path, times: np.ndarray, true_poses: np.ndarray, est_poses
     err = true_poses - est_poses
     err[..., 2] = (err[..., 2] + np.pi) % (2 * np.pi) - np.pi
     bound = 3 * np.sqrt(np.clip(pose_var, 0, None))
-    fig, axes = plt.subplots(3, R, figsize=(4.5 * R, 7), sharex=True, squeeze=False)
+    # constrained layout reserves room for the suptitle (tight_layout ignores it), and the title
+    # is wrapped to the figure's width: one robot's column is narrower than a long label
+    fig, axes = plt.subplots(3, R, figsize=(max(4.5 * R, 6.0), 7), sharex=True, squeeze=False,
+                             layout="constrained")
     for r in range(R):
         for i, name in enumerate(("x [m]", "y [m]", "phi [rad]")):
             ax = axes[i, r]
@@ -91,7 +148,7 @@ def plot_errors(path: Path, times: np.ndarray, true_poses: np.ndarray, est_poses
                 ax.set_title(f"robot {r + 1}")
         axes[-1, r].set_xlabel("t [s]")
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(title, fontsize=8)
+    fig.suptitle(wrap_title(title, fig, 8), fontsize=8)
     return _save(fig, path)
 
 
@@ -101,15 +158,23 @@ def plot_trace(path: Path, times: np.ndarray, trace: np.ndarray, title: str = ""
     ax.semilogy(times, trace, color="k")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("trace(Sigma)")
-    ax.set_title(title)
+    ax.set_title(wrap_title(title, fig, 10), fontsize=10)
     ax.grid(alpha=0.3, which="both")
     return _save(fig, path)
+
+
+def wrap_title(title: str, fig, fontsize: float) -> str:
+    """``title`` broken into lines that fit the width of ``fig`` at ``fontsize`` points (an
+    average glyph is about 0.6 em wide; '|' separators are preferred break points)."""
+    width_chars = max(20, int(fig.get_figwidth() * 72 / (0.6 * fontsize)) - 2)
+    return textwrap.fill(title, width=width_chars, break_long_words=False)
 
 
 def _save(fig, path: Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
