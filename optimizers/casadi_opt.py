@@ -47,9 +47,14 @@ Budget, in rollout-equivalents (what ``problem.rollouts`` and ``result.rollouts`
 The objective and its gradient run inside IPOPT through CasADi ``Callback`` s that charge every
 evaluation to ``problem.rollouts`` as it happens (via
 :func:`optimizers.casadi_tools.charge_rollouts`; points already evaluated are served from a
-small cache, uncharged). An evaluation that would exceed ``max_rollouts`` (keeping the
-start's scoring batch in reserve) or come after ``max_wall_time_s`` is refused (NaN,
-uncharged) and the iteration callback stops IPOPT; ``max_iterations`` caps the IPOPT
+small cache, uncharged). The iteration callback stops IPOPT (``User_Requested_Stop``) once
+the budget left could not pay for one more iteration at the dearest pace seen so far (the most
+rollout-equivalents, and seconds, that any one iteration has taken, line search included),
+keeping the start's scoring batch in reserve. As a last resort, an evaluation that would still
+exceed ``max_rollouts`` or come after ``max_wall_time_s`` (a line search longer than any
+before) is refused: NaN, uncharged, which makes IPOPT back off and the callback stop it;
+CasADi then warns "NaN detected", which the pace rule keeps out of ordinary runs.
+``max_iterations`` caps the IPOPT
 iterations summed over all starts, ``max_iter`` those of one stage. So
 ``result.rollouts == problem.rollouts - start <= max_rollouts``.
 
@@ -415,6 +420,7 @@ class CasadiGradient(Optimizer):
         stop_reason = None
         iterations = 0
         state: dict = {}
+        pace = {"rollouts": 0, "seconds": 0.0}  # the most one IPOPT iteration has cost
 
         def on_iterate(z, f, g):
             nonlocal iterations
@@ -452,9 +458,16 @@ class CasadiGradient(Optimizer):
             state["previous"] = theta
             if ledger.refused or state["stalled"]:
                 return True
-            reason = self.budget.exhausted(iterations, ledger.spent(),
-                                           time.perf_counter() - t0,
-                                           1 + self.gradient_rollout_equivalents + ledger.reserve)
+            # Stop while the budget can still pay for the next iteration at the dearest pace
+            # seen so far (its line search included): an evaluation refused mid-iteration
+            # must hand IPOPT a NaN, which it survives but CasADi reports as a warning.
+            spent, now = ledger.spent(), time.perf_counter()
+            pace["rollouts"] = max(pace["rollouts"], spent - state["mark"][0])
+            pace["seconds"] = max(pace["seconds"], now - state["mark"][1])
+            state["mark"] = (spent, now)
+            need = max(1 + self.gradient_rollout_equivalents, pace["rollouts"])
+            reason = self.budget.exhausted(iterations, spent, now - t0 + pace["seconds"],
+                                           need + ledger.reserve)
             if reason is not None:
                 state["stop"] = reason
                 return True
@@ -481,7 +494,8 @@ class CasadiGradient(Optimizer):
                 state.update(start=i_start, stage=i_stage,
                              sharpness=np.nan if sharp is None else sharp,
                              lbg=lbg, ubg=ubg, iterates=[], ipopt_iter=0, stop=None,
-                             stage_best=np.inf, previous=theta, window=[], stalled=False)
+                             stage_best=np.inf, previous=theta, window=[], stalled=False,
+                             mark=(ledger.spent(), time.perf_counter()))
                 status, n_iter = self._solve(problem, ledger, theta, mean, scale, lower, upper,
                                              fns, on_iterate, iterations)
                 if state["stalled"]:
