@@ -57,6 +57,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import yaml
 from scipy import stats
 
 from activeslam.results import GROUPS
@@ -75,7 +76,10 @@ TABLE_METRICS = {
 }
 #: columns that say how or when a job ran, never what was compared
 BOOKKEEPING = {"run_dir", "started_at", "job", "overrides", "experiment", "status", "error",
-               "error_type", "seed", "version", "git_commit", "commit", "finished_at"}
+               "error_type", "seed", "config_hash", "activeslam_version", "git_commit",
+               "finished_at"}
+#: top-level config keys that change how a job runs or what it draws, not its result
+RUN_KEYS = {"hydra", "resume", "threads", "output"}
 CONFIDENCE = 0.95
 #: a factor level drawn in the overlays: at most this many runs per level
 OVERLAY_RUNS = 10
@@ -133,11 +137,20 @@ def load_results(sweep_dir: Path | str) -> pd.DataFrame:
 
 
 def _hydra_overrides(job_dir: Path) -> str:
-    path = job_dir / ".hydra" / "overrides.yaml"
-    if not path.is_file():
+    """The job's command-line overrides as Hydra recorded them, space-separated."""
+    try:
+        overrides = yaml.safe_load((job_dir / ".hydra" / "overrides.yaml").read_text()) or []
+    except (OSError, yaml.YAMLError):
         return ""
-    lines = [ln.strip() for ln in path.read_text().splitlines() if ln.strip().startswith("- ")]
-    return ",".join(ln[2:].strip().strip("'\"") for ln in lines)
+    return " ".join(str(o) for o in overrides)
+
+
+def job_folder(row, sweep_dir: Path) -> Path:
+    """A row's job folder: its ``run_dir``, or ``DIR/<job>`` when the sweep folder was moved."""
+    run_dir = Path(str(row.get("run_dir", "") or ""))
+    if str(run_dir) and run_dir.is_dir():
+        return run_dir
+    return Path(sweep_dir) / str(row.get("job", "") or "")
 
 
 # -------------------------------------------------------------------------------- factors
@@ -172,7 +185,7 @@ def detect_factors(ok: pd.DataFrame) -> list[str]:
     factors = list(groups)
     keys = ok[groups].map(_level) if groups else None
     for column in sorted(c for c in ok.columns if c.startswith("cfg.")):
-        if column.split(".", 1)[1].split(".")[0] in BOOKKEEPING or column in BOOKKEEPING:
+        if column.split(".", 1)[1].split(".")[0] in RUN_KEYS:
             continue
         values = ok[column].map(_level)
         if values.nunique() <= 1:
@@ -210,7 +223,7 @@ def resolve_factors(table: pd.DataFrame, names: str | None) -> list[str]:
 
 
 def _label(factor: str) -> str:
-    return factor[4:] if factor.startswith("cfg.") else factor
+    return factor.removeprefix("cfg.")
 
 
 # ---------------------------------------------------------------------------------- stats
@@ -377,8 +390,8 @@ def paired(ok: pd.DataFrame, factor: str, factors: list[str], metric: str) -> li
     return out
 
 
-def convergence_figure(ok: pd.DataFrame, factors: list[str], path: Path,
-                       notes: list[str]) -> Path | None:
+def convergence_figure(ok: pd.DataFrame, factors: list[str], path: Path, notes: list[str],
+                       sweep_dir: Path) -> Path | None:
     """Median and IQR of best cost against rollouts; one panel per scenario."""
     import matplotlib.pyplot as plt
 
@@ -388,7 +401,7 @@ def convergence_figure(ok: pd.DataFrame, factors: list[str], path: Path,
     curves = {}  # (scenario, line label) -> list of (rollouts, best)
     missing = []
     for _, row in ok.iterrows():
-        hist_path = Path(str(row.get("run_dir", ""))) / "history.parquet"
+        hist_path = job_folder(row, sweep_dir) / "history.parquet"
         try:
             hist = pd.read_parquet(hist_path, columns=["rollouts", "best"])
         except (OSError, ValueError, KeyError):
@@ -448,7 +461,7 @@ def convergence_figure(ok: pd.DataFrame, factors: list[str], path: Path,
 
 
 def overlay_figures(ok: pd.DataFrame, factor: str | None, out_dir: Path, rel: str,
-                    notes: list[str]) -> list[tuple[str, str]]:
+                    notes: list[str], sweep_dir: Path) -> list[tuple[str, str]]:
     """One plan-overlay PNG per scenario; returns ``(scenario, relative path)``."""
     from activeslam import plotting
 
@@ -466,7 +479,7 @@ def overlay_figures(ok: pd.DataFrame, factor: str | None, out_dir: Path, rel: st
             sel = sel.assign(_c=cost.fillna(np.inf)).sort_values("_c").head(OVERLAY_RUNS)
             poses = []
             for _, row in sel.iterrows():
-                path = Path(str(row.get("run_dir", ""))) / "trajectory.npz"
+                path = job_folder(row, sweep_dir) / "trajectory.npz"
                 try:
                     with np.load(path) as npz:
                         poses.append(np.asarray(npz["nominal_poses"], float))
@@ -579,19 +592,19 @@ def _write(table, sweep_dir, factors, metrics, overlay, tmp: Path):
           + f". Seeds among the ok jobs: {n_seeds} "
           f"({', '.join(sorted(ok['seed'].map(_level).unique(), key=_sort_key)[:20])}).", ""]
     md += ["## How to read this report", "",
-           "Each job is one planning run: an optimizer searches a plan for a scenario, and the "
+           ("Each job is one planning run: an optimizer searches a plan for a scenario, and the "
            "best plan is scored by a Monte Carlo evaluation (noisy executions with a fixed "
            "evaluation seed, the same for every job). A *factor* is a setting that varies "
-           "between jobs; the *seed* (which seeds the optimizer) is the replication.", "",
-           f"Intervals are {int(CONFIDENCE * 100)}% Student-t confidence intervals over seeds: "
+           "between jobs; the *seed* (which seeds the optimizer) is the replication."), "",
+           (f"Intervals are {int(CONFIDENCE * 100)}% Student-t confidence intervals over seeds: "
            "for each seed the metric is averaged over the level's jobs of that seed (the other "
            "factors' levels), and the interval is taken over those seed means, "
            "`mean [lower, upper] (n=seeds)`. With a single seed the mean is shown with `n=1` "
            "and no interval. Non-finite values (an infeasible plan's cost is `inf`) are left "
-           "out of means and counted in the cell.", ""]
+           "out of means and counted in the cell."), ""]
     if not factors:
-        md += ["No factor varies across the ok jobs: the tables below describe the sweep as "
-               "one setting.", ""]
+        md += [("No factor varies across the ok jobs: the tables below describe the sweep as "
+               "one setting."), ""]
     else:
         md += ["Factors (what varies): " + "; ".join(
             f"`{_label(f)}` ({', '.join(_levels(ok, f)) or 'no ok rows'})" for f in factors)
@@ -619,20 +632,20 @@ def _write(table, sweep_dir, factors, metrics, overlay, tmp: Path):
         md += factor_table(ok, factor, list(TABLE_METRICS)) + [""]
 
     md += ["## NEES against its chi-square expectation", "",
-           "For a consistent filter a row's `nees` (the mean over its M Monte Carlo runs of "
+           ("For a consistent filter a row's `nees` (the mean over its M Monte Carlo runs of "
            "the final-state NEES) has expectation n (`nees_dof`, the state dimension), and "
            "M x nees is chi-square with M n degrees of freedom: the band is "
            "`chi2.ppf([0.025, 0.975], M n) / M`. Values above the band mean the filter is "
-           "overconfident, below it underconfident.", ""]
+           "overconfident, below it underconfident."), ""]
     md += (nees_section(ok, factors) if not ok.empty else ["No ok rows."]) + [""]
 
     md += ["## Paired comparisons", "",
-           "Jobs are paired when they share the seed and every other factor's level, so each "
+           ("Jobs are paired when they share the seed and every other factor's level, so each "
            "difference isolates one factor. `b - a`: the mean paired difference with its "
            "95% Student-t interval (an interval excluding 0 is a clear difference); p-values "
            "of the paired t-test (`scipy.stats.ttest_rel`) and of the Wilcoxon signed-rank "
            "test (`scipy.stats.wilcoxon`, given from 6 pairs on). Lower is better for costs, "
-           "errors and traces.", ""]
+           "errors and traces."), ""]
     any_pairs = False
     for factor in factors:
         for metric in metrics:
@@ -647,12 +660,13 @@ def _write(table, sweep_dir, factors, metrics, overlay, tmp: Path):
         md += ["No factor has two levels with ok jobs: nothing to compare.", ""]
 
     md += ["## Convergence", "",
-           "Best planning cost found so far (the optimizer's own, deterministic belief "
+           ("Best planning cost found so far (the optimizer's own, deterministic belief "
            "rollout) against the rollouts spent: the median over seeds (line) and the "
            "interquartile range (band) on a common rollout grid; jobs of the other factors' "
            "levels are drawn as separate lines. A job's value is held after its last "
-           "iteration (its budget was spent).", ""]
-    conv = convergence_figure(ok, factors, fig_dir / "convergence.png", notes) \
+           "iteration (its budget was spent)."), ""]
+    conv = convergence_figure(ok, factors, fig_dir / "convergence.png", notes,
+                              sweep_dir) \
         if not ok.empty else None
     md += ([f"![convergence]({FIGURES}/convergence.png)"] if conv else
            ["No job history to draw."]) + [""]
@@ -666,7 +680,7 @@ def _write(table, sweep_dir, factors, metrics, overlay, tmp: Path):
            + f"; per level the lowest-cost run is bold, up to {OVERLAY_RUNS - 1} others "
            "thin. Stars: landmarks with their sensing circles; red dashed: safety circles; "
            "dots: starts; crosses: targets.", ""]
-    overlays = overlay_figures(ok, overlay, fig_dir, FIGURES, notes) if not ok.empty else []
+    overlays = overlay_figures(ok, overlay, fig_dir, FIGURES, notes, sweep_dir) if not ok.empty else []
     for scen, rel in overlays:
         md += [f"![plans, {scen}]({rel})", ""]
     if not overlays:

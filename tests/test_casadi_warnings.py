@@ -28,7 +28,7 @@ def test_budget_stop_prints_no_nan_warning(tmp_path, budget):
          "scenario.horizon_steps=200", f"optimizer.max_rollouts={budget}",
          "optimizer.max_iterations=null", "evaluation.runs=2", "output.figures=false",
          f"hydra.run.dir={tmp_path}"],
-        cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+        check=False, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     output = proc.stdout + proc.stderr
     assert "NaN detected" not in output
