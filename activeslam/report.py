@@ -222,6 +222,11 @@ def resolve_factors(table: pd.DataFrame, names: str | None) -> list[str]:
     return out
 
 
+def _short(level: str, width: int = 40) -> str:
+    """A level as a table header shows it (a JSON list can be long); identity keeps it whole."""
+    return level if len(level) <= width else level[: width - 3] + "..."
+
+
 def _label(factor: str) -> str:
     return factor.removeprefix("cfg.")
 
@@ -290,7 +295,7 @@ def _table(header: list[str], rows: list[list[str]]) -> list[str]:
 def factor_table(ok: pd.DataFrame, factor: str, metrics: list[str]) -> list[str]:
     levels = _levels(ok, factor)
     level_of = ok[factor].map(_level)
-    header = ["metric"] + [f"{_label(factor)} = {lv}" for lv in levels]
+    header = ["metric"] + [f"{_label(factor)} = {_short(lv)}" for lv in levels]
     rows = []
     for metric in metrics:
         if metric not in ok:
