@@ -352,7 +352,7 @@ def nees_section(ok: pd.DataFrame, factors: list[str]) -> list[str]:
 def paired(ok: pd.DataFrame, factor: str, factors: list[str], metric: str) -> list[list[str]]:
     """Rows ``[comparison, n pairs, mean diff [95% t], t-test p, Wilcoxon p, note]``."""
     levels = _levels(ok, factor)
-    if len(levels) < 2:
+    if len(levels) < 2 or metric not in ok:
         return []
     others = [f for f in factors if f != factor]
     frame = pd.DataFrame({"level": ok[factor].map(_level), "seed": ok["seed"].map(_level),
@@ -559,7 +559,7 @@ def build_report(sweep_dir: Path | str, factors: str | None = None,
     chosen = resolve_factors(table, factors)
     metric_list = ["cost_total"] if metrics is None else [
         m.strip() for m in metrics.split(",") if m.strip()]
-    for metric in metric_list:
+    for metric in metric_list if metrics is not None else []:
         if metric not in table:
             numeric = [c for c in TABLE_METRICS if c in table]
             raise ReportError(f"--metric: unknown column {metric!r}; e.g. {', '.join(numeric)}")
@@ -624,7 +624,7 @@ def _write(table, sweep_dir, factors, metrics, overlay, tmp: Path):
     md += ["## Factor tables", ""]
     if ok.empty:
         md += ["No job finished with status `ok`: there is nothing to tabulate.", ""]
-    table_factors = factors or [None]
+    table_factors = (factors or [None]) if not ok.empty else []
     for factor in table_factors:
         if factor is None:
             ok_all = ok.assign(_all="all jobs")

@@ -167,3 +167,13 @@ def test_detected_cfg_factor_is_kept_when_it_varies_within_a_group(sweep):
     ok["cfg.cost.w_trace"] = [0.0, 1.0, 0.0, 1.0]  # varies within each optimizer
     assert report.detect_factors(ok) == ["optimizer", "cfg.cost.w_trace"]
     assert set(GROUPS) <= set(ok.columns)
+
+
+def test_a_sweep_where_no_job_succeeded_still_reports_its_failures(sweep, tmp_path):
+    table = report.load_results(sweep)
+    table[table["status"] != "ok"].to_parquet(tmp_path / "results.parquet")
+    assert report.main([str(tmp_path)]) == 0
+    text = (tmp_path / "report.md").read_text()
+    assert "2 jobs: 0 ok, 1 failed, 1 missing" in text
+    assert "No job finished with status `ok`" in text
+    assert "w_trace" in text.split("## Failures")[1]
