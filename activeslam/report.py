@@ -57,7 +57,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import yaml
+from omegaconf import OmegaConf
 from scipy import stats
 
 from activeslam.results import GROUPS
@@ -138,11 +138,12 @@ def load_results(sweep_dir: Path | str) -> pd.DataFrame:
 
 def _hydra_overrides(job_dir: Path) -> str:
     """The job's command-line overrides as Hydra recorded them, space-separated."""
+    path = job_dir / ".hydra" / "overrides.yaml"
     try:
-        overrides = yaml.safe_load((job_dir / ".hydra" / "overrides.yaml").read_text()) or []
-    except (OSError, yaml.YAMLError):
+        overrides = OmegaConf.to_container(OmegaConf.load(path)) if path.is_file() else []
+    except Exception:  # noqa: BLE001 (an unreadable record only loses the overrides text)
         return ""
-    return " ".join(str(o) for o in overrides)
+    return " ".join(str(o) for o in overrides) if isinstance(overrides, list) else ""
 
 
 def job_folder(row, sweep_dir: Path) -> Path:
