@@ -32,26 +32,27 @@ def plan(problem, seed: int) -> np.ndarray:
 
 
 def boundary_margins(problem, theta):
-    """(min |d - sensing_range| over sightings and steps 1..N, min |t_k - segment end|)."""
+    """(min |d - sensing_range| over sightings at the sensing steps, min |t_k - segment end|)."""
     sc, system = problem.scenario, problem.scenario.system
     rec = problem.simulate(theta[None], None, record=True).recording
-    poses = rec.true_poses[0, 1:]  # (N, R, 3)
+    sensing = system.sensing_steps(sc.horizon_steps)
+    poses = rec.true_poses[0, 1:][sensing]  # (sensing steps, R, 3): where sightings are taken
     targets = np.concatenate([poses[..., :2], np.broadcast_to(
         system.landmarks, (poses.shape[0],) + system.landmarks.shape)], axis=1)
     obs, tgt = system.pairs[:, 0], system.pairs[:, 1]
     d = np.linalg.norm(targets[:, tgt] - poses[:, obs, :2], axis=-1)
     durations, _ = problem.controls_map.split(theta[None])
     ends = np.cumsum(durations[0], axis=-1)[:, :-1]  # (R, S-1)
-    t = np.arange(sc.horizon_steps) * sc.dt
+    t = np.arange(sc.horizon_steps + 1) * sc.dt  # the t_k (a step's mean acceleration)
     return np.abs(d - system.sensing_range).min(), np.abs(t[:, None, None] - ends).min(), rec
 
 
 #: (scenario, cost, seed of a plan that sees landmarks / robots and keeps every sighting
-#: >= 5 mm off the sensing boundary and every step >= 5 ms off a segment end; there the sharp
+#: >= 5 mm off the sensing boundary and every t_k >= 5 ms off a segment end; there the sharp
 #: sigmoids are saturated, SHARP * 5e-3 * min V > 40, so the two models must agree exactly)
-CASES = [("single_robot", "terminal_trace", 44), ("single_robot", "information_gain", 12),
-         ("two_robot_obstacle", "terminal_trace", 9),
-         ("two_robot_no_landmarks", "information_gain", 8)]
+CASES = [("single_robot", "terminal_trace", 4), ("single_robot", "information_gain", 4),
+         ("two_robot_obstacle", "terminal_trace", 5),
+         ("two_robot_no_landmarks", "information_gain", 2)]
 
 
 @pytest.mark.parametrize("scenario,cost,seed", CASES)
@@ -147,7 +148,7 @@ def test_smoothed_covariance_is_symmetric_positive_definite():
 
 def test_cost_accepts_mx_sx_and_numbers_and_core_is_shared():
     # a very short horizon: an SX theta inlines every step into one scalar graph
-    problem = problem_for("single_robot", extra=["scenario.horizon_steps=20"])
+    problem = problem_for("single_robot", extra=["scenario.duration_s=5"])  # 20 steps
     sym = problem.symbolic()
     theta = plan(problem, 7)
     mx, sx = ca.MX.sym("theta", problem.dim), ca.SX.sym("theta", problem.dim)
