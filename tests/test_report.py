@@ -21,7 +21,7 @@ from activeslam import report
 from activeslam.app import run
 from activeslam.results import GROUPS, make_row, write_row
 
-TINY = ["scenario.dt=0.5", "scenario.horizon_steps=100", "optimizer.population=4",
+TINY = ["scenario.dt=0.25", "scenario.duration_s=25", "optimizer.population=4",
         "optimizer.max_iterations=2", "evaluation.runs=2", "output.figures=false"]
 JOBS = [["optimizer=cem", "seed=0"], ["optimizer=cem", "seed=1"],
         ["optimizer=pi2", "seed=0"], ["optimizer=pi2", "seed=1"]]
