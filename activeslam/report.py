@@ -115,8 +115,8 @@ def load_results(sweep_dir: Path | str) -> pd.DataFrame:
         frame = pd.read_parquet(path)
         for column, value in (("run_dir", str(path.parent)),
                               ("job", str(path.parent.relative_to(sweep_dir)))):
-            if column not in frame or frame[column].isna().all():
-                frame[column] = value
+            if column not in frame or frame[column].fillna("").astype(str).eq("").all():
+                frame[column] = value  # a row written outside Hydra knows no folder of its own
         if "overrides" not in frame:
             frame["overrides"] = _hydra_overrides(path.parent)
         rows.append(frame)
