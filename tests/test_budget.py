@@ -135,7 +135,7 @@ def test_bad_shared_budget_values_name_the_budget_key():
             opt.run(quadratic(2), np.random.default_rng(0), budget=bad)
 
 
-REDUCED = ["scenario.dt=0.25", "scenario.horizon_steps=40", "evaluation.runs=2"]
+REDUCED = ["scenario.dt=0.25", "scenario.duration_s=10", "evaluation.runs=2"]
 
 
 @pytest.mark.parametrize("option", ["cem", "pi2", "random", "scp", "casadi"])
