@@ -8,6 +8,10 @@
 * :func:`plot_trace`: trace of the covariance over time.
 * :func:`plot_overlay`: several runs' plans on one map, one colour per compared setting (the
   report's plan overlays, :mod:`activeslam.report`); :func:`draw_map` is the map both share.
+* :func:`plot_plan_overlay`: compared conditions' plans on one map, each with its own faint
+  lines and its robot-robot sightings drawn wider (the paper study's Figs. 1, 6, 7, 9, 11);
+  :func:`plot_bounds`: the 3-sigma bound of each robot state over time with the first mutual
+  sighting marked (Fig. 10). Both take ``trajectory.npz`` arrays, not a Scenario.
 """
 
 from __future__ import annotations
@@ -191,22 +195,6 @@ def robot_sightings_mask(visible: np.ndarray, pairs: np.ndarray, n_robots: int) 
     return np.asarray(visible, bool)[:, pairs[:, 1] < n_robots].any(axis=1)
 
 
-def _draw_map_arrays(ax, landmarks, sensing_range, obstacles=()) -> None:
-    """Landmarks with dotted visibility circles and obstacles (red dashed safety circle), from
-    the arrays of a ``trajectory.npz`` (``obstacles`` rows ``[cx, cy, radius]``)."""
-    landmarks = np.asarray(landmarks, float).reshape(-1, 2)
-    if sensing_range is not None and np.isfinite(sensing_range):
-        for lm in landmarks:
-            ax.add_patch(plt.Circle(lm, sensing_range, fill=False, ls=":", lw=0.8, color="0.4",
-                                    zorder=2))
-    if len(landmarks):
-        ax.plot(*landmarks.T, "k*", ms=8, label="landmarks", zorder=4)
-    for o, (cx, cy, rad) in enumerate(np.asarray(obstacles, float).reshape(-1, 3)):
-        ax.add_patch(plt.Circle((cx, cy), rad, fill=False, ls="--", lw=1.5, color="r", zorder=3,
-                                label="obstacle (safety circle)" if o == 0 else None))
-        ax.plot(cx, cy, "r+", ms=8)
-
-
 def plot_plan_overlay(path: Path, plans: list[dict], landmarks, sensing_range, starts, targets,
                       obstacles=(), title: str = "") -> Path:
     """Several plans on one map (e.g. Fig. 1: ``w = 0`` blue, with the trace red).
@@ -216,7 +204,7 @@ def plot_plan_overlay(path: Path, plans: list[dict], landmarks, sensing_range, s
     same colour) and optional ``mutual`` ``(N+1,)`` bool, drawn with a wider line (Figs. 6, 7, 9).
     """
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
-    _draw_map_arrays(ax, landmarks, sensing_range, obstacles)
+    draw_map(ax, landmarks, sensing_range, obstacles)
     starts = np.asarray(starts, float).reshape(-1, 3)
     for r, target in enumerate(np.asarray(targets, float).reshape(-1, 2)):
         ax.plot(*starts[r, :2], "ko", ms=6, zorder=7, label="start" if r == 0 else None)
@@ -242,17 +230,10 @@ def plot_plan_overlay(path: Path, plans: list[dict], landmarks, sensing_range, s
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(_wrapped(title, 75), fontsize=9)
+    ax.set_title(wrap_title(title, fig, 9), fontsize=9)
     ax.legend(loc="best", fontsize=7)
     ax.grid(alpha=0.3)
     return _save(fig, path)
-
-
-def _wrapped(title: str, width: int) -> str:
-    """``title`` in lines of at most ``width`` characters (a 6.5 in figure at 9 pt holds ~75)."""
-    import textwrap
-
-    return textwrap.fill(title, width=width, break_long_words=False)
 
 
 def plot_bounds(path: Path, times: np.ndarray, pose_var: np.ndarray, mark_time: float | None = None,
@@ -273,5 +254,5 @@ def plot_bounds(path: Path, times: np.ndarray, pose_var: np.ndarray, mark_time: 
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     axes[-1].set_xlabel("t [s]")
-    fig.suptitle(_wrapped(title, 75), fontsize=9)
+    fig.suptitle(wrap_title(title, fig, 9), fontsize=9)
     return _save(fig, path)

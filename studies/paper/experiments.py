@@ -260,8 +260,10 @@ def missing_optimizers(optimizers) -> list[str]:
     return [o for o in optimizers if o not in have]
 
 
-def write_spec(sweep: Sweep, folder: Path) -> Path:
+def write_spec(sweep: Sweep, folder: Path, code: str | None = None) -> Path:
+    """``folder/sweep.json``: the sweep's spec, plus ``code`` (the commit it ran on) if given."""
     path = Path(folder) / "sweep.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(sweep.spec(), indent=1))
+    spec = sweep.spec() if code is None else {**sweep.spec(), "code": code}
+    path.write_text(json.dumps(spec, indent=1))
     return path

@@ -409,7 +409,8 @@ def write_report(out: Path) -> Path:
     table.to_csv(out / "claims.csv", index=False)
     df.to_csv(out / "results.csv", index=False)
     figs = make_figures(df, out / "figures")
-    lines = ["# The paper study: claims report", "", f"Code: {_commit()}.", ""]
+    lines = ["# The paper study: claims report", "", f"Report built at {_commit()}; the commit "
+             "each sweep ran on is in the Sweeps table.", ""]
     dts = sorted(set(pd.to_numeric(df.get("cfg.scenario.dt"), errors="coerce").dropna()))
     counts = {k: int((df["status"] == k).sum()) for k in ("ok", "failed", "missing")}
     steps = ", ".join(f"{d:g} s" for d in dts) or "n/a"
@@ -444,13 +445,14 @@ def write_report(out: Path) -> Path:
             caption = next((c for k, c in CAPTIONS.items() if stem.endswith(k)), "")
             lines += [f"![{stem}](figures/{Path(path).name})", "", f"*{stem}: {caption}*", ""]
         lines.append("")
-    lines += ["## Sweeps", "", SWEEPS_NOTE, "", "| folder | seeds | overrides |",
-              "| --- | --- | --- |"]
+    lines += ["## Sweeps", "", SWEEPS_NOTE, "", "| folder | seeds | overrides | code |",
+              "| --- | --- | --- | --- |"]
     for spec_path in sorted(out.rglob("sweep.json")):
         spec = json.loads(spec_path.read_text())
         seeds = spec["seeds"]
         lines.append(f"| `{spec_path.parent.relative_to(out)}` | {len(seeds)} ({seeds[0]}-"
-                     f"{seeds[-1]}) | `{' '.join(spec['overrides'])}` |")
+                     f"{seeds[-1]}) | `{' '.join(spec['overrides'])}` | "
+                     f"{spec.get('code', 'not recorded')} |")
     lines.append("")
     bad = df[df["status"] != "ok"]
     if not bad.empty:

@@ -73,11 +73,27 @@ def _complete(folder: Path, spec: dict) -> str:
         return "absent"
     if not path.exists():
         return "foreign"
-    if json.loads(path.read_text()) != spec:
+    recorded = json.loads(path.read_text())
+    recorded.pop("code", None)  # where it ran is not part of what it ran
+    if recorded != spec:
         return "different"
     df = load_results(folder)
     ok = set(df[df["status"] == "ok"]["seed"].astype(int)) if not df.empty else set()
     return "complete" if set(spec["seeds"]) <= ok else "incomplete"
+
+
+def code_version() -> str:
+    """``git describe``-style commit of the code a sweep runs (``+dirty``: uncommitted edits)."""
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, cwd=REPO, timeout=10, check=False)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, cwd=REPO, timeout=10, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    if rev.returncode:
+        return "unknown"
+    return rev.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
 
 
 def run_sweep(sweep: E.Sweep, out: Path, jobs: int, force: bool) -> int:
@@ -100,7 +116,7 @@ def run_sweep(sweep: E.Sweep, out: Path, jobs: int, force: bool) -> int:
                              f"{'of another spec' if state == 'different' else ''}; pass "
                              "--force to delete and rerun it, or choose another --out")
         shutil.rmtree(folder)
-    E.write_spec(sweep, folder)
+    E.write_spec(sweep, folder, code=code_version())
     cmd = sweep_command(sweep, folder, jobs) + (["resume=true"] if resume else [])
     t0 = time.perf_counter()
     env = {**os.environ, **THREAD_ENV}
