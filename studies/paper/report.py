@@ -409,8 +409,8 @@ def write_report(out: Path) -> Path:
     table.to_csv(out / "claims.csv", index=False)
     df.to_csv(out / "results.csv", index=False)
     figs = make_figures(df, out / "figures")
-    lines = ["# The paper study: claims report", "", f"Report built at {_commit()}; the commit "
-             "each sweep ran on is in the Sweeps table.", ""]
+    built = f"Report built at {_commit()}; the commit each sweep ran on is in the Sweeps table."
+    lines = ["# The paper study: claims report", "", built, ""]
     dts = sorted(set(pd.to_numeric(df.get("cfg.scenario.dt"), errors="coerce").dropna()))
     counts = {k: int((df["status"] == k).sum()) for k in ("ok", "failed", "missing")}
     steps = ", ".join(f"{d:g} s" for d in dts) or "n/a"
