@@ -110,12 +110,12 @@ def test_process_noise_is_added_at_the_prior_mean():
                                           ({"kappa": np.inf}, "kappa"),
                                           ({"alpha": "1"}, "alpha")])
 def test_bad_parameters_raise(kwargs, name):
-    with pytest.raises(ValueError, match=rf"^{name}\b"):
+    with pytest.raises(ValueError, match=rf"^estimator\.{name}\b"):
         UKF(**kwargs)
 
 
 def test_kappa_too_negative_for_the_state_raises():
     case = two_robot_circles(K=1, steps=1)
     ukf = UKF(kappa=-case.system.n)
-    with pytest.raises(ValueError, match=r"^kappa\b"):
+    with pytest.raises(ValueError, match=r"^estimator\.kappa\b"):
         ukf.predict(case.prior, case.system, case.controls[0])
