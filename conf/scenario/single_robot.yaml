@@ -33,7 +33,7 @@ wheel_noise_density: 1.1180340e-3   # m/sqrt(s)
 # per second (rate / sigma^2) of the former 20 Hz (one per 0.05 s step) 0.02 m sensor:
 # sigma = 0.02 * sqrt(4 / 20).
 sensor_rate: 4.0               # Hz
-measurement_noise_std: 0.00894 # m
+measurement_noise_std: 0.0089443 # m
 prior:
   robot_pose_std: [0.01, 0.01, 0.005]   # start pose well known (m, m, rad)
   landmark_std: 0.05                    # "map known with an initial uncertainty" (m)

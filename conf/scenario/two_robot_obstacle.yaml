@@ -30,7 +30,7 @@ sensing_range: 2.5        # m, as in single_robot (all scenarios share the senso
 wheel_base: 0.5           # m, the paper's alpha
 wheel_noise_density: 1.1180340e-3  # m/sqrt(s), as in single_robot (0.005 m/s per step at dt 0.05)
 sensor_rate: 4.0                # Hz, as in single_robot
-measurement_noise_std: 0.00894  # m per axis, as in single_robot (0.02 * sqrt(4 / 20))
+measurement_noise_std: 0.0089443  # m per axis, as in single_robot (0.02 * sqrt(4 / 20))
 prior:
   robot_pose_std: [0.01, 0.01, 0.005]   # as in single_robot
   landmark_std: 0.05                    # as in single_robot
