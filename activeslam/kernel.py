@@ -224,11 +224,14 @@ def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v,
                             u0 = Ut[0, i]
                             Gt[0, i] = w00 * u0
                             Gt[1, i] = w10 * u0 + w11 * Ut[1, i]
+                        g0 = Gt[0]
+                        g1 = Gt[1]
                         for i in range(n):
-                            v0 = Gt[0, i]
-                            v1 = Gt[1, i]
+                            v0 = g0[i]
+                            v1 = g1[i]
+                            row = Pk[i]
                             for jj in range(n):
-                                Pk[i, jj] -= v0 * Gt[0, jj] + v1 * Gt[1, jj]
+                                row[jj] -= v0 * g0[jj] + v1 * g1[jj]
                         if noisy:
                             e0 = w00 * r0
                             e1 = w10 * r0 + w11 * r1
@@ -257,14 +260,18 @@ def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v,
                     else:
                         Zt[0, i] = -0.5 * u0
                         Zt[1, i] = -0.5 * u1
+                g0 = Gt[0]
+                g1 = Gt[1]
+                f0 = Zt[0]
+                f1 = Zt[1]
                 for i in range(n):
-                    k0 = Gt[0, i]
-                    k1 = Gt[1, i]
-                    y0 = Zt[0, i]
-                    y1 = Zt[1, i]
+                    k0 = g0[i]
+                    k1 = g1[i]
+                    y0 = f0[i]
+                    y1 = f1[i]
+                    row = Pk[i]
                     for jj in range(n):
-                        Pk[i, jj] += ((k0 * Zt[0, jj] + k1 * Zt[1, jj])
-                                      + (Gt[0, jj] * y0 + Gt[1, jj] * y1))
+                        row[jj] += ((k0 * f0[jj] + k1 * f1[jj]) + (g0[jj] * y0 + g1[jj] * y1))
                 if noisy:
                     for i in range(n):
                         mk[i] += Gt[0, i] * r0
