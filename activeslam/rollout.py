@@ -4,8 +4,14 @@ For each of K control sequences ``u (K, N, R, 2)`` the true state is propagated 
 noise, or without) and measured (with measurement noise, or the noise-free, maximum-likelihood
 measurements), and the estimator is run along it::
 
-    x_{k+1} = f(x_k, u_k) + G w_k                      (true state)
-    belief  = update(predict(belief, u_k), y_{k+1})   (estimate)
+    x_{k+1} = f(x_k, u_k) + G0 dW_k                    (true state)
+    belief  = predict(belief, u_k)                    (every step)
+    belief  = update(belief, y_{k+1})                 (only at sensing steps)
+
+A step is a *sensing step* when a sensor tick falls in ``(t_k, t_{k+1}]``
+(:meth:`~activeslam.system.System.sensing_steps`): measurements, the estimator update and
+everything counted from them (sightings, mutual-sight steps, information gain) happen only
+there, so that these quantities mean the same per second whatever ``dt`` is.
 
 In the noisy mode the estimator's prior mean is the true initial state plus a draw from the prior
 covariance, so the estimation error is consistent with the prior. In the noise-free mode
@@ -37,6 +43,7 @@ and ``record`` is off, the reference otherwise.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,7 +67,8 @@ class Recording:
     est_poses: np.ndarray  # (K, N+1, R, 3)
     pose_var: np.ndarray  # (K, N+1, R, 3) diagonal of each robot block of the covariance
     trace: np.ndarray  # (K, N+1)
-    visible: np.ndarray  # (K, N+1, J) sightings taken at each step (none at t_0)
+    visible: np.ndarray  # (K, N+1, J) sightings taken at each step (none at t_0 and at
+    #                      steps without a sensor tick)
     est_landmarks: np.ndarray  # (K, L, 2) final landmark estimates
 
 
@@ -72,11 +80,12 @@ class RolloutBatch:
     final_belief: Belief
     landmark_sightings: np.ndarray  # (K,) landmark sightings over the horizon
     robot_sightings: np.ndarray  # (K,) robot-robot sightings over the horizon
-    mutual_steps: np.ndarray  # (K,) steps in which some pair of robots sees each other
+    mutual_steps: np.ndarray  # (K,) sensing steps in which some pair of robots sees each other
     information_gain: np.ndarray  # (K,) sum_k trace(P_k|k) - trace(P_k|k-1)  (<= 0)
     control_sq: np.ndarray  # (K,) sum_k sum_r omega_r(t_k)^2 dt
     min_clearance: np.ndarray  # (K,) min over time/robots/obstacles of distance - radius
     horizon_steps: int
+    sensing_steps: int  # number of sensing steps in the horizon (the measurements taken)
     recording: Recording | None = None
 
     @property
@@ -124,7 +133,7 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
         use_kernel = False
     K, N = controls.shape[:2]
     R = system.n_robots
-    sense = sensing_mask(system, N)
+    sense = system.sensing_steps(N)
     prior = Belief.tile(x0, prior_cov, K)
     truth = prior.mean.copy()
     if rng is not None:
@@ -176,7 +185,7 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
         if rng is None:
             truth = system.motion(truth, u)
         else:
-            truth = sample_truth(system, truth, u, rng.standard_normal((K, R, 2)))
+            truth = system.perturbed_motion(truth, u, rng.standard_normal((K, R, 2)))
             meas_noise = rng.standard_normal((K, J, 2))
         predicted = estimator.predict(belief, system, u)
         if sense[k]:
@@ -205,37 +214,7 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
         lm = belief.mean[:, 3 * R:].reshape(K, system.n_landmarks, 2)
         recording = Recording(true_poses, est_poses, pose_var, traces, visible_rec, lm)
     return RolloutBatch(truth, belief, landmark_sightings, robot_sightings, mutual_steps,
-                        info_gain, control_sq, min_clearance, N, recording)
-
-
-def sensing_mask(system: System, N: int) -> np.ndarray:
-    """``(N,)`` bool: the steps after which measurements are taken (here: every step)."""
-    return np.ones(N, dtype=bool)
-
-
-def wheel_gain(system: System, x: np.ndarray) -> np.ndarray:
-    """``g0`` of eq. (18) without ``dt`` per robot at states ``x (K, n)``: ``(K, R, 3, 2)``.
-
-    It maps the per-step wheel-travel increments ``delta_r`` to the pose increment; their
-    covariance is :attr:`~activeslam.system.System.wheel_increment_var`.
-    """
-    phi = x[:, 2: 3 * system.n_robots: 3]
-    g = np.empty(phi.shape + (3, 2))
-    g[..., 0, :] = 0.5 * np.cos(phi)[..., None]
-    g[..., 1, :] = 0.5 * np.sin(phi)[..., None]
-    g[..., 2, 0] = 1.0 / system.wheel_base
-    g[..., 2, 1] = -1.0 / system.wheel_base
-    return g
-
-
-def sample_truth(system: System, x: np.ndarray, u: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """True-state step ``f(x, u) + g0(x) delta``, ``delta = w * sqrt(var)`` from standard normals
-    ``w (K, R, 2)`` (``var`` = ``system.wheel_increment_var``)."""
-    out = system.motion(x, u)
-    delta = w * np.sqrt(system.wheel_increment_var)
-    out[:, : 3 * system.n_robots] += np.einsum(
-        "krij,krj->kri", wheel_gain(system, x), delta).reshape(x.shape[0], -1)
-    return out
+                        info_gain, control_sq, min_clearance, N, int(sense.sum()), recording)
 
 
 def kernel_applies(system: System, estimator: Estimator) -> bool:
@@ -293,7 +272,8 @@ def _simulate_kernel(system, joseph, truth, prior, controls, rng, obstacles, sen
                       bool(joseph), lm, rb, mutual, info, min_clear)
     final_true = truth if noisy else m.copy()
     control_sq = (controls[..., 1] ** 2).sum(axis=(1, 2)) * system.dt
-    return RolloutBatch(final_true, Belief(m, P), lm, rb, mutual, info, control_sq, min_clear, N)
+    return RolloutBatch(final_true, Belief(m, P), lm, rb, mutual, info, control_sq, min_clear, N,
+                        int(sense.sum()))
 
 
 def estimation_error(system: System, truth: np.ndarray, mean: np.ndarray) -> np.ndarray:
@@ -314,9 +294,7 @@ def nominal_poses(system: System, x0: np.ndarray, controls: np.ndarray) -> np.nd
     K, N = controls.shape[:2]
     R = system.n_robots
     x = np.tile(np.asarray(x0, float)[: 3 * R], (K, 1))
-    robots_only = System(R, np.zeros((0, 2)), system.dt, system.wheel_base,
-                         system.wheel_noise_std, system.measurement_noise_std,
-                         system.sensing_range, system.robot_sensing)
+    robots_only = dataclasses.replace(system, landmarks=np.zeros((0, 2)))
     poses = np.empty((K, N + 1, R, 3))
     poses[:, 0] = x.reshape(K, R, 3)
     for k in range(N):

@@ -131,7 +131,7 @@ def build(n_robots: int, n_landmarks: int, K: int, steps: int, sightings: float,
 
     def make(landmarks, sensing_range=1.0):
         return System(n_robots=n_robots, landmarks=landmarks, dt=dt, wheel_base=0.5,
-                      wheel_noise_std=0.05, measurement_noise_std=0.1,
+                      wheel_noise_density=0.05 * np.sqrt(dt), measurement_noise_std=0.1,
                       sensing_range=sensing_range)
 
     bare = make(np.zeros((0, 2)))

@@ -63,8 +63,7 @@ def _both(system, est, x0, P0, controls, seed, obstacles=()):
 
 def _scenario(path: Path, factor: int = 5) -> Scenario:
     d = yaml.safe_load(path.read_text())
-    d["dt"] = d["dt"] * factor
-    d["horizon_steps"] = d["horizon_steps"] // factor
+    d["dt"] = d["dt"] * factor  # the horizon follows from duration_s
     return Scenario.from_dict(d)
 
 
@@ -103,7 +102,7 @@ def test_sensing_mask_is_honoured_by_both_paths(monkeypatch):
     sc = _scenario(REPO / "conf" / "scenario" / "two_robot_meet.yaml")
     controls = sc.controls_map().controls(_plans(sc, 4, 1))
     N = controls.shape[1]
-    monkeypatch.setattr(rollout, "sensing_mask", lambda system, n: np.arange(n) % 3 == 0)
+    monkeypatch.setattr(type(sc.system), "sensing_steps", lambda system, n: np.arange(n) % 3 == 0)
     kern, ref = _both(sc.system, JosephEKF(), sc.true_initial_state(), sc.prior_cov(), controls,
                       7)
     _assert_match(kern, ref)
