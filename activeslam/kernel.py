@@ -152,8 +152,7 @@ def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v,
                     dx = tk[3 * r] - centers[o, 0]
                     dy = tk[3 * r + 1] - centers[o, 1]
                     d = np.sqrt(dx * dx + dy * dy) - radii[o]
-                    if d < min_clear[k]:
-                        min_clear[k] = d
+                    min_clear[k] = min(min_clear[k], d)
             if not sense[s]:
                 continue
             # ---------------- sightings on the truth, counters

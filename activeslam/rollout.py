@@ -46,6 +46,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from activeslam.system import System, wrap_angle
@@ -56,7 +57,11 @@ BACKENDS = ("auto", "numpy", "numba")
 #: exactly these estimator classes have a compiled kernel (value: use the Joseph form)
 _KERNELS = {EKF: False, JosephEKF: True}
 #: noise draws per compiled block are capped at this many doubles (bounds the memory)
-_NOISE_BLOCK_DOUBLES = 1 << 19
+_NOISE_BLOCK_DOUBLES = 1 << 21  # 16 MB
+#: compiled rollouts of fewer sample-steps than this run on one thread: that is a few ms of work,
+#: while starting the parallel region costs microseconds on an idle machine but measured 8-24 ms
+#: on a loaded 2-core one (the second thread has to be scheduled before the region can finish)
+_PARALLEL_MIN_SAMPLE_STEPS = 4096
 
 
 @dataclass(frozen=True)
@@ -257,19 +262,25 @@ def _simulate_kernel(system, joseph, truth, prior, controls, rng, obstacles, sen
     per_step = K * 2 * (R + J)
     block = max(1, min(N, _NOISE_BLOCK_DOUBLES // max(per_step, 1))) if noisy else max(N, 1)
     empty = np.zeros((0, 0, 0, 0))
-    for s0 in range(0, N, block):
-        s1 = min(N, s0 + block)
-        if noisy:
-            e = rng.standard_normal((s1 - s0, per_step))
-            nw = np.ascontiguousarray(e[:, : K * 2 * R].reshape(s1 - s0, K, R, 2))
-            nv = np.ascontiguousarray(e[:, K * 2 * R:].reshape(s1 - s0, K, J, 2))
-        else:
-            nw = nv = empty
-        rollout_block(P, m, truth if noisy else m, np.ascontiguousarray(controls[:, s0:s1]),
-                      wheel_std, wheel_var, nw, nv, noisy, np.ascontiguousarray(sense[s0:s1]),
-                      cols, meas_var, meas_std, robot_target, float(system.dt),
-                      float(system.wheel_base), float(system.sensing_range) ** 2, centers, radii,
-                      bool(joseph), lm, rb, mutual, info, min_clear)
+    threads = numba.get_num_threads()
+    if K * N < _PARALLEL_MIN_SAMPLE_STEPS:
+        numba.set_num_threads(1)
+    try:
+        for s0 in range(0, N, block):
+            s1 = min(N, s0 + block)
+            if noisy:
+                e = rng.standard_normal((s1 - s0, per_step))
+                nw = np.ascontiguousarray(e[:, : K * 2 * R].reshape(s1 - s0, K, R, 2))
+                nv = np.ascontiguousarray(e[:, K * 2 * R:].reshape(s1 - s0, K, J, 2))
+            else:
+                nw = nv = empty
+            rollout_block(P, m, truth if noisy else m, np.ascontiguousarray(controls[:, s0:s1]),
+                          wheel_std, wheel_var, nw, nv, noisy, np.ascontiguousarray(sense[s0:s1]),
+                          cols, meas_var, meas_std, robot_target, float(system.dt),
+                          float(system.wheel_base), float(system.sensing_range) ** 2, centers, radii,
+                          bool(joseph), lm, rb, mutual, info, min_clear)
+    finally:
+        numba.set_num_threads(threads)
     final_true = truth if noisy else m.copy()
     control_sq = (controls[..., 1] ** 2).sum(axis=(1, 2)) * system.dt
     return RolloutBatch(final_true, Belief(m, P), lm, rb, mutual, info, control_sq, min_clear, N,

@@ -79,19 +79,19 @@ if ARGS is not None:
         os.environ[_v] = "1"
     os.environ["NUMBA_NUM_THREADS"] = str(ARGS.threads)
 
-import subprocess  # noqa: E402
-import tempfile  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import subprocess
+import tempfile
+import time
+from pathlib import Path
 
-import numpy as np  # noqa: E402
+import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from activeslam.rollout import simulate  # noqa: E402
-from activeslam.system import System  # noqa: E402
-from estimators.ekf import EKF, JosephEKF  # noqa: E402
+from activeslam.rollout import simulate
+from activeslam.system import System
+from estimators.ekf import EKF, JosephEKF
 
 TARGETS = {"kernel_1robot": 1_000_000, "vs_dense": 100.0, "kernel_2robots": 400_000}
 
@@ -218,13 +218,13 @@ def matmul_rate(size: int = 512, repeats: int = 5) -> float:
 
 def compile_times(threads: int) -> tuple[float, float]:
     """(first-call compile, cached load) seconds, each in a fresh process, fresh cache dir."""
-    code = ("import time; t0 = time.perf_counter(); import sys; sys.path.insert(0, %r); "
+    code = ("import time; t0 = time.perf_counter(); import sys; sys.path.insert(0, REPO); "
             "import numpy as np; from activeslam.rollout import simulate; "
             "from activeslam.system import System; from estimators.ekf import EKF; "
             "s = System(1, [[1.0, 0.0]], 0.1, 0.5, 0.05, 0.1, 3.0); "
             "simulate(s, EKF(), s.stack_state([[0, 0, 0]]), np.eye(5) * 0.01, "
             "np.ones((2, 3, 1, 2)), backend='numba'); print(time.perf_counter() - t0)"
-            % str(REPO))
+            ).replace("REPO", repr(str(REPO)))
     env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
     out = []
     with tempfile.TemporaryDirectory() as cache:
@@ -253,7 +253,7 @@ def bench(est, R: int, args, dense: bool, rate1: float) -> dict:
     system, x0, P0, controls = build(R, args.L, args.K, args.steps, args.sightings, args.seed)
     K, T = controls.shape[:2]
     joseph = isinstance(est, JosephEKF)
-    run = lambda backend: simulate(system, est, x0, P0, controls, None, backend=backend)  # noqa
+    run = lambda backend: simulate(system, est, x0, P0, controls, None, backend=backend)
     run("numba")  # compile or load from the cache, outside the timers
     kernel_times = _time(lambda: run("numba"), args.repeats)
     out_c = run("numba")

@@ -19,7 +19,6 @@ import pytest
 import yaml
 from filter_scenarios import single_robot_mc, two_robot_circles, two_robot_mc
 
-import activeslam.rollout as rollout
 from activeslam.problem import PlanningProblem
 from activeslam.rollout import kernel_applies, simulate
 from activeslam.scenario import Scenario
@@ -98,6 +97,20 @@ def test_kernel_matches_reference_on_filter_scenarios(case_fn, est_cls, noisy):
     _assert_match(kern, ref)
 
 
+@pytest.mark.parametrize("est_cls", [EKF, JosephEKF])
+def test_parallel_path_matches_reference(est_cls):
+    """Enough sample-steps that the kernel runs on all numba threads (not the small-call path)."""
+    import activeslam.rollout as rollout
+
+    sc = _scenario(REPO / "conf" / "scenario" / "two_robot_obstacle.yaml")
+    K = 24
+    controls = sc.controls_map().controls(_plans(sc, K, 5))
+    assert K * controls.shape[1] >= rollout._PARALLEL_MIN_SAMPLE_STEPS
+    kern, ref = _both(sc.system, est_cls(), sc.true_initial_state(), sc.prior_cov(), controls, 11,
+                      sc.obstacle_list)
+    _assert_match(kern, ref)
+
+
 def test_sensing_mask_is_honoured_by_both_paths(monkeypatch):
     sc = _scenario(REPO / "conf" / "scenario" / "two_robot_meet.yaml")
     controls = sc.controls_map().controls(_plans(sc, 4, 1))
@@ -161,6 +174,7 @@ def test_planning_problem_backend_argument():
 
 def test_quick_benchmark_runs():
     res = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench_rollout.py"), "--quick"],
-                         capture_output=True, text=True, timeout=300, cwd=REPO)
+                         check=False, capture_output=True, text=True, timeout=300,
+                         cwd=REPO)
     assert res.returncode == 0, res.stderr
     assert "(c) kernel" in res.stdout and "JosephEKF  2" in res.stdout
