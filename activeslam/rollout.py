@@ -46,7 +46,6 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from activeslam.system import System, wrap_angle
@@ -230,6 +229,8 @@ def kernel_applies(system: System, estimator: Estimator) -> bool:
 
 def _simulate_kernel(system, joseph, truth, prior, controls, rng, obstacles, sense):
     """The compiled rollout (:mod:`activeslam.kernel`), fed the reference's noise stream."""
+    import numba  # imported here: the numpy path does not need it
+
     from activeslam.kernel import rollout_block
 
     K, N = controls.shape[:2]
