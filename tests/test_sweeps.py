@@ -231,7 +231,7 @@ def test_job_folder_names_are_readable_safe_and_distinct():
     assert job_dir_name("optimizer=cem,seed=3") == "optimizer=cem,seed=3"
     assert job_dir_name("") == "default"
     a, b = job_dir_name("x=[1,2]"), job_dir_name("x=_1,2_")
-    assert a != b and "/" not in job_dir_name("+study/reduced=a") and a.startswith("x=_1,2_")
+    assert a != b and "/" not in job_dir_name("+study/x=a") and a.startswith("x=_1,2_")
     long = job_dir_name("k=" + "v" * 400)
     assert len(long) < 255 and long != job_dir_name("k=" + "v" * 399)
 
