@@ -25,8 +25,8 @@ from activeslam.sweep import job_dir_name, read_marker
 
 REPO = Path(__file__).resolve().parents[1]
 
-#: a tiny single_robot job (20 steps, 2 segments) with a 2-iteration, 4-sample optimizer
-TINY = ["scenario.dt=0.5", "scenario.horizon_steps=20", "scenario.segments=2",
+#: a tiny single_robot job (5 s in 20 steps, 2 segments) with a 2-iteration, 4-sample optimizer
+TINY = ["scenario.dt=0.25", "scenario.duration_s=5", "scenario.segments=2",
         "evaluation.runs=2", "output.figures=false", "optimizer=probe"]
 
 PROBE = '''
