@@ -280,12 +280,15 @@ class System:
 
     def sample_motion(self, x: np.ndarray, u: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """True-state step with wheel noise: ``f(x, u) + G0(x) dW``,
-        ``dW ~ N(0, diag(wheel_increment_var))``."""
-        dw = rng.standard_normal((x.shape[0], self.n_robots, 2)) * np.sqrt(
-            self.wheel_increment_var)
+        ``dW ~ N(0, diag(wheel_increment_var))``, drawn from ``rng`` as ``(K, R, 2)`` normals."""
+        return self.perturbed_motion(x, u, rng.standard_normal((x.shape[0], self.n_robots, 2)))
+
+    def perturbed_motion(self, x: np.ndarray, u: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """``f(x, u) + G0(x) dW`` with ``dW = w sqrt(wheel_increment_var)`` from given standard
+        normals ``w (K, R, 2)`` (so every backend can consume one noise stream)."""
+        dw = np.asarray(w) * np.sqrt(self.wheel_increment_var)
         out = self.motion(x, u)
-        g = self.noise_gain_blocks(x)
-        delta = np.einsum("krij,krj->kri", g, dw).reshape(x.shape[0], -1)
+        delta = np.einsum("krij,krj->kri", self.noise_gain_blocks(x), dw).reshape(x.shape[0], -1)
         out[:, : 3 * self.n_robots] += delta
         return out
 

@@ -8,13 +8,12 @@
 #   python -m activeslam -m +study=ablation resume=true hydra.sweep.dir=<its folder>   # finish it
 # The full profile for a cluster: +study=ablation_full. Reading the table: docs/results.md.
 defaults:
-  - override /profile: reduced            # dt = 0.25 s (conf/profile/reduced.yaml)
   - override /hydra/launcher: parallel    # joblib, n_jobs=2 (conf/hydra/launcher/parallel.yaml)
+  - override /profile: reduced            # dt = 0.25: the paper's horizons in 5x coarser steps
 
-optimizer:
-  max_rollouts: 300        # the common budget: every optimizer has max_rollouts (rollout
-                           # equivalents for the gradient methods)
-  max_iterations: null     # ... and no iteration cap, so the budget binds for all of them
+budget:
+  max_rollouts: 300        # the shared budget every optimizer honours (rollout equivalents for
+                           # the gradient methods); iteration caps are far above it
 evaluation:
   runs: 10                 # Monte Carlo executions of each best plan (the reduced profile's 20
                            # would not fit 30 minutes on 2 cores; 50 at full scale)

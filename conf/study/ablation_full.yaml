@@ -9,9 +9,8 @@ defaults:
   - override /profile: paper
   - override /hydra/launcher: slurm
 
-optimizer:
-  max_rollouts: 3000       # the common budget (rollout equivalents for the gradient methods)
-  max_iterations: null
+budget:
+  max_rollouts: 3000       # the shared budget (rollout equivalents for the gradient methods)
 evaluation:
   runs: 50
 output:
