@@ -1,8 +1,24 @@
 """Plan parameters to controls: piecewise-constant rotational acceleration, eq. (29) of the paper.
 
-For each robot the angular acceleration is constant over S segments; a plan is::
+For each robot the angular acceleration is constant over S segments of durations
+``dT_1, ..., dT_S`` summing to the horizon ``T``. A plan is::
 
-    theta_r = (dT_1, a_1, ..., dT_S, a_S)          (2S numbers per robot)
+    theta_r = (v_1, a_1, ..., v_{S-1}, a_{S-1}, a_S)          (2S - 1 numbers per robot)
+
+with ``a_i`` the accelerations (rad/s^2) and ``v_i`` in ``[0, 1]`` the durations written by
+*stick breaking*: every segment gets ``min_duration`` and the free time ``F = T - S min_duration``
+is handed out in turn, segment ``i`` taking the fraction ``v_i`` of what is left::
+
+    dT_i = min_duration + v_i (F - sum_{j<i} (dT_j - min_duration)),   i < S
+    dT_S = min_duration + (what is left)
+
+Why not S raw durations normalised to sum to ``T`` (the earlier form): their common scale had no
+effect on the plan, a flat direction of the cost along which sampling optimizers' spreads grew
+and durations drifted to their bounds. Here the map from ``(v_1, ..., v_{S-1})`` to the segment
+ends is one-to-one (triangular, with a non-zero diagonal while free time is left), every point of
+the box ``[0, 1]`` is a valid plan (so every optimizer, sampling or gradient, searches the same
+box), each duration is at least ``min_duration``, and equal durations ``T/S`` are
+``v_i = 1 / (S - i + 1)``: the initial mean.
 
 and a multi-robot plan concatenates the robots' parameter vectors. The rotational speed integrates
 the acceleration from its initial value, eq. (29)::
@@ -21,12 +37,9 @@ with the rest of the horizon -- 0.6 m of final position on a 75 s plan at ``dt =
 robot turns at the step's mean rotational speed ``omega(t_k) + a_k dt / 2``, the exact integral
 of the linear ``omega(t)`` over the step (up to O(dt^2) in the one step that holds a segment end).
 So the heading is exact at every ``t_k``, and the remaining discretisation error is the Euler
-step of the position (heading held over a step): O(dt), small enough that one plan -- durations
-and accelerations in seconds -- gives the same path at any ``dt`` (``tests/test_physics.py``). The durations are kept positive and summing to the
-horizon ``T = horizon_steps * dt`` by normalisation: the raw duration parameters (kept
-``>= min_duration > 0`` by the bounds) are rescaled to ``dT_i = T * dT_i / sum_j dT_j``. So every
-theta inside the bounds is a valid plan, which is what lets every optimizer (sampling or
-gradient) search the same box.
+step of the position (heading held over a step): O(dt), small enough that one plan -- its
+durations depend on ``T`` and ``min_duration`` only, not on ``dt`` -- gives the same path at any
+``dt`` (``tests/test_physics.py``).
 """
 
 from __future__ import annotations
@@ -49,6 +62,7 @@ class PiecewiseAcceleration:
         dt: step, s.
         speeds: ``(R,)`` constant linear speed per robot, m/s.
         initial_omega: ``(R,)`` rotational speed at t_0, rad/s.
+        min_duration: shortest segment, s (``>= 0``, ``S * min_duration < T``).
     """
 
     n_robots: int
@@ -57,6 +71,7 @@ class PiecewiseAcceleration:
     dt: float
     speeds: np.ndarray
     initial_omega: np.ndarray
+    min_duration: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "n_robots", check_scalar("n_robots", self.n_robots,
@@ -70,33 +85,57 @@ class PiecewiseAcceleration:
                                                            shape=(self.n_robots,)))
         object.__setattr__(self, "initial_omega", as_finite_array(
             "initial_omega", self.initial_omega, shape=(self.n_robots,)))
+        object.__setattr__(self, "min_duration", check_scalar(
+            "min_duration", self.min_duration, nonnegative=True))
+        if not self.segments * self.min_duration < self.horizon:
+            raise ValueError(f"min_duration: expected segments * min_duration < T = "
+                             f"{self.horizon:g} s, got {self.segments} * {self.min_duration:g}")
 
     @property
     def dim(self) -> int:
-        """Plan dimension ``m = 2 S R``."""
-        return 2 * self.segments * self.n_robots
+        """Plan dimension ``m = (2 S - 1) R``."""
+        return (2 * self.segments - 1) * self.n_robots
 
     @property
     def horizon(self) -> float:
         return self.horizon_steps * self.dt
 
+    @property
+    def free_time(self) -> float:
+        """``F = T - S min_duration``, s: the time the fractions ``v_i`` distribute."""
+        return self.horizon - self.segments * self.min_duration
+
     def duration_mask(self) -> np.ndarray:
-        """``(m,)`` bool: which plan entries are segment durations (the others accelerations)."""
-        mask = np.zeros(self.dim, dtype=bool)
-        mask[0::2] = True
-        return mask
+        """``(m,)`` bool: which plan entries are duration fractions ``v_i`` (the others
+        accelerations)."""
+        per_robot = np.zeros(2 * self.segments - 1, dtype=bool)
+        per_robot[0: 2 * self.segments - 2: 2] = True
+        return np.tile(per_robot, self.n_robots)
+
+    def equal_fractions(self) -> np.ndarray:
+        """``(S-1,)`` the ``v_i = 1 / (S - i + 1)`` that give equal durations ``T/S``."""
+        return 1.0 / (self.segments - np.arange(self.segments - 1))
 
     def split(self, thetas: np.ndarray):
-        """``thetas (K, m)`` -> normalised durations and accelerations, each ``(K, R, S)``."""
+        """``thetas (K, m)`` -> durations and accelerations, each ``(K, R, S)``."""
         thetas = np.asarray(thetas, dtype=float)
         if thetas.ndim != 2 or thetas.shape[1] != self.dim:
             raise ValueError(f"thetas: expected shape (K, {self.dim}), got {thetas.shape}")
-        per_robot = thetas.reshape(thetas.shape[0], self.n_robots, self.segments, 2)
-        raw = per_robot[..., 0]
-        if np.any(~(raw > 0)):
-            raise ValueError("thetas: segment durations must be > 0 (keep plans inside the bounds)")
-        durations = self.horizon * raw / raw.sum(axis=-1, keepdims=True)
-        return durations, per_robot[..., 1]
+        S = self.segments
+        per_robot = thetas.reshape(thetas.shape[0], self.n_robots, 2 * S - 1)
+        fractions = per_robot[..., 0: 2 * S - 2: 2]
+        acc = per_robot[..., 1::2]
+        acc = np.concatenate([acc, per_robot[..., -1:]], axis=-1)  # (a_1, ..., a_S)
+        if np.any(~((fractions >= 0) & (fractions <= 1))):
+            raise ValueError("thetas: duration fractions must lie in [0, 1] (keep plans inside "
+                             "the bounds)")
+        free = np.empty(fractions.shape[:-1] + (S,))
+        left = np.full(fractions.shape[:-1], self.free_time)
+        for i in range(S - 1):
+            free[..., i] = fractions[..., i] * left
+            left = left - free[..., i]
+        free[..., S - 1] = left
+        return self.min_duration + free, acc
 
     def accelerations(self, thetas: np.ndarray) -> np.ndarray:
         """Mean angular acceleration over each step, ``a_k = (A(t_{k+1}) - A(t_k)) / dt``

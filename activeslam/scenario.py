@@ -59,11 +59,14 @@ class Scenario:
             closer than ``radius + safety_margin`` is discarded, so that the executed (noisy)
             trajectories keep out of the safety circle itself.
         robot_sensing: whether robots measure each other.
-        duration_bounds: ``[lo, hi]`` for the raw segment durations (``0 < lo < hi``).
+        min_duration: shortest segment, s (``>= 0``, below ``T/S``); the durations are written as
+            fractions of the free time (see :mod:`activeslam.controls`), box ``[0, 1]``.
         acceleration_bounds: ``[lo, hi]`` for the segment accelerations, rad/s^2.
         acceleration_init_std: std of the initial sampling distribution of the accelerations
-            (mean 0); the durations start at mean ``T/S`` with std ``duration_init_std``.
-        duration_init_std: see above (> 0).
+            (mean 0); the durations start at equal ``T/S`` (the fractions
+            ``1 / (S - i + 1)``), each fraction with the std that moves its segment end by
+            ``duration_init_std`` seconds at the mean.
+        duration_init_std: see above, s (> 0).
     """
 
     name: str
@@ -77,7 +80,7 @@ class Scenario:
     measurement_noise_std: object
     sensor_rate: float
     prior: dict
-    duration_bounds: tuple
+    min_duration: float
     acceleration_bounds: tuple
     acceleration_init_std: float
     duration_init_std: float
@@ -167,28 +170,26 @@ class Scenario:
                     raise ValueError(f"{_key(f'robots[{i}].target')}: lies inside obstacle {o}'s "
                                      f"safety circle (radius {obs.radius} + margin "
                                      f"{self.safety_margin}); expected a target outside it")
-        for key in ("duration_bounds", "acceleration_bounds"):
+        for key in ("acceleration_bounds",):
             lo_hi = as_finite_array(_key(key), getattr(self, key), shape=(2,))
             if not lo_hi[0] < lo_hi[1]:
                 raise ValueError(f"{_key(key)}: expected [lo, hi] with lo < hi, got {list(lo_hi)}")
             set_(key, tuple(float(v) for v in lo_hi))
-        if not self.duration_bounds[0] > 0:
-            raise ValueError(f"{_key('duration_bounds')}: expected a lower bound > 0")
+        set_("min_duration", check_scalar(_key("min_duration"), self.min_duration,
+                                          nonnegative=True))
         set_("acceleration_init_std", check_scalar(_key("acceleration_init_std"),
                                                    self.acceleration_init_std, positive=True))
         set_("duration_init_std", check_scalar(_key("duration_init_std"),
                                                self.duration_init_std, positive=True))
         mean_duration = self.horizon / self.segments
-        lo, hi = self.duration_bounds
-        if not lo <= mean_duration <= hi:
+        if not self.min_duration < mean_duration:
             # The horizon and the segment count set the mean T/S (which of the two is wrong the
-            # values cannot tell): both keys lead, the bounds are named as what is violated.
+            # values cannot tell): both keys lead, the minimum is named as what is violated.
             raise ValueError(f"{horizon_key} / {_key('segments')}: the horizon T = "
                              f"{self.horizon:g} s in {self.segments} segments gives a mean "
-                             f"segment duration T/S = {mean_duration:g} s outside "
-                             f"{_key('duration_bounds')} = [{lo:g}, {hi:g}]; expected a "
-                             f"horizon and segment count with T/S inside the bounds (or "
-                             f"other bounds)")
+                             f"segment duration T/S = {mean_duration:g} s, not above "
+                             f"{_key('min_duration')} = {self.min_duration:g} s; expected a "
+                             f"longer horizon or fewer segments (or a shorter minimum)")
         lo, hi = self.acceleration_bounds
         if not lo <= 0.0 <= hi:
             raise ValueError(f"{_key('acceleration_bounds')}: expected bounds containing 0 "
@@ -274,7 +275,7 @@ class Scenario:
 
     def controls_map(self) -> PiecewiseAcceleration:
         return PiecewiseAcceleration(self.n_robots, self.segments, self.horizon_steps, self.dt,
-                                     self._speeds, self._omegas)
+                                     self._speeds, self._omegas, self.min_duration)
 
     def true_initial_state(self) -> np.ndarray:
         """``(n,)`` true state at t_0: the start poses and the true landmarks."""
@@ -287,15 +288,26 @@ class Scenario:
         return np.diag(var)
 
     def plan_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(lower (m,), upper (m,))`` box on theta."""
+        """``(lower (m,), upper (m,))`` box on theta: ``[0, 1]`` for the duration fractions,
+        ``acceleration_bounds`` for the accelerations."""
         mask = self.controls_map().duration_mask()
-        lower = np.where(mask, self.duration_bounds[0], self.acceleration_bounds[0])
-        upper = np.where(mask, self.duration_bounds[1], self.acceleration_bounds[1])
+        lower = np.where(mask, 0.0, self.acceleration_bounds[0])
+        upper = np.where(mask, 1.0, self.acceleration_bounds[1])
         return lower, upper
 
     def initial_distribution(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(mean (m,), std (m,))`` of the Gaussian every optimizer starts from."""
-        mask = self.controls_map().duration_mask()
-        mean = np.where(mask, self.horizon / self.segments, 0.0)
-        std = np.where(mask, self.duration_init_std, self.acceleration_init_std)
+        """``(mean (m,), std (m,))`` of the Gaussian every optimizer starts from.
+
+        Mean: equal durations and zero accelerations. The fraction ``v_i`` scales the free time
+        still left at segment ``i``, ``F (S - i + 1) / S`` at the mean, so its std is
+        ``duration_init_std`` divided by that: a one-std change moves the segment end by
+        ``duration_init_std`` seconds, whatever ``T`` and ``S``.
+        """
+        ctl = self.controls_map()
+        S, mask = self.segments, ctl.duration_mask()
+        left = ctl.free_time * (S - np.arange(S - 1)) / S  # free time left at segment i
+        mean = np.zeros(ctl.dim)
+        std = np.full(ctl.dim, self.acceleration_init_std)
+        mean[mask] = np.tile(ctl.equal_fractions(), self.n_robots)
+        std[mask] = np.tile(self.duration_init_std / left, self.n_robots)
         return mean, std

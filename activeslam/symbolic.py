@@ -5,8 +5,7 @@ differentiable expression. This module builds it from the *same* definitions the
 uses -- :class:`~activeslam.scenario.Scenario` (starts, targets, landmarks, obstacles and
 ``safety_margin``, prior covariance), :class:`~activeslam.system.System` (``dt``, speeds, wheel
 base, wheel and measurement noise, sensing range, the sighting order ``pairs``),
-:class:`~activeslam.controls.PiecewiseAcceleration` (eq. 29, durations normalised to sum to the
-horizon) and the cost (:class:`~activeslam.costs.TerminalTrace` or
+:class:`~activeslam.controls.PiecewiseAcceleration` (eq. 29, durations by stick breaking) and the cost (:class:`~activeslam.costs.TerminalTrace` or
 :class:`~activeslam.costs.InformationGain` with their weights) -- as the deterministic belief
 rollout the planners optimise: noise-free truth equal to the mean and maximum-likelihood
 measurements, so the mean follows the nominal motion and only the covariance is filtered.
@@ -38,7 +37,7 @@ Smoothing (``sharpness`` in 1/m; the exact model is the limit ``sharpness -> inf
   numpy filter (``visible = d^2 <= r^2``) wherever the sigmoid saturates.
 * segment membership: the acceleration is
   ``a(t) = a_1 + sum_{i<S} (a_{i+1} - a_i) sigmoid(time_sharpness * (t - e_i))`` with
-  ``e_i`` the (normalised) segment ends, and a step takes its mean over ``[t_k, t_{k+1}]``
+  ``e_i`` the segment ends (stick breaking, as in controls.py), and a step takes its mean over ``[t_k, t_{k+1}]``
   (a softplus difference, see :meth:`SymbolicCore.accelerations`); the exact map takes the
   mean of the piecewise-constant ``a(t)`` (:mod:`activeslam.controls`).
   ``time_sharpness`` (1/s) defaults to ``sharpness * min_r V_r``: the same blur of
@@ -327,13 +326,19 @@ class SymbolicCore:
         t1 = ca.DM(np.arange(1, N + 1) * ctl.dt)  # t_{k+1}
         rows = []
         for r in range(R):
-            block = theta[2 * S * r: 2 * S * (r + 1)]
-            raw = ca.vertcat(*[block[2 * i] for i in range(S)])
-            acc = ca.vertcat(*[block[2 * i + 1] for i in range(S)])
+            block = theta[(2 * S - 1) * r: (2 * S - 1) * (r + 1)]
+            acc = ca.vertcat(*[block[2 * i + 1] for i in range(S - 1)], block[2 * S - 2])
             a_t = ca.repmat(acc[0], N, 1)
             if S > 1:
-                durations = ctl.horizon * raw / ca.sum1(raw)
-                ends = ca.cumsum(durations)[: S - 1]  # (S-1, 1)
+                # stick breaking, as PiecewiseAcceleration.split: segment i takes the fraction
+                # v_i of the free time left, on top of min_duration
+                left, ends, end = ctl.free_time, [], 0.0
+                for i in range(S - 1):
+                    free = block[2 * i] * left
+                    left = left - free
+                    end = end + ctl.min_duration + free
+                    ends.append(end)
+                ends = ca.vertcat(*ends)  # (S-1, 1)
                 e = ca.repmat(ends.T, N, 1)
                 z1 = time_sharpness * (ca.repmat(t1, 1, S - 1) - e)
                 z0 = time_sharpness * (ca.repmat(t0, 1, S - 1) - e)

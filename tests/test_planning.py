@@ -106,20 +106,22 @@ def test_every_scenario_builds_and_rolls_out():
     # both are named, first, and the bounds only as what they violate
     (["scenario.duration_s=1"], "scenario.duration_s / scenario.segments", None),
     (["scenario.segments=150"], "scenario.duration_s / scenario.segments", None),
-    (["scenario.segments=201", "scenario.duration_bounds=[0.01,30]"],
+    (["scenario.segments=201", "scenario.min_duration=0.01"],
      "scenario.duration_s / scenario.segments", "horizon_steps = 200"),      # > 200 steps
     (["scenario.duration_s=0"], "scenario.duration_s", None),
+    (["scenario.min_duration=-1"], "scenario.min_duration", None),
 ])
 def test_bad_scenario_values_name_the_key_that_is_wrong(overrides, key, other):
     """Bad priors are rejected before any rollout; a wrong dt, horizon or segment count names
-    its own key (and the key it conflicts with), not ``scenario.duration_bounds``."""
+    its own key (and the key it conflicts with), not ``scenario.min_duration``."""
     with pytest.raises(ValueError) as info:
         build(compose_cfg(overrides))
     message = str(info.value)
     assert message.startswith(key), message
     if other:
         assert other in message, message
-    assert not message.startswith("scenario.duration_bounds")
+    if key != "scenario.min_duration":
+        assert not message.startswith("scenario.min_duration")
 
 
 def test_horizon_in_seconds_and_a_consistent_step_count_are_accepted():

@@ -40,7 +40,7 @@ prior:
 obstacles: []
 safety_margin: 0.0
 robot_sensing: true
-duration_bounds: [0.5, 30.0]      # raw segment durations, s (normalised to sum to T)
+min_duration: 0.5                 # s, shortest segment (durations: fractions of the free time, box [0, 1])
 acceleration_bounds: [-0.05, 0.05] # rad/s^2
 duration_init_std: 2.0            # s
 acceleration_init_std: 0.005      # rad/s^2: gentle initial plans (0.01 gives loops that trap the search)

@@ -38,7 +38,7 @@ prior:
 robot_sensing: true       # robots measure each other (eqs. 25-26)
 obstacles: []
 safety_margin: 0.0
-duration_bounds: [0.5, 40.0]
+min_duration: 0.5
 acceleration_bounds: [-0.05, 0.05]
 duration_init_std: 2.0
 acceleration_init_std: 0.005     # as in single_robot

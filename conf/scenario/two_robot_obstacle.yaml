@@ -40,7 +40,7 @@ obstacles:
 # Planning keeps 0.3 m more than the safety circle, so that the noisy executions of the plan
 # (position drift of a few cm) never enter the circle itself.
 safety_margin: 0.3
-duration_bounds: [0.5, 40.0]
+min_duration: 0.5
 acceleration_bounds: [-0.05, 0.05]
 duration_init_std: 2.0
 acceleration_init_std: 0.005     # as in single_robot
