@@ -1,7 +1,8 @@
 """dt-invariance: one plan in seconds gives the same physics at dt = 0.05, 0.1 and 0.25.
 
-The plan space is in seconds (segment durations, s; accelerations, rad/s^2), so a fixed theta is
-the same plan at every ``dt``. Built from the scenario YAMLs (``conf/scenario/``), only
+The plan space does not involve ``dt`` (duration fractions of the free time ``T - S
+min_duration``, s; accelerations, rad/s^2), so a fixed theta is the same plan in seconds at
+every ``dt``. Built from the scenario YAMLs (``conf/scenario/``), only
 ``scenario.dt`` changes; ``horizon_steps`` follows from ``duration_s``. Each case runs the
 deterministic belief rollout the planners optimise (noise-free truth, maximum-likelihood
 measurements) with the configured estimator and compares, against ``dt = 0.05`` (the paper's):
@@ -41,7 +42,7 @@ TRACE_RTOL = 0.10
 
 
 def fixed_plan(problem) -> np.ndarray:
-    """Equal durations and fixed accelerations (a seeded draw, +-0.01 rad/s^2), in seconds."""
+    """Equal durations and fixed accelerations (a seeded draw, +-0.01 rad/s^2)."""
     theta = problem.init_mean.copy()
     acc = ~problem.controls_map.duration_mask()
     theta[acc] = np.random.default_rng(5).uniform(-0.01, 0.01, acc.sum())
