@@ -33,14 +33,14 @@ wheel_noise_density: 1.1180340e-3   # m/sqrt(s)
 # per second (rate / sigma^2) of the former 20 Hz (one per 0.05 s step) 0.02 m sensor:
 # sigma = 0.02 * sqrt(4 / 20).
 sensor_rate: 4.0               # Hz
-measurement_noise_std: 0.00894 # m
+measurement_noise_std: 0.0089443 # m
 prior:
   robot_pose_std: [0.01, 0.01, 0.005]   # start pose well known (m, m, rad)
   landmark_std: 0.05                    # "map known with an initial uncertainty" (m)
 obstacles: []
 safety_margin: 0.0
 robot_sensing: true
-duration_bounds: [0.5, 30.0]      # raw segment durations, s (normalised to sum to T)
+min_duration: 0.5                 # s, shortest segment (durations: fractions of the free time, box [0, 1])
 acceleration_bounds: [-0.05, 0.05] # rad/s^2
 duration_init_std: 2.0            # s
 acceleration_init_std: 0.005      # rad/s^2: gentle initial plans (0.01 gives loops that trap the search)

@@ -6,6 +6,7 @@
 # Runs on Slurm through submitit (conf/hydra/launcher/slurm.yaml: 1 cpu, 4 GB, 120 min per job);
 # locally: add hydra/launcher=parallel hydra.launcher.n_jobs=<cores>.
 defaults:
+  - override /profile: paper
   - override /hydra/launcher: slurm
 
 budget:
