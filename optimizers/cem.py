@@ -5,7 +5,7 @@ Each iteration samples K plans from a Gaussian ``N(mu, diag(sigma^2))``, sets th
 Gaussian to the elites ``{L <= gamma}`` by maximum likelihood, eq. (8) — i.e. equal weights on
 the ``ceil(rho K)`` best samples (never fewer than 2). Infinite or NaN costs (discarded
 trajectories) are never elites. The update is smoothed and the std floored (see
-:class:`~optimizers.base.GaussianSearch`); the search stops when gamma stops improving.
+:class:`~optimizers.gaussian.GaussianSearch`); the search stops when gamma stops improving.
 
 Reference: Botev, Kroese, Rubinstein, L'Ecuyer, *The Cross-Entropy Method for Optimization*
 (the paper's ref. [1]).
@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from activeslam.validation import check_scalar
-from optimizers.base import GaussianSearch
+from optimizers.gaussian import GaussianSearch
 
 
 class CrossEntropy(GaussianSearch):

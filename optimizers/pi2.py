@@ -51,7 +51,7 @@ from __future__ import annotations
 import numpy as np
 
 from activeslam.validation import check_scalar
-from optimizers.base import GaussianSearch
+from optimizers.gaussian import GaussianSearch
 
 #: the exploration rules ``PI2(exploration=...)`` accepts
 EXPLORATION_RULES = ("decay", "adapt")
@@ -90,7 +90,7 @@ class PI2(GaussianSearch):
         decay: per-iteration factor on the covariance for ``exploration="decay"``, in (0, 1]
             (1: constant exploration).
         population, std_smoothing, patience, covariance: as in
-            :class:`~optimizers.base.GaussianSearch`, with PI²'s measured defaults (those of
+            :class:`~optimizers.gaussian.GaussianSearch`, with PI²'s measured defaults (those of
             ``conf/optimizer/pi2.yaml``).
         **kwargs: the other budget, smoothing, floor and stopping keys of the base.
     """
@@ -99,9 +99,11 @@ class PI2(GaussianSearch):
 
     def __init__(self, h: float = 10.0, exploration: str = "adapt", decay: float = 0.93,
                  population: int = 30, std_smoothing: float = 0.3, patience: int = 10,
-                 covariance: str = "full", **kwargs):
+                 covariance: str = "full", keep_elites: int = 6, stall_on: str = "best",
+                 converge_std_ratio: float | None = 0.2, **kwargs):
         super().__init__(population=population, std_smoothing=std_smoothing, patience=patience,
-                         covariance=covariance, **kwargs)
+                         covariance=covariance, keep_elites=keep_elites, stall_on=stall_on,
+                         converge_std_ratio=converge_std_ratio, **kwargs)
         self.h = check_scalar("optimizer.h", h, positive=True)
         if exploration not in EXPLORATION_RULES:
             raise ValueError(f"optimizer.exploration: expected one of {list(EXPLORATION_RULES)}, "

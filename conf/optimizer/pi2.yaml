@@ -1,6 +1,5 @@
 # PI² black-box search (Theodorou, Buchli & Schaal 2010, the paper's ref. [9]; PI^BB / PI²-CMA of
 # Stulp & Sigaud 2012). Weights exp(-h (L - min L) / (max L - min L)), weighted mean update.
-# Defaults measured on the conformance problems and single_robot (see optimizers/pi2.py).
 _target_: optimizers.pi2.PI2
 population: 30         # K samples per iteration (full adapt needs K well above the plan dimension)
 h: 10.0                # eliteness: best/worst weight ratio exp(h); larger is greedier
@@ -13,6 +12,10 @@ max_wall_time_s: null
 mean_smoothing: 0.9    # mu <- a mu_new + (1 - a) mu
 std_smoothing: 0.3     # adapt's learning rate: C <- b C_fit + (1 - b) C (unused by decay)
 std_floor: 1.0e-3      # fraction of the initial std
-tol: 1.0e-3            # relative improvement of gamma (the weighted mean cost) that counts
-patience: 10           # stop after this many iterations without progress (300 rollouts, as CE's 3 x 100)
+tol: 1.0e-3            # relative improvement that counts as progress
+patience: 10           # stop after this many iterations without progress in the best-so-far ...
+converge_std_ratio: 0.2  # ... and only once sqrt(trace C) is below 0.2 of its initial value
+stall_on: best         # the best-so-far, not the noisy weighted mean cost
+keep_elites: 6         # the best plans seen so far join each iteration's weighting (elite memory)
+population_decay: 1.0  # iCEM's schedule K_i = max(K/4, K d^-i); 1: fixed population
 covariance: full       # full or diagonal refit (adapt only; decay keeps the initial diagonal shape)
