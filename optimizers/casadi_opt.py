@@ -37,12 +37,9 @@ Budget, in rollout-equivalents (what ``problem.rollouts`` and ``result.rollouts`
 * each symbolic cost evaluation at a new point: 1;
 * each symbolic gradient (the cost and its reverse-mode gradient in one call):
   :data:`optimizers.casadi_tools.GRADIENT_COST` (5, the one constant SCP charges too; no key
-  changes it, so "equal budget" means the same for both). Measured (CasADi 3.8 virtual machine, full
-  horizons, 6 random plans each; ``time(cost_gradient_function) / time(cost_function)``):
-  mean 5.15 single_robot, 5.07 two_robot_meet, 4.71 two_robot_no_landmarks, 5.48
-  two_robot_landmarks, 4.97 two_robot_obstacle (range 4.3-8.0); the obstacle clearances' value
-  and Jacobian (a pose-only rollout, no covariance; forward mode) add at most 0.14 per
-  iteration (two_robot_obstacle, stride 10) and are not charged separately (as in SCP).
+  changes it, so "equal budget" means the same for both; its measurement is stated
+  there); the obstacle clearances' value and Jacobian (a pose-only rollout, no covariance) are
+  not charged separately (as in SCP).
 
 The objective and its gradient run inside IPOPT through CasADi ``Callback`` s that charge every
 evaluation to the run's count as it happens (via

@@ -1,14 +1,40 @@
-"""Cross-entropy (relative entropy) optimisation, section III of the paper.
+"""Cross-entropy (relative entropy) optimisation: the paper's method (section III) and the default.
 
 Each iteration samples K plans from a Gaussian ``N(mu, diag(sigma^2))``, sets the level
 ``gamma`` to the rho-quantile of their costs (eq. 9: sort, ``gamma = L_[rho K]``), and refits the
-Gaussian to the elites ``{L <= gamma}`` by maximum likelihood, eq. (8) — i.e. equal weights on
-the ``ceil(rho K)`` best samples (never fewer than 2). Infinite or NaN costs (discarded
-trajectories) are never elites. The update is smoothed and the std floored (see
-:class:`~optimizers.gaussian.GaussianSearch`); the search stops when gamma stops improving.
+Gaussian to the elites ``{L <= gamma}`` by maximum likelihood, eq. (8) -- equal weights on the
+``ceil(rho K)`` best samples (never fewer than 2). Infinite or NaN costs (discarded
+trajectories) are never elites. Sampling, smoothing, the std floor, the elite memory and the
+stopping rule are :class:`~optimizers.gaussian.GaussianSearch`'s.
+
+Two configurations ship:
+
+* ``optimizer=cem_paper`` -- the paper's plain cross-entropy: K = 100, rho = 0.1, no elite
+  memory, and the paper's stopping rule, "no further improvement" of gamma (read as ``patience
+  = 3`` iterations without a relative improvement of ``tol``). The paper is silent on
+  smoothing; its ref. [1] smooths the update (``mean_smoothing = 0.9``, ``std_smoothing =
+  0.5``), and the unsmoothed fit collapses onto slopes, so the smoothed update is kept.
+* ``optimizer=cem`` (default) -- the same update with three changes, for reasons the planning
+  problems make plain. (1) Elite memory: the best plans seen so far compete with each new batch
+  for the elite set, so a good plan is not forgotten after one refit. On these problems the
+  initial distribution is wide and most of its draws are far worse than the start plan; the
+  plain method refits to elites that are worse than plans it has already seen and drifts, and
+  the best-of-N draws of ``optimizer=random`` can beat it. (2) Smaller batches (K = 30,
+  rho = 0.3) and so more refits at the same budget, which the memory makes safe, with a slower
+  covariance update (0.3) so the greedier elite set does not collapse the spread. (3) A
+  stopping rule that cannot fire early: the stall test watches the best-so-far, which only
+  moves when the search makes progress, and "converged" also needs ``sqrt(trace C)`` below 0.2
+  of its initial value; gamma, a quantile of a random batch, can stall for a few iterations
+  while the spread is still that of the start, so the plain rule can declare convergence
+  before the search has focused at all.
+
+Colored (temporally correlated) noise, iCEM's other ingredient, is not used: the plan vector's
+layout (durations and accelerations per segment and robot) belongs to the scenario, and the
+optimizer treats theta as an unstructured vector so it serves every problem.
 
 Reference: Botev, Kroese, Rubinstein, L'Ecuyer, *The Cross-Entropy Method for Optimization*
-(the paper's ref. [1]).
+(the paper's ref. [1]); Pinneri et al., *Sample-efficient Cross-Entropy Method for Real-time
+Planning* (CoRL 2020) for the elite memory and the population schedule.
 """
 
 from __future__ import annotations

@@ -34,16 +34,15 @@ floor, best-so-far, budgets, history and the stopping rule are the base class's,
 (:mod:`optimizers.cem`): the two differ only in :meth:`PI2.weights`, :meth:`PI2.level` and the
 exploration rule.
 
-Defaults (``conf/optimizer/pi2.yaml``), measured at equal rollout budgets over 5 seeds:
-``exploration="adapt"`` with a full covariance, ``population=30``, ``h=10``,
-``std_smoothing=0.3``, ``patience=10``. On the conformance problems (3000 rollouts) it reaches
-~1e-6 on the quadratic and Rosenbrock in 2 and 4 dimensions, where decay stalls at 1e-4..0.4
-and a diagonal refit at 0.1..1 on Rosenbrock; on single_robot (1000 rollouts) it matched or
-beat CE and decay (tuned decay ended at 920 vs ~480 on 1 seed of 5). Full adapt needs
-the population well above the plan dimension and a learning rate below ~0.5, or the refit from
-few effective samples (about 0.2 K at ``h = 10``) collapses early. Decay works best with many
-small iterations (``population=20, h=20, decay=0.93, patience=20`` at 3000 rollouts): its rate
-is tied to the iteration budget.
+Defaults (``conf/optimizer/pi2.yaml``): ``exploration="adapt"`` with a full covariance (it
+follows curved valleys that a diagonal refit or a fixed decay crawl along), ``population=30``
+(full adapt needs the population well above the plan dimension, and a learning rate
+``std_smoothing=0.3`` below ~0.5, or the refit from few effective samples, about 0.2 K at
+``h = 10``, collapses early), and the elite memory and stopping rule of the default
+cross-entropy (:mod:`optimizers.cem`), for the same reasons: the best plans seen so far take
+part in every weighting, and convergence needs a stalled best-so-far and a spread below 0.2 of
+the initial one. Decay works best with many small iterations (its rate is tied to the
+iteration count). Comparisons at equal budget: ``benchmarks/compare_planners.py``.
 """
 
 from __future__ import annotations
