@@ -17,7 +17,7 @@ from optimizers.base import HISTORY_COLUMNS
 from optimizers.casadi_opt import EXTRA_COLUMNS, CasadiGradient
 from optimizers.casadi_tools import GRADIENT_COST
 
-REDUCED = ["scenario.dt=0.25", "scenario.horizon_steps=200"]
+REDUCED = ["scenario.dt=0.25"]  # the horizon in seconds stays; horizon_steps derived
 
 
 def problem_for(scenario: str = "single_robot", extra=()):
