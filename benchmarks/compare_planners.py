@@ -1,11 +1,11 @@
 """Planners against random draws at equal budget: mean plan cost +- 95% CI over seeds.
 
-    python benchmarks/compare_planners.py --budget 1000 --seeds 100 101 102 103 104 \\
-        --scenarios two_robot_landmarks single_robot --methods random cem cem_paper pi2
+    python benchmarks/compare_planners.py            # every scenario, seeds 100-109, 1000 rollouts
+    python benchmarks/compare_planners.py --budget 1000 --seeds 100 101 102 \\
+        --scenarios two_robot_landmarks single_robot --methods random cem cem_paper pi2 scp
 
-Each (scenario, method, seed) builds the app's problem from the YAMLs in ``conf/`` (the
-scenario at reduced scale: ``dt = 0.25`` and the paper's horizon in steps divided by 5, so the
-same duration in seconds) and runs the optimizer through ``Optimizer.run`` with the shared
+Each (scenario, method, seed) builds the app's problem from the YAMLs in ``conf/`` (at
+``profile=reduced``: ``dt = 0.25``, the same duration in seconds) and runs the optimizer through ``Optimizer.run`` with the shared
 ``budget.max_rollouts``; the same seeds for every method. The score is the cost of the plan the
 optimizer returns on the planning problem (the deterministic belief rollout every method
 optimises), so the comparison is of search, not of evaluation noise.
@@ -33,21 +33,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from activeslam.app import CONF_DIR, build  # noqa: E402
 
-#: the reduced scale: 5x coarser steps, same duration
-REDUCE = 5
-
-
-def paper_steps(scenario: str) -> tuple[float, int]:
-    from omegaconf import OmegaConf
-
-    cfg = OmegaConf.load(CONF_DIR / "scenario" / f"{scenario}.yaml")
-    return float(cfg.dt), int(cfg.horizon_steps)
-
-
 def run_one(scenario: str, method: str, seed: int, budget: int, extra=()) -> dict:
-    dt, steps = paper_steps(scenario)
-    overrides = [f"scenario={scenario}", f"optimizer={method}",
-                 f"scenario.dt={dt * REDUCE:g}", f"scenario.horizon_steps={steps // REDUCE}",
+    overrides = [f"scenario={scenario}", f"optimizer={method}", "profile=reduced",
                  f"seed={seed}", *extra]
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", overrides=overrides)
@@ -100,8 +87,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--budget", type=int, default=1000, help="rollouts per run (budget.max_rollouts)")
-    ap.add_argument("--seeds", type=int, nargs="+", default=[100, 101, 102, 103, 104])
-    ap.add_argument("--scenarios", nargs="+", default=["two_robot_landmarks", "single_robot"])
+    ap.add_argument("--seeds", type=int, nargs="+", default=list(range(100, 110)))
+    ap.add_argument("--scenarios", nargs="+",
+                    default=sorted(p.stem for p in (CONF_DIR / "scenario").glob("*.yaml")))
     ap.add_argument("--methods", nargs="+", default=["random", "cem", "cem_paper", "pi2"])
     ap.add_argument("--out", type=Path, default=None, help="write the per-run rows here (CSV)")
     ap.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run")

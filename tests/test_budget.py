@@ -138,12 +138,12 @@ def test_bad_shared_budget_values_name_the_budget_key():
 REDUCED = ["scenario.dt=0.25", "scenario.duration_s=10", "evaluation.runs=2"]
 
 
-@pytest.mark.parametrize("option", ["cem", "pi2", "random", "scp", "casadi"])
+@pytest.mark.parametrize("option", ["cem", "cem_paper", "pi2", "random", "scp", "casadi"])
 def test_app_budget_keys_reach_every_optimizer(option):
     cfg = compose_cfg([f"optimizer={option}", *REDUCED, "budget.max_rollouts=60"], fast=False)
     _, problem, opt, _ = build(cfg)
     budget = {k: cfg.budget[k] for k in cfg.budget}
-    if option == "cem":  # population 100: 60 rollouts allow no iteration
+    if option == "cem_paper":  # population 100: 60 rollouts allow no iteration
         with pytest.raises(ValueError, match=r"^budget\.max_rollouts: expected at least 101"):
             opt.run(problem, np.random.default_rng(0), budget=budget)
         return
