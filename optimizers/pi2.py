@@ -34,16 +34,15 @@ floor, best-so-far, budgets, history and the stopping rule are the base class's,
 (:mod:`optimizers.cem`): the two differ only in :meth:`PI2.weights`, :meth:`PI2.level` and the
 exploration rule.
 
-Defaults (``conf/optimizer/pi2.yaml``), measured at equal rollout budgets over 5 seeds:
-``exploration="adapt"`` with a full covariance, ``population=30``, ``h=10``,
-``std_smoothing=0.3``, ``patience=10``. On the conformance problems (3000 rollouts) it reaches
-~1e-6 on the quadratic and Rosenbrock in 2 and 4 dimensions, where decay stalls at 1e-4..0.4
-and a diagonal refit at 0.1..1 on Rosenbrock; on single_robot (1000 rollouts) it matched or
-beat CE and decay (tuned decay ended at 920 vs ~480 on 1 seed of 5). Full adapt needs
-the population well above the plan dimension and a learning rate below ~0.5, or the refit from
-few effective samples (about 0.2 K at ``h = 10``) collapses early. Decay works best with many
-small iterations (``population=20, h=20, decay=0.93, patience=20`` at 3000 rollouts): its rate
-is tied to the iteration budget.
+Defaults (``conf/optimizer/pi2.yaml``): ``exploration="adapt"`` with a full covariance (it
+follows curved valleys that a diagonal refit or a fixed decay crawl along), ``population=30``
+(full adapt needs the population well above the plan dimension, and a learning rate
+``std_smoothing=0.3`` below ~0.5, or the refit from few effective samples, about 0.2 K at
+``h = 10``, collapses early), and the elite memory and stopping rule of the default
+cross-entropy (:mod:`optimizers.cem`), for the same reasons: the best plans seen so far take
+part in every weighting, and convergence needs a stalled best-so-far and a spread below 0.2 of
+the initial one. Decay works best with many small iterations (its rate is tied to the
+iteration count). Comparisons at equal budget: ``benchmarks/compare_planners.py``.
 """
 
 from __future__ import annotations
@@ -51,7 +50,7 @@ from __future__ import annotations
 import numpy as np
 
 from activeslam.validation import check_scalar
-from optimizers.base import GaussianSearch
+from optimizers.gaussian import GaussianSearch
 
 #: the exploration rules ``PI2(exploration=...)`` accepts
 EXPLORATION_RULES = ("decay", "adapt")
@@ -90,7 +89,7 @@ class PI2(GaussianSearch):
         decay: per-iteration factor on the covariance for ``exploration="decay"``, in (0, 1]
             (1: constant exploration).
         population, std_smoothing, patience, covariance: as in
-            :class:`~optimizers.base.GaussianSearch`, with PI²'s measured defaults (those of
+            :class:`~optimizers.gaussian.GaussianSearch`, with PI²'s measured defaults (those of
             ``conf/optimizer/pi2.yaml``).
         **kwargs: the other budget, smoothing, floor and stopping keys of the base.
     """
@@ -99,9 +98,11 @@ class PI2(GaussianSearch):
 
     def __init__(self, h: float = 10.0, exploration: str = "adapt", decay: float = 0.93,
                  population: int = 30, std_smoothing: float = 0.3, patience: int = 10,
-                 covariance: str = "full", **kwargs):
+                 covariance: str = "full", keep_elites: int = 6, stall_on: str = "best",
+                 converge_std_ratio: float | None = 0.2, **kwargs):
         super().__init__(population=population, std_smoothing=std_smoothing, patience=patience,
-                         covariance=covariance, **kwargs)
+                         covariance=covariance, keep_elites=keep_elites, stall_on=stall_on,
+                         converge_std_ratio=converge_std_ratio, **kwargs)
         self.h = check_scalar("optimizer.h", h, positive=True)
         if exploration not in EXPLORATION_RULES:
             raise ValueError(f"optimizer.exploration: expected one of {list(EXPLORATION_RULES)}, "
