@@ -43,9 +43,10 @@ DEFAULT_BUDGET = {"paper": 3000, "reduced": 1000}
 #: the reference runs that define the "best known" plan get this multiple of the budget (issue 8)
 REFERENCE_FACTOR = 10
 
-#: the optimizers compared at equal budget (``random`` is the floor, when it exists on this
-#: checkout) and those run at the reference budget
-COMPARED_OPTIMIZERS = ("cem", "pi2", "casadi", "scp", "random")
+#: the optimizers compared at equal budget (``random`` is the floor; ``cem_paper`` the paper's
+#: plain cross-entropy; an option without a YAML on this checkout is skipped with a note) and
+#: those run at the reference budget
+COMPARED_OPTIMIZERS = ("cem", "cem_paper", "pi2", "casadi", "scp", "random")
 REFERENCE_OPTIMIZERS = ("cem", "pi2", "casadi", "scp")
 
 #: the trace-weighted preset of each paper scenario: the cost and optimizer comparisons run on these
