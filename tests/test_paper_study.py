@@ -196,8 +196,9 @@ def test_bad_input_exits_1(tmp_path, capsys):
     assert not (tmp_path / "REPORT.md").exists()
 
 
-def test_end_to_end_tiny_fig8_10(tmp_path, capsys):
+def test_end_to_end_tiny_fig8_10(tmp_path, capsys, monkeypatch):
     """Two seeds, a 10 s horizon, 120 rollouts: sweeps, rows, claims, figures, REPORT.md."""
+    monkeypatch.setattr(study_run, "code_version", lambda: "commit-a")
     tiny = ("scenario.duration_s=10 optimizer.max_rollouts=120 optimizer.population=20 "
             "evaluation.runs=4 output.figures=false")
     args = ["fig8_10", "--profile", "reduced", "--seeds", "2", "--out", str(tmp_path),
@@ -222,3 +223,7 @@ def test_end_to_end_tiny_fig8_10(tmp_path, capsys):
     assert capsys.readouterr().out.count("reused") == 2
     assert study_run.main(args[:-1] + [args[-1].replace("runs=4", "runs=3")]) == 1
     assert "--force" in capsys.readouterr().err
+    # the same spec on other code (e.g. new weights in the presets) is not silently reused
+    monkeypatch.setattr(study_run, "code_version", lambda: "commit-b")
+    assert study_run.main(args) == 1
+    assert "other code" in capsys.readouterr().err

@@ -13,8 +13,9 @@ Experiments: fig1, fig2_3, fig4_7, fig8_10, fig11, costs, optimizers (see
 whether it holds), ``OUT/claims.csv``, ``OUT/results.csv`` and ``OUT/figures/`` are rebuilt from
 every sweep in ``OUT``.
 
-A sweep folder whose jobs all finished with the same spec is reused (so ``all`` after ``fig1``
-does not redo Fig. 1); an unfinished one is resumed with the app's ``resume=true`` where the app
+A sweep folder whose jobs all finished with the same spec on the same commit (clean checkout) is
+reused (so ``all`` after ``fig1`` does not redo Fig. 1); one from other code is refused unless
+``--force``; an unfinished one is resumed with the app's ``resume=true`` where the app
 has it (only the missing and failed jobs run); a different one, or an unfinished one without
 ``resume``, is an error unless ``--force`` (which deletes and reruns it). Exit status 1 when any job failed or is missing.
 """
@@ -67,16 +68,21 @@ def sweep_command(sweep: E.Sweep, folder: Path, jobs: int) -> list[str]:
 
 
 def _complete(folder: Path, spec: dict) -> str:
-    """"complete" | "different" | "incomplete" | "absent" for an existing sweep folder."""
+    """"complete" | "different" | "stale" | "incomplete" | "absent" | "foreign" for a folder."""
     path = folder / "sweep.json"
     if not folder.exists():
         return "absent"
     if not path.exists():
         return "foreign"
     recorded = json.loads(path.read_text())
-    recorded.pop("code", None)  # where it ran is not part of what it ran
+    code = recorded.pop("code", None)
     if recorded != spec:
         return "different"
+    # the presets' YAMLs and the code are not in the overrides: a sweep from another commit (or
+    # from uncommitted edits) may hold other results under the same spec, so it is not reused
+    current = code_version()
+    if code != current or current.endswith("+dirty") or current == "unknown":
+        return "stale"
     df = load_results(folder)
     ok = set(df[df["status"] == "ok"]["seed"].astype(int)) if not df.empty else set()
     return "complete" if set(spec["seeds"]) <= ok else "incomplete"
@@ -106,11 +112,15 @@ def run_sweep(sweep: E.Sweep, out: Path, jobs: int, force: bool) -> int:
     if state == "foreign":
         raise ValueError(f"--out: {folder} exists and is not a study sweep (no sweep.json); "
                          "choose another --out")
+    if state == "stale" and not force:
+        raise ValueError(f"--out: {folder} holds a sweep of this spec run on other code (its "
+                         f"sweep.json 'code' vs {code_version()}); pass --force to delete and "
+                         "rerun it, or choose another --out")
     resume = state == "incomplete" and not force and E.supports_resume()
     if resume:
         print(f"[{sweep.experiment}] {sweep.folder}: incomplete, resumed (resume=true)",
               flush=True)
-    elif state in ("different", "incomplete", "complete"):
+    elif state in ("different", "incomplete", "complete", "stale"):
         if not force:
             raise ValueError(f"--out: {folder} holds an {state} sweep "
                              f"{'of another spec' if state == 'different' else ''}; pass "
