@@ -6,20 +6,30 @@ dt: 0.05            # paper
 horizon_steps: 1000 # paper (T = 50 s)
 segments: 6         # paper, eq. (29)
 robots:
-  # Start at the origin heading straight at the target (atan2(14, 5) = 1.2278 rad): the path
-  # length V*T = 15.5 m exceeds the 14.87 m distance by 0.63 m, which leaves room for a detour
-  # of about 2 m sideways -- enough to visit the landmark line below, not enough to wander off.
-  - {start: [0.0, 0.0, 1.2278], target: [5.0, 14.0], speed: 0.31, initial_omega: 0.0}
-# Five landmarks on a line 2.6 m left of the straight start-target segment (at 2.5, 5, ..., 12.5 m
-# along it) and one just past the target. With a 2.5 m sensing range the straight path (the
-# w_trace = 0 optimum) sees only the last one, while a bow to the left sees the line: the choice
-# Fig. 1 shows.
+  # Start at the origin, heading 0.4985 rad to the RIGHT of the target direction
+  # (atan2(14, 5) - 0.4985 = 1.2278 - 0.4985 = 0.7293 rad). Why: with fixed speed and horizon the
+  # path is V*T = 15.5 m long, 0.63 m more than the 14.87 m start-target distance, so every
+  # goal-reaching plan must bow sideways. Heading straight at the target, the least-turning
+  # (w_trace = 0) plan could bow left or right at equal cost, and chance decided whether it saw
+  # the landmarks. A circular arc from this heading to the target has half-angle beta with
+  # beta / sin(beta) = 15.5 / 14.87, beta = 0.4985 rad: its length is exactly V*T, it turns at a
+  # constant omega = 2 beta / T = 0.020 rad/s and bows 1.89 m to the right (radius 15.55 m).
+  # That arc is (close to) the w_trace = 0 optimum; a plan that bows left to the landmarks must
+  # first undo the 0.5 rad, which costs turning (and path length) that only the trace term pays.
+  - {start: [0.0, 0.0, 0.7293], target: [5.0, 14.0], speed: 0.31, initial_omega: 0.0}
+# Five landmarks on a line 2.2 m LEFT of the straight start-target segment (at 2.5, 5, 7.5, 10 and
+# 12.5 m along it) and one just past the target (2.0 m from it, seen at the end by every plan).
+# The right arc above is 0.99-1.89 m right of the segment at those points, so it passes 3.0-4.1 m
+# from the line, beyond the 2.5 m sensing range by >= 0.45 m (a few times the execution drift):
+# the w_trace = 0 plan sees only the last landmark. A left bow of ~1.5 m (what the 0.63 m of
+# spare length allows after undoing the start heading) passes 0.7-1.5 m from the line and sees
+# all five: the choice Fig. 1 shows.
 landmarks:
-  - [-1.61, 3.23]
-  - [-0.77, 5.58]
-  - [0.07, 7.94]
-  - [0.91, 10.29]
-  - [1.76, 12.65]
+  - [-1.23, 3.09]
+  - [-0.39, 5.45]
+  - [0.45, 7.80]
+  - [1.29, 10.16]
+  - [2.13, 12.51]
   - [6.3, 15.6]
 sensing_range: 2.5        # m; chosen with the layout above
 wheel_base: 0.5           # m, the paper's alpha (a small differential-drive robot)

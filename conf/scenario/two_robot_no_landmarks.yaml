@@ -7,10 +7,17 @@ dt: 0.05
 horizon_steps: 1000
 segments: 6
 robots:
-  # Start 2 m apart (inside the 2.5 m sensing range), each heading at its target: straight
-  # paths diverge and leave sensing range after a few metres; staying together costs a detour.
-  - {start: [0.0, 0.0, 0.0], target: [15.0, 0.0], speed: 0.31, initial_omega: 0.0}
-  - {start: [0.0, 2.0, 0.4324], target: [13.0, 8.0], speed: 0.31, initial_omega: 0.0}
+  # Start 2 m apart (inside the 2.5 m sensing range), each heading turned AWAY from the other by
+  # the half-angle beta of the circular arc of length V*T = 15.5 m to its target
+  # (beta / sin(beta) = V*T / distance): robot 1, 15.00 m to go, beta = 0.4421 rad to the right
+  # (heading 0 - 0.4421); robot 2, 14.32 m to go, beta = 0.6844 rad to the left (heading
+  # atan2(6, 13) + 0.6844 = 0.4324 + 0.6844 = 1.1168). The least-turning (w_trace = 0) plans are
+  # these arcs, which bow apart (1.69 m south, 2.55 m north-west) and lose sight within a few
+  # metres; with the start headings at the targets they could bow either way, towards or away
+  # from each other, at equal cost. Keeping sight costs turning towards each other first, which
+  # only the trace term pays (Fig. 7 against Fig. 6).
+  - {start: [0.0, 0.0, -0.4421], target: [15.0, 0.0], speed: 0.31, initial_omega: 0.0}
+  - {start: [0.0, 2.0, 1.1168], target: [13.0, 8.0], speed: 0.31, initial_omega: 0.0}
 landmarks: []
 sensing_range: 2.5        # m, as in single_robot (all scenarios share the sensor and noise)
 wheel_base: 0.5           # m, the paper's alpha
