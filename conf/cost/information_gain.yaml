@@ -1,5 +1,8 @@
 # The paper's discussion: goal + w_info sum_k [trace(Sigma_k|k) - trace(Sigma_k|k-1)] + control.
+# Rule of studies/paper/weights.py: w_info = w_trace, since trace(Sigma_T) = trace(Sigma_0) +
+# prediction growth + information gain: with equal weights the two costs differ only in the
+# growth term, on the same scale. Values for the default scenario (single_robot).
 _target_: activeslam.costs.InformationGain
-w_info: 1.0e5         # same scale as terminal_trace's w_trace, so the two are comparable
-control_weight: 10.0  # as in terminal_trace
+w_info: 3.26          # = w_trace = D_REF^2 / trace_init(single_robot) = 0.25 / 0.07674
+control_weight: 0.633 # as in terminal_trace
 goal_weight: 1.0

@@ -17,19 +17,20 @@ robots:
   # That arc is (close to) the w_trace = 0 optimum; a plan that bows left to the landmarks must
   # first undo the 0.5 rad, which costs turning (and path length) that only the trace term pays.
   - {start: [0.0, 0.0, 0.7293], target: [5.0, 14.0], speed: 0.31, initial_omega: 0.0}
-# Five landmarks on a line 2.2 m LEFT of the straight start-target segment (at 2.5, 5, 7.5, 10 and
-# 12.5 m along it) and one just past the target (2.0 m from it, seen at the end by every plan).
-# The right arc above is 0.99-1.89 m right of the segment at those points, so it passes 3.0-4.1 m
-# from the line, beyond the 2.5 m sensing range by >= 0.45 m (a few times the execution drift):
-# the w_trace = 0 plan sees only the last landmark. A left bow of ~1.5 m (what the 0.63 m of
-# spare length allows after undoing the start heading) passes 0.7-1.5 m from the line and sees
-# all five: the choice Fig. 1 shows.
+# Five landmarks on a line 1.5 m LEFT of the straight start-target segment (at 4, 5.75, 7.5, 9.25
+# and 11 m along it) and one just past the target (2.0 m from it, seen at the end by every plan).
+# The right arc above is 1.37-1.78 m right of the segment at those points (x (D - x) / 2r), so it
+# passes 2.87-3.28 m from the line, beyond the 2.5 m sensing range by >= 0.37 m (a few times the
+# execution drift): the w_trace = 0 plan sees only the last landmark. Any plan that undoes the
+# start heading early -- along the segment, or bowing left -- passes within 1.5 m of the line and
+# sees all five: the choice Fig. 1 shows. (The line is not nearer the start or the target, where
+# every goal-reaching plan is close to the segment and would see it.)
 landmarks:
-  - [-1.23, 3.09]
-  - [-0.39, 5.45]
-  - [0.45, 7.80]
-  - [1.29, 10.16]
-  - [2.13, 12.51]
+  - [-0.07, 4.27]
+  - [0.52, 5.92]
+  - [1.11, 7.57]
+  - [1.70, 9.22]
+  - [2.29, 10.86]
   - [6.3, 15.6]
 sensing_range: 2.5        # m; chosen with the layout above
 wheel_base: 0.5           # m, the paper's alpha (a small differential-drive robot)

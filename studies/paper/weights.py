@@ -111,9 +111,10 @@ def presets() -> dict:
     return out
 
 
-def preset_weights() -> dict:
-    """``{preset: {"w_trace", "control_weight", "trace_init", ...}}``, rounded as written."""
-    cache, out = {}, {}
+def preset_weights(cache: dict | None = None) -> dict:
+    """``{preset: {"w_trace", "control_weight", "trace_init", ...}}``, rounded as written
+    (``cache``: ``{scenario: initial_plan_terms(scenario)}`` already computed)."""
+    cache, out = dict(cache or {}), {}
     for name, (scenario, traced) in presets().items():
         if scenario not in cache:
             cache[scenario] = initial_plan_terms(scenario)
