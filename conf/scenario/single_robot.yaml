@@ -15,9 +15,14 @@ robots:
   # the landmarks. A circular arc from this heading to the target has half-angle beta with
   # beta / sin(beta) = 15.5 / 14.87, beta = 0.4985 rad: its length is exactly V*T, it turns at a
   # constant omega = 2 beta / T = 0.020 rad/s and bows 1.89 m to the right (radius 15.55 m).
-  # That arc is (close to) the w_trace = 0 optimum; a plan that bows left to the landmarks must
-  # first undo the 0.5 rad, which costs turning (and path length) that only the trace term pays.
-  - {start: [0.0, 0.0, 0.7293], target: [5.0, 14.0], speed: 0.31, initial_omega: 0.0}
+  # That arc is (close to) the w_trace = 0 optimum; a plan that passes the landmarks on the left
+  # must undo the 0.5 rad early, which costs turning that only the trace term pays.
+  # initial_omega = 2 beta / T = 0.01994 rad/s: the robot starts on that arc, so the initial mean
+  # plan (zero accelerations) is the least-turning goal-reaching plan. The search then starts
+  # from a plan that reaches the target, and the weight rule's trace_init (studies/paper/
+  # weights.py) is the terminal uncertainty of the w_trace = 0 plan, not of a plan that misses
+  # the target by metres.
+  - {start: [0.0, 0.0, 0.7293], target: [5.0, 14.0], speed: 0.31, initial_omega: 0.01994}
 # Five landmarks on a line 1.5 m LEFT of the straight start-target segment (at 4, 5.75, 7.5, 9.25
 # and 11 m along it) and one just past the target (2.0 m from it, seen at the end by every plan).
 # The right arc above is 1.37-1.78 m right of the segment at those points (x (D - x) / 2r), so it

@@ -16,9 +16,11 @@ robots:
   # these arcs, which bow apart (1.69 m south, 2.55 m north-west) and lose sight within a few
   # metres; with the start headings at the targets they could bow either way, towards or away
   # from each other, at equal cost. Keeping sight costs turning towards each other first, which
-  # only the trace term pays (Fig. 7 against Fig. 6).
-  - {start: [0.0, 0.0, -0.4421], target: [15.0, 0.0], speed: 0.31, initial_omega: 0.0}
-  - {start: [0.0, 2.0, 1.1168], target: [13.0, 8.0], speed: 0.31, initial_omega: 0.0}
+  # only the trace term pays (Fig. 7 against Fig. 6). Each robot starts on its arc
+  # (initial_omega = 2 beta / T: +0.017684 and -0.027376 rad/s), so the initial mean plan is the
+  # least-turning goal-reaching plan (see single_robot.yaml).
+  - {start: [0.0, 0.0, -0.4421], target: [15.0, 0.0], speed: 0.31, initial_omega: 0.017684}
+  - {start: [0.0, 2.0, 1.1168], target: [13.0, 8.0], speed: 0.31, initial_omega: -0.027376}
 landmarks: []
 sensing_range: 2.5        # m, as in single_robot (all scenarios share the sensor and noise)
 wheel_base: 0.5           # m, the paper's alpha
