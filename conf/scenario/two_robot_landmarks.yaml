@@ -9,10 +9,22 @@ horizon_steps: null   # derived: duration_s / dt (give it only to have it checke
 segments: 8
 robots:
   # Robot 1 starts on the right and goes to the left target, robot 2 the other way round, so
-  # the paths cross near (-2.4, 7.4): the robots can meet and see each other there (Fig. 9).
-  # Headings point at the targets; path 22.5 m against 21.1 m and 18.3 m distances.
-  - {start: [3.0, 0.0, 2.2048], target: [-9.5, 17.0], speed: 0.3, initial_omega: 0.0}
-  - {start: [-1.0, 0.0, 1.7628], target: [-4.5, 18.0], speed: 0.3, initial_omega: 0.0}
+  # the straight start-target segments cross near (-2.4, 7.4).
+  # Each robot starts on the least-turning arc to its target (the rule of single_robot.yaml):
+  # path V*T = 22.5 m against a distance D, so the arc's half-angle beta solves
+  # beta / sin(beta) = V*T / D; the start heading is turned by beta from the target direction
+  # and initial_omega = 2 beta / T (T = 75 s) turns it back. The initial mean plan (zero
+  # accelerations) is then that arc, the w_trace = 0 optimum, which reaches the target; the
+  # side of each bow is chosen below, so no coin flip decides what the w_trace = 0 plan sees.
+  # Robot 1 (D = 21.10 m, beta = 0.6166): heading atan2(17, -12.5) + beta = 2.2048 + 0.6166 =
+  # 2.8215, omega -0.016444 rad/s, bowing 3.4 m to the left (south-west) of its segment.
+  # Robot 2 (D = 18.34 m, beta = 1.0851): heading 1.7628 - 1.0851 = 0.6777, omega +0.028937,
+  # bowing 5.5 m to the right (east). Of the four side choices this one keeps the robots in
+  # sight least (41 of 300 sensor ticks, noise-free) with a high terminal trace (0.0175,
+  # against 0.0056-0.026 for the others): the w_trace = 0 plan meets little, and the trace term
+  # has a reason to bring the robots together and past the landmarks (Fig. 9 against Fig. 8).
+  - {start: [3.0, 0.0, 2.8215], target: [-9.5, 17.0], speed: 0.3, initial_omega: -0.016444}
+  - {start: [-1.0, 0.0, 0.6777], target: [-4.5, 18.0], speed: 0.3, initial_omega: 0.028937}
 landmarks:
   # two early along robot 1's way (on the right): it sees landmarks first, robot 2 none
   - [2.2, 3.0]

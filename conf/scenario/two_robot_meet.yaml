@@ -7,17 +7,20 @@ duration_s: 50        # 1000 steps at dt = 0.05 (paper)
 horizon_steps: null   # derived: duration_s / dt (give it only to have it checked)
 segments: 6
 robots:
-  # Robot 1 as in single_robot; robot 2 starts 4 m to its right, heading at the common target
-  # (atan2(14, 1) = 1.4995 rad; path 15.5 m for a 14.04 m distance, so it has room to join).
-  - {start: [0.0, 0.0, 1.2278], target: [5.0, 14.0], speed: 0.31, initial_omega: 0.0}
-  - {start: [4.0, 0.0, 1.4995], target: [5.0, 14.0], speed: 0.31, initial_omega: 0.0}
+  # Robot 1 as in single_robot (on its least-turning arc, bowing right, away from the landmark
+  # line). Robot 2 starts 4 m to its right, also on its least-turning arc (the rule of
+  # single_robot.yaml): D = 14.04 m, V*T = 15.5 m, beta / sin(beta) = 15.5 / 14.04,
+  # beta = 0.7640; heading atan2(14, 1) - beta = 1.4995 - 0.7640 = 0.7355, initial_omega =
+  # 2 beta / T = +0.030558 rad/s, bowing 2.8 m to the right (east), also away from the line.
+  - {start: [0.0, 0.0, 0.7293], target: [5.0, 14.0], speed: 0.31, initial_omega: 0.01994}
+  - {start: [4.0, 0.0, 0.7355], target: [5.0, 14.0], speed: 0.31, initial_omega: 0.030558}
 # The single_robot landmarks, so the two scenarios are directly comparable.
 landmarks:
-  - [-1.61, 3.23]
-  - [-0.77, 5.58]
-  - [0.07, 7.94]
-  - [0.91, 10.29]
-  - [1.76, 12.65]
+  - [-0.07, 4.27]
+  - [0.52, 5.92]
+  - [1.11, 7.57]
+  - [1.70, 9.22]
+  - [2.29, 10.86]
   - [6.3, 15.6]
 sensing_range: 2.5        # m, as in single_robot (all scenarios share the sensor and noise)
 wheel_base: 0.5           # m, the paper's alpha

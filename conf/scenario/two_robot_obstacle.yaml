@@ -9,9 +9,21 @@ horizon_steps: null   # derived: duration_s / dt (give it only to have it checke
 segments: 8
 robots:
   # Both straight start-target lines cross the safety circle (robot 1 passes 1.2 m from the
-  # centre, robot 2 1.4 m), so each plan has to bend around the obstacle.
-  - {start: [3.0, 0.0, 2.1025], target: [-7.0, 17.0], speed: 0.3, initial_omega: 0.0}
-  - {start: [-1.0, 0.0, 1.7628], target: [-4.5, 18.0], speed: 0.3, initial_omega: 0.0}
+  # centre, robot 2 1.4 m).
+  # Each robot starts on the least-turning arc to its target (the rule of single_robot.yaml):
+  # path V*T = 22.5 m against a distance D, so the arc's half-angle beta solves
+  # beta / sin(beta) = V*T / D; the start heading is turned by beta from the target direction
+  # and initial_omega = 2 beta / T (T = 75 s) turns it back. The initial mean plan (zero
+  # accelerations) is then that arc, the w_trace = 0 optimum, which reaches the target; the
+  # side of each bow is chosen below, so no coin flip decides what the w_trace = 0 plan sees.
+  # Robot 1 (D = 19.72 m, beta = 0.8773): heading atan2(17, -10) - beta = 2.1025 - 0.8773 =
+  # 1.2253, omega +0.023394 rad/s, bowing 4.6 m to the right (north-east) of its segment.
+  # Robot 2 (D = 18.34 m, beta = 1.0851): heading 1.7628 + 1.0851 = 2.8480, omega -0.028937,
+  # bowing 5.5 m to the left (west). The two arcs pass on either side of the obstacle, 1.41 m
+  # outside the safety circle (noise-free), as in Fig. 11; a plan that brings the robots
+  # together (what the trace term rewards) has to go around it.
+  - {start: [3.0, 0.0, 1.2253], target: [-7.0, 17.0], speed: 0.3, initial_omega: 0.023394}
+  - {start: [-1.0, 0.0, 2.8480], target: [-4.5, 18.0], speed: 0.3, initial_omega: -0.028937}
 landmarks:
   # two early along robot 1's way (on the right): it sees landmarks first, robot 2 none
   - [2.2, 3.0]
