@@ -1,5 +1,6 @@
 # @package _global_
-# Paper Fig. 1 (red): single robot, w_trace = 1e5.
+# Paper Fig. 1 (red): single robot, trace in the cost (the paper's w_Sigma = 1e5 on its own noise
+# levels; here the weight rule of studies/paper/weights.py, see the cost block).
 # Run: python -m activeslam experiment=fig1_trace
 defaults:
   - override /scenario: single_robot

@@ -10,7 +10,10 @@ it is *worth in goal error*, with one goal scale ``D_REF`` for all scenarios:
 
 ``w_trace = D_REF^2 / trace_init``
     ``trace_init`` is ``trace(Sigma_T)`` of the noise-free rollout of the initial mean plan (all
-    angular accelerations zero, equal segment durations). Removing *all* of that plan's terminal
+    angular accelerations zero, equal segment durations). Every scenario starts its robots on
+    their least-turning arcs to the targets (``initial_omega``, see conf/scenario/*.yaml), so that
+    plan reaches the targets and is (close to) the ``w_trace = 0`` optimum: ``trace_init`` is the
+    terminal uncertainty of the plan that ignores it. Removing *all* of that plan's terminal
     uncertainty is worth as much as missing the target by ``D_REF``. Because the trace term can
     never gain more than ``w_trace * trace_init = D_REF^2``, it can never buy a goal error larger
     than ``D_REF`` (the goal term is the squared error): the robots reach their targets, and
