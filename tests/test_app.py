@@ -49,9 +49,13 @@ def test_run_writes_row_trajectory_and_figures(tmp_path):
 
 
 def test_same_config_and_seed_give_the_same_row(tmp_path):
-    a = run(compose_cfg(["seed=3"]), tmp_path / "a", verbose=False)
-    b = run(compose_cfg(["seed=3"]), tmp_path / "b", verbose=False)
-    c = run(compose_cfg(["seed=4"]), tmp_path / "c", verbose=False)
+    # without its initial turn rate the robot's start mean misses the target by metres, so the
+    # search leaves it and the seed shows (single_robot's own start mean is the least-turning
+    # arc, close to the optimum, which every seed of a 3-iteration search returns)
+    off = ["scenario.robots.0.initial_omega=0"]
+    a = run(compose_cfg([*off, "seed=3"]), tmp_path / "a", verbose=False)
+    b = run(compose_cfg([*off, "seed=3"]), tmp_path / "b", verbose=False)
+    c = run(compose_cfg([*off, "seed=4"]), tmp_path / "c", verbose=False)
     keys = [k for k in a if k != "wall_time_s"]
     pd.testing.assert_frame_equal(pd.DataFrame([a])[keys], pd.DataFrame([b])[keys])
     assert a["plan_cost"] != c["plan_cost"]

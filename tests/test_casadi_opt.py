@@ -25,7 +25,9 @@ def problem_for(scenario: str = "single_robot", extra=()):
 
 
 def test_improves_on_the_start_mean_and_charges_every_evaluation():
-    problem = problem_for()
+    # single_robot starts on its least-turning arc, the w = 0 optimum; without the initial turn
+    # rate the start mean misses the target by metres, a start there is to improve on
+    problem = problem_for(extra=["scenario.robots.0.initial_omega=0"])
     start = float(problem.evaluate(problem.init_mean[None]).total[0])
     problem.rollouts = 0
     opt = CasadiGradient(restarts=0, max_iter=15, max_iterations=None, max_rollouts=400)
@@ -54,8 +56,15 @@ def test_rollout_budget_is_never_exceeded():
     assert np.isfinite(result.cost)
 
 
+#: two_robot_obstacle with both robots heading straight at their targets and not turning (its
+#: YAML starts them on their least-turning arcs, which pass outside the circle): the initial
+#: mean then runs both robots through the safety circle
+STRAIGHT_AT_OBSTACLE = ["scenario.robots.0.start=[3.0,0.0,2.1025]", "scenario.robots.0.initial_omega=0",
+                        "scenario.robots.1.start=[-1.0,0.0,1.7628]", "scenario.robots.1.initial_omega=0"]
+
+
 def test_obstacle_constraints_give_a_feasible_plan():
-    problem = problem_for("two_robot_obstacle")
+    problem = problem_for("two_robot_obstacle", STRAIGHT_AT_OBSTACLE)
     start = problem.evaluate(problem.init_mean[None])
     assert not start.feasible[0]  # the straight plans cross the safety circle
     opt = CasadiGradient(restarts=0, max_iter=10, max_iterations=None, max_rollouts=600,

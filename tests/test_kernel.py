@@ -136,7 +136,7 @@ class InflatedEKF(EKF):
 
 def test_plugins_and_unsupported_modes_run_on_the_reference_path():
     sc = _scenario(REPO / "conf" / "scenario" / "single_robot.yaml")
-    controls = sc.controls_map().controls(_plans(sc, 3, 2))
+    controls = sc.controls_map().controls(_plans(sc, 3, 3))  # seed 3: plans with sightings
     args = (sc.system, sc.true_initial_state(), sc.prior_cov(), controls, None)
     assert kernel_applies(sc.system, EKF()) and kernel_applies(sc.system, JosephEKF())
     for est in (InflatedEKF(), EKF(structured=False), make_estimator("ukf")):

@@ -67,8 +67,15 @@ def test_control_cost_is_half_weighted_omega_squared():
     assert problem.cost(batch, problem.scenario).terms["control"][0] == pytest.approx(expected)
 
 
+#: two_robot_obstacle with both robots heading straight at their targets and not turning (its
+#: YAML starts them on their least-turning arcs, which pass outside the circle): the initial
+#: mean then runs both robots through the safety circle
+STRAIGHT_AT_OBSTACLE = ["scenario.robots.0.start=[3.0,0.0,2.1025]", "scenario.robots.0.initial_omega=0",
+                        "scenario.robots.1.start=[-1.0,0.0,1.7628]", "scenario.robots.1.initial_omega=0"]
+
+
 def test_obstacle_entering_plan_is_discarded_with_infinite_cost():
-    problem = problem_for("two_robot_obstacle", ["scenario.dt=0.25"])
+    problem = problem_for("two_robot_obstacle", ["scenario.dt=0.25", *STRAIGHT_AT_OBSTACLE])
     # the initial mean (straight ahead) runs both robots through the safety circle
     terms = problem.evaluate(problem.init_mean[None])
     assert not terms.feasible[0] and terms.total[0] == np.inf

@@ -50,9 +50,9 @@ def boundary_margins(problem, theta):
 #: (scenario, cost, seed of a plan that sees landmarks / robots and keeps every sighting
 #: >= 5 mm off the sensing boundary and every t_k >= 5 ms off a segment end; there the sharp
 #: sigmoids are saturated, SHARP * 5e-3 * min V > 40, so the two models must agree exactly)
-CASES = [("single_robot", "terminal_trace", 4), ("single_robot", "information_gain", 4),
+CASES = [("single_robot", "terminal_trace", 9), ("single_robot", "information_gain", 9),
          ("two_robot_obstacle", "terminal_trace", 5),
-         ("two_robot_no_landmarks", "information_gain", 2)]
+         ("two_robot_no_landmarks", "information_gain", 45)]
 
 
 @pytest.mark.parametrize("scenario,cost,seed", CASES)
