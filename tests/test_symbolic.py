@@ -51,8 +51,8 @@ def boundary_margins(problem, theta):
 #: >= 5 mm off the sensing boundary and every t_k >= 5 ms off a segment end; there the sharp
 #: sigmoids are saturated, SHARP * 5e-3 * min V > 40, so the two models must agree exactly)
 CASES = [("single_robot", "terminal_trace", 0), ("single_robot", "information_gain", 0),
-         ("two_robot_obstacle", "terminal_trace", 18),
-         ("two_robot_no_landmarks", "information_gain", 0)]
+         ("two_robot_obstacle", "terminal_trace", 14),
+         ("two_robot_no_landmarks", "information_gain", 20)]
 
 
 @pytest.mark.parametrize("scenario,cost,seed", CASES)

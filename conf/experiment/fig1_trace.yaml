@@ -1,5 +1,6 @@
 # @package _global_
-# Paper Fig. 1 (red): single robot, w_trace = 1e5.
+# Paper Fig. 1 (red): single robot, trace in the cost (the paper's w_Sigma = 1e5 on its own noise
+# levels; here the weight rule of studies/paper/weights.py, see the cost block).
 # Run: python -m activeslam experiment=fig1_trace
 defaults:
   - override /scenario: single_robot
@@ -7,4 +8,8 @@ defaults:
   - override /optimizer: cem
 
 cost:
-  w_trace: 1.0e5
+  # Written by studies/paper/weights.py (the rule is in its docstring; D_REF = 0.5 m,
+  # trace_init = trace(Sigma_T) of the initial mean plan = 0.0303,
+  # T = 50 s). Rerun it after a change of layout or physics.
+  w_trace: 8.25   # D_REF^2 / trace_init = 0.25 / 0.0303
+  control_weight: 0.633   # 2 D_REF^2 T / (2 pi)^2: one full turn over T = D_REF^2

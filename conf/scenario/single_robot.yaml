@@ -7,20 +7,36 @@ duration_s: 50      # paper (1000 steps of 0.05 s)
 horizon_steps: null   # derived: duration_s / dt (give it only to have it checked)
 segments: 6         # paper, eq. (29)
 robots:
-  # Start at the origin heading straight at the target (atan2(14, 5) = 1.2278 rad): the path
-  # length V*T = 15.5 m exceeds the 14.87 m distance by 0.63 m, which leaves room for a detour
-  # of about 2 m sideways -- enough to visit the landmark line below, not enough to wander off.
-  - {start: [0.0, 0.0, 1.2278], target: [5.0, 14.0], speed: 0.31, initial_omega: 0.0}
-# Five landmarks on a line 2.6 m left of the straight start-target segment (at 2.5, 5, ..., 12.5 m
-# along it) and one just past the target. With a 2.5 m sensing range the straight path (the
-# w_trace = 0 optimum) sees only the last one, while a bow to the left sees the line: the choice
-# Fig. 1 shows.
+  # Start at the origin, heading 0.4985 rad to the RIGHT of the target direction
+  # (atan2(14, 5) - 0.4985 = 1.2278 - 0.4985 = 0.7293 rad). Why: with fixed speed and horizon the
+  # path is V*T = 15.5 m long, 0.63 m more than the 14.87 m start-target distance, so every
+  # goal-reaching plan must bow sideways. Heading straight at the target, the least-turning
+  # (w_trace = 0) plan could bow left or right at equal cost, and chance decided whether it saw
+  # the landmarks. A circular arc from this heading to the target has half-angle beta with
+  # beta / sin(beta) = 15.5 / 14.87, beta = 0.4985 rad: its length is exactly V*T, it turns at a
+  # constant omega = 2 beta / T = 0.020 rad/s and bows 1.89 m to the right (radius 15.55 m).
+  # That arc is (close to) the w_trace = 0 optimum; a plan that passes the landmarks on the left
+  # must undo the 0.5 rad early, which costs turning that only the trace term pays.
+  # initial_omega = 2 beta / T = 0.01994 rad/s: the robot starts on that arc, so the initial mean
+  # plan (zero accelerations) is the least-turning goal-reaching plan. The search then starts
+  # from a plan that reaches the target, and the weight rule's trace_init (studies/paper/
+  # weights.py) is the terminal uncertainty of the w_trace = 0 plan, not of a plan that misses
+  # the target by metres.
+  - {start: [0.0, 0.0, 0.7293], target: [5.0, 14.0], speed: 0.31, initial_omega: 0.01994}
+# Five landmarks on a line 1.5 m LEFT of the straight start-target segment (at 4, 5.75, 7.5, 9.25
+# and 11 m along it) and one just past the target (2.0 m from it, seen at the end by every plan).
+# The right arc above is 1.37-1.78 m right of the segment at those points (x (D - x) / 2r), so it
+# passes 2.87-3.28 m from the line, beyond the 2.5 m sensing range by >= 0.37 m (a few times the
+# execution drift): the w_trace = 0 plan sees only the last landmark. Any plan that undoes the
+# start heading early -- along the segment, or bowing left -- passes within 1.5 m of the line and
+# sees all five: the choice Fig. 1 shows. (The line is not nearer the start or the target, where
+# every goal-reaching plan is close to the segment and would see it.)
 landmarks:
-  - [-1.61, 3.23]
-  - [-0.77, 5.58]
-  - [0.07, 7.94]
-  - [0.91, 10.29]
-  - [1.76, 12.65]
+  - [-0.07, 4.27]
+  - [0.52, 5.92]
+  - [1.11, 7.57]
+  - [1.70, 9.22]
+  - [2.29, 10.86]
   - [6.3, 15.6]
 sensing_range: 2.5        # m; chosen with the layout above
 wheel_base: 0.5           # m, the paper's alpha (a small differential-drive robot)
