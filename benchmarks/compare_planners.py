@@ -1,10 +1,15 @@
 """Planners against random draws at equal budget: mean plan cost +- 95% CI over seeds.
 
-    python benchmarks/compare_planners.py            # every scenario, seeds 100-109, 1000 rollouts
-    python benchmarks/compare_planners.py --budget 1000 --seeds 100 101 102 \\
-        --scenarios two_robot_landmarks single_robot --methods random cem cem_paper pi2 scp
+    python benchmarks/compare_planners.py            # the paper presets, seeds 100-109, 1000 rollouts
+    python benchmarks/compare_planners.py --budget 1000 --seeds 200 201 202 \\
+        --experiments fig1_trace fig11_obstacle --methods random cem cem_paper pi2 scp
+    python benchmarks/compare_planners.py --scenarios single_robot   # a scenario's own weights
 
-Each (scenario, method, seed) builds the app's problem from the YAMLs in ``conf/`` (at
+By default the runs use the paper's experiment presets (``experiment=<preset>``: the scenario
+with the cost weights of ``conf/experiment/``), one per paper scenario (:data:`PRESETS`);
+``--scenarios`` runs scenarios with the cost YAML's weights instead.
+
+Each (preset, method, seed) builds the app's problem from the YAMLs in ``conf/`` (at
 ``profile=reduced``: ``dt = 0.25``, the same duration in seconds) and runs the optimizer through ``Optimizer.run`` with the shared
 ``budget.max_rollouts``; the same seeds for every method. The score is the cost of the plan the
 optimizer returns on the planning problem (the deterministic belief rollout every method
@@ -33,12 +38,20 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from activeslam.app import CONF_DIR, build  # noqa: E402
 
-def run_one(scenario: str, method: str, seed: int, budget: int, extra=()) -> dict:
-    overrides = [f"scenario={scenario}", f"optimizer={method}", "profile=reduced",
-                 f"seed={seed}", *extra]
+#: one trace preset per paper scenario (the weights of the paper's trace experiments)
+PRESETS = ("fig1_trace", "fig2_meet", "fig5_7_no_landmarks_trace", "fig9_10_landmarks_trace",
+           "fig11_obstacle")
+
+
+def run_one(case: str, method: str, seed: int, budget: int, extra=(),
+            preset: bool = True) -> dict:
+    """One run; ``case`` is an experiment preset (``preset``) or a scenario name."""
+    choice = f"experiment={case}" if preset else f"scenario={case}"
+    overrides = [choice, f"optimizer={method}", "profile=reduced", f"seed={seed}", *extra]
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", overrides=overrides)
     _, problem, optimizer, _ = build(cfg)
+    scenario = f"{cfg.scenario.name} ({case})" if preset else case
     t0 = time.perf_counter()
     result = optimizer.run(problem, np.random.default_rng(seed),
                            budget={"max_rollouts": budget})
@@ -75,10 +88,10 @@ def report(rows: pd.DataFrame, baseline: str = "random") -> str:
                 d = costs[common] - base[common]
                 dm, dh = interval(d)
                 wins = f"{int((d < 0).sum())}/{len(d)}"
-                diff = f"{dm:14.1f} {dh:9.1f}"
+                diff = f"{dm:14.4g} {dh:9.3g}"
             else:
                 diff, wins = f"{'':14s} {'':9s}", "   "
-            lines.append(f"{method:12s} {mean:12.1f} {half:9.1f}   {diff}  {wins:>4s}  "
+            lines.append(f"{method:12s} {mean:12.5g} {half:9.3g}   {diff}  {wins:>4s}  "
                          f"{sub['iterations'].mean():5.1f}  {sub['std_ratio'].mean():8.2f}")
     return "\n".join(lines)
 
@@ -88,19 +101,23 @@ def main(argv=None):
                                  formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--budget", type=int, default=1000, help="rollouts per run (budget.max_rollouts)")
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(100, 110)))
-    ap.add_argument("--scenarios", nargs="+",
-                    default=sorted(p.stem for p in (CONF_DIR / "scenario").glob("*.yaml")))
+    ap.add_argument("--experiments", nargs="+", default=list(PRESETS),
+                    help="experiment presets (default: one trace preset per paper scenario)")
+    ap.add_argument("--scenarios", nargs="+", default=None,
+                    help="scenarios with the cost YAML's weights, instead of --experiments")
     ap.add_argument("--methods", nargs="+", default=["random", "cem", "cem_paper", "pi2"])
     ap.add_argument("--out", type=Path, default=None, help="write the per-run rows here (CSV)")
     ap.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run")
     args = ap.parse_args(argv)
     rows = []
-    for scenario in args.scenarios:
+    preset = args.scenarios is None
+    for case in (args.experiments if preset else args.scenarios):
         for method in args.methods:
             for seed in args.seeds:
-                row = run_one(scenario, method, seed, args.budget, args.overrides)
+                row = run_one(case, method, seed, args.budget, args.overrides, preset)
+                scenario = row["scenario"]
                 rows.append(row)
-                print(f"{scenario:22s} {method:10s} seed {seed}: cost {row['cost']:.1f} "
+                print(f"{scenario:22s} {method:10s} seed {seed}: cost {row['cost']:.5g} "
                       f"({row['iterations']} it, {row['status']}, {row['wall_time_s']:.1f}s)",
                       flush=True)
     table = pd.DataFrame(rows)

@@ -43,6 +43,7 @@ import pandas as pd
 
 from activeslam.validation import check_scalar
 from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
+from optimizers.multistart import RestartPolicy, multistart_minimize
 
 #: what the stall test of the stopping rule watches
 STALL_ON = ("level", "best")
@@ -68,6 +69,10 @@ class GaussianSearch(Optimizer):
         stall_on: ``"level"`` (gamma, the paper's rule) or ``"best"`` (the best-so-far).
         converge_std_ratio: converged only once ``sqrt(trace C)`` is at most this fraction of
             its initial value (``None``: no such condition).
+        restarts: a :class:`~optimizers.multistart.RestartPolicy` or its YAML block (``starts``,
+            ``screen``, ``screen_scales``, ``restart_on_stall``, ``restart_spread``): the run's
+            budget split across starts by :mod:`optimizers.multistart` (``None``: one start
+            from ``init_mean``).
     """
 
     def __init__(self, population: int = 100, max_iterations: int | None = 50,
@@ -76,7 +81,7 @@ class GaussianSearch(Optimizer):
                  std_floor: float = 1e-3, tol: float = 1e-3, patience: int = 3,
                  covariance: str = "diagonal", keep_elites: int = 0,
                  population_decay: float = 1.0, stall_on: str = "level",
-                 converge_std_ratio: float | None = None):
+                 converge_std_ratio: float | None = None, restarts=None):
         self.population = check_scalar("optimizer.population", population, integer=True,
                                        minimum=2)
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
@@ -101,6 +106,7 @@ class GaussianSearch(Optimizer):
         self.stall_on = stall_on
         self.converge_std_ratio = None if converge_std_ratio is None else check_scalar(
             "optimizer.converge_std_ratio", converge_std_ratio, open_interval=(0.0, 1.0))
+        self.restarts = RestartPolicy.from_config(restarts)
 
     # --------------------------------------------------------------- the hooks
     @abstractmethod
@@ -142,6 +148,12 @@ class GaussianSearch(Optimizer):
 
     # -------------------------------------------------------------- the loop
     def minimize(self, problem, rng: np.random.Generator, callback=None) -> OptimizeResult:
+        if self.restarts is None or self.restarts.trivial:
+            return self.search(problem, rng, callback)
+        return multistart_minimize(self, self.search, self.restarts, problem, rng, callback)
+
+    def search(self, problem, rng: np.random.Generator, callback=None) -> OptimizeResult:
+        """One start: the sampling loop from ``N(init_mean, diag(init_std^2))``."""
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
         mean = np.clip(np.asarray(problem.init_mean, float), lower, upper)
         std0 = np.asarray(problem.init_std, float)

@@ -19,3 +19,12 @@ stall_on: best         # the best-so-far, not the noisy weighted mean cost
 keep_elites: 6         # the best plans seen so far join each iteration's weighting (elite memory)
 population_decay: 1.0  # iCEM's schedule K_i = max(K/4, K d^-i); 1: fixed population
 covariance: full       # full or diagonal refit (adapt only; decay keeps the initial diagonal shape)
+restarts:              # the budget split across starts (optimizers/multistart.py; null: one start)
+  starts: 1            # planned starts, each from its own screen
+  screen: 100          # plans screened before a start (10% of a 1000-rollout budget); the start
+                       # begins at the best of them and init_mean
+  screen_scales: 5     # ... drawn at spreads init_std * 3^-j, j = 0..4 (1 down to 1/81), the
+                       # start taking the spread of the draw it begins at: the initial spread
+                       # of the plan space is a scale guess, the screen measures which one pays
+  restart_on_stall: true   # converged with budget left: restart around the best plan
+  restart_spread: 0.3  # ... at 0.3 of the previous start's spread

@@ -1,0 +1,277 @@
+"""Multi-start: one combinator that splits an optimizer's budget across several starts.
+
+A local search (a sampling search that focuses, a gradient method) returns the best plan of the
+basin it settles in. On the planning problems the basins differ a lot (which side of a landmark
+to pass, whether to meet the other robot), and the start distribution decides which one a
+single run reaches: a run that focuses early on a poor basin spends the rest of its budget
+refining it, while best-of-N random draws, which never focus, see more basins. The remedy does
+not depend on the method, so it lives here, once, for every optimizer:
+
+* **Budget split.** ``starts`` runs of the inner search share the run's budget (the rollouts and
+  iterations :meth:`~optimizers.base.Optimizer.run` grants, less what was already spent): start
+  ``i`` of ``n`` gets ``left / (n - i)``, so rollouts a start leaves unspent (it converged) pass
+  to the following ones. ``max_wall_time_s`` is shared the same way.
+* **A screened start** (``screen``). Before each start, ``screen`` plans are drawn from the
+  problem's initial distribution ``N(init_mean, diag(init_std^2))`` (one batch, charged to that
+  start), and the start's mean is the best of them (for the first start the initial mean too,
+  which :meth:`Optimizer.run` has already scored). A start then begins in the best basin the
+  screen saw instead of wherever ``init_mean`` happens to lie; the screen is the random-draws
+  floor folded into the search, so with enough budget the search is never worse than the best
+  of its screen.
+* **Restart on stall** (``restart_on_stall``). When the last planned start converges with budget
+  left, the search restarts around the best plan found so far with the spread reset to
+  ``restart_spread`` times ``init_std`` (a focused search cannot widen again on its own), until
+  the budget is spent or a restart brings no improvement.
+
+The result is the best plan any start evaluated: the problem the inner search sees is a view of
+the run's :class:`~optimizers.base.BudgetedProblem` (the same rollout count, budget refusal and
+global best-so-far), with its own ``init_mean`` / ``init_std`` and a per-start best-so-far, so a
+start's elite memory holds that start's plans, not the plans of a basin another start found.
+History rows carry the run-wide ``rollouts`` and a ``start`` column (0-based).
+
+Use it as a combinator (``MultiStart(inner, starts=3, screen=100)``, or ``_target_:
+optimizers.multistart.MultiStart`` with an ``inner:`` block), or through the ``restarts:`` block
+that :class:`~optimizers.gaussian.GaussianSearch`'s YAMLs (cem, pi2) accept, which builds the
+same :class:`RestartPolicy`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from activeslam.validation import check_scalar
+from optimizers.base import (BUDGET_KEYS, HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult,
+                             finite_costs)
+
+#: the keys of a ``restarts:`` block
+POLICY_KEYS = ("starts", "screen", "screen_scales", "restart_on_stall", "restart_spread")
+#: ratio between consecutive spreads of a multi-scale screen
+SCALE_RATIO = 3.0
+
+
+@dataclass(frozen=True)
+class RestartPolicy:
+    """How a run's budget is split across starts (see the module docstring).
+
+    Args:
+        starts: planned starts (>= 1).
+        screen: plans drawn from the initial distribution before each start, the start's mean
+            being the best of them (0: the first start from ``init_mean``, later ones from one
+            fresh draw).
+        screen_scales: the screen's draws are split over this many spreads ``init_std *
+            3^-j``, ``j = 0 .. screen_scales - 1``, around ``init_mean``, and the start takes the
+            spread of the draw it starts from (1: the initial spread only).
+        restart_on_stall: after the planned starts, restart around the best-so-far while budget
+            is left and restarts improve.
+        restart_spread: the std of such a restart, as a fraction of ``init_std`` (in (0, 1]).
+        prefix: the config key the values came from (for error messages).
+    """
+
+    starts: int = 1
+    screen: int = 0
+    screen_scales: int = 1
+    restart_on_stall: bool = False
+    restart_spread: float = 0.3
+    prefix: str = "optimizer.restarts"
+
+    def __post_init__(self):
+        p = self.prefix
+        object.__setattr__(self, "starts", check_scalar(f"{p}.starts", self.starts,
+                                                        integer=True, minimum=1))
+        object.__setattr__(self, "screen", check_scalar(f"{p}.screen", self.screen,
+                                                        integer=True, nonnegative=True))
+        object.__setattr__(self, "screen_scales", check_scalar(
+            f"{p}.screen_scales", self.screen_scales, integer=True, minimum=1))
+        if not isinstance(self.restart_on_stall, bool):
+            raise ValueError(f"{p}.restart_on_stall: expected true or false, "
+                             f"got {self.restart_on_stall!r}")
+        object.__setattr__(self, "restart_spread", check_scalar(
+            f"{p}.restart_spread", self.restart_spread, open_interval=(0.0, 1.0 + 1e-12)))
+
+    @classmethod
+    def from_config(cls, block, prefix: str = "optimizer.restarts") -> RestartPolicy | None:
+        """A policy from a YAML block (a mapping of :data:`POLICY_KEYS`), ``None`` for null."""
+        if block is None or isinstance(block, RestartPolicy):
+            return block
+        try:
+            items = dict(block)
+        except (TypeError, ValueError):
+            raise ValueError(f"{prefix}: expected a mapping of {list(POLICY_KEYS)} or null, "
+                             f"got {block!r}") from None
+        unknown = sorted(set(items) - set(POLICY_KEYS))
+        if unknown:
+            raise ValueError(f"{prefix}.{unknown[0]}: unknown key (expected one of "
+                             f"{list(POLICY_KEYS)})")
+        return cls(**items, prefix=prefix)
+
+    @property
+    def trivial(self) -> bool:
+        """One start from ``init_mean``, no restart: the inner search alone."""
+        return self.starts == 1 and self.screen == 0 and not self.restart_on_stall
+
+
+class StartView:
+    """The run's problem as one start sees it: its own start distribution and best-so-far.
+
+    Everything else (``evaluate`` and its charging, ``rollouts``, ``elapsed``, ``exhausted``,
+    bounds, ``symbolic``, ...) is the run's :class:`~optimizers.base.BudgetedProblem`'s.
+    """
+
+    def __init__(self, problem, mean: np.ndarray, std: np.ndarray, cost: float):
+        self.__dict__.update(_run=problem, init_mean=mean, init_std=std, best_theta=mean.copy(),
+                             best_cost=float(cost))
+
+    def __getattr__(self, name):
+        return getattr(self.__dict__["_run"], name)
+
+    def evaluate(self, thetas, rng=None):
+        thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
+        terms = self._run.evaluate(thetas, rng)
+        costs = finite_costs(terms.total)
+        if costs.size and costs.min() < self.best_cost:
+            i = int(np.argmin(costs))
+            self.__dict__.update(best_cost=float(costs[i]),
+                                 best_theta=np.clip(thetas[i], np.asarray(self.lower, float),
+                                                    np.asarray(self.upper, float)))
+        return terms
+
+
+def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem,
+                        rng: np.random.Generator, callback=None) -> OptimizeResult:
+    """Run ``search(view, rng, callback)`` (one start of ``owner``'s method, which reads
+    ``owner.budget``) over the starts of ``policy`` within ``owner.budget``; the best of all.
+
+    ``problem`` is the run's :class:`~optimizers.base.BudgetedProblem` (start plan scored).
+    """
+    budget = owner.budget  # what Optimizer.run granted this run
+    lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
+    mean0 = np.clip(np.asarray(problem.init_mean, float), lower, upper)
+    std0 = np.asarray(problem.init_std, float)
+    start_rollouts, rows = problem.rollouts, []
+    status, population, start, last_best = None, None, 0, np.inf
+
+    def on_row(row: dict):
+        row = dict(row, iteration=len(rows) + 1, rollouts=problem.rollouts - start_rollouts,
+                   best=problem.best_cost, start=start)
+        rows.append(row)
+        if callback is not None:
+            callback(row)
+
+    def left() -> dict:
+        spent = problem.rollouts - start_rollouts
+        return {"max_iterations": None if budget.max_iterations is None else
+                budget.max_iterations - len(rows),
+                "max_rollouts": None if budget.max_rollouts is None else
+                budget.max_rollouts - spent,
+                "max_wall_time_s": None if budget.max_wall_time_s is None else
+                budget.max_wall_time_s - problem.elapsed()}
+
+    try:
+        while True:
+            planned = start < policy.starts
+            if not planned and not (policy.restart_on_stall and status == "converged"):
+                break
+            if not planned and problem.best_cost >= last_best:
+                break  # the previous restart brought nothing: stop restarting
+            last_best = problem.best_cost
+            remaining = left()
+            spent = problem.rollouts - start_rollouts
+            share = {}
+            for key in BUDGET_KEYS:
+                value = remaining[key]
+                if value is not None and planned:  # split among the planned starts left
+                    value = value / (policy.starts - start)
+                share[key] = value
+            if any(v is not None and v <= 0 for v in share.values()):
+                break
+            # the start's distribution
+            if planned and start == 0 and policy.screen == 0:
+                mean, std, cost = mean0, std0, problem.best_cost
+            elif planned:
+                n = policy.screen if policy.screen else 1
+                if share["max_rollouts"] is not None:  # keep at least half the share to search
+                    n = max(1, min(n, int(share["max_rollouts"] // 2)))
+                # draw j's spread: the scales cycle, so each gets n / screen_scales draws
+                scale = SCALE_RATIO ** -(np.arange(n) % policy.screen_scales)
+                draws = np.clip(mean0 + (scale[:, None] * std0) * rng.standard_normal(
+                    (n, mean0.size)), lower, upper)
+                costs = finite_costs(problem.evaluate(draws, rng).total)
+                if start == 0:  # the initial mean competes (scored by Optimizer.run)
+                    draws, costs = np.vstack([mean0, draws]), np.concatenate(
+                        [[problem.best_cost], costs])
+                    scale = np.concatenate([[scale.min()], scale])
+                i = int(np.argmin(costs))
+                mean, std, cost = draws[i], scale[i] * std0, float(costs[i])
+            else:  # restart on stall: around the best-so-far, the spread reset to a fraction
+                # of the previous start's initial spread
+                mean, std = problem.best_theta.copy(), policy.restart_spread * std
+                cost = problem.best_cost
+            iters = len(rows)
+            owner.budget = Budget(
+                max_iterations=None if share["max_iterations"] is None else
+                max(1, int(share["max_iterations"])),
+                max_rollouts=None if share["max_rollouts"] is None else
+                max(1, int(share["max_rollouts"]) - (problem.rollouts - start_rollouts - spent)),
+                max_wall_time_s=None if share["max_wall_time_s"] is None else
+                max(share["max_wall_time_s"], 1e-9), origin=budget.origin)
+            if owner.budget.exhausted(0, 0, 0.0, owner.rollouts_per_iteration()) is not None:
+                break  # too little left for one iteration of a new start
+            result = search(StartView(problem, mean, std, cost), rng, on_row)
+            status = result.status
+            population = result.population if result.population is not None else population
+            start += 1
+            if len(rows) == iters:  # the start made no iteration: nothing more can be done
+                break
+            if problem.exhausted(len(rows)) is not None:
+                break
+    finally:
+        owner.budget = budget
+    final = problem.exhausted(len(rows)) or status
+    history = pd.DataFrame(rows)
+    extra = [c for c in history.columns if c not in HISTORY_COLUMNS]
+    history = history[[*HISTORY_COLUMNS, *extra]] if len(rows) else \
+        pd.DataFrame(columns=[*HISTORY_COLUMNS, "start"])
+    return OptimizeResult(problem.best_theta, problem.best_cost,
+                          problem.rollouts - start_rollouts, len(rows), problem.elapsed(),
+                          history, final, population, info={"starts": start})
+
+
+class MultiStart(Optimizer):
+    """Any optimizer, run from several starts within one budget (see the module docstring).
+
+    Args:
+        inner: the optimizer of each start (its own budget keys are replaced per start).
+        starts, screen, screen_scales, restart_on_stall, restart_spread: the
+            :class:`RestartPolicy`.
+        max_iterations, max_rollouts, max_wall_time_s: the run's
+            :class:`~optimizers.base.Budget`, split across the starts.
+    """
+
+    def __init__(self, inner: Optimizer, starts: int = 2, screen: int = 0,
+                 screen_scales: int = 1, restart_on_stall: bool = False, restart_spread: float = 0.3,
+                 max_iterations: int | None = None, max_rollouts: int | None = None,
+                 max_wall_time_s: float | None = None):
+        if not isinstance(inner, Optimizer):
+            raise ValueError(f"optimizer.inner: expected an optimizers.base.Optimizer, "
+                             f"got {type(inner).__name__}")
+        self.inner = inner
+        self.policy = RestartPolicy(starts, screen, screen_scales, restart_on_stall,
+                                    restart_spread, prefix="optimizer")
+        self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
+        self.name = f"multistart({inner.name})"
+        self.converges = inner.converges
+
+    def rollouts_per_iteration(self) -> int:
+        return self.inner.rollouts_per_iteration()
+
+    def minimize(self, problem, rng: np.random.Generator, callback=None) -> OptimizeResult:
+        own = self.inner.__dict__.get("budget")
+        self.inner.budget = self.budget
+        try:
+            return multistart_minimize(self.inner, self.inner.minimize, self.policy, problem,
+                                       rng, callback)
+        finally:
+            self.inner.budget = own
