@@ -18,10 +18,16 @@ not depend on the method, so it lives here, once, for every optimizer:
   screen saw instead of wherever ``init_mean`` happens to lie; the screen is the random-draws
   floor folded into the search, so with enough budget the search is never worse than the best
   of its screen.
-* **Restart on stall** (``restart_on_stall``). When the last planned start converges with budget
-  left, the search restarts around the best plan found so far with the spread reset to
-  ``restart_spread`` times ``init_std`` (a focused search cannot widen again on its own), until
-  the budget is spent or a restart brings no improvement.
+* **A multi-scale screen** (``screen_scales``). The initial spread ``init_std`` is a guess at
+  the basin's size; when it is far too wide every draw is worse than the mean (a plan that
+  already reaches its goal, perturbed at full spread, misses it), and a search at that spread
+  refits to bad plans. The screen's draws are therefore spread over ``init_std * 3^-j``, and
+  the start takes the largest spread among the screen's best draws: the scale at which good
+  plans are found, measured on the problem rather than tuned.
+* **Restart on stall** (``restart_on_stall``). When the last start converges with budget left,
+  the search restarts: a screen around the best plan found so far (at the same spreads: a
+  focused search cannot widen again on its own) gives the restart's mean and spread, until the
+  budget is spent or a restart brings no improvement.
 
 The result is the best plan any start evaluated: the problem the inner search sees is a view of
 the run's :class:`~optimizers.base.BudgetedProblem` (the same rollout count, budget refusal and
@@ -47,7 +53,7 @@ from optimizers.base import (BUDGET_KEYS, HISTORY_COLUMNS, Budget, Optimizer, Op
                              finite_costs)
 
 #: the keys of a ``restarts:`` block
-POLICY_KEYS = ("starts", "screen", "screen_scales", "restart_on_stall", "restart_spread")
+POLICY_KEYS = ("starts", "screen", "screen_scales", "restart_on_stall")
 #: ratio between consecutive spreads of a multi-scale screen
 SCALE_RATIO = 3.0
 
@@ -64,9 +70,9 @@ class RestartPolicy:
         screen_scales: the screen's draws are split over this many spreads ``init_std *
             3^-j``, ``j = 0 .. screen_scales - 1``, around ``init_mean``, and the start takes the
             spread of the draw it starts from (1: the initial spread only).
-        restart_on_stall: after the planned starts, restart around the best-so-far while budget
-            is left and restarts improve.
-        restart_spread: the std of such a restart, as a fraction of ``init_std`` (in (0, 1]).
+        restart_on_stall: after the planned starts, restart while budget is left and restarts
+            improve: a screen around the best-so-far (at the same spreads) picks the restart's
+            mean and spread.
         prefix: the config key the values came from (for error messages).
     """
 
@@ -74,7 +80,6 @@ class RestartPolicy:
     screen: int = 0
     screen_scales: int = 1
     restart_on_stall: bool = False
-    restart_spread: float = 0.3
     prefix: str = "optimizer.restarts"
 
     def __post_init__(self):
@@ -88,8 +93,6 @@ class RestartPolicy:
         if not isinstance(self.restart_on_stall, bool):
             raise ValueError(f"{p}.restart_on_stall: expected true or false, "
                              f"got {self.restart_on_stall!r}")
-        object.__setattr__(self, "restart_spread", check_scalar(
-            f"{p}.restart_spread", self.restart_spread, open_interval=(0.0, 1.0 + 1e-12)))
 
     @classmethod
     def from_config(cls, block, prefix: str = "optimizer.restarts") -> RestartPolicy | None:
@@ -187,28 +190,17 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
                 share[key] = value
             if any(v is not None and v <= 0 for v in share.values()):
                 break
-            # the start's distribution
+            # the start's distribution: a screen around its centre (the initial mean for the
+            # planned starts, the best plan so far for a restart on stall)
+            centre = mean0 if planned else problem.best_theta.copy()
             if planned and start == 0 and policy.screen == 0:
                 mean, std, cost = mean0, std0, problem.best_cost
-            elif planned:
+            else:
                 n = policy.screen if policy.screen else 1
                 if share["max_rollouts"] is not None:  # keep at least half the share to search
                     n = max(1, min(n, int(share["max_rollouts"] // 2)))
-                # draw j's spread: the scales cycle, so each gets n / screen_scales draws
-                scale = SCALE_RATIO ** -(np.arange(n) % policy.screen_scales)
-                draws = np.clip(mean0 + (scale[:, None] * std0) * rng.standard_normal(
-                    (n, mean0.size)), lower, upper)
-                costs = finite_costs(problem.evaluate(draws, rng).total)
-                if start == 0:  # the initial mean competes (scored by Optimizer.run)
-                    draws, costs = np.vstack([mean0, draws]), np.concatenate(
-                        [[problem.best_cost], costs])
-                    scale = np.concatenate([[scale.min()], scale])
-                i = int(np.argmin(costs))
-                mean, std, cost = draws[i], scale[i] * std0, float(costs[i])
-            else:  # restart on stall: around the best-so-far, the spread reset to a fraction
-                # of the previous start's initial spread
-                mean, std = problem.best_theta.copy(), policy.restart_spread * std
-                cost = problem.best_cost
+                mean, std, cost = _screen(problem, rng, centre, std0, n, policy.screen_scales,
+                                          with_centre=start == 0 or not planned)
             iters = len(rows)
             owner.budget = Budget(
                 max_iterations=None if share["max_iterations"] is None else
@@ -239,19 +231,37 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
                           history, final, population, info={"starts": start})
 
 
+def _screen(problem, rng, centre, std0, n, scales, with_centre):
+    """Draw ``n`` plans around ``centre`` at spreads ``std0 * 3^-j`` (``j < scales``, cycling) in
+    one batch; ``(mean, std, cost)`` of the start: the best plan (``centre`` too, already scored
+    as the run's best when ``with_centre``), and the largest spread among the best
+    ``max(1, n // (4 scales))`` draws -- a scale at which good plans are found, the largest one
+    so a lucky small step does not shrink the search below the basin's size."""
+    lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
+    scale = SCALE_RATIO ** -(np.arange(n) % scales)
+    draws = np.clip(centre + (scale[:, None] * std0) * rng.standard_normal((n, centre.size)),
+                    lower, upper)
+    costs = finite_costs(problem.evaluate(draws, rng).total)
+    order = np.argsort(costs, kind="stable")
+    top = order[: max(1, n // (4 * scales))]
+    std = scale[top].max() * std0
+    if with_centre and problem.best_cost <= costs[order[0]]:
+        return centre, std, float(problem.best_cost)
+    return draws[order[0]], std, float(costs[order[0]])
+
+
 class MultiStart(Optimizer):
     """Any optimizer, run from several starts within one budget (see the module docstring).
 
     Args:
         inner: the optimizer of each start (its own budget keys are replaced per start).
-        starts, screen, screen_scales, restart_on_stall, restart_spread: the
-            :class:`RestartPolicy`.
+        starts, screen, screen_scales, restart_on_stall: the :class:`RestartPolicy`.
         max_iterations, max_rollouts, max_wall_time_s: the run's
             :class:`~optimizers.base.Budget`, split across the starts.
     """
 
     def __init__(self, inner: Optimizer, starts: int = 2, screen: int = 0,
-                 screen_scales: int = 1, restart_on_stall: bool = False, restart_spread: float = 0.3,
+                 screen_scales: int = 1, restart_on_stall: bool = False,
                  max_iterations: int | None = None, max_rollouts: int | None = None,
                  max_wall_time_s: float | None = None):
         if not isinstance(inner, Optimizer):
@@ -259,7 +269,7 @@ class MultiStart(Optimizer):
                              f"got {type(inner).__name__}")
         self.inner = inner
         self.policy = RestartPolicy(starts, screen, screen_scales, restart_on_stall,
-                                    restart_spread, prefix="optimizer")
+                                    prefix="optimizer")
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
         self.name = f"multistart({inner.name})"
         self.converges = inner.converges

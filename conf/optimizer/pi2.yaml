@@ -24,7 +24,7 @@ restarts:              # the budget split across starts (optimizers/multistart.p
   screen: 100          # plans screened before a start (10% of a 1000-rollout budget); the start
                        # begins at the best of them and init_mean
   screen_scales: 5     # ... drawn at spreads init_std * 3^-j, j = 0..4 (1 down to 1/81), the
-                       # start taking the spread of the draw it begins at: the initial spread
-                       # of the plan space is a scale guess, the screen measures which one pays
-  restart_on_stall: true   # converged with budget left: restart around the best plan
-  restart_spread: 0.3  # ... at 0.3 of the previous start's spread
+                       # start taking the largest spread among the best draws: init_std is a
+                       # guess at the basin's size, the screen measures which scale pays
+  restart_on_stall: true   # converged with budget left: restart from a screen (same spreads)
+                           # around the best plan so far

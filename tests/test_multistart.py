@@ -1,0 +1,122 @@
+"""The multi-start combinator: it splits the run's budget across its starts and returns the best
+plan any start evaluated; the restarts: block of the cem and pi2 YAMLs builds the same policy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hydra.utils import instantiate
+from omegaconf import OmegaConf
+
+from activeslam.costs import CostTerms
+from estimators.registry import CONF_DIR
+from optimizers.base import Optimizer, OptimizeResult
+from optimizers.multistart import MultiStart, RestartPolicy
+from optimizers.problems import quadratic
+
+
+class Probe(Optimizer):
+    """A fake inner search: evaluates one batch of ``per_iter`` plans around its start's
+    ``init_mean`` per iteration until its budget is spent; records each start."""
+
+    name = "probe"
+
+    def __init__(self, per_iter: int = 10, iterations: int | None = None):
+        self.population, self.iterations = per_iter, iterations
+        self.starts = []  # (init_mean, init_std, budget.max_rollouts, rollouts spent)
+
+    def minimize(self, problem, rng, callback=None) -> OptimizeResult:
+        begin, it, start_cost = problem.rollouts, 0, problem.best_cost
+        while self.budget.max_rollouts - (problem.rollouts - begin) >= self.population and \
+                (self.iterations is None or it < self.iterations):
+            x = problem.init_mean + problem.init_std * rng.standard_normal(
+                (self.population, problem.dim))
+            problem.evaluate(np.clip(x, problem.lower, problem.upper), rng)
+            it += 1
+            callback({"iteration": it, "gamma": 0.0, "best": problem.best_cost,
+                      "elite_mean_cost": 0.0, "std_norm": 0.0, "rollouts": 0,
+                      "feasible_fraction": 1.0, "wall_time_s": 0.0})
+        self.starts.append((np.array(problem.init_mean), np.array(problem.init_std),
+                            self.budget.max_rollouts, problem.rollouts - begin,
+                            start_cost, problem._run.best_cost))
+        return OptimizeResult(problem.best_theta, problem.best_cost, 0, it, 0.0, None,
+                              "converged")
+
+
+class Trap:
+    """A problem whose basins are told apart by the start: cost 1 everywhere except a narrow
+    well at ``well`` (cost 0), which only a start placed there can find."""
+
+    def __init__(self, problem, well):
+        self.inner, self.well = problem, np.asarray(well, float)
+        for key in ("lower", "upper", "init_mean", "init_std", "dim"):
+            setattr(self, key, getattr(problem, key))
+
+    def evaluate(self, thetas, rng=None):
+        thetas = np.atleast_2d(thetas)
+        d = np.linalg.norm(thetas - self.well, axis=1)
+        total = np.minimum(1.0, d)
+        return CostTerms(total, {"d": d}, np.ones(len(total), bool))
+
+
+def test_splits_the_budget_evenly_and_passes_on_what_a_start_leaves():
+    probe = Probe(per_iter=10)
+    opt = MultiStart(probe, starts=3, screen=0, max_rollouts=301)
+    result = opt.run(quadratic(4), np.random.default_rng(0))
+    shares = [s[2] for s in probe.starts]
+    assert len(probe.starts) == 3
+    # 300 left after the start plan: 100 each (a start's screen of 1 draw comes out of its own)
+    assert shares[0] == 100 and sum(s[3] for s in probe.starts) + 2 <= 300
+    assert result.rollouts <= 301 and result.info["starts"] == 3
+    assert result.history["rollouts"].is_monotonic_increasing
+    assert set(result.history["start"]) == {0, 1, 2}
+    # the first start is the initial mean with the initial spread
+    np.testing.assert_array_equal(probe.starts[0][0], quadratic(4).init_mean)
+
+
+def test_returns_the_best_of_its_starts():
+    base = quadratic(2)
+    well = base.init_mean + 2.5 * base.init_std  # far from init_mean, inside the bounds
+    problem = Trap(base, well)
+    probe = Probe(per_iter=5)
+    # the screen draws plans at spreads 1, 1/3, 1/9; the best of them (closest to the well)
+    # becomes a start, and that start's best is the result
+    opt = MultiStart(probe, starts=4, screen=60, screen_scales=3, max_rollouts=1000)
+    result = opt.run(problem, np.random.default_rng(1))
+    costs = [problem.evaluate(s[0][None]).total[0] for s in probe.starts]
+    assert result.cost <= min(costs)
+    assert result.cost == pytest.approx(problem.evaluate(result.theta[None]).total[0])
+    assert result.cost < 1.0  # some start found the well the start plan cannot see
+
+
+def test_restart_on_stall_starts_from_the_best_with_a_screened_spread():
+    probe = Probe(per_iter=10, iterations=3)  # converges after 3 iterations, budget left
+    problem = quadratic(3)
+    opt = MultiStart(probe, starts=1, screen=20, screen_scales=2, restart_on_stall=True,
+                     max_rollouts=401)
+    opt.run(problem, np.random.default_rng(0))
+    assert len(probe.starts) >= 2
+    # the restart begins no worse than the best plan of the start before it ...
+    assert probe.starts[1][4] <= probe.starts[0][5]
+    # ... with a spread the screen chose among init_std * 3^-j, j < 2
+    ratio = probe.starts[1][1] / np.asarray(problem.init_std)
+    assert np.allclose(ratio, ratio[0]) and min(abs(ratio[0] - 1), abs(ratio[0] - 1 / 3)) < 1e-12
+
+
+def test_policy_errors_name_the_key():
+    with pytest.raises(ValueError, match=r"^optimizer\.restarts\.starts: "):
+        RestartPolicy.from_config({"starts": 0})
+    with pytest.raises(ValueError, match=r"^optimizer\.restarts\.screns: unknown"):
+        RestartPolicy.from_config({"screns": 10})
+    with pytest.raises(ValueError, match=r"^optimizer\.restarts: expected a mapping"):
+        RestartPolicy.from_config(3)
+
+
+@pytest.mark.parametrize("option", ["cem", "pi2"])
+def test_yaml_restarts_block_builds_the_policy(option):
+    cfg = OmegaConf.load(CONF_DIR / "optimizer" / f"{option}.yaml")
+    opt = instantiate(cfg, _convert_="all")
+    assert opt.restarts == RestartPolicy.from_config(cfg.restarts)
+    result = opt.run(quadratic(4), np.random.default_rng(0), budget={"max_rollouts": 400})
+    assert result.rollouts <= 400
+    assert result.info.get("starts", 0) >= 1
