@@ -11,23 +11,23 @@ not depend on the method, so it lives here, once, for every optimizer:
   iterations :meth:`~optimizers.base.Optimizer.run` grants, less what was already spent): start
   ``i`` of ``n`` gets ``left / (n - i)``, so rollouts a start leaves unspent (it converged) pass
   to the following ones. ``max_wall_time_s`` is shared the same way.
-* **A screened start** (``screen``). Before each start, ``screen`` plans are drawn from the
-  problem's initial distribution ``N(init_mean, diag(init_std^2))`` (one batch, charged to that
-  start), and the start's mean is the best of them (for the first start the initial mean too,
-  which :meth:`Optimizer.run` has already scored). A start then begins in the best basin the
-  screen saw instead of wherever ``init_mean`` happens to lie; the screen is the random-draws
-  floor folded into the search, so with enough budget the search is never worse than the best
-  of its screen.
+* **The first start is the plain search** from ``N(init_mean, diag(init_std^2))``: at the full
+  spread it is the part that explores, and finds distant basins that no small step reaches.
+* **Screened later starts** (``screen``). Before each later start, ``screen`` plans are drawn
+  around a centre (one batch, charged to that start): the initial mean for the planned starts
+  (fresh draws, for diversity), the best plan so far for a restart on stall. The start's mean
+  is the best of them and the centre, so it begins in the best basin the screen saw.
 * **A multi-scale screen** (``screen_scales``). The initial spread ``init_std`` is a guess at
   the basin's size; when it is far too wide every draw is worse than the mean (a plan that
   already reaches its goal, perturbed at full spread, misses it), and a search at that spread
   refits to bad plans. The screen's draws are therefore spread over ``init_std * 3^-j``, and
   the start takes the largest spread among the screen's best draws: the scale at which good
   plans are found, measured on the problem rather than tuned.
-* **Restart on stall** (``restart_on_stall``). When the last start converges with budget left,
-  the search restarts: a screen around the best plan found so far (at the same spreads: a
-  focused search cannot widen again on its own) gives the restart's mean and spread, until the
-  budget is spent or a restart brings no improvement.
+* **Restart on stall** (``restart_on_stall``, ``stall_iterations``). A start that goes
+  ``stall_iterations`` iterations in a row without finding a new best plan (or that converges)
+  is ended, and the search restarts with what is left: a screen around the best plan found so
+  far (at the same spreads: a focused search cannot widen again on its own, and a search whose
+  spread is too wide never improves) gives the restart's mean and spread.
 
 The result is the best plan any start evaluated: the problem the inner search sees is a view of
 the run's :class:`~optimizers.base.BudgetedProblem` (the same rollout count, budget refusal and
@@ -53,7 +53,7 @@ from optimizers.base import (BUDGET_KEYS, HISTORY_COLUMNS, Budget, Optimizer, Op
                              finite_costs)
 
 #: the keys of a ``restarts:`` block
-POLICY_KEYS = ("starts", "screen", "screen_scales", "restart_on_stall")
+POLICY_KEYS = ("starts", "screen", "screen_scales", "restart_on_stall", "stall_iterations")
 #: ratio between consecutive spreads of a multi-scale screen
 SCALE_RATIO = 3.0
 
@@ -70,9 +70,11 @@ class RestartPolicy:
         screen_scales: the screen's draws are split over this many spreads ``init_std *
             3^-j``, ``j = 0 .. screen_scales - 1``, around ``init_mean``, and the start takes the
             spread of the draw it starts from (1: the initial spread only).
-        restart_on_stall: after the planned starts, restart while budget is left and restarts
-            improve: a screen around the best-so-far (at the same spreads) picks the restart's
-            mean and spread.
+        restart_on_stall: end a start that stalls (``stall_iterations`` iterations in a row
+            without a new best plan, or the inner search's own convergence) and restart, while
+            budget is left: a screen around the best-so-far (at the same spreads) picks the
+            restart's mean and spread.
+        stall_iterations: the stall test's length (>= 1).
         prefix: the config key the values came from (for error messages).
     """
 
@@ -80,6 +82,7 @@ class RestartPolicy:
     screen: int = 0
     screen_scales: int = 1
     restart_on_stall: bool = False
+    stall_iterations: int = 5
     prefix: str = "optimizer.restarts"
 
     def __post_init__(self):
@@ -90,6 +93,8 @@ class RestartPolicy:
                                                         integer=True, nonnegative=True))
         object.__setattr__(self, "screen_scales", check_scalar(
             f"{p}.screen_scales", self.screen_scales, integer=True, minimum=1))
+        object.__setattr__(self, "stall_iterations", check_scalar(
+            f"{p}.stall_iterations", self.stall_iterations, integer=True, minimum=1))
         if not isinstance(self.restart_on_stall, bool):
             raise ValueError(f"{p}.restart_on_stall: expected true or false, "
                              f"got {self.restart_on_stall!r}")
@@ -154,7 +159,8 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
     mean0 = np.clip(np.asarray(problem.init_mean, float), lower, upper)
     std0 = np.asarray(problem.init_std, float)
     start_rollouts, rows = problem.rollouts, []
-    status, population, start, last_best = None, None, 0, np.inf
+    status, population, start, cost0 = None, None, 0, problem.best_cost
+    watch = {"best": np.inf, "stalls": 0}
 
     def on_row(row: dict):
         row = dict(row, iteration=len(rows) + 1, rollouts=problem.rollouts - start_rollouts,
@@ -162,6 +168,12 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
         rows.append(row)
         if callback is not None:
             callback(row)
+        # the stall test of a restart policy: iterations in a row without a new run-wide best
+        watch["stalls"] = watch["stalls"] + 1 if problem.best_cost >= watch["best"] else 0
+        watch["best"] = min(watch["best"], problem.best_cost)
+        if policy.restart_on_stall and watch["stalls"] >= policy.stall_iterations and \
+                problem.exhausted(len(rows)) is None:
+            raise _Stalled
 
     def left() -> dict:
         spent = problem.rollouts - start_rollouts
@@ -175,32 +187,26 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
     try:
         while True:
             planned = start < policy.starts
-            if not planned and not (policy.restart_on_stall and status == "converged"):
+            if not planned and not policy.restart_on_stall:
                 break
-            if not planned and problem.best_cost >= last_best:
-                break  # the previous restart brought nothing: stop restarting
-            last_best = problem.best_cost
-            remaining = left()
-            spent = problem.rollouts - start_rollouts
-            share = {}
-            for key in BUDGET_KEYS:
-                value = remaining[key]
-                if value is not None and planned:  # split among the planned starts left
-                    value = value / (policy.starts - start)
-                share[key] = value
+            remaining, spent = left(), problem.rollouts - start_rollouts
+            share = {key: None if remaining[key] is None else
+                     remaining[key] / (policy.starts - start) if planned else remaining[key]
+                     for key in BUDGET_KEYS}
             if any(v is not None and v <= 0 for v in share.values()):
                 break
             # the start's distribution: a screen around its centre (the initial mean for the
-            # planned starts, the best plan so far for a restart on stall)
-            centre = mean0 if planned else problem.best_theta.copy()
-            if planned and start == 0 and policy.screen == 0:
+            # planned starts, the best plan so far for a restart)
+            if start == 0:  # the plain search from the initial distribution
                 mean, std, cost = mean0, std0, problem.best_cost
             else:
+                centre, centre_cost = (mean0, cost0) if planned else \
+                    (problem.best_theta.copy(), problem.best_cost)
                 n = policy.screen if policy.screen else 1
                 if share["max_rollouts"] is not None:  # keep at least half the share to search
                     n = max(1, min(n, int(share["max_rollouts"] // 2)))
-                mean, std, cost = _screen(problem, rng, centre, std0, n, policy.screen_scales,
-                                          with_centre=start == 0 or not planned)
+                mean, std, cost = _screen(problem, rng, centre, centre_cost, std0, n,
+                                          policy.screen_scales)
             iters = len(rows)
             owner.budget = Budget(
                 max_iterations=None if share["max_iterations"] is None else
@@ -211,9 +217,14 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
                 max(share["max_wall_time_s"], 1e-9), origin=budget.origin)
             if owner.budget.exhausted(0, 0, 0.0, owner.rollouts_per_iteration()) is not None:
                 break  # too little left for one iteration of a new start
-            result = search(StartView(problem, mean, std, cost), rng, on_row)
-            status = result.status
-            population = result.population if result.population is not None else population
+            watch["best"], watch["stalls"] = problem.best_cost, 0
+            try:
+                result = search(StartView(problem, mean, std, cost), rng, on_row)
+                status = result.status
+                if result.population is not None:
+                    population = result.population
+            except _Stalled:
+                status, population = "stalled", problem.last_batch
             start += 1
             if len(rows) == iters:  # the start made no iteration: nothing more can be done
                 break
@@ -231,23 +242,29 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
                           history, final, population, info={"starts": start})
 
 
-def _screen(problem, rng, centre, std0, n, scales, with_centre):
-    """Draw ``n`` plans around ``centre`` at spreads ``std0 * 3^-j`` (``j < scales``, cycling) in
-    one batch; ``(mean, std, cost)`` of the start: the best plan (``centre`` too, already scored
-    as the run's best when ``with_centre``), and the largest spread among the best
-    ``max(1, n // (4 scales))`` draws -- a scale at which good plans are found, the largest one
-    so a lucky small step does not shrink the search below the basin's size."""
+class _Stalled(Exception):  # noqa: N818 (a signal, private to the combinator)
+    """Raised from the history callback to end a start that has stalled."""
+
+
+def _screen(problem, rng, centre, centre_cost, std0, n, scales):
+    """Draw ``n`` plans around ``centre`` (already scored: ``centre_cost``) at spreads
+    ``std0 * 3^-j`` (``j < scales``, cycling) in one batch; ``(mean, std, cost)`` of the start.
+
+    The mean is the best of the draws and the centre. The spread is the largest at which some
+    draw beats the centre: a scale at which better plans exist, the largest such so that a
+    lucky small step does not shrink the search below the basin's size (when none beats it,
+    the smallest: the centre is a local optimum at every coarser scale)."""
     lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
     scale = SCALE_RATIO ** -(np.arange(n) % scales)
     draws = np.clip(centre + (scale[:, None] * std0) * rng.standard_normal((n, centre.size)),
                     lower, upper)
     costs = finite_costs(problem.evaluate(draws, rng).total)
-    order = np.argsort(costs, kind="stable")
-    top = order[: max(1, n // (4 * scales))]
-    std = scale[top].max() * std0
-    if with_centre and problem.best_cost <= costs[order[0]]:
-        return centre, std, float(problem.best_cost)
-    return draws[order[0]], std, float(costs[order[0]])
+    better = costs < centre_cost
+    std = (scale[better].max() if better.any() else scale.min()) * std0
+    i = int(np.argmin(costs))
+    if costs[i] < centre_cost:
+        return draws[i], std, float(costs[i])
+    return centre.copy(), std, float(centre_cost)
 
 
 class MultiStart(Optimizer):
@@ -255,13 +272,15 @@ class MultiStart(Optimizer):
 
     Args:
         inner: the optimizer of each start (its own budget keys are replaced per start).
-        starts, screen, screen_scales, restart_on_stall: the :class:`RestartPolicy`.
+        starts, screen, screen_scales, restart_on_stall, stall_iterations: the
+            :class:`RestartPolicy`.
         max_iterations, max_rollouts, max_wall_time_s: the run's
             :class:`~optimizers.base.Budget`, split across the starts.
     """
 
     def __init__(self, inner: Optimizer, starts: int = 2, screen: int = 0,
                  screen_scales: int = 1, restart_on_stall: bool = False,
+                 stall_iterations: int = 5,
                  max_iterations: int | None = None, max_rollouts: int | None = None,
                  max_wall_time_s: float | None = None):
         if not isinstance(inner, Optimizer):
@@ -269,7 +288,7 @@ class MultiStart(Optimizer):
                              f"got {type(inner).__name__}")
         self.inner = inner
         self.policy = RestartPolicy(starts, screen, screen_scales, restart_on_stall,
-                                    prefix="optimizer")
+                                    stall_iterations, prefix="optimizer")
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
         self.name = f"multistart({inner.name})"
         self.converges = inner.converges

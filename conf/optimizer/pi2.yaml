@@ -20,11 +20,15 @@ keep_elites: 6         # the best plans seen so far join each iteration's weight
 population_decay: 1.0  # iCEM's schedule K_i = max(K/4, K d^-i); 1: fixed population
 covariance: full       # full or diagonal refit (adapt only; decay keeps the initial diagonal shape)
 restarts:              # the budget split across starts (optimizers/multistart.py; null: one start)
-  starts: 1            # planned starts, each from its own screen
-  screen: 100          # plans screened before a start (10% of a 1000-rollout budget); the start
-                       # begins at the best of them and init_mean
+  starts: 1            # planned starts (the first is the plain search from init_mean)
+  screen: 100          # plans screened before each later start or restart (10% of a
+                       # 1000-rollout budget); it begins at the best of them and the centre
   screen_scales: 5     # ... drawn at spreads init_std * 3^-j, j = 0..4 (1 down to 1/81), the
                        # start taking the largest spread among the best draws: init_std is a
                        # guess at the basin's size, the screen measures which scale pays
-  restart_on_stall: true   # converged with budget left: restart from a screen (same spreads)
-                           # around the best plan so far
+  restart_on_stall: true   # a start that stalls (or converges) with budget left is ended and
+                           # the search restarts from a screen (same spreads) around the best
+  stall_iterations: 8  # ... stalled: 8 iterations in a row without a new best plan (240
+                       # rollouts at K = 30). The full-spread first start can take several
+                       # batches to find its first better plan (it moves towards a distant
+                       # basin); eight without one means the spread does not fit the basin
