@@ -29,7 +29,8 @@ restarts:              # the budget split across starts (optimizers/multistart.p
                        # guess at the basin's size, the screen measures which scale pays
   restart_on_stall: true   # a start that stalls (or converges) with budget left is ended and
                            # the search restarts from a screen (same spreads) around the best
-  stall_iterations: 8  # ... stalled: 8 iterations in a row without a new best plan (240
+  stall_iterations: 10 # ... stalled: 10 iterations in a row without a new best plan (300
                        # rollouts at K = 30). The full-spread first start can take several
-                       # batches to find its first better plan (it moves towards a distant
-                       # basin); eight without one means the spread does not fit the basin
+                       # batches to find its first better plan while it moves towards a
+                       # distant basin (on single_robot 8 cut 2 of 10 dev-seed pi2 runs short);
+                       # ten without one means the spread does not fit the basin
