@@ -14,7 +14,7 @@ Two configurations ship:
   = 3`` iterations without a relative improvement of ``tol``). The paper is silent on
   smoothing; its ref. [1] smooths the update (``mean_smoothing = 0.9``, ``std_smoothing =
   0.5``), and the unsmoothed fit collapses onto slopes, so the smoothed update is kept.
-* ``optimizer=cem`` (default) -- the same update with three changes, for reasons the planning
+* ``optimizer=cem`` (default) -- the same update with four changes, for reasons the planning
   problems make plain. (1) Elite memory: the best plans seen so far compete with each new batch
   for the elite set, so a good plan is not forgotten after one refit. On these problems the
   initial distribution is wide and most of its draws are far worse than the start plan; the
@@ -27,6 +27,15 @@ Two configurations ship:
   of its initial value; gamma, a quantile of a random batch, can stall for a few iterations
   while the spread is still that of the start, so the plain rule can declare convergence
   before the search has focused at all.
+
+(4) Restarts (``restarts:``, :mod:`optimizers.multistart`): the first start is this search
+from the initial distribution; a start that finds no new best plan for ``stall_iterations``
+iterations is ended and the search restarts around the best plan so far, at the spread a
+multi-scale screen finds improvements at. On the paper presets the start plan of the two-robot
+scenarios already reaches the goals, and at the initial spread every draw misses them by
+metres: a single run at that spread never improves on its start, and one that found a distant
+basin (single_robot) stays too wide to refine it. The restart fixes both without per-scenario
+settings; ``optimizer.restarts=null`` gives the single run.
 
 Colored (temporally correlated) noise, iCEM's other ingredient, is not used: the plan vector's
 layout (durations and accelerations per segment and robot) belongs to the scenario, and the

@@ -28,6 +28,10 @@ budget on the planning problems:
   ``converge_std_ratio`` refuses to call it converged while ``sqrt(trace C)`` is above that
   fraction of its initial value: the search then runs on to its budget.
 
+Restarts (``restarts``) are not part of the loop: :meth:`GaussianSearch.minimize` hands
+:meth:`GaussianSearch.search` (one start) to :mod:`optimizers.multistart`, which splits the
+budget across starts, the same combinator for every optimizer.
+
 The start plan is scored by :meth:`~optimizers.base.Optimizer.run` (the best-so-far, hence
 never worse than the start); the final mean is scored too, as the distribution's own answer.
 History columns: the common ones, with ``gamma`` the level (subclass), ``elite_mean_cost`` the

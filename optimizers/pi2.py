@@ -41,7 +41,8 @@ follows curved valleys that a diagonal refit or a fixed decay crawl along), ``po
 ``h = 10``, collapses early), and the elite memory and stopping rule of the default
 cross-entropy (:mod:`optimizers.cem`), for the same reasons: the best plans seen so far take
 part in every weighting, and convergence needs a stalled best-so-far and a spread below 0.2 of
-the initial one. Decay works best with many small iterations (its rate is tied to the
+the initial one. The restarts of ``conf/optimizer/pi2.yaml`` (``restarts:``) are :mod:`optimizers.multistart`'s,
+the same as cross-entropy's. Decay works best with many small iterations (its rate is tied to the
 iteration count). Comparisons at equal budget: ``benchmarks/compare_planners.py``.
 """
 
@@ -54,6 +55,9 @@ from optimizers.gaussian import GaussianSearch
 
 #: the exploration rules ``PI2(exploration=...)`` accepts
 EXPLORATION_RULES = ("decay", "adapt")
+#: the restart policy of ``conf/optimizer/pi2.yaml`` (its reasons are written there)
+RESTARTS = {"starts": 1, "screen": 100, "screen_scales": 5, "restart_on_stall": True,
+            "stall_iterations": 10}
 
 
 def pi2_weights(costs: np.ndarray, h: float) -> np.ndarray:
@@ -99,10 +103,10 @@ class PI2(GaussianSearch):
     def __init__(self, h: float = 10.0, exploration: str = "adapt", decay: float = 0.93,
                  population: int = 30, std_smoothing: float = 0.3, patience: int = 10,
                  covariance: str = "full", keep_elites: int = 6, stall_on: str = "best",
-                 converge_std_ratio: float | None = 0.2, **kwargs):
+                 converge_std_ratio: float | None = 0.2, restarts=RESTARTS, **kwargs):
         super().__init__(population=population, std_smoothing=std_smoothing, patience=patience,
                          covariance=covariance, keep_elites=keep_elites, stall_on=stall_on,
-                         converge_std_ratio=converge_std_ratio, **kwargs)
+                         converge_std_ratio=converge_std_ratio, restarts=restarts, **kwargs)
         self.h = check_scalar("optimizer.h", h, positive=True)
         if exploration not in EXPLORATION_RULES:
             raise ValueError(f"optimizer.exploration: expected one of {list(EXPLORATION_RULES)}, "
