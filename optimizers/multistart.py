@@ -11,12 +11,14 @@ not depend on the method, so it lives here, once, for every optimizer:
   iterations :meth:`~optimizers.base.Optimizer.run` grants, less what was already spent): start
   ``i`` of ``n`` gets ``left / (n - i)``, so rollouts a start leaves unspent (it converged) pass
   to the following ones. ``max_wall_time_s`` is shared the same way.
-* **The first start is the plain search** from ``N(init_mean, diag(init_std^2))``: at the full
-  spread it is the part that explores, and finds distant basins that no small step reaches.
-* **Screened later starts** (``screen``). Before each later start, ``screen`` plans are drawn
-  around a centre (one batch, charged to that start): the initial mean for the planned starts
-  (fresh draws, for diversity), the best plan so far for a restart on stall. The start's mean
-  is the best of them and the centre, so it begins in the best basin the screen saw.
+* **The planned starts are the plain search** from ``N(init_mean, diag(init_std^2))``, each with
+  its own draws: at the full spread they are the part that explores, and find distant basins
+  that no small step reaches. Whether one run reaches such a basin is a matter of luck (on
+  single_robot a run either finds the far basin or refines the start plan), so two
+  independent tries fail together far less often than one.
+* **Screened restarts** (``screen``). Before a restart, ``screen`` plans are drawn around the
+  best plan so far (one batch, charged to that restart); the restart's mean is the best of them
+  and the centre, so it begins in the best basin seen.
 * **A multi-scale screen** (``screen_scales``). The initial spread ``init_std`` is a guess at
   the basin's size; when it is far too wide every draw is worse than the mean (a plan that
   already reaches its goal, perturbed at full spread, misses it), and a search at that spread
@@ -64,9 +66,8 @@ class RestartPolicy:
 
     Args:
         starts: planned starts (>= 1).
-        screen: plans drawn from the initial distribution before each start, the start's mean
-            being the best of them (0: the first start from ``init_mean``, later ones from one
-            fresh draw).
+        screen: plans drawn around the best plan so far before each restart on stall, the
+            restart's mean being the best of them (0: one draw).
         screen_scales: the screen's draws are split over this many spreads ``init_std *
             3^-j``, ``j = 0 .. screen_scales - 1``, around ``init_mean``, and the start takes the
             spread of the draw it starts from (1: the initial spread only).
@@ -197,16 +198,14 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
                 break
             # the start's distribution: a screen around its centre (the initial mean for the
             # planned starts, the best plan so far for a restart)
-            if start == 0:  # the plain search from the initial distribution
-                mean, std, cost = mean0, std0, problem.best_cost
-            else:
-                centre, centre_cost = (mean0, cost0) if planned else \
-                    (problem.best_theta.copy(), problem.best_cost)
+            if planned:  # the plain search from the initial distribution (fresh draws)
+                mean, std, cost = mean0, std0, cost0
+            else:  # a restart: a screen around the best plan so far picks mean and spread
                 n = policy.screen if policy.screen else 1
                 if share["max_rollouts"] is not None:  # keep at least half the share to search
                     n = max(1, min(n, int(share["max_rollouts"] // 2)))
-                mean, std, cost = _screen(problem, rng, centre, centre_cost, std0, n,
-                                          policy.screen_scales)
+                mean, std, cost = _screen(problem, rng, problem.best_theta.copy(),
+                                          problem.best_cost, std0, n, policy.screen_scales)
             iters = len(rows)
             owner.budget = Budget(
                 max_iterations=None if share["max_iterations"] is None else

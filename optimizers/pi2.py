@@ -56,7 +56,7 @@ from optimizers.gaussian import GaussianSearch
 #: the exploration rules ``PI2(exploration=...)`` accepts
 EXPLORATION_RULES = ("decay", "adapt")
 #: the restart policy of ``conf/optimizer/pi2.yaml`` (its reasons are written there)
-RESTARTS = {"starts": 1, "screen": 100, "screen_scales": 5, "restart_on_stall": True,
+RESTARTS = {"starts": 2, "screen": 100, "screen_scales": 5, "restart_on_stall": True,
             "stall_iterations": 10}
 
 

@@ -63,15 +63,22 @@ def test_splits_the_budget_evenly_and_passes_on_what_a_start_leaves():
     probe = Probe(per_iter=10)
     opt = MultiStart(probe, starts=3, screen=0, max_rollouts=301)
     result = opt.run(quadratic(4), np.random.default_rng(0))
-    shares = [s[2] for s in probe.starts]
     assert len(probe.starts) == 3
-    # 300 left after the start plan: 100 each (a start's screen of 1 draw comes out of its own)
-    assert shares[0] == 100 and sum(s[3] for s in probe.starts) + 2 <= 300
-    assert result.rollouts <= 301 and result.info["starts"] == 3
+    # 300 left after the start plan: 100 for each start, all spent
+    assert [s[2] for s in probe.starts] == [100, 100, 100]
+    assert [s[3] for s in probe.starts] == [100, 100, 100]
+    assert result.rollouts == 301 and result.info["starts"] == 3
     assert result.history["rollouts"].is_monotonic_increasing
     assert set(result.history["start"]) == {0, 1, 2}
-    # the first start is the initial mean with the initial spread
-    np.testing.assert_array_equal(probe.starts[0][0], quadratic(4).init_mean)
+    # every planned start is the plain search: the initial mean with the initial spread
+    for mean, std, *_ in probe.starts:
+        np.testing.assert_array_equal(mean, quadratic(4).init_mean)
+        np.testing.assert_array_equal(std, quadratic(4).init_std)
+    # a start that stops early (2 iterations of 10) passes its share on to the next ones
+    early = Probe(per_iter=10, iterations=2)
+    MultiStart(early, starts=3, screen=0, max_rollouts=301).run(
+        quadratic(4), np.random.default_rng(0))
+    assert [s[2] for s in early.starts] == [100, 140, 260]
 
 
 def test_returns_the_best_of_its_starts():

@@ -21,8 +21,10 @@ keep_elites: 9         # the best plans seen so far join each iteration's elite 
 population_decay: 1.0  # iCEM's schedule K_i = max(K/4, K d^-i); 1: fixed population
 covariance: diagonal   # or full (refits a full covariance: follows curved valleys)
 restarts:              # the budget split across starts (optimizers/multistart.py; null: one start)
-  starts: 1            # planned starts (the first is the plain search from init_mean)
-  screen: 100          # plans screened before each later start or restart (10% of a
+  starts: 2            # planned starts: the plain search from init_mean, each with its own
+                       # draws (whether one run finds a distant basin is luck; two tries fail
+                       # together far less often), the budget split evenly between them
+  screen: 100          # plans screened around the best before a restart on stall (10% of a
                        # 1000-rollout budget); it begins at the best of them and the centre
   screen_scales: 5     # ... drawn at spreads init_std * 3^-j, j = 0..4 (1 down to 1/81), the
                        # start taking the largest spread among the best draws: init_std is a
