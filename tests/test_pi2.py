@@ -80,8 +80,9 @@ def history(opt, problem, seed=0):
 
 def test_decay_shrinks_the_covariance_geometrically():
     problem = quadratic(6)
+    # one start (restarts=None): the covariance rule of a single search, not the restarts'
     hist = history(PI2(population=10, exploration="decay", decay=0.8, max_iterations=12,
-                       std_floor=0.0, patience=100), problem)
+                       std_floor=0.0, patience=100, restarts=None), problem)
     # std_norm = sqrt(trace C) and C <- decay C: the ratio is sqrt(decay), whatever the samples
     ratios = hist["std_norm"].to_numpy()[1:] / hist["std_norm"].to_numpy()[:-1]
     np.testing.assert_allclose(ratios, np.sqrt(0.8), rtol=1e-12)
@@ -145,12 +146,14 @@ def correlation(cov):
 
 def test_adapt_learns_the_valley_direction_decay_does_not():
     # Rosenbrock's curved valley: the full refit turns strongly correlated along it
+    # one start each (restarts=None): the covariance of a single search
     adapt = PI2(population=30, exploration="adapt", covariance="full", std_smoothing=0.3,
-                max_iterations=40, patience=100)
+                max_iterations=40, patience=100, restarts=None)
     result, covs = covariances(adapt, rosenbrock(2))
     assert result.cost < 0.1  # from 404
     assert max(abs(correlation(c)) for c in covs) > 0.9
-    decay = PI2(population=30, exploration="decay", max_iterations=40, patience=100)
+    decay = PI2(population=30, exploration="decay", max_iterations=40, patience=100,
+                restarts=None)
     _, covs = covariances(decay, rosenbrock(2))
     assert all(correlation(c) == 0.0 for c in covs)
 
