@@ -196,6 +196,8 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
                      for key in BUDGET_KEYS}
             if any(v is not None and v <= 0 for v in share.values()):
                 break
+            if planned and _too_small(share, owner.rollouts_per_iteration()):
+                share = remaining  # a budget too small to split: this start takes it all
             # the start's distribution: a screen around its centre (the initial mean for the
             # planned starts, the best plan so far for a restart)
             if planned:  # the plain search from the initial distribution (fresh draws)
@@ -239,6 +241,12 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
     return OptimizeResult(problem.best_theta, problem.best_cost,
                           problem.rollouts - start_rollouts, len(rows), problem.elapsed(),
                           history, final, population, info={"starts": start})
+
+
+def _too_small(share: dict, per_iteration: int) -> bool:
+    """Whether a share allows less than one iteration (of ``per_iteration`` rollouts)."""
+    return (share["max_rollouts"] is not None and share["max_rollouts"] < per_iteration + 1) \
+        or (share["max_iterations"] is not None and share["max_iterations"] < 1)
 
 
 class _Stalled(Exception):  # noqa: N818 (a signal, private to the combinator)

@@ -127,3 +127,11 @@ def test_yaml_restarts_block_builds_the_policy(option):
     result = opt.run(quadratic(4), np.random.default_rng(0), budget={"max_rollouts": 400})
     assert result.rollouts <= 400
     assert result.info.get("starts", 0) >= 1
+
+
+def test_a_budget_too_small_to_split_goes_to_one_start():
+    probe = Probe(per_iter=10)
+    result = MultiStart(probe, starts=3, max_rollouts=25).run(quadratic(4),
+                                                              np.random.default_rng(0))
+    assert result.iterations >= 1 and result.rollouts <= 25
+    assert probe.starts[0][2] == 24  # all that was left after the start plan
