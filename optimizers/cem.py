@@ -54,15 +54,18 @@ import numpy as np
 
 from activeslam.validation import check_scalar
 from optimizers.gaussian import GaussianSearch
+from optimizers.multistart import RESTARTS
 
 
 class CrossEntropy(GaussianSearch):
-    """Cross-entropy method. ``rho``: elite fraction in (0, 1). Other arguments: see base."""
+    """Cross-entropy method. ``rho``: elite fraction in (0, 1); ``restarts``: the default
+    search's restart policy (:data:`optimizers.multistart.RESTARTS`, ``None``: one start).
+    Other arguments: see base."""
 
     name = "cem"
 
-    def __init__(self, rho: float = 0.1, **kwargs):
-        super().__init__(**kwargs)
+    def __init__(self, rho: float = 0.1, restarts=RESTARTS, **kwargs):
+        super().__init__(restarts=restarts, **kwargs)
         self.rho = check_scalar("optimizer.rho", rho, open_interval=(0.0, 1.0))
 
     def n_elites(self, n_finite: int) -> int:

@@ -56,6 +56,11 @@ from optimizers.base import (BUDGET_KEYS, HISTORY_COLUMNS, Budget, Optimizer, Op
 
 #: the keys of a ``restarts:`` block
 POLICY_KEYS = ("starts", "screen", "screen_scales", "restart_on_stall", "stall_iterations")
+#: the restart policy of the default sampling searches (``conf/optimizer/cem.yaml`` and
+#: ``pi2.yaml``, where each value's reason is written; the classes default to it so that code
+#: and command line run the same search)
+RESTARTS = {"starts": 2, "screen": 100, "screen_scales": 5, "restart_on_stall": True,
+            "stall_iterations": 10}
 #: ratio between consecutive spreads of a multi-scale screen
 SCALE_RATIO = 3.0
 

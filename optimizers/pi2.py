@@ -52,12 +52,11 @@ import numpy as np
 
 from activeslam.validation import check_scalar
 from optimizers.gaussian import GaussianSearch
+from optimizers.multistart import RESTARTS
 
 #: the exploration rules ``PI2(exploration=...)`` accepts
 EXPLORATION_RULES = ("decay", "adapt")
-#: the restart policy of ``conf/optimizer/pi2.yaml`` (its reasons are written there)
-RESTARTS = {"starts": 2, "screen": 100, "screen_scales": 5, "restart_on_stall": True,
-            "stall_iterations": 10}
+
 
 
 def pi2_weights(costs: np.ndarray, h: float) -> np.ndarray:

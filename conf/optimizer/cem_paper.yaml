@@ -19,3 +19,4 @@ stall_on: level        # the paper watches gamma
 keep_elites: 0
 population_decay: 1.0
 covariance: diagonal
+restarts: null         # one run from init_mean, as in the paper (no multi-start)
