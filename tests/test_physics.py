@@ -41,11 +41,17 @@ DTS = (0.05, 0.1, 0.25)
 TRACE_RTOL = 0.10
 
 
+#: the draw of each scenario's fixed plan (single_robot's re-picked when its layout moved: the
+#: first seed whose plan passes the landmark line near enough for the comparisons to bite)
+PLAN_SEEDS = {"single_robot": 10, "two_robot_no_landmarks": 5}
+
+
 def fixed_plan(problem) -> np.ndarray:
     """Equal durations and fixed accelerations (a seeded draw, +-0.01 rad/s^2)."""
     theta = problem.init_mean.copy()
     acc = ~problem.controls_map.duration_mask()
-    theta[acc] = np.random.default_rng(5).uniform(-0.01, 0.01, acc.sum())
+    seed = PLAN_SEEDS[problem.scenario.name]
+    theta[acc] = np.random.default_rng(seed).uniform(-0.01, 0.01, acc.sum())
     return theta
 
 
