@@ -36,12 +36,12 @@ from omegaconf import DictConfig, OmegaConf
 from activeslam import __version__, plotting, sweep
 from activeslam.evaluation import evaluate_plan
 from activeslam.problem import PlanningProblem
+from activeslam.registry import CONF_DIR, instantiate_option
 from activeslam.results import GROUPS, make_row, write_row
 from activeslam.rollout import nominal_poses
 from activeslam.scenario import Scenario
-from activeslam.validation import check_bool, check_scalar
+from slambase.validation import check_bool, check_scalar
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 #: largest seed: the result tables store seeds as int64
 SEED_MAX = 2**63 - 1
 
@@ -52,7 +52,7 @@ def _instantiate(cfg: DictConfig, group: str):
         raise ValueError(f"{group}: expected a config with a _target_ (choose one of "
                          f"conf/{group}/*.yaml or add your own)")
     try:
-        return hydra.utils.instantiate(node, _convert_="all")
+        return instantiate_option(group, node)
     except hydra.errors.InstantiationException as exc:
         cause = exc.__cause__
         if isinstance(cause, ValueError):
@@ -87,28 +87,11 @@ def build(cfg: DictConfig):
     check_scalar("seed", cfg.seed, integer=True, nonnegative=True)
     scenario = Scenario.from_dict(OmegaConf.to_container(cfg.scenario, resolve=True))
     built = {group: _instantiate(cfg, group) for group in ("estimator", "cost", "optimizer")}
-    _check_kinds(cfg, built)
     planning = cfg.get("planning", {})
     rollout_noise = check_bool("planning.rollout_noise", planning.get("rollout_noise", False))
     problem = PlanningProblem(scenario, built["estimator"], built["cost"],
                               rollout_noise=rollout_noise)
     return scenario, problem, built["optimizer"], built
-
-
-def _check_kinds(cfg: DictConfig, built: dict) -> None:
-    """A group's ``_target_`` must build that group's kind of object (a plug-in may not)."""
-    from estimators.base import Estimator
-    from optimizers.base import Optimizer
-
-    kinds = {"estimator": (Estimator, "an estimators.base.Estimator"),
-             "optimizer": (Optimizer, "an optimizers.base.Optimizer")}
-    for group, (kind, what) in kinds.items():
-        if not isinstance(built[group], kind):
-            raise ValueError(f"{group}: _target_ {cfg[group]._target_} built a "  # noqa: TRY004
-                             f"{type(built[group]).__name__}, expected {what}")
-    if not callable(built["cost"]):
-        raise ValueError(f"cost: _target_ {cfg.cost._target_} built a "  # noqa: TRY004
-                         f"{type(built['cost']).__name__}, expected a callable cost")
 
 
 def _progress(name: str):

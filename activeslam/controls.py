@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from activeslam.validation import as_finite_array, check_scalar
+from slambase.validation import as_finite_array, check_scalar
 
 
 @dataclass(frozen=True)

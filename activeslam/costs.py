@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from activeslam.validation import check_scalar
+from slambase.validation import check_scalar
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from slambase.linalg import wrap_angle
+
 SAMPLE_COLORS = ("tab:orange", "m", "tab:olive", "tab:cyan")
 BEST_COLORS = ("tab:blue", "tab:green", "tab:purple", "tab:brown")
 
@@ -130,7 +132,7 @@ def plot_errors(path: Path, times: np.ndarray, true_poses: np.ndarray, est_poses
     """Error against 3-sigma bounds: arrays ``(N+1, R, 3)``; one column per robot."""
     R = true_poses.shape[1]
     err = true_poses - est_poses
-    err[..., 2] = (err[..., 2] + np.pi) % (2 * np.pi) - np.pi
+    err[..., 2] = wrap_angle(err[..., 2])
     bound = 3 * np.sqrt(np.clip(pose_var, 0, None))
     # constrained layout reserves room for the suptitle (tight_layout ignores it), and the title
     # is wrapped to the figure's width: one robot's column is narrower than a long label

@@ -48,9 +48,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from activeslam.system import System, wrap_angle
-from estimators.base import Belief, Estimator, Measurements
+from activeslam.system import System
+from estimators.base import Estimator
 from estimators.ekf import EKF, JosephEKF
+from slambase.linalg import psd_sqrt, wrap_angle
+from slambase.types import Belief, Measurements
 
 BACKENDS = ("auto", "numpy", "numba")
 #: exactly these estimator classes have a compiled kernel (value: use the Joseph form)
@@ -141,8 +143,7 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
     prior = Belief.tile(x0, prior_cov, K)
     truth = prior.mean.copy()
     if rng is not None:
-        w, V = np.linalg.eigh(prior.cov[0])  # a square root that allows zero variances
-        root = V * np.sqrt(np.clip(w, 0.0, None))
+        root = psd_sqrt(prior.cov[0], method="eigh")  # a square root allowing zero variances
         prior = Belief(truth + rng.standard_normal((K, system.n)) @ root.T, prior.cov)
     if use_kernel:
         return _simulate_kernel(system, _KERNELS[type(estimator)], truth, prior, controls, rng,

@@ -14,7 +14,7 @@ import numpy as np
 
 from activeslam.controls import PiecewiseAcceleration
 from activeslam.system import System
-from activeslam.validation import as_finite_array, check_scalar
+from slambase.validation import as_finite_array, check_scalar
 
 
 @dataclass(frozen=True)

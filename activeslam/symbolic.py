@@ -82,7 +82,7 @@ import casadi as ca
 import numpy as np
 
 from activeslam.costs import InformationGain, TerminalTrace
-from activeslam.validation import check_scalar
+from slambase.validation import check_scalar
 
 #: default sensing-range smoothing, 1/m: the sigmoid goes from 0.05 to 0.95 over +-0.3 m
 DEFAULT_SHARPNESS = 10.0

@@ -63,12 +63,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from activeslam.validation import as_finite_array, check_scalar
+from slambase.linalg import wrap_angle
+from slambase.types import Measurements
+from slambase.validation import as_finite_array, check_scalar
 
-
-def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Wrap angles to ``[-pi, pi)``."""
-    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+__all__ = ["System", "wrap_angle"]
 
 
 def _per_robot(name: str, value, n_robots: int) -> np.ndarray:
@@ -357,10 +356,8 @@ class System:
     def sample_measurements(self, x: np.ndarray, rng: np.random.Generator | None):
         """Noisy measurements of the true state ``x``; ``rng=None`` gives the noise-free ones.
 
-        Returns :class:`estimators.base.Measurements` with ``z (K, J, 2)`` and ``visible (K, J)``.
+        Returns :class:`slambase.types.Measurements` with ``z (K, J, 2)`` and ``visible (K, J)``.
         """
-        from estimators.base import Measurements
-
         z = self.measure_all(x)
         if rng is not None:
             std = self.measurement_noise_std[self.pairs[:, 0]]  # (J, 2)

@@ -38,12 +38,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from activeslam.validation import check_bool
 from estimators.base import Belief, Estimator, Measurements, check_inputs
-
-
-def _sym(P: np.ndarray) -> np.ndarray:
-    return 0.5 * (P + np.swapaxes(P, -1, -2))
+from slambase.linalg import sym
+from slambase.validation import check_bool
 
 
 def kalman_gain(P: np.ndarray, H: np.ndarray, R: np.ndarray):
@@ -121,7 +118,7 @@ class KalmanFilter(Estimator):
         robot = cov[:, :nr, :nr]  # a view
         for r in range(R):
             robot[:, 3 * r: 3 * r + 3, 3 * r: 3 * r + 3] += Q[:, r]
-        robot[...] = 0.5 * (robot + np.swapaxes(robot, -1, -2))
+        robot[...] = sym(robot)
         return cov
 
     # ------------------------------------------------------------------- update
@@ -167,7 +164,7 @@ class KalmanFilter(Estimator):
         if self.joseph:
             P_new = joseph_covariance_update(P, H, Rj, K)
         else:
-            P_new = _sym(standard_covariance_update(P, H, K))
+            P_new = sym(standard_covariance_update(P, H, K))
         return m_new, P_new
 
     def _update_structured(self, mean, cov, system, measurements):

@@ -42,47 +42,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from activeslam.validation import check_scalar
 from estimators.base import Belief, Estimator, Measurements, check_inputs
-
-
-def _sym(P: np.ndarray) -> np.ndarray:
-    return 0.5 * (P + np.swapaxes(P, -1, -2))
-
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
+from slambase.linalg import psd_sqrt, sym, wrap_angle
+from slambase.validation import check_scalar
 
 
 def robust_cholesky(P: np.ndarray) -> np.ndarray:
-    """A square root ``L`` with ``L L^T = P`` for a batch ``P (k, n, n)`` of covariances.
-
-    ``P`` is symmetrised first. The batch is factorised with one Cholesky call; if any matrix is
-    not numerically positive definite, each matrix is retried on its own (so a sample's result
-    never depends on the others in the batch): plain Cholesky, then Cholesky with a small
-    diagonal jitter (``1e-12`` then ``1e-9`` times its largest diagonal entry), and finally the
-    symmetric eigen-decomposition with negative eigenvalues clipped to zero (``L = V sqrt(w)``,
-    not triangular but an exact square root of the clipped matrix).
-    """
-    P = _sym(np.asarray(P, dtype=float))
-    try:
-        return np.linalg.cholesky(P)
-    except np.linalg.LinAlgError:
-        pass
-    out = np.empty_like(P)
-    eye = np.eye(P.shape[-1])
-    for k in range(P.shape[0]):
-        scale = max(float(np.max(np.abs(np.diagonal(P[k])), initial=0.0)), 1e-300)
-        for jitter in (0.0, 1e-12, 1e-9):
-            try:
-                out[k] = np.linalg.cholesky(P[k] + jitter * scale * eye)
-                break
-            except np.linalg.LinAlgError:
-                continue
-        else:
-            w, V = np.linalg.eigh(P[k])
-            out[k] = V * np.sqrt(np.clip(w, 0.0, None))
-    return out
+    """The sigma points' square root: :func:`slambase.linalg.psd_sqrt` by Cholesky (with its
+    jitter and eigenvalue-clipping fallbacks for singular or slightly indefinite ``P``)."""
+    return psd_sqrt(P, method="cholesky")
 
 
 class UKF(Estimator):
@@ -148,12 +116,12 @@ class UKF(Estimator):
         mean = np.einsum("s,ksd->kd", Wm, Y)
         if angles.size:
             ref = Y[:, 0, angles]  # the transformed central point
-            d = _wrap(Y[:, :, angles] - ref[:, None, :])
+            d = wrap_angle(Y[:, :, angles] - ref[:, None, :])
             mean[:, angles] = ref + np.arctan2(np.einsum("s,ksa->ka", Wm, np.sin(d)),
                                                np.einsum("s,ksa->ka", Wm, np.cos(d)))
         dev = Y - mean[:, None, :]
         if angles.size:
-            dev[:, :, angles] = _wrap(dev[:, :, angles])
+            dev[:, :, angles] = wrap_angle(dev[:, :, angles])
         return mean, dev
 
     @staticmethod
@@ -172,7 +140,7 @@ class UKF(Estimator):
         Y = system.motion(X.reshape(k * s, n), np.repeat(u, s, axis=0)).reshape(k, s, n)
         angles = np.asarray(system.angle_indices, dtype=int)
         mean, dev = self._mean_and_deviations(Y, Wm, angles)
-        cov = _sym(self._weighted_outer(dev, Wc, dev) + system.process_noise(m))
+        cov = sym(self._weighted_outer(dev, Wc, dev) + system.process_noise(m))
         return Belief(mean, cov)
 
     # ------------------------------------------------------------------- update
@@ -185,7 +153,7 @@ class UKF(Estimator):
         Z = system.measure(X.reshape(k * s, n), j).reshape(k, s, -1)
         zhat = np.einsum("s,ksq->kq", Wm, Z)
         dZ = Z - zhat[:, None, :]
-        S = _sym(self._weighted_outer(dZ, Wc, dZ) + system.measurement_noise(j))
+        S = sym(self._weighted_outer(dZ, Wc, dZ) + system.measurement_noise(j))
         # C = sum_i Wc_i (X_i - m)(Z_i - z^)^T; X_0 - m = 0 and X_{i}, X_{n+i} - m = +-c L_i with
         # equal weights Wc_i = Wc_1 for i >= 1, so C = Wc_1 c L (dZ_{1..n} - dZ_{n+1..2n}).
         C = (Wc[1] * c) * (L @ (dZ[:, 1: n + 1] - dZ[:, n + 1:]))
@@ -208,5 +176,5 @@ class UKF(Estimator):
             gain = np.swapaxes(np.linalg.solve(S, np.swapaxes(C, -1, -2)), -1, -2)  # (k, n, q)
             residual = measurements.z[idx, j] - zhat
             mean[idx] = m + (gain @ residual[..., None])[..., 0]
-            cov[idx] = _sym(P - gain @ S @ np.swapaxes(gain, -1, -2))
+            cov[idx] = sym(P - gain @ S @ np.swapaxes(gain, -1, -2))
         return Belief(mean, cov)

@@ -83,9 +83,9 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
-from activeslam.validation import check_scalar
 from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
 from optimizers.casadi_tools import GRADIENT_COST, stack_constraints
+from slambase.validation import check_scalar
 
 #: history columns beyond the common ones
 EXTRA_COLUMNS = ("start", "stage", "sharpness", "ipopt_iter", "max_violation")

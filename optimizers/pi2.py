@@ -50,8 +50,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from activeslam.validation import check_scalar
 from optimizers.base import GaussianSearch
+from slambase.validation import check_scalar
 
 #: the exploration rules ``PI2(exploration=...)`` accepts
 EXPLORATION_RULES = ("decay", "adapt")

@@ -123,9 +123,10 @@ import cvxpy as cp
 import numpy as np
 import pandas as pd
 
-from activeslam.validation import check_scalar
 from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
 from optimizers.casadi_tools import GRADIENT_COST, SymbolicModel
+from slambase.linalg import psd_sqrt
+from slambase.validation import check_scalar
 
 #: history columns beyond the common ones
 SCP_COLUMNS = ("radius", "accepted", "ratio", "predicted", "actual", "step", "solver_status",
@@ -201,11 +202,8 @@ class TrustRegionSubproblem:
 
 def _psd_factor(matrix: np.ndarray) -> np.ndarray:
     """``F`` with ``F^T F`` = the PSD projection of the symmetric part of ``matrix``
-    (eigenvalues floored at ``1e-8 max(1, |lambda|_max)``)."""
-    sym = 0.5 * (matrix + matrix.T)
-    eig, vec = np.linalg.eigh(sym)
-    floor = 1e-8 * max(1.0, float(np.max(np.abs(eig))))
-    return np.sqrt(np.maximum(eig, floor))[:, None] * vec.T
+    (eigenvalues floored at ``1e-8 max(1, |lambda|_max)``, so the QP stays strictly convex)."""
+    return psd_sqrt(matrix, method="eigh", floor=1e-8).T
 
 
 def _damped_bfgs(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from hydra import compose, initialize_config_dir
 
-from activeslam.app import CONF_DIR
+from activeslam.registry import CONF_DIR
 
 #: reduced scale: the scenario's own horizon in seconds (so the same geometry), steps of 0.25 s
 #: (horizon_steps derived, e.g. 200 for single_robot), small budgets

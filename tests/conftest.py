@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from estimators.registry import estimator_options, make_estimator
+from activeslam.registry import estimator_options, make_estimator
 
 
 @pytest.fixture(params=estimator_options(), ids=str)

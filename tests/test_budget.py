@@ -15,8 +15,14 @@ import pytest
 from compose_helpers import compose_cfg
 
 from activeslam.app import build
-from optimizers.base import HISTORY_COLUMNS, Budget, BudgetedProblem, BudgetExhausted, \
-    Optimizer, OptimizeResult
+from optimizers.base import (
+    HISTORY_COLUMNS,
+    Budget,
+    BudgetedProblem,
+    BudgetExhausted,
+    Optimizer,
+    OptimizeResult,
+)
 from optimizers.problems import quadratic
 
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from filter_scenarios import two_robot_circles
 
+from activeslam.registry import CONF_DIR, estimator_options, load_option, make_estimator
 from estimators.base import Belief, Estimator, Measurements
 from estimators.ekf import EKF, kalman_gain
-from estimators.registry import CONF_DIR, estimator_options, load_option, make_estimator
 
 
 # ----------------------------------------------------------------- Belief

@@ -6,7 +6,7 @@ estimator (one module + one YAML) is tested here without edits. No test branches
 Checks:
 
 * exact Kalman filter on a linear-Gaussian model (against the closed form
-  :func:`activeslam.linear.kalman_filter`, relative error <= 1e-10);
+  :func:`linear_model.kalman_filter`, relative error <= 1e-10);
 * symmetric PSD covariance at every step of a 1500-step two-robot horizon with many sightings;
 * Monte Carlo consistency (NEES and NIS), see below;
 * the batch equals the samples run one by one; an update is the composition of one-sighting
@@ -55,13 +55,13 @@ from filter_scenarios import (
     two_robot_circles,
     two_robot_mc,
 )
+from linear_model import LinearGaussianModel, kalman_filter
 from scipy.stats import chi2
 
-from activeslam.linear import LinearGaussianModel, kalman_filter
+from activeslam.registry import make_estimator
 from activeslam.system import wrap_angle
 from estimators.base import Belief, Measurements
 from estimators.ekf import EKF
-from estimators.registry import make_estimator
 
 
 def _rel(a, b) -> float:

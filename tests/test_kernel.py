@@ -20,10 +20,10 @@ import yaml
 from filter_scenarios import single_robot_mc, two_robot_circles, two_robot_mc
 
 from activeslam.problem import PlanningProblem
+from activeslam.registry import make_estimator
 from activeslam.rollout import kernel_applies, simulate
 from activeslam.scenario import Scenario
 from estimators.ekf import EKF, JosephEKF
-from estimators.registry import make_estimator
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((REPO / "conf" / "scenario").glob("*.yaml"))

@@ -29,7 +29,7 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 from activeslam.costs import CostTerms
-from estimators.registry import CONF_DIR
+from activeslam.registry import CONF_DIR
 from optimizers.base import HISTORY_COLUMNS, Optimizer, OptimizeResult
 from optimizers.problems import quadratic, rosenbrock
 

@@ -31,10 +31,10 @@ import dataclasses
 
 import numpy as np
 import pytest
+from compose_helpers import compose_cfg
 
 from activeslam.app import build
 from activeslam.rollout import simulate
-from compose_helpers import compose_cfg
 
 DTS = (0.05, 0.1, 0.25)
 TRACE_RTOL = 0.10

@@ -13,7 +13,7 @@ import pytest
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
-from estimators.registry import CONF_DIR
+from activeslam.registry import CONF_DIR
 from optimizers.base import GaussianSearch
 from optimizers.cem import CrossEntropy
 from optimizers.pi2 import PI2, pi2_weights

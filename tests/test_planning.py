@@ -84,7 +84,7 @@ def test_non_finite_plans_cost_infinity():
 
 
 def test_every_scenario_builds_and_rolls_out():
-    from estimators.registry import config_options
+    from activeslam.registry import config_options
 
     for name in config_options("scenario"):
         cfg = compose_cfg([f"scenario={name}", "scenario.duration_s=5"])  # 20 steps
@@ -132,7 +132,7 @@ def test_horizon_in_seconds_and_a_consistent_step_count_are_accepted():
 def test_reduced_profile_overrides_the_scenario_and_experiment():
     from hydra import compose, initialize_config_dir
 
-    from activeslam.app import CONF_DIR
+    from activeslam.registry import CONF_DIR
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", overrides=["profile=reduced", "experiment=fig9_10_landmarks_trace"])

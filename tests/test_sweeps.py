@@ -18,8 +18,8 @@ import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from activeslam.app import CONF_DIR
 from activeslam.collect import collect
+from activeslam.registry import CONF_DIR
 from activeslam.results import make_row, write_table
 from activeslam.sweep import job_dir_name, read_marker
 

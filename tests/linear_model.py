@@ -26,7 +26,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from activeslam.validation import as_finite_array, check_covariance
+from slambase.types import Measurements
+from slambase.validation import as_finite_array, check_covariance
 
 
 @dataclass(frozen=True)
@@ -159,8 +160,6 @@ class LinearGaussianModel:
 
     def sample_measurements(self, x: np.ndarray, rng: np.random.Generator | None):
         """Noisy measurements ``H_j x + v_j`` of the true state; ``rng=None``: noise-free."""
-        from estimators.base import Measurements
-
         z = self.measure_all(x)
         if rng is not None:
             L = np.linalg.cholesky(self.measurement_noise_covs)  # (J, 2, 2)

@@ -1,0 +1,114 @@
+"""Shared data types: the batched Gaussian ``Belief``, one step's ``Measurements``, the
+``CostTerms`` of a batch of rollouts.
+
+They live in the lowest layer because every layer passes them around: the SLAM model produces
+measurements, estimators map beliefs to beliefs, costs return terms, optimizers read totals.
+
+Every array is batched over K sampled trajectories: a belief is ``mean (K, n)`` and
+``cov (K, n, n)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from slambase.validation import as_finite_array, check_covariance
+
+
+@dataclass(frozen=True)
+class Belief:
+    """A batch of Gaussian beliefs: ``mean (K, n)``, ``cov (K, n, n)``.
+
+    Construction checks shapes only (cheap, done every step); :meth:`checked` also checks that
+    the values are finite and each covariance symmetric PSD (done once at the entry points).
+    """
+
+    mean: np.ndarray
+    cov: np.ndarray
+
+    def __post_init__(self):
+        m, P = np.asarray(self.mean), np.asarray(self.cov)
+        if m.ndim != 2:
+            raise ValueError(f"belief.mean: expected shape (K, n), got {m.shape}")
+        if P.shape != (m.shape[0], m.shape[1], m.shape[1]):
+            raise ValueError(
+                f"belief.cov: expected shape {(m.shape[0], m.shape[1], m.shape[1])}, got {P.shape}"
+            )
+
+    @classmethod
+    def checked(cls, mean, cov, name: str = "belief") -> Belief:
+        mean = as_finite_array(f"{name}.mean", mean, ndim=2)
+        cov = check_covariance(f"{name}.cov", cov, mean.shape[1], batched=True)
+        if cov.shape[0] != mean.shape[0]:
+            raise ValueError(f"{name}.cov: expected {mean.shape[0]} matrices, got {cov.shape[0]}")
+        return cls(mean, cov)
+
+    @classmethod
+    def tile(cls, mean, cov, K: int) -> Belief:
+        """The same prior ``mean (n,)``, ``cov (n, n)`` for K samples (validated)."""
+        mean = as_finite_array("prior_mean", mean, ndim=1)
+        cov = check_covariance("prior_cov", cov, mean.shape[0])
+        return cls(np.tile(mean, (K, 1)), np.tile(cov, (K, 1, 1)))
+
+    @property
+    def K(self) -> int:
+        return self.mean.shape[0]
+
+    @property
+    def n(self) -> int:
+        return self.mean.shape[1]
+
+    def __getitem__(self, idx) -> Belief:
+        """Select samples: ``belief[idx]`` keeps the batch axis."""
+        idx = np.atleast_1d(np.arange(self.K)[idx])
+        return Belief(self.mean[idx], self.cov[idx])
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """One step's sightings for K samples: ``z (K, J, 2)`` and ``visible (K, J)``.
+
+    ``j`` indexes ``system.pairs``; only the visible entries are used.
+    """
+
+    z: np.ndarray
+    visible: np.ndarray
+
+    def __post_init__(self):
+        z, vis = np.asarray(self.z), np.asarray(self.visible)
+        if z.ndim != 3 or z.shape[2] != 2:
+            raise ValueError(f"measurements.z: expected shape (K, J, 2), got {z.shape}")
+        if vis.shape != z.shape[:2] or vis.dtype != bool:
+            raise ValueError(
+                f"measurements.visible: expected a boolean array of shape {z.shape[:2]}, "
+                f"got {vis.dtype} {vis.shape}"
+            )
+
+    def __getitem__(self, idx) -> Measurements:
+        idx = np.atleast_1d(np.arange(self.z.shape[0])[idx])
+        return Measurements(self.z[idx], self.visible[idx])
+
+
+@dataclass(frozen=True)
+class CostTerms:
+    """Costs of K rollouts: ``total (K,)``, the named ``terms`` (each ``(K,)``) and ``feasible``.
+
+    A cost returns ``terms`` with at least ``goal``, ``uncertainty`` and ``control`` and their
+    weighted sum as ``total``; ``feasible`` defaults to all True. The planning problem then marks
+    the rollouts that entered an obstacle's safety circle infeasible and sets their ``total`` (and
+    any NaN total) to ``+inf`` (:meth:`activeslam.problem.PlanningProblem.score`).
+    """
+
+    total: np.ndarray
+    terms: dict
+    feasible: np.ndarray | None = field(default=None)
+
+    def __post_init__(self):
+        if self.feasible is None:
+            object.__setattr__(self, "feasible", np.ones(np.shape(self.total), dtype=bool))
+
+    @property
+    def K(self) -> int:
+        return self.total.shape[0]
