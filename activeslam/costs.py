@@ -1,51 +1,88 @@
 """Planning costs: map a batch of rollouts to ``(K,)`` costs and report their terms.
 
-*Terminal trace* (the paper's cost, section VI-A)::
+**The protocol** (what every cost, built-in or plug-in, provides; :class:`Cost`)::
 
-    L = sum_r ||p*_r - p_r(T)||^2  +  w_trace * trace(Sigma_T)  +  1/2 sum_k u_k^T R u_k dt
+    cost(batch: RolloutBatch, scenario: Scenario) -> CostTerms
 
-with ``u = omega`` (the planned rotational speeds; ``V`` is constant) and ``R = control_weight``.
+``CostTerms.total`` is ``(K,)`` and ``CostTerms.terms`` holds at least ``goal``,
+``uncertainty`` and ``control`` (each ``(K,)``). A cost does *not* judge feasibility: the planning
+problem does, once, for every cost (:meth:`activeslam.problem.PlanningProblem.score`): a rollout
+that came closer to an obstacle than its safety circle (radius plus the scenario's planning
+``safety_margin``; the final evaluation uses the circle itself) is marked infeasible and its total
+set to ``+inf``, and so is a NaN total, so neither can ever be an elite.
 
-*Information gain* (the paper's discussion, after Sim and Roy)::
+The built-in costs share one form (:class:`GoalUncertaintyControl`)::
 
-    I_gain(t_{k+1}) = trace(Sigma_{k+1|k+1}) - trace(Sigma_{k+1|k})      (<= 0)
-    L = sum_r ||p*_r - p_r(T)||^2  +  w_info * sum_k I_gain(t_k)  +  control
+    L = goal_weight sum_r ||p*_r - p_r(T)||^2 + uncertainty + 1/2 control_weight sum_k omega_k^2 dt
 
-so minimising ``L`` maximises the uncertainty removed by the measurements over the horizon.
+with ``u = omega`` (the planned rotational speeds; ``V`` is constant) and differ in the
+uncertainty term, written on the belief-trajectory quantities both the numeric rollout
+(:class:`~activeslam.rollout.RolloutBatch`) and the symbolic one (:mod:`activeslam.symbolic`)
+provide -- the final covariance ``Sigma_T`` and the accumulated information gain:
 
-Obstacles: a trajectory that comes closer to an obstacle than its safety circle (radius plus the
-scenario's planning ``safety_margin``) is discarded: its total is ``+inf`` and it is counted
-as infeasible; it can never be an elite.
+* *terminal trace* (the paper's cost, section VI-A; A-optimality): ``w_trace trace(Sigma_T)``;
+* *information gain* (the paper's discussion, after Sim and Roy)::
 
-A cost is a plain class with keyword arguments (one YAML in ``conf/cost/``); ``__call__`` returns
-:class:`CostTerms`.
+      I_gain(t_{k+1}) = trace(Sigma_{k+1|k+1}) - trace(Sigma_{k+1|k})      (<= 0)
+      uncertainty = w_info sum_k I_gain(t_k)
+
+  so minimising ``L`` maximises the uncertainty removed by the measurements over the horizon;
+* *log det* (D-optimality, the volume of the uncertainty ellipsoid): ``w_logdet log det S``;
+* *max eigenvalue* (E-optimality, the worst direction): ``w_maxeig lambda_max(S)``;
+
+where for the last two ``S`` is ``Sigma_T`` (``over: state``) or its robots' pose block, the
+first ``3R`` rows and columns (``over: poses``).
+
+**Symbolic forms.** The gradient optimizers (casadi, scp) plan on a CasADi rollout. A cost offers
+them its uncertainty term by defining ``symbolic_uncertainty(cov, information_gain)`` (CasADi
+expressions of the final covariance ``(n, n)`` and the accumulated information gain, and the
+scenario) *in its own
+class body*: the capability is not inherited, so a subclass that changes :meth:`uncertainty`
+without re-declaring ``symbolic_uncertainty`` is refused by the gradient optimizers rather than
+silently optimised with its parent's term (:func:`symbolic_uncertainty_of`). A cost without a
+symbolic form (``max_eigenvalue``: not differentiable where eigenvalues cross; any protocol-only
+plug-in) works with every sampling optimizer and is refused, naming the cost, by casadi and scp.
+
+Every weight is a required constructor argument: its value, and the reason for it, live in the
+cost's YAML in ``conf/cost/`` only (one source of defaults).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
 
 import numpy as np
 
+from slambase.types import CostTerms
 from slambase.validation import check_scalar
 
+__all__ = ["REQUIRED_TERMS", "Cost", "CostTerms", "GoalUncertaintyControl", "InformationGain",
+           "LogDet", "MaxEigenvalue", "TerminalTrace", "goal_term", "symbolic_uncertainty_of"]
 
-@dataclass(frozen=True)
-class CostTerms:
-    """Costs of K rollouts: ``total (K,)`` and the named terms (each ``(K,)``).
+#: the terms every cost reports (the result table's ``cost_goal``, ``cost_uncertainty``,
+#: ``cost_control``)
+REQUIRED_TERMS = ("goal", "uncertainty", "control")
+#: where a covariance criterion is taken: the full state, or the robots' pose block
+OVER = ("state", "poses")
 
-    ``terms`` always holds ``goal``, ``uncertainty`` and ``control``; ``feasible`` marks the
-    trajectories that kept out of every safety circle (``total`` is ``inf`` for the others).
+
+class Cost(ABC):
+    """The public cost protocol: ``cost(batch, scenario) -> CostTerms`` (see the module).
+
+    Subclass it (or just provide a callable with that signature and a ``name``); the planning
+    problem applies feasibility, so a cost only computes its terms.
     """
 
-    total: np.ndarray
-    terms: dict
-    feasible: np.ndarray
+    #: short name used in result tables
+    name: str = "cost"
 
-    @property
-    def K(self) -> int:
-        return self.total.shape[0]
+    @abstractmethod
+    def __call__(self, batch, scenario) -> CostTerms:
+        """Terms of K rollouts: ``total (K,)`` and ``terms`` with :data:`REQUIRED_TERMS`."""
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in vars(self).items())
+        return f"{type(self).__name__}({args})"
 
 
 def goal_term(batch, scenario) -> np.ndarray:
@@ -55,62 +92,148 @@ def goal_term(batch, scenario) -> np.ndarray:
     return ((xy - scenario.targets) ** 2).sum(axis=(1, 2))
 
 
-class _Cost(ABC):
-    """Shared goal / control / feasibility handling; subclasses define the uncertainty term."""
+class GoalUncertaintyControl(Cost):
+    """``goal_weight * goal + uncertainty(batch) + 1/2 control_weight * sum_k omega_k^2 dt``.
 
-    name = "cost"
+    Subclasses define :meth:`uncertainty` (numeric) and, where they can, ``symbolic_uncertainty``
+    (see the module docstring).
 
-    def __init__(self, control_weight: float = 0.0, goal_weight: float = 1.0):
+    Args:
+        control_weight: ``R`` of the control term (>= 0).
+        goal_weight: weight of the squared goal distance (>= 0).
+    """
+
+    def __init__(self, *, control_weight: float, goal_weight: float):
         self.control_weight = check_scalar("cost.control_weight", control_weight,
                                            nonnegative=True)
         self.goal_weight = check_scalar("cost.goal_weight", goal_weight, nonnegative=True)
 
     @abstractmethod
-    def uncertainty(self, batch) -> np.ndarray:
-        """The uncertainty term ``(K,)`` of a batch of rollouts."""
+    def uncertainty(self, batch, scenario) -> np.ndarray:
+        """The (weighted) uncertainty term ``(K,)`` of a batch of rollouts."""
 
-    def __call__(self, batch, scenario, margin: float | None = None) -> CostTerms:
-        """Costs of ``batch``; a trajectory closer than ``radius + margin`` to an obstacle is
-        infeasible (``margin`` defaults to the scenario's planning ``safety_margin``; the final
-        evaluation passes 0, the paper's safety circle itself)."""
+    def __call__(self, batch, scenario) -> CostTerms:
         goal = self.goal_weight * goal_term(batch, scenario)
-        uncertainty = self.uncertainty(batch)
+        uncertainty = np.asarray(self.uncertainty(batch, scenario), dtype=float)
         control = 0.5 * self.control_weight * batch.control_sq
-        margin = scenario.safety_margin if margin is None else margin
-        feasible = batch.min_clearance > margin
-        total = np.where(feasible, goal + uncertainty + control, np.inf)
-        total = np.where(np.isnan(total), np.inf, total)
-        return CostTerms(total, {"goal": goal, "uncertainty": uncertainty, "control": control},
-                         feasible)
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{k}={v!r}" for k, v in vars(self).items())
-        return f"{type(self).__name__}({args})"
+        return CostTerms(goal + uncertainty + control,
+                         {"goal": goal, "uncertainty": uncertainty, "control": control})
 
 
-class TerminalTrace(_Cost):
-    """Goal + ``w_trace * trace(Sigma_T)`` + control effort (the paper's cost)."""
+def symbolic_uncertainty_of(cost):
+    """The cost's own ``symbolic_uncertainty`` method, or ``None`` when it has none.
+
+    Only a method defined in the body of ``type(cost)`` itself counts, and only on a
+    :class:`GoalUncertaintyControl` whose ``__call__`` is the shared one (the symbolic rollout
+    adds the same goal and control terms): a subclass that inherits the method may have changed
+    the numeric term it stands for.
+    """
+    cls = type(cost)
+    if not isinstance(cost, GoalUncertaintyControl) \
+            or cls.__call__ is not GoalUncertaintyControl.__call__:
+        return None
+    if "symbolic_uncertainty" not in cls.__dict__ or "uncertainty" not in cls.__dict__:
+        return None
+    return cost.symbolic_uncertainty
+
+
+def _block(cov, over: str, n_robots: int):
+    """``cov (..., n, n)`` or its robots' pose block ``(..., 3R, 3R)``."""
+    return cov if over == "state" else cov[..., : 3 * n_robots, : 3 * n_robots]
+
+
+def _check_over(over) -> str:
+    if over not in OVER:
+        raise ValueError(f"cost.over: expected one of {list(OVER)}, got {over!r}")
+    return over
+
+
+class TerminalTrace(GoalUncertaintyControl):
+    """Goal + ``w_trace * trace(Sigma_T)`` + control effort (the paper's cost; A-optimality)."""
 
     name = "terminal_trace"
 
-    def __init__(self, w_trace: float = 1e5, control_weight: float = 0.0,
-                 goal_weight: float = 1.0):
-        super().__init__(control_weight, goal_weight)
+    def __init__(self, *, w_trace: float, control_weight: float, goal_weight: float):
+        super().__init__(control_weight=control_weight, goal_weight=goal_weight)
         self.w_trace = check_scalar("cost.w_trace", w_trace, nonnegative=True)
 
-    def uncertainty(self, batch) -> np.ndarray:
+    def uncertainty(self, batch, scenario) -> np.ndarray:
         return self.w_trace * np.einsum("kii->k", batch.final_belief.cov)
 
+    def symbolic_uncertainty(self, cov, information_gain, scenario):
+        import casadi as ca
 
-class InformationGain(_Cost):
+        return self.w_trace * ca.trace(cov)
+
+
+class InformationGain(GoalUncertaintyControl):
     """Goal + ``w_info * sum_k (trace(Sigma_k|k) - trace(Sigma_k|k-1))`` + control effort."""
 
     name = "information_gain"
 
-    def __init__(self, w_info: float = 1e5, control_weight: float = 0.0,
-                 goal_weight: float = 1.0):
-        super().__init__(control_weight, goal_weight)
+    def __init__(self, *, w_info: float, control_weight: float, goal_weight: float):
+        super().__init__(control_weight=control_weight, goal_weight=goal_weight)
         self.w_info = check_scalar("cost.w_info", w_info, nonnegative=True)
 
-    def uncertainty(self, batch) -> np.ndarray:
+    def uncertainty(self, batch, scenario) -> np.ndarray:
         return self.w_info * batch.information_gain
+
+    def symbolic_uncertainty(self, cov, information_gain, scenario):
+        return self.w_info * information_gain
+
+
+class LogDet(GoalUncertaintyControl):
+    """Goal + ``w_logdet * log det S`` + control effort (D-optimality).
+
+    ``S`` is ``Sigma_T`` (``over="state"``) or the robots' pose block (``over="poses"``). The
+    log determinant is the log volume of the uncertainty ellipsoid: it rewards shrinking any
+    direction by the same *relative* amount equally, so a well-known landmark cannot dominate it
+    the way a large variance dominates the trace. A singular ``S`` gives ``-inf`` (a perfectly
+    known direction); the numeric form uses ``slogdet`` and the symbolic one a Cholesky
+    factorisation, ``log det S = 2 sum_i log L_ii``.
+    """
+
+    name = "log_det"
+
+    def __init__(self, *, w_logdet: float, over: str, control_weight: float,
+                 goal_weight: float):
+        super().__init__(control_weight=control_weight, goal_weight=goal_weight)
+        self.w_logdet = check_scalar("cost.w_logdet", w_logdet, nonnegative=True)
+        self.over = _check_over(over)
+
+    def uncertainty(self, batch, scenario) -> np.ndarray:
+        S = _block(batch.final_belief.cov, self.over, scenario.n_robots)
+        finite = np.all(np.isfinite(S), axis=(-2, -1))
+        sign, logdet = np.linalg.slogdet(np.where(finite[:, None, None], S, 1.0))
+        logdet = np.where(sign > 0, logdet, np.where(sign == 0, -np.inf, np.nan))
+        return self.w_logdet * np.where(finite, logdet, np.nan)
+
+    def symbolic_uncertainty(self, cov, information_gain, scenario):
+        from activeslam.symbolic import cholesky_log_det
+
+        return self.w_logdet * cholesky_log_det(_block(cov, self.over, scenario.n_robots))
+
+
+class MaxEigenvalue(GoalUncertaintyControl):
+    """Goal + ``w_maxeig * lambda_max(S)`` + control effort (E-optimality).
+
+    ``S`` is ``Sigma_T`` (``over="state"``) or the robots' pose block (``over="poses"``): the
+    variance along the worst-known direction. It has no symbolic form here: ``lambda_max`` is not
+    differentiable where the two largest eigenvalues cross, so the gradient optimizers refuse it.
+    """
+
+    name = "max_eigenvalue"
+
+    def __init__(self, *, w_maxeig: float, over: str, control_weight: float,
+                 goal_weight: float):
+        super().__init__(control_weight=control_weight, goal_weight=goal_weight)
+        self.w_maxeig = check_scalar("cost.w_maxeig", w_maxeig, nonnegative=True)
+        self.over = _check_over(over)
+
+    def uncertainty(self, batch, scenario) -> np.ndarray:
+        S = _block(batch.final_belief.cov, self.over, scenario.n_robots)
+        finite = np.all(np.isfinite(S), axis=(-2, -1))
+        out = np.full(S.shape[0], np.nan)
+        if finite.any():
+            out[finite] = np.linalg.eigvalsh(S[finite])[:, -1]
+        return self.w_maxeig * out

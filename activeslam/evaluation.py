@@ -31,7 +31,7 @@ def evaluate_plan(problem: PlanningProblem, theta: np.ndarray, runs: int,
     thetas = np.repeat(np.asarray(theta, float)[None], runs, axis=0)
     batch = problem.simulate(thetas, rng, record=True)
     sc, system = problem.scenario, problem.scenario.system
-    terms = problem.cost(batch, sc, margin=0.0)  # the safety circle itself, not the planning margin
+    terms = problem.score(batch, margin=0.0)  # the safety circle itself, not the planning margin
     R = sc.n_robots
     true_xy = batch.final_true[:, : 3 * R].reshape(runs, R, 3)[..., :2]
     est_xy = batch.final_belief.mean[:, : 3 * R].reshape(runs, R, 3)[..., :2]

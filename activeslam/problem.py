@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from activeslam.costs import CostTerms
+from activeslam.costs import REQUIRED_TERMS, CostTerms
 from activeslam.rollout import BACKENDS, RolloutBatch, simulate
 from activeslam.scenario import Scenario
 from estimators.base import Estimator
@@ -28,7 +28,9 @@ class PlanningProblem:
     Args:
         scenario: validated scenario.
         estimator: the filter run along every rollout.
-        cost: a cost (``__call__(batch, scenario) -> CostTerms``).
+        cost: a cost (the protocol of :class:`activeslam.costs.Cost`:
+            ``cost(batch, scenario) -> CostTerms``); feasibility is applied here, by
+            :meth:`score`, identically for every cost.
         rollout_noise: simulate process and measurement noise in the planning rollouts (each
             sampled plan gets its own noise draw); ``False`` (default) plans on the
             deterministic belief rollout with maximum-likelihood measurements, which makes
@@ -83,7 +85,7 @@ class PlanningProblem:
                sensing)
         if key not in cache:
             cache[key] = SymbolicCore(self.scenario, self.cost, constraint_stride,
-                                      sensing=sensing)
+                                      sensing=sensing, estimator=self.estimator)
         return build_symbolic(self.scenario, self.cost, sharpness, time_sharpness,
                               core=cache[key])
 
@@ -95,6 +97,38 @@ class PlanningProblem:
         return simulate(sc.system, self.estimator, sc.true_initial_state(), sc.prior_cov(),
                         self.controls_map.controls(thetas), rng, sc.obstacle_list, record,
                         backend="numpy" if record and self.backend == "numba" else self.backend)
+
+    def score(self, batch: RolloutBatch, margin: float | None = None) -> CostTerms:
+        """The cost of a batch of rollouts, with feasibility applied.
+
+        Calls ``cost(batch, scenario)``, checks what it returned (a :class:`CostTerms` with
+        ``total (K,)`` and the terms :data:`~activeslam.costs.REQUIRED_TERMS`, else a
+        ``ValueError`` naming ``cost``), then marks a rollout that came within ``radius +
+        margin`` of an obstacle infeasible (``margin``: the scenario's planning
+        ``safety_margin``; the final evaluation passes 0, the paper's safety circle itself) and
+        sets the total of every infeasible rollout, and every NaN total, to ``+inf``.
+        """
+        terms = self.cost(batch, self.scenario)
+        name = type(self.cost).__name__
+        if not isinstance(terms, CostTerms):
+            raise ValueError(f"cost: {name} returned a {type(terms).__name__}, expected a "  # noqa: TRY004
+                             "CostTerms")
+        K = batch.K
+        total = np.asarray(terms.total, dtype=float)
+        if total.shape != (K,):
+            raise ValueError(f"cost: {name} returned total of shape {total.shape}, expected ({K},)")
+        missing = [t for t in REQUIRED_TERMS if t not in terms.terms]
+        if missing:
+            raise ValueError(f"cost: {name} returned no {', '.join(missing)} term(s); every cost "
+                             f"reports {', '.join(REQUIRED_TERMS)}")
+        for key, value in terms.terms.items():
+            if np.shape(value) != (K,):
+                raise ValueError(f"cost: {name} term {key!r} has shape {np.shape(value)}, "
+                                 f"expected ({K},)")
+        margin = self.scenario.safety_margin if margin is None else float(margin)
+        feasible = np.asarray(terms.feasible, bool) & (batch.min_clearance > margin)
+        total = np.where(feasible & ~np.isnan(total), total, np.inf)
+        return CostTerms(total, dict(terms.terms), feasible)
 
     def evaluate(self, thetas: np.ndarray, rng: np.random.Generator | None = None) -> CostTerms:
         """Costs of plans ``thetas (K, m)``: :class:`CostTerms` with ``total (K,)``.
@@ -114,7 +148,7 @@ class PlanningProblem:
             chunk = thetas[start: start + self.chunk_size]
             finite = np.all(np.isfinite(chunk), axis=1)
             safe = np.where(finite[:, None], self.clip(chunk), self.init_mean)
-            terms = self.cost(self.simulate(safe, noise), self.scenario)
+            terms = self.score(self.simulate(safe, noise))
             total = np.where(finite, terms.total, np.inf)
             out.append(CostTerms(total, terms.terms, terms.feasible & finite))
         self.rollouts += thetas.shape[0]

@@ -61,17 +61,23 @@ Smoothing (``sharpness`` in 1/m; the exact model is the limit ``sharpness -> inf
 Cost (symbolic, same weights as the numpy cost)::
 
     goal_weight sum_r ||p*_r - p_r(T)||^2 + uncertainty + 1/2 control_weight sum_k omega_k^2 dt
-    uncertainty = w_trace trace(P_T)                                    (terminal_trace)
-                | w_info sum_k [trace(P_k|k) - trace(P_k|k-1)]          (information_gain)
+    uncertainty = cost.symbolic_uncertainty(P_T, sum_k [trace(P_k|k) - trace(P_k|k-1)], scenario)
+
+e.g. ``w_trace trace(P_T)`` (terminal_trace), ``w_info sum_k [...]`` (information_gain),
+``w_logdet log det`` (log_det, by :func:`cholesky_log_det`). A cost without its own
+``symbolic_uncertainty`` (:func:`activeslam.costs.symbolic_uncertainty_of`) is refused with a
+``ValueError`` naming it: never a silent substitute.
 
 Obstacles are not in the cost (the numpy cost makes a plan that enters a safety circle
 infinite); :meth:`SymbolicPlan.constraints` gives them as smooth inequalities
 ``(x_r(t_k) - c_x)^2 + (y_r(t_k) - c_y)^2 >= (radius + safety_margin)^2`` for every robot and
 obstacle at steps ``k = stride, 2 stride, ..., N`` (and ``N``), from a cheap pose-only rollout.
 
-What the UKF does differently (sigma points) is not modelled: the symbolic covariance is the
-EKF / Joseph-EKF one (identical for the optimal gain); the numpy ``problem.evaluate`` scores
-every plan with the configured estimator in the end anyway.
+Estimators: the symbolic covariance is the EKF's, which is also the Joseph-form EKF's (the two
+are identical at the optimal gain, above). Exactly these two classes are modelled
+(:data:`MODELLED_ESTIMATORS`); any other estimator -- the UKF (sigma points), a subclass or a
+plug-in -- is refused with a ``ValueError`` naming ``estimator`` rather than planned silently
+with the EKF model.
 """
 
 from __future__ import annotations
@@ -81,7 +87,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from activeslam.costs import InformationGain, TerminalTrace
+from activeslam.costs import symbolic_uncertainty_of
+from estimators.ekf import EKF, JosephEKF
 from slambase.validation import check_scalar
 
 #: default sensing-range smoothing, 1/m: the sigmoid goes from 0.05 to 0.95 over +-0.3 m
@@ -112,13 +119,50 @@ def smoothstep(z):
 SENSING_WEIGHTS = {"sigmoid": sigmoid, "smoothstep": smoothstep}
 
 
-def _uncertainty_kind(cost) -> tuple[str, float]:
-    if isinstance(cost, TerminalTrace):
-        return "trace", float(cost.w_trace)
-    if isinstance(cost, InformationGain):
-        return "info", float(cost.w_info)
-    raise ValueError(f"cost: {type(cost).__name__} has no symbolic form; gradient-based "
-                     "optimizers support TerminalTrace and InformationGain")
+#: the estimator classes whose covariance recursion the symbolic rollout reproduces (exact types)
+MODELLED_ESTIMATORS = (EKF, JosephEKF)
+
+
+def check_symbolic_support(cost, estimator=None):
+    """The cost's symbolic uncertainty term; ``ValueError`` naming ``cost`` or ``estimator``
+    when the symbolic rollout does not model them (never a silent substitute)."""
+    if estimator is not None and type(estimator) not in MODELLED_ESTIMATORS:
+        raise ValueError(
+            f"estimator: the gradient optimizers (casadi, scp) plan on a symbolic EKF / Joseph-EKF "
+            f"model and have none of {type(estimator).__name__}; choose estimator=ekf or "
+            "joseph_ekf, or a sampling optimizer (cem, pi2, random)")
+    term = symbolic_uncertainty_of(cost)
+    if term is None:
+        raise ValueError(
+            f"cost: the gradient optimizers (casadi, scp) need a symbolic form of "
+            f"{type(cost).__name__} (a symbolic_uncertainty method defined in its own class) "
+            "and it has none; use a sampling optimizer (cem, pi2, random) or add one")
+    return term
+
+
+def _log_det_function(n: int) -> ca.Function:
+    """``A (n, n) SPD -> log det A = 2 sum_i log L_ii`` by an unrolled Cholesky (SX)."""
+    A = ca.SX.sym("A", n, n)
+    L = [[None] * n for _ in range(n)]
+    logdet = 0
+    for j in range(n):
+        diag = A[j, j] - sum((L[j][k] * L[j][k] for k in range(j)), ca.SX(0))
+        L[j][j] = ca.sqrt(diag)
+        logdet = logdet + ca.log(diag)  # 2 log L_jj
+        for i in range(j + 1, n):
+            L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] for k in range(j)), ca.SX(0))) / L[j][j]
+    return ca.Function("log_det", [A], [logdet])
+
+
+_LOG_DET = {}
+
+
+def cholesky_log_det(S):
+    """``log det S`` of a symmetric positive definite CasADi matrix ``S (n, n)`` (MX or SX)."""
+    n = int(S.shape[0])
+    if n not in _LOG_DET:
+        _LOG_DET[n] = _log_det_function(n)
+    return _LOG_DET[n](S)
 
 
 class SymbolicCore:
@@ -129,15 +173,19 @@ class SymbolicCore:
 
     Args:
         scenario: :class:`~activeslam.scenario.Scenario`.
-        cost: :class:`~activeslam.costs.TerminalTrace` or :class:`~activeslam.costs.InformationGain`.
+        cost: a cost with a symbolic form (:func:`check_symbolic_support`).
         constraint_stride: check obstacle clearance every this many steps (and at step N).
         skip_below: a sighting whose weight ``s_j`` is below this is not applied (its update,
             at most ``skip_below`` times a full update, is dropped; 0: apply every sighting).
         sensing: the sensing-range weight, ``"sigmoid"`` or ``"smoothstep"`` (see the module).
+        estimator: the planning problem's estimator, checked against :data:`MODELLED_ESTIMATORS`
+            (``None``: not checked, for callers that only want the EKF model).
     """
 
     def __init__(self, scenario, cost, constraint_stride: int = 1,
-                 skip_below: float = DEFAULT_SKIP_BELOW, sensing: str = "sigmoid"):
+                 skip_below: float = DEFAULT_SKIP_BELOW, sensing: str = "sigmoid",
+                 estimator=None):
+        self.symbolic_uncertainty = check_symbolic_support(cost, estimator)
         self.scenario = scenario
         if sensing not in SENSING_WEIGHTS:
             raise ValueError(f"sensing: expected one of {sorted(SENSING_WEIGHTS)}, got {sensing!r}")
@@ -145,7 +193,6 @@ class SymbolicCore:
         self.skip_below = check_scalar("skip_below", skip_below, nonnegative=True)
         self.constraint_stride = check_scalar("constraint_stride", constraint_stride,
                                               integer=True, minimum=1)
-        self.kind, self.weight = _uncertainty_kind(cost)
         self.goal_weight = float(cost.goal_weight)
         self.control_weight = float(cost.control_weight)
         system = scenario.system
@@ -365,7 +412,7 @@ class SymbolicCore:
         xy = ca.vertcat(*[pose[3 * r: 3 * r + 2] for r in range(R)])
         goal = self.goal_weight * ca.sumsqr(xy - ca.DM(sc.targets.ravel()))
         trace = ca.trace(P)
-        uncertainty = self.weight * (trace if self.kind == "trace" else final[i_ig])
+        uncertainty = self.symbolic_uncertainty(P, final[i_ig], sc)
         control = 0.5 * self.control_weight * final[i_csq]
         total = goal + uncertainty + control
         #: (theta, sharpness, time_sharpness) -> total, goal, uncertainty, control, trace,
@@ -481,9 +528,9 @@ class SymbolicPlan:
 
 def build_symbolic(scenario, cost, sharpness: float | None = None,
                    time_sharpness: float | None = None, constraint_stride: int = 1,
-                   core: SymbolicCore | None = None) -> SymbolicPlan:
+                   core: SymbolicCore | None = None, estimator=None) -> SymbolicPlan:
     """The :class:`SymbolicPlan` of a scenario and cost (``sharpness=None``: the default)."""
-    core = core or SymbolicCore(scenario, cost, constraint_stride)
+    core = core or SymbolicCore(scenario, cost, constraint_stride, estimator=estimator)
     sharpness = DEFAULT_SHARPNESS if sharpness is None else sharpness
     sharpness = check_scalar("sharpness", sharpness, positive=True)
     if time_sharpness is None:

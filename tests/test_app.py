@@ -110,9 +110,10 @@ def test_user_config_dir_plugin_cost(tmp_path):
         "from activeslam.costs import TerminalTrace\n"
         "class GoalOnly(TerminalTrace):\n"
         "    name = 'goal_only'\n"
-        "    def uncertainty(self, batch):\n"
+        "    def uncertainty(self, batch, scenario):\n"
         "        return np.zeros(batch.K)\n")
-    (plugin / "cost" / "goal_only.yaml").write_text("_target_: my_costs.GoalOnly\nw_trace: 0.0\n")
+    (plugin / "cost" / "goal_only.yaml").write_text("_target_: my_costs.GoalOnly\nw_trace: 0.0\n"
+                                                      "control_weight: 10.0\ngoal_weight: 1.0\n")
     out = tmp_path / "run"
     cli(["--config-dir", str(plugin), "cost=goal_only", *FAST, f"hydra.run.dir={out}"],
         cwd=REPO.parent, check_rc=0)
@@ -130,7 +131,7 @@ def test_readme_plugin_optimizer_runs_from_its_config_dir(tmp_path):
 
 
 def test_messages_show_plain_numbers():
-    from activeslam.validation import check_bool, check_scalar
+    from slambase.validation import check_bool, check_scalar
 
     with pytest.raises(ValueError, match=r"^x: expected a value > 0, got 0\.0$"):
         check_scalar("x", np.float64(0.0), positive=True)

@@ -158,18 +158,18 @@ def test_plugins_and_unsupported_modes_run_on_the_reference_path():
 
 
 def test_planning_problem_backend_argument():
-    from activeslam.costs import TerminalTrace
+    from activeslam.registry import make
 
     sc = _scenario(REPO / "conf" / "scenario" / "two_robot_obstacle.yaml")
     thetas = _plans(sc, 6, 4)
     costs = {}
     for backend in ("auto", "numpy", "numba"):
-        prob = PlanningProblem(sc, JosephEKF(), TerminalTrace(), backend=backend)
+        prob = PlanningProblem(sc, JosephEKF(), make("cost", "terminal_trace"), backend=backend)
         costs[backend] = prob.evaluate(thetas).total
     assert _rel(costs["auto"], costs["numpy"]) <= TOL
     assert _rel(costs["numba"], costs["numpy"]) <= TOL
     with pytest.raises(ValueError, match="backend"):
-        PlanningProblem(sc, JosephEKF(), TerminalTrace(), backend="cuda")
+        PlanningProblem(sc, JosephEKF(), make("cost", "terminal_trace"), backend="cuda")
 
 
 def test_quick_benchmark_runs():

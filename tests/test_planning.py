@@ -6,7 +6,7 @@ from compose_helpers import compose_cfg
 from omegaconf import OmegaConf
 
 from activeslam.app import build
-from activeslam.costs import InformationGain, TerminalTrace
+from activeslam.registry import make
 
 
 def problem_for(scenario="single_robot", extra=()):
@@ -41,8 +41,8 @@ def test_trace_weight_scales_uncertainty_term_only():
     problem = problem_for()
     theta = problem.init_mean[None]
     batch = problem.simulate(theta, None)
-    t0 = TerminalTrace(w_trace=0.0)(batch, problem.scenario)
-    t1 = TerminalTrace(w_trace=10.0)(batch, problem.scenario)
+    t0 = make("cost", "terminal_trace", w_trace=0.0)(batch, problem.scenario)
+    t1 = make("cost", "terminal_trace", w_trace=10.0)(batch, problem.scenario)
     assert t0.terms["uncertainty"][0] == 0.0
     assert t1.terms["uncertainty"][0] == pytest.approx(10 * np.trace(batch.final_belief.cov[0]))
     assert t1.terms["goal"][0] == t0.terms["goal"][0]
@@ -52,7 +52,7 @@ def test_information_gain_is_summed_uncertainty_reduction():
     problem = problem_for()
     theta = problem.init_mean[None]
     batch = problem.simulate(theta, None)
-    terms = InformationGain(w_info=2.0)(batch, problem.scenario)
+    terms = make("cost", "information_gain", w_info=2.0)(batch, problem.scenario)
     assert terms.terms["uncertainty"][0] == pytest.approx(2.0 * batch.information_gain[0])
     assert batch.landmark_sightings[0] > 0 and batch.information_gain[0] < 0
 

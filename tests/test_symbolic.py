@@ -164,5 +164,5 @@ def test_unsupported_cost_is_refused():
     class Other:
         goal_weight = control_weight = 1.0
 
-    with pytest.raises(ValueError, match="no symbolic form"):
+    with pytest.raises(ValueError, match="^cost: .*symbolic form of Other"):
         SymbolicCore(problem.scenario, Other())
