@@ -51,13 +51,7 @@ def _instantiate(cfg: DictConfig, group: str):
     if node is None or "_target_" not in node:
         raise ValueError(f"{group}: expected a config with a _target_ (choose one of "
                          f"conf/{group}/*.yaml or add your own)")
-    try:
-        return instantiate_option(group, node)
-    except hydra.errors.InstantiationException as exc:
-        cause = exc.__cause__
-        if isinstance(cause, ValueError):
-            raise cause from None
-        raise ValueError(f"{group}: could not build {node._target_}: {exc}") from None
+    return instantiate_option(group, node)
 
 
 def _choices(cfg: DictConfig, built: dict) -> dict:

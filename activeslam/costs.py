@@ -138,8 +138,11 @@ def symbolic_uncertainty_of(cost):
 
 
 def _block(cov, over: str, n_robots: int):
-    """``cov (..., n, n)`` or its robots' pose block ``(..., 3R, 3R)``."""
-    return cov if over == "state" else cov[..., : 3 * n_robots, : 3 * n_robots]
+    """``cov (..., n, n)`` (numpy) or ``(n, n)`` (CasADi), or its robots' pose block."""
+    if over == "state":
+        return cov
+    m = 3 * int(n_robots)
+    return cov[..., :m, :m] if isinstance(cov, np.ndarray) else cov[:m, :m]
 
 
 def _check_over(over) -> str:

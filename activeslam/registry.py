@@ -48,16 +48,25 @@ def _kind(group: str):
 
 
 def instantiate_option(group: str, cfg: DictConfig):
-    """Build the object of one group's config node and check it is that group's kind."""
+    """Build the object of one group's config node and check it is that group's kind.
+
+    Raises ``ValueError``: the constructor's own (naming the bad key), or one naming ``group``.
+    """
+    from hydra.errors import InstantiationException
     from hydra.utils import instantiate
 
-    obj = instantiate(cfg, _convert_="all")
+    try:
+        obj = instantiate(cfg, _convert_="all")
+    except InstantiationException as exc:  # the constructor's own ValueError names the key
+        if isinstance(exc.__cause__, ValueError):
+            raise exc.__cause__ from None
+        raise ValueError(f"{group}: could not build {cfg.get('_target_')}: {exc}") from None
     kind = _kind(group)
     if kind is not None and not isinstance(obj, kind):  # a config error: ValueError
-        raise ValueError(f"{group}: _target_ {cfg.get('_target_')} built a "  # noqa: TRY004
+        raise ValueError(f"{group}: _target_ {cfg.get('_target_')} built a "
                          f"{type(obj).__name__}, expected an {kind.__module__}.{kind.__name__}")
     if group == "cost" and not callable(obj):
-        raise ValueError(f"cost: _target_ {cfg.get('_target_')} built a "  # noqa: TRY004
+        raise ValueError(f"cost: _target_ {cfg.get('_target_')} built a "
                          f"{type(obj).__name__}, expected a callable cost")
     return obj
 

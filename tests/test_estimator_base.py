@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from filter_scenarios import two_robot_circles
+from omegaconf import OmegaConf
+from plugin_dirs import group_configs
 
-from activeslam.registry import CONF_DIR, estimator_options, load_option, make_estimator
+from activeslam.registry import CONF_DIR, estimator_options, make_estimator
 from estimators.base import Belief, Estimator, Measurements
 from estimators.ekf import EKF, kalman_gain
 
@@ -66,10 +68,9 @@ def test_registry_lists_the_yaml_options():
     assert options == sorted(p.stem for p in (CONF_DIR / "estimator").glob("*.yaml"))
 
 
-def test_every_option_instantiates_to_an_estimator(estimator_option):
-    cfg = load_option("estimator", estimator_option)
-    assert "_target_" in cfg
-    est = make_estimator(estimator_option)
+def test_every_option_instantiates_to_an_estimator(estimator_option, estimator):
+    assert "_target_" in OmegaConf.load(group_configs("estimator")[estimator_option])
+    est = estimator
     assert isinstance(est, Estimator)
     assert isinstance(est.name, str) and est.name
 

@@ -56,9 +56,11 @@ from filter_scenarios import (
     two_robot_mc,
 )
 from linear_model import LinearGaussianModel, kalman_filter
+from omegaconf import OmegaConf
+from plugin_dirs import group_configs
 from scipy.stats import chi2
 
-from activeslam.registry import make_estimator
+from activeslam.registry import instantiate_option
 from activeslam.system import wrap_angle
 from estimators.base import Belief, Measurements
 from estimators.ekf import EKF
@@ -160,7 +162,8 @@ def _monte_carlo(estimator, case, filter_system=None):
 
 @functools.cache
 def _monte_carlo_of(option: str, case_name: str):
-    return _monte_carlo(make_estimator(option), MC_CASES[case_name]())
+    estimator = instantiate_option("estimator", OmegaConf.load(group_configs("estimator")[option]))
+    return _monte_carlo(estimator, MC_CASES[case_name]())
 
 
 def nees_check(nees, n):

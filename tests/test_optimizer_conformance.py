@@ -10,46 +10,27 @@ batches in which every plan is infeasible, honour ``max_iterations``, ``max_wall
 the shared ``budget.*`` keys, refuse a budget smaller than one iteration naming the key, and
 report the common history columns.
 
-Besides ``conf/optimizer/`` the suite checks every optimizer YAML in the folders named by the
-environment variable ``ACTIVESLAM_PLUGIN_DIRS`` (``os.pathsep``-separated; default: the
-README's example, ``examples/plugins``), the same folders a user passes with ``--config-dir``:
+Besides ``conf/optimizer/`` the suite checks every optimizer YAML in the plug-in folders named by
+``ACTIVESLAM_PLUGIN_DIRS`` (``tests/plugin_dirs.py``: the same folders a user passes with
+``--config-dir``; default ``examples/plugins``; a folder that does not exist is an error):
 ``ACTIVESLAM_PLUGIN_DIRS=~/my_conf python -m pytest tests/test_optimizer_conformance.py``.
 """
 
 from __future__ import annotations
-
-import os
-import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
+from plugin_dirs import group_configs
 
 from activeslam.costs import CostTerms
-from activeslam.registry import CONF_DIR
 from optimizers.base import HISTORY_COLUMNS, Optimizer, OptimizeResult
 from optimizers.problems import quadratic, rosenbrock
 
 BUDGET = 3000  # rollouts, the same for every optimizer
-PLUGIN_DIRS = [Path(p) for p in os.environ.get(
-    "ACTIVESLAM_PLUGIN_DIRS", str(CONF_DIR.parent / "examples" / "plugins")).split(os.pathsep) if p]
-
-
-def optimizer_configs() -> dict[str, Path]:
-    """Option name -> YAML, for the repository's options and every plug-in folder's."""
-    found = {p.stem: p for p in sorted((CONF_DIR / "optimizer").glob("*.yaml"))}
-    for folder in PLUGIN_DIRS:
-        for path in sorted((folder / "optimizer").glob("*.yaml")):
-            found[f"{folder.name}/{path.stem}"] = path
-        if str(folder.resolve()) not in sys.path:  # as the app does for --config-dir
-            sys.path.insert(0, str(folder.resolve()))
-    return found
-
-
-CONFIGS = optimizer_configs()
+CONFIGS = group_configs("optimizer")
 
 
 def build(option: str, **overrides) -> Optimizer:
