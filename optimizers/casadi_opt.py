@@ -7,8 +7,8 @@ clearances). Each start solves::
 
     minimise_z   f(theta(z))    s.t.   lower <= theta(z) <= upper,   lbg' <= g(theta(z)) <= ubg'
 
-with IPOPT (interior point, L-BFGS Hessian approximation, monotone barrier update -- measured
-far better than the adaptive one with the obstacle constraints), in coordinates scaled by the
+with IPOPT (interior point, L-BFGS Hessian approximation, monotone barrier update: the adaptive
+update lets the obstacle constraints' barrier collapse early), in coordinates scaled by the
 sampling std, ``theta(z) = init_mean + init_std * z`` (plan parameters mix seconds and
 rad/s^2), with ``bound_relax_factor = 0`` so that every point IPOPT evaluates lies inside the
 box, and with the finite constraint bounds tightened by ``constraint_margin * max(1, |bound|)``
@@ -37,12 +37,10 @@ Budget, in rollout-equivalents (what ``problem.rollouts`` and ``result.rollouts`
 * each symbolic cost evaluation at a new point: 1;
 * each symbolic gradient (the cost and its reverse-mode gradient in one call):
   :data:`optimizers.casadi_tools.GRADIENT_COST` (5, the one constant SCP charges too; no key
-  changes it, so "equal budget" means the same for both). Measured (CasADi 3.8 virtual machine, full
-  horizons, 6 random plans each; ``time(cost_gradient_function) / time(cost_function)``):
-  mean 5.15 single_robot, 5.07 two_robot_meet, 4.71 two_robot_no_landmarks, 5.48
-  two_robot_landmarks, 4.97 two_robot_obstacle (range 4.3-8.0); the obstacle clearances' value
-  and Jacobian (a pose-only rollout, no covariance; forward mode) add at most 0.14 per
-  iteration (two_robot_obstacle, stride 10) and are not charged separately (as in SCP).
+  changes it, so "equal budget" means the same for both): the ratio of a reverse-mode gradient's
+  time to one cost evaluation, stated and justified once in :mod:`optimizers.casadi_tools`. The
+  obstacle clearances' value and Jacobian come from a pose-only rollout (no covariance) and are
+  not charged separately (as in SCP).
 
 The objective and its gradient run inside IPOPT through CasADi ``Callback`` s that charge every
 evaluation to the run's count as it happens (via
@@ -318,8 +316,8 @@ class CasadiGradient(Optimizer):
             pushes feasible iterates away from the constraints, raising the objective.)
         constraint_stride: obstacle clearances are constrained every this many steps (and at
             the last), passed to ``problem.symbolic`` where it takes it (fewer constraints make
-            a weaker barrier: 10 measured much better than 1 on ``two_robot_obstacle``; a
-            violation between the checked steps is still caught by the numpy scoring).
+            a weaker barrier, which IPOPT crosses more easily; a violation between the checked
+            steps is still caught by the numpy scoring).
         score_iterates: plans of each start scored by ``problem.evaluate`` (in one batch): the
             final one and iterates spread over the start's path (>= 1).
         ipopt_options: further IPOPT options by name (e.g. ``{mu_strategy: adaptive}``); they

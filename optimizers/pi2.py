@@ -34,16 +34,14 @@ floor, best-so-far, budgets, history and the stopping rule are the base class's,
 (:mod:`optimizers.cem`): the two differ only in :meth:`PI2.weights`, :meth:`PI2.level` and the
 exploration rule.
 
-Defaults (``conf/optimizer/pi2.yaml``), measured at equal rollout budgets over 5 seeds:
-``exploration="adapt"`` with a full covariance, ``population=30``, ``h=10``,
-``std_smoothing=0.3``, ``patience=10``. On the conformance problems (3000 rollouts) it reaches
-~1e-6 on the quadratic and Rosenbrock in 2 and 4 dimensions, where decay stalls at 1e-4..0.4
-and a diagonal refit at 0.1..1 on Rosenbrock; on single_robot (1000 rollouts) it matched or
-beat CE and decay (tuned decay ended at 920 vs ~480 on 1 seed of 5). Full adapt needs
-the population well above the plan dimension and a learning rate below ~0.5, or the refit from
-few effective samples (about 0.2 K at ``h = 10``) collapses early. Decay works best with many
-small iterations (``population=20, h=20, decay=0.93, patience=20`` at 3000 rollouts): its rate
-is tied to the iteration budget.
+Defaults (``conf/optimizer/pi2.yaml``): ``exploration="adapt"`` with a full covariance, because a
+refit follows curved valleys (Rosenbrock) where a fixed decay stalls and a diagonal refit cannot
+rotate; ``population=30`` and ``std_smoothing=0.3``, because the full refit from few effective
+samples (about ``0.2 K`` at ``h = 10``) collapses early unless the population is well above the
+plan dimension and the learning rate below about 0.5; ``patience=10`` (as many rollouts without
+progress as CE's 3 x 100). Decay works best with many small iterations (its rate is tied to the
+iteration budget). The optimizer comparison study (``conf/study/compare_optimizers.yaml``)
+measures the options against CE at equal rollout budgets.
 """
 
 from __future__ import annotations
@@ -89,19 +87,21 @@ class PI2(GaussianSearch):
             (weighted refit around the sampling mean, PI²-CMA).
         decay: per-iteration factor on the covariance for ``exploration="decay"``, in (0, 1]
             (1: constant exploration).
-        population, std_smoothing, patience, covariance: as in
-            :class:`~optimizers.base.GaussianSearch`, with PI²'s measured defaults (those of
-            ``conf/optimizer/pi2.yaml``).
+        population, max_iterations, std_smoothing, patience, covariance: as in
+            :class:`~optimizers.base.GaussianSearch`, with PI²'s defaults (those of
+            ``conf/optimizer/pi2.yaml``, reasons above).
         **kwargs: the other budget, smoothing, floor and stopping keys of the base.
     """
 
     name = "pi2"
 
     def __init__(self, h: float = 10.0, exploration: str = "adapt", decay: float = 0.93,
-                 population: int = 30, std_smoothing: float = 0.3, patience: int = 10,
-                 covariance: str = "full", **kwargs):
-        super().__init__(population=population, std_smoothing=std_smoothing, patience=patience,
-                         covariance=covariance, **kwargs)
+                 population: int = 30, max_iterations: int | None = 100,
+                 std_smoothing: float = 0.3, patience: int = 10, covariance: str = "full",
+                 **kwargs):
+        super().__init__(population=population, max_iterations=max_iterations,
+                         std_smoothing=std_smoothing, patience=patience, covariance=covariance,
+                         **kwargs)
         self.h = check_scalar("optimizer.h", h, positive=True)
         if exploration not in EXPLORATION_RULES:
             raise ValueError(f"optimizer.exploration: expected one of {list(EXPLORATION_RULES)}, "

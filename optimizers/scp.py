@@ -31,25 +31,19 @@ The quadratic model ``B_k`` (``hessian=``):
   ``m`` gradients per linearisation.
 * ``"proximal"``: ``B = proximal_weight * I`` -- projected-gradient steps with a trust region.
 
-Measured (rollout-equivalents until converged from ``init_mean``, budget 3000, the conformance
-problems; final cost in brackets where not converged to ~1e-11)::
-
-                   bfgs   exact   proximal          bfgs, candidates=4   (CE: all 2902)
-    quadratic(8)    150    148    1248 (5e-5)        237                 (2e-5)
-    rosenbrock(2)   179    262    3000 (2e-2)        209                 (0.12)
-    rosenbrock(4)   241    443    3000 (0.11)        295 (3e-6)          (1.2)
-
-BFGS is the default: as fast as the exact Hessian on quadratics, cheaper on Rosenbrock (the
-exact Hessian is charged ``m`` gradients) and independent of the problem's second derivatives;
-the proximal model zig-zags on the condition-100 quadratic (see
-``tests/test_scp.py::test_bfgs_needs_fewer_rollouts_than_proximal``).
+BFGS is the default: on a quadratic it recovers the curvature the exact Hessian gives, at the
+price of one gradient per linearisation instead of ``m`` (the exact Hessian is charged ``m``
+gradients), and it needs no second derivatives of the problem; the proximal model zig-zags on
+ill-conditioned problems (``tests/test_scp.py::test_bfgs_needs_fewer_rollouts_than_proximal``
+checks the ordering; the optimizer comparison study, ``conf/study/compare_optimizers.yaml``,
+measures the options on the planning scenarios).
 
 Step acceptance: the *actual* reduction is measured with the numeric ``problem.evaluate`` -- what
 every optimizer is judged by, and the only form that knows about discarded (infinite-cost)
-plans, NaN costs and the exact, unsmoothed sensing range (at the planning problem's default
-smoothing, sharpness 10/m, the smoothed cost of ``single_robot``'s initial plan is 662 against
-a numeric 2983: accepting on the smoothed cost would optimise a different problem) -- against
-the model's *predicted* reduction of the L1 merit ``f + rho * violation``::
+plans, NaN costs and the exact, unsmoothed sensing range (the smoothed cost can differ from it
+by a large factor at the default sharpness, see :mod:`activeslam.symbolic`: accepting on the
+smoothed cost would optimise a different problem) -- against the model's *predicted* reduction
+of the L1 merit ``f + rho * violation``::
 
     predicted = -(q^T delta + 1/2 delta^T B delta) + rho (v(0) - v_lin(delta))
     actual    = (f(theta_k) + rho v(theta_k)) - (f(theta_k + S delta) + rho v(theta_k + S delta))
@@ -67,9 +61,10 @@ Candidates are clipped to the bounds before evaluation.
 ``grow r``, then ``shrink r, shrink^2 r, ...`` -- and evaluates all steps in *one* ``evaluate``
 call (a ladder of trust regions in one batch: backtracking and expansion without extra calls),
 taking the acceptable candidate of lowest merit; the radius is then updated from that
-candidate's radius (from the smallest one when none was accepted). On the planning problem one call of 1 plan costs nearly
-what a call of 8 does (``single_robot``: 1.0 s vs 1.1 s; ``two_robot_obstacle``: 4.1 s vs
-4.5 s: the per-time-step loop dominates), so rejections cost almost no wall time.
+candidate's radius (from the smallest one when none was accepted). A batched rollout's wall time
+is dominated by the per-time-step loop, not by the number of plans
+(``benchmarks/bench_rollout.py`` measures it), so evaluating the ladder in one call makes
+rejections nearly free in wall time.
 
 Starts: the first from ``init_mean`` (clipped); with ``initial_samples`` the start is screened in
 the same batch against that many draws from ``N(init_mean, diag(init_std^2))`` (clipped, from
@@ -77,16 +72,11 @@ the ``rng`` argument) and the lowest cost is taken. A start stops when ``r < min
 ``predicted <= pred_tol * max(1, |f_k|)`` (status ``converged``); then each of ``restarts``
 further starts is the best of ``restart_samples`` such draws (one batch).
 
-SCP is a local method: on the planning problem the basin it ends in is set by its start.
-Measured (sharpness 100, candidates 4; numeric plan cost; CE with its YAML for scale)::
-
-                          init_mean      best of 50 draws    CE (conf/optimizer/cem.yaml)
-    single_robot           476 (137)       980 (102)          480 (1902 rollouts)
-    two_robot_obstacle    3457 (228)       466 (280)         1005 (502 rollouts)
-
-(rollout-equivalents in brackets; ``two_robot_obstacle``'s initial plan crosses the safety
-circle, and repairing it locally ends in a loop near the starts). Hence the YAML's default: a
-start from ``init_mean`` and one restart from the best of 50 draws.
+SCP is a local method: on the planning problem the basin it ends in is set by its start, and
+neither start dominates (``two_robot_obstacle``'s initial plan crosses the safety circle, and
+repairing it locally can end in a loop near the starts, while elsewhere ``init_mean`` is the
+better basin). Hence the YAML's default: a start from ``init_mean`` and one restart from the
+best of 50 draws (the optimizer comparison study reports the resulting costs).
 
 Budget (:class:`~optimizers.base.Budget`), in rollout-equivalents (:mod:`optimizers.casadi_tools`,
 the accounting the CasADi baseline shares): each numeric evaluation 1 per plan; each
@@ -270,8 +260,8 @@ class SequentialConvex(Optimizer):
                  grow_above: float = 0.75, pred_tol: float = 1e-10,
                  proximal_weight: float = 1.0, constraint_penalty: float = 1e4,
                  constraint_margin: float = 1e-3,
-                 solver: str = "CLARABEL", candidates: int = 1, initial_samples: int = 0,
-                 restarts: int = 0, restart_samples: int = 1, sharpness: float | None = None,
+                 solver: str = "CLARABEL", candidates: int = 4, initial_samples: int = 0,
+                 restarts: int = 1, restart_samples: int = 50, sharpness: float | None = 100.0,
                  symbol: str = "MX"):
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
         if hessian not in HESSIANS:

@@ -14,8 +14,13 @@ from optimizers.scp import SequentialConvex, TrustRegionSubproblem, _damped_bfgs
 
 
 def scp(**kwargs) -> SequentialConvex:
+    """The mechanics under test: one candidate per iteration and one start, unless a test asks
+    for more (the YAML's ladder of 4 and its restart are checked by the conformance suite)."""
     kwargs.setdefault("max_iterations", None)
     kwargs.setdefault("max_rollouts", 3000)
+    for key, value in {"candidates": 1, "restarts": 0, "restart_samples": 1,
+                       "sharpness": None}.items():
+        kwargs.setdefault(key, value)
     return SequentialConvex(**kwargs)
 
 
