@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from activeslam.costs import CostTerms
+from slambase.types import CostTerms
 
 
 @dataclass
