@@ -27,7 +27,7 @@ import pytest
 from compose_helpers import compose_cfg
 from omegaconf import OmegaConf
 from plugin_dirs import group_configs
-from test_symbolic import SHARP, boundary_margins, plan
+from test_symbolic import CASES, SHARP, boundary_margins, plan
 
 from activeslam.app import build, run
 from activeslam.costs import REQUIRED_TERMS, Cost, TerminalTrace, symbolic_uncertainty_of
@@ -181,12 +181,13 @@ def test_symbolic_form_agrees_with_numeric_or_is_refused(option, over):
     if over is not None and "over" not in cfg:
         pytest.skip("the cost has no 'over' option")
     cost = cost_of(option, **({} if over is None else {"over": over}))
-    problem = problem_with(cost, "single_robot")
+    scenario, _, seed = CASES[0]  # test_symbolic's plan away from every boundary
+    problem = problem_with(cost, scenario)
     if symbolic_uncertainty_of(cost) is None:
         with pytest.raises(ValueError, match=rf"^cost: .*symbolic form of {type(cost).__name__}"):
             problem.symbolic()
         return
-    theta = plan(problem, 4)  # test_symbolic's single_robot plan away from every boundary
+    theta = plan(problem, seed)
     range_margin, time_margin, _ = boundary_margins(problem, theta)
     assert range_margin > 5e-3 and time_margin > 5e-3
     got = problem.symbolic(SHARP).terms(theta)
@@ -288,3 +289,20 @@ def test_symbolic_core_accepts_exactly_the_modelled_estimators():
 
     with pytest.raises(ValueError, match=r"^estimator: .*TweakedEKF"):
         SymbolicCore(problem.scenario, problem.cost, estimator=TweakedEKF())
+
+
+# ------------------------------------------------------------------ weights
+def test_criterion_weights_follow_the_written_rule():
+    """docs/costs.md: equal response to a uniform relative shrink of Sigma_T as w_trace trace,
+    at single_robot's init-mean plan, rounded to one significant figure."""
+    trace_cost = make("cost", "terminal_trace")
+    problem = problem_with(trace_cost, "single_robot")
+    cov = problem.simulate(problem.init_mean[None], None).final_belief.cov[0]
+    scale = trace_cost.w_trace * np.trace(cov)
+    rules = {"log_det": ("w_logdet", lambda S: scale / S.shape[0]),
+             "max_eigenvalue": ("w_maxeig", lambda S: scale / np.linalg.eigvalsh(S)[-1])}
+    for option, (key, rule) in rules.items():
+        cost = make("cost", option)
+        S = cov if cost.over == "state" else cov[:3, :3]
+        want = rule(S)
+        assert getattr(cost, key) == pytest.approx(float(f"{want:.0e}"), rel=1e-12), option
