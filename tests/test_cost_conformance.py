@@ -293,8 +293,9 @@ def test_symbolic_core_accepts_exactly_the_modelled_estimators():
 
 # ------------------------------------------------------------------ weights
 def test_criterion_weights_follow_the_written_rule():
-    """docs/costs.md: equal response to a uniform relative shrink of Sigma_T as w_trace trace,
-    at single_robot's init-mean plan, rounded to one significant figure."""
+    """docs/costs.md: the same response to a uniform relative shrink of Sigma_T as terminal_trace's
+    w_trace trace, at single_robot's initial plan (3 significant digits); terminal_trace's
+    control and goal weights."""
     trace_cost = make("cost", "terminal_trace")
     problem = problem_with(trace_cost, "single_robot")
     cov = problem.simulate(problem.init_mean[None], None).final_belief.cov[0]
@@ -304,5 +305,6 @@ def test_criterion_weights_follow_the_written_rule():
     for option, (key, rule) in rules.items():
         cost = make("cost", option)
         S = cov if cost.over == "state" else cov[:3, :3]
-        want = rule(S)
-        assert getattr(cost, key) == pytest.approx(float(f"{want:.0e}"), rel=1e-12), option
+        assert getattr(cost, key) == pytest.approx(float(f"{rule(S):.2e}"), rel=1e-12), option
+        assert cost.control_weight == trace_cost.control_weight, option
+        assert cost.goal_weight == trace_cost.goal_weight, option

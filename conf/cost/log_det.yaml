@@ -2,10 +2,9 @@
 # pose block (over: poses); activeslam/costs.py. Gradient optimizers: yes (Cholesky form).
 _target_: activeslam.costs.LogDet
 over: state           # state | poses
-w_logdet: 200.0       # rule (docs/costs.md): the weight at which a uniform relative shrink of
-                      # Sigma_T changes this term as much as it changes w_trace trace(Sigma_T),
-                      # w_trace = 1e5, at the single_robot init-mean plan (the paper's Fig. 1
-                      # setting): w_trace trace(Sigma_T) / dim(S) = 1e5 * 0.0298 / 15 = 199 -> 200.
-                      # With over=poses the same rule gives 1e5 * 0.0298 / 3 = 994: set 1000.
-control_weight: 10.0  # as in terminal_trace
+w_logdet: 199.0       # the rule of docs/costs.md (the trace's, studies/paper/weights.py): a uniform
+                      # relative shrink of Sigma_T is worth as much here as in terminal_trace at
+                      # single_robot's initial plan: w_trace trace_init / dim(S) = 1e5 * 0.02983
+                      # / 15 = 199 (3 significant digits). over=poses: / 3 = 994.
+control_weight: 10.0  # = terminal_trace's (the criteria differ in the uncertainty term only)
 goal_weight: 1.0
