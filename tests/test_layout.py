@@ -66,3 +66,15 @@ def test_one_definition_of_the_shared_helpers():
     for name in names:
         hits = [str(p.relative_to(ROOT)) for p in _files() if name in p.read_text()]
         assert len(hits) == 1, f"{name!r} defined in {hits}"
+
+
+def test_a_missing_plugin_folder_is_an_error_not_dropped_tests(tmp_path):
+    from plugin_dirs import DEFAULT, group_configs, plugin_dirs
+
+    assert plugin_dirs("") == [] and plugin_dirs(str(DEFAULT)) == [DEFAULT]
+    with pytest.raises(FileNotFoundError, match=r"^ACTIVESLAM_PLUGIN_DIRS: folder .*no_such"):
+        plugin_dirs(f"{DEFAULT}:{tmp_path / 'no_such'}")
+    (tmp_path / "mine" / "cost").mkdir(parents=True)
+    (tmp_path / "mine" / "cost" / "c.yaml").write_text("_target_: x.C\n")
+    found = group_configs("cost", str(tmp_path / "mine"))
+    assert "mine/c" in found and "terminal_trace" in found
