@@ -37,9 +37,8 @@ Budget, in rollout-equivalents (what ``problem.rollouts`` and ``result.rollouts`
 * each symbolic cost evaluation at a new point: 1;
 * each symbolic gradient (the cost and its reverse-mode gradient in one call):
   :data:`optimizers.casadi_tools.GRADIENT_COST` (5, the one constant SCP charges too; no key
-  changes it, so "equal budget" means the same for both): the ratio of a reverse-mode gradient's
-  time to one cost evaluation, stated and justified once in :mod:`optimizers.casadi_tools`. The
-  obstacle clearances' value and Jacobian come from a pose-only rollout (no covariance) and are
+  changes it, so "equal budget" means the same for both; its measurement is stated
+  there); the obstacle clearances' value and Jacobian (a pose-only rollout, no covariance) are
   not charged separately (as in SCP).
 
 The objective and its gradient run inside IPOPT through CasADi ``Callback`` s that charge every

@@ -34,21 +34,22 @@ floor, best-so-far, budgets, history and the stopping rule are the base class's,
 (:mod:`optimizers.cem`): the two differ only in :meth:`PI2.weights`, :meth:`PI2.level` and the
 exploration rule.
 
-Defaults (``conf/optimizer/pi2.yaml``): ``exploration="adapt"`` with a full covariance, because a
-refit follows curved valleys (Rosenbrock) where a fixed decay stalls and a diagonal refit cannot
-rotate; ``population=30`` and ``std_smoothing=0.3``, because the full refit from few effective
-samples (about ``0.2 K`` at ``h = 10``) collapses early unless the population is well above the
-plan dimension and the learning rate below about 0.5; ``patience=10`` (as many rollouts without
-progress as CE's 3 x 100). Decay works best with many small iterations (its rate is tied to the
-iteration budget). The optimizer comparison study (``conf/study/compare_optimizers.yaml``)
-measures the options against CE at equal rollout budgets.
+Defaults (``conf/optimizer/pi2.yaml``): ``exploration="adapt"`` with a full covariance (it
+follows curved valleys that a diagonal refit or a fixed decay crawl along), ``population=30``
+(full adapt needs the population well above the plan dimension, and a learning rate
+``std_smoothing=0.3`` below ~0.5, or the refit from few effective samples, about 0.2 K at
+``h = 10``, collapses early), and the elite memory and stopping rule of the default
+cross-entropy (:mod:`optimizers.cem`), for the same reasons: the best plans seen so far take
+part in every weighting, and convergence needs a stalled best-so-far and a spread below 0.2 of
+the initial one. Decay works best with many small iterations (its rate is tied to the
+iteration count). Comparisons at equal budget: ``benchmarks/compare_planners.py``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from optimizers.base import GaussianSearch
+from optimizers.gaussian import GaussianSearch
 from slambase.validation import check_scalar
 
 #: the exploration rules ``PI2(exploration=...)`` accepts
@@ -88,8 +89,8 @@ class PI2(GaussianSearch):
         decay: per-iteration factor on the covariance for ``exploration="decay"``, in (0, 1]
             (1: constant exploration).
         population, max_iterations, std_smoothing, patience, covariance: as in
-            :class:`~optimizers.base.GaussianSearch`, with PI²'s defaults (those of
-            ``conf/optimizer/pi2.yaml``, reasons above).
+            :class:`~optimizers.gaussian.GaussianSearch`, with PI²'s measured defaults (those of
+            ``conf/optimizer/pi2.yaml``).
         **kwargs: the other budget, smoothing, floor and stopping keys of the base.
     """
 
@@ -97,11 +98,13 @@ class PI2(GaussianSearch):
 
     def __init__(self, h: float = 10.0, exploration: str = "adapt", decay: float = 0.93,
                  population: int = 30, max_iterations: int | None = 100,
-                 std_smoothing: float = 0.3, patience: int = 10, covariance: str = "full",
-                 **kwargs):
+                 std_smoothing: float = 0.3, patience: int = 10,
+                 covariance: str = "full", keep_elites: int = 6, stall_on: str = "best",
+                 converge_std_ratio: float | None = 0.2, **kwargs):
         super().__init__(population=population, max_iterations=max_iterations,
-                         std_smoothing=std_smoothing, patience=patience, covariance=covariance,
-                         **kwargs)
+                         std_smoothing=std_smoothing, patience=patience,
+                         covariance=covariance, keep_elites=keep_elites, stall_on=stall_on,
+                         converge_std_ratio=converge_std_ratio, **kwargs)
         self.h = check_scalar("optimizer.h", h, positive=True)
         if exploration not in EXPLORATION_RULES:
             raise ValueError(f"optimizer.exploration: expected one of {list(EXPLORATION_RULES)}, "

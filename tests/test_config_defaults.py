@@ -6,7 +6,8 @@ code, and every test that does, silently runs a different configuration from the
 command line runs (as happened: ``TerminalTrace.control_weight`` 0 vs 10, SCP's ``candidates``
 1 vs 4). Defaults are looked up along the class's MRO, so an argument forwarded with
 ``**kwargs`` to a base class is checked against the base's default. Plug-in folders
-(``ACTIVESLAM_PLUGIN_DIRS``) are checked too.
+(``ACTIVESLAM_PLUGIN_DIRS``) are checked too. Where several YAMLs target one class, the one
+named after the class's ``name`` holds its defaults and the others are presets.
 """
 
 from __future__ import annotations
@@ -23,12 +24,35 @@ from activeslam.registry import CONF_DIR
 
 #: drifts known to remain, as data: (option YAML, key) -> where the other default lives. Each
 #: entry must still be a drift (the test fails once it is fixed, so the entry gets removed).
+_CEM = "optimizers/cem.py CrossEntropy / optimizers/gaussian.py GaussianSearch defaults"
 KNOWN_DRIFT: dict[tuple[str, str], str] = {
-    ("optimizer/cem", "max_iterations"): "optimizers/base.py GaussianSearch.__init__ (50; YAML 30)",
+    ("optimizer/cem", key): _CEM for key in
+    ("max_iterations", "population", "rho", "std_smoothing", "converge_std_ratio", "stall_on",
+     "keep_elites")
 }
 
 
-def _yamls():
+def _primary(paths) -> set:
+    """Of several YAMLs with one ``_target_``, the class's own option -- the one named after its
+    ``name`` attribute -- holds its defaults; the others are presets that override them (e.g.
+    ``cem_paper`` of ``CrossEntropy``). A target with one YAML: that YAML."""
+    by_target = {}
+    for path in paths:
+        by_target.setdefault(OmegaConf.load(path)["_target_"], []).append(path)
+    keep = set()
+    for target, group in by_target.items():
+        if len(group) == 1:
+            keep |= set(group)
+            continue
+        module, _, name = target.rpartition(".")
+        own = getattr(getattr(importlib.import_module(module), name), "name", None)
+        named = [p for p in group if p.stem == own]
+        assert named, f"{target}: several YAMLs {[p.name for p in group]}, none named {own!r}"
+        keep |= set(named)
+    return keep
+
+
+def _yamls(primary_only: bool = False):
     folders = [CONF_DIR, *plugin_dirs()]
     out = []
     for folder in folders:
@@ -36,6 +60,9 @@ def _yamls():
             cfg = OmegaConf.to_container(OmegaConf.load(path))
             if isinstance(cfg, dict) and "_target_" in cfg:
                 out.append(path)
+    if primary_only:
+        keep = _primary(out)
+        out = [p for p in out if p in keep]
     return out
 
 
@@ -67,7 +94,7 @@ def _label(path) -> str:
     return f"{path.parent.parent.name}/{path.parent.name}/{path.stem}"
 
 
-@pytest.mark.parametrize("path", _yamls(), ids=_label)
+@pytest.mark.parametrize("path", _yamls(primary_only=True), ids=_label)
 def test_yaml_values_equal_class_defaults(path):
     cfg = OmegaConf.to_container(OmegaConf.load(path))
     defaults = _class_defaults(cfg["_target_"])

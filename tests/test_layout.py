@@ -27,7 +27,8 @@ ALLOWED = {
 #: modules of ``activeslam`` that may import ``optimizers`` (the app layer, which runs them)
 APP_LAYER = {"app", "registry"}
 #: imports still to be moved at merge (files another branch is editing), as data
-PENDING = {("optimizers/base.py", "activeslam"), ("optimizers/cem.py", "activeslam")}
+PENDING = {("optimizers/base.py", "activeslam"), ("optimizers/cem.py", "activeslam"),
+           ("optimizers/gaussian.py", "activeslam")}
 
 
 def _imports(path: Path) -> set[str]:

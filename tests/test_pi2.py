@@ -14,8 +14,8 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 from activeslam.registry import CONF_DIR
-from optimizers.base import GaussianSearch
 from optimizers.cem import CrossEntropy
+from optimizers.gaussian import GaussianSearch
 from optimizers.pi2 import PI2, pi2_weights
 from optimizers.problems import quadratic, rosenbrock
 
