@@ -7,8 +7,8 @@ clearances). Each start solves::
 
     minimise_z   f(theta(z))    s.t.   lower <= theta(z) <= upper,   lbg' <= g(theta(z)) <= ubg'
 
-with IPOPT (interior point, L-BFGS Hessian approximation, monotone barrier update -- measured
-far better than the adaptive one with the obstacle constraints), in coordinates scaled by the
+with IPOPT (interior point, L-BFGS Hessian approximation, monotone barrier update: the adaptive
+update lets the obstacle constraints' barrier collapse early), in coordinates scaled by the
 sampling std, ``theta(z) = init_mean + init_std * z`` (plan parameters mix seconds and
 rad/s^2), with ``bound_relax_factor = 0`` so that every point IPOPT evaluates lies inside the
 box, and with the finite constraint bounds tightened by ``constraint_margin * max(1, |bound|)``
@@ -80,9 +80,9 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
-from activeslam.validation import check_scalar
 from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
 from optimizers.casadi_tools import GRADIENT_COST, stack_constraints
+from slambase.validation import check_scalar
 
 #: history columns beyond the common ones
 EXTRA_COLUMNS = ("start", "stage", "sharpness", "ipopt_iter", "max_violation")
@@ -315,8 +315,8 @@ class CasadiGradient(Optimizer):
             pushes feasible iterates away from the constraints, raising the objective.)
         constraint_stride: obstacle clearances are constrained every this many steps (and at
             the last), passed to ``problem.symbolic`` where it takes it (fewer constraints make
-            a weaker barrier: 10 measured much better than 1 on ``two_robot_obstacle``; a
-            violation between the checked steps is still caught by the numpy scoring).
+            a weaker barrier, which IPOPT crosses more easily; a violation between the checked
+            steps is still caught by the numpy scoring).
         score_iterates: plans of each start scored by ``problem.evaluate`` (in one batch): the
             final one and iterates spread over the start's path (>= 1).
         ipopt_options: further IPOPT options by name (e.g. ``{mu_strategy: adaptive}``); they

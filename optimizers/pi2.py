@@ -49,8 +49,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from activeslam.validation import check_scalar
 from optimizers.gaussian import GaussianSearch
+from slambase.validation import check_scalar
 
 #: the exploration rules ``PI2(exploration=...)`` accepts
 EXPLORATION_RULES = ("decay", "adapt")
@@ -88,7 +88,7 @@ class PI2(GaussianSearch):
             (weighted refit around the sampling mean, PI²-CMA).
         decay: per-iteration factor on the covariance for ``exploration="decay"``, in (0, 1]
             (1: constant exploration).
-        population, std_smoothing, patience, covariance: as in
+        population, max_iterations, std_smoothing, patience, covariance: as in
             :class:`~optimizers.gaussian.GaussianSearch`, with PI²'s measured defaults (those of
             ``conf/optimizer/pi2.yaml``).
         **kwargs: the other budget, smoothing, floor and stopping keys of the base.
@@ -97,10 +97,12 @@ class PI2(GaussianSearch):
     name = "pi2"
 
     def __init__(self, h: float = 10.0, exploration: str = "adapt", decay: float = 0.93,
-                 population: int = 30, std_smoothing: float = 0.3, patience: int = 10,
+                 population: int = 30, max_iterations: int | None = 100,
+                 std_smoothing: float = 0.3, patience: int = 10,
                  covariance: str = "full", keep_elites: int = 6, stall_on: str = "best",
                  converge_std_ratio: float | None = 0.2, **kwargs):
-        super().__init__(population=population, std_smoothing=std_smoothing, patience=patience,
+        super().__init__(population=population, max_iterations=max_iterations,
+                         std_smoothing=std_smoothing, patience=patience,
                          covariance=covariance, keep_elites=keep_elites, stall_on=stall_on,
                          converge_std_ratio=converge_std_ratio, **kwargs)
         self.h = check_scalar("optimizer.h", h, positive=True)

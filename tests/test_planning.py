@@ -6,7 +6,7 @@ from compose_helpers import compose_cfg
 from omegaconf import OmegaConf
 
 from activeslam.app import build
-from activeslam.costs import InformationGain, TerminalTrace
+from activeslam.registry import make
 
 
 def problem_for(scenario="single_robot", extra=()):
@@ -41,8 +41,8 @@ def test_trace_weight_scales_uncertainty_term_only():
     problem = problem_for()
     theta = problem.init_mean[None]
     batch = problem.simulate(theta, None)
-    t0 = TerminalTrace(w_trace=0.0)(batch, problem.scenario)
-    t1 = TerminalTrace(w_trace=10.0)(batch, problem.scenario)
+    t0 = make("cost", "terminal_trace", w_trace=0.0)(batch, problem.scenario)
+    t1 = make("cost", "terminal_trace", w_trace=10.0)(batch, problem.scenario)
     assert t0.terms["uncertainty"][0] == 0.0
     assert t1.terms["uncertainty"][0] == pytest.approx(10 * np.trace(batch.final_belief.cov[0]))
     assert t1.terms["goal"][0] == t0.terms["goal"][0]
@@ -52,7 +52,7 @@ def test_information_gain_is_summed_uncertainty_reduction():
     problem = problem_for()
     theta = problem.init_mean[None]
     batch = problem.simulate(theta, None)
-    terms = InformationGain(w_info=2.0)(batch, problem.scenario)
+    terms = make("cost", "information_gain", w_info=2.0)(batch, problem.scenario)
     assert terms.terms["uncertainty"][0] == pytest.approx(2.0 * batch.information_gain[0])
     assert batch.landmark_sightings[0] > 0 and batch.information_gain[0] < 0
 
@@ -91,7 +91,7 @@ def test_non_finite_plans_cost_infinity():
 
 
 def test_every_scenario_builds_and_rolls_out():
-    from estimators.registry import config_options
+    from activeslam.registry import config_options
 
     for name in config_options("scenario"):
         cfg = compose_cfg([f"scenario={name}", "scenario.duration_s=5"])  # 20 steps
@@ -141,7 +141,7 @@ def test_horizon_in_seconds_and_a_consistent_step_count_are_accepted():
 def test_reduced_profile_overrides_the_scenario_and_experiment():
     from hydra import compose, initialize_config_dir
 
-    from activeslam.app import CONF_DIR
+    from activeslam.registry import CONF_DIR
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", overrides=["profile=reduced", "experiment=fig9_10_landmarks_trace"])
