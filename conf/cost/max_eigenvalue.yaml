@@ -3,9 +3,9 @@
 # differentiable where eigenvalues cross): casadi and scp refuse it; cem, pi2, random run it.
 _target_: activeslam.costs.MaxEigenvalue
 over: state           # state | poses
-w_maxeig: 6.84e5      # the rule of docs/costs.md (the trace's, studies/paper/weights.py): a uniform
+w_maxeig: 59.1        # the rule of docs/costs.md (the trace's, studies/paper/weights.py): a uniform
                       # relative shrink of Sigma_T is worth as much here as in terminal_trace at
-                      # single_robot's initial plan: w_trace trace_init / lambda_max = 1e5 *
-                      # 0.02983 / 0.004364 = 6.84e5 (3 significant digits). over=poses: 1.46e6.
-control_weight: 10.0  # = terminal_trace's (the criteria differ in the uncertainty term only)
+                      # single_robot's initial plan: w_trace trace_init / lambda_max = 0.25 /
+                      # 0.004233 = 59.1 (3 significant digits). over=poses: 124.
+control_weight: 0.633 # = terminal_trace's (the criteria differ in the uncertainty term only)
 goal_weight: 1.0
