@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from activeslam.validation import check_scalar
+from slambase.validation import check_scalar
 from optimizers.base import (BUDGET_KEYS, HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult,
                              finite_costs)
 

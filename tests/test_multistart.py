@@ -9,7 +9,7 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 from activeslam.costs import CostTerms
-from estimators.registry import CONF_DIR
+from activeslam.registry import CONF_DIR
 from optimizers.base import Optimizer, OptimizeResult
 from optimizers.multistart import MultiStart, RestartPolicy
 from optimizers.problems import quadratic

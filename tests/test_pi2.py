@@ -13,9 +13,9 @@ import pytest
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
-from estimators.registry import CONF_DIR
-from optimizers.gaussian import GaussianSearch
+from activeslam.registry import CONF_DIR
 from optimizers.cem import CrossEntropy
+from optimizers.gaussian import GaussianSearch
 from optimizers.pi2 import PI2, pi2_weights
 from optimizers.problems import quadratic, rosenbrock
 
