@@ -203,8 +203,6 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
                 break
             if planned and _too_small(share, owner.rollouts_per_iteration()):
                 share = remaining  # a budget too small to split: this start takes it all
-            # the start's distribution: a screen around its centre (the initial mean for the
-            # planned starts, the best plan so far for a restart)
             if planned:  # the plain search from the initial distribution (fresh draws)
                 mean, std, cost = mean0, std0, cost0
             else:  # a restart: a screen around the best plan so far picks mean and spread
