@@ -55,12 +55,13 @@ from optimizers.base import (BUDGET_KEYS, HISTORY_COLUMNS, Budget, Optimizer, Op
                              finite_costs)
 
 #: the keys of a ``restarts:`` block
-POLICY_KEYS = ("starts", "screen", "screen_scales", "restart_on_stall", "stall_iterations")
+POLICY_KEYS = ("starts", "screen", "screen_scales", "restart_on_stall", "stall_iterations",
+               "stall_fraction")
 #: the restart policy of the default sampling searches (``conf/optimizer/cem.yaml`` and
 #: ``pi2.yaml``, where each value's reason is written; the classes default to it so that code
 #: and command line run the same search)
 RESTARTS = {"starts": 2, "screen": 100, "screen_scales": 5, "restart_on_stall": True,
-            "stall_iterations": 10}
+            "stall_iterations": 10, "stall_fraction": 0.6}
 #: ratio between consecutive spreads of a multi-scale screen
 SCALE_RATIO = 3.0
 
@@ -80,7 +81,10 @@ class RestartPolicy:
             without a new best plan, or the inner search's own convergence) and restart, while
             budget is left: a screen around the best-so-far (at the same spreads) picks the
             restart's mean and spread.
-        stall_iterations: the stall test's length (>= 1).
+        stall_iterations: the stall test's length (>= 1) ...
+        stall_fraction: ... or this fraction of the iterations the start's budget share allows,
+            whichever is longer (>= 0; 0: ``stall_iterations`` alone): a larger budget affords
+            a full-spread start a longer way to a distant basin.
         prefix: the config key the values came from (for error messages).
     """
 
@@ -89,6 +93,7 @@ class RestartPolicy:
     screen_scales: int = 1
     restart_on_stall: bool = False
     stall_iterations: int = 5
+    stall_fraction: float = 0.0
     prefix: str = "optimizer.restarts"
 
     def __post_init__(self):
@@ -101,6 +106,8 @@ class RestartPolicy:
             f"{p}.screen_scales", self.screen_scales, integer=True, minimum=1))
         object.__setattr__(self, "stall_iterations", check_scalar(
             f"{p}.stall_iterations", self.stall_iterations, integer=True, minimum=1))
+        object.__setattr__(self, "stall_fraction", check_scalar(
+            f"{p}.stall_fraction", self.stall_fraction, nonnegative=True))
         if not isinstance(self.restart_on_stall, bool):
             raise ValueError(f"{p}.restart_on_stall: expected true or false, "
                              f"got {self.restart_on_stall!r}")
@@ -166,7 +173,7 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
     std0 = np.asarray(problem.init_std, float)
     start_rollouts, rows = problem.rollouts, []
     status, population, start, cost0 = None, None, 0, problem.best_cost
-    watch = {"best": np.inf, "stalls": 0}
+    watch = {"best": np.inf, "stalls": 0, "limit": policy.stall_iterations}
 
     def on_row(row: dict):
         row = dict(row, iteration=len(rows) + 1, rollouts=problem.rollouts - start_rollouts,
@@ -177,7 +184,7 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
         # the stall test of a restart policy: iterations in a row without a new run-wide best
         watch["stalls"] = watch["stalls"] + 1 if problem.best_cost >= watch["best"] else 0
         watch["best"] = min(watch["best"], problem.best_cost)
-        if policy.restart_on_stall and watch["stalls"] >= policy.stall_iterations and \
+        if policy.restart_on_stall and watch["stalls"] >= watch["limit"] and \
                 problem.exhausted(len(rows)) is None:
             raise _Stalled
 
@@ -222,6 +229,9 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
             if owner.budget.exhausted(0, 0, 0.0, owner.rollouts_per_iteration()) is not None:
                 break  # too little left for one iteration of a new start
             watch["best"], watch["stalls"] = problem.best_cost, 0
+            watch["limit"] = max(policy.stall_iterations,
+                                 policy.stall_fraction * _iterations(owner.budget,
+                                                                     owner.rollouts_per_iteration()))
             try:
                 result = search(StartView(problem, mean, std, cost), rng, on_row)
                 status = result.status
@@ -244,6 +254,14 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
     return OptimizeResult(problem.best_theta, problem.best_cost,
                           problem.rollouts - start_rollouts, len(rows), problem.elapsed(),
                           history, final, population, info={"starts": start})
+
+
+def _iterations(budget: Budget, per_iteration: int) -> float:
+    """The iterations a start's budget allows (0 when only the wall time bounds it)."""
+    counts = [budget.max_iterations or np.inf,
+              (budget.max_rollouts or np.inf) / max(1, per_iteration)]
+    n = min(counts)
+    return 0.0 if not np.isfinite(n) else float(n)
 
 
 def _too_small(share: dict, per_iteration: int) -> bool:

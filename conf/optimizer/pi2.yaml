@@ -34,4 +34,7 @@ restarts:              # the budget split across starts (optimizers/multistart.p
                        # rollouts at K = 30). The full-spread first start can take several
                        # batches to find its first better plan while it moves towards a
                        # distant basin (on single_robot 8 cut 2 of 10 dev-seed pi2 runs short);
-                       # ten without one means the spread does not fit the basin
+                       # ten without one means the spread does not fit the basin ...
+  stall_fraction: 0.6  # ... or 0.6 of the iterations the start's share allows, if longer (at
+                       # 1000 rollouts, 500 per start: the same 10; at the YAML's own 100
+                       # iterations, 30): a larger budget affords a longer way to a far basin
