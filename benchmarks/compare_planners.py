@@ -39,8 +39,8 @@ from scipy import stats
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from activeslam.app import CONF_DIR, build  # noqa: E402
-from activeslam.evaluation import evaluate_plan  # noqa: E402
+from activeslam.app import CONF_DIR, build
+from activeslam.evaluation import evaluate_plan
 
 #: one trace preset per paper scenario (the weights of the paper's trace experiments)
 PRESETS = ("fig1_trace", "fig2_meet", "fig5_7_no_landmarks_trace", "fig9_10_landmarks_trace",

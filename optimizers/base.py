@@ -124,7 +124,7 @@ class Budget:
         return None
 
 
-class BudgetExhausted(Exception):  # noqa: N818 (a signal, not an error)
+class BudgetExhausted(Exception):
     """Raised by :class:`BudgetedProblem` when a batch would overrun the budget; the base
     class's :meth:`Optimizer.run` catches it. Private to the optimizer core: optimizers need not
     catch it (a cooperative one checks :meth:`BudgetedProblem.exhausted` first)."""

@@ -50,9 +50,15 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from optimizers.base import (
+    BUDGET_KEYS,
+    HISTORY_COLUMNS,
+    Budget,
+    Optimizer,
+    OptimizeResult,
+    finite_costs,
+)
 from slambase.validation import check_scalar
-from optimizers.base import (BUDGET_KEYS, HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult,
-                             finite_costs)
 
 #: the keys of a ``restarts:`` block
 POLICY_KEYS = ("starts", "screen", "screen_scales", "restart_on_stall", "stall_iterations",
@@ -270,7 +276,7 @@ def _too_small(share: dict, per_iteration: int) -> bool:
         or (share["max_iterations"] is not None and share["max_iterations"] < 1)
 
 
-class _Stalled(Exception):  # noqa: N818 (a signal, private to the combinator)
+class _Stalled(Exception):
     """Raised from the history callback to end a start that has stalled."""
 
 

@@ -100,7 +100,7 @@ def test_kernel_matches_reference_on_filter_scenarios(case_fn, est_cls, noisy):
 @pytest.mark.parametrize("est_cls", [EKF, JosephEKF])
 def test_parallel_path_matches_reference(est_cls):
     """Enough sample-steps that the kernel runs on all numba threads (not the small-call path)."""
-    import activeslam.rollout as rollout
+    from activeslam import rollout
 
     sc = _scenario(REPO / "conf" / "scenario" / "two_robot_obstacle.yaml")
     K = 24

@@ -14,7 +14,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-
 from compose_helpers import compose_cfg
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -60,7 +60,7 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from activeslam.app import CONF_DIR, build  # noqa: E402
+from activeslam.app import CONF_DIR, build
 
 #: goal scale, m: every weight is worth a goal error of D_REF (see the module docstring)
 D_REF = 0.5
