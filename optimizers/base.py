@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from activeslam.validation import check_scalar
+from slambase.validation import check_scalar
 
 #: columns every optimizer's history has (one row per iteration)
 HISTORY_COLUMNS = ("iteration", "gamma", "best", "elite_mean_cost", "std_norm", "rollouts",

@@ -52,9 +52,9 @@ import math
 
 import numpy as np
 
-from activeslam.validation import check_scalar
 from optimizers.gaussian import GaussianSearch
 from optimizers.multistart import RESTARTS
+from slambase.validation import check_scalar
 
 
 class CrossEntropy(GaussianSearch):

@@ -45,9 +45,9 @@ from abc import abstractmethod
 import numpy as np
 import pandas as pd
 
-from activeslam.validation import check_scalar
 from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
 from optimizers.multistart import RestartPolicy, multistart_minimize
+from slambase.validation import check_scalar
 
 #: what the stall test of the stopping rule watches
 STALL_ON = ("level", "best")

@@ -27,8 +27,7 @@ ALLOWED = {
 #: modules of ``activeslam`` that may import ``optimizers`` (the app layer, which runs them)
 APP_LAYER = {"app", "registry"}
 #: imports still to be moved at merge (files another branch is editing), as data
-PENDING = {("optimizers/base.py", "activeslam"), ("optimizers/cem.py", "activeslam"),
-           ("optimizers/gaussian.py", "activeslam")}
+PENDING: set[tuple[str, str]] = set()
 
 
 def _imports(path: Path) -> set[str]:
