@@ -60,12 +60,20 @@ from slambase.validation import check_scalar
 class CrossEntropy(GaussianSearch):
     """Cross-entropy method. ``rho``: elite fraction in (0, 1); ``restarts``: the default
     search's restart policy (:data:`optimizers.multistart.RESTARTS`, ``None``: one start).
-    Other arguments: see base."""
+    Other arguments: see base. The defaults here are ``conf/optimizer/cem.yaml``'s (the reasons
+    are written next to each value there; ``tests/test_config_defaults.py`` keeps them equal);
+    ``cem_paper.yaml`` overrides them with the paper's plain cross-entropy."""
 
     name = "cem"
 
-    def __init__(self, rho: float = 0.1, restarts=RESTARTS, **kwargs):
-        super().__init__(restarts=restarts, **kwargs)
+    def __init__(self, rho: float = 0.3, restarts=RESTARTS, population: int = 30,
+                 max_iterations: int | None = 100, std_smoothing: float = 0.3,
+                 converge_std_ratio: float | None = 0.2, stall_on: str = "best",
+                 keep_elites: int = 9, **kwargs):
+        super().__init__(restarts=restarts, population=population,
+                         max_iterations=max_iterations, std_smoothing=std_smoothing,
+                         converge_std_ratio=converge_std_ratio, stall_on=stall_on,
+                         keep_elites=keep_elites, **kwargs)
         self.rho = check_scalar("optimizer.rho", rho, open_interval=(0.0, 1.0))
 
     def n_elites(self, n_finite: int) -> int:
@@ -82,3 +90,22 @@ class CrossEntropy(GaussianSearch):
     def level(self, costs: np.ndarray, weights: np.ndarray) -> tuple[float, float]:
         elite_costs = costs[weights > 0]
         return float(elite_costs.max()), float(elite_costs.mean())
+
+
+class PaperCrossEntropy(CrossEntropy):
+    """The paper's plain cross-entropy (section III; ``conf/optimizer/cem_paper.yaml``): 100
+    samples, the best 10% as elites, the smoothed refit of its ref. [1], and the paper's stop
+    after ``patience`` iterations without progress of the level ``gamma``; no elite memory, no
+    spread condition on convergence, no restarts. The same method as :class:`CrossEntropy` with
+    these defaults, kept as its own class so that each YAML's values are its class's defaults."""
+
+    name = "cem_paper"
+
+    def __init__(self, rho: float = 0.1, restarts=None, population: int = 100,
+                 max_iterations: int | None = 30, std_smoothing: float = 0.5,
+                 converge_std_ratio: float | None = None, stall_on: str = "level",
+                 keep_elites: int = 0, **kwargs):
+        super().__init__(rho=rho, restarts=restarts, population=population,
+                         max_iterations=max_iterations, std_smoothing=std_smoothing,
+                         converge_std_ratio=converge_std_ratio, stall_on=stall_on,
+                         keep_elites=keep_elites, **kwargs)

@@ -24,18 +24,13 @@ from activeslam.registry import CONF_DIR
 
 #: drifts known to remain, as data: (option YAML, key) -> where the other default lives. Each
 #: entry must still be a drift (the test fails once it is fixed, so the entry gets removed).
-_CEM = "optimizers/cem.py CrossEntropy / optimizers/gaussian.py GaussianSearch defaults"
-KNOWN_DRIFT: dict[tuple[str, str], str] = {
-    ("optimizer/cem", key): _CEM for key in
-    ("max_iterations", "population", "rho", "std_smoothing", "converge_std_ratio", "stall_on",
-     "keep_elites")
-}
+KNOWN_DRIFT: dict[tuple[str, str], str] = {}
 
 
 def _primary(paths) -> set:
     """Of several YAMLs with one ``_target_``, the class's own option -- the one named after its
     ``name`` attribute -- holds its defaults; the others are presets that override them (e.g.
-    ``cem_paper`` of ``CrossEntropy``). A target with one YAML: that YAML."""
+    preset of another option). A target with one YAML: that YAML."""
     by_target = {}
     for path in paths:
         by_target.setdefault(OmegaConf.load(path)["_target_"], []).append(path)
