@@ -29,8 +29,8 @@ KNOWN_DRIFT: dict[tuple[str, str], str] = {}
 
 def _primary(paths) -> set:
     """Of several YAMLs with one ``_target_``, the class's own option -- the one named after its
-    ``name`` attribute -- holds its defaults; the others are presets that override them (e.g.
-    preset of another option). A target with one YAML: that YAML."""
+    ``name`` attribute -- holds its defaults; the others are presets that override them. A
+    target with one YAML: that YAML."""
     by_target = {}
     for path in paths:
         by_target.setdefault(OmegaConf.load(path)["_target_"], []).append(path)
