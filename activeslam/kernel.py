@@ -1,36 +1,56 @@
-"""Compiled belief rollout for the EKF and the Joseph EKF (numba, parallel over samples).
+"""Compiled belief rollout for the EKF, the Joseph EKF and the local-sigma-point UKF (numba).
 
-:func:`activeslam.rollout.simulate` runs K rollouts step by step over the whole batch: every
-step touches all K covariances (``K n^2`` doubles, far more than a core's cache at K = 200), so
-the batched numpy path streams the covariances through memory several times per step and pays
-Python overhead per sighting. This kernel turns the loops around: each thread takes one sample
-and runs it through a block of time steps, so that sample's ``n x n`` covariance (15 kB at
-n = 43) stays in the L1/L2 cache for the whole block, and the samples are spread over the cores
-with ``prange``. The arithmetic is the structured path of :mod:`estimators.ekf`, operation for
-operation in the same order, so the kernel reproduces the numpy reference to round-off
-(``tests/test_kernel.py`` checks 1e-12):
+:func:`activeslam.rollout.simulate` on its reference path runs K rollouts step by step over the
+whole batch: every step touches all K covariances (``K n^2`` doubles, far more than a core's
+cache at K = 200), so the batched numpy path streams the covariances through memory several
+times per step and pays Python overhead per sighting. This kernel turns the loops around: each
+thread takes one sample and runs it through a block of time steps, so that sample's ``n x n``
+covariance (15 kB at n = 43) stays in the L1/L2 cache for the whole block, and the samples are
+spread over the cores with ``prange``.
 
-* predict, eq. (11): ``Phi P Phi^T + Q`` as the row and then column updates of the ``x_r, y_r``
-  rows/columns with the heading rows/columns, ``Q_r = g0 diag(var_r) g0^T`` added to each robot
-  block (``var_r`` = :attr:`~activeslam.system.System.wheel_increment_var`, the variance of the
-  per-step wheel-travel increment; ``g0`` the eq. (18) matrix without ``dt``), and the robot-robot
-  block symmetrised;
-* per visible sighting, in ``system.pairs`` order, with ``H`` at the current mean (eq. 12/28):
-  ``U^T = H P`` from the five touched rows, ``S = H U + R_j``; standard form
+**Only the upper triangle is updated.** The covariance is exactly symmetric on the reference
+path (every correction there is computed from commuting products), so an entry ``(j, i)`` would
+be computed from the same operands as ``(i, j)`` and is not computed at all here: inside a block
+of steps the kernel keeps only ``P[i, j], j >= i`` current and mirrors it into the lower triangle
+once, at the end of the block. That halves the ``O(n^2)`` work of every sighting, the only
+``O(n^2)`` term of a step. A row ``c`` of ``P`` that a sighting needs is read as
+``P[min(c, i), max(c, i)]``.
+
+The arithmetic is the structured path of :mod:`estimators.ekf` (and the local path of
+:mod:`estimators.ukf`), operation for operation in the same order, so the kernel reproduces the
+numpy reference to round-off (``tests/test_kernel.py`` checks 1e-12 on every scenario):
+
+* EKF predict, eq. (11): ``Phi P Phi^T + Q``. ``Phi`` is the identity but for the ``x_r, y_r``
+  rows' heading entries ``a_r = -V sin(phi) dt``, ``b_r = V cos(phi) dt``: on the robot-landmark
+  block (upper triangle: robot rows, landmark columns) it is a row update
+  ``P[x_r, l] += a_r P[phi_r, l]``; the small ``3R x 3R`` robot block is copied out, updated by
+  rows, then columns, ``Q_r = g0 diag(var_r) g0^T`` added (``var_r`` =
+  :attr:`~activeslam.system.System.wheel_increment_var`, ``g0`` the eq. (18) matrix without
+  ``dt``), symmetrised as the reference does, and written back. The landmark block is unchanged.
+* EKF update per visible sighting, in ``system.pairs`` order, ``H`` at the current mean (eq.
+  12/28): ``U^T = H P`` from the five touched rows, ``S = H U + R_j``; standard form
   ``P - V V^T`` with ``V^T = L^-1 U^T`` (closed-form 2x2 Cholesky of ``S``; the gain form
   ``P - (K U^T + U K^T)/2`` if ``S`` is not positive definite); Joseph form
-  ``P + K Z^T + Z K^T`` with ``Z = K S / 2 - U``. Both corrections are computed entry by entry
-  from commuting products, so ``P`` stays exactly symmetric, as in the reference.
+  ``P + K Z^T + Z K^T`` with ``Z = K S / 2 - U``.
+* UKF (:class:`estimators.ukf.UKF` with ``local=True``): predict on the sigma points of the
+  ``3R``-dimensional robot marginal, the robot-landmark block by the statistical linearisation
+  ``A = Wc_1 c D^T L^-1`` (the derivation is in :mod:`estimators.ukf`); update per sighting on
+  the 11 sigma points of the five touched states, which gives an effective ``H~`` (``2 x 5``)
+  and the sigma-point ``S``, then exactly the EKF's rank-2 ``P - V V^T`` correction. So the UKF
+  costs an EKF's ``O(n^2)`` per sighting plus ``O(1)`` sigma-point work.
 
 The noise is not drawn here: the caller passes the standard-normal draws of a block of steps in
 the reference's order (per step: wheel increments ``(K, R, 2)``, then measurement noise
-``(K, J, 2)``), so the noisy results match the numpy path too. In the noise-free mode the truth
-and the estimate coincide (the maximum-likelihood measurements give zero residuals), so only the
-covariance is propagated and the mean is the noise-free trajectory.
+``(K, J, 2)``), so the noisy results match the numpy path too. In the noise-free mode the EKFs'
+truth and estimate coincide (the maximum-likelihood measurements give zero residuals), so only
+the covariance is propagated and the mean is the noise-free trajectory; the UKF's sigma-point
+mean departs from ``f(m)``, so it tracks the (noise-free) truth separately.
 
 Compiled once with ``cache=True`` (the machine code is stored next to this module in
 ``__pycache__`` and loaded on later imports); every argument has one fixed dtype so there is a
-single signature.
+single signature. ``fastmath`` is off: the 1e-12 agreement with the reference is the contract,
+and the measured gain of contraction was within the run-to-run spread
+(``benchmarks/bench_rollout.py``).
 """
 
 from __future__ import annotations
@@ -38,18 +58,122 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+#: estimator codes of the kernel (``mode``)
+EKF_MODE, JOSEPH_MODE, UKF_MODE = 0, 1, 2
+_TWO_PI = 2.0 * np.pi
 
-@njit(cache=True, parallel=True, fastmath=False, nogil=True)
+
+@njit(cache=True, inline="always")
+def _wrap(a):
+    """``slambase.linalg.wrap_angle``: to ``[-pi, pi)`` (floor modulo, as numpy's ``%``)."""
+    return (a + np.pi) % _TWO_PI - np.pi
+
+
+@njit(cache=True)
+def _cholesky(A, L, d):
+    """Lower Cholesky factor of ``A[:d, :d]`` into ``L``; False if not positive definite."""
+    for j in range(d):
+        s = A[j, j]
+        for q in range(j):
+            s -= L[j, q] * L[j, q]
+        if not s > 0.0:
+            return False
+        ljj = np.sqrt(s)
+        L[j, j] = ljj
+        for i in range(j + 1, d):
+            t = A[i, j]
+            for q in range(j):
+                t -= L[i, q] * L[j, q]
+            L[i, j] = t / ljj
+        for i in range(j):
+            L[i, j] = 0.0
+    return True
+
+
+@njit(cache=True)
+def _rank2_update(Pk, n, Ut, Gt, Zt, s00, s01, s10, s11, joseph, r0, r1, mk, update_mean):
+    """``P <- P - U S^-1 U^T`` (standard) or the Joseph form, upper triangle; ``m += K r``.
+
+    ``Ut`` holds ``U^T = H P`` (2 x n), ``S`` is given by its four entries. As
+    :meth:`estimators.ekf.KalmanFilter._sighting` (see there for the forms).
+    """
+    if not joseph and s00 > 0.0:
+        l00 = np.sqrt(s00)
+        l10 = 0.5 * (s01 + s10) / l00
+        d11 = s11 - l10 * l10
+        if d11 > 0.0:
+            w00 = 1.0 / l00
+            w11 = 1.0 / np.sqrt(d11)
+            w10 = -l10 * w00 * w11
+            for i in range(n):
+                u0 = Ut[0, i]
+                Gt[0, i] = w00 * u0
+                Gt[1, i] = w10 * u0 + w11 * Ut[1, i]
+            g0 = Gt[0]
+            g1 = Gt[1]
+            for i in range(n):
+                v0 = g0[i]
+                v1 = g1[i]
+                row = Pk[i]
+                for jj in range(i, n):
+                    row[jj] -= v0 * g0[jj] + v1 * g1[jj]
+            if update_mean:
+                e0 = w00 * r0
+                e1 = w10 * r0 + w11 * r1
+                for i in range(n):
+                    mk[i] += g0[i] * e0
+                for i in range(n):
+                    mk[i] += g1[i] * e1
+            return
+    inv_det = 1.0 / (s00 * s11 - s01 * s10)
+    i00 = s11 * inv_det
+    i01 = -s01 * inv_det
+    i10 = -s10 * inv_det
+    i11 = s00 * inv_det
+    for i in range(n):
+        u0 = Ut[0, i]
+        u1 = Ut[1, i]
+        k0 = i00 * u0 + i01 * u1
+        k1 = i10 * u0 + i11 * u1
+        Gt[0, i] = k0
+        Gt[1, i] = k1
+        if joseph:
+            Zt[0, i] = 0.5 * (s00 * k0 + s10 * k1) - u0
+            Zt[1, i] = 0.5 * (s01 * k0 + s11 * k1) - u1
+        else:
+            Zt[0, i] = -0.5 * u0
+            Zt[1, i] = -0.5 * u1
+    g0 = Gt[0]
+    g1 = Gt[1]
+    f0 = Zt[0]
+    f1 = Zt[1]
+    for i in range(n):
+        k0 = g0[i]
+        k1 = g1[i]
+        y0 = f0[i]
+        y1 = f1[i]
+        row = Pk[i]
+        for jj in range(i, n):
+            row[jj] += ((k0 * f0[jj] + k1 * f1[jj]) + (g0[jj] * y0 + g1[jj] * y1))
+    if update_mean:
+        for i in range(n):
+            mk[i] += g0[i] * r0
+        for i in range(n):
+            mk[i] += g1[i] * r1
+
+
+@njit(cache=True, parallel=True, nogil=True)
 def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v, noisy, sense,
                   cols, meas_var, meas_std, robot_target, dt, alpha, range2, centers, radii,
-                  joseph, lm_sight, rb_sight, mutual, info_gain, min_clear):
+                  mode, ukf_p, ukf_u, lm_sight, rb_sight, mutual, info_gain, min_clear, fail,
+                  record, s_off, rec_true, rec_est, rec_var, rec_trace, rec_vis):
     """Advance K rollouts through ``controls.shape[1]`` steps, in place.
 
     Args (K samples, B steps in this block, R robots, J sightings, n states, O obstacles):
         P: ``(K, n, n)`` covariances (exactly symmetric), updated in place.
         m: ``(K, n)`` estimated means, updated in place.
-        truth: ``(K, n)`` true states, updated in place (ignored, and left as is, when not
-            ``noisy``: the truth is then ``m``).
+        truth: ``(K, n)`` true states, updated in place (ignored, and left as is, when neither
+            ``noisy`` nor the UKF: the truth is then ``m``).
         controls: ``(K, B, R, 2)`` ``(V, omega)``.
         wheel_std, wheel_var: ``(R, 2)`` std and variance of the per-step wheel increments.
         noise_w, noise_v: ``(B, K, R, 2)`` and ``(B, K, J, 2)`` standard-normal draws (any
@@ -61,56 +185,166 @@ def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v,
         robot_target: ``(J,)`` bool, the target of sighting ``j`` is a robot.
         dt, alpha, range2: step, wheel base, squared sensing range.
         centers, radii: ``(O, 2)``, ``(O,)`` obstacles (for the clearance).
-        joseph: bool, Joseph-form covariance update.
+        mode: ``EKF_MODE``, ``JOSEPH_MODE`` or ``UKF_MODE``.
+        ukf_p, ukf_u: ``(4,)`` UKF weights ``(Wm_0, Wc_0, Wm_i = Wc_i, c)`` for the predict's
+            ``3R``-dimensional and the update's 5-dimensional sigma-point sets.
         lm_sight, rb_sight, mutual: ``(K,)`` int64 accumulators; info_gain, min_clear ``(K,)``.
+        fail: ``(K,)`` int64, set to 1 where a UKF sigma-point covariance was not positive
+            definite (the caller then reruns the batch on the reference path, whose square
+            root has the jitter fallbacks).
+        record: keep the per-step record in ``rec_*`` at step index ``s_off + b + 1``:
+            ``rec_true, rec_est, rec_var (K, N+1, R, 3)``, ``rec_trace (K, N+1)``,
+            ``rec_vis (K, N+1, J)`` (any shape when not ``record``).
     """
     K, n = m.shape
     B, R = controls.shape[1], controls.shape[2]
     J = cols.shape[0]
     O = radii.shape[0]
+    nr = 3 * R
+    joseph = mode == JOSEPH_MODE
+    ukf = mode == UKF_MODE
+    track = noisy or ukf  # the truth is a separate state
     for k in prange(K):
         Pk = P[k]
         mk = m[k]
-        tk = truth[k] if noisy else m[k]
+        tk = truth[k] if track else m[k]
         a = np.empty(R)
         b = np.empty(R)
         vis = np.empty(J, dtype=np.bool_)
         Ut = np.empty((2, n))
         Gt = np.empty((2, n))
         Zt = np.empty((2, n))
+        rows = np.empty((5, n))
+        M = np.empty((nr, nr))
+        # UKF scratch: sigma points of the robot marginal (predict) and of a sighting (update)
+        Lr = np.zeros((nr, nr))
+        Yr = np.empty((2 * nr + 1, nr))
+        Dr = np.empty((nr, nr))
+        Tr = np.empty((nr, n))
+        mr = np.empty(nr)
+        Mc = np.empty((5, 5))
+        Lc = np.zeros((5, 5))
+        Zs = np.empty((11, 2))
+        Hc = np.empty((2, 5))
         for s in range(B):
-            # ---------------- motion of the truth (noisy: + g0 delta) and predict of the mean
-            if noisy:
+            # ---------------- motion of the truth (noisy: + g0 delta)
+            if track:
                 for r in range(R):
                     V = controls[k, s, r, 0]
                     om = controls[k, s, r, 1]
                     phi = tk[3 * r + 2]
                     c = np.cos(phi)
                     sn = np.sin(phi)
-                    d0 = noise_w[s, k, r, 0] * wheel_std[r, 0]
-                    d1 = noise_w[s, k, r, 1] * wheel_std[r, 1]
                     x = tk[3 * r] + V * c * dt
                     y = tk[3 * r + 1] + V * sn * dt
                     h = tk[3 * r + 2] + om * dt
-                    tk[3 * r] = x + (0.5 * c * d0 + 0.5 * c * d1)
-                    tk[3 * r + 1] = y + (0.5 * sn * d0 + 0.5 * sn * d1)
-                    tk[3 * r + 2] = h + ((1.0 / alpha) * d0 + (-1.0 / alpha) * d1)
-            for r in range(R):
-                V = controls[k, s, r, 0]
-                phi = mk[3 * r + 2]
-                a[r] = -V * np.sin(phi) * dt
-                b[r] = V * np.cos(phi) * dt
-            # covariance propagation (Jacobian and Q at the prior mean), then the mean
-            for r in range(R):
-                ix, iy, ip = 3 * r, 3 * r + 1, 3 * r + 2
-                for i in range(n):
-                    Pk[ix, i] += a[r] * Pk[ip, i]
-                    Pk[iy, i] += b[r] * Pk[ip, i]
-            for r in range(R):
-                ix, iy, ip = 3 * r, 3 * r + 1, 3 * r + 2
-                for i in range(n):
-                    Pk[i, ix] += a[r] * Pk[i, ip]
-                    Pk[i, iy] += b[r] * Pk[i, ip]
+                    if noisy:
+                        d0 = noise_w[s, k, r, 0] * wheel_std[r, 0]
+                        d1 = noise_w[s, k, r, 1] * wheel_std[r, 1]
+                        tk[3 * r] = x + (0.5 * c * d0 + 0.5 * c * d1)
+                        tk[3 * r + 1] = y + (0.5 * sn * d0 + 0.5 * sn * d1)
+                        tk[3 * r + 2] = h + ((1.0 / alpha) * d0 + (-1.0 / alpha) * d1)
+                    else:
+                        tk[3 * r] = x
+                        tk[3 * r + 1] = y
+                        tk[3 * r + 2] = h
+            # ---------------- robot block M (full, from the upper triangle)
+            for i in range(nr):
+                for jj in range(i, nr):
+                    M[i, jj] = Pk[i, jj]
+                    M[jj, i] = Pk[i, jj]
+            if not ukf:
+                # ------------ EKF predict: Phi P Phi^T (Jacobian at the prior mean)
+                for r in range(R):
+                    V = controls[k, s, r, 0]
+                    phi = mk[3 * r + 2]
+                    a[r] = -V * np.sin(phi) * dt
+                    b[r] = V * np.cos(phi) * dt
+                for r in range(R):
+                    ix, iy, ip = 3 * r, 3 * r + 1, 3 * r + 2
+                    ar, br = a[r], b[r]
+                    rx, ry, rp = Pk[ix], Pk[iy], Pk[ip]
+                    for i in range(nr, n):  # robot rows, landmark columns
+                        rx[i] += ar * rp[i]
+                        ry[i] += br * rp[i]
+                    for i in range(nr):
+                        M[ix, i] += ar * M[ip, i]
+                        M[iy, i] += br * M[ip, i]
+                for r in range(R):
+                    ix, iy, ip = 3 * r, 3 * r + 1, 3 * r + 2
+                    for i in range(nr):
+                        M[i, ix] += a[r] * M[i, ip]
+                        M[i, iy] += b[r] * M[i, ip]
+            else:
+                # ------------ UKF predict on the sigma points of the robot marginal
+                wm0, wc0, w1, cs = ukf_p[0], ukf_p[1], ukf_p[2], ukf_p[3]
+                if not _cholesky(M, Lr, nr):
+                    fail[k] = 1
+                    break
+                for q in range(nr):
+                    mr[q] = mk[q]
+                npts = 2 * nr + 1
+                for p in range(npts):
+                    for q in range(nr):
+                        if p == 0:
+                            Yr[p, q] = mr[q]
+                        elif p <= nr:
+                            Yr[p, q] = mr[q] + cs * Lr[q, p - 1]
+                        else:
+                            Yr[p, q] = mr[q] - cs * Lr[q, p - 1 - nr]
+                    for r in range(R):  # the motion f, as System.motion
+                        V = controls[k, s, r, 0]
+                        om = controls[k, s, r, 1]
+                        phi = Yr[p, 3 * r + 2]
+                        Yr[p, 3 * r] += V * np.cos(phi) * dt
+                        Yr[p, 3 * r + 1] += V * np.sin(phi) * dt
+                        Yr[p, 3 * r + 2] += om * dt
+                for q in range(nr):  # weighted mean (circular on the headings)
+                    acc = wm0 * Yr[0, q]
+                    for p in range(1, npts):
+                        acc += w1 * Yr[p, q]
+                    mr[q] = acc
+                for r in range(R):
+                    q = 3 * r + 2
+                    ref = Yr[0, q]
+                    ss = 0.0
+                    cc = 0.0
+                    for p in range(npts):
+                        dd = _wrap(Yr[p, q] - ref)
+                        w = wm0 if p == 0 else w1
+                        ss += w * np.sin(dd)
+                        cc += w * np.cos(dd)
+                    mr[q] = ref + np.arctan2(ss, cc)
+                for p in range(npts):  # deviations (wrapped on the headings), in place
+                    for q in range(nr):
+                        Yr[p, q] -= mr[q]
+                    for r in range(R):
+                        Yr[p, 3 * r + 2] = _wrap(Yr[p, 3 * r + 2])
+                for q in range(nr):
+                    for q2 in range(nr):
+                        acc = wc0 * Yr[0, q] * Yr[0, q2]
+                        for p in range(1, npts):
+                            acc += w1 * Yr[p, q] * Yr[p, q2]
+                        M[q, q2] = acc
+                    for i in range(nr):  # D^T: column i = dev_{1+i} - dev_{1+nr+i}
+                        Dr[q, i] = Yr[1 + i, q] - Yr[1 + nr + i, q]
+                # robot-landmark block: A P_rl, A = w1 c D^T L^-1 (L^-1 P_rl by substitution)
+                for i in range(nr):
+                    for col in range(nr, n):
+                        t = Pk[i, col]
+                        for q in range(i):
+                            t -= Lr[i, q] * Tr[q, col]
+                        Tr[i, col] = t / Lr[i, i]
+                scale = w1 * cs
+                for q in range(nr):
+                    row = Pk[q]
+                    for col in range(nr, n):
+                        row[col] = 0.0
+                    for i in range(nr):
+                        f = scale * Dr[q, i]
+                        for col in range(nr, n):
+                            row[col] += f * Tr[i, col]
+            # ---------------- + Q at the prior mean, symmetrise the robot block, write back
             for r in range(R):
                 phi = mk[3 * r + 2]
                 g00 = 0.5 * np.cos(phi)
@@ -121,31 +355,34 @@ def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v,
                 v1 = wheel_var[r, 1]
                 o = 3 * r
                 # Q = g0 diag(v) g0^T, g0 = [[g00, g00], [g10, g10], [g20, g21]]
-                Pk[o, o] += g00 * v0 * g00 + g00 * v1 * g00
+                M[o, o] += g00 * v0 * g00 + g00 * v1 * g00
                 q01 = g00 * v0 * g10 + g00 * v1 * g10
                 q02 = g00 * v0 * g20 + g00 * v1 * g21
                 q12 = g10 * v0 * g20 + g10 * v1 * g21
-                Pk[o, o + 1] += q01
-                Pk[o + 1, o] += q01
-                Pk[o, o + 2] += q02
-                Pk[o + 2, o] += q02
-                Pk[o + 1, o + 1] += g10 * v0 * g10 + g10 * v1 * g10
-                Pk[o + 1, o + 2] += q12
-                Pk[o + 2, o + 1] += q12
-                Pk[o + 2, o + 2] += g20 * v0 * g20 + g21 * v1 * g21
-            nr = 3 * R
+                M[o, o + 1] += q01
+                M[o + 1, o] += q01
+                M[o, o + 2] += q02
+                M[o + 2, o] += q02
+                M[o + 1, o + 1] += g10 * v0 * g10 + g10 * v1 * g10
+                M[o + 1, o + 2] += q12
+                M[o + 2, o + 1] += q12
+                M[o + 2, o + 2] += g20 * v0 * g20 + g21 * v1 * g21
             for i in range(nr):
+                Pk[i, i] = M[i, i]
                 for jj in range(i + 1, nr):
-                    v = 0.5 * (Pk[i, jj] + Pk[jj, i])
-                    Pk[i, jj] = v
-                    Pk[jj, i] = v
-            for r in range(R):
-                V = controls[k, s, r, 0]
-                om = controls[k, s, r, 1]
-                phi = mk[3 * r + 2]
-                mk[3 * r] += V * np.cos(phi) * dt
-                mk[3 * r + 1] += V * np.sin(phi) * dt
-                mk[3 * r + 2] += om * dt
+                    Pk[i, jj] = 0.5 * (M[i, jj] + M[jj, i])
+            # ---------------- the mean
+            if ukf:
+                for q in range(nr):
+                    mk[q] = mr[q]
+            else:
+                for r in range(R):
+                    V = controls[k, s, r, 0]
+                    om = controls[k, s, r, 1]
+                    phi = mk[3 * r + 2]
+                    mk[3 * r] += V * np.cos(phi) * dt
+                    mk[3 * r + 1] += V * np.sin(phi) * dt
+                    mk[3 * r + 2] += om * dt
             # ---------------- clearance of the true robots
             for r in range(R):
                 for o in range(O):
@@ -153,130 +390,275 @@ def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v,
                     dy = tk[3 * r + 1] - centers[o, 1]
                     d = np.sqrt(dx * dx + dy * dy) - radii[o]
                     min_clear[k] = min(min_clear[k], d)
-            if not sense[s]:
-                continue
-            # ---------------- sightings on the truth, counters
-            any_robot = False
-            for j in range(J):
-                c0, c1, c3, c4 = cols[j, 0], cols[j, 1], cols[j, 3], cols[j, 4]
-                dx = tk[c3] - tk[c0]
-                dy = tk[c4] - tk[c1]
-                vis[j] = dx * dx + dy * dy <= range2
-                if vis[j]:
-                    if robot_target[j]:
-                        rb_sight[k] += 1
-                        any_robot = True
-                    else:
-                        lm_sight[k] += 1
-            if any_robot:
-                mutual[k] += 1
-            tr_pred = 0.0
-            for i in range(n):
-                tr_pred += Pk[i, i]
-            # ---------------- sequential updates in pairs order
-            for j in range(J):
-                if not vis[j]:
-                    continue
-                c0, c1, c2, c3, c4 = cols[j, 0], cols[j, 1], cols[j, 2], cols[j, 3], cols[j, 4]
-                dx = mk[c3] - mk[c0]
-                dy = mk[c4] - mk[c1]
-                c = np.cos(mk[c2])
-                sn = np.sin(mk[c2])
-                z0 = c * dx + sn * dy
-                z1 = -sn * dx + c * dy
-                r0 = 0.0
-                r1 = 0.0
-                if noisy:
-                    tdx = tk[c3] - tk[c0]
-                    tdy = tk[c4] - tk[c1]
-                    tc = np.cos(tk[c2])
-                    ts = np.sin(tk[c2])
-                    y0 = (tc * tdx + ts * tdy) + noise_v[s, k, j, 0] * meas_std[j, 0]
-                    y1 = (-ts * tdx + tc * tdy) + noise_v[s, k, j, 1] * meas_std[j, 1]
-                    r0 = y0 - z0
-                    r1 = y1 - z1
-                # H = [[-c, -s, z1, c, s], [s, -c, -z0, -s, c]] on columns cols[j]
-                h00, h01, h02, h03, h04 = -c, -sn, z1, c, sn
-                h10, h11, h12, h13, h14 = sn, -c, -z0, -sn, c
+            if sense[s]:
+                # ------------ sightings on the truth, counters
+                any_robot = False
+                for j in range(J):
+                    c0, c1, c3, c4 = cols[j, 0], cols[j, 1], cols[j, 3], cols[j, 4]
+                    dx = tk[c3] - tk[c0]
+                    dy = tk[c4] - tk[c1]
+                    vis[j] = dx * dx + dy * dy <= range2
+                    if vis[j]:
+                        if robot_target[j]:
+                            rb_sight[k] += 1
+                            any_robot = True
+                        else:
+                            lm_sight[k] += 1
+                if any_robot:
+                    mutual[k] += 1
+                tr_pred = 0.0
                 for i in range(n):
-                    p0, p1, p2, p3, p4 = Pk[c0, i], Pk[c1, i], Pk[c2, i], Pk[c3, i], Pk[c4, i]
-                    Ut[0, i] = h00 * p0 + h01 * p1 + h02 * p2 + h03 * p3 + h04 * p4
-                    Ut[1, i] = h10 * p0 + h11 * p1 + h12 * p2 + h13 * p3 + h14 * p4
-                s00 = (Ut[0, c0] * h00 + Ut[0, c1] * h01 + Ut[0, c2] * h02 + Ut[0, c3] * h03
-                       + Ut[0, c4] * h04) + meas_var[j, 0]
-                s01 = (Ut[0, c0] * h10 + Ut[0, c1] * h11 + Ut[0, c2] * h12 + Ut[0, c3] * h13
-                       + Ut[0, c4] * h14)
-                s10 = (Ut[1, c0] * h00 + Ut[1, c1] * h01 + Ut[1, c2] * h02 + Ut[1, c3] * h03
-                       + Ut[1, c4] * h04)
-                s11 = (Ut[1, c0] * h10 + Ut[1, c1] * h11 + Ut[1, c2] * h12 + Ut[1, c3] * h13
-                       + Ut[1, c4] * h14) + meas_var[j, 1]
-                done = False
-                if not joseph and s00 > 0.0:
-                    l00 = np.sqrt(s00)
-                    l10 = 0.5 * (s01 + s10) / l00
-                    d11 = s11 - l10 * l10
-                    if d11 > 0.0:
-                        w00 = 1.0 / l00
-                        w11 = 1.0 / np.sqrt(d11)
-                        w10 = -l10 * w00 * w11
-                        for i in range(n):
-                            u0 = Ut[0, i]
-                            Gt[0, i] = w00 * u0
-                            Gt[1, i] = w10 * u0 + w11 * Ut[1, i]
-                        g0 = Gt[0]
-                        g1 = Gt[1]
-                        for i in range(n):
-                            v0 = g0[i]
-                            v1 = g1[i]
-                            row = Pk[i]
-                            for jj in range(n):
-                                row[jj] -= v0 * g0[jj] + v1 * g1[jj]
+                    tr_pred += Pk[i, i]
+                # ------------ sequential updates in pairs order
+                for j in range(J):
+                    if not vis[j]:
+                        continue
+                    # the five touched rows of the symmetric P, from its upper triangle
+                    for q in range(5):
+                        cq = cols[j, q]
+                        for i in range(cq):
+                            rows[q, i] = Pk[i, cq]
+                        for i in range(cq, n):
+                            rows[q, i] = Pk[cq, i]
+                    c0, c1, c2, c3, c4 = (cols[j, 0], cols[j, 1], cols[j, 2], cols[j, 3],
+                                          cols[j, 4])
+                    y0 = 0.0
+                    y1 = 0.0
+                    if track:
+                        tdx = tk[c3] - tk[c0]
+                        tdy = tk[c4] - tk[c1]
+                        tc = np.cos(tk[c2])
+                        ts = np.sin(tk[c2])
+                        y0 = tc * tdx + ts * tdy
+                        y1 = -ts * tdx + tc * tdy
                         if noisy:
-                            e0 = w00 * r0
-                            e1 = w10 * r0 + w11 * r1
-                            for i in range(n):
-                                mk[i] += Gt[0, i] * e0
-                            for i in range(n):
-                                mk[i] += Gt[1, i] * e1
-                        done = True
-                if done:
-                    continue
-                inv_det = 1.0 / (s00 * s11 - s01 * s10)
-                i00 = s11 * inv_det
-                i01 = -s01 * inv_det
-                i10 = -s10 * inv_det
-                i11 = s00 * inv_det
-                for i in range(n):
-                    u0 = Ut[0, i]
-                    u1 = Ut[1, i]
-                    k0 = i00 * u0 + i01 * u1
-                    k1 = i10 * u0 + i11 * u1
-                    Gt[0, i] = k0
-                    Gt[1, i] = k1
-                    if joseph:
-                        Zt[0, i] = 0.5 * (s00 * k0 + s10 * k1) - u0
-                        Zt[1, i] = 0.5 * (s01 * k0 + s11 * k1) - u1
+                            y0 = y0 + noise_v[s, k, j, 0] * meas_std[j, 0]
+                            y1 = y1 + noise_v[s, k, j, 1] * meas_std[j, 1]
+                    if not ukf:
+                        dx = mk[c3] - mk[c0]
+                        dy = mk[c4] - mk[c1]
+                        c = np.cos(mk[c2])
+                        sn = np.sin(mk[c2])
+                        z0 = c * dx + sn * dy
+                        z1 = -sn * dx + c * dy
+                        # H = [[-c, -s, z1, c, s], [s, -c, -z0, -s, c]] on columns cols[j]
+                        Hc[0, 0], Hc[0, 1], Hc[0, 2], Hc[0, 3], Hc[0, 4] = -c, -sn, z1, c, sn
+                        Hc[1, 0], Hc[1, 1], Hc[1, 2], Hc[1, 3], Hc[1, 4] = sn, -c, -z0, -sn, c
                     else:
-                        Zt[0, i] = -0.5 * u0
-                        Zt[1, i] = -0.5 * u1
-                g0 = Gt[0]
-                g1 = Gt[1]
-                f0 = Zt[0]
-                f1 = Zt[1]
+                        # 11 sigma points of the 5 touched states; H~ = w1 c (L^-T D)^T
+                        wm0, wc0, w1, cs = ukf_u[0], ukf_u[1], ukf_u[2], ukf_u[3]
+                        for q in range(5):
+                            for q2 in range(5):
+                                Mc[q, q2] = rows[q, cols[j, q2]]
+                        if not _cholesky(Mc, Lc, 5):
+                            fail[k] = 1
+                            break
+                        for p in range(11):
+                            xs0 = mk[c0]
+                            xs1 = mk[c1]
+                            xs2 = mk[c2]
+                            xs3 = mk[c3]
+                            xs4 = mk[c4]
+                            if p >= 1:
+                                i = (p - 1) % 5
+                                if p <= 5:
+                                    xs0 = xs0 + cs * Lc[0, i]
+                                    xs1 = xs1 + cs * Lc[1, i]
+                                    xs2 = xs2 + cs * Lc[2, i]
+                                    xs3 = xs3 + cs * Lc[3, i]
+                                    xs4 = xs4 + cs * Lc[4, i]
+                                else:
+                                    xs0 = xs0 - cs * Lc[0, i]
+                                    xs1 = xs1 - cs * Lc[1, i]
+                                    xs2 = xs2 - cs * Lc[2, i]
+                                    xs3 = xs3 - cs * Lc[3, i]
+                                    xs4 = xs4 - cs * Lc[4, i]
+                            ddx = xs3 - xs0
+                            ddy = xs4 - xs1
+                            cp = np.cos(xs2)
+                            sp = np.sin(xs2)
+                            Zs[p, 0] = cp * ddx + sp * ddy
+                            Zs[p, 1] = -sp * ddx + cp * ddy
+                        z0 = wm0 * Zs[0, 0]
+                        z1 = wm0 * Zs[0, 1]
+                        for p in range(1, 11):
+                            z0 += w1 * Zs[p, 0]
+                            z1 += w1 * Zs[p, 1]
+                        for p in range(11):
+                            Zs[p, 0] -= z0
+                            Zs[p, 1] -= z1
+                        # D (5 x 2) = dZ_{1..5} - dZ_{6..10}; H~^T = w1 c L^-T D (back subst.)
+                        for t in range(2):
+                            for q in range(4, -1, -1):
+                                acc = Zs[1 + q, t] - Zs[6 + q, t]
+                                for q2 in range(q + 1, 5):
+                                    acc -= Lc[q2, q] * Hc[t, q2]
+                                Hc[t, q] = acc / Lc[q, q]
+                            for q in range(5):
+                                Hc[t, q] = (w1 * cs) * Hc[t, q]
+                    # U^T = H P from the touched rows
+                    h00, h01, h02, h03, h04 = Hc[0, 0], Hc[0, 1], Hc[0, 2], Hc[0, 3], Hc[0, 4]
+                    h10, h11, h12, h13, h14 = Hc[1, 0], Hc[1, 1], Hc[1, 2], Hc[1, 3], Hc[1, 4]
+                    for i in range(n):
+                        p0, p1, p2, p3, p4 = rows[0, i], rows[1, i], rows[2, i], rows[3, i], \
+                            rows[4, i]
+                        Ut[0, i] = h00 * p0 + h01 * p1 + h02 * p2 + h03 * p3 + h04 * p4
+                        Ut[1, i] = h10 * p0 + h11 * p1 + h12 * p2 + h13 * p3 + h14 * p4
+                    if not ukf:
+                        s00 = (Ut[0, c0] * h00 + Ut[0, c1] * h01 + Ut[0, c2] * h02
+                               + Ut[0, c3] * h03 + Ut[0, c4] * h04) + meas_var[j, 0]
+                        s01 = (Ut[0, c0] * h10 + Ut[0, c1] * h11 + Ut[0, c2] * h12
+                               + Ut[0, c3] * h13 + Ut[0, c4] * h14)
+                        s10 = (Ut[1, c0] * h00 + Ut[1, c1] * h01 + Ut[1, c2] * h02
+                               + Ut[1, c3] * h03 + Ut[1, c4] * h04)
+                        s11 = (Ut[1, c0] * h10 + Ut[1, c1] * h11 + Ut[1, c2] * h12
+                               + Ut[1, c3] * h13 + Ut[1, c4] * h14) + meas_var[j, 1]
+                    else:
+                        s00 = wc0 * Zs[0, 0] * Zs[0, 0]
+                        s01 = wc0 * Zs[0, 0] * Zs[0, 1]
+                        s10 = wc0 * Zs[0, 1] * Zs[0, 0]
+                        s11 = wc0 * Zs[0, 1] * Zs[0, 1]
+                        for p in range(1, 11):
+                            s00 += w1 * Zs[p, 0] * Zs[p, 0]
+                            s01 += w1 * Zs[p, 0] * Zs[p, 1]
+                            s10 += w1 * Zs[p, 1] * Zs[p, 0]
+                            s11 += w1 * Zs[p, 1] * Zs[p, 1]
+                        s00 += meas_var[j, 0]
+                        s11 += meas_var[j, 1]
+                        s01 = 0.5 * (s01 + s10)
+                        s10 = s01
+                    _rank2_update(Pk, n, Ut, Gt, Zt, s00, s01, s10, s11, joseph, y0 - z0,
+                                  y1 - z1, mk, track)
+                if fail[k]:
+                    break
+                tr_post = 0.0
                 for i in range(n):
-                    k0 = g0[i]
-                    k1 = g1[i]
-                    y0 = f0[i]
-                    y1 = f1[i]
-                    row = Pk[i]
-                    for jj in range(n):
-                        row[jj] += ((k0 * f0[jj] + k1 * f1[jj]) + (g0[jj] * y0 + g1[jj] * y1))
-                if noisy:
-                    for i in range(n):
-                        mk[i] += Gt[0, i] * r0
-                    for i in range(n):
-                        mk[i] += Gt[1, i] * r1
-            tr_post = 0.0
-            for i in range(n):
-                tr_post += Pk[i, i]
-            info_gain[k] += tr_post - tr_pred
+                    tr_post += Pk[i, i]
+                info_gain[k] += tr_post - tr_pred
+            if record:
+                g = s_off + s + 1
+                tr = 0.0
+                for i in range(n):
+                    tr += Pk[i, i]
+                rec_trace[k, g] = tr
+                for r in range(R):
+                    for q in range(3):
+                        rec_true[k, g, r, q] = tk[3 * r + q]
+                        rec_est[k, g, r, q] = mk[3 * r + q]
+                        rec_var[k, g, r, q] = Pk[3 * r + q, 3 * r + q]
+                if sense[s]:
+                    for j in range(J):
+                        rec_vis[k, g, j] = vis[j]
+        # mirror the upper triangle: the caller sees the full symmetric matrix
+        for i in range(n):
+            for jj in range(i + 1, n):
+                Pk[jj, i] = Pk[i, jj]
+
+
+#: noise draws per compiled block are capped at this many doubles (bounds the memory)
+NOISE_BLOCK_DOUBLES = 1 << 21  # 16 MB
+#: compiled rollouts of fewer sample-steps than this run on one thread: that is a few ms of work,
+#: while starting the parallel region costs microseconds on an idle machine but measured 8-24 ms
+#: on a loaded 2-core one (the second thread has to be scheduled before the region can finish)
+PARALLEL_MIN_SAMPLE_STEPS = 4096
+
+
+def _ukf_weights(estimator, d: int) -> np.ndarray:
+    """``(Wm_0, Wc_0, Wm_i = Wc_i, c)`` of a ``d``-dimensional sigma-point set."""
+    Wm, Wc, c = estimator.weights(d)
+    return np.array([Wm[0], Wc[0], Wm[1], c], dtype=float)
+
+
+def simulate_batch(system, mode, estimator, truth, prior, controls, rng, obstacles, sense,
+                   record):
+    """The compiled rollout behind :func:`activeslam.rollout.simulate`, fed the reference's
+    noise stream; returns its :class:`~activeslam.rollout.RolloutBatch`, or ``None`` when a UKF
+    sigma-point covariance was not positive definite (the caller reruns on the reference path).
+    """
+    import numba
+
+    from activeslam.rollout import Recording, RolloutBatch
+
+    K, N = controls.shape[:2]
+    R, J, n = system.n_robots, system.n_measurements, system.n
+    P = np.ascontiguousarray(prior.cov, dtype=float).copy()
+    m = np.ascontiguousarray(prior.mean, dtype=float).copy()
+    truth = np.ascontiguousarray(truth, dtype=float).copy()
+    noisy = rng is not None
+    track = noisy or mode == UKF_MODE
+    cols = np.array([system.measurement_columns(j) for j in range(J)],
+                    dtype=np.int64).reshape(J, 5)
+    obs = system.pairs[:, 0]
+    meas_std = np.ascontiguousarray(system.measurement_noise_std[obs], dtype=float).reshape(J, 2)
+    meas_var = np.ascontiguousarray(
+        np.array([np.diag(system.measurement_noise(j)) for j in range(J)], dtype=float)
+    ).reshape(J, 2)
+    robot_target = np.ascontiguousarray(system.pairs[:, 1] < R)
+    wheel_var = np.ascontiguousarray(system.wheel_increment_var, dtype=float)
+    wheel_std = np.sqrt(wheel_var)
+    centers = np.array([o.center for o in obstacles], dtype=float).reshape(-1, 2)
+    radii = np.array([o.radius for o in obstacles], dtype=float).reshape(-1)
+    if mode == UKF_MODE:
+        ukf_p, ukf_u = _ukf_weights(estimator, 3 * R), _ukf_weights(estimator, 5)
+    else:
+        ukf_p = ukf_u = np.zeros(4)
+    lm = np.zeros(K, dtype=np.int64)
+    rb = np.zeros(K, dtype=np.int64)
+    mutual = np.zeros(K, dtype=np.int64)
+    info = np.zeros(K)
+    min_clear = np.full(K, np.inf)
+    fail = np.zeros(K, dtype=np.int64)
+    if len(radii):
+        xy = truth[:, : 3 * R].reshape(K, R, 3)[..., :2]
+        d = np.linalg.norm(xy[:, :, None, :] - centers[None, None], axis=-1) - radii
+        min_clear = np.minimum(min_clear, d.min(axis=(1, 2)))
+    if record:
+        rec_true = np.empty((K, N + 1, R, 3))
+        rec_est = np.empty((K, N + 1, R, 3))
+        rec_var = np.empty((K, N + 1, R, 3))
+        rec_trace = np.empty((K, N + 1))
+        rec_vis = np.zeros((K, N + 1, J), dtype=bool)
+        rec_true[:, 0] = truth[:, : 3 * R].reshape(K, R, 3)
+        rec_est[:, 0] = m[:, : 3 * R].reshape(K, R, 3)
+        diag = np.arange(3 * R)
+        rec_var[:, 0] = P[:, diag, diag].reshape(K, R, 3)
+        rec_trace[:, 0] = np.einsum("kii->k", P)
+    else:
+        rec_true = rec_est = rec_var = np.zeros((0, 0, 0, 0))
+        rec_trace = np.zeros((0, 0))
+        rec_vis = np.zeros((0, 0, 0), dtype=bool)
+    per_step = K * 2 * (R + J)
+    block = max(1, min(N, NOISE_BLOCK_DOUBLES // max(per_step, 1))) if noisy else max(N, 1)
+    empty = np.zeros((0, 0, 0, 0))
+    threads = numba.get_num_threads()
+    if K * N < PARALLEL_MIN_SAMPLE_STEPS:
+        numba.set_num_threads(1)
+    try:
+        for s0 in range(0, N, block):
+            s1 = min(N, s0 + block)
+            if noisy:
+                e = rng.standard_normal((s1 - s0, per_step))
+                nw = np.ascontiguousarray(e[:, : K * 2 * R].reshape(s1 - s0, K, R, 2))
+                nv = np.ascontiguousarray(e[:, K * 2 * R:].reshape(s1 - s0, K, J, 2))
+            else:
+                nw = nv = empty
+            rollout_block(P, m, truth if track else m, np.ascontiguousarray(controls[:, s0:s1]),
+                          wheel_std, wheel_var, nw, nv, noisy, np.ascontiguousarray(sense[s0:s1]),
+                          cols, meas_var, meas_std, robot_target, float(system.dt),
+                          float(system.wheel_base), float(system.sensing_range) ** 2, centers,
+                          radii, int(mode), ukf_p, ukf_u, lm, rb, mutual, info, min_clear, fail,
+                          bool(record), s0, rec_true, rec_est, rec_var, rec_trace, rec_vis)
+            if fail.any():
+                return None
+    finally:
+        numba.set_num_threads(threads)
+    final_true = truth if track else m.copy()
+    control_sq = (controls[..., 1] ** 2).sum(axis=(1, 2)) * system.dt
+    recording = None
+    if record:
+        lms = m[:, 3 * R:].reshape(K, system.n_landmarks, 2)
+        recording = Recording(rec_true, rec_est, rec_var, rec_trace, rec_vis, lms.copy())
+    from estimators.base import Belief
+
+    return RolloutBatch(final_true, Belief(m, P), lm, rb, mutual, info, control_sq, min_clear, N,
+                        int(sense.sum()), recording)

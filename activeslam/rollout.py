@@ -35,10 +35,10 @@ once as ``(steps, K*2R + K*2J)``, which is the same stream.
 Backends (``backend``): ``"numpy"`` runs the estimator's own ``predict`` / ``update`` (the
 reference, any :class:`~estimators.base.Estimator`); ``"numba"`` runs the compiled kernel of
 :mod:`activeslam.kernel`, which exists for exactly the built-in :class:`~estimators.ekf.EKF` and
-:class:`~estimators.ekf.JosephEKF` on their structured path and the built-in
-:class:`~activeslam.system.System` (a subclass -- a user's plug-in -- may change the maths, so it
-never silently runs the built-in kernel); ``"auto"`` (default) picks the kernel where it applies
-and ``record`` is off, the reference otherwise.
+:class:`~estimators.ekf.JosephEKF` on their structured path and :class:`~estimators.ukf.UKF` on
+its local path, on the built-in :class:`~activeslam.system.System` (a subclass -- a user's
+plug-in -- may change the maths, so it never silently runs the built-in kernel), with or without
+``record``; ``"auto"`` (default) picks the kernel where it applies, the reference otherwise.
 """
 
 from __future__ import annotations
@@ -51,17 +51,16 @@ import numpy as np
 from activeslam.system import System
 from estimators.base import Estimator
 from estimators.ekf import EKF, JosephEKF
+from estimators.ukf import UKF
 from slambase.linalg import psd_sqrt, wrap_angle
 from slambase.types import Belief, Measurements
 
 BACKENDS = ("auto", "numpy", "numba")
-#: exactly these estimator classes have a compiled kernel (value: use the Joseph form)
-_KERNELS = {EKF: False, JosephEKF: True}
-#: noise draws per compiled block are capped at this many doubles (bounds the memory)
-_NOISE_BLOCK_DOUBLES = 1 << 21  # 16 MB
-#: compiled rollouts of fewer sample-steps than this run on one thread: that is a few ms of work,
-#: while starting the parallel region costs microseconds on an idle machine but measured 8-24 ms
-#: on a loaded 2-core one (the second thread has to be scheduled before the region can finish)
+#: exactly these estimator classes have a compiled kernel (value: the kernel's mode,
+#: activeslam.kernel.EKF_MODE / JOSEPH_MODE / UKF_MODE)
+_KERNELS = {EKF: 0, JosephEKF: 1, UKF: 2}
+#: see activeslam.kernel.PARALLEL_MIN_SAMPLE_STEPS (repeated here so that the numpy path does not
+#: import numba)
 _PARALLEL_MIN_SAMPLE_STEPS = 4096
 
 
@@ -120,7 +119,7 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
         controls: ``(K, N, R, 2)`` = ``(V, omega)`` per step and robot.
         rng: noise source; ``None`` for the noise-free (maximum-likelihood) rollout.
         obstacles: sequence of :class:`~activeslam.scenario.Obstacle` (for the clearance).
-        record: keep the per-step :class:`Recording` (reference path only).
+        record: keep the per-step :class:`Recording`.
         backend: ``"auto"``, ``"numpy"`` or ``"numba"`` (see the module docstring).
     """
     controls = np.asarray(controls, dtype=float)
@@ -129,12 +128,12 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
                          f"got {controls.shape}")
     if backend not in BACKENDS:
         raise ValueError(f"backend: expected one of {BACKENDS}, got {backend!r}")
-    use_kernel = kernel_applies(system, estimator) and not record
+    use_kernel = kernel_applies(system, estimator)
     if backend == "numba" and not use_kernel:
         raise ValueError(
             f"backend: 'numba' has a kernel only for exactly EKF / JosephEKF with "
-            f"structured=True on the built-in System and record=False; got {estimator!r}"
-            f"{' with record=True' if record else ''}")
+            f"structured=True and UKF with local=True, on the built-in System; got "
+            f"{estimator!r}")
     if backend == "numpy":
         use_kernel = False
     K, N = controls.shape[:2]
@@ -146,8 +145,15 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
         root = psd_sqrt(prior.cov[0], method="eigh")  # a square root allowing zero variances
         prior = Belief(truth + rng.standard_normal((K, system.n)) @ root.T, prior.cov)
     if use_kernel:
-        return _simulate_kernel(system, _KERNELS[type(estimator)], truth, prior, controls, rng,
-                                obstacles, sense)
+        from activeslam.kernel import simulate_batch  # imports numba: only on this path
+
+        state = None if rng is None else rng.bit_generator.state
+        out = simulate_batch(system, _KERNELS[type(estimator)], estimator, truth, prior,
+                             controls, rng, obstacles, sense, record)
+        if out is not None:
+            return out
+        if rng is not None:  # a UKF square root needed the reference's fallbacks: rerun there
+            rng.bit_generator.state = state
     belief = prior
     J = system.n_measurements
     meas_std = system.measurement_noise_std[system.pairs[:, 0]]  # (J, 2)
@@ -224,69 +230,12 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
 
 def kernel_applies(system: System, estimator: Estimator) -> bool:
     """Whether the compiled kernel reproduces ``estimator`` on ``system`` (exact types only)."""
-    return (type(estimator) in _KERNELS and estimator.structured
-            and type(system) is System and system.has_structure)
-
-
-def _simulate_kernel(system, joseph, truth, prior, controls, rng, obstacles, sense):
-    """The compiled rollout (:mod:`activeslam.kernel`), fed the reference's noise stream."""
-    import numba  # imported here: the numpy path does not need it
-
-    from activeslam.kernel import rollout_block
-
-    K, N = controls.shape[:2]
-    R, J = system.n_robots, system.n_measurements
-    P = np.ascontiguousarray(prior.cov, dtype=float).copy()
-    m = np.ascontiguousarray(prior.mean, dtype=float).copy()
-    truth = np.ascontiguousarray(truth, dtype=float).copy()
-    noisy = rng is not None
-    cols = np.array([system.measurement_columns(j) for j in range(J)],
-                    dtype=np.int64).reshape(J, 5)
-    obs = system.pairs[:, 0]
-    meas_std = np.ascontiguousarray(system.measurement_noise_std[obs], dtype=float).reshape(J, 2)
-    meas_var = np.ascontiguousarray(
-        np.array([np.diag(system.measurement_noise(j)) for j in range(J)], dtype=float)
-    ).reshape(J, 2)
-    robot_target = np.ascontiguousarray(system.pairs[:, 1] < R)
-    wheel_var = np.ascontiguousarray(system.wheel_increment_var, dtype=float)
-    wheel_std = np.sqrt(wheel_var)
-    centers = np.array([o.center for o in obstacles], dtype=float).reshape(-1, 2)
-    radii = np.array([o.radius for o in obstacles], dtype=float).reshape(-1)
-    lm = np.zeros(K, dtype=np.int64)
-    rb = np.zeros(K, dtype=np.int64)
-    mutual = np.zeros(K, dtype=np.int64)
-    info = np.zeros(K)
-    min_clear = np.full(K, np.inf)
-    if len(radii):
-        xy = _robot_xy(truth if noisy else m, R)
-        d = np.linalg.norm(xy[:, :, None, :] - centers[None, None], axis=-1) - radii
-        min_clear = np.minimum(min_clear, d.min(axis=(1, 2)))
-    per_step = K * 2 * (R + J)
-    block = max(1, min(N, _NOISE_BLOCK_DOUBLES // max(per_step, 1))) if noisy else max(N, 1)
-    empty = np.zeros((0, 0, 0, 0))
-    threads = numba.get_num_threads()
-    if K * N < _PARALLEL_MIN_SAMPLE_STEPS:
-        numba.set_num_threads(1)
-    try:
-        for s0 in range(0, N, block):
-            s1 = min(N, s0 + block)
-            if noisy:
-                e = rng.standard_normal((s1 - s0, per_step))
-                nw = np.ascontiguousarray(e[:, : K * 2 * R].reshape(s1 - s0, K, R, 2))
-                nv = np.ascontiguousarray(e[:, K * 2 * R:].reshape(s1 - s0, K, J, 2))
-            else:
-                nw = nv = empty
-            rollout_block(P, m, truth if noisy else m, np.ascontiguousarray(controls[:, s0:s1]),
-                          wheel_std, wheel_var, nw, nv, noisy, np.ascontiguousarray(sense[s0:s1]),
-                          cols, meas_var, meas_std, robot_target, float(system.dt),
-                          float(system.wheel_base), float(system.sensing_range) ** 2, centers, radii,
-                          bool(joseph), lm, rb, mutual, info, min_clear)
-    finally:
-        numba.set_num_threads(threads)
-    final_true = truth if noisy else m.copy()
-    control_sq = (controls[..., 1] ** 2).sum(axis=(1, 2)) * system.dt
-    return RolloutBatch(final_true, Belief(m, P), lm, rb, mutual, info, control_sq, min_clear, N,
-                        int(sense.sum()))
+    if type(system) is not System or not system.has_structure:
+        return False
+    kind = type(estimator)
+    if kind is UKF:
+        return estimator.local
+    return kind in _KERNELS and estimator.structured
 
 
 def estimation_error(system: System, truth: np.ndarray, mean: np.ndarray) -> np.ndarray:

@@ -12,13 +12,61 @@ noise ``Q`` evaluated at the prior mean (additive noise, as the EKF of eq. (11) 
 
     m' = sum_i Wm_i f(X_i, u),     P' = sum_i Wc_i (f(X_i) - m')(f(X_i) - m')^T + Q(m)
 
-Update for one sighting ``j``: sigma points are **redrawn** from the current belief (the
-predicted one, or the one left by the sightings before ``j`` in ``system.pairs`` order), never
-reused from propagation, so that they carry the added ``Q`` and every earlier sighting::
+Update for one sighting ``j`` (the classic, full form): sigma points are **redrawn** from the
+current belief (the predicted one, or the one left by the sightings before ``j`` in
+``system.pairs`` order), never reused from propagation, so that they carry the added ``Q`` and
+every earlier sighting::
 
     Z_i = h_j(X_i),  z^ = sum Wm_i Z_i,  S = sum Wc_i (Z_i - z^)(.)^T + R_j,
     C = sum Wc_i (X_i - m)(Z_i - z^)^T,   K = C S^-1,
     m' = m + K (z - z^),   P' = P - K S K^T
+
+That costs a Cholesky factor of the full ``n x n`` covariance (``O(n^3)``) and ``2n + 1``
+points per sighting and per step: about ten times the EKF at ``n = 43``.
+
+**Local sigma points** (``local=True``, the default, on a system with ``has_structure``). A step
+moves only the robots' ``3R`` states and a sighting ``h_j`` reads only five states (the
+observer's pose and the target's position, :meth:`~activeslam.system.System.measurement_columns`).
+The unscented transform is then applied to the *marginal* of the states a step or a sighting
+touches, and the rest of the state follows by the Gaussian conditional (statistical linear
+regression, Lefebvre, Bruyninckx & De Schutter 2002; the same partition as the O(n^2) unscented
+SLAM filters). Write ``x = (x_c, x_o)``, ``c`` the touched states (``d`` of them), ``o`` the
+others, ``N(m, P)`` the belief. For a Gaussian ``x_o = m_o + P_oc P_cc^-1 (x_c - m_c) + e`` with
+``e`` independent of ``x_c``. Hence for any ``g(x_c)``::
+
+    Cov(x_o, g(x_c)) = P_oc P_cc^-1 Cov(x_c, g(x_c))                       (*)
+
+exactly; only ``Cov(x_c, g)``, ``E g`` and ``Cov g`` need the unscented approximation, which
+takes the ``2d + 1`` sigma points of ``N(m_c, P_cc)`` with the weights of dimension ``d``.
+With ``P_cc = L L^T`` (``L`` the sigma points' factor) and ``X_{i}, X_{d+i} = m_c +- c L_i``::
+
+    Cov(x_c, g) ~ sum_i Wc_i (X_i - m_c)(G_i - g^)^T = Wc_1 c L D,   D_i = G_i - G_{d+i}
+    =>  P_cc^-1 Cov(x_c, g) = Wc_1 c L^-T D                               (no inverse formed)
+
+* Update (``c`` = the five columns of sighting ``j``, ``g = h_j``): ``H~^T = Wc_1 c L^-T D``
+  (``5 x 2``) is the statistically linearised Jacobian, and by (*) the cross-covariance of the
+  whole state with ``z`` is ``P_:c H~^T``. The update is then the Kalman update with
+  ``U = P_:c H~^T`` (``n x 2``), the sigma-point ``S`` and ``z^``::
+
+      K = U S^-1,   m' = m + K (z - z^),   P' = P - U S^-1 U^T = P - V V^T,  V = U L_S^-T
+
+  with ``S = L_S L_S^T`` factored in closed form, as the EKF's structured standard form
+  (:mod:`estimators.ekf`). Cost: the EKF's rank-2 ``O(n^2)`` plus a 5x5 factor and 11
+  evaluations of ``h_j``. The sigma points are still redrawn for every sighting, from the
+  current belief's 5-dimensional marginal.
+* Predict (``c`` = the ``3R`` robot states, ``g = f`` restricted to them; landmarks are static):
+  the propagated robot block is ``sum Wc_i dev_i dev_i^T + Q_rr(m)`` (``dev`` the deviations
+  of the propagated points from their mean, circular on the headings), the robot-landmark block
+  is ``A P_ro`` with ``A = Cov(f, x_r) P_rr^-1 = Wc_1 c D^T L^-1`` (by (*), ``D_i`` the
+  propagated deviations' differences), and the landmark block and means are unchanged.
+  Cost ``O(R^2 n)``.
+
+When ``c`` is the whole state both reduce to the classic form above (``P_:c P_cc^-1 = I``).
+For a linear ``h_j`` or ``f`` both forms are exact; for a nonlinear one they differ in which
+sigma points approximate the same moments (``d``- instead of ``n``-dimensional sets, whose
+spread ``c = sqrt(d + lambda)`` differs), so the local UKF is its own -- standard -- filter,
+not a faster evaluation of the full one. A system without ``has_structure`` (or
+``local=False``) runs the classic form.
 
 Angles (``system.angle_indices``, the robot headings): the mean of the propagated headings is a
 circular mean, taken about the propagated central sigma point so that a heading is never
@@ -44,7 +92,7 @@ import numpy as np
 
 from estimators.base import Belief, Estimator, Measurements, check_inputs
 from slambase.linalg import psd_sqrt, sym, wrap_angle
-from slambase.validation import check_scalar
+from slambase.validation import check_bool, check_scalar
 
 
 def robust_cholesky(P: np.ndarray) -> np.ndarray:
@@ -59,8 +107,12 @@ class UKF(Estimator):
     Args:
         alpha: spread of the sigma points (> 0); default 1.
         beta: prior-distribution parameter (finite); 2 is optimal for Gaussians.
-        kappa: secondary scaling (finite); ``n + kappa`` must be > 0 for the state dimension
-            ``n`` the filter is used with (checked at use, ``ValueError`` naming ``kappa``).
+        kappa: secondary scaling (finite); ``d + kappa`` must be > 0 for the dimension ``d``
+            of every sigma-point set the filter draws (the state dimension ``n``, or with
+            ``local`` the ``3R`` robot states and the 5 states of a sighting; checked at use,
+            ``ValueError`` naming ``kappa``).
+        local: sigma points of the touched states only (see the module docstring); used on a
+            system with ``has_structure``, the classic full sets otherwise.
 
     The system needs ``n``, ``n_measurements``, ``angle_indices``, ``check_controls``,
     ``motion(x (k, n), u (k, ...))``, ``process_noise(x) (k, n, n)``, ``measure(x, j) (k, q)``
@@ -69,13 +121,20 @@ class UKF(Estimator):
 
     name = "ukf"
 
-    def __init__(self, alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0):
+    def __init__(self, alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0,
+                 local: bool = True):
         self.alpha = check_scalar("estimator.alpha", alpha, positive=True)
         self.beta = check_scalar("estimator.beta", beta)
         self.kappa = check_scalar("estimator.kappa", kappa)
+        self.local = check_bool("estimator.local", local)
 
     def __repr__(self) -> str:
-        return f"UKF(alpha={self.alpha}, beta={self.beta}, kappa={self.kappa})"
+        return (f"UKF(alpha={self.alpha}, beta={self.beta}, kappa={self.kappa}, "
+                f"local={self.local})")
+
+    def _use_local(self, system) -> bool:
+        """The local sets need the block structure (which states a step and a sighting touch)."""
+        return self.local and getattr(system, "has_structure", False)
 
     # ------------------------------------------------------------- sigma points
     def weights(self, n: int) -> tuple[np.ndarray, np.ndarray, float]:
@@ -132,6 +191,8 @@ class UKF(Estimator):
     # ------------------------------------------------------------------ predict
     def predict(self, belief: Belief, system, u) -> Belief:
         u = check_inputs(belief, system, u=u)
+        if self._use_local(system):
+            return self._predict_local(belief, system, u)
         m, P = belief.mean, belief.cov
         k, n = m.shape
         Wm, Wc, _ = self.weights(n)
@@ -143,7 +204,56 @@ class UKF(Estimator):
         cov = sym(self._weighted_outer(dev, Wc, dev) + system.process_noise(m))
         return Belief(mean, cov)
 
+    def _predict_local(self, belief: Belief, system, u) -> Belief:
+        """Sigma points of the ``d = 3R`` robot marginal; ``A P_rl`` for the robot-landmark
+        block; the landmark block unchanged (see the module docstring)."""
+        m, P = belief.mean, belief.cov
+        k, n = m.shape
+        d = 3 * system.n_robots
+        Wm, Wc, c = self.weights(d)
+        Xr, L = self.sigma_points(m[:, :d], P[:, :d, :d])
+        s = Xr.shape[1]
+        X = np.repeat(m[:, None, :], s, axis=1)  # full states: the landmarks at their mean
+        X[:, :, :d] = Xr
+        Y = system.motion(X.reshape(k * s, n), np.repeat(u, s, axis=0)).reshape(k, s, n)[..., :d]
+        angles = np.asarray(system.angle_indices, dtype=int)
+        mean_r, dev = self._mean_and_deviations(Y, Wm, angles)
+        cov = P.copy()
+        Q = system.process_noise_blocks(m)  # (k, R, 3, 3), at the prior mean
+        Prr = self._weighted_outer(dev, Wc, dev)
+        for r in range(system.n_robots):
+            Prr[:, 3 * r: 3 * r + 3, 3 * r: 3 * r + 3] += Q[:, r]
+        cov[:, :d, :d] = sym(Prr)
+        # A = Cov(f(X), X) P_rr^-1 = Wc_1 c D^T L^-1, D^T columns dev_i - dev_{d+i}
+        Dt = np.swapaxes(dev[:, 1: d + 1] - dev[:, d + 1:], -1, -2)  # (k, d, d)
+        cross = (Wc[1] * c) * (Dt @ np.linalg.solve(L, P[:, :d, d:]))
+        cov[:, :d, d:] = cross
+        cov[:, d:, :d] = np.swapaxes(cross, -1, -2)
+        mean = m.copy()
+        mean[:, :d] = mean_r
+        return Belief(mean, cov)
+
     # ------------------------------------------------------------------- update
+    def _local_moments(self, m, P, system, j):
+        """Local sigma-point moments of sighting ``j``: ``z^ (k, 2)``, ``S (k, 2, 2)`` and the
+        effective Jacobian ``H~ (k, 2, 5)`` on ``cols = measurement_columns(j)``, with
+        ``P_:c H~^T = P_:c P_cc^-1 C_cc`` the cross-covariance of the state with ``z``."""
+        k, n = m.shape
+        cols = system.measurement_columns(j)
+        d = cols.size
+        Wm, Wc, c = self.weights(d)
+        Xc, L = self.sigma_points(m[:, cols], P[:, cols][:, :, cols])
+        s = Xc.shape[1]
+        X = np.repeat(m[:, None, :], s, axis=1)
+        X[:, :, cols] = Xc
+        Z = system.measure(X.reshape(k * s, n), j).reshape(k, s, -1)
+        zhat = np.einsum("s,ksq->kq", Wm, Z)
+        dZ = Z - zhat[:, None, :]
+        S = sym(self._weighted_outer(dZ, Wc, dZ) + system.measurement_noise(j))
+        D = dZ[:, 1: d + 1] - dZ[:, d + 1:]  # (k, d, 2)
+        Ht = (Wc[1] * c) * np.linalg.solve(np.swapaxes(L, -1, -2), D)  # H~^T = Wc_1 c L^-T D
+        return zhat, S, np.swapaxes(Ht, -1, -2), cols
+
     def _innovation_moments(self, m, P, system, j):
         """Predicted measurement ``z^ (k, q)``, ``S (k, q, q)``, cross-covariance ``C (k,n,q)``."""
         k, n = m.shape
@@ -162,7 +272,10 @@ class UKF(Estimator):
     def innovation(self, belief: Belief, system, measurements: Measurements, j: int):
         """Sigma-point innovation ``z_j - z^`` and its covariance ``S`` for every sample."""
         check_inputs(belief, system, measurements=measurements)
-        zhat, S, _ = self._innovation_moments(belief.mean, belief.cov, system, j)
+        if self._use_local(system):
+            zhat, S, _, _ = self._local_moments(belief.mean, belief.cov, system, j)
+        else:
+            zhat, S, _ = self._innovation_moments(belief.mean, belief.cov, system, j)
         return measurements.z[:, j] - zhat, S
 
     def update(self, belief: Belief, system, measurements: Measurements) -> Belief:
@@ -172,9 +285,33 @@ class UKF(Estimator):
             vis = measurements.visible[:, j]
             idx = slice(None) if vis.all() else np.flatnonzero(vis)
             m, P = mean[idx], cov[idx]
+            if self._use_local(system):
+                mean[idx], cov[idx] = self._update_local(m, P, measurements.z[idx, j], system, j)
+                continue
             zhat, S, C = self._innovation_moments(m, P, system, j)
             gain = np.swapaxes(np.linalg.solve(S, np.swapaxes(C, -1, -2)), -1, -2)  # (k, n, q)
             residual = measurements.z[idx, j] - zhat
             mean[idx] = m + (gain @ residual[..., None])[..., 0]
             cov[idx] = sym(P - gain @ S @ np.swapaxes(gain, -1, -2))
         return Belief(mean, cov)
+
+    def _update_local(self, m, P, z, system, j):
+        """One sighting on the local sigma points: the EKF's rank-2 correction with ``H~``.
+
+        ``U^T = H~ P_c:`` (five rows of ``P``), ``S = L_S L_S^T`` (closed-form 2x2 Cholesky),
+        ``V^T = L_S^-1 U^T``: ``P' = P - V V^T`` and ``m' = m + V L_S^-1 (z - z^)``, computed as
+        :meth:`estimators.ekf.KalmanFilter._sighting` computes its standard form (``S`` here is
+        a sum of PSD terms plus ``R_j``, so it is positive definite).
+        """
+        zhat, S, Ht, cols = self._local_moments(m, P, system, j)
+        Ut = Ht @ P[:, cols, :]  # (k, 2, n)
+        l00 = np.sqrt(S[:, 0, 0])
+        l10 = 0.5 * (S[:, 0, 1] + S[:, 1, 0]) / l00
+        w00, w11 = 1.0 / l00, 1.0 / np.sqrt(S[:, 1, 1] - l10 * l10)
+        W = np.stack([w00, np.zeros_like(w00), -l10 * w00 * w11, w11], axis=-1).reshape(-1, 2, 2)
+        Vt = W @ Ut
+        P_new = P - np.swapaxes(Vt, -1, -2) @ Vt
+        e = (W @ (z - zhat)[..., None])[..., 0]
+        m_new = m + Vt[:, 0] * e[:, 0, None]
+        m_new += Vt[:, 1] * e[:, 1, None]
+        return m_new, P_new

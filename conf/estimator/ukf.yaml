@@ -3,3 +3,4 @@ _target_: estimators.ukf.UKF
 alpha: 1.0
 beta: 2.0
 kappa: 0.0
+local: true   # sigma points of the states a step / sighting touches (estimators/ukf.py)
