@@ -19,6 +19,11 @@ sighting's update per step, and the accumulated costs -- for
 * **(c) kernel**: ``simulate(..., backend="numba")`` (:mod:`activeslam.kernel`), parallel over
   samples on ``NUMBA_NUM_THREADS`` threads (``--threads``, default 2).
 
+The UKF rows run :class:`estimators.ukf.UKF` with its default local sigma points (the kernel and
+the numpy reference of the same filter); "(b) numpy" of the classic full-sigma-point UKF
+(``local=False``, ``O(n^3)`` per sighting) is printed below the table for scale, timed on a few
+steps. The dense loop is an EKF and has no UKF row.
+
 All three run in the same process, on the same plans, with BLAS on one thread. Ratios are taken
 within the same run. Each configuration is repeated (``--repeats``) and the best and the spread
 of the kernel's rate are printed; other processes on the machine slow every number down (the
@@ -92,8 +97,10 @@ sys.path.insert(0, str(REPO))
 from activeslam.rollout import simulate
 from activeslam.system import System
 from estimators.ekf import EKF, JosephEKF
+from estimators.ukf import UKF
 
-TARGETS = {"kernel_1robot": 1_000_000, "vs_dense": 100.0, "kernel_2robots": 400_000}
+TARGETS = {"kernel_1robot": 1_000_000, "vs_dense": 100.0, "kernel_2robots": 400_000,
+           "ukf_over_ekf": 5.0}
 
 
 # ------------------------------------------------------------------------------ scenario
@@ -300,8 +307,8 @@ def main(args) -> int:
            f"{'|dP| vs b':>9} {'vs a':>8}")
     print(hdr)
     rows = []
-    for est, R, dense in ((EKF(), 1, True), (JosephEKF(), 1, True), (EKF(), 2, False),
-                          (JosephEKF(), 2, False)):
+    for est, R, dense in ((EKF(), 1, True), (JosephEKF(), 1, True), (UKF(), 1, False),
+                          (EKF(), 2, False), (JosephEKF(), 2, False), (UKF(), 2, False)):
         r = bench(est, R, args, dense, rate1)
         rows.append(r)
         print(f"{r['est']:<10} {r['R']:>1} {r['n']:>3} {r['sight']:>5.2f} {r['dense']:>10.0f} "
@@ -315,12 +322,31 @@ def main(args) -> int:
           f"{args.repeats} repeats; floor = kernel rate / rate at the compute floor "
           "(9 n^2 flops per sighting + 8 R n per predict, at the 1-thread matmul rate x threads); "
           "|dP| = max |P_kernel - P_other| / max |P_other| on the final covariances")
-    if not args.quick:
-        one, two = rows[0], rows[2]
-        print(f"targets: 1 robot kernel {one['kernel']:.0f}/s vs >= "
-              f"{TARGETS['kernel_1robot']:,}; {one['kernel'] / one['dense']:.0f}x the dense loop "
-              f"vs >= {TARGETS['vs_dense']:.0f}x; 2 robots {two['kernel']:.0f}/s vs >= "
-              f"{TARGETS['kernel_2robots']:,}")
+    classic = {}
+    for R in (1, 2):
+        system, x0, P0, controls = build(R, args.L, min(args.K, 20), args.steps, args.sightings,
+                                         args.seed)
+        steps = min(args.steps, 10 if args.quick else 40)
+        t0 = time.perf_counter()
+        simulate(system, UKF(local=False), x0, P0, controls[:, :steps], None, backend="numpy")
+        classic[R] = controls.shape[0] * steps / (time.perf_counter() - t0)
+    print(f"classic full-sigma-point UKF (local=False), numpy, first steps only: "
+          f"{classic[1]:.0f}/s (1 robot), {classic[2]:.0f}/s (2 robots)")
+    one, two = rows[0], rows[3]
+    ratios = [rows[0]["kernel"] / rows[2]["kernel"], rows[3]["kernel"] / rows[5]["kernel"]]
+    ok = lambda good: "met" if good else "NOT met"
+    print("targets (ratios within this run):")
+    print(f"  EKF kernel, 1 robot: {one['kernel']:,.0f}/s vs >= {TARGETS['kernel_1robot']:,} "
+          f"({ok(one['kernel'] >= TARGETS['kernel_1robot'])})")
+    print(f"  EKF kernel / dense loop: {one['kernel'] / one['dense']:.0f}x vs >= "
+          f"{TARGETS['vs_dense']:.0f}x ({ok(one['kernel'] / one['dense'] >= TARGETS['vs_dense'])})")
+    print(f"  EKF kernel, 2 robots: {two['kernel']:,.0f}/s vs >= {TARGETS['kernel_2robots']:,} "
+          f"({ok(two['kernel'] >= TARGETS['kernel_2robots'])})")
+    print(f"  UKF kernel slower than the EKF kernel by {ratios[0]:.2f}x (1 robot), "
+          f"{ratios[1]:.2f}x (2 robots) vs <= {TARGETS['ukf_over_ekf']:g}x "
+          f"({ok(max(ratios) <= TARGETS['ukf_over_ekf'])})")
+    if args.quick:
+        print("  (--quick: tiny sizes, the targets refer to the default sizes)")
     return 0
 
 

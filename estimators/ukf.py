@@ -116,7 +116,9 @@ class UKF(Estimator):
 
     The system needs ``n``, ``n_measurements``, ``angle_indices``, ``check_controls``,
     ``motion(x (k, n), u (k, ...))``, ``process_noise(x) (k, n, n)``, ``measure(x, j) (k, q)``
-    and ``measurement_noise(j) (q, q)``; no Jacobians and no structure are used.
+    and ``measurement_noise(j) (q, q)``; no Jacobians are used. The local sets also use the
+    structure a system declares with ``has_structure``: ``n_robots`` (the first ``3R`` states
+    move, the rest are static), ``process_noise_blocks`` and ``measurement_columns``.
     """
 
     name = "ukf"

@@ -291,8 +291,8 @@ def test_inputs_not_mutated_and_outputs_not_aliased(estimator):
 
 
 # --------------------------------------------------------------------- angles
-class WrappingSystem:
-    """A System whose motion reports headings wrapped to ``[-pi, pi)`` (dense contract only)."""
+class DenseOnlySystem:
+    """A System seen through the dense contract only (no structure, no block methods)."""
 
     has_structure = False
 
@@ -305,6 +305,10 @@ class WrappingSystem:
             raise AttributeError(name)
         return getattr(self._system, name)
 
+
+class WrappingSystem(DenseOnlySystem):
+    """A System whose motion reports headings wrapped to ``[-pi, pi)`` (dense contract only)."""
+
     def motion(self, x, u):
         out = self._system.motion(x, u)
         idx = self._system.angle_indices
@@ -312,9 +316,29 @@ class WrappingSystem:
         return out
 
 
-def test_heading_wrapping_does_not_change_the_belief(estimator):
+class StructuredWrappingSystem:
+    """As WrappingSystem, but keeping the structure (the estimators' fast / local paths)."""
+
+    has_structure = True
+
+    def __init__(self, system):
+        self._system = system
+
+    def __getattr__(self, name):
+        return getattr(self._system, name)
+
+    motion = WrappingSystem.motion
+
+
+@pytest.mark.parametrize("structured", [False, True], ids=["dense_contract", "structured"])
+def test_heading_wrapping_does_not_change_the_belief(estimator, structured):
+    """The same filter path on a system that wraps its headings and on one that does not
+    (the dense contract, and the structured paths an estimator may take on the built-in
+    System)."""
     case = _short_circles()
     system = case.system
+    plain_system = system if structured else DenseOnlySystem(system)
+    wrapping_system = StructuredWrappingSystem(system) if structured else WrappingSystem(system)
     angles = system.angle_indices
     mean = case.prior.mean.copy()
     mean[:, angles] = np.pi - 0.02  # the heading spread straddles +-pi
@@ -327,8 +351,8 @@ def test_heading_wrapping_does_not_change_the_belief(estimator):
     for _ in range(20):
         truth = system.sample_motion(truth, u, rng)
         meas = system.sample_measurements(truth, rng)
-        plain = estimator.step(plain, system, u, meas)
-        wrapped = estimator.step(wrapped, WrappingSystem(system), u, meas)
+        plain = estimator.step(plain, plain_system, u, meas)
+        wrapped = estimator.step(wrapped, wrapping_system, u, meas)
     assert np.any(np.abs(plain.mean[:, angles]) > np.pi)  # the plain heading left [-pi, pi)
     assert np.all(np.abs(wrapped.mean[:, angles]) <= np.pi)
     diff = wrapped.mean - plain.mean

@@ -2,10 +2,11 @@
 
 Every scenario in ``conf/scenario/`` (built from its YAML, the horizon shortened by taking five
 times fewer, five times longer steps so the paths and the sightings along them stay the same) and
-the estimator test cases of ``tests/filter_scenarios.py``, for the EKF and the Joseph EKF, noisy
-and noise-free: the final covariance, mean and truth and every accumulated quantity agree to
-1e-12 (relative to the largest entry). Dispatch: a subclass, the dense path and ``record=True``
-run on the reference path; the sensing mask is honoured by both paths alike.
+the estimator test cases of ``tests/filter_scenarios.py``, for the EKF, the Joseph EKF and the
+(local) UKF, noisy and noise-free: the final covariance, mean and truth, every accumulated
+quantity and the per-step recording agree to 1e-12 (relative to the largest entry). Dispatch: a
+subclass, the EKFs' dense path and the classic UKF run on the reference path; the sensing mask is
+honoured by both paths alike.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from activeslam.registry import make_estimator
 from activeslam.rollout import kernel_applies, simulate
 from activeslam.scenario import Scenario
 from estimators.ekf import EKF, JosephEKF
+from estimators.ukf import UKF
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((REPO / "conf" / "scenario").glob("*.yaml"))
@@ -40,6 +42,10 @@ def _rel(a, b) -> float:
 
 
 def _assert_match(kern, ref):
+    if ref.recording is not None:
+        for name in ("true_poses", "est_poses", "pose_var", "trace", "est_landmarks"):
+            assert _rel(getattr(kern.recording, name), getattr(ref.recording, name)) <= TOL, name
+        np.testing.assert_array_equal(kern.recording.visible, ref.recording.visible)
     assert _rel(kern.final_belief.cov, ref.final_belief.cov) <= TOL
     assert _rel(kern.final_belief.mean, ref.final_belief.mean) <= TOL
     assert _rel(kern.final_true, ref.final_true) <= TOL
@@ -52,11 +58,12 @@ def _assert_match(kern, ref):
     np.testing.assert_array_equal(kern.final_belief.cov, np.swapaxes(kern.final_belief.cov, 1, 2))
 
 
-def _both(system, est, x0, P0, controls, seed, obstacles=()):
+def _both(system, est, x0, P0, controls, seed, obstacles=(), record=False):
     out = []
     for backend in ("numba", "numpy"):
         rng = None if seed is None else np.random.default_rng(seed)
-        out.append(simulate(system, est, x0, P0, controls, rng, obstacles, backend=backend))
+        out.append(simulate(system, est, x0, P0, controls, rng, obstacles, record=record,
+                            backend=backend))
     return out
 
 
@@ -74,19 +81,19 @@ def _plans(sc: Scenario, K: int, seed: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("noisy", [False, True], ids=["noise_free", "noisy"])
-@pytest.mark.parametrize("est_cls", [EKF, JosephEKF])
+@pytest.mark.parametrize("est_cls", [EKF, JosephEKF, UKF])
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
 def test_kernel_matches_reference_on_every_scenario(path, est_cls, noisy):
     sc = _scenario(path)
     controls = sc.controls_map().controls(_plans(sc, 5, 0))
     kern, ref = _both(sc.system, est_cls(), sc.true_initial_state(), sc.prior_cov(), controls,
-                      3 if noisy else None, sc.obstacle_list)
+                      3 if noisy else None, sc.obstacle_list, record=noisy)
     assert (ref.landmark_sightings + ref.robot_sightings).sum() > 0  # the updates were exercised
     _assert_match(kern, ref)
 
 
 @pytest.mark.parametrize("noisy", [False, True], ids=["noise_free", "noisy"])
-@pytest.mark.parametrize("est_cls", [EKF, JosephEKF])
+@pytest.mark.parametrize("est_cls", [EKF, JosephEKF, UKF])
 @pytest.mark.parametrize("case_fn", [single_robot_mc, two_robot_mc, two_robot_circles])
 def test_kernel_matches_reference_on_filter_scenarios(case_fn, est_cls, noisy):
     case = case_fn(K=4, steps=120, seed=1)
@@ -97,7 +104,7 @@ def test_kernel_matches_reference_on_filter_scenarios(case_fn, est_cls, noisy):
     _assert_match(kern, ref)
 
 
-@pytest.mark.parametrize("est_cls", [EKF, JosephEKF])
+@pytest.mark.parametrize("est_cls", [EKF, JosephEKF, UKF])
 def test_parallel_path_matches_reference(est_cls):
     """Enough sample-steps that the kernel runs on all numba threads (not the small-call path)."""
     from activeslam import rollout
@@ -139,7 +146,8 @@ def test_plugins_and_unsupported_modes_run_on_the_reference_path():
     controls = sc.controls_map().controls(_plans(sc, 3, 2))
     args = (sc.system, sc.true_initial_state(), sc.prior_cov(), controls, None)
     assert kernel_applies(sc.system, EKF()) and kernel_applies(sc.system, JosephEKF())
-    for est in (InflatedEKF(), EKF(structured=False), make_estimator("ukf")):
+    assert kernel_applies(sc.system, make_estimator("ukf"))  # the YAML's local UKF
+    for est in (InflatedEKF(), EKF(structured=False), UKF(local=False)):
         assert not kernel_applies(sc.system, est)
         with pytest.raises(ValueError, match="backend"):
             simulate(sc.system, est, *args[1:], backend="numba")
@@ -148,13 +156,13 @@ def test_plugins_and_unsupported_modes_run_on_the_reference_path():
     plain = simulate(sc.system, EKF(), *args[1:])
     np.testing.assert_array_equal(plug.final_belief.cov, plug_ref.final_belief.cov)
     assert _rel(plug.final_belief.cov, plain.final_belief.cov) > 1e-6
-    rec = simulate(sc.system, EKF(), *args[1:], record=True)  # auto: reference, recorded
+    rec = simulate(sc.system, EKF(), *args[1:], record=True)  # auto: the kernel, recorded
+    rec_ref = simulate(sc.system, EKF(), *args[1:], record=True, backend="numpy")
     assert rec.recording is not None
     assert _rel(rec.final_belief.cov, plain.final_belief.cov) <= TOL
+    _assert_match(rec, rec_ref)
     with pytest.raises(ValueError, match="backend"):
         simulate(sc.system, EKF(), *args[1:], backend="torch")
-    with pytest.raises(ValueError, match="backend"):
-        simulate(sc.system, EKF(), *args[1:], record=True, backend="numba")
 
 
 def test_planning_problem_backend_argument():
