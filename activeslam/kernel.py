@@ -114,9 +114,13 @@ def _rank2_update(Pk, n, Ut, Gt, Zt, s00, s01, s10, s11, joseph, r0, r1, mk, upd
             for i in range(n):
                 v0 = g0[i]
                 v1 = g1[i]
-                row = Pk[i]
-                for jj in range(i, n):
-                    row[jj] -= v0 * g0[jj] + v1 * g1[jj]
+                # slices and a loop from 0: numba then knows the index is non-negative, drops
+                # its wraparound select and the loop vectorises (a loop range(i, n) did not)
+                row = Pk[i, i:]
+                a0 = g0[i:]
+                a1 = g1[i:]
+                for q in range(n - i):
+                    row[q] -= v0 * a0[q] + v1 * a1[q]
             if update_mean:
                 e0 = w00 * r0
                 e1 = w10 * r0 + w11 * r1
@@ -152,9 +156,13 @@ def _rank2_update(Pk, n, Ut, Gt, Zt, s00, s01, s10, s11, joseph, r0, r1, mk, upd
         k1 = g1[i]
         y0 = f0[i]
         y1 = f1[i]
-        row = Pk[i]
-        for jj in range(i, n):
-            row[jj] += ((k0 * f0[jj] + k1 * f1[jj]) + (g0[jj] * y0 + g1[jj] * y1))
+        row = Pk[i, i:]
+        a0 = g0[i:]
+        a1 = g1[i:]
+        b0 = f0[i:]
+        b1 = f1[i:]
+        for q in range(n - i):
+            row[q] += ((k0 * b0[q] + k1 * b1[q]) + (a0[q] * y0 + a1[q] * y1))
     if update_mean:
         for i in range(n):
             mk[i] += g0[i] * r0
@@ -418,8 +426,10 @@ def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v,
                         cq = cols[j, q]
                         for i in range(cq):
                             rows[q, i] = Pk[i, cq]
-                        for i in range(cq, n):
-                            rows[q, i] = Pk[cq, i]
+                        dst = rows[q, cq:]
+                        src = Pk[cq, cq:]
+                        for i in range(n - cq):
+                            dst[i] = src[i]
                     c0, c1, c2, c3, c4 = (cols[j, 0], cols[j, 1], cols[j, 2], cols[j, 3],
                                           cols[j, 4])
                     y0 = 0.0
