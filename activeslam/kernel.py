@@ -590,7 +590,7 @@ def simulate_batch(system, mode, estimator, truth, prior, controls, rng, obstacl
     from activeslam.rollout import Recording, RolloutBatch
 
     K, N = controls.shape[:2]
-    R, J, n = system.n_robots, system.n_measurements, system.n
+    R, J = system.n_robots, system.n_measurements
     P = np.ascontiguousarray(prior.cov, dtype=float).copy()
     m = np.ascontiguousarray(prior.mean, dtype=float).copy()
     truth = np.ascontiguousarray(truth, dtype=float).copy()

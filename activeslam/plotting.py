@@ -1,5 +1,9 @@
 """Figures in the paper's style (Figs. 1-11), drawn with matplotlib's non-interactive backend.
 
+The figures are drawn on bare :class:`matplotlib.figure.Figure` objects with an Agg canvas
+(pyplot is never imported: no global state, nothing to close). The three figures every run
+writes get fixed margins instead of an automatic layout pass (see :func:`_fixed_margins`).
+
 * :func:`plot_plan`: sampled plans faint (orange / magenta per robot), the chosen plan bold (blue /
   green), wider where the robots see each other, landmarks with dotted sensing circles, targets,
   starts and obstacles (red dashed safety circle).
@@ -17,13 +21,17 @@
 from __future__ import annotations
 
 import textwrap
+import weakref
 from pathlib import Path
 
 import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+
+matplotlib.use("Agg")  # for the modules that draw with pyplot (activeslam.report, studies/)
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
 from slambase.linalg import wrap_angle
 
@@ -35,6 +43,33 @@ def _color(palette, r):
     return palette[r % len(palette)]
 
 
+def _subplots(nrows: int = 1, ncols: int = 1, **kwargs):
+    """``(fig, axes)`` on a bare Agg canvas: no pyplot (not imported, no global figure
+    registry, nothing to close), which is all a non-interactive figure needs."""
+    figure_kw = {k: kwargs.pop(k) for k in ("figsize", "layout") if k in kwargs}
+    fig = Figure(**figure_kw)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, **kwargs)
+
+
+def _fixed_margins(fig, title_lines: int, title_pt: float, left: float, bottom: float,
+                   right: float = 0.97, extra_top_pt: float = 8.0, **space) -> None:
+    """Fixed subplot margins, with room at the top for ``title_lines`` lines of ``title_pt``.
+
+    Used instead of ``tight_layout`` / constrained layout on the figures every run writes:
+    those measure every text's extent (a full text layout pass) before drawing, which cost about
+    as much as drawing the figure itself; the layout of these figures is known in advance.
+    """
+    height_pt = fig.get_figheight() * 72.0
+    top = 1.0 - (title_lines * 1.25 * title_pt + extra_top_pt) / height_pt
+    fig.subplots_adjust(left=left, right=right, bottom=bottom, top=top, **space)
+    _FIXED.add(fig)
+
+
+#: figures laid out by :func:`_fixed_margins` (``_save`` leaves their layout alone)
+_FIXED: weakref.WeakSet = weakref.WeakSet()
+
+
 def plot_plan(path: Path, scenario, best_poses: np.ndarray, sample_poses: np.ndarray | None,
               mutual: np.ndarray | None, title: str = "") -> Path:
     """Plan figure.
@@ -44,13 +79,13 @@ def plot_plan(path: Path, scenario, best_poses: np.ndarray, sample_poses: np.nda
         sample_poses: ``(S, N+1, R, 3)`` sampled plans from the optimizer, or ``None``.
         mutual: ``(N+1,)`` bool, steps where the robots see each other, or ``None``.
     """
-    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    fig, ax = _subplots(figsize=(6.5, 6.5))
     R = best_poses.shape[1]
     if sample_poses is not None:
-        for s in range(sample_poses.shape[0]):
-            for r in range(R):
-                ax.plot(sample_poses[s, :, r, 0], sample_poses[s, :, r, 1],
-                        color=_color(SAMPLE_COLORS, r), lw=0.5, alpha=0.25, zorder=1)
+        for r in range(R):  # one collection per robot: one artist, not one per sampled plan
+            ax.add_collection(LineCollection(sample_poses[:, :, r, :2],
+                                             colors=_color(SAMPLE_COLORS, r), linewidths=0.5,
+                                             alpha=0.25, zorder=1))
     obstacles = np.array([[*o.center, o.radius] for o in scenario.obstacle_list]).reshape(-1, 3)
     draw_map(ax, scenario.landmarks, scenario.sensing_range, obstacles)
     for r in range(R):
@@ -65,6 +100,8 @@ def plot_plan(path: Path, scenario, best_poses: np.ndarray, sample_poses: np.nda
         ax.plot(*scenario.targets[r], "X", color=c, mec="k", ms=11, zorder=7,
                 label=f"target {r + 1}")
     _finish_map(ax, title)
+    ax.autoscale_view()  # a collection does not update the data limits by itself
+    _fixed_margins(fig, ax.get_title().count("\n") + 1, 9, left=0.1, bottom=0.07)
     return _save(fig, path)
 
 
@@ -81,12 +118,12 @@ def draw_map(ax, landmarks: np.ndarray, sensing_range: float | None,
     landmarks = np.asarray(landmarks, float).reshape(-1, 2)
     if sensing_range is not None and np.isfinite(sensing_range):
         for lm in landmarks:
-            ax.add_patch(plt.Circle(lm, sensing_range, fill=False, ls=":", lw=0.8, color="0.4",
+            ax.add_patch(Circle(lm, sensing_range, fill=False, ls=":", lw=0.8, color="0.4",
                                     zorder=2))
     if len(landmarks):
         ax.plot(*landmarks.T, "k*", ms=8, label="landmarks", zorder=4)
     for o, (cx, cy, radius) in enumerate(np.asarray(obstacles, float).reshape(-1, 3)):
-        ax.add_patch(plt.Circle((cx, cy), radius, fill=False, ls="--", lw=1.5, color="r",
+        ax.add_patch(Circle((cx, cy), radius, fill=False, ls="--", lw=1.5, color="r",
                                 zorder=3, label="obstacle (safety circle)" if o == 0 else None))
         ax.plot(cx, cy, "r+", ms=8)
 
@@ -111,7 +148,7 @@ def plot_overlay(path: Path, landmarks: np.ndarray, sensing_range: float | None,
             noise-free ``(N+1, R, 3)`` poses of that level's runs; the run at ``best_index``
             (its lowest cost) is drawn bold, the others thin, so the spread over seeds shows.
     """
-    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    fig, ax = _subplots(figsize=(6.5, 6.5))
     draw_map(ax, landmarks, sensing_range, obstacles)
     for label, color, poses_list, best in plans:
         for i, poses in enumerate(poses_list):
@@ -138,10 +175,9 @@ def plot_errors(path: Path, times: np.ndarray, true_poses: np.ndarray, est_poses
     err = true_poses - est_poses
     err[..., 2] = wrap_angle(err[..., 2])
     bound = 3 * np.sqrt(np.clip(pose_var, 0, None))
-    # constrained layout reserves room for the suptitle (tight_layout ignores it), and the title
-    # is wrapped to the figure's width: one robot's column is narrower than a long label
-    fig, axes = plt.subplots(3, R, figsize=(max(4.5 * R, 6.0), 7), sharex=True, squeeze=False,
-                             layout="constrained")
+    # fixed margins reserve room for the suptitle (tight_layout ignores it), and the title is
+    # wrapped to the figure's width: one robot's column is narrower than a long label
+    fig, axes = _subplots(3, R, figsize=(max(4.5 * R, 6.0), 7), sharex=True, squeeze=False)
     for r in range(R):
         for i, name in enumerate(("x [m]", "y [m]", "phi [rad]")):
             ax = axes[i, r]
@@ -154,18 +190,24 @@ def plot_errors(path: Path, times: np.ndarray, true_poses: np.ndarray, est_poses
                 ax.set_title(f"robot {r + 1}")
         axes[-1, r].set_xlabel("t [s]")
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(wrap_title(title, fig, 8), fontsize=8)
+    text = wrap_title(title, fig, 8)
+    fig.suptitle(text, fontsize=8, y=1.0 - 4.0 / (fig.get_figheight() * 72.0), va="top")
+    # below the suptitle: the robot columns' titles (10 pt)
+    _fixed_margins(fig, text.count("\n") + 1, 8, left=0.95 / fig.get_figwidth(), bottom=0.07,
+                   right=0.98, extra_top_pt=28.0, hspace=0.12, wspace=0.28)
     return _save(fig, path)
 
 
 def plot_trace(path: Path, times: np.ndarray, trace: np.ndarray, title: str = "") -> Path:
     """Trace of the covariance over time: ``trace (N+1,)``."""
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = _subplots(figsize=(6, 3.5))
     ax.semilogy(times, trace, color="k")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("trace(Sigma)")
-    ax.set_title(wrap_title(title, fig, 10), fontsize=10)
+    text = wrap_title(title, fig, 10)
+    ax.set_title(text, fontsize=10)
     ax.grid(alpha=0.3, which="both")
+    _fixed_margins(fig, text.count("\n") + 1, 10, left=0.17, bottom=0.14)
     return _save(fig, path)
 
 
@@ -177,12 +219,12 @@ def wrap_title(title: str, fig, fontsize: float) -> str:
 
 
 def _save(fig, path: Path) -> Path:
+    """Write ``fig`` as a PNG, laid out by ``tight_layout`` unless it has fixed margins."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    if fig.get_layout_engine() is None:
+    if fig not in _FIXED and fig.get_layout_engine() is None:
         fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
@@ -205,7 +247,7 @@ def plot_plan_overlay(path: Path, plans: list[dict], landmarks, sensing_range, s
     ``label``, optional ``faint`` (a list of ``(N+1, R, 3)`` drawn thin and transparent in the
     same colour) and optional ``mutual`` ``(N+1,)`` bool, drawn with a wider line (Figs. 6, 7, 9).
     """
-    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    fig, ax = _subplots(figsize=(6.5, 6.5))
     draw_map(ax, landmarks, sensing_range, obstacles)
     starts = np.asarray(starts, float).reshape(-1, 3)
     for r, target in enumerate(np.asarray(targets, float).reshape(-1, 2)):
@@ -244,7 +286,7 @@ def plot_bounds(path: Path, times: np.ndarray, pose_var: np.ndarray, mark_time: 
     colour per robot, one panel per state; ``mark_time`` drawn as a vertical line."""
     bound = 3 * np.sqrt(np.clip(np.asarray(pose_var, float), 0, None))
     R = bound.shape[1]
-    fig, axes = plt.subplots(3, 1, figsize=(6.5, 7), sharex=True)
+    fig, axes = _subplots(3, 1, figsize=(6.5, 7), sharex=True)
     for i, name in enumerate(("3-sigma x [m]", "3-sigma y [m]", "3-sigma phi [rad]")):
         ax = axes[i]
         for r in range(R):
