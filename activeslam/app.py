@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
-from activeslam import __version__, plotting, sweep
+from activeslam import __version__, sweep
 from activeslam.evaluation import evaluate_plan
 from activeslam.problem import PlanningProblem
 from activeslam.registry import CONF_DIR, instantiate_option
@@ -156,6 +156,8 @@ def _write_artifacts(out_dir, cfg, scenario, problem, result, batch, choices) ->
     paths = {"trajectory": out_dir / "trajectory.npz"}
     out = cfg.get("output", {})
     if out.get("figures", True):
+        from activeslam import plotting  # matplotlib is imported only by a run that draws
+
         n_samples = int(out.get("sampled_trajectories", 30))
         samples = None
         if result.population is not None and n_samples > 0:

@@ -50,6 +50,10 @@ import numpy as np
 
 from slambase.validation import as_finite_array, check_scalar
 
+#: elements of the per-chunk temporaries in :meth:`PiecewiseAcceleration.accelerations`
+#: (32k doubles = 256 kB: an L2 cache's worth)
+_CHUNK_ELEMENTS = 1 << 15
+
 
 @dataclass(frozen=True)
 class PiecewiseAcceleration:
@@ -143,10 +147,18 @@ class PiecewiseAcceleration:
         durations, acc = self.split(thetas)
         starts = np.cumsum(durations, axis=-1) - durations  # (K, R, S)
         t = np.arange(self.horizon_steps + 1) * self.dt  # t_k
-        # time spent in segment i by t: clip(t - start_i, 0, duration_i); A(t) weights it by a_i
-        inside = np.clip(t[None, :, None, None] - starts[:, None], 0.0, durations[:, None])
-        integral = np.einsum("knrs,krs->knr", inside, acc)  # (K, N+1, R)
-        return np.diff(integral, axis=1) / self.dt
+        out = np.empty((thetas.shape[0], self.horizon_steps, self.n_robots))
+        # a few plans at a time, so that the (plans, N+1, R, S) temporaries stay in the cache
+        # (the same operations on each element: the result does not depend on the chunking)
+        chunk = max(1, _CHUNK_ELEMENTS // ((self.horizon_steps + 1) * durations[0].size))
+        for a in range(0, thetas.shape[0], chunk):
+            b = slice(a, a + chunk)
+            # time spent in segment i by t: clip(t - start_i, 0, duration_i); A(t) weights it
+            # by a_i
+            inside = np.clip(t[None, :, None, None] - starts[b, None], 0.0, durations[b, None])
+            integral = np.einsum("knrs,krs->knr", inside, acc[b])  # (chunk, N+1, R)
+            out[b] = np.diff(integral, axis=1) / self.dt
+        return out
 
     def omegas(self, thetas: np.ndarray) -> np.ndarray:
         """Mean rotational speed over each step, ``omega(t_k) + a_k dt / 2``: ``(K, N, R)``,
