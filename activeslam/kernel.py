@@ -49,8 +49,11 @@ mean departs from ``f(m)``, so it tracks the (noise-free) truth separately.
 Compiled once with ``cache=True`` (the machine code is stored next to this module in
 ``__pycache__`` and loaded on later imports); every argument has one fixed dtype so there is a
 single signature. ``fastmath`` is off: the 1e-12 agreement with the reference is the contract,
-and the measured gain of contraction was within the run-to-run spread
-(``benchmarks/bench_rollout.py``).
+and reassociation would reorder the sums the reference evaluates left to right (exact symmetry
+does not need it either: only one triangle is computed). What made the ``O(n^2)`` loops fast is
+their form: each runs over a slice from index 0 (``row = P[i, i:]``, ``range(n - i)``), so numba
+knows the index is non-negative, drops its negative-index wraparound and LLVM vectorises the
+loop; written as ``range(i, n)`` on the full row it stayed scalar.
 """
 
 from __future__ import annotations
@@ -114,8 +117,7 @@ def _rank2_update(Pk, n, Ut, Gt, Zt, s00, s01, s10, s11, joseph, r0, r1, mk, upd
             for i in range(n):
                 v0 = g0[i]
                 v1 = g1[i]
-                # slices and a loop from 0: numba then knows the index is non-negative, drops
-                # its wraparound select and the loop vectorises (a loop range(i, n) did not)
+                # a slice and a loop from 0: vectorised (see the module docstring)
                 row = Pk[i, i:]
                 a0 = g0[i:]
                 a1 = g1[i:]

@@ -139,7 +139,7 @@ def main(argv=None) -> int:
                        *overrides, f"hydra.run.dir={Path(tmp) / (name + '_prof')}"]
                 subprocess.run(cmd, env=env, cwd=REPO, check=True, capture_output=True)
                 table[name] = _phase_times(prof)
-            labels = [label for label, _ in PHASES] + ["total (cProfile)"]
+            labels = [phase[0] for phase in PHASES] + ["total (cProfile)"]
             print(f"{'phase':<30}" + "".join(f"{n:>10}" for n in JOBS))
             for label in labels:
                 print(f"{label:<30}" + "".join(f"{table[n][label]:>10.2f}" for n in JOBS))

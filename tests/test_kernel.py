@@ -186,3 +186,14 @@ def test_quick_benchmark_runs():
                          cwd=REPO)
     assert res.returncode == 0, res.stderr
     assert "(c) kernel" in res.stdout and "JosephEKF  2" in res.stdout
+
+
+def test_quick_app_benchmark_runs():
+    """benchmarks/bench_app.py --quick: the jobs run as subprocesses and their time, CPU time and
+    peak memory are printed."""
+    res = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench_app.py"), "--quick"],
+                         check=False, capture_output=True, text=True, timeout=600, cwd=REPO)
+    assert res.returncode == 0, res.stderr
+    lines = {line.split()[0]: line for line in res.stdout.splitlines() if line.strip()}
+    for job in ("main", "fig9_10"):
+        assert "MiB" in lines[job]
