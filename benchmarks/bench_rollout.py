@@ -247,12 +247,16 @@ def _rel(a, b) -> float:
     return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
 
 
-def _time(fn, repeats: int) -> list[float]:
+def _time(fn, repeats: int, cpu: list | None = None) -> list[float]:
+    """Wall times of ``repeats`` calls; the process CPU times (all threads) go to ``cpu``."""
     times = []
     for _ in range(repeats):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
+        if cpu is not None:
+            cpu.append(time.process_time() - c0)
     return times
 
 
@@ -262,7 +266,8 @@ def bench(est, R: int, args, dense: bool, rate1: float) -> dict:
     joseph = isinstance(est, JosephEKF)
     run = lambda backend: simulate(system, est, x0, P0, controls, None, backend=backend)
     run("numba")  # compile or load from the cache, outside the timers
-    kernel_times = _time(lambda: run("numba"), args.repeats)
+    cpu = []
+    kernel_times = _time(lambda: run("numba"), args.repeats, cpu)
     out_c = run("numba")
     t0 = time.perf_counter()
     out_b = run("numpy")
@@ -270,6 +275,7 @@ def bench(est, R: int, args, dense: bool, rate1: float) -> dict:
     sight = (out_b.landmark_sightings + out_b.robot_sightings).mean() / T
     row = {"est": type(est).__name__, "R": R, "n": system.n, "K": K, "T": T, "sight": sight,
            "kernel": K * T / min(kernel_times), "kernel_worst": K * T / max(kernel_times),
+           "kernel_core": K * T / min(cpu),
            "numpy": K * T / t_b, "dense": np.nan,
            "rel_numpy": max(_rel(out_c.final_belief.cov, out_b.final_belief.cov),
                             _rel(out_c.information_gain, out_b.information_gain)),
@@ -303,7 +309,7 @@ def main(args) -> int:
               f"(compile), {cached:.2f} s from the on-disk cache (both include the imports)")
     print()
     hdr = (f"{'estimator':<10} {'R':>1} {'n':>3} {'sight':>5} {'(a) dense':>10} {'(b) numpy':>10} "
-           f"{'(c) kernel':>11} {'spread':>17} {'c/a':>7} {'c/b':>6} {'floor':>6} "
+           f"{'(c) kernel':>11} {'spread':>17} {'per core-s':>10} {'c/a':>7} {'c/b':>6} {'floor':>6} "
            f"{'|dP| vs b':>9} {'vs a':>8}")
     print(hdr)
     rows = []
@@ -313,13 +319,14 @@ def main(args) -> int:
         rows.append(r)
         print(f"{r['est']:<10} {r['R']:>1} {r['n']:>3} {r['sight']:>5.2f} {r['dense']:>10.0f} "
               f"{r['numpy']:>10.0f} {r['kernel']:>11.0f} "
-              f"{r['kernel_worst']:>8.0f}-{r['kernel']:<8.0f} "
+              f"{r['kernel_worst']:>8.0f}-{r['kernel']:<8.0f} {r['kernel_core']:>10.0f} "
               f"{r['kernel'] / r['dense']:>6.0f}x {r['kernel'] / r['numpy']:>5.1f}x "
               f"{r['floor']:>6.2f} {r['rel_numpy']:>9.1e} {r['rel_dense']:>8.1e}", flush=True)
     load1 = os.getloadavg() if hasattr(os, "getloadavg") else (np.nan,) * 3
     print("load average at end: " + " ".join(f"{x:.2f}" for x in load1))
     print("columns: sight = mean sightings per sample-step; spread = worst-best kernel rate over "
-          f"{args.repeats} repeats; floor = kernel rate / rate at the compute floor "
+          f"{args.repeats} repeats; per core-s = kernel sample-steps per CPU-second of the process "
+          "(all threads; less sensitive to other load than the wall-clock rates); floor = kernel rate / rate at the compute floor "
           "(9 n^2 flops per sighting + 8 R n per predict, at the 1-thread matmul rate x threads); "
           "|dP| = max |P_kernel - P_other| / max |P_other| on the final covariances")
     classic = {}
@@ -342,7 +349,7 @@ def main(args) -> int:
           f"{TARGETS['vs_dense']:.0f}x ({ok(one['kernel'] / one['dense'] >= TARGETS['vs_dense'])})")
     print(f"  EKF kernel, 2 robots: {two['kernel']:,.0f}/s vs >= {TARGETS['kernel_2robots']:,} "
           f"({ok(two['kernel'] >= TARGETS['kernel_2robots'])})")
-    print(f"  UKF kernel slower than the EKF kernel by {ratios[0]:.2f}x (1 robot), "
+    print(f"  UKF kernel time / EKF kernel time: {ratios[0]:.2f}x (1 robot), "
           f"{ratios[1]:.2f}x (2 robots) vs <= {TARGETS['ukf_over_ekf']:g}x "
           f"({ok(max(ratios) <= TARGETS['ukf_over_ekf'])})")
     if args.quick:
