@@ -59,9 +59,6 @@ BACKENDS = ("auto", "numpy", "numba")
 #: exactly these estimator classes have a compiled kernel (value: the kernel's mode,
 #: activeslam.kernel.EKF_MODE / JOSEPH_MODE / UKF_MODE)
 _KERNELS = {EKF: 0, JosephEKF: 1, UKF: 2}
-#: see activeslam.kernel.PARALLEL_MIN_SAMPLE_STEPS (repeated here so that the numpy path does not
-#: import numba)
-_PARALLEL_MIN_SAMPLE_STEPS = 4096
 
 
 @dataclass(frozen=True)

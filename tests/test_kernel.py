@@ -107,12 +107,12 @@ def test_kernel_matches_reference_on_filter_scenarios(case_fn, est_cls, noisy):
 @pytest.mark.parametrize("est_cls", [EKF, JosephEKF, UKF])
 def test_parallel_path_matches_reference(est_cls):
     """Enough sample-steps that the kernel runs on all numba threads (not the small-call path)."""
-    from activeslam import rollout
+    from activeslam import kernel
 
     sc = _scenario(REPO / "conf" / "scenario" / "two_robot_obstacle.yaml")
     K = 24
     controls = sc.controls_map().controls(_plans(sc, K, 5))
-    assert K * controls.shape[1] >= rollout._PARALLEL_MIN_SAMPLE_STEPS
+    assert K * controls.shape[1] >= kernel.PARALLEL_MIN_SAMPLE_STEPS
     kern, ref = _both(sc.system, est_cls(), sc.true_initial_state(), sc.prior_cov(), controls, 11,
                       sc.obstacle_list)
     _assert_match(kern, ref)
