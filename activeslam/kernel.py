@@ -220,6 +220,8 @@ def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v,
         tk = truth[k] if track else m[k]
         a = np.empty(R)
         b = np.empty(R)
+        cph = np.empty(R)  # cos / sin of the prior mean headings: the Jacobian, Q and the
+        sph = np.empty(R)  # mean's predict all take them at the same angle
         vis = np.empty(J, dtype=np.bool_)
         Ut = np.empty((2, n))
         Gt = np.empty((2, n))
@@ -258,6 +260,9 @@ def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v,
                         tk[3 * r] = x
                         tk[3 * r + 1] = y
                         tk[3 * r + 2] = h
+            for r in range(R):
+                cph[r] = np.cos(mk[3 * r + 2])
+                sph[r] = np.sin(mk[3 * r + 2])
             # ---------------- robot block M (full, from the upper triangle)
             for i in range(nr):
                 for jj in range(i, nr):
@@ -267,9 +272,8 @@ def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v,
                 # ------------ EKF predict: Phi P Phi^T (Jacobian at the prior mean)
                 for r in range(R):
                     V = controls[k, s, r, 0]
-                    phi = mk[3 * r + 2]
-                    a[r] = -V * np.sin(phi) * dt
-                    b[r] = V * np.cos(phi) * dt
+                    a[r] = -V * sph[r] * dt
+                    b[r] = V * cph[r] * dt
                 for r in range(R):
                     ix, iy, ip = 3 * r, 3 * r + 1, 3 * r + 2
                     ar, br = a[r], b[r]
@@ -356,9 +360,8 @@ def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v,
                             row[col] += f * Tr[i, col]
             # ---------------- + Q at the prior mean, symmetrise the robot block, write back
             for r in range(R):
-                phi = mk[3 * r + 2]
-                g00 = 0.5 * np.cos(phi)
-                g10 = 0.5 * np.sin(phi)
+                g00 = 0.5 * cph[r]
+                g10 = 0.5 * sph[r]
                 g20 = 1.0 / alpha
                 g21 = -1.0 / alpha
                 v0 = wheel_var[r, 0]
@@ -389,9 +392,8 @@ def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v,
                 for r in range(R):
                     V = controls[k, s, r, 0]
                     om = controls[k, s, r, 1]
-                    phi = mk[3 * r + 2]
-                    mk[3 * r] += V * np.cos(phi) * dt
-                    mk[3 * r + 1] += V * np.sin(phi) * dt
+                    mk[3 * r] += V * cph[r] * dt
+                    mk[3 * r + 1] += V * sph[r] * dt
                     mk[3 * r + 2] += om * dt
             # ---------------- clearance of the true robots
             for r in range(R):
