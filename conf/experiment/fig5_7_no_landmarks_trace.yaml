@@ -8,7 +8,7 @@ defaults:
 
 cost:
   # Written by studies/paper/weights.py (the rule is in its docstring; D_REF = 0.5 m,
-  # trace_init = trace(Sigma_T) of the initial mean plan = 0.07881,
+  # trace_init = trace(Sigma_T) of the initial mean plan = 0.03914,
   # T = 50 s). Rerun it after a change of layout or physics.
-  w_trace: 3.17   # D_REF^2 / trace_init = 0.25 / 0.07881
+  w_trace: 6.39   # D_REF^2 / trace_init = 0.25 / 0.03914
   control_weight: 0.633   # 2 D_REF^2 T / (2 pi)^2: one full turn over T = D_REF^2

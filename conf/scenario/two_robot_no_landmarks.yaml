@@ -8,19 +8,27 @@ duration_s: 50        # 1000 steps at dt = 0.05 (paper)
 horizon_steps: null   # derived: duration_s / dt (give it only to have it checked)
 segments: 6
 robots:
-  # Start 2 m apart (inside the 2.5 m sensing range), each heading turned AWAY from the other by
-  # the half-angle beta of the circular arc of length V*T = 15.5 m to its target
-  # (beta / sin(beta) = V*T / distance): robot 1, 15.00 m to go, beta = 0.4421 rad to the right
-  # (heading 0 - 0.4421); robot 2, 14.32 m to go, beta = 0.6844 rad to the left (heading
-  # atan2(6, 13) + 0.6844 = 0.4324 + 0.6844 = 1.1168). The least-turning (w_trace = 0) plans are
-  # these arcs, which bow apart (1.69 m south, 2.55 m north-west) and lose sight within a few
-  # metres; with the start headings at the targets they could bow either way, towards or away
-  # from each other, at equal cost. Keeping sight costs turning towards each other first, which
-  # only the trace term pays (Fig. 7 against Fig. 6). Each robot starts on its arc
-  # (initial_omega = 2 beta / T: +0.017684 and -0.027376 rad/s), so the initial mean plan is the
-  # least-turning goal-reaching plan (see single_robot.yaml).
-  - {start: [0.0, 0.0, -0.4421], target: [15.0, 0.0], speed: 0.31, initial_omega: 0.017684}
-  - {start: [0.0, 2.0, 1.1168], target: [13.0, 8.0], speed: 0.31, initial_omega: -0.027376}
+  # Rule: the robots start side by side, 2 m apart (inside the 2.5 m sensing range), with
+  # PARALLEL headings, each on its least-turning arc to its target (the rule of
+  # single_robot.yaml: an arc of length V*T = 15.5 m from the start heading). The targets are
+  # 8.25 m apart on the baseline T2 - T1 = (-2, 8); the common heading is perpendicular to it,
+  # h = atan2(2, 8) = 0.2450 rad, and the layout is symmetric about the line along h through the
+  # targets' midpoint (14, 4): robot 1 (right) turns right by 2 beta, robot 2 (left) left by 2 beta.
+  # Symmetry gives each robot the same chord c and half-angle beta: lateral offset of each
+  # target from its start (8.25 - 2) / 2 = 3.123 m, along-h distance X, c = hypot(X, 3.123),
+  # beta = atan2(3.123, X), and c beta / sin(beta) = V*T fixes X = 15.072 m, beta = 0.2043 rad.
+  # Starts: (14, 4) - X (cos h, sin h) -+ 1 m (-sin h, cos h); initial_omega = -+ 2 beta / T
+  # = -+ 0.008173 rad/s, so the initial mean plan is the least-turning goal-reaching plan.
+  # Why: the arcs separate quadratically (r = V T / (2 beta) = 37.9 m each): the w_trace = 0
+  # plans keep sight for the first ~14 s (28% of the sensing steps) and then lose it for good.
+  # Staying together longer is a different plan (split later, turn harder; it costs path length,
+  # i.e. some goal error), which only the trace term pays: kept in sight, two robots without
+  # landmarks end with ~10x less uncertainty (a 50 s parallel drive: trace 0.0086 against
+  # 0.093 apart), so the trace-optimal plan splits later (paper Fig. 7 against Fig. 6).
+  # (The former layout turned the headings 1.1 rad apart: the robots were out of sight within
+  # 1 s and turning back cost more path than V*T leaves, so the trace term could not act.)
+  - {start: [-0.3797, -0.6257, 0.2450], target: [15.0, 0.0], speed: 0.31, initial_omega: -0.008173}
+  - {start: [-0.8647, 1.3146, 0.2450], target: [13.0, 8.0], speed: 0.31, initial_omega: 0.008173}
 landmarks: []
 sensing_range: 2.5        # m, as in single_robot (all scenarios share the sensor and noise)
 wheel_base: 0.5           # m, the paper's alpha

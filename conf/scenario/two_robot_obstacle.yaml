@@ -1,6 +1,8 @@
 # Paper, section VI-B, Fig. 11: an obstacle at [-1.5, 10] with safety radius 2 that no
 # trajectory may enter; targets p1* = [-7, 17] and p2* = [-4.5, 18]; horizon and V as in
-# two_robot_landmarks. Starts and landmarks as in two_robot_landmarks (so the two compare).
+# two_robot_landmarks. Sensor, noise, prior and search settings as in every scenario. Starts and
+# landmarks are this scenario's own (they were two_robot_landmarks' until that layout was
+# redesigned for the meeting of Figs. 9-10): arcs made to pass on either side of the obstacle.
 name: two_robot_obstacle
 description: "Two robots to [-7, 17] and [-4.5, 18] around an obstacle (paper Fig. 11)"
 dt: 0.05

@@ -232,22 +232,50 @@ def nees_band(runs: int, dof: int, level: float = LEVEL) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
+#: the results column of the evaluation noise seed (absent from the study's results table: the
+#: study never sets it, so every job runs on conf/config.yaml's one ``evaluation.seed``)
+EVALUATION_SEED_COLUMN = "cfg.evaluation.seed"
+
+
+def independent_runs(rows: pd.DataFrame) -> int:
+    """Independent noise draws among the rows' Monte Carlo runs.
+
+    Jobs that share an evaluation seed execute their plans on the *same* M noise draws
+    (``activeslam.evaluation``: identical noise for every optimizer, so rows compare fairly).
+    Where their plans coincide (seeds whose optimizer ends in the same plan) their NEES values
+    are the same number, not new samples. The rows of one evaluation seed therefore hold M
+    independent draws, not S*M: the draws are counted per distinct seed (the largest
+    ``evaluation_runs`` among its rows), with one shared seed where the column is absent.
+    """
+    runs = rows["evaluation_runs"].astype(int)
+    if EVALUATION_SEED_COLUMN not in rows:
+        return int(runs.max())
+    seeds = pd.to_numeric(rows[EVALUATION_SEED_COLUMN], errors="coerce")
+    return int(runs.groupby(seeds.fillna(-1).to_numpy()).max().sum())
+
+
 def nees_consistent(df, experiment: str, preset: str) -> Claim:
     """Mean terminal NEES over the seeds' Monte Carlo runs inside its chi-square band.
 
     Each row's ``nees`` is the mean over ``evaluation_runs`` = M runs of the terminal full-state
-    NEES (``nees_dof`` = n). Pooled over S seeds it is the mean of S*M chi2_n variables for a
-    consistent filter, so its band is ``chi2.ppf([0.025, 0.975], S*M*n) / (S*M)``. The runs of
-    different seeds share the evaluation noise (the same evaluation seed) but not the plan, so
-    the pooled band treats them as independent; the detail also gives the fraction of seeds
-    inside their own band (about 95% expected).
+    NEES (``nees_dof`` = n, robots and landmarks). For a consistent filter a mean of m
+    *independent* chi2_n variables lies in ``chi2.ppf([0.025, 0.975], m*n) / m``. The S seeds'
+    runs share the evaluation noise (:func:`independent_runs`), so the pooled mean over the
+    seeds is compared with the band of the m independent draws they hold (m = M for one
+    evaluation seed): exact where the seeds' plans coincide, conservative where they differ (a
+    mean of correlated chi2 means varies at most as much as one of them). A band for S*M
+    independent runs would be S^(1/2) times too narrow: on fig2_meet 9 of 10 seeds ran the same
+    plan and gave the same NEES to 0.1 (19.33-19.43) where independent 20-run means spread by
+    +-1.3. The detail also gives the fraction of seeds inside their own M-run band (about 95%
+    expected).
     """
     rows = ok_rows(select(df, preset))
     cols = ["nees", "nees_dof", "evaluation_runs"]
     if rows.empty or any(c not in rows for c in cols):
         return Claim(experiment, f"`{preset}`: the filter is consistent (NEES in its chi2 band)",
                      "terminal NEES", 0, math.nan, math.nan, math.nan, None, "no rows")
-    vals = rows[cols].apply(pd.to_numeric, errors="coerce").dropna()
+    keep = cols + ([EVALUATION_SEED_COLUMN] if EVALUATION_SEED_COLUMN in rows else [])
+    vals = rows[keep].apply(pd.to_numeric, errors="coerce").dropna(subset=cols)
     n, mean, lo, hi = t_interval(vals["nees"])
     if n == 0:
         return Claim(experiment, f"`{preset}`: the filter is consistent (NEES in its chi2 band)",
@@ -255,15 +283,17 @@ def nees_consistent(df, experiment: str, preset: str) -> Claim:
     dof = int(vals["nees_dof"].iloc[0])
     runs = vals["evaluation_runs"].astype(int)
     pooled = float((vals["nees"] * runs).sum() / runs.sum())
-    band = nees_band(int(runs.sum()), dof)
+    draws = independent_runs(vals)
+    band = nees_band(draws, dof)
     inside = [nees_band(int(m), dof)[0] <= x <= nees_band(int(m), dof)[1]
               for x, m in zip(vals["nees"], runs)]
     holds = bool(band[0] <= pooled <= band[1])
     return Claim(experiment, f"`{preset}`: the filter is consistent (NEES inside its chi2 band "
                  "over the Monte Carlo runs)", f"terminal NEES (n = {dof} states)", n, mean, lo,
-                 hi, holds, f"pooled mean over {int(runs.sum())} runs {_fmt(pooled)}, band "
-                 f"[{_fmt(band[0])}, {_fmt(band[1])}]; {np.mean(inside):.0%} of seeds inside "
-                 "their own band" + _left_out(select(df, preset), n))
+                 hi, holds, f"pooled mean over {int(runs.sum())} runs {_fmt(pooled)}, band of "
+                 f"the {draws} independent noise draws they share [{_fmt(band[0])}, "
+                 f"{_fmt(band[1])}]; {np.mean(inside):.0%} of seeds inside their own band"
+                 + _left_out(select(df, preset), n))
 
 
 # ---------------------------------------------------------------------------------------------
