@@ -90,9 +90,9 @@ def build(cfg: DictConfig):
 
 def _progress(name: str):
     def show(row: dict):
-        print(f"[{name}] iter {row['iteration']:3d}  gamma {row['gamma']:.6g}  best "
-              f"{row['best']:.6g}  std {row['std_norm']:.3g}  rollouts {row['rollouts']}  "
-              f"{row['wall_time_s']:.1f}s", flush=True)
+        # the common history columns only (optimizers.base.HISTORY_COLUMNS): the others differ
+        print(f"[{name}] iter {row['iteration']:3d}  best {row['best']:.6g}  rollouts "
+              f"{row['rollouts']}  {row['wall_time_s']:.1f}s", flush=True)
     return show
 
 

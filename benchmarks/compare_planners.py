@@ -64,7 +64,9 @@ def run_one(case: str, method: str, seed: int, budget: int, extra=(),
                            budget={"max_rollouts": budget})
     wall = time.perf_counter() - t0
     hist = result.history
-    std_ratio = float(hist["std_norm"].iloc[-1] / hist["std_norm"].iloc[0]) if len(hist) else 1.0
+    # the sampling searches' spread (a column of theirs, not a common one): NaN for the others
+    std_ratio = float(hist["std_norm"].iloc[-1] / hist["std_norm"].iloc[0]) \
+        if len(hist) and "std_norm" in hist else np.nan
     mc = np.nan
     if monte_carlo:
         metrics, _ = evaluate_plan(problem, result.theta, int(cfg.evaluation.runs),

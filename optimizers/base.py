@@ -19,6 +19,13 @@ the best plan evaluated. The method itself is the hook :meth:`Optimizer.minimize
 the hook returns or raises, the result is the best plan evaluated (never worse than the start)
 and its status names the budget that stopped it.
 
+The history is the base's too: every row a method hands to the callback is stamped with the
+:data:`HISTORY_COLUMNS`, computed here from the run's counters, so that they mean the same for
+every optimizer (``docs/results.md`` lists them); the method's own columns follow under its
+own names. A method therefore returns only what the base cannot know: an :class:`Outcome` (its
+stop reason, its ``info`` scalars, the plans to draw), or a full :class:`OptimizeResult`, whose
+bookkeeping fields the base replaces.
+
 The Gaussian sampling search shared by cross-entropy and PI² is :mod:`optimizers.gaussian`.
 """
 
@@ -33,9 +40,13 @@ import pandas as pd
 
 from slambase.validation import check_scalar
 
-#: columns every optimizer's history has (one row per iteration)
-HISTORY_COLUMNS = ("iteration", "gamma", "best", "elite_mean_cost", "std_norm", "rollouts",
-                   "feasible_fraction", "wall_time_s")
+#: columns every optimizer's history has (one row per iteration), stamped by
+#: :meth:`Optimizer.run` so they mean the same for every optimizer: the 1-based iteration; the
+#: run's rollout-equivalents so far (the start plan included: the unit of ``result.rollouts``);
+#: seconds since the run began; the best numeric cost evaluated so far (the start plan
+#: included); the share of the plans evaluated numerically since the previous row with a finite
+#: cost (NaN when the iteration evaluated none, e.g. an IPOPT iteration on the symbolic form)
+HISTORY_COLUMNS = ("iteration", "rollouts", "wall_time_s", "best", "feasible_fraction")
 
 
 @dataclass
@@ -51,6 +62,17 @@ class OptimizeResult:
     status: str  # why it stopped: converged | max_iterations | max_rollouts | max_wall_time | ...
     population: np.ndarray | None = None  # last sampled plans, (K, m), for figures
     info: dict = field(default_factory=dict)  # optimizer-specific scalars for the result row
+
+
+@dataclass
+class Outcome:
+    """What a method's :meth:`Optimizer.minimize` hands back when the base keeps the books:
+    why it stopped (``None``: the budget's reason, which the base knows), its own scalars for
+    the result row, and the plans to draw (``None``: the last batch evaluated)."""
+
+    status: str | None = None
+    info: dict = field(default_factory=dict)
+    population: np.ndarray | None = None
 
 
 #: the budget keys every optimizer honours (its own YAML keys and the shared ``budget.*`` ones)
@@ -150,13 +172,16 @@ class BudgetedProblem:
     * the best-so-far: ``best_theta`` / ``best_cost``, the lowest finite cost of every plan
       evaluated (NaN counts as ``+inf``), so the run's result is the best plan evaluated.
     * ``last_batch``: the latest batch of more than one plan (the figures' sampled plans).
+    * ``symbolic_rollouts``: the part of ``rollouts`` charged with :meth:`charge`; and the
+      plans evaluated (and the finite ones among them) since the last history row, for its
+      ``feasible_fraction``.
     """
 
     def __init__(self, problem, budget: Budget, t0: float | None = None):
         self.__dict__.update(inner=problem, budget=budget,
                              t0=time.perf_counter() if t0 is None else t0, _rollouts=0,
                              stopped=None, best_cost=np.inf, best_theta=None, last_batch=None,
-                             iterations=0)
+                             iterations=0, symbolic_rollouts=0, _window=[0, 0])
 
     def __getattr__(self, name):  # only called for what the wrapper does not define
         return getattr(self.__dict__["inner"], name)
@@ -177,7 +202,11 @@ class BudgetedProblem:
                                      self._rollouts, self.elapsed(), next_rollouts)
 
     def charge(self, n: int) -> None:
-        """Spend ``n`` rollout-equivalents (symbolic work), or raise :class:`BudgetExhausted`."""
+        """Spend ``n`` rollout-equivalents of symbolic work, or raise :class:`BudgetExhausted`."""
+        self._spend(n)
+        self.__dict__["symbolic_rollouts"] += int(n)
+
+    def _spend(self, n: int) -> None:
         n = int(n)
         if self.stopped is None:
             budget = self.budget
@@ -196,9 +225,11 @@ class BudgetedProblem:
 
     def evaluate(self, thetas, rng=None):
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
-        self.charge(thetas.shape[0])
+        self._spend(thetas.shape[0])
         terms = self.inner.evaluate(thetas, rng)
         costs = finite_costs(terms.total)
+        self._window[0] += costs.size
+        self._window[1] += int(np.isfinite(costs).sum())
         if costs.size:
             i = int(np.argmin(costs))
             if costs[i] < self.best_cost or self.best_theta is None:
@@ -209,6 +240,17 @@ class BudgetedProblem:
         if thetas.shape[0] > 1:
             self.__dict__["last_batch"] = thetas.copy()
         return terms
+
+    def stamp(self, row: dict) -> dict:
+        """``row`` with the :data:`HISTORY_COLUMNS` of the iteration just ended (the base's
+        history row; it counts the iteration)."""
+        n, finite = self._window
+        self.__dict__["_window"] = [0, 0]
+        self.__dict__["iterations"] += 1
+        common = {"iteration": self.iterations, "rollouts": self._rollouts,
+                  "wall_time_s": self.elapsed(), "best": self.best_cost,
+                  "feasible_fraction": finite / n if n else np.nan}
+        return common | {k: v for k, v in row.items() if k not in common}
 
 
 class Optimizer(ABC):
@@ -228,14 +270,17 @@ class Optimizer(ABC):
     converges: bool = True
 
     @abstractmethod
-    def minimize(self, problem, rng: np.random.Generator, callback=None) -> OptimizeResult:
+    def minimize(self, problem, rng: np.random.Generator,
+                 callback=None) -> Outcome | OptimizeResult:
         """The method's search (the hook :meth:`run` calls).
 
         ``problem`` is a :class:`BudgetedProblem` whose start plan (``init_mean`` clipped to
         the bounds) is already evaluated (``problem.best_cost``); ``callback(row: dict)`` must
-        be called after each iteration with the :data:`HISTORY_COLUMNS` (it counts the
-        iterations against ``max_iterations``). The returned theta and cost are replaced by the
-        problem's best-so-far, its rollouts by the problem's count.
+        be called after each iteration with the method's own columns (the base adds the
+        :data:`HISTORY_COLUMNS`; the call counts the iteration against ``max_iterations``).
+        Returns an :class:`Outcome`, or an :class:`OptimizeResult` of which the base keeps the
+        status, info and population only: theta, cost, rollouts, iterations, wall time and
+        history are the run's.
         """
 
     def rollouts_per_iteration(self) -> int:
@@ -282,15 +327,14 @@ class Optimizer(ABC):
         t0 = time.perf_counter()
         wrapped = BudgetedProblem(problem, effective, t0)
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
-        start = np.clip(np.asarray(problem.init_mean, float), lower, upper)
-        wrapped.evaluate(start[None], rng)
+        wrapped.evaluate(np.clip(np.asarray(problem.init_mean, float), lower, upper)[None], rng)
+        wrapped.__dict__["_window"] = [0, 0]  # the start plan belongs to no iteration
         rows: list[dict] = []
 
         def on_row(row: dict):
-            rows.append(dict(row))
-            wrapped.__dict__["iterations"] = len(rows)
+            rows.append(wrapped.stamp(row))
             if callback is not None:
-                callback(row)
+                callback(rows[-1])
             # an optimizer that reads self.budget stops itself after max_iterations; one that
             # does not is stopped here, at once
             limit = effective.max_iterations
@@ -305,9 +349,9 @@ class Optimizer(ABC):
                     "max_wall_time_s": None if effective.max_wall_time_s is None else
                     max(effective.max_wall_time_s - wrapped.elapsed(), 1e-9)}
             self.budget = Budget(**left, origin=effective.origin)
-        result = None
+        outcome = None
         try:
-            result = self.minimize(wrapped, rng, callback=on_row)
+            outcome = self.minimize(wrapped, rng, callback=on_row)
         except BudgetExhausted:
             pass
         except RuntimeError as exc:  # raised through CasADi, which wraps callback exceptions
@@ -316,19 +360,15 @@ class Optimizer(ABC):
         finally:
             if own_is_budget:
                 self.budget = own
-        if result is None:
-            history = pd.DataFrame(rows)
-            history = history[[*HISTORY_COLUMNS, *[c for c in history.columns
-                                                   if c not in HISTORY_COLUMNS]]] \
-                if len(rows) else pd.DataFrame(columns=list(HISTORY_COLUMNS))
-            result = OptimizeResult(wrapped.best_theta, wrapped.best_cost, 0, len(rows), 0.0,
-                                    history, wrapped.stopped, wrapped.last_batch)
-        elif wrapped.stopped is not None and result.status not in BUDGET_STATUS_KEYS:
-            result.status = wrapped.stopped
-        result.theta, result.cost = wrapped.best_theta.copy(), float(wrapped.best_cost)
-        result.rollouts, result.wall_time_s = wrapped.rollouts, wrapped.elapsed()
-        if result.population is None:
-            result.population = wrapped.last_batch
+        status = getattr(outcome, "status", None)
+        if wrapped.stopped is not None and status not in BUDGET_STATUS_KEYS:
+            status = wrapped.stopped
+        history = pd.DataFrame(rows) if rows else pd.DataFrame(columns=list(HISTORY_COLUMNS))
+        population = getattr(outcome, "population", None)
+        result = OptimizeResult(wrapped.best_theta.copy(), float(wrapped.best_cost),
+                                wrapped.rollouts, len(rows), wrapped.elapsed(), history, status,
+                                wrapped.last_batch if population is None else population,
+                                dict(getattr(outcome, "info", None) or {}))
         if result.iterations == 0 and result.status in BUDGET_STATUS_KEYS:
             key = effective.key(BUDGET_STATUS_KEYS[result.status])
             raise ValueError(f"{key}: the budget allowed no iteration of {self.name} (it stopped "

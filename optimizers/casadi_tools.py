@@ -31,6 +31,7 @@ place the constant is stated: neither gradient optimizer has a key for it.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 
 import casadi as ca
@@ -75,6 +76,17 @@ def stack_constraints(sym, theta):
             np.concatenate(ubs) if ubs else np.zeros(0))
 
 
+def tighten_bounds(lbg: np.ndarray, ubg: np.ndarray, margin: float):
+    """The finite constraint bounds moved inwards by ``margin * max(1, |bound|)``, so that a
+    plan a gradient method puts on a (linearised) boundary is still strictly feasible for the
+    numeric check, which discards plans *on* a safety circle. Infinite bounds stay infinite."""
+    lbg, ubg = np.array(lbg, float), np.array(ubg, float)
+    lo, hi = np.isfinite(lbg), np.isfinite(ubg)
+    lbg[lo] += margin * np.maximum(1.0, np.abs(lbg[lo]))
+    ubg[hi] -= margin * np.maximum(1.0, np.abs(ubg[hi]))
+    return lbg, ubg
+
+
 @dataclass
 class Linearization:
     """First-order data at one plan ``theta``: cost, gradient ``(m,)``, ``g (n_g,)``, ``J``."""
@@ -104,10 +116,7 @@ class SymbolicModel:
     """
 
     def __init__(self, problem, sharpness=None, symbol: str = "MX"):
-        if not callable(getattr(problem, "symbolic", None)):
-            raise ValueError(  # noqa: TRY004 (the project reports bad input as ValueError)
-                f"problem: {type(problem).__name__} has no symbolic() form, which "
-                "gradient-based optimizers need")
+        require_symbolic(problem, "gradient-based optimizers")
         if symbol not in ("SX", "MX"):
             raise ValueError(f"symbol: expected 'SX' or 'MX', got {symbol!r}")
         sym = problem.symbolic() if sharpness is None else problem.symbolic(sharpness)
@@ -169,3 +178,54 @@ class SymbolicModel:
     def hessian_cost(self, gradient_cost: int = GRADIENT_COST) -> int:
         """Rollout-equivalents of :meth:`hessian`: ``gradient_cost * m``."""
         return int(gradient_cost) * self.dim
+
+
+def require_symbolic(problem, who: str) -> None:
+    """``ValueError`` unless ``problem`` offers ``symbolic()``, which ``who`` needs."""
+    if not callable(getattr(problem, "symbolic", None)):
+        raise ValueError(  # noqa: TRY004 (the project reports bad input as ValueError)
+            f"problem: {type(problem).__name__} has no symbolic() form, which {who} needs")
+
+
+def compiled_functions(sym, m: int):
+    """``(cost, cost_and_gradient, constraints, lbg, ubg)`` of a symbolic form.
+
+    Uses the form's ready ``cost_function`` / ``cost_gradient_function`` /
+    ``constraint_function`` where it has them (the planning problem's), else builds them from
+    ``cost(theta)`` and ``constraints(theta)`` on an MX symbol.
+    """
+    theta = ca.MX.sym("theta", m)
+    f_fn = getattr(sym, "cost_function", None)
+    fg_fn = getattr(sym, "cost_gradient_function", None)
+    if f_fn is None or fg_fn is None:
+        f = sym.cost(theta)
+        if not isinstance(f, (ca.MX, ca.SX)) or f.numel() != 1:
+            raise ValueError("problem.symbolic: cost(theta) must be a scalar CasADi expression")
+        f_fn = ca.Function("cost", [theta], [f])
+        fg_fn = ca.Function("cost_gradient", [theta], [f, ca.gradient(f, theta)])
+    g_fn = getattr(sym, "constraint_function", None)
+    if g_fn is not None:
+        return f_fn, fg_fn, g_fn, np.asarray(sym.lbg, float), np.asarray(sym.ubg, float)
+    g, lbg, ubg = stack_constraints(sym, theta)
+    return f_fn, fg_fn, ca.Function("constraints", [theta], [g]), lbg, ubg
+
+
+def accepts_keyword(fn, name: str) -> bool:
+    """Whether callable ``fn`` takes a keyword argument ``name``."""
+    try:
+        params = inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
+    return name in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
+
+
+def stage_functions(problem, sharpness, constraint_stride: int = 1):
+    """:func:`compiled_functions` of ``problem.symbolic(sharpness)`` (``constraint_stride``
+    passed where the problem's ``symbolic`` takes it)."""
+    require_symbolic(problem, "the casadi optimizer")
+    kwargs = {}
+    if constraint_stride != 1 and accepts_keyword(problem.symbolic, "constraint_stride"):
+        kwargs["constraint_stride"] = constraint_stride
+    sym = problem.symbolic(sharpness, **kwargs) if sharpness is not None or kwargs \
+        else problem.symbolic()
+    return compiled_functions(sym, int(problem.dim))

@@ -37,6 +37,17 @@ global best-so-far), with its own ``init_mean`` / ``init_std`` and a per-start b
 start's elite memory holds that start's plans, not the plans of a basin another start found.
 History rows carry the run-wide ``rollouts`` and a ``start`` column (0-based).
 
+* **Restarts of a local method** (``restart_from: initial``, ``restart_limit``,
+  ``stall_iterations: null``). A deterministic local search (SCP, IPOPT) that has converged
+  would converge again from the best plan, so its restarts begin at the best of ``screen``
+  draws from the initial distribution instead (the best-so-far not among them: a new basin),
+  at most ``restart_limit`` times, each when the previous start has ended by itself (no
+  stall test: a local method's own convergence test says when). Such a start takes all the
+  budget left (``starts: 1``), so the first start is never cut short by a split.
+
+A start that had all the budget left (the last planned start, or a restart) and ended on a
+budget ends the run: what it left is what it judged too little for one more iteration.
+
 Use it as a combinator (``MultiStart(inner, starts=3, screen=100)``, or ``_target_:
 optimizers.multistart.MultiStart`` with an ``inner:`` block), or through the ``restarts:`` block
 that :class:`~optimizers.gaussian.GaussianSearch`'s YAMLs (cem, pi2) accept, which builds the
@@ -52,7 +63,7 @@ import pandas as pd
 
 from optimizers.base import (
     BUDGET_KEYS,
-    HISTORY_COLUMNS,
+    BUDGET_STATUS_KEYS,
     Budget,
     Optimizer,
     OptimizeResult,
@@ -62,7 +73,9 @@ from slambase.validation import check_scalar
 
 #: the keys of a ``restarts:`` block
 POLICY_KEYS = ("starts", "screen", "screen_scales", "restart_on_stall", "stall_iterations",
-               "stall_fraction")
+               "stall_fraction", "restart_from", "restart_limit")
+#: where a restart's screen draws from: around the best plan so far, or the initial distribution
+RESTART_FROM = ("best", "initial")
 #: the restart policy of the default sampling searches (``conf/optimizer/cem.yaml`` and
 #: ``pi2.yaml``, where each value's reason is written; the classes default to it so that code
 #: and command line run the same search)
@@ -87,10 +100,15 @@ class RestartPolicy:
             without a new best plan, or the inner search's own convergence) and restart, while
             budget is left: a screen around the best-so-far (at the same spreads) picks the
             restart's mean and spread.
-        stall_iterations: the stall test's length (>= 1) ...
+        stall_iterations: the stall test's length (>= 1; ``None``: no stall test, a start ends
+            only by itself) ...
         stall_fraction: ... or this fraction of the iterations the start's budget share allows,
             whichever is longer (>= 0; 0: ``stall_iterations`` alone): a larger budget affords
             a full-spread start a longer way to a distant basin.
+        restart_from: ``"best"`` (a restart's screen draws around the best plan so far, which
+            is among the candidates) or ``"initial"`` (from ``N(init_mean, init_std^2)``, the
+            best draw taken even when it is worse than the best so far).
+        restart_limit: the most restarts (``None``: as many as the budget allows).
         prefix: the config key the values came from (for error messages).
     """
 
@@ -100,6 +118,8 @@ class RestartPolicy:
     restart_on_stall: bool = False
     stall_iterations: int = 5
     stall_fraction: float = 0.0
+    restart_from: str = "best"
+    restart_limit: int | None = None
     prefix: str = "optimizer.restarts"
 
     def __post_init__(self):
@@ -110,8 +130,15 @@ class RestartPolicy:
                                                         integer=True, nonnegative=True))
         object.__setattr__(self, "screen_scales", check_scalar(
             f"{p}.screen_scales", self.screen_scales, integer=True, minimum=1))
-        object.__setattr__(self, "stall_iterations", check_scalar(
-            f"{p}.stall_iterations", self.stall_iterations, integer=True, minimum=1))
+        if self.stall_iterations is not None:
+            object.__setattr__(self, "stall_iterations", check_scalar(
+                f"{p}.stall_iterations", self.stall_iterations, integer=True, minimum=1))
+        if self.restart_limit is not None:
+            object.__setattr__(self, "restart_limit", check_scalar(
+                f"{p}.restart_limit", self.restart_limit, integer=True, nonnegative=True))
+        if self.restart_from not in RESTART_FROM:
+            raise ValueError(f"{p}.restart_from: expected one of {list(RESTART_FROM)}, "
+                             f"got {self.restart_from!r}")
         object.__setattr__(self, "stall_fraction", check_scalar(
             f"{p}.stall_fraction", self.stall_fraction, nonnegative=True))
         if not isinstance(self.restart_on_stall, bool):
@@ -190,7 +217,8 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
         # the stall test of a restart policy: iterations in a row without a new run-wide best
         watch["stalls"] = watch["stalls"] + 1 if problem.best_cost >= watch["best"] else 0
         watch["best"] = min(watch["best"], problem.best_cost)
-        if policy.restart_on_stall and watch["stalls"] >= watch["limit"] and \
+        if policy.restart_on_stall and watch["limit"] is not None and \
+                watch["stalls"] >= watch["limit"] and \
                 problem.exhausted(len(rows)) is None:
             raise _Stalled
 
@@ -206,7 +234,9 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
     try:
         while True:
             planned = start < policy.starts
-            if not planned and not policy.restart_on_stall:
+            if not planned and (not policy.restart_on_stall or (
+                    policy.restart_limit is not None and
+                    start - policy.starts >= policy.restart_limit)):
                 break
             remaining, spent = left(), problem.rollouts - start_rollouts
             share = {key: None if remaining[key] is None else
@@ -222,8 +252,14 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
                 n = policy.screen if policy.screen else 1
                 if share["max_rollouts"] is not None:  # keep at least half the share to search
                     n = max(1, min(n, int(share["max_rollouts"] // 2)))
-                mean, std, cost = _screen(problem, rng, problem.best_theta.copy(),
-                                          problem.best_cost, std0, n, policy.screen_scales)
+                if policy.restart_from == "initial":
+                    mean, std, cost = _screen(problem, rng, mean0, np.inf, std0, n,
+                                              policy.screen_scales)
+                    if not np.isfinite(cost):  # no draw is feasible: the initial mean again
+                        mean, cost = mean0.copy(), cost0
+                else:
+                    mean, std, cost = _screen(problem, rng, problem.best_theta.copy(),
+                                              problem.best_cost, std0, n, policy.screen_scales)
             iters = len(rows)
             owner.budget = Budget(
                 max_iterations=None if share["max_iterations"] is None else
@@ -235,9 +271,9 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
             if owner.budget.exhausted(0, 0, 0.0, owner.rollouts_per_iteration()) is not None:
                 break  # too little left for one iteration of a new start
             watch["best"], watch["stalls"] = problem.best_cost, 0
-            watch["limit"] = max(policy.stall_iterations,
-                                 policy.stall_fraction * _iterations(owner.budget,
-                                                                     owner.rollouts_per_iteration()))
+            watch["limit"] = None if policy.stall_iterations is None else max(
+                policy.stall_iterations,
+                policy.stall_fraction * _iterations(owner.budget, owner.rollouts_per_iteration()))
             try:
                 result = search(StartView(problem, mean, std, cost), rng, on_row)
                 status = result.status
@@ -250,16 +286,15 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
                 break
             if problem.exhausted(len(rows)) is not None:
                 break
+            if (not planned or start == policy.starts) and status in BUDGET_STATUS_KEYS:
+                break  # it had all that was left: the rest is too little for an iteration
     finally:
         owner.budget = budget
     final = problem.exhausted(len(rows)) or status
-    history = pd.DataFrame(rows)
-    extra = [c for c in history.columns if c not in HISTORY_COLUMNS]
-    history = history[[*HISTORY_COLUMNS, *extra]] if len(rows) else \
-        pd.DataFrame(columns=[*HISTORY_COLUMNS, "start"])
+    # the rows as the base stamps them are the run's history (Optimizer.run keeps it)
     return OptimizeResult(problem.best_theta, problem.best_cost,
                           problem.rollouts - start_rollouts, len(rows), problem.elapsed(),
-                          history, final, population, info={"starts": start})
+                          pd.DataFrame(rows), final, population, info={"starts": start})
 
 
 def _iterations(budget: Budget, per_iteration: int) -> float:

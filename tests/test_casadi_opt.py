@@ -14,10 +14,16 @@ from compose_helpers import compose_cfg
 
 from activeslam.app import build
 from optimizers.base import HISTORY_COLUMNS
+from activeslam.registry import make
 from optimizers.casadi_opt import EXTRA_COLUMNS, CasadiGradient
 from optimizers.casadi_tools import GRADIENT_COST
 
 REDUCED = ["scenario.dt=0.25"]  # the horizon in seconds stays; horizon_steps derived
+
+
+def casadi(**overrides) -> CasadiGradient:
+    """``conf/optimizer/casadi.yaml`` with the test's overrides."""
+    return make("optimizer", "casadi", **overrides)
 
 
 def problem_for(scenario: str = "single_robot", extra=()):
@@ -30,7 +36,7 @@ def test_improves_on_the_start_mean_and_charges_every_evaluation():
     problem = problem_for(extra=["scenario.robots.0.initial_omega=0"])
     start = float(problem.evaluate(problem.init_mean[None]).total[0])
     problem.rollouts = 0
-    opt = CasadiGradient(restarts=0, max_iter=15, max_iterations=None, max_rollouts=400)
+    opt = casadi(restarts=0, max_iter=15, max_iterations=None, max_rollouts=400)
     result = opt.run(problem, np.random.default_rng(0))
     assert result.cost < 0.5 * start
     assert result.cost == pytest.approx(float(problem.evaluate(result.theta[None]).total[0]))
@@ -49,7 +55,7 @@ def test_improves_on_the_start_mean_and_charges_every_evaluation():
 
 def test_rollout_budget_is_never_exceeded():
     problem = problem_for()
-    opt = CasadiGradient(restarts=3, max_iterations=None, max_rollouts=60)
+    opt = casadi(restarts=3, max_iterations=None, max_rollouts=60)
     result = opt.run(problem, np.random.default_rng(1))
     assert problem.rollouts <= result.rollouts <= 60  # symbolic work charged on top
     assert result.status == "max_rollouts"
@@ -67,18 +73,18 @@ def test_obstacle_constraints_give_a_feasible_plan():
     problem = problem_for("two_robot_obstacle", STRAIGHT_AT_OBSTACLE)
     start = problem.evaluate(problem.init_mean[None])
     assert not start.feasible[0]  # the straight plans cross the safety circle
-    opt = CasadiGradient(restarts=0, max_iter=10, max_iterations=None, max_rollouts=600,
+    opt = casadi(restarts=0, max_iter=10, max_iterations=None, max_rollouts=600,
                          score_iterates=3)
     result = opt.run(problem, np.random.default_rng(0))
     assert np.isfinite(result.cost)
     assert problem.evaluate(result.theta[None]).feasible[0]
     assert result.history["max_violation"].iloc[-1] == 0.0
-    assert result.history["feasible_fraction"].iloc[0] < 1.0  # it started infeasible
+    assert result.history["constraint_fraction"].iloc[0] < 1.0  # it started infeasible
 
 
 def test_seeded_restarts_are_reproducible_and_drawn_from_the_initial_distribution():
     problem = problem_for()
-    opt = CasadiGradient(restarts=2, max_iter=3, stall_tol=0.0, max_iterations=None,
+    opt = casadi(restarts=2, max_iter=3, stall_tol=0.0, max_iterations=None,
                          max_rollouts=400, score_iterates=2)
     a = opt.run(problem, np.random.default_rng(3))
     b = opt.run(problem, np.random.default_rng(3))
@@ -91,7 +97,7 @@ def test_seeded_restarts_are_reproducible_and_drawn_from_the_initial_distributio
 
 def test_sharpness_continuation_runs_every_stage_per_start():
     problem = problem_for()
-    opt = CasadiGradient(restarts=0, sharpness=[3.0, 30.0], max_iter=4, max_iterations=None,
+    opt = casadi(restarts=0, sharpness=[3.0, 30.0], max_iter=4, max_iterations=None,
                          max_rollouts=400)
     result = opt.run(problem, np.random.default_rng(0))
     assert list(result.history.groupby("stage")["sharpness"].first()) == [3.0, 30.0]
@@ -101,10 +107,10 @@ def test_sharpness_continuation_runs_every_stage_per_start():
 
 def test_wall_time_and_iteration_budgets_stop_it():
     problem = problem_for()
-    result = CasadiGradient(restarts=5, max_iterations=7).run(
+    result = casadi(restarts=5, max_iterations=7).run(
         problem, np.random.default_rng(0))
     assert result.iterations == 7 and result.status == "max_iterations"
-    result = CasadiGradient(restarts=5, max_iterations=None, max_wall_time_s=1.0).run(
+    result = casadi(restarts=5, max_iterations=None, max_wall_time_s=1.0).run(
         problem, np.random.default_rng(0))
     assert result.status == "max_wall_time" and result.wall_time_s < 10.0
 
@@ -113,4 +119,4 @@ def test_wall_time_and_iteration_budgets_stop_it():
                                  {"ipopt_options": "adaptive"}])
 def test_invalid_settings_name_the_key(bad):
     with pytest.raises(ValueError, match="optimizer"):
-        CasadiGradient(**bad)
+        casadi(**bad)

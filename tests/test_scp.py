@@ -10,18 +10,21 @@ import pytest
 from activeslam.costs import CostTerms
 from optimizers.casadi_tools import GRADIENT_COST, SymbolicModel
 from optimizers.problems import FunctionProblem, SymbolicFunction, quadratic, rosenbrock
-from optimizers.scp import SequentialConvex, TrustRegionSubproblem, _damped_bfgs, _psd_factor
+from activeslam.registry import make
+from optimizers.scp import SequentialConvex
+from optimizers.trust_region import QuadraticModel, TrustRegionSubproblem, psd_factor
 
 
 def scp(**kwargs) -> SequentialConvex:
-    """The mechanics under test: one candidate per iteration and one start, unless a test asks
-    for more (the YAML's ladder of 4 and its restart are checked by the conformance suite)."""
+    """``conf/optimizer/scp.yaml`` with the mechanics under test: one candidate per iteration
+    and one start, unless a test asks for more (the YAML's ladder of 4 and its restart are
+    checked by the conformance suite)."""
     kwargs.setdefault("max_iterations", None)
     kwargs.setdefault("max_rollouts", 3000)
     for key, value in {"candidates": 1, "restarts": 0, "restart_samples": 1,
                        "sharpness": None}.items():
         kwargs.setdefault(key, value)
-    return SequentialConvex(**kwargs)
+    return make("optimizer", "scp", **kwargs)
 
 
 class DiscProblem(FunctionProblem):
@@ -118,9 +121,10 @@ def test_candidates_backtrack_within_one_batch():
 def test_initial_samples_screen_the_start():
     problem = Recorder(rosenbrock(2), lambda t, f: f)
     result = scp(initial_samples=10).run(problem, np.random.default_rng(0))
-    screened = problem.seen[1]  # the init mean and 10 draws, one evaluate call (after run's start)
-    assert screened.shape == (11, 2)
-    np.testing.assert_array_equal(screened[0], problem.init_mean)
+    # the init mean is the run's start plan (seen[0], scored once); then 10 draws, one batch
+    np.testing.assert_array_equal(problem.seen[0][0], problem.init_mean)
+    assert problem.seen[1].shape == (10, 2)
+    screened = np.vstack([problem.seen[0], problem.seen[1]])
     costs = [problem.inner.value(t) for t in screened]
     np.testing.assert_array_equal(result.population[0], screened[int(np.argmin(costs))])
     assert problem.inner.value(result.theta) < 1e-6
@@ -131,8 +135,7 @@ def test_radius_grows_on_good_agreement():
     result = scp(hessian="exact", initial_radius=0.1).run(problem,
                                                                np.random.default_rng(0))
     assert result.history["radius"].max() > 0.1
-    assert result.history["std_norm"].iloc[0] == pytest.approx(
-        0.1 * np.linalg.norm(problem.init_std))
+    assert result.history["radius"].iloc[0] == pytest.approx(0.1)
 
 
 # ------------------------------------------------------------ linearised constraints
@@ -201,7 +204,7 @@ def test_rollouts_count_numeric_and_symbolic_work():
 
 
 def test_budget_is_never_exceeded_with_tiny_budgets():
-    smallest = 3 + GRADIENT_COST  # run's start plan, SCP's start, a linearisation, a candidate
+    smallest = 2 + GRADIENT_COST  # the run's start plan, a linearisation, a candidate
     for budget in (smallest, smallest + 1, smallest + 4, 2 * smallest):
         problem = quadratic(3)
         result = scp(max_rollouts=budget).run(problem, np.random.default_rng(0))
@@ -236,12 +239,14 @@ def test_bfgs_needs_fewer_rollouts_than_proximal():
 
 def test_model_helpers_keep_the_quadratic_convex():
     rng = np.random.default_rng(0)
-    B = np.eye(3)
+    model = QuadraticModel("bfgs", 3)
     for _ in range(20):  # negative-curvature pairs included
-        B = _damped_bfgs(B, rng.standard_normal(3), rng.standard_normal(3))
-        assert np.all(np.linalg.eigvalsh(B) > 0)
+        model.update(rng.standard_normal(3), rng.standard_normal(3))
+        assert np.all(np.linalg.eigvalsh(model.matrix()) > 0)
+        F = model.factor(None)
+        np.testing.assert_allclose(F.T @ F, model.matrix(), rtol=1e-9, atol=1e-9)
     indefinite = np.diag([2.0, -1.0, 0.0])
-    F = _psd_factor(indefinite)
+    F = psd_factor(indefinite)
     np.testing.assert_allclose(F.T @ F, np.diag([2.0, 2e-8, 2e-8]), atol=1e-9)
 
 
@@ -268,7 +273,7 @@ def test_symbolic_model_stacks_constraints():
 ])
 def test_bad_arguments_raise_naming_the_key(key, value):
     with pytest.raises(ValueError, match=f"optimizer.{key}"):
-        SequentialConvex(**{key: value})
+        make("optimizer", "scp", **{key: value})
 
 
 def test_problem_without_symbolic_form_raises():

@@ -7,7 +7,7 @@ max_iterations: 200     # iterations (batches of subproblems); null: no limit
 max_rollouts: null      # budget in rollout-equivalents: 1 per evaluated plan, 5 per gradient
                         # (casadi_tools.GRADIENT_COST; null: no limit)
 max_wall_time_s: null   # seconds (null: no limit)
-hessian: bfgs           # quadratic model: bfgs (damped BFGS) | exact (PSD-projected CasADi
+hessian: bfgs           # quadratic model: bfgs (scipy's BFGS, damp_update) | exact (PSD-projected CasADi
                         # Hessian, charged m gradients) | proximal (proximal_weight * identity)
 initial_radius: 1.0     # trust-region box half-width, in units of the problem's init_std
 max_radius: 10.0        # largest half-width (units of init_std)
@@ -28,9 +28,10 @@ candidates: 4           # subproblems per iteration at radii r, grow*r (from 3 o
                         # time of 8 on the planning problem)
 initial_samples: 0      # screen the first start (init_mean) against this many draws from
                         # N(init_mean, init_std^2), one batch; start from the lowest cost
-restarts: 1             # extra starts after a start converges (SCP is local: the start picks
-                        # the basin; two_robot_obstacle's init_mean crosses the safety circle)
-restart_samples: 50     # each restart: the best of this many draws (one batch)
+restarts: 1             # extra starts after a start ends (SCP is local: the start picks the
+                        # basin; two_robot_obstacle's init_mean crosses the safety circle), run
+                        # by optimizers/multistart.py, each with all the budget left
+restart_samples: 50     # each restart: the best of this many draws from N(init_mean, init_std^2)
 sharpness: 100.0        # sensing-range smoothing of the symbolic form, 1/m (null: the problem's
                         # default, 10): at 100 the smoothed cost matches the numeric one, so the
                         # predicted reductions are trustworthy (10 and 30 stall on single_robot)

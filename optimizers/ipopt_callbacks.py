@@ -1,0 +1,276 @@
+"""CasADi callbacks that run the casadi optimizer's IPOPT solves on the run's budget.
+
+IPOPT evaluates the objective and its gradient through :class:`Objective` and
+:class:`ObjectiveGradient`, CasADi ``Callback`` s that hand every evaluation to a
+:class:`Ledger`, which charges it to the run (:meth:`optimizers.base.BudgetedProblem.charge`)
+as it happens -- 1 rollout-equivalent per cost, :data:`~optimizers.casadi_tools.GRADIENT_COST`
+per gradient, points already evaluated served from a small cache, uncharged. CasADi swallows
+exceptions raised inside IPOPT callbacks (it reports a failed evaluation and carries on), so the
+ledger never relies on one: it checks the budget first and refuses (NaN) what it cannot pay.
+
+:class:`Iterations` is IPOPT's iteration callback; :class:`StageMonitor` is what it calls: it
+records each iterate, hands a history row to the run, and stops IPOPT (``User_Requested_Stop``)
+when the stage has stalled (``stall_tol``, ``stall_patience``) or the budget left could not pay
+for one more iteration at the dearest pace seen so far (the most rollout-equivalents, and
+seconds, any one iteration has taken, line search included), keeping the start's scoring batch
+in reserve. The pace rule is what keeps refusals -- and CasADi's "NaN detected" warning that
+they cause -- out of ordinary runs.
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from optimizers.casadi_tools import GRADIENT_COST
+
+
+class Ledger:
+    """Counts, charges and caches the symbolic evaluations of one start (``fns``: the
+    stage's ``(cost, cost_and_gradient)`` Functions); refuses what the start's budget cannot
+    pay for (NaN, uncharged), so no evaluation ever overruns it."""
+
+    def __init__(self, budget, problem, fns):
+        self.budget, self.problem, self.fns = budget, problem, fns
+        self.start, self.t0 = problem.rollouts, time.perf_counter()
+        self.reserve = 0  # rollouts kept back for scoring the current start's plan
+        self.n_cost = self.n_grad = self.n_refused = 0
+        self.refused = False
+        self._cache: list = []  # [(key, f, grad or None)], most recent last
+
+    def spent(self) -> int:
+        return self.problem.rollouts - self.start
+
+    def affordable(self, k: int) -> bool:
+        budget = self.budget
+        if budget.max_wall_time_s is not None and \
+                time.perf_counter() - self.t0 >= budget.max_wall_time_s:
+            return False
+        return budget.max_rollouts is None or \
+            self.spent() + k + self.reserve <= budget.max_rollouts
+
+    def refusal_reason(self) -> str:
+        """The budget a refused evaluation ran into."""
+        if self.budget.max_wall_time_s is not None and \
+                time.perf_counter() - self.t0 >= self.budget.max_wall_time_s:
+            return "max_wall_time"
+        return "max_rollouts"
+
+    def _lookup(self, key):
+        for entry in self._cache:
+            if entry[0] == key:
+                return entry
+        return None
+
+    def _store(self, key, f, grad):
+        self._cache = [e for e in self._cache if e[0] != key][-7:] + [(key, f, grad)]
+
+    def value(self, theta: np.ndarray) -> float:
+        key = theta.tobytes()
+        hit = self._lookup(key)
+        if hit is not None:
+            return hit[1]
+        if not self.affordable(1):
+            self.refused = True
+            self.n_refused += 1
+            return float("nan")
+        self.problem.charge(1)
+        self.n_cost += 1
+        f = float(self.fns[0](theta))
+        self._store(key, f, None)
+        return f
+
+    def gradient(self, theta: np.ndarray) -> np.ndarray:
+        key = theta.tobytes()
+        hit = self._lookup(key)
+        if hit is not None and hit[2] is not None:
+            return hit[2]
+        cost = GRADIENT_COST
+        if not self.affordable(cost):
+            self.refused = True
+            self.n_refused += 1
+            return np.full(theta.shape, np.nan)
+        self.problem.charge(cost)
+        self.n_grad += 1
+        f, grad = self.fns[1](theta)
+        grad = np.asarray(grad, float).ravel()
+        self._store(key, float(f), grad)
+        return grad
+
+
+class Objective(ca.Callback):
+    """``z -> f(theta(z))`` evaluated (and charged) by the ledger; its Jacobian likewise."""
+
+    def __init__(self, name, ledger, scale, shift, lower, upper):
+        ca.Callback.__init__(self)
+        self.ledger, self.scale, self.shift = ledger, scale, shift
+        self.lower, self.upper = lower, upper
+        self.m = scale.size
+        self._jac = None
+        self.construct(name, {})
+
+    def theta(self, z) -> np.ndarray:
+        return np.clip(self.shift + self.scale * np.asarray(z, float).ravel(),
+                       self.lower, self.upper)
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.m, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(1, 1)
+
+    def eval(self, arg):
+        return [self.ledger.value(self.theta(arg[0]))]
+
+    def has_jacobian(self):
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        self._jac = ObjectiveGradient(name, self)
+        return self._jac
+
+
+class ObjectiveGradient(ca.Callback):
+    """``(z, f) -> df/dz (1, m)`` for :class:`Objective`."""
+
+    def __init__(self, name, objective):
+        ca.Callback.__init__(self)
+        self.objective = objective
+        self.construct(name, {})
+
+    def get_n_in(self):
+        return 2
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.objective.m, 1) if i == 0 else ca.Sparsity.dense(1, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(1, self.objective.m)
+
+    def eval(self, arg):
+        obj = self.objective
+        grad = obj.ledger.gradient(obj.theta(arg[0]))
+        return [ca.DM(grad * obj.scale).T]
+
+
+class Iterations(ca.Callback):
+    """IPOPT's iteration callback: records each iterate, stops IPOPT when told to."""
+
+    def __init__(self, name, nx, ng, on_iterate):
+        ca.Callback.__init__(self)
+        self.nx, self.ng, self.on_iterate = nx, ng, on_iterate
+        self.construct(name, {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "stop"
+
+    def get_sparsity_in(self, i):
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        names = [ca.nlpsol_out(i) for i in range(ca.nlpsol_n_out())]
+        values = dict(zip(names, arg, strict=True))
+        stop = self.on_iterate(np.asarray(values["x"], float).ravel(), float(values["f"]),
+                               np.asarray(values["g"], float).ravel())
+        return [1 if stop else 0]
+
+
+class StageMonitor:
+    """One IPOPT stage of one start, as the iteration callback sees it (module docstring).
+
+    Args:
+        opt: the casadi optimizer (``budget``: the start's share; ``stall_tol``,
+            ``stall_patience``).
+        ledger: the start's :class:`Ledger`.
+        to_theta: ``z -> theta`` (scaled coordinates to plan, clipped to the bounds).
+        lbg, ubg: the stage's constraint bounds (untightened: the rows' feasibility).
+        labels: ``start``/``stage``/``sharpness`` columns of the stage's rows.
+        theta0: the stage's start plan; iterations: the start's IPOPT iterations so far.
+        pace: the run's ``{"rollouts", "seconds"}``, the most one iteration has cost.
+        callback: the run's history callback.
+    """
+
+    def __init__(self, opt, ledger, to_theta, lbg, ubg, labels, theta0, iterations, pace,
+                 callback):
+        self.opt, self.ledger, self.to_theta, self.lbg, self.ubg = opt, ledger, to_theta, lbg, ubg
+        self.labels, self.previous, self.iterations = labels, theta0, iterations
+        self.pace, self.callback = pace, callback
+        self.iterates, self.window = [], []  # (theta, f, feasible); recent objectives
+        self.ipopt_iter, self.stop, self.stalled, self.stage_best = 0, None, False, np.inf
+        self.mark = (ledger.spent(), time.perf_counter())
+
+    def __call__(self, z, f, g) -> bool:
+        """Record an iterate; True stops IPOPT."""
+        theta = self.to_theta(z)
+        viol = np.maximum(np.maximum(self.lbg - g, g - self.ubg), 0.0) if g.size else \
+            np.zeros(0)
+        max_viol = float(viol.max()) if viol.size else 0.0
+        feasible = max_viol <= 0.0
+        self.iterates.append((theta, f, feasible))
+        k, self.ipopt_iter = self.ipopt_iter, self.ipopt_iter + 1
+        if feasible and np.isfinite(f):
+            self.stage_best = min(self.stage_best, f)
+        if k > 0:  # iteration 0 is the start point, not an iteration
+            self.iterations += 1
+            self.callback({"objective": f, "stage_best": self.stage_best,
+                           "step_norm": float(np.linalg.norm(theta - self.previous)),
+                           "constraint_fraction": float(np.mean(viol <= 0.0)) if viol.size
+                           else 1.0, "max_violation": max_viol, **self.labels,
+                           "ipopt_iter": k})
+            self._watch_stall(f if feasible and np.isfinite(f) else None, f)
+        self.previous = theta
+        if self.ledger.refused or self.stalled:
+            return True
+        return self._watch_pace()
+
+    def _watch_stall(self, value, f):
+        """The stall rule: the objective within a relative band for ``stall_patience``
+        feasible iterations (``None``: infeasible, which resets it)."""
+        patience = self.opt.stall_patience
+        self.window.append(value)
+        del self.window[: -1 - patience]
+        if self.opt.stall_tol > 0 and len(self.window) > patience and None not in self.window \
+                and max(self.window) - min(self.window) <= \
+                self.opt.stall_tol * max(abs(f), 1e-12):
+            self.stalled = True
+
+    def _watch_pace(self) -> bool:
+        """Stop while the budget can still pay for the next iteration at the dearest pace
+        seen so far (an evaluation refused mid-iteration must hand IPOPT a NaN)."""
+        spent, now = self.ledger.spent(), time.perf_counter()
+        pace = self.pace
+        pace["rollouts"] = max(pace["rollouts"], spent - self.mark[0])
+        pace["seconds"] = max(pace["seconds"], now - self.mark[1])
+        self.mark = (spent, now)
+        need = max(1 + GRADIENT_COST, pace["rollouts"])
+        self.stop = self.opt.budget.exhausted(self.iterations, spent,
+                                              now - self.ledger.t0 + pace["seconds"],
+                                              need + self.ledger.reserve)
+        return self.stop is not None
