@@ -214,7 +214,7 @@ class CasadiGradient(Optimizer):
             run.statuses.append(status)
             run.iterations.append(n_iter)
             visited += [it[0] for it in monitor.iterates]
-            theta = self._pick(monitor.iterates, theta, run.lower, run.upper)
+            theta = monitor.handed_on(theta, run.lower, run.upper)
             if monitor.stop is not None or ledger.refused:
                 stop = monitor.stop or ledger.refusal_reason()
                 break
@@ -277,20 +277,6 @@ class CasadiGradient(Optimizer):
                ubg=ubg_t)
         stats = solver.stats()
         return str(stats.get("return_status", "unknown")), int(stats.get("iter_count", 0))
-
-    @staticmethod
-    def _pick(iterates, fallback, lower, upper) -> np.ndarray:
-        """The plan a stage hands on: the feasible iterate with the lowest finite objective,
-        else the last iterate with a finite objective, else ``fallback``."""
-        finite = [(theta, f, ok) for theta, f, ok in iterates if np.isfinite(f)]
-        feasible = [(theta, f) for theta, f, ok in finite if ok]
-        if feasible:
-            theta = min(feasible, key=lambda item: item[1])[0]
-        elif finite:
-            theta = finite[-1][0]
-        else:
-            theta = fallback
-        return np.clip(np.asarray(theta, float), lower, upper)
 
     @staticmethod
     def _to_score(visited, final, k: int, lower, upper) -> np.ndarray:

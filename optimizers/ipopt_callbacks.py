@@ -274,3 +274,16 @@ class StageMonitor:
                                               now - self.ledger.t0 + pace["seconds"],
                                               need + self.ledger.reserve)
         return self.stop is not None
+
+    def handed_on(self, fallback, lower, upper) -> np.ndarray:
+        """The plan the stage hands on: its feasible iterate with the lowest finite objective,
+        else its last iterate with a finite objective, else ``fallback``."""
+        finite = [(theta, f, ok) for theta, f, ok in self.iterates if np.isfinite(f)]
+        feasible = [(theta, f) for theta, f, ok in finite if ok]
+        if feasible:
+            theta = min(feasible, key=lambda item: item[1])[0]
+        elif finite:
+            theta = finite[-1][0]
+        else:
+            theta = fallback
+        return np.clip(np.asarray(theta, float), lower, upper)

@@ -15,9 +15,8 @@ budget (``max_iterations`` batches, ``max_rollouts``, ``max_wall_time_s``, or th
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 
-from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
+from optimizers.base import Budget, Optimizer, Outcome, finite_costs
 from slambase.validation import check_scalar
 
 
@@ -42,32 +41,22 @@ class RandomDraws(Optimizer):
     def rollouts_per_iteration(self) -> int:
         return 1  # the last batch shrinks to the budget left
 
-    def minimize(self, problem, rng: np.random.Generator, callback=None) -> OptimizeResult:
+    def minimize(self, problem, rng: np.random.Generator, callback=None) -> Outcome:
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
         mean, std = np.asarray(problem.init_mean, float), np.asarray(problem.init_std, float)
-        start = problem.rollouts
-        rows, iteration, status = [], 0, None
-        while status is None:
+        start, iteration = problem.rollouts, 0
+        while True:
             k = self.population
             if self.budget.max_rollouts is not None:
                 k = min(k, self.budget.max_rollouts - (problem.rollouts - start))
             status = self.budget.exhausted(iteration, problem.rollouts - start,
                                            problem.elapsed(), max(k, 1))
             if status is not None:
-                break
+                return Outcome(status)
             draws = np.clip(mean + std * rng.standard_normal((k, mean.size)), lower, upper)
             costs = finite_costs(problem.evaluate(draws, rng).total)
             iteration += 1
             finite = costs[np.isfinite(costs)]
-            row = {"iteration": iteration, "gamma": float(costs.min()),
-                   "best": problem.best_cost,
-                   "elite_mean_cost": float(finite.mean()) if finite.size else np.inf,
-                   "std_norm": float(np.linalg.norm(std)), "rollouts": problem.rollouts,
-                   "feasible_fraction": float(np.isfinite(costs).mean()),
-                   "wall_time_s": problem.elapsed()}
-            rows.append(row)
-            if callback is not None:
-                callback(row)
-        return OptimizeResult(problem.best_theta, problem.best_cost, problem.rollouts, iteration,
-                              problem.elapsed(), pd.DataFrame(rows, columns=list(HISTORY_COLUMNS)),
-                              status)
+            if callback is not None:  # its own columns: the batch's best and mean finite cost
+                callback({"batch_best": float(costs.min()),
+                          "batch_mean": float(finite.mean()) if finite.size else np.inf})

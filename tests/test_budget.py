@@ -156,3 +156,33 @@ def test_app_budget_keys_reach_every_optimizer(option):
     result = opt.run(problem, np.random.default_rng(0), budget=budget)
     assert 1 <= result.rollouts <= 60 and result.iterations >= 1
     assert result.cost <= float(problem.evaluate(problem.init_mean[None]).total[0]) + 1e-9
+
+
+class Misreporting(Optimizer):
+    """Reports its own (wrong) values under the common column names."""
+
+    name = "misreporting"
+
+    def __init__(self):
+        self.population = 5
+
+    def minimize(self, problem, rng, callback=None):
+        for _ in range(3):
+            x = np.clip(problem.init_mean + rng.standard_normal((5, problem.dim)),
+                        problem.lower, problem.upper)
+            problem.evaluate(x, rng)
+            callback({"iteration": 99, "best": -1.0, "rollouts": 0, "wall_time_s": -1.0,
+                      "feasible_fraction": 7.0, "mine": 1.0})
+        return None
+
+
+def test_the_base_stamps_the_common_history_columns():
+    result = Misreporting().run(quadratic(3), np.random.default_rng(0),
+                                budget={"max_rollouts": 100})
+    hist = result.history
+    assert list(hist.columns) == [*HISTORY_COLUMNS, "mine"]
+    assert list(hist["iteration"]) == [1, 2, 3]
+    assert list(hist["rollouts"]) == [6, 11, 16]  # the start plan, then 5 per iteration
+    assert hist["best"].iloc[-1] == result.cost and (hist["best"] > 0).all()
+    assert list(hist["feasible_fraction"]) == [1.0, 1.0, 1.0]
+    assert (hist["wall_time_s"] > 0).all() and result.iterations == 3

@@ -236,3 +236,12 @@ def test_reports_history_with_common_columns(option):
     assert result.history["rollouts"].iloc[-1] <= result.rollouts
     assert result.iterations == len(result.history)
     assert result.wall_time_s > 0 and isinstance(result.status, str) and result.status
+    # the common columns are the base's, first, with one meaning for every optimizer
+    hist = result.history
+    assert list(hist.columns[:len(HISTORY_COLUMNS)]) == list(HISTORY_COLUMNS)
+    assert list(hist["iteration"]) == list(range(1, len(hist) + 1))
+    assert hist["best"].is_monotonic_decreasing and hist["best"].iloc[-1] >= result.cost
+    assert hist["wall_time_s"].is_monotonic_increasing
+    assert hist["wall_time_s"].iloc[-1] <= result.wall_time_s
+    fraction = hist["feasible_fraction"].dropna()
+    assert ((fraction >= 0) & (fraction <= 1)).all()

@@ -6,13 +6,13 @@ the step: grow it after a success, shrink it after a failure (a batched 1/5th-su
 
 The base class does the bookkeeping: ``Optimizer.run`` scores the start plan, counts rollouts,
 iterations and wall time against the budget (this YAML's keys, or the shared ``budget.*``),
-keeps the best plan evaluated and assembles the result. The plug-in only searches.
+keeps the best plan evaluated, stamps the history rows and assembles the result. The plug-in
+only searches; its history rows hold its own column, ``step``.
 """
 
 import numpy as np
-import pandas as pd
 
-from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
+from optimizers.base import Budget, Optimizer, Outcome, finite_costs
 
 
 class RandomSearch(Optimizer):
@@ -33,11 +33,11 @@ class RandomSearch(Optimizer):
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
         scale = np.asarray(problem.init_std, float)
         best, best_cost = problem.best_theta.copy(), problem.best_cost
-        step, rows, it, status = self.step, [], 0, "converged"
+        step, it = self.step, 0
         while step > self.min_step:
-            status = problem.exhausted(it, self.population) or status
-            if status != "converged":
-                break
+            status = problem.exhausted(it, self.population)
+            if status is not None:
+                return Outcome(status)
             samples = np.clip(best + step * scale * rng.standard_normal(
                 (self.population, best.size)), lower, upper)
             costs = finite_costs(problem.evaluate(samples, rng).total)  # NaN -> +inf
@@ -47,14 +47,6 @@ class RandomSearch(Optimizer):
                 best, best_cost, step = samples[i].copy(), float(costs[i]), step * self.grow
             else:
                 step *= self.shrink
-            finite = costs[np.isfinite(costs)]
-            rows.append({"iteration": it, "gamma": best_cost, "best": best_cost,
-                         "elite_mean_cost": float(finite.mean()) if finite.size else np.inf,
-                         "std_norm": step * float(np.linalg.norm(scale)),
-                         "rollouts": problem.rollouts,
-                         "feasible_fraction": float(np.isfinite(costs).mean()),
-                         "wall_time_s": problem.elapsed()})
             if callback:
-                callback(rows[-1])
-        return OptimizeResult(best, best_cost, problem.rollouts, it, problem.elapsed(),
-                              pd.DataFrame(rows, columns=list(HISTORY_COLUMNS)), status)
+                callback({"step": step})
+        return Outcome("converged")
