@@ -12,19 +12,18 @@ at equal compute; see :class:`~optimizers.base.Budget`), shared with
 
 * a numeric ``problem.evaluate`` of K plans: K (counted by the problem itself);
 * a symbolic cost: :data:`COST_COST` = 1;
-* a gradient (cost and reverse-mode gradient in one call): :data:`GRADIENT_COST` = 5 -- the
-  measured ratio of gradient to cost time is 3.8-5.0 on ``single_robot`` and
-  ``two_robot_obstacle`` with the folded belief step and 4.7-5.5 (mean over the five
-  scenarios) with the chained step :mod:`activeslam.symbolic` builds (CasADi 3.8, MX);
-  reverse-mode theory bounds it by a small constant (Griewank & Walther, *Evaluating
-  Derivatives*). Both gradient optimizers charge this one constant;
+* a gradient (cost and reverse-mode gradient in one call): :data:`GRADIENT_COST` = 5, the
+  ratio of gradient to cost time. Reverse-mode theory bounds it by a small constant (Griewank &
+  Walther, *Evaluating Derivatives*); ``benchmarks/bench_gradient_cost.py`` measures it on
+  every scenario (``benchmarks/results/gradient_cost.csv``). Both gradient optimizers charge
+  this one constant;
 * a cost Hessian: ``GRADIENT_COST * m`` (m Hessian-vector products, each about a gradient);
 * constraint values and their Jacobian: not charged. The planning problem's obstacle
-  clearances come from a pose-only rollout (measured on ``two_robot_obstacle``, m = 32, 3000
-  rows: values 1 %, Jacobian 16 % of one symbolic belief cost); problems whose constraints are
-  expensive should fold them into the cost's rollout.
+  clearances come from a pose-only rollout, a small fraction of one belief cost (the same
+  benchmark measures the fraction); problems whose constraints are expensive should fold them
+  into the cost's rollout.
 
-:meth:`optimizers.base.BudgetedProblem.charge` adds such symbolic work to the run's count, so
+:meth:`optimizers.budget.BudgetedProblem.charge` adds such symbolic work to the run's count, so
 ``result.rollouts`` is the same unit for every optimizer. :data:`GRADIENT_COST` is the only
 place the constant is stated: neither gradient optimizer has a key for it.
 """

@@ -7,7 +7,7 @@ max_iterations: 200     # iterations (batches of subproblems); null: no limit
 max_rollouts: null      # budget in rollout-equivalents: 1 per evaluated plan, 5 per gradient
                         # (casadi_tools.GRADIENT_COST; null: no limit)
 max_wall_time_s: null   # seconds (null: no limit)
-hessian: bfgs           # quadratic model: bfgs (scipy's BFGS, damp_update) | exact (PSD-projected CasADi
+hessian: bfgs           # quadratic model: bfgs (scipy's damped BFGS) | exact (PSD-projected CasADi
                         # Hessian, charged m gradients) | proximal (proximal_weight * identity)
 initial_radius: 1.0     # trust-region box half-width, in units of the problem's init_std
 max_radius: 10.0        # largest half-width (units of init_std)
@@ -24,10 +24,10 @@ constraint_margin: 1.0e-3  # constraint bounds tightened by this * max(1, |bound
                            # safety circle is discarded by the numeric check
 solver: CLARABEL        # cvxpy QP solver (installed): CLARABEL (interior point) or OSQP (ADMM)
 candidates: 4           # subproblems per iteration at radii r, grow*r (from 3 on), r*shrink,
-                        # r*shrink^2, ..., evaluated in one batch (1 plan costs about the wall
-                        # time of 8 on the planning problem)
-initial_samples: 0      # screen the first start (init_mean) against this many draws from
-                        # N(init_mean, init_std^2), one batch; start from the lowest cost
+                        # r*shrink^2, ..., evaluated in one batch (a batched rollout's wall time
+                        # is mostly its per-step loop: benchmarks/bench_rollout.py)
+initial_samples: 0      # screen each start against this many draws around it (spread
+                        # init_std), one batch; begin at the lowest cost
 restarts: 1             # extra starts after a start ends (SCP is local: the start picks the
                         # basin; two_robot_obstacle's init_mean crosses the safety circle), run
                         # by optimizers/multistart.py, each with all the budget left
