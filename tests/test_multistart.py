@@ -110,6 +110,29 @@ def test_restart_on_stall_starts_from_the_best_with_a_screened_spread():
     assert np.allclose(ratio, ratio[0]) and min(abs(ratio[0] - 1), abs(ratio[0] - 1 / 3)) < 1e-12
 
 
+def test_local_restarts_draw_from_the_initial_distribution_a_limited_number_of_times():
+    """restart_from="initial" (SCP, casadi): each restart begins at the best of the screen's
+    draws from N(init_mean, init_std^2), even when that is worse than the best so far; at most
+    restart_limit restarts; without a stall test a start ends only by itself."""
+    probe = Probe(per_iter=10, iterations=2)
+    opt = MultiStart(probe, starts=1, max_rollouts=2001)
+    opt.policy = RestartPolicy(starts=1, screen=5, restart_on_stall=True, stall_iterations=None,
+                               restart_from="initial", restart_limit=2)
+    problem = quadratic(3)
+    result = opt.run(problem, np.random.default_rng(0))
+    assert len(probe.starts) == 3 and result.info["starts"] == 3  # the first and 2 restarts
+    for mean, std, _, _, cost, best_before in probe.starts[1:]:
+        np.testing.assert_array_equal(std, problem.init_std)  # one scale: the initial spread
+        assert not np.array_equal(mean, problem.init_mean)  # a draw, not the best so far
+        assert cost == pytest.approx(problem.value(mean))
+    assert probe.starts[1][4] > probe.starts[0][5]  # taken although worse than the best so far
+    assert result.rollouts == 1 + 3 * 20 + 2 * 5  # every start ran its own 2 iterations
+    with pytest.raises(ValueError, match=r"^optimizer\.restarts\.restart_from: "):
+        RestartPolicy.from_config({"restart_from": "centre"})
+    with pytest.raises(ValueError, match=r"^optimizer\.restarts\.restart_limit: "):
+        RestartPolicy.from_config({"restart_limit": -1})
+
+
 def test_policy_errors_name_the_key():
     with pytest.raises(ValueError, match=r"^optimizer\.restarts\.starts: "):
         RestartPolicy.from_config({"starts": 0})
