@@ -13,7 +13,9 @@ start plan): the time of one symbolic cost evaluation and of one cost-and-gradie
 (reverse mode, the Functions the CasADi baseline calls), their ratio, and the constraint
 values' and Jacobian's time as a fraction of one cost (they are not charged: a pose-only
 rollout). Each time is the best of ``--repeats`` calls. Other processes on the machine slow
-every number down; the ratios, taken within one process, much less so.
+every number down, the gradient (the longer call, preempted more often) more than the cost, so
+a loaded machine inflates the ratio: the load average is recorded with the table, and only a
+quiet machine's numbers are a measurement of the constant.
 
 Writes ``benchmarks/results/gradient_cost.csv`` and prints the table.
 """
@@ -64,7 +66,7 @@ def measure(scenario: str, repeats: int) -> dict:
            "gradient_per_cost": t_grad / t_cost, "constraints": int(lbg.size)}
     if lbg.size:
         x = ca.MX.sym("theta", int(problem.dim))
-        jac = ca.Function("jac", [x], [ca.jacobian(g_fn(x), x)])
+        jac = ca.Function("constraint_jacobian", [x], [ca.jacobian(g_fn(x), x)])
         row["constraint_values_per_cost"] = best_time(lambda: g_fn(theta), repeats) / t_cost
         row["constraint_jacobian_per_cost"] = best_time(lambda: jac(theta), repeats) / t_cost
     return row
@@ -80,6 +82,9 @@ def main(argv=None) -> pd.DataFrame:
     repeats = 3 if args.quick else args.repeats
     print(f"load average at start: {os.getloadavg()[0]:.2f}")
     table = pd.DataFrame([measure(s, repeats) for s in scenarios])
+    # other processes preempt the longer gradient call more often: a loaded machine inflates
+    # the ratio, so the load is part of the record
+    table["load_average"] = os.getloadavg()[0]
     print(table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     print(f"GRADIENT_COST = {GRADIENT_COST}; measured gradient/cost: mean "
           f"{table['gradient_per_cost'].mean():.2f}, range {table['gradient_per_cost'].min():.2f}"
