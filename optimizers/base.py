@@ -12,12 +12,20 @@ and returns an :class:`OptimizeResult`. Every optimizer honours the same budget 
 The bookkeeping lives here, once, for every optimizer, built-in or plug-in:
 :meth:`Optimizer.run` is the only entry point. It merges the optimizer's own budget keys with
 the shared ``budget.*`` ones (the shared ones win), rejects a budget smaller than one iteration
-naming the key, scores the start plan, and hands the method a :class:`BudgetedProblem`: a
+naming the key, scores the start plan, and hands the method a :class:`BudgetedProblem`
+(:mod:`optimizers.budget`): a
 counting wrapper that charges every rollout (and, through :meth:`BudgetedProblem.charge`, the
 rollout-equivalents of symbolic work), refuses a batch that would overrun the budget, and keeps
 the best plan evaluated. The method itself is the hook :meth:`Optimizer.minimize`. Whatever
 the hook returns or raises, the result is the best plan evaluated (never worse than the start)
 and its status names the budget that stopped it.
+
+The history is the base's too: every row a method hands to the callback is stamped with the
+:data:`HISTORY_COLUMNS`, computed here from the run's counters, so that they mean the same for
+every optimizer (``docs/results.md`` lists them); the method's own columns follow under its
+own names. A method therefore returns only what the base cannot know: an :class:`Outcome` (its
+stop reason, its ``info`` scalars, the plans to draw), or a full :class:`OptimizeResult`, whose
+bookkeeping fields the base replaces.
 
 The Gaussian sampling search shared by cross-entropy and PI² is :mod:`optimizers.gaussian`.
 """
@@ -31,11 +39,16 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from slambase.validation import check_scalar
-
-#: columns every optimizer's history has (one row per iteration)
-HISTORY_COLUMNS = ("iteration", "gamma", "best", "elite_mean_cost", "std_norm", "rollouts",
-                   "feasible_fraction", "wall_time_s")
+# the run's books live in optimizers.budget; re-exported here, where optimizers import them
+from optimizers.budget import (  # noqa: F401
+    BUDGET_KEYS,
+    BUDGET_STATUS_KEYS,
+    HISTORY_COLUMNS,
+    Budget,
+    BudgetedProblem,
+    BudgetExhausted,
+    finite_costs,
+)
 
 
 @dataclass
@@ -53,162 +66,15 @@ class OptimizeResult:
     info: dict = field(default_factory=dict)  # optimizer-specific scalars for the result row
 
 
-#: the budget keys every optimizer honours (its own YAML keys and the shared ``budget.*`` ones)
-BUDGET_KEYS = ("max_iterations", "max_rollouts", "max_wall_time_s")
-#: result statuses that mean "a budget stopped it", and the key each one names
-BUDGET_STATUS_KEYS = {"max_iterations": "max_iterations", "max_rollouts": "max_rollouts",
-                      "max_wall_time": "max_wall_time_s"}
+@dataclass
+class Outcome:
+    """What a method's :meth:`Optimizer.minimize` hands back when the base keeps the books:
+    why it stopped (``None``: the budget's reason, which the base knows), its own scalars for
+    the result row, and the plans to draw (``None``: the last batch evaluated)."""
 
-
-@dataclass(frozen=True)
-class Budget:
-    """Compute budget shared by every optimizer. ``None`` means unlimited (not all may be).
-
-    ``origin`` maps each key to the config key it came from (``optimizer.max_rollouts`` or the
-    shared ``budget.max_rollouts``), so that an error names the key the user actually set.
-    """
-
-    max_iterations: int | None = 100
-    max_rollouts: int | None = None
-    max_wall_time_s: float | None = None
-    origin: dict = field(default_factory=dict, compare=False)
-
-    def __post_init__(self):
-        for key in ("max_iterations", "max_rollouts"):
-            if getattr(self, key) is not None:
-                object.__setattr__(self, key, check_scalar(self.key(key), getattr(self, key),
-                                                           integer=True, minimum=1))
-        if self.max_wall_time_s is not None:
-            object.__setattr__(self, "max_wall_time_s", check_scalar(
-                self.key("max_wall_time_s"), self.max_wall_time_s, positive=True))
-
-    @property
-    def unlimited(self) -> bool:
-        return all(getattr(self, k) is None for k in BUDGET_KEYS)
-
-    def key(self, name: str) -> str:
-        """The config key a budget entry came from (``optimizer.<name>`` unless shared)."""
-        return self.origin.get(name, f"optimizer.{name}")
-
-    def override(self, shared) -> Budget:
-        """This budget with the non-null entries of ``shared`` (a mapping of
-        :data:`BUDGET_KEYS`, the config's ``budget:`` block) in place of its own."""
-        if shared is None:
-            return self
-        if isinstance(shared, Budget):
-            shared = {k: getattr(shared, k) for k in BUDGET_KEYS}
-        try:
-            items = dict(shared).items()
-        except (TypeError, ValueError):
-            raise ValueError(f"budget: expected a mapping of {list(BUDGET_KEYS)}, "
-                             f"got {shared!r}") from None
-        values = {k: getattr(self, k) for k in BUDGET_KEYS}
-        origin = dict(self.origin)
-        for key, value in items:
-            if key not in BUDGET_KEYS:
-                raise ValueError(f"budget.{key}: unknown key (expected one of "
-                                 f"{list(BUDGET_KEYS)})")
-            if value is not None:
-                values[key], origin[key] = value, f"budget.{key}"
-        return Budget(**values, origin=origin)
-
-    def exhausted(self, iterations: int, rollouts: int, elapsed: float,
-                  next_rollouts: int = 0) -> str | None:
-        """The reason to stop before spending ``next_rollouts`` more, or ``None``."""
-        if self.max_iterations is not None and iterations >= self.max_iterations:
-            return "max_iterations"
-        if self.max_rollouts is not None and rollouts + next_rollouts > self.max_rollouts:
-            return "max_rollouts"
-        if self.max_wall_time_s is not None and elapsed >= self.max_wall_time_s:
-            return "max_wall_time"
-        return None
-
-
-class BudgetExhausted(Exception):
-    """Raised by :class:`BudgetedProblem` when a batch would overrun the budget; the base
-    class's :meth:`Optimizer.run` catches it. Private to the optimizer core: optimizers need not
-    catch it (a cooperative one checks :meth:`BudgetedProblem.exhausted` first)."""
-
-    def __init__(self, reason: str):
-        super().__init__(f"activeslam budget exhausted: {reason}")
-        self.reason = reason
-
-
-class BudgetedProblem:
-    """The problem as an optimizer sees it inside :meth:`Optimizer.run`: a counting wrapper.
-
-    It forwards everything to the wrapped problem (``dim``, bounds, ``init_*``, ``symbolic``,
-    ...) and owns the run's bookkeeping:
-
-    * ``rollouts``: rollout-equivalents spent in this run (read-only). ``evaluate`` charges one
-      per plan; gradient methods charge their symbolic work with :meth:`charge`.
-    * the budget: a batch (or a charge) that would exceed ``max_rollouts``, or that arrives
-      after ``max_wall_time_s``, is refused whole with :class:`BudgetExhausted`, and every later
-      one too (``stopped`` says why). The refusal is recorded before it is raised, so an
-      optimizer that swallows the exception (CasADi turns exceptions inside IPOPT callbacks into
-      failed evaluations) still ends with the right status.
-    * the best-so-far: ``best_theta`` / ``best_cost``, the lowest finite cost of every plan
-      evaluated (NaN counts as ``+inf``), so the run's result is the best plan evaluated.
-    * ``last_batch``: the latest batch of more than one plan (the figures' sampled plans).
-    """
-
-    def __init__(self, problem, budget: Budget, t0: float | None = None):
-        self.__dict__.update(inner=problem, budget=budget,
-                             t0=time.perf_counter() if t0 is None else t0, _rollouts=0,
-                             stopped=None, best_cost=np.inf, best_theta=None, last_batch=None,
-                             iterations=0)
-
-    def __getattr__(self, name):  # only called for what the wrapper does not define
-        return getattr(self.__dict__["inner"], name)
-
-    @property
-    def rollouts(self) -> int:
-        return self._rollouts
-
-    def elapsed(self) -> float:
-        return time.perf_counter() - self.t0
-
-    def exhausted(self, iterations: int | None = None, next_rollouts: int = 0) -> str | None:
-        """The budget that forbids spending ``next_rollouts`` more (after ``iterations``
-        iterations; ``None``: the count the base has seen), or ``None``."""
-        if self.stopped is not None:
-            return self.stopped
-        return self.budget.exhausted(self.iterations if iterations is None else iterations,
-                                     self._rollouts, self.elapsed(), next_rollouts)
-
-    def charge(self, n: int) -> None:
-        """Spend ``n`` rollout-equivalents (symbolic work), or raise :class:`BudgetExhausted`."""
-        n = int(n)
-        if self.stopped is None:
-            budget = self.budget
-            if budget.max_wall_time_s is not None and self.elapsed() >= budget.max_wall_time_s:
-                self.__dict__["stopped"] = "max_wall_time"
-            elif budget.max_rollouts is not None and self._rollouts + n > budget.max_rollouts:
-                self.__dict__["stopped"] = "max_rollouts"
-        if self.stopped is not None:
-            raise BudgetExhausted(self.stopped)
-        self.__dict__["_rollouts"] += n
-
-    def stop(self, reason: str) -> None:
-        """Refuse every later batch (the base calls this when the iterations are spent)."""
-        if self.stopped is None:
-            self.__dict__["stopped"] = reason
-
-    def evaluate(self, thetas, rng=None):
-        thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
-        self.charge(thetas.shape[0])
-        terms = self.inner.evaluate(thetas, rng)
-        costs = finite_costs(terms.total)
-        if costs.size:
-            i = int(np.argmin(costs))
-            if costs[i] < self.best_cost or self.best_theta is None:
-                lower = np.asarray(self.inner.lower, float)
-                upper = np.asarray(self.inner.upper, float)
-                self.__dict__.update(best_cost=float(costs[i]),
-                                     best_theta=np.clip(thetas[i], lower, upper))
-        if thetas.shape[0] > 1:
-            self.__dict__["last_batch"] = thetas.copy()
-        return terms
+    status: str | None = None
+    info: dict = field(default_factory=dict)
+    population: np.ndarray | None = None
 
 
 class Optimizer(ABC):
@@ -228,14 +94,17 @@ class Optimizer(ABC):
     converges: bool = True
 
     @abstractmethod
-    def minimize(self, problem, rng: np.random.Generator, callback=None) -> OptimizeResult:
+    def minimize(self, problem, rng: np.random.Generator,
+                 callback=None) -> Outcome | OptimizeResult:
         """The method's search (the hook :meth:`run` calls).
 
         ``problem`` is a :class:`BudgetedProblem` whose start plan (``init_mean`` clipped to
         the bounds) is already evaluated (``problem.best_cost``); ``callback(row: dict)`` must
-        be called after each iteration with the :data:`HISTORY_COLUMNS` (it counts the
-        iterations against ``max_iterations``). The returned theta and cost are replaced by the
-        problem's best-so-far, its rollouts by the problem's count.
+        be called after each iteration with the method's own columns (the base adds the
+        :data:`HISTORY_COLUMNS`; the call counts the iteration against ``max_iterations``).
+        Returns an :class:`Outcome`, or an :class:`OptimizeResult` of which the base keeps the
+        status, info and population only: theta, cost, rollouts, iterations, wall time and
+        history are the run's.
         """
 
     def rollouts_per_iteration(self) -> int:
@@ -282,15 +151,14 @@ class Optimizer(ABC):
         t0 = time.perf_counter()
         wrapped = BudgetedProblem(problem, effective, t0)
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
-        start = np.clip(np.asarray(problem.init_mean, float), lower, upper)
-        wrapped.evaluate(start[None], rng)
+        wrapped.evaluate(np.clip(np.asarray(problem.init_mean, float), lower, upper)[None], rng)
+        wrapped.__dict__["_window"] = [0, 0]  # the start plan belongs to no iteration
         rows: list[dict] = []
 
         def on_row(row: dict):
-            rows.append(dict(row))
-            wrapped.__dict__["iterations"] = len(rows)
+            rows.append(wrapped.stamp(row))
             if callback is not None:
-                callback(row)
+                callback(rows[-1])
             # an optimizer that reads self.budget stops itself after max_iterations; one that
             # does not is stopped here, at once
             limit = effective.max_iterations
@@ -305,9 +173,9 @@ class Optimizer(ABC):
                     "max_wall_time_s": None if effective.max_wall_time_s is None else
                     max(effective.max_wall_time_s - wrapped.elapsed(), 1e-9)}
             self.budget = Budget(**left, origin=effective.origin)
-        result = None
+        outcome = None
         try:
-            result = self.minimize(wrapped, rng, callback=on_row)
+            outcome = self.minimize(wrapped, rng, callback=on_row)
         except BudgetExhausted:
             pass
         except RuntimeError as exc:  # raised through CasADi, which wraps callback exceptions
@@ -316,19 +184,15 @@ class Optimizer(ABC):
         finally:
             if own_is_budget:
                 self.budget = own
-        if result is None:
-            history = pd.DataFrame(rows)
-            history = history[[*HISTORY_COLUMNS, *[c for c in history.columns
-                                                   if c not in HISTORY_COLUMNS]]] \
-                if len(rows) else pd.DataFrame(columns=list(HISTORY_COLUMNS))
-            result = OptimizeResult(wrapped.best_theta, wrapped.best_cost, 0, len(rows), 0.0,
-                                    history, wrapped.stopped, wrapped.last_batch)
-        elif wrapped.stopped is not None and result.status not in BUDGET_STATUS_KEYS:
-            result.status = wrapped.stopped
-        result.theta, result.cost = wrapped.best_theta.copy(), float(wrapped.best_cost)
-        result.rollouts, result.wall_time_s = wrapped.rollouts, wrapped.elapsed()
-        if result.population is None:
-            result.population = wrapped.last_batch
+        status = getattr(outcome, "status", None)
+        if wrapped.stopped is not None and status not in BUDGET_STATUS_KEYS:
+            status = wrapped.stopped
+        history = pd.DataFrame(rows) if rows else pd.DataFrame(columns=list(HISTORY_COLUMNS))
+        population = getattr(outcome, "population", None)
+        result = OptimizeResult(wrapped.best_theta.copy(), float(wrapped.best_cost),
+                                wrapped.rollouts, len(rows), wrapped.elapsed(), history, status,
+                                wrapped.last_batch if population is None else population,
+                                dict(getattr(outcome, "info", None) or {}))
         if result.iterations == 0 and result.status in BUDGET_STATUS_KEYS:
             key = effective.key(BUDGET_STATUS_KEYS[result.status])
             raise ValueError(f"{key}: the budget allowed no iteration of {self.name} (it stopped "
@@ -348,9 +212,3 @@ def _shared_only(budget) -> Budget:
         raise ValueError(f"budget.{sorted(unknown)[0]}: unknown key (expected one of "
                          f"{list(BUDGET_KEYS)})")
     return Budget(**values, origin={k: f"budget.{k}" for k in BUDGET_KEYS})
-
-
-def finite_costs(costs: np.ndarray) -> np.ndarray:
-    """Costs with NaN mapped to ``+inf`` (NaN is never better than anything)."""
-    costs = np.asarray(costs, dtype=float)
-    return np.where(np.isnan(costs), np.inf, costs)
