@@ -1,8 +1,8 @@
 """The command-line app: ``python -m activeslam`` / ``activeslam`` (Hydra).
 
 One run: build the scenario, estimator, cost and optimizer from the config groups; optimise; score
-the best plan by the Monte Carlo evaluation (fixed evaluation seed, identical for every
-optimizer); write in the run's output folder (the files and columns: ``docs/results.md``):
+the best plan by the Monte Carlo evaluation (noise from evaluation.seed and seed, identical for every
+optimizer at one seed); write in the run's output folder (the files and columns: ``docs/results.md``):
 
 * ``result.parquet`` -- the result row (:mod:`activeslam.results`);
 * ``history.parquet`` -- the optimizer's per-iteration history;
@@ -34,7 +34,7 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from activeslam import __version__, plotting, sweep
-from activeslam.evaluation import evaluate_plan
+from activeslam.evaluation import evaluate_plan, evaluation_seed
 from activeslam.problem import PlanningProblem
 from activeslam.registry import CONF_DIR, instantiate_option
 from activeslam.results import GROUPS, make_row, write_row
@@ -118,7 +118,8 @@ def run(cfg: DictConfig, out_dir: Path | str, verbose: bool = True,
     budget = cfg.get("budget")  # the shared budget keys: they override the optimizer's own
     budget = OmegaConf.to_container(budget, resolve=True) if budget is not None else None
     result = optimizer.run(problem, rng, budget=budget, callback=callback)
-    metrics, batch = evaluate_plan(problem, result.theta, runs, eval_seed)
+    metrics, batch = evaluate_plan(problem, result.theta, runs,
+                                   evaluation_seed(eval_seed, int(cfg.seed)))
     metrics.update(plan_cost=result.cost, rollouts=result.rollouts,
                    iterations=result.iterations, wall_time_s=result.wall_time_s,
                    optimizer_status=result.status)

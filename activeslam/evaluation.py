@@ -1,8 +1,12 @@
 """The final Monte Carlo evaluation every optimizer's plan goes through.
 
-The best plan is executed ``runs`` times with process and measurement noise, on noise drawn from
-one fixed evaluation seed, identical for every optimizer, estimator and cost, so result rows
-compare fairly. The metrics are the result table's (``docs/results.md``): cost terms are means
+The best plan is executed ``runs`` times with process and measurement noise. The noise is drawn
+from the pair (``evaluation.seed``, run ``seed``): every optimizer, estimator and cost run at the
+same seed executes its plan on identical noise, so rows compare fairly (paired, common random
+numbers), while different seeds draw independent noise, so an interval over seeds carries the
+evaluation's own variability and a pooled statistic over S seeds (e.g. the NEES of S*M runs) has
+S*M independent draws. (With one evaluation stream for every seed, seeds that end in the same
+plan would report the same number S times.) The metrics are the result table's (``docs/results.md``): cost terms are means
 over the runs; ``final_goal_error`` is the mean over runs and robots of the terminal distance to
 the target; ``final_trace`` the mean terminal ``trace(Sigma_T)``; ``final_position_rmse`` the RMSE
 of the estimated robot positions at ``T`` over runs and robots; ``nees`` the mean over runs of the
@@ -21,9 +25,16 @@ from activeslam.problem import PlanningProblem
 from activeslam.rollout import RolloutBatch, nees
 
 
+def evaluation_seed(evaluation_seed: int, seed: int) -> tuple[int, int]:
+    """The evaluation noise's seed for run ``seed``: the pair, fed to ``np.random.default_rng``
+    (a ``SeedSequence`` entropy pool, so nearby pairs give unrelated streams)."""
+    return (int(evaluation_seed), int(seed))
+
+
 def evaluate_plan(problem: PlanningProblem, theta: np.ndarray, runs: int,
-                  seed: int) -> tuple[dict, RolloutBatch]:
-    """Monte Carlo metrics of plan ``theta (m,)`` over ``runs`` noisy executions.
+                  seed) -> tuple[dict, RolloutBatch]:
+    """Monte Carlo metrics of plan ``theta (m,)`` over ``runs`` noisy executions; ``seed``: an
+    int or :func:`evaluation_seed`'s pair.
 
     Returns ``(metrics, batch)``; ``batch`` holds the runs with their per-step recording.
     """

@@ -599,8 +599,8 @@ def _write(table, sweep_dir, factors, metrics, overlay, tmp: Path):
           f"({', '.join(sorted(ok['seed'].map(_level).unique(), key=_sort_key)[:20])}).", ""]
     md += ["## How to read this report", "",
            ("Each job is one planning run: an optimizer searches a plan for a scenario, and the "
-           "best plan is scored by a Monte Carlo evaluation (noisy executions with a fixed "
-           "evaluation seed, the same for every job). A *factor* is a setting that varies "
+           "best plan is scored by a Monte Carlo evaluation (noisy executions on noise drawn "
+           "from the evaluation seed and the job's seed: the same for every job of one seed). A *factor* is a setting that varies "
            "between jobs; the *seed* (which seeds the optimizer) is the replication."), "",
            (f"Intervals are {int(CONFIDENCE * 100)}% Student-t confidence intervals over seeds: "
            "for each seed the metric is averaged over the level's jobs of that seed (the other "

@@ -40,7 +40,7 @@ from scipy import stats
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from activeslam.app import CONF_DIR, build
-from activeslam.evaluation import evaluate_plan
+from activeslam.evaluation import evaluate_plan, evaluation_seed
 
 #: one trace preset per paper scenario (the weights of the paper's trace experiments)
 PRESETS = ("fig1_trace", "fig2_meet", "fig5_7_no_landmarks_trace", "fig9_10_landmarks_trace",
@@ -51,7 +51,8 @@ def run_one(case: str, method: str, seed: int, budget: int, extra=(),
             preset: bool = True, monte_carlo: bool = True) -> dict:
     """One run; ``case`` is an experiment preset (``preset``) or a scenario name. With
     ``monte_carlo`` the returned plan is also executed ``evaluation.runs`` times under noise
-    (the profile's runs, the fixed ``evaluation.seed``: the same noise for every method), as the
+    (the profile's runs, on the noise of (``evaluation.seed``, ``seed``): the same noise for every
+    method at one seed), as the
     app scores it: ``cost_total`` is their mean cost."""
     choice = f"experiment={case}" if preset else f"scenario={case}"
     overrides = [choice, f"optimizer={method}", "profile=reduced", f"seed={seed}", *extra]
@@ -70,7 +71,7 @@ def run_one(case: str, method: str, seed: int, budget: int, extra=(),
     mc = np.nan
     if monte_carlo:
         metrics, _ = evaluate_plan(problem, result.theta, int(cfg.evaluation.runs),
-                                   int(cfg.evaluation.seed))
+                                   evaluation_seed(cfg.evaluation.seed, seed))
         mc = float(metrics["cost_total"])
     return {"scenario": scenario, "method": method, "seed": seed, "cost": result.cost,
             "cost_total": mc, "rollouts": result.rollouts, "iterations": result.iterations,

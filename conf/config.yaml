@@ -24,7 +24,8 @@ planning:
 
 evaluation:
   runs: 50               # M noisy executions of the best plan
-  seed: 20261213         # fixed evaluation seed: identical noise for every optimizer
+  seed: 20261213         # with the run seed, seeds the evaluation noise: identical noise for
+                         # every optimizer at one seed, independent noise across seeds
 
 output:
   figures: true

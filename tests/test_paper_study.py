@@ -110,19 +110,22 @@ def test_nees_band_and_claim():
 
 
 
-def test_nees_band_counts_the_shared_evaluation_noise_once():
-    """Seeds that share the evaluation noise seed hold its M draws, not S*M: ten seeds that ran
-    the same plan on the same 20 draws (NEES 19.36 each, as fig2_meet's did) are one 20-run
-    mean, inside its band; the same rows with distinct evaluation seeds are 200 independent
-    runs, and 19.36 lies outside that narrower band."""
+def test_nees_band_counts_each_noise_draw_once():
+    """A job's evaluation noise comes from (evaluation seed, seed): rows of distinct seeds are
+    independent (ten seeds of 20 runs are 200 draws, and NEES 19.36 lies outside that band), while
+    rows that share both seeds ran on the same 20 draws and count once (inside the 20-run band)."""
     rows = [{"preset": "m", "seed": s, "nees": 19.36, "nees_dof": 18, "evaluation_runs": 20}
             for s in range(10)]
-    shared = C.nees_consistent(table(rows), "x", "m")
+    assert C.independent_runs(table(rows)) == 200
+    assert C.nees_consistent(table(rows), "x", "m").holds is False
+    same = table([{**r, "seed": 0} for r in rows])
+    assert C.independent_runs(same) == 20
+    shared = C.nees_consistent(same, "x", "m")
     assert shared.holds is True and "20 independent" in shared.detail
-    assert C.independent_runs(table(rows)) == 20
-    distinct = table([{**r, C.EVALUATION_SEED_COLUMN: 100 + i} for i, r in enumerate(rows)])
+    distinct = table([{**r, "seed": 0, C.EVALUATION_SEED_COLUMN: 100 + i}
+                      for i, r in enumerate(rows)])
     assert C.independent_runs(distinct) == 200
-    assert C.nees_consistent(distinct, "x", "m").holds is False
+
 
 def _artifact(blind_robot_saw_landmark=False):
     """Two robots, one landmark: pairs (0,1), (1,0) robot-robot; (0,2), (1,2) landmark."""

@@ -240,18 +240,21 @@ EVALUATION_SEED_COLUMN = "cfg.evaluation.seed"
 def independent_runs(rows: pd.DataFrame) -> int:
     """Independent noise draws among the rows' Monte Carlo runs.
 
-    Jobs that share an evaluation seed execute their plans on the *same* M noise draws
-    (``activeslam.evaluation``: identical noise for every optimizer, so rows compare fairly).
-    Where their plans coincide (seeds whose optimizer ends in the same plan) their NEES values
-    are the same number, not new samples. The rows of one evaluation seed therefore hold M
-    independent draws, not S*M: the draws are counted per distinct seed (the largest
-    ``evaluation_runs`` among its rows), with one shared seed where the column is absent.
+    A job's M evaluation runs are drawn from the pair (``evaluation.seed``, ``seed``)
+    (:func:`activeslam.evaluation.evaluation_seed`): rows of different seeds hold independent
+    draws, while rows that share both (the same seed run twice, or by another method) execute on
+    the *same* M draws and, where their plans coincide, report the same number. So the draws are
+    counted once per distinct pair (the largest ``evaluation_runs`` among its rows); a missing
+    evaluation-seed column means the one configured seed.
     """
     runs = rows["evaluation_runs"].astype(int)
-    if EVALUATION_SEED_COLUMN not in rows:
-        return int(runs.max())
-    seeds = pd.to_numeric(rows[EVALUATION_SEED_COLUMN], errors="coerce")
-    return int(runs.groupby(seeds.fillna(-1).to_numpy()).max().sum())
+    eval_seed = (pd.to_numeric(rows[EVALUATION_SEED_COLUMN], errors="coerce").fillna(-1)
+                 if EVALUATION_SEED_COLUMN in rows else pd.Series(-1, index=rows.index))
+    seed = pd.to_numeric(rows["seed"], errors="coerce").fillna(-1) if "seed" in rows \
+        else pd.Series(-1, index=rows.index)
+    draws = pd.DataFrame({"eval": eval_seed.to_numpy(), "seed": seed.to_numpy(),
+                          "runs": runs.to_numpy()})
+    return int(draws.groupby(["eval", "seed"])["runs"].max().sum())
 
 
 def nees_consistent(df, experiment: str, preset: str) -> Claim:
@@ -259,22 +262,19 @@ def nees_consistent(df, experiment: str, preset: str) -> Claim:
 
     Each row's ``nees`` is the mean over ``evaluation_runs`` = M runs of the terminal full-state
     NEES (``nees_dof`` = n, robots and landmarks). For a consistent filter a mean of m
-    *independent* chi2_n variables lies in ``chi2.ppf([0.025, 0.975], m*n) / m``. The S seeds'
-    runs share the evaluation noise (:func:`independent_runs`), so the pooled mean over the
-    seeds is compared with the band of the m independent draws they hold (m = M for one
-    evaluation seed): exact where the seeds' plans coincide, conservative where they differ (a
-    mean of correlated chi2 means varies at most as much as one of them). A band for S*M
-    independent runs would be S^(1/2) times too narrow: on fig2_meet 9 of 10 seeds ran the same
-    plan and gave the same NEES to 0.1 (19.33-19.43) where independent 20-run means spread by
-    +-1.3. The detail also gives the fraction of seeds inside their own M-run band (about 95%
-    expected).
+    *independent* chi2_n variables lies in ``chi2.ppf([0.025, 0.975], m*n) / m``. The pooled
+    mean over the S seeds is compared with the band of the m independent draws the rows hold
+    (:func:`independent_runs`: m = S*M, since each seed draws its own evaluation noise). (When
+    every seed shared one noise stream, seeds that ended in the same plan reported the same NEES,
+    and a band for S*M runs was S^(1/2) times too narrow for what was one M-run mean.) The
+    detail also gives the fraction of seeds inside their own M-run band (about 95% expected).
     """
     rows = ok_rows(select(df, preset))
     cols = ["nees", "nees_dof", "evaluation_runs"]
     if rows.empty or any(c not in rows for c in cols):
         return Claim(experiment, f"`{preset}`: the filter is consistent (NEES in its chi2 band)",
                      "terminal NEES", 0, math.nan, math.nan, math.nan, None, "no rows")
-    keep = cols + ([EVALUATION_SEED_COLUMN] if EVALUATION_SEED_COLUMN in rows else [])
+    keep = cols + [c for c in ("seed", EVALUATION_SEED_COLUMN) if c in rows]
     vals = rows[keep].apply(pd.to_numeric, errors="coerce").dropna(subset=cols)
     n, mean, lo, hi = t_interval(vals["nees"])
     if n == 0:
