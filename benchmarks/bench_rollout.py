@@ -19,6 +19,11 @@ sighting's update per step, and the accumulated costs -- for
 * **(c) kernel**: ``simulate(..., backend="numba")`` (:mod:`activeslam.kernel`), parallel over
   samples on ``NUMBA_NUM_THREADS`` threads (``--threads``, default 2).
 
+The UKF rows run :class:`estimators.ukf.UKF` with its default local sigma points (the kernel and
+the numpy reference of the same filter); "(b) numpy" of the classic full-sigma-point UKF
+(``local=False``, ``O(n^3)`` per sighting) is printed below the table for scale, timed on a few
+steps. The dense loop is an EKF and has no UKF row.
+
 All three run in the same process, on the same plans, with BLAS on one thread. Ratios are taken
 within the same run. Each configuration is repeated (``--repeats``) and the best and the spread
 of the kernel's rate are printed; other processes on the machine slow every number down (the
@@ -92,8 +97,10 @@ sys.path.insert(0, str(REPO))
 from activeslam.rollout import simulate
 from activeslam.system import System
 from estimators.ekf import EKF, JosephEKF
+from estimators.ukf import UKF
 
-TARGETS = {"kernel_1robot": 1_000_000, "vs_dense": 100.0, "kernel_2robots": 400_000}
+TARGETS = {"kernel_1robot": 1_000_000, "vs_dense": 100.0, "kernel_2robots": 400_000,
+           "ukf_over_ekf": 5.0}
 
 
 # ------------------------------------------------------------------------------ scenario
@@ -240,12 +247,16 @@ def _rel(a, b) -> float:
     return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
 
 
-def _time(fn, repeats: int) -> list[float]:
+def _time(fn, repeats: int, cpu: list | None = None) -> list[float]:
+    """Wall times of ``repeats`` calls; the process CPU times (all threads) go to ``cpu``."""
     times = []
     for _ in range(repeats):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
+        if cpu is not None:
+            cpu.append(time.process_time() - c0)
     return times
 
 
@@ -255,7 +266,8 @@ def bench(est, R: int, args, dense: bool, rate1: float) -> dict:
     joseph = isinstance(est, JosephEKF)
     run = lambda backend: simulate(system, est, x0, P0, controls, None, backend=backend)
     run("numba")  # compile or load from the cache, outside the timers
-    kernel_times = _time(lambda: run("numba"), args.repeats)
+    cpu = []
+    kernel_times = _time(lambda: run("numba"), args.repeats, cpu)
     out_c = run("numba")
     t0 = time.perf_counter()
     out_b = run("numpy")
@@ -263,6 +275,7 @@ def bench(est, R: int, args, dense: bool, rate1: float) -> dict:
     sight = (out_b.landmark_sightings + out_b.robot_sightings).mean() / T
     row = {"est": type(est).__name__, "R": R, "n": system.n, "K": K, "T": T, "sight": sight,
            "kernel": K * T / min(kernel_times), "kernel_worst": K * T / max(kernel_times),
+           "kernel_core": K * T / min(cpu),
            "numpy": K * T / t_b, "dense": np.nan,
            "rel_numpy": max(_rel(out_c.final_belief.cov, out_b.final_belief.cov),
                             _rel(out_c.information_gain, out_b.information_gain)),
@@ -296,31 +309,51 @@ def main(args) -> int:
               f"(compile), {cached:.2f} s from the on-disk cache (both include the imports)")
     print()
     hdr = (f"{'estimator':<10} {'R':>1} {'n':>3} {'sight':>5} {'(a) dense':>10} {'(b) numpy':>10} "
-           f"{'(c) kernel':>11} {'spread':>17} {'c/a':>7} {'c/b':>6} {'floor':>6} "
+           f"{'(c) kernel':>11} {'spread':>17} {'per core-s':>10} {'c/a':>7} {'c/b':>6} {'floor':>6} "
            f"{'|dP| vs b':>9} {'vs a':>8}")
     print(hdr)
     rows = []
-    for est, R, dense in ((EKF(), 1, True), (JosephEKF(), 1, True), (EKF(), 2, False),
-                          (JosephEKF(), 2, False)):
+    for est, R, dense in ((EKF(), 1, True), (JosephEKF(), 1, True), (UKF(), 1, False),
+                          (EKF(), 2, False), (JosephEKF(), 2, False), (UKF(), 2, False)):
         r = bench(est, R, args, dense, rate1)
         rows.append(r)
         print(f"{r['est']:<10} {r['R']:>1} {r['n']:>3} {r['sight']:>5.2f} {r['dense']:>10.0f} "
               f"{r['numpy']:>10.0f} {r['kernel']:>11.0f} "
-              f"{r['kernel_worst']:>8.0f}-{r['kernel']:<8.0f} "
+              f"{r['kernel_worst']:>8.0f}-{r['kernel']:<8.0f} {r['kernel_core']:>10.0f} "
               f"{r['kernel'] / r['dense']:>6.0f}x {r['kernel'] / r['numpy']:>5.1f}x "
               f"{r['floor']:>6.2f} {r['rel_numpy']:>9.1e} {r['rel_dense']:>8.1e}", flush=True)
     load1 = os.getloadavg() if hasattr(os, "getloadavg") else (np.nan,) * 3
     print("load average at end: " + " ".join(f"{x:.2f}" for x in load1))
     print("columns: sight = mean sightings per sample-step; spread = worst-best kernel rate over "
-          f"{args.repeats} repeats; floor = kernel rate / rate at the compute floor "
+          f"{args.repeats} repeats; per core-s = kernel sample-steps per CPU-second of the process "
+          "(all threads; less sensitive to other load than the wall-clock rates); floor = kernel rate / rate at the compute floor "
           "(9 n^2 flops per sighting + 8 R n per predict, at the 1-thread matmul rate x threads); "
           "|dP| = max |P_kernel - P_other| / max |P_other| on the final covariances")
-    if not args.quick:
-        one, two = rows[0], rows[2]
-        print(f"targets: 1 robot kernel {one['kernel']:.0f}/s vs >= "
-              f"{TARGETS['kernel_1robot']:,}; {one['kernel'] / one['dense']:.0f}x the dense loop "
-              f"vs >= {TARGETS['vs_dense']:.0f}x; 2 robots {two['kernel']:.0f}/s vs >= "
-              f"{TARGETS['kernel_2robots']:,}")
+    classic = {}
+    for R in (1, 2):
+        system, x0, P0, controls = build(R, args.L, min(args.K, 20), args.steps, args.sightings,
+                                         args.seed)
+        steps = min(args.steps, 10 if args.quick else 40)
+        t0 = time.perf_counter()
+        simulate(system, UKF(local=False), x0, P0, controls[:, :steps], None, backend="numpy")
+        classic[R] = controls.shape[0] * steps / (time.perf_counter() - t0)
+    print(f"classic full-sigma-point UKF (local=False), numpy, first steps only: "
+          f"{classic[1]:.0f}/s (1 robot), {classic[2]:.0f}/s (2 robots)")
+    one, two = rows[0], rows[3]
+    ratios = [rows[0]["kernel"] / rows[2]["kernel"], rows[3]["kernel"] / rows[5]["kernel"]]
+    ok = lambda good: "met" if good else "NOT met"
+    print("targets (ratios within this run):")
+    print(f"  EKF kernel, 1 robot: {one['kernel']:,.0f}/s vs >= {TARGETS['kernel_1robot']:,} "
+          f"({ok(one['kernel'] >= TARGETS['kernel_1robot'])})")
+    print(f"  EKF kernel / dense loop: {one['kernel'] / one['dense']:.0f}x vs >= "
+          f"{TARGETS['vs_dense']:.0f}x ({ok(one['kernel'] / one['dense'] >= TARGETS['vs_dense'])})")
+    print(f"  EKF kernel, 2 robots: {two['kernel']:,.0f}/s vs >= {TARGETS['kernel_2robots']:,} "
+          f"({ok(two['kernel'] >= TARGETS['kernel_2robots'])})")
+    print(f"  UKF kernel time / EKF kernel time: {ratios[0]:.2f}x (1 robot), "
+          f"{ratios[1]:.2f}x (2 robots) vs <= {TARGETS['ukf_over_ekf']:g}x "
+          f"({ok(max(ratios) <= TARGETS['ukf_over_ekf'])})")
+    if args.quick:
+        print("  (--quick: tiny sizes, the targets refer to the default sizes)")
     return 0
 
 
