@@ -10,6 +10,13 @@ base, wheel and measurement noise, sensing range, the sighting order ``pairs``),
 rollout the planners optimise: noise-free truth equal to the mean and maximum-likelihood
 measurements, so the mean follows the nominal motion and only the covariance is filtered.
 
+The model's equations -- motion, its Jacobian, ``g0`` and ``Q``, the sighting Jacobian, the
+sensing margin and the smoothed weights -- are not written here: they are
+:mod:`activeslam.model`'s, the ones the numpy :class:`~activeslam.system.System` (and so every
+estimator and the torch backend) evaluates, called with :data:`CASADI_OPS`. What this module adds
+is the symbolic plumbing: the packed covariance state, the chained ``casadi.Function`` graph, the
+smoothing and the skipped sightings.
+
 Per step ``k`` (one ``casadi.Function`` of SX pieces, called once per step: the graph holds
 ``N`` call nodes, not ``N`` unrolled copies of the step's scalar operations)::
 
@@ -82,10 +89,12 @@ with the EKF model.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
 
+from activeslam import model
 from activeslam.costs import symbolic_uncertainty_of
 from estimators.ekf import EKF, JosephEKF
 from slambase.validation import check_scalar
@@ -96,26 +105,13 @@ DEFAULT_SHARPNESS = 10.0
 DEFAULT_SKIP_BELOW = 1e-12
 
 
-def sigmoid(z):
-    """``1 / (1 + exp(-z))`` written as ``(1 + tanh(z / 2)) / 2`` (no overflow, saturates)."""
-    return 0.5 * (1.0 + ca.tanh(0.5 * z))
-
-
-def softplus(z):
-    """``log(1 + exp(z))`` written overflow-free: ``max(z, 0) + log1p(exp(-|z|))`` (the
-    integral of :func:`sigmoid`)."""
-    return ca.fmax(z, 0.0) + ca.log1p(ca.exp(-ca.fabs(z)))
-
-
-def smoothstep(z):
-    """Compact-support step with the sigmoid's slope at 0 (1/4): ``0`` for ``z <= -3``,
-    ``1`` for ``z >= 3``, the cubic ``x^2 (3 - 2x)``, ``x = (z + 3) / 6``, in between (C^1)."""
-    x = ca.fmin(ca.fmax((z + 3.0) / 6.0, 0.0), 1.0)
-    return x * x * (3.0 - 2.0 * x)
-
-
-#: sensing-range weights by name: ``s = weight(sharpness * margin)``
-SENSING_WEIGHTS = {"sigmoid": sigmoid, "smoothstep": smoothstep}
+#: the ops namespace of :mod:`activeslam.model`'s equations on CasADi ``SX`` / ``MX`` / ``DM``
+#: (CasADi's own names differ from the array API's: ``fmax``, ``fabs``...)
+CASADI_OPS = SimpleNamespace(
+    sin=ca.sin, cos=ca.cos, tanh=ca.tanh, exp=ca.exp, log1p=ca.log1p, abs=ca.fabs,
+    maximum=ca.fmax, clip=lambda x, lo, hi: ca.fmin(ca.fmax(x, lo), hi))
+#: sensing-range weights by name (:data:`activeslam.model.SENSING_WEIGHTS`)
+SENSING_WEIGHTS = model.SENSING_WEIGHTS
 
 
 #: the estimator classes whose covariance recursion the symbolic rollout reproduces (exact types)
@@ -285,14 +281,15 @@ class SymbolicCore:
         for r in range(R):
             x, y, phi = pose[3 * r], pose[3 * r + 1], pose[3 * r + 2]
             V = float(self.speeds[r])
-            c, s = ca.cos(phi), ca.sin(phi)
-            new_pose += [x + V * c * dt, y + V * s * dt, phi + omega[r] * dt]
-            Phi[3 * r, 3 * r + 2] = -V * s * dt
-            Phi[3 * r + 1, 3 * r + 2] = V * c * dt
-            g = ca.vertcat(ca.horzcat(0.5 * c, 0.5 * c), ca.horzcat(0.5 * s, 0.5 * s),
-                           ca.horzcat(1.0 / system.wheel_base, -1.0 / system.wheel_base))
-            var = ca.diag(ca.DM(system.wheel_increment_var[r]))  # sigma_c^2 dt, m^2
-            Q[3 * r: 3 * r + 3, 3 * r: 3 * r + 3] = g @ var @ g.T
+            new_pose += model.motion(CASADI_OPS, x, y, phi, V, omega[r], dt)
+            Phi[3 * r, 3 * r + 2], Phi[3 * r + 1, 3 * r + 2] = model.motion_jacobian(
+                CASADI_OPS, phi, V, dt)
+            var1, var2 = (float(v) for v in system.wheel_increment_var[r])  # sigma_c^2 dt, m^2
+            q = model.process_noise(model.noise_gain(CASADI_OPS, phi, system.wheel_base),
+                                    var1, var2)
+            for i in range(3):
+                for l in range(3):
+                    Q[3 * r + i, 3 * r + l] = q[i][l]
         P = Phi @ P @ Phi.T + Q
         return ca.Function("predict", [pose, omega, p], [ca.vertcat(*new_pose), self._packed(P)])
 
@@ -311,12 +308,11 @@ class SymbolicCore:
         sighting, ``sigmoid(sharpness (r^2 - d^2) / (2 r))``."""
         pose = ca.SX.sym("pose", 3 * self.R)
         sharp = ca.SX.sym("sharpness")
-        r = self.system.sensing_range
         w = []
         for j in range(self.system.n_measurements):
             _, dx, dy = self._geometry(pose, j)
-            margin = (r * r - dx * dx - dy * dy) / (2.0 * r)  # ~ r - d near the boundary
-            w.append(SENSING_WEIGHTS[self.sensing](sharp * margin))
+            margin = model.sensing_margin(dx, dy, self.system.sensing_range)  # ~ r - d, m
+            w.append(SENSING_WEIGHTS[self.sensing](CASADI_OPS, sharp * margin))
         return ca.Function("sighting_weights", [pose, sharp], [ca.vertcat(*w)])
 
     def _update_fns(self) -> list:
@@ -330,10 +326,8 @@ class SymbolicCore:
         out = []
         for j in range(system.n_measurements):
             P = self._unpacked(p)
-            phi, dx, dy = self._geometry(pose, j)
-            c, s = ca.cos(phi), ca.sin(phi)
-            z0, z1 = c * dx + s * dy, -s * dx + c * dy
-            Hs = ca.vertcat(ca.horzcat(-c, -s, z1, c, s), ca.horzcat(s, -c, -z0, -s, c))
+            rows = model.relative_position_jacobian(CASADI_OPS, *self._geometry(pose, j))
+            Hs = ca.vertcat(*[ca.horzcat(*row) for row in rows])
             cols = [int(i) for i in system.measurement_columns(j)]
             U = P[:, cols] @ Hs.T  # P H^T, (n, 2)
             Sm = Hs @ P[cols, cols] @ Hs.T + ca.DM(system.measurement_noise(j))
@@ -352,9 +346,8 @@ class SymbolicCore:
         out = []
         for r in range(R):
             x, y, phi = state[3 * r], state[3 * r + 1], state[3 * r + 2]
-            V = float(self.speeds[r])
-            out += [x + V * ca.cos(phi) * dt, y + V * ca.sin(phi) * dt,
-                    phi + (state[3 * R + r] + 0.5 * dt * acc[r]) * dt]
+            omega_mean = state[3 * R + r] + 0.5 * dt * acc[r]  # the step's mean turn rate
+            out += model.motion(CASADI_OPS, x, y, phi, float(self.speeds[r]), omega_mean, dt)
         out = ca.vertcat(*out, state[3 * R:] + acc * dt)
         return ca.Function("pose_step", [state, acc], [out])
 
@@ -389,7 +382,8 @@ class SymbolicCore:
                 e = ca.repmat(ends.T, N, 1)
                 z1 = time_sharpness * (ca.repmat(t1, 1, S - 1) - e)
                 z0 = time_sharpness * (ca.repmat(t0, 1, S - 1) - e)
-                frac = (softplus(z1) - softplus(z0)) / (time_sharpness * ctl.dt)
+                frac = (model.softplus(CASADI_OPS, z1) - model.softplus(CASADI_OPS, z0)) \
+                    / (time_sharpness * ctl.dt)
                 a_t = a_t + frac @ (acc[1:] - acc[: S - 1])
             rows.append(a_t.T)
         return ca.vertcat(*rows)

@@ -63,6 +63,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from activeslam import model
+from slambase.arrays import asarray_like, namespace
 from slambase.linalg import wrap_angle
 from slambase.types import Measurements
 from slambase.validation import as_finite_array, check_scalar
@@ -114,10 +116,13 @@ class System:
     robot_sensing: bool = True
     sensor_rate: float | None = None
     pairs: np.ndarray = field(init=False, repr=False)
+    _sighting_columns: np.ndarray = field(init=False, repr=False, compare=False)
 
     #: estimators may use the structured fast paths (``robot_jacobian_blocks``,
     #: ``process_noise_blocks``, ``measurement_columns``/``measurement_jacobian_blocks``)
     has_structure = True
+    #: every method runs on numpy arrays and on torch tensors alike (``backend=torch``)
+    array_api = True
 
     def __post_init__(self):
         n_robots = check_scalar("n_robots", self.n_robots, integer=True, minimum=1)
@@ -154,6 +159,10 @@ class System:
         pairs = np.array(pairs, dtype=int).reshape(-1, 2)
         pairs.setflags(write=False)
         object.__setattr__(self, "pairs", pairs)
+        cols = np.array([self.measurement_columns(j) for j in range(len(pairs))],
+                        dtype=int).reshape(-1, 5)
+        cols.setflags(write=False)
+        object.__setattr__(self, "_sighting_columns", cols)
 
     # ------------------------------------------------------------------ layout
     @property
@@ -203,35 +212,36 @@ class System:
         return as_finite_array(name, u, shape=(None, self.n_robots, 2))
 
     # ------------------------------------------------------------------ motion
-    def _robot_views(self, x: np.ndarray):
+    # Every method below is written once over the inputs' array namespace (numpy, or torch for
+    # ``backend=torch``: :mod:`slambase.arrays`), with the equations of :mod:`activeslam.model`.
+    def _robot_views(self, x):
         robots = x[:, : 3 * self.n_robots].reshape(x.shape[0], self.n_robots, 3)
         return robots[..., 0], robots[..., 1], robots[..., 2]
 
-    def motion(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def _with_poses(self, xp, x, px, py, phi):
+        """``x`` with its robot poses replaced by the components ``(K, R)`` (a new array)."""
+        robots = xp.stack([px, py, phi], axis=-1).reshape(x.shape[0], 3 * self.n_robots)
+        return xp.concat([robots, x[:, 3 * self.n_robots:]], axis=1)
+
+    def motion(self, x, u):
         """Noise-free motion ``f(x, u)``, eq. (17)/(22). ``x: (K, n)``, ``u: (K, R, 2)`` -> ``(K, n)``."""
-        out = np.array(x, dtype=float, copy=True)
-        _, _, phi = self._robot_views(x)
-        speed, omega = u[..., 0], u[..., 1]
-        robots = out[:, : 3 * self.n_robots].reshape(x.shape[0], self.n_robots, 3)
-        robots[..., 0] += speed * np.cos(phi) * self.dt
-        robots[..., 1] += speed * np.sin(phi) * self.dt
-        robots[..., 2] += omega * self.dt
-        out[:, : 3 * self.n_robots] = robots.reshape(x.shape[0], -1)
-        return out
+        xp = namespace(x, u)
+        px, py, phi = self._robot_views(x)
+        return self._with_poses(xp, x, *model.motion(xp, px, py, phi, u[..., 0], u[..., 1],
+                                                    self.dt))
 
-    def robot_jacobian_blocks(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def robot_jacobian_blocks(self, x, u):
         """The 3x3 robot blocks of ``Phi = df/dx``: ``(K, R, 3, 3)``."""
+        xp = namespace(x, u)
         _, _, phi = self._robot_views(x)
-        speed = u[..., 0]
-        blocks = np.zeros(phi.shape + (3, 3))
-        blocks[..., 0, 0] = blocks[..., 1, 1] = blocks[..., 2, 2] = 1.0
-        blocks[..., 0, 2] = -speed * np.sin(phi) * self.dt
-        blocks[..., 1, 2] = speed * np.cos(phi) * self.dt
-        return blocks
+        a, b = model.motion_jacobian(xp, phi, u[..., 0], self.dt)
+        one, zero = xp.ones_like(phi), xp.zeros_like(phi)
+        return _blocks(xp, ((one, zero, a), (zero, one, b), (zero, zero, one)), phi)
 
-    def motion_jacobian(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def motion_jacobian(self, x, u):
         """Dense ``Phi = df/dx``: ``(K, n, n)`` (identity outside the robot blocks)."""
-        F = np.broadcast_to(np.eye(self.n), (x.shape[0], self.n, self.n)).copy()
+        xp = namespace(x, u)
+        F = _eye_batch(xp, x.shape[0], self.n, x)
         blocks = self.robot_jacobian_blocks(x, u)
         for r in range(self.n_robots):
             F[:, 3 * r: 3 * r + 3, 3 * r: 3 * r + 3] = blocks[:, r]
@@ -248,48 +258,55 @@ class System:
         """``(2R, 2R)`` diagonal covariance of all robots' wheel-travel increments, m^2."""
         return np.diag(self.wheel_increment_var.ravel())
 
-    def noise_gain_blocks(self, x: np.ndarray) -> np.ndarray:
+    def noise_gain_blocks(self, x):
         """``g0(x_r)`` of eq. (18) without ``dt`` (it maps the wheel *travel* increments, m),
         per robot: ``(K, R, 3, 2)``."""
+        xp = namespace(x)
         _, _, phi = self._robot_views(x)
-        g = np.zeros(phi.shape + (3, 2))
-        g[..., 0, :] = 0.5 * np.cos(phi)[..., None]
-        g[..., 1, :] = 0.5 * np.sin(phi)[..., None]
-        g[..., 2, 0] = 1.0 / self.wheel_base
-        g[..., 2, 1] = -1.0 / self.wheel_base
-        return g
+        return _blocks(xp, model.noise_gain(xp, phi, self.wheel_base), phi)
 
-    def noise_gain(self, x: np.ndarray) -> np.ndarray:
+    def noise_gain(self, x):
         """Dense ``G0(x)`` of eq. (22) (without ``dt``): ``(K, n, 2R)``."""
-        G = np.zeros((x.shape[0], self.n, 2 * self.n_robots))
+        xp = namespace(x)
+        G = xp.zeros((x.shape[0], self.n, 2 * self.n_robots), dtype=x.dtype,
+                     **_device_kw(xp, x))
         blocks = self.noise_gain_blocks(x)
         for r in range(self.n_robots):
             G[:, 3 * r: 3 * r + 3, 2 * r: 2 * r + 2] = blocks[:, r]
         return G
 
-    def process_noise_blocks(self, x: np.ndarray) -> np.ndarray:
+    def process_noise_blocks(self, x):
         """Robot blocks of ``Q = g0 diag(sigma_c^2 dt) g0^T``: ``(K, R, 3, 3)`` (zero elsewhere)."""
-        g = self.noise_gain_blocks(x)
-        return np.einsum("krij,rj,krlj->kril", g, self.wheel_increment_var, g)
+        xp = namespace(x)
+        _, _, phi = self._robot_views(x)
+        var = asarray_like(self.wheel_increment_var, phi)  # (R, 2)
+        gain = model.noise_gain(xp, phi, self.wheel_base)
+        return _blocks(xp, model.process_noise(gain, var[:, 0], var[:, 1]), phi)
 
-    def process_noise(self, x: np.ndarray) -> np.ndarray:
+    def process_noise(self, x):
         """Dense ``Q = G0 diag(sigma_c^2 dt) G0^T``: ``(K, n, n)``."""
-        G = self.noise_gain(x)
-        return np.einsum("kij,j,klj->kil", G, self.wheel_increment_var.ravel(), G)
+        xp = namespace(x)
+        Q = xp.zeros((x.shape[0], self.n, self.n), dtype=x.dtype, **_device_kw(xp, x))
+        blocks = self.process_noise_blocks(x)
+        for r in range(self.n_robots):
+            Q[:, 3 * r: 3 * r + 3, 3 * r: 3 * r + 3] = blocks[:, r]
+        return Q
 
     def sample_motion(self, x: np.ndarray, u: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """True-state step with wheel noise: ``f(x, u) + G0(x) dW``,
         ``dW ~ N(0, diag(wheel_increment_var))``, drawn from ``rng`` as ``(K, R, 2)`` normals."""
         return self.perturbed_motion(x, u, rng.standard_normal((x.shape[0], self.n_robots, 2)))
 
-    def perturbed_motion(self, x: np.ndarray, u: np.ndarray, w: np.ndarray) -> np.ndarray:
+    def perturbed_motion(self, x, u, w):
         """``f(x, u) + G0(x) dW`` with ``dW = w sqrt(wheel_increment_var)`` from given standard
         normals ``w (K, R, 2)`` (so every backend can consume one noise stream)."""
-        dw = np.asarray(w) * np.sqrt(self.wheel_increment_var)
-        out = self.motion(x, u)
-        delta = np.einsum("krij,krj->kri", self.noise_gain_blocks(x), dw).reshape(x.shape[0], -1)
-        out[:, : 3 * self.n_robots] += delta
-        return out
+        xp = namespace(x, u, w)
+        px, py, phi = self._robot_views(x)
+        dw = w * asarray_like(np.sqrt(self.wheel_increment_var), x)
+        gain = model.noise_gain(xp, phi, self.wheel_base)  # at the pre-step heading
+        moved = model.motion(xp, px, py, phi, u[..., 0], u[..., 1], self.dt)
+        delta = model.noise_displacement(gain, dw[..., 0], dw[..., 1])
+        return self._with_poses(xp, x, *(m + d for m, d in zip(moved, delta, strict=True)))
 
     def sensing_steps(self, n_steps: int) -> np.ndarray:
         """``(N,)`` bool: entry ``k`` says whether the robots measure after motion step ``k``
@@ -304,32 +321,32 @@ class System:
         return np.diff(ticks) > 0
 
     # ------------------------------------------------------------ measurements
-    def measure(self, x: np.ndarray, j: int) -> np.ndarray:
+    def measure(self, x, j: int):
         """Noise-free sighting ``h_j(x) = R(phi_r)^T (p_t - p_r)``: ``(K, 2)``, eqs. (20), (23)-(26)."""
-        cols = self.measurement_columns(j)
-        return self._relative(x[:, cols])
+        return self._relative(x[:, self.measurement_columns(j)])
 
     @staticmethod
-    def _relative(sub: np.ndarray) -> np.ndarray:
+    def _offset(sub):
+        """Observer heading and target offset ``(phi_r, dx, dy)`` from the five touched
+        components ``(..., 5)`` (observer x, y, phi; target x, y)."""
+        return sub[..., 2], sub[..., 3] - sub[..., 0], sub[..., 4] - sub[..., 1]
+
+    def _relative(self, sub):
         """``R(phi)^T (p_t - p_r)`` from the five touched components ``(..., 5)``."""
-        dx, dy = sub[..., 3] - sub[..., 0], sub[..., 4] - sub[..., 1]
-        c, s = np.cos(sub[..., 2]), np.sin(sub[..., 2])
-        return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)
+        xp = namespace(sub)
+        return xp.stack(model.relative_position(xp, *self._offset(sub)), axis=-1)
 
-    def measurement_jacobian_blocks(self, x: np.ndarray, j: int) -> np.ndarray:
+    def measurement_jacobian_blocks(self, x, j: int):
         """Nonzero columns of ``H_j`` (those of :meth:`measurement_columns`): ``(K, 2, 5)``."""
+        xp = namespace(x)
         sub = x[:, self.measurement_columns(j)]
-        dx, dy = sub[:, 3] - sub[:, 0], sub[:, 4] - sub[:, 1]
-        c, s = np.cos(sub[:, 2]), np.sin(sub[:, 2])
-        z0, z1 = c * dx + s * dy, -s * dx + c * dy
-        H = np.empty((x.shape[0], 2, 5))
-        H[:, 0] = np.stack([-c, -s, z1, c, s], axis=-1)
-        H[:, 1] = np.stack([s, -c, -z0, -s, c], axis=-1)
-        return H
+        rows = model.relative_position_jacobian(xp, *self._offset(sub))
+        return xp.stack([xp.stack(row, axis=-1) for row in rows], axis=-2)
 
-    def measurement_jacobian(self, x: np.ndarray, j: int) -> np.ndarray:
+    def measurement_jacobian(self, x, j: int):
         """Dense ``H_j = dh_j/dx``: ``(K, 2, n)``."""
-        H = np.zeros((x.shape[0], 2, self.n))
+        xp = namespace(x)
+        H = xp.zeros((x.shape[0], 2, self.n), dtype=x.dtype, **_device_kw(xp, x))
         H[:, :, self.measurement_columns(j)] = self.measurement_jacobian_blocks(x, j)
         return H
 
@@ -337,21 +354,24 @@ class System:
         """``R_j = Sigma_v`` of the observing robot: ``(2, 2)``."""
         return np.diag(self.measurement_noise_std[self.pairs[j, 0]] ** 2)
 
-    def _all_subs(self, x: np.ndarray) -> np.ndarray:
-        """The five touched components of every sighting: ``(K, J, 5)``."""
-        cols = np.array([self.measurement_columns(j) for j in range(self.n_measurements)],
-                        dtype=int).reshape(-1, 5)
-        return x[:, cols]
+    @property
+    def sighting_columns(self) -> np.ndarray:
+        """``(J, 5)`` the state columns of every sighting (:meth:`measurement_columns`)."""
+        return self._sighting_columns
 
-    def measure_all(self, x: np.ndarray) -> np.ndarray:
+    def _all_subs(self, x):
+        """The five touched components of every sighting: ``(K, J, 5)``."""
+        return x[:, self._sighting_columns]
+
+    def measure_all(self, x):
         """Noise-free ``h_j(x)`` for every sighting: ``(K, J, 2)``."""
         return self._relative(self._all_subs(x))
 
-    def visible(self, x: np.ndarray) -> np.ndarray:
-        """Which sightings are within ``sensing_range`` on the (true) state ``x``: ``(K, J)``."""
-        sub = self._all_subs(x)
-        dist2 = (sub[..., 3] - sub[..., 0]) ** 2 + (sub[..., 4] - sub[..., 1]) ** 2
-        return dist2 <= self.sensing_range ** 2
+    def visible(self, x):
+        """Which sightings are within ``sensing_range`` on the (true) state ``x``: ``(K, J)``
+        (:func:`activeslam.model.sensing_margin` ``>= 0``)."""
+        _, dx, dy = self._offset(self._all_subs(x))
+        return model.sensing_margin(dx, dy, self.sensing_range) >= 0
 
     def sample_measurements(self, x: np.ndarray, rng: np.random.Generator | None):
         """Noisy measurements of the true state ``x``; ``rng=None`` gives the noise-free ones.
@@ -363,3 +383,23 @@ class System:
             std = self.measurement_noise_std[self.pairs[:, 0]]  # (J, 2)
             z = z + rng.standard_normal(z.shape) * std
         return Measurements(z=z, visible=self.visible(x))
+
+
+def _device_kw(xp, like) -> dict:
+    """``{"device": like.device}`` for a non-numpy namespace (numpy takes no device here)."""
+    return {} if xp is np else {"device": like.device}
+
+
+def _eye_batch(xp, K: int, n: int, like):
+    """``(K, n, n)`` identity matrices (a new, writable array) of ``like``'s dtype and device."""
+    kw = _device_kw(xp, like)
+    return xp.zeros((K, n, n), dtype=like.dtype, **kw) + xp.eye(n, dtype=like.dtype, **kw)
+
+
+def _blocks(xp, rows, like):
+    """Nested tuples of components (arrays shaped like ``like``, or numbers) -> one array
+    ``like.shape + (rows, cols)``."""
+    def full(e):
+        return e if hasattr(e, "shape") and e.shape == like.shape else e + xp.zeros_like(like)
+
+    return xp.stack([xp.stack([full(e) for e in row], axis=-1) for row in rows], axis=-2)

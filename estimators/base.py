@@ -19,6 +19,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from slambase.arrays import asarray_like, namespace
 from slambase.linalg import sym
 from slambase.types import Belief, Measurements
 
@@ -41,9 +42,11 @@ def check_inputs(belief: Belief, system, u=None, measurements: Measurements | No
                 f"measurements: expected a Measurements, got {type(measurements).__name__}"
             )
         want = (belief.K, system.n_measurements, 2)
-        if measurements.z.shape != want:
-            raise ValueError(f"measurements.z: expected shape {want}, got {measurements.z.shape}")
-        if not np.all(np.isfinite(measurements.z[measurements.visible])):
+        if tuple(measurements.z.shape) != want:
+            raise ValueError(f"measurements.z: expected shape {want}, "
+                             f"got {tuple(measurements.z.shape)}")
+        xp = namespace(measurements.z)
+        if not bool(xp.all(xp.isfinite(measurements.z[measurements.visible]))):
             raise ValueError("measurements.z: expected finite values for the visible sightings")
     return u
 
@@ -56,6 +59,9 @@ class Estimator(ABC):
 
     #: short name used in result tables
     name: str = "estimator"
+    #: ``True`` when ``predict`` / ``update`` are written on the array API (they run on torch
+    #: tensors too, so ``backend=torch`` may use them); ``False``: numpy only
+    array_api: bool = False
 
     @abstractmethod
     def predict(self, belief: Belief, system, u: np.ndarray) -> Belief:
@@ -78,7 +84,7 @@ class Estimator(ABC):
         check_inputs(belief, system, measurements=measurements)
         m, P = belief.mean, belief.cov
         H = system.measurement_jacobian(m, j)
-        S = H @ P @ np.swapaxes(H, -1, -2) + system.measurement_noise(j)
+        S = H @ P @ H.mT + asarray_like(system.measurement_noise(j), P)
         return measurements.z[:, j] - system.measure(m, j), sym(S)
 
     def step(self, belief: Belief, system, u: np.ndarray, measurements: Measurements) -> Belief:

@@ -39,15 +39,17 @@ from __future__ import annotations
 import numpy as np
 
 from estimators.base import Belief, Estimator, Measurements, check_inputs
+from slambase.arrays import asarray_like, namespace, to_numpy
 from slambase.linalg import sym
 from slambase.validation import check_bool
 
 
 def kalman_gain(P: np.ndarray, H: np.ndarray, R: np.ndarray):
     """Dense optimal gain: returns ``(K (k, n, q), S (k, q, q))`` for ``P (k,n,n)``, ``H (k,q,n)``."""
-    U = P @ np.swapaxes(H, -1, -2)
-    S = H @ U + R
-    return np.swapaxes(np.linalg.solve(S, np.swapaxes(U, -1, -2)), -1, -2), S
+    xp = namespace(P)
+    U = P @ H.mT
+    S = H @ U + asarray_like(R, P)
+    return xp.linalg.solve(S, U.mT).mT, S
 
 
 def standard_covariance_update(P: np.ndarray, H: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -58,8 +60,10 @@ def standard_covariance_update(P: np.ndarray, H: np.ndarray, K: np.ndarray) -> n
 def joseph_covariance_update(P: np.ndarray, H: np.ndarray, R: np.ndarray,
                              K: np.ndarray) -> np.ndarray:
     """Dense Joseph form ``(I - K H) P (I - K H)^T + K R K^T``: PSD for any gain ``K``."""
-    A = np.eye(P.shape[-1]) - K @ H
-    return A @ P @ np.swapaxes(A, -1, -2) + K @ R @ np.swapaxes(K, -1, -2)
+    xp = namespace(P)
+    eye = xp.eye(P.shape[-1], dtype=P.dtype, **({} if xp is np else {"device": P.device}))
+    A = eye - K @ H
+    return A @ P @ A.mT + K @ asarray_like(R, P) @ K.mT
 
 
 class KalmanFilter(Estimator):
@@ -70,6 +74,8 @@ class KalmanFilter(Estimator):
     """
 
     joseph: bool = False
+    #: written once on the array API (numpy, or torch on any device: ``backend=torch``)
+    array_api = True
 
     def __init__(self, structured: bool = True):
         # only a real boolean: bool('false') would be True
@@ -91,7 +97,7 @@ class KalmanFilter(Estimator):
             cov = self._propagate_structured(P, system, m, u)
         else:
             F = system.motion_jacobian(m, u)
-            cov = F @ P @ np.swapaxes(F, -1, -2) + system.process_noise(m)
+            cov = F @ P @ F.mT + system.process_noise(m)
         return Belief(mean, cov)
 
     @staticmethod
@@ -103,10 +109,11 @@ class KalmanFilter(Estimator):
         symmetric rank-2/rank-4 updates below keep every covariance exactly symmetric.
         """
         R = system.n_robots
-        ix, iy, iphi = 3 * np.arange(R), 3 * np.arange(R) + 1, 3 * np.arange(R) + 2
+        nr = 3 * R
+        ix, iy, iphi = slice(0, nr, 3), slice(1, nr, 3), slice(2, nr, 3)  # strided views
         blocks = system.robot_jacobian_blocks(m, u)  # (K, R, 3, 3)
         a, b = blocks[..., 0, 2], blocks[..., 1, 2]  # (K, R)
-        cov = P.copy()
+        cov = _copy(P)
         rows_phi = cov[:, iphi, :]
         cov[:, ix, :] += a[:, :, None] * rows_phi
         cov[:, iy, :] += b[:, :, None] * rows_phi
@@ -114,7 +121,6 @@ class KalmanFilter(Estimator):
         cov[:, :, ix] += a[:, None, :] * cols_phi
         cov[:, :, iy] += b[:, None, :] * cols_phi
         Q = system.process_noise_blocks(m)
-        nr = 3 * R
         robot = cov[:, :nr, :nr]  # a view
         for r in range(R):
             robot[:, 3 * r: 3 * r + 3, 3 * r: 3 * r + 3] += Q[:, r]
@@ -131,13 +137,13 @@ class KalmanFilter(Estimator):
 
     def update(self, belief: Belief, system, measurements: Measurements) -> Belief:
         check_inputs(belief, system, measurements=measurements)
-        mean, cov = belief.mean.copy(), belief.cov.copy()
+        mean, cov = _copy(belief.mean), _copy(belief.cov)
         if self._use_structure(system):
             self._update_structured(mean, cov, system, measurements)
             return Belief(mean, cov)
-        vis_any = measurements.visible.any(axis=0)
-        for j in np.flatnonzero(vis_any):
-            vis = measurements.visible[:, j]
+        visible = to_numpy(measurements.visible)  # which sightings: control flow, on the host
+        for j in np.flatnonzero(visible.any(axis=0)):
+            vis = visible[:, j]
             every = bool(vis.all())
             idx = slice(None) if every else np.flatnonzero(vis)
             m, P = mean[idx], cov[idx]
@@ -173,16 +179,19 @@ class KalmanFilter(Estimator):
         The batch is processed in chunks of samples (about ``chunk_bytes`` of covariance each) so
         that a chunk's covariances and the scratch stay in cache through the step's sightings.
         """
-        visible, z = measurements.visible, measurements.z
+        z = measurements.z
+        visible = to_numpy(measurements.visible)  # which sightings: control flow, on the host
         n_samples, n = mean.shape
         seen = np.flatnonzero(visible.any(axis=0))
         if seen.size == 0:
             return
-        noise = {j: system.measurement_noise(j) for j in seen}
-        n_chunks = -(-n_samples * 8 * n * n // self.chunk_bytes)  # ceil
+        noise = {j: asarray_like(system.measurement_noise(j), cov) for j in seen}
+        on_host = namespace(cov) is np or cov.device.type == "cpu"
+        # chunks of samples stay in cache on a CPU; an accelerator wants the whole batch at once
+        n_chunks = -(-n_samples * 8 * n * n // self.chunk_bytes) if on_host else 1  # ceil
         chunk = -(-n_samples // n_chunks)  # balanced chunks
         # scratch for the (k, n, n) correction terms, shared by the chunks and sightings
-        work = np.empty((2, chunk, n, n))
+        work = np.empty((2, chunk, n, n)) if namespace(cov) is np else None
         for start in range(0, n_samples, chunk):
             sl = slice(start, start + chunk)
             vis = visible[sl]
@@ -215,46 +224,61 @@ class KalmanFilter(Estimator):
 
         Either correction is exactly symmetric, so ``P`` stays exactly symmetric.
         """
+        xp = namespace(P)
         k = m.shape[0]
         cols = system.measurement_columns(j)
         Hs = system.measurement_jacobian_blocks(m, j)  # (k, 2, 5)
         residual = z - system.measure(m, j)  # (k, 2)
         Ut = Hs @ P[:, cols, :]  # (P H^T)^T = H P, (k, 2, n)
-        S = Ut[:, :, cols] @ np.swapaxes(Hs, -1, -2) + Rj  # (k, 2, 2)
+        S = Ut[:, :, cols] @ Hs.mT + Rj  # (k, 2, 2)
         if unseen is not None:
             residual[unseen] = 0.0  # z need not be finite where unseen
         if not self.joseph:
             # Cholesky S = L L^T of the symmetrised S, W = L^-1: V^T = W U^T, K r = V (W r)
             s00 = S[:, 0, 0]
             with np.errstate(invalid="ignore", divide="ignore"):  # checked just below
-                l00 = np.sqrt(s00)
+                l00 = xp.sqrt(s00)
                 l10 = 0.5 * (S[:, 0, 1] + S[:, 1, 0]) / l00
                 d11 = S[:, 1, 1] - l10 * l10
-            if np.all(s00 > 0) and np.all(d11 > 0):
-                w00, w11 = 1.0 / l00, 1.0 / np.sqrt(d11)
-                W = np.stack([w00, np.zeros_like(w00), -l10 * w00 * w11, w11],
+            if bool(xp.all(s00 > 0)) and bool(xp.all(d11 > 0)):
+                w00, w11 = 1.0 / l00, 1.0 / xp.sqrt(d11)
+                W = xp.stack([w00, xp.zeros_like(w00), -l10 * w00 * w11, w11],
                              axis=-1).reshape(k, 2, 2)
                 if unseen is not None:
                     W[unseen] = 0.0
                 Vt = W @ Ut  # (k, 2, n)
-                M = np.matmul(np.swapaxes(Vt, -1, -2), Vt, out=work[0, :k])  # V V^T
-                P -= M
+                P -= _matmul(Vt.mT, Vt, work, 0, k)  # V V^T
                 _add_gain_times_residual(m, Vt, (W @ residual[..., None])[..., 0])
                 return
         a, b, c, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
         inv_det = 1.0 / (a * d - b * c)
-        Sinv = np.stack([d * inv_det, -b * inv_det, -c * inv_det, a * inv_det],
+        Sinv = xp.stack([d * inv_det, -b * inv_det, -c * inv_det, a * inv_det],
                         axis=-1).reshape(k, 2, 2)
         if unseen is not None:
             Sinv[unseen] = 0.0
         Kt = Sinv @ Ut  # K^T = S^-1 U^T, (k, 2, n)
         if self.joseph:
-            Zt = 0.5 * (np.swapaxes(S, -1, -2) @ Kt) - Ut  # Z^T = (K S / 2 - U)^T
+            Zt = 0.5 * (S.mT @ Kt) - Ut  # Z^T = (K S / 2 - U)^T
         else:
             Zt = -0.5 * Ut
-        M = np.matmul(np.swapaxes(Kt, -1, -2), Zt, out=work[0, :k])  # K Z^T
-        P += np.add(M, np.swapaxes(M, -1, -2), out=work[1, :k])
+        M = _matmul(Kt.mT, Zt, work, 0, k)  # K Z^T
+        if work is None:
+            P += M + M.mT
+        else:
+            P += np.add(M, M.mT, out=work[1, :k])
         _add_gain_times_residual(m, Kt, residual)
+
+
+def _copy(x):
+    """A copy of a numpy array or a torch tensor."""
+    return x.copy() if isinstance(x, np.ndarray) else x.clone()
+
+
+def _matmul(a, b, work, slot: int, k: int):
+    """``a @ b``; on numpy into the preallocated scratch ``work[slot, :k]`` (no allocation)."""
+    if work is None:
+        return a @ b
+    return np.matmul(a, b, out=work[slot, :k])
 
 
 def _add_gain_times_residual(m: np.ndarray, Gt: np.ndarray, r: np.ndarray) -> None:

@@ -29,13 +29,12 @@ class Belief:
     cov: np.ndarray
 
     def __post_init__(self):
-        m, P = np.asarray(self.mean), np.asarray(self.cov)
-        if m.ndim != 2:
-            raise ValueError(f"belief.mean: expected shape (K, n), got {m.shape}")
-        if P.shape != (m.shape[0], m.shape[1], m.shape[1]):
-            raise ValueError(
-                f"belief.cov: expected shape {(m.shape[0], m.shape[1], m.shape[1])}, got {P.shape}"
-            )
+        # shapes only (np.shape reads ``.shape``: numpy arrays and torch tensors alike)
+        m, P = np.shape(self.mean), np.shape(self.cov)
+        if len(m) != 2:
+            raise ValueError(f"belief.mean: expected shape (K, n), got {m}")
+        if P != (m[0], m[1], m[1]):
+            raise ValueError(f"belief.cov: expected shape {(m[0], m[1], m[1])}, got {P}")
 
     @classmethod
     def checked(cls, mean, cov, name: str = "belief") -> Belief:
@@ -54,11 +53,11 @@ class Belief:
 
     @property
     def K(self) -> int:
-        return self.mean.shape[0]
+        return int(self.mean.shape[0])
 
     @property
     def n(self) -> int:
-        return self.mean.shape[1]
+        return int(self.mean.shape[1])
 
     def __getitem__(self, idx) -> Belief:
         """Select samples: ``belief[idx]`` keeps the batch axis."""
@@ -77,13 +76,14 @@ class Measurements:
     visible: np.ndarray
 
     def __post_init__(self):
-        z, vis = np.asarray(self.z), np.asarray(self.visible)
-        if z.ndim != 3 or z.shape[2] != 2:
-            raise ValueError(f"measurements.z: expected shape (K, J, 2), got {z.shape}")
-        if vis.shape != z.shape[:2] or vis.dtype != bool:
+        z, vis = np.shape(self.z), np.shape(self.visible)
+        if len(z) != 3 or z[2] != 2:
+            raise ValueError(f"measurements.z: expected shape (K, J, 2), got {z}")
+        dtype = getattr(self.visible, "dtype", None)  # numpy bool or torch.bool
+        if vis != z[:2] or str(dtype).rsplit(".", 1)[-1] != "bool":
             raise ValueError(
-                f"measurements.visible: expected a boolean array of shape {z.shape[:2]}, "
-                f"got {vis.dtype} {vis.shape}"
+                f"measurements.visible: expected a boolean array of shape {z[:2]}, "
+                f"got {dtype} {vis}"
             )
 
     def __getitem__(self, idx) -> Measurements:

@@ -44,19 +44,28 @@ def as_finite_array(name: str, value, ndim: int | None = None, shape: Sequence |
 
     ``shape`` entries may be ``None`` for "any size". Raises ``ValueError`` naming ``name``.
     """
+    device_array = hasattr(value, "device") and hasattr(value, "shape") and not isinstance(
+        value, np.ndarray)  # e.g. a torch tensor (backend=torch): checked where it lives
     try:
-        arr = np.asarray(value, dtype=dtype)
+        arr = value if device_array else np.asarray(value, dtype=dtype)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name}: expected a numeric array, got {fmt(value)}") from exc
     if ndim is not None and arr.ndim != ndim:
-        raise ValueError(f"{name}: expected a {ndim}-d array, got shape {arr.shape}")
+        raise ValueError(f"{name}: expected a {ndim}-d array, got shape {tuple(arr.shape)}")
     if shape is not None:
         if arr.ndim != len(shape) or any(
             s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)
         ):
             want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
-            raise ValueError(f"{name}: expected shape {want}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name}: expected shape {want}, got {tuple(arr.shape)}")
+    if device_array:
+        from slambase.arrays import namespace
+
+        xp = namespace(arr)
+        finite = bool(xp.all(xp.isfinite(arr)))
+    else:
+        finite = bool(np.all(np.isfinite(arr)))
+    if not finite:
         raise ValueError(f"{name}: expected finite values, got NaN or infinity")
     return arr
 

@@ -166,3 +166,24 @@ def test_unsupported_cost_is_refused():
 
     with pytest.raises(ValueError, match="^cost: .*symbolic form of Other"):
         SymbolicCore(problem.scenario, Other())
+
+
+@pytest.mark.parametrize("estimator", ["ukf", "plugin"])
+def test_gradient_planners_refuse_an_estimator_without_a_symbolic_model(estimator):
+    """The symbolic rollout models exactly the EKF and the Joseph EKF: the UKF, or a subclass
+    that may change the maths, is refused naming the estimator -- never planned with the EKF."""
+    from estimators.ekf import JosephEKF
+
+    if estimator == "ukf":
+        problem = problem_for("single_robot", extra=["estimator=ukf"])
+    else:
+        class Inflated(JosephEKF):
+            pass
+
+        problem = problem_for("single_robot")
+        problem.estimator = Inflated()
+    name = type(problem.estimator).__name__
+    with pytest.raises(ValueError, match=rf"^estimator: .*{name}"):
+        problem.symbolic()
+    for ok in ("ekf", "joseph_ekf"):
+        assert problem_for("single_robot", extra=[f"estimator={ok}"]).symbolic().dim > 0

@@ -1,0 +1,56 @@
+"""The array namespace a computation runs in: numpy itself, or torch through ``array-api-compat``.
+
+The SLAM model, the Kalman filters and the rollout are written once against an array namespace
+``xp`` (the Python array API standard: ``xp.sin``, ``xp.stack``, ``xp.matmul``, ``x.mT`` ...), so
+the same code runs on numpy arrays (the reference) and on torch tensors, on the CPU or on CUDA
+(``backend=torch``). :func:`namespace` picks it from the inputs:
+
+* numpy inputs get the ``numpy`` module itself rather than ``array_api_compat.numpy``: numpy 2
+  already follows the standard for everything this project calls, and the reference path then
+  pays no wrapper overhead per call;
+* anything else gets ``array_api_compat.array_namespace`` (imported lazily, so the numpy path
+  never imports it).
+
+Indices and masks that the model builds once (the sighting columns, the robot-target mask) stay
+numpy arrays: torch indexes with them directly, on every device.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["asarray_like", "is_numpy", "namespace", "to_numpy"]
+
+
+def is_numpy(x) -> bool:
+    """Whether ``x`` is a numpy array or scalar (or a plain Python number)."""
+    return isinstance(x, (np.ndarray, np.generic, float, int, bool))
+
+
+def namespace(*arrays):
+    """The array namespace of ``arrays``: ``numpy`` when all are numpy, else the array-API
+    namespace of the others (``array_api_compat``; mixing two non-numpy libraries is an error)."""
+    others = [a for a in arrays if a is not None and not is_numpy(a)]
+    if not others:
+        return np
+    from array_api_compat import array_namespace
+
+    return array_namespace(*others)
+
+
+def asarray_like(value, like):
+    """``value`` (numpy or a number) as an array of ``like``'s namespace, float dtype and device
+    (``like`` itself unchanged when it is numpy)."""
+    if is_numpy(like):
+        return np.asarray(value, dtype=float)
+    xp = namespace(like)
+    return xp.asarray(np.asarray(value, dtype=float), dtype=like.dtype, device=like.device)
+
+
+def to_numpy(x) -> np.ndarray:
+    """A numpy copy of an array of any namespace (a CUDA tensor is brought to the host)."""
+    if is_numpy(x):
+        return np.asarray(x)
+    if hasattr(x, "detach"):  # torch
+        return x.detach().cpu().numpy()
+    return np.asarray(x)
