@@ -84,7 +84,9 @@ def build(cfg: DictConfig):
     planning = cfg.get("planning", {})
     rollout_noise = check_bool("planning.rollout_noise", planning.get("rollout_noise", False))
     problem = PlanningProblem(scenario, built["estimator"], built["cost"],
-                              rollout_noise=rollout_noise)
+                              rollout_noise=rollout_noise,
+                              backend=cfg.get("backend", PlanningProblem.backend),
+                              device=cfg.get("device", PlanningProblem.device))
     return scenario, problem, built["optimizer"], built
 
 

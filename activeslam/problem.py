@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from activeslam.costs import REQUIRED_TERMS, CostTerms
-from activeslam.rollout import BACKENDS, RolloutBatch, simulate
+from activeslam.rollout import BACKENDS, RolloutBatch, check_device, simulate
 from activeslam.scenario import Scenario
 from estimators.base import Estimator
 
@@ -38,7 +38,10 @@ class PlanningProblem:
         chunk_size: evaluate at most this many plans at once (bounds memory).
         backend: rollout backend, ``"auto"`` (default: the compiled kernel where one exists for
             the estimator, see :func:`activeslam.rollout.simulate`), ``"numpy"`` (force the
-            reference path) or ``"numba"`` (require the kernel).
+            reference path), ``"numba"`` (require the kernel) or ``"torch"`` (the reference
+            code on torch tensors, on ``device``).
+        device: where ``backend="torch"`` computes, ``"cpu"`` (default) or ``"cuda"``
+            (:func:`activeslam.rollout.check_device`: a CUDA device without CUDA is an error).
     """
 
     scenario: Scenario
@@ -47,10 +50,12 @@ class PlanningProblem:
     rollout_noise: bool = False
     chunk_size: int = 256
     backend: str = "auto"
+    device: str = "cpu"
 
     def __post_init__(self):
         if self.backend not in BACKENDS:
             raise ValueError(f"backend: expected one of {BACKENDS}, got {self.backend!r}")
+        self.device = check_device(self.backend, self.device)
         self.controls_map = self.scenario.controls_map()
         self.lower, self.upper = self.scenario.plan_bounds()
         self.init_mean, self.init_std = self.scenario.initial_distribution()
@@ -96,7 +101,9 @@ class PlanningProblem:
         sc = self.scenario
         return simulate(sc.system, self.estimator, sc.true_initial_state(), sc.prior_cov(),
                         self.controls_map.controls(thetas), rng, sc.obstacle_list, record,
-                        backend="numpy" if record and self.backend == "numba" else self.backend)
+                        # a recording (a handful of plans, for figures) is the reference's
+                        backend="numpy" if record and self.backend in ("numba", "torch")
+                        else self.backend, device="cpu" if record else self.device)
 
     def score(self, batch: RolloutBatch, margin: float | None = None) -> CostTerms:
         """The cost of a batch of rollouts, with feasibility applied.

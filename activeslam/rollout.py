@@ -38,7 +38,14 @@ reference, any :class:`~estimators.base.Estimator`); ``"numba"`` runs the compil
 :class:`~estimators.ekf.JosephEKF` on their structured path and the built-in
 :class:`~activeslam.system.System` (a subclass -- a user's plug-in -- may change the maths, so it
 never silently runs the built-in kernel); ``"auto"`` (default) picks the kernel where it applies
-and ``record`` is off, the reference otherwise.
+and ``record`` is off, the reference otherwise. ``"torch"`` runs the reference itself -- this
+module's loop, the :class:`~activeslam.system.System` methods and the estimator's ``predict`` /
+``update``, all written once on the array API (:mod:`slambase.arrays`) -- on float64 torch
+tensors on ``device`` (``"cpu"`` or ``"cuda"``): one code, so it matches numpy to round-off
+(``tests/test_torch_backend.py``). It takes estimators and systems that declare ``array_api =
+True`` (the EKF and the Joseph EKF; the UKF is numpy only), draws the noise from the same numpy
+stream (moved to the device), and returns numpy arrays, as every backend does. Sighting
+visibility drives the filters' control flow and is read on the host once per step.
 """
 
 from __future__ import annotations
@@ -51,10 +58,11 @@ import numpy as np
 from activeslam.system import System
 from estimators.base import Estimator
 from estimators.ekf import EKF, JosephEKF
+from slambase.arrays import namespace, to_numpy
 from slambase.linalg import psd_sqrt, wrap_angle
 from slambase.types import Belief, Measurements
 
-BACKENDS = ("auto", "numpy", "numba")
+BACKENDS = ("auto", "numpy", "numba", "torch")
 #: exactly these estimator classes have a compiled kernel (value: use the Joseph form)
 _KERNELS = {EKF: False, JosephEKF: True}
 #: noise draws per compiled block are capped at this many doubles (bounds the memory)
@@ -99,8 +107,8 @@ class RolloutBatch:
         return self.final_true.shape[0]
 
 
-def _trace(P: np.ndarray) -> np.ndarray:
-    return np.einsum("kii->k", P)
+def _trace(P):
+    return np.einsum("kii->k", P) if isinstance(P, np.ndarray) else namespace(P).linalg.trace(P)
 
 
 def _robot_xy(x: np.ndarray, n_robots: int) -> np.ndarray:
@@ -109,7 +117,8 @@ def _robot_xy(x: np.ndarray, n_robots: int) -> np.ndarray:
 
 def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np.ndarray,
              controls: np.ndarray, rng: np.random.Generator | None = None,
-             obstacles=(), record: bool = False, backend: str = "auto") -> RolloutBatch:
+             obstacles=(), record: bool = False, backend: str = "auto",
+             device: str = "cpu") -> RolloutBatch:
     """Roll out K control sequences.
 
     Args:
@@ -121,7 +130,9 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
         rng: noise source; ``None`` for the noise-free (maximum-likelihood) rollout.
         obstacles: sequence of :class:`~activeslam.scenario.Obstacle` (for the clearance).
         record: keep the per-step :class:`Recording` (reference path only).
-        backend: ``"auto"``, ``"numpy"`` or ``"numba"`` (see the module docstring).
+        backend: ``"auto"``, ``"numpy"``, ``"numba"`` or ``"torch"`` (see the module docstring).
+        device: where ``backend="torch"`` computes (``"cpu"``, ``"cuda"``, ``"cuda:1"``...);
+            the other backends run on ``"cpu"`` only (:func:`check_device`).
     """
     controls = np.asarray(controls, dtype=float)
     if controls.ndim != 4 or controls.shape[2:] != (system.n_robots, 2):
@@ -135,7 +146,16 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
             f"backend: 'numba' has a kernel only for exactly EKF / JosephEKF with "
             f"structured=True on the built-in System and record=False; got {estimator!r}"
             f"{' with record=True' if record else ''}")
-    if backend == "numpy":
+    device = check_device(backend, device)
+    if backend == "torch" and not torch_applies(system, estimator):
+        raise ValueError(
+            f"backend: 'torch' runs estimators written on the array API (class attribute "
+            f"array_api = True: EKF, JosephEKF) on a System that is too; got {estimator!r} on "
+            f"{type(system).__name__}; use backend=numpy or auto")
+    if backend == "torch" and record:
+        raise ValueError("backend: 'torch' keeps no per-step recording; record=True runs on "
+                         "backend=numpy (PlanningProblem.simulate does that by itself)")
+    if backend in ("numpy", "torch"):
         use_kernel = False
     K, N = controls.shape[:2]
     R = system.n_robots
@@ -148,27 +168,43 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
     if use_kernel:
         return _simulate_kernel(system, _KERNELS[type(estimator)], truth, prior, controls, rng,
                                 obstacles, sense)
-    belief = prior
+    # the reference loop, written once on the array API: numpy, or torch tensors on `device`
+    if backend == "torch":
+        import torch
+        from array_api_compat import array_namespace
+
+        xp = array_namespace(torch.empty(0))
+
+        def put(a):
+            return torch.as_tensor(np.asarray(a), device=device)
+    else:
+        xp = np
+
+        def put(a):
+            return a
+    belief = Belief(put(prior.mean), put(prior.cov))
+    truth = put(truth)
+    controls_host, controls = controls, put(controls)
     J = system.n_measurements
-    meas_std = system.measurement_noise_std[system.pairs[:, 0]]  # (J, 2)
+    meas_std = put(system.measurement_noise_std[system.pairs[:, 0]])  # (J, 2)
 
     is_robot_target = system.pairs[:, 1] < R  # (J,)
-    landmark_sightings = np.zeros(K, dtype=int)
-    robot_sightings = np.zeros(K, dtype=int)
-    mutual_steps = np.zeros(K, dtype=int)
-    info_gain = np.zeros(K)
-    centers = np.array([o.center for o in obstacles]).reshape(-1, 2)
-    radii = np.array([o.radius for o in obstacles])
-    min_clearance = np.full(K, np.inf)
+    landmark_sightings = put(np.zeros(K, dtype=np.int64))
+    robot_sightings = put(np.zeros(K, dtype=np.int64))
+    mutual_steps = put(np.zeros(K, dtype=np.int64))
+    info_gain = put(np.zeros(K))
+    centers = put(np.array([o.center for o in obstacles], dtype=float).reshape(-1, 2))
+    radii = put(np.array([o.radius for o in obstacles], dtype=float))
+    min_clearance = put(np.full(K, np.inf))
 
     def clearance(x):
-        if len(radii) == 0:
-            return np.full(K, np.inf)
-        xy = _robot_xy(x, R)  # (K, R, 2)
-        d = np.linalg.norm(xy[:, :, None, :] - centers[None, None], axis=-1) - radii
-        return d.min(axis=(1, 2))
+        if len(obstacles) == 0:
+            return min_clearance
+        diff = _robot_xy(x, R)[:, :, None, :] - centers[None, None]  # (K, R, O, 2)
+        d = xp.sqrt(xp.sum(diff * diff, axis=-1)) - radii
+        return xp.min(d, axis=(1, 2))
 
-    min_clearance = np.minimum(min_clearance, clearance(truth))
+    min_clearance = xp.minimum(min_clearance, clearance(truth))
     if record:
         true_poses = np.empty((K, N + 1, R, 3))
         est_poses = np.empty((K, N + 1, R, 3))
@@ -190,8 +226,8 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
         if rng is None:
             truth = system.motion(truth, u)
         else:
-            truth = system.perturbed_motion(truth, u, rng.standard_normal((K, R, 2)))
-            meas_noise = rng.standard_normal((K, J, 2))
+            truth = system.perturbed_motion(truth, u, put(rng.standard_normal((K, R, 2))))
+            meas_noise = put(rng.standard_normal((K, J, 2)))
         predicted = estimator.predict(belief, system, u)
         if sense[k]:
             z = system.measure_all(truth)
@@ -202,24 +238,63 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
             info_gain += _trace(belief.cov) - _trace(predicted.cov)
             vis = meas.visible
             robot_seen = vis[:, is_robot_target]
-            landmark_sightings += vis[:, ~is_robot_target].sum(axis=1)
-            robot_sightings += robot_seen.sum(axis=1)
-            mutual_steps += robot_seen.any(axis=1)
+            landmark_sightings += xp.sum(vis[:, ~is_robot_target], axis=1)
+            robot_sightings += xp.sum(robot_seen, axis=1)
+            mutual_steps += xp.any(robot_seen, axis=1)
         else:
             belief = predicted
             vis = np.zeros((K, J), dtype=bool)
-        min_clearance = np.minimum(min_clearance, clearance(truth))
+        min_clearance = xp.minimum(min_clearance, clearance(truth))
         if record:
             store(k + 1, truth, belief)
             visible_rec[:, k + 1] = vis
 
-    control_sq = (controls[..., 1] ** 2).sum(axis=(1, 2)) * system.dt
+    control_sq = (controls_host[..., 1] ** 2).sum(axis=(1, 2)) * system.dt
     recording = None
     if record:
         lm = belief.mean[:, 3 * R:].reshape(K, system.n_landmarks, 2)
         recording = Recording(true_poses, est_poses, pose_var, traces, visible_rec, lm)
-    return RolloutBatch(truth, belief, landmark_sightings, robot_sightings, mutual_steps,
-                        info_gain, control_sq, min_clearance, N, int(sense.sum()), recording)
+    host = to_numpy
+    return RolloutBatch(host(truth), Belief(host(belief.mean), host(belief.cov)),
+                        host(landmark_sightings), host(robot_sightings), host(mutual_steps),
+                        host(info_gain), control_sq, host(min_clearance), N, int(sense.sum()),
+                        recording)
+
+
+def torch_applies(system, estimator: Estimator) -> bool:
+    """Whether ``backend="torch"`` can run ``estimator`` on ``system``: both declare that they
+    are written on the array API (``array_api = True``), so the reference code itself runs on
+    torch tensors -- a plug-in opts in the same way."""
+    return bool(getattr(estimator, "array_api", False) and getattr(system, "array_api", False))
+
+
+def check_device(backend: str, device) -> str:
+    """The validated ``device`` for ``backend``; ``ValueError`` naming ``device`` (or
+    ``backend`` when torch is missing). numpy and numba compute on the CPU; torch on any device
+    it knows, a CUDA one only where CUDA is available (never a silent fall-back to the CPU)."""
+    if not isinstance(device, str) or not device:
+        raise ValueError(f"device: expected a device name such as 'cpu' or 'cuda', got {device!r}")
+    if backend != "torch":
+        if device != "cpu":
+            raise ValueError(f"device: {device!r} needs backend=torch (backend {backend!r} "
+                             "computes on the CPU); got device={device!r}")
+        return device
+    try:
+        import torch
+    except ImportError as exc:
+        raise ValueError("backend: 'torch' needs torch (pip install torch==2.13.0, or the "
+                         "project's torch extra)") from exc
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError) as exc:
+        raise ValueError(f"device: expected a torch device such as 'cpu' or 'cuda', "
+                         f"got {device!r}") from exc
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device: {device!r} requested but CUDA is not available here "
+                         "(torch.cuda.is_available() is False); use device=cpu")
+    if dev.type not in ("cpu", "cuda"):
+        raise ValueError(f"device: expected 'cpu' or a CUDA device, got {device!r}")
+    return device
 
 
 def kernel_applies(system: System, estimator: Estimator) -> bool:

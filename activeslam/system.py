@@ -117,6 +117,7 @@ class System:
     sensor_rate: float | None = None
     pairs: np.ndarray = field(init=False, repr=False)
     _sighting_columns: np.ndarray = field(init=False, repr=False, compare=False)
+    _device_index: dict = field(init=False, repr=False, compare=False)
 
     #: estimators may use the structured fast paths (``robot_jacobian_blocks``,
     #: ``process_noise_blocks``, ``measurement_columns``/``measurement_jacobian_blocks``)
@@ -163,6 +164,7 @@ class System:
                         dtype=int).reshape(-1, 5)
         cols.setflags(write=False)
         object.__setattr__(self, "_sighting_columns", cols)
+        object.__setattr__(self, "_device_index", {})  # _sighting_columns on other devices
 
     # ------------------------------------------------------------------ layout
     @property
@@ -361,7 +363,14 @@ class System:
 
     def _all_subs(self, x):
         """The five touched components of every sighting: ``(K, J, 5)``."""
-        return x[:, self._sighting_columns]
+        if isinstance(x, np.ndarray):
+            return x[:, self._sighting_columns]
+        # another namespace (torch) indexes with its own integer array, made once per device
+        key = (type(x).__module__, str(x.device))
+        if key not in self._device_index:
+            self._device_index[key] = namespace(x).asarray(
+                np.array(self._sighting_columns), device=x.device)
+        return x[:, self._device_index[key]]
 
     def measure_all(self, x):
         """Noise-free ``h_j(x)`` for every sighting: ``(K, J, 2)``."""

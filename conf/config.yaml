@@ -22,6 +22,11 @@ planning:
   rollout_noise: false   # plan on the deterministic belief rollout (maximum-likelihood
                          # measurements); true: each sampled plan gets its own noise draw
 
+backend: auto            # rollouts: auto (the compiled kernel where one applies, else numpy),
+                         # numpy (the reference), numba (require the kernel), or torch (the
+                         # reference code on torch tensors; EKF / Joseph EKF)
+device: cpu              # where backend=torch computes: cpu, or cuda (an error without CUDA)
+
 evaluation:
   runs: 50               # M noisy executions of the best plan
   seed: 20261213         # fixed evaluation seed: identical noise for every optimizer

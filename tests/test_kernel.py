@@ -152,7 +152,7 @@ def test_plugins_and_unsupported_modes_run_on_the_reference_path():
     assert rec.recording is not None
     assert _rel(rec.final_belief.cov, plain.final_belief.cov) <= TOL
     with pytest.raises(ValueError, match="backend"):
-        simulate(sc.system, EKF(), *args[1:], backend="torch")
+        simulate(sc.system, EKF(), *args[1:], backend="jax")  # no such backend
     with pytest.raises(ValueError, match="backend"):
         simulate(sc.system, EKF(), *args[1:], record=True, backend="numba")
 
