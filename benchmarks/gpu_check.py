@@ -58,12 +58,12 @@ if ARGS is not None:
     if ARGS.threads:
         os.environ["NUMBA_NUM_THREADS"] = str(ARGS.threads)
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from bench_rollout import build  # noqa: E402
+import numpy as np
+import torch
+from bench_rollout import build
 
-from activeslam.rollout import simulate  # noqa: E402
-from estimators.ekf import EKF, JosephEKF  # noqa: E402
+from activeslam.rollout import simulate
+from estimators.ekf import EKF, JosephEKF
 
 
 def _rel(a, b) -> float:

@@ -22,12 +22,12 @@ from compose_helpers import FAST, compose_cfg
 
 torch = pytest.importorskip("torch")
 
-from activeslam.app import build  # noqa: E402
-from activeslam.problem import PlanningProblem  # noqa: E402
-from activeslam.registry import make, make_estimator  # noqa: E402
-from activeslam.rollout import simulate, torch_applies  # noqa: E402
-from activeslam.scenario import Scenario  # noqa: E402
-from estimators.ekf import EKF, JosephEKF  # noqa: E402
+from activeslam.app import build
+from activeslam.problem import PlanningProblem
+from activeslam.registry import make, make_estimator
+from activeslam.rollout import simulate, torch_applies
+from activeslam.scenario import Scenario
+from estimators.ekf import EKF, JosephEKF
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((REPO / "conf" / "scenario").glob("*.yaml"))
