@@ -188,7 +188,8 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
     J = system.n_measurements
     meas_std = put(system.measurement_noise_std[system.pairs[:, 0]])  # (J, 2)
 
-    is_robot_target = system.pairs[:, 1] < R  # (J,)
+    is_robot_target = put(system.pairs[:, 1] < R)  # (J,)
+    is_landmark_target = put(system.pairs[:, 1] >= R)
     landmark_sightings = put(np.zeros(K, dtype=np.int64))
     robot_sightings = put(np.zeros(K, dtype=np.int64))
     mutual_steps = put(np.zeros(K, dtype=np.int64))
@@ -238,7 +239,7 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
             info_gain += _trace(belief.cov) - _trace(predicted.cov)
             vis = meas.visible
             robot_seen = vis[:, is_robot_target]
-            landmark_sightings += xp.sum(vis[:, ~is_robot_target], axis=1)
+            landmark_sightings += xp.sum(vis[:, is_landmark_target], axis=1)
             robot_sightings += xp.sum(robot_seen, axis=1)
             mutual_steps += xp.any(robot_seen, axis=1)
         else:

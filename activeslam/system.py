@@ -64,7 +64,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from activeslam import model
-from slambase.arrays import asarray_like, namespace
+from slambase.arrays import asarray_like, index_like, namespace
 from slambase.linalg import wrap_angle
 from slambase.types import Measurements
 from slambase.validation import as_finite_array, check_scalar
@@ -325,7 +325,7 @@ class System:
     # ------------------------------------------------------------ measurements
     def measure(self, x, j: int):
         """Noise-free sighting ``h_j(x) = R(phi_r)^T (p_t - p_r)``: ``(K, 2)``, eqs. (20), (23)-(26)."""
-        return self._relative(x[:, self.measurement_columns(j)])
+        return self._relative(x[:, index_like(self.measurement_columns(j), x)])
 
     @staticmethod
     def _offset(sub):
@@ -341,7 +341,7 @@ class System:
     def measurement_jacobian_blocks(self, x, j: int):
         """Nonzero columns of ``H_j`` (those of :meth:`measurement_columns`): ``(K, 2, 5)``."""
         xp = namespace(x)
-        sub = x[:, self.measurement_columns(j)]
+        sub = x[:, index_like(self.measurement_columns(j), x)]
         rows = model.relative_position_jacobian(xp, *self._offset(sub))
         return xp.stack([xp.stack(row, axis=-1) for row in rows], axis=-2)
 
@@ -349,7 +349,8 @@ class System:
         """Dense ``H_j = dh_j/dx``: ``(K, 2, n)``."""
         xp = namespace(x)
         H = xp.zeros((x.shape[0], 2, self.n), dtype=x.dtype, **_device_kw(xp, x))
-        H[:, :, self.measurement_columns(j)] = self.measurement_jacobian_blocks(x, j)
+        cols = index_like(self.measurement_columns(j), x)
+        H[:, :, cols] = self.measurement_jacobian_blocks(x, j)
         return H
 
     def measurement_noise(self, j: int) -> np.ndarray:
@@ -368,8 +369,7 @@ class System:
         # another namespace (torch) indexes with its own integer array, made once per device
         key = (type(x).__module__, str(x.device))
         if key not in self._device_index:
-            self._device_index[key] = namespace(x).asarray(
-                np.array(self._sighting_columns), device=x.device)
+            self._device_index[key] = index_like(self._sighting_columns, x)
         return x[:, self._device_index[key]]
 
     def measure_all(self, x):

@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from estimators.base import Belief, Estimator, Measurements, check_inputs
-from slambase.arrays import asarray_like, namespace, to_numpy
+from slambase.arrays import asarray_like, index_like, namespace, to_numpy
 from slambase.linalg import sym
 from slambase.validation import check_bool
 
@@ -145,7 +145,7 @@ class KalmanFilter(Estimator):
         for j in np.flatnonzero(visible.any(axis=0)):
             vis = visible[:, j]
             every = bool(vis.all())
-            idx = slice(None) if every else np.flatnonzero(vis)
+            idx = slice(None) if every else index_like(np.flatnonzero(vis), mean)
             m, P = mean[idx], cov[idx]
             residual = measurements.z[idx, j] - system.measure(m, j)
             Rj = system.measurement_noise(j)
@@ -199,10 +199,10 @@ class KalmanFilter(Estimator):
             m, P, k = mean[sl], cov[sl], vis.shape[0]
             for j in np.flatnonzero(counts):
                 if counts[j] >= self.mask_fraction * k:
-                    unseen = None if counts[j] == k else ~vis[:, j]
+                    unseen = None if counts[j] == k else index_like(~vis[:, j], m)
                     self._sighting(m, P, z[sl, j], system, j, noise[j], unseen, work)
                 else:
-                    idx = np.flatnonzero(vis[:, j])
+                    idx = index_like(np.flatnonzero(vis[:, j]), m)
                     ms, Ps = m[idx], P[idx]
                     self._sighting(ms, Ps, z[sl][idx, j], system, j, noise[j], None, work)
                     m[idx], P[idx] = ms, Ps
@@ -226,7 +226,7 @@ class KalmanFilter(Estimator):
         """
         xp = namespace(P)
         k = m.shape[0]
-        cols = system.measurement_columns(j)
+        cols = index_like(system.measurement_columns(j), P)
         Hs = system.measurement_jacobian_blocks(m, j)  # (k, 2, 5)
         residual = z - system.measure(m, j)  # (k, 2)
         Ut = Hs @ P[:, cols, :]  # (P H^T)^T = H P, (k, 2, n)

@@ -11,15 +11,15 @@ the same code runs on numpy arrays (the reference) and on torch tensors, on the 
 * anything else gets ``array_api_compat.array_namespace`` (imported lazily, so the numpy path
   never imports it).
 
-Indices and masks that the model builds once (the sighting columns, the robot-target mask) stay
-numpy arrays: torch indexes with them directly, on every device.
+Indices and masks are built on the host (numpy: which sightings are seen drives the filters'
+control flow) and moved next to the data they index with :func:`index_like`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["asarray_like", "is_numpy", "namespace", "to_numpy"]
+__all__ = ["asarray_like", "index_like", "is_numpy", "namespace", "to_numpy"]
 
 
 def is_numpy(x) -> bool:
@@ -54,3 +54,11 @@ def to_numpy(x) -> np.ndarray:
     if hasattr(x, "detach"):  # torch
         return x.detach().cpu().numpy()
     return np.asarray(x)
+
+
+def index_like(index, like):
+    """A numpy integer or boolean ``index`` as an index array next to ``like`` (numpy: itself;
+    torch: a tensor on ``like``'s device, so a CUDA tensor is never indexed from the host)."""
+    if is_numpy(like):
+        return index
+    return namespace(like).asarray(np.array(index), device=like.device)

@@ -13,7 +13,10 @@ Checks:
   updates in ``system.pairs`` order; samples that do not see a sighting are left unchanged;
 * inputs are never mutated, outputs never alias them;
 * a system that wraps headings gives the same belief modulo ``2 pi`` (angles handled);
-* bad input raises ``ValueError`` naming the argument.
+* bad input raises ``ValueError`` naming the argument;
+* where a compiled kernel exists it matches the reference to 1e-12; an estimator on the array
+  API (``array_api = True``) runs on torch tensors and matches it to 1e-10, any other is refused
+  by ``backend=torch`` naming it.
 
 Monte Carlo consistency (Bar-Shalom, Li & Kirubarajan, *Estimation with Applications to
 Tracking and Navigation*, 2001, sec. 5.4): N = 200 runs, vectorised as the batch K, on the
@@ -409,3 +412,33 @@ def test_compiled_rollout_matches_reference(estimator, noisy):
         with pytest.raises(ValueError, match="backend"):
             go("numba")
         np.testing.assert_array_equal(go("auto").final_belief.cov, ref.final_belief.cov)
+
+
+# ------------------------------------------------------------------ torch backend
+@pytest.mark.parametrize("noisy", [False, True], ids=["noise_free", "noisy"])
+def test_torch_rollout_matches_reference_or_is_refused(estimator, noisy):
+    """An estimator written on the array API (``array_api = True``) runs unchanged on torch
+    tensors (``backend="torch"``, CPU here) and matches the numpy reference to 1e-10; one that
+    is not is refused with a ``ValueError`` naming the backend and the estimator."""
+    pytest.importorskip("torch")
+    from activeslam.rollout import simulate, torch_applies
+
+    case = two_robot_circles(K=3, steps=100, seed=4)
+    controls = np.ascontiguousarray(np.swapaxes(case.controls, 0, 1))
+    args = (case.system, estimator, case.prior.mean[0], case.prior.cov[0], controls)
+
+    def go(backend):
+        rng = np.random.default_rng(9) if noisy else None
+        return simulate(*args, rng, backend=backend)
+
+    if not torch_applies(case.system, estimator):
+        with pytest.raises(ValueError, match=rf"^backend: 'torch' .*{type(estimator).__name__}"):
+            go("torch")
+        return
+    ref, got = go("numpy"), go("torch")
+    for a, b in ((got.final_belief.cov, ref.final_belief.cov),
+                 (got.final_belief.mean, ref.final_belief.mean),
+                 (got.information_gain, ref.information_gain)):
+        assert _rel(a, b) <= 1e-10
+    np.testing.assert_array_equal(got.landmark_sightings, ref.landmark_sightings)
+    np.testing.assert_array_equal(got.robot_sightings, ref.robot_sightings)
