@@ -42,6 +42,9 @@ without re-declaring ``symbolic_uncertainty`` is refused by the gradient optimiz
 silently optimised with its parent's term (:func:`symbolic_uncertainty_of`). A cost without a
 symbolic form (``max_eigenvalue``: not differentiable where eigenvalues cross; any protocol-only
 plug-in) works with every sampling optimizer and is refused, naming the cost, by casadi and scp.
+The batched gradient planner (torch_adam) calls the same method with torch tensors, the
+covariances ``(K, n, n)`` and gains ``(K,)`` of K plans (:mod:`activeslam.smoothed`); the
+built-in forms take both.
 
 Every weight is a required constructor argument: its value, and the reason for it, live in the
 cost's YAML in ``conf/cost/`` only (one source of defaults).
@@ -137,12 +140,37 @@ def symbolic_uncertainty_of(cost):
     return cost.symbolic_uncertainty
 
 
+def _is_casadi(x) -> bool:
+    return type(x).__module__.split(".")[0] == "casadi"
+
+
 def _block(cov, over: str, n_robots: int):
-    """``cov (..., n, n)`` (numpy) or ``(n, n)`` (CasADi), or its robots' pose block."""
+    """``cov (..., n, n)`` (numpy, torch) or ``(n, n)`` (CasADi), or its robots' pose block."""
     if over == "state":
         return cov
     m = 3 * int(n_robots)
-    return cov[..., :m, :m] if isinstance(cov, np.ndarray) else cov[:m, :m]
+    return cov[:m, :m] if _is_casadi(cov) else cov[..., :m, :m]
+
+
+def _symbolic_trace(cov):
+    """``trace`` of a CasADi ``(n, n)`` or of a batched torch ``(K, n, n)`` covariance (the
+    forms ``symbolic_uncertainty`` takes: the CasADi graph, the torch smoothed rollout)."""
+    if _is_casadi(cov):
+        import casadi as ca
+
+        return ca.trace(cov)
+    return cov.diagonal(dim1=-2, dim2=-1).sum(-1)
+
+
+def _symbolic_log_det(S):
+    """``log det S = 2 sum_i log L_ii`` (Cholesky) of a CasADi or batched torch SPD matrix."""
+    if _is_casadi(S):
+        from activeslam.symbolic import cholesky_log_det
+
+        return cholesky_log_det(S)
+    import torch
+
+    return 2.0 * torch.log(torch.linalg.cholesky(S).diagonal(dim1=-2, dim2=-1)).sum(-1)
 
 
 def _check_over(over) -> str:
@@ -164,9 +192,7 @@ class TerminalTrace(GoalUncertaintyControl):
         return self.w_trace * np.einsum("kii->k", batch.final_belief.cov)
 
     def symbolic_uncertainty(self, cov, information_gain, scenario):
-        import casadi as ca
-
-        return self.w_trace * ca.trace(cov)
+        return self.w_trace * _symbolic_trace(cov)
 
 
 class InformationGain(GoalUncertaintyControl):
@@ -212,9 +238,7 @@ class LogDet(GoalUncertaintyControl):
         return self.w_logdet * np.where(finite, logdet, np.nan)
 
     def symbolic_uncertainty(self, cov, information_gain, scenario):
-        from activeslam.symbolic import cholesky_log_det
-
-        return self.w_logdet * cholesky_log_det(_block(cov, self.over, scenario.n_robots))
+        return self.w_logdet * _symbolic_log_det(_block(cov, self.over, scenario.n_robots))
 
 
 class MaxEigenvalue(GoalUncertaintyControl):

@@ -181,7 +181,7 @@ class SymbolicCore:
                  skip_below: float = DEFAULT_SKIP_BELOW, sensing: str = "sigmoid",
                  estimator=None):
         self.symbolic_uncertainty = check_symbolic_support(cost, estimator)
-        self.scenario = scenario
+        self.cost, self.scenario = cost, scenario
         if sensing not in SENSING_WEIGHTS:
             raise ValueError(f"sensing: expected one of {sorted(SENSING_WEIGHTS)}, got {sensing!r}")
         self.sensing = sensing
@@ -508,6 +508,15 @@ class SymbolicPlan:
         without obstacles."""
         D = self.core.clearance_function(theta, self.time_sharpness)
         return [(D[:, i], lo, np.inf) for i, lo in enumerate(self.core.constraint_lower)]
+
+    def torch_cost(self, thetas):
+        """The smoothed cost of K plans on torch, for autograd: ``(cost (K,), violation (K,))``
+        with ``violation`` the summed squared shortfall of the obstacle clearances
+        (:func:`activeslam.smoothed.rollout`; ``thetas`` a float64 tensor ``(K, m)``)."""
+        from activeslam.smoothed import rollout
+
+        total, violation, _ = rollout(self.core, thetas, self.sharpness, self.time_sharpness)
+        return total, violation
 
     # ----------------------------------------------------------- numeric helpers
     def terms(self, theta) -> dict:

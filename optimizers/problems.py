@@ -4,8 +4,8 @@
 ``init_mean``, ``init_std``, ``evaluate``, ``rollouts``) plus ``symbolic()`` for gradient methods,
 so that the optimizer conformance suite can check every optimizer on a bounded quadratic and a
 bounded Rosenbrock function before trusting it on the SLAM planning problem. The functions are
-written with plain arithmetic and indexing so the same code evaluates numpy arrays and CasADi
-symbols.
+written with plain arithmetic and indexing so the same code evaluates numpy arrays, CasADi
+symbols and torch tensors (``torch_cost``, for the batched gradient planner).
 """
 
 from __future__ import annotations
@@ -32,6 +32,22 @@ class SymbolicFunction:
 
     def constraints(self, theta):
         return [] if self.constraint_fn is None else self.constraint_fn(theta)
+
+    def torch_cost(self, thetas):
+        """``(cost (K,), violation (K,))`` of torch plans ``thetas (K, m)`` for autograd (the
+        batched gradient planner): the same formula, row by row, and the summed squared
+        violation of the constraints' bounds."""
+        import torch
+
+        cost = torch.stack([self.fn(t) for t in thetas])
+        violation = []
+        for theta in thetas:
+            v = cost.new_zeros(())
+            for expr, lo, hi in self.constraints(theta):
+                v = v + (torch.clamp(lo - expr, min=0.0) ** 2
+                         + torch.clamp(expr - hi, min=0.0) ** 2).sum()
+            violation.append(v)
+        return cost, torch.stack(violation)
 
 
 @dataclass

@@ -144,7 +144,8 @@ def test_bad_shared_budget_values_name_the_budget_key():
 REDUCED = ["scenario.dt=0.25", "scenario.duration_s=10", "evaluation.runs=2"]
 
 
-@pytest.mark.parametrize("option", ["cem", "cem_paper", "pi2", "random", "scp", "casadi"])
+@pytest.mark.parametrize("option", ["cem", "cem_paper", "pi2", "random", "scp", "casadi",
+                                    "torch_adam"])
 def test_app_budget_keys_reach_every_optimizer(option):
     cfg = compose_cfg([f"optimizer={option}", *REDUCED, "budget.max_rollouts=60"], fast=False)
     _, problem, opt, _ = build(cfg)

@@ -1,0 +1,22 @@
+# Batched gradient planner: projected Adam from many starts at once on the problem's smoothed
+# belief rollout, differentiated by torch autograd (optimizers/torch_adam.py; the rollout:
+# activeslam/smoothed.py). Each start's plans are scored by the same numpy evaluation as every
+# other optimizer's.
+_target_: optimizers.torch_adam.TorchAdam
+starts: 4              # plans descending in parallel: the init mean and 3 draws from
+                       # N(init_mean, init_std^2) (one backward pass serves them all)
+learning_rate: 0.05    # Adam's first step, in box-normalised units (1 = the whole box)
+lr_decay: 0.98         # per iteration: Adam's step length ~ lr, so it must shrink to converge
+                       # (after 100 iterations the step is 13 % of the first)
+sharpness: null        # sensing-range smoothing, 1/m (null: the problem's default, 10)
+penalty: 1.0e+4        # per m^4 of squared clearance shortfall (the exact score makes such
+                       # plans infeasible anyway; this only steers the descent)
+score_every: 10        # score the current plans with the exact model every this many steps
+tol: 1.0e-6            # converged: no start improved its smoothed objective by more than this
+patience: 20           #   (relative) over this many iterations
+device: cpu            # where the rollout runs: cpu or cuda (an error without CUDA)
+max_iterations: 200    # budget: Adam steps (null: no limit)
+max_rollouts: null     # budget in rollout-equivalents: 5 per gradient and start
+                       # (casadi_tools.GRADIENT_COST), 1 per scored plan (null: no limit);
+                       # budget.max_rollouts overrides it for every optimizer
+max_wall_time_s: null  # budget: wall-clock seconds (null: no limit)

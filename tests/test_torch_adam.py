@@ -1,0 +1,124 @@
+"""The batched gradient planner (optimizers/torch_adam.py) and its torch smoothed rollout.
+
+The torch rollout (activeslam/smoothed.py) must be the CasADi one (activeslam/symbolic.py) for K
+plans at once: the same smoothed cost terms, final covariance and gradient (autograd against
+CasADi's reverse mode), and the same clearance constraints (as a squared shortfall). Short
+horizons keep it fast. The optimizer's generic behaviour (convergence, bounds, budgets, NaN,
+determinism) is the optimizer conformance suite's, which picks up conf/optimizer/torch_adam.yaml.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from compose_helpers import compose_cfg
+from test_symbolic import plan, problem_for
+
+torch = pytest.importorskip("torch")
+
+from activeslam.app import build  # noqa: E402
+from activeslam.costs import TerminalTrace  # noqa: E402
+from activeslam.smoothed import rollout  # noqa: E402
+
+SHORT = ["scenario.duration_s=10"]  # 40 steps of 0.25 s
+
+
+def adam_cfg(extra=()):
+    """The app's config with optimizer=torch_adam at reduced scale (no population to shrink)."""
+    return compose_cfg(["optimizer=torch_adam", "scenario.dt=0.25", "evaluation.runs=4",
+                        *SHORT, *extra], fast=False)
+
+
+def _torch_terms(sym, thetas):
+    T = torch.tensor(thetas, dtype=torch.float64, requires_grad=True)
+    total, violation, terms = rollout(sym.core, T, sym.sharpness, sym.time_sharpness)
+    total.sum().backward()
+    return total.detach().numpy(), violation.detach().numpy(), terms, T.grad.numpy()
+
+
+@pytest.mark.parametrize("scenario,cost", [("single_robot", "terminal_trace"),
+                                           ("two_robot_landmarks", "log_det"),
+                                           ("two_robot_no_landmarks", "information_gain")])
+def test_torch_rollout_equals_the_casadi_rollout(scenario, cost):
+    problem = problem_for(scenario, cost, SHORT)
+    sym = problem.symbolic()
+    thetas = np.stack([plan(problem, s) for s in range(3)])
+    total, _, terms, grad = _torch_terms(sym, thetas)
+    for i, theta in enumerate(thetas):
+        want = sym.terms(theta)
+        f, g = sym.cost_gradient_function(theta)
+        g = np.asarray(g, float).ravel()
+        assert total[i] == pytest.approx(want["total"], rel=1e-10)
+        for key in ("goal", "uncertainty", "control", "information_gain"):
+            assert float(terms[key][i].detach()) == pytest.approx(want[key], rel=1e-10, abs=1e-12), key
+        np.testing.assert_allclose(terms["cov"][i].detach().numpy(), want["cov"], rtol=1e-10,
+                                   atol=1e-15)
+        np.testing.assert_allclose(grad[i], g, rtol=1e-8, atol=1e-10 * np.abs(g).max())
+
+
+def test_torch_violation_is_the_casadi_clearance_shortfall():
+    problem = problem_for("two_robot_obstacle", "terminal_trace")
+    sym = problem.symbolic()
+    thetas = np.stack([plan(problem, s) for s in (4, 14)])
+    _, violation, _, _ = _torch_terms(sym, thetas)
+    for i, theta in enumerate(thetas):
+        g = np.asarray(sym.constraint_function(theta), float).ravel()
+        want = float((np.clip(sym.lbg - g, 0.0, None) ** 2).sum())
+        assert violation[i] == pytest.approx(want, rel=1e-10, abs=1e-14)
+
+
+def test_a_casadi_only_cost_is_refused_naming_the_cost():
+    class CasadiTrace(TerminalTrace):
+        def uncertainty(self, batch, scenario):
+            return super().uncertainty(batch, scenario)
+
+        def symbolic_uncertainty(self, cov, information_gain, scenario):
+            import casadi as ca
+
+            return ca.trace(cov)
+
+    problem = problem_for("single_robot", extra=SHORT)
+    problem.cost = CasadiTrace(w_trace=1.0, control_weight=1.0, goal_weight=1.0)
+    sym = problem.symbolic()
+    with pytest.raises(ValueError, match=r"^cost: CasadiTrace\.symbolic_uncertainty"):
+        sym.torch_cost(torch.tensor(plan(problem, 0)[None]))
+
+
+def test_torch_adam_runs_from_the_config_and_never_ends_worse_than_the_start():
+    cfg = adam_cfg(["optimizer.max_iterations=3", "optimizer.score_every=2"])
+    _, problem, optimizer, _ = build(cfg)
+    start = float(problem.evaluate(problem.clip(problem.init_mean)[None]).total[0])
+    result = optimizer.run(problem, np.random.default_rng(0))
+    assert result.iterations == 3 and result.status == "max_iterations"
+    assert result.cost <= start
+    # 3 gradients of 4 starts at 5 rollout-equivalents, the start plan, two scorings of 4
+    assert result.rollouts == 3 * 4 * 5 + 1 + 2 * 4
+    assert list(result.history.columns[:8]) == ["iteration", "gamma", "best",
+                                                 "elite_mean_cost", "std_norm", "rollouts",
+                                                 "feasible_fraction", "wall_time_s"]
+
+
+def test_torch_adam_refuses_what_it_cannot_plan_with():
+    with pytest.raises(ValueError, match=r"^estimator: .*UKF"):
+        _, problem, optimizer, _ = build(adam_cfg(["estimator=ukf"]))
+        optimizer.run(problem, np.random.default_rng(0))
+
+    class NoTorch:
+        dim, lower, upper = 2, -np.ones(2), np.ones(2)
+        init_mean, init_std, rollouts = np.zeros(2), np.ones(2), 0
+
+        def evaluate(self, thetas, rng=None):
+            from slambase.types import CostTerms
+
+            t = np.sum(np.atleast_2d(thetas) ** 2, axis=1)
+            return CostTerms(t, {"goal": t, "uncertainty": 0 * t, "control": 0 * t})
+
+        def symbolic(self, sharpness=None):
+            return object()
+
+    _, _, optimizer, _ = build(adam_cfg())
+    with pytest.raises(ValueError, match=r"^problem: .*torch_cost"):
+        optimizer.run(NoTorch(), np.random.default_rng(0))
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match=r"^optimizer\.device: 'cuda' requested"):
+            build(adam_cfg(["optimizer.device=cuda"]))
