@@ -96,7 +96,7 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     cols = [index_like(system.measurement_columns(j), P) for j in range(len(pairs))]
     sensing = system.sensing_steps(N)
     weight_fn = model.SENSING_WEIGHTS[core.sensing]
-    checked = set(int(k) for k in core.constraint_steps)
+    checked = {int(k) for k in core.constraint_steps}
     obstacles = sc.obstacle_list
     violation = xp.zeros(K, **kw)
     robot = np.arange(R)

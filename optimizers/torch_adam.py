@@ -89,7 +89,7 @@ class TorchAdam(Optimizer):
             else problem.symbolic()
         fn = getattr(sym, "torch_cost", None)
         if not callable(fn):
-            raise ValueError(
+            raise ValueError(  # noqa: TRY004 -- a bad config value, named like every other
                 f"problem: the smoothed form of {type(problem).__name__} "
                 f"({type(sym).__name__}) has no torch_cost(thetas) -> (cost, violation); "
                 "torch_adam needs one (use casadi, scp or a sampling optimizer)")
@@ -177,7 +177,7 @@ class TorchAdam(Optimizer):
 def _check_device(device) -> str:
     """``optimizer.device``: a torch device name; CUDA only where it is available."""
     if not isinstance(device, str):
-        raise ValueError(f"optimizer.device: expected 'cpu' or 'cuda', got {device!r}")
+        raise ValueError(f"optimizer.device: expected 'cpu' or 'cuda', got {device!r}")  # noqa: TRY004
     import torch
 
     try:

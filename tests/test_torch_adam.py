@@ -16,9 +16,9 @@ from test_symbolic import plan, problem_for
 
 torch = pytest.importorskip("torch")
 
-from activeslam.app import build  # noqa: E402
-from activeslam.costs import TerminalTrace  # noqa: E402
-from activeslam.smoothed import rollout  # noqa: E402
+from activeslam.app import build
+from activeslam.costs import TerminalTrace
+from activeslam.smoothed import rollout
 
 SHORT = ["scenario.duration_s=10"]  # 40 steps of 0.25 s
 
@@ -46,7 +46,7 @@ def test_torch_rollout_equals_the_casadi_rollout(scenario, cost):
     total, _, terms, grad = _torch_terms(sym, thetas)
     for i, theta in enumerate(thetas):
         want = sym.terms(theta)
-        f, g = sym.cost_gradient_function(theta)
+        _, g = sym.cost_gradient_function(theta)
         g = np.asarray(g, float).ravel()
         assert total[i] == pytest.approx(want["total"], rel=1e-10)
         for key in ("goal", "uncertainty", "control", "information_gain"):
