@@ -76,23 +76,25 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     K = thetas.shape[0]
     kw = {"dtype": thetas.dtype, "device": thetas.device}
     acc = accelerations(xp, core, thetas, time_sharpness)  # (K, R, N)
-    start = xp.asarray(sc.starts, **kw)  # (R, 3)
+
+    def const(a):  # a (read-only) numpy constant as a tensor next to thetas
+        return xp.asarray(np.array(a, dtype=float), **kw)
+
+    start = const(sc.starts)  # (R, 3)
     px = start[:, 0] + xp.zeros((K, R), **kw)
     py = start[:, 1] + xp.zeros((K, R), **kw)
     phi = start[:, 2] + xp.zeros((K, R), **kw)
-    omega = xp.asarray(np.asarray(core.controls_map.initial_omega, float), **kw) \
-        + xp.zeros((K, R), **kw)
-    speed = xp.asarray(core.speeds, **kw)
-    var = xp.asarray(system.wheel_increment_var, **kw)  # (R, 2)
-    P = xp.asarray(sc.prior_cov(), **kw) + xp.zeros((K, n, n), **kw)
+    omega = const(core.controls_map.initial_omega) + xp.zeros((K, R), **kw)
+    speed = const(core.speeds)
+    var = const(system.wheel_increment_var)  # (R, 2)
+    P = const(sc.prior_cov()) + xp.zeros((K, n, n), **kw)
     ig = xp.zeros(K, **kw)
     csq = xp.zeros(K, **kw)
-    lms_x = xp.asarray(np.array(system.landmarks[:, 0]), **kw)
-    lms_y = xp.asarray(np.array(system.landmarks[:, 1]), **kw)
+    lms_x, lms_y = const(system.landmarks[:, 0]), const(system.landmarks[:, 1])
     zeros_kl = xp.zeros((K, system.n_landmarks), **kw)
     pairs = system.pairs
     obs, tgt = index_like(np.array(pairs[:, 0]), P), index_like(np.array(pairs[:, 1]), P)
-    noise = [xp.asarray(system.measurement_noise(j), **kw) for j in range(len(pairs))]
+    noise = [const(system.measurement_noise(j)) for j in range(len(pairs))]
     cols = [index_like(system.measurement_columns(j), P) for j in range(len(pairs))]
     sensing = system.sensing_steps(N)
     weight_fn = model.SENSING_WEIGHTS[core.sensing]
@@ -149,7 +151,7 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
                 d2 = (px - float(obs_.center[0])) ** 2 + (py - float(obs_.center[1])) ** 2
                 short = xp.clip((obs_.radius + sc.safety_margin) ** 2 - d2, 0.0, None)  # m^2
                 violation = violation + xp.sum(short * short, axis=1)
-    targets = xp.asarray(sc.targets, **kw)
+    targets = const(sc.targets)
     goal = core.goal_weight * xp.sum((px - targets[:, 0]) ** 2 + (py - targets[:, 1]) ** 2, axis=1)
     try:
         uncertainty = core.symbolic_uncertainty(P, ig, sc)

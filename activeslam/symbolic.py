@@ -53,16 +53,15 @@ Smoothing (``sharpness`` in 1/m; the exact model is the limit ``sharpness -> inf
 * ``sigmoid(z) = (1 + tanh(z/2)) / 2``: overflow-free, and exactly 0 or 1 in floating point
   once ``|z| > ~40``, so a large sharpness reproduces the numpy model to round-off
   (``tests/test_symbolic.py``).
-* caveat, measured: the sigmoid's tail leaks information -- a landmark 0.3 m beyond the range
-  still gets ``s = 0.05`` at sharpness 10, i.e. a measurement with ~4.5x the noise std, and the
-  trace term sums that over hundreds of steps. An IPOPT-optimised reduced two_robot_obstacle
-  plan scored 1663 smoothed (sharpness 10), 2243 (100) and 3070 exact. Gradient planners must
-  therefore judge plans with the numpy model (the CasADi optimizer scores iterates). The
-  alternative ``sensing="smoothstep"`` (a cubic step of the same slope, exactly 0 / 1 beyond
+* caveat: the sigmoid's tail leaks information -- a landmark 0.3 m beyond the range still gets
+  ``s = 0.05`` at sharpness 10, i.e. a measurement with ~4.5x the noise std, and the trace term
+  sums that over hundreds of steps, so the smoothed cost flatters a plan. Gradient planners
+  must therefore judge plans with the numpy model (they score iterates). The alternative
+  ``sensing="smoothstep"`` (a cubic step of the same slope, exactly 0 / 1 beyond
   ``3 / sharpness`` m of the boundary) has no tail.
 * a sighting whose weight is below ``skip_below`` (default 1e-12) is skipped: an ``if_else``
   with short-circuit, so neither it nor its derivative is computed. Only the few targets near
-  a robot cost anything (2-4x faster on the paper scenarios).
+  a robot cost anything.
 
 Cost (symbolic, same weights as the numpy cost)::
 
@@ -398,9 +397,8 @@ class SymbolicCore:
         omega0 = np.asarray(self.controls_map.initial_omega, float)
         x0 = np.concatenate([sc.starts.ravel(), omega0, self.pack(sc.prior_cov()), [0.0, 0.0]])
         # One call node of the step Function per step, chained (an O(N)-node MX graph; the SX
-        # work stays inside the step). Measured with CasADi 3.8: the same forward cost as
-        # ``step.fold(N)``, and a gradient about twice as fast (reverse mode through a fold
-        # re-runs the steps' forward pass once more).
+        # work stays inside the step), rather than ``step.fold(N)``: reverse mode through a fold
+        # re-runs the steps' forward pass once more.
         final = ca.DM(x0)
         sensing = self.system.sensing_steps(N)
         for k in range(N):

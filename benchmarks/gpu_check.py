@@ -101,11 +101,14 @@ def match(device: str, quick: bool) -> float:
 
 def rate(system, x0, P0, controls, backend, device="cpu") -> float:
     est = JosephEKF()
-    run = lambda: simulate(system, est, x0, P0, controls, None, backend=backend, device=device)
-    run()  # compile (numba) / warm-up (torch: kernels, allocator)
+    def run(u):
+        return simulate(system, est, x0, P0, u, None, backend=backend, device=device)
+
+    if backend != "numpy":
+        run(controls[:, :20])  # compile (numba) / warm up (torch: kernels, allocator)
     _sync(device)
     t0 = time.perf_counter()
-    run()
+    run(controls)
     _sync(device)
     K, T = controls.shape[:2]
     return K * T / (time.perf_counter() - t0)
