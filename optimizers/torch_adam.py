@@ -8,13 +8,20 @@ squared shortfall of its constraints (obstacle clearances). One backward pass gi
 gradient. Each iteration:
 
 1. ``f_i = cost_i + penalty * violation_i`` for the K starts, and its gradient (autograd);
-2. one Adam step (Kingma & Ba 2015) per start, in coordinates normalised to the box,
-   ``u = (theta - lower) / (upper - lower)``, so one learning rate suits every plan parameter
-   (accelerations in rad/s^2, duration fractions in [0, 1]); then ``u`` is clipped to
-   ``[0, 1]`` (projected Adam);
-3. the learning rate decays geometrically (``lr_decay`` per iteration): Adam's step has a
-   roughly constant length ``lr``, so without decay it circles the optimum at that distance;
-4. every ``score_every`` iterations, and at the end, the K current plans are scored by
+2. per start, if ``f_i`` did not rise above the start's last accepted value the point is
+   accepted: Adam's moments (Kingma & Ba 2015) take its gradient, the rate grows by
+   :data:`GROW`, and the next point is ``u - rate * adam_direction``; otherwise the start goes
+   back to its accepted point, drops its momentum (Adam's direction need not descend) and
+   retries along the preconditioned gradient there, a descent direction, at :data:`SHRINK`
+   times the rate.
+   Adam alone has no safeguard: a plan's cost can change by orders of magnitude over a box-sized
+   step (a turn rate integrated over the horizon), so a fixed rate that suits the quadratic test
+   function makes the SLAM plans diverge; backtracking keeps every start's smoothed objective
+   non-increasing and makes ``learning_rate`` only the first guess. Coordinates are normalised
+   to the box, ``u = (theta - lower) / (upper - lower)``, so one rate suits every plan parameter
+   (accelerations in rad/s^2, duration fractions in [0, 1]), and every point is clipped to
+   ``[0, 1]`` (projected);
+3. every ``score_every`` iterations, and at the end, the K accepted plans are scored by
    ``problem.evaluate`` -- the exact (unsmoothed) model every optimizer is judged by -- so the
    result is the best plan so far under the same numbers as cem's or casadi's.
 
@@ -25,7 +32,8 @@ start whose smoothed objective is not finite is frozen (its gradient is zeroed).
 Budget: every gradient is charged :data:`optimizers.casadi_tools.GRADIENT_COST`
 rollout-equivalents per start, as for every gradient optimizer, and every scored plan one
 rollout; ``max_iterations`` counts Adam steps. It stops as ``converged`` when no start improved
-its smoothed objective by more than ``tol`` (relative) over the last ``patience`` iterations.
+its accepted smoothed objective by more than ``tol`` (relative) over the last ``patience``
+iterations.
 
 The obstacle penalty replaces IPOPT's constraints (Adam has none): ``penalty`` (per m^4 of
 squared shortfall) must make a plan that enters a safety circle costlier than any plan that
@@ -42,6 +50,13 @@ from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, 
 from optimizers.casadi_tools import GRADIENT_COST
 from slambase.validation import check_scalar
 
+#: Adam's moment decays and denominator guard (Kingma & Ba 2015's values)
+BETA1, BETA2, EPS = 0.9, 0.999, 1e-8
+#: backtracking: a start whose step raised its smoothed objective goes back and retries at half
+#: the rate along its preconditioned gradient; an accepted step lets the rate grow by 10 %, so after one halving it recovers in
+#: about 7 accepted steps (the rate then tracks the scale the objective allows)
+SHRINK, GROW = 0.5, 1.1
+
 
 class TorchAdam(Optimizer):
     """Projected Adam from ``starts`` starts at once on the problem's smoothed torch cost.
@@ -49,7 +64,6 @@ class TorchAdam(Optimizer):
     Args:
         starts: plans descending in parallel (>= 1).
         learning_rate: Adam's initial step, in box-normalised units (> 0).
-        lr_decay: learning-rate factor per iteration, in (0, 1].
         sharpness: smoothing passed to ``problem.symbolic`` (``None``: the problem's default).
         penalty: weight of the squared constraint shortfall (>= 0).
         score_every: score the current plans with ``problem.evaluate`` every this many
@@ -61,16 +75,12 @@ class TorchAdam(Optimizer):
 
     name = "torch_adam"
 
-    def __init__(self, starts: int, learning_rate: float, lr_decay: float,
-                 sharpness: float | None, penalty: float, score_every: int, tol: float,
+    def __init__(self, starts: int, learning_rate: float, sharpness: float | None, penalty: float, score_every: int, tol: float,
                  patience: int, device: str, max_iterations: int | None,
                  max_rollouts: int | None, max_wall_time_s: float | None):
         self.starts = check_scalar("optimizer.starts", starts, integer=True, minimum=1)
         self.learning_rate = check_scalar("optimizer.learning_rate", learning_rate,
                                           positive=True)
-        self.lr_decay = check_scalar("optimizer.lr_decay", lr_decay, positive=True)
-        if self.lr_decay > 1:
-            raise ValueError(f"optimizer.lr_decay: expected a value in (0, 1], got {lr_decay!r}")
         self.sharpness = None if sharpness is None else check_scalar(
             "optimizer.sharpness", sharpness, positive=True)
         self.penalty = check_scalar("optimizer.penalty", penalty, nonnegative=True)
@@ -106,17 +116,20 @@ class TorchAdam(Optimizer):
         span = np.where(upper > lower, upper - lower, 1.0)
         kw = {"dtype": torch.float64, "device": self.device}
         lo_t, span_t = torch.as_tensor(lower, **kw), torch.as_tensor(span, **kw)
-        u = torch.tensor((thetas - lower) / span, **kw, requires_grad=True)
-        adam = torch.optim.Adam([u], lr=self.learning_rate)
-        decay = torch.optim.lr_scheduler.ExponentialLR(adam, gamma=self.lr_decay)
+        u = torch.as_tensor((thetas - lower) / span, **kw)  # the point being evaluated
+        base = u.clone()  # each start's last accepted point
+        first, second = torch.zeros_like(u), torch.zeros_like(u)  # Adam's moments
+        g_base = torch.zeros_like(u)  # the gradient at each start's accepted point
+        lr = torch.full((self.starts, 1), self.learning_rate, **kw)
+        accepted_f = torch.full((self.starts,), np.inf, **kw)
+        steps = torch.zeros((self.starts, 1), **kw)  # accepted steps per start (bias correction)
         start_rollouts = problem.rollouts
         per_step = self.starts * GRADIENT_COST
-        best_smooth = np.full(self.starts, np.inf)
-        trail: list[np.ndarray] = []  # best smoothed objective per start, per iteration
+        trail: list[np.ndarray] = []
         rows, iteration, status, feasible = [], 0, None, np.nan
 
         def plans() -> np.ndarray:
-            return np.clip(lower + span * u.detach().cpu().numpy(), lower, upper)
+            return np.clip(lower + span * base.cpu().numpy(), lower, upper)
 
         def score() -> float:
             if problem.exhausted(0, self.starts) is not None:  # rollouts and time only
@@ -130,40 +143,52 @@ class TorchAdam(Optimizer):
             if status is not None:
                 break
             problem.charge(per_step)
-            adam.zero_grad()
-            cost, violation = fn(lo_t + span_t * u)
+            point = u.clone().requires_grad_(True)
+            cost, violation = fn(lo_t + span_t * point)
             objective = cost + self.penalty * violation
             finite = torch.isfinite(objective)
             torch.where(finite, objective, torch.zeros_like(objective)).sum().backward()
+            f = torch.where(finite, objective.detach(), torch.full_like(accepted_f, np.inf))
             with torch.no_grad():
-                u.grad[~finite] = 0.0  # a start without a finite objective stays where it is
-            adam.step()
-            decay.step()
-            with torch.no_grad():
-                u.clamp_(0.0, 1.0)
+                grad = torch.where(finite[:, None], point.grad, torch.zeros_like(u))
+                # accept a step that did not raise the smoothed objective; otherwise go back
+                # and retry the same direction at half the rate (backtracking)
+                ok = (f <= accepted_f)[:, None]
+                accepted_f = torch.where(ok[:, 0], f, accepted_f)
+                base = torch.where(ok, u, base)
+                lr = torch.where(ok, lr * GROW, lr * SHRINK)
+                first = torch.where(ok, BETA1 * first + (1 - BETA1) * grad, first)
+                second = torch.where(ok, BETA2 * second + (1 - BETA2) * grad * grad, second)
+                steps = steps + ok
+                g_base = torch.where(ok, grad, g_base)
+                # a rejected start drops its momentum (its direction need not descend): it
+                # retries along the preconditioned gradient at its accepted point, which does
+                first = torch.where(ok, first, g_base * (1 - BETA1 ** steps))
+                scale = (second / (1 - BETA2 ** steps.clamp(min=1))).sqrt() + EPS
+                direction = first / (1 - BETA1 ** steps.clamp(min=1)) / scale
+                u = (base - lr * direction).clamp(0.0, 1.0)  # projected onto the box
             iteration += 1
-            values = objective.detach().cpu().numpy()
-            values = np.where(np.isfinite(values), values, np.inf)
-            best_smooth = np.minimum(best_smooth, values)
-            trail.append(best_smooth.copy())
+            values = accepted_f.cpu().numpy()
+            trail.append(values.copy())
             if iteration % self.score_every == 0:
                 feasible = score()
             spread = plans().std(axis=0) if self.starts > 1 else np.zeros(mean.size)
+            fin = values[np.isfinite(values)]
             row = {"iteration": iteration, "gamma": float(values.min()),
                    "best": problem.best_cost,
-                   "elite_mean_cost": float(values[np.isfinite(values)].mean())
-                   if np.isfinite(values).any() else np.inf,
+                   "elite_mean_cost": float(fin.mean()) if fin.size else np.inf,
                    "std_norm": float(np.linalg.norm(spread)),
                    "rollouts": problem.rollouts, "feasible_fraction": feasible,
                    "wall_time_s": problem.elapsed(),
-                   "torch_adam_lr": float(adam.param_groups[0]["lr"])}
+                   "torch_adam_lr": float(lr.max())}
             rows.append(row)
             if callback is not None:
                 callback(row)
-            if len(trail) > self.patience:
+            if len(trail) > self.patience and np.isfinite(values).any():
                 old, new = trail[-1 - self.patience], trail[-1]
-                gain = (old - new) / np.maximum(np.abs(old), 1e-300)
-                if np.all(~np.isfinite(old) | (gain <= self.tol)) and np.isfinite(new).any():
+                with np.errstate(invalid="ignore"):
+                    gain = (old - new) / np.maximum(np.abs(old), 1e-300)
+                if np.all(~np.isfinite(new) | (gain <= self.tol)):
                     status = "converged"
                     break
         if iteration % self.score_every != 0:

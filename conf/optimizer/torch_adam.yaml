@@ -5,9 +5,8 @@
 _target_: optimizers.torch_adam.TorchAdam
 starts: 4              # plans descending in parallel: the init mean and 3 draws from
                        # N(init_mean, init_std^2) (one backward pass serves them all)
-learning_rate: 0.05    # Adam's first step, in box-normalised units (1 = the whole box)
-lr_decay: 0.98         # per iteration: Adam's step length ~ lr, so it must shrink to converge
-                       # (after 100 iterations the step is 13 % of the first)
+learning_rate: 0.05    # Adam's first step, in box-normalised units (1 = the whole box); a
+                       # first guess: a step that raises the smoothed cost is retried at half
 sharpness: null        # sensing-range smoothing, 1/m (null: the problem's default, 10)
 penalty: 1.0e+4        # per m^4 of squared clearance shortfall (the exact score makes such
                        # plans infeasible anyway; this only steers the descent)
