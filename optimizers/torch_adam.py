@@ -44,9 +44,8 @@ steers the descent.
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 
-from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
+from optimizers.base import Budget, Optimizer, Outcome
 from optimizers.casadi_tools import GRADIENT_COST
 from slambase.validation import check_scalar
 
@@ -105,7 +104,7 @@ class TorchAdam(Optimizer):
                 "torch_adam needs one (use casadi, scp or a sampling optimizer)")
         return fn
 
-    def minimize(self, problem, rng: np.random.Generator, callback=None) -> OptimizeResult:
+    def minimize(self, problem, rng: np.random.Generator, callback=None) -> Outcome:
         import torch
 
         fn = self._objective(problem)
@@ -126,16 +125,14 @@ class TorchAdam(Optimizer):
         start_rollouts = problem.rollouts
         per_step = self.starts * GRADIENT_COST
         trail: list[np.ndarray] = []
-        rows, iteration, status, feasible = [], 0, None, np.nan
+        iteration, status = 0, None
 
         def plans() -> np.ndarray:
             return np.clip(lower + span * base.cpu().numpy(), lower, upper)
 
-        def score() -> float:
-            if problem.exhausted(0, self.starts) is not None:  # rollouts and time only
-                return np.nan
-            costs = finite_costs(problem.evaluate(plans(), rng).total)
-            return float(np.isfinite(costs).mean())
+        def score() -> None:
+            if problem.exhausted(0, self.starts) is None:  # rollouts and time only
+                problem.evaluate(plans(), rng)
 
         while True:
             status = self.budget.exhausted(iteration, problem.rollouts - start_rollouts,
@@ -171,19 +168,14 @@ class TorchAdam(Optimizer):
             values = accepted_f.cpu().numpy()
             trail.append(values.copy())
             if iteration % self.score_every == 0:
-                feasible = score()
+                score()
             spread = plans().std(axis=0) if self.starts > 1 else np.zeros(mean.size)
             fin = values[np.isfinite(values)]
-            row = {"iteration": iteration, "gamma": float(values.min()),
-                   "best": problem.best_cost,
-                   "elite_mean_cost": float(fin.mean()) if fin.size else np.inf,
-                   "std_norm": float(np.linalg.norm(spread)),
-                   "rollouts": problem.rollouts, "feasible_fraction": feasible,
-                   "wall_time_s": problem.elapsed(),
-                   "torch_adam_lr": float(lr.max())}
-            rows.append(row)
-            if callback is not None:
-                callback(row)
+            if callback is not None:  # its own columns (the base stamps the common ones)
+                callback({"smoothed_best": float(values.min()),
+                          "smoothed_mean": float(fin.mean()) if fin.size else np.inf,
+                          "start_spread": float(np.linalg.norm(spread)),
+                          "learning_rate": float(lr.max())})
             if len(trail) > self.patience and np.isfinite(values).any():
                 old, new = trail[-1 - self.patience], trail[-1]
                 with np.errstate(invalid="ignore"):
@@ -193,10 +185,7 @@ class TorchAdam(Optimizer):
                     break
         if iteration % self.score_every != 0:
             score()  # the final plans, where the budget allows
-        columns = [*HISTORY_COLUMNS, "torch_adam_lr"]
-        return OptimizeResult(problem.best_theta, problem.best_cost, problem.rollouts, iteration,
-                              problem.elapsed(), pd.DataFrame(rows, columns=columns), status,
-                              info={"torch_adam_starts": self.starts})
+        return Outcome(status, info={"torch_adam_starts": self.starts})
 
 
 def _check_device(device) -> str:

@@ -93,9 +93,8 @@ def test_torch_adam_runs_from_the_config_and_never_ends_worse_than_the_start():
     assert result.cost <= start
     # 3 gradients of 4 starts at 5 rollout-equivalents, the start plan, two scorings of 4
     assert result.rollouts == 3 * 4 * 5 + 1 + 2 * 4
-    assert list(result.history.columns[:8]) == ["iteration", "gamma", "best",
-                                                 "elite_mean_cost", "std_norm", "rollouts",
-                                                 "feasible_fraction", "wall_time_s"]
+    assert {"smoothed_best", "learning_rate"} <= set(result.history.columns)
+    assert result.history["smoothed_best"].is_monotonic_decreasing  # backtracking: never up
 
 
 def test_torch_adam_refuses_what_it_cannot_plan_with():
