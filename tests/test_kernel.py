@@ -162,7 +162,7 @@ def test_plugins_and_unsupported_modes_run_on_the_reference_path():
     assert _rel(rec.final_belief.cov, plain.final_belief.cov) <= TOL
     _assert_match(rec, rec_ref)
     with pytest.raises(ValueError, match="backend"):
-        simulate(sc.system, EKF(), *args[1:], backend="torch")
+        simulate(sc.system, EKF(), *args[1:], backend="jax")  # no such backend
 
 
 def test_planning_problem_backend_argument():

@@ -1,0 +1,206 @@
+"""Batched gradient planner: many starts descend in parallel by Adam on torch autograd.
+
+The problem's smoothed form (``problem.symbolic(sharpness)``, as for casadi and scp) offers
+``torch_cost(thetas) -> (cost (K,), violation (K,))``: the smoothed belief rollout of K plans at
+once on torch tensors (:mod:`activeslam.smoothed` for the planning problem; the test functions'
+own formula for :class:`optimizers.problems.FunctionProblem`), ``violation >= 0`` the summed
+squared shortfall of its constraints (obstacle clearances). One backward pass gives every start's
+gradient. Each iteration:
+
+1. ``f_i = cost_i + penalty * violation_i`` for the K starts, and its gradient (autograd);
+2. per start, if ``f_i`` did not rise above the start's last accepted value the point is
+   accepted: Adam's moments (Kingma & Ba 2015) take its gradient, the rate grows by
+   :data:`GROW`, and the next point is ``u - rate * adam_direction``; otherwise the start goes
+   back to its accepted point, drops its momentum (Adam's direction need not descend) and
+   retries along the preconditioned gradient there, a descent direction, at :data:`SHRINK`
+   times the rate.
+   Adam alone has no safeguard: a plan's cost can change by orders of magnitude over a box-sized
+   step (a turn rate integrated over the horizon), so a fixed rate that suits the quadratic test
+   function makes the SLAM plans diverge; backtracking keeps every start's smoothed objective
+   non-increasing and makes ``learning_rate`` only the first guess. Coordinates are normalised
+   to the box, ``u = (theta - lower) / (upper - lower)``, so one rate suits every plan parameter
+   (accelerations in rad/s^2, duration fractions in [0, 1]), and every point is clipped to
+   ``[0, 1]`` (projected);
+3. every ``score_every`` iterations, and at the end, the K accepted plans are scored by
+   ``problem.evaluate`` -- the exact (unsmoothed) model every optimizer is judged by -- so the
+   result is the best plan so far under the same numbers as cem's or casadi's.
+
+Starts: the first is the problem's ``init_mean``, the others draws from
+``N(init_mean, init_std^2)`` clipped to the box (the sampling planners' start distribution). A
+start whose smoothed objective is not finite is frozen (its gradient is zeroed).
+
+Budget: every gradient is charged :data:`optimizers.casadi_tools.GRADIENT_COST`
+rollout-equivalents per start, as for every gradient optimizer, and every scored plan one
+rollout; ``max_iterations`` counts Adam steps. It stops as ``converged`` when no start improved
+its accepted smoothed objective by more than ``tol`` (relative) over the last ``patience``
+iterations.
+
+The obstacle penalty replaces IPOPT's constraints (Adam has none): ``penalty`` (per m^4 of
+squared shortfall) must make a plan that enters a safety circle costlier than any plan that
+does not; the exact scoring makes such plans infeasible (``+inf``) anyway, so the penalty only
+steers the descent.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from optimizers.base import Budget, Optimizer, Outcome
+from optimizers.casadi_tools import GRADIENT_COST
+from slambase.validation import check_scalar
+
+#: Adam's moment decays and denominator guard (Kingma & Ba 2015's values)
+BETA1, BETA2, EPS = 0.9, 0.999, 1e-8
+#: backtracking: a start whose step raised its smoothed objective goes back and retries at half
+#: the rate along its preconditioned gradient; an accepted step lets the rate grow by 10 %, so after one halving it recovers in
+#: about 7 accepted steps (the rate then tracks the scale the objective allows)
+SHRINK, GROW = 0.5, 1.1
+
+
+class TorchAdam(Optimizer):
+    """Projected Adam from ``starts`` starts at once on the problem's smoothed torch cost.
+
+    Args:
+        starts: plans descending in parallel (>= 1).
+        learning_rate: Adam's initial step, in box-normalised units (> 0).
+        sharpness: smoothing passed to ``problem.symbolic`` (``None``: the problem's default).
+        penalty: weight of the squared constraint shortfall (>= 0).
+        score_every: score the current plans with ``problem.evaluate`` every this many
+            iterations (and at the end).
+        tol, patience: the convergence test (relative improvement, iterations).
+        device: torch device of the rollout (``"cpu"`` or ``"cuda"``).
+        max_iterations, max_rollouts, max_wall_time_s: the :class:`~optimizers.base.Budget`.
+    """
+
+    name = "torch_adam"
+
+    def __init__(self, starts: int, learning_rate: float, sharpness: float | None, penalty: float, score_every: int, tol: float,
+                 patience: int, device: str, max_iterations: int | None,
+                 max_rollouts: int | None, max_wall_time_s: float | None):
+        self.starts = check_scalar("optimizer.starts", starts, integer=True, minimum=1)
+        self.learning_rate = check_scalar("optimizer.learning_rate", learning_rate,
+                                          positive=True)
+        self.sharpness = None if sharpness is None else check_scalar(
+            "optimizer.sharpness", sharpness, positive=True)
+        self.penalty = check_scalar("optimizer.penalty", penalty, nonnegative=True)
+        self.score_every = check_scalar("optimizer.score_every", score_every, integer=True,
+                                        minimum=1)
+        self.tol = check_scalar("optimizer.tol", tol, nonnegative=True)
+        self.patience = check_scalar("optimizer.patience", patience, integer=True, minimum=1)
+        self.device = _check_device(device)
+        self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
+
+    def rollouts_per_iteration(self) -> int:
+        return self.starts * GRADIENT_COST
+
+    def _objective(self, problem):
+        sym = problem.symbolic(self.sharpness) if self.sharpness is not None \
+            else problem.symbolic()
+        fn = getattr(sym, "torch_cost", None)
+        if not callable(fn):
+            raise ValueError(  # noqa: TRY004 -- a bad config value, named like every other
+                f"problem: the smoothed form of {type(problem).__name__} "
+                f"({type(sym).__name__}) has no torch_cost(thetas) -> (cost, violation); "
+                "torch_adam needs one (use casadi, scp or a sampling optimizer)")
+        return fn
+
+    def minimize(self, problem, rng: np.random.Generator, callback=None) -> Outcome:
+        import torch
+
+        fn = self._objective(problem)
+        lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
+        mean, std = np.asarray(problem.init_mean, float), np.asarray(problem.init_std, float)
+        thetas = np.clip(mean + std * rng.standard_normal((self.starts, mean.size)), lower, upper)
+        thetas[0] = np.clip(mean, lower, upper)
+        span = np.where(upper > lower, upper - lower, 1.0)
+        kw = {"dtype": torch.float64, "device": self.device}
+        lo_t, span_t = torch.as_tensor(lower, **kw), torch.as_tensor(span, **kw)
+        u = torch.as_tensor((thetas - lower) / span, **kw)  # the point being evaluated
+        base = u.clone()  # each start's last accepted point
+        first, second = torch.zeros_like(u), torch.zeros_like(u)  # Adam's moments
+        g_base = torch.zeros_like(u)  # the gradient at each start's accepted point
+        lr = torch.full((self.starts, 1), self.learning_rate, **kw)
+        accepted_f = torch.full((self.starts,), np.inf, **kw)
+        steps = torch.zeros((self.starts, 1), **kw)  # accepted steps per start (bias correction)
+        start_rollouts = problem.rollouts
+        per_step = self.starts * GRADIENT_COST
+        trail: list[np.ndarray] = []
+        iteration, status = 0, None
+
+        def plans() -> np.ndarray:
+            return np.clip(lower + span * base.cpu().numpy(), lower, upper)
+
+        def score() -> None:
+            if problem.exhausted(0, self.starts) is None:  # rollouts and time only
+                problem.evaluate(plans(), rng)
+
+        while True:
+            status = self.budget.exhausted(iteration, problem.rollouts - start_rollouts,
+                                           problem.elapsed(), per_step)
+            if status is not None:
+                break
+            problem.charge(per_step)
+            point = u.clone().requires_grad_(True)
+            cost, violation = fn(lo_t + span_t * point)
+            objective = cost + self.penalty * violation
+            finite = torch.isfinite(objective)
+            torch.where(finite, objective, torch.zeros_like(objective)).sum().backward()
+            f = torch.where(finite, objective.detach(), torch.full_like(accepted_f, np.inf))
+            with torch.no_grad():
+                grad = torch.where(finite[:, None], point.grad, torch.zeros_like(u))
+                # accept a step that did not raise the smoothed objective; otherwise go back
+                # and retry the same direction at half the rate (backtracking)
+                ok = (f <= accepted_f)[:, None]
+                accepted_f = torch.where(ok[:, 0], f, accepted_f)
+                base = torch.where(ok, u, base)
+                lr = torch.where(ok, lr * GROW, lr * SHRINK)
+                first = torch.where(ok, BETA1 * first + (1 - BETA1) * grad, first)
+                second = torch.where(ok, BETA2 * second + (1 - BETA2) * grad * grad, second)
+                steps = steps + ok
+                g_base = torch.where(ok, grad, g_base)
+                # a rejected start drops its momentum (its direction need not descend): it
+                # retries along the preconditioned gradient at its accepted point, which does
+                first = torch.where(ok, first, g_base * (1 - BETA1 ** steps))
+                scale = (second / (1 - BETA2 ** steps.clamp(min=1))).sqrt() + EPS
+                direction = first / (1 - BETA1 ** steps.clamp(min=1)) / scale
+                u = (base - lr * direction).clamp(0.0, 1.0)  # projected onto the box
+            iteration += 1
+            values = accepted_f.cpu().numpy()
+            trail.append(values.copy())
+            if iteration % self.score_every == 0:
+                score()
+            spread = plans().std(axis=0) if self.starts > 1 else np.zeros(mean.size)
+            fin = values[np.isfinite(values)]
+            if callback is not None:  # its own columns (the base stamps the common ones)
+                callback({"smoothed_best": float(values.min()),
+                          "smoothed_mean": float(fin.mean()) if fin.size else np.inf,
+                          "start_spread": float(np.linalg.norm(spread)),
+                          "learning_rate": float(lr.max())})
+            if len(trail) > self.patience and np.isfinite(values).any():
+                old, new = trail[-1 - self.patience], trail[-1]
+                with np.errstate(invalid="ignore"):
+                    gain = (old - new) / np.maximum(np.abs(old), 1e-300)
+                if np.all(~np.isfinite(new) | (gain <= self.tol)):
+                    status = "converged"
+                    break
+        if iteration % self.score_every != 0:
+            score()  # the final plans, where the budget allows
+        return Outcome(status, info={"torch_adam_starts": self.starts})
+
+
+def _check_device(device) -> str:
+    """``optimizer.device``: a torch device name; CUDA only where it is available."""
+    if not isinstance(device, str):
+        raise ValueError(f"optimizer.device: expected 'cpu' or 'cuda', got {device!r}")  # noqa: TRY004
+    import torch
+
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError) as exc:
+        raise ValueError(f"optimizer.device: expected 'cpu' or 'cuda', got {device!r}") from exc
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"optimizer.device: {device!r} requested but CUDA is not available "
+                         "here (torch.cuda.is_available() is False); use cpu")
+    if dev.type not in ("cpu", "cuda"):
+        raise ValueError(f"optimizer.device: expected 'cpu' or 'cuda', got {device!r}")
+    return device
