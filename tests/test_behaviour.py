@@ -29,7 +29,10 @@ REDUCED = ["profile=reduced", "evaluation.runs=8", "output.figures=false"]
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_trace_weight_buys_lower_trace_and_more_sightings_and_both_reach_target(tmp_path, seed):
-    rows = {p: run(compose_cfg([*REDUCED, f"experiment={p}", f"seed={seed}"], fast=False),
+    # 100 Monte Carlo runs (the evaluation is cheap): the RMSE of 8 runs scatters by ~18% per
+    # seed, as much as the effect, and each seed now draws its own evaluation noise
+    rows = {p: run(compose_cfg([*REDUCED, f"experiment={p}", f"seed={seed}",
+                                "evaluation.runs=100"], fast=False),
                    tmp_path / p, verbose=False) for p in ("fig1_no_trace", "fig1_trace")}
     without, with_trace = rows["fig1_no_trace"], rows["fig1_trace"]
     assert without["cfg.cost.w_trace"] == 0 < with_trace["cfg.cost.w_trace"]
