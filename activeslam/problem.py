@@ -54,6 +54,10 @@ class PlanningProblem:
         self.controls_map = self.scenario.controls_map()
         self.lower, self.upper = self.scenario.plan_bounds()
         self.init_mean, self.init_std = self.scenario.initial_distribution()
+        # the samplers' start distribution N(init_mean, init_cov), shaped by the kinematics
+        # (Scenario.initial_covariance); init_std stays the per-parameter scale (the units in
+        # which gradient methods and the trust region measure a step)
+        self.init_cov = self.scenario.initial_covariance()
         self.rollouts = 0
 
     @property

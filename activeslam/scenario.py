@@ -67,6 +67,11 @@ class Scenario:
             ``1 / (S - i + 1)``), each fraction with the std that moves its segment end by
             ``duration_init_std`` seconds at the mean.
         duration_init_std: see above, s (> 0).
+        endpoint_init_std: the end-point spread of the initial distribution, m (> 0; ``None``:
+            the diagonal ``acceleration_init_std`` / ``duration_init_std`` distribution as it
+            is). The samplers' start distribution is then shaped by the plan's kinematics so
+            that its draws move each robot's end point by about this much (see
+            :meth:`initial_covariance`).
     """
 
     name: str
@@ -90,6 +95,7 @@ class Scenario:
     description: str = ""
     duration_s: float | None = None
     horizon_steps: int | None = None
+    endpoint_init_std: float | None = None
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)
@@ -181,6 +187,9 @@ class Scenario:
                                                    self.acceleration_init_std, positive=True))
         set_("duration_init_std", check_scalar(_key("duration_init_std"),
                                                self.duration_init_std, positive=True))
+        if self.endpoint_init_std is not None:
+            set_("endpoint_init_std", check_scalar(_key("endpoint_init_std"),
+                                                   self.endpoint_init_std, positive=True))
         mean_duration = self.horizon / self.segments
         if not self.min_duration < mean_duration:
             # The horizon and the segment count set the mean T/S (which of the two is wrong the
@@ -311,3 +320,76 @@ class Scenario:
         mean[mask] = np.tile(ctl.equal_fractions(), self.n_robots)
         std[mask] = np.tile(self.duration_init_std / left, self.n_robots)
         return mean, std
+
+    def final_positions(self, thetas: np.ndarray) -> np.ndarray:
+        """``(K, R, 2)`` noise-free end points of plans ``thetas (K, m)`` (kinematics only: no
+        filter, no sensing)."""
+        u = self.controls_map().controls(np.atleast_2d(np.asarray(thetas, float)))
+        R = self.n_robots
+        x = np.tile(self._starts.reshape(-1), (u.shape[0], 1))
+        robots_only = System(R, np.zeros((0, 2)), self.dt, self.wheel_base,
+                             self.wheel_noise_density, self.measurement_noise_std,
+                             self.sensing_range, bool(self.robot_sensing), self.sensor_rate)
+        for k in range(u.shape[1]):
+            x = robots_only.motion(x, u[:, k])
+        return x.reshape(-1, R, 3)[..., :2]
+
+    def initial_covariance(self) -> np.ndarray:
+        """``(m, m)`` covariance of the Gaussian every sampling optimizer starts from (around
+        :meth:`initial_distribution`'s mean), shaped by the plan's kinematics.
+
+        Why. The goal term is the squared end-point error, and the end point is very sensitive
+        to the early accelerations: the heading integrates omega and the position integrates the
+        heading, so a change ``da`` of the first segment's acceleration moves the end point by
+        about ``V da (T - t)^2 / 2`` -- metres for one ``acceleration_init_std``. Draws from the
+        plain diagonal distribution therefore nearly all miss the target by metres, and are
+        worse than the start mean (which reaches it): best-of-N returns the start plan and a
+        sampler's elites collapse onto it. What a sampler should explore is the plans that
+        still (nearly) reach the target, i.e. a valley with 2 constraints per robot in the
+        robot's ``2S - 1`` parameters, which the diagonal distribution straddles.
+
+        The rule (one for every scenario; ``endpoint_init_std = D``, in metres):
+
+        1. **First order: the valley's directions.** In the units of the diagonal distribution,
+           ``z = (theta - mean) / std``, let ``A = d p_end / d z`` (``2R x m``, central
+           differences of the noise-free kinematics at the mean). The covariance ``C_z = I -
+           A^+ A + A^+ M A^{+T}`` keeps unit variance along the directions that do not move an
+           end point (the null space of ``A``), and sets the end-point covariance to ``A C_z
+           A^T = M``, with ``M`` the diagonal distribution's own end-point covariance ``A A^T``
+           with its eigenvalues capped at ``D^2``: no direction is widened, the ones that move
+           an end point by more than ``D`` are narrowed to ``D``.
+        2. **Second order is left to the search.** Along the null space the end point still
+           moves at second order (a heading change ``delta phi`` moves it by about ``V T delta
+           phi^2 / 2``), so full-spread draws still miss the target by a metre or more. The
+           spread is not shrunk for that (a calibration that scales the accelerations until
+           the median end-point move of fixed draws is ``D`` was tried: it leaves them a
+           tenth of ``acceleration_init_std``, and no sampler then moves away from the start
+           plan within its budget); the restart screen of :mod:`optimizers.multistart` measures
+           at which fraction of this spread better plans are found.
+
+        ``D`` is the goal term's reference distance ``D_REF = 0.5 m`` of the cost-weight rule
+        (``studies/paper/weights.py``): a draw's end-point miss then costs about as much as the
+        trace term at the initial plan, the largest change the trace term can pay for.
+        Computing ``A`` costs ``2 m`` noise-free kinematic integrations (no filter), a property
+        of the scenario like its bounds, not charged to any optimizer's budget.
+
+        ``random`` draws from this distribution too (it is the floor the samplers are compared
+        with, from the same start). ``endpoint_init_std: null`` returns ``diag(std^2)``.
+        """
+        mean, std = self.initial_distribution()
+        if self.endpoint_init_std is None:
+            return np.diag(std ** 2)
+        m = mean.size
+        # central differences in z; the step keeps the fractions inside [0, 1]
+        h = 1e-3
+        steps = h * np.diag(std)
+        ends = self.final_positions(np.vstack([mean + steps, mean - steps])).reshape(2 * m, -1)
+        A = ((ends[:m] - ends[m:]) / (2 * h)).T  # (2R, m)
+        AAt = A @ A.T
+        lam, U = np.linalg.eigh(AAt)
+        M = (U * np.minimum(lam, self.endpoint_init_std ** 2)) @ U.T
+        A_pinv = np.linalg.pinv(A)  # (m, 2R)
+        cz = np.eye(m) - A_pinv @ A + A_pinv @ M @ A_pinv.T
+        cz = 0.5 * (cz + cz.T)
+        return std[:, None] * cz * std[None, :]
+

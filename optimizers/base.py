@@ -2,7 +2,7 @@
 
 An optimizer minimises a problem that offers (see :mod:`activeslam.problem`)::
 
-    dim, lower (m,), upper (m,), init_mean (m,), init_std (m,)
+    dim, lower (m,), upper (m,), init_mean (m,), init_std (m,), [init_cov (m, m)]
     evaluate(thetas (K, m), rng) -> CostTerms   (.total (K,); +inf for infeasible plans)
     rollouts                                    (plans evaluated so far, the budget's unit)
 
@@ -348,6 +348,29 @@ def _shared_only(budget) -> Budget:
         raise ValueError(f"budget.{sorted(unknown)[0]}: unknown key (expected one of "
                          f"{list(BUDGET_KEYS)})")
     return Budget(**values, origin={k: f"budget.{k}" for k in BUDGET_KEYS})
+
+
+def initial_covariance(problem) -> np.ndarray:
+    """``(m, m)``: the covariance the sampling optimizers (and ``random``) start from.
+
+    A problem may offer ``init_cov`` (the planning problem's is shaped by the plan's kinematics,
+    :meth:`activeslam.scenario.Scenario.initial_covariance`); otherwise it is
+    ``diag(init_std^2)``.
+    """
+    cov = getattr(problem, "init_cov", None)
+    if cov is None:
+        return np.diag(np.asarray(problem.init_std, float) ** 2)
+    return np.array(cov, dtype=float)
+
+
+def covariance_root(cov: np.ndarray) -> np.ndarray:
+    """``L`` with ``L L^T = cov`` (Cholesky; a symmetric square root by ``eigh`` when ``cov``
+    is singular, e.g. a rank-deficient refit or a shaped start with a zero direction)."""
+    try:
+        return np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        eigval, eigvec = np.linalg.eigh(0.5 * (cov + cov.T))
+        return eigvec * np.sqrt(np.clip(eigval, 0.0, None))
 
 
 def finite_costs(costs: np.ndarray) -> np.ndarray:

@@ -45,7 +45,15 @@ from abc import abstractmethod
 import numpy as np
 import pandas as pd
 
-from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
+from optimizers.base import (
+    HISTORY_COLUMNS,
+    Budget,
+    Optimizer,
+    OptimizeResult,
+    covariance_root,
+    finite_costs,
+    initial_covariance,
+)
 from optimizers.multistart import RestartPolicy, multistart_minimize
 from slambase.validation import check_scalar
 
@@ -157,11 +165,12 @@ class GaussianSearch(Optimizer):
         return multistart_minimize(self, self.search, self.restarts, problem, rng, callback)
 
     def search(self, problem, rng: np.random.Generator, callback=None) -> OptimizeResult:
-        """One start: the sampling loop from ``N(init_mean, diag(init_std^2))``."""
+        """One start: the sampling loop from ``N(init_mean, C_0)``, ``C_0`` the problem's
+        start covariance (:func:`~optimizers.base.initial_covariance`)."""
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
         mean = np.clip(np.asarray(problem.init_mean, float), lower, upper)
-        std0 = np.asarray(problem.init_std, float)
-        cov = np.diag(std0 ** 2)
+        cov = initial_covariance(problem)
+        std0 = np.sqrt(np.diag(cov))
         floor_var = (self.std_floor * std0) ** 2
         std_norm0 = float(np.sqrt(np.trace(cov)))
         start_rollouts = problem.rollouts
@@ -181,11 +190,7 @@ class GaussianSearch(Optimizer):
             status = self.budget.exhausted(iteration, spent, problem.elapsed(), k)
             if status is not None:
                 break
-            try:
-                root = np.linalg.cholesky(cov + 1e-300 * np.eye(mean.size))
-            except np.linalg.LinAlgError:  # singular (a rank-deficient full refit): sqrt by eigh
-                eigval, eigvec = np.linalg.eigh(cov)
-                root = eigvec * np.sqrt(np.clip(eigval, 0.0, None))
+            root = covariance_root(cov)
             samples = np.clip(mean + rng.standard_normal((k, mean.size)) @ root.T, lower, upper)
             costs = finite_costs(problem.evaluate(samples, rng).total)
             population = samples

@@ -11,7 +11,8 @@ not depend on the method, so it lives here, once, for every optimizer:
   iterations :meth:`~optimizers.base.Optimizer.run` grants, less what was already spent): start
   ``i`` of ``n`` gets ``left / (n - i)``, so rollouts a start leaves unspent (it converged) pass
   to the following ones. ``max_wall_time_s`` is shared the same way.
-* **The planned starts are the plain search** from ``N(init_mean, diag(init_std^2))``, each with
+* **The planned starts are the plain search** from ``N(init_mean, C_0)`` (the problem's start
+  covariance, :func:`~optimizers.base.initial_covariance`), each with
   its own draws: at the full spread they are the part that explores, and find distant basins
   that no small step reaches. Whether one run reaches such a basin is a matter of luck (on
   single_robot a run either finds the far basin or refines the start plan), so two
@@ -22,7 +23,7 @@ not depend on the method, so it lives here, once, for every optimizer:
 * **A multi-scale screen** (``screen_scales``). The initial spread ``init_std`` is a guess at
   the basin's size; when it is far too wide every draw is worse than the mean (a plan that
   already reaches its goal, perturbed at full spread, misses it), and a search at that spread
-  refits to bad plans. The screen's draws are therefore spread over ``init_std * 3^-j``, and
+  refits to bad plans. The screen's draws are therefore spread over ``C_0 * 3^-2j``, and
   the start takes the largest spread among the screen's best draws: the scale at which good
   plans are found, measured on the problem rather than tuned.
 * **Restart on stall** (``restart_on_stall``, ``stall_iterations``). A start that goes
@@ -56,7 +57,9 @@ from optimizers.base import (
     Budget,
     Optimizer,
     OptimizeResult,
+    covariance_root,
     finite_costs,
+    initial_covariance,
 )
 from slambase.validation import check_scalar
 
@@ -147,8 +150,9 @@ class StartView:
     bounds, ``symbolic``, ...) is the run's :class:`~optimizers.base.BudgetedProblem`'s.
     """
 
-    def __init__(self, problem, mean: np.ndarray, std: np.ndarray, cost: float):
-        self.__dict__.update(_run=problem, init_mean=mean, init_std=std, best_theta=mean.copy(),
+    def __init__(self, problem, mean: np.ndarray, cov: np.ndarray, cost: float):
+        self.__dict__.update(_run=problem, init_mean=mean, init_cov=cov,
+                             init_std=np.sqrt(np.diag(cov)), best_theta=mean.copy(),
                              best_cost=float(cost))
 
     def __getattr__(self, name):
@@ -176,7 +180,7 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
     budget = owner.budget  # what Optimizer.run granted this run
     lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
     mean0 = np.clip(np.asarray(problem.init_mean, float), lower, upper)
-    std0 = np.asarray(problem.init_std, float)
+    cov0 = initial_covariance(problem)
     start_rollouts, rows = problem.rollouts, []
     status, population, start, cost0 = None, None, 0, problem.best_cost
     watch = {"best": np.inf, "stalls": 0, "limit": policy.stall_iterations}
@@ -217,13 +221,13 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
             if planned and _too_small(share, owner.rollouts_per_iteration()):
                 share = remaining  # a budget too small to split: this start takes it all
             if planned:  # the plain search from the initial distribution (fresh draws)
-                mean, std, cost = mean0, std0, cost0
+                mean, cov, cost = mean0, cov0, cost0
             else:  # a restart: a screen around the best plan so far picks mean and spread
                 n = policy.screen if policy.screen else 1
                 if share["max_rollouts"] is not None:  # keep at least half the share to search
                     n = max(1, min(n, int(share["max_rollouts"] // 2)))
-                mean, std, cost = _screen(problem, rng, problem.best_theta.copy(),
-                                          problem.best_cost, std0, n, policy.screen_scales)
+                mean, cov, cost = _screen(problem, rng, problem.best_theta.copy(),
+                                          problem.best_cost, cov0, n, policy.screen_scales)
             iters = len(rows)
             owner.budget = Budget(
                 max_iterations=None if share["max_iterations"] is None else
@@ -239,7 +243,7 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
                                  policy.stall_fraction * _iterations(owner.budget,
                                                                      owner.rollouts_per_iteration()))
             try:
-                result = search(StartView(problem, mean, std, cost), rng, on_row)
+                result = search(StartView(problem, mean, cov, cost), rng, on_row)
                 status = result.status
                 if result.population is not None:
                     population = result.population
@@ -280,9 +284,10 @@ class _Stalled(Exception):
     """Raised from the history callback to end a start that has stalled."""
 
 
-def _screen(problem, rng, centre, centre_cost, std0, n, scales):
-    """Draw ``n`` plans around ``centre`` (already scored: ``centre_cost``) at spreads
-    ``std0 * 3^-j`` (``j < scales``, cycling) in one batch; ``(mean, std, cost)`` of the start.
+def _screen(problem, rng, centre, centre_cost, cov0, n, scales):
+    """Draw ``n`` plans around ``centre`` (already scored: ``centre_cost``) from ``N(centre,
+    (3^-j)^2 cov0)`` (``j < scales``, cycling) in one batch; ``(mean, cov, cost)`` of the
+    start.
 
     The mean is the best of the draws and the centre. The spread is the largest at which some
     draw beats the centre: a scale at which better plans exist, the largest such so that a
@@ -290,15 +295,15 @@ def _screen(problem, rng, centre, centre_cost, std0, n, scales):
     the smallest: the centre is a local optimum at every coarser scale)."""
     lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
     scale = SCALE_RATIO ** -(np.arange(n) % scales)
-    draws = np.clip(centre + (scale[:, None] * std0) * rng.standard_normal((n, centre.size)),
-                    lower, upper)
+    unit = rng.standard_normal((n, centre.size)) @ covariance_root(cov0).T
+    draws = np.clip(centre + scale[:, None] * unit, lower, upper)
     costs = finite_costs(problem.evaluate(draws, rng).total)
     better = costs < centre_cost
-    std = (scale[better].max() if better.any() else scale.min()) * std0
+    cov = (scale[better].max() if better.any() else scale.min()) ** 2 * cov0
     i = int(np.argmin(costs))
     if costs[i] < centre_cost:
-        return draws[i], std, float(costs[i])
-    return centre.copy(), std, float(centre_cost)
+        return draws[i], cov, float(costs[i])
+    return centre.copy(), cov, float(centre_cost)
 
 
 class MultiStart(Optimizer):

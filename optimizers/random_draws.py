@@ -1,7 +1,8 @@
 """Random draws: the best of N plans drawn from the problem's initial distribution.
 
 No search at all: each iteration draws ``population`` plans from the same distribution every
-sampling planner starts from, ``N(init_mean, diag(init_std^2))`` clipped to the bounds, and the
+sampling planner starts from, ``N(init_mean, C_0)`` (:func:`~optimizers.base.initial_covariance`:
+the planning problem's kinematically shaped ``init_cov``, else ``diag(init_std^2)``) clipped to the bounds, and the
 result is the best plan evaluated (the start mean included). It is the floor of every
 comparison: a planner that does not beat it at equal budget has not planned, it has only
 sampled. Drawing in batches of ``population`` keeps the evaluation vectorised; the last batch is
@@ -17,7 +18,15 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
+from optimizers.base import (
+    HISTORY_COLUMNS,
+    Budget,
+    Optimizer,
+    OptimizeResult,
+    covariance_root,
+    finite_costs,
+    initial_covariance,
+)
 from slambase.validation import check_scalar
 
 
@@ -44,7 +53,9 @@ class RandomDraws(Optimizer):
 
     def minimize(self, problem, rng: np.random.Generator, callback=None) -> OptimizeResult:
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
-        mean, std = np.asarray(problem.init_mean, float), np.asarray(problem.init_std, float)
+        mean = np.asarray(problem.init_mean, float)
+        cov = initial_covariance(problem)
+        root, std_norm = covariance_root(cov), float(np.sqrt(np.trace(cov)))
         start = problem.rollouts
         rows, iteration, status = [], 0, None
         while status is None:
@@ -55,14 +66,14 @@ class RandomDraws(Optimizer):
                                            problem.elapsed(), max(k, 1))
             if status is not None:
                 break
-            draws = np.clip(mean + std * rng.standard_normal((k, mean.size)), lower, upper)
+            draws = np.clip(mean + rng.standard_normal((k, mean.size)) @ root.T, lower, upper)
             costs = finite_costs(problem.evaluate(draws, rng).total)
             iteration += 1
             finite = costs[np.isfinite(costs)]
             row = {"iteration": iteration, "gamma": float(costs.min()),
                    "best": problem.best_cost,
                    "elite_mean_cost": float(finite.mean()) if finite.size else np.inf,
-                   "std_norm": float(np.linalg.norm(std)), "rollouts": problem.rollouts,
+                   "std_norm": std_norm, "rollouts": problem.rollouts,
                    "feasible_fraction": float(np.isfinite(costs).mean()),
                    "wall_time_s": problem.elapsed()}
             rows.append(row)

@@ -60,3 +60,6 @@ min_duration: 0.5                 # s, shortest segment (durations: fractions of
 acceleration_bounds: [-0.05, 0.05] # rad/s^2
 duration_init_std: 2.0            # s
 acceleration_init_std: 0.005      # rad/s^2: gentle initial plans (0.01 gives loops that trap the search)
+endpoint_init_std: 0.5          # m, the weight rule's D_REF: the samplers' start distribution is shaped so
+                                 # that no direction moves an end point by more (first order;
+                                 # Scenario.initial_covariance; the same rule for every scenario)
