@@ -35,11 +35,14 @@ multi-scale screen finds improvements at. On the paper presets the start plan of
 scenarios already reaches the goals, and at the initial spread every draw misses them by
 metres: a single run at that spread never improves on its start, and one that found a distant
 basin (single_robot) stays too wide to refine it. The restart fixes both without per-scenario
-settings; ``optimizer.restarts=null`` gives the single run. (5) A full covariance: the
-start distribution of the planning problems is shaped along the plans that keep the robots' end
-points (:meth:`activeslam.scenario.Scenario.initial_covariance`), correlated across segments;
-the paper's diagonal refit keeps only each parameter's marginal spread and so throws that shape
-away at the first iteration, while the full refit keeps it and bends with the valley.
+settings; ``optimizer.restarts=null`` gives the single run.
+
+Both start from the problem's start covariance; on the planning problems it is shaped along the
+plans that keep the robots' end points (:meth:`activeslam.scenario.Scenario.initial_covariance`),
+correlated across segments. The "diagonal" refit is diagonal in that covariance's principal
+axes (:class:`~optimizers.gaussian.GaussianSearch`), so it keeps the shape: a refit diagonal in
+the raw parameters would keep each parameter's marginal spread only, and throw the shape away at
+the first iteration.
 
 Colored (temporally correlated) noise, iCEM's other ingredient, is not used: the plan vector's
 layout (durations and accelerations per segment and robot) belongs to the scenario, and the
@@ -73,11 +76,11 @@ class CrossEntropy(GaussianSearch):
     def __init__(self, rho: float = 0.3, restarts=RESTARTS, population: int = 30,
                  max_iterations: int | None = 100, std_smoothing: float = 0.3,
                  converge_std_ratio: float | None = 0.2, stall_on: str = "best",
-                 keep_elites: int = 9, covariance: str = "full", **kwargs):
+                 keep_elites: int = 9, **kwargs):
         super().__init__(restarts=restarts, population=population,
                          max_iterations=max_iterations, std_smoothing=std_smoothing,
                          converge_std_ratio=converge_std_ratio, stall_on=stall_on,
-                         keep_elites=keep_elites, covariance=covariance, **kwargs)
+                         keep_elites=keep_elites, **kwargs)
         self.rho = check_scalar("optimizer.rho", rho, open_interval=(0.0, 1.0))
 
     def n_elites(self, n_finite: int) -> int:
@@ -108,8 +111,8 @@ class PaperCrossEntropy(CrossEntropy):
     def __init__(self, rho: float = 0.1, restarts=None, population: int = 100,
                  max_iterations: int | None = 30, std_smoothing: float = 0.5,
                  converge_std_ratio: float | None = None, stall_on: str = "level",
-                 keep_elites: int = 0, covariance: str = "diagonal", **kwargs):
+                 keep_elites: int = 0, **kwargs):
         super().__init__(rho=rho, restarts=restarts, population=population,
                          max_iterations=max_iterations, std_smoothing=std_smoothing,
                          converge_std_ratio=converge_std_ratio, stall_on=stall_on,
-                         keep_elites=keep_elites, covariance=covariance, **kwargs)
+                         keep_elites=keep_elites, **kwargs)

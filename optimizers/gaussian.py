@@ -72,7 +72,8 @@ class GaussianSearch(Optimizer):
         std_floor: lower bound on each std, as a fraction of the initial std (>= 0).
         tol: relative improvement below which an iteration counts as a stall.
         patience: stop after this many consecutive stalls.
-        covariance: ``"diagonal"`` (independent stds) or ``"full"`` (a full covariance refitted
+        covariance: ``"diagonal"`` (independent stds along the start covariance's principal
+            axes: the parameters themselves for a diagonal start) or ``"full"`` (a full covariance refitted
             from the weighted samples: follows curved valleys, costs an ``m x m`` Cholesky per
             iteration).
         keep_elites: the best plans evaluated so far carried into each iteration's weighting
@@ -119,6 +120,7 @@ class GaussianSearch(Optimizer):
         self.converge_std_ratio = None if converge_std_ratio is None else check_scalar(
             "optimizer.converge_std_ratio", converge_std_ratio, open_interval=(0.0, 1.0))
         self.restarts = RestartPolicy.from_config(restarts)
+        self._axes = None  # the principal axes of a diagonal search (set per start by search)
 
     # --------------------------------------------------------------- the hooks
     @abstractmethod
@@ -142,7 +144,10 @@ class GaussianSearch(Optimizer):
         iteration's update), for rules that refit around it or ignore the samples altogether.
         """
         dev = samples - new_mean
-        if self.covariance == "diagonal":
+        if self.covariance == "diagonal" and self._axes is not None:
+            # diagonal in the start covariance's principal axes (see search)
+            fit = (self._axes * (weights @ (dev @ self._axes) ** 2)) @ self._axes.T
+        elif self.covariance == "diagonal":
             fit = np.diag(weights @ dev ** 2)
         else:
             fit = (weights[:, None] * dev).T @ dev
@@ -171,6 +176,11 @@ class GaussianSearch(Optimizer):
         mean = np.clip(np.asarray(problem.init_mean, float), lower, upper)
         cov = initial_covariance(problem)
         std0 = np.sqrt(np.diag(cov))
+        # a "diagonal" search is diagonal in the start covariance's principal axes: the plain
+        # parameter axes for a diagonal start, the shaped start's eigenvectors otherwise (a
+        # refit diagonal in the parameter axes would discard that shape at the first iteration)
+        off = cov - np.diag(np.diag(cov))
+        self._axes = None if not np.any(off) else np.linalg.eigh(cov)[1]
         floor_var = (self.std_floor * std0) ** 2
         std_norm0 = float(np.sqrt(np.trace(cov)))
         start_rollouts = problem.rollouts

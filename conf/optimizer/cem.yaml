@@ -19,10 +19,10 @@ stall_on: best         # the best-so-far, not the noisy elite threshold gamma
 keep_elites: 9         # the best plans seen so far join each iteration's elite selection (= the
                        # elite count, so the elite set is the best of everything seen and new)
 population_decay: 1.0  # iCEM's schedule K_i = max(K/4, K d^-i); 1: fixed population
-covariance: full       # refit a full covariance: the start distribution is shaped along the plans
-                       # that keep the end points (Scenario.initial_covariance), and a diagonal
-                       # refit would discard that shape at the first iteration; it also follows
-                       # the curved valley (diagonal: independent stds)
+covariance: diagonal   # independent stds along the start covariance's principal axes (the start is
+                       # shaped along the plans that keep the end points, Scenario.initial_covariance;
+                       # a diagonal start: the parameters). full: a full refit, which fails the
+                       # conformance quadratic from 9 elites in 8 dimensions
 restarts:              # the budget split across starts (optimizers/multistart.py; null: one start)
   starts: 2            # planned starts: the plain search from init_mean, each with its own
                        # draws (whether one run finds a distant basin is luck; two tries fail
