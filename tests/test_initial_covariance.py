@@ -1,0 +1,106 @@
+"""The samplers' start distribution (Scenario.initial_covariance), built from the shipped YAMLs.
+
+The rule: in the diagonal distribution's units, the directions that do not move an end point
+(first order) keep their spread, and no direction moves an end point by more than
+``endpoint_init_std`` (first order). ``random`` and the sampling searches draw from it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from activeslam.scenario import Scenario
+from optimizers.base import initial_covariance
+
+CONF = Path(__file__).resolve().parents[1] / "conf" / "scenario"
+SCENARIOS = sorted(p.stem for p in CONF.glob("*.yaml"))
+
+
+def load(name: str, **overrides) -> Scenario:
+    d = OmegaConf.to_container(OmegaConf.load(CONF / f"{name}.yaml"), resolve=True)
+    d.update(dt=0.25, horizon_steps=None, **overrides)  # the reduced profile's step
+    return Scenario.from_dict(d)
+
+
+def end_jacobian(sc: Scenario, mean, std, h=1e-3) -> np.ndarray:
+    """``d p_end / d z`` by central differences, ``z = (theta - mean) / std``."""
+    m = mean.size
+    steps = h * np.diag(std)
+    ends = sc.final_positions(np.vstack([mean + steps, mean - steps])).reshape(2 * m, -1)
+    return ((ends[:m] - ends[m:]) / (2 * h)).T
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_shaped_start_keeps_the_valley_and_caps_the_end_point_spread(name):
+    sc = load(name)
+    assert sc.endpoint_init_std is not None  # every shipped scenario uses the rule
+    mean, std = sc.initial_distribution()
+    cov = sc.initial_covariance()
+    assert cov.shape == (mean.size, mean.size)
+    assert np.allclose(cov, cov.T)
+    assert np.linalg.eigvalsh(cov).min() > -1e-12 * np.abs(cov).max()
+    A = end_jacobian(sc, mean, std)
+    cz = cov / np.outer(std, std)
+    # first order: the end-point covariance is at most D^2 in every direction ...
+    ends = A @ cz @ A.T
+    assert np.linalg.eigvalsh(ends).max() <= sc.endpoint_init_std ** 2 * (1 + 1e-6)
+    # ... and it is the diagonal distribution's where that was already below D^2 (capped, not
+    # replaced): the unshaped one moves the first acceleration's end point by metres
+    assert np.linalg.eigvalsh(A @ A.T).max() > 4 * sc.endpoint_init_std ** 2
+    # the directions that keep the end points keep their unit spread
+    _, _, vt = np.linalg.svd(A)
+    null = vt[A.shape[0]:].T  # (m, m - 2R)
+    assert np.allclose(null.T @ cz @ null, np.eye(null.shape[1]), atol=1e-6)
+
+
+def test_endpoint_init_std_null_gives_the_diagonal_and_bad_values_name_the_key():
+    sc = load("two_robot_meet", endpoint_init_std=None)
+    _, std = sc.initial_distribution()
+    assert np.array_equal(sc.initial_covariance(), np.diag(std ** 2))
+    with pytest.raises(ValueError, match=r"scenario\.endpoint_init_std"):
+        load("two_robot_meet", endpoint_init_std=-0.5)
+    with pytest.raises(ValueError, match=r"scenario\.endpoint_init_std"):
+        load("two_robot_meet", endpoint_init_std="wide")
+
+
+def test_random_draws_come_from_the_shaped_start():
+    """The floor draws from the same distribution the samplers start from."""
+    from types import SimpleNamespace
+
+    from optimizers.random_draws import RandomDraws
+
+    sc = load("single_robot")
+    mean, std = sc.initial_distribution()
+    cov = sc.initial_covariance()
+    lower, upper = sc.plan_bounds()
+    seen = []
+
+    class Probe(SimpleNamespace):
+        rollouts = 0
+
+        def evaluate(self, thetas, rng=None):
+            from slambase.types import CostTerms
+
+            thetas = np.atleast_2d(thetas)
+            seen.append(thetas)
+            self.rollouts += len(thetas)
+            z = np.zeros(len(thetas))
+            return CostTerms(z, {"goal": z, "uncertainty": z, "control": z}, z == 0)
+
+    problem = Probe(dim=mean.size, lower=lower, upper=upper, init_mean=mean, init_std=std,
+                    init_cov=cov)
+    assert np.array_equal(initial_covariance(problem), cov)
+    RandomDraws(population=2000, max_iterations=1, max_rollouts=None,
+                max_wall_time_s=None).run(problem, np.random.default_rng(0))
+    draws = np.vstack(seen)[1:]  # the start plan first
+    acc = ~sc.controls_map().duration_mask()
+    # the accelerations are not clipped (bounds far outside the spread): their sample
+    # covariance is the shaped one, not diag(std^2)
+    sample = np.cov(draws[:, acc].T)
+    target = cov[np.ix_(acc, acc)]
+    assert np.abs(sample - target).max() < 0.15 * np.abs(target).max()
+    assert np.abs(sample - np.diag(std[acc] ** 2)).max() > 0.3 * std[acc].max() ** 2
