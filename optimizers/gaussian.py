@@ -28,6 +28,17 @@ budget on the planning problems:
   ``converge_std_ratio`` refuses to call it converged while ``sqrt(trace C)`` is above that
   fraction of its initial value: the search then runs on to its budget.
 
+The start distribution is ``N(init_mean, C_0)`` with ``C_0`` the problem's start covariance
+(:func:`~optimizers.base.initial_covariance`). On the planning problems it is not diagonal: it is
+shaped along the plans that keep the robots' end points
+(:meth:`activeslam.scenario.Scenario.initial_covariance`), since nearly every draw from the
+diagonal spread misses the targets by metres and is worse than the start plan. A
+``covariance: diagonal`` search is therefore diagonal in ``C_0``'s principal axes (the
+eigenvectors of ``C_0``; the parameters themselves when ``C_0`` is diagonal, as for the test
+functions): the refit keeps the start's shape and adapts the spread along each of its axes. A
+refit diagonal in the raw parameters would keep only the marginal spreads, i.e. the very
+distribution the shaping replaced.
+
 Restarts (``restarts``) are not part of the loop: :meth:`GaussianSearch.minimize` hands
 :meth:`GaussianSearch.search` (one start) to :mod:`optimizers.multistart`, which splits the
 budget across starts, the same combinator for every optimizer.
