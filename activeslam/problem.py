@@ -58,6 +58,8 @@ class PlanningProblem:
         # (Scenario.initial_covariance); init_std stays the per-parameter scale (the units in
         # which gradient methods and the trust region measure a step)
         self.init_cov = self.scenario.initial_covariance()
+        # ... drawn in end-point coordinates (activeslam/chart.py; None: the plan coordinates)
+        self.chart = self.scenario.endpoint_chart()
         self.rollouts = 0
 
     @property

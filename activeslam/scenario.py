@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from activeslam.chart import EndPointChart, end_point_jacobian
 from activeslam.controls import PiecewiseAcceleration
 from activeslam.system import System
 from slambase.validation import as_finite_array, check_scalar
@@ -358,20 +359,24 @@ class Scenario:
            A^T = M``, with ``M`` the diagonal distribution's own end-point covariance ``A A^T``
            with its eigenvalues capped at ``D^2``: no direction is widened, the ones that move
            an end point by more than ``D`` are narrowed to ``D``.
-        2. **Second order is left to the search.** Along the null space the end point still
-           moves at second order (a heading change ``delta phi`` moves it by about ``V T delta
-           phi^2 / 2``), so full-spread draws still miss the target by a metre or more. The
-           spread is not shrunk for that (a calibration that scales the accelerations until
-           the median end-point move of fixed draws is ``D`` was tried: it leaves them a
-           tenth of ``acceleration_init_std``, and no sampler then moves away from the start
-           plan within its budget); the restart screen of :mod:`optimizers.multistart` measures
-           at which fraction of this spread better plans are found.
+        2. **Second order: the chart.** Along the null space the end point still moves at
+           second order, so in the plan coordinates themselves full-spread draws still miss the
+           targets by a metre or more. The samplers therefore draw in the end-point coordinates
+           of :class:`activeslam.chart.EndPointChart` (:meth:`endpoint_chart`), in which the
+           end point is exactly linear in the draw: there this covariance moves the end points
+           by exactly ``M``, at most ``D`` in every direction, and leaves the rest of the plan
+           at the scenario's spread.
 
         ``D`` is the goal term's reference distance ``D_REF = 0.5 m`` of the cost-weight rule
         (``studies/paper/weights.py``): a draw's end-point miss then costs about as much as the
         trace term at the initial plan, the largest change the trace term can pay for.
         Computing ``A`` costs ``2 m`` noise-free kinematic integrations (no filter), a property
         of the scenario like its bounds, not charged to any optimizer's budget.
+
+        Measured before the chart existed (first order alone, in the plan coordinates): the
+        samplers improved on fig1 and, on some seeds only, on fig2; and a calibration that
+        shrank the accelerations until fixed draws moved the end points by ``D`` left them a
+        tenth of ``acceleration_init_std``, too narrow to leave the start plan.
 
         ``random`` draws from this distribution too (it is the floor the samplers are compared
         with, from the same start). ``endpoint_init_std: null`` returns ``diag(std^2)``.
@@ -380,11 +385,7 @@ class Scenario:
         if self.endpoint_init_std is None:
             return np.diag(std ** 2)
         m = mean.size
-        # central differences in z; the step keeps the fractions inside [0, 1]
-        h = 1e-3
-        steps = h * np.diag(std)
-        ends = self.final_positions(np.vstack([mean + steps, mean - steps])).reshape(2 * m, -1)
-        A = ((ends[:m] - ends[m:]) / (2 * h)).T  # (2R, m)
+        A = end_point_jacobian(self, mean, std)  # (2R, m)
         AAt = A @ A.T
         lam, U = np.linalg.eigh(AAt)
         M = (U * np.minimum(lam, self.endpoint_init_std ** 2)) @ U.T
@@ -392,4 +393,12 @@ class Scenario:
         cz = np.eye(m) - A_pinv @ A + A_pinv @ M @ A_pinv.T
         cz = 0.5 * (cz + cz.T)
         return std[:, None] * cz * std[None, :]
+
+    def endpoint_chart(self):
+        """The :class:`activeslam.chart.EndPointChart` the samplers draw in (``None`` when
+        ``endpoint_init_std`` is null: the plain plan coordinates)."""
+        if self.endpoint_init_std is None:
+            return None
+        mean, std = self.initial_distribution()
+        return EndPointChart(self, mean, std, *self.plan_bounds())
 

@@ -2,7 +2,7 @@
 
 An optimizer minimises a problem that offers (see :mod:`activeslam.problem`)::
 
-    dim, lower (m,), upper (m,), init_mean (m,), init_std (m,), [init_cov (m, m)]
+    dim, lower (m,), upper (m,), init_mean (m,), init_std (m,), [init_cov (m, m), chart]
     evaluate(thetas (K, m), rng) -> CostTerms   (.total (K,); +inf for infeasible plans)
     rollouts                                    (plans evaluated so far, the budget's unit)
 
@@ -361,6 +361,22 @@ def initial_covariance(problem) -> np.ndarray:
     if cov is None:
         return np.diag(np.asarray(problem.init_std, float) ** 2)
     return np.array(cov, dtype=float)
+
+
+def to_plan(problem, u: np.ndarray) -> np.ndarray:
+    """Plans ``(K, m)`` for points ``u (K, m)`` of the coordinates the samplers draw in: the
+    problem's ``chart`` where it has one (the planning problem's end-point coordinates,
+    :class:`activeslam.chart.EndPointChart`), else ``u`` itself."""
+    chart = getattr(problem, "chart", None)
+    return np.atleast_2d(u) if chart is None else chart.to_plan(u)
+
+
+def from_plan(problem, thetas: np.ndarray) -> np.ndarray:
+    """The samplers' coordinates ``(K, m)`` of plans ``thetas (K, m)`` (inverse of
+    :func:`to_plan`)."""
+    chart = getattr(problem, "chart", None)
+    return np.atleast_2d(np.asarray(thetas, float)) if chart is None else \
+        chart.from_plan(thetas)
 
 
 def covariance_root(cov: np.ndarray) -> np.ndarray:

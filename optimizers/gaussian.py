@@ -63,7 +63,9 @@ from optimizers.base import (
     OptimizeResult,
     covariance_root,
     finite_costs,
+    from_plan,
     initial_covariance,
+    to_plan,
 )
 from optimizers.multistart import RestartPolicy, multistart_minimize
 from slambase.validation import check_scalar
@@ -184,7 +186,11 @@ class GaussianSearch(Optimizer):
         """One start: the sampling loop from ``N(init_mean, C_0)``, ``C_0`` the problem's
         start covariance (:func:`~optimizers.base.initial_covariance`)."""
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
-        mean = np.clip(np.asarray(problem.init_mean, float), lower, upper)
+        # the search lives in the problem's sampling coordinates (its chart, if any; see
+        # optimizers.base.to_plan): draws, refits and the elite memory are chart points, the
+        # plans evaluated are their images
+        mean = np.clip(from_plan(problem, np.clip(problem.init_mean, lower, upper))[0],
+                       lower, upper)
         cov = initial_covariance(problem)
         std0 = np.sqrt(np.diag(cov))
         # a "diagonal" search is diagonal in the start covariance's principal axes: the plain
@@ -196,7 +202,7 @@ class GaussianSearch(Optimizer):
         std_norm0 = float(np.sqrt(np.trace(cov)))
         start_rollouts = problem.rollouts
         # the elite memory starts with the start plan (scored by Optimizer.run)
-        kept_x, kept_c = problem.best_theta[None].copy(), np.array([problem.best_cost])
+        kept_x, kept_c = from_plan(problem, problem.best_theta), np.array([problem.best_cost])
 
         rows, population, status = [], None, None
         prev, stalls, iteration = np.inf, 0, 0
@@ -213,8 +219,9 @@ class GaussianSearch(Optimizer):
                 break
             root = covariance_root(cov)
             samples = np.clip(mean + rng.standard_normal((k, mean.size)) @ root.T, lower, upper)
-            costs = finite_costs(problem.evaluate(samples, rng).total)
-            population = samples
+            plans = to_plan(problem, samples)
+            costs = finite_costs(problem.evaluate(plans, rng).total)
+            population = plans
             iteration += 1
             pool_x, pool_c = samples, costs
             if self.keep_elites:
@@ -258,7 +265,7 @@ class GaussianSearch(Optimizer):
         # the final mean is a candidate too (it is what the distribution converged to)
         if self.budget.max_rollouts is None or \
                 problem.rollouts - start_rollouts + 1 <= self.budget.max_rollouts:
-            problem.evaluate(mean[None], rng)
+            problem.evaluate(to_plan(problem, mean[None]), rng)
         history = pd.DataFrame(rows, columns=[*HISTORY_COLUMNS, "population"])
         return OptimizeResult(problem.best_theta, problem.best_cost,
                               problem.rollouts - start_rollouts, iteration, problem.elapsed(),

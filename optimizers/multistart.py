@@ -59,7 +59,9 @@ from optimizers.base import (
     OptimizeResult,
     covariance_root,
     finite_costs,
+    from_plan,
     initial_covariance,
+    to_plan,
 )
 from slambase.validation import check_scalar
 
@@ -69,7 +71,7 @@ POLICY_KEYS = ("starts", "screen", "screen_scales", "restart_on_stall", "stall_i
 #: the restart policy of the default sampling searches (``conf/optimizer/cem.yaml`` and
 #: ``pi2.yaml``, where each value's reason is written; the classes default to it so that code
 #: and command line run the same search)
-RESTARTS = {"starts": 2, "screen": 100, "screen_scales": 5, "restart_on_stall": True,
+RESTARTS = {"starts": 1, "screen": 100, "screen_scales": 5, "restart_on_stall": True,
             "stall_iterations": 10, "stall_fraction": 0.6}
 #: ratio between consecutive spreads of a multi-scale screen
 SCALE_RATIO = 3.0
@@ -296,7 +298,9 @@ def _screen(problem, rng, centre, centre_cost, cov0, n, scales):
     lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
     scale = SCALE_RATIO ** -(np.arange(n) % scales)
     unit = rng.standard_normal((n, centre.size)) @ covariance_root(cov0).T
-    draws = np.clip(centre + scale[:, None] * unit, lower, upper)
+    # drawn in the problem's sampling coordinates (its chart, if any), like the searches
+    u_centre = from_plan(problem, centre)[0]
+    draws = to_plan(problem, np.clip(u_centre + scale[:, None] * unit, lower, upper))
     costs = finite_costs(problem.evaluate(draws, rng).total)
     better = costs < centre_cost
     cov = (scale[better].max() if better.any() else scale.min()) ** 2 * cov0

@@ -99,10 +99,10 @@ class PI2(GaussianSearch):
 
     name = "pi2"
 
-    def __init__(self, h: float = 10.0, exploration: str = "adapt", decay: float = 0.93,
+    def __init__(self, h: float = 20.0, exploration: str = "adapt", decay: float = 0.93,
                  population: int = 30, max_iterations: int | None = 100,
-                 std_smoothing: float = 0.3, patience: int = 10,
-                 covariance: str = "full", keep_elites: int = 6, stall_on: str = "best",
+                 std_smoothing: float = 0.5, patience: int = 10,
+                 covariance: str = "full", keep_elites: int = 15, stall_on: str = "best",
                  converge_std_ratio: float | None = 0.2, restarts=RESTARTS, **kwargs):
         super().__init__(population=population, max_iterations=max_iterations,
                          std_smoothing=std_smoothing, patience=patience,

@@ -2,7 +2,8 @@
 
 No search at all: each iteration draws ``population`` plans from the same distribution every
 sampling planner starts from, ``N(init_mean, C_0)`` (:func:`~optimizers.base.initial_covariance`:
-the planning problem's kinematically shaped ``init_cov``, else ``diag(init_std^2)``) clipped to the bounds, and the
+the planning problem's kinematically shaped ``init_cov``, else ``diag(init_std^2)``), in the same
+coordinates (the problem's end-point chart, :func:`~optimizers.base.to_plan`), clipped to the bounds, and the
 result is the best plan evaluated (the start mean included). It is the floor of every
 comparison: a planner that does not beat it at equal budget has not planned, it has only
 sampled. Drawing in batches of ``population`` keeps the evaluation vectorised; the last batch is
@@ -25,7 +26,9 @@ from optimizers.base import (
     OptimizeResult,
     covariance_root,
     finite_costs,
+    from_plan,
     initial_covariance,
+    to_plan,
 )
 from slambase.validation import check_scalar
 
@@ -53,7 +56,7 @@ class RandomDraws(Optimizer):
 
     def minimize(self, problem, rng: np.random.Generator, callback=None) -> OptimizeResult:
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
-        mean = np.asarray(problem.init_mean, float)
+        mean = from_plan(problem, np.clip(problem.init_mean, lower, upper))[0]
         cov = initial_covariance(problem)
         root, std_norm = covariance_root(cov), float(np.sqrt(np.trace(cov)))
         start = problem.rollouts
@@ -66,7 +69,8 @@ class RandomDraws(Optimizer):
                                            problem.elapsed(), max(k, 1))
             if status is not None:
                 break
-            draws = np.clip(mean + rng.standard_normal((k, mean.size)) @ root.T, lower, upper)
+            draws = to_plan(problem, np.clip(mean + rng.standard_normal((k, mean.size)) @ root.T,
+                                             lower, upper))
             costs = finite_costs(problem.evaluate(draws, rng).total)
             iteration += 1
             finite = costs[np.isfinite(costs)]

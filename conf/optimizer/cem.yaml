@@ -24,9 +24,11 @@ covariance: diagonal   # independent stds along the start covariance's principal
                        # a diagonal start: the parameters). full: a full refit, which fails the
                        # conformance quadratic from 9 elites in 8 dimensions
 restarts:              # the budget split across starts (optimizers/multistart.py; null: one start)
-  starts: 2            # planned starts: the plain search from init_mean, each with its own
-                       # draws (whether one run finds a distant basin is luck; two tries fail
-                       # together far less often), the budget split evenly between them
+  starts: 1            # planned starts from init_mean at the full start spread. One: in the
+                       # end-point chart (Scenario.endpoint_chart) a start at that spread finds
+                       # the better basins itself, and a second planned start spent ~300 of 1000
+                       # rollouts relearning the spread the first had already narrowed (2 were
+                       # right before the chart, when a start was a lottery on a distant basin)
   screen: 100          # plans screened around the best before a restart on stall (10% of a
                        # 1000-rollout budget); it begins at the best of them and the centre
   screen_scales: 5     # ... drawn at spreads init_std * 3^-j, j = 0..4 (1 down to 1/81), the
