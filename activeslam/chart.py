@@ -21,12 +21,19 @@ kinematics), a point ``u`` of the chart stands for the plan ``theta = to_plan(u)
 * ends exactly where the first order says ``u`` ends: ``p_end(theta) = p_end(mu_0) + A z(u)``,
 
 found by correcting ``u`` along the row space of ``A`` with a few Gauss-Newton steps
-(:data:`REPAIR_STEPS`, each a minimum-norm step ``-s A^+ (p_end(theta) - target)``, the chord
-method with ``A`` fixed). So the end points are *linear* in ``u`` -- a Gaussian in ``u`` moves
-them by exactly its linear image -- and the rest of the plan is the same as ``u``'s. Every plan
-with end points near the targets has a chart point (``from_plan`` inverts ``to_plan``: the
-null-space part of ``z(theta)`` plus ``A^+ (p_end(theta) - p_end(mu_0))``), so nothing is
-excluded; the chart only straightens the valley.
+(:data:`REPAIR_STEPS`, each a minimum-norm step ``-s A^+ (p_end(theta) - target)``: the chord
+method, with ``A`` fixed at ``mu_0``). Where the chord method converges the end points are
+*linear* in ``u`` -- a Gaussian in ``u`` moves them by its linear image -- and the rest of the
+plan is ``u``'s. For draws within a third of the start spread it brings the end points to
+about a millimetre of their targets (median; 1-2 cm at the 90th percentile) on the shipped
+scenarios; at the full start spread the heading of the widest draws
+turns by radians, ``A`` no longer points the right way, and about a third of the draws end
+within 0.1 m of their target (against 1% uncorrected), the median miss falling from 1.5-4 m to
+0.2-0.4 m (``tests/test_initial_covariance.py``). So the chart straightens the valley near the
+mean exactly and the far draws partly; the optimizers need no more than that (a sampler
+focuses), and every plan evaluated is a real plan either way. ``from_plan`` inverts
+``to_plan`` where it converged (the null-space part of ``z(theta)`` plus ``A^+ (p_end(theta) -
+p_end(mu_0))``), so a plan found elsewhere (a restart's best) has a chart point too.
 
 What it costs: each ``to_plan`` is :data:`REPAIR_STEPS` noise-free kinematic integrations of
 the batch (no filter, no sensing: a few percent of a rollout, which runs the EKF with its
@@ -40,8 +47,8 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Gauss-Newton steps of :meth:`EndPointChart.to_plan` (the chord method converges linearly;
-#: three steps bring a 1 m second-order miss to millimetres on the shipped scenarios)
+#: Gauss-Newton (chord) steps of :meth:`EndPointChart.to_plan`: three take draws within a third
+#: of the start spread to about a millimetre of their end points on the shipped scenarios
 REPAIR_STEPS = 3
 #: central-difference step of the end-point Jacobian, in units of the start spread ``s``
 JACOBIAN_STEP = 1e-3

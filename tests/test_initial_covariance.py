@@ -1,8 +1,10 @@
-"""The samplers' start distribution (Scenario.initial_covariance), built from the shipped YAMLs.
+"""The samplers' start distribution (Scenario.initial_covariance) and the end-point chart they
+draw in (activeslam/chart.py), built from the shipped YAMLs.
 
 The rule: in the diagonal distribution's units, the directions that do not move an end point
 (first order) keep their spread, and no direction moves an end point by more than
-``endpoint_init_std`` (first order). ``random`` and the sampling searches draw from it.
+``endpoint_init_std``; in the chart the end points are linear in the draw, so that holds for the
+plans themselves. ``random`` and the sampling searches draw from it.
 """
 
 from __future__ import annotations
@@ -67,8 +69,54 @@ def test_endpoint_init_std_null_gives_the_diagonal_and_bad_values_name_the_key()
         load("two_robot_meet", endpoint_init_std="wide")
 
 
+@pytest.mark.parametrize("name", ["single_robot", "two_robot_landmarks"])
+def test_chart_makes_the_end_points_linear_and_inverts(name):
+    """In the chart the end point of a draw is its first-order prediction: exactly within a
+    third of the start spread, and far closer than uncorrected at the full spread; from_plan
+    undoes to_plan where it converged."""
+    sc = load(name)
+    chart = sc.endpoint_chart()
+    mean, std = sc.initial_distribution()
+    lower, upper = sc.plan_bounds()
+    cov = sc.initial_covariance()
+    rng = np.random.default_rng(7)
+    root = np.linalg.cholesky(cov + 1e-18 * np.eye(mean.size))
+    unit = rng.standard_normal((200, mean.size)) @ root.T
+
+    def misses(scale):
+        u = np.clip(mean + scale * unit, lower, upper)
+        predicted = chart.end0 + ((u - mean) / std) @ chart.A.T
+        plain = np.linalg.norm(sc.final_positions(u).reshape(200, -1) - predicted, axis=1)
+        plans = chart.to_plan(u)
+        assert np.all((plans >= lower) & (plans <= upper))
+        charted = np.linalg.norm(sc.final_positions(plans).reshape(200, -1) - predicted, axis=1)
+        return u, plans, plain, charted
+
+    u, plans, plain, charted = misses(1.0)
+    assert np.median(plain) > 1.0  # the curvature the chart removes
+    assert np.median(charted) < 0.5 * np.median(plain)
+    assert np.mean(charted < 0.1) > 10 * np.mean(plain < 0.1)
+    u, plans, plain, charted = misses(1 / 3)
+    assert np.median(plain) > 0.1
+    assert np.median(charted) < 5e-3
+    assert np.quantile(charted, 0.9) < 5e-2
+    # near the mean the charted draws' end points spread by at most endpoint_init_std / 3
+    ends = sc.final_positions(plans).reshape(200, -1)
+    assert np.linalg.eigvalsh(np.cov(ends.T)).max() < 1.3 * (sc.endpoint_init_std / 3) ** 2
+    back = chart.from_plan(plans)
+    inside = np.all((u > lower) & (u < upper), axis=1) & (charted < 1e-3)
+    assert inside.sum() > 100
+    assert np.allclose(back[inside], u[inside], atol=1e-4 * std.max())
+    # the start mean is its own chart point
+    assert np.allclose(chart.to_plan(mean[None])[0], mean)
+
+
+def test_no_chart_without_endpoint_init_std():
+    assert load("single_robot", endpoint_init_std=None).endpoint_chart() is None
+
+
 def test_random_draws_come_from_the_shaped_start():
-    """The floor draws from the same distribution the samplers start from."""
+    """The floor draws from the same distribution, in the same chart, as the samplers."""
     from types import SimpleNamespace
 
     from optimizers.random_draws import RandomDraws
@@ -77,6 +125,7 @@ def test_random_draws_come_from_the_shaped_start():
     mean, std = sc.initial_distribution()
     cov = sc.initial_covariance()
     lower, upper = sc.plan_bounds()
+    chart = sc.endpoint_chart()
     seen = []
 
     class Probe(SimpleNamespace):
@@ -92,14 +141,14 @@ def test_random_draws_come_from_the_shaped_start():
             return CostTerms(z, {"goal": z, "uncertainty": z, "control": z}, z == 0)
 
     problem = Probe(dim=mean.size, lower=lower, upper=upper, init_mean=mean, init_std=std,
-                    init_cov=cov)
+                    init_cov=cov, chart=chart)
     assert np.array_equal(initial_covariance(problem), cov)
     RandomDraws(population=2000, max_iterations=1, max_rollouts=None,
                 max_wall_time_s=None).run(problem, np.random.default_rng(0))
-    draws = np.vstack(seen)[1:]  # the start plan first
+    draws = chart.from_plan(np.vstack(seen)[1:])  # the start plan first; back to the chart
     acc = ~sc.controls_map().duration_mask()
-    # the accelerations are not clipped (bounds far outside the spread): their sample
-    # covariance is the shaped one, not diag(std^2)
+    # the accelerations are not clipped (bounds far outside the spread): in the chart their
+    # sample covariance is the shaped one, not diag(std^2)
     sample = np.cov(draws[:, acc].T)
     target = cov[np.ix_(acc, acc)]
     assert np.abs(sample - target).max() < 0.15 * np.abs(target).max()
