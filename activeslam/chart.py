@@ -50,6 +50,9 @@ import numpy as np
 #: Gauss-Newton (chord) steps of :meth:`EndPointChart.to_plan`: three take draws within a third
 #: of the start spread to about a millimetre of their end points on the shipped scenarios
 REPAIR_STEPS = 3
+#: relative cut-off of the pseudo-inverse of ``A`` (the shipped scenarios' smallest singular
+#: values are 4-10% of their largest; a straight start arc gives 1e-12)
+PINV_RCOND = 1e-6
 #: central-difference step of the end-point Jacobian, in units of the start spread ``s``
 JACOBIAN_STEP = 1e-3
 
@@ -76,7 +79,10 @@ class EndPointChart:
         self.mean, self.std = np.asarray(mean, float), np.asarray(std, float)
         self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
         self.A = end_point_jacobian(scenario, self.mean, self.std)
-        self.A_pinv = np.linalg.pinv(self.A)  # (m, 2R)
+        # (m, 2R); singular values below PINV_RCOND of the largest are dropped: a straight start
+        # arc's along-track end point moves at second order only (a zero singular value), and
+        # correcting along it would take unbounded steps
+        self.A_pinv = np.linalg.pinv(self.A, rcond=PINV_RCOND)
         self.end0 = scenario.final_positions(self.mean[None]).reshape(-1)
 
     def _ends(self, thetas: np.ndarray) -> np.ndarray:

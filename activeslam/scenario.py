@@ -357,8 +357,11 @@ class Scenario:
            A^+ A + A^+ M A^{+T}`` keeps unit variance along the directions that do not move an
            end point (the null space of ``A``), and sets the end-point covariance to ``A C_z
            A^T = M``, with ``M`` the diagonal distribution's own end-point covariance ``A A^T``
-           with its eigenvalues capped at ``D^2``: no direction is widened, the ones that move
-           an end point by more than ``D`` are narrowed to ``D``.
+           with its eigenvalues capped at ``D_r^2``, robot by robot: no direction is widened,
+           the ones that move an end point by more than ``D_r`` are narrowed to ``D_r``. ``D_r =
+           max(D, miss_r)``, with ``miss_r`` the start plan's distance from robot ``r``'s target:
+           a start that misses its target by metres (a user's layout; the shipped starts reach
+           theirs) keeps a spread that covers the target.
         2. **Second order: the chart.** Along the null space the end point still moves at
            second order, so in the plan coordinates themselves full-spread draws still miss the
            targets by a metre or more. The samplers therefore draw in the end-point coordinates
@@ -386,11 +389,19 @@ class Scenario:
             return np.diag(std ** 2)
         m = mean.size
         A = end_point_jacobian(self, mean, std)  # (2R, m)
-        AAt = A @ A.T
-        lam, U = np.linalg.eigh(AAt)
-        M = (U * np.minimum(lam, self.endpoint_init_std ** 2)) @ U.T
-        A_pinv = np.linalg.pinv(A)  # (m, 2R)
-        cz = np.eye(m) - A_pinv @ A + A_pinv @ M @ A_pinv.T
+        # per robot (a robot's end point depends on its own plan only), in the SVD of its rows
+        # A_r = U S V^T: C_z = I - V diag(1 - f) V^T with f = min(1, D_r / s_i)^2, i.e. the
+        # formula above with A^+ M A^+T = V diag(min(1, D_r^2 / s_i^2)) V^T, computed without
+        # inverting a small singular value (a straight start arc has one: its along-track end
+        # point moves at second order only), D_r = max(D, the start plan's miss of the target)
+        miss = np.linalg.norm(self.final_positions(mean[None])[0] - self._targets, axis=1)
+        cz = np.eye(m)
+        for r in range(self.n_robots):
+            _, sing, vt = np.linalg.svd(A[2 * r: 2 * r + 2], full_matrices=False)
+            cap = max(self.endpoint_init_std, float(miss[r]))
+            with np.errstate(divide="ignore"):
+                keep = np.minimum(1.0, np.where(sing > 0, cap / sing, np.inf)) ** 2
+            cz -= (vt.T * (1.0 - keep)) @ vt
         cz = 0.5 * (cz + cz.T)
         return std[:, None] * cz * std[None, :]
 

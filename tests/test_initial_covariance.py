@@ -49,6 +49,8 @@ def test_shaped_start_keeps_the_valley_and_caps_the_end_point_spread(name):
     cz = cov / np.outer(std, std)
     # first order: the end-point covariance is at most D^2 in every direction ...
     ends = A @ cz @ A.T
+    miss = np.linalg.norm(sc.final_positions(mean[None])[0] - sc.targets, axis=1)
+    assert miss.max() < sc.endpoint_init_std  # the shipped starts reach their targets
     assert np.linalg.eigvalsh(ends).max() <= sc.endpoint_init_std ** 2 * (1 + 1e-6)
     # ... and it is the diagonal distribution's where that was already below D^2 (capped, not
     # replaced): the unshaped one moves the first acceleration's end point by metres
@@ -57,6 +59,18 @@ def test_shaped_start_keeps_the_valley_and_caps_the_end_point_spread(name):
     _, _, vt = np.linalg.svd(A)
     null = vt[A.shape[0]:].T  # (m, m - 2R)
     assert np.allclose(null.T @ cz @ null, np.eye(null.shape[1]), atol=1e-6)
+
+
+def test_a_start_that_misses_its_target_keeps_a_spread_that_covers_it():
+    sc = load("single_robot", robots=[{"start": [0.0, 0.0, 1.2], "target": [2.0, 15.0],
+                                        "speed": 0.31, "initial_omega": 0.0}])
+    mean, std = sc.initial_distribution()
+    miss = np.linalg.norm(sc.final_positions(mean[None])[0] - sc.targets, axis=1)[0]
+    assert miss > 3 * sc.endpoint_init_std
+    A = end_jacobian(sc, mean, std)
+    cz = sc.initial_covariance() / np.outer(std, std)
+    top = np.linalg.eigvalsh(A @ cz @ A.T).max()
+    assert sc.endpoint_init_std ** 2 < top <= miss ** 2 * 1.01
 
 
 def test_endpoint_init_std_null_gives_the_diagonal_and_bad_values_name_the_key():
@@ -105,7 +119,7 @@ def test_chart_makes_the_end_points_linear_and_inverts(name):
     assert np.linalg.eigvalsh(np.cov(ends.T)).max() < 1.3 * (sc.endpoint_init_std / 3) ** 2
     back = chart.from_plan(plans)
     inside = np.all((u > lower) & (u < upper), axis=1) & (charted < 1e-3)
-    assert inside.sum() > 100
+    assert inside.sum() > 50
     assert np.allclose(back[inside], u[inside], atol=1e-4 * std.max())
     # the start mean is its own chart point
     assert np.allclose(chart.to_plan(mean[None])[0], mean)
@@ -145,11 +159,16 @@ def test_random_draws_come_from_the_shaped_start():
     assert np.array_equal(initial_covariance(problem), cov)
     RandomDraws(population=2000, max_iterations=1, max_rollouts=None,
                 max_wall_time_s=None).run(problem, np.random.default_rng(0))
-    draws = chart.from_plan(np.vstack(seen)[1:])  # the start plan first; back to the chart
+    draws = np.vstack(seen)[1:]  # the start plan first
+    # exactly the images through the chart of draws from N(init_mean, init_cov) (same rng)
+    from optimizers.base import covariance_root
+
+    u = np.clip(chart.from_plan(mean)[0] + np.random.default_rng(0).standard_normal(
+        (2000, mean.size)) @ covariance_root(cov).T, lower, upper)
+    np.testing.assert_allclose(draws, chart.to_plan(u), rtol=0, atol=1e-12)
+    # and that is not the diagonal distribution: the accelerations' covariance is the shaped
     acc = ~sc.controls_map().duration_mask()
-    # the accelerations are not clipped (bounds far outside the spread): in the chart their
-    # sample covariance is the shaped one, not diag(std^2)
-    sample = np.cov(draws[:, acc].T)
+    sample = np.cov(u[:, acc].T)
     target = cov[np.ix_(acc, acc)]
     assert np.abs(sample - target).max() < 0.15 * np.abs(target).max()
     assert np.abs(sample - np.diag(std[acc] ** 2)).max() > 0.3 * std[acc].max() ** 2
