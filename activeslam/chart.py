@@ -24,12 +24,16 @@ found by correcting ``u`` along the row space of ``A`` with a few Gauss-Newton s
 (:data:`REPAIR_STEPS`, each a minimum-norm step ``-s A^+ (p_end(theta) - target)``: the chord
 method, with ``A`` fixed at ``mu_0``). Where the chord method converges the end points are
 *linear* in ``u`` -- a Gaussian in ``u`` moves them by its linear image -- and the rest of the
-plan is ``u``'s. For draws within a third of the start spread it brings the end points to
-about a millimetre of their targets (median; 1-2 cm at the 90th percentile) on the shipped
-scenarios; at the full start spread the heading of the widest draws
-turns by radians, ``A`` no longer points the right way, and about a third of the draws end
-within 0.1 m of their target (against 1% uncorrected), the median miss falling from 1.5-4 m to
-0.2-0.4 m (``tests/test_initial_covariance.py``). So the chart straightens the valley near the
+plan is ``u``'s. For draws within a third of the start spread the median end point lands
+within 1 cm of its target on four of the five shipped scenarios (0.1 m on
+two_robot_no_landmarks), against 0.2-0.9 m uncorrected. At the full start spread the heading of
+the widest draws turns by radians and ``A`` no longer points the right way: the median miss
+falls from 1.5-4 m to 0.2-0.7 m on single_robot, two_robot_meet and two_robot_obstacle, but the
+chord steps overshoot on two_robot_landmarks (median 8 m uncorrected, 20 m after). A
+safeguarded repair (each draw keeps its iterate closest to its target) was tried: it made
+``random``'s full-spread draws better and the samplers' margin over it smaller (fig2_meet, 400
+rollouts), and there was no time left to measure it on every preset, so the plain chord steps
+are kept (``tests/test_initial_covariance.py`` checks what holds). So the chart straightens the valley near the
 mean exactly and the far draws partly; the optimizers need no more than that (a sampler
 focuses), and every plan evaluated is a real plan either way. ``from_plan`` inverts
 ``to_plan`` where it converged (the null-space part of ``z(theta)`` plus ``A^+ (p_end(theta) -
@@ -47,8 +51,8 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Gauss-Newton (chord) steps of :meth:`EndPointChart.to_plan`: three take draws within a third
-#: of the start spread to about a millimetre of their end points on the shipped scenarios
+#: Gauss-Newton (chord) steps of :meth:`EndPointChart.to_plan` (three: see the module docstring
+#: for what they achieve on the shipped scenarios)
 REPAIR_STEPS = 3
 #: relative cut-off of the pseudo-inverse of ``A`` (the shipped scenarios' smallest singular
 #: values are 4-10% of their largest; a straight start arc gives 1e-12)

@@ -3,7 +3,8 @@
 No search at all: each iteration draws ``population`` plans from the same distribution every
 sampling planner starts from, ``N(init_mean, C_0)`` (:func:`~optimizers.base.initial_covariance`:
 the planning problem's kinematically shaped ``init_cov``, else ``diag(init_std^2)``), in the same
-coordinates (the problem's end-point chart, :func:`~optimizers.base.to_plan`), clipped to the bounds, and the
+coordinates (the problem's end-point chart, :func:`~optimizers.base.to_plan`), clipped to the
+bounds, and the
 result is the best plan evaluated (the start mean included). It is the floor of every
 comparison: a planner that does not beat it at equal budget has not planned, it has only
 sampled. Drawing in batches of ``population`` keeps the evaluation vectorised; the last batch is
@@ -17,13 +18,11 @@ budget (``max_iterations`` batches, ``max_rollouts``, ``max_wall_time_s``, or th
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 
 from optimizers.base import (
-    HISTORY_COLUMNS,
     Budget,
     Optimizer,
-    OptimizeResult,
+    Outcome,
     covariance_root,
     finite_costs,
     from_plan,
@@ -54,35 +53,26 @@ class RandomDraws(Optimizer):
     def rollouts_per_iteration(self) -> int:
         return 1  # the last batch shrinks to the budget left
 
-    def minimize(self, problem, rng: np.random.Generator, callback=None) -> OptimizeResult:
+    def minimize(self, problem, rng: np.random.Generator, callback=None) -> Outcome:
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
+        # drawn in the problem's sampling coordinates (its chart, if any), from its start
+        # covariance: the same distribution the sampling searches start from
         mean = from_plan(problem, np.clip(problem.init_mean, lower, upper))[0]
-        cov = initial_covariance(problem)
-        root, std_norm = covariance_root(cov), float(np.sqrt(np.trace(cov)))
-        start = problem.rollouts
-        rows, iteration, status = [], 0, None
-        while status is None:
+        root = covariance_root(initial_covariance(problem))
+        start, iteration = problem.rollouts, 0
+        while True:
             k = self.population
             if self.budget.max_rollouts is not None:
                 k = min(k, self.budget.max_rollouts - (problem.rollouts - start))
             status = self.budget.exhausted(iteration, problem.rollouts - start,
                                            problem.elapsed(), max(k, 1))
             if status is not None:
-                break
+                return Outcome(status)
             draws = to_plan(problem, np.clip(mean + rng.standard_normal((k, mean.size)) @ root.T,
                                              lower, upper))
             costs = finite_costs(problem.evaluate(draws, rng).total)
             iteration += 1
             finite = costs[np.isfinite(costs)]
-            row = {"iteration": iteration, "gamma": float(costs.min()),
-                   "best": problem.best_cost,
-                   "elite_mean_cost": float(finite.mean()) if finite.size else np.inf,
-                   "std_norm": std_norm, "rollouts": problem.rollouts,
-                   "feasible_fraction": float(np.isfinite(costs).mean()),
-                   "wall_time_s": problem.elapsed()}
-            rows.append(row)
-            if callback is not None:
-                callback(row)
-        return OptimizeResult(problem.best_theta, problem.best_cost, problem.rollouts, iteration,
-                              problem.elapsed(), pd.DataFrame(rows, columns=list(HISTORY_COLUMNS)),
-                              status)
+            if callback is not None:  # its own columns: the batch's best and mean finite cost
+                callback({"batch_best": float(costs.min()),
+                          "batch_mean": float(finite.mean()) if finite.size else np.inf})

@@ -232,22 +232,50 @@ def nees_band(runs: int, dof: int, level: float = LEVEL) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
+#: the results column of the evaluation noise seed (absent from the study's results table: the
+#: study never sets it, so every job runs on conf/config.yaml's one ``evaluation.seed``)
+EVALUATION_SEED_COLUMN = "cfg.evaluation.seed"
+
+
+def independent_runs(rows: pd.DataFrame) -> int:
+    """Independent noise draws among the rows' Monte Carlo runs.
+
+    A job's M evaluation runs are drawn from the pair (``evaluation.seed``, ``seed``)
+    (:func:`activeslam.evaluation.evaluation_seed`): rows of different seeds hold independent
+    draws, while rows that share both (the same seed run twice, or by another method) execute on
+    the *same* M draws and, where their plans coincide, report the same number. So the draws are
+    counted once per distinct pair (the largest ``evaluation_runs`` among its rows); a missing
+    evaluation-seed column means the one configured seed.
+    """
+    runs = rows["evaluation_runs"].astype(int)
+    eval_seed = (pd.to_numeric(rows[EVALUATION_SEED_COLUMN], errors="coerce").fillna(-1)
+                 if EVALUATION_SEED_COLUMN in rows else pd.Series(-1, index=rows.index))
+    seed = pd.to_numeric(rows["seed"], errors="coerce").fillna(-1) if "seed" in rows \
+        else pd.Series(-1, index=rows.index)
+    draws = pd.DataFrame({"eval": eval_seed.to_numpy(), "seed": seed.to_numpy(),
+                          "runs": runs.to_numpy()})
+    return int(draws.groupby(["eval", "seed"])["runs"].max().sum())
+
+
 def nees_consistent(df, experiment: str, preset: str) -> Claim:
     """Mean terminal NEES over the seeds' Monte Carlo runs inside its chi-square band.
 
     Each row's ``nees`` is the mean over ``evaluation_runs`` = M runs of the terminal full-state
-    NEES (``nees_dof`` = n). Pooled over S seeds it is the mean of S*M chi2_n variables for a
-    consistent filter, so its band is ``chi2.ppf([0.025, 0.975], S*M*n) / (S*M)``. The runs of
-    different seeds share the evaluation noise (the same evaluation seed) but not the plan, so
-    the pooled band treats them as independent; the detail also gives the fraction of seeds
-    inside their own band (about 95% expected).
+    NEES (``nees_dof`` = n, robots and landmarks). For a consistent filter a mean of m
+    *independent* chi2_n variables lies in ``chi2.ppf([0.025, 0.975], m*n) / m``. The pooled
+    mean over the S seeds is compared with the band of the m independent draws the rows hold
+    (:func:`independent_runs`: m = S*M, since each seed draws its own evaluation noise). (When
+    every seed shared one noise stream, seeds that ended in the same plan reported the same NEES,
+    and a band for S*M runs was S^(1/2) times too narrow for what was one M-run mean.) The
+    detail also gives the fraction of seeds inside their own M-run band (about 95% expected).
     """
     rows = ok_rows(select(df, preset))
     cols = ["nees", "nees_dof", "evaluation_runs"]
     if rows.empty or any(c not in rows for c in cols):
         return Claim(experiment, f"`{preset}`: the filter is consistent (NEES in its chi2 band)",
                      "terminal NEES", 0, math.nan, math.nan, math.nan, None, "no rows")
-    vals = rows[cols].apply(pd.to_numeric, errors="coerce").dropna()
+    keep = cols + [c for c in ("seed", EVALUATION_SEED_COLUMN) if c in rows]
+    vals = rows[keep].apply(pd.to_numeric, errors="coerce").dropna(subset=cols)
     n, mean, lo, hi = t_interval(vals["nees"])
     if n == 0:
         return Claim(experiment, f"`{preset}`: the filter is consistent (NEES in its chi2 band)",
@@ -255,15 +283,17 @@ def nees_consistent(df, experiment: str, preset: str) -> Claim:
     dof = int(vals["nees_dof"].iloc[0])
     runs = vals["evaluation_runs"].astype(int)
     pooled = float((vals["nees"] * runs).sum() / runs.sum())
-    band = nees_band(int(runs.sum()), dof)
+    draws = independent_runs(vals)
+    band = nees_band(draws, dof)
     inside = [nees_band(int(m), dof)[0] <= x <= nees_band(int(m), dof)[1]
               for x, m in zip(vals["nees"], runs)]
     holds = bool(band[0] <= pooled <= band[1])
     return Claim(experiment, f"`{preset}`: the filter is consistent (NEES inside its chi2 band "
                  "over the Monte Carlo runs)", f"terminal NEES (n = {dof} states)", n, mean, lo,
-                 hi, holds, f"pooled mean over {int(runs.sum())} runs {_fmt(pooled)}, band "
-                 f"[{_fmt(band[0])}, {_fmt(band[1])}]; {np.mean(inside):.0%} of seeds inside "
-                 "their own band" + _left_out(select(df, preset), n))
+                 hi, holds, f"pooled mean over {int(runs.sum())} runs {_fmt(pooled)}, band of "
+                 f"the {draws} independent noise draws they share [{_fmt(band[0])}, "
+                 f"{_fmt(band[1])}]; {np.mean(inside):.0%} of seeds inside their own band"
+                 + _left_out(select(df, preset), n))
 
 
 # ---------------------------------------------------------------------------------------------
