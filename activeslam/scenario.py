@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from activeslam.chart import EndPointChart, end_point_jacobian
 from activeslam.controls import PiecewiseAcceleration
 from activeslam.system import System
 from slambase.validation import as_finite_array, check_scalar
@@ -67,6 +68,11 @@ class Scenario:
             ``1 / (S - i + 1)``), each fraction with the std that moves its segment end by
             ``duration_init_std`` seconds at the mean.
         duration_init_std: see above, s (> 0).
+        endpoint_init_std: the end-point spread of the initial distribution, m (> 0; ``None``:
+            the diagonal ``acceleration_init_std`` / ``duration_init_std`` distribution as it
+            is). The samplers' start distribution is then shaped by the plan's kinematics so
+            that its draws move each robot's end point by about this much (see
+            :meth:`initial_covariance`).
     """
 
     name: str
@@ -90,6 +96,7 @@ class Scenario:
     description: str = ""
     duration_s: float | None = None
     horizon_steps: int | None = None
+    endpoint_init_std: float | None = None
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)
@@ -181,6 +188,9 @@ class Scenario:
                                                    self.acceleration_init_std, positive=True))
         set_("duration_init_std", check_scalar(_key("duration_init_std"),
                                                self.duration_init_std, positive=True))
+        if self.endpoint_init_std is not None:
+            set_("endpoint_init_std", check_scalar(_key("endpoint_init_std"),
+                                                   self.endpoint_init_std, positive=True))
         mean_duration = self.horizon / self.segments
         if not self.min_duration < mean_duration:
             # The horizon and the segment count set the mean T/S (which of the two is wrong the
@@ -311,3 +321,95 @@ class Scenario:
         mean[mask] = np.tile(ctl.equal_fractions(), self.n_robots)
         std[mask] = np.tile(self.duration_init_std / left, self.n_robots)
         return mean, std
+
+    def final_positions(self, thetas: np.ndarray) -> np.ndarray:
+        """``(K, R, 2)`` noise-free end points of plans ``thetas (K, m)`` (kinematics only: no
+        filter, no sensing)."""
+        u = self.controls_map().controls(np.atleast_2d(np.asarray(thetas, float)))
+        R = self.n_robots
+        x = np.tile(self._starts.reshape(-1), (u.shape[0], 1))
+        robots_only = System(R, np.zeros((0, 2)), self.dt, self.wheel_base,
+                             self.wheel_noise_density, self.measurement_noise_std,
+                             self.sensing_range, bool(self.robot_sensing), self.sensor_rate)
+        for k in range(u.shape[1]):
+            x = robots_only.motion(x, u[:, k])
+        return x.reshape(-1, R, 3)[..., :2]
+
+    def initial_covariance(self) -> np.ndarray:
+        """``(m, m)`` covariance of the Gaussian every sampling optimizer starts from (around
+        :meth:`initial_distribution`'s mean), shaped by the plan's kinematics.
+
+        Why. The goal term is the squared end-point error, and the end point is very sensitive
+        to the early accelerations: the heading integrates omega and the position integrates the
+        heading, so a change ``da`` of the first segment's acceleration moves the end point by
+        about ``V da (T - t)^2 / 2`` -- metres for one ``acceleration_init_std``. Draws from the
+        plain diagonal distribution therefore nearly all miss the target by metres, and are
+        worse than the start mean (which reaches it): best-of-N returns the start plan and a
+        sampler's elites collapse onto it. What a sampler should explore is the plans that
+        still (nearly) reach the target, i.e. a valley with 2 constraints per robot in the
+        robot's ``2S - 1`` parameters, which the diagonal distribution straddles.
+
+        The rule (one for every scenario; ``endpoint_init_std = D``, in metres):
+
+        1. **First order: the valley's directions.** In the units of the diagonal distribution,
+           ``z = (theta - mean) / std``, let ``A = d p_end / d z`` (``2R x m``, central
+           differences of the noise-free kinematics at the mean). The covariance ``C_z = I -
+           A^+ A + A^+ M A^{+T}`` keeps unit variance along the directions that do not move an
+           end point (the null space of ``A``), and sets the end-point covariance to ``A C_z
+           A^T = M``, with ``M`` the diagonal distribution's own end-point covariance ``A A^T``
+           with its eigenvalues capped at ``D_r^2``, robot by robot: no direction is widened,
+           the ones that move an end point by more than ``D_r`` are narrowed to ``D_r``. ``D_r =
+           max(D, miss_r)``, with ``miss_r`` the start plan's distance from robot ``r``'s target:
+           a start that misses its target by metres (a user's layout; the shipped starts reach
+           theirs) keeps a spread that covers the target.
+        2. **Second order: the chart.** Along the null space the end point still moves at
+           second order, so in the plan coordinates themselves full-spread draws still miss the
+           targets by a metre or more. The samplers therefore draw in the end-point coordinates
+           of :class:`activeslam.chart.EndPointChart` (:meth:`endpoint_chart`), in which the
+           end point is exactly linear in the draw: there this covariance moves the end points
+           by exactly ``M``, at most ``D`` in every direction, and leaves the rest of the plan
+           at the scenario's spread.
+
+        ``D`` is the goal term's reference distance ``D_REF = 0.5 m`` of the cost-weight rule
+        (``studies/paper/weights.py``): a draw's end-point miss then costs about as much as the
+        trace term at the initial plan, the largest change the trace term can pay for.
+        Computing ``A`` costs ``2 m`` noise-free kinematic integrations (no filter), a property
+        of the scenario like its bounds, not charged to any optimizer's budget.
+
+        Measured before the chart existed (first order alone, in the plan coordinates): the
+        samplers improved on fig1 and, on some seeds only, on fig2; and a calibration that
+        shrank the accelerations until fixed draws moved the end points by ``D`` left them a
+        tenth of ``acceleration_init_std``, too narrow to leave the start plan.
+
+        ``random`` draws from this distribution too (it is the floor the samplers are compared
+        with, from the same start). ``endpoint_init_std: null`` returns ``diag(std^2)``.
+        """
+        mean, std = self.initial_distribution()
+        if self.endpoint_init_std is None:
+            return np.diag(std ** 2)
+        m = mean.size
+        A = end_point_jacobian(self, mean, std)  # (2R, m)
+        # per robot (a robot's end point depends on its own plan only), in the SVD of its rows
+        # A_r = U S V^T: C_z = I - V diag(1 - f) V^T with f = min(1, D_r / s_i)^2, i.e. the
+        # formula above with A^+ M A^+T = V diag(min(1, D_r^2 / s_i^2)) V^T, computed without
+        # inverting a small singular value (a straight start arc has one: its along-track end
+        # point moves at second order only), D_r = max(D, the start plan's miss of the target)
+        miss = np.linalg.norm(self.final_positions(mean[None])[0] - self._targets, axis=1)
+        cz = np.eye(m)
+        for r in range(self.n_robots):
+            _, sing, vt = np.linalg.svd(A[2 * r: 2 * r + 2], full_matrices=False)
+            cap = max(self.endpoint_init_std, float(miss[r]))
+            with np.errstate(divide="ignore"):
+                keep = np.minimum(1.0, np.where(sing > 0, cap / sing, np.inf)) ** 2
+            cz -= (vt.T * (1.0 - keep)) @ vt
+        cz = 0.5 * (cz + cz.T)
+        return std[:, None] * cz * std[None, :]
+
+    def endpoint_chart(self):
+        """The :class:`activeslam.chart.EndPointChart` the samplers draw in (``None`` when
+        ``endpoint_init_std`` is null: the plain plan coordinates)."""
+        if self.endpoint_init_std is None:
+            return None
+        mean, std = self.initial_distribution()
+        return EndPointChart(self, mean, std, *self.plan_bounds())
+

@@ -37,6 +37,13 @@ metres: a single run at that spread never improves on its start, and one that fo
 basin (single_robot) stays too wide to refine it. The restart fixes both without per-scenario
 settings; ``optimizer.restarts=null`` gives the single run.
 
+Both start from the problem's start covariance; on the planning problems it is shaped along the
+plans that keep the robots' end points (:meth:`activeslam.scenario.Scenario.initial_covariance`),
+correlated across segments. The "diagonal" refit is diagonal in that covariance's principal
+axes (:class:`~optimizers.gaussian.GaussianSearch`), so it keeps the shape: a refit diagonal in
+the raw parameters would keep each parameter's marginal spread only, and throw the shape away at
+the first iteration.
+
 Colored (temporally correlated) noise, iCEM's other ingredient, is not used: the plan vector's
 layout (durations and accelerations per segment and robot) belongs to the scenario, and the
 optimizer treats theta as an unstructured vector so it serves every problem.

@@ -28,6 +28,17 @@ budget on the planning problems:
   ``converge_std_ratio`` refuses to call it converged while ``sqrt(trace C)`` is above that
   fraction of its initial value: the search then runs on to its budget.
 
+The start distribution is ``N(init_mean, C_0)`` with ``C_0`` the problem's start covariance
+(:func:`~optimizers.base.initial_covariance`). On the planning problems it is not diagonal: it is
+shaped along the plans that keep the robots' end points
+(:meth:`activeslam.scenario.Scenario.initial_covariance`), since nearly every draw from the
+diagonal spread misses the targets by metres and is worse than the start plan. A
+``covariance: diagonal`` search is therefore diagonal in ``C_0``'s principal axes (the
+eigenvectors of ``C_0``; the parameters themselves when ``C_0`` is diagonal, as for the test
+functions): the refit keeps the start's shape and adapts the spread along each of its axes. A
+refit diagonal in the raw parameters would keep only the marginal spreads, i.e. the very
+distribution the shaping replaced.
+
 Restarts (``restarts``) are not part of the loop: :meth:`GaussianSearch.minimize` hands
 :meth:`GaussianSearch.search` (one start) to :mod:`optimizers.multistart`, which splits the
 budget across starts, the same combinator for every optimizer.
@@ -45,7 +56,17 @@ from abc import abstractmethod
 import numpy as np
 import pandas as pd
 
-from optimizers.base import HISTORY_COLUMNS, Budget, Optimizer, OptimizeResult, finite_costs
+from optimizers.base import (
+    HISTORY_COLUMNS,
+    Budget,
+    Optimizer,
+    OptimizeResult,
+    covariance_root,
+    finite_costs,
+    from_plan,
+    initial_covariance,
+    to_plan,
+)
 from optimizers.multistart import RestartPolicy, multistart_minimize
 from slambase.validation import check_scalar
 
@@ -64,7 +85,8 @@ class GaussianSearch(Optimizer):
         std_floor: lower bound on each std, as a fraction of the initial std (>= 0).
         tol: relative improvement below which an iteration counts as a stall.
         patience: stop after this many consecutive stalls.
-        covariance: ``"diagonal"`` (independent stds) or ``"full"`` (a full covariance refitted
+        covariance: ``"diagonal"`` (independent stds along the start covariance's principal
+            axes: the parameters themselves for a diagonal start) or ``"full"`` (a full covariance refitted
             from the weighted samples: follows curved valleys, costs an ``m x m`` Cholesky per
             iteration).
         keep_elites: the best plans evaluated so far carried into each iteration's weighting
@@ -111,6 +133,7 @@ class GaussianSearch(Optimizer):
         self.converge_std_ratio = None if converge_std_ratio is None else check_scalar(
             "optimizer.converge_std_ratio", converge_std_ratio, open_interval=(0.0, 1.0))
         self.restarts = RestartPolicy.from_config(restarts)
+        self._axes = None  # the principal axes of a diagonal search (set per start by search)
 
     # --------------------------------------------------------------- the hooks
     @abstractmethod
@@ -134,7 +157,10 @@ class GaussianSearch(Optimizer):
         iteration's update), for rules that refit around it or ignore the samples altogether.
         """
         dev = samples - new_mean
-        if self.covariance == "diagonal":
+        if self.covariance == "diagonal" and self._axes is not None:
+            # diagonal in the start covariance's principal axes (see search)
+            fit = (self._axes * (weights @ (dev @ self._axes) ** 2)) @ self._axes.T
+        elif self.covariance == "diagonal":
             fit = np.diag(weights @ dev ** 2)
         else:
             fit = (weights[:, None] * dev).T @ dev
@@ -157,16 +183,26 @@ class GaussianSearch(Optimizer):
         return multistart_minimize(self, self.search, self.restarts, problem, rng, callback)
 
     def search(self, problem, rng: np.random.Generator, callback=None) -> OptimizeResult:
-        """One start: the sampling loop from ``N(init_mean, diag(init_std^2))``."""
+        """One start: the sampling loop from ``N(init_mean, C_0)``, ``C_0`` the problem's
+        start covariance (:func:`~optimizers.base.initial_covariance`)."""
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
-        mean = np.clip(np.asarray(problem.init_mean, float), lower, upper)
-        std0 = np.asarray(problem.init_std, float)
-        cov = np.diag(std0 ** 2)
+        # the search lives in the problem's sampling coordinates (its chart, if any; see
+        # optimizers.base.to_plan): draws, refits and the elite memory are chart points, the
+        # plans evaluated are their images
+        mean = np.clip(from_plan(problem, np.clip(problem.init_mean, lower, upper))[0],
+                       lower, upper)
+        cov = initial_covariance(problem)
+        std0 = np.sqrt(np.diag(cov))
+        # a "diagonal" search is diagonal in the start covariance's principal axes: the plain
+        # parameter axes for a diagonal start, the shaped start's eigenvectors otherwise (a
+        # refit diagonal in the parameter axes would discard that shape at the first iteration)
+        off = cov - np.diag(np.diag(cov))
+        self._axes = None if not np.any(off) else np.linalg.eigh(cov)[1]
         floor_var = (self.std_floor * std0) ** 2
         std_norm0 = float(np.sqrt(np.trace(cov)))
         start_rollouts = problem.rollouts
         # the elite memory starts with the start plan (scored by Optimizer.run)
-        kept_x, kept_c = problem.best_theta[None].copy(), np.array([problem.best_cost])
+        kept_x, kept_c = from_plan(problem, problem.best_theta), np.array([problem.best_cost])
 
         rows, population, status = [], None, None
         prev, stalls, iteration = np.inf, 0, 0
@@ -181,14 +217,11 @@ class GaussianSearch(Optimizer):
             status = self.budget.exhausted(iteration, spent, problem.elapsed(), k)
             if status is not None:
                 break
-            try:
-                root = np.linalg.cholesky(cov + 1e-300 * np.eye(mean.size))
-            except np.linalg.LinAlgError:  # singular (a rank-deficient full refit): sqrt by eigh
-                eigval, eigvec = np.linalg.eigh(cov)
-                root = eigvec * np.sqrt(np.clip(eigval, 0.0, None))
+            root = covariance_root(cov)
             samples = np.clip(mean + rng.standard_normal((k, mean.size)) @ root.T, lower, upper)
-            costs = finite_costs(problem.evaluate(samples, rng).total)
-            population = samples
+            plans = to_plan(problem, samples)
+            costs = finite_costs(problem.evaluate(plans, rng).total)
+            population = plans
             iteration += 1
             pool_x, pool_c = samples, costs
             if self.keep_elites:
@@ -232,7 +265,7 @@ class GaussianSearch(Optimizer):
         # the final mean is a candidate too (it is what the distribution converged to)
         if self.budget.max_rollouts is None or \
                 problem.rollouts - start_rollouts + 1 <= self.budget.max_rollouts:
-            problem.evaluate(mean[None], rng)
+            problem.evaluate(to_plan(problem, mean[None]), rng)
         history = pd.DataFrame(rows, columns=[*HISTORY_COLUMNS, "population"])
         return OptimizeResult(problem.best_theta, problem.best_cost,
                               problem.rollouts - start_rollouts, iteration, problem.elapsed(),

@@ -1,7 +1,10 @@
 """Random draws: the best of N plans drawn from the problem's initial distribution.
 
 No search at all: each iteration draws ``population`` plans from the same distribution every
-sampling planner starts from, ``N(init_mean, diag(init_std^2))`` clipped to the bounds, and the
+sampling planner starts from, ``N(init_mean, C_0)`` (:func:`~optimizers.base.initial_covariance`:
+the planning problem's kinematically shaped ``init_cov``, else ``diag(init_std^2)``), in the same
+coordinates (the problem's end-point chart, :func:`~optimizers.base.to_plan`), clipped to the
+bounds, and the
 result is the best plan evaluated (the start mean included). It is the floor of every
 comparison: a planner that does not beat it at equal budget has not planned, it has only
 sampled. Drawing in batches of ``population`` keeps the evaluation vectorised; the last batch is
@@ -16,7 +19,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from optimizers.base import Budget, Optimizer, Outcome, finite_costs
+from optimizers.base import (
+    Budget,
+    Optimizer,
+    Outcome,
+    covariance_root,
+    finite_costs,
+    from_plan,
+    initial_covariance,
+    to_plan,
+)
 from slambase.validation import check_scalar
 
 
@@ -43,7 +55,10 @@ class RandomDraws(Optimizer):
 
     def minimize(self, problem, rng: np.random.Generator, callback=None) -> Outcome:
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
-        mean, std = np.asarray(problem.init_mean, float), np.asarray(problem.init_std, float)
+        # drawn in the problem's sampling coordinates (its chart, if any), from its start
+        # covariance: the same distribution the sampling searches start from
+        mean = from_plan(problem, np.clip(problem.init_mean, lower, upper))[0]
+        root = covariance_root(initial_covariance(problem))
         start, iteration = problem.rollouts, 0
         while True:
             k = self.population
@@ -53,7 +68,8 @@ class RandomDraws(Optimizer):
                                            problem.elapsed(), max(k, 1))
             if status is not None:
                 return Outcome(status)
-            draws = np.clip(mean + std * rng.standard_normal((k, mean.size)), lower, upper)
+            draws = to_plan(problem, np.clip(mean + rng.standard_normal((k, mean.size)) @ root.T,
+                                             lower, upper))
             costs = finite_costs(problem.evaluate(draws, rng).total)
             iteration += 1
             finite = costs[np.isfinite(costs)]
