@@ -134,7 +134,28 @@ class Optimizer(ABC):
         """
         own = self.__dict__.get("budget")
         own_is_budget = isinstance(own, Budget)
+        effective = self._effective_budget(own, budget)
+        wrapped = BudgetedProblem(problem, effective, time.perf_counter())
+        lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
+        wrapped.evaluate(np.clip(np.asarray(problem.init_mean, float), lower, upper)[None], rng)
+        wrapped.__dict__["_window"] = [0, 0]  # the start plan belongs to no iteration
+        # an optimizer that reads self.budget stops itself after max_iterations rows, with its
+        # own status (the limit here is one past it); one that does not is stopped here, at once
+        history = _History(wrapped, callback, None if effective.max_iterations is None else
+                           effective.max_iterations + (1 if own_is_budget else 0))
         if own_is_budget:
+            self.budget = _granted(effective, wrapped)
+        try:
+            outcome = self._call_hook(wrapped, rng, history)
+        finally:
+            if own_is_budget:
+                self.budget = own
+        return self._result(wrapped, history.rows, outcome, effective)
+
+    def _effective_budget(self, own, budget) -> Budget:
+        """The run's budget: the optimizer's own keys overridden by the shared ``budget``
+        ones; an error naming the key when it has no limit or allows no iteration."""
+        if isinstance(own, Budget):
             effective = own.override(budget)
         else:  # an optimizer without budget keys of its own: the shared ones only
             effective = _shared_only(budget or {})
@@ -148,42 +169,25 @@ class Optimizer(ABC):
                 f"{effective.key('max_rollouts')}: expected at least {1 + per_iteration} (the "
                 f"start plan and one iteration of {self.name}, which costs {per_iteration}), "
                 f"got {effective.max_rollouts}")
-        t0 = time.perf_counter()
-        wrapped = BudgetedProblem(problem, effective, t0)
-        lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
-        wrapped.evaluate(np.clip(np.asarray(problem.init_mean, float), lower, upper)[None], rng)
-        wrapped.__dict__["_window"] = [0, 0]  # the start plan belongs to no iteration
-        rows: list[dict] = []
+        return effective
 
-        def on_row(row: dict):
-            rows.append(wrapped.stamp(row))
-            if callback is not None:
-                callback(rows[-1])
-            # an optimizer that reads self.budget stops itself after max_iterations; one that
-            # does not is stopped here, at once
-            limit = effective.max_iterations
-            if limit is not None and len(rows) >= limit + (1 if own_is_budget else 0):
-                wrapped.stop("max_iterations")
-                raise BudgetExhausted("max_iterations")
-
-        if own_is_budget:  # what is left after the start plan, in the optimizer's own terms
-            left = {"max_iterations": effective.max_iterations,
-                    "max_rollouts": None if effective.max_rollouts is None else
-                    effective.max_rollouts - wrapped.rollouts,
-                    "max_wall_time_s": None if effective.max_wall_time_s is None else
-                    max(effective.max_wall_time_s - wrapped.elapsed(), 1e-9)}
-            self.budget = Budget(**left, origin=effective.origin)
-        outcome = None
+    def _call_hook(self, wrapped: BudgetedProblem, rng,
+                   history) -> Outcome | OptimizeResult | None:
+        """The hook, with the budget's stop taken as an ordinary end (``None``: no outcome)."""
         try:
-            outcome = self.minimize(wrapped, rng, callback=on_row)
+            return self.minimize(wrapped, rng, callback=history)
         except BudgetExhausted:
-            pass
+            return None
         except RuntimeError as exc:  # raised through CasADi, which wraps callback exceptions
             if wrapped.stopped is None or "activeslam budget exhausted" not in str(exc):
                 raise
-        finally:
-            if own_is_budget:
-                self.budget = own
+            return None
+
+    def _result(self, wrapped: BudgetedProblem, rows: list, outcome,
+                effective: Budget) -> OptimizeResult:
+        """The run's result from its books; the method's outcome gives status, info and the
+        plans to draw only. A budget that stopped the run before any iteration is an error
+        naming its key: a result of the start plan alone would look like a run."""
         status = getattr(outcome, "status", None)
         if wrapped.stopped is not None and status not in BUDGET_STATUS_KEYS:
             status = wrapped.stopped
@@ -202,6 +206,34 @@ class Optimizer(ABC):
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in vars(self).items() if not k.startswith("_"))
         return f"{type(self).__name__}({args})"
+
+
+class _History:
+    """The run's history rows, and the callback a method calls after each iteration: it stamps
+    the row with the run's counters, passes it on, and stops the run at ``limit`` rows."""
+
+    def __init__(self, wrapped: BudgetedProblem, callback, limit: int | None):
+        self.wrapped, self.callback, self.limit = wrapped, callback, limit
+        self.rows: list[dict] = []
+
+    def __call__(self, row: dict):
+        self.rows.append(self.wrapped.stamp(row))
+        if self.callback is not None:
+            self.callback(self.rows[-1])
+        if self.limit is not None and len(self.rows) >= self.limit:
+            self.wrapped.stop("max_iterations")
+            raise BudgetExhausted("max_iterations")
+
+
+def _granted(effective: Budget, wrapped: BudgetedProblem) -> Budget:
+    """What is left of ``effective`` after the start plan, in the optimizer's own terms: the
+    budget its ``self.budget`` reads during the run."""
+    return Budget(max_iterations=effective.max_iterations,
+                  max_rollouts=None if effective.max_rollouts is None else
+                  effective.max_rollouts - wrapped.rollouts,
+                  max_wall_time_s=None if effective.max_wall_time_s is None else
+                  max(effective.max_wall_time_s - wrapped.elapsed(), 1e-9),
+                  origin=effective.origin)
 
 
 def _shared_only(budget) -> Budget:
