@@ -239,7 +239,7 @@ class CasadiGradient(Optimizer):
         if previous is not None:
             previous.fns, previous.refused, previous._cache = fns[:2], False, []
             return previous
-        ledger = Ledger(self.budget, view, fns[:2])
+        ledger = Ledger(view, fns[:2])
         ledger.reserve = self.score_iterates
         if self.budget.max_rollouts is not None:  # keep enough for at least one iteration
             room = self.budget.max_rollouts - 2 - GRADIENT_COST

@@ -28,33 +28,30 @@ from optimizers.casadi_tools import GRADIENT_COST
 
 
 class Ledger:
-    """Counts, charges and caches the symbolic evaluations of one start (``fns``: the
-    stage's ``(cost, cost_and_gradient)`` Functions); refuses what the start's budget cannot
-    pay for (NaN, uncharged), so no evaluation ever overruns it."""
+    """Counts, charges and caches the symbolic evaluations of one start (``view``: the
+    combinator's :class:`~optimizers.multistart.StartView`, whose ``share`` is the start's
+    budget; ``fns``: the stage's ``(cost, cost_and_gradient)`` Functions); refuses what the
+    start's share cannot pay for (NaN, uncharged), so no evaluation ever overruns it."""
 
-    def __init__(self, budget, problem, fns):
-        self.budget, self.problem, self.fns = budget, problem, fns
-        self.start, self.t0 = problem.rollouts, time.perf_counter()
+    def __init__(self, view, fns):
+        self.problem, self.fns = view, fns
         self.reserve = 0  # rollouts kept back for scoring the current start's plan
         self.n_cost = self.n_grad = self.n_refused = 0
         self.refused = False
         self._cache: list = []  # [(key, f, grad or None)], most recent last
 
     def spent(self) -> int:
-        return self.problem.rollouts - self.start
+        return self.problem.share_spent()[0]
 
     def affordable(self, k: int) -> bool:
-        budget = self.budget
-        if budget.max_wall_time_s is not None and \
-                time.perf_counter() - self.t0 >= budget.max_wall_time_s:
-            return False
-        return budget.max_rollouts is None or \
-            self.spent() + k + self.reserve <= budget.max_rollouts
+        # iterations are IPOPT's to count (StageMonitor stops it): 0 leaves the rollouts and
+        # the wall time to judge, as a start's share allows at least one iteration
+        return self.problem.share_exhausted(0, k + self.reserve) is None
 
     def refusal_reason(self) -> str:
         """The budget a refused evaluation ran into."""
-        if self.budget.max_wall_time_s is not None and \
-                time.perf_counter() - self.t0 >= self.budget.max_wall_time_s:
+        share, seconds = self.problem.share, self.problem.share_spent()[1]
+        if share.max_wall_time_s is not None and seconds >= share.max_wall_time_s:
             return "max_wall_time"
         return "max_rollouts"
 
@@ -270,9 +267,9 @@ class StageMonitor:
         pace["seconds"] = max(pace["seconds"], now - self.mark[1])
         self.mark = (spent, now)
         need = max(1 + GRADIENT_COST, pace["rollouts"])
-        self.stop = self.opt.budget.exhausted(self.iterations, spent,
-                                              now - self.ledger.t0 + pace["seconds"],
-                                              need + self.ledger.reserve)
+        self.stop = self.ledger.problem.share_exhausted(self.iterations,
+                                                        need + self.ledger.reserve,
+                                                        pace["seconds"])
         return self.stop is not None
 
     def handed_on(self, fallback, lower, upper) -> np.ndarray:

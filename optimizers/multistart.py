@@ -39,6 +39,8 @@ same :class:`~optimizers.restart_policy.RestartPolicy`.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pandas as pd
 
@@ -62,16 +64,37 @@ from optimizers.screen import restart_start
 
 
 class StartView:
-    """The run's problem as one start sees it: its own start distribution and best-so-far.
+    """The run's problem as one start sees it: its own start distribution, best-so-far and
+    slice of the budget.
 
     Everything else (``evaluate`` and its charging, ``rollouts``, ``elapsed``, ``exhausted``,
     bounds, ``symbolic``, ...) is the run's :class:`~optimizers.base.BudgetedProblem`'s.
+    ``share`` is the :class:`~optimizers.base.Budget` the combinator granted this start (the
+    owner's ``budget`` while it runs), counted from the moment the view was made: a method
+    whose own loop must stop before the run's budget refuses a batch (a gradient method that
+    keeps rollouts back to score its plans, IPOPT that cannot be interrupted mid-iteration)
+    asks :meth:`share_exhausted` rather than keeping its own start counters.
     """
 
-    def __init__(self, problem, mean: np.ndarray, cov: np.ndarray, cost: float):
+    def __init__(self, problem, mean: np.ndarray, cov: np.ndarray, cost: float,
+                 share: Budget):
         self.__dict__.update(_run=problem, init_mean=mean, init_cov=cov,
                              init_std=np.sqrt(np.diag(cov)), best_theta=mean.copy(),
-                             best_cost=float(cost))
+                             best_cost=float(cost), share=share, _begin=problem.rollouts,
+                             _t0=time.perf_counter())
+
+    def share_spent(self) -> tuple[int, float]:
+        """``(rollouts, seconds)`` this start has spent (its screen, charged before the view
+        was made, is already taken off ``share``)."""
+        return self._run.rollouts - self._begin, time.perf_counter() - self._t0
+
+    def share_exhausted(self, iterations: int, next_rollouts: int = 0,
+                        next_seconds: float = 0.0) -> str | None:
+        """The budget key of ``share`` that forbids this start, after ``iterations`` of its
+        iterations (the method's count: only it knows when an iteration begins), to spend
+        ``next_rollouts`` more rollouts and ``next_seconds`` more seconds; ``None`` if none."""
+        rollouts, seconds = self.share_spent()
+        return self.share.exhausted(iterations, rollouts, seconds + next_seconds, next_rollouts)
 
     def __getattr__(self, name):
         return getattr(self.__dict__["_run"], name)
@@ -154,7 +177,8 @@ def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem
             watch["best"], watch["stalls"] = problem.best_cost, 0
             watch["limit"] = policy.stall_limit(owner.budget, owner.rollouts_per_iteration())
             try:
-                result = search(StartView(problem, mean, cov, cost), rng, on_row)
+                result = search(StartView(problem, mean, cov, cost, owner.budget), rng,
+                                on_row)
                 status = result.status
                 if result.population is not None:
                     population = result.population

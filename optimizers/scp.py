@@ -182,7 +182,7 @@ class SequentialConvex(Optimizer):
             return Outcome(begun)
         start = begun
         while True:
-            reason = start.exhausted(self.budget, 1)
+            reason = start.exhausted(1)
             if reason is not None:
                 return Outcome(reason)
             steps = None
@@ -193,9 +193,9 @@ class SequentialConvex(Optimizer):
                     steps = None
             if steps is None:
                 return Outcome("converged")
-            while len(steps) > 1 and start.exhausted(self.budget, len(steps)) is not None:
+            while len(steps) > 1 and start.exhausted(len(steps)) is not None:
                 steps.pop()  # what the budget allows (at least one: checked above)
-            row, stop = start.iterate(steps, self, self.budget, rng)
+            row, stop = start.iterate(steps, self, rng)
             tally.radius = start.radius
             if row["accepted"]:
                 tally.accepted += 1
@@ -212,7 +212,7 @@ class SequentialConvex(Optimizer):
         theta, cost = np.clip(np.asarray(view.init_mean, float), setup.lower, setup.upper), \
             float(view.best_cost)
         n = self.initial_samples
-        while n > 0 and start.exhausted(self.budget, n + setup.lin_cost) is not None:
+        while n > 0 and start.exhausted(n + setup.lin_cost) is not None:
             n //= 2
         if n:
             draws = np.clip(theta + np.asarray(view.init_std, float) *
@@ -222,7 +222,7 @@ class SequentialConvex(Optimizer):
             if costs[i] < cost:  # ties: the start itself
                 theta, cost = draws[i].copy(), float(costs[i])
         tally.path.append(theta.copy())
-        reason = start.exhausted(self.budget, setup.lin_cost)
+        reason = start.exhausted(setup.lin_cost)
         if reason is not None:
             return reason
         if not start.reset(theta, cost):

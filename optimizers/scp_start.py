@@ -10,7 +10,6 @@ quadratic models in :mod:`optimizers.trust_region`.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -81,13 +80,13 @@ class Start:
         self.setup, self.view, self.model, self.radius = setup, view, model, radius
         self.theta = self.lin = None
         self.cost = self.merit = np.inf
-        self.iterations, self.begin, self.t0 = 0, view.rollouts, time.perf_counter()
+        self.iterations = 0
         self.last_status = "not_solved"
 
-    def exhausted(self, budget, n: int) -> str | None:
-        """The reason the start's share of the budget forbids spending ``n`` more."""
-        return budget.exhausted(self.iterations, self.view.rollouts - self.begin,
-                                time.perf_counter() - self.t0, n)
+    def exhausted(self, n: int) -> str | None:
+        """The reason the start's share of the budget (the combinator's
+        :class:`~optimizers.multistart.StartView`) forbids spending ``n`` more."""
+        return self.view.share_exhausted(self.iterations, n)
 
     def linearize(self, theta: np.ndarray) -> Linearization | None:
         """Charged model data at ``theta`` (``None`` where anything is not finite)."""
@@ -151,7 +150,7 @@ class Start:
             merits.append(merit)
         return ratios, actuals, merits
 
-    def iterate(self, steps, opt, budget, rng) -> tuple[dict, str | None]:
+    def iterate(self, steps, opt, rng) -> tuple[dict, str | None]:
         """Evaluate the steps in one batch, take the best acceptable one, update the radius
         and the model. Returns the history row and a stop reason (or ``None``)."""
         s, radius, stop = self.setup, self.radius, None
@@ -171,7 +170,7 @@ class Start:
         size = float(np.max(np.abs(chosen.delta), initial=0.0))
         accepted = bool(ok)
         if accepted:
-            stop = self.exhausted(budget, s.lin_cost)  # keep the plan; stop after this row
+            stop = self.exhausted(s.lin_cost)  # keep the plan; stop after this row
             new = None if stop is not None else self.linearize(candidates[k])
             if new is not None:
                 self.model.update((candidates[k] - self.theta) / s.scale, new.grad - self.lin.grad)

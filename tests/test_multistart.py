@@ -81,6 +81,41 @@ def test_splits_the_budget_evenly_and_passes_on_what_a_start_leaves():
     assert [s[2] for s in early.starts] == [100, 140, 260]
 
 
+class ShareProbe(Probe):
+    """A probe that stops on its start's slice of the budget as the view reports it (not on
+    ``self.budget``), recording the slice it saw and what the view said was spent."""
+
+    def minimize(self, problem, rng, callback=None) -> OptimizeResult:
+        it = 0
+        while problem.share_exhausted(it, self.population) is None:
+            problem.evaluate(np.clip(problem.init_mean + problem.init_std * rng.standard_normal(
+                (self.population, problem.dim)), problem.lower, problem.upper), rng)
+            it += 1
+            callback({"iteration": it})
+        self.starts.append((problem.share, problem.share_spent()[0], it,
+                            problem.share_exhausted(it, self.population)))
+        return OptimizeResult(problem.best_theta, problem.best_cost, 0, it, 0.0, None,
+                              "max_rollouts")
+
+
+def test_the_view_reports_each_starts_slice_of_the_budget():
+    probe = ShareProbe(per_iter=10)
+    result = MultiStart(probe, starts=3, screen=0, max_rollouts=301).run(
+        quadratic(4), np.random.default_rng(0))
+    # the view's share is the start's budget (100 of the 300 left after the start plan),
+    # counted from the start's own beginning: each start spends exactly its 100
+    assert [s[0].max_rollouts for s in probe.starts] == [100, 100, 100]
+    assert [s[1] for s in probe.starts] == [100, 100, 100]
+    assert [s[3] for s in probe.starts] == ["max_rollouts"] * 3
+    assert result.rollouts == 301
+    # an iteration cap on the share is the method's count against the start's share
+    capped = ShareProbe(per_iter=10)
+    MultiStart(capped, starts=2, screen=0, max_iterations=6, max_rollouts=1001).run(
+        quadratic(4), np.random.default_rng(0))
+    assert [s[0].max_iterations for s in capped.starts] == [3, 3]
+    assert [(s[2], s[3]) for s in capped.starts] == [(3, "max_iterations")] * 2
+
+
 def test_returns_the_best_of_its_starts():
     base = quadratic(2)
     well = base.init_mean + 2.5 * base.init_std  # far from init_mean, inside the bounds
