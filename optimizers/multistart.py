@@ -114,7 +114,7 @@ class StartView:
 def multistart_minimize(owner: Optimizer, search, policy: RestartPolicy, problem,
                         rng: np.random.Generator, callback=None) -> OptimizeResult:
     """Run ``search(view, rng, callback)`` (one start of ``owner``'s method, which reads
-    ``owner.budget``) over the starts of ``policy`` within ``owner.budget``; the best of all.
+    ``owner.budget`` or, the same budget, the view's ``share``) over the starts of ``policy`` within ``owner.budget``; the best of all.
 
     ``problem`` is the run's :class:`~optimizers.base.BudgetedProblem` (start plan scored).
     """
