@@ -90,7 +90,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimators.base import Belief, Estimator, Measurements, check_inputs
+from estimators.base import Belief, check_inputs
+from estimators.gaussian import JOSEPH, STANDARD, GaussianFilter
 from slambase.linalg import psd_sqrt, sym, wrap_angle
 from slambase.validation import check_bool, check_scalar
 
@@ -101,8 +102,9 @@ def robust_cholesky(P: np.ndarray) -> np.ndarray:
     return psd_sqrt(P, method="cholesky")
 
 
-class UKF(Estimator):
-    """Batched unscented Kalman filter for any system with the dense contract.
+class UnscentedFilter(GaussianFilter):
+    """The sigma-point moment approximation of :class:`~estimators.gaussian.GaussianFilter`,
+    for any system with the dense contract; subclasses name the covariance update form.
 
     Args:
         alpha: spread of the sigma points (> 0); default 1.
@@ -121,8 +123,6 @@ class UKF(Estimator):
     move, the rest are static), ``process_noise_blocks`` and ``measurement_columns``.
     """
 
-    name = "ukf"
-
     def __init__(self, alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0,
                  local: bool = True):
         self.alpha = check_scalar("estimator.alpha", alpha, positive=True)
@@ -131,10 +131,10 @@ class UKF(Estimator):
         self.local = check_bool("estimator.local", local)
 
     def __repr__(self) -> str:
-        return (f"UKF(alpha={self.alpha}, beta={self.beta}, kappa={self.kappa}, "
+        return (f"{type(self).__name__}(alpha={self.alpha}, beta={self.beta}, kappa={self.kappa}, "
                 f"local={self.local})")
 
-    def _use_local(self, system) -> bool:
+    def _use_structure(self, system) -> bool:
         """The local sets need the block structure (which states a step and a sighting touch)."""
         return self.local and getattr(system, "has_structure", False)
 
@@ -193,7 +193,7 @@ class UKF(Estimator):
     # ------------------------------------------------------------------ predict
     def predict(self, belief: Belief, system, u) -> Belief:
         u = check_inputs(belief, system, u=u)
-        if self._use_local(system):
+        if self._use_structure(system):
             return self._predict_local(belief, system, u)
         m, P = belief.mean, belief.cov
         k, n = m.shape
@@ -235,11 +235,12 @@ class UKF(Estimator):
         mean[:, :d] = mean_r
         return Belief(mean, cov)
 
-    # ------------------------------------------------------------------- update
-    def _local_moments(self, m, P, system, j):
-        """Local sigma-point moments of sighting ``j``: ``z^ (k, 2)``, ``S (k, 2, 2)`` and the
-        effective Jacobian ``H~ (k, 2, 5)`` on ``cols = measurement_columns(j)``, with
-        ``P_:c H~^T = P_:c P_cc^-1 C_cc`` the cross-covariance of the state with ``z``."""
+    # ------------------------------------------------------- moments for update
+    def _local_moments(self, m, P, system, j, Rj):
+        """Local sigma-point moments of sighting ``j``: ``z^ (k, 2)``, ``U^T = H~ P_c: (k, 2, n)``
+        and ``S (k, 2, 2)``, with ``H~ (k, 2, 5)`` the effective Jacobian on ``cols =
+        measurement_columns(j)``: ``P_:c H~^T = P_:c P_cc^-1 C_cc`` is the cross-covariance of
+        the state with ``z`` (module docstring)."""
         k, n = m.shape
         cols = system.measurement_columns(j)
         d = cols.size
@@ -251,13 +252,14 @@ class UKF(Estimator):
         Z = system.measure(X.reshape(k * s, n), j).reshape(k, s, -1)
         zhat = np.einsum("s,ksq->kq", Wm, Z)
         dZ = Z - zhat[:, None, :]
-        S = sym(self._weighted_outer(dZ, Wc, dZ) + system.measurement_noise(j))
+        S = sym(self._weighted_outer(dZ, Wc, dZ) + Rj)
         D = dZ[:, 1: d + 1] - dZ[:, d + 1:]  # (k, d, 2)
         Ht = (Wc[1] * c) * np.linalg.solve(np.swapaxes(L, -1, -2), D)  # H~^T = Wc_1 c L^-T D
-        return zhat, S, np.swapaxes(Ht, -1, -2), cols
+        return zhat, np.swapaxes(Ht, -1, -2) @ P[:, cols, :], S
 
-    def _innovation_moments(self, m, P, system, j):
-        """Predicted measurement ``z^ (k, q)``, ``S (k, q, q)``, cross-covariance ``C (k,n,q)``."""
+    def _moments(self, m, P, system, j):
+        """Predicted measurement ``z^ (k, q)``, ``S (k, q, q)``, cross-covariance ``C (k,n,q)``
+        from the full sigma-point set."""
         k, n = m.shape
         Wm, Wc, c = self.weights(n)
         X, L = self.sigma_points(m, P)
@@ -271,49 +273,20 @@ class UKF(Estimator):
         C = (Wc[1] * c) * (L @ (dZ[:, 1: n + 1] - dZ[:, n + 1:]))
         return zhat, S, C
 
-    def innovation(self, belief: Belief, system, measurements: Measurements, j: int):
-        """Sigma-point innovation ``z_j - z^`` and its covariance ``S`` for every sample."""
-        check_inputs(belief, system, measurements=measurements)
-        if self._use_local(system):
-            zhat, S, _, _ = self._local_moments(belief.mean, belief.cov, system, j)
-        else:
-            zhat, S, _ = self._innovation_moments(belief.mean, belief.cov, system, j)
-        return measurements.z[:, j] - zhat, S
 
-    def update(self, belief: Belief, system, measurements: Measurements) -> Belief:
-        check_inputs(belief, system, measurements=measurements)
-        mean, cov = belief.mean.copy(), belief.cov.copy()
-        for j in np.flatnonzero(measurements.visible.any(axis=0)):
-            vis = measurements.visible[:, j]
-            idx = slice(None) if vis.all() else np.flatnonzero(vis)
-            m, P = mean[idx], cov[idx]
-            if self._use_local(system):
-                mean[idx], cov[idx] = self._update_local(m, P, measurements.z[idx, j], system, j)
-                continue
-            zhat, S, C = self._innovation_moments(m, P, system, j)
-            gain = np.swapaxes(np.linalg.solve(S, np.swapaxes(C, -1, -2)), -1, -2)  # (k, n, q)
-            residual = measurements.z[idx, j] - zhat
-            mean[idx] = m + (gain @ residual[..., None])[..., 0]
-            cov[idx] = sym(P - gain @ S @ np.swapaxes(gain, -1, -2))
-        return Belief(mean, cov)
+class UKF(UnscentedFilter):
+    """Unscented Kalman filter: sigma points + the standard covariance update ``P - K S K^T``."""
 
-    def _update_local(self, m, P, z, system, j):
-        """One sighting on the local sigma points: the EKF's rank-2 correction with ``H~``.
+    name = "ukf"
+    covariance_update = STANDARD
 
-        ``U^T = H~ P_c:`` (five rows of ``P``), ``S = L_S L_S^T`` (closed-form 2x2 Cholesky),
-        ``V^T = L_S^-1 U^T``: ``P' = P - V V^T`` and ``m' = m + V L_S^-1 (z - z^)``, computed as
-        :meth:`estimators.ekf.KalmanFilter._sighting` computes its standard form (``S`` here is
-        a sum of PSD terms plus ``R_j``, so it is positive definite).
-        """
-        zhat, S, Ht, cols = self._local_moments(m, P, system, j)
-        Ut = Ht @ P[:, cols, :]  # (k, 2, n)
-        l00 = np.sqrt(S[:, 0, 0])
-        l10 = 0.5 * (S[:, 0, 1] + S[:, 1, 0]) / l00
-        w00, w11 = 1.0 / l00, 1.0 / np.sqrt(S[:, 1, 1] - l10 * l10)
-        W = np.stack([w00, np.zeros_like(w00), -l10 * w00 * w11, w11], axis=-1).reshape(-1, 2, 2)
-        Vt = W @ Ut
-        P_new = P - np.swapaxes(Vt, -1, -2) @ Vt
-        e = (W @ (z - zhat)[..., None])[..., 0]
-        m_new = m + Vt[:, 0] * e[:, 0, None]
-        m_new += Vt[:, 1] * e[:, 1, None]
-        return m_new, P_new
+
+class JosephUKF(UnscentedFilter):
+    """Unscented Kalman filter with the Joseph-form covariance update (eq. 12 of the paper):
+    ``P' = [I, -K] [[P, C], [C^T, S]] [I, -K]^T`` with the sigma-point ``C`` and ``S``.
+
+    With the optimal gain it equals :class:`UKF` in exact arithmetic; the form stays symmetric
+    PSD for any gain. No compiled kernel: it runs on the numpy reference."""
+
+    name = "joseph_ukf"
+    covariance_update = JOSEPH
