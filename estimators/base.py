@@ -11,6 +11,8 @@ is left unchanged by that update.
 
 A new estimator is one module with a subclass of :class:`Estimator` plus one YAML in
 ``conf/estimator/`` whose ``_target_`` names it; the conformance suite picks it up from there.
+A Gaussian filter with a new moment approximation or covariance form can instead subclass
+:class:`estimators.gaussian.GaussianFilter`, which supplies the update loop and both forms.
 """
 
 from __future__ import annotations

@@ -1,4 +1,11 @@
-"""Unscented Kalman filter with scaled sigma points (Julier 2002; Wan & van der Merwe 2000).
+"""Unscented Kalman filters with scaled sigma points (Julier 2002; Wan & van der Merwe 2000).
+
+The sigma-point moment approximation of :class:`~estimators.gaussian.GaussianFilter`: this
+module computes the predicted belief and, per sighting, the moments ``z^``, ``S`` and the
+cross-covariance ``C`` from sigma points; the Kalman update and the covariance form are shared
+with the EKFs. ``UKF`` names the standard form ``P - K S K^T``, ``JosephUKF`` the Joseph form
+of eq. 12 written on the joint sigma-point covariance, ``[I, -K] [[P, C], [C^T, S]] [I, -K]^T``
+(PSD for any gain, equal to the standard form for the optimal one).
 
 For a belief ``N(m, P)`` of dimension ``n`` the ``2n + 1`` scaled sigma points are::
 
@@ -19,7 +26,7 @@ every earlier sighting::
 
     Z_i = h_j(X_i),  z^ = sum Wm_i Z_i,  S = sum Wc_i (Z_i - z^)(.)^T + R_j,
     C = sum Wc_i (X_i - m)(Z_i - z^)^T,   K = C S^-1,
-    m' = m + K (z - z^),   P' = P - K S K^T
+    m' = m + K (z - z^),   P' = P - K S K^T (standard) or the Joseph form above
 
 That costs a Cholesky factor of the full ``n x n`` covariance (``O(n^3)``) and ``2n + 1``
 points per sighting and per step: about ten times the EKF at ``n = 43``.
@@ -50,9 +57,10 @@ With ``P_cc = L L^T`` (``L`` the sigma points' factor) and ``X_{i}, X_{d+i} = m_
 
       K = U S^-1,   m' = m + K (z - z^),   P' = P - U S^-1 U^T = P - V V^T,  V = U L_S^-T
 
-  with ``S = L_S L_S^T`` factored in closed form, as the EKF's structured standard form
-  (:mod:`estimators.ekf`). Cost: the EKF's rank-2 ``O(n^2)`` plus a 5x5 factor and 11
-  evaluations of ``h_j``. The sigma points are still redrawn for every sighting, from the
+  with ``S = L_S L_S^T`` factored in closed form (Joseph: ``P + K Z^T + Z K^T``,
+  ``Z = K S / 2 - U``) -- the very rank-2/rank-4 corrections of the EKF's structured path
+  (:mod:`estimators.gaussian`), fed ``H~`` instead of ``H``. Cost: the EKF's rank-2
+  ``O(n^2)`` plus a 5x5 factor and 11 evaluations of ``h_j``. The sigma points are still redrawn for every sighting, from the
   current belief's 5-dimensional marginal.
 * Predict (``c`` = the ``3R`` robot states, ``g = f`` restricted to them; landmarks are static):
   the propagated robot block is ``sum Wc_i dev_i dev_i^T + Q_rr(m)`` (``dev`` the deviations
