@@ -244,23 +244,27 @@ class UnscentedFilter(GaussianFilter):
         return Belief(mean, cov)
 
     # ------------------------------------------------------- moments for update
+    def _transform_measurement(self, X, Wm, Wc, system, j, Rj):
+        """``h_j`` of the sigma points ``X (k, s, n)``: ``z^ (k, q)``, the deviations
+        ``dZ (k, s, q)`` and ``S = sum Wc_i dZ_i dZ_i^T + R_j``."""
+        k, s, n = X.shape
+        Z = system.measure(X.reshape(k * s, n), j).reshape(k, s, -1)
+        zhat = np.einsum("s,ksq->kq", Wm, Z)
+        dZ = Z - zhat[:, None, :]
+        return zhat, dZ, sym(self._weighted_outer(dZ, Wc, dZ) + Rj)
+
     def _local_moments(self, m, P, system, j, Rj):
         """Local sigma-point moments of sighting ``j``: ``z^ (k, 2)``, ``U^T = H~ P_c: (k, 2, n)``
         and ``S (k, 2, 2)``, with ``H~ (k, 2, 5)`` the effective Jacobian on ``cols =
         measurement_columns(j)``: ``P_:c H~^T = P_:c P_cc^-1 C_cc`` is the cross-covariance of
         the state with ``z`` (module docstring)."""
-        k, n = m.shape
         cols = system.measurement_columns(j)
         d = cols.size
         Wm, Wc, c = self.weights(d)
         Xc, L = self.sigma_points(m[:, cols], P[:, cols][:, :, cols])
-        s = Xc.shape[1]
-        X = np.repeat(m[:, None, :], s, axis=1)
+        X = np.repeat(m[:, None, :], Xc.shape[1], axis=1)
         X[:, :, cols] = Xc
-        Z = system.measure(X.reshape(k * s, n), j).reshape(k, s, -1)
-        zhat = np.einsum("s,ksq->kq", Wm, Z)
-        dZ = Z - zhat[:, None, :]
-        S = sym(self._weighted_outer(dZ, Wc, dZ) + Rj)
+        zhat, dZ, S = self._transform_measurement(X, Wm, Wc, system, j, Rj)
         D = dZ[:, 1: d + 1] - dZ[:, d + 1:]  # (k, d, 2)
         Ht = (Wc[1] * c) * np.linalg.solve(np.swapaxes(L, -1, -2), D)  # H~^T = Wc_1 c L^-T D
         return zhat, np.swapaxes(Ht, -1, -2) @ P[:, cols, :], S
@@ -268,14 +272,11 @@ class UnscentedFilter(GaussianFilter):
     def _moments(self, m, P, system, j):
         """Predicted measurement ``z^ (k, q)``, ``S (k, q, q)``, cross-covariance ``C (k,n,q)``
         from the full sigma-point set."""
-        k, n = m.shape
+        n = m.shape[1]
         Wm, Wc, c = self.weights(n)
         X, L = self.sigma_points(m, P)
-        s = X.shape[1]
-        Z = system.measure(X.reshape(k * s, n), j).reshape(k, s, -1)
-        zhat = np.einsum("s,ksq->kq", Wm, Z)
-        dZ = Z - zhat[:, None, :]
-        S = sym(self._weighted_outer(dZ, Wc, dZ) + system.measurement_noise(j))
+        zhat, dZ, S = self._transform_measurement(X, Wm, Wc, system, j,
+                                                  system.measurement_noise(j))
         # C = sum_i Wc_i (X_i - m)(Z_i - z^)^T; X_0 - m = 0 and X_{i}, X_{n+i} - m = +-c L_i with
         # equal weights Wc_i = Wc_1 for i >= 1, so C = Wc_1 c L (dZ_{1..n} - dZ_{n+1..2n}).
         C = (Wc[1] * c) * (L @ (dZ[:, 1: n + 1] - dZ[:, n + 1:]))
