@@ -1,4 +1,11 @@
-"""Unscented Kalman filter with scaled sigma points (Julier 2002; Wan & van der Merwe 2000).
+"""Unscented Kalman filters with scaled sigma points (Julier 2002; Wan & van der Merwe 2000).
+
+The sigma-point moment approximation of :class:`~estimators.gaussian.GaussianFilter`: this
+module computes the predicted belief and, per sighting, the moments ``z^``, ``S`` and the
+cross-covariance ``C`` from sigma points; the Kalman update and the covariance form are shared
+with the EKFs. ``UKF`` names the standard form ``P - K S K^T``, ``JosephUKF`` the Joseph form
+of eq. 12 written on the joint sigma-point covariance, ``[I, -K] [[P, C], [C^T, S]] [I, -K]^T``
+(PSD for any gain, equal to the standard form for the optimal one).
 
 For a belief ``N(m, P)`` of dimension ``n`` the ``2n + 1`` scaled sigma points are::
 
@@ -19,7 +26,7 @@ every earlier sighting::
 
     Z_i = h_j(X_i),  z^ = sum Wm_i Z_i,  S = sum Wc_i (Z_i - z^)(.)^T + R_j,
     C = sum Wc_i (X_i - m)(Z_i - z^)^T,   K = C S^-1,
-    m' = m + K (z - z^),   P' = P - K S K^T
+    m' = m + K (z - z^),   P' = P - K S K^T (standard) or the Joseph form above
 
 That costs a Cholesky factor of the full ``n x n`` covariance (``O(n^3)``) and ``2n + 1``
 points per sighting and per step: about ten times the EKF at ``n = 43``.
@@ -50,9 +57,10 @@ With ``P_cc = L L^T`` (``L`` the sigma points' factor) and ``X_{i}, X_{d+i} = m_
 
       K = U S^-1,   m' = m + K (z - z^),   P' = P - U S^-1 U^T = P - V V^T,  V = U L_S^-T
 
-  with ``S = L_S L_S^T`` factored in closed form, as the EKF's structured standard form
-  (:mod:`estimators.ekf`). Cost: the EKF's rank-2 ``O(n^2)`` plus a 5x5 factor and 11
-  evaluations of ``h_j``. The sigma points are still redrawn for every sighting, from the
+  with ``S = L_S L_S^T`` factored in closed form (Joseph: ``P + K Z^T + Z K^T``,
+  ``Z = K S / 2 - U``) -- the very rank-2/rank-4 corrections of the EKF's structured path
+  (:mod:`estimators.gaussian`), fed ``H~`` instead of ``H``. Cost: the EKF's rank-2
+  ``O(n^2)`` plus a 5x5 factor and 11 evaluations of ``h_j``. The sigma points are still redrawn for every sighting, from the
   current belief's 5-dimensional marginal.
 * Predict (``c`` = the ``3R`` robot states, ``g = f`` restricted to them; landmarks are static):
   the propagated robot block is ``sum Wc_i dev_i dev_i^T + Q_rr(m)`` (``dev`` the deviations
@@ -90,7 +98,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimators.base import Belief, Estimator, Measurements, check_inputs
+from estimators.base import Belief, check_inputs
+from estimators.gaussian import JOSEPH, STANDARD, GaussianFilter
 from slambase.linalg import psd_sqrt, sym, wrap_angle
 from slambase.validation import check_bool, check_scalar
 
@@ -101,8 +110,9 @@ def robust_cholesky(P: np.ndarray) -> np.ndarray:
     return psd_sqrt(P, method="cholesky")
 
 
-class UKF(Estimator):
-    """Batched unscented Kalman filter for any system with the dense contract.
+class UnscentedFilter(GaussianFilter):
+    """The sigma-point moment approximation of :class:`~estimators.gaussian.GaussianFilter`,
+    for any system with the dense contract; subclasses name the covariance update form.
 
     Args:
         alpha: spread of the sigma points (> 0); default 1.
@@ -121,8 +131,6 @@ class UKF(Estimator):
     move, the rest are static), ``process_noise_blocks`` and ``measurement_columns``.
     """
 
-    name = "ukf"
-
     def __init__(self, alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0,
                  local: bool = True):
         self.alpha = check_scalar("estimator.alpha", alpha, positive=True)
@@ -131,10 +139,10 @@ class UKF(Estimator):
         self.local = check_bool("estimator.local", local)
 
     def __repr__(self) -> str:
-        return (f"UKF(alpha={self.alpha}, beta={self.beta}, kappa={self.kappa}, "
+        return (f"{type(self).__name__}(alpha={self.alpha}, beta={self.beta}, kappa={self.kappa}, "
                 f"local={self.local})")
 
-    def _use_local(self, system) -> bool:
+    def _use_structure(self, system) -> bool:
         """The local sets need the block structure (which states a step and a sighting touch)."""
         return self.local and getattr(system, "has_structure", False)
 
@@ -193,7 +201,7 @@ class UKF(Estimator):
     # ------------------------------------------------------------------ predict
     def predict(self, belief: Belief, system, u) -> Belief:
         u = check_inputs(belief, system, u=u)
-        if self._use_local(system):
+        if self._use_structure(system):
             return self._predict_local(belief, system, u)
         m, P = belief.mean, belief.cov
         k, n = m.shape
@@ -235,85 +243,59 @@ class UKF(Estimator):
         mean[:, :d] = mean_r
         return Belief(mean, cov)
 
-    # ------------------------------------------------------------------- update
-    def _local_moments(self, m, P, system, j):
-        """Local sigma-point moments of sighting ``j``: ``z^ (k, 2)``, ``S (k, 2, 2)`` and the
-        effective Jacobian ``H~ (k, 2, 5)`` on ``cols = measurement_columns(j)``, with
-        ``P_:c H~^T = P_:c P_cc^-1 C_cc`` the cross-covariance of the state with ``z``."""
-        k, n = m.shape
+    # ------------------------------------------------------- moments for update
+    def _transform_measurement(self, X, Wm, Wc, system, j, Rj):
+        """``h_j`` of the sigma points ``X (k, s, n)``: ``z^ (k, q)``, the deviations
+        ``dZ (k, s, q)`` and ``S = sum Wc_i dZ_i dZ_i^T + R_j``."""
+        k, s, n = X.shape
+        Z = system.measure(X.reshape(k * s, n), j).reshape(k, s, -1)
+        zhat = np.einsum("s,ksq->kq", Wm, Z)
+        dZ = Z - zhat[:, None, :]
+        return zhat, dZ, sym(self._weighted_outer(dZ, Wc, dZ) + Rj)
+
+    def _local_moments(self, m, P, system, j, Rj):
+        """Local sigma-point moments of sighting ``j``: ``z^ (k, 2)``, ``U^T = H~ P_c: (k, 2, n)``
+        and ``S (k, 2, 2)``, with ``H~ (k, 2, 5)`` the effective Jacobian on ``cols =
+        measurement_columns(j)``: ``P_:c H~^T = P_:c P_cc^-1 C_cc`` is the cross-covariance of
+        the state with ``z`` (module docstring)."""
         cols = system.measurement_columns(j)
         d = cols.size
         Wm, Wc, c = self.weights(d)
         Xc, L = self.sigma_points(m[:, cols], P[:, cols][:, :, cols])
-        s = Xc.shape[1]
-        X = np.repeat(m[:, None, :], s, axis=1)
+        X = np.repeat(m[:, None, :], Xc.shape[1], axis=1)
         X[:, :, cols] = Xc
-        Z = system.measure(X.reshape(k * s, n), j).reshape(k, s, -1)
-        zhat = np.einsum("s,ksq->kq", Wm, Z)
-        dZ = Z - zhat[:, None, :]
-        S = sym(self._weighted_outer(dZ, Wc, dZ) + system.measurement_noise(j))
+        zhat, dZ, S = self._transform_measurement(X, Wm, Wc, system, j, Rj)
         D = dZ[:, 1: d + 1] - dZ[:, d + 1:]  # (k, d, 2)
         Ht = (Wc[1] * c) * np.linalg.solve(np.swapaxes(L, -1, -2), D)  # H~^T = Wc_1 c L^-T D
-        return zhat, S, np.swapaxes(Ht, -1, -2), cols
+        return zhat, np.swapaxes(Ht, -1, -2) @ P[:, cols, :], S
 
-    def _innovation_moments(self, m, P, system, j):
-        """Predicted measurement ``z^ (k, q)``, ``S (k, q, q)``, cross-covariance ``C (k,n,q)``."""
-        k, n = m.shape
+    def _moments(self, m, P, system, j):
+        """Predicted measurement ``z^ (k, q)``, ``S (k, q, q)``, cross-covariance ``C (k,n,q)``
+        from the full sigma-point set."""
+        n = m.shape[1]
         Wm, Wc, c = self.weights(n)
         X, L = self.sigma_points(m, P)
-        s = X.shape[1]
-        Z = system.measure(X.reshape(k * s, n), j).reshape(k, s, -1)
-        zhat = np.einsum("s,ksq->kq", Wm, Z)
-        dZ = Z - zhat[:, None, :]
-        S = sym(self._weighted_outer(dZ, Wc, dZ) + system.measurement_noise(j))
+        zhat, dZ, S = self._transform_measurement(X, Wm, Wc, system, j,
+                                                  system.measurement_noise(j))
         # C = sum_i Wc_i (X_i - m)(Z_i - z^)^T; X_0 - m = 0 and X_{i}, X_{n+i} - m = +-c L_i with
         # equal weights Wc_i = Wc_1 for i >= 1, so C = Wc_1 c L (dZ_{1..n} - dZ_{n+1..2n}).
         C = (Wc[1] * c) * (L @ (dZ[:, 1: n + 1] - dZ[:, n + 1:]))
         return zhat, S, C
 
-    def innovation(self, belief: Belief, system, measurements: Measurements, j: int):
-        """Sigma-point innovation ``z_j - z^`` and its covariance ``S`` for every sample."""
-        check_inputs(belief, system, measurements=measurements)
-        if self._use_local(system):
-            zhat, S, _, _ = self._local_moments(belief.mean, belief.cov, system, j)
-        else:
-            zhat, S, _ = self._innovation_moments(belief.mean, belief.cov, system, j)
-        return measurements.z[:, j] - zhat, S
 
-    def update(self, belief: Belief, system, measurements: Measurements) -> Belief:
-        check_inputs(belief, system, measurements=measurements)
-        mean, cov = belief.mean.copy(), belief.cov.copy()
-        for j in np.flatnonzero(measurements.visible.any(axis=0)):
-            vis = measurements.visible[:, j]
-            idx = slice(None) if vis.all() else np.flatnonzero(vis)
-            m, P = mean[idx], cov[idx]
-            if self._use_local(system):
-                mean[idx], cov[idx] = self._update_local(m, P, measurements.z[idx, j], system, j)
-                continue
-            zhat, S, C = self._innovation_moments(m, P, system, j)
-            gain = np.swapaxes(np.linalg.solve(S, np.swapaxes(C, -1, -2)), -1, -2)  # (k, n, q)
-            residual = measurements.z[idx, j] - zhat
-            mean[idx] = m + (gain @ residual[..., None])[..., 0]
-            cov[idx] = sym(P - gain @ S @ np.swapaxes(gain, -1, -2))
-        return Belief(mean, cov)
+class UKF(UnscentedFilter):
+    """Unscented Kalman filter: sigma points + the standard covariance update ``P - K S K^T``."""
 
-    def _update_local(self, m, P, z, system, j):
-        """One sighting on the local sigma points: the EKF's rank-2 correction with ``H~``.
+    name = "ukf"
+    covariance_update = STANDARD
 
-        ``U^T = H~ P_c:`` (five rows of ``P``), ``S = L_S L_S^T`` (closed-form 2x2 Cholesky),
-        ``V^T = L_S^-1 U^T``: ``P' = P - V V^T`` and ``m' = m + V L_S^-1 (z - z^)``, computed as
-        :meth:`estimators.ekf.KalmanFilter._sighting` computes its standard form (``S`` here is
-        a sum of PSD terms plus ``R_j``, so it is positive definite).
-        """
-        zhat, S, Ht, cols = self._local_moments(m, P, system, j)
-        Ut = Ht @ P[:, cols, :]  # (k, 2, n)
-        l00 = np.sqrt(S[:, 0, 0])
-        l10 = 0.5 * (S[:, 0, 1] + S[:, 1, 0]) / l00
-        w00, w11 = 1.0 / l00, 1.0 / np.sqrt(S[:, 1, 1] - l10 * l10)
-        W = np.stack([w00, np.zeros_like(w00), -l10 * w00 * w11, w11], axis=-1).reshape(-1, 2, 2)
-        Vt = W @ Ut
-        P_new = P - np.swapaxes(Vt, -1, -2) @ Vt
-        e = (W @ (z - zhat)[..., None])[..., 0]
-        m_new = m + Vt[:, 0] * e[:, 0, None]
-        m_new += Vt[:, 1] * e[:, 1, None]
-        return m_new, P_new
+
+class JosephUKF(UnscentedFilter):
+    """Unscented Kalman filter with the Joseph-form covariance update (eq. 12 of the paper):
+    ``P' = [I, -K] [[P, C], [C^T, S]] [I, -K]^T`` with the sigma-point ``C`` and ``S``.
+
+    With the optimal gain it equals :class:`UKF` in exact arithmetic; the form stays symmetric
+    PSD for any gain. No compiled kernel: it runs on the numpy reference."""
+
+    name = "joseph_ukf"
+    covariance_update = JOSEPH
