@@ -33,6 +33,24 @@ def motion(xp, x, y, phi, speed, omega, dt):
     return x + speed * xp.cos(phi) * dt, y + speed * xp.sin(phi) * dt, phi + omega * dt
 
 
+def motion_end(xp, x, y, phi, speed, omega, dt):
+    """The end pose of :func:`motion` iterated over a whole control sequence, without a Python
+    loop over the steps: ``speed, omega (..., N)`` along the last axis, the start pose
+    ``x, y, phi (...)``. The Euler recursion is a running sum, so it is computed as one:
+    ``cumulative_sum`` adds in order, start value first, exactly as the step-by-step recursion
+    does (bitwise the same result; ``tests/test_initial_covariance.py``). For the kinematics-only
+    end points the samplers' chart needs (:meth:`activeslam.scenario.Scenario.final_positions`).
+    """
+    def run(start, increments):
+        first = xp.broadcast_to(start, increments.shape[:-1])[..., None]
+        return xp.cumulative_sum(xp.concat([first, increments], axis=-1), axis=-1)
+
+    headings = run(phi, omega * dt)  # (..., N + 1): phi_0 .. phi_N
+    before = headings[..., :-1]  # the heading each step starts from
+    return (run(x, speed * xp.cos(before) * dt)[..., -1],
+            run(y, speed * xp.sin(before) * dt)[..., -1], headings[..., -1])
+
+
 def motion_jacobian(xp, phi, speed, dt):
     """The two off-identity entries of the robot block of ``Phi = df/dx`` (eq. 17):
     ``(dx'/dphi, dy'/dphi) = (-V sin(phi) dt, V cos(phi) dt)``; the block is the identity

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from activeslam import model
 from activeslam.chart import EndPointChart, end_point_jacobian
 from activeslam.controls import PiecewiseAcceleration
 from activeslam.system import System
@@ -325,15 +326,12 @@ class Scenario:
     def final_positions(self, thetas: np.ndarray) -> np.ndarray:
         """``(K, R, 2)`` noise-free end points of plans ``thetas (K, m)`` (kinematics only: no
         filter, no sensing)."""
-        u = self.controls_map().controls(np.atleast_2d(np.asarray(thetas, float)))
-        R = self.n_robots
-        x = np.tile(self._starts.reshape(-1), (u.shape[0], 1))
-        robots_only = System(R, np.zeros((0, 2)), self.dt, self.wheel_base,
-                             self.wheel_noise_density, self.measurement_noise_std,
-                             self.sensing_range, bool(self.robot_sensing), self.sensor_rate)
-        for k in range(u.shape[1]):
-            x = robots_only.motion(x, u[:, k])
-        return x.reshape(-1, R, 3)[..., :2]
+        u = self.controls_map().controls(np.atleast_2d(np.asarray(thetas, float)))  # (K, N, R, 2)
+        starts = self._starts.reshape(self.n_robots, 3)
+        speed, omega = (np.moveaxis(u[..., i], 1, -1) for i in (0, 1))  # (K, R, N)
+        px, py, _ = model.motion_end(np, starts[:, 0], starts[:, 1], starts[:, 2], speed,
+                                     omega, self.dt)
+        return np.stack([px, py], axis=-1)
 
     def initial_covariance(self) -> np.ndarray:
         """``(m, m)`` covariance of the Gaussian every sampling optimizer starts from (around

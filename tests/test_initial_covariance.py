@@ -169,3 +169,24 @@ def test_random_draws_come_from_the_shaped_start():
     target = cov[np.ix_(acc, acc)]
     assert np.abs(sample - target).max() < 0.15 * np.abs(target).max()
     assert np.abs(sample - np.diag(std[acc] ** 2)).max() > 0.3 * std[acc].max() ** 2
+
+
+@pytest.mark.parametrize("name", ["single_robot", "two_robot_landmarks"])
+def test_final_positions_equal_the_step_by_step_motion_model(name):
+    """The chart's end points (model.motion_end: the Euler recursion as one running sum) are the
+    System's noise-free motion iterated step by step, bitwise: one model, two evaluation orders
+    that add in the same order."""
+    from activeslam.system import System
+
+    sc = load(name)
+    mean, std = sc.initial_distribution()
+    thetas = mean + np.random.default_rng(5).standard_normal((7, mean.size)) * std
+    u = sc.controls_map().controls(thetas)
+    R = sc.n_robots
+    robots = System(R, np.zeros((0, 2)), sc.dt, sc.wheel_base, sc.wheel_noise_density,
+                    sc.measurement_noise_std, sc.sensing_range, bool(sc.robot_sensing),
+                    sc.sensor_rate)
+    x = np.tile(sc._starts.reshape(-1), (u.shape[0], 1))
+    for k in range(u.shape[1]):
+        x = robots.motion(x, u[:, k])
+    np.testing.assert_array_equal(sc.final_positions(thetas), x.reshape(-1, R, 3)[..., :2])
