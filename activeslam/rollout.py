@@ -59,7 +59,7 @@ from activeslam.system import System
 from estimators.base import Estimator
 from estimators.ekf import EKF, JosephEKF
 from estimators.ukf import UKF
-from slambase.arrays import namespace, to_numpy
+from slambase.arrays import namespace, to_numpy, torch_device
 from slambase.linalg import psd_sqrt, wrap_angle
 from slambase.types import Belief, Measurements
 
@@ -284,21 +284,11 @@ def check_device(backend: str, device) -> str:
                              "computes on the CPU); got device={device!r}")
         return device
     try:
-        import torch
+        import torch  # noqa: F401  (torch_device imports it; here: the error that names backend)
     except ImportError as exc:
         raise ValueError("backend: 'torch' needs torch (pip install torch==2.13.0, or the "
                          "project's torch extra)") from exc
-    try:
-        dev = torch.device(device)
-    except (RuntimeError, TypeError) as exc:
-        raise ValueError(f"device: expected a torch device such as 'cpu' or 'cuda', "
-                         f"got {device!r}") from exc
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise ValueError(f"device: {device!r} requested but CUDA is not available here "
-                         "(torch.cuda.is_available() is False); use device=cpu")
-    if dev.type not in ("cpu", "cuda"):
-        raise ValueError(f"device: expected 'cpu' or a CUDA device, got {device!r}")
-    return device
+    return torch_device(device, "device")
 
 
 def kernel_applies(system: System, estimator: Estimator) -> bool:

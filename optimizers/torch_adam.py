@@ -47,6 +47,7 @@ import numpy as np
 
 from optimizers.base import Budget, Optimizer, Outcome
 from optimizers.casadi_tools import GRADIENT_COST
+from slambase.arrays import torch_device
 from slambase.validation import check_scalar
 
 #: Adam's moment decays and denominator guard (Kingma & Ba 2015's values)
@@ -190,17 +191,4 @@ class TorchAdam(Optimizer):
 
 def _check_device(device) -> str:
     """``optimizer.device``: a torch device name; CUDA only where it is available."""
-    if not isinstance(device, str):
-        raise ValueError(f"optimizer.device: expected 'cpu' or 'cuda', got {device!r}")  # noqa: TRY004
-    import torch
-
-    try:
-        dev = torch.device(device)
-    except (RuntimeError, TypeError) as exc:
-        raise ValueError(f"optimizer.device: expected 'cpu' or 'cuda', got {device!r}") from exc
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise ValueError(f"optimizer.device: {device!r} requested but CUDA is not available "
-                         "here (torch.cuda.is_available() is False); use cpu")
-    if dev.type not in ("cpu", "cuda"):
-        raise ValueError(f"optimizer.device: expected 'cpu' or 'cuda', got {device!r}")
-    return device
+    return torch_device(device, "optimizer.device")

@@ -62,3 +62,25 @@ def index_like(index, like):
     if is_numpy(like):
         return index
     return namespace(like).asarray(np.array(index), device=like.device)
+
+
+def torch_device(device, key: str) -> str:
+    """The validated torch device name ``device``, errors naming the config ``key``: a name torch
+    parses, ``cpu`` or a CUDA device, and CUDA only where it is available (never a silent
+    fall-back to the CPU). The one check for every torch user (the rollout backend and
+    ``optimizer=torch_adam``). Imports torch, so call it only where torch is wanted."""
+    import torch
+
+    if not isinstance(device, str) or not device:
+        raise ValueError(f"{key}: expected a device name such as 'cpu' or 'cuda', got {device!r}")
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError) as exc:
+        raise ValueError(f"{key}: expected a torch device such as 'cpu' or 'cuda', "
+                         f"got {device!r}") from exc
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"{key}: {device!r} requested but CUDA is not available here "
+                         f"(torch.cuda.is_available() is False); use {key}=cpu")
+    if dev.type not in ("cpu", "cuda"):
+        raise ValueError(f"{key}: expected 'cpu' or a CUDA device, got {device!r}")
+    return device
