@@ -7,6 +7,8 @@ Everything is seeded and vectorised over the batch K (one true trajectory per sa
   radius 4 about (0, 4); robot 2 mirrors it from (6, 0) heading west about (6, 4). The robots
   are within sensing range of each other for steps ~100-735 (and meet at x = 3); 14 landmarks
   sit on rings of radius 2.5 and 5.5 around the two centres, so most steps have sightings.
+* :func:`coarse_scenario` / :func:`random_plans`: a shipped scenario YAML at a coarser dt, and
+  seeded plans drawn from its initial distribution (the backend-agreement tests).
 * :func:`single_robot_mc` / :func:`two_robot_mc`: the Monte Carlo consistency cases (the paper's
   models, dt = 0.05, V = 0.31, 150 steps, a few landmarks near the path). See
   :func:`consistency_prior` for the prior.
@@ -16,9 +18,12 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+import yaml
 
+from activeslam.scenario import Scenario
 from activeslam.system import System
 from estimators.base import Belief, Measurements
 
@@ -153,3 +158,20 @@ def masked(measurements: Measurements, j: int) -> Measurements:
     vis = np.zeros_like(measurements.visible)
     vis[:, j] = measurements.visible[:, j]
     return Measurements(measurements.z, vis)
+
+
+def coarse_scenario(path: Path, factor: int = 5) -> Scenario:
+    """The scenario YAML at ``path`` with ``dt`` multiplied by ``factor`` (the horizon follows
+    from ``duration_s``): the same physics, fewer steps."""
+    d = yaml.safe_load(Path(path).read_text())
+    d["dt"] = d["dt"] * factor
+    return Scenario.from_dict(d)
+
+
+def random_plans(sc: Scenario, K: int, seed: int) -> np.ndarray:
+    """``K`` plans drawn (seeded) from the scenario's initial distribution, clipped to its
+    bounds."""
+    lo, hi = sc.plan_bounds()
+    mean, std = sc.initial_distribution()
+    rng = np.random.default_rng(seed)
+    return np.clip(mean + std * rng.standard_normal((K, mean.size)), lo, hi)

@@ -17,13 +17,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
-from filter_scenarios import single_robot_mc, two_robot_circles, two_robot_mc
+from filter_scenarios import (
+    coarse_scenario,
+    random_plans,
+    single_robot_mc,
+    two_robot_circles,
+    two_robot_mc,
+)
 
 from activeslam.problem import PlanningProblem
 from activeslam.registry import make_estimator
 from activeslam.rollout import kernel_applies, simulate
-from activeslam.scenario import Scenario
 from estimators.ekf import EKF, JosephEKF
 from estimators.ukf import UKF
 
@@ -67,25 +71,14 @@ def _both(system, est, x0, P0, controls, seed, obstacles=(), record=False):
     return out
 
 
-def _scenario(path: Path, factor: int = 5) -> Scenario:
-    d = yaml.safe_load(path.read_text())
-    d["dt"] = d["dt"] * factor  # the horizon follows from duration_s
-    return Scenario.from_dict(d)
-
-
-def _plans(sc: Scenario, K: int, seed: int) -> np.ndarray:
-    lo, hi = sc.plan_bounds()
-    mean, std = sc.initial_distribution()
-    rng = np.random.default_rng(seed)
-    return np.clip(mean + std * rng.standard_normal((K, mean.size)), lo, hi)
 
 
 @pytest.mark.parametrize("noisy", [False, True], ids=["noise_free", "noisy"])
 @pytest.mark.parametrize("est_cls", [EKF, JosephEKF, UKF])
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
 def test_kernel_matches_reference_on_every_scenario(path, est_cls, noisy):
-    sc = _scenario(path)
-    controls = sc.controls_map().controls(_plans(sc, 5, 0))
+    sc = coarse_scenario(path)
+    controls = sc.controls_map().controls(random_plans(sc, 5, 0))
     kern, ref = _both(sc.system, est_cls(), sc.true_initial_state(), sc.prior_cov(), controls,
                       3 if noisy else None, sc.obstacle_list, record=noisy)
     assert (ref.landmark_sightings + ref.robot_sightings).sum() > 0  # the updates were exercised
@@ -109,9 +102,9 @@ def test_parallel_path_matches_reference(est_cls):
     """Enough sample-steps that the kernel runs on all numba threads (not the small-call path)."""
     from activeslam import kernel
 
-    sc = _scenario(REPO / "conf" / "scenario" / "two_robot_obstacle.yaml")
+    sc = coarse_scenario(REPO / "conf" / "scenario" / "two_robot_obstacle.yaml")
     K = 24
-    controls = sc.controls_map().controls(_plans(sc, K, 5))
+    controls = sc.controls_map().controls(random_plans(sc, K, 5))
     assert K * controls.shape[1] >= kernel.PARALLEL_MIN_SAMPLE_STEPS
     kern, ref = _both(sc.system, est_cls(), sc.true_initial_state(), sc.prior_cov(), controls, 11,
                       sc.obstacle_list)
@@ -119,8 +112,8 @@ def test_parallel_path_matches_reference(est_cls):
 
 
 def test_sensing_mask_is_honoured_by_both_paths(monkeypatch):
-    sc = _scenario(REPO / "conf" / "scenario" / "two_robot_meet.yaml")
-    controls = sc.controls_map().controls(_plans(sc, 4, 1))
+    sc = coarse_scenario(REPO / "conf" / "scenario" / "two_robot_meet.yaml")
+    controls = sc.controls_map().controls(random_plans(sc, 4, 1))
     N = controls.shape[1]
     monkeypatch.setattr(type(sc.system), "sensing_steps", lambda system, n: np.arange(n) % 3 == 0)
     kern, ref = _both(sc.system, JosephEKF(), sc.true_initial_state(), sc.prior_cov(), controls,
@@ -142,8 +135,8 @@ class InflatedEKF(EKF):
 
 
 def test_plugins_and_unsupported_modes_run_on_the_reference_path():
-    sc = _scenario(REPO / "conf" / "scenario" / "single_robot.yaml")
-    controls = sc.controls_map().controls(_plans(sc, 3, 2))
+    sc = coarse_scenario(REPO / "conf" / "scenario" / "single_robot.yaml")
+    controls = sc.controls_map().controls(random_plans(sc, 3, 2))
     args = (sc.system, sc.true_initial_state(), sc.prior_cov(), controls, None)
     assert kernel_applies(sc.system, EKF()) and kernel_applies(sc.system, JosephEKF())
     assert kernel_applies(sc.system, make_estimator("ukf"))  # the YAML's local UKF
@@ -168,8 +161,8 @@ def test_plugins_and_unsupported_modes_run_on_the_reference_path():
 def test_planning_problem_backend_argument():
     from activeslam.registry import make
 
-    sc = _scenario(REPO / "conf" / "scenario" / "two_robot_obstacle.yaml")
-    thetas = _plans(sc, 6, 4)
+    sc = coarse_scenario(REPO / "conf" / "scenario" / "two_robot_obstacle.yaml")
+    thetas = random_plans(sc, 6, 4)
     costs = {}
     for backend in ("auto", "numpy", "numba"):
         prob = PlanningProblem(sc, JosephEKF(), make("cost", "terminal_trace"), backend=backend)

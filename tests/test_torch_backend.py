@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from compose_helpers import FAST, compose_cfg
+from filter_scenarios import coarse_scenario, random_plans
 
 torch = pytest.importorskip("torch")
 
@@ -26,7 +26,6 @@ from activeslam.app import build
 from activeslam.problem import PlanningProblem
 from activeslam.registry import make, make_estimator
 from activeslam.rollout import simulate, torch_applies
-from activeslam.scenario import Scenario
 from estimators.ekf import EKF, JosephEKF
 
 REPO = Path(__file__).resolve().parents[1]
@@ -44,17 +43,6 @@ def _rel(a, b) -> float:
     return float(np.max(np.abs(a[fin] - b[fin])) / max(np.max(np.abs(b[fin])), 1e-300))
 
 
-def _scenario(path: Path, factor: int = 5) -> Scenario:
-    d = yaml.safe_load(path.read_text())
-    d["dt"] = d["dt"] * factor
-    return Scenario.from_dict(d)
-
-
-def _plans(sc: Scenario, K: int, seed: int) -> np.ndarray:
-    lo, hi = sc.plan_bounds()
-    mean, std = sc.initial_distribution()
-    rng = np.random.default_rng(seed)
-    return np.clip(mean + std * rng.standard_normal((K, mean.size)), lo, hi)
 
 
 def _run(sc, est, controls, seed, backend):
@@ -79,8 +67,8 @@ def _assert_match(got, ref):
 @pytest.mark.parametrize("est", [EKF(), JosephEKF(), JosephEKF(structured=False)], ids=repr)
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
 def test_torch_matches_numpy_on_every_scenario(path, est, noisy):
-    sc = _scenario(path)
-    controls = sc.controls_map().controls(_plans(sc, 3, 1))
+    sc = coarse_scenario(path)
+    controls = sc.controls_map().controls(random_plans(sc, 3, 1))
     seed = 5 if noisy else None
     ref = _run(sc, est, controls, seed, "numpy")
     got = _run(sc, est, controls, seed, "torch")
@@ -93,7 +81,7 @@ def test_config_selects_torch_and_the_costs_match():
             for b in ("numpy", "torch")}
     problems = {b: build(cfg)[1] for b, cfg in cfgs.items()}
     assert problems["torch"].backend == "torch" and problems["torch"].device == "cpu"
-    thetas = _plans(problems["numpy"].scenario, 4, 3)
+    thetas = random_plans(problems["numpy"].scenario, 4, 3)
     want = problems["numpy"].evaluate(thetas)
     got = problems["torch"].evaluate(thetas)
     assert _rel(got.total, want.total) <= TOL
@@ -105,8 +93,8 @@ def test_config_selects_torch_and_the_costs_match():
 
 
 def test_estimators_not_on_the_array_api_are_refused_naming_them():
-    sc = _scenario(SCENARIOS[0])
-    controls = sc.controls_map().controls(_plans(sc, 2, 0))
+    sc = coarse_scenario(SCENARIOS[0])
+    controls = sc.controls_map().controls(random_plans(sc, 2, 0))
     ukf = make_estimator("ukf")
     assert not torch_applies(sc.system, ukf) and torch_applies(sc.system, EKF())
     with pytest.raises(ValueError, match=r"^backend: 'torch' .*UKF"):
@@ -122,7 +110,7 @@ def test_estimators_not_on_the_array_api_are_refused_naming_them():
     ("torch", 3, r"^device: expected a device name"),
 ])
 def test_bad_device_is_named(backend, device, match):
-    sc = _scenario(SCENARIOS[0])
+    sc = coarse_scenario(SCENARIOS[0])
     with pytest.raises(ValueError, match=match):
         PlanningProblem(sc, EKF(), make("cost", "terminal_trace"), backend=backend, device=device)
 
@@ -142,8 +130,8 @@ def test_device_cuda_without_cuda_fails_naming_the_key(tmp_path):
 
 @pytest.mark.skipif(not CUDA, reason="no CUDA device")
 def test_torch_on_cuda_matches_numpy():
-    sc = _scenario(SCENARIOS[1])
-    controls = sc.controls_map().controls(_plans(sc, 3, 1))
+    sc = coarse_scenario(SCENARIOS[1])
+    controls = sc.controls_map().controls(random_plans(sc, 3, 1))
     ref = _run(sc, JosephEKF(), controls, 5, "numpy")
     got = simulate(sc.system, JosephEKF(), sc.true_initial_state(), sc.prior_cov(), controls,
                    np.random.default_rng(5), sc.obstacle_list, backend="torch", device="cuda")
