@@ -27,9 +27,14 @@ robots:
   - {start: [3.0, 0.0, 1.2253], target: [-7.0, 17.0], speed: 0.3, initial_omega: 0.023394}
   - {start: [-1.0, 0.0, 2.8480], target: [-4.5, 18.0], speed: 0.3, initial_omega: -0.028937}
 landmarks:
-  # two early along robot 1's way (on the right): it sees landmarks first, robot 2 none
+  # two early along robot 1's way (on the right), 1.5 m left of its start arc at t = 10 s and
+  # 20 s: it sees landmarks first, robot 2 none. (The second was at [0.3, 5.2], 3.4 m from the
+  # arc, outside the 2.5 m range: one sighting of an unseen landmark removes its whole prior,
+  # 2 * 0.05^2 = 0.005 of the trace, so that layout hid a cliff worth a third of the start
+  # plan's cost 0.9 m beyond reach, which the samplers found on 2-4 of 10 seeds: a lottery,
+  # not a planning problem. Every landmark is now seen by the start plan.)
   - [2.2, 3.0]
-  - [0.3, 5.2]
+  - [2.2, 5.7]
   # one off robot 2's way on the left, reachable with a detour
   - [-5.0, 4.0]
   # the middle of the field, around where the paths cross
