@@ -1,23 +1,83 @@
-"""The smoothed belief rollout of :mod:`activeslam.symbolic`, batched over plans on torch tensors.
+"""The smoothed belief rollout the gradient planners optimise: its maths, once, and its torch form.
 
-The CasADi form gives IPOPT and SCP one plan's cost and its gradient. A batched gradient planner
-(``optimizer=torch_adam``) wants the same smoothed cost for K plans at once, differentiated by
-torch autograd. This module is that rollout, step for step the recursion of
-:class:`~activeslam.symbolic.SymbolicCore` (its docstring has the maths), with the model's
-equations from :mod:`activeslam.model` -- the ones the numpy filters and the CasADi graph call:
+Gradient-based planners (the CasADi/IPOPT baseline, SCP, the batched ``torch_adam``) need the
+cost of a plan ``theta`` as a differentiable function. It is the planning problem's own
+(:class:`~activeslam.scenario.Scenario`, :class:`~activeslam.system.System`,
+:class:`~activeslam.controls.PiecewiseAcceleration` of eq. 29, the cost with its weights) as a
+*deterministic belief rollout*: noise-free truth equal to the mean and maximum-likelihood
+measurements, so the mean follows the nominal motion and only the covariance is filtered, with
+the two discontinuities of the exact model smoothed.
 
-* the smoothed step accelerations (stick-breaking segment ends, softplus step means);
-* per step: the pose step at the step's mean turn rate, ``P = Phi P Phi^T + Q`` at the pre-step
-  pose; at a sensing step, for each sighting ``j`` in ``system.pairs`` order, its weight
-  ``s_j = weight(sharpness * margin_j)`` at the post-step pose (zero below ``skip_below``,
-  as the CasADi graph skips it) and ``P = P - s_j U S^-1 U^T``;
-* the cost's own ``symbolic_uncertainty`` of the final covariance and the information gain
-  (it must accept a ``(K, n, n)`` torch tensor; the built-in costs do), the goal and control
-  terms with the cost's weights;
-* obstacle clearances at :attr:`~activeslam.symbolic.SymbolicCore.constraint_steps`, as the
-  summed squared violation of ``(x - c)^2 + (y - c)^2 >= (radius + safety_margin)^2``.
+The pieces of that rollout are the functions below, written once against an ops namespace
+``xp`` (:mod:`activeslam.model`'s: numpy, torch's array API, or
+:data:`activeslam.symbolic.CASADI_OPS`) on *components* (one array or CasADi scalar per
+quantity), and called by both loops over the steps: the CasADi graph of one plan
+(:class:`activeslam.symbolic.SymbolicCore`, packed covariance, one ``casadi.Function`` per step)
+and the torch rollout of ``K`` plans at once (:func:`rollout`). The model's equations themselves
+(motion, Jacobians, ``g0``, ``Q``, sensing margin, the smoothed indicators) are
+:mod:`activeslam.model`'s, the ones the numpy filters evaluate.
 
-``tests/test_torch_adam.py`` checks it against the CasADi terms of the same plans.
+Per step ``k``::
+
+    a_k   = mean of a(t) over [t_k, t_{k+1}]                   eq. (29), step_accelerations
+    pose' = f(pose, V, omega_k + a_k dt/2)                      eqs. (13)-(17), (21)-(22)
+    P     = Phi P Phi^T + g0 diag(sigma_c^2 dt) g0^T            eq. (11) at the pre-step pose
+    if step k is a sensing step (System.sensing_steps):
+      for j in system.pairs order (eqs. 20, 23-26):             sequential updates, eq. (28)
+        U = P H_j^T,  S = H_j P H_j^T + R_j                     at the post-step pose
+        P = P - s_j U S^-1 U^T,   s_j = weight(sharpness * margin_j)
+    omega_{k+1} = omega_k + a_k dt                               (pose_step: the pose turns at
+                                                                  the step's mean rate, as in
+                                                                  controls.py)
+
+``P - U S^-1 U^T`` is the Joseph form, eq. (12), at the optimal gain (``K = U S^-1``:
+``(I-KH)P(I-KH)^T + K R K^T = P - U S^-1 U^T``), so the rollout's covariance is the EKF's and
+the Joseph-form EKF's (the estimators it models, :data:`activeslam.symbolic.MODELLED_ESTIMATORS`).
+
+Smoothing (``sharpness`` in 1/m; the exact model is the limit ``sharpness -> inf``):
+
+* sensing range: sighting ``j`` is weighted by ``s_j = sigmoid(sharpness * margin_j)``, the
+  margin ``(r^2 - d_j^2) / (2 r) ~ r - d_j`` of :func:`activeslam.model.sensing_margin`
+  (``sharpness`` is the slope per metre at the boundary). The update ``P - s U S^-1 U^T =
+  (1 - s) P + s P_Joseph`` is a convex combination of two PSD matrices (PSD for every ``s`` in
+  [0, 1]) and is exact at ``s`` in {0, 1}, i.e. equals the numpy filter (``visible = d^2 <=
+  r^2``) wherever the sigmoid saturates. ``sigmoid(z) = (1 + tanh(z/2)) / 2`` is exactly 0 or 1
+  in floating point once ``|z| > ~40``, so a large sharpness reproduces the numpy model to
+  round-off (``tests/test_symbolic.py``).
+* caveat: the sigmoid's tail leaks information -- a landmark 0.3 m beyond the range still gets
+  ``s = 0.05`` at sharpness 10, i.e. a measurement with ~4.5x the noise std, and the trace term
+  sums that over hundreds of steps, so the smoothed cost flatters a plan. Gradient planners
+  therefore judge plans with the numpy model (they score iterates). The alternative
+  ``sensing="smoothstep"`` (a cubic step of the same slope, exactly 0 / 1 beyond
+  ``3 / sharpness`` m of the boundary) has no tail.
+* a sighting whose weight is below ``skip_below`` (default 1e-12) is skipped -- its update, at
+  most ``skip_below`` times a full one, is dropped: the CasADi graph does not compute it nor its
+  derivative (an ``if_else`` with short-circuit), the torch rollout gives it weight 0. Only the
+  few targets near a robot cost anything.
+* segment membership: ``a(t) = a_1 + sum_{i<S} (a_{i+1} - a_i) sigmoid(time_sharpness (t - e_i))``
+  with ``e_i`` the segment ends (stick breaking, :func:`segment_ends`); a step takes its mean
+  over ``[t_k, t_{k+1}]``, a softplus difference (:func:`step_accelerations`), where the exact
+  map takes the mean of the piecewise-constant ``a(t)``. ``time_sharpness`` (1/s) defaults to
+  ``sharpness * min_r V_r``: the same blur of ``1/sharpness`` metres, measured along the path.
+  Without it the cost would be piecewise constant in the durations (zero gradient).
+
+Cost (:func:`cost_terms`, the numpy cost's weights)::
+
+    goal_weight sum_r ||p*_r - p_r(T)||^2 + uncertainty + 1/2 control_weight sum_k omega_k^2 dt
+    uncertainty = cost.symbolic_uncertainty(P_T, sum_k [trace(P_k|k) - trace(P_k|k-1)], scenario)
+
+with ``omega_k`` the step's mean rate; e.g. ``w_trace trace(P_T)`` (terminal_trace), ``w_info
+sum_k [...]`` (information_gain), ``w_logdet log det P_T`` (log_det). The torch rollout passes
+the batched ``(K, n, n)`` covariance and ``(K,)`` gains; the built-in costs take both.
+
+Obstacles are not in the cost (the numpy cost makes a plan that enters a safety circle
+infinite): the clearances ``(x_r(t_k) - c_x)^2 + (y_r(t_k) - c_y)^2 >= (radius +
+safety_margin)^2`` (:func:`clearance_sq`) for every robot and obstacle at steps ``k = stride, 2
+stride, ..., N`` (and ``N``, :attr:`~activeslam.symbolic.SymbolicCore.constraint_steps`) are
+IPOPT's and SCP's constraints, and torch_adam's penalty as the summed squared shortfall.
+
+``tests/test_symbolic.py`` checks the CasADi rollout against the numpy model at sharp smoothing,
+``tests/test_torch_adam.py`` the torch rollout against the CasADi one.
 """
 
 from __future__ import annotations
@@ -28,6 +88,100 @@ from activeslam import model
 from slambase.arrays import index_like, to_numpy
 
 
+# --------------------------------------------------------------------- one step's maths
+def segment_ends(fractions, controls_map):
+    """The ends ``e_i`` of segments ``1..S-1`` from their stick-breaking fractions ``v_i``
+    (:meth:`activeslam.controls.PiecewiseAcceleration.split`): segment ``i`` takes
+    ``min_duration`` plus the fraction ``v_i`` of the free time left."""
+    left, end, ends = controls_map.free_time, 0.0, []
+    for v in fractions:
+        free = v * left
+        left = left - free
+        end = end + controls_map.min_duration + free
+        ends.append(end)
+    return ends
+
+
+def step_accelerations(xp, params, controls_map, t0, t1, time_sharpness):
+    """One robot's smoothed mean step accelerations ``a_k`` (see the module).
+
+    ``params`` are the robot's ``2S - 1`` plan parameters ``(v_1, a_1, ..., v_{S-1}, a_{S-1},
+    a_S)`` as components broadcasting against the step start and end times ``t0``, ``t1``.
+    The mean over ``[t_k, t_{k+1}]`` of ``sigmoid(s (t - e))`` is ``(softplus(s (t_{k+1} - e)) -
+    softplus(s (t_k - e))) / (s dt)``, which tends to the exact overlap fraction
+    ``(max(t_{k+1} - e, 0) - max(t_k - e, 0)) / dt`` as ``s -> inf``.
+    """
+    S = controls_map.segments
+    acc = [params[2 * i + 1] for i in range(S - 1)] + [params[2 * S - 2]]
+    ends = segment_ends([params[2 * i] for i in range(S - 1)], controls_map)
+    a = acc[0] + 0.0 * t0
+    for i, e in enumerate(ends):
+        frac = (model.softplus(xp, time_sharpness * (t1 - e))
+                - model.softplus(xp, time_sharpness * (t0 - e))) \
+            / (time_sharpness * controls_map.dt)
+        a = a + frac * (acc[i + 1] - acc[i])
+    return a
+
+
+def pose_step(xp, x, y, phi, omega, acc, speed, dt):
+    """``((x', y', phi'), omega', omega_mean)``: the pose step at the step's mean turn rate
+    ``omega_mean = omega + acc dt / 2`` (:func:`activeslam.model.motion`) and ``omega' = omega +
+    acc dt``."""
+    omega_mean = omega + 0.5 * dt * acc
+    return model.motion(xp, x, y, phi, speed, omega_mean, dt), omega + acc * dt, omega_mean
+
+
+def prediction(xp, phi, speed, dt, wheel_base, var1, var2):
+    """What ``Phi P Phi^T + Q`` needs at the pre-step heading ``phi``: the off-identity entries
+    ``(dx'/dphi, dy'/dphi)`` of the robot block of ``Phi`` and the 3x3 entries of its ``Q``
+    (``var = sigma_c^2 dt``, eqs. 11, 17, 18)."""
+    return (model.motion_jacobian(xp, phi, speed, dt),
+            model.process_noise(model.noise_gain(xp, phi, wheel_base), var1, var2))
+
+
+def sighting_weight(xp, sensing, sharpness, dx, dy, sensing_range):
+    """``s_j = weight(sharpness * margin_j)`` of a target offset ``(dx, dy)``; ``sensing`` names
+    the weight in :data:`activeslam.model.SENSING_WEIGHTS`."""
+    margin = model.sensing_margin(dx, dy, sensing_range)  # ~ r - d, m
+    return model.SENSING_WEIGHTS[sensing](xp, sharpness * margin)
+
+
+def sighting_update(xp, P, u0, u1, s00, s01, s10, s11, weight):
+    """``P - s_j U S^-1 U^T`` from the columns ``u0, u1`` of ``U = P H_j^T`` and the entries of
+    ``S = H_j P H_j^T + R_j`` (eq. 28): ``U S^-1 = (g0, g1)`` by the 2x2 adjugate, with the
+    weight folded into the gains, ``P - g0 u0^T - g1 u1^T``."""
+    c = weight / (s00 * s11 - s01 * s10)
+    g0 = c * (s11 * u0 - s10 * u1)
+    g1 = c * (s00 * u1 - s01 * u0)
+    return P - (g0 @ xp.matrix_transpose(u0) + g1 @ xp.matrix_transpose(u1))
+
+
+def goal_distance_sq(xs, ys, targets):
+    """``sum_r ||p*_r - p_r||^2`` of the robots' final positions (components ``xs[r]``,
+    ``ys[r]``) and targets ``(R, 2)``."""
+    total = 0.0
+    for r, (x, y) in enumerate(zip(xs, ys, strict=True)):
+        total = total + (x - float(targets[r, 0])) ** 2 + (y - float(targets[r, 1])) ** 2
+    return total
+
+
+def cost_terms(core, goal_sq, P, information_gain, control_sq):
+    """``(total, goal, uncertainty, control)`` with the cost's weights and its own symbolic
+    uncertainty term (``core``: the :class:`~activeslam.symbolic.SymbolicCore`)."""
+    goal = core.goal_weight * goal_sq
+    uncertainty = core.symbolic_uncertainty(P, information_gain, core.scenario)
+    control = 0.5 * core.control_weight * control_sq
+    return goal + uncertainty + control, goal, uncertainty, control
+
+
+def clearance_sq(x, y, obstacle):
+    """Squared distance of ``(x, y)`` to the obstacle's centre, m^2 (the constraint is
+    ``>= (radius + safety_margin)^2``)."""
+    dx, dy = x - float(obstacle.center[0]), y - float(obstacle.center[1])
+    return dx * dx + dy * dy
+
+
+# ---------------------------------------------------------------- the batched torch loop
 def _torch_namespace(like):
     from array_api_compat import array_namespace
 
@@ -36,31 +190,15 @@ def _torch_namespace(like):
 
 def accelerations(xp, core, thetas, time_sharpness):
     """Smoothed mean step accelerations ``(K, R, N)`` of plans ``thetas (K, m)``
-    (:meth:`activeslam.symbolic.SymbolicCore.accelerations`, batched)."""
-    ctl, R, S, N = core.controls_map, core.R, core.S, core.N
+    (:func:`step_accelerations` per robot)."""
+    ctl, S, N = core.controls_map, core.S, core.N
     kw = {"dtype": thetas.dtype, "device": thetas.device}
     t0 = xp.asarray(np.arange(N) * ctl.dt, **kw)
     t1 = xp.asarray(np.arange(1, N + 1) * ctl.dt, **kw)
-    rows = []
-    for r in range(R):
-        block = thetas[:, (2 * S - 1) * r: (2 * S - 1) * (r + 1)]
-        acc = xp.stack([block[:, 2 * i + 1] for i in range(S - 1)] + [block[:, 2 * S - 2]],
-                       axis=1)  # (K, S)
-        a_t = acc[:, :1] + xp.zeros((thetas.shape[0], N), **kw)
-        if S > 1:
-            left, ends, end = ctl.free_time, [], 0.0
-            for i in range(S - 1):
-                free = block[:, 2 * i] * left
-                left = left - free
-                end = end + ctl.min_duration + free
-                ends.append(end)
-            e = xp.stack(ends, axis=1)[:, None, :]  # (K, 1, S-1)
-            z1 = time_sharpness * (t1[None, :, None] - e)
-            z0 = time_sharpness * (t0[None, :, None] - e)
-            frac = (model.softplus(xp, z1) - model.softplus(xp, z0)) / (time_sharpness * ctl.dt)
-            a_t = a_t + (frac @ (acc[:, 1:] - acc[:, :-1])[:, :, None])[..., 0]
-        rows.append(a_t)
-    return xp.stack(rows, axis=1)
+    width = 2 * S - 1
+    return xp.stack([step_accelerations(
+        xp, [thetas[:, width * r + i, None] for i in range(width)], ctl, t0, t1, time_sharpness)
+        for r in range(core.R)], axis=1)
 
 
 def rollout(core, thetas, sharpness: float, time_sharpness: float):
@@ -69,6 +207,12 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     ``thetas`` is a float64 torch tensor ``(K, m)`` (differentiable); ``terms`` holds
     ``goal``, ``uncertainty``, ``control``, ``trace``, ``information_gain`` ``(K,)``, ``cov``
     ``(K, n, n)`` and ``poses`` ``(K, R, 3)`` at ``T``.
+
+    The mean path does not depend on the covariance, so it is rolled out first and everything
+    that depends on the path alone -- ``Phi`` and ``Q`` of every step, every sighting's weight
+    and Jacobian -- is evaluated for all steps at once; the step loop is then the covariance
+    recursion only, and visits only the sightings some plan weighs above ``skip_below`` (one
+    host transfer for the whole horizon). Same values as the step-by-step recursion.
     """
     xp = _torch_namespace(thetas)
     system, sc = core.system, core.scenario
@@ -80,89 +224,97 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     def const(a):  # a (read-only) numpy constant as a tensor next to thetas
         return xp.asarray(np.array(a, dtype=float), **kw)
 
+    # the mean path: poses[:, k] is the pose at t_k (K, N + 1, R)
     start = const(sc.starts)  # (R, 3)
-    px = start[:, 0] + xp.zeros((K, R), **kw)
-    py = start[:, 1] + xp.zeros((K, R), **kw)
-    phi = start[:, 2] + xp.zeros((K, R), **kw)
-    omega = const(core.controls_map.initial_omega) + xp.zeros((K, R), **kw)
+    zeros_kr = xp.zeros((K, R), **kw)
+    x, y, phi = start[:, 0] + zeros_kr, start[:, 1] + zeros_kr, start[:, 2] + zeros_kr
+    omega = const(core.controls_map.initial_omega) + zeros_kr
     speed = const(core.speeds)
+    path, omega_means = [(x, y, phi)], []
+    for k in range(N):
+        (x, y, phi), omega, omega_mean = pose_step(xp, x, y, phi, omega, acc[:, :, k], speed, dt)
+        path.append((x, y, phi))
+        omega_means.append(omega_mean)
+    xs, ys, phis = (xp.stack([p[i] for p in path], axis=1) for i in range(3))
+    omega_means = xp.stack(omega_means, axis=1)  # (K, N, R)
+
+    # Phi and Q of every step at its pre-step heading; Phi = I + E, E nonzero at (x_r, phi_r),
+    # (y_r, phi_r): Phi P Phi^T is one row and one column update (as the structured EKF)
     var = const(system.wheel_increment_var)  # (R, 2)
+    (a, b), q = prediction(xp, phis[:, :-1], speed, dt, system.wheel_base, var[:, 0], var[:, 1])
+    coef = xp.concat([a, b], axis=-1)  # (K, N, 2R): rows / columns x_r then y_r
+    coef_rows, coef_cols = coef[..., :, None], coef[..., None, :]
+    robot = np.arange(R)
+    ixy = index_like(np.concatenate([3 * robot, 3 * robot + 1]), thetas)
+    iphi2 = index_like(np.concatenate([3 * robot + 2, 3 * robot + 2]), thetas)
+    # flat positions of the 3x3 robot blocks, ordered (i, l, r) as q_vals
+    q_index = index_like(np.array([(3 * r + i) * n + 3 * r + l for i in range(3)
+                                   for l in range(3) for r in range(R)]), thetas)
+    q_vals = xp.stack([xp.broadcast_to(q[i][l], (K, N, R)) for i in range(3) for l in range(3)],
+                      axis=2).reshape(K, N, 9 * R)
+
+    # every sighting's weight at the post-step pose of the sensing steps; the Jacobians of those
+    # some plan weighs (the only ones the loop applies)
+    pairs = system.pairs
+    obs, tgt = index_like(np.array(pairs[:, 0]), thetas), index_like(np.array(pairs[:, 1]), thetas)
+    sensing = index_like(np.flatnonzero(system.sensing_steps(N)) + 1, thetas)
+    lms = [xp.broadcast_to(const(system.landmarks[:, i]), (K, sensing.shape[0],
+                                                           system.n_landmarks)) for i in range(2)]
+    post = [v[:, sensing] for v in (xs, ys, phis)]  # (K, sensing steps, R)
+    dx = xp.concat([post[0], lms[0]], axis=-1)[..., tgt] - post[0][..., obs]  # (K, ., J)
+    dy = xp.concat([post[1], lms[1]], axis=-1)[..., tgt] - post[1][..., obs]
+    w = sighting_weight(xp, core.sensing, sharpness, dx, dy, system.sensing_range)
+    if core.skip_below > 0:
+        w = xp.where(w >= core.skip_below, w, 0.0)
+    active = np.argwhere(to_numpy(xp.any(w > 0, axis=0)))  # (M, 2): (sensing index, j)
+    steps_of = np.flatnonzero(system.sensing_steps(N))[active[:, 0]]
+    at = [index_like(active[:, i], thetas) for i in range(2)]
+    rows = model.relative_position_jacobian(
+        xp, post[2][..., obs][:, at[0], at[1]], dx[:, at[0], at[1]], dy[:, at[0], at[1]])
+    H = xp.stack([xp.stack(row, axis=-1) for row in rows], axis=-2)  # (K, M, 2, 5)
+    HT = xp.matrix_transpose(H)
+    w_act = w[:, at[0], at[1]][..., None, None]  # (K, M, 1, 1)
+    noise = [const(system.measurement_noise(j)) for j in range(len(pairs))]
+    cols = [index_like(system.measurement_columns(j), thetas) for j in range(len(pairs))]
+    updates_at = {}
+    for m, k in enumerate(steps_of):
+        updates_at.setdefault(int(k), []).append(m)
+
     P = const(sc.prior_cov()) + xp.zeros((K, n, n), **kw)
     ig = xp.zeros(K, **kw)
-    csq = xp.zeros(K, **kw)
-    lms_x, lms_y = const(system.landmarks[:, 0]), const(system.landmarks[:, 1])
-    zeros_kl = xp.zeros((K, system.n_landmarks), **kw)
-    pairs = system.pairs
-    obs, tgt = index_like(np.array(pairs[:, 0]), P), index_like(np.array(pairs[:, 1]), P)
-    noise = [const(system.measurement_noise(j)) for j in range(len(pairs))]
-    cols = [index_like(system.measurement_columns(j), P) for j in range(len(pairs))]
-    sensing = system.sensing_steps(N)
-    weight_fn = model.SENSING_WEIGHTS[core.sensing]
-    checked = {int(k) for k in core.constraint_steps}
-    obstacles = sc.obstacle_list
-    violation = xp.zeros(K, **kw)
-    robot = np.arange(R)
-    ix, iy, iphi = (index_like(3 * robot + i, P) for i in range(3))
-    # flat positions of the 3x3 robot blocks, ordered (i, l, r) as q_vals below
-    q_index = index_like(np.array([(3 * r + i) * n + 3 * r + l for i in range(3)
-                                   for l in range(3) for r in range(R)]), P)
-    zeros_kr = xp.zeros((K, R), **kw)
     for k in range(N):
-        omega_mean = omega + 0.5 * dt * acc[:, :, k]
-        # predict at the pre-step pose, eq. (11)
-        a, b = model.motion_jacobian(xp, phi, speed, dt)  # (K, R)
-        q = model.process_noise(model.noise_gain(xp, phi, system.wheel_base),
-                                var[:, 0], var[:, 1])
-        # Phi = I + E, E nonzero at (x_r, phi_r), (y_r, phi_r): Phi P Phi^T by row and column
-        # updates (as the structured EKF), then Q onto the robot blocks; all out of place
-        rows_phi = P[:, iphi, :]
-        P = P.index_add(1, ix, a[:, :, None] * rows_phi).index_add(1, iy, b[:, :, None] * rows_phi)
-        cols_phi = P[:, :, iphi]
-        P = P.index_add(2, ix, a[:, None, :] * cols_phi).index_add(2, iy, b[:, None, :] * cols_phi)
-        q_vals = xp.stack([q[i][l] + zeros_kr for i in range(3) for l in range(3)], axis=1)
-        P = P.reshape(K, n * n).index_add(1, q_index, q_vals.reshape(K, 9 * R)).reshape(K, n, n)
-        px, py, phi = model.motion(xp, px, py, phi, speed, omega_mean, dt)
+        P = P.index_add(1, ixy, coef_rows[:, k] * P[:, iphi2, :])
+        P = P.index_add(2, ixy, coef_cols[:, k] * P[:, :, iphi2])
+        P = P.reshape(K, n * n).index_add(1, q_index, q_vals[:, k]).reshape(K, n, n)
+        if k not in updates_at:  # no sighting: P unchanged, no information gained
+            continue
         trace_pred = xp.linalg.trace(P)
-        if sensing[k]:
-            # every sighting's geometry and weight at once; then the sequential updates
-            tx = xp.concat([px, lms_x + zeros_kl], axis=1)[:, tgt]  # (K, J)
-            ty = xp.concat([py, lms_y + zeros_kl], axis=1)[:, tgt]
-            dx, dy = tx - px[:, obs], ty - py[:, obs]
-            w = weight_fn(xp, sharpness * model.sensing_margin(dx, dy, system.sensing_range))
-            if core.skip_below > 0:  # skipped, as in the CasADi graph
-                w = xp.where(w >= core.skip_below, w, 0.0)
-            rows = model.relative_position_jacobian(xp, phi[:, obs], dx, dy)
-            H_all = xp.stack([xp.stack(row, axis=-1) for row in rows], axis=-2)  # (K, J, 2, 5)
-            for j in np.flatnonzero(to_numpy(xp.any(w > 0, axis=0))):
-                Hs = H_all[:, j]
-                U = P[:, :, cols[j]] @ Hs.mT  # P H^T, (K, n, 2)
-                Sm = Hs @ U[:, cols[j], :] + noise[j]
-                s00, s01, s10, s11 = Sm[:, 0, 0], Sm[:, 0, 1], Sm[:, 1, 0], Sm[:, 1, 1]
-                inv_det = 1.0 / (s00 * s11 - s01 * s10)
-                Sinv = xp.stack([s11, -s01, -s10, s00], axis=-1).reshape(K, 2, 2) \
-                    * inv_det[:, None, None]
-                P = P - (w[:, j, None, None] * (U @ Sinv)) @ U.mT
-                P = 0.5 * (P + P.mT)
+        for m in updates_at[k]:
+            j = int(active[m, 1])
+            U = P[:, :, cols[j]] @ HT[:, m]  # P H^T, (K, n, 2)
+            Sm = H[:, m] @ U[:, cols[j], :] + noise[j]
+            P = sighting_update(xp, P, U[..., 0:1], U[..., 1:2], Sm[:, 0:1, 0:1],
+                                Sm[:, 0:1, 1:2], Sm[:, 1:2, 0:1], Sm[:, 1:2, 1:2], w_act[:, m])
+        P = 0.5 * (P + P.mT)
         ig = ig + xp.linalg.trace(P) - trace_pred
-        csq = csq + xp.sum(omega_mean * omega_mean, axis=1) * dt
-        omega = omega + acc[:, :, k] * dt
-        if k + 1 in checked:
-            for obs_ in obstacles:
-                d2 = (px - float(obs_.center[0])) ** 2 + (py - float(obs_.center[1])) ** 2
-                short = xp.clip((obs_.radius + sc.safety_margin) ** 2 - d2, 0.0, None)  # m^2
-                violation = violation + xp.sum(short * short, axis=1)
-    targets = const(sc.targets)
-    goal = core.goal_weight * xp.sum((px - targets[:, 0]) ** 2 + (py - targets[:, 1]) ** 2, axis=1)
+
+    violation = xp.zeros(K, **kw)
+    checked = index_like(np.asarray(core.constraint_steps), thetas)
+    for obstacle in sc.obstacle_list:
+        d2 = clearance_sq(xs[:, checked], ys[:, checked], obstacle)  # (K, steps, R)
+        short = xp.clip((obstacle.radius + sc.safety_margin) ** 2 - d2, 0.0, None)  # m^2
+        violation = violation + xp.sum(short * short, axis=(1, 2))
+    goal_sq = goal_distance_sq([xs[:, -1, r] for r in range(R)], [ys[:, -1, r] for r in range(R)],
+                               sc.targets)
+    control_sq = xp.sum(omega_means * omega_means, axis=(1, 2)) * dt
     try:
-        uncertainty = core.symbolic_uncertainty(P, ig, sc)
+        total, goal, uncertainty, control = cost_terms(core, goal_sq, P, ig, control_sq)
     except (TypeError, NotImplementedError, AttributeError) as exc:
         raise ValueError(
             f"cost: {type(core.cost).__name__}.symbolic_uncertainty does not accept a batched "
             "torch covariance (K, n, n); the torch rollout (optimizer=torch_adam) needs it to, "
             "as the built-in costs' do") from exc
-    control = 0.5 * core.control_weight * csq
-    total = goal + uncertainty + control
     terms = {"goal": goal, "uncertainty": uncertainty, "control": control,
              "trace": xp.linalg.trace(P), "information_gain": ig, "cov": P,
-             "poses": xp.stack([px, py, phi], axis=-1)}
+             "poses": xp.stack([xs[:, -1], ys[:, -1], phis[:, -1]], axis=-1)}
     return total, violation, terms

@@ -1,88 +1,31 @@
-"""The planning problem written for CasADi: a smoothed, differentiable belief rollout.
+"""The smoothed planning problem as CasADi Functions, for IPOPT and SCP.
 
 Gradient-based planners (the CasADi/IPOPT baseline, SCP) need the cost of a plan ``theta`` as a
 differentiable expression. This module builds it from the *same* definitions the numpy problem
-uses -- :class:`~activeslam.scenario.Scenario` (starts, targets, landmarks, obstacles and
-``safety_margin``, prior covariance), :class:`~activeslam.system.System` (``dt``, speeds, wheel
-base, wheel and measurement noise, sensing range, the sighting order ``pairs``),
-:class:`~activeslam.controls.PiecewiseAcceleration` (eq. 29, durations by stick breaking) and the cost (:class:`~activeslam.costs.TerminalTrace` or
-:class:`~activeslam.costs.InformationGain` with their weights) -- as the deterministic belief
-rollout the planners optimise: noise-free truth equal to the mean and maximum-likelihood
-measurements, so the mean follows the nominal motion and only the covariance is filtered.
+uses (scenario, system, the controls map of eq. 29, the cost with its weights): the smoothed
+deterministic belief rollout of :mod:`activeslam.smoothed`, whose docstring has the maths -- the
+recursion per step, the smoothing of the sensing range and the segment boundaries, the skipped
+sightings, the cost and the obstacle clearances. Every piece of a step is a function of that
+module (and the model's equations :mod:`activeslam.model`'s), called here with
+:data:`CASADI_OPS`; what this module adds is the symbolic plumbing:
 
-The model's equations -- motion, its Jacobian, ``g0`` and ``Q``, the sighting Jacobian, the
-sensing margin and the smoothed weights -- are not written here: they are
-:mod:`activeslam.model`'s, the ones the numpy :class:`~activeslam.system.System` (and so every
-estimator and the torch backend) evaluates, called with :data:`CASADI_OPS`. What this module adds
-is the symbolic plumbing: the packed covariance state, the chained ``casadi.Function`` graph, the
-smoothing and the skipped sightings.
+* the state of a step is packed: robot poses (3R), turn rates (R), the lower triangle of ``P``
+  (column-major; the update is computed on it and mirrored, so ``P`` stays exactly symmetric),
+  the information gain and the sum of ``omega^2 dt`` so far;
+* one ``casadi.Function`` of SX pieces per step (the prediction, the sighting weights, one
+  update per sighting), called once per step: the MX graph holds ``N`` call nodes, not ``N``
+  unrolled copies of the step's scalar operations;
+* a sighting weighted below ``skip_below`` is an ``if_else`` with short-circuit, so neither it
+  nor its derivative is computed;
+* the obstacle clearances (:meth:`SymbolicPlan.constraints`) come from a cheap pose-only
+  rollout (``mapaccum`` of the pose step).
 
-Per step ``k`` (one ``casadi.Function`` of SX pieces, called once per step: the graph holds
-``N`` call nodes, not ``N`` unrolled copies of the step's scalar operations)::
-
-    pose' = f(pose, V, omega_k + a_k dt/2)                    eqs. (13)-(17), (21)-(22)
-    P     = Phi P Phi^T + g0 diag(sigma_c^2 dt) g0^T          eq. (11), g0 of eq. (18), Q ~ dt
-    if step k is a sensing step (System.sensing_steps):
-      for j in system.pairs order (eqs. 20, 23-26):           sequential updates, eq. (28)
-        U = P H_j^T,  S = H_j P H_j^T + R_j
-        P = P - s_j U S^-1 U^T
-    omega_{k+1} = omega_k + a_k dt                           eq. (29), a_k: mean of a(t) over the step
-    (the pose step turns at the step's mean rate omega_k + a_k dt/2, as in controls.py)
-
-``P - U S^-1 U^T`` is the Joseph form, eq. (12), at the optimal gain (``K = U S^-1``:
-``(I-KH)P(I-KH)^T + K R K^T = P - U S^-1 U^T``). Only the lower triangle is computed and
-mirrored, so ``P`` stays exactly symmetric.
-
-Smoothing (``sharpness`` in 1/m; the exact model is the limit ``sharpness -> inf``):
-
-* sensing range: sighting ``j`` is weighted by
-  ``s_j = sigmoid(sharpness * (sensing_range^2 - d_j^2) / (2 sensing_range))``, ``d_j`` the
-  observer-target distance. Near the boundary ``(r^2 - d^2) / (2r) = (r - d)(r + d) / (2r)
-  ~ r - d`` (so ``sharpness`` is the slope per metre there), and unlike ``r - d`` it is smooth at
-  ``d = 0``. The update ``P - s U S^-1 U^T = (1 - s) P + s P_Joseph`` is a convex combination of
-  two PSD matrices (PSD for every ``s`` in [0, 1]) and is exact at ``s`` in {0, 1}, i.e. equals the
-  numpy filter (``visible = d^2 <= r^2``) wherever the sigmoid saturates.
-* segment membership: the acceleration is
-  ``a(t) = a_1 + sum_{i<S} (a_{i+1} - a_i) sigmoid(time_sharpness * (t - e_i))`` with
-  ``e_i`` the segment ends (stick breaking, as in controls.py), and a step takes its mean over ``[t_k, t_{k+1}]``
-  (a softplus difference, see :meth:`SymbolicCore.accelerations`); the exact map takes the
-  mean of the piecewise-constant ``a(t)`` (:mod:`activeslam.controls`).
-  ``time_sharpness`` (1/s) defaults to ``sharpness * min_r V_r``: the same blur of
-  ``1/sharpness`` metres, measured along the path. Without it the cost would be piecewise
-  constant in the durations (zero gradient).
-* ``sigmoid(z) = (1 + tanh(z/2)) / 2``: overflow-free, and exactly 0 or 1 in floating point
-  once ``|z| > ~40``, so a large sharpness reproduces the numpy model to round-off
-  (``tests/test_symbolic.py``).
-* caveat: the sigmoid's tail leaks information -- a landmark 0.3 m beyond the range still gets
-  ``s = 0.05`` at sharpness 10, i.e. a measurement with ~4.5x the noise std, and the trace term
-  sums that over hundreds of steps, so the smoothed cost flatters a plan. Gradient planners
-  must therefore judge plans with the numpy model (they score iterates). The alternative
-  ``sensing="smoothstep"`` (a cubic step of the same slope, exactly 0 / 1 beyond
-  ``3 / sharpness`` m of the boundary) has no tail.
-* a sighting whose weight is below ``skip_below`` (default 1e-12) is skipped: an ``if_else``
-  with short-circuit, so neither it nor its derivative is computed. Only the few targets near
-  a robot cost anything.
-
-Cost (symbolic, same weights as the numpy cost)::
-
-    goal_weight sum_r ||p*_r - p_r(T)||^2 + uncertainty + 1/2 control_weight sum_k omega_k^2 dt
-    uncertainty = cost.symbolic_uncertainty(P_T, sum_k [trace(P_k|k) - trace(P_k|k-1)], scenario)
-
-e.g. ``w_trace trace(P_T)`` (terminal_trace), ``w_info sum_k [...]`` (information_gain),
-``w_logdet log det`` (log_det, by :func:`cholesky_log_det`). A cost without its own
+The symbolic covariance is the EKF's, which is also the Joseph-form EKF's (identical at the
+optimal gain). Exactly these two classes are modelled (:data:`MODELLED_ESTIMATORS`); any other
+estimator -- the UKF (sigma points), a subclass or a plug-in -- is refused with a ``ValueError``
+naming ``estimator`` rather than planned silently with the EKF model. A cost without its own
 ``symbolic_uncertainty`` (:func:`activeslam.costs.symbolic_uncertainty_of`) is refused with a
 ``ValueError`` naming it: never a silent substitute.
-
-Obstacles are not in the cost (the numpy cost makes a plan that enters a safety circle
-infinite); :meth:`SymbolicPlan.constraints` gives them as smooth inequalities
-``(x_r(t_k) - c_x)^2 + (y_r(t_k) - c_y)^2 >= (radius + safety_margin)^2`` for every robot and
-obstacle at steps ``k = stride, 2 stride, ..., N`` (and ``N``), from a cheap pose-only rollout.
-
-Estimators: the symbolic covariance is the EKF's, which is also the Joseph-form EKF's (the two
-are identical at the optimal gain, above). Exactly these two classes are modelled
-(:data:`MODELLED_ESTIMATORS`); any other estimator -- the UKF (sigma points), a subclass or a
-plug-in -- is refused with a ``ValueError`` naming ``estimator`` rather than planned silently
-with the EKF model.
 """
 
 from __future__ import annotations
@@ -93,7 +36,7 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
-from activeslam import model
+from activeslam import model, smoothed
 from activeslam.costs import symbolic_uncertainty_of
 from estimators.ekf import EKF, JosephEKF
 from slambase.validation import check_scalar
@@ -108,7 +51,8 @@ DEFAULT_SKIP_BELOW = 1e-12
 #: (CasADi's own names differ from the array API's: ``fmax``, ``fabs``...)
 CASADI_OPS = SimpleNamespace(
     sin=ca.sin, cos=ca.cos, tanh=ca.tanh, exp=ca.exp, log1p=ca.log1p, abs=ca.fabs,
-    maximum=ca.fmax, clip=lambda x, lo, hi: ca.fmin(ca.fmax(x, lo), hi))
+    maximum=ca.fmax, clip=lambda x, lo, hi: ca.fmin(ca.fmax(x, lo), hi),
+    matrix_transpose=lambda a: a.T)
 #: sensing-range weights by name (:data:`activeslam.model.SENSING_WEIGHTS`)
 SENSING_WEIGHTS = model.SENSING_WEIGHTS
 
@@ -224,34 +168,23 @@ class SymbolicCore:
 
     # ------------------------------------------------------------------- step
     def _build_step(self) -> ca.Function:
-        """``(state, acc (R,), sharpness) -> state'``: one predict + all sequential updates.
-
-        An MX Function of SX pieces: the prediction, the sighting weights ``s_j`` and one
-        update per sighting. A sighting whose weight is below ``skip_below`` is skipped (an
-        ``if_else`` with short-circuit, so neither it nor its derivative is computed): with a
-        handful of the ``J`` targets near a robot at any time, that is most of them.
-        """
-        R, nc = self.R, self.n_cov
+        """``(state, acc (R,), sharpness, sense) -> state'``: one predict and, at a sensing step
+        (``sense`` 1, else 0), all sequential updates, each an ``if_else`` on its weight."""
+        R, dt = self.R, self.system.dt
         sl_pose, sl_omega, sl_cov, i_ig, i_csq = self._slices()
         predict, weights, updates = self._predict_fn(), self._weights_fn(), self._update_fns()
         state = ca.MX.sym("state", self.state_size)
         acc = ca.MX.sym("acc", R)
         sharp = ca.MX.sym("sharpness")
-        sense = ca.MX.sym("sense")  # 1 at a sensing step, 0 otherwise (no update)
-        omega = state[sl_omega]
-        omega_mean = omega + 0.5 * self.system.dt * acc  # the step's mean rotational speed
-        pose, p = predict(state[sl_pose], omega_mean, state[sl_cov])
+        sense = ca.MX.sym("sense")
+        pose, omega, omega_mean, p = predict(state[sl_pose], state[sl_omega], acc, state[sl_cov])
         trace_pred = ca.sum1(p[self._diag_index])
         w = weights(pose, sharp) * sense
         for j, update in enumerate(updates):
-            if self.skip_below > 0:
-                p = update(w[j] >= self.skip_below, p, pose, w[j])
-            else:
-                p = update(1, p, pose, w[j])
+            p = update(w[j] >= self.skip_below if self.skip_below > 0 else 1, p, pose, w[j])
         ig = state[i_ig] + ca.sum1(p[self._diag_index]) - trace_pred
-        csq = state[i_csq] + ca.sumsqr(omega_mean) * self.system.dt
-        out = ca.vertcat(pose, omega + acc * self.system.dt, p, ig, csq)
-        assert out.numel() == self.state_size and nc == p.numel()
+        csq = state[i_csq] + ca.sumsqr(omega_mean) * dt
+        out = ca.vertcat(pose, omega, p, ig, csq)
         return ca.Function("belief_step", [state, acc, sharp, sense], [out],
                            ["state", "acc", "sharpness", "sense"], ["next"])
 
@@ -267,30 +200,42 @@ class SymbolicCore:
     def _packed(self, P):
         return ca.project(ca.tril(P), self._cov_sparsity).nz[:]
 
+    def _poses(self, state, acc):
+        """The pose step of every robot: ``(poses' (list of 3R), omegas' (list of R), mean
+        turn rates (list of R), pre-step headings)`` of ``state = (poses, omegas)`` (SX)."""
+        R, dt = self.R, self.system.dt
+        poses, omegas, means = [], [], []
+        for r in range(R):
+            x, y, phi = state[3 * r], state[3 * r + 1], state[3 * r + 2]
+            pose, omega, mean = smoothed.pose_step(CASADI_OPS, x, y, phi, state[3 * R + r],
+                                                   acc[r], float(self.speeds[r]), dt)
+            poses += pose
+            omegas.append(omega)
+            means.append(mean)
+        return poses, omegas, means
+
     def _predict_fn(self) -> ca.Function:
-        """``(poses (3R,), omegas (R,), packed P) -> (poses', packed Phi P Phi^T + Q)``, eq. (11)."""
+        """``(poses (3R,), omegas (R,), acc (R,), packed P) -> (poses', omegas', mean turn
+        rates, packed Phi P Phi^T + Q)``, ``Phi`` and ``Q`` at the pre-step pose, eq. (11)."""
         system, R, n, dt = self.system, self.R, self.n, self.system.dt
-        pose = ca.SX.sym("pose", 3 * R)
-        omega = ca.SX.sym("omega", R)
-        p = ca.SX.sym("cov", self.n_cov)
-        P = self._unpacked(p)
+        pose, omega = ca.SX.sym("pose", 3 * R), ca.SX.sym("omega", R)
+        acc, p = ca.SX.sym("acc", R), ca.SX.sym("cov", self.n_cov)
         Phi = ca.SX.eye(n)  # identity outside the heading columns of the robot blocks
         Q = ca.SX(n, n)
-        new_pose = []
         for r in range(R):
-            x, y, phi = pose[3 * r], pose[3 * r + 1], pose[3 * r + 2]
-            V = float(self.speeds[r])
-            new_pose += model.motion(CASADI_OPS, x, y, phi, V, omega[r], dt)
-            Phi[3 * r, 3 * r + 2], Phi[3 * r + 1, 3 * r + 2] = model.motion_jacobian(
-                CASADI_OPS, phi, V, dt)
             var1, var2 = (float(v) for v in system.wheel_increment_var[r])  # sigma_c^2 dt, m^2
-            q = model.process_noise(model.noise_gain(CASADI_OPS, phi, system.wheel_base),
-                                    var1, var2)
+            (Phi[3 * r, 3 * r + 2], Phi[3 * r + 1, 3 * r + 2]), q = smoothed.prediction(
+                CASADI_OPS, pose[3 * r + 2], float(self.speeds[r]), dt, system.wheel_base,
+                var1, var2)
             for i in range(3):
                 for l in range(3):
                     Q[3 * r + i, 3 * r + l] = q[i][l]
+        P = self._unpacked(p)
         P = Phi @ P @ Phi.T + Q
-        return ca.Function("predict", [pose, omega, p], [ca.vertcat(*new_pose), self._packed(P)])
+        new_pose, new_omega, mean = self._poses(ca.vertcat(pose, omega), acc)
+        return ca.Function("predict", [pose, omega, acc, p],
+                           [ca.vertcat(*new_pose), ca.vertcat(*new_omega), ca.vertcat(*mean),
+                            self._packed(P)])
 
     def _geometry(self, pose, j):
         """Observer heading and the target offset ``(phi_r, dx, dy)`` of sighting ``j``."""
@@ -303,23 +248,18 @@ class SymbolicCore:
         return pose[3 * obs + 2], tx - pose[3 * obs], ty - pose[3 * obs + 1]
 
     def _weights_fn(self) -> ca.Function:
-        """``(poses, sharpness) -> s (J,)``: the smoothed sensing-range indicator of each
-        sighting, ``sigmoid(sharpness (r^2 - d^2) / (2 r))``."""
-        pose = ca.SX.sym("pose", 3 * self.R)
-        sharp = ca.SX.sym("sharpness")
-        w = []
-        for j in range(self.system.n_measurements):
-            _, dx, dy = self._geometry(pose, j)
-            margin = model.sensing_margin(dx, dy, self.system.sensing_range)  # ~ r - d, m
-            w.append(SENSING_WEIGHTS[self.sensing](CASADI_OPS, sharp * margin))
+        """``(poses, sharpness) -> s (J,)``: every sighting's smoothed weight."""
+        pose, sharp = ca.SX.sym("pose", 3 * self.R), ca.SX.sym("sharpness")
+        w = [smoothed.sighting_weight(CASADI_OPS, self.sensing, sharp, *self._geometry(pose, j)[1:],
+                                      self.system.sensing_range)
+             for j in range(self.system.n_measurements)]
         return ca.Function("sighting_weights", [pose, sharp], [ca.vertcat(*w)])
 
     def _update_fns(self) -> list:
-        """Per sighting ``j`` a Function ``(skip?, packed P, poses, s_j) -> packed P'`` with
-        ``P' = P - s_j U S^-1 U^T`` (``U = P H_j^T``, ``S = H_j P H_j^T + R_j``), eq. (28)."""
+        """Per sighting ``j`` a Function ``(apply?, packed P, poses, s_j) -> packed P'``,
+        :func:`activeslam.smoothed.sighting_update` (the identity when not applied)."""
         system = self.system
-        p = ca.SX.sym("cov", self.n_cov)
-        pose = ca.SX.sym("pose", 3 * self.R)
+        p, pose = ca.SX.sym("cov", self.n_cov), ca.SX.sym("pose", 3 * self.R)
         weight = ca.SX.sym("weight")
         keep = ca.Function("no_sighting", [p, pose, weight], [p])
         out = []
@@ -330,62 +270,27 @@ class SymbolicCore:
             cols = [int(i) for i in system.measurement_columns(j)]
             U = P[:, cols] @ Hs.T  # P H^T, (n, 2)
             Sm = Hs @ P[cols, cols] @ Hs.T + ca.DM(system.measurement_noise(j))
-            a, b, cc, d = Sm[0, 0], Sm[0, 1], Sm[1, 0], Sm[1, 1]
-            Sinv = ca.vertcat(ca.horzcat(d, -b), ca.horzcat(-cc, a)) / (a * d - b * cc)
-            P_new = P - (weight * (U @ Sinv)) @ U.T
+            P_new = smoothed.sighting_update(CASADI_OPS, P, U[:, 0], U[:, 1], Sm[0, 0], Sm[0, 1],
+                                             Sm[1, 0], Sm[1, 1], weight)
             update = ca.Function(f"sighting_{j}", [p, pose, weight], [self._packed(P_new)])
             out.append(ca.Function.if_else(f"maybe_sighting_{j}", update, keep))
         return out
 
     def _build_pose_step(self) -> ca.Function:
         """``(poses+omegas (4R,), acc (R,)) -> next``: the motion alone (for the constraints)."""
-        R, dt = self.R, self.system.dt
-        state = ca.SX.sym("pose_state", 4 * self.R)
-        acc = ca.SX.sym("acc", R)
-        out = []
-        for r in range(R):
-            x, y, phi = state[3 * r], state[3 * r + 1], state[3 * r + 2]
-            omega_mean = state[3 * R + r] + 0.5 * dt * acc[r]  # the step's mean turn rate
-            out += model.motion(CASADI_OPS, x, y, phi, float(self.speeds[r]), omega_mean, dt)
-        out = ca.vertcat(*out, state[3 * R:] + acc * dt)
-        return ca.Function("pose_step", [state, acc], [out])
+        state, acc = ca.SX.sym("pose_state", 4 * self.R), ca.SX.sym("acc", self.R)
+        poses, omegas, _ = self._poses(state, acc)
+        return ca.Function("pose_step", [state, acc], [ca.vertcat(*poses, *omegas)])
 
     # -------------------------------------------------------------- controls
     def accelerations(self, theta, time_sharpness):
-        """Smoothed mean step accelerations ``a_r,k`` (the step means of
-        :meth:`~activeslam.controls.PiecewiseAcceleration.accelerations`): ``(R, N)``
-        expression of ``theta (m, 1)``.
-
-        The mean over ``[t_k, t_{k+1}]`` of ``sigmoid(s (t - e))`` is
-        ``(softplus(s (t_{k+1} - e)) - softplus(s (t_k - e))) / (s dt)``, which tends to the
-        exact overlap fraction ``(max(t_{k+1} - e, 0) - max(t_k - e, 0)) / dt`` as ``s -> inf``.
-        """
-        ctl, R, S, N = self.controls_map, self.R, self.S, self.N
-        t0 = ca.DM(np.arange(N) * ctl.dt)  # (N, 1) the t_k
-        t1 = ca.DM(np.arange(1, N + 1) * ctl.dt)  # t_{k+1}
-        rows = []
-        for r in range(R):
-            block = theta[(2 * S - 1) * r: (2 * S - 1) * (r + 1)]
-            acc = ca.vertcat(*[block[2 * i + 1] for i in range(S - 1)], block[2 * S - 2])
-            a_t = ca.repmat(acc[0], N, 1)
-            if S > 1:
-                # stick breaking, as PiecewiseAcceleration.split: segment i takes the fraction
-                # v_i of the free time left, on top of min_duration
-                left, ends, end = ctl.free_time, [], 0.0
-                for i in range(S - 1):
-                    free = block[2 * i] * left
-                    left = left - free
-                    end = end + ctl.min_duration + free
-                    ends.append(end)
-                ends = ca.vertcat(*ends)  # (S-1, 1)
-                e = ca.repmat(ends.T, N, 1)
-                z1 = time_sharpness * (ca.repmat(t1, 1, S - 1) - e)
-                z0 = time_sharpness * (ca.repmat(t0, 1, S - 1) - e)
-                frac = (model.softplus(CASADI_OPS, z1) - model.softplus(CASADI_OPS, z0)) \
-                    / (time_sharpness * ctl.dt)
-                a_t = a_t + frac @ (acc[1:] - acc[: S - 1])
-            rows.append(a_t.T)
-        return ca.vertcat(*rows)
+        """Smoothed mean step accelerations ``(R, N)`` of ``theta (m, 1)``
+        (:func:`activeslam.smoothed.step_accelerations` per robot)."""
+        ctl, width = self.controls_map, 2 * self.S - 1
+        t0, t1 = ca.DM(np.arange(self.N) * ctl.dt), ca.DM(np.arange(1, self.N + 1) * ctl.dt)
+        return ca.vertcat(*[smoothed.step_accelerations(
+            CASADI_OPS, [theta[width * r + i] for i in range(width)], ctl, t0, t1,
+            time_sharpness).T for r in range(self.R)])
 
     def _build_rollouts(self):
         R, N = self.R, self.N
@@ -406,17 +311,15 @@ class SymbolicCore:
         sl_pose, _, sl_cov, i_ig, i_csq = self._slices()
         pose = final[sl_pose]
         P = ca.tril2symm(ca.MX(self._cov_sparsity, final[sl_cov]))
-        xy = ca.vertcat(*[pose[3 * r: 3 * r + 2] for r in range(R)])
-        goal = self.goal_weight * ca.sumsqr(xy - ca.DM(sc.targets.ravel()))
-        trace = ca.trace(P)
-        uncertainty = self.symbolic_uncertainty(P, final[i_ig], sc)
-        control = 0.5 * self.control_weight * final[i_csq]
-        total = goal + uncertainty + control
+        goal_sq = smoothed.goal_distance_sq([pose[3 * r] for r in range(R)],
+                                            [pose[3 * r + 1] for r in range(R)], sc.targets)
+        total, goal, uncertainty, control = smoothed.cost_terms(self, goal_sq, P, final[i_ig],
+                                                                final[i_csq])
         #: (theta, sharpness, time_sharpness) -> total, goal, uncertainty, control, trace,
         #: information gain, final covariance (n, n), final poses (3R,)
         self.terms_function = ca.Function(
             "terms", [theta, sharp, tsharp],
-            [total, goal, uncertainty, control, trace, final[i_ig], ca.densify(P), pose],
+            [total, goal, uncertainty, control, ca.trace(P), final[i_ig], ca.densify(P), pose],
             ["theta", "sharpness", "time_sharpness"],
             ["total", "goal", "uncertainty", "control", "trace", "information_gain", "cov",
              "poses"])
@@ -432,14 +335,10 @@ class SymbolicCore:
         states = self.pose_step.mapaccum(N)(ca.DM(np.concatenate([sc.starts.ravel(), omega0])),
                                             acc)  # (4R, N): column k-1 is step k
         cols = [k - 1 for k in steps]
-        exprs, lower = [], []
-        for r in range(R):
-            for obs in obstacles:
-                dx = states[3 * r, cols] - float(obs.center[0])
-                dy = states[3 * r + 1, cols] - float(obs.center[1])
-                exprs.append((dx * dx + dy * dy).T)
-                lower.append((obs.radius + sc.safety_margin) ** 2)
-        self.constraint_lower = lower
+        exprs = [smoothed.clearance_sq(states[3 * r, cols], states[3 * r + 1, cols], obs).T
+                 for r in range(R) for obs in obstacles]
+        self.constraint_lower = [(obs.radius + sc.safety_margin) ** 2
+                                 for _ in range(R) for obs in obstacles]
         self.clearance_function = ca.Function(
             "clearance_sq", [theta, tsharp], [ca.horzcat(*exprs) if exprs else ca.MX(len(steps), 0)],
             ["theta", "time_sharpness"], ["distance_sq"])
