@@ -139,6 +139,19 @@ def prediction(xp, phi, speed, dt, wheel_base, var1, var2):
             model.process_noise(model.noise_gain(xp, phi, wheel_base), var1, var2))
 
 
+def sighting_geometry(xs, ys, phis, landmarks, pair):
+    """The observer's heading and the target offset ``(phi_r, dx, dy) = (phi_r, p_t - p_r)`` of
+    the sighting ``pair = (observer, target)`` (a target index ``>= R`` is landmark ``t - R``;
+    ``xs[r], ys[r], phis[r]`` the robots' pose components, ``landmarks (L, 2)``)."""
+    obs, tgt = (int(v) for v in pair)
+    R = len(xs)
+    if tgt < R:
+        tx, ty = xs[tgt], ys[tgt]
+    else:
+        tx, ty = float(landmarks[tgt - R, 0]), float(landmarks[tgt - R, 1])
+    return phis[obs], tx - xs[obs], ty - ys[obs]
+
+
 def sighting_weight(xp, sensing, sharpness, dx, dy, sensing_range):
     """``s_j = weight(sharpness * margin_j)`` of a target offset ``(dx, dy)``; ``sensing`` names
     the weight in :data:`activeslam.model.SENSING_WEIGHTS`."""
@@ -172,6 +185,14 @@ def cost_terms(core, goal_sq, P, information_gain, control_sq):
     uncertainty = core.symbolic_uncertainty(P, information_gain, core.scenario)
     control = 0.5 * core.control_weight * control_sq
     return goal + uncertainty + control, goal, uncertainty, control
+
+
+def constraint_steps(horizon_steps: int, stride: int) -> np.ndarray:
+    """The steps whose clearances are constrained: ``stride, 2 stride, ...`` and the last."""
+    steps = list(range(stride, horizon_steps + 1, stride))
+    if not steps or steps[-1] != horizon_steps:
+        steps.append(horizon_steps)
+    return np.array(steps)
 
 
 def clearance_sq(x, y, obstacle):
@@ -256,21 +277,18 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     # every sighting's weight at the post-step pose of the sensing steps; the Jacobians of those
     # some plan weighs (the only ones the loop applies)
     pairs = system.pairs
-    obs, tgt = index_like(np.array(pairs[:, 0]), thetas), index_like(np.array(pairs[:, 1]), thetas)
     sensing = index_like(np.flatnonzero(system.sensing_steps(N)) + 1, thetas)
-    lms = [xp.broadcast_to(const(system.landmarks[:, i]), (K, sensing.shape[0],
-                                                           system.n_landmarks)) for i in range(2)]
-    post = [v[:, sensing] for v in (xs, ys, phis)]  # (K, sensing steps, R)
-    dx = xp.concat([post[0], lms[0]], axis=-1)[..., tgt] - post[0][..., obs]  # (K, ., J)
-    dy = xp.concat([post[1], lms[1]], axis=-1)[..., tgt] - post[1][..., obs]
-    w = sighting_weight(xp, core.sensing, sharpness, dx, dy, system.sensing_range)
+    post = [[v[:, sensing, r] for r in range(R)] for v in (xs, ys, phis)]  # (K, sensing steps)
+    phi_obs, dx, dy = (xp.stack(v, axis=-1) for v in zip(
+        *[sighting_geometry(*post, system.landmarks, pair) for pair in pairs], strict=True))
+    w = sighting_weight(xp, core.sensing, sharpness, dx, dy, system.sensing_range)  # (K, ., J)
     if core.skip_below > 0:
         w = xp.where(w >= core.skip_below, w, 0.0)
     active = np.argwhere(to_numpy(xp.any(w > 0, axis=0)))  # (M, 2): (sensing index, j)
     steps_of = np.flatnonzero(system.sensing_steps(N))[active[:, 0]]
     at = [index_like(active[:, i], thetas) for i in range(2)]
     rows = model.relative_position_jacobian(
-        xp, post[2][..., obs][:, at[0], at[1]], dx[:, at[0], at[1]], dy[:, at[0], at[1]])
+        xp, phi_obs[:, at[0], at[1]], dx[:, at[0], at[1]], dy[:, at[0], at[1]])
     H = xp.stack([xp.stack(row, axis=-1) for row in rows], axis=-2)  # (K, M, 2, 5)
     HT = xp.matrix_transpose(H)
     w_act = w[:, at[0], at[1]][..., None, None]  # (K, M, 1, 1)

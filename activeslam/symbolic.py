@@ -53,8 +53,6 @@ CASADI_OPS = SimpleNamespace(
     sin=ca.sin, cos=ca.cos, tanh=ca.tanh, exp=ca.exp, log1p=ca.log1p, abs=ca.fabs,
     maximum=ca.fmax, clip=lambda x, lo, hi: ca.fmin(ca.fmax(x, lo), hi),
     matrix_transpose=lambda a: a.T)
-#: sensing-range weights by name (:data:`activeslam.model.SENSING_WEIGHTS`)
-SENSING_WEIGHTS = model.SENSING_WEIGHTS
 
 
 #: the estimator classes whose covariance recursion the symbolic rollout reproduces (exact types)
@@ -125,8 +123,9 @@ class SymbolicCore:
                  estimator=None):
         self.symbolic_uncertainty = check_symbolic_support(cost, estimator)
         self.cost, self.scenario = cost, scenario
-        if sensing not in SENSING_WEIGHTS:
-            raise ValueError(f"sensing: expected one of {sorted(SENSING_WEIGHTS)}, got {sensing!r}")
+        if sensing not in model.SENSING_WEIGHTS:
+            raise ValueError(f"sensing: expected one of {sorted(model.SENSING_WEIGHTS)}, "
+                             f"got {sensing!r}")
         self.sensing = sensing
         self.skip_below = check_scalar("skip_below", skip_below, nonnegative=True)
         self.constraint_stride = check_scalar("constraint_stride", constraint_stride,
@@ -161,10 +160,6 @@ class SymbolicCore:
         """``(n, n)`` symmetric -> packed lower triangle ``(n(n+1)/2,)`` (the state's layout)."""
         rows, cols = self._cov_sparsity.get_triplet()
         return np.asarray(P, float)[rows, cols]
-
-    def unpack(self, p) -> np.ndarray:
-        """Packed lower triangle -> ``(n, n)`` symmetric numpy array."""
-        return np.asarray(ca.tril2symm(ca.DM(self._cov_sparsity, ca.DM(p))), float)
 
     # ------------------------------------------------------------------- step
     def _build_step(self) -> ca.Function:
@@ -238,14 +233,10 @@ class SymbolicCore:
                             self._packed(P)])
 
     def _geometry(self, pose, j):
-        """Observer heading and the target offset ``(phi_r, dx, dy)`` of sighting ``j``."""
-        R, lms = self.R, self.system.landmarks
-        obs, tgt = (int(v) for v in self.system.pairs[j])
-        if tgt < R:
-            tx, ty = pose[3 * tgt], pose[3 * tgt + 1]
-        else:
-            tx, ty = float(lms[tgt - R, 0]), float(lms[tgt - R, 1])
-        return pose[3 * obs + 2], tx - pose[3 * obs], ty - pose[3 * obs + 1]
+        """:func:`activeslam.smoothed.sighting_geometry` of sighting ``j`` at ``pose (3R,)``."""
+        return smoothed.sighting_geometry(*[[pose[3 * r + i] for r in range(self.R)]
+                                            for i in range(3)], self.system.landmarks,
+                                          self.system.pairs[j])
 
     def _weights_fn(self) -> ca.Function:
         """``(poses, sharpness) -> s (J,)``: every sighting's smoothed weight."""
@@ -326,15 +317,12 @@ class SymbolicCore:
         self.cost_function = ca.Function("cost", [theta, sharp, tsharp], [total],
                                          ["theta", "sharpness", "time_sharpness"], ["cost"])
         # clearances: squared distances of every robot to every obstacle at the checked steps
-        steps = list(range(self.constraint_stride, N + 1, self.constraint_stride))
-        if not steps or steps[-1] != N:
-            steps.append(N)
-        self.constraint_steps = np.array(steps)
+        self.constraint_steps = steps = smoothed.constraint_steps(N, self.constraint_stride)
         obstacles = sc.obstacle_list
         self.n_constraints = len(steps) * R * len(obstacles)
         states = self.pose_step.mapaccum(N)(ca.DM(np.concatenate([sc.starts.ravel(), omega0])),
                                             acc)  # (4R, N): column k-1 is step k
-        cols = [k - 1 for k in steps]
+        cols = [int(k) - 1 for k in steps]
         exprs = [smoothed.clearance_sq(states[3 * r, cols], states[3 * r + 1, cols], obs).T
                  for r in range(R) for obs in obstacles]
         self.constraint_lower = [(obs.radius + sc.safety_margin) ** 2
@@ -410,9 +398,7 @@ class SymbolicPlan:
         """The smoothed cost of K plans on torch, for autograd: ``(cost (K,), violation (K,))``
         with ``violation`` the summed squared shortfall of the obstacle clearances
         (:func:`activeslam.smoothed.rollout`; ``thetas`` a float64 tensor ``(K, m)``)."""
-        from activeslam.smoothed import rollout
-
-        total, violation, _ = rollout(self.core, thetas, self.sharpness, self.time_sharpness)
+        total, violation, _ = smoothed.rollout(self.core, thetas, self.sharpness, self.time_sharpness)
         return total, violation
 
     # ----------------------------------------------------------- numeric helpers
