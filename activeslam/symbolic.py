@@ -140,8 +140,8 @@ class SymbolicCore:
         self.speeds = np.asarray(ctl.speeds, float)
         self.n_cov = self.n * (self.n + 1) // 2  # packed lower triangle (column-major)
         self._cov_sparsity = ca.Sparsity.lower(self.n)
-        self.step = self._build_step()
         self.pose_step = self._build_pose_step()
+        self.step = self._build_step()
         self._build_rollouts()
 
     # ----------------------------------------------------------------- layout
@@ -166,20 +166,22 @@ class SymbolicCore:
         """``(state, acc (R,), sharpness, sense) -> state'``: one predict and, at a sensing step
         (``sense`` 1, else 0), all sequential updates, each an ``if_else`` on its weight."""
         R, dt = self.R, self.system.dt
-        sl_pose, sl_omega, sl_cov, i_ig, i_csq = self._slices()
+        sl_pose, _, sl_cov, i_ig, i_csq = self._slices()
         predict, weights, updates = self._predict_fn(), self._weights_fn(), self._update_fns()
         state = ca.MX.sym("state", self.state_size)
         acc = ca.MX.sym("acc", R)
         sharp = ca.MX.sym("sharpness")
         sense = ca.MX.sym("sense")
-        pose, omega, omega_mean, p = predict(state[sl_pose], state[sl_omega], acc, state[sl_cov])
+        p = predict(state[sl_pose], state[sl_cov])
+        motion, omega_mean = self.pose_step(state[: 4 * R], acc)
+        pose = motion[: 3 * R]
         trace_pred = ca.sum1(p[self._diag_index])
         w = weights(pose, sharp) * sense
         for j, update in enumerate(updates):
             p = update(w[j] >= self.skip_below if self.skip_below > 0 else 1, p, pose, w[j])
         ig = state[i_ig] + ca.sum1(p[self._diag_index]) - trace_pred
         csq = state[i_csq] + ca.sumsqr(omega_mean) * dt
-        out = ca.vertcat(pose, omega, p, ig, csq)
+        out = ca.vertcat(motion, p, ig, csq)
         return ca.Function("belief_step", [state, acc, sharp, sense], [out],
                            ["state", "acc", "sharpness", "sense"], ["next"])
 
@@ -195,26 +197,11 @@ class SymbolicCore:
     def _packed(self, P):
         return ca.project(ca.tril(P), self._cov_sparsity).nz[:]
 
-    def _poses(self, state, acc):
-        """The pose step of every robot: ``(poses' (list of 3R), omegas' (list of R), mean
-        turn rates (list of R), pre-step headings)`` of ``state = (poses, omegas)`` (SX)."""
-        R, dt = self.R, self.system.dt
-        poses, omegas, means = [], [], []
-        for r in range(R):
-            x, y, phi = state[3 * r], state[3 * r + 1], state[3 * r + 2]
-            pose, omega, mean = smoothed.pose_step(CASADI_OPS, x, y, phi, state[3 * R + r],
-                                                   acc[r], float(self.speeds[r]), dt)
-            poses += pose
-            omegas.append(omega)
-            means.append(mean)
-        return poses, omegas, means
-
     def _predict_fn(self) -> ca.Function:
-        """``(poses (3R,), omegas (R,), acc (R,), packed P) -> (poses', omegas', mean turn
-        rates, packed Phi P Phi^T + Q)``, ``Phi`` and ``Q`` at the pre-step pose, eq. (11)."""
+        """``(poses (3R,), packed P) -> packed Phi P Phi^T + Q``, both at the pre-step pose
+        (:func:`activeslam.smoothed.prediction`, eq. 11)."""
         system, R, n, dt = self.system, self.R, self.n, self.system.dt
-        pose, omega = ca.SX.sym("pose", 3 * R), ca.SX.sym("omega", R)
-        acc, p = ca.SX.sym("acc", R), ca.SX.sym("cov", self.n_cov)
+        pose, p = ca.SX.sym("pose", 3 * R), ca.SX.sym("cov", self.n_cov)
         Phi = ca.SX.eye(n)  # identity outside the heading columns of the robot blocks
         Q = ca.SX(n, n)
         for r in range(R):
@@ -226,11 +213,7 @@ class SymbolicCore:
                 for l in range(3):
                     Q[3 * r + i, 3 * r + l] = q[i][l]
         P = self._unpacked(p)
-        P = Phi @ P @ Phi.T + Q
-        new_pose, new_omega, mean = self._poses(ca.vertcat(pose, omega), acc)
-        return ca.Function("predict", [pose, omega, acc, p],
-                           [ca.vertcat(*new_pose), ca.vertcat(*new_omega), ca.vertcat(*mean),
-                            self._packed(P)])
+        return ca.Function("predict", [pose, p], [self._packed(Phi @ P @ Phi.T + Q)])
 
     def _geometry(self, pose, j):
         """:func:`activeslam.smoothed.sighting_geometry` of sighting ``j`` at ``pose (3R,)``."""
@@ -268,10 +251,20 @@ class SymbolicCore:
         return out
 
     def _build_pose_step(self) -> ca.Function:
-        """``(poses+omegas (4R,), acc (R,)) -> next``: the motion alone (for the constraints)."""
-        state, acc = ca.SX.sym("pose_state", 4 * self.R), ca.SX.sym("acc", self.R)
-        poses, omegas, _ = self._poses(state, acc)
-        return ca.Function("pose_step", [state, acc], [ca.vertcat(*poses, *omegas)])
+        """``(poses+omegas (4R,), acc (R,)) -> (next (4R,), mean turn rates (R,))``: the motion
+        (:func:`activeslam.smoothed.pose_step`), for the belief step and the constraints."""
+        R, dt = self.R, self.system.dt
+        state, acc = ca.SX.sym("pose_state", 4 * R), ca.SX.sym("acc", R)
+        poses, omegas, means = [], [], []
+        for r in range(R):
+            pose, omega, mean = smoothed.pose_step(
+                CASADI_OPS, state[3 * r], state[3 * r + 1], state[3 * r + 2], state[3 * R + r],
+                acc[r], float(self.speeds[r]), dt)
+            poses += pose
+            omegas.append(omega)
+            means.append(mean)
+        return ca.Function("pose_step", [state, acc], [ca.vertcat(*poses, *omegas),
+                                                        ca.vertcat(*means)])
 
     # -------------------------------------------------------------- controls
     def accelerations(self, theta, time_sharpness):
@@ -320,8 +313,8 @@ class SymbolicCore:
         self.constraint_steps = steps = smoothed.constraint_steps(N, self.constraint_stride)
         obstacles = sc.obstacle_list
         self.n_constraints = len(steps) * R * len(obstacles)
-        states = self.pose_step.mapaccum(N)(ca.DM(np.concatenate([sc.starts.ravel(), omega0])),
-                                            acc)  # (4R, N): column k-1 is step k
+        states, _ = self.pose_step.mapaccum(N)(
+            ca.DM(np.concatenate([sc.starts.ravel(), omega0])), acc)  # (4R, N): column k-1 = step k
         cols = [int(k) - 1 for k in steps]
         exprs = [smoothed.clearance_sq(states[3 * r, cols], states[3 * r + 1, cols], obs).T
                  for r in range(R) for obs in obstacles]
