@@ -196,10 +196,16 @@ def constraint_steps(horizon_steps: int, stride: int) -> np.ndarray:
 
 
 def clearance_sq(x, y, obstacle):
-    """Squared distance of ``(x, y)`` to the obstacle's centre, m^2 (the constraint is
-    ``>= (radius + safety_margin)^2``)."""
+    """Squared distance of ``(x, y)`` to the obstacle's centre, m^2: constrained to be at least
+    :func:`clearance_bound`."""
     dx, dy = x - float(obstacle.center[0]), y - float(obstacle.center[1])
     return dx * dx + dy * dy
+
+
+def clearance_bound(obstacle, safety_margin: float) -> float:
+    """``(radius + safety_margin)^2``, m^2: the least :func:`clearance_sq` outside the safety
+    circle."""
+    return (obstacle.radius + safety_margin) ** 2
 
 
 # ---------------------------------------------------------------- the batched torch loop
@@ -320,7 +326,7 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     checked = index_like(np.asarray(core.constraint_steps), thetas)
     for obstacle in sc.obstacle_list:
         d2 = clearance_sq(xs[:, checked], ys[:, checked], obstacle)  # (K, steps, R)
-        short = xp.clip((obstacle.radius + sc.safety_margin) ** 2 - d2, 0.0, None)  # m^2
+        short = xp.clip(clearance_bound(obstacle, sc.safety_margin) - d2, 0.0, None)  # m^2
         violation = violation + xp.sum(short * short, axis=(1, 2))
     goal_sq = goal_distance_sq([xs[:, -1, r] for r in range(R)], [ys[:, -1, r] for r in range(R)],
                                sc.targets)

@@ -1,13 +1,9 @@
 """The smoothed planning problem as CasADi Functions, for IPOPT and SCP.
 
-Gradient-based planners (the CasADi/IPOPT baseline, SCP) need the cost of a plan ``theta`` as a
-differentiable expression. This module builds it from the *same* definitions the numpy problem
-uses (scenario, system, the controls map of eq. 29, the cost with its weights): the smoothed
-deterministic belief rollout of :mod:`activeslam.smoothed`, whose docstring has the maths -- the
-recursion per step, the smoothing of the sensing range and the segment boundaries, the skipped
-sightings, the cost and the obstacle clearances. Every piece of a step is a function of that
-module (and the model's equations :mod:`activeslam.model`'s), called here with
-:data:`CASADI_OPS`; what this module adds is the symbolic plumbing:
+The cost of a plan ``theta`` as a differentiable CasADi expression: the smoothed belief rollout
+of :mod:`activeslam.smoothed`, whose docstring has the maths (the recursion per step, the
+smoothing, the skipped sightings, the cost and the obstacle clearances). Every piece of a step is
+a function of that module, called here with :data:`CASADI_OPS`; this module adds the plumbing:
 
 * the state of a step is packed: robot poses (3R), turn rates (R), the lower triangle of ``P``
   (column-major; the update is computed on it and mirrored, so ``P`` stays exactly symmetric),
@@ -20,12 +16,10 @@ module (and the model's equations :mod:`activeslam.model`'s), called here with
 * the obstacle clearances (:meth:`SymbolicPlan.constraints`) come from a cheap pose-only
   rollout (``mapaccum`` of the pose step).
 
-The symbolic covariance is the EKF's, which is also the Joseph-form EKF's (identical at the
-optimal gain). Exactly these two classes are modelled (:data:`MODELLED_ESTIMATORS`); any other
-estimator -- the UKF (sigma points), a subclass or a plug-in -- is refused with a ``ValueError``
-naming ``estimator`` rather than planned silently with the EKF model. A cost without its own
-``symbolic_uncertainty`` (:func:`activeslam.costs.symbolic_uncertainty_of`) is refused with a
-``ValueError`` naming it: never a silent substitute.
+The covariance is the EKF's and the Joseph-form EKF's (:data:`MODELLED_ESTIMATORS`); any other
+estimator (the UKF, a subclass, a plug-in), or a cost without its own ``symbolic_uncertainty``
+(:func:`activeslam.costs.symbolic_uncertainty_of`), is refused with a ``ValueError`` naming
+``estimator`` or ``cost``: never planned silently with a substitute.
 """
 
 from __future__ import annotations
@@ -111,9 +105,8 @@ class SymbolicCore:
         scenario: :class:`~activeslam.scenario.Scenario`.
         cost: a cost with a symbolic form (:func:`check_symbolic_support`).
         constraint_stride: check obstacle clearance every this many steps (and at step N).
-        skip_below: a sighting whose weight ``s_j`` is below this is not applied (its update,
-            at most ``skip_below`` times a full update, is dropped; 0: apply every sighting).
-        sensing: the sensing-range weight, ``"sigmoid"`` or ``"smoothstep"`` (see the module).
+        skip_below: a sighting weighted below this is skipped (0: apply every sighting).
+        sensing: the sensing-range weight, ``"sigmoid"`` or ``"smoothstep"``.
         estimator: the planning problem's estimator, checked against :data:`MODELLED_ESTIMATORS`
             (``None``: not checked, for callers that only want the EKF model).
     """
@@ -156,11 +149,6 @@ class SymbolicCore:
     def state_size(self) -> int:
         return 4 * self.R + self.n_cov + 2
 
-    def pack(self, P: np.ndarray) -> np.ndarray:
-        """``(n, n)`` symmetric -> packed lower triangle ``(n(n+1)/2,)`` (the state's layout)."""
-        rows, cols = self._cov_sparsity.get_triplet()
-        return np.asarray(P, float)[rows, cols]
-
     # ------------------------------------------------------------------- step
     def _build_step(self) -> ca.Function:
         """``(state, acc (R,), sharpness, sense) -> state'``: one predict and, at a sensing step
@@ -189,12 +177,13 @@ class SymbolicCore:
     def _diag_index(self) -> list:
         """Positions of the diagonal entries in the packed lower triangle."""
         rows, cols = self._cov_sparsity.get_triplet()
-        return [k for k, (i, j) in enumerate(zip(rows, cols, strict=True)) if i == j]
+        return np.flatnonzero(np.equal(rows, cols)).tolist()
 
     def _unpacked(self, p):
         return ca.tril2symm(ca.SX(self._cov_sparsity, p))
 
     def _packed(self, P):
+        """``(n, n)`` symmetric (SX, DM) -> its packed lower triangle, the state's layout."""
         return ca.project(ca.tril(P), self._cov_sparsity).nz[:]
 
     def _predict_fn(self) -> ca.Function:
@@ -209,9 +198,7 @@ class SymbolicCore:
             (Phi[3 * r, 3 * r + 2], Phi[3 * r + 1, 3 * r + 2]), q = smoothed.prediction(
                 CASADI_OPS, pose[3 * r + 2], float(self.speeds[r]), dt, system.wheel_base,
                 var1, var2)
-            for i in range(3):
-                for l in range(3):
-                    Q[3 * r + i, 3 * r + l] = q[i][l]
+            Q[3 * r: 3 * r + 3, 3 * r: 3 * r + 3] = ca.vertcat(*[ca.horzcat(*row) for row in q])
         P = self._unpacked(p)
         return ca.Function("predict", [pose, p], [self._packed(Phi @ P @ Phi.T + Q)])
 
@@ -284,11 +271,11 @@ class SymbolicCore:
         tsharp = ca.MX.sym("time_sharpness")
         acc = self.accelerations(theta, tsharp)  # (R, N)
         omega0 = np.asarray(self.controls_map.initial_omega, float)
-        x0 = np.concatenate([sc.starts.ravel(), omega0, self.pack(sc.prior_cov()), [0.0, 0.0]])
+        final = ca.vertcat(ca.DM(sc.starts.ravel()), ca.DM(omega0),
+                           self._packed(ca.DM(sc.prior_cov())), 0.0, 0.0)  # the state at t_0
         # One call node of the step Function per step, chained (an O(N)-node MX graph; the SX
         # work stays inside the step), rather than ``step.fold(N)``: reverse mode through a fold
         # re-runs the steps' forward pass once more.
-        final = ca.DM(x0)
         sensing = self.system.sensing_steps(N)
         for k in range(N):
             final = self.step(final, acc[:, k], sharp, float(sensing[k]))
@@ -318,7 +305,7 @@ class SymbolicCore:
         cols = [int(k) - 1 for k in steps]
         exprs = [smoothed.clearance_sq(states[3 * r, cols], states[3 * r + 1, cols], obs).T
                  for r in range(R) for obs in obstacles]
-        self.constraint_lower = [(obs.radius + sc.safety_margin) ** 2
+        self.constraint_lower = [smoothed.clearance_bound(obs, sc.safety_margin)
                                  for _ in range(R) for obs in obstacles]
         self.clearance_function = ca.Function(
             "clearance_sq", [theta, tsharp], [ca.horzcat(*exprs) if exprs else ca.MX(len(steps), 0)],
@@ -369,13 +356,9 @@ class SymbolicPlan:
 
     # ------------------------------------------------------- the shared interface
     def cost(self, theta):
-        """Smoothed cost of ``theta (m, 1)`` (MX, SX or numeric): a scalar expression.
-
-        With an MX (or numeric) ``theta`` the rollout stays one call of the cost Function
-        (``N`` step calls inside); with an SX
-        ``theta`` CasADi inlines all ``N`` steps into one scalar graph (fine for short
-        horizons, large for 1000+ steps: prefer MX or :attr:`cost_gradient_function`).
-        """
+        """Smoothed cost of ``theta (m, 1)`` (MX, SX or numeric): a scalar expression. An MX
+        ``theta`` keeps one call of the cost Function; an SX one inlines all ``N`` steps into one
+        scalar graph (large for 1000+ steps: prefer MX or :attr:`cost_gradient_function`)."""
         return self.core.cost_function(theta, self.sharpness, self.time_sharpness)
 
     def constraints(self, theta) -> list:
@@ -399,10 +382,9 @@ class SymbolicPlan:
         """Numeric smoothed terms of one plan ``theta (m,)``: ``total``, ``goal``,
         ``uncertainty``, ``control``, ``trace``, ``information_gain`` (floats), ``cov (n, n)``
         and ``poses (R, 3)`` at ``T``."""
-        out = self.core.terms_function(np.asarray(theta, float).reshape(-1, 1),
-                                       self.sharpness, self.time_sharpness)
-        names = self.core.terms_function.name_out()
-        res = dict(zip(names, out, strict=True))
+        res = self.core.terms_function.call({"theta": np.asarray(theta, float).reshape(-1, 1),
+                                             "sharpness": self.sharpness,
+                                             "time_sharpness": self.time_sharpness})
         terms = {k: float(res[k]) for k in ("total", "goal", "uncertainty", "control", "trace",
                                            "information_gain")}
         terms["cov"] = np.asarray(res["cov"], float)
