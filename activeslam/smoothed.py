@@ -270,7 +270,8 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     var = const(system.wheel_increment_var)  # (R, 2)
     (a, b), q = prediction(xp, phis[:, :-1], speed, dt, system.wheel_base, var[:, 0], var[:, 1])
     coef = xp.concat([a, b], axis=-1)  # (K, N, 2R): rows / columns x_r then y_r
-    coef_rows, coef_cols = coef[..., :, None], coef[..., None, :]
+    # per-step pieces as lists (one unbind each, rather than a slice per step and use)
+    coef_rows, coef_cols = coef[..., :, None].unbind(1), coef[..., None, :].unbind(1)
     robot = np.arange(R)
     ixy = index_like(np.concatenate([3 * robot, 3 * robot + 1]), thetas)
     iphi2 = index_like(np.concatenate([3 * robot + 2, 3 * robot + 2]), thetas)
@@ -278,7 +279,7 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     q_index = index_like(np.array([(3 * r + i) * n + 3 * r + l for i in range(3)
                                    for l in range(3) for r in range(R)]), thetas)
     q_vals = xp.stack([xp.broadcast_to(q[i][l], (K, N, R)) for i in range(3) for l in range(3)],
-                      axis=2).reshape(K, N, 9 * R)
+                      axis=2).reshape(K, N, 9 * R).unbind(1)
 
     # every sighting's weight at the post-step pose of the sensing steps; the Jacobians of those
     # some plan weighs (the only ones the loop applies)
@@ -296,8 +297,8 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     rows = model.relative_position_jacobian(
         xp, phi_obs[:, at[0], at[1]], dx[:, at[0], at[1]], dy[:, at[0], at[1]])
     H = xp.stack([xp.stack(row, axis=-1) for row in rows], axis=-2)  # (K, M, 2, 5)
-    HT = xp.matrix_transpose(H)
-    w_act = w[:, at[0], at[1]][..., None, None]  # (K, M, 1, 1)
+    H, HT = H.unbind(1), xp.matrix_transpose(H).unbind(1)
+    w_act = w[:, at[0], at[1]][..., None, None].unbind(1)  # M of (K, 1, 1)
     noise = [const(system.measurement_noise(j)) for j in range(len(pairs))]
     cols = [index_like(system.measurement_columns(j), thetas) for j in range(len(pairs))]
     updates_at = {}
@@ -307,18 +308,17 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     P = const(sc.prior_cov()) + xp.zeros((K, n, n), **kw)
     ig = xp.zeros(K, **kw)
     for k in range(N):
-        P = P.index_add(1, ixy, coef_rows[:, k] * P[:, iphi2, :])
-        P = P.index_add(2, ixy, coef_cols[:, k] * P[:, :, iphi2])
-        P = P.reshape(K, n * n).index_add(1, q_index, q_vals[:, k]).reshape(K, n, n)
+        P = P.index_add(1, ixy, coef_rows[k] * P[:, iphi2, :])
+        P = P.index_add(2, ixy, coef_cols[k] * P[:, :, iphi2])
+        P = P.reshape(K, n * n).index_add(1, q_index, q_vals[k]).reshape(K, n, n)
         if k not in updates_at:  # no sighting: P unchanged, no information gained
             continue
         trace_pred = xp.linalg.trace(P)
         for m in updates_at[k]:
             j = int(active[m, 1])
-            U = P[:, :, cols[j]] @ HT[:, m]  # P H^T, (K, n, 2)
-            Sm = H[:, m] @ U[:, cols[j], :] + noise[j]
-            P = sighting_update(xp, P, U[..., 0:1], U[..., 1:2], Sm[:, 0:1, 0:1],
-                                Sm[:, 0:1, 1:2], Sm[:, 1:2, 0:1], Sm[:, 1:2, 1:2], w_act[:, m])
+            U = P[:, :, cols[j]] @ HT[m]  # P H^T, (K, n, 2)
+            Sm = (H[m] @ U[:, cols[j], :] + noise[j]).reshape(K, 4, 1, 1).unbind(1)
+            P = sighting_update(xp, P, *U.split(1, dim=-1), *Sm, w_act[m])
         P = 0.5 * (P + P.mT)
         ig = ig + xp.linalg.trace(P) - trace_pred
 
