@@ -56,6 +56,26 @@ def test_torch_rollout_equals_the_casadi_rollout(scenario, cost):
         np.testing.assert_allclose(grad[i], g, rtol=1e-8, atol=1e-10 * np.abs(g).max())
 
 
+@pytest.mark.parametrize("sensing,skip_below", [("smoothstep", 1e-12), ("sigmoid", 0.0),
+                                                ("sigmoid", 0.5)])
+def test_torch_rollout_follows_the_cores_sensing_weight_and_skipping(sensing, skip_below):
+    """Both loops call the same step functions (activeslam/smoothed.py) with the core's options:
+    the compact-support weight, every sighting applied (skip_below = 0), and a coarse threshold
+    that drops every sighting weighted below one half."""
+    from activeslam.symbolic import SymbolicCore, build_symbolic
+
+    problem = problem_for("two_robot_landmarks", "terminal_trace", SHORT)
+    core = SymbolicCore(problem.scenario, problem.cost, sensing=sensing, skip_below=skip_below)
+    sym = build_symbolic(problem.scenario, problem.cost, core=core)
+    thetas = np.stack([plan(problem, s) for s in range(2)])
+    total, _, terms, _ = _torch_terms(sym, thetas)
+    for i, theta in enumerate(thetas):
+        want = sym.terms(theta)
+        assert total[i] == pytest.approx(want["total"], rel=1e-10)
+        np.testing.assert_allclose(terms["cov"][i].detach().numpy(), want["cov"], rtol=1e-10,
+                                   atol=1e-15)
+
+
 def test_torch_violation_is_the_casadi_clearance_shortfall():
     problem = problem_for("two_robot_obstacle", "terminal_trace")
     sym = problem.symbolic()
