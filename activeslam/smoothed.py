@@ -239,7 +239,9 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     that depends on the path alone -- ``Phi`` and ``Q`` of every step, every sighting's weight
     and Jacobian -- is evaluated for all steps at once; the step loop is then the covariance
     recursion only, and visits only the sightings some plan weighs above ``skip_below`` (one
-    host transfer for the whole horizon). Same values as the step-by-step recursion.
+    host transfer for the whole horizon). The recursion is the CasADi graph's; sums over
+    steps are taken in another order (round-off), and ``P`` is mirrored once per step with
+    sightings (the graph keeps the lower triangle).
     """
     xp = _torch_namespace(thetas)
     system, sc = core.system, core.scenario
@@ -251,7 +253,7 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     def const(a):  # a (read-only) numpy constant as a tensor next to thetas
         return xp.asarray(np.array(a, dtype=float), **kw)
 
-    # the mean path: poses[:, k] is the pose at t_k (K, N + 1, R)
+    # the mean path: xs, ys, phis (K, N + 1, R), column k the poses at t_k
     start = const(sc.starts)  # (R, 3)
     zeros_kr = xp.zeros((K, R), **kw)
     x, y, phi = start[:, 0] + zeros_kr, start[:, 1] + zeros_kr, start[:, 2] + zeros_kr
@@ -319,7 +321,7 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
             U = P[:, :, cols[j]] @ HT[m]  # P H^T, (K, n, 2)
             Sm = (H[m] @ U[:, cols[j], :] + noise[j]).reshape(K, 4, 1, 1).unbind(1)
             P = sighting_update(xp, P, *U.split(1, dim=-1), *Sm, w_act[m])
-        P = 0.5 * (P + P.mT)
+        P = 0.5 * (P + P.mT)  # the updates' round-off asymmetry, removed
         ig = ig + xp.linalg.trace(P) - trace_pred
 
     violation = xp.zeros(K, **kw)
