@@ -43,9 +43,11 @@ module's loop, the :class:`~activeslam.system.System` methods and the estimator'
 ``update``, all written once on the array API (:mod:`slambase.arrays`) -- on float64 torch
 tensors on ``device`` (``"cpu"`` or ``"cuda"``): one code, so it matches numpy to round-off
 (``tests/test_torch_backend.py``). It takes estimators and systems that declare ``array_api =
-True`` (the EKF and the Joseph EKF; the UKF is numpy only), draws the noise from the same numpy
-stream (moved to the device), and returns numpy arrays, as every backend does. Sighting
-visibility drives the filters' control flow and is read on the host once per step.
+True`` (every built-in estimator: the EKF, the Joseph EKF, the UKF and the Joseph UKF, on either
+of their paths; a plug-in opts in the same way, and one that does not is refused naming
+``backend``), draws the noise from the same numpy stream (moved to the device), and returns
+numpy arrays, as every backend does. Sighting visibility drives the filters' control flow and
+is read on the host once per step.
 """
 
 from __future__ import annotations
@@ -146,8 +148,8 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
     if backend == "torch" and not torch_applies(system, estimator):
         raise ValueError(
             f"backend: 'torch' runs estimators written on the array API (class attribute "
-            f"array_api = True: EKF, JosephEKF) on a System that is too; got {estimator!r} on "
-            f"{type(system).__name__}; use backend=numpy or auto")
+            f"array_api = True: EKF, JosephEKF, UKF, JosephUKF) on a System that is too; got "
+            f"{estimator!r} on {type(system).__name__}; use backend=numpy or auto")
     if backend == "torch" and record:
         raise ValueError("backend: 'torch' keeps no per-step recording; record=True runs on "
                          "backend=numpy (PlanningProblem.simulate does that by itself)")

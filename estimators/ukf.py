@@ -99,7 +99,8 @@ from __future__ import annotations
 import numpy as np
 
 from estimators.base import Belief, check_inputs
-from estimators.gaussian import JOSEPH, STANDARD, GaussianFilter
+from estimators.gaussian import JOSEPH, STANDARD, GaussianFilter, _copy
+from slambase.arrays import asarray_like, index_like, namespace
 from slambase.linalg import psd_sqrt, sym, wrap_angle
 from slambase.validation import check_bool, check_scalar
 
@@ -108,6 +109,19 @@ def robust_cholesky(P: np.ndarray) -> np.ndarray:
     """The sigma points' square root: :func:`slambase.linalg.psd_sqrt` by Cholesky (with its
     jitter and eigenvalue-clipping fallbacks for singular or slightly indefinite ``P``)."""
     return psd_sqrt(P, method="cholesky")
+
+
+def _weighted_sum(W, Y):
+    """``sum_s W_s Y[:, s]`` for ``W (s,)``, ``Y (k, s, d)`` -> ``(k, d)``: numpy's ``einsum`` on
+    the reference (its summation order, unchanged), the array API's ``tensordot`` elsewhere."""
+    if isinstance(Y, np.ndarray):
+        return np.einsum("s,ksd->kd", W, Y)
+    return namespace(Y).tensordot(W, Y, axes=([0], [1]))
+
+
+def _repeat_rows(x, s: int):
+    """``x (k, ...)`` with every row repeated ``s`` times: ``(k * s, ...)`` (a new array)."""
+    return namespace(x).repeat(x, s, axis=0)
 
 
 class UnscentedFilter(GaussianFilter):
@@ -129,7 +143,15 @@ class UnscentedFilter(GaussianFilter):
     and ``measurement_noise(j) (q, q)``; no Jacobians are used. The local sets also use the
     structure a system declares with ``has_structure``: ``n_robots`` (the first ``3R`` states
     move, the rest are static), ``process_noise_blocks`` and ``measurement_columns``.
+
+    Written once on the array API (:mod:`slambase.arrays`), like the EKFs: the same code runs on
+    numpy (the reference) and on torch tensors (``backend=torch``). Index sets (headings,
+    a sighting's columns) are built on the host and moved next to the data; the weights are
+    computed on the host and moved too.
     """
+
+    #: written once on the array API (numpy, or torch on any device: ``backend=torch``)
+    array_api = True
 
     def __init__(self, alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0,
                  local: bool = True):
@@ -163,40 +185,47 @@ class UnscentedFilter(GaussianFilter):
         Wc[0] = lam / scaled + 1.0 - self.alpha ** 2 + self.beta
         return Wm, Wc, float(np.sqrt(scaled))
 
+    def _weights_like(self, n: int, like):
+        """:meth:`weights` next to ``like`` (its namespace and device) and ``Wc_1 c``, the
+        factor of the sigma points' cross-covariances, as a Python float."""
+        Wm, Wc, c = self.weights(n)
+        return asarray_like(Wm, like), asarray_like(Wc, like), float(Wc[1]) * c
+
     def sigma_points(self, mean: np.ndarray, cov: np.ndarray):
         """Sigma points ``X (k, 2n+1, n)`` of ``N(mean, cov)`` and the square root ``L`` used.
 
         ``X_0 = mean``, ``X_i = mean + c L_i``, ``X_{n+i} = mean - c L_i`` (``L_i`` the i-th
         column of ``L``, ``L L^T = cov``).
         """
-        k, n = mean.shape
+        xp = namespace(mean, cov)
+        n = mean.shape[1]
         _, _, c = self.weights(n)
         L = robust_cholesky(cov)
-        cLT = c * np.swapaxes(L, -1, -2)  # row i is c L_i
-        X = np.empty((k, 2 * n + 1, n))
-        X[:] = mean[:, None, :]
-        X[:, 1: n + 1] += cLT
-        X[:, n + 1:] -= cLT
-        return X, L
+        cLT = c * L.mT  # row i is c L_i
+        centre = mean[:, None, :]
+        return xp.concat([centre, centre + cLT, centre - cLT], axis=1), L
 
     @staticmethod
-    def _mean_and_deviations(Y: np.ndarray, Wm: np.ndarray, angles: np.ndarray):
-        """Weighted mean of ``Y (k, s, d)`` (circular on ``angles``) and the wrapped deviations."""
-        mean = np.einsum("s,ksd->kd", Wm, Y)
+    def _mean_and_deviations(Y, Wm, angles: np.ndarray):
+        """Weighted mean of ``Y (k, s, d)`` (circular on the host indices ``angles``) and the
+        wrapped deviations."""
+        xp = namespace(Y)
+        mean = _weighted_sum(Wm, Y)
         if angles.size:
+            angles = index_like(angles, Y)
             ref = Y[:, 0, angles]  # the transformed central point
             d = wrap_angle(Y[:, :, angles] - ref[:, None, :])
-            mean[:, angles] = ref + np.arctan2(np.einsum("s,ksa->ka", Wm, np.sin(d)),
-                                               np.einsum("s,ksa->ka", Wm, np.cos(d)))
+            mean[:, angles] = ref + xp.atan2(_weighted_sum(Wm, xp.sin(d)),
+                                             _weighted_sum(Wm, xp.cos(d)))
         dev = Y - mean[:, None, :]
         if angles.size:
             dev[:, :, angles] = wrap_angle(dev[:, :, angles])
         return mean, dev
 
     @staticmethod
-    def _weighted_outer(A: np.ndarray, Wc: np.ndarray, B: np.ndarray) -> np.ndarray:
+    def _weighted_outer(A, Wc, B):
         """``sum_i Wc_i A_i B_i^T`` for ``A (k, s, a)``, ``B (k, s, b)`` -> ``(k, a, b)``."""
-        return np.swapaxes(A * Wc[None, :, None], -1, -2) @ B
+        return (A * Wc[None, :, None]).mT @ B
 
     # ------------------------------------------------------------------ predict
     def predict(self, belief: Belief, system, u) -> Belief:
@@ -205,10 +234,10 @@ class UnscentedFilter(GaussianFilter):
             return self._predict_local(belief, system, u)
         m, P = belief.mean, belief.cov
         k, n = m.shape
-        Wm, Wc, _ = self.weights(n)
+        Wm, Wc, _ = self._weights_like(n, P)
         X, _ = self.sigma_points(m, P)
         s = X.shape[1]
-        Y = system.motion(X.reshape(k * s, n), np.repeat(u, s, axis=0)).reshape(k, s, n)
+        Y = system.motion(X.reshape(k * s, n), _repeat_rows(u, s)).reshape(k, s, n)
         angles = np.asarray(system.angle_indices, dtype=int)
         mean, dev = self._mean_and_deviations(Y, Wm, angles)
         cov = sym(self._weighted_outer(dev, Wc, dev) + system.process_noise(m))
@@ -218,28 +247,29 @@ class UnscentedFilter(GaussianFilter):
         """Sigma points of the ``d = 3R`` robot marginal; ``A P_rl`` for the robot-landmark
         block; the landmark block unchanged (see the module docstring)."""
         m, P = belief.mean, belief.cov
+        xp = namespace(m, P)
         k, n = m.shape
         d = 3 * system.n_robots
-        Wm, Wc, c = self.weights(d)
+        Wm, Wc, w1c = self._weights_like(d, P)
         Xr, L = self.sigma_points(m[:, :d], P[:, :d, :d])
         s = Xr.shape[1]
-        X = np.repeat(m[:, None, :], s, axis=1)  # full states: the landmarks at their mean
-        X[:, :, :d] = Xr
-        Y = system.motion(X.reshape(k * s, n), np.repeat(u, s, axis=0)).reshape(k, s, n)[..., :d]
+        # full states: the robots' sigma points, the landmarks at their mean
+        X = xp.concat([Xr, xp.broadcast_to(m[:, None, d:], (k, s, n - d))], axis=-1)
+        Y = system.motion(X.reshape(k * s, n), _repeat_rows(u, s)).reshape(k, s, n)[..., :d]
         angles = np.asarray(system.angle_indices, dtype=int)
         mean_r, dev = self._mean_and_deviations(Y, Wm, angles)
-        cov = P.copy()
+        cov = _copy(P)
         Q = system.process_noise_blocks(m)  # (k, R, 3, 3), at the prior mean
         Prr = self._weighted_outer(dev, Wc, dev)
         for r in range(system.n_robots):
             Prr[:, 3 * r: 3 * r + 3, 3 * r: 3 * r + 3] += Q[:, r]
         cov[:, :d, :d] = sym(Prr)
         # A = Cov(f(X), X) P_rr^-1 = Wc_1 c D^T L^-1, D^T columns dev_i - dev_{d+i}
-        Dt = np.swapaxes(dev[:, 1: d + 1] - dev[:, d + 1:], -1, -2)  # (k, d, d)
-        cross = (Wc[1] * c) * (Dt @ np.linalg.solve(L, P[:, :d, d:]))
+        Dt = (dev[:, 1: d + 1] - dev[:, d + 1:]).mT  # (k, d, d)
+        cross = w1c * (Dt @ xp.linalg.solve(L, P[:, :d, d:]))
         cov[:, :d, d:] = cross
-        cov[:, d:, :d] = np.swapaxes(cross, -1, -2)
-        mean = m.copy()
+        cov[:, d:, :d] = cross.mT
+        mean = _copy(m)
         mean[:, :d] = mean_r
         return Belief(mean, cov)
 
@@ -249,7 +279,7 @@ class UnscentedFilter(GaussianFilter):
         ``dZ (k, s, q)`` and ``S = sum Wc_i dZ_i dZ_i^T + R_j``."""
         k, s, n = X.shape
         Z = system.measure(X.reshape(k * s, n), j).reshape(k, s, -1)
-        zhat = np.einsum("s,ksq->kq", Wm, Z)
+        zhat = _weighted_sum(Wm, Z)
         dZ = Z - zhat[:, None, :]
         return zhat, dZ, sym(self._weighted_outer(dZ, Wc, dZ) + Rj)
 
@@ -258,28 +288,30 @@ class UnscentedFilter(GaussianFilter):
         and ``S (k, 2, 2)``, with ``H~ (k, 2, 5)`` the effective Jacobian on ``cols =
         measurement_columns(j)``: ``P_:c H~^T = P_:c P_cc^-1 C_cc`` is the cross-covariance of
         the state with ``z`` (module docstring)."""
-        cols = system.measurement_columns(j)
-        d = cols.size
-        Wm, Wc, c = self.weights(d)
+        xp = namespace(m, P)
+        host_cols = system.measurement_columns(j)
+        d = host_cols.size
+        cols = index_like(host_cols, P)
+        Wm, Wc, w1c = self._weights_like(d, P)
         Xc, L = self.sigma_points(m[:, cols], P[:, cols][:, :, cols])
-        X = np.repeat(m[:, None, :], Xc.shape[1], axis=1)
+        X = xp.repeat(m[:, None, :], Xc.shape[1], axis=1)
         X[:, :, cols] = Xc
         zhat, dZ, S = self._transform_measurement(X, Wm, Wc, system, j, Rj)
         D = dZ[:, 1: d + 1] - dZ[:, d + 1:]  # (k, d, 2)
-        Ht = (Wc[1] * c) * np.linalg.solve(np.swapaxes(L, -1, -2), D)  # H~^T = Wc_1 c L^-T D
-        return zhat, np.swapaxes(Ht, -1, -2) @ P[:, cols, :], S
+        Ht = w1c * xp.linalg.solve(L.mT, D)  # H~^T = Wc_1 c L^-T D
+        return zhat, Ht.mT @ P[:, cols, :], S
 
     def _moments(self, m, P, system, j):
         """Predicted measurement ``z^ (k, q)``, ``S (k, q, q)``, cross-covariance ``C (k,n,q)``
         from the full sigma-point set."""
         n = m.shape[1]
-        Wm, Wc, c = self.weights(n)
+        Wm, Wc, w1c = self._weights_like(n, P)
         X, L = self.sigma_points(m, P)
         zhat, dZ, S = self._transform_measurement(X, Wm, Wc, system, j,
-                                                  system.measurement_noise(j))
+                                                  asarray_like(system.measurement_noise(j), P))
         # C = sum_i Wc_i (X_i - m)(Z_i - z^)^T; X_0 - m = 0 and X_{i}, X_{n+i} - m = +-c L_i with
         # equal weights Wc_i = Wc_1 for i >= 1, so C = Wc_1 c L (dZ_{1..n} - dZ_{n+1..2n}).
-        C = (Wc[1] * c) * (L @ (dZ[:, 1: n + 1] - dZ[:, n + 1:]))
+        C = w1c * (L @ (dZ[:, 1: n + 1] - dZ[:, n + 1:]))
         return zhat, S, C
 
 
@@ -295,7 +327,8 @@ class JosephUKF(UnscentedFilter):
     ``P' = [I, -K] [[P, C], [C^T, S]] [I, -K]^T`` with the sigma-point ``C`` and ``S``.
 
     With the optimal gain it equals :class:`UKF` in exact arithmetic; the form stays symmetric
-    PSD for any gain. No compiled kernel: it runs on the numpy reference."""
+    PSD for any gain. No compiled kernel: it runs on the numpy reference (or on torch tensors,
+    ``backend=torch``)."""
 
     name = "joseph_ukf"
     covariance_update = JOSEPH

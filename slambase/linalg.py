@@ -11,24 +11,43 @@ from __future__ import annotations
 
 import numpy as np
 
+from slambase.arrays import is_numpy, namespace
+
 
 def sym(P: np.ndarray) -> np.ndarray:
     """``(P + P^T) / 2`` over the last two axes (a new array)."""
     return 0.5 * (P + np.swapaxes(P, -1, -2))
 
 
-def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Wrap angles to ``[-pi, pi)``."""
-    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+def wrap_angle(a):
+    """Wrap angles to ``[-pi, pi)`` (numbers and sequences as numpy; a tensor stays one)."""
+    if is_numpy(a) or not hasattr(a, "shape"):
+        a = np.asarray(a)
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def _eigen_root(P: np.ndarray, floor: float) -> np.ndarray:
-    w, V = np.linalg.eigh(P)
-    lo = floor * np.maximum(1.0, np.max(np.abs(w), axis=-1, keepdims=True)) if floor > 0 else 0.0
-    return V * np.sqrt(np.maximum(w, lo))[..., None, :]
+def _eigen_root(P, floor: float):
+    xp = namespace(P)
+    w, V = xp.linalg.eigh(P)
+    lo = floor * xp.maximum(1.0, xp.max(xp.abs(w), axis=-1, keepdims=True)) if floor > 0 else 0.0
+    return V * xp.sqrt(xp.maximum(w, lo))[..., None, :]
 
 
-def psd_sqrt(P: np.ndarray, method: str = "cholesky", floor: float = 0.0) -> np.ndarray:
+def _try_cholesky(P):
+    """The lower Cholesky factor of every matrix of ``P``, or ``None`` when some matrix is not
+    numerically positive definite: numpy raises; torch's ``cholesky_ex`` reports it in ``info``
+    (no exception, and on CUDA one host read of ``info`` instead of an error check per call)."""
+    if isinstance(P, np.ndarray):
+        try:
+            return np.linalg.cholesky(P)
+        except np.linalg.LinAlgError:
+            return None
+    xp = namespace(P)
+    L, info = xp.linalg.cholesky_ex(P)
+    return None if bool(xp.any(info != 0)) else L
+
+
+def psd_sqrt(P, method: str = "cholesky", floor: float = 0.0):
     """A square root ``L (..., n, n)`` with ``L L^T = P`` of symmetric ``P (..., n, n)``.
 
     ``P`` is symmetrised first. Two methods, because their callers need different roots:
@@ -42,27 +61,32 @@ def psd_sqrt(P: np.ndarray, method: str = "cholesky", floor: float = 0.0) -> np.
       model Hessians): ``L = V sqrt(max(w, floor * max(1, |w|_max)))`` from the symmetric
       eigen-decomposition ``P = V diag(w) V^T``. ``floor = 0`` clips negative eigenvalues to
       zero (an exact root of the PSD projection); ``floor > 0`` makes the root nonsingular.
+
+    Written once on the array API: numpy (anything that is not an array is taken as numpy) or
+    torch tensors (``backend=torch``), where a factor that falls back to the eigen-root may
+    differ from numpy's by the eigenvectors' signs (any root gives the same ``L L^T``).
     """
-    P = sym(np.asarray(P, dtype=float))
+    xp = namespace(P) if hasattr(P, "shape") else np  # a nested list is taken as numpy
+    P = sym(np.asarray(P, dtype=float) if xp is np else P)
     if method == "eigh":
         return _eigen_root(P, float(floor))
     if method != "cholesky":
         raise ValueError(f"method: expected 'cholesky' or 'eigh', got {method!r}")
-    try:
-        return np.linalg.cholesky(P)
-    except np.linalg.LinAlgError:
-        pass
-    flat = P.reshape((-1,) + P.shape[-2:])
-    out = np.empty_like(flat)
-    eye = np.eye(P.shape[-1])
+    L = _try_cholesky(P)
+    if L is not None:
+        return L
+    n = P.shape[-1]
+    flat = xp.reshape(P, (-1, n, n))
+    eye = xp.eye(n, dtype=P.dtype, **({} if xp is np else {"device": P.device}))
+    roots = []
     for k in range(flat.shape[0]):
-        scale = max(float(np.max(np.abs(np.diagonal(flat[k])), initial=0.0)), 1e-300)
+        A = flat[k]
+        scale = max(float(xp.max(xp.abs(xp.linalg.diagonal(A)))) if n else 0.0, 1e-300)
         for jitter in (0.0, 1e-12, 1e-9):
-            try:
-                out[k] = np.linalg.cholesky(flat[k] + jitter * scale * eye)
+            root = _try_cholesky(A + jitter * scale * eye)
+            if root is not None:
                 break
-            except np.linalg.LinAlgError:
-                continue
         else:
-            out[k] = _eigen_root(flat[k], 0.0)
-    return out.reshape(P.shape)
+            root = _eigen_root(A, 0.0)
+        roots.append(root)
+    return xp.reshape(xp.stack(roots), P.shape)

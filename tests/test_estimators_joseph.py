@@ -138,11 +138,13 @@ def test_joseph_ukf_equals_ukf_and_stays_symmetric_psd(local):
     assert worst_mean <= 1e-10
 
 
-def test_joseph_ukf_has_no_kernel_and_no_torch_path():
+def test_joseph_ukf_has_no_kernel_but_a_torch_path():
     """No compiled kernel exists for the Joseph UKF: ``backend=auto`` runs the reference and
-    ``numba`` is refused; it is numpy only (``array_api = False``)."""
-    from activeslam.rollout import kernel_applies
+    ``numba`` is refused; the reference is written on the array API (``array_api = True``), so
+    ``backend=torch`` runs it (matched to numpy in ``tests/test_torch_backend.py``)."""
+    from activeslam.rollout import kernel_applies, torch_applies
 
     case = two_robot_circles(K=1, steps=1, seed=0)
     est = _from_yaml("joseph_ukf")
-    assert not kernel_applies(case.system, est) and not est.array_api
+    assert not kernel_applies(case.system, est)
+    assert est.array_api and torch_applies(case.system, est)

@@ -1,12 +1,14 @@
-"""``backend=torch``: the reference code (rollout loop, System, EKF / Joseph EKF) on torch tensors.
+"""``backend=torch``: the reference code (rollout loop, System, every estimator) on torch tensors.
 
 The torch path is not a second implementation but the numpy reference run in another array
 namespace, so in float64 it must reproduce numpy to round-off: 1e-10 (relative to the largest
 entry) on the final covariance, mean, truth and every accumulated quantity, with identical
 sighting counts, on every scenario in ``conf/scenario/`` (built from its YAML, five times longer
-steps as in ``tests/test_kernel.py``), for the EKF and the Joseph EKF, structured and dense,
-noisy and noise-free. Runs on the CPU build of torch: no GPU needed (``device=cuda`` is only
-checked to be refused where CUDA is missing).
+steps as in ``tests/test_kernel.py``), for every estimator in ``conf/estimator/`` (built from its
+YAML: the EKF and the Joseph EKF on their structured path, the UKF and the Joseph UKF on their
+local sigma points) and the other path of each family (the dense Joseph EKF, the full-set Joseph
+UKF), noisy and noise-free. Runs on the CPU build of torch: no GPU needed (``device=cuda`` is
+only checked to be refused where CUDA is missing).
 """
 
 from __future__ import annotations
@@ -26,10 +28,17 @@ from activeslam.app import build
 from activeslam.problem import PlanningProblem
 from activeslam.registry import make, make_estimator
 from activeslam.rollout import simulate, torch_applies
+from estimators.base import Estimator
 from estimators.ekf import EKF, JosephEKF
+from estimators.ukf import UnscentedFilter
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((REPO / "conf" / "scenario").glob("*.yaml"))
+#: every estimator option, from its YAML, and the other path of each family (dense / full set)
+ESTIMATORS = {p.stem: make_estimator(p.stem)
+              for p in sorted((REPO / "conf" / "estimator").glob("*.yaml"))}
+ESTIMATORS["joseph_ekf-dense"] = make_estimator("joseph_ekf", structured=False)
+ESTIMATORS["joseph_ukf-full"] = make_estimator("joseph_ukf", local=False)
 TOL = 1e-10
 CUDA = torch.cuda.is_available()
 
@@ -64,16 +73,29 @@ def _assert_match(got, ref):
 
 
 @pytest.mark.parametrize("noisy", [False, True], ids=["noise_free", "noisy"])
-@pytest.mark.parametrize("est", [EKF(), JosephEKF(), JosephEKF(structured=False)], ids=repr)
+@pytest.mark.parametrize("name", list(ESTIMATORS))
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
-def test_torch_matches_numpy_on_every_scenario(path, est, noisy):
+def test_torch_matches_numpy_on_every_scenario(path, name, noisy):
     sc = coarse_scenario(path)
+    est = ESTIMATORS[name]
+    assert torch_applies(sc.system, est)
     controls = sc.controls_map().controls(random_plans(sc, 3, 1))
     seed = 5 if noisy else None
     ref = _run(sc, est, controls, seed, "numpy")
     got = _run(sc, est, controls, seed, "torch")
     _assert_match(got, ref)
     assert ref.landmark_sightings.sum() + ref.robot_sightings.sum() > 0  # updates compared too
+
+
+def test_every_estimator_option_is_covered():
+    """The parametrisation above holds every option of ``conf/estimator/`` and both paths of
+    each family (structured / dense EKF, local / full-set UKF)."""
+    options = {p.stem for p in (REPO / "conf" / "estimator").glob("*.yaml")}
+    assert {"ekf", "joseph_ekf", "ukf", "joseph_ukf"} <= options <= set(ESTIMATORS)
+    paths = {(type(e).__name__, e.local) if isinstance(e, UnscentedFilter)
+             else (type(e).__name__, e.structured) for e in ESTIMATORS.values()}
+    assert {("JosephEKF", False), ("JosephUKF", False), ("UKF", True), ("JosephUKF", True),
+            ("EKF", True), ("JosephEKF", True)} <= paths
 
 
 def test_config_selects_torch_and_the_costs_match():
@@ -92,13 +114,58 @@ def test_config_selects_torch_and_the_costs_match():
     assert rec.recording is not None
 
 
+def test_sigma_point_square_root_fallbacks_on_torch():
+    """The UKF's square root on torch takes the reference's fallbacks (torch's ``cholesky_ex``
+    reports the failing matrices): a positive definite sample keeps its plain factor, a singular
+    and a slightly indefinite one get a root of the same ``L L^T`` as numpy's, and the
+    ``"eigh"`` root reproduces ``P`` too."""
+    from slambase.linalg import psd_sqrt
+
+    rng = np.random.default_rng(1)
+    M = rng.standard_normal((5, 3))
+    singular = M @ M.T  # rank 3: plain Cholesky fails, a jitter rescues it
+    w, V = np.linalg.eigh(singular)
+    w[0] = -1e-6 * w[-1]  # clearly indefinite: every jitter fails, the eigen-root takes over
+    P = np.stack([np.eye(5) * 2.0, singular, (V * w) @ V.T])
+    for method in ("cholesky", "eigh"):
+        ref = psd_sqrt(P, method)
+        got = psd_sqrt(torch.as_tensor(P), method)
+        assert isinstance(got, torch.Tensor) and got.dtype == torch.float64
+        got = got.numpy()
+        np.testing.assert_allclose(got @ np.swapaxes(got, 1, 2), ref @ np.swapaxes(ref, 1, 2),
+                                   rtol=0, atol=1e-12 * np.abs(P).max())
+    got = psd_sqrt(torch.as_tensor(P)).numpy()
+    np.testing.assert_allclose(got[0], np.linalg.cholesky(P[0]), rtol=0, atol=1e-15)
+    assert np.allclose(np.triu(got[1], 1), 0.0)  # the jittered factor is a Cholesky factor
+
+
+class NumpyOnlyFilter(Estimator):
+    """A plug-in estimator as a user writes it, on numpy (``array_api`` left at ``False``)."""
+
+    name = "numpy_only"
+
+    def __init__(self):
+        self.inner = EKF()
+
+    def __repr__(self) -> str:
+        return "NumpyOnlyFilter()"
+
+    def predict(self, belief, system, u):
+        return self.inner.predict(belief, system, np.asarray(u))
+
+    def update(self, belief, system, measurements):
+        return self.inner.update(belief, system, measurements)
+
+
 def test_estimators_not_on_the_array_api_are_refused_naming_them():
     sc = coarse_scenario(SCENARIOS[0])
     controls = sc.controls_map().controls(random_plans(sc, 2, 0))
-    ukf = make_estimator("ukf")
-    assert not torch_applies(sc.system, ukf) and torch_applies(sc.system, EKF())
-    with pytest.raises(ValueError, match=r"^backend: 'torch' .*UKF"):
-        _run(sc, ukf, controls, None, "torch")
+    plugin = NumpyOnlyFilter()
+    assert not torch_applies(sc.system, plugin)
+    assert all(torch_applies(sc.system, est) for est in ESTIMATORS.values())
+    with pytest.raises(ValueError, match=r"^backend: 'torch' .*NumpyOnlyFilter\(\).*backend=numpy"):
+        _run(sc, plugin, controls, None, "torch")
+    _run(sc, plugin, controls, None, "numpy")  # the plug-in itself works on the reference
     with pytest.raises(ValueError, match=r"^backend: 'torch' keeps no per-step recording"):
         simulate(sc.system, EKF(), sc.true_initial_state(), sc.prior_cov(), controls,
                  record=True, backend="torch")
@@ -129,11 +196,13 @@ def test_device_cuda_without_cuda_fails_naming_the_key(tmp_path):
 
 
 @pytest.mark.skipif(not CUDA, reason="no CUDA device")
-def test_torch_on_cuda_matches_numpy():
+@pytest.mark.parametrize("name", ["joseph_ekf", "ukf", "joseph_ukf-full"])
+def test_torch_on_cuda_matches_numpy(name):
     sc = coarse_scenario(SCENARIOS[1])
+    est = ESTIMATORS[name]
     controls = sc.controls_map().controls(random_plans(sc, 3, 1))
-    ref = _run(sc, JosephEKF(), controls, 5, "numpy")
-    got = simulate(sc.system, JosephEKF(), sc.true_initial_state(), sc.prior_cov(), controls,
+    ref = _run(sc, est, controls, 5, "numpy")
+    got = simulate(sc.system, est, sc.true_initial_state(), sc.prior_cov(), controls,
                    np.random.default_rng(5), sc.obstacle_list, backend="torch", device="cuda")
     _assert_match(got, ref)
 
