@@ -29,7 +29,7 @@ from activeslam.problem import PlanningProblem
 from activeslam.registry import make, make_estimator
 from activeslam.rollout import simulate, torch_applies
 from estimators.base import Estimator
-from estimators.ekf import EKF, JosephEKF
+from estimators.ekf import EKF
 from estimators.ukf import UnscentedFilter
 
 REPO = Path(__file__).resolve().parents[1]
