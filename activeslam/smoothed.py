@@ -299,10 +299,13 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     rows = model.relative_position_jacobian(
         xp, phi_obs[:, at[0], at[1]], dx[:, at[0], at[1]], dy[:, at[0], at[1]])
     H = xp.stack([xp.stack(row, axis=-1) for row in rows], axis=-2)  # (K, M, 2, 5)
+    # dense over the state (zeros off the five columns): U = P H^T and H U are one matmul each
+    columns = np.array([system.measurement_columns(j) for j in active[:, 1]], dtype=np.int64)
+    H = xp.zeros((K, H.shape[1], 2, n), **kw).scatter(
+        -1, xp.broadcast_to(index_like(columns.reshape(-1, 1, 5), thetas), H.shape), H)
     H, HT = H.unbind(1), xp.matrix_transpose(H).unbind(1)
     w_act = w[:, at[0], at[1]][..., None, None].unbind(1)  # M of (K, 1, 1)
     noise = [const(system.measurement_noise(j)) for j in range(len(pairs))]
-    cols = [index_like(system.measurement_columns(j), thetas) for j in range(len(pairs))]
     updates_at = {}
     for m, k in enumerate(steps_of):
         updates_at.setdefault(int(k), []).append(m)
@@ -318,8 +321,8 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
         trace_pred = xp.linalg.trace(P)
         for m in updates_at[k]:
             j = int(active[m, 1])
-            U = P[:, :, cols[j]] @ HT[m]  # P H^T, (K, n, 2)
-            Sm = (H[m] @ U[:, cols[j], :] + noise[j]).reshape(K, 4, 1, 1).unbind(1)
+            U = P @ HT[m]  # P H^T, (K, n, 2)
+            Sm = (H[m] @ U + noise[j]).reshape(K, 4, 1, 1).unbind(1)
             P = sighting_update(xp, P, *U.split(1, dim=-1), *Sm, w_act[m])
         P = 0.5 * (P + P.mT)  # the updates' round-off asymmetry, removed
         ig = ig + xp.linalg.trace(P) - trace_pred
