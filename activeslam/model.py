@@ -12,7 +12,9 @@ components, through an ops namespace ``xp`` that provides what the formula calls
   :class:`~activeslam.system.System` methods,
 * :data:`activeslam.symbolic.CASADI_OPS` for the CasADi belief rollout of the gradient planners.
 
-So a change of the model is made here, once, and every rollout follows. (The compiled kernel,
+So a change of the model is made here, once, and every rollout follows (the gradient planners'
+smoothed rollout composes these into its step once too, :mod:`activeslam.smoothed`, for both
+its CasADi graph and its torch batch). (The compiled kernel,
 :mod:`activeslam.kernel`, is a hand-fused fast path of the same equations, checked against the
 reference to 1e-12 by ``tests/test_kernel.py``.)
 

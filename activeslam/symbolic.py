@@ -138,12 +138,11 @@ class SymbolicCore:
         self._build_rollouts()
 
     # ----------------------------------------------------------------- layout
-    #: accumulated state of one step: robot poses (3R), omegas (R), packed covariance,
-    #: information gain so far, sum of omega^2 dt so far
     def _slices(self):
-        R, nc = self.R, self.n_cov
-        return (slice(0, 3 * R), slice(3 * R, 4 * R), slice(4 * R, 4 * R + nc),
-                4 * R + nc, 4 * R + nc + 1)
+        """The state of a step: robot poses (3R) and turn rates (R), the packed covariance,
+        the information gain and the sum of ``omega^2 dt`` so far."""
+        m, nc = 4 * self.R, self.n_cov
+        return slice(0, m), slice(m, m + nc), m + nc, m + nc + 1
 
     @property
     def state_size(self) -> int:
@@ -154,14 +153,12 @@ class SymbolicCore:
         """``(state, acc (R,), sharpness, sense) -> state'``: one predict and, at a sensing step
         (``sense`` 1, else 0), all sequential updates, each an ``if_else`` on its weight."""
         R, dt = self.R, self.system.dt
-        sl_pose, _, sl_cov, i_ig, i_csq = self._slices()
+        sl_motion, sl_cov, i_ig, i_csq = self._slices()
         predict, weights, updates = self._predict_fn(), self._weights_fn(), self._update_fns()
         state = ca.MX.sym("state", self.state_size)
-        acc = ca.MX.sym("acc", R)
-        sharp = ca.MX.sym("sharpness")
-        sense = ca.MX.sym("sense")
-        p = predict(state[sl_pose], state[sl_cov])
-        motion, omega_mean = self.pose_step(state[: 4 * R], acc)
+        acc, sharp, sense = ca.MX.sym("acc", R), ca.MX.sym("sharpness"), ca.MX.sym("sense")
+        p = predict(state[: 3 * R], state[sl_cov])
+        motion, omega_mean = self.pose_step(state[sl_motion], acc)
         pose = motion[: 3 * R]
         trace_pred = ca.sum1(p[self._diag_index])
         w = weights(pose, sharp) * sense
@@ -279,8 +276,8 @@ class SymbolicCore:
         sensing = self.system.sensing_steps(N)
         for k in range(N):
             final = self.step(final, acc[:, k], sharp, float(sensing[k]))
-        sl_pose, _, sl_cov, i_ig, i_csq = self._slices()
-        pose = final[sl_pose]
+        _, sl_cov, i_ig, i_csq = self._slices()
+        pose = final[: 3 * R]
         P = ca.tril2symm(ca.MX(self._cov_sparsity, final[sl_cov]))
         goal_sq = smoothed.goal_distance_sq([pose[3 * r] for r in range(R)],
                                             [pose[3 * r + 1] for r in range(R)], sc.targets)
