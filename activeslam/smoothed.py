@@ -10,10 +10,11 @@ the two discontinuities of the exact model smoothed.
 
 The pieces of that rollout are the functions below, written once against an ops namespace
 ``xp`` (:mod:`activeslam.model`'s: numpy, torch's array API, or
-:data:`activeslam.symbolic.CASADI_OPS`) on *components* (one array or CasADi scalar per
-quantity), and called by both loops over the steps: the CasADi graph of one plan
-(:class:`activeslam.symbolic.SymbolicCore`, packed covariance, one ``casadi.Function`` per step)
-and the torch rollout of ``K`` plans at once (:func:`rollout`). The model's equations themselves
+:data:`activeslam.symbolic.CASADI_OPS`, which also give ``matrix_transpose`` for the sighting
+update) on *components* (one array or CasADi scalar per quantity), and called by both loops over
+the steps: the CasADi graph of one plan (:class:`activeslam.symbolic.SymbolicCore`, packed
+covariance, one ``casadi.Function`` per step) and the torch rollout of ``K`` plans at once
+(:func:`rollout`). So a change of the smoothed step is made here, once, and both follow. The model's equations themselves
 (motion, Jacobians, ``g0``, ``Q``, sensing margin, the smoothed indicators) are
 :mod:`activeslam.model`'s, the ones the numpy filters evaluate.
 
