@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from activeslam.costs import REQUIRED_TERMS, CostTerms
-from activeslam.rollout import BACKENDS, RolloutBatch, check_device, simulate
+from activeslam.rollout import RolloutBatch, check_backend, check_device, simulate
 from activeslam.scenario import Scenario
 from estimators.base import Estimator
 
@@ -53,8 +53,8 @@ class PlanningProblem:
     device: str = "cpu"
 
     def __post_init__(self):
-        if self.backend not in BACKENDS:
-            raise ValueError(f"backend: expected one of {BACKENDS}, got {self.backend!r}")
+        # refused here, when the run is built, not at its first rollout
+        check_backend(self.scenario.system, self.estimator, self.backend)
         self.device = check_device(self.backend, self.device)
         self.controls_map = self.scenario.controls_map()
         self.lower, self.upper = self.scenario.plan_bounds()

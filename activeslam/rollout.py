@@ -136,20 +136,9 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
     if controls.ndim != 4 or controls.shape[2:] != (system.n_robots, 2):
         raise ValueError(f"controls: expected shape (K, N, {system.n_robots}, 2), "
                          f"got {controls.shape}")
-    if backend not in BACKENDS:
-        raise ValueError(f"backend: expected one of {BACKENDS}, got {backend!r}")
+    check_backend(system, estimator, backend)
     use_kernel = kernel_applies(system, estimator)
-    if backend == "numba" and not use_kernel:
-        raise ValueError(
-            f"backend: 'numba' has a kernel only for exactly EKF / JosephEKF with "
-            f"structured=True and UKF with local=True, on the built-in System; got "
-            f"{estimator!r}")
     device = check_device(backend, device)
-    if backend == "torch" and not torch_applies(system, estimator):
-        raise ValueError(
-            f"backend: 'torch' runs estimators written on the array API (class attribute "
-            f"array_api = True: EKF, JosephEKF, UKF, JosephUKF) on a System that is too; got "
-            f"{estimator!r} on {type(system).__name__}; use backend=numpy or auto")
     if backend == "torch" and record:
         raise ValueError("backend: 'torch' keeps no per-step recording; record=True runs on "
                          "backend=numpy (PlanningProblem.simulate does that by itself)")
@@ -265,6 +254,23 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
                         host(landmark_sightings), host(robot_sightings), host(mutual_steps),
                         host(info_gain), control_sq, host(min_clearance), N, int(sense.sum()),
                         recording)
+
+
+def check_backend(system, estimator: Estimator, backend: str) -> None:
+    """Raise a ``ValueError`` naming ``backend`` unless ``backend`` can run ``estimator`` on
+    ``system`` (``"auto"`` and ``"numpy"`` run every estimator)."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend: expected one of {BACKENDS}, got {backend!r}")
+    if backend == "numba" and not kernel_applies(system, estimator):
+        raise ValueError(
+            f"backend: 'numba' has a kernel only for exactly EKF / JosephEKF with "
+            f"structured=True and UKF with local=True, on the built-in System; got "
+            f"{estimator!r}")
+    if backend == "torch" and not torch_applies(system, estimator):
+        raise ValueError(
+            f"backend: 'torch' runs estimators written on the array API (class attribute "
+            f"array_api = True: EKF, JosephEKF, UKF, JosephUKF) on a System that is too; got "
+            f"{estimator!r} on {type(system).__name__}; use backend=numpy or auto")
 
 
 def torch_applies(system, estimator: Estimator) -> bool:

@@ -166,6 +166,9 @@ def test_estimators_not_on_the_array_api_are_refused_naming_them():
     with pytest.raises(ValueError, match=r"^backend: 'torch' .*NumpyOnlyFilter\(\).*backend=numpy"):
         _run(sc, plugin, controls, None, "torch")
     _run(sc, plugin, controls, None, "numpy")  # the plug-in itself works on the reference
+    # ... and a run with it is refused when it is built, before any rollout
+    with pytest.raises(ValueError, match=r"^backend: 'torch' .*NumpyOnlyFilter\(\)"):
+        PlanningProblem(sc, plugin, make("cost", "terminal_trace"), backend="torch")
     with pytest.raises(ValueError, match=r"^backend: 'torch' keeps no per-step recording"):
         simulate(sc.system, EKF(), sc.true_initial_state(), sc.prior_cov(), controls,
                  record=True, backend="torch")
