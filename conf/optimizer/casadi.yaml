@@ -1,6 +1,7 @@
 # Gradient baseline: IPOPT (L-BFGS) on the problem's smoothed CasADi form, multi-start; each
 # start's plans are scored by the same numpy evaluation as every other optimizer's
-# (optimizers/casadi_opt.py; the smoothed model: activeslam/symbolic.py).
+# (optimizers/casadi_opt.py; the smoothed model: activeslam/smoothed.py, its CasADi graph
+# activeslam/symbolic.py).
 _target_: optimizers.casadi_opt.CasadiGradient
 restarts: 2            # starts after the first (the init mean), drawn from N(init_mean, init_std^2)
                        # by optimizers/multistart.py once the previous start ends
