@@ -93,7 +93,7 @@ class SequentialConvex(Optimizer):
         solver: an installed cvxpy QP solver, e.g. ``"CLARABEL"`` or ``"OSQP"``.
         candidates: subproblems per iteration (the ladder of radii, >= 1).
         initial_samples: draws each start is screened against (>= 0).
-        restarts: further starts after one ends (>= 0).
+        restarts: further starts after one ends (>= 0; ``None``: until the budget is spent).
         restart_samples: draws screened for each restart, the best taken (>= 1).
         sharpness: smoothing passed to ``problem.symbolic`` (``None``: the problem's default).
         symbol: CasADi symbol type, ``"SX"`` or ``"MX"``.
@@ -139,8 +139,8 @@ class SequentialConvex(Optimizer):
                                        minimum=1)
         self.initial_samples = check_scalar("optimizer.initial_samples", initial_samples,
                                             integer=True, nonnegative=True)
-        self.restarts = check_scalar("optimizer.restarts", restarts, integer=True,
-                                     nonnegative=True)
+        self.restarts = None if restarts is None else check_scalar(
+            "optimizer.restarts", restarts, integer=True, nonnegative=True)
         self.restart_samples = check_scalar("optimizer.restart_samples", restart_samples,
                                             integer=True, minimum=1)
         self.sharpness = None if sharpness is None else check_scalar(
@@ -150,7 +150,7 @@ class SequentialConvex(Optimizer):
         self.symbol = symbol
         # the restarts, as the combinator's policy: each start has all that is left
         self.policy = RestartPolicy(starts=1, screen=self.restart_samples,
-                                    restart_on_stall=self.restarts > 0, stall_iterations=None,
+                                    restart_on_stall=self.restarts != 0, stall_iterations=None,
                                     restart_from="initial", restart_limit=self.restarts,
                                     prefix="optimizer")
 

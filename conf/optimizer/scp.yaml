@@ -28,9 +28,11 @@ candidates: 4           # subproblems per iteration at radii r, grow*r (from 3 o
                         # is mostly its per-step loop: benchmarks/bench_rollout.py)
 initial_samples: 0      # screen each start against this many draws around it (spread
                         # init_std), one batch; begin at the lowest cost
-restarts: 1             # extra starts after a start ends (SCP is local: the start picks the
+restarts: null          # extra starts after a start ends (SCP is local: the start picks the
                         # basin; two_robot_obstacle's init_mean crosses the safety circle), run
-                        # by optimizers/multistart.py, each with all the budget left
+                        # by optimizers/multistart.py, each with all the budget left; null: until
+                        # the budget is spent (with 1, a start converged after 40-90% of a
+                        # 1000-rollout budget and the rest went unused)
 restart_samples: 50     # each restart: the best of this many draws from N(init_mean, init_std^2)
 sharpness: 100.0        # sensing-range smoothing of the symbolic form, 1/m (null: the problem's
                         # default, 10): at 100 the smoothed cost matches the numeric one, so the
