@@ -259,6 +259,20 @@ def initial_covariance(problem) -> np.ndarray:
     return np.array(cov, dtype=float)
 
 
+def start_draws(problem, rng: np.random.Generator, k: int) -> np.ndarray:
+    """``k`` plans ``(k, m)`` drawn from the distribution every search starts from:
+    ``N(init_mean, initial_covariance(problem))`` in the problem's sampling coordinates (its
+    chart, :func:`to_plan`), clipped to the box there. The planning problem's is shaped so that
+    no direction moves a robot's end point by much more than ``scenario.endpoint_init_std``
+    (:meth:`activeslam.scenario.Scenario.initial_covariance`); a plain
+    ``N(init_mean, init_std^2)`` draw can miss the target by metres."""
+    lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
+    mean = from_plan(problem, np.clip(problem.init_mean, lower, upper))[0]
+    root = covariance_root(initial_covariance(problem))
+    return to_plan(problem, np.clip(mean + rng.standard_normal((k, mean.size)) @ root.T,
+                                    lower, upper))
+
+
 def to_plan(problem, u: np.ndarray) -> np.ndarray:
     """Plans ``(K, m)`` for points ``u (K, m)`` of the coordinates the samplers draw in: the
     problem's ``chart`` where it has one (the planning problem's end-point coordinates,

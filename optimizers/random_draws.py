@@ -19,16 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from optimizers.base import (
-    Budget,
-    Optimizer,
-    Outcome,
-    covariance_root,
-    finite_costs,
-    from_plan,
-    initial_covariance,
-    to_plan,
-)
+from optimizers.base import Budget, Optimizer, Outcome, finite_costs, start_draws
 from slambase.validation import check_scalar
 
 
@@ -54,11 +45,6 @@ class RandomDraws(Optimizer):
         return 1  # the last batch shrinks to the budget left
 
     def minimize(self, problem, rng: np.random.Generator, callback=None) -> Outcome:
-        lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
-        # drawn in the problem's sampling coordinates (its chart, if any), from its start
-        # covariance: the same distribution the sampling searches start from
-        mean = from_plan(problem, np.clip(problem.init_mean, lower, upper))[0]
-        root = covariance_root(initial_covariance(problem))
         start, iteration = problem.rollouts, 0
         while True:
             k = self.population
@@ -68,8 +54,8 @@ class RandomDraws(Optimizer):
                                            problem.elapsed(), max(k, 1))
             if status is not None:
                 return Outcome(status)
-            draws = to_plan(problem, np.clip(mean + rng.standard_normal((k, mean.size)) @ root.T,
-                                             lower, upper))
+            # the distribution the sampling searches start from (in the problem's chart)
+            draws = start_draws(problem, rng, k)
             costs = finite_costs(problem.evaluate(draws, rng).total)
             iteration += 1
             finite = costs[np.isfinite(costs)]

@@ -25,9 +25,10 @@ gradient. Each iteration:
    ``problem.evaluate`` -- the exact (unsmoothed) model every optimizer is judged by -- so the
    result is the best plan so far under the same numbers as cem's or casadi's.
 
-Starts: the first is the problem's ``init_mean``, the others draws from
-``N(init_mean, init_std^2)`` clipped to the box (the sampling planners' start distribution). A
-start whose smoothed objective is not finite is frozen (its gradient is zeroed).
+Starts: the first is the problem's ``init_mean``, the others draws from the distribution the
+sampling planners start from (:func:`optimizers.base.start_draws`: the shaped start covariance, in
+the problem's end-point chart), so that every start still reaches near the targets. A start
+whose smoothed objective is not finite is frozen (its gradient is zeroed).
 
 Budget: every gradient is charged :data:`optimizers.casadi_tools.GRADIENT_COST`
 rollout-equivalents per start, as for every gradient optimizer, and every scored plan one
@@ -45,7 +46,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from optimizers.base import Budget, Optimizer, Outcome
+from optimizers.base import Budget, Optimizer, Outcome, start_draws
 from optimizers.casadi_tools import GRADIENT_COST
 from slambase.arrays import torch_device
 from slambase.validation import check_scalar
@@ -110,9 +111,8 @@ class TorchAdam(Optimizer):
 
         fn = self._objective(problem)
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
-        mean, std = np.asarray(problem.init_mean, float), np.asarray(problem.init_std, float)
-        thetas = np.clip(mean + std * rng.standard_normal((self.starts, mean.size)), lower, upper)
-        thetas[0] = np.clip(mean, lower, upper)
+        thetas = start_draws(problem, rng, self.starts)
+        thetas[0] = np.clip(problem.init_mean, lower, upper)
         span = np.where(upper > lower, upper - lower, 1.0)
         kw = {"dtype": torch.float64, "device": self.device}
         lo_t, span_t = torch.as_tensor(lower, **kw), torch.as_tensor(span, **kw)
@@ -170,7 +170,7 @@ class TorchAdam(Optimizer):
             trail.append(values.copy())
             if iteration % self.score_every == 0:
                 score()
-            spread = plans().std(axis=0) if self.starts > 1 else np.zeros(mean.size)
+            spread = plans().std(axis=0) if self.starts > 1 else np.zeros(lower.size)
             fin = values[np.isfinite(values)]
             if callback is not None:  # its own columns (the base stamps the common ones)
                 callback({"smoothed_best": float(values.min()),
