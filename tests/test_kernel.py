@@ -20,6 +20,7 @@ import pytest
 from filter_scenarios import (
     coarse_scenario,
     random_plans,
+    relative_error,
     single_robot_mc,
     two_robot_circles,
     two_robot_mc,
@@ -36,26 +37,17 @@ SCENARIOS = sorted((REPO / "conf" / "scenario").glob("*.yaml"))
 TOL = 1e-12
 
 
-def _rel(a, b) -> float:
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    fin = np.isfinite(b)
-    assert np.array_equal(fin, np.isfinite(a))
-    if not fin.any():
-        return 0.0
-    return float(np.max(np.abs(a[fin] - b[fin])) / max(np.max(np.abs(b[fin])), 1e-300))
-
-
 def _assert_match(kern, ref):
     if ref.recording is not None:
         for name in ("true_poses", "est_poses", "pose_var", "trace", "est_landmarks"):
-            assert _rel(getattr(kern.recording, name), getattr(ref.recording, name)) <= TOL, name
+            assert relative_error(getattr(kern.recording, name), getattr(ref.recording, name)) <= TOL, name
         np.testing.assert_array_equal(kern.recording.visible, ref.recording.visible)
-    assert _rel(kern.final_belief.cov, ref.final_belief.cov) <= TOL
-    assert _rel(kern.final_belief.mean, ref.final_belief.mean) <= TOL
-    assert _rel(kern.final_true, ref.final_true) <= TOL
-    assert _rel(kern.information_gain, ref.information_gain) <= TOL
-    assert _rel(kern.min_clearance, ref.min_clearance) <= TOL
-    assert _rel(kern.control_sq, ref.control_sq) <= TOL
+    assert relative_error(kern.final_belief.cov, ref.final_belief.cov) <= TOL
+    assert relative_error(kern.final_belief.mean, ref.final_belief.mean) <= TOL
+    assert relative_error(kern.final_true, ref.final_true) <= TOL
+    assert relative_error(kern.information_gain, ref.information_gain) <= TOL
+    assert relative_error(kern.min_clearance, ref.min_clearance) <= TOL
+    assert relative_error(kern.control_sq, ref.control_sq) <= TOL
     np.testing.assert_array_equal(kern.landmark_sightings, ref.landmark_sightings)
     np.testing.assert_array_equal(kern.robot_sightings, ref.robot_sightings)
     np.testing.assert_array_equal(kern.mutual_steps, ref.mutual_steps)
@@ -69,8 +61,6 @@ def _both(system, est, x0, P0, controls, seed, obstacles=(), record=False):
         out.append(simulate(system, est, x0, P0, controls, rng, obstacles, record=record,
                             backend=backend))
     return out
-
-
 
 
 @pytest.mark.parametrize("noisy", [False, True], ids=["noise_free", "noisy"])
@@ -148,11 +138,11 @@ def test_plugins_and_unsupported_modes_run_on_the_reference_path():
     plug_ref = simulate(sc.system, InflatedEKF(), *args[1:], backend="numpy")
     plain = simulate(sc.system, EKF(), *args[1:])
     np.testing.assert_array_equal(plug.final_belief.cov, plug_ref.final_belief.cov)
-    assert _rel(plug.final_belief.cov, plain.final_belief.cov) > 1e-6
+    assert relative_error(plug.final_belief.cov, plain.final_belief.cov) > 1e-6
     rec = simulate(sc.system, EKF(), *args[1:], record=True)  # auto: the kernel, recorded
     rec_ref = simulate(sc.system, EKF(), *args[1:], record=True, backend="numpy")
     assert rec.recording is not None
-    assert _rel(rec.final_belief.cov, plain.final_belief.cov) <= TOL
+    assert relative_error(rec.final_belief.cov, plain.final_belief.cov) <= TOL
     _assert_match(rec, rec_ref)
     with pytest.raises(ValueError, match="backend"):
         simulate(sc.system, EKF(), *args[1:], backend="jax")  # no such backend
@@ -167,8 +157,8 @@ def test_planning_problem_backend_argument():
     for backend in ("auto", "numpy", "numba"):
         prob = PlanningProblem(sc, JosephEKF(), make("cost", "terminal_trace"), backend=backend)
         costs[backend] = prob.evaluate(thetas).total
-    assert _rel(costs["auto"], costs["numpy"]) <= TOL
-    assert _rel(costs["numba"], costs["numpy"]) <= TOL
+    assert relative_error(costs["auto"], costs["numpy"]) <= TOL
+    assert relative_error(costs["numba"], costs["numpy"]) <= TOL
     with pytest.raises(ValueError, match="backend"):
         PlanningProblem(sc, JosephEKF(), make("cost", "terminal_trace"), backend="cuda")
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from compose_helpers import FAST, compose_cfg
-from filter_scenarios import coarse_scenario, random_plans
+from filter_scenarios import coarse_scenario, random_plans, relative_error
 
 torch = pytest.importorskip("torch")
 
@@ -43,17 +43,6 @@ TOL = 1e-10
 CUDA = torch.cuda.is_available()
 
 
-def _rel(a, b) -> float:
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    fin = np.isfinite(b)
-    assert np.array_equal(fin, np.isfinite(a))
-    if not fin.any():
-        return 0.0
-    return float(np.max(np.abs(a[fin] - b[fin])) / max(np.max(np.abs(b[fin])), 1e-300))
-
-
-
-
 def _run(sc, est, controls, seed, backend):
     rng = None if seed is None else np.random.default_rng(seed)
     return simulate(sc.system, est, sc.true_initial_state(), sc.prior_cov(), controls, rng,
@@ -66,7 +55,7 @@ def _assert_match(got, ref):
                  (got.final_true, ref.final_true), (got.information_gain, ref.information_gain),
                  (got.min_clearance, ref.min_clearance), (got.control_sq, ref.control_sq)):
         assert isinstance(a, np.ndarray)  # every backend returns numpy
-        assert _rel(a, b) <= TOL
+        assert relative_error(a, b) <= TOL
     for name in ("landmark_sightings", "robot_sightings", "mutual_steps"):
         np.testing.assert_array_equal(getattr(got, name), getattr(ref, name))
     assert got.sensing_steps == ref.sensing_steps
@@ -106,9 +95,9 @@ def test_config_selects_torch_and_the_costs_match():
     thetas = random_plans(problems["numpy"].scenario, 4, 3)
     want = problems["numpy"].evaluate(thetas)
     got = problems["torch"].evaluate(thetas)
-    assert _rel(got.total, want.total) <= TOL
+    assert relative_error(got.total, want.total) <= TOL
     for key in want.terms:
-        assert _rel(got.terms[key], want.terms[key]) <= TOL, key
+        assert relative_error(got.terms[key], want.terms[key]) <= TOL, key
     # a recording (figures) runs on the reference path, whatever the backend
     rec = problems["torch"].simulate(thetas[:1], None, record=True)
     assert rec.recording is not None
