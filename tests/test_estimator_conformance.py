@@ -53,6 +53,7 @@ import pytest
 from filter_scenarios import (
     long_horizon_case,
     masked,
+    relative_error,
     run,
     single_robot_mc,
     two_robot_circles,
@@ -67,10 +68,6 @@ from activeslam.registry import instantiate_option
 from activeslam.system import wrap_angle
 from estimators.base import Belief, Measurements
 from estimators.ekf import EKF
-
-
-def _rel(a, b) -> float:
-    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
 
 
 # ---------------------------------------------------------------- linear-Gaussian
@@ -108,8 +105,8 @@ def test_exact_on_linear_gaussian_model(estimator):
     for k in range(prior.K):
         ref_m, ref_P = kalman_filter(model, prior.mean[k], prior.cov[k], u[:, k], z[:, k],
                                      visible[:, k])
-        assert _rel(got_m[:, k], ref_m) <= 1e-10
-        assert _rel(got_P[:, k], ref_P) <= 1e-10
+        assert relative_error(got_m[:, k], ref_m) <= 1e-10
+        assert relative_error(got_P[:, k], ref_P) <= 1e-10
 
 
 # ------------------------------------------------------------------- long horizon
@@ -231,8 +228,8 @@ def test_batch_equals_separate_runs(estimator):
         for t in range(case.steps):
             belief = estimator.step(belief, case.system, case.controls[t, k: k + 1],
                                     case.measurements[t][k])
-        assert _rel(belief.mean, batch.mean[k: k + 1]) <= 1e-12
-        assert _rel(belief.cov, batch.cov[k: k + 1]) <= 1e-12
+        assert relative_error(belief.mean, batch.mean[k: k + 1]) <= 1e-12
+        assert relative_error(belief.cov, batch.cov[k: k + 1]) <= 1e-12
 
 
 def test_update_is_sequential_in_pairs_order(estimator):
@@ -247,8 +244,8 @@ def test_update_is_sequential_in_pairs_order(estimator):
             seq = belief
             for j in np.flatnonzero(meas.visible.any(axis=0)):
                 seq = estimator.update(seq, system, masked(meas, j))
-            assert _rel(seq.mean, full.mean) <= 1e-12
-            assert _rel(seq.cov, full.cov) <= 1e-12
+            assert relative_error(seq.mean, full.mean) <= 1e-12
+            assert relative_error(seq.cov, full.cov) <= 1e-12
             checked += int(meas.visible.sum(axis=1).max() > 1)
         belief = full
     assert checked > 30  # many of the checked steps fuse more than one sighting
@@ -270,7 +267,7 @@ def test_samples_without_sightings_unchanged(estimator):
     assert vis[0].any() and not np.array_equal(out.cov[0], belief.cov[0])
     # the other samples are unaffected by sample 2's partial visibility
     alone = estimator.update(belief[[0, 3]], system, Measurements(z[[0, 3]], vis[[0, 3]]))
-    assert _rel(out.cov[[0, 3]], alone.cov) <= 1e-12
+    assert relative_error(out.cov[[0, 3]], alone.cov) <= 1e-12
 
 
 # ------------------------------------------------------------------- no mutation
@@ -361,7 +358,7 @@ def test_heading_wrapping_does_not_change_the_belief(estimator, structured):
     diff = wrapped.mean - plain.mean
     diff[:, angles] = wrap_angle(diff[:, angles])
     assert np.max(np.abs(diff)) <= 1e-9
-    assert _rel(wrapped.cov, plain.cov) <= 1e-9
+    assert relative_error(wrapped.cov, plain.cov) <= 1e-9
 
 
 # ------------------------------------------------------------------ bad input
@@ -408,14 +405,12 @@ def test_bad_input_raises_value_error_naming_it(estimator, case):
 
 
 # ------------------------------------------------------------------ compiled rollout
-@pytest.mark.parametrize("noisy", [False, True], ids=["noise_free", "noisy"])
-def test_compiled_rollout_matches_reference(estimator, noisy):
-    """Where a compiled kernel exists for the estimator (``activeslam.kernel``), the rollout it
-    runs matches the numpy reference to 1e-12; where none exists, ``backend="auto"`` is the
-    reference and ``backend="numba"`` is refused."""
-    from activeslam.rollout import kernel_applies, simulate
+def _circle_rollouts(estimator, noisy: bool, steps: int):
+    """``(case, go)``: two robots on circles (3 plans, ``steps`` steps), and ``go(backend)``,
+    the rollout of ``estimator`` along them on that backend (the same noise draw each call)."""
+    from activeslam.rollout import simulate
 
-    case = two_robot_circles(K=3, steps=300, seed=4)
+    case = two_robot_circles(K=3, steps=steps, seed=4)
     controls = np.ascontiguousarray(np.swapaxes(case.controls, 0, 1))
     args = (case.system, estimator, case.prior.mean[0], case.prior.cov[0], controls)
 
@@ -423,13 +418,24 @@ def test_compiled_rollout_matches_reference(estimator, noisy):
         rng = np.random.default_rng(9) if noisy else None
         return simulate(*args, rng, backend=backend)
 
+    return case, go
+
+
+@pytest.mark.parametrize("noisy", [False, True], ids=["noise_free", "noisy"])
+def test_compiled_rollout_matches_reference(estimator, noisy):
+    """Where a compiled kernel exists for the estimator (``activeslam.kernel``), the rollout it
+    runs matches the numpy reference to 1e-12; where none exists, ``backend="auto"`` is the
+    reference and ``backend="numba"`` is refused."""
+    from activeslam.rollout import kernel_applies
+
+    case, go = _circle_rollouts(estimator, noisy, steps=300)
     ref = go("numpy")
     if kernel_applies(case.system, estimator):
         got = go("numba")
         for a, b in ((got.final_belief.cov, ref.final_belief.cov),
                      (got.final_belief.mean, ref.final_belief.mean),
                      (got.information_gain, ref.information_gain)):
-            assert _rel(a, b) <= 1e-12
+            assert relative_error(a, b) <= 1e-12
         np.testing.assert_array_equal(got.landmark_sightings, ref.landmark_sightings)
         np.testing.assert_array_equal(got.mutual_steps, ref.mutual_steps)
     else:
@@ -445,16 +451,9 @@ def test_torch_rollout_matches_reference_or_is_refused(estimator, noisy):
     tensors (``backend="torch"``, CPU here) and matches the numpy reference to 1e-10; one that
     is not is refused with a ``ValueError`` naming the backend and the estimator."""
     pytest.importorskip("torch")
-    from activeslam.rollout import simulate, torch_applies
+    from activeslam.rollout import torch_applies
 
-    case = two_robot_circles(K=3, steps=100, seed=4)
-    controls = np.ascontiguousarray(np.swapaxes(case.controls, 0, 1))
-    args = (case.system, estimator, case.prior.mean[0], case.prior.cov[0], controls)
-
-    def go(backend):
-        rng = np.random.default_rng(9) if noisy else None
-        return simulate(*args, rng, backend=backend)
-
+    case, go = _circle_rollouts(estimator, noisy, steps=100)
     if not torch_applies(case.system, estimator):
         with pytest.raises(ValueError, match=rf"^backend: 'torch' .*{type(estimator).__name__}"):
             go("torch")
@@ -463,6 +462,6 @@ def test_torch_rollout_matches_reference_or_is_refused(estimator, noisy):
     for a, b in ((got.final_belief.cov, ref.final_belief.cov),
                  (got.final_belief.mean, ref.final_belief.mean),
                  (got.information_gain, ref.information_gain)):
-        assert _rel(a, b) <= 1e-10
+        assert relative_error(a, b) <= 1e-10
     np.testing.assert_array_equal(got.landmark_sightings, ref.landmark_sightings)
     np.testing.assert_array_equal(got.robot_sightings, ref.robot_sightings)
