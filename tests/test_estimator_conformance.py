@@ -421,6 +421,17 @@ def _circle_rollouts(estimator, noisy: bool, steps: int):
     return case, go
 
 
+def _assert_rollouts_match(got, ref, tol: float):
+    """Final covariance, mean and information gain within ``tol`` (relative) of the reference,
+    and the same sighting counts."""
+    for a, b in ((got.final_belief.cov, ref.final_belief.cov),
+                 (got.final_belief.mean, ref.final_belief.mean),
+                 (got.information_gain, ref.information_gain)):
+        assert relative_error(a, b) <= tol
+    for name in ("landmark_sightings", "robot_sightings", "mutual_steps"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(ref, name), err_msg=name)
+
+
 @pytest.mark.parametrize("noisy", [False, True], ids=["noise_free", "noisy"])
 def test_compiled_rollout_matches_reference(estimator, noisy):
     """Where a compiled kernel exists for the estimator (``activeslam.kernel``), the rollout it
@@ -431,13 +442,7 @@ def test_compiled_rollout_matches_reference(estimator, noisy):
     case, go = _circle_rollouts(estimator, noisy, steps=300)
     ref = go("numpy")
     if kernel_applies(case.system, estimator):
-        got = go("numba")
-        for a, b in ((got.final_belief.cov, ref.final_belief.cov),
-                     (got.final_belief.mean, ref.final_belief.mean),
-                     (got.information_gain, ref.information_gain)):
-            assert relative_error(a, b) <= 1e-12
-        np.testing.assert_array_equal(got.landmark_sightings, ref.landmark_sightings)
-        np.testing.assert_array_equal(got.mutual_steps, ref.mutual_steps)
+        _assert_rollouts_match(go("numba"), ref, 1e-12)
     else:
         with pytest.raises(ValueError, match="backend"):
             go("numba")
@@ -458,10 +463,4 @@ def test_torch_rollout_matches_reference_or_is_refused(estimator, noisy):
         with pytest.raises(ValueError, match=rf"^backend: 'torch' .*{type(estimator).__name__}"):
             go("torch")
         return
-    ref, got = go("numpy"), go("torch")
-    for a, b in ((got.final_belief.cov, ref.final_belief.cov),
-                 (got.final_belief.mean, ref.final_belief.mean),
-                 (got.information_gain, ref.information_gain)):
-        assert relative_error(a, b) <= 1e-10
-    np.testing.assert_array_equal(got.landmark_sightings, ref.landmark_sightings)
-    np.testing.assert_array_equal(got.robot_sightings, ref.robot_sightings)
+    _assert_rollouts_match(go("torch"), go("numpy"), 1e-10)
