@@ -1,6 +1,6 @@
-"""``python -m activeslam``: the Hydra app (see :mod:`activeslam.app`)."""
+"""``python -m activeslam``: the Hydra app (see :mod:`activeslam.experiments.app`)."""
 
-from activeslam.app import main
+from activeslam.experiments.app import main
 
 if __name__ == "__main__":
     main()

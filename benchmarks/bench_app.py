@@ -17,11 +17,11 @@ load average is printed at start and end); the CPU time is less sensitive to the
 ``--profile`` runs each job once more under ``cProfile`` and splits its time into phases, by the
 cumulative time of the functions that begin each phase:
 
-* imports: importing :mod:`activeslam.app` (hydra, pandas, matplotlib, ...);
+* imports: importing :mod:`activeslam.experiments.app` (hydra, pandas, matplotlib, ...);
 * config: Hydra's composition of the config;
-* optimizer: the optimizer's ``run``, split into its rollouts (:func:`activeslam.rollout.simulate`
+* optimizer: the optimizer's ``run``, split into its rollouts (:func:`activeslam.rollout.simulate.simulate`
   -- of which the compiled kernel, and numba loading its cached machine code on the first call),
-  the plan-to-controls map (:meth:`activeslam.controls.PiecewiseAcceleration.controls`), and the
+  the plan-to-controls map (:meth:`activeslam.model.controls.PiecewiseAcceleration.controls`), and the
   rest (sampling, bookkeeping, cost);
 * Monte Carlo evaluation of the best plan;
 * writing files and figures.
@@ -47,8 +47,13 @@ TARGETS = {"main": 4.0, "fig9_10": 6.0}
 
 
 def _env(threads: int) -> dict:
-    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
-               NUMBA_NUM_THREADS=str(threads))
+    env = dict(
+        os.environ,
+        OMP_NUM_THREADS="1",
+        OPENBLAS_NUM_THREADS="1",
+        MKL_NUM_THREADS="1",
+        NUMBA_NUM_THREADS=str(threads),
+    )
     env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     return env
 
@@ -70,16 +75,16 @@ def _spawn(overrides, out, env):
 
 #: (label, file path suffix, function name) of the function that begins each phase
 PHASES = (
-    ("imports (activeslam.app)", "activeslam/app.py", "<module>"),
+    ("imports (activeslam.experiments.app)", "activeslam/experiments/app.py", "<module>"),
     ("config composition", "hydra/_internal/hydra.py", "compose_config"),
     ("optimizer run", "optimizers/base.py", "run"),
-    ("  rollouts (simulate)", "activeslam/rollout.py", "simulate"),
-    ("    compiled kernel", "activeslam/kernel.py", "rollout_block"),
+    ("  rollouts (simulate)", "activeslam/rollout/simulate.py", "simulate"),
+    ("    compiled kernel", "activeslam/rollout/kernel.py", "rollout_block"),
     ("    numba cache load", "numba/core/caching.py", "load_overload"),
-    ("  plan -> controls", "activeslam/controls.py", "controls"),
-    ("Monte Carlo evaluation", "activeslam/evaluation.py", "evaluate_plan"),
-    ("writing files + figures", "activeslam/app.py", "_write_artifacts"),
-    ("  figures (layout + savefig)", "activeslam/plotting.py", "_save"),
+    ("  plan -> controls", "activeslam/model/controls.py", "controls"),
+    ("Monte Carlo evaluation", "activeslam/planning/evaluation.py", "evaluate_plan"),
+    ("writing files + figures", "activeslam/experiments/app.py", "_write_artifacts"),
+    ("  figures (layout + savefig)", "activeslam/reporting/plotting.py", "_save"),
 )
 
 
@@ -87,8 +92,9 @@ def _phase_times(prof: Path) -> dict:
     stats = pstats.Stats(str(prof)).stats
     out = {}
     for label, suffix, func in PHASES:
-        out[label] = sum(v[3] for (path, _, name), v in stats.items()
-                         if name == func and path.endswith(suffix))
+        out[label] = sum(
+            v[3] for (path, _, name), v in stats.items() if name == func and path.endswith(suffix)
+        )
     out["total (cProfile)"] = max(v[3] for v in stats.values())
     return out
 
@@ -98,28 +104,39 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--threads", type=int, default=2, help="NUMBA_NUM_THREADS (default 2)")
     p.add_argument("--profile", action="store_true", help="also split each job's time")
-    p.add_argument("--quick", action="store_true",
-                   help="profile=reduced, one run each, no profile (a smoke test)")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="profile=reduced, one run each, no profile (a smoke test)",
+    )
     args = p.parse_args(argv)
     repeats = 1 if args.quick else args.repeats
     extra = ["profile=reduced", "evaluation.runs=5", "output.figures=false"] if args.quick else []
     env = _env(args.threads)
     load0 = os.getloadavg()
-    print(f"Whole-run benchmark: python -m activeslam, NUMBA_NUM_THREADS={args.threads}, BLAS "
-          f"threads 1, {os.cpu_count()} CPUs, {repeats} run(s) per job"
-          f"{' (--quick: profile=reduced, 5 evaluation runs, no figures)' if args.quick else ''}")
+    print(
+        f"Whole-run benchmark: python -m activeslam, NUMBA_NUM_THREADS={args.threads}, BLAS "
+        f"threads 1, {os.cpu_count()} CPUs, {repeats} run(s) per job"
+        f"{' (--quick: profile=reduced, 5 evaluation runs, no figures)' if args.quick else ''}"
+    )
     print("load average at start: " + " ".join(f"{x:.2f}" for x in load0))
     # warm the numba cache so that no timed run compiles
     with tempfile.TemporaryDirectory() as tmp:
-        _spawn(["profile=reduced", "evaluation.runs=2", "output.figures=false"],
-               Path(tmp) / "warm", env)
-    print(f"\n{'job':<9} {'wall median':>11} {'wall best':>9} {'cpu median':>10} "
-          f"{'peak RSS':>9} {'target':>7}")
+        _spawn(
+            ["profile=reduced", "evaluation.runs=2", "output.figures=false"],
+            Path(tmp) / "warm",
+            env,
+        )
+    print(
+        f"\n{'job':<9} {'wall median':>11} {'wall best':>9} {'cpu median':>10} "
+        f"{'peak RSS':>9} {'target':>7}"
+    )
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, overrides in JOBS.items():
-            runs = [_spawn([*overrides, *extra], Path(tmp) / f"{name}{i}", env)
-                    for i in range(repeats)]
+            runs = [
+                _spawn([*overrides, *extra], Path(tmp) / f"{name}{i}", env) for i in range(repeats)
+            ]
             walls = sorted(r[0] for r in runs)
             cpus = sorted(r[1] for r in runs)
             rss = max(r[2] for r in runs)
@@ -127,16 +144,30 @@ def main(argv=None) -> int:
             results[name] = med
             target = f"< {TARGETS[name]:g}s"
             verdict = "" if args.quick else ("met" if med < TARGETS[name] else "NOT met")
-            print(f"{name:<9} {med:>10.2f}s {walls[0]:>8.2f}s {cpus[len(cpus) // 2]:>9.2f}s "
-                  f"{rss:>6.0f} MiB {target:>7} {verdict}", flush=True)
+            print(
+                f"{name:<9} {med:>10.2f}s {walls[0]:>8.2f}s {cpus[len(cpus) // 2]:>9.2f}s "
+                f"{rss:>6.0f} MiB {target:>7} {verdict}",
+                flush=True,
+            )
         if args.profile and not args.quick:
-            print("\nwhere the time goes (one run each under cProfile, s; nested rows are parts "
-                  "of the row above)")
+            print(
+                "\nwhere the time goes (one run each under cProfile, s; nested rows are parts "
+                "of the row above)"
+            )
             table = {}
             for name, overrides in JOBS.items():
                 prof = Path(tmp) / f"{name}.prof"
-                cmd = [sys.executable, "-m", "cProfile", "-o", str(prof), "-m", "activeslam",
-                       *overrides, f"hydra.run.dir={Path(tmp) / (name + '_prof')}"]
+                cmd = [
+                    sys.executable,
+                    "-m",
+                    "cProfile",
+                    "-o",
+                    str(prof),
+                    "-m",
+                    "activeslam",
+                    *overrides,
+                    f"hydra.run.dir={Path(tmp) / (name + '_prof')}",
+                ]
                 subprocess.run(cmd, env=env, cwd=REPO, check=True, capture_output=True)
                 table[name] = _phase_times(prof)
             labels = [phase[0] for phase in PHASES] + ["total (cProfile)"]

@@ -6,7 +6,7 @@ Run from the repository root::
     python benchmarks/bench_gradient_cost.py --quick    # one scenario, few repeats
 
 The gradient optimizers (``optimizers/scp.py``, ``optimizers/casadi_opt.py``) are charged
-:data:`optimizers.casadi_tools.GRADIENT_COST` rollout-equivalents per symbolic gradient, so that
+:data:`activeslam.optimizers.casadi_tools.GRADIENT_COST` rollout-equivalents per symbolic gradient, so that
 "equal budget" compares them with the sampling methods at equal compute. This script measures
 what that constant stands for, on each scenario's planning problem (``profile=reduced``, its
 start plan): the time of one symbolic cost evaluation and of one cost-and-gradient evaluation
@@ -35,9 +35,9 @@ from hydra import compose, initialize_config_dir
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from activeslam.app import build
-from activeslam.registry import CONF_DIR
-from optimizers.casadi_tools import GRADIENT_COST, compiled_functions
+from activeslam.experiments.app import build
+from activeslam.experiments.registry import CONF_DIR
+from activeslam.optimizers.casadi_tools import GRADIENT_COST, compiled_functions
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -61,9 +61,15 @@ def measure(scenario: str, repeats: int) -> dict:
     theta = np.asarray(problem.init_mean, float)
     t_cost = best_time(lambda: f_fn(theta), repeats)
     t_grad = best_time(lambda: fg_fn(theta), repeats)
-    row = {"scenario": scenario, "dim": int(problem.dim), "steps": int(problem.scenario.horizon_steps),
-           "cost_ms": 1e3 * t_cost, "gradient_ms": 1e3 * t_grad,
-           "gradient_per_cost": t_grad / t_cost, "constraints": int(lbg.size)}
+    row = {
+        "scenario": scenario,
+        "dim": int(problem.dim),
+        "steps": int(problem.scenario.horizon_steps),
+        "cost_ms": 1e3 * t_cost,
+        "gradient_ms": 1e3 * t_grad,
+        "gradient_per_cost": t_grad / t_cost,
+        "constraints": int(lbg.size),
+    }
     if lbg.size:
         x = ca.MX.sym("theta", int(problem.dim))
         jac = ca.Function("constraint_jacobian", [x], [ca.jacobian(g_fn(x), x)])
@@ -77,8 +83,11 @@ def main(argv=None) -> pd.DataFrame:
     parser.add_argument("--quick", action="store_true", help="one scenario, 3 repeats")
     parser.add_argument("--repeats", type=int, default=20)
     args = parser.parse_args(argv)
-    scenarios = ["single_robot"] if args.quick else \
-        sorted(p.stem for p in (CONF_DIR / "scenario").glob("*.yaml"))
+    scenarios = (
+        ["single_robot"]
+        if args.quick
+        else sorted(p.stem for p in (CONF_DIR / "scenario").glob("*.yaml"))
+    )
     repeats = 3 if args.quick else args.repeats
     print(f"load average at start: {os.getloadavg()[0]:.2f}")
     table = pd.DataFrame([measure(s, repeats) for s in scenarios])
@@ -86,9 +95,11 @@ def main(argv=None) -> pd.DataFrame:
     # the ratio, so the load is part of the record
     table["load_average"] = os.getloadavg()[0]
     print(table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
-    print(f"GRADIENT_COST = {GRADIENT_COST}; measured gradient/cost: mean "
-          f"{table['gradient_per_cost'].mean():.2f}, range {table['gradient_per_cost'].min():.2f}"
-          f"-{table['gradient_per_cost'].max():.2f}")
+    print(
+        f"GRADIENT_COST = {GRADIENT_COST}; measured gradient/cost: mean "
+        f"{table['gradient_per_cost'].mean():.2f}, range {table['gradient_per_cost'].min():.2f}"
+        f"-{table['gradient_per_cost'].max():.2f}"
+    )
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
     if not args.quick:
         RESULTS.mkdir(exist_ok=True)

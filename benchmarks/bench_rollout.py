@@ -6,7 +6,7 @@ Run from the repository root::
     python benchmarks/bench_rollout.py --quick      # tiny sizes, seconds (run by the test suite)
     python benchmarks/bench_rollout.py --repeats 5 --threads 2
 
-What is timed: :func:`activeslam.rollout.simulate` of K plans over T steps in the noise-free
+What is timed: :func:`activeslam.rollout.simulate.simulate` of K plans over T steps in the noise-free
 (planning) mode -- true/estimated trajectory, sightings on the truth, one predict and every visible
 sighting's update per step, and the accumulated costs -- for
 
@@ -15,11 +15,11 @@ sighting's update per step, and the accumulated costs -- for
   the index arrays and noise matrices built once outside the loop (no needless overhead). Timed
   on a few of the K samples and scaled; its final covariance is checked against the kernel's.
 * **(b) batched numpy**: ``simulate(..., backend="numpy")``, the reference path (the structured
-  :mod:`estimators.ekf` over all K samples at once);
-* **(c) kernel**: ``simulate(..., backend="numba")`` (:mod:`activeslam.kernel`), parallel over
+  :mod:`activeslam.estimators.ekf` over all K samples at once);
+* **(c) kernel**: ``simulate(..., backend="numba")`` (:mod:`activeslam.rollout.kernel`), parallel over
   samples on ``NUMBA_NUM_THREADS`` threads (``--threads``, default 2).
 
-The UKF rows run :class:`estimators.ukf.UKF` with its default local sigma points (the kernel and
+The UKF rows run :class:`activeslam.estimators.ukf.UKF` with its default local sigma points (the kernel and
 the numpy reference of the same filter); "(b) numpy" of the classic full-sigma-point UKF
 (``local=False``, ``O(n^3)`` per sighting) is printed below the table for scale, timed on a few
 steps. The dense loop is an EKF and has no UKF row.
@@ -54,17 +54,26 @@ _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def _parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--quick", action="store_true",
-                   help="tiny sizes (K=8, L=5, T=20), one repeat, no compile subprocesses")
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="tiny sizes (K=8, L=5, T=20), one repeat, no compile subprocesses",
+    )
     p.add_argument("--K", type=int, default=None, help="plans (default 200)")
     p.add_argument("--L", type=int, default=None, help="landmarks (default 20)")
     p.add_argument("--steps", type=int, default=None, help="time steps T (default 1000)")
-    p.add_argument("--sightings", type=float, default=3.0,
-                   help="target mean landmark sightings per robot per step (sets sensing range)")
-    p.add_argument("--dense-samples", type=int, default=None,
-                   help="samples the dense loop runs (default 6)")
+    p.add_argument(
+        "--sightings",
+        type=float,
+        default=3.0,
+        help="target mean landmark sightings per robot per step (sets sensing range)",
+    )
+    p.add_argument(
+        "--dense-samples", type=int, default=None, help="samples the dense loop runs (default 6)"
+    )
     p.add_argument("--repeats", type=int, default=None, help="kernel repeats (default 5)")
     p.add_argument("--threads", type=int, default=2, help="NUMBA_NUM_THREADS (default 2)")
     p.add_argument("--seed", type=int, default=0)
@@ -94,24 +103,30 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from activeslam.rollout import simulate
-from activeslam.system import System
-from estimators.ekf import EKF, JosephEKF
-from estimators.ukf import UKF
+from activeslam.estimators.ekf import EKF, JosephEKF
+from activeslam.estimators.ukf import UKF
+from activeslam.model.system import System
+from activeslam.rollout.simulate import simulate
 
-TARGETS = {"kernel_1robot": 1_000_000, "vs_dense": 100.0, "kernel_2robots": 400_000,
-           "ukf_over_ekf": 5.0}
+TARGETS = {
+    "kernel_1robot": 1_000_000,
+    "vs_dense": 100.0,
+    "kernel_2robots": 400_000,
+    "ukf_over_ekf": 5.0,
+}
 
 
 # ------------------------------------------------------------------------------ scenario
 def _controls(n_robots: int, steps: int, dt: float, K: int, rng=None) -> np.ndarray:
     """Controls ``(K, steps, R, 2)``: speed 1 m/s and a sinusoidal turn rate, perturbed per plan
-    when ``rng`` is given."""
+    when ``rng`` is given.
+    """
     t = np.arange(steps) * dt
     period = steps * dt / 1.5
     shape = (K, n_robots)
-    noise = (lambda s: np.zeros(shape)) if rng is None else (
-        lambda s: s * rng.standard_normal(shape))
+    noise = (
+        (lambda s: np.zeros(shape)) if rng is None else (lambda s: s * rng.standard_normal(shape))
+    )
     amp = 0.6 * (1.0 + noise(0.25))
     phase = noise(0.3) + np.pi * np.arange(n_robots)
     omega = amp[:, None] * np.sin(2 * np.pi * t[None, :, None] / period + phase[:, None])
@@ -137,9 +152,15 @@ def build(n_robots: int, n_landmarks: int, K: int, steps: int, sightings: float,
     starts = np.array([[0.0, 2.5 * r, 0.0] for r in range(n_robots)])
 
     def make(landmarks, sensing_range=1.0):
-        return System(n_robots=n_robots, landmarks=landmarks, dt=dt, wheel_base=0.5,
-                      wheel_noise_density=0.05 * np.sqrt(dt), measurement_noise_std=0.1,
-                      sensing_range=sensing_range)
+        return System(
+            n_robots=n_robots,
+            landmarks=landmarks,
+            dt=dt,
+            wheel_base=0.5,
+            wheel_noise_density=0.05 * np.sqrt(dt),
+            measurement_noise_std=0.1,
+            sensing_range=sensing_range,
+        )
 
     bare = make(np.zeros((0, 2)))
     nominal = _positions(bare, bare.stack_state(starts), _controls(n_robots, steps, dt, 1))
@@ -152,8 +173,9 @@ def build(n_robots: int, n_landmarks: int, K: int, steps: int, sightings: float,
     d = np.linalg.norm(pos[..., None, :] - landmarks, axis=-1)  # (K, T, R, L)
     q = min(sightings / max(n_landmarks, 1), 1.0)
     system = make(landmarks, float(np.quantile(d, q)))
-    prior_cov = np.diag(np.concatenate([np.tile([1e-4, 1e-4, 1e-5], n_robots),
-                                        np.full(2 * n_landmarks, 1.0)]))
+    prior_cov = np.diag(
+        np.concatenate([np.tile([1e-4, 1e-4, 1e-5], n_robots), np.full(2 * n_landmarks, 1.0)])
+    )
     return system, system.stack_state(starts), prior_cov, controls
 
 
@@ -170,7 +192,7 @@ def dense_loop(system: System, x0: np.ndarray, P0: np.ndarray, u: np.ndarray, jo
     tgt = np.array([system.target_index(t) for t in pairs[:, 1]])
     obs = 3 * pairs[:, 0]
     Rj = [system.measurement_noise(j) for j in range(len(pairs))]
-    range2 = system.sensing_range ** 2
+    range2 = system.sensing_range**2
     eye = np.eye(n)
     x = x0.copy()
     P = P0.copy()
@@ -184,13 +206,13 @@ def dense_loop(system: System, x0: np.ndarray, P0: np.ndarray, u: np.ndarray, jo
             F[3 * r, 3 * r + 2] = -V * sn * dt
             F[3 * r + 1, 3 * r + 2] = V * c * dt
             g = np.array([[0.5 * c, 0.5 * c], [0.5 * sn, 0.5 * sn], [1 / alpha, -1 / alpha]])
-            Q[3 * r: 3 * r + 3, 3 * r: 3 * r + 3] = (g * var[r]) @ g.T
+            Q[3 * r : 3 * r + 3, 3 * r : 3 * r + 3] = (g * var[r]) @ g.T
             x[3 * r] += V * c * dt
             x[3 * r + 1] += V * sn * dt
             x[3 * r + 2] += om * dt
         P = F @ P @ F.T + Q
         dxy = x[tgt[:, None] + [0, 1]] - x[obs[:, None] + [0, 1]]
-        for j in np.flatnonzero((dxy ** 2).sum(axis=1) <= range2):
+        for j in np.flatnonzero((dxy**2).sum(axis=1) <= range2):
             o, t = obs[j], tgt[j]
             c, sn = np.cos(x[o + 2]), np.sin(x[o + 2])
             dx, dy = dxy[j]
@@ -220,25 +242,27 @@ def matmul_rate(size: int = 512, repeats: int = 5) -> float:
         t0 = time.perf_counter()
         a @ b
         best = min(best, time.perf_counter() - t0)
-    return 2.0 * size ** 3 / best
+    return 2.0 * size**3 / best
 
 
 def compile_times(threads: int) -> tuple[float, float]:
     """(first-call compile, cached load) seconds, each in a fresh process, fresh cache dir."""
-    code = ("import time; t0 = time.perf_counter(); import sys; sys.path.insert(0, REPO); "
-            "import numpy as np; from activeslam.rollout import simulate; "
-            "from activeslam.system import System; from estimators.ekf import EKF; "
-            "s = System(1, [[1.0, 0.0]], 0.1, 0.5, 0.05, 0.1, 3.0); "
-            "simulate(s, EKF(), s.stack_state([[0, 0, 0]]), np.eye(5) * 0.01, "
-            "np.ones((2, 3, 1, 2)), backend='numba'); print(time.perf_counter() - t0)"
-            ).replace("REPO", repr(str(REPO)))
+    code = (
+        "import time; t0 = time.perf_counter(); import sys; sys.path.insert(0, REPO); "
+        "import numpy as np; from activeslam.rollout.simulate import simulate; "
+        "from activeslam.model.system import System; from activeslam.estimators.ekf import EKF; "
+        "s = System(1, [[1.0, 0.0]], 0.1, 0.5, 0.05, 0.1, 3.0); "
+        "simulate(s, EKF(), s.stack_state([[0, 0, 0]]), np.eye(5) * 0.01, "
+        "np.ones((2, 3, 1, 2)), backend='numba'); print(time.perf_counter() - t0)"
+    ).replace("REPO", repr(str(REPO)))
     env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
     out = []
     with tempfile.TemporaryDirectory() as cache:
         env["NUMBA_CACHE_DIR"] = cache
         for _ in range(2):
-            res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                                 text=True, check=True)
+            res = subprocess.run(
+                [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+            )
             out.append(float(res.stdout.strip().splitlines()[-1]))
     return out[0], out[1]
 
@@ -273,13 +297,24 @@ def bench(est, R: int, args, dense: bool, rate1: float) -> dict:
     out_b = run("numpy")
     t_b = time.perf_counter() - t0
     sight = (out_b.landmark_sightings + out_b.robot_sightings).mean() / T
-    row = {"est": type(est).__name__, "R": R, "n": system.n, "K": K, "T": T, "sight": sight,
-           "kernel": K * T / min(kernel_times), "kernel_worst": K * T / max(kernel_times),
-           "kernel_core": K * T / min(cpu),
-           "numpy": K * T / t_b, "dense": np.nan,
-           "rel_numpy": max(_rel(out_c.final_belief.cov, out_b.final_belief.cov),
-                            _rel(out_c.information_gain, out_b.information_gain)),
-           "rel_dense": np.nan}
+    row = {
+        "est": type(est).__name__,
+        "R": R,
+        "n": system.n,
+        "K": K,
+        "T": T,
+        "sight": sight,
+        "kernel": K * T / min(kernel_times),
+        "kernel_worst": K * T / max(kernel_times),
+        "kernel_core": K * T / min(cpu),
+        "numpy": K * T / t_b,
+        "dense": np.nan,
+        "rel_numpy": max(
+            _rel(out_c.final_belief.cov, out_b.final_belief.cov),
+            _rel(out_c.information_gain, out_b.information_gain),
+        ),
+        "rel_dense": np.nan,
+    }
     if dense:
         samples = np.linspace(0, K - 1, min(args.dense_samples, K)).round().astype(int)
         t0 = time.perf_counter()
@@ -297,61 +332,89 @@ def main(args) -> int:
 
     load0 = os.getloadavg() if hasattr(os, "getloadavg") else (np.nan,) * 3
     print("Belief-rollout throughput (noise-free planning rollout), sample-steps per second")
-    print(f"python {platform.python_version()}, numpy {np.__version__}, {os.cpu_count()} CPUs, "
-          f"BLAS threads 1, NUMBA_NUM_THREADS={args.threads}; K={args.K}, L={args.L}, "
-          f"T={args.steps}, ~{args.sightings:g} landmark sightings per robot-step")
+    print(
+        f"python {platform.python_version()}, numpy {np.__version__}, {os.cpu_count()} CPUs, "
+        f"BLAS threads 1, NUMBA_NUM_THREADS={args.threads}; K={args.K}, L={args.L}, "
+        f"T={args.steps}, ~{args.sightings:g} landmark sightings per robot-step"
+    )
     print("load average at start: " + " ".join(f"{x:.2f}" for x in load0))
     rate1 = matmul_rate(256 if args.quick else 512)
     print(f"dense matmul rate, 1 thread: {rate1 / 1e9:.1f} GFlop/s")
     if not args.quick:
         first, cached = compile_times(args.threads)
-        print(f"kernel first call in a fresh process: {first:.1f} s with an empty cache "
-              f"(compile), {cached:.2f} s from the on-disk cache (both include the imports)")
+        print(
+            f"kernel first call in a fresh process: {first:.1f} s with an empty cache "
+            f"(compile), {cached:.2f} s from the on-disk cache (both include the imports)"
+        )
     print()
-    hdr = (f"{'estimator':<10} {'R':>1} {'n':>3} {'sight':>5} {'(a) dense':>10} {'(b) numpy':>10} "
-           f"{'(c) kernel':>11} {'spread':>17} {'per core-s':>10} {'c/a':>7} {'c/b':>6} {'floor':>6} "
-           f"{'|dP| vs b':>9} {'vs a':>8}")
+    hdr = (
+        f"{'estimator':<10} {'R':>1} {'n':>3} {'sight':>5} {'(a) dense':>10} {'(b) numpy':>10} "
+        f"{'(c) kernel':>11} {'spread':>17} {'per core-s':>10} {'c/a':>7} {'c/b':>6} {'floor':>6} "
+        f"{'|dP| vs b':>9} {'vs a':>8}"
+    )
     print(hdr)
     rows = []
-    for est, R, dense in ((EKF(), 1, True), (JosephEKF(), 1, True), (UKF(), 1, False),
-                          (EKF(), 2, False), (JosephEKF(), 2, False), (UKF(), 2, False)):
+    for est, R, dense in (
+        (EKF(), 1, True),
+        (JosephEKF(), 1, True),
+        (UKF(), 1, False),
+        (EKF(), 2, False),
+        (JosephEKF(), 2, False),
+        (UKF(), 2, False),
+    ):
         r = bench(est, R, args, dense, rate1)
         rows.append(r)
-        print(f"{r['est']:<10} {r['R']:>1} {r['n']:>3} {r['sight']:>5.2f} {r['dense']:>10.0f} "
-              f"{r['numpy']:>10.0f} {r['kernel']:>11.0f} "
-              f"{r['kernel_worst']:>8.0f}-{r['kernel']:<8.0f} {r['kernel_core']:>10.0f} "
-              f"{r['kernel'] / r['dense']:>6.0f}x {r['kernel'] / r['numpy']:>5.1f}x "
-              f"{r['floor']:>6.2f} {r['rel_numpy']:>9.1e} {r['rel_dense']:>8.1e}", flush=True)
+        print(
+            f"{r['est']:<10} {r['R']:>1} {r['n']:>3} {r['sight']:>5.2f} {r['dense']:>10.0f} "
+            f"{r['numpy']:>10.0f} {r['kernel']:>11.0f} "
+            f"{r['kernel_worst']:>8.0f}-{r['kernel']:<8.0f} {r['kernel_core']:>10.0f} "
+            f"{r['kernel'] / r['dense']:>6.0f}x {r['kernel'] / r['numpy']:>5.1f}x "
+            f"{r['floor']:>6.2f} {r['rel_numpy']:>9.1e} {r['rel_dense']:>8.1e}",
+            flush=True,
+        )
     load1 = os.getloadavg() if hasattr(os, "getloadavg") else (np.nan,) * 3
     print("load average at end: " + " ".join(f"{x:.2f}" for x in load1))
-    print("columns: sight = mean sightings per sample-step; spread = worst-best kernel rate over "
-          f"{args.repeats} repeats; per core-s = kernel sample-steps per CPU-second of the process "
-          "(all threads; less sensitive to other load than the wall-clock rates); floor = kernel rate / rate at the compute floor "
-          "(9 n^2 flops per sighting + 8 R n per predict, at the 1-thread matmul rate x threads); "
-          "|dP| = max |P_kernel - P_other| / max |P_other| on the final covariances")
+    print(
+        "columns: sight = mean sightings per sample-step; spread = worst-best kernel rate over "
+        f"{args.repeats} repeats; per core-s = kernel sample-steps per CPU-second of the process "
+        "(all threads; less sensitive to other load than the wall-clock rates); floor = kernel rate / rate at the compute floor "
+        "(9 n^2 flops per sighting + 8 R n per predict, at the 1-thread matmul rate x threads); "
+        "|dP| = max |P_kernel - P_other| / max |P_other| on the final covariances"
+    )
     classic = {}
     for R in (1, 2):
-        system, x0, P0, controls = build(R, args.L, min(args.K, 20), args.steps, args.sightings,
-                                         args.seed)
+        system, x0, P0, controls = build(
+            R, args.L, min(args.K, 20), args.steps, args.sightings, args.seed
+        )
         steps = min(args.steps, 10 if args.quick else 40)
         t0 = time.perf_counter()
         simulate(system, UKF(local=False), x0, P0, controls[:, :steps], None, backend="numpy")
         classic[R] = controls.shape[0] * steps / (time.perf_counter() - t0)
-    print(f"classic full-sigma-point UKF (local=False), numpy, first steps only: "
-          f"{classic[1]:.0f}/s (1 robot), {classic[2]:.0f}/s (2 robots)")
+    print(
+        f"classic full-sigma-point UKF (local=False), numpy, first steps only: "
+        f"{classic[1]:.0f}/s (1 robot), {classic[2]:.0f}/s (2 robots)"
+    )
     one, two = rows[0], rows[3]
     ratios = [rows[0]["kernel"] / rows[2]["kernel"], rows[3]["kernel"] / rows[5]["kernel"]]
     ok = lambda good: "met" if good else "NOT met"
     print("targets (ratios within this run):")
-    print(f"  EKF kernel, 1 robot: {one['kernel']:,.0f}/s vs >= {TARGETS['kernel_1robot']:,} "
-          f"({ok(one['kernel'] >= TARGETS['kernel_1robot'])})")
-    print(f"  EKF kernel / dense loop: {one['kernel'] / one['dense']:.0f}x vs >= "
-          f"{TARGETS['vs_dense']:.0f}x ({ok(one['kernel'] / one['dense'] >= TARGETS['vs_dense'])})")
-    print(f"  EKF kernel, 2 robots: {two['kernel']:,.0f}/s vs >= {TARGETS['kernel_2robots']:,} "
-          f"({ok(two['kernel'] >= TARGETS['kernel_2robots'])})")
-    print(f"  UKF kernel time / EKF kernel time: {ratios[0]:.2f}x (1 robot), "
-          f"{ratios[1]:.2f}x (2 robots) vs <= {TARGETS['ukf_over_ekf']:g}x "
-          f"({ok(max(ratios) <= TARGETS['ukf_over_ekf'])})")
+    print(
+        f"  EKF kernel, 1 robot: {one['kernel']:,.0f}/s vs >= {TARGETS['kernel_1robot']:,} "
+        f"({ok(one['kernel'] >= TARGETS['kernel_1robot'])})"
+    )
+    print(
+        f"  EKF kernel / dense loop: {one['kernel'] / one['dense']:.0f}x vs >= "
+        f"{TARGETS['vs_dense']:.0f}x ({ok(one['kernel'] / one['dense'] >= TARGETS['vs_dense'])})"
+    )
+    print(
+        f"  EKF kernel, 2 robots: {two['kernel']:,.0f}/s vs >= {TARGETS['kernel_2robots']:,} "
+        f"({ok(two['kernel'] >= TARGETS['kernel_2robots'])})"
+    )
+    print(
+        f"  UKF kernel time / EKF kernel time: {ratios[0]:.2f}x (1 robot), "
+        f"{ratios[1]:.2f}x (2 robots) vs <= {TARGETS['ukf_over_ekf']:g}x "
+        f"({ok(max(ratios) <= TARGETS['ukf_over_ekf'])})"
+    )
     if args.quick:
         print("  (--quick: tiny sizes, the targets refer to the default sizes)")
     return 0

@@ -24,13 +24,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_estimators import build_scenario
 
-from estimators.ekf import EKF, JosephEKF
+from activeslam.estimators.ekf import EKF, JosephEKF
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
     """Largest per-sample relative Frobenius difference ``|a - b| / |b|``."""
     axes = tuple(range(1, a.ndim))
-    return float(np.max(np.sqrt(np.sum((a - b) ** 2, axis=axes) / np.sum(b ** 2, axis=axes))))
+    return float(np.max(np.sqrt(np.sum((a - b) ** 2, axis=axes) / np.sum(b**2, axis=axes))))
 
 
 def main(argv=None) -> int:
@@ -42,20 +42,26 @@ def main(argv=None) -> int:
     p.add_argument("--sightings", type=float, default=3.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--tol", type=float, default=1e-12)
-    p.add_argument("--chunk-samples", type=int, default=None,
-                   help="make the fast path work in chunks of this many samples (default: its "
-                        "own cache-sized chunks)")
+    p.add_argument(
+        "--chunk-samples",
+        type=int,
+        default=None,
+        help="make the fast path work in chunks of this many samples (default: its "
+        "own cache-sized chunks)",
+    )
     args = p.parse_args(argv)
 
     sc = build_scenario(args.robots, args.L, args.K, args.steps, args.sightings, args.seed)
-    print(f"{args.robots} robots, L={args.L}, n={sc.system.n}, K={args.K}, {args.steps} steps, "
-          f"{sc.mean_sightings:.2f} sightings per sample-step "
-          f"({sc.mean_robot_sightings:.2f} robot-robot)")
+    print(
+        f"{args.robots} robots, L={args.L}, n={sc.system.n}, K={args.K}, {args.steps} steps, "
+        f"{sc.mean_sightings:.2f} sightings per sample-step "
+        f"({sc.mean_robot_sightings:.2f} robot-robot)"
+    )
     ok = True
     for cls in (EKF, JosephEKF):
         fast, dense = cls(structured=True), cls(structured=False)
         if args.chunk_samples:
-            fast.chunk_bytes = args.chunk_samples * 8 * sc.system.n ** 2
+            fast.chunk_bytes = args.chunk_samples * 8 * sc.system.n**2
         bf = bd = sc.prior
         worst_cov = worst_mean = worst_asym = 0.0
         for u, z in zip(sc.controls, sc.measurements, strict=True):
@@ -67,9 +73,11 @@ def main(argv=None) -> int:
         final = _rel(bf.cov, bd.cov)
         passed = worst_cov <= args.tol and worst_mean <= args.tol
         ok &= passed
-        print(f"{cls.__name__:>10}: max rel |P_s - P_d|_F = {worst_cov:.2e} (final {final:.2e}), "
-              f"max rel |m_s - m_d| = {worst_mean:.2e}, max |P_s - P_s^T| = {worst_asym:.1e}  "
-              f"{'ok' if passed else 'FAIL'} (tol {args.tol:g})")
+        print(
+            f"{cls.__name__:>10}: max rel |P_s - P_d|_F = {worst_cov:.2e} (final {final:.2e}), "
+            f"max rel |m_s - m_d| = {worst_mean:.2e}, max |P_s - P_s^T| = {worst_asym:.1e}  "
+            f"{'ok' if passed else 'FAIL'} (tol {args.tol:g})"
+        )
     return 0 if ok else 1
 
 

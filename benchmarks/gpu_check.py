@@ -42,14 +42,27 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 def _args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="tiny sizes (K=4,16, T=20)")
-    p.add_argument("--K", default=None, help="comma-separated batch sizes (default 200,500,1000,2000)")
+    p.add_argument(
+        "--K", default=None, help="comma-separated batch sizes (default 200,500,1000,2000)"
+    )
     p.add_argument("--steps", type=int, default=None, help="time steps T (default 1000)")
-    p.add_argument("--torch-cpu-max-K", type=int, default=200,
-                   help="time torch on the CPU only up to this K (it is the slowest column)")
-    p.add_argument("--estimators", default="joseph_ekf,ukf",
-                   help="comma-separated estimator options timed (default joseph_ekf,ukf)")
-    p.add_argument("--threads", type=int, default=None,
-                   help="numba threads (default: all cores); BLAS runs on one thread")
+    p.add_argument(
+        "--torch-cpu-max-K",
+        type=int,
+        default=200,
+        help="time torch on the CPU only up to this K (it is the slowest column)",
+    )
+    p.add_argument(
+        "--estimators",
+        default="joseph_ekf,ukf",
+        help="comma-separated estimator options timed (default joseph_ekf,ukf)",
+    )
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="numba threads (default: all cores); BLAS runs on one thread",
+    )
     a = p.parse_args(argv)
     a.K = [int(k) for k in (a.K or ("4,16" if a.quick else "200,500,1000,2000")).split(",")]
     a.steps = a.steps or (20 if a.quick else 1000)
@@ -68,8 +81,8 @@ import numpy as np
 import torch
 from bench_rollout import build
 
-from activeslam.registry import CONF_DIR, make_estimator
-from activeslam.rollout import kernel_applies, simulate
+from activeslam.experiments.registry import CONF_DIR, make_estimator
+from activeslam.rollout.simulate import kernel_applies, simulate
 
 #: every estimator option, each from its YAML (conf/estimator/)
 OPTIONS = sorted(p.stem for p in (Path(CONF_DIR) / "estimator").glob("*.yaml"))
@@ -95,15 +108,21 @@ def match(device: str, quick: bool) -> float:
                 out = []
                 for backend, dev in (("numpy", "cpu"), ("torch", device)):
                     rng = None if seed is None else np.random.default_rng(seed)
-                    out.append(simulate(system, est, x0, P0, controls, rng, backend=backend,
-                                        device=dev))
+                    out.append(
+                        simulate(system, est, x0, P0, controls, rng, backend=backend, device=dev)
+                    )
                 ref, got = out
-                rel = max(_rel(got.final_belief.cov, ref.final_belief.cov),
-                          _rel(got.final_belief.mean, ref.final_belief.mean),
-                          _rel(got.information_gain, ref.information_gain))
+                rel = max(
+                    _rel(got.final_belief.cov, ref.final_belief.cov),
+                    _rel(got.final_belief.mean, ref.final_belief.mean),
+                    _rel(got.information_gain, ref.information_gain),
+                )
                 same = np.array_equal(got.landmark_sightings, ref.landmark_sightings)
-                print(f"  R={R} {type(est).__name__:<9} {'noisy' if seed else 'noise-free':<10} "
-                      f"max rel diff {rel:.2e}  sightings equal: {same}", flush=True)
+                print(
+                    f"  R={R} {type(est).__name__:<9} {'noisy' if seed else 'noise-free':<10} "
+                    f"max rel diff {rel:.2e}  sightings equal: {same}",
+                    flush=True,
+                )
                 worst = max(worst, rel if same else np.inf)
     return worst
 
@@ -130,16 +149,20 @@ def main(args) -> int:
 
     unknown = [name for name in args.estimators if name not in OPTIONS]
     if unknown:
-        print(f"error: --estimators: unknown option(s) {unknown}; expected some of {OPTIONS}",
-              file=sys.stderr)
+        print(
+            f"error: --estimators: unknown option(s) {unknown}; expected some of {OPTIONS}",
+            file=sys.stderr,
+        )
         return 2
 
     cuda = torch.cuda.is_available()
     device = "cuda" if cuda else "cpu"
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
-    print(f"torch {torch.__version__}, numpy {np.__version__}, numba {numba.__version__}, "
-          f"{os.cpu_count()} CPUs, NUMBA threads {numba.get_num_threads()}, BLAS threads 1; "
-          f"load average {load[0]:.2f}")
+    print(
+        f"torch {torch.__version__}, numpy {np.__version__}, numba {numba.__version__}, "
+        f"{os.cpu_count()} CPUs, NUMBA threads {numba.get_num_threads()}, BLAS threads 1; "
+        f"load average {load[0]:.2f}"
+    )
     if cuda:
         print(f"CUDA device: {torch.cuda.get_device_name(0)}")
     else:
@@ -151,24 +174,33 @@ def main(args) -> int:
     for name in args.estimators:
         est = make_estimator(name)
         print()
-        print(f"throughput, sample-steps/s, {est!r}, 1 robot, L=20, ~3 sightings/step, "
-              f"T={args.steps}, noise-free:")
+        print(
+            f"throughput, sample-steps/s, {est!r}, 1 robot, L=20, ~3 sightings/step, "
+            f"T={args.steps}, noise-free:"
+        )
         print(f"{'K':>6} " + " ".join(f"{c:>11}" for c in cols), flush=True)
         crossover = None
         for K in args.K:
             system, x0, P0, controls = build(1, 20, K, args.steps, 3.0, 0)
-            row = {"numpy": rate(est, system, x0, P0, controls, "numpy"),
-                   "numba": rate(est, system, x0, P0, controls, "numba")}
-            row["torch-cpu"] = (rate(est, system, x0, P0, controls, "torch", "cpu")
-                                if K <= args.torch_cpu_max_K else float("nan"))
+            row = {
+                "numpy": rate(est, system, x0, P0, controls, "numpy"),
+                "numba": rate(est, system, x0, P0, controls, "numba"),
+            }
+            row["torch-cpu"] = (
+                rate(est, system, x0, P0, controls, "torch", "cpu")
+                if K <= args.torch_cpu_max_K
+                else float("nan")
+            )
             if cuda:
                 row["torch-cuda"] = rate(est, system, x0, P0, controls, "torch", "cuda")
                 if crossover is None and row["torch-cuda"] > row["numba"]:
                     crossover = K
             print(f"{K:>6} " + " ".join(f"{row[c]:>11.0f}" for c in cols), flush=True)
         if cuda and kernel_applies(system, est):
-            print("CPU-vs-GPU crossover (torch on cuda faster than the numba kernel): "
-                  + (f"K = {crossover}" if crossover else f"not reached up to K = {max(args.K)}"))
+            print(
+                "CPU-vs-GPU crossover (torch on cuda faster than the numba kernel): "
+                + (f"K = {crossover}" if crossover else f"not reached up to K = {max(args.K)}")
+            )
     return 0 if worst <= 1e-10 else 1
 
 

@@ -56,4 +56,4 @@ hydra:
         exclude_keys: [resume, threads]   # neither changes a result
   callbacks:
     sweep:               # pins threads; writes results.parquet / .csv when the sweep ends
-      _target_: activeslam.sweep.SweepCallback
+      _target_: activeslam.experiments.sweep.SweepCallback

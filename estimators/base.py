@@ -12,7 +12,7 @@ is left unchanged by that update.
 A new estimator is one module with a subclass of :class:`Estimator` plus one YAML in
 ``conf/estimator/`` whose ``_target_`` names it; the conformance suite picks it up from there.
 A Gaussian filter with a new moment approximation or covariance form can instead subclass
-:class:`estimators.gaussian.GaussianFilter`, which supplies the update loop and both forms.
+:class:`activeslam.estimators.gaussian.GaussianFilter`, which supplies the update loop and both forms.
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from slambase.arrays import asarray_like, namespace
-from slambase.linalg import sym
-from slambase.types import Belief, Measurements
+from activeslam.core.arrays import asarray_like, namespace
+from activeslam.core.linalg import sym
+from activeslam.core.types import Belief, Measurements
 
 __all__ = ["Belief", "Estimator", "Measurements", "check_inputs"]
 
@@ -37,7 +37,9 @@ def check_inputs(belief: Belief, system, u=None, measurements: Measurements | No
     if u is not None:
         u = system.check_controls("u", u)
         if u.shape[0] != belief.K:
-            raise ValueError(f"u: expected {belief.K} control rows (one per sample), got {u.shape[0]}")
+            raise ValueError(
+                f"u: expected {belief.K} control rows (one per sample), got {u.shape[0]}"
+            )
     if measurements is not None:
         if not isinstance(measurements, Measurements):
             raise ValueError(
@@ -45,8 +47,9 @@ def check_inputs(belief: Belief, system, u=None, measurements: Measurements | No
             )
         want = (belief.K, system.n_measurements, 2)
         if tuple(measurements.z.shape) != want:
-            raise ValueError(f"measurements.z: expected shape {want}, "
-                             f"got {tuple(measurements.z.shape)}")
+            raise ValueError(
+                f"measurements.z: expected shape {want}, got {tuple(measurements.z.shape)}"
+            )
         xp = namespace(measurements.z)
         if not bool(xp.all(xp.isfinite(measurements.z[measurements.visible]))):
             raise ValueError("measurements.z: expected finite values for the visible sightings")
@@ -54,7 +57,7 @@ def check_inputs(belief: Belief, system, u=None, measurements: Measurements | No
 
 
 class Estimator(ABC):
-    """A batched Bayesian filter for :class:`activeslam.system.System`.
+    """A batched Bayesian filter for :class:`activeslam.model.system.System`.
 
     Subclasses implement :meth:`predict` and :meth:`update`; both return a new belief.
     """

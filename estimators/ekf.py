@@ -1,7 +1,7 @@
 """Extended Kalman filters: the linearisation moment approximation, with the standard or the
 Joseph-form covariance update (eq. 12 of the paper).
 
-An EKF is the :class:`~estimators.gaussian.GaussianFilter` whose moments come from the model's
+An EKF is the :class:`~activeslam.estimators.gaussian.GaussianFilter` whose moments come from the model's
 Jacobians; ``EKF`` and ``JosephEKF`` differ only in the covariance update form they name.
 
 Propagation, eq. (11)::
@@ -23,7 +23,7 @@ Two code paths compute the same numbers:
 * ``structured=True`` (default): ``Phi`` differs from the identity only in the heading column of
   each robot block, so ``Phi P Phi^T`` is two rank-R row/column updates; a sighting's ``H``
   touches five columns, so ``U = P H^T`` is an ``(n, 2)`` product and the updates are rank-2
-  (standard) or rank-4 (Joseph), written in :mod:`estimators.gaussian` (shared with the UKF's
+  (standard) or rank-4 (Joseph), written in :mod:`activeslam.estimators.gaussian` (shared with the UKF's
   local sigma points). Every covariance this path returns is exactly symmetric. For speed it
   works in place on one copy per step, inverts the 2x2 ``S`` in closed form, applies a sighting
   seen by most of the batch to every sample with a zero gain where it is not seen (instead of
@@ -41,11 +41,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimators.base import Belief, check_inputs
-from estimators.gaussian import JOSEPH, STANDARD, GaussianFilter, _copy
-from slambase.arrays import asarray_like, index_like, namespace
-from slambase.linalg import sym
-from slambase.validation import check_bool
+from activeslam.core.arrays import asarray_like, index_like, namespace
+from activeslam.core.linalg import sym
+from activeslam.core.validation import check_bool
+from activeslam.estimators.base import Belief, check_inputs
+from activeslam.estimators.gaussian import JOSEPH, STANDARD, GaussianFilter, _copy
 
 
 def kalman_gain(P: np.ndarray, H: np.ndarray, R: np.ndarray):
@@ -61,8 +61,9 @@ def standard_covariance_update(P: np.ndarray, H: np.ndarray, K: np.ndarray) -> n
     return P - K @ (H @ P)
 
 
-def joseph_covariance_update(P: np.ndarray, H: np.ndarray, R: np.ndarray,
-                             K: np.ndarray) -> np.ndarray:
+def joseph_covariance_update(
+    P: np.ndarray, H: np.ndarray, R: np.ndarray, K: np.ndarray
+) -> np.ndarray:
     """Dense Joseph form ``(I - K H) P (I - K H)^T + K R K^T``: PSD for any gain ``K``."""
     xp = namespace(P)
     eye = xp.eye(P.shape[-1], dtype=P.dtype, **({} if xp is np else {"device": P.device}))
@@ -71,7 +72,7 @@ def joseph_covariance_update(P: np.ndarray, H: np.ndarray, R: np.ndarray,
 
 
 class KalmanFilter(GaussianFilter):
-    """The linearisation moment approximation of :class:`~estimators.gaussian.GaussianFilter`;
+    """The linearisation moment approximation of :class:`~activeslam.estimators.gaussian.GaussianFilter`;
     subclasses name the covariance update form.
 
     Args:
@@ -127,7 +128,7 @@ class KalmanFilter(GaussianFilter):
         Q = system.process_noise_blocks(m)
         robot = cov[:, :nr, :nr]  # a view
         for r in range(R):
-            robot[:, 3 * r: 3 * r + 3, 3 * r: 3 * r + 3] += Q[:, r]
+            robot[:, 3 * r : 3 * r + 3, 3 * r : 3 * r + 3] += Q[:, r]
         robot[...] = sym(robot)
         return cov
 
@@ -140,7 +141,8 @@ class KalmanFilter(GaussianFilter):
 
     def _local_moments(self, m, P, system, j, Rj):
         """``H`` touches five columns, so ``U^T = H P`` (``P`` symmetric) takes five rows of
-        ``P``: ``(k, 2, n)``; ``S = U^T_c H_c^T + R_j``."""
+        ``P``: ``(k, 2, n)``; ``S = U^T_c H_c^T + R_j``.
+        """
         cols = index_like(system.measurement_columns(j), P)
         Hs = system.measurement_jacobian_blocks(m, j)  # (k, 2, 5)
         Ut = Hs @ P[:, cols, :]  # (P H^T)^T = H P, (k, 2, n)

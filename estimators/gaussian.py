@@ -8,9 +8,9 @@ Gaussian filters, where an EKF and a UKF are one conditioning step fed different
    moments the update needs: the predicted measurement ``z^``, the innovation covariance ``S``
    and the state-measurement cross-covariance ``C = Cov(x, z)``.
 
-   * linearisation (:class:`estimators.ekf.KalmanFilter`): ``z^ = h_j(m)``, ``C = P H^T``,
+   * linearisation (:class:`activeslam.estimators.ekf.KalmanFilter`): ``z^ = h_j(m)``, ``C = P H^T``,
      ``S = H P H^T + R_j`` with ``H = dh_j/dx`` at ``m``; predict by ``F = df/dx``, eq. (11);
-   * sigma points (:class:`estimators.ukf.UnscentedFilter`): the unscented transform of
+   * sigma points (:class:`activeslam.estimators.ukf.UnscentedFilter`): the unscented transform of
      ``N(m, P)`` through ``h_j`` (and ``f``); ``C = P H~^T`` with ``H~`` the statistically
      linearised Jacobian.
 
@@ -38,7 +38,7 @@ Gaussian filters, where an EKF and a UKF are one conditioning step fed different
 The filters are the products of the two axes: ``EKF`` = linearisation + standard,
 ``JosephEKF`` = linearisation + Joseph, ``UKF`` = sigma points + standard, ``JosephUKF`` =
 sigma points + Joseph. Each stays its own class: the compiled kernel
-(:mod:`activeslam.rollout`) and the symbolic model are chosen by the exact class, so a user
+(:mod:`activeslam.rollout.simulate`) and the symbolic model are chosen by the exact class, so a user
 subclass never silently runs a built-in kernel.
 
 What this module owns is the part the filters share: the loop over the sightings in
@@ -61,9 +61,9 @@ from abc import abstractmethod
 
 import numpy as np
 
-from estimators.base import Belief, Estimator, Measurements, check_inputs
-from slambase.arrays import asarray_like, index_like, namespace, to_numpy
-from slambase.linalg import sym
+from activeslam.core.arrays import asarray_like, index_like, namespace, to_numpy
+from activeslam.core.linalg import sym
+from activeslam.estimators.base import Belief, Estimator, Measurements, check_inputs
 
 
 class StandardUpdate:
@@ -90,8 +90,7 @@ class StandardUpdate:
             d11 = S[:, 1, 1] - l10 * l10
         if bool(xp.all(s00 > 0)) and bool(xp.all(d11 > 0)):
             w00, w11 = 1.0 / l00, 1.0 / xp.sqrt(d11)
-            W = xp.stack([w00, xp.zeros_like(w00), -l10 * w00 * w11, w11],
-                         axis=-1).reshape(k, 2, 2)
+            W = xp.stack([w00, xp.zeros_like(w00), -l10 * w00 * w11, w11], axis=-1).reshape(k, 2, 2)
             if unseen is not None:
                 W[unseen] = 0.0
             Vt = W @ Ut  # (k, 2, n)
@@ -124,13 +123,15 @@ STANDARD, JOSEPH = StandardUpdate(), JosephUpdate()
 
 def _gain_form(m, P, Ut, S, residual, unseen, work, joseph: bool) -> None:
     """The correction through ``K^T = S^-1 U^T`` (2x2 inverse in closed form), in place:
-    ``P + K Z^T + Z K^T`` with ``Z = K S / 2 - U`` (Joseph) or ``Z = -U / 2`` (standard)."""
+    ``P + K Z^T + Z K^T`` with ``Z = K S / 2 - U`` (Joseph) or ``Z = -U / 2`` (standard).
+    """
     xp = namespace(P)
     k = m.shape[0]
     a, b, c, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
     inv_det = 1.0 / (a * d - b * c)
-    Sinv = xp.stack([d * inv_det, -b * inv_det, -c * inv_det, a * inv_det],
-                    axis=-1).reshape(k, 2, 2)
+    Sinv = xp.stack([d * inv_det, -b * inv_det, -c * inv_det, a * inv_det], axis=-1).reshape(
+        k, 2, 2
+    )
     if unseen is not None:
         Sinv[unseen] = 0.0
     Kt = Sinv @ Ut  # K^T = S^-1 U^T, (k, 2, n)
@@ -181,7 +182,8 @@ class GaussianFilter(Estimator):
     @abstractmethod
     def _local_moments(self, m, P, system, j, Rj):
         """Structured moments of sighting ``j``: ``z^ (k, 2)``, ``U^T = C^T (k, 2, n)`` (from the
-        five rows ``P[:, measurement_columns(j), :]``) and ``S (k, 2, 2)``, ``R_j`` included."""
+        five rows ``P[:, measurement_columns(j), :]``) and ``S (k, 2, 2)``, ``R_j`` included.
+        """
 
     # ------------------------------------------------------------------- update
     def innovation(self, belief: Belief, system, measurements: Measurements, j: int):
@@ -216,7 +218,8 @@ class GaussianFilter(Estimator):
 
     def step(self, belief: Belief, system, u, measurements: Measurements) -> Belief:
         """``update(predict(belief, u), measurements)``; the structured path updates the freshly
-        predicted arrays in place instead of copying them again."""
+        predicted arrays in place instead of copying them again.
+        """
         if not self._use_structure(system):
             return super().step(belief, system, u, measurements)
         predicted = self.predict(belief, system, u)

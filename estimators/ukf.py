@@ -1,6 +1,6 @@
 """Unscented Kalman filters with scaled sigma points (Julier 2002; Wan & van der Merwe 2000).
 
-The sigma-point moment approximation of :class:`~estimators.gaussian.GaussianFilter`: this
+The sigma-point moment approximation of :class:`~activeslam.estimators.gaussian.GaussianFilter`: this
 module computes the predicted belief and, per sighting, the moments ``z^``, ``S`` and the
 cross-covariance ``C`` from sigma points; the Kalman update and the covariance form are shared
 with the EKFs. ``UKF`` names the standard form ``P - K S K^T``, ``JosephUKF`` the Joseph form
@@ -33,7 +33,7 @@ points per sighting and per step: about ten times the EKF at ``n = 43``.
 
 **Local sigma points** (``local=True``, the default, on a system with ``has_structure``). A step
 moves only the robots' ``3R`` states and a sighting ``h_j`` reads only five states (the
-observer's pose and the target's position, :meth:`~activeslam.system.System.measurement_columns`).
+observer's pose and the target's position, :meth:`~activeslam.model.system.System.measurement_columns`).
 The unscented transform is then applied to the *marginal* of the states a step or a sighting
 touches, and the rest of the state follows by the Gaussian conditional (statistical linear
 regression, Lefebvre, Bruyninckx & De Schutter 2002; the same partition as the O(n^2) unscented
@@ -59,7 +59,7 @@ With ``P_cc = L L^T`` (``L`` the sigma points' factor) and ``X_{i}, X_{d+i} = m_
 
   with ``S = L_S L_S^T`` factored in closed form (Joseph: ``P + K Z^T + Z K^T``,
   ``Z = K S / 2 - U``) -- the very rank-2/rank-4 corrections of the EKF's structured path
-  (:mod:`estimators.gaussian`), fed ``H~`` instead of ``H``. Cost: the EKF's rank-2
+  (:mod:`activeslam.estimators.gaussian`), fed ``H~`` instead of ``H``. Cost: the EKF's rank-2
   ``O(n^2)`` plus a 5x5 factor and 11 evaluations of ``h_j``. The sigma points are still redrawn for every sighting, from the
   current belief's 5-dimensional marginal.
 * Predict (``c`` = the ``3R`` robot states, ``g = f`` restricted to them; landmarks are static):
@@ -98,22 +98,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimators.base import Belief, check_inputs
-from estimators.gaussian import JOSEPH, STANDARD, GaussianFilter, _copy
-from slambase.arrays import asarray_like, index_like, namespace
-from slambase.linalg import psd_sqrt, sym, wrap_angle
-from slambase.validation import check_bool, check_scalar
+from activeslam.core.arrays import asarray_like, index_like, namespace
+from activeslam.core.linalg import psd_sqrt, sym, wrap_angle
+from activeslam.core.validation import check_bool, check_scalar
+from activeslam.estimators.base import Belief, check_inputs
+from activeslam.estimators.gaussian import JOSEPH, STANDARD, GaussianFilter, _copy
 
 
 def robust_cholesky(P: np.ndarray) -> np.ndarray:
-    """The sigma points' square root: :func:`slambase.linalg.psd_sqrt` by Cholesky (with its
-    jitter and eigenvalue-clipping fallbacks for singular or slightly indefinite ``P``)."""
+    """The sigma points' square root: :func:`activeslam.core.linalg.psd_sqrt` by Cholesky (with its
+    jitter and eigenvalue-clipping fallbacks for singular or slightly indefinite ``P``).
+    """
     return psd_sqrt(P, method="cholesky")
 
 
 def _weighted_sum(W, Y):
     """``sum_s W_s Y[:, s]`` for ``W (s,)``, ``Y (k, s, d)`` -> ``(k, d)``: numpy's ``einsum`` on
-    the reference (its summation order, unchanged), the array API's ``tensordot`` elsewhere."""
+    the reference (its summation order, unchanged), the array API's ``tensordot`` elsewhere.
+    """
     if isinstance(Y, np.ndarray):
         return np.einsum("s,ksd->kd", W, Y)
     return namespace(Y).tensordot(W, Y, axes=([0], [1]))
@@ -125,7 +127,7 @@ def _repeat_rows(x, s: int):
 
 
 class UnscentedFilter(GaussianFilter):
-    """The sigma-point moment approximation of :class:`~estimators.gaussian.GaussianFilter`,
+    """The sigma-point moment approximation of :class:`~activeslam.estimators.gaussian.GaussianFilter`,
     for any system with the dense contract; subclasses name the covariance update form.
 
     Args:
@@ -144,7 +146,7 @@ class UnscentedFilter(GaussianFilter):
     structure a system declares with ``has_structure``: ``n_robots`` (the first ``3R`` states
     move, the rest are static), ``process_noise_blocks`` and ``measurement_columns``.
 
-    Written once on the array API (:mod:`slambase.arrays`), like the EKFs: the same code runs on
+    Written once on the array API (:mod:`activeslam.core.arrays`), like the EKFs: the same code runs on
     numpy (the reference) and on torch tensors (``backend=torch``). Index sets (headings,
     a sighting's columns) are built on the host and moved next to the data; the weights are
     computed on the host and moved too.
@@ -153,16 +155,19 @@ class UnscentedFilter(GaussianFilter):
     #: written once on the array API (numpy, or torch on any device: ``backend=torch``)
     array_api = True
 
-    def __init__(self, alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0,
-                 local: bool = True):
+    def __init__(
+        self, alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0, local: bool = True
+    ):
         self.alpha = check_scalar("estimator.alpha", alpha, positive=True)
         self.beta = check_scalar("estimator.beta", beta)
         self.kappa = check_scalar("estimator.kappa", kappa)
         self.local = check_bool("estimator.local", local)
 
     def __repr__(self) -> str:
-        return (f"{type(self).__name__}(alpha={self.alpha}, beta={self.beta}, kappa={self.kappa}, "
-                f"local={self.local})")
+        return (
+            f"{type(self).__name__}(alpha={self.alpha}, beta={self.beta}, kappa={self.kappa}, "
+            f"local={self.local})"
+        )
 
     def _use_structure(self, system) -> bool:
         """The local sets need the block structure (which states a step and a sighting touch)."""
@@ -175,19 +180,22 @@ class UnscentedFilter(GaussianFilter):
         Raises ``ValueError`` naming ``estimator.kappa`` when ``n + kappa <= 0``.
         """
         if not n + self.kappa > 0:
-            raise ValueError(f"estimator.kappa: expected n + kappa > 0 for state dimension "
-                             f"n={n}, got kappa={self.kappa:g}")
-        scaled = self.alpha ** 2 * (n + self.kappa)  # n + lambda
+            raise ValueError(
+                f"estimator.kappa: expected n + kappa > 0 for state dimension "
+                f"n={n}, got kappa={self.kappa:g}"
+            )
+        scaled = self.alpha**2 * (n + self.kappa)  # n + lambda
         lam = scaled - n
         Wm = np.full(2 * n + 1, 0.5 / scaled)
         Wc = Wm.copy()
         Wm[0] = lam / scaled
-        Wc[0] = lam / scaled + 1.0 - self.alpha ** 2 + self.beta
+        Wc[0] = lam / scaled + 1.0 - self.alpha**2 + self.beta
         return Wm, Wc, float(np.sqrt(scaled))
 
     def _weights_like(self, n: int, like):
         """:meth:`weights` next to ``like`` (its namespace and device) and ``Wc_1 c``, the
-        factor of the sigma points' cross-covariances, as a Python float."""
+        factor of the sigma points' cross-covariances, as a Python float.
+        """
         Wm, Wc, c = self.weights(n)
         return asarray_like(Wm, like), asarray_like(Wc, like), float(Wc[1]) * c
 
@@ -208,15 +216,17 @@ class UnscentedFilter(GaussianFilter):
     @staticmethod
     def _mean_and_deviations(Y, Wm, angles: np.ndarray):
         """Weighted mean of ``Y (k, s, d)`` (circular on the host indices ``angles``) and the
-        wrapped deviations."""
+        wrapped deviations.
+        """
         xp = namespace(Y)
         mean = _weighted_sum(Wm, Y)
         if angles.size:
             angles = index_like(angles, Y)
             ref = Y[:, 0, angles]  # the transformed central point
             d = wrap_angle(Y[:, :, angles] - ref[:, None, :])
-            mean[:, angles] = ref + xp.atan2(_weighted_sum(Wm, xp.sin(d)),
-                                             _weighted_sum(Wm, xp.cos(d)))
+            mean[:, angles] = ref + xp.atan2(
+                _weighted_sum(Wm, xp.sin(d)), _weighted_sum(Wm, xp.cos(d))
+            )
         dev = Y - mean[:, None, :]
         if angles.size:
             dev[:, :, angles] = wrap_angle(dev[:, :, angles])
@@ -245,7 +255,8 @@ class UnscentedFilter(GaussianFilter):
 
     def _predict_local(self, belief: Belief, system, u) -> Belief:
         """Sigma points of the ``d = 3R`` robot marginal; ``A P_rl`` for the robot-landmark
-        block; the landmark block unchanged (see the module docstring)."""
+        block; the landmark block unchanged (see the module docstring).
+        """
         m, P = belief.mean, belief.cov
         xp = namespace(m, P)
         k, n = m.shape
@@ -262,10 +273,10 @@ class UnscentedFilter(GaussianFilter):
         Q = system.process_noise_blocks(m)  # (k, R, 3, 3), at the prior mean
         Prr = self._weighted_outer(dev, Wc, dev)
         for r in range(system.n_robots):
-            Prr[:, 3 * r: 3 * r + 3, 3 * r: 3 * r + 3] += Q[:, r]
+            Prr[:, 3 * r : 3 * r + 3, 3 * r : 3 * r + 3] += Q[:, r]
         cov[:, :d, :d] = sym(Prr)
         # A = Cov(f(X), X) P_rr^-1 = Wc_1 c D^T L^-1, D^T columns dev_i - dev_{d+i}
-        Dt = (dev[:, 1: d + 1] - dev[:, d + 1:]).mT  # (k, d, d)
+        Dt = (dev[:, 1 : d + 1] - dev[:, d + 1 :]).mT  # (k, d, d)
         cross = w1c * (Dt @ xp.linalg.solve(L, P[:, :d, d:]))
         cov[:, :d, d:] = cross
         cov[:, d:, :d] = cross.mT
@@ -276,7 +287,8 @@ class UnscentedFilter(GaussianFilter):
     # ------------------------------------------------------- moments for update
     def _transform_measurement(self, X, Wm, Wc, system, j, Rj):
         """``h_j`` of the sigma points ``X (k, s, n)``: ``z^ (k, q)``, the deviations
-        ``dZ (k, s, q)`` and ``S = sum Wc_i dZ_i dZ_i^T + R_j``."""
+        ``dZ (k, s, q)`` and ``S = sum Wc_i dZ_i dZ_i^T + R_j``.
+        """
         k, s, n = X.shape
         Z = system.measure(X.reshape(k * s, n), j).reshape(k, s, -1)
         zhat = _weighted_sum(Wm, Z)
@@ -287,7 +299,8 @@ class UnscentedFilter(GaussianFilter):
         """Local sigma-point moments of sighting ``j``: ``z^ (k, 2)``, ``U^T = H~ P_c: (k, 2, n)``
         and ``S (k, 2, 2)``, with ``H~ (k, 2, 5)`` the effective Jacobian on ``cols =
         measurement_columns(j)``: ``P_:c H~^T = P_:c P_cc^-1 C_cc`` is the cross-covariance of
-        the state with ``z`` (module docstring)."""
+        the state with ``z`` (module docstring).
+        """
         xp = namespace(m, P)
         host_cols = system.measurement_columns(j)
         d = host_cols.size
@@ -297,21 +310,23 @@ class UnscentedFilter(GaussianFilter):
         X = xp.repeat(m[:, None, :], Xc.shape[1], axis=1)
         X[:, :, cols] = Xc
         zhat, dZ, S = self._transform_measurement(X, Wm, Wc, system, j, Rj)
-        D = dZ[:, 1: d + 1] - dZ[:, d + 1:]  # (k, d, 2)
+        D = dZ[:, 1 : d + 1] - dZ[:, d + 1 :]  # (k, d, 2)
         Ht = w1c * xp.linalg.solve(L.mT, D)  # H~^T = Wc_1 c L^-T D
         return zhat, Ht.mT @ P[:, cols, :], S
 
     def _moments(self, m, P, system, j):
         """Predicted measurement ``z^ (k, q)``, ``S (k, q, q)``, cross-covariance ``C (k,n,q)``
-        from the full sigma-point set."""
+        from the full sigma-point set.
+        """
         n = m.shape[1]
         Wm, Wc, w1c = self._weights_like(n, P)
         X, L = self.sigma_points(m, P)
-        zhat, dZ, S = self._transform_measurement(X, Wm, Wc, system, j,
-                                                  asarray_like(system.measurement_noise(j), P))
+        zhat, dZ, S = self._transform_measurement(
+            X, Wm, Wc, system, j, asarray_like(system.measurement_noise(j), P)
+        )
         # C = sum_i Wc_i (X_i - m)(Z_i - z^)^T; X_0 - m = 0 and X_{i}, X_{n+i} - m = +-c L_i with
         # equal weights Wc_i = Wc_1 for i >= 1, so C = Wc_1 c L (dZ_{1..n} - dZ_{n+1..2n}).
-        C = w1c * (L @ (dZ[:, 1: n + 1] - dZ[:, n + 1:]))
+        C = w1c * (L @ (dZ[:, 1 : n + 1] - dZ[:, n + 1 :]))
         return zhat, S, C
 
 
@@ -328,7 +343,8 @@ class JosephUKF(UnscentedFilter):
 
     With the optimal gain it equals :class:`UKF` in exact arithmetic; the form stays symmetric
     PSD for any gain. No compiled kernel: it runs on the numpy reference (or on torch tensors,
-    ``backend=torch``)."""
+    ``backend=torch``).
+    """
 
     name = "joseph_ukf"
     covariance_update = JOSEPH

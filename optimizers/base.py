@@ -1,6 +1,6 @@
 """The ``Optimizer`` interface, its result, and the budget every optimizer shares.
 
-An optimizer minimises a problem that offers (see :mod:`activeslam.problem`)::
+An optimizer minimises a problem that offers (see :mod:`activeslam.planning.problem`)::
 
     dim, lower (m,), upper (m,), init_mean (m,), init_std (m,), [init_cov (m, m), chart]
     evaluate(thetas (K, m), rng) -> CostTerms   (.total (K,); +inf for infeasible plans)
@@ -13,7 +13,7 @@ The bookkeeping lives here, once, for every optimizer, built-in or plug-in:
 :meth:`Optimizer.run` is the only entry point. It merges the optimizer's own budget keys with
 the shared ``budget.*`` ones (the shared ones win), rejects a budget smaller than one iteration
 naming the key, scores the start plan, and hands the method a :class:`BudgetedProblem`
-(:mod:`optimizers.budget`): a
+(:mod:`activeslam.optimizers.budget`): a
 counting wrapper that charges every rollout (and, through :meth:`BudgetedProblem.charge`, the
 rollout-equivalents of symbolic work), refuses a batch that would overrun the budget, and keeps
 the best plan evaluated. The method itself is the hook :meth:`Optimizer.minimize`. Whatever
@@ -27,7 +27,7 @@ own names. A method therefore returns only what the base cannot know: an :class:
 stop reason, its ``info`` scalars, the plans to draw), or a full :class:`OptimizeResult`, whose
 bookkeeping fields the base replaces.
 
-The Gaussian sampling search shared by cross-entropy and PI² is :mod:`optimizers.gaussian`.
+The Gaussian sampling search shared by cross-entropy and PI² is :mod:`activeslam.optimizers.gaussian`.
 """
 
 from __future__ import annotations
@@ -39,8 +39,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-# the run's books live in optimizers.budget; re-exported here, where optimizers import them
-from optimizers.budget import (  # noqa: F401
+# the run's books live in activeslam.optimizers.budget; re-exported here, where optimizers import them
+from activeslam.optimizers.budget import (  # noqa: F401
     BUDGET_KEYS,
     BUDGET_STATUS_KEYS,
     HISTORY_COLUMNS,
@@ -70,7 +70,8 @@ class OptimizeResult:
 class Outcome:
     """What a method's :meth:`Optimizer.minimize` hands back when the base keeps the books:
     why it stopped (``None``: the budget's reason, which the base knows), its own scalars for
-    the result row, and the plans to draw (``None``: the last batch evaluated)."""
+    the result row, and the plans to draw (``None``: the last batch evaluated).
+    """
 
     status: str | None = None
     info: dict = field(default_factory=dict)
@@ -94,8 +95,9 @@ class Optimizer(ABC):
     converges: bool = True
 
     @abstractmethod
-    def minimize(self, problem, rng: np.random.Generator,
-                 callback=None) -> Outcome | OptimizeResult:
+    def minimize(
+        self, problem, rng: np.random.Generator, callback=None
+    ) -> Outcome | OptimizeResult:
         """The method's search (the hook :meth:`run` calls).
 
         ``problem`` is a :class:`BudgetedProblem` whose start plan (``init_mean`` clipped to
@@ -109,11 +111,11 @@ class Optimizer(ABC):
 
     def rollouts_per_iteration(self) -> int:
         """Rollout-equivalents one iteration needs at least (``population`` if it has one): a
-        budget below the start plan plus this is an error, not a run of zero iterations."""
+        budget below the start plan plus this is an error, not a run of zero iterations.
+        """
         return int(getattr(self, "population", 1))
 
-    def run(self, problem, rng: np.random.Generator, budget=None,
-            callback=None) -> OptimizeResult:
+    def run(self, problem, rng: np.random.Generator, budget=None, callback=None) -> OptimizeResult:
         """Minimise ``problem`` within the budget; the entry point for every caller.
 
         Args:
@@ -141,8 +143,13 @@ class Optimizer(ABC):
         wrapped.__dict__["_window"] = [0, 0]  # the start plan belongs to no iteration
         # an optimizer that reads self.budget stops itself after max_iterations rows, with its
         # own status (the limit here is one past it); one that does not is stopped here, at once
-        history = _History(wrapped, callback, None if effective.max_iterations is None else
-                           effective.max_iterations + (1 if own_is_budget else 0))
+        history = _History(
+            wrapped,
+            callback,
+            None
+            if effective.max_iterations is None
+            else effective.max_iterations + (1 if own_is_budget else 0),
+        )
         if own_is_budget:
             self.budget = _granted(effective, wrapped)
         try:
@@ -154,25 +161,28 @@ class Optimizer(ABC):
 
     def _effective_budget(self, own, budget) -> Budget:
         """The run's budget: the optimizer's own keys overridden by the shared ``budget``
-        ones; an error naming the key when it has no limit or allows no iteration."""
+        ones; an error naming the key when it has no limit or allows no iteration.
+        """
         if isinstance(own, Budget):
             effective = own.override(budget)
         else:  # an optimizer without budget keys of its own: the shared ones only
             effective = _shared_only(budget or {})
         if effective.unlimited:
-            raise ValueError(f"optimizer: expected at least one of max_iterations, max_rollouts, "
-                             f"max_wall_time_s to be set (in the optimizer's YAML or as "
-                             f"budget.<key>); {self.name} has no limit")
+            raise ValueError(
+                f"optimizer: expected at least one of max_iterations, max_rollouts, "
+                f"max_wall_time_s to be set (in the optimizer's YAML or as "
+                f"budget.<key>); {self.name} has no limit"
+            )
         per_iteration = max(1, int(self.rollouts_per_iteration()))
         if effective.max_rollouts is not None and effective.max_rollouts < 1 + per_iteration:
             raise ValueError(
                 f"{effective.key('max_rollouts')}: expected at least {1 + per_iteration} (the "
                 f"start plan and one iteration of {self.name}, which costs {per_iteration}), "
-                f"got {effective.max_rollouts}")
+                f"got {effective.max_rollouts}"
+            )
         return effective
 
-    def _call_hook(self, wrapped: BudgetedProblem, rng,
-                   history) -> Outcome | OptimizeResult | None:
+    def _call_hook(self, wrapped: BudgetedProblem, rng, history) -> Outcome | OptimizeResult | None:
         """The hook, with the budget's stop taken as an ordinary end (``None``: no outcome)."""
         try:
             return self.minimize(wrapped, rng, callback=history)
@@ -183,24 +193,35 @@ class Optimizer(ABC):
                 raise
             return None
 
-    def _result(self, wrapped: BudgetedProblem, rows: list, outcome,
-                effective: Budget) -> OptimizeResult:
+    def _result(
+        self, wrapped: BudgetedProblem, rows: list, outcome, effective: Budget
+    ) -> OptimizeResult:
         """The run's result from its books; the method's outcome gives status, info and the
         plans to draw only. A budget that stopped the run before any iteration is an error
-        naming its key: a result of the start plan alone would look like a run."""
+        naming its key: a result of the start plan alone would look like a run.
+        """
         status = getattr(outcome, "status", None)
         if wrapped.stopped is not None and status not in BUDGET_STATUS_KEYS:
             status = wrapped.stopped
         history = pd.DataFrame(rows) if rows else pd.DataFrame(columns=list(HISTORY_COLUMNS))
         population = getattr(outcome, "population", None)
-        result = OptimizeResult(wrapped.best_theta.copy(), float(wrapped.best_cost),
-                                wrapped.rollouts, len(rows), wrapped.elapsed(), history, status,
-                                wrapped.last_batch if population is None else population,
-                                dict(getattr(outcome, "info", None) or {}))
+        result = OptimizeResult(
+            wrapped.best_theta.copy(),
+            float(wrapped.best_cost),
+            wrapped.rollouts,
+            len(rows),
+            wrapped.elapsed(),
+            history,
+            status,
+            wrapped.last_batch if population is None else population,
+            dict(getattr(outcome, "info", None) or {}),
+        )
         if result.iterations == 0 and result.status in BUDGET_STATUS_KEYS:
             key = effective.key(BUDGET_STATUS_KEYS[result.status])
-            raise ValueError(f"{key}: the budget allowed no iteration of {self.name} (it stopped "
-                             f"after the start plan, {result.rollouts} rollouts); raise it")
+            raise ValueError(
+                f"{key}: the budget allowed no iteration of {self.name} (it stopped "
+                f"after the start plan, {result.rollouts} rollouts); raise it"
+            )
         return result
 
     def __repr__(self) -> str:
@@ -210,7 +231,8 @@ class Optimizer(ABC):
 
 class _History:
     """The run's history rows, and the callback a method calls after each iteration: it stamps
-    the row with the run's counters, passes it on, and stops the run at ``limit`` rows."""
+    the row with the run's counters, passes it on, and stops the run at ``limit`` rows.
+    """
 
     def __init__(self, wrapped: BudgetedProblem, callback, limit: int | None):
         self.wrapped, self.callback, self.limit = wrapped, callback, limit
@@ -227,13 +249,18 @@ class _History:
 
 def _granted(effective: Budget, wrapped: BudgetedProblem) -> Budget:
     """What is left of ``effective`` after the start plan, in the optimizer's own terms: the
-    budget its ``self.budget`` reads during the run."""
-    return Budget(max_iterations=effective.max_iterations,
-                  max_rollouts=None if effective.max_rollouts is None else
-                  effective.max_rollouts - wrapped.rollouts,
-                  max_wall_time_s=None if effective.max_wall_time_s is None else
-                  max(effective.max_wall_time_s - wrapped.elapsed(), 1e-9),
-                  origin=effective.origin)
+    budget its ``self.budget`` reads during the run.
+    """
+    return Budget(
+        max_iterations=effective.max_iterations,
+        max_rollouts=None
+        if effective.max_rollouts is None
+        else effective.max_rollouts - wrapped.rollouts,
+        max_wall_time_s=None
+        if effective.max_wall_time_s is None
+        else max(effective.max_wall_time_s - wrapped.elapsed(), 1e-9),
+        origin=effective.origin,
+    )
 
 
 def _shared_only(budget) -> Budget:
@@ -241,8 +268,9 @@ def _shared_only(budget) -> Budget:
     values = {k: dict(budget).get(k) for k in BUDGET_KEYS}
     unknown = set(dict(budget)) - set(BUDGET_KEYS)
     if unknown:
-        raise ValueError(f"budget.{sorted(unknown)[0]}: unknown key (expected one of "
-                         f"{list(BUDGET_KEYS)})")
+        raise ValueError(
+            f"budget.{sorted(unknown)[0]}: unknown key (expected one of {list(BUDGET_KEYS)})"
+        )
     return Budget(**values, origin={k: f"budget.{k}" for k in BUDGET_KEYS})
 
 
@@ -250,7 +278,7 @@ def initial_covariance(problem) -> np.ndarray:
     """``(m, m)``: the covariance the sampling optimizers (and ``random``) start from.
 
     A problem may offer ``init_cov`` (the planning problem's is shaped by the plan's kinematics,
-    :meth:`activeslam.scenario.Scenario.initial_covariance`); otherwise it is
+    :meth:`activeslam.model.scenario.Scenario.initial_covariance`); otherwise it is
     ``diag(init_std^2)``.
     """
     cov = getattr(problem, "init_cov", None)
@@ -264,34 +292,38 @@ def start_draws(problem, rng: np.random.Generator, k: int) -> np.ndarray:
     ``N(init_mean, initial_covariance(problem))`` in the problem's sampling coordinates (its
     chart, :func:`to_plan`), clipped to the box there. The planning problem's is shaped so that
     no direction moves a robot's end point by much more than ``scenario.endpoint_init_std``
-    (:meth:`activeslam.scenario.Scenario.initial_covariance`); a plain
-    ``N(init_mean, init_std^2)`` draw can miss the target by metres."""
+    (:meth:`activeslam.model.scenario.Scenario.initial_covariance`); a plain
+    ``N(init_mean, init_std^2)`` draw can miss the target by metres.
+    """
     lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
     mean = from_plan(problem, np.clip(problem.init_mean, lower, upper))[0]
     root = covariance_root(initial_covariance(problem))
-    return to_plan(problem, np.clip(mean + rng.standard_normal((k, mean.size)) @ root.T,
-                                    lower, upper))
+    return to_plan(
+        problem, np.clip(mean + rng.standard_normal((k, mean.size)) @ root.T, lower, upper)
+    )
 
 
 def to_plan(problem, u: np.ndarray) -> np.ndarray:
     """Plans ``(K, m)`` for points ``u (K, m)`` of the coordinates the samplers draw in: the
     problem's ``chart`` where it has one (the planning problem's end-point coordinates,
-    :class:`activeslam.chart.EndPointChart`), else ``u`` itself."""
+    :class:`activeslam.model.chart.EndPointChart`), else ``u`` itself.
+    """
     chart = getattr(problem, "chart", None)
     return np.atleast_2d(u) if chart is None else chart.to_plan(u)
 
 
 def from_plan(problem, thetas: np.ndarray) -> np.ndarray:
     """The samplers' coordinates ``(K, m)`` of plans ``thetas (K, m)`` (inverse of
-    :func:`to_plan`)."""
+    :func:`to_plan`).
+    """
     chart = getattr(problem, "chart", None)
-    return np.atleast_2d(np.asarray(thetas, float)) if chart is None else \
-        chart.from_plan(thetas)
+    return np.atleast_2d(np.asarray(thetas, float)) if chart is None else chart.from_plan(thetas)
 
 
 def covariance_root(cov: np.ndarray) -> np.ndarray:
     """``L`` with ``L L^T = cov`` (Cholesky; a symmetric square root by ``eigh`` when ``cov``
-    is singular, e.g. a rank-deficient refit or a shaped start with a zero direction)."""
+    is singular, e.g. a rank-deficient refit or a shaped start with a zero direction).
+    """
     try:
         return np.linalg.cholesky(cov)
     except np.linalg.LinAlgError:

@@ -3,7 +3,7 @@
 :class:`Budget` holds the compute limits every optimizer honours (``max_iterations``,
 ``max_rollouts``, ``max_wall_time_s``, each from the optimizer's YAML or the shared
 ``budget.*`` keys). :class:`BudgetedProblem` is the problem as a method sees it inside
-:meth:`optimizers.base.Optimizer.run`: it charges every rollout (and, through
+:meth:`activeslam.optimizers.base.Optimizer.run`: it charges every rollout (and, through
 :meth:`~BudgetedProblem.charge`, the rollout-equivalents of symbolic work), refuses what would
 overrun the budget, keeps the best plan evaluated, and stamps each history row with the
 :data:`HISTORY_COLUMNS`, which therefore mean the same for every optimizer.
@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from slambase.validation import check_scalar
+from activeslam.core.validation import check_scalar
 
 #: columns every optimizer's history has (one row per iteration), stamped by
 #: :meth:`Optimizer.run` so they mean the same for every optimizer: the 1-based iteration; the
@@ -30,8 +30,11 @@ HISTORY_COLUMNS = ("iteration", "rollouts", "wall_time_s", "best", "feasible_fra
 #: the budget keys every optimizer honours (its own YAML keys and the shared ``budget.*`` ones)
 BUDGET_KEYS = ("max_iterations", "max_rollouts", "max_wall_time_s")
 #: result statuses that mean "a budget stopped it", and the key each one names
-BUDGET_STATUS_KEYS = {"max_iterations": "max_iterations", "max_rollouts": "max_rollouts",
-                      "max_wall_time": "max_wall_time_s"}
+BUDGET_STATUS_KEYS = {
+    "max_iterations": "max_iterations",
+    "max_rollouts": "max_rollouts",
+    "max_wall_time": "max_wall_time_s",
+}
 
 
 @dataclass(frozen=True)
@@ -50,11 +53,17 @@ class Budget:
     def __post_init__(self):
         for key in ("max_iterations", "max_rollouts"):
             if getattr(self, key) is not None:
-                object.__setattr__(self, key, check_scalar(self.key(key), getattr(self, key),
-                                                           integer=True, minimum=1))
+                object.__setattr__(
+                    self,
+                    key,
+                    check_scalar(self.key(key), getattr(self, key), integer=True, minimum=1),
+                )
         if self.max_wall_time_s is not None:
-            object.__setattr__(self, "max_wall_time_s", check_scalar(
-                self.key("max_wall_time_s"), self.max_wall_time_s, positive=True))
+            object.__setattr__(
+                self,
+                "max_wall_time_s",
+                check_scalar(self.key("max_wall_time_s"), self.max_wall_time_s, positive=True),
+            )
 
     @property
     def unlimited(self) -> bool:
@@ -66,7 +75,8 @@ class Budget:
 
     def override(self, shared) -> Budget:
         """This budget with the non-null entries of ``shared`` (a mapping of
-        :data:`BUDGET_KEYS`, the config's ``budget:`` block) in place of its own."""
+        :data:`BUDGET_KEYS`, the config's ``budget:`` block) in place of its own.
+        """
         if shared is None:
             return self
         if isinstance(shared, Budget):
@@ -74,20 +84,21 @@ class Budget:
         try:
             items = dict(shared).items()
         except (TypeError, ValueError):
-            raise ValueError(f"budget: expected a mapping of {list(BUDGET_KEYS)}, "
-                             f"got {shared!r}") from None
+            raise ValueError(
+                f"budget: expected a mapping of {list(BUDGET_KEYS)}, got {shared!r}"
+            ) from None
         values = {k: getattr(self, k) for k in BUDGET_KEYS}
         origin = dict(self.origin)
         for key, value in items:
             if key not in BUDGET_KEYS:
-                raise ValueError(f"budget.{key}: unknown key (expected one of "
-                                 f"{list(BUDGET_KEYS)})")
+                raise ValueError(f"budget.{key}: unknown key (expected one of {list(BUDGET_KEYS)})")
             if value is not None:
                 values[key], origin[key] = value, f"budget.{key}"
         return Budget(**values, origin=origin)
 
-    def exhausted(self, iterations: int, rollouts: int, elapsed: float,
-                  next_rollouts: int = 0) -> str | None:
+    def exhausted(
+        self, iterations: int, rollouts: int, elapsed: float, next_rollouts: int = 0
+    ) -> str | None:
         """The reason to stop before spending ``next_rollouts`` more, or ``None``."""
         if self.max_iterations is not None and iterations >= self.max_iterations:
             return "max_iterations"
@@ -101,7 +112,8 @@ class Budget:
 class BudgetExhausted(Exception):
     """Raised by :class:`BudgetedProblem` when a batch would overrun the budget; the base
     class's :meth:`Optimizer.run` catches it. Private to the optimizer core: optimizers need not
-    catch it (a cooperative one checks :meth:`BudgetedProblem.exhausted` first)."""
+    catch it (a cooperative one checks :meth:`BudgetedProblem.exhausted` first).
+    """
 
     def __init__(self, reason: str):
         super().__init__(f"activeslam budget exhausted: {reason}")
@@ -130,10 +142,19 @@ class BudgetedProblem:
     """
 
     def __init__(self, problem, budget: Budget, t0: float | None = None):
-        self.__dict__.update(inner=problem, budget=budget,
-                             t0=time.perf_counter() if t0 is None else t0, _rollouts=0,
-                             stopped=None, best_cost=np.inf, best_theta=None, last_batch=None,
-                             iterations=0, symbolic_rollouts=0, _window=[0, 0])
+        self.__dict__.update(
+            inner=problem,
+            budget=budget,
+            t0=time.perf_counter() if t0 is None else t0,
+            _rollouts=0,
+            stopped=None,
+            best_cost=np.inf,
+            best_theta=None,
+            last_batch=None,
+            iterations=0,
+            symbolic_rollouts=0,
+            _window=[0, 0],
+        )
 
     def __getattr__(self, name):  # only called for what the wrapper does not define
         return getattr(self.__dict__["inner"], name)
@@ -147,11 +168,16 @@ class BudgetedProblem:
 
     def exhausted(self, iterations: int | None = None, next_rollouts: int = 0) -> str | None:
         """The budget that forbids spending ``next_rollouts`` more (after ``iterations``
-        iterations; ``None``: the count the base has seen), or ``None``."""
+        iterations; ``None``: the count the base has seen), or ``None``.
+        """
         if self.stopped is not None:
             return self.stopped
-        return self.budget.exhausted(self.iterations if iterations is None else iterations,
-                                     self._rollouts, self.elapsed(), next_rollouts)
+        return self.budget.exhausted(
+            self.iterations if iterations is None else iterations,
+            self._rollouts,
+            self.elapsed(),
+            next_rollouts,
+        )
 
     def charge(self, n: int) -> None:
         """Spend ``n`` rollout-equivalents of symbolic work, or raise :class:`BudgetExhausted`."""
@@ -187,21 +213,27 @@ class BudgetedProblem:
             if costs[i] < self.best_cost or self.best_theta is None:
                 lower = np.asarray(self.inner.lower, float)
                 upper = np.asarray(self.inner.upper, float)
-                self.__dict__.update(best_cost=float(costs[i]),
-                                     best_theta=np.clip(thetas[i], lower, upper))
+                self.__dict__.update(
+                    best_cost=float(costs[i]), best_theta=np.clip(thetas[i], lower, upper)
+                )
         if thetas.shape[0] > 1:
             self.__dict__["last_batch"] = thetas.copy()
         return terms
 
     def stamp(self, row: dict) -> dict:
         """``row`` with the :data:`HISTORY_COLUMNS` of the iteration just ended (the base's
-        history row; it counts the iteration)."""
+        history row; it counts the iteration).
+        """
         n, finite = self._window
         self.__dict__["_window"] = [0, 0]
         self.__dict__["iterations"] += 1
-        common = {"iteration": self.iterations, "rollouts": self._rollouts,
-                  "wall_time_s": self.elapsed(), "best": self.best_cost,
-                  "feasible_fraction": finite / n if n else np.nan}
+        common = {
+            "iteration": self.iterations,
+            "rollouts": self._rollouts,
+            "wall_time_s": self.elapsed(),
+            "best": self.best_cost,
+            "feasible_fraction": finite / n if n else np.nan,
+        }
         return common | {k: v for k, v in row.items() if k not in common}
 
 

@@ -1,7 +1,7 @@
 """Gradient baseline: IPOPT on the problem's smoothed CasADi form, multi-start, numpy-scored.
 
-The problem's ``symbolic(sharpness)`` form (:mod:`activeslam.symbolic` for the planning problem,
-:meth:`optimizers.problems.FunctionProblem.symbolic` for the test functions) gives a smooth
+The problem's ``symbolic(sharpness)`` form (:mod:`activeslam.planning.symbolic` for the planning problem,
+:meth:`activeslam.optimizers.problems.FunctionProblem.symbolic` for the test functions) gives a smooth
 cost ``f(theta)`` and inequality constraints ``lbg <= g(theta) <= ubg`` (the obstacle
 clearances). Each start solves::
 
@@ -12,12 +12,12 @@ approximation, monotone barrier update: the adaptive update lets the obstacle co
 barrier collapse early), in coordinates scaled by the sampling std, ``theta(z) = init_mean +
 init_std * z`` (plan parameters mix seconds and rad/s^2), with ``bound_relax_factor = 0`` so
 that every point IPOPT evaluates lies inside the box, and with the finite constraint bounds
-tightened (:func:`optimizers.casadi_tools.tighten_bounds`) so that a plan on the boundary is
+tightened (:func:`activeslam.optimizers.casadi_tools.tighten_bounds`) so that a plan on the boundary is
 still strictly feasible for the numpy check. The clearances are constrained every
 ``constraint_stride`` steps (where ``problem.symbolic`` takes that argument).
 
 Starts: the first at ``init_mean``; each of the ``restarts`` further ones, through the restart
-combinator (:mod:`optimizers.multistart`, ``restart_from: initial``), at a draw from the
+combinator (:mod:`activeslam.optimizers.multistart`, ``restart_from: initial``), at a draw from the
 initial distribution the sampling methods use, ``N(init_mean, diag(init_std^2))``, once the
 previous start has ended, with all the budget left. With a list of sharpness values a start is
 solved at each in turn (a continuation: coarse smoothing first, each stage warm-started from
@@ -32,8 +32,8 @@ range lower its trace), so its optimum is not trusted blindly: the numpy ``probl
 start's path. The run's result is the best plan evaluated.
 
 Budget, in rollout-equivalents: each plan evaluated 1, each symbolic cost 1, each symbolic
-gradient :data:`optimizers.casadi_tools.GRADIENT_COST` (the one constant SCP is charged too),
-charged as IPOPT asks for them (:mod:`optimizers.ipopt_callbacks`, which also stops IPOPT before
+gradient :data:`activeslam.optimizers.casadi_tools.GRADIENT_COST` (the one constant SCP is charged too),
+charged as IPOPT asks for them (:mod:`activeslam.optimizers.ipopt_callbacks`, which also stops IPOPT before
 the budget runs out); ``max_iterations`` caps the IPOPT iterations of the run, ``max_iter``
 those of one stage.
 
@@ -55,15 +55,24 @@ from functools import partial
 import casadi as ca
 import numpy as np
 
-from optimizers.base import BUDGET_STATUS_KEYS, Budget, Optimizer, Outcome, finite_costs
-from optimizers.casadi_tools import GRADIENT_COST, stage_functions, tighten_bounds
-from optimizers.ipopt_callbacks import Iterations, Ledger, Objective, StageMonitor
-from optimizers.multistart import RestartPolicy, multistart_minimize
-from slambase.validation import check_scalar
+from activeslam.core.validation import check_scalar
+from activeslam.optimizers.base import BUDGET_STATUS_KEYS, Budget, Optimizer, Outcome, finite_costs
+from activeslam.optimizers.casadi_tools import GRADIENT_COST, stage_functions, tighten_bounds
+from activeslam.optimizers.ipopt_callbacks import Iterations, Ledger, Objective, StageMonitor
+from activeslam.optimizers.multistart import RestartPolicy, multistart_minimize
 
 #: history columns beyond the common ones
-EXTRA_COLUMNS = ("objective", "stage_best", "step_norm", "constraint_fraction",
-                 "max_violation", "start", "stage", "sharpness", "ipopt_iter")
+EXTRA_COLUMNS = (
+    "objective",
+    "stage_best",
+    "step_norm",
+    "constraint_fraction",
+    "max_violation",
+    "start",
+    "stage",
+    "sharpness",
+    "ipopt_iter",
+)
 
 #: the status of a stage stopped by the stall rule (``stall_tol``, ``stall_patience``)
 STALLED = "Stalled"
@@ -90,8 +99,9 @@ class _Run:
     counts: dict = field(default_factory=lambda: {"cost": 0, "grad": 0, "refused": 0})
 
     def theta(self, z) -> np.ndarray:
-        return np.clip(self.mean + self.scale * np.asarray(z, float).ravel(), self.lower,
-                       self.upper)
+        return np.clip(
+            self.mean + self.scale * np.asarray(z, float).ravel(), self.lower, self.upper
+        )
 
 
 class CasadiGradient(Optimizer):
@@ -105,7 +115,7 @@ class CasadiGradient(Optimizer):
         sharpness: smoothing passed to ``problem.symbolic`` (``None``: the problem's default);
             a list solves each start at each value in turn (continuation).
         max_iter: IPOPT iterations per stage of one start.
-        max_iterations, max_rollouts, max_wall_time_s: the :class:`~optimizers.base.Budget`
+        max_iterations, max_rollouts, max_wall_time_s: the :class:`~activeslam.optimizers.base.Budget`
             (iterations: IPOPT iterations; rollouts: rollout-equivalents).
         tol: IPOPT's convergence tolerance (``tol``; ``acceptable_tol`` is 100x).
         constraint_margin: relative tightening of the finite constraint bounds (>= 0).
@@ -127,42 +137,73 @@ class CasadiGradient(Optimizer):
 
     name = "casadi"
 
-    def __init__(self, *, restarts, sharpness, max_iter, max_iterations, max_rollouts,
-                 max_wall_time_s, tol, constraint_margin, lbfgs_memory, score_iterates,
-                 stall_tol, stall_patience, constraint_stride, ipopt_options):
+    def __init__(
+        self,
+        *,
+        restarts,
+        sharpness,
+        max_iter,
+        max_iterations,
+        max_rollouts,
+        max_wall_time_s,
+        tol,
+        constraint_margin,
+        lbfgs_memory,
+        score_iterates,
+        stall_tol,
+        stall_patience,
+        constraint_stride,
+        ipopt_options,
+    ):
         self.restarts = check_scalar("optimizer.restarts", restarts, integer=True, minimum=0)
         if sharpness is None or isinstance(sharpness, (int, float)):
             stages = [sharpness]
         else:
             stages = list(sharpness)
             if not stages:
-                raise ValueError("optimizer.sharpness: expected a number, null or a non-empty "
-                                 "list of numbers")
-        self.sharpness = [None if s is None else check_scalar("optimizer.sharpness", s,
-                                                              positive=True) for s in stages]
+                raise ValueError(
+                    "optimizer.sharpness: expected a number, null or a non-empty list of numbers"
+                )
+        self.sharpness = [
+            None if s is None else check_scalar("optimizer.sharpness", s, positive=True)
+            for s in stages
+        ]
         self.max_iter = check_scalar("optimizer.max_iter", max_iter, integer=True, minimum=1)
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
         self.tol = check_scalar("optimizer.tol", tol, positive=True)
-        self.constraint_margin = check_scalar("optimizer.constraint_margin", constraint_margin,
-                                              nonnegative=True)
-        self.lbfgs_memory = check_scalar("optimizer.lbfgs_memory", lbfgs_memory, integer=True,
-                                         minimum=1)
-        self.constraint_stride = check_scalar("optimizer.constraint_stride", constraint_stride,
-                                              integer=True, minimum=1)
+        self.constraint_margin = check_scalar(
+            "optimizer.constraint_margin", constraint_margin, nonnegative=True
+        )
+        self.lbfgs_memory = check_scalar(
+            "optimizer.lbfgs_memory", lbfgs_memory, integer=True, minimum=1
+        )
+        self.constraint_stride = check_scalar(
+            "optimizer.constraint_stride", constraint_stride, integer=True, minimum=1
+        )
         self.stall_tol = check_scalar("optimizer.stall_tol", stall_tol, nonnegative=True)
-        self.stall_patience = check_scalar("optimizer.stall_patience", stall_patience,
-                                           integer=True, minimum=1)
-        self.score_iterates = check_scalar("optimizer.score_iterates", score_iterates,
-                                           integer=True, minimum=1)
+        self.stall_patience = check_scalar(
+            "optimizer.stall_patience", stall_patience, integer=True, minimum=1
+        )
+        self.score_iterates = check_scalar(
+            "optimizer.score_iterates", score_iterates, integer=True, minimum=1
+        )
         if ipopt_options is not None and not isinstance(ipopt_options, dict):
-            raise ValueError(f"optimizer.ipopt_options: expected a mapping of IPOPT options, "
-                             f"got {ipopt_options!r}")
+            raise ValueError(
+                f"optimizer.ipopt_options: expected a mapping of IPOPT options, "
+                f"got {ipopt_options!r}"
+            )
         self.ipopt_options = dict(ipopt_options or {})
         # the restarts, as the combinator's policy: each a draw from the initial distribution
         # (a screen of one), with all the budget left
-        self.policy = RestartPolicy(starts=1, screen=1, restart_on_stall=self.restarts > 0,
-                                    stall_iterations=None, restart_from="initial",
-                                    restart_limit=self.restarts, prefix="optimizer")
+        self.policy = RestartPolicy(
+            starts=1,
+            screen=1,
+            restart_on_stall=self.restarts > 0,
+            stall_iterations=None,
+            restart_from="initial",
+            restart_limit=self.restarts,
+            prefix="optimizer",
+        )
 
     # ------------------------------------------------------------------ the run
     def rollouts_per_iteration(self) -> int:
@@ -173,22 +214,29 @@ class CasadiGradient(Optimizer):
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
         scale = np.asarray(problem.init_std, float).copy()
         t_build = time.perf_counter()
-        run = _Run([stage_functions(problem, s, self.constraint_stride) for s in self.sharpness],
-                   lower, upper, np.clip(np.asarray(problem.init_mean, float), lower, upper),
-                   np.where(scale > 0, scale, np.maximum(upper - lower, 1.0)),
-                   float(problem.best_cost))
+        run = _Run(
+            [stage_functions(problem, s, self.constraint_stride) for s in self.sharpness],
+            lower,
+            upper,
+            np.clip(np.asarray(problem.init_mean, float), lower, upper),
+            np.where(scale > 0, scale, np.maximum(upper - lower, 1.0)),
+            float(problem.best_cost),
+        )
         build_s = time.perf_counter() - t_build
-        result = multistart_minimize(self, partial(self._search, run), self.policy, problem,
-                                     rng, callback)
+        result = multistart_minimize(
+            self, partial(self._search, run), self.policy, problem, rng, callback
+        )
         status = result.status
         if status not in BUDGET_STATUS_KEYS:  # every start ran: report the best one's solve
-            best = run.start_status[max(run.best_start, 0)] if run.start_status else \
-                "not_started"
+            best = run.start_status[max(run.best_start, 0)] if run.start_status else "not_started"
             status = "converged" if best in SOLVED else f"ipopt_{best}"
         info = {
-            "starts_solved": len(run.scores), "best_start": run.best_start,
-            "ipopt_status": ";".join(run.statuses), "ipopt_iterations": int(sum(run.iterations)),
-            "cost_evaluations": run.counts["cost"], "gradient_evaluations": run.counts["grad"],
+            "starts_solved": len(run.scores),
+            "best_start": run.best_start,
+            "ipopt_status": ";".join(run.statuses),
+            "ipopt_iterations": int(sum(run.iterations)),
+            "cost_evaluations": run.counts["cost"],
+            "gradient_evaluations": run.counts["grad"],
             "refused_evaluations": run.counts["refused"],
             "sharpness": ";".join("default" if s is None else f"{s:g}" for s in self.sharpness),
             "candidate_costs": ";".join(f"{c:.6g}" for c in run.scores),
@@ -204,10 +252,23 @@ class CasadiGradient(Optimizer):
         ledger, stop, visited, iterations = None, None, [], 0
         for i_stage, (fns, sharp) in enumerate(zip(run.stages, self.sharpness, strict=True)):
             ledger = self._ledger(view, fns, ledger)
-            labels = {"start": i_start, "stage": i_stage,
-                      "sharpness": np.nan if sharp is None else sharp}
-            monitor = StageMonitor(self, ledger, run.theta, fns[3], fns[4], labels, theta,
-                                   iterations, run.pace, callback)
+            labels = {
+                "start": i_start,
+                "stage": i_stage,
+                "sharpness": np.nan if sharp is None else sharp,
+            }
+            monitor = StageMonitor(
+                self,
+                ledger,
+                run.theta,
+                fns[3],
+                fns[4],
+                labels,
+                theta,
+                iterations,
+                run.pace,
+                callback,
+            )
             status, n_iter = self._solve(run, ledger, theta, fns, monitor, iterations)
             iterations = monitor.iterations
             status = STALLED if monitor.stalled else status
@@ -218,8 +279,11 @@ class CasadiGradient(Optimizer):
             if monitor.stop is not None or ledger.refused:
                 stop = monitor.stop or ledger.refusal_reason()
                 break
-        for key, n in (("cost", ledger.n_cost), ("grad", ledger.n_grad),
-                       ("refused", ledger.n_refused)):
+        for key, n in (
+            ("cost", ledger.n_cost),
+            ("grad", ledger.n_grad),
+            ("refused", ledger.n_refused),
+        ):
             run.counts[key] += n
         run.start_status.append(status)
         n_score = ledger.reserve
@@ -231,8 +295,9 @@ class CasadiGradient(Optimizer):
         run.scores.append(float(costs.min()))
         if costs.min() < run.best_score:
             run.best_score, run.best_start = float(costs.min()), i_start
-        return Outcome(stop if stop is not None else
-                       "converged" if status in SOLVED else f"ipopt_{status}")
+        return Outcome(
+            stop if stop is not None else "converged" if status in SOLVED else f"ipopt_{status}"
+        )
 
     def _ledger(self, view, fns, previous: Ledger | None) -> Ledger:
         """The start's ledger for a stage's Functions (its counts and reserve carried on)."""
@@ -251,10 +316,15 @@ class CasadiGradient(Optimizer):
             "ipopt.hessian_approximation": "limited-memory",
             "ipopt.mu_strategy": "monotone",
             "ipopt.limited_memory_max_history": self.lbfgs_memory,
-            "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
-            "ipopt.bound_relax_factor": 0.0, "ipopt.honor_original_bounds": "yes",
-            "ipopt.tol": self.tol, "ipopt.acceptable_tol": 100 * self.tol,
-            "ipopt.max_iter": int(max_iter), "iteration_callback": callback,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "print_time": False,
+            "ipopt.bound_relax_factor": 0.0,
+            "ipopt.honor_original_bounds": "yes",
+            "ipopt.tol": self.tol,
+            "ipopt.acceptable_tol": 100 * self.tol,
+            "ipopt.max_iter": int(max_iter),
+            "iteration_callback": callback,
             "error_on_fail": False,
         } | {f"ipopt.{k}": v for k, v in self.ipopt_options.items()}
 
@@ -270,18 +340,28 @@ class CasadiGradient(Optimizer):
         if self.budget.max_iterations is not None:
             max_iter = max(1, min(max_iter, self.budget.max_iterations - iterations_so_far))
         iterate_cb = Iterations("iterations", m, int(lbg.size), monitor)
-        solver = ca.nlpsol("casadi_gradient", "ipopt", {"x": z, "f": objective(z), "g": g},
-                           self._ipopt_options(max_iter, iterate_cb))
+        solver = ca.nlpsol(
+            "casadi_gradient",
+            "ipopt",
+            {"x": z, "f": objective(z), "g": g},
+            self._ipopt_options(max_iter, iterate_cb),
+        )
         z_lo, z_hi = (run.lower - mean) / scale, (run.upper - mean) / scale
-        solver(x0=np.clip((theta0 - mean) / scale, z_lo, z_hi), lbx=z_lo, ubx=z_hi, lbg=lbg_t,
-               ubg=ubg_t)
+        solver(
+            x0=np.clip((theta0 - mean) / scale, z_lo, z_hi),
+            lbx=z_lo,
+            ubx=z_hi,
+            lbg=lbg_t,
+            ubg=ubg_t,
+        )
         stats = solver.stats()
         return str(stats.get("return_status", "unknown")), int(stats.get("iter_count", 0))
 
     @staticmethod
     def _to_score(visited, final, k: int, lower, upper) -> np.ndarray:
         """Up to ``k`` distinct plans of one start to score numerically: the plan its last stage
-        handed on, and iterates spread evenly over its path (the last one included)."""
+        handed on, and iterates spread evenly over its path (the last one included).
+        """
         plans = [np.clip(np.asarray(final, float), lower, upper)]
         if k > 1 and visited:
             idx = np.unique(np.round(np.linspace(0, len(visited) - 1, k - 1)).astype(int))

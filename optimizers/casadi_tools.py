@@ -7,8 +7,8 @@ the cost, its gradient, the stacked constraint values ``g (n_g,)`` with their bo
 constraint Jacobian ``(n_g, m)`` and, on request, the cost Hessian.
 
 Rollout-equivalent accounting (the budget's unit, so gradient methods compare with sampling ones
-at equal compute; see :class:`~optimizers.base.Budget`), shared with
-:mod:`optimizers.casadi_opt`:
+at equal compute; see :class:`~activeslam.optimizers.base.Budget`), shared with
+:mod:`activeslam.optimizers.casadi_opt`:
 
 * a numeric ``problem.evaluate`` of K plans: K (counted by the problem itself);
 * a symbolic cost: :data:`COST_COST` = 1;
@@ -23,7 +23,7 @@ at equal compute; see :class:`~optimizers.base.Budget`), shared with
   benchmark measures the fraction); problems whose constraints are expensive should fold them
   into the cost's rollout.
 
-:meth:`optimizers.budget.BudgetedProblem.charge` adds such symbolic work to the run's count, so
+:meth:`activeslam.optimizers.budget.BudgetedProblem.charge` adds such symbolic work to the run's count, so
 ``result.rollouts`` is the same unit for every optimizer. :data:`GRADIENT_COST` is the only
 place the constant is stated: neither gradient optimizer has a key for it.
 """
@@ -63,22 +63,27 @@ def stack_constraints(sym, theta):
         try:
             expr, lo, hi = item
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"problem.symbolic: constraint {k}: expected "
-                             f"(expr, lower, upper), got {item!r}") from exc
+            raise ValueError(
+                f"problem.symbolic: constraint {k}: expected (expr, lower, upper), got {item!r}"
+            ) from exc
         expr = ca.vec(expr)
         n = expr.numel()
         exprs.append(expr)
         lbs.append(_bound(lo, n, f"problem.symbolic: constraint {k} lower bound"))
         ubs.append(_bound(hi, n, f"problem.symbolic: constraint {k} upper bound"))
     g = ca.vertcat(*exprs) if exprs else type(theta)(0, 1)
-    return (g, np.concatenate(lbs) if lbs else np.zeros(0),
-            np.concatenate(ubs) if ubs else np.zeros(0))
+    return (
+        g,
+        np.concatenate(lbs) if lbs else np.zeros(0),
+        np.concatenate(ubs) if ubs else np.zeros(0),
+    )
 
 
 def tighten_bounds(lbg: np.ndarray, ubg: np.ndarray, margin: float):
     """The finite constraint bounds moved inwards by ``margin * max(1, |bound|)``, so that a
     plan a gradient method puts on a (linearised) boundary is still strictly feasible for the
-    numeric check, which discards plans *on* a safety circle. Infinite bounds stay infinite."""
+    numeric check, which discards plans *on* a safety circle. Infinite bounds stay infinite.
+    """
     lbg, ubg = np.array(lbg, float), np.array(ubg, float)
     lo, hi = np.isfinite(lbg), np.isfinite(ubg)
     lbg[lo] += margin * np.maximum(1.0, np.abs(lbg[lo]))
@@ -97,8 +102,12 @@ class Linearization:
 
     @property
     def finite(self) -> bool:
-        return bool(np.isfinite(self.cost) and np.all(np.isfinite(self.grad)) and
-                    np.all(np.isfinite(self.g)) and np.all(np.isfinite(self.jac)))
+        return bool(
+            np.isfinite(self.cost)
+            and np.all(np.isfinite(self.grad))
+            and np.all(np.isfinite(self.g))
+            and np.all(np.isfinite(self.jac))
+        )
 
 
 class SymbolicModel:
@@ -123,16 +132,19 @@ class SymbolicModel:
         theta = (ca.SX if symbol == "SX" else ca.MX).sym("theta", m)
         f = sym.cost(theta)
         if not isinstance(f, (ca.SX, ca.MX)) or f.numel() != 1:
-            raise ValueError(f"problem.symbolic: cost(theta) must be a scalar CasADi expression "
-                             f"of theta, got {type(f).__name__}")
+            raise ValueError(
+                f"problem.symbolic: cost(theta) must be a scalar CasADi expression "
+                f"of theta, got {type(f).__name__}"
+            )
         g, self.lbg, self.ubg = stack_constraints(sym, theta)
         self.dim = m
         self.n_constraints = int(g.numel())
         self._theta, self._f_expr = theta, f
         self._f = ca.Function("cost", [theta], [f])
         self._g = ca.Function("constraints", [theta], [g])
-        self._lin = ca.Function("linearize", [theta],
-                                [f, ca.gradient(f, theta), g, ca.jacobian(g, theta)])
+        self._lin = ca.Function(
+            "linearize", [theta], [f, ca.gradient(f, theta), g, ca.jacobian(g, theta)]
+        )
         self._hess = None
 
     # ------------------------------------------------------------ evaluation
@@ -142,7 +154,8 @@ class SymbolicModel:
 
     def constraint_values(self, theta) -> np.ndarray:
         """The stacked constraints ``g (n_g,)`` at ``theta`` (not charged, see the module
-        docstring)."""
+        docstring).
+        """
         return np.asarray(self._g(np.asarray(theta, float)), float).ravel()
 
     def violation(self, g: np.ndarray) -> float:
@@ -156,17 +169,22 @@ class SymbolicModel:
 
     def linearize(self, theta) -> Linearization:
         """Cost, gradient, constraint values and Jacobian at ``theta (m,)``
-        (:meth:`linearization_cost` rollout-equivalents)."""
+        (:meth:`linearization_cost` rollout-equivalents).
+        """
         f, grad, g, jac = self._lin(np.asarray(theta, float))
-        return Linearization(float(f), np.asarray(grad, float).ravel(),
-                             np.asarray(g, float).ravel(),
-                             np.asarray(jac, float).reshape(self.n_constraints, self.dim))
+        return Linearization(
+            float(f),
+            np.asarray(grad, float).ravel(),
+            np.asarray(g, float).ravel(),
+            np.asarray(jac, float).reshape(self.n_constraints, self.dim),
+        )
 
     def hessian(self, theta) -> np.ndarray:
         """The cost Hessian ``(m, m)`` at ``theta`` (:meth:`hessian_cost` rollout-equivalents)."""
         if self._hess is None:
-            self._hess = ca.Function("hessian", [self._theta],
-                                     [ca.hessian(self._f_expr, self._theta)[0]])
+            self._hess = ca.Function(
+                "hessian", [self._theta], [ca.hessian(self._f_expr, self._theta)[0]]
+            )
         return np.asarray(self._hess(np.asarray(theta, float)), float)
 
     # ------------------------------------------------------------ accounting
@@ -183,7 +201,8 @@ def require_symbolic(problem, who: str) -> None:
     """``ValueError`` unless ``problem`` offers ``symbolic()``, which ``who`` needs."""
     if not callable(getattr(problem, "symbolic", None)):
         raise ValueError(  # noqa: TRY004 (the project reports bad input as ValueError)
-            f"problem: {type(problem).__name__} has no symbolic() form, which {who} needs")
+            f"problem: {type(problem).__name__} has no symbolic() form, which {who} needs"
+        )
 
 
 def compiled_functions(sym, m: int):
@@ -220,11 +239,15 @@ def accepts_keyword(fn, name: str) -> bool:
 
 def stage_functions(problem, sharpness, constraint_stride: int = 1):
     """:func:`compiled_functions` of ``problem.symbolic(sharpness)`` (``constraint_stride``
-    passed where the problem's ``symbolic`` takes it)."""
+    passed where the problem's ``symbolic`` takes it).
+    """
     require_symbolic(problem, "the casadi optimizer")
     kwargs = {}
     if constraint_stride != 1 and accepts_keyword(problem.symbolic, "constraint_stride"):
         kwargs["constraint_stride"] = constraint_stride
-    sym = problem.symbolic(sharpness, **kwargs) if sharpness is not None or kwargs \
+    sym = (
+        problem.symbolic(sharpness, **kwargs)
+        if sharpness is not None or kwargs
         else problem.symbolic()
+    )
     return compiled_functions(sym, int(problem.dim))

@@ -5,7 +5,7 @@ Each iteration samples K plans from a Gaussian ``N(mu, diag(sigma^2))``, sets th
 Gaussian to the elites ``{L <= gamma}`` by maximum likelihood, eq. (8) -- equal weights on the
 ``ceil(rho K)`` best samples (never fewer than 2). Infinite or NaN costs (discarded
 trajectories) are never elites. Sampling, smoothing, the std floor, the elite memory and the
-stopping rule are :class:`~optimizers.gaussian.GaussianSearch`'s.
+stopping rule are :class:`~activeslam.optimizers.gaussian.GaussianSearch`'s.
 
 Two configurations ship:
 
@@ -28,7 +28,7 @@ Two configurations ship:
   while the spread is still that of the start, so the plain rule can declare convergence
   before the search has focused at all.
 
-(4) Restarts (``restarts:``, :mod:`optimizers.multistart`): the first start is this search
+(4) Restarts (``restarts:``, :mod:`activeslam.optimizers.multistart`): the first start is this search
 from the initial distribution; a start that finds no new best plan for ``stall_iterations``
 iterations is ended and the search restarts around the best plan so far, at the spread a
 multi-scale screen finds improvements at. On the paper presets the start plan of the two-robot
@@ -38,9 +38,9 @@ basin (single_robot) stays too wide to refine it. The restart fixes both without
 settings; ``optimizer.restarts=null`` gives the single run.
 
 Both start from the problem's start covariance; on the planning problems it is shaped along the
-plans that keep the robots' end points (:meth:`activeslam.scenario.Scenario.initial_covariance`),
+plans that keep the robots' end points (:meth:`activeslam.model.scenario.Scenario.initial_covariance`),
 correlated across segments. The "diagonal" refit is diagonal in that covariance's principal
-axes (:class:`~optimizers.gaussian.GaussianSearch`), so it keeps the shape: a refit diagonal in
+axes (:class:`~activeslam.optimizers.gaussian.GaussianSearch`), so it keeps the shape: a refit diagonal in
 the raw parameters would keep each parameter's marginal spread only, and throw the shape away at
 the first iteration.
 
@@ -59,28 +59,43 @@ import math
 
 import numpy as np
 
-from optimizers.gaussian import GaussianSearch
-from optimizers.multistart import RESTARTS
-from slambase.validation import check_scalar
+from activeslam.core.validation import check_scalar
+from activeslam.optimizers.gaussian import GaussianSearch
+from activeslam.optimizers.multistart import RESTARTS
 
 
 class CrossEntropy(GaussianSearch):
     """Cross-entropy method. ``rho``: elite fraction in (0, 1); ``restarts``: the default
-    search's restart policy (:data:`optimizers.multistart.RESTARTS`, ``None``: one start).
+    search's restart policy (:data:`activeslam.optimizers.multistart.RESTARTS`, ``None``: one start).
     Other arguments: see base. The defaults here are ``conf/optimizer/cem.yaml``'s (the reasons
     are written next to each value there; ``tests/test_config_defaults.py`` keeps them equal);
-    ``cem_paper.yaml`` overrides them with the paper's plain cross-entropy."""
+    ``cem_paper.yaml`` overrides them with the paper's plain cross-entropy.
+    """
 
     name = "cem"
 
-    def __init__(self, rho: float = 0.3, restarts=RESTARTS, population: int = 30,
-                 max_iterations: int | None = 100, std_smoothing: float = 0.3,
-                 converge_std_ratio: float | None = 0.2, stall_on: str = "best",
-                 keep_elites: int = 9, **kwargs):
-        super().__init__(restarts=restarts, population=population,
-                         max_iterations=max_iterations, std_smoothing=std_smoothing,
-                         converge_std_ratio=converge_std_ratio, stall_on=stall_on,
-                         keep_elites=keep_elites, **kwargs)
+    def __init__(
+        self,
+        rho: float = 0.3,
+        restarts=RESTARTS,
+        population: int = 30,
+        max_iterations: int | None = 100,
+        std_smoothing: float = 0.3,
+        converge_std_ratio: float | None = 0.2,
+        stall_on: str = "best",
+        keep_elites: int = 9,
+        **kwargs,
+    ):
+        super().__init__(
+            restarts=restarts,
+            population=population,
+            max_iterations=max_iterations,
+            std_smoothing=std_smoothing,
+            converge_std_ratio=converge_std_ratio,
+            stall_on=stall_on,
+            keep_elites=keep_elites,
+            **kwargs,
+        )
         self.rho = check_scalar("optimizer.rho", rho, open_interval=(0.0, 1.0))
 
     def n_elites(self, n_finite: int) -> int:
@@ -104,15 +119,31 @@ class PaperCrossEntropy(CrossEntropy):
     samples, the best 10% as elites, the smoothed refit of its ref. [1], and the paper's stop
     after ``patience`` iterations without progress of the level ``gamma``; no elite memory, no
     spread condition on convergence, no restarts. The same method as :class:`CrossEntropy` with
-    these defaults, kept as its own class so that each YAML's values are its class's defaults."""
+    these defaults, kept as its own class so that each YAML's values are its class's defaults.
+    """
 
     name = "cem_paper"
 
-    def __init__(self, rho: float = 0.1, restarts=None, population: int = 100,
-                 max_iterations: int | None = 30, std_smoothing: float = 0.5,
-                 converge_std_ratio: float | None = None, stall_on: str = "level",
-                 keep_elites: int = 0, **kwargs):
-        super().__init__(rho=rho, restarts=restarts, population=population,
-                         max_iterations=max_iterations, std_smoothing=std_smoothing,
-                         converge_std_ratio=converge_std_ratio, stall_on=stall_on,
-                         keep_elites=keep_elites, **kwargs)
+    def __init__(
+        self,
+        rho: float = 0.1,
+        restarts=None,
+        population: int = 100,
+        max_iterations: int | None = 30,
+        std_smoothing: float = 0.5,
+        converge_std_ratio: float | None = None,
+        stall_on: str = "level",
+        keep_elites: int = 0,
+        **kwargs,
+    ):
+        super().__init__(
+            rho=rho,
+            restarts=restarts,
+            population=population,
+            max_iterations=max_iterations,
+            std_smoothing=std_smoothing,
+            converge_std_ratio=converge_std_ratio,
+            stall_on=stall_on,
+            keep_elites=keep_elites,
+            **kwargs,
+        )

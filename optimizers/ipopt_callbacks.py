@@ -2,8 +2,8 @@
 
 IPOPT evaluates the objective and its gradient through :class:`Objective` and
 :class:`ObjectiveGradient`, CasADi ``Callback`` s that hand every evaluation to a
-:class:`Ledger`, which charges it to the run (:meth:`optimizers.base.BudgetedProblem.charge`)
-as it happens -- 1 rollout-equivalent per cost, :data:`~optimizers.casadi_tools.GRADIENT_COST`
+:class:`Ledger`, which charges it to the run (:meth:`activeslam.optimizers.base.BudgetedProblem.charge`)
+as it happens -- 1 rollout-equivalent per cost, :data:`~activeslam.optimizers.casadi_tools.GRADIENT_COST`
 per gradient, points already evaluated served from a small cache, uncharged. CasADi swallows
 exceptions raised inside IPOPT callbacks (it reports a failed evaluation and carries on), so the
 ledger never relies on one: it checks the budget first and refuses (NaN) what it cannot pay.
@@ -24,14 +24,15 @@ import time
 import casadi as ca
 import numpy as np
 
-from optimizers.casadi_tools import GRADIENT_COST
+from activeslam.optimizers.casadi_tools import GRADIENT_COST
 
 
 class Ledger:
     """Counts, charges and caches the symbolic evaluations of one start (``view``: the
-    combinator's :class:`~optimizers.multistart.StartView`, whose ``share`` is the start's
+    combinator's :class:`~activeslam.optimizers.multistart.StartView`, whose ``share`` is the start's
     budget; ``fns``: the stage's ``(cost, cost_and_gradient)`` Functions); refuses what the
-    start's share cannot pay for (NaN, uncharged), so no evaluation ever overruns it."""
+    start's share cannot pay for (NaN, uncharged), so no evaluation ever overruns it.
+    """
 
     def __init__(self, view, fns):
         self.problem, self.fns = view, fns
@@ -109,8 +110,9 @@ class Objective(ca.Callback):
         self.construct(name, {})
 
     def theta(self, z) -> np.ndarray:
-        return np.clip(self.shift + self.scale * np.asarray(z, float).ravel(),
-                       self.lower, self.upper)
+        return np.clip(
+            self.shift + self.scale * np.asarray(z, float).ravel(), self.lower, self.upper
+        )
 
     def get_n_in(self):
         return 1
@@ -194,8 +196,11 @@ class Iterations(ca.Callback):
     def eval(self, arg):
         names = [ca.nlpsol_out(i) for i in range(ca.nlpsol_n_out())]
         values = dict(zip(names, arg, strict=True))
-        stop = self.on_iterate(np.asarray(values["x"], float).ravel(), float(values["f"]),
-                               np.asarray(values["g"], float).ravel())
+        stop = self.on_iterate(
+            np.asarray(values["x"], float).ravel(),
+            float(values["f"]),
+            np.asarray(values["g"], float).ravel(),
+        )
         return [1 if stop else 0]
 
 
@@ -214,8 +219,7 @@ class StageMonitor:
         callback: the run's history callback.
     """
 
-    def __init__(self, opt, ledger, to_theta, lbg, ubg, labels, theta0, iterations, pace,
-                 callback):
+    def __init__(self, opt, ledger, to_theta, lbg, ubg, labels, theta0, iterations, pace, callback):
         self.opt, self.ledger, self.to_theta, self.lbg, self.ubg = opt, ledger, to_theta, lbg, ubg
         self.labels, self.previous, self.iterations = labels, theta0, iterations
         self.pace, self.callback = pace, callback
@@ -226,8 +230,7 @@ class StageMonitor:
     def __call__(self, z, f, g) -> bool:
         """Record an iterate; True stops IPOPT."""
         theta = self.to_theta(z)
-        viol = np.maximum(np.maximum(self.lbg - g, g - self.ubg), 0.0) if g.size else \
-            np.zeros(0)
+        viol = np.maximum(np.maximum(self.lbg - g, g - self.ubg), 0.0) if g.size else np.zeros(0)
         max_viol = float(viol.max()) if viol.size else 0.0
         feasible = max_viol <= 0.0
         self.iterates.append((theta, f, feasible))
@@ -236,11 +239,17 @@ class StageMonitor:
             self.stage_best = min(self.stage_best, f)
         if k > 0:  # iteration 0 is the start point, not an iteration
             self.iterations += 1
-            self.callback({"objective": f, "stage_best": self.stage_best,
-                           "step_norm": float(np.linalg.norm(theta - self.previous)),
-                           "constraint_fraction": float(np.mean(viol <= 0.0)) if viol.size
-                           else 1.0, "max_violation": max_viol, **self.labels,
-                           "ipopt_iter": k})
+            self.callback(
+                {
+                    "objective": f,
+                    "stage_best": self.stage_best,
+                    "step_norm": float(np.linalg.norm(theta - self.previous)),
+                    "constraint_fraction": float(np.mean(viol <= 0.0)) if viol.size else 1.0,
+                    "max_violation": max_viol,
+                    **self.labels,
+                    "ipopt_iter": k,
+                }
+            )
             self._watch_stall(f if feasible and np.isfinite(f) else None, f)
         self.previous = theta
         if self.ledger.refused or self.stalled:
@@ -249,32 +258,38 @@ class StageMonitor:
 
     def _watch_stall(self, value, f):
         """The stall rule: the objective within a relative band for ``stall_patience``
-        feasible iterations (``None``: infeasible, which resets it)."""
+        feasible iterations (``None``: infeasible, which resets it).
+        """
         patience = self.opt.stall_patience
         self.window.append(value)
         del self.window[: -1 - patience]
-        if self.opt.stall_tol > 0 and len(self.window) > patience and None not in self.window \
-                and max(self.window) - min(self.window) <= \
-                self.opt.stall_tol * max(abs(f), 1e-12):
+        if (
+            self.opt.stall_tol > 0
+            and len(self.window) > patience
+            and None not in self.window
+            and max(self.window) - min(self.window) <= self.opt.stall_tol * max(abs(f), 1e-12)
+        ):
             self.stalled = True
 
     def _watch_pace(self) -> bool:
         """Stop while the budget can still pay for the next iteration at the dearest pace
-        seen so far (an evaluation refused mid-iteration must hand IPOPT a NaN)."""
+        seen so far (an evaluation refused mid-iteration must hand IPOPT a NaN).
+        """
         spent, now = self.ledger.spent(), time.perf_counter()
         pace = self.pace
         pace["rollouts"] = max(pace["rollouts"], spent - self.mark[0])
         pace["seconds"] = max(pace["seconds"], now - self.mark[1])
         self.mark = (spent, now)
         need = max(1 + GRADIENT_COST, pace["rollouts"])
-        self.stop = self.ledger.problem.share_exhausted(self.iterations,
-                                                        need + self.ledger.reserve,
-                                                        pace["seconds"])
+        self.stop = self.ledger.problem.share_exhausted(
+            self.iterations, need + self.ledger.reserve, pace["seconds"]
+        )
         return self.stop is not None
 
     def handed_on(self, fallback, lower, upper) -> np.ndarray:
         """The plan the stage hands on: its feasible iterate with the lowest finite objective,
-        else its last iterate with a finite objective, else ``fallback``."""
+        else its last iterate with a finite objective, else ``fallback``.
+        """
         finite = [(theta, f, ok) for theta, f, ok in self.iterates if np.isfinite(f)]
         feasible = [(theta, f) for theta, f, ok in finite if ok]
         if feasible:

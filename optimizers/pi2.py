@@ -31,7 +31,7 @@ expected cost under the reweighted sample distribution, PI²'s counterpart of CE
 (it falls as the search focuses on good plans and settles when the mean stops improving). It is
 also reported as ``elite_mean_cost``. Sampling inside the bounds, NaN handling, smoothing, the
 floor, best-so-far, budgets, history and the stopping rule are the base class's, shared with CE
-(:mod:`optimizers.cem`): the two differ only in :meth:`PI2.weights`, :meth:`PI2.level` and the
+(:mod:`activeslam.optimizers.cem`): the two differ only in :meth:`PI2.weights`, :meth:`PI2.level` and the
 exploration rule.
 
 Defaults (``conf/optimizer/pi2.yaml``): ``exploration="adapt"`` with a full covariance (it
@@ -39,9 +39,9 @@ follows curved valleys that a diagonal refit or a fixed decay crawl along), ``po
 (full adapt needs the population well above the plan dimension, and a learning rate
 ``std_smoothing=0.3`` below ~0.5, or the refit from few effective samples, about 0.2 K at
 ``h = 10``, collapses early), and the elite memory and stopping rule of the default
-cross-entropy (:mod:`optimizers.cem`), for the same reasons: the best plans seen so far take
+cross-entropy (:mod:`activeslam.optimizers.cem`), for the same reasons: the best plans seen so far take
 part in every weighting, and convergence needs a stalled best-so-far and a spread below 0.2 of
-the initial one. The restarts of ``conf/optimizer/pi2.yaml`` (``restarts:``) are :mod:`optimizers.multistart`'s,
+the initial one. The restarts of ``conf/optimizer/pi2.yaml`` (``restarts:``) are :mod:`activeslam.optimizers.multistart`'s,
 the same as cross-entropy's. Decay works best with many small iterations (its rate is tied to the
 iteration count). Comparisons at equal budget: ``benchmarks/compare_planners.py``.
 """
@@ -50,13 +50,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from optimizers.gaussian import GaussianSearch
-from optimizers.multistart import RESTARTS
-from slambase.validation import check_scalar
+from activeslam.core.validation import check_scalar
+from activeslam.optimizers.gaussian import GaussianSearch
+from activeslam.optimizers.multistart import RESTARTS
 
 #: the exploration rules ``PI2(exploration=...)`` accepts
 EXPLORATION_RULES = ("decay", "adapt")
-
 
 
 def pi2_weights(costs: np.ndarray, h: float) -> np.ndarray:
@@ -92,26 +91,47 @@ class PI2(GaussianSearch):
         decay: per-iteration factor on the covariance for ``exploration="decay"``, in (0, 1]
             (1: constant exploration).
         population, max_iterations, std_smoothing, patience, covariance: as in
-            :class:`~optimizers.gaussian.GaussianSearch`, with PI²'s measured defaults (those of
+            :class:`~activeslam.optimizers.gaussian.GaussianSearch`, with PI²'s measured defaults (those of
             ``conf/optimizer/pi2.yaml``).
         **kwargs: the other budget, smoothing, floor and stopping keys of the base.
     """
 
     name = "pi2"
 
-    def __init__(self, h: float = 20.0, exploration: str = "adapt", decay: float = 0.93,
-                 population: int = 30, max_iterations: int | None = 100,
-                 std_smoothing: float = 0.5, patience: int = 10,
-                 covariance: str = "full", keep_elites: int = 15, stall_on: str = "best",
-                 converge_std_ratio: float | None = 0.2, restarts=RESTARTS, **kwargs):
-        super().__init__(population=population, max_iterations=max_iterations,
-                         std_smoothing=std_smoothing, patience=patience,
-                         covariance=covariance, keep_elites=keep_elites, stall_on=stall_on,
-                         converge_std_ratio=converge_std_ratio, restarts=restarts, **kwargs)
+    def __init__(
+        self,
+        h: float = 20.0,
+        exploration: str = "adapt",
+        decay: float = 0.93,
+        population: int = 30,
+        max_iterations: int | None = 100,
+        std_smoothing: float = 0.5,
+        patience: int = 10,
+        covariance: str = "full",
+        keep_elites: int = 15,
+        stall_on: str = "best",
+        converge_std_ratio: float | None = 0.2,
+        restarts=RESTARTS,
+        **kwargs,
+    ):
+        super().__init__(
+            population=population,
+            max_iterations=max_iterations,
+            std_smoothing=std_smoothing,
+            patience=patience,
+            covariance=covariance,
+            keep_elites=keep_elites,
+            stall_on=stall_on,
+            converge_std_ratio=converge_std_ratio,
+            restarts=restarts,
+            **kwargs,
+        )
         self.h = check_scalar("optimizer.h", h, positive=True)
         if exploration not in EXPLORATION_RULES:
-            raise ValueError(f"optimizer.exploration: expected one of {list(EXPLORATION_RULES)}, "
-                             f"got {exploration!r}")
+            raise ValueError(
+                f"optimizer.exploration: expected one of {list(EXPLORATION_RULES)}, "
+                f"got {exploration!r}"
+            )
         self.exploration = exploration
         self.decay = check_scalar("optimizer.decay", decay, open_interval=(0.0, 1.0 + 1e-12))
 
@@ -124,8 +144,15 @@ class PI2(GaussianSearch):
         gamma = float(weights[finite] @ costs[finite])
         return gamma, gamma
 
-    def update_cov(self, samples: np.ndarray, weights: np.ndarray, mean: np.ndarray,
-                   new_mean: np.ndarray, cov: np.ndarray, iteration: int) -> np.ndarray:
+    def update_cov(
+        self,
+        samples: np.ndarray,
+        weights: np.ndarray,
+        mean: np.ndarray,
+        new_mean: np.ndarray,
+        cov: np.ndarray,
+        iteration: int,
+    ) -> np.ndarray:
         if self.exploration == "decay":
             return self.decay * cov
         # PI²-CMA: the base's smoothed weighted refit, taken around the mean the samples were

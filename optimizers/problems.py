@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from slambase.types import CostTerms
+from activeslam.core.types import CostTerms
 
 
 @dataclass
@@ -36,7 +36,8 @@ class SymbolicFunction:
     def torch_cost(self, thetas):
         """``(cost (K,), violation (K,))`` of torch plans ``thetas (K, m)`` for autograd (the
         batched gradient planner): the same formula, row by row, and the summed squared
-        violation of the constraints' bounds."""
+        violation of the constraints' bounds.
+        """
         import torch
 
         cost = torch.stack([self.fn(t) for t in thetas])
@@ -44,8 +45,12 @@ class SymbolicFunction:
         for theta in thetas:
             v = cost.new_zeros(())
             for expr, lo, hi in self.constraints(theta):
-                v = v + (torch.clamp(lo - expr, min=0.0) ** 2
-                         + torch.clamp(expr - hi, min=0.0) ** 2).sum()
+                v = (
+                    v
+                    + (
+                        torch.clamp(lo - expr, min=0.0) ** 2 + torch.clamp(expr - hi, min=0.0) ** 2
+                    ).sum()
+                )
             violation.append(v)
         return cost, torch.stack(violation)
 
@@ -76,8 +81,9 @@ class FunctionProblem:
         total = np.where(np.all(np.isfinite(thetas), axis=1), total, np.inf)
         self.rollouts += thetas.shape[0]
         zeros = np.zeros_like(total)
-        return CostTerms(total, {"goal": total, "uncertainty": zeros, "control": zeros},
-                         np.isfinite(total))
+        return CostTerms(
+            total, {"goal": total, "uncertainty": zeros, "control": zeros}, np.isfinite(total)
+        )
 
     def symbolic(self, sharpness=None) -> SymbolicFunction:
         return SymbolicFunction(self.fn)
@@ -91,16 +97,32 @@ def quadratic(dim: int = 12) -> FunctionProblem:
     def fn(theta):
         return sum(weights[i] * (theta[i] - center[i]) ** 2 for i in range(dim))
 
-    return FunctionProblem("quadratic", fn, -2.0 * np.ones(dim), 2.0 * np.ones(dim),
-                           np.full(dim, 1.0), np.full(dim, 0.5), center)
+    return FunctionProblem(
+        "quadratic",
+        fn,
+        -2.0 * np.ones(dim),
+        2.0 * np.ones(dim),
+        np.full(dim, 1.0),
+        np.full(dim, 0.5),
+        center,
+    )
 
 
 def rosenbrock(dim: int = 4) -> FunctionProblem:
     """``sum_i 100 (theta_{i+1} - theta_i^2)^2 + (1 - theta_i)^2`` on ``[-2, 2]^m``."""
 
     def fn(theta):
-        return sum(100.0 * (theta[i + 1] - theta[i] ** 2) ** 2 + (1.0 - theta[i]) ** 2
-                   for i in range(dim - 1))
+        return sum(
+            100.0 * (theta[i + 1] - theta[i] ** 2) ** 2 + (1.0 - theta[i]) ** 2
+            for i in range(dim - 1)
+        )
 
-    return FunctionProblem("rosenbrock", fn, -2.0 * np.ones(dim), 2.0 * np.ones(dim),
-                           np.full(dim, -1.0), np.full(dim, 0.5), np.ones(dim))
+    return FunctionProblem(
+        "rosenbrock",
+        fn,
+        -2.0 * np.ones(dim),
+        2.0 * np.ones(dim),
+        np.full(dim, -1.0),
+        np.full(dim, 0.5),
+        np.ones(dim),
+    )

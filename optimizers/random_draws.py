@@ -1,9 +1,9 @@
 """Random draws: the best of N plans drawn from the problem's initial distribution.
 
 No search at all: each iteration draws ``population`` plans from the same distribution every
-sampling planner starts from, ``N(init_mean, C_0)`` (:func:`~optimizers.base.initial_covariance`:
+sampling planner starts from, ``N(init_mean, C_0)`` (:func:`~activeslam.optimizers.base.initial_covariance`:
 the planning problem's kinematically shaped ``init_cov``, else ``diag(init_std^2)``), in the same
-coordinates (the problem's end-point chart, :func:`~optimizers.base.to_plan`), clipped to the
+coordinates (the problem's end-point chart, :func:`~activeslam.optimizers.base.to_plan`), clipped to the
 bounds, and the
 result is the best plan evaluated (the start mean included). It is the floor of every
 comparison: a planner that does not beat it at equal budget has not planned, it has only
@@ -12,15 +12,15 @@ shrunk to what the rollout budget has left, so "best of N" uses exactly the budg
 
 The draws are independent of what was seen, so the method never converges: it stops only at a
 budget (``max_iterations`` batches, ``max_rollouts``, ``max_wall_time_s``, or the shared
-``budget.*`` keys, see :class:`~optimizers.base.Budget`).
+``budget.*`` keys, see :class:`~activeslam.optimizers.base.Budget`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from optimizers.base import Budget, Optimizer, Outcome, finite_costs, start_draws
-from slambase.validation import check_scalar
+from activeslam.core.validation import check_scalar
+from activeslam.optimizers.base import Budget, Optimizer, Outcome, finite_costs, start_draws
 
 
 class RandomDraws(Optimizer):
@@ -28,17 +28,21 @@ class RandomDraws(Optimizer):
 
     Args:
         population: plans per batch (>= 1).
-        max_iterations, max_rollouts, max_wall_time_s: the :class:`~optimizers.base.Budget`
+        max_iterations, max_rollouts, max_wall_time_s: the :class:`~activeslam.optimizers.base.Budget`
             (at least one must be set: the method has no stopping rule of its own).
     """
 
     name = "random"
     converges = False  # no search: the conformance suite checks best-of-N, not convergence
 
-    def __init__(self, population: int, max_iterations: int | None,
-                 max_rollouts: int | None, max_wall_time_s: float | None):
-        self.population = check_scalar("optimizer.population", population, integer=True,
-                                       minimum=1)
+    def __init__(
+        self,
+        population: int,
+        max_iterations: int | None,
+        max_rollouts: int | None,
+        max_wall_time_s: float | None,
+    ):
+        self.population = check_scalar("optimizer.population", population, integer=True, minimum=1)
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
 
     def rollouts_per_iteration(self) -> int:
@@ -50,8 +54,9 @@ class RandomDraws(Optimizer):
             k = self.population
             if self.budget.max_rollouts is not None:
                 k = min(k, self.budget.max_rollouts - (problem.rollouts - start))
-            status = self.budget.exhausted(iteration, problem.rollouts - start,
-                                           problem.elapsed(), max(k, 1))
+            status = self.budget.exhausted(
+                iteration, problem.rollouts - start, problem.elapsed(), max(k, 1)
+            )
             if status is not None:
                 return Outcome(status)
             # the distribution the sampling searches start from (in the problem's chart)
@@ -60,5 +65,9 @@ class RandomDraws(Optimizer):
             iteration += 1
             finite = costs[np.isfinite(costs)]
             if callback is not None:  # its own columns: the batch's best and mean finite cost
-                callback({"batch_best": float(costs.min()),
-                          "batch_mean": float(finite.mean()) if finite.size else np.inf})
+                callback(
+                    {
+                        "batch_best": float(costs.min()),
+                        "batch_mean": float(finite.mean()) if finite.size else np.inf,
+                    }
+                )

@@ -2,7 +2,7 @@
 
 It is configuration, read from the ``restarts:`` block of ``conf/optimizer/cem.yaml`` and
 ``pi2.yaml`` and from the restart keys of ``scp.yaml`` and ``casadi.yaml``, so it lives apart
-from the run loop that obeys it (:mod:`optimizers.multistart`): every optimizer that builds a
+from the run loop that obeys it (:mod:`activeslam.optimizers.multistart`): every optimizer that builds a
 policy validates its keys here, once, naming the offending key, before any rollout is spent.
 
 * **Budget split** (``starts``). ``starts`` runs of the inner search share the run's budget:
@@ -13,7 +13,7 @@ policy validates its keys here, once, naming the offending key, before any rollo
 * **Restart on stall** (``restart_on_stall``, ``stall_iterations``, ``stall_fraction``). A
   start that goes ``stall_iterations`` iterations in a row without a new best plan (or that
   converges) is ended, and the search restarts with what is left from a screen
-  (:mod:`optimizers.screen`). :meth:`RestartPolicy.stall_limit` lengthens the test with the
+  (:mod:`activeslam.optimizers.screen`). :meth:`RestartPolicy.stall_limit` lengthens the test with the
   start's share: a larger budget affords a full-spread start a longer way to a distant basin.
 * **Restarts of a local method** (``restart_from: initial``, ``restart_limit``,
   ``stall_iterations: null``). A deterministic local search (SCP, IPOPT) that has converged
@@ -28,19 +28,33 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from optimizers.budget import Budget
-from slambase.validation import check_scalar
+from activeslam.core.validation import check_scalar
+from activeslam.optimizers.budget import Budget
 
 #: the keys of a ``restarts:`` block
-POLICY_KEYS = ("starts", "screen", "screen_scales", "restart_on_stall", "stall_iterations",
-               "stall_fraction", "restart_from", "restart_limit")
+POLICY_KEYS = (
+    "starts",
+    "screen",
+    "screen_scales",
+    "restart_on_stall",
+    "stall_iterations",
+    "stall_fraction",
+    "restart_from",
+    "restart_limit",
+)
 #: where a restart's screen draws from: around the best plan so far, or the initial distribution
 RESTART_FROM = ("best", "initial")
 #: the restart policy of the default sampling searches (``conf/optimizer/cem.yaml`` and
 #: ``pi2.yaml``, where each value's reason is written; the classes default to it so that code
 #: and command line run the same search)
-RESTARTS = {"starts": 1, "screen": 100, "screen_scales": 5, "restart_on_stall": True,
-            "stall_iterations": 10, "stall_fraction": 0.6}
+RESTARTS = {
+    "starts": 1,
+    "screen": 100,
+    "screen_scales": 5,
+    "restart_on_stall": True,
+    "stall_iterations": 10,
+    "stall_fraction": 0.6,
+}
 
 
 @dataclass(frozen=True)
@@ -82,26 +96,46 @@ class RestartPolicy:
 
     def __post_init__(self):
         p = self.prefix
-        object.__setattr__(self, "starts", check_scalar(f"{p}.starts", self.starts,
-                                                        integer=True, minimum=1))
-        object.__setattr__(self, "screen", check_scalar(f"{p}.screen", self.screen,
-                                                        integer=True, nonnegative=True))
-        object.__setattr__(self, "screen_scales", check_scalar(
-            f"{p}.screen_scales", self.screen_scales, integer=True, minimum=1))
+        object.__setattr__(
+            self, "starts", check_scalar(f"{p}.starts", self.starts, integer=True, minimum=1)
+        )
+        object.__setattr__(
+            self, "screen", check_scalar(f"{p}.screen", self.screen, integer=True, nonnegative=True)
+        )
+        object.__setattr__(
+            self,
+            "screen_scales",
+            check_scalar(f"{p}.screen_scales", self.screen_scales, integer=True, minimum=1),
+        )
         if self.stall_iterations is not None:
-            object.__setattr__(self, "stall_iterations", check_scalar(
-                f"{p}.stall_iterations", self.stall_iterations, integer=True, minimum=1))
+            object.__setattr__(
+                self,
+                "stall_iterations",
+                check_scalar(
+                    f"{p}.stall_iterations", self.stall_iterations, integer=True, minimum=1
+                ),
+            )
         if self.restart_limit is not None:
-            object.__setattr__(self, "restart_limit", check_scalar(
-                f"{p}.restart_limit", self.restart_limit, integer=True, nonnegative=True))
+            object.__setattr__(
+                self,
+                "restart_limit",
+                check_scalar(
+                    f"{p}.restart_limit", self.restart_limit, integer=True, nonnegative=True
+                ),
+            )
         if self.restart_from not in RESTART_FROM:
-            raise ValueError(f"{p}.restart_from: expected one of {list(RESTART_FROM)}, "
-                             f"got {self.restart_from!r}")
-        object.__setattr__(self, "stall_fraction", check_scalar(
-            f"{p}.stall_fraction", self.stall_fraction, nonnegative=True))
+            raise ValueError(
+                f"{p}.restart_from: expected one of {list(RESTART_FROM)}, got {self.restart_from!r}"
+            )
+        object.__setattr__(
+            self,
+            "stall_fraction",
+            check_scalar(f"{p}.stall_fraction", self.stall_fraction, nonnegative=True),
+        )
         if not isinstance(self.restart_on_stall, bool):
-            raise ValueError(f"{p}.restart_on_stall: expected true or false, "
-                             f"got {self.restart_on_stall!r}")
+            raise ValueError(
+                f"{p}.restart_on_stall: expected true or false, got {self.restart_on_stall!r}"
+            )
 
     @classmethod
     def from_config(cls, block, prefix: str = "optimizer.restarts") -> RestartPolicy | None:
@@ -111,12 +145,14 @@ class RestartPolicy:
         try:
             items = dict(block)
         except (TypeError, ValueError):
-            raise ValueError(f"{prefix}: expected a mapping of {list(POLICY_KEYS)} or null, "
-                             f"got {block!r}") from None
+            raise ValueError(
+                f"{prefix}: expected a mapping of {list(POLICY_KEYS)} or null, got {block!r}"
+            ) from None
         unknown = sorted(set(items) - set(POLICY_KEYS))
         if unknown:
-            raise ValueError(f"{prefix}.{unknown[0]}: unknown key (expected one of "
-                             f"{list(POLICY_KEYS)})")
+            raise ValueError(
+                f"{prefix}.{unknown[0]}: unknown key (expected one of {list(POLICY_KEYS)})"
+            )
         return cls(**items, prefix=prefix)
 
     @property
@@ -127,18 +163,23 @@ class RestartPolicy:
     def stall_limit(self, budget: Budget, per_iteration: int) -> float | None:
         """The stall test's length for a start granted ``budget`` (``None``: no stall test):
         ``stall_iterations``, or ``stall_fraction`` of the iterations the budget allows,
-        whichever is longer."""
+        whichever is longer.
+        """
         if self.stall_iterations is None:
             return None
-        return max(self.stall_iterations,
-                   self.stall_fraction * budget_iterations(budget, per_iteration))
+        return max(
+            self.stall_iterations, self.stall_fraction * budget_iterations(budget, per_iteration)
+        )
 
 
 def budget_iterations(budget: Budget, per_iteration: int) -> float:
     """The iterations a start's budget allows (0 when only the wall time bounds it: a wall
-    time says nothing of the number of iterations, so the stall test keeps its fixed length)."""
-    counts = [budget.max_iterations or np.inf,
-              (budget.max_rollouts or np.inf) / max(1, per_iteration)]
+    time says nothing of the number of iterations, so the stall test keeps its fixed length).
+    """
+    counts = [
+        budget.max_iterations or np.inf,
+        (budget.max_rollouts or np.inf) / max(1, per_iteration),
+    ]
     n = min(counts)
     return 0.0 if not np.isfinite(n) else float(n)
 
@@ -146,6 +187,8 @@ def budget_iterations(budget: Budget, per_iteration: int) -> float:
 def too_small(share: dict, per_iteration: int) -> bool:
     """Whether a budget share allows less than one iteration (of ``per_iteration`` rollouts):
     a planned start with such a share takes all that is left instead, since splitting it
-    further would leave every start too little to search."""
-    return (share["max_rollouts"] is not None and share["max_rollouts"] < per_iteration + 1) \
-        or (share["max_iterations"] is not None and share["max_iterations"] < 1)
+    further would leave every start too little to search.
+    """
+    return (share["max_rollouts"] is not None and share["max_rollouts"] < per_iteration + 1) or (
+        share["max_iterations"] is not None and share["max_iterations"] < 1
+    )

@@ -2,8 +2,8 @@
 
 Each iteration linearises the problem's ``symbolic(sharpness)`` form at the current plan
 ``theta_k`` (cost, gradient, constraint values and Jacobian, compiled by
-:class:`optimizers.casadi_tools.SymbolicModel`) and solves the trust-region QP of
-:mod:`optimizers.trust_region` (a quadratic model of the cost, the constraints linearised with
+:class:`activeslam.optimizers.casadi_tools.SymbolicModel`) and solves the trust-region QP of
+:mod:`activeslam.optimizers.trust_region` (a quadratic model of the cost, the constraints linearised with
 L1 slacks of weight ``rho = constraint_penalty``, the trust region and the bounds as one box).
 The constraint bounds are tightened by ``constraint_margin * max(1, |bound|)``, so a plan on a
 linearised boundary stays feasible for the numeric check (which discards plans *on* a safety
@@ -35,12 +35,12 @@ without extra calls: a batched rollout's wall time is dominated by its per-time-
 Starts: a start has converged when ``r < min_radius`` or the predicted reduction is at most
 ``pred_tol * max(1, |f_k|)``. SCP is local: the basin it ends in is set by its start, so the
 run goes on with ``restarts`` further starts through the restart combinator
-(:mod:`optimizers.multistart`, ``restart_from: initial``): each begins at the best of
+(:mod:`activeslam.optimizers.multistart`, ``restart_from: initial``): each begins at the best of
 ``restart_samples`` draws from ``N(init_mean, init_std^2)`` and has all the budget left. With
 ``initial_samples`` a start is first screened against that many draws around it (one batch).
 
-Budget (rollout-equivalents, :mod:`optimizers.casadi_tools`): each plan evaluated 1; each
-linearisation :data:`~optimizers.casadi_tools.GRADIENT_COST` (the constant the CasADi baseline
+Budget (rollout-equivalents, :mod:`activeslam.optimizers.casadi_tools`): each plan evaluated 1; each
+linearisation :data:`~activeslam.optimizers.casadi_tools.GRADIENT_COST` (the constant the CasADi baseline
 is charged too); each exact Hessian ``GRADIENT_COST * m``; ``max_iterations`` counts batches of
 subproblems. History columns beyond the common ones: ``current_cost`` (the accepted plan's
 numeric cost after the iteration), ``candidate_cost`` (the chosen candidate's; the smallest
@@ -60,16 +60,26 @@ from functools import partial
 
 import numpy as np
 
-from optimizers.base import Budget, Optimizer, Outcome, finite_costs
-from optimizers.casadi_tools import GRADIENT_COST, SymbolicModel, tighten_bounds
-from optimizers.multistart import RestartPolicy, multistart_minimize
-from optimizers.scp_start import Setup, Start
-from optimizers.trust_region import HESSIANS, QuadraticModel, check_solver
-from slambase.validation import check_scalar
+from activeslam.core.validation import check_scalar
+from activeslam.optimizers.base import Budget, Optimizer, Outcome, finite_costs
+from activeslam.optimizers.casadi_tools import GRADIENT_COST, SymbolicModel, tighten_bounds
+from activeslam.optimizers.multistart import RestartPolicy, multistart_minimize
+from activeslam.optimizers.scp_start import Setup, Start
+from activeslam.optimizers.trust_region import HESSIANS, QuadraticModel, check_solver
 
 #: history columns beyond the common ones (and the combinator's ``start``)
-SCP_COLUMNS = ("current_cost", "candidate_cost", "radius", "accepted", "ratio", "predicted",
-               "actual", "step", "solver_status", "candidates")
+SCP_COLUMNS = (
+    "current_cost",
+    "candidate_cost",
+    "radius",
+    "accepted",
+    "ratio",
+    "predicted",
+    "actual",
+    "step",
+    "solver_status",
+    "candidates",
+)
 
 
 class SequentialConvex(Optimizer):
@@ -79,8 +89,8 @@ class SequentialConvex(Optimizer):
     written); none has a default here, so the YAML is their only source.
 
     Args:
-        max_iterations, max_rollouts, max_wall_time_s: the :class:`~optimizers.base.Budget`.
-        hessian: the quadratic model, one of :data:`~optimizers.trust_region.HESSIANS`.
+        max_iterations, max_rollouts, max_wall_time_s: the :class:`~activeslam.optimizers.base.Budget`.
+        hessian: the quadratic model, one of :data:`~activeslam.optimizers.trust_region.HESSIANS`.
         initial_radius, max_radius, min_radius: trust-region half-widths in units of
             ``init_std`` (``0 < min_radius < initial_radius <= max_radius``).
         shrink, grow: radius factors (``0 < shrink < 1 <= grow``).
@@ -104,55 +114,97 @@ class SequentialConvex(Optimizer):
 
     name = "scp"
 
-    def __init__(self, *, max_iterations, max_rollouts, max_wall_time_s, hessian,
-                 initial_radius, max_radius, min_radius, shrink, grow, accept_ratio,
-                 shrink_below, grow_above, pred_tol, proximal_weight, constraint_penalty,
-                 constraint_margin, solver, candidates, initial_samples, restarts,
-                 restart_samples, sharpness, symbol):
+    def __init__(
+        self,
+        *,
+        max_iterations,
+        max_rollouts,
+        max_wall_time_s,
+        hessian,
+        initial_radius,
+        max_radius,
+        min_radius,
+        shrink,
+        grow,
+        accept_ratio,
+        shrink_below,
+        grow_above,
+        pred_tol,
+        proximal_weight,
+        constraint_penalty,
+        constraint_margin,
+        solver,
+        candidates,
+        initial_samples,
+        restarts,
+        restart_samples,
+        sharpness,
+        symbol,
+    ):
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
         if hessian not in HESSIANS:
-            raise ValueError(f"optimizer.hessian: expected one of {list(HESSIANS)}, "
-                             f"got {hessian!r}")
+            raise ValueError(
+                f"optimizer.hessian: expected one of {list(HESSIANS)}, got {hessian!r}"
+            )
         self.hessian = hessian
-        self.initial_radius = check_scalar("optimizer.initial_radius", initial_radius,
-                                           positive=True)
-        self.max_radius = check_scalar("optimizer.max_radius", max_radius,
-                                       minimum=self.initial_radius)
+        self.initial_radius = check_scalar(
+            "optimizer.initial_radius", initial_radius, positive=True
+        )
+        self.max_radius = check_scalar(
+            "optimizer.max_radius", max_radius, minimum=self.initial_radius
+        )
         self.min_radius = check_scalar("optimizer.min_radius", min_radius, positive=True)
         if self.min_radius >= self.initial_radius:
-            raise ValueError(f"optimizer.min_radius: expected a value < initial_radius "
-                             f"({self.initial_radius}), got {min_radius!r}")
+            raise ValueError(
+                f"optimizer.min_radius: expected a value < initial_radius "
+                f"({self.initial_radius}), got {min_radius!r}"
+            )
         self.shrink = check_scalar("optimizer.shrink", shrink, open_interval=(0.0, 1.0))
         self.grow = check_scalar("optimizer.grow", grow, minimum=1.0)
         self.accept_ratio = _ratio("accept_ratio", accept_ratio, 0.0)
         self.shrink_below = _ratio("shrink_below", shrink_below, self.accept_ratio)
         self.grow_above = _ratio("grow_above", grow_above, self.shrink_below)
         self.pred_tol = check_scalar("optimizer.pred_tol", pred_tol, nonnegative=True)
-        self.proximal_weight = check_scalar("optimizer.proximal_weight", proximal_weight,
-                                            positive=True)
-        self.constraint_penalty = check_scalar("optimizer.constraint_penalty",
-                                               constraint_penalty, positive=True)
-        self.constraint_margin = check_scalar("optimizer.constraint_margin", constraint_margin,
-                                              nonnegative=True)
+        self.proximal_weight = check_scalar(
+            "optimizer.proximal_weight", proximal_weight, positive=True
+        )
+        self.constraint_penalty = check_scalar(
+            "optimizer.constraint_penalty", constraint_penalty, positive=True
+        )
+        self.constraint_margin = check_scalar(
+            "optimizer.constraint_margin", constraint_margin, nonnegative=True
+        )
         self.solver = check_solver(solver)
-        self.candidates = check_scalar("optimizer.candidates", candidates, integer=True,
-                                       minimum=1)
-        self.initial_samples = check_scalar("optimizer.initial_samples", initial_samples,
-                                            integer=True, nonnegative=True)
-        self.restarts = None if restarts is None else check_scalar(
-            "optimizer.restarts", restarts, integer=True, nonnegative=True)
-        self.restart_samples = check_scalar("optimizer.restart_samples", restart_samples,
-                                            integer=True, minimum=1)
-        self.sharpness = None if sharpness is None else check_scalar(
-            "optimizer.sharpness", sharpness, positive=True)
+        self.candidates = check_scalar("optimizer.candidates", candidates, integer=True, minimum=1)
+        self.initial_samples = check_scalar(
+            "optimizer.initial_samples", initial_samples, integer=True, nonnegative=True
+        )
+        self.restarts = (
+            None
+            if restarts is None
+            else check_scalar("optimizer.restarts", restarts, integer=True, nonnegative=True)
+        )
+        self.restart_samples = check_scalar(
+            "optimizer.restart_samples", restart_samples, integer=True, minimum=1
+        )
+        self.sharpness = (
+            None
+            if sharpness is None
+            else check_scalar("optimizer.sharpness", sharpness, positive=True)
+        )
         if symbol not in ("SX", "MX"):
             raise ValueError(f"optimizer.symbol: expected 'SX' or 'MX', got {symbol!r}")
         self.symbol = symbol
         # the restarts, as the combinator's policy: each start has all that is left
-        self.policy = RestartPolicy(starts=1, screen=self.restart_samples,
-                                    restart_on_stall=self.restarts != 0, stall_iterations=None,
-                                    restart_from="initial", restart_limit=self.restarts,
-                                    prefix="optimizer")
+        self.policy = RestartPolicy(
+            starts=1,
+            screen=self.restart_samples,
+            restart_on_stall=self.restarts != 0,
+            stall_iterations=None,
+            restart_from="initial",
+            restart_limit=self.restarts,
+            prefix="optimizer",
+        )
 
     def rollouts_per_iteration(self) -> int:
         """A start's linearisation and one candidate."""
@@ -161,15 +213,27 @@ class SequentialConvex(Optimizer):
     def minimize(self, problem, rng: np.random.Generator, callback=None) -> Outcome:
         model = SymbolicModel(problem, self.sharpness, self.symbol)
         lbg, ubg = tighten_bounds(model.lbg, model.ubg, self.constraint_margin)
-        setup = Setup(model, problem, lbg, ubg, self.constraint_penalty, self.solver,
-                      model.linearization_cost(GRADIENT_COST) +
-                      (model.hessian_cost(GRADIENT_COST) if self.hessian == "exact" else 0))
+        setup = Setup(
+            model,
+            problem,
+            lbg,
+            ubg,
+            self.constraint_penalty,
+            self.solver,
+            model.linearization_cost(GRADIENT_COST)
+            + (model.hessian_cost(GRADIENT_COST) if self.hessian == "exact" else 0),
+        )
         tally = _Tally()
-        result = multistart_minimize(self, partial(self._search, setup, tally), self.policy,
-                                     problem, rng, callback)
-        info = {"accepted_steps": tally.accepted, "final_radius": float(tally.radius),
-                "starts": result.info["starts"], "hessian": self.hessian,
-                "symbolic_rollouts": problem.symbolic_rollouts}
+        result = multistart_minimize(
+            self, partial(self._search, setup, tally), self.policy, problem, rng, callback
+        )
+        info = {
+            "accepted_steps": tally.accepted,
+            "final_radius": float(tally.radius),
+            "starts": result.info["starts"],
+            "hessian": self.hessian,
+            "symbolic_rollouts": problem.symbolic_rollouts,
+        }
         info["numeric_rollouts"] = result.rollouts - info["symbolic_rollouts"]
         info.update({f"solver_{k}": int(v) for k, v in sorted(tally.statuses.items())})
         return Outcome(result.status, info, np.array(tally.path) if tally.path else None)
@@ -188,8 +252,11 @@ class SequentialConvex(Optimizer):
             steps = None
             if start.radius >= self.min_radius:
                 steps = start.subproblems(self._radii(start.radius), tally.statuses)
-                if steps and steps[0].radius == start.radius and \
-                        steps[0].predicted <= self.pred_tol * max(1.0, abs(start.lin.f_model)):
+                if (
+                    steps
+                    and steps[0].radius == start.radius
+                    and steps[0].predicted <= self.pred_tol * max(1.0, abs(start.lin.f_model))
+                ):
                     steps = None
             if steps is None:
                 return Outcome("converged")
@@ -206,17 +273,27 @@ class SequentialConvex(Optimizer):
 
     def _begin(self, setup: Setup, tally: _Tally, view, rng):
         """A start at ``view.init_mean`` (already scored), screened against
-        ``initial_samples`` draws around it; then linearised. A :class:`Start` or a reason."""
-        start = Start(setup, view, QuadraticModel(self.hessian, setup.dim, self.proximal_weight),
-                      self.initial_radius)
-        theta, cost = np.clip(np.asarray(view.init_mean, float), setup.lower, setup.upper), \
-            float(view.best_cost)
+        ``initial_samples`` draws around it; then linearised. A :class:`Start` or a reason.
+        """
+        start = Start(
+            setup,
+            view,
+            QuadraticModel(self.hessian, setup.dim, self.proximal_weight),
+            self.initial_radius,
+        )
+        theta, cost = (
+            np.clip(np.asarray(view.init_mean, float), setup.lower, setup.upper),
+            float(view.best_cost),
+        )
         n = self.initial_samples
         while n > 0 and start.exhausted(n + setup.lin_cost) is not None:
             n //= 2
         if n:
-            draws = np.clip(theta + np.asarray(view.init_std, float) *
-                            rng.standard_normal((n, setup.dim)), setup.lower, setup.upper)
+            draws = np.clip(
+                theta + np.asarray(view.init_std, float) * rng.standard_normal((n, setup.dim)),
+                setup.lower,
+                setup.upper,
+            )
             costs = finite_costs(view.evaluate(draws, rng).total)
             i = int(np.argmin(costs))
             if costs[i] < cost:  # ties: the start itself
@@ -231,7 +308,8 @@ class SequentialConvex(Optimizer):
 
     def _radii(self, radius: float) -> list[float]:
         """The ladder: ``r``; with ``candidates >= 3`` also ``min(grow r, max_radius)``; then
-        ``r shrink, r shrink^2, ...`` (at least ``min_radius``), ``candidates`` in all."""
+        ``r shrink, r shrink^2, ...`` (at least ``min_radius``), ``candidates`` in all.
+        """
         radii = [radius]
         if self.candidates >= 3 and self.grow > 1 and radius < self.max_radius:
             radii.append(min(self.grow * radius, self.max_radius))
@@ -255,6 +333,5 @@ class _Tally:
 def _ratio(key: str, value, minimum: float) -> float:
     value = check_scalar(f"optimizer.{key}", value, minimum=minimum)
     if value >= 1:
-        raise ValueError(f"optimizer.{key}: expected a value in [{minimum:g}, 1), "
-                         f"got {value!r}")
+        raise ValueError(f"optimizer.{key}: expected a value in [{minimum:g}, 1), got {value!r}")
     return value

@@ -1,11 +1,11 @@
-"""One start of SCP (:mod:`optimizers.scp`): linearise, solve the ladder of QPs, judge, step.
+"""One start of SCP (:mod:`activeslam.optimizers.scp`): linearise, solve the ladder of QPs, judge, step.
 
 :class:`Setup` holds what every start of a run shares (the compiled symbolic model, the QP,
 the scaled bounds, the tightened constraint bounds); :class:`Start` is one start's state -- the
 accepted plan, its numeric cost and L1 merit, its scaled linearisation, the trust-region radius
 and the quadratic model -- and its iteration, :meth:`Start.iterate`. The method, its
-acceptance test and its radius rule are described in :mod:`optimizers.scp`; the QP and the
-quadratic models in :mod:`optimizers.trust_region`.
+acceptance test and its radius rule are described in :mod:`activeslam.optimizers.scp`; the QP and the
+quadratic models in :mod:`activeslam.optimizers.trust_region`.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from optimizers.base import finite_costs
-from optimizers.trust_region import TrustRegionSubproblem
+from activeslam.optimizers.base import finite_costs
+from activeslam.optimizers.trust_region import TrustRegionSubproblem
 
 
 @dataclass
@@ -44,17 +44,19 @@ class Setup:
     """What the starts of one SCP run share."""
 
     def __init__(self, model, problem, lbg, ubg, penalty: float, solver: str, lin_cost: int):
-        self.model, self.lbg, self.ubg, self.rho, self.lin_cost = model, lbg, ubg, penalty, \
-            lin_cost
+        self.model, self.lbg, self.ubg, self.rho, self.lin_cost = model, lbg, ubg, penalty, lin_cost
         self.dim = model.dim
         self.lower = np.asarray(problem.lower, float)
         self.upper = np.asarray(problem.upper, float)
         std = np.asarray(problem.init_std, float)
         self.scale = np.where(std > 0, std, 1.0)
-        self.rows_lo, self.rows_hi = np.flatnonzero(np.isfinite(lbg)), \
-            np.flatnonzero(np.isfinite(ubg))
-        self.qp = TrustRegionSubproblem(self.dim, self.rows_lo.size, self.rows_hi.size,
-                                        penalty, solver)
+        self.rows_lo, self.rows_hi = (
+            np.flatnonzero(np.isfinite(lbg)),
+            np.flatnonzero(np.isfinite(ubg)),
+        )
+        self.qp = TrustRegionSubproblem(
+            self.dim, self.rows_lo.size, self.rows_hi.size, penalty, solver
+        )
 
     def violation(self, theta: np.ndarray) -> float:
         """L1 violation of the (tightened) symbolic constraints at ``theta``."""
@@ -63,14 +65,18 @@ class Setup:
         g = self.model.constraint_values(theta)
         if not np.all(np.isfinite(g)):
             return np.inf
-        return float(np.sum(np.maximum(self.lbg[self.rows_lo] - g[self.rows_lo], 0.0)) +
-                     np.sum(np.maximum(g[self.rows_hi] - self.ubg[self.rows_hi], 0.0)))
+        return float(
+            np.sum(np.maximum(self.lbg[self.rows_lo] - g[self.rows_lo], 0.0))
+            + np.sum(np.maximum(g[self.rows_hi] - self.ubg[self.rows_hi], 0.0))
+        )
 
     def linear_violation(self, lin: Linearization, delta: np.ndarray) -> float:
         """L1 violation of the linearised constraints at the scaled step ``delta``."""
         jd = lin.jac @ delta
-        return float(np.sum(np.maximum(lin.b_lo - jd[self.rows_lo], 0.0)) +
-                     np.sum(np.maximum(jd[self.rows_hi] - lin.b_hi, 0.0)))
+        return float(
+            np.sum(np.maximum(lin.b_lo - jd[self.rows_lo], 0.0))
+            + np.sum(np.maximum(jd[self.rows_hi] - lin.b_hi, 0.0))
+        )
 
 
 class Start:
@@ -85,7 +91,8 @@ class Start:
 
     def exhausted(self, n: int) -> str | None:
         """The reason the start's share of the budget (the combinator's
-        :class:`~optimizers.multistart.StartView`) forbids spending ``n`` more."""
+        :class:`~activeslam.optimizers.multistart.StartView`) forbids spending ``n`` more.
+        """
         return self.view.share_exhausted(self.iterations, n)
 
     def linearize(self, theta: np.ndarray) -> Linearization | None:
@@ -98,9 +105,14 @@ class Start:
             hess = s.scale[:, None] * s.model.hessian(theta) * s.scale[None, :]
         if not lin.finite or (hess is not None and not np.all(np.isfinite(hess))):
             return None
-        return Linearization(lin.cost, s.scale * lin.grad, lin.jac * s.scale[None, :], hess,
-                             s.lbg[s.rows_lo] - lin.g[s.rows_lo],
-                             s.ubg[s.rows_hi] - lin.g[s.rows_hi])
+        return Linearization(
+            lin.cost,
+            s.scale * lin.grad,
+            lin.jac * s.scale[None, :],
+            hess,
+            s.lbg[s.rows_lo] - lin.g[s.rows_lo],
+            s.ubg[s.rows_hi] - lin.g[s.rows_hi],
+        )
 
     def reset(self, theta: np.ndarray, cost: float) -> bool:
         """Begin at ``theta`` (numeric cost ``cost``); False when its linearisation fails."""
@@ -109,7 +121,8 @@ class Start:
             return False
         self.theta, self.cost, self.lin = theta, cost, lin
         self.merit = cost + self.setup.rho * self.setup.linear_violation(
-            lin, np.zeros(self.setup.dim))
+            lin, np.zeros(self.setup.dim)
+        )
         return True
 
     def subproblems(self, radii, statuses) -> list[Step]:
@@ -121,8 +134,9 @@ class Start:
         for r in radii:
             lo = np.minimum(np.maximum(-r, (s.lower - self.theta) / s.scale), 0.0)
             hi = np.maximum(np.minimum(r, (s.upper - self.theta) / s.scale), 0.0)
-            delta, status = s.qp.solve(factor, lin.grad, lo, hi, lin.jac[s.rows_lo], lin.b_lo,
-                                       lin.jac[s.rows_hi], lin.b_hi)
+            delta, status = s.qp.solve(
+                factor, lin.grad, lo, hi, lin.jac[s.rows_lo], lin.b_lo, lin.jac[s.rows_hi], lin.b_hi
+            )
             statuses[status] += 1
             self.last_status = status
             if delta is None:
@@ -152,20 +166,26 @@ class Start:
 
     def iterate(self, steps, opt, rng) -> tuple[dict, str | None]:
         """Evaluate the steps in one batch, take the best acceptable one, update the radius
-        and the model. Returns the history row and a stop reason (or ``None``)."""
+        and the model. Returns the history row and a stop reason (or ``None``).
+        """
         s, radius, stop = self.setup, self.radius, None
         self.iterations += 1
         if not steps:  # every subproblem failed: a rejected step
             self.radius *= opt.shrink
-            return self._row(radius, np.inf, False, np.nan, np.nan, np.nan, np.nan,
-                             self.last_status, 0), None
-        candidates = np.clip(self.theta + s.scale * np.array([st.delta for st in steps]),
-                             s.lower, s.upper)
+            return self._row(
+                radius, np.inf, False, np.nan, np.nan, np.nan, np.nan, self.last_status, 0
+            ), None
+        candidates = np.clip(
+            self.theta + s.scale * np.array([st.delta for st in steps]), s.lower, s.upper
+        )
         costs = finite_costs(self.view.evaluate(candidates, rng).total)
         ratios, actuals, merits = self.judge(steps, costs, candidates)
         ok = [k for k in range(len(steps)) if ratios[k] >= opt.accept_ratio]
-        k = min(ok, key=lambda i: merits[i]) if ok else \
-            min(range(len(steps)), key=lambda i: steps[i].radius)  # else: the smallest
+        k = (
+            min(ok, key=lambda i: merits[i])
+            if ok
+            else min(range(len(steps)), key=lambda i: steps[i].radius)
+        )  # else: the smallest
         chosen = steps[k]
         size = float(np.max(np.abs(chosen.delta), initial=0.0))
         accepted = bool(ok)
@@ -177,20 +197,46 @@ class Start:
                 self.lin = new
             accepted = new is not None or stop is not None  # else: as if rejected
             if accepted:
-                self.theta, self.cost, self.merit = candidates[k].copy(), float(costs[k]), \
-                    merits[k]
+                self.theta, self.cost, self.merit = candidates[k].copy(), float(costs[k]), merits[k]
         if not accepted or ratios[k] < opt.shrink_below:
             self.radius = opt.shrink * min(chosen.radius, size)
         elif ratios[k] > opt.grow_above and size >= 0.99 * chosen.radius:
             self.radius = min(opt.grow * chosen.radius, opt.max_radius)
         else:
             self.radius = chosen.radius
-        return self._row(radius, float(costs[k]), accepted, ratios[k], chosen.predicted,
-                         actuals[k], size, chosen.status, len(steps)), stop
+        return self._row(
+            radius,
+            float(costs[k]),
+            accepted,
+            ratios[k],
+            chosen.predicted,
+            actuals[k],
+            size,
+            chosen.status,
+            len(steps),
+        ), stop
 
-    def _row(self, radius, candidate_cost, accepted, ratio, predicted, actual, step,
-             solver_status, n_candidates) -> dict:
-        return {"current_cost": self.cost, "candidate_cost": candidate_cost, "radius": radius,
-                "accepted": bool(accepted), "ratio": float(ratio),
-                "predicted": float(predicted), "actual": float(actual), "step": float(step),
-                "solver_status": solver_status, "candidates": n_candidates}
+    def _row(
+        self,
+        radius,
+        candidate_cost,
+        accepted,
+        ratio,
+        predicted,
+        actual,
+        step,
+        solver_status,
+        n_candidates,
+    ) -> dict:
+        return {
+            "current_cost": self.cost,
+            "candidate_cost": candidate_cost,
+            "radius": radius,
+            "accepted": bool(accepted),
+            "ratio": float(ratio),
+            "predicted": float(predicted),
+            "actual": float(actual),
+            "step": float(step),
+            "solver_status": solver_status,
+            "candidates": n_candidates,
+        }

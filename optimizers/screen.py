@@ -1,6 +1,6 @@
 """The screen: a batch of draws around a centre plan that picks a restart's mean and spread.
 
-A restart (:mod:`optimizers.multistart`) should begin in the best basin seen, at a spread that
+A restart (:mod:`activeslam.optimizers.multistart`) should begin in the best basin seen, at a spread that
 suits it. Both are measured on the problem rather than guessed:
 
 * **Screened restarts** (``screen``). Before a restart, ``screen`` plans are drawn around the
@@ -22,15 +22,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from optimizers.base import covariance_root, finite_costs, from_plan, to_plan
-from optimizers.restart_policy import RestartPolicy
+from activeslam.optimizers.base import covariance_root, finite_costs, from_plan, to_plan
+from activeslam.optimizers.restart_policy import RestartPolicy
 
 #: ratio between consecutive spreads of a multi-scale screen
 SCALE_RATIO = 3.0
 
 
-def restart_start(problem, rng: np.random.Generator, policy: RestartPolicy, share: dict,
-                  mean0: np.ndarray, cov0: np.ndarray, cost0: float):
+def restart_start(
+    problem,
+    rng: np.random.Generator,
+    policy: RestartPolicy,
+    share: dict,
+    mean0: np.ndarray,
+    cov0: np.ndarray,
+    cost0: float,
+):
     """``(mean, cov, cost)`` of a restart granted ``share`` (a mapping of budget keys): the
     screen that ``policy.restart_from`` names, of at most ``policy.screen`` draws (one when
     the policy screens none) and at most half the share's rollouts, so that the restart keeps
@@ -46,8 +53,9 @@ def restart_start(problem, rng: np.random.Generator, policy: RestartPolicy, shar
         if not np.isfinite(cost):  # no draw is feasible: the initial mean again
             mean, cost = mean0.copy(), cost0
         return mean, cov, cost
-    return screen(problem, rng, problem.best_theta.copy(), problem.best_cost, cov0, n,
-                  policy.screen_scales)
+    return screen(
+        problem, rng, problem.best_theta.copy(), problem.best_cost, cov0, n, policy.screen_scales
+    )
 
 
 def screen(problem, rng, centre, centre_cost, cov0, n, scales):
@@ -58,7 +66,8 @@ def screen(problem, rng, centre, centre_cost, cov0, n, scales):
     The mean is the best of the draws and the centre. The spread is the largest at which some
     draw beats the centre: a scale at which better plans exist, the largest such so that a
     lucky small step does not shrink the search below the basin's size (when none beats it,
-    the smallest: the centre is a local optimum at every coarser scale)."""
+    the smallest: the centre is a local optimum at every coarser scale).
+    """
     lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
     scale = SCALE_RATIO ** -(np.arange(n) % scales)
     unit = rng.standard_normal((n, centre.size)) @ covariance_root(cov0).T

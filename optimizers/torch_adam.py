@@ -2,8 +2,8 @@
 
 The problem's smoothed form (``problem.symbolic(sharpness)``, as for casadi and scp) offers
 ``torch_cost(thetas) -> (cost (K,), violation (K,))``: the smoothed belief rollout of K plans at
-once on torch tensors (:mod:`activeslam.smoothed` for the planning problem; the test functions'
-own formula for :class:`optimizers.problems.FunctionProblem`), ``violation >= 0`` the summed
+once on torch tensors (:mod:`activeslam.rollout.smoothed` for the planning problem; the test functions'
+own formula for :class:`activeslam.optimizers.problems.FunctionProblem`), ``violation >= 0`` the summed
 squared shortfall of its constraints (obstacle clearances). One backward pass gives every start's
 gradient. Each iteration:
 
@@ -26,11 +26,11 @@ gradient. Each iteration:
    result is the best plan so far under the same numbers as cem's or casadi's.
 
 Starts: the first is the problem's ``init_mean``, the others draws from the distribution the
-sampling planners start from (:func:`optimizers.base.start_draws`: the shaped start covariance, in
+sampling planners start from (:func:`activeslam.optimizers.base.start_draws`: the shaped start covariance, in
 the problem's end-point chart), so that every start still reaches near the targets. A start
 whose smoothed objective is not finite is frozen (its gradient is zeroed).
 
-Budget: every gradient is charged :data:`optimizers.casadi_tools.GRADIENT_COST`
+Budget: every gradient is charged :data:`activeslam.optimizers.casadi_tools.GRADIENT_COST`
 rollout-equivalents per start, as for every gradient optimizer, and every scored plan one
 rollout; ``max_iterations`` counts Adam steps. It stops as ``converged`` when no start improved
 its accepted smoothed objective by more than ``tol`` (relative) over the last ``patience``
@@ -46,10 +46,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from optimizers.base import Budget, Optimizer, Outcome, start_draws
-from optimizers.casadi_tools import GRADIENT_COST
-from slambase.arrays import torch_device
-from slambase.validation import check_scalar
+from activeslam.core.arrays import torch_device
+from activeslam.core.validation import check_scalar
+from activeslam.optimizers.base import Budget, Optimizer, Outcome, start_draws
+from activeslam.optimizers.casadi_tools import GRADIENT_COST
 
 #: Adam's moment decays and denominator guard (Kingma & Ba 2015's values)
 BETA1, BETA2, EPS = 0.9, 0.999, 1e-8
@@ -71,22 +71,36 @@ class TorchAdam(Optimizer):
             iterations (and at the end).
         tol, patience: the convergence test (relative improvement, iterations).
         device: torch device of the rollout (``"cpu"`` or ``"cuda"``).
-        max_iterations, max_rollouts, max_wall_time_s: the :class:`~optimizers.base.Budget`.
+        max_iterations, max_rollouts, max_wall_time_s: the :class:`~activeslam.optimizers.base.Budget`.
     """
 
     name = "torch_adam"
 
-    def __init__(self, starts: int, learning_rate: float, sharpness: float | None, penalty: float, score_every: int, tol: float,
-                 patience: int, device: str, max_iterations: int | None,
-                 max_rollouts: int | None, max_wall_time_s: float | None):
+    def __init__(
+        self,
+        starts: int,
+        learning_rate: float,
+        sharpness: float | None,
+        penalty: float,
+        score_every: int,
+        tol: float,
+        patience: int,
+        device: str,
+        max_iterations: int | None,
+        max_rollouts: int | None,
+        max_wall_time_s: float | None,
+    ):
         self.starts = check_scalar("optimizer.starts", starts, integer=True, minimum=1)
-        self.learning_rate = check_scalar("optimizer.learning_rate", learning_rate,
-                                          positive=True)
-        self.sharpness = None if sharpness is None else check_scalar(
-            "optimizer.sharpness", sharpness, positive=True)
+        self.learning_rate = check_scalar("optimizer.learning_rate", learning_rate, positive=True)
+        self.sharpness = (
+            None
+            if sharpness is None
+            else check_scalar("optimizer.sharpness", sharpness, positive=True)
+        )
         self.penalty = check_scalar("optimizer.penalty", penalty, nonnegative=True)
-        self.score_every = check_scalar("optimizer.score_every", score_every, integer=True,
-                                        minimum=1)
+        self.score_every = check_scalar(
+            "optimizer.score_every", score_every, integer=True, minimum=1
+        )
         self.tol = check_scalar("optimizer.tol", tol, nonnegative=True)
         self.patience = check_scalar("optimizer.patience", patience, integer=True, minimum=1)
         self.device = _check_device(device)
@@ -96,14 +110,14 @@ class TorchAdam(Optimizer):
         return self.starts * GRADIENT_COST
 
     def _objective(self, problem):
-        sym = problem.symbolic(self.sharpness) if self.sharpness is not None \
-            else problem.symbolic()
+        sym = problem.symbolic(self.sharpness) if self.sharpness is not None else problem.symbolic()
         fn = getattr(sym, "torch_cost", None)
         if not callable(fn):
             raise ValueError(  # noqa: TRY004 -- a bad config value, named like every other
                 f"problem: the smoothed form of {type(problem).__name__} "
                 f"({type(sym).__name__}) has no torch_cost(thetas) -> (cost, violation); "
-                "torch_adam needs one (use casadi, scp or a sampling optimizer)")
+                "torch_adam needs one (use casadi, scp or a sampling optimizer)"
+            )
         return fn
 
     def minimize(self, problem, rng: np.random.Generator, callback=None) -> Outcome:
@@ -136,8 +150,9 @@ class TorchAdam(Optimizer):
                 problem.evaluate(plans(), rng)
 
         while True:
-            status = self.budget.exhausted(iteration, problem.rollouts - start_rollouts,
-                                           problem.elapsed(), per_step)
+            status = self.budget.exhausted(
+                iteration, problem.rollouts - start_rollouts, problem.elapsed(), per_step
+            )
             if status is not None:
                 break
             problem.charge(per_step)
@@ -161,7 +176,7 @@ class TorchAdam(Optimizer):
                 g_base = torch.where(ok, grad, g_base)
                 # a rejected start drops its momentum (its direction need not descend): it
                 # retries along the preconditioned gradient at its accepted point, which does
-                first = torch.where(ok, first, g_base * (1 - BETA1 ** steps))
+                first = torch.where(ok, first, g_base * (1 - BETA1**steps))
                 scale = (second / (1 - BETA2 ** steps.clamp(min=1))).sqrt() + EPS
                 direction = first / (1 - BETA1 ** steps.clamp(min=1)) / scale
                 u = (base - lr * direction).clamp(0.0, 1.0)  # projected onto the box
@@ -173,10 +188,14 @@ class TorchAdam(Optimizer):
             spread = plans().std(axis=0) if self.starts > 1 else np.zeros(lower.size)
             fin = values[np.isfinite(values)]
             if callback is not None:  # its own columns (the base stamps the common ones)
-                callback({"smoothed_best": float(values.min()),
-                          "smoothed_mean": float(fin.mean()) if fin.size else np.inf,
-                          "start_spread": float(np.linalg.norm(spread)),
-                          "learning_rate": float(lr.max())})
+                callback(
+                    {
+                        "smoothed_best": float(values.min()),
+                        "smoothed_mean": float(fin.mean()) if fin.size else np.inf,
+                        "start_spread": float(np.linalg.norm(spread)),
+                        "learning_rate": float(lr.max()),
+                    }
+                )
             if len(trail) > self.patience and np.isfinite(values).any():
                 old, new = trail[-1 - self.patience], trail[-1]
                 with np.errstate(invalid="ignore"):

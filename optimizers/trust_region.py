@@ -37,7 +37,7 @@ import cvxpy as cp
 import numpy as np
 from scipy.optimize import BFGS
 
-from slambase.linalg import psd_sqrt
+from activeslam.core.linalg import psd_sqrt
 
 HESSIANS = ("bfgs", "exact", "proximal")
 #: cvxpy solvers that take a convex QP (one of them must be installed to be chosen)
@@ -47,11 +47,14 @@ QP_SOLVERS = ("CLARABEL", "OSQP", "SCS", "PIQP", "PROXQP", "ECOS", "CVXOPT", "GU
 def check_solver(solver) -> str:
     """``solver`` upper-cased, or ``ValueError`` naming ``optimizer.solver``."""
     if not isinstance(solver, str) or solver.upper() not in QP_SOLVERS:
-        raise ValueError(f"optimizer.solver: expected a cvxpy QP solver "
-                         f"({', '.join(QP_SOLVERS)}), got {solver!r}")
+        raise ValueError(
+            f"optimizer.solver: expected a cvxpy QP solver "
+            f"({', '.join(QP_SOLVERS)}), got {solver!r}"
+        )
     if solver.upper() not in cp.installed_solvers():
-        raise ValueError(f"optimizer.solver: {solver!r} is not installed; installed: "
-                         f"{cp.installed_solvers()}")
+        raise ValueError(
+            f"optimizer.solver: {solver!r} is not installed; installed: {cp.installed_solvers()}"
+        )
     return solver.upper()
 
 
@@ -107,15 +110,19 @@ class TrustRegionSubproblem:
             return None, "solver_error"
         status = str(self.problem.status)
         delta = self.delta.value
-        if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or delta is None or \
-                not np.all(np.isfinite(delta)):
+        if (
+            status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+            or delta is None
+            or not np.all(np.isfinite(delta))
+        ):
             return None, status
         return np.clip(np.asarray(delta, float), lo, hi), status
 
 
 def psd_factor(matrix: np.ndarray) -> np.ndarray:
     """``F`` with ``F^T F`` = the PSD projection of the symmetric part of ``matrix``
-    (eigenvalues floored at ``1e-8 max(1, |lambda|_max)``, so the QP stays strictly convex)."""
+    (eigenvalues floored at ``1e-8 max(1, |lambda|_max)``, so the QP stays strictly convex).
+    """
     return psd_sqrt(matrix, method="eigh", floor=1e-8).T
 
 
@@ -141,8 +148,9 @@ class QuadraticModel:
 
     def update(self, step: np.ndarray, grad_change: np.ndarray) -> None:
         """Record an accepted step ``s`` and its gradient change ``y`` (BFGS only)."""
-        if self._bfgs is None or not (np.all(np.isfinite(step)) and
-                                      np.all(np.isfinite(grad_change))):
+        if self._bfgs is None or not (
+            np.all(np.isfinite(step)) and np.all(np.isfinite(grad_change))
+        ):
             return
         with warnings.catch_warnings():  # "delta_grad == 0": the update is skipped, as it says
             warnings.simplefilter("ignore", UserWarning)

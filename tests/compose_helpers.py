@@ -4,14 +4,16 @@ from __future__ import annotations
 
 from hydra import compose, initialize_config_dir
 
-from activeslam.registry import CONF_DIR
+from activeslam.experiments.registry import CONF_DIR
 
 #: reduced scale: the scenario's own horizon in seconds (so the same geometry), steps of 0.25 s
 #: (horizon_steps derived, e.g. 200 for single_robot), small budgets
 FAST = [
     "scenario.dt=0.25",
-    "optimizer.population=16", "optimizer.max_iterations=3",
-    "evaluation.runs=4", "output.sampled_trajectories=5",
+    "optimizer.population=16",
+    "optimizer.max_iterations=3",
+    "evaluation.runs=4",
+    "output.sampled_trajectories=5",
 ]
 
 

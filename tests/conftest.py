@@ -11,7 +11,7 @@ import pytest
 from omegaconf import OmegaConf
 from plugin_dirs import group_configs
 
-from activeslam.registry import instantiate_option
+from activeslam.experiments.registry import instantiate_option
 
 ESTIMATORS = group_configs("estimator")
 

@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from activeslam.scenario import Scenario
-from activeslam.system import System
-from estimators.base import Belief, Measurements
+from activeslam.estimators.base import Belief, Measurements
+from activeslam.model.scenario import Scenario
+from activeslam.model.system import System
 
 
 @dataclass
@@ -33,31 +33,37 @@ class Case:
     """A simulated data set: the model, a prior belief, controls and the truth it produced."""
 
     system: System
-    prior: Belief               # (K, n)
-    controls: np.ndarray        # (T, K, R, 2)
-    truth: np.ndarray           # (T, K, n): the true state after each step
-    measurements: list          # T Measurements, each z (K, J, 2), visible (K, J)
+    prior: Belief  # (K, n)
+    controls: np.ndarray  # (T, K, R, 2)
+    truth: np.ndarray  # (T, K, n): the true state after each step
+    measurements: list  # T Measurements, each z (K, J, 2), visible (K, J)
 
     @property
     def steps(self) -> int:
         return self.controls.shape[0]
 
 
-def consistency_prior(system: System, robot_poses, *, pos_std=0.05, heading_std=0.02,
-                      landmark_std=0.3):
+def consistency_prior(
+    system: System, robot_poses, *, pos_std=0.05, heading_std=0.02, landmark_std=0.3
+):
     """Prior ``(mean (n,), cov (n, n))``: nominal poses and landmarks, diagonal covariance.
 
     Robots are known to ``pos_std`` m in x, y and ``heading_std`` rad in heading; the map is
     "partially known" (paper, section VI): each landmark to ``landmark_std`` m per axis.
     """
     mean = system.stack_state(robot_poses)
-    std = np.concatenate([np.tile([pos_std, pos_std, heading_std], system.n_robots),
-                          np.full(2 * system.n_landmarks, landmark_std)])
-    return mean, np.diag(std ** 2)
+    std = np.concatenate(
+        [
+            np.tile([pos_std, pos_std, heading_std], system.n_robots),
+            np.full(2 * system.n_landmarks, landmark_std),
+        ]
+    )
+    return mean, np.diag(std**2)
 
 
-def simulate(system, prior_mean, prior_cov, controls, rng, *, K: int,
-             truth_from_prior: bool = True) -> Case:
+def simulate(
+    system, prior_mean, prior_cov, controls, rng, *, K: int, truth_from_prior: bool = True
+) -> Case:
     """Draw K true initial states from the prior, roll the true system and sample sightings.
 
     ``truth_from_prior=False`` starts every truth at the prior mean instead (the filter's
@@ -94,12 +100,21 @@ def two_robot_circles(K: int = 2, steps: int = 1500, seed: int = 0) -> Case:
     speed, radius, dt = 0.3, 4.0, 0.05
     centres = np.array([[0.0, radius], [6.0, radius]])
     angles = 2 * np.pi * np.arange(7) / 7
-    rings = [c + r * np.stack([np.cos(angles + off), np.sin(angles + off)], 1)
-             for c in centres for r, off in ((2.5, 0.2), (5.5, 0.6))]
+    rings = [
+        c + r * np.stack([np.cos(angles + off), np.sin(angles + off)], 1)
+        for c in centres
+        for r, off in ((2.5, 0.2), (5.5, 0.6))
+    ]
     landmarks = np.concatenate(rings)[::2]  # 14 landmarks, alternating rings
-    system = System(n_robots=2, landmarks=landmarks, dt=dt, wheel_base=0.5,
-                    wheel_noise_density=0.03 * np.sqrt(dt), measurement_noise_std=0.1,
-                    sensing_range=3.0)  # 0.03 m/s per step of dt, as noise per second
+    system = System(
+        n_robots=2,
+        landmarks=landmarks,
+        dt=dt,
+        wheel_base=0.5,
+        wheel_noise_density=0.03 * np.sqrt(dt),
+        measurement_noise_std=0.1,
+        sensing_range=3.0,
+    )  # 0.03 m/s per step of dt, as noise per second
     poses = np.array([[0.0, 0.0, 0.0], [6.0, 0.0, np.pi]])
     omega = speed / radius
     u = np.array([[speed, omega], [speed, -omega]])
@@ -125,28 +140,53 @@ MC_SENSING_RANGE = 100.0
 MC_WHEEL_NOISE_DENSITY = 0.05 * np.sqrt(0.05)
 
 
-def single_robot_mc(K: int = 200, steps: int = 100, seed: int = 1, *,
-                    wheel_noise_density=MC_WHEEL_NOISE_DENSITY,
-                    sensing_range=MC_SENSING_RANGE, **prior) -> Case:
+def single_robot_mc(
+    K: int = 200,
+    steps: int = 100,
+    seed: int = 1,
+    *,
+    wheel_noise_density=MC_WHEEL_NOISE_DENSITY,
+    sensing_range=MC_SENSING_RANGE,
+    **prior,
+) -> Case:
     """One robot driving a gentle left arc past 4 landmarks (n = 11, J = 4)."""
     landmarks = np.array([[0.8, 1.2], [1.8, -1.0], [2.5, 1.6], [3.2, -0.4]])
-    system = System(n_robots=1, landmarks=landmarks, dt=0.05, wheel_base=0.5,
-                    wheel_noise_density=wheel_noise_density, measurement_noise_std=0.1,
-                    sensing_range=sensing_range)
+    system = System(
+        n_robots=1,
+        landmarks=landmarks,
+        dt=0.05,
+        wheel_base=0.5,
+        wheel_noise_density=wheel_noise_density,
+        measurement_noise_std=0.1,
+        sensing_range=sensing_range,
+    )
     controls = np.broadcast_to(np.array([[0.31, 0.1]]), (steps, K, 1, 2)).copy()
     mean, cov = consistency_prior(system, [[0.0, 0.0, 0.0]], **prior)
     return simulate(system, mean, cov, controls, np.random.default_rng(seed), K=K)
 
 
-def two_robot_mc(K: int = 200, steps: int = 100, seed: int = 2, *,
-                 wheel_noise_density=MC_WHEEL_NOISE_DENSITY,
-                 sensing_range=MC_SENSING_RANGE, **prior) -> Case:
+def two_robot_mc(
+    K: int = 200,
+    steps: int = 100,
+    seed: int = 2,
+    *,
+    wheel_noise_density=MC_WHEEL_NOISE_DENSITY,
+    sensing_range=MC_SENSING_RANGE,
+    **prior,
+) -> Case:
     """Two robots driving towards each other past 3 landmarks, seeing each other (n = 12,
-    J = 8)."""
+    J = 8).
+    """
     landmarks = np.array([[1.0, 1.5], [2.5, -1.0], [3.0, 1.8]])
-    system = System(n_robots=2, landmarks=landmarks, dt=0.05, wheel_base=0.5,
-                    wheel_noise_density=wheel_noise_density, measurement_noise_std=0.1,
-                    sensing_range=sensing_range)
+    system = System(
+        n_robots=2,
+        landmarks=landmarks,
+        dt=0.05,
+        wheel_base=0.5,
+        wheel_noise_density=wheel_noise_density,
+        measurement_noise_std=0.1,
+        sensing_range=sensing_range,
+    )
     u = np.array([[0.31, 0.05], [0.31, -0.05]])
     controls = np.broadcast_to(u, (steps, K, 2, 2)).copy()
     mean, cov = consistency_prior(system, [[0.0, 0.0, 0.0], [4.0, 0.6, np.pi]], **prior)
@@ -162,7 +202,8 @@ def masked(measurements: Measurements, j: int) -> Measurements:
 
 def coarse_scenario(path: Path, factor: int = 5) -> Scenario:
     """The scenario YAML at ``path`` with ``dt`` multiplied by ``factor`` (the horizon follows
-    from ``duration_s``): the same physics, fewer steps."""
+    from ``duration_s``): the same physics, fewer steps.
+    """
     d = yaml.safe_load(Path(path).read_text())
     d["dt"] = d["dt"] * factor
     return Scenario.from_dict(d)
@@ -170,7 +211,8 @@ def coarse_scenario(path: Path, factor: int = 5) -> Scenario:
 
 def random_plans(sc: Scenario, K: int, seed: int) -> np.ndarray:
     """``K`` plans drawn (seeded) from the scenario's initial distribution, clipped to its
-    bounds."""
+    bounds.
+    """
     lo, hi = sc.plan_bounds()
     mean, std = sc.initial_distribution()
     rng = np.random.default_rng(seed)
@@ -179,7 +221,8 @@ def random_plans(sc: Scenario, K: int, seed: int) -> np.ndarray:
 
 def relative_error(a, b) -> float:
     """Largest ``|a - b|`` over the finite entries of ``b``, relative to its largest entry; the two
-    must be finite at the same places (what the backend tests compare against the reference)."""
+    must be finite at the same places (what the backend tests compare against the reference).
+    """
     a, b = np.asarray(a, float), np.asarray(b, float)
     fin = np.isfinite(b)
     assert np.array_equal(fin, np.isfinite(a))

@@ -1,4 +1,4 @@
-"""A linear-Gaussian system with the same dense contract as :class:`activeslam.system.System`.
+"""A linear-Gaussian system with the same dense contract as :class:`activeslam.model.system.System`.
 
 Model, for a batch of K states ``x (K, n)`` and controls ``u (K, p)``::
 
@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from slambase.types import Measurements
-from slambase.validation import as_finite_array, check_covariance
+from activeslam.core.types import Measurements
+from activeslam.core.validation import as_finite_array, check_covariance
 
 
 @dataclass(frozen=True)
@@ -58,8 +58,10 @@ class LinearGaussianModel:
     def __post_init__(self):
         A = as_finite_array("transition_matrix", self.transition_matrix, ndim=2)
         if A.shape[0] != A.shape[1] or A.shape[0] < 1:
-            raise ValueError(f"transition_matrix: expected a square (n, n) matrix with n >= 1, "
-                             f"got shape {A.shape}")
+            raise ValueError(
+                f"transition_matrix: expected a square (n, n) matrix with n >= 1, "
+                f"got shape {A.shape}"
+            )
         n = A.shape[0]
         B = np.asarray(self.control_matrix, dtype=float)
         if B.size == 0:
@@ -79,9 +81,13 @@ class LinearGaussianModel:
             check_covariance("measurement_noise_covs", R, 2, batched=True)
             if np.min(np.linalg.eigvalsh(R)) <= 0:
                 raise ValueError("measurement_noise_covs: expected positive definite matrices")
-        for name, arr in (("transition_matrix", A), ("control_matrix", B),
-                          ("process_noise_cov", Q), ("measurement_matrices", H),
-                          ("measurement_noise_covs", R)):
+        for name, arr in (
+            ("transition_matrix", A),
+            ("control_matrix", B),
+            ("process_noise_cov", Q),
+            ("measurement_matrices", H),
+            ("measurement_noise_covs", R),
+        ):
             arr = np.array(arr, dtype=float, copy=True)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
@@ -133,8 +139,9 @@ class LinearGaussianModel:
 
     def sample_motion(self, x: np.ndarray, u: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """True-state step ``A x + B u + w``, ``w ~ N(0, Q)``."""
-        w = rng.multivariate_normal(np.zeros(self.n), self.process_noise_cov, size=x.shape[0],
-                                    method="eigh")
+        w = rng.multivariate_normal(
+            np.zeros(self.n), self.process_noise_cov, size=x.shape[0], method="eigh"
+        )
         return self.motion(x, u) + w
 
     # ------------------------------------------------------------ measurements
@@ -200,8 +207,9 @@ def kalman_filter(model: LinearGaussianModel, prior_mean, prior_cov, controls, z
             H = model.measurement_matrices[vis].reshape(-1, n)
             Rinv = np.zeros((2 * vis.size, 2 * vis.size))
             for i, j in enumerate(vis):
-                Rinv[2 * i: 2 * i + 2, 2 * i: 2 * i + 2] = np.linalg.inv(
-                    model.measurement_noise_covs[j])
+                Rinv[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] = np.linalg.inv(
+                    model.measurement_noise_covs[j]
+                )
             Pinv = np.linalg.inv(P)
             P_post = np.linalg.inv(Pinv + H.T @ Rinv @ H)
             m = P_post @ (Pinv @ m + H.T @ Rinv @ z[t, vis].ravel())

@@ -15,7 +15,7 @@ import os
 import sys
 from pathlib import Path
 
-from activeslam.registry import CONF_DIR
+from activeslam.experiments.registry import CONF_DIR
 
 #: the environment variable every suite reads (through :func:`plugin_dirs` only)
 ENV = "ACTIVESLAM_PLUGIN_DIRS"
@@ -32,8 +32,10 @@ def plugin_dirs(value: str | None = None) -> list[Path]:
     folders = [Path(p).expanduser() for p in value.split(os.pathsep) if p.strip()]
     for folder in folders:
         if not folder.is_dir():
-            raise FileNotFoundError(f"{ENV}: folder {str(folder)!r} does not exist (value "
-                                    f"{value!r}; separate folders with {os.pathsep!r})")
+            raise FileNotFoundError(
+                f"{ENV}: folder {str(folder)!r} does not exist (value "
+                f"{value!r}; separate folders with {os.pathsep!r})"
+            )
     return folders
 
 

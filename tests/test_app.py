@@ -10,17 +10,24 @@ import pandas as pd
 import pytest
 from compose_helpers import FAST, compose_cfg
 
-from activeslam.app import run
-from activeslam.results import METRIC_COLUMNS
+from activeslam.experiments.app import run
+from activeslam.reporting.results import METRIC_COLUMNS
 
 REPO = Path(__file__).resolve().parents[1]
 
 
 def cli(args, cwd, check_rc=None):
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [str(REPO), os.environ.get("PYTHONPATH", "")]))
-    proc = subprocess.run([sys.executable, "-m", "activeslam", *args], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=300)
+    env = dict(
+        os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
+    )
+    proc = subprocess.run(
+        [sys.executable, "-m", "activeslam", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     if check_rc is not None:
         assert proc.returncode == check_rc, proc.stdout + proc.stderr
     return proc
@@ -32,9 +39,20 @@ def test_run_writes_row_trajectory_and_figures(tmp_path):
     assert row["estimator"] == "joseph_ekf" and row["optimizer"] == "cem"
     table = pd.read_parquet(tmp_path / "result.parquet")
     assert len(table) == 1
-    for col in ("scenario", "estimator", "cost", "optimizer", "seed", "status", "error",
-                *METRIC_COLUMNS, "cfg.scenario.dt", "cfg.optimizer.population",
-                "cfg.cost.w_trace", "cfg.evaluation.runs"):
+    for col in (
+        "scenario",
+        "estimator",
+        "cost",
+        "optimizer",
+        "seed",
+        "status",
+        "error",
+        *METRIC_COLUMNS,
+        "cfg.scenario.dt",
+        "cfg.optimizer.population",
+        "cfg.cost.w_trace",
+        "cfg.evaluation.runs",
+    ):
         assert col in table.columns, col
     assert table["cfg.scenario.duration_s"].iloc[0] == 50  # horizon_steps derived: 200 (below)
     assert 0.0 <= table["mutual_visibility_fraction"].iloc[0] <= 1.0
@@ -75,23 +93,26 @@ def test_unknown_option_gets_hydras_error(tmp_path):
     assert "nowhere" in proc.stderr and "scenario" in proc.stderr
 
 
-@pytest.mark.parametrize("override, key", [
-    ("scenario.dt=0", "scenario.dt"),
-    ("scenario.horizon_steps=-5", "scenario.horizon_steps"),
-    ("scenario.segments=0", "scenario.segments"),
-    ("optimizer.rho=1.5", "optimizer.rho"),
-    ("optimizer.population=1", "optimizer.population"),
-    ("cost.w_trace=-1", "cost.w_trace"),
-    ("cost.control_weight=-0.5", "cost.control_weight"),
-    ("scenario.sensing_range=0", "scenario.sensing_range"),
-    ("scenario.wheel_noise_density=-0.1", "scenario.wheel_noise_density"),
-    ("scenario.dt=.nan", "scenario.dt"),
-    ("scenario.robots.0.target=[-1.5,10.0]", "scenario.robots[0].target"),
-    ("scenario.robots.1.start=[-1.0,9.0,0.0]", "scenario.robots[1].start"),
-    ("planning.rollout_noise='false'", "planning.rollout_noise"),
-    ("estimator.structured=maybe", "estimator.structured"),
-    ("seed=99999999999999999999999", "seed"),
-])
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("scenario.dt=0", "scenario.dt"),
+        ("scenario.horizon_steps=-5", "scenario.horizon_steps"),
+        ("scenario.segments=0", "scenario.segments"),
+        ("optimizer.rho=1.5", "optimizer.rho"),
+        ("optimizer.population=1", "optimizer.population"),
+        ("cost.w_trace=-1", "cost.w_trace"),
+        ("cost.control_weight=-0.5", "cost.control_weight"),
+        ("scenario.sensing_range=0", "scenario.sensing_range"),
+        ("scenario.wheel_noise_density=-0.1", "scenario.wheel_noise_density"),
+        ("scenario.dt=.nan", "scenario.dt"),
+        ("scenario.robots.0.target=[-1.5,10.0]", "scenario.robots[0].target"),
+        ("scenario.robots.1.start=[-1.0,9.0,0.0]", "scenario.robots[1].start"),
+        ("planning.rollout_noise='false'", "planning.rollout_noise"),
+        ("estimator.structured=maybe", "estimator.structured"),
+        ("seed=99999999999999999999999", "seed"),
+    ],
+)
 def test_invalid_value_is_named_exits_nonzero_and_writes_no_success(tmp_path, override, key):
     overrides = [*FAST, override]
     if "robots" in override:
@@ -111,31 +132,46 @@ def test_user_config_dir_plugin_cost(tmp_path):
     (plugin / "cost").mkdir(parents=True)
     (plugin / "my_costs.py").write_text(
         "import numpy as np\n"
-        "from activeslam.costs import TerminalTrace\n"
+        "from activeslam.planning.costs import TerminalTrace\n"
         "class GoalOnly(TerminalTrace):\n"
         "    name = 'goal_only'\n"
         "    def uncertainty(self, batch, scenario):\n"
-        "        return np.zeros(batch.K)\n")
-    (plugin / "cost" / "goal_only.yaml").write_text("_target_: my_costs.GoalOnly\nw_trace: 0.0\n"
-                                                      "control_weight: 10.0\ngoal_weight: 1.0\n")
+        "        return np.zeros(batch.K)\n"
+    )
+    (plugin / "cost" / "goal_only.yaml").write_text(
+        "_target_: my_costs.GoalOnly\nw_trace: 0.0\ncontrol_weight: 10.0\ngoal_weight: 1.0\n"
+    )
     out = tmp_path / "run"
-    cli(["--config-dir", str(plugin), "cost=goal_only", *FAST, f"hydra.run.dir={out}"],
-        cwd=REPO.parent, check_rc=0)
+    cli(
+        ["--config-dir", str(plugin), "cost=goal_only", *FAST, f"hydra.run.dir={out}"],
+        cwd=REPO.parent,
+        check_rc=0,
+    )
     row = pd.read_parquet(out / "result.parquet").iloc[0]
     assert row["cost"] == "goal_only" and row["cost_uncertainty"] == 0.0
 
 
 def test_readme_plugin_optimizer_runs_from_its_config_dir(tmp_path):
     out = tmp_path / "run"
-    cli(["--config-dir", str(REPO / "examples" / "plugins"), "optimizer=random_search", *FAST,
-         "optimizer.max_iterations=2", f"hydra.run.dir={out}"], cwd=tmp_path, check_rc=0)
+    cli(
+        [
+            "--config-dir",
+            str(REPO / "examples" / "plugins"),
+            "optimizer=random_search",
+            *FAST,
+            "optimizer.max_iterations=2",
+            f"hydra.run.dir={out}",
+        ],
+        cwd=tmp_path,
+        check_rc=0,
+    )
     row = pd.read_parquet(out / "result.parquet").iloc[0]
     assert row["optimizer"] == "random_search" and row["status"] == "ok"
     assert row["rollouts"] == 1 + 2 * 16  # the start, then two iterations of 16 samples
 
 
 def test_messages_show_plain_numbers():
-    from slambase.validation import check_bool, check_scalar
+    from activeslam.core.validation import check_bool, check_scalar
 
     with pytest.raises(ValueError, match=r"^x: expected a value > 0, got 0\.0$"):
         check_scalar("x", np.float64(0.0), positive=True)
@@ -150,28 +186,35 @@ def test_messages_show_plain_numbers():
 
 
 def compose_and_build(overrides):
-    from activeslam.app import build
+    from activeslam.experiments.app import build
 
     return build(compose_cfg(overrides))
 
 
 def test_single_run_failure_of_any_kind_is_one_line_and_a_row(tmp_path):
     """A non-ValueError (a plug-in optimizer that raises) still gives one error line, exit 1, a
-    failed row with its error_type, and the traceback in the run folder, not on the screen."""
+    failed row with its error_type, and the traceback in the run folder, not on the screen.
+    """
     plugin = tmp_path / "myconf"
     (plugin / "optimizer").mkdir(parents=True)
     (plugin / "boom.py").write_text(
-        "from optimizers.cem import CrossEntropy\n"
+        "from activeslam.optimizers.cem import CrossEntropy\n"
         "class Boom(CrossEntropy):\n"
         "    def minimize(self, problem, rng, callback=None):\n"
-        "        raise ZeroDivisionError('boom')\n")
+        "        raise ZeroDivisionError('boom')\n"
+    )
     (plugin / "optimizer" / "boom.yaml").write_text(
-        "_target_: boom.Boom\npopulation: 4\nmax_iterations: 2\n")
+        "_target_: boom.Boom\npopulation: 4\nmax_iterations: 2\n"
+    )
     (plugin / "optimizer" / "wrong.yaml").write_text(
-        "_target_: collections.OrderedDict\npopulation: 4\nmax_iterations: 2\n")
+        "_target_: collections.OrderedDict\npopulation: 4\nmax_iterations: 2\n"
+    )
     out = tmp_path / "run"
-    proc = cli(["--config-dir", str(plugin), "optimizer=boom", *FAST, f"hydra.run.dir={out}"],
-               cwd=tmp_path, check_rc=1)
+    proc = cli(
+        ["--config-dir", str(plugin), "optimizer=boom", *FAST, f"hydra.run.dir={out}"],
+        cwd=tmp_path,
+        check_rc=1,
+    )
     errors = [line for line in proc.stderr.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and "ZeroDivisionError: boom" in errors[0]
     assert "Traceback" not in proc.stderr
@@ -180,18 +223,37 @@ def test_single_run_failure_of_any_kind_is_one_line_and_a_row(tmp_path):
     assert "ZeroDivisionError" in (out / "traceback.txt").read_text()
     # a plug-in YAML that builds the wrong kind of object: named, not a crash later
     out = tmp_path / "wrong"
-    proc = cli(["--config-dir", str(plugin), "optimizer=wrong", *FAST, f"hydra.run.dir={out}"],
-               cwd=tmp_path, check_rc=1)
+    proc = cli(
+        ["--config-dir", str(plugin), "optimizer=wrong", *FAST, f"hydra.run.dir={out}"],
+        cwd=tmp_path,
+        check_rc=1,
+    )
     assert "error: optimizer: _target_ collections.OrderedDict built a" in proc.stderr
 
 
 def test_two_single_runs_in_the_same_second_get_two_folders(tmp_path):
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [str(REPO), os.environ.get("PYTHONPATH", "")]))
-    args = [sys.executable, "-m", "activeslam", *FAST, "optimizer.max_iterations=1",
-            "output.figures=false"]
-    procs = [subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    env = dict(
+        os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
+    )
+    args = [
+        sys.executable,
+        "-m",
+        "activeslam",
+        *FAST,
+        "optimizer.max_iterations=1",
+        "output.figures=false",
+    ]
+    procs = [
+        subprocess.Popen(
+            args,
+            cwd=tmp_path,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(2)
+    ]
     for proc in procs:
         assert proc.wait(timeout=300) == 0, proc.stderr.read()
     rows = [pd.read_parquet(p) for p in tmp_path.glob("outputs/*/*/result.parquet")]
@@ -201,5 +263,5 @@ def test_two_single_runs_in_the_same_second_get_two_folders(tmp_path):
 def test_readme_override_example_composes_and_builds():
     readme = (REPO / "README.md").read_text()
     start = readme.index("Any value can be overridden (`") + len("Any value can be overridden (`")
-    example = readme[start:readme.index("`", start)].split()
+    example = readme[start : readme.index("`", start)].split()
     compose_and_build(example)

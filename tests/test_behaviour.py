@@ -18,8 +18,8 @@ import pytest
 from compose_helpers import compose_cfg
 from scipy import stats
 
-from activeslam.app import build, run
-from activeslam.rollout import nees
+from activeslam.experiments.app import build, run
+from activeslam.rollout.simulate import nees
 from studies.paper.claims import SIGHTING_DROP, first_mutual_drop
 
 #: the presets' default optimizer budget (cross-entropy, 100 samples, 30 iterations): a smaller
@@ -31,9 +31,16 @@ REDUCED = ["profile=reduced", "evaluation.runs=8", "output.figures=false"]
 def test_trace_weight_buys_lower_trace_and_more_sightings_and_both_reach_target(tmp_path, seed):
     # 100 Monte Carlo runs (the evaluation is cheap): the RMSE of 8 runs scatters by ~18% per
     # seed, as much as the effect, and each seed now draws its own evaluation noise
-    rows = {p: run(compose_cfg([*REDUCED, f"experiment={p}", f"seed={seed}",
-                                "evaluation.runs=100"], fast=False),
-                   tmp_path / p, verbose=False) for p in ("fig1_no_trace", "fig1_trace")}
+    rows = {
+        p: run(
+            compose_cfg(
+                [*REDUCED, f"experiment={p}", f"seed={seed}", "evaluation.runs=100"], fast=False
+            ),
+            tmp_path / p,
+            verbose=False,
+        )
+        for p in ("fig1_no_trace", "fig1_trace")
+    }
     without, with_trace = rows["fig1_no_trace"], rows["fig1_trace"]
     assert without["cfg.cost.w_trace"] == 0 < with_trace["cfg.cost.w_trace"]
     assert with_trace["final_trace"] <= 0.8 * without["final_trace"], rows
@@ -45,11 +52,22 @@ def test_trace_weight_buys_lower_trace_and_more_sightings_and_both_reach_target(
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_no_evaluated_trajectory_enters_the_obstacle(tmp_path, seed):
-    row = run(compose_cfg(["experiment=fig11_obstacle", "profile=reduced",
-                           "optimizer.population=40", "optimizer.max_iterations=10",
-                           "evaluation.runs=20", "output.figures=false", f"seed={seed}"],
-                          fast=False),
-              tmp_path, verbose=False)
+    row = run(
+        compose_cfg(
+            [
+                "experiment=fig11_obstacle",
+                "profile=reduced",
+                "optimizer.population=40",
+                "optimizer.max_iterations=10",
+                "evaluation.runs=20",
+                "output.figures=false",
+                f"seed={seed}",
+            ],
+            fast=False,
+        ),
+        tmp_path,
+        verbose=False,
+    )
     # the straight start-target lines cross the safety circle; the plans go around it
     assert row["min_obstacle_clearance"] > 0.0
     assert row["infeasible_fraction"] == 0.0
@@ -61,14 +79,21 @@ def test_no_evaluated_trajectory_enters_the_obstacle(tmp_path, seed):
 def test_no_landmarks_trace_term_keeps_the_robots_in_sight_longer(tmp_path, seed):
     """Figs. 4-7: the robots start side by side with parallel headings; the w_trace = 0 plans
     split after ~14 s, the trace plan later, and ends with clearly tighter bounds. PI^2 at its
-    default budget (3000 rollouts); both plans reach their targets."""
-    rows = {p: run(compose_cfg([*REDUCED, f"experiment={p}", "optimizer=pi2", f"seed={seed}"],
-                               fast=False), tmp_path / p, verbose=False)
-            for p in ("fig4_6_no_landmarks_no_trace", "fig5_7_no_landmarks_trace")}
+    default budget (3000 rollouts); both plans reach their targets.
+    """
+    rows = {
+        p: run(
+            compose_cfg([*REDUCED, f"experiment={p}", "optimizer=pi2", f"seed={seed}"], fast=False),
+            tmp_path / p,
+            verbose=False,
+        )
+        for p in ("fig4_6_no_landmarks_no_trace", "fig5_7_no_landmarks_trace")
+    }
     without, with_trace = rows["fig4_6_no_landmarks_no_trace"], rows["fig5_7_no_landmarks_trace"]
     # measured on seeds 0-3: +0.12 to +0.18 and 32-45% lower (noise-free plans)
-    assert (with_trace["mutual_visibility_fraction"]
-            >= without["mutual_visibility_fraction"] + 0.05), rows
+    assert (
+        with_trace["mutual_visibility_fraction"] >= without["mutual_visibility_fraction"] + 0.05
+    ), rows
     assert with_trace["final_trace"] <= 0.85 * without["final_trace"], rows
     for row in rows.values():
         assert row["final_goal_error"] < 0.5, row
@@ -78,11 +103,22 @@ def test_no_landmarks_trace_term_keeps_the_robots_in_sight_longer(tmp_path, seed
 def test_first_mutual_sighting_sharply_cuts_the_blind_robots_bound(tmp_path, seed):
     """Fig. 10: robot 1 sees landmarks first, robot 2 none before the robots first see each
     other; that sighting removes at least half of robot 2's position variance. The preset as
-    the study runs it (cross-entropy), at a small budget."""
+    the study runs it (cross-entropy), at a small budget.
+    """
     out = tmp_path / "run"
-    row = run(compose_cfg([*REDUCED, "experiment=fig9_10_landmarks_trace",
-                           "optimizer.max_iterations=20", f"seed={seed}"], fast=False),
-              out, verbose=False)
+    row = run(
+        compose_cfg(
+            [
+                *REDUCED,
+                "experiment=fig9_10_landmarks_trace",
+                "optimizer.max_iterations=20",
+                f"seed={seed}",
+            ],
+            fast=False,
+        ),
+        out,
+        verbose=False,
+    )
     art = dict(np.load(out / "trajectory.npz"))
     got = first_mutual_drop(art)
     assert got is not None, "no landmark-blind robot at the first mutual sighting"
@@ -98,12 +134,13 @@ def test_meeting_robots_filter_is_consistent_over_independent_runs():
     studies/paper/claims.py.) A 99.9% band, so a consistent filter fails it on 0.1% of noise
     seeds (4000 runs measured: mean 17.93 +- 0.10, variance 36.8 against chi2's 36), while the
     9% excess the study's pooled mean showed (19.6, one sigma of a 500-run mean is 0.27) is far
-    outside."""
-    _, problem, _, _ = build(compose_cfg(["experiment=fig2_meet", "profile=reduced"],
-                                         fast=False))
+    outside.
+    """
+    _, problem, _, _ = build(compose_cfg(["experiment=fig2_meet", "profile=reduced"], fast=False))
     runs, system = 500, problem.scenario.system
-    batch = problem.simulate(np.repeat(problem.init_mean[None], runs, axis=0),
-                             np.random.default_rng(12345))
+    batch = problem.simulate(
+        np.repeat(problem.init_mean[None], runs, axis=0), np.random.default_rng(12345)
+    )
     mean = float(np.mean(nees(system, batch.final_true, batch.final_belief)))
     lo, hi = stats.chi2.ppf([0.0005, 0.9995], runs * system.n) / runs
     assert system.n == 18

@@ -14,8 +14,8 @@ import pandas as pd
 import pytest
 from compose_helpers import compose_cfg
 
-from activeslam.app import build
-from optimizers.base import (
+from activeslam.experiments.app import build
+from activeslam.optimizers.base import (
     HISTORY_COLUMNS,
     Budget,
     BudgetedProblem,
@@ -23,7 +23,7 @@ from optimizers.base import (
     Optimizer,
     OptimizeResult,
 )
-from optimizers.problems import quadratic
+from activeslam.optimizers.problems import quadratic
 
 
 class Greedy(Optimizer):
@@ -38,12 +38,22 @@ class Greedy(Optimizer):
         it = 0
         while True:
             x = problem.init_mean + problem.init_std * rng.standard_normal(
-                (self.population, problem.dim))
+                (self.population, problem.dim)
+            )
             problem.evaluate(np.clip(x, problem.lower, problem.upper), rng)
             it += 1
-            callback({"iteration": it, "gamma": 0.0, "best": problem.best_cost,
-                      "elite_mean_cost": 0.0, "std_norm": 1.0, "rollouts": problem.rollouts,
-                      "feasible_fraction": 1.0, "wall_time_s": problem.elapsed()})
+            callback(
+                {
+                    "iteration": it,
+                    "gamma": 0.0,
+                    "best": problem.best_cost,
+                    "elite_mean_cost": 0.0,
+                    "std_norm": 1.0,
+                    "rollouts": problem.rollouts,
+                    "feasible_fraction": 1.0,
+                    "wall_time_s": problem.elapsed(),
+                }
+            )
 
 
 def test_an_optimizer_that_ignores_the_budget_is_stopped_by_the_wrapper():
@@ -62,8 +72,9 @@ def test_an_optimizer_that_ignores_the_budget_is_stopped_by_the_wrapper():
 
 def test_the_result_is_the_best_plan_evaluated_never_the_start_when_worse():
     problem = quadratic(3)
-    result = Greedy(population=50).run(problem, np.random.default_rng(1),
-                                       budget={"max_iterations": 3})
+    result = Greedy(population=50).run(
+        problem, np.random.default_rng(1), budget={"max_iterations": 3}
+    )
     assert result.cost == pytest.approx(problem.value(result.theta))
     assert result.cost < problem.value(problem.init_mean)
 
@@ -96,25 +107,49 @@ class IpoptWithoutChecks(Optimizer):
 
         f = Objective()
         x = ca.MX.sym("x", problem.dim)
-        solver = ca.nlpsol("s", "ipopt", {"x": x, "f": f(x)},
-                           {"ipopt.print_level": 0, "print_time": 0, "ipopt.max_iter": 500,
-                            "ipopt.hessian_approximation": "limited-memory"})
+        solver = ca.nlpsol(
+            "s",
+            "ipopt",
+            {"x": x, "f": f(x)},
+            {
+                "ipopt.print_level": 0,
+                "print_time": 0,
+                "ipopt.max_iter": 500,
+                "ipopt.hessian_approximation": "limited-memory",
+            },
+        )
         solver(x0=problem.init_mean, lbx=problem.lower, ubx=problem.upper)
         stats = solver.stats()
-        callback({"iteration": 1, "gamma": 0.0, "best": problem.best_cost,
-                  "elite_mean_cost": 0.0, "std_norm": 0.0, "rollouts": problem.rollouts,
-                  "feasible_fraction": 1.0, "wall_time_s": problem.elapsed()})
-        return OptimizeResult(problem.init_mean, np.inf, 0, 1, 0.0,
-                              pd.DataFrame(columns=list(HISTORY_COLUMNS)),
-                              f"ipopt_{stats['return_status']}")
+        callback(
+            {
+                "iteration": 1,
+                "gamma": 0.0,
+                "best": problem.best_cost,
+                "elite_mean_cost": 0.0,
+                "std_norm": 0.0,
+                "rollouts": problem.rollouts,
+                "feasible_fraction": 1.0,
+                "wall_time_s": problem.elapsed(),
+            }
+        )
+        return OptimizeResult(
+            problem.init_mean,
+            np.inf,
+            0,
+            1,
+            0.0,
+            pd.DataFrame(columns=list(HISTORY_COLUMNS)),
+            f"ipopt_{stats['return_status']}",
+        )
 
 
 def test_a_refusal_swallowed_by_casadi_still_stops_the_run():
     # CasADi turns the BudgetExhausted raised in the callback into a failed evaluation and
     # IPOPT carries on asking; the wrapper keeps refusing and the base reports the budget
     problem = quadratic(4)
-    result = IpoptWithoutChecks().run(problem, np.random.default_rng(0),
-                                      budget={"max_rollouts": 40})
+    result = IpoptWithoutChecks().run(
+        problem, np.random.default_rng(0), budget={"max_rollouts": 40}
+    )
     assert result.status == "max_rollouts"
     assert result.rollouts <= 40 and problem.rollouts <= 40
     assert result.cost == pytest.approx(problem.value(result.theta))
@@ -134,9 +169,11 @@ def test_budgeted_problem_refuses_whole_batches_and_then_everything():
 
 def test_bad_shared_budget_values_name_the_budget_key():
     opt = Greedy()
-    for bad, key in [({"max_rollouts": 0}, "max_rollouts"),
-                     ({"max_iterations": 1.5}, "max_iterations"),
-                     ({"max_wall_time_s": -1}, "max_wall_time_s")]:
+    for bad, key in [
+        ({"max_rollouts": 0}, "max_rollouts"),
+        ({"max_iterations": 1.5}, "max_iterations"),
+        ({"max_wall_time_s": -1}, "max_wall_time_s"),
+    ]:
         with pytest.raises(ValueError, match=rf"^budget\.{key}: "):
             opt.run(quadratic(2), np.random.default_rng(0), budget=bad)
 
@@ -144,8 +181,9 @@ def test_bad_shared_budget_values_name_the_budget_key():
 REDUCED = ["scenario.dt=0.25", "scenario.duration_s=10", "evaluation.runs=2"]
 
 
-@pytest.mark.parametrize("option", ["cem", "cem_paper", "pi2", "random", "scp", "casadi",
-                                    "torch_adam"])
+@pytest.mark.parametrize(
+    "option", ["cem", "cem_paper", "pi2", "random", "scp", "casadi", "torch_adam"]
+)
 def test_app_budget_keys_reach_every_optimizer(option):
     cfg = compose_cfg([f"optimizer={option}", *REDUCED, "budget.max_rollouts=60"], fast=False)
     _, problem, opt, _ = build(cfg)
@@ -169,17 +207,29 @@ class Misreporting(Optimizer):
 
     def minimize(self, problem, rng, callback=None):
         for _ in range(3):
-            x = np.clip(problem.init_mean + rng.standard_normal((5, problem.dim)),
-                        problem.lower, problem.upper)
+            x = np.clip(
+                problem.init_mean + rng.standard_normal((5, problem.dim)),
+                problem.lower,
+                problem.upper,
+            )
             problem.evaluate(x, rng)
-            callback({"iteration": 99, "best": -1.0, "rollouts": 0, "wall_time_s": -1.0,
-                      "feasible_fraction": 7.0, "mine": 1.0})
+            callback(
+                {
+                    "iteration": 99,
+                    "best": -1.0,
+                    "rollouts": 0,
+                    "wall_time_s": -1.0,
+                    "feasible_fraction": 7.0,
+                    "mine": 1.0,
+                }
+            )
         return None
 
 
 def test_the_base_stamps_the_common_history_columns():
-    result = Misreporting().run(quadratic(3), np.random.default_rng(0),
-                                budget={"max_rollouts": 100})
+    result = Misreporting().run(
+        quadratic(3), np.random.default_rng(0), budget={"max_rollouts": 100}
+    )
     hist = result.history
     assert list(hist.columns) == [*HISTORY_COLUMNS, "mine"]
     assert list(hist["iteration"]) == [1, 2, 3]

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 from compose_helpers import compose_cfg
 
-from activeslam.app import build
-from optimizers.base import HISTORY_COLUMNS
-from activeslam.registry import make
-from optimizers.casadi_opt import EXTRA_COLUMNS, CasadiGradient
-from optimizers.casadi_tools import GRADIENT_COST
+from activeslam.experiments.app import build
+from activeslam.experiments.registry import make
+from activeslam.optimizers.base import HISTORY_COLUMNS
+from activeslam.optimizers.casadi_opt import EXTRA_COLUMNS, CasadiGradient
+from activeslam.optimizers.casadi_tools import GRADIENT_COST
 
 REDUCED = ["scenario.dt=0.25"]  # the horizon in seconds stays; horizon_steps derived
 
@@ -65,16 +65,19 @@ def test_rollout_budget_is_never_exceeded():
 #: two_robot_obstacle with both robots heading straight at their targets and not turning (its
 #: YAML starts them on their least-turning arcs, which pass outside the circle): the initial
 #: mean then runs both robots through the safety circle
-STRAIGHT_AT_OBSTACLE = ["scenario.robots.0.start=[3.0,0.0,2.1025]", "scenario.robots.0.initial_omega=0",
-                        "scenario.robots.1.start=[-1.0,0.0,1.7628]", "scenario.robots.1.initial_omega=0"]
+STRAIGHT_AT_OBSTACLE = [
+    "scenario.robots.0.start=[3.0,0.0,2.1025]",
+    "scenario.robots.0.initial_omega=0",
+    "scenario.robots.1.start=[-1.0,0.0,1.7628]",
+    "scenario.robots.1.initial_omega=0",
+]
 
 
 def test_obstacle_constraints_give_a_feasible_plan():
     problem = problem_for("two_robot_obstacle", STRAIGHT_AT_OBSTACLE)
     start = problem.evaluate(problem.init_mean[None])
     assert not start.feasible[0]  # the straight plans cross the safety circle
-    opt = casadi(restarts=0, max_iter=10, max_iterations=None, max_rollouts=600,
-                         score_iterates=3)
+    opt = casadi(restarts=0, max_iter=10, max_iterations=None, max_rollouts=600, score_iterates=3)
     result = opt.run(problem, np.random.default_rng(0))
     assert np.isfinite(result.cost)
     assert problem.evaluate(result.theta[None]).feasible[0]
@@ -84,21 +87,27 @@ def test_obstacle_constraints_give_a_feasible_plan():
 
 def test_seeded_restarts_are_reproducible_and_drawn_from_the_initial_distribution():
     problem = problem_for()
-    opt = casadi(restarts=2, max_iter=3, stall_tol=0.0, max_iterations=None,
-                         max_rollouts=400, score_iterates=2)
+    opt = casadi(
+        restarts=2,
+        max_iter=3,
+        stall_tol=0.0,
+        max_iterations=None,
+        max_rollouts=400,
+        score_iterates=2,
+    )
     a = opt.run(problem, np.random.default_rng(3))
     b = opt.run(problem, np.random.default_rng(3))
     np.testing.assert_array_equal(a.theta, b.theta)
-    assert a.cost == b.cost and a.info == {**b.info, "symbolic_build_s": a.info[
-        "symbolic_build_s"]}
+    assert a.cost == b.cost and a.info == {**b.info, "symbolic_build_s": a.info["symbolic_build_s"]}
     assert a.info["starts_solved"] == 3
     assert set(a.history["start"]) == {0, 1, 2}
 
 
 def test_sharpness_continuation_runs_every_stage_per_start():
     problem = problem_for()
-    opt = casadi(restarts=0, sharpness=[3.0, 30.0], max_iter=4, max_iterations=None,
-                         max_rollouts=400)
+    opt = casadi(
+        restarts=0, sharpness=[3.0, 30.0], max_iter=4, max_iterations=None, max_rollouts=400
+    )
     result = opt.run(problem, np.random.default_rng(0))
     assert list(result.history.groupby("stage")["sharpness"].first()) == [3.0, 30.0]
     assert result.info["sharpness"] == "3;30"
@@ -107,16 +116,17 @@ def test_sharpness_continuation_runs_every_stage_per_start():
 
 def test_wall_time_and_iteration_budgets_stop_it():
     problem = problem_for()
-    result = casadi(restarts=5, max_iterations=7).run(
-        problem, np.random.default_rng(0))
+    result = casadi(restarts=5, max_iterations=7).run(problem, np.random.default_rng(0))
     assert result.iterations == 7 and result.status == "max_iterations"
     result = casadi(restarts=5, max_iterations=None, max_wall_time_s=1.0).run(
-        problem, np.random.default_rng(0))
+        problem, np.random.default_rng(0)
+    )
     assert result.status == "max_wall_time" and result.wall_time_s < 10.0
 
 
-@pytest.mark.parametrize("bad", [{"restarts": -1}, {"sharpness": []}, {"sharpness": 0.0},
-                                 {"ipopt_options": "adaptive"}])
+@pytest.mark.parametrize(
+    "bad", [{"restarts": -1}, {"sharpness": []}, {"sharpness": 0.0}, {"ipopt_options": "adaptive"}]
+)
 def test_invalid_settings_name_the_key(bad):
     with pytest.raises(ValueError, match="optimizer"):
         casadi(**bad)

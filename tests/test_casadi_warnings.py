@@ -24,11 +24,26 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_budget_stop_prints_no_nan_warning(tmp_path, budget):
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     proc = subprocess.run(
-        [sys.executable, "-m", "activeslam", "optimizer=casadi", "scenario.dt=0.25",
-         "scenario.horizon_steps=200", f"optimizer.max_rollouts={budget}",
-         "optimizer.max_iterations=null", "evaluation.runs=2", "output.figures=false",
-         f"hydra.run.dir={tmp_path}"],
-        check=False, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+        [
+            sys.executable,
+            "-m",
+            "activeslam",
+            "optimizer=casadi",
+            "scenario.dt=0.25",
+            "scenario.horizon_steps=200",
+            f"optimizer.max_rollouts={budget}",
+            "optimizer.max_iterations=null",
+            "evaluation.runs=2",
+            "output.figures=false",
+            f"hydra.run.dir={tmp_path}",
+        ],
+        check=False,
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     output = proc.stdout + proc.stderr
     assert "NaN detected" not in output

@@ -20,7 +20,7 @@ import pytest
 from omegaconf import OmegaConf
 from plugin_dirs import plugin_dirs
 
-from activeslam.registry import CONF_DIR
+from activeslam.experiments.registry import CONF_DIR
 
 #: drifts known to remain, as data: (option YAML, key) -> where the other default lives. Each
 #: entry must still be a drift (the test fails once it is fixed, so the entry gets removed).
@@ -30,7 +30,8 @@ KNOWN_DRIFT: dict[tuple[str, str], str] = {}
 def _primary(paths) -> set:
     """Of several YAMLs with one ``_target_``, the class's own option -- the one named after its
     ``name`` attribute -- holds its defaults; the others are presets that override them. A
-    target with one YAML: that YAML."""
+    target with one YAML: that YAML.
+    """
     by_target = {}
     for path in paths:
         by_target.setdefault(OmegaConf.load(path)["_target_"], []).append(path)
@@ -65,7 +66,7 @@ def _class_defaults(target: str) -> dict:
     module, _, name = target.rpartition(".")
     obj = getattr(importlib.import_module(module), name)
     defaults = {}
-    for cls in (obj.__mro__ if inspect.isclass(obj) else [obj]):
+    for cls in obj.__mro__ if inspect.isclass(obj) else [obj]:
         init = cls.__init__ if inspect.isclass(cls) else cls
         if init is object.__init__:
             continue
@@ -77,8 +78,12 @@ def _class_defaults(target: str) -> dict:
 
 
 def _same(a, b) -> bool:
-    if isinstance(a, (int, float)) and isinstance(b, (int, float)) \
-            and not isinstance(a, bool) and not isinstance(b, bool):
+    if (
+        isinstance(a, (int, float))
+        and isinstance(b, (int, float))
+        and not isinstance(a, bool)
+        and not isinstance(b, bool)
+    ):
         return math.isclose(a, b, rel_tol=1e-12, abs_tol=0.0)
     if a in (None, {}, []) and b in (None, {}, []):
         return repr(a) == repr(b) or {repr(a), repr(b)} <= {"{}", "[]", "None"}
@@ -104,10 +109,12 @@ def test_yaml_values_equal_class_defaults(path):
         drift[key] = (value, default)
     expected = {key for (option, key) in KNOWN_DRIFT if option == label}
     unexpected = {k: v for k, v in drift.items() if k not in expected}
-    assert not unexpected, (f"{path}: YAML value vs class default "
-                            + ", ".join(f"{k} = {v[0]!r} vs {v[1]!r}" for k, v in unexpected.items()))
-    assert expected <= set(drift), f"{path}: fixed drift still listed in KNOWN_DRIFT: " \
-        f"{sorted(expected - set(drift))}"
+    assert not unexpected, f"{path}: YAML value vs class default " + ", ".join(
+        f"{k} = {v[0]!r} vs {v[1]!r}" for k, v in unexpected.items()
+    )
+    assert expected <= set(drift), (
+        f"{path}: fixed drift still listed in KNOWN_DRIFT: {sorted(expected - set(drift))}"
+    )
 
 
 def test_every_config_exposed_key_is_a_constructor_argument():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from activeslam.controls import PiecewiseAcceleration
+from activeslam.model.controls import PiecewiseAcceleration
 
 
 def make(R=1, S=3, N=100, dt=0.1, omega0=0.0):
@@ -37,7 +37,8 @@ def test_equal_fractions_give_equal_durations():
 
 def test_no_flat_direction_each_fraction_moves_its_segment_end():
     """The S-1 fractions map one-to-one to the S-1 segment ends (triangular Jacobian with a
-    non-zero diagonal), so no direction of the plan space leaves the plan unchanged."""
+    non-zero diagonal), so no direction of the plan space leaves the plan unchanged.
+    """
     ctl = make_min(R=1, S=4)
     theta = np.zeros((1, ctl.dim))
     theta[0, ctl.duration_mask()] = ctl.equal_fractions()
@@ -67,7 +68,7 @@ def test_omega_integrates_piecewise_constant_acceleration():
     assert omega.argmax() == 50
     # the heading change is the exact integral of the triangle profile omega(t):
     # omega0 T + 2 * (a (T/2)^2 / 2) = 0.05 * 10 + 0.02 * 5^2
-    assert mean.sum() * 0.1 == pytest.approx(0.05 * 10.0 + 0.02 * 5.0 ** 2, rel=1e-12)
+    assert mean.sum() * 0.1 == pytest.approx(0.05 * 10.0 + 0.02 * 5.0**2, rel=1e-12)
 
 
 def test_a_step_straddling_a_segment_end_takes_the_mean_acceleration():
@@ -91,13 +92,24 @@ def test_controls_hold_constant_speed_and_multi_robot_concatenation():
     assert u[0, -1, 0, 1] > 0 > u[0, -1, 1, 1]  # robot 1 uses theta[:1], robot 2 theta[1:]
 
 
-@pytest.mark.parametrize("kwargs, key", [
-    ({"segments": 0}, "segments"), ({"horizon_steps": 0}, "horizon_steps"),
-    ({"dt": 0.0}, "dt"), ({"speeds": np.array([np.nan])}, "speeds"),
-])
+@pytest.mark.parametrize(
+    "kwargs, key",
+    [
+        ({"segments": 0}, "segments"),
+        ({"horizon_steps": 0}, "horizon_steps"),
+        ({"dt": 0.0}, "dt"),
+        ({"speeds": np.array([np.nan])}, "speeds"),
+    ],
+)
 def test_bad_arguments_are_named(kwargs, key):
-    args = dict(n_robots=1, segments=2, horizon_steps=10, dt=0.1, speeds=np.ones(1),
-                initial_omega=np.zeros(1))
+    args = dict(
+        n_robots=1,
+        segments=2,
+        horizon_steps=10,
+        dt=0.1,
+        speeds=np.ones(1),
+        initial_omega=np.zeros(1),
+    )
     args.update(kwargs)
     with pytest.raises(ValueError, match=key):
         PiecewiseAcceleration(**args)

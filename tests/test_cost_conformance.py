@@ -5,7 +5,7 @@ The options are ``conf/cost/`` plus the ``cost/`` YAMLs of the folders named by
 ``position_variance`` is written only to the public protocol). Each is built from its YAML and
 checked through the planning problem exactly as the app uses it. No per-name branches: what
 differs between costs (a symbolic form or not) is read from the cost itself
-(:func:`activeslam.costs.symbolic_uncertainty_of`).
+(:func:`activeslam.planning.costs.symbolic_uncertainty_of`).
 
 Checks: the protocol (``cost(batch, scenario) -> CostTerms``, ``total (K,)``, the terms goal /
 uncertainty / control, each ``(K,)``, finite on a normal batch); NaN and infinite covariances
@@ -13,7 +13,7 @@ give a ``+inf`` total (never NaN, never an elite); feasibility (a batch that cro
 safety circle, or its planning margin, is infeasible with a ``+inf`` total, the same as for the
 paper's cost); the symbolic form agrees with the numeric one at sharp smoothing where it exists
 and is refused naming the cost where it does not; a protocol-only cost runs end to end with cem
-and random through ``activeslam.app.run`` and is refused by casadi and scp; a cost the symbolic
+and random through ``activeslam.experiments.app.run`` and is refused by casadi and scp; a cost the symbolic
 model cannot represent (a subclass with another uncertainty term) and an estimator it does not
 model (the UKF) are refused, never silently substituted.
 """
@@ -29,13 +29,13 @@ from omegaconf import OmegaConf
 from plugin_dirs import group_configs
 from test_symbolic import CASES, SHARP, boundary_margins, plan
 
-from activeslam.app import build, run
-from activeslam.costs import REQUIRED_TERMS, Cost, TerminalTrace, symbolic_uncertainty_of
-from activeslam.problem import PlanningProblem
-from activeslam.registry import instantiate_option, make
-from activeslam.symbolic import SymbolicCore
-from optimizers.cem import CrossEntropy
-from slambase.types import Belief, CostTerms
+from activeslam.core.types import Belief, CostTerms
+from activeslam.experiments.app import build, run
+from activeslam.experiments.registry import instantiate_option, make
+from activeslam.optimizers.cem import CrossEntropy
+from activeslam.planning.costs import REQUIRED_TERMS, Cost, TerminalTrace, symbolic_uncertainty_of
+from activeslam.planning.problem import PlanningProblem
+from activeslam.planning.symbolic import SymbolicCore
 
 COSTS = group_configs("cost")
 #: the built-in gradient optimizers: they plan on the symbolic form
@@ -127,7 +127,8 @@ def test_nan_and_inf_covariances_give_inf_never_nan(option):
     np.testing.assert_array_equal(scored.total[2:], clean[2:])
     # +inf is never an elite
     weights = make("optimizer", "cem", population=len(scored.total)).weights(
-        np.where(np.isinf(scored.total), np.inf, scored.total))
+        np.where(np.isinf(scored.total), np.inf, scored.total)
+    )
     assert np.all(weights[np.isinf(scored.total)] == 0)
 
 
@@ -206,8 +207,9 @@ def test_log_det_gradient_matches_finite_differences():
     for i in range(problem.dim):
         e = np.zeros(problem.dim)
         e[i] = 1e-6 * max(1.0, abs(theta[i]))
-        fd = (float(sym.cost_function(theta + e)) - float(sym.cost_function(theta - e))) \
-            / (2 * e[i])
+        fd = (float(sym.cost_function(theta + e)) - float(sym.cost_function(theta - e))) / (
+            2 * e[i]
+        )
         assert grad[i] == pytest.approx(fd, rel=1e-4, abs=1e-6 * np.abs(grad).max()), i
 
 
@@ -219,16 +221,20 @@ def test_over_poses_takes_the_robot_block():
     got = problem.cost(batch, problem.scenario).terms["uncertainty"]
     np.testing.assert_allclose(got, want, rtol=1e-12)
     eig = make("cost", "max_eigenvalue", over="state", w_maxeig=1.0)(batch, problem.scenario)
-    np.testing.assert_allclose(eig.terms["uncertainty"],
-                               np.linalg.eigvalsh(batch.final_belief.cov)[:, -1], rtol=1e-12)
+    np.testing.assert_allclose(
+        eig.terms["uncertainty"], np.linalg.eigvalsh(batch.final_belief.cov)[:, -1], rtol=1e-12
+    )
     with pytest.raises(ValueError, match=r"^cost.over: "):
         make("cost", "log_det", over="robots")
 
 
 # ------------------------------------------- plug-ins through every optimizer
 def _cfg(cost_option: str, optimizer: str, extra=(), fast=True):
-    cfg = compose_cfg(["scenario=single_robot", f"optimizer={optimizer}", *SHORT, *extra]
-                      + ([] if fast else PLAIN), fast=fast)
+    cfg = compose_cfg(
+        ["scenario=single_robot", f"optimizer={optimizer}", *SHORT, *extra]
+        + ([] if fast else PLAIN),
+        fast=fast,
+    )
     cfg.cost = OmegaConf.load(COSTS[cost_option])
     return cfg
 
@@ -241,8 +247,9 @@ def test_protocol_only_cost_runs_end_to_end(tmp_path, optimizer):
     assert PROTOCOL_ONLY, "examples/plugins/cost/position_variance.yaml is missing"
     cost = cost_of(PROTOCOL_ONLY[0])
     assert not isinstance(cost, TerminalTrace) and symbolic_uncertainty_of(cost) is None
-    row = run(_cfg(PROTOCOL_ONLY[0], optimizer, ["optimizer.max_iterations=2"]), tmp_path,
-              verbose=False)
+    row = run(
+        _cfg(PROTOCOL_ONLY[0], optimizer, ["optimizer.max_iterations=2"]), tmp_path, verbose=False
+    )
     assert row["status"] == "ok" and row["cost"] == "position_variance"
     assert np.isfinite(row["cost_total"]) and np.isfinite(row["cost_uncertainty"])
     assert (tmp_path / "result.parquet").is_file()
@@ -261,8 +268,9 @@ def test_gradient_optimizers_refuse_a_trace_subclass_with_another_term(tmp_path,
         def uncertainty(self, batch, scenario):
             return 0.5 * super().uncertainty(batch, scenario)
 
-    cfg = compose_cfg(["scenario=single_robot", f"optimizer={optimizer}", *PLAIN, *SHORT],
-                      fast=False)
+    cfg = compose_cfg(
+        ["scenario=single_robot", f"optimizer={optimizer}", *PLAIN, *SHORT], fast=False
+    )
     scenario, problem, opt, _ = build(cfg)
     cost = HalfTrace(**{k: v for k, v in vars(problem.cost).items()})
     problem = PlanningProblem(scenario, problem.estimator, cost)
@@ -272,8 +280,10 @@ def test_gradient_optimizers_refuse_a_trace_subclass_with_another_term(tmp_path,
 
 @pytest.mark.parametrize("optimizer", GRADIENT)
 def test_gradient_optimizers_refuse_an_estimator_they_do_not_model(tmp_path, optimizer):
-    cfg = compose_cfg(["scenario=single_robot", "estimator=ukf", f"optimizer={optimizer}",
-                       *PLAIN, *SHORT], fast=False)
+    cfg = compose_cfg(
+        ["scenario=single_robot", "estimator=ukf", f"optimizer={optimizer}", *PLAIN, *SHORT],
+        fast=False,
+    )
     with pytest.raises(ValueError, match=r"^estimator: .*UKF"):
         run(cfg, tmp_path, verbose=False)
 
@@ -282,7 +292,7 @@ def test_symbolic_core_accepts_exactly_the_modelled_estimators():
     problem = problem_with(make("cost", "terminal_trace"), "single_robot", SHORT)
     for option in ("ekf", "joseph_ekf"):
         SymbolicCore(problem.scenario, problem.cost, estimator=make("estimator", option))
-    from estimators.ekf import EKF
+    from activeslam.estimators.ekf import EKF
 
     class TweakedEKF(EKF):
         pass
@@ -295,13 +305,16 @@ def test_symbolic_core_accepts_exactly_the_modelled_estimators():
 def test_criterion_weights_follow_the_written_rule():
     """docs/costs.md: the same response to a uniform relative shrink of Sigma_T as terminal_trace's
     w_trace trace, at single_robot's initial plan (3 significant digits); terminal_trace's
-    control and goal weights."""
+    control and goal weights.
+    """
     trace_cost = make("cost", "terminal_trace")
     problem = problem_with(trace_cost, "single_robot")
     cov = problem.simulate(problem.init_mean[None], None).final_belief.cov[0]
     scale = trace_cost.w_trace * np.trace(cov)
-    rules = {"log_det": ("w_logdet", lambda S: scale / S.shape[0]),
-             "max_eigenvalue": ("w_maxeig", lambda S: scale / np.linalg.eigvalsh(S)[-1])}
+    rules = {
+        "log_det": ("w_logdet", lambda S: scale / S.shape[0]),
+        "max_eigenvalue": ("w_maxeig", lambda S: scale / np.linalg.eigvalsh(S)[-1]),
+    }
     for option, (key, rule) in rules.items():
         cost = make("cost", option)
         S = cov if cost.over == "state" else cov[:3, :3]

@@ -8,9 +8,9 @@ from filter_scenarios import two_robot_circles
 from omegaconf import OmegaConf
 from plugin_dirs import group_configs
 
-from activeslam.registry import CONF_DIR, estimator_options, make_estimator
-from estimators.base import Belief, Estimator, Measurements
-from estimators.ekf import EKF, kalman_gain
+from activeslam.estimators.base import Belief, Estimator, Measurements
+from activeslam.estimators.ekf import EKF, kalman_gain
+from activeslam.experiments.registry import CONF_DIR, estimator_options, make_estimator
 
 
 # ----------------------------------------------------------------- Belief
@@ -18,15 +18,18 @@ def _good(K=2, n=3):
     return np.zeros((K, n)), np.tile(np.eye(n), (K, 1, 1))
 
 
-@pytest.mark.parametrize("mutate, name", [
-    (lambda m, P: (m[:, :, None], P), "belief.mean"),
-    (lambda m, P: (np.where(m == 0, np.nan, m), P), "belief.mean"),
-    (lambda m, P: (m, P[:, :2, :2]), "belief.cov"),
-    (lambda m, P: (m, P[:1]), "belief.cov"),
-    (lambda m, P: (m, np.where(P == 1, np.inf, P)), "belief.cov"),
-    (lambda m, P: (m, P + np.triu(np.ones(3), 1)), "belief.cov"),       # not symmetric
-    (lambda m, P: (m, P - 2 * np.eye(3)), "belief.cov"),                # not PSD
-])
+@pytest.mark.parametrize(
+    "mutate, name",
+    [
+        (lambda m, P: (m[:, :, None], P), "belief.mean"),
+        (lambda m, P: (np.where(m == 0, np.nan, m), P), "belief.mean"),
+        (lambda m, P: (m, P[:, :2, :2]), "belief.cov"),
+        (lambda m, P: (m, P[:1]), "belief.cov"),
+        (lambda m, P: (m, np.where(P == 1, np.inf, P)), "belief.cov"),
+        (lambda m, P: (m, P + np.triu(np.ones(3), 1)), "belief.cov"),  # not symmetric
+        (lambda m, P: (m, P - 2 * np.eye(3)), "belief.cov"),  # not PSD
+    ],
+)
 def test_belief_checked_rejects_bad_priors(mutate, name):
     mean, cov = mutate(*_good())
     with pytest.raises(ValueError, match=rf"^{name}\b"):

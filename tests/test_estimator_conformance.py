@@ -64,10 +64,10 @@ from omegaconf import OmegaConf
 from plugin_dirs import group_configs
 from scipy.stats import chi2
 
-from activeslam.registry import instantiate_option
-from activeslam.system import wrap_angle
-from estimators.base import Belief, Measurements
-from estimators.ekf import EKF
+from activeslam.estimators.base import Belief, Measurements
+from activeslam.estimators.ekf import EKF
+from activeslam.experiments.registry import instantiate_option
+from activeslam.model.system import wrap_angle
 
 
 # ---------------------------------------------------------------- linear-Gaussian
@@ -103,8 +103,9 @@ def test_exact_on_linear_gaussian_model(estimator):
         got_P.append(belief.cov)
     got_m, got_P = np.array(got_m), np.array(got_P)
     for k in range(prior.K):
-        ref_m, ref_P = kalman_filter(model, prior.mean[k], prior.cov[k], u[:, k], z[:, k],
-                                     visible[:, k])
+        ref_m, ref_P = kalman_filter(
+            model, prior.mean[k], prior.cov[k], u[:, k], z[:, k], visible[:, k]
+        )
         assert relative_error(got_m[:, k], ref_m) <= 1e-10
         assert relative_error(got_P[:, k], ref_P) <= 1e-10
 
@@ -118,10 +119,12 @@ def test_covariance_symmetric_psd_over_long_horizon(estimator):
         P = belief.cov
         assert np.all(np.isfinite(P)) and np.all(np.isfinite(belief.mean)), f"step {t}"
         scale = np.max(np.abs(np.diagonal(P, axis1=1, axis2=2)), axis=1)
-        worst["asym"] = max(worst["asym"],
-                            float(np.max(np.abs(P - np.swapaxes(P, 1, 2)).max((1, 2)) / scale)))
-        worst["min_eig"] = min(worst["min_eig"],
-                               float(np.min(np.linalg.eigvalsh(P).min(1) / scale)))
+        worst["asym"] = max(
+            worst["asym"], float(np.max(np.abs(P - np.swapaxes(P, 1, 2)).max((1, 2)) / scale))
+        )
+        worst["min_eig"] = min(
+            worst["min_eig"], float(np.min(np.linalg.eigvalsh(P).min(1) / scale))
+        )
 
     run(estimator, case, every=check)
     assert worst["asym"] <= 1e-12
@@ -202,8 +205,11 @@ def test_consistency_checks_reject_an_overconfident_filter():
     """Negative control: the same checks fail for an EKF told the noise is 20 % smaller."""
     case = single_robot_mc()
     s = case.system
-    told = dataclasses.replace(s, wheel_noise_density=0.8 * s.wheel_noise_density,
-                               measurement_noise_std=0.8 * s.measurement_noise_std)
+    told = dataclasses.replace(
+        s,
+        wheel_noise_density=0.8 * s.wheel_noise_density,
+        measurement_noise_std=0.8 * s.measurement_noise_std,
+    )
     nees, nis, dof, n = _monte_carlo(EKF(), case, filter_system=told)
     assert not nees_check(nees, n)[0]
     assert not nis_check(nis, dof)[0]
@@ -226,10 +232,11 @@ def test_batch_equals_separate_runs(estimator):
     for k in range(case.prior.K):
         belief = case.prior[k]
         for t in range(case.steps):
-            belief = estimator.step(belief, case.system, case.controls[t, k: k + 1],
-                                    case.measurements[t][k])
-        assert relative_error(belief.mean, batch.mean[k: k + 1]) <= 1e-12
-        assert relative_error(belief.cov, batch.cov[k: k + 1]) <= 1e-12
+            belief = estimator.step(
+                belief, case.system, case.controls[t, k : k + 1], case.measurements[t][k]
+            )
+        assert relative_error(belief.mean, batch.mean[k : k + 1]) <= 1e-12
+        assert relative_error(belief.cov, batch.cov[k : k + 1]) <= 1e-12
 
 
 def test_update_is_sequential_in_pairs_order(estimator):
@@ -277,11 +284,15 @@ def test_inputs_not_mutated_and_outputs_not_aliased(estimator):
     belief = estimator.predict(case.prior, system, case.controls[0])
     u, meas = case.controls[1], case.measurements[0]
     snapshot = [a.copy() for a in (belief.mean, belief.cov, u, meas.z, meas.visible)]
-    out = [estimator.predict(belief, system, u), estimator.update(belief, system, meas),
-           estimator.step(belief, system, u, meas)]
+    out = [
+        estimator.predict(belief, system, u),
+        estimator.update(belief, system, meas),
+        estimator.step(belief, system, u, meas),
+    ]
     estimator.innovation(belief, system, meas, int(np.flatnonzero(meas.visible[0])[0]))
-    for before, after in zip(snapshot, (belief.mean, belief.cov, u, meas.z, meas.visible),
-                             strict=True):
+    for before, after in zip(
+        snapshot, (belief.mean, belief.cov, u, meas.z, meas.visible), strict=True
+    ):
         assert np.array_equal(before, after)
     for b in out:
         b.mean[...] = -1.0
@@ -300,8 +311,12 @@ class DenseOnlySystem:
         self._system = system
 
     def __getattr__(self, name):
-        if name in ("robot_jacobian_blocks", "process_noise_blocks", "measurement_columns",
-                    "measurement_jacobian_blocks"):
+        if name in (
+            "robot_jacobian_blocks",
+            "process_noise_blocks",
+            "measurement_columns",
+            "measurement_jacobian_blocks",
+        ):
             raise AttributeError(name)
         return getattr(self._system, name)
 
@@ -334,7 +349,8 @@ class StructuredWrappingSystem:
 def test_heading_wrapping_does_not_change_the_belief(estimator, structured):
     """The same filter path on a system that wraps its headings and on one that does not
     (the dense contract, and the structured paths an estimator may take on the built-in
-    System)."""
+    System).
+    """
     case = _short_circles()
     system = case.system
     plain_system = system if structured else DenseOnlySystem(system)
@@ -343,7 +359,7 @@ def test_heading_wrapping_does_not_change_the_belief(estimator, structured):
     mean = case.prior.mean.copy()
     mean[:, angles] = np.pi - 0.02  # the heading spread straddles +-pi
     cov = case.prior.cov.copy()
-    cov[:, angles, angles] = 0.1 ** 2
+    cov[:, angles, angles] = 0.1**2
     plain = wrapped = Belief(mean, cov)
     u = np.broadcast_to(np.array([[0.3, 0.4], [0.3, 0.2]]), case.controls[0].shape)
     rng = np.random.default_rng(5)
@@ -364,6 +380,7 @@ def test_heading_wrapping_does_not_change_the_belief(estimator, structured):
 # ------------------------------------------------------------------ bad input
 def _bad_inputs():
     """``(id, call(estimator, belief, system, u, meas), name the error must mention)``."""
+
     def with_z(meas, fn):
         z = meas.z.copy()
         fn(z)
@@ -377,18 +394,28 @@ def _bad_inputs():
         ("u_rows", lambda e, b, s, u, m: e.predict(b, s, u[:-1]), "u"),
         ("u_nan", lambda e, b, s, u, m: e.predict(b, s, u + np.nan), "u"),
         ("belief_type", lambda e, b, s, u, m: e.predict((b.mean, b.cov), s, u), "belief"),
-        ("belief_dim", lambda e, b, s, u, m: e.predict(Belief(b.mean[:, :-1],
-                                                              b.cov[:, :-1, :-1]), s, u),
-         "belief"),
+        (
+            "belief_dim",
+            lambda e, b, s, u, m: e.predict(Belief(b.mean[:, :-1], b.cov[:, :-1, :-1]), s, u),
+            "belief",
+        ),
         ("measurements_type", lambda e, b, s, u, m: e.update(b, s, m.z), "measurements"),
-        ("z_columns", lambda e, b, s, u, m: e.update(b, s, Measurements(m.z[:, :-1],
-                                                                        m.visible[:, :-1])),
-         "measurements.z"),
+        (
+            "z_columns",
+            lambda e, b, s, u, m: e.update(b, s, Measurements(m.z[:, :-1], m.visible[:, :-1])),
+            "measurements.z",
+        ),
         ("z_rows", lambda e, b, s, u, m: e.update(b, s, m[:-1]), "measurements.z"),
-        ("z_nan", lambda e, b, s, u, m: e.update(b, s, with_z(m, nan_on_visible)),
-         "measurements.z"),
-        ("innovation_z_rows", lambda e, b, s, u, m: e.innovation(b, s, m[:-1], 0),
-         "measurements.z"),
+        (
+            "z_nan",
+            lambda e, b, s, u, m: e.update(b, s, with_z(m, nan_on_visible)),
+            "measurements.z",
+        ),
+        (
+            "innovation_z_rows",
+            lambda e, b, s, u, m: e.innovation(b, s, m[:-1], 0),
+            "measurements.z",
+        ),
     ]
 
 
@@ -407,8 +434,9 @@ def test_bad_input_raises_value_error_naming_it(estimator, case):
 # ------------------------------------------------------------------ compiled rollout
 def _circle_rollouts(estimator, noisy: bool, steps: int):
     """``(case, go)``: two robots on circles (3 plans, ``steps`` steps), and ``go(backend)``,
-    the rollout of ``estimator`` along them on that backend (the same noise draw each call)."""
-    from activeslam.rollout import simulate
+    the rollout of ``estimator`` along them on that backend (the same noise draw each call).
+    """
+    from activeslam.rollout.simulate import simulate
 
     case = two_robot_circles(K=3, steps=steps, seed=4)
     controls = np.ascontiguousarray(np.swapaxes(case.controls, 0, 1))
@@ -423,10 +451,13 @@ def _circle_rollouts(estimator, noisy: bool, steps: int):
 
 def _assert_rollouts_match(got, ref, tol: float):
     """Final covariance, mean and information gain within ``tol`` (relative) of the reference,
-    and the same sighting counts."""
-    for a, b in ((got.final_belief.cov, ref.final_belief.cov),
-                 (got.final_belief.mean, ref.final_belief.mean),
-                 (got.information_gain, ref.information_gain)):
+    and the same sighting counts.
+    """
+    for a, b in (
+        (got.final_belief.cov, ref.final_belief.cov),
+        (got.final_belief.mean, ref.final_belief.mean),
+        (got.information_gain, ref.information_gain),
+    ):
         assert relative_error(a, b) <= tol
     for name in ("landmark_sightings", "robot_sightings", "mutual_steps"):
         np.testing.assert_array_equal(getattr(got, name), getattr(ref, name), err_msg=name)
@@ -434,10 +465,11 @@ def _assert_rollouts_match(got, ref, tol: float):
 
 @pytest.mark.parametrize("noisy", [False, True], ids=["noise_free", "noisy"])
 def test_compiled_rollout_matches_reference(estimator, noisy):
-    """Where a compiled kernel exists for the estimator (``activeslam.kernel``), the rollout it
+    """Where a compiled kernel exists for the estimator (``activeslam.rollout.kernel``), the rollout it
     runs matches the numpy reference to 1e-12; where none exists, ``backend="auto"`` is the
-    reference and ``backend="numba"`` is refused."""
-    from activeslam.rollout import kernel_applies
+    reference and ``backend="numba"`` is refused.
+    """
+    from activeslam.rollout.simulate import kernel_applies
 
     case, go = _circle_rollouts(estimator, noisy, steps=300)
     ref = go("numpy")
@@ -454,9 +486,10 @@ def test_compiled_rollout_matches_reference(estimator, noisy):
 def test_torch_rollout_matches_reference_or_is_refused(estimator, noisy):
     """An estimator written on the array API (``array_api = True``) runs unchanged on torch
     tensors (``backend="torch"``, CPU here) and matches the numpy reference to 1e-10; one that
-    is not is refused with a ``ValueError`` naming the backend and the estimator."""
+    is not is refused with a ``ValueError`` naming the backend and the estimator.
+    """
     pytest.importorskip("torch")
-    from activeslam.rollout import torch_applies
+    from activeslam.rollout.simulate import torch_applies
 
     case, go = _circle_rollouts(estimator, noisy, steps=100)
     if not torch_applies(case.system, estimator):

@@ -1,5 +1,6 @@
 """Joseph form vs standard form (EKF and UKF), and the EKFs' structured fast path vs the dense
-reference."""
+reference.
+"""
 
 from __future__ import annotations
 
@@ -8,16 +9,16 @@ import pytest
 from filter_scenarios import long_horizon_case, two_robot_circles
 from omegaconf import OmegaConf
 
-from activeslam.registry import CONF_DIR, instantiate_option
-from estimators.ekf import (
+from activeslam.core.linalg import sym
+from activeslam.estimators.ekf import (
     EKF,
     JosephEKF,
     joseph_covariance_update,
     kalman_gain,
     standard_covariance_update,
 )
-from estimators.gaussian import JOSEPH, STANDARD
-from slambase.linalg import sym
+from activeslam.estimators.gaussian import JOSEPH, STANDARD
+from activeslam.experiments.registry import CONF_DIR, instantiate_option
 
 
 def _min_eig_of_symmetric_part(P):
@@ -36,12 +37,17 @@ def test_joseph_form_stays_psd_where_standard_form_goes_indefinite():
     joseph = joseph_covariance_update(P, H, R, K_bad)
     standard = standard_covariance_update(P, H, K_bad)
     assert np.all(_min_eig_of_symmetric_part(joseph) >= -1e-12 * np.abs(P).max())
-    np.testing.assert_allclose(joseph, np.swapaxes(joseph, 1, 2), rtol=0, atol=1e-12 * np.abs(
-        P).max())
+    np.testing.assert_allclose(
+        joseph, np.swapaxes(joseph, 1, 2), rtol=0, atol=1e-12 * np.abs(P).max()
+    )
     assert np.mean(_min_eig_of_symmetric_part(standard) < 0) > 0.9
     # with the optimal gain the two forms agree
-    np.testing.assert_allclose(joseph_covariance_update(P, H, R, K_opt),
-                               standard_covariance_update(P, H, K_opt), rtol=1e-8, atol=1e-8)
+    np.testing.assert_allclose(
+        joseph_covariance_update(P, H, R, K_opt),
+        standard_covariance_update(P, H, K_opt),
+        rtol=1e-8,
+        atol=1e-8,
+    )
 
 
 def test_standard_form_negative_variance_scalar_example():
@@ -49,8 +55,9 @@ def test_standard_form_negative_variance_scalar_example():
     P, H, R = np.ones((1, 1, 1)), np.ones((1, 1, 1)), 0.1 * np.ones((1, 1, 1))
     K = 2 / 1.1 * np.ones((1, 1, 1))
     assert standard_covariance_update(P, H, K)[0, 0, 0] < 0
-    np.testing.assert_allclose(joseph_covariance_update(P, H, R, K)[0, 0, 0],
-                               (1 - 2 / 1.1) ** 2 + (2 / 1.1) ** 2 * 0.1)
+    np.testing.assert_allclose(
+        joseph_covariance_update(P, H, R, K)[0, 0, 0], (1 - 2 / 1.1) ** 2 + (2 / 1.1) ** 2 * 0.1
+    )
 
 
 def _frobenius_rel(a, b):
@@ -67,8 +74,10 @@ def test_structured_path_equals_dense_path_over_long_horizon(cls):
         a = fast.step(a, case.system, case.controls[t], case.measurements[t])
         b = dense.step(b, case.system, case.controls[t], case.measurements[t])
         worst_cov = max(worst_cov, float(_frobenius_rel(a.cov, b.cov).max()))
-        worst_mean = max(worst_mean, float((np.linalg.norm(a.mean - b.mean, axis=1)
-                                            / np.linalg.norm(b.mean, axis=1)).max()))
+        worst_mean = max(
+            worst_mean,
+            float((np.linalg.norm(a.mean - b.mean, axis=1) / np.linalg.norm(b.mean, axis=1)).max()),
+        )
     assert worst_cov <= 1e-12
     assert worst_mean <= 1e-12
 
@@ -81,7 +90,8 @@ def _from_yaml(option: str, **overrides):
 
 def test_composed_dense_forms_are_the_textbook_forms_for_any_gain():
     """``STANDARD.dense`` / ``JOSEPH.dense`` on ``C = P H^T``, ``S = H P H^T + R`` are
-    ``(I - K H) P`` and eq. 12 ``(I - K H) P (I - K H)^T + K R K^T`` for any gain."""
+    ``(I - K H) P`` and eq. 12 ``(I - K H) P (I - K H)^T + K R K^T`` for any gain.
+    """
     rng = np.random.default_rng(1)
     k, n = 50, 6
     M = rng.standard_normal((k, n, n))
@@ -89,20 +99,31 @@ def test_composed_dense_forms_are_the_textbook_forms_for_any_gain():
     H = rng.standard_normal((k, 2, n))
     R = np.broadcast_to(0.05 * np.eye(2), (k, 2, 2))
     C, S = P @ np.swapaxes(H, 1, 2), H @ P @ np.swapaxes(H, 1, 2) + R
-    for K in (kalman_gain(P, H, R)[0], 2.5 * kalman_gain(P, H, R)[0],
-              rng.standard_normal((k, n, 2))):
+    for K in (
+        kalman_gain(P, H, R)[0],
+        2.5 * kalman_gain(P, H, R)[0],
+        rng.standard_normal((k, n, 2)),
+    ):
         scale = np.abs(P).max() * (1 + np.abs(K).max()) ** 2
-        np.testing.assert_allclose(JOSEPH.dense(P, K, C, S), joseph_covariance_update(P, H, R, K),
-                                   rtol=0, atol=1e-12 * scale)
-        np.testing.assert_allclose(STANDARD.dense(P, K, C, S),
-                                   sym(standard_covariance_update(P, H, K)),
-                                   rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(
+            JOSEPH.dense(P, K, C, S),
+            joseph_covariance_update(P, H, R, K),
+            rtol=0,
+            atol=1e-12 * scale,
+        )
+        np.testing.assert_allclose(
+            STANDARD.dense(P, K, C, S),
+            sym(standard_covariance_update(P, H, K)),
+            rtol=0,
+            atol=1e-12 * scale,
+        )
 
 
 def test_sigma_point_joseph_form_stays_psd_for_a_bad_gain():
     """With the sigma-point ``C`` and ``S`` the Joseph form is a congruence of the PSD joint
     covariance of ``(x, z)``, so it stays PSD for a sub-optimal gain; the standard form does
-    not."""
+    not.
+    """
     case = two_robot_circles(K=3, steps=1, seed=4)
     ukf = _from_yaml("joseph_ukf", local=False)
     meas = case.measurements[0]
@@ -119,7 +140,8 @@ def test_sigma_point_joseph_form_stays_psd_for_a_bad_gain():
 def test_joseph_ukf_equals_ukf_and_stays_symmetric_psd(local):
     """Joseph and standard forms agree in exact arithmetic for the optimal gain: on a
     well-conditioned case the Joseph UKF (from its YAML) tracks the UKF to 1e-10 at every step,
-    and its covariance stays exactly symmetric and PSD."""
+    and its covariance stays exactly symmetric and PSD.
+    """
     case = two_robot_circles(K=3, steps=200, seed=4)
     joseph, standard = _from_yaml("joseph_ukf", local=local), _from_yaml("ukf", local=local)
     assert joseph.covariance_update is JOSEPH and standard.covariance_update is STANDARD
@@ -129,8 +151,10 @@ def test_joseph_ukf_equals_ukf_and_stays_symmetric_psd(local):
         a = joseph.step(a, case.system, case.controls[t], case.measurements[t])
         b = standard.step(b, case.system, case.controls[t], case.measurements[t])
         worst_cov = max(worst_cov, float(_frobenius_rel(a.cov, b.cov).max()))
-        worst_mean = max(worst_mean, float((np.linalg.norm(a.mean - b.mean, axis=1)
-                                            / np.linalg.norm(b.mean, axis=1)).max()))
+        worst_mean = max(
+            worst_mean,
+            float((np.linalg.norm(a.mean - b.mean, axis=1) / np.linalg.norm(b.mean, axis=1)).max()),
+        )
         np.testing.assert_array_equal(a.cov, np.swapaxes(a.cov, 1, 2))
         assert np.all(_min_eig_of_symmetric_part(a.cov) >= -1e-12 * np.abs(a.cov).max())
     assert sum(int(mz.visible.sum()) for mz in case.measurements) > 100  # many updates compared
@@ -141,8 +165,9 @@ def test_joseph_ukf_equals_ukf_and_stays_symmetric_psd(local):
 def test_joseph_ukf_has_no_kernel_but_a_torch_path():
     """No compiled kernel exists for the Joseph UKF: ``backend=auto`` runs the reference and
     ``numba`` is refused; the reference is written on the array API (``array_api = True``), so
-    ``backend=torch`` runs it (matched to numpy in ``tests/test_torch_backend.py``)."""
-    from activeslam.rollout import kernel_applies, torch_applies
+    ``backend=torch`` runs it (matched to numpy in ``tests/test_torch_backend.py``).
+    """
+    from activeslam.rollout.simulate import kernel_applies, torch_applies
 
     case = two_robot_circles(K=1, steps=1, seed=0)
     est = _from_yaml("joseph_ukf")

@@ -1,5 +1,5 @@
 """The samplers' start distribution (Scenario.initial_covariance) and the end-point chart they
-draw in (activeslam/chart.py), built from the shipped YAMLs.
+draw in (activeslam/model/chart.py), built from the shipped YAMLs.
 
 The rule: in the diagonal distribution's units, the directions that do not move an end point
 (first order) keep their spread, and no direction moves an end point by more than
@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from activeslam.scenario import Scenario
-from optimizers.base import initial_covariance
+from activeslam.model.scenario import Scenario
+from activeslam.optimizers.base import initial_covariance
 
 CONF = Path(__file__).resolve().parents[1] / "conf" / "scenario"
 SCENARIOS = sorted(p.stem for p in CONF.glob("*.yaml"))
@@ -51,32 +51,36 @@ def test_shaped_start_keeps_the_valley_and_caps_the_end_point_spread(name):
     ends = A @ cz @ A.T
     miss = np.linalg.norm(sc.final_positions(mean[None])[0] - sc.targets, axis=1)
     assert miss.max() < sc.endpoint_init_std  # the shipped starts reach their targets
-    assert np.linalg.eigvalsh(ends).max() <= sc.endpoint_init_std ** 2 * (1 + 1e-6)
+    assert np.linalg.eigvalsh(ends).max() <= sc.endpoint_init_std**2 * (1 + 1e-6)
     # ... and it is the diagonal distribution's where that was already below D^2 (capped, not
     # replaced): the unshaped one moves the first acceleration's end point by metres
-    assert np.linalg.eigvalsh(A @ A.T).max() > 4 * sc.endpoint_init_std ** 2
+    assert np.linalg.eigvalsh(A @ A.T).max() > 4 * sc.endpoint_init_std**2
     # the directions that keep the end points keep their unit spread
     _, _, vt = np.linalg.svd(A)
-    null = vt[A.shape[0]:].T  # (m, m - 2R)
+    null = vt[A.shape[0] :].T  # (m, m - 2R)
     assert np.allclose(null.T @ cz @ null, np.eye(null.shape[1]), atol=1e-6)
 
 
 def test_a_start_that_misses_its_target_keeps_a_spread_that_covers_it():
-    sc = load("single_robot", robots=[{"start": [0.0, 0.0, 1.2], "target": [2.0, 15.0],
-                                        "speed": 0.31, "initial_omega": 0.0}])
+    sc = load(
+        "single_robot",
+        robots=[
+            {"start": [0.0, 0.0, 1.2], "target": [2.0, 15.0], "speed": 0.31, "initial_omega": 0.0}
+        ],
+    )
     mean, std = sc.initial_distribution()
     miss = np.linalg.norm(sc.final_positions(mean[None])[0] - sc.targets, axis=1)[0]
     assert miss > 3 * sc.endpoint_init_std
     A = end_jacobian(sc, mean, std)
     cz = sc.initial_covariance() / np.outer(std, std)
     top = np.linalg.eigvalsh(A @ cz @ A.T).max()
-    assert sc.endpoint_init_std ** 2 < top <= miss ** 2 * 1.01
+    assert sc.endpoint_init_std**2 < top <= miss**2 * 1.01
 
 
 def test_endpoint_init_std_null_gives_the_diagonal_and_bad_values_name_the_key():
     sc = load("two_robot_meet", endpoint_init_std=None)
     _, std = sc.initial_distribution()
-    assert np.array_equal(sc.initial_covariance(), np.diag(std ** 2))
+    assert np.array_equal(sc.initial_covariance(), np.diag(std**2))
     with pytest.raises(ValueError, match=r"scenario\.endpoint_init_std"):
         load("two_robot_meet", endpoint_init_std=-0.5)
     with pytest.raises(ValueError, match=r"scenario\.endpoint_init_std"):
@@ -87,7 +91,8 @@ def test_endpoint_init_std_null_gives_the_diagonal_and_bad_values_name_the_key()
 def test_chart_makes_the_end_points_linear_and_inverts(name):
     """In the chart the end point of a draw is its first-order prediction: exactly within a
     third of the start spread, and far closer than uncorrected at the full spread; from_plan
-    undoes to_plan where it converged."""
+    undoes to_plan where it converged.
+    """
     sc = load(name)
     chart = sc.endpoint_chart()
     mean, std = sc.initial_distribution()
@@ -130,7 +135,7 @@ def test_random_draws_come_from_the_shaped_start():
     """The floor draws from the same distribution, in the same chart, as the samplers."""
     from types import SimpleNamespace
 
-    from optimizers.random_draws import RandomDraws
+    from activeslam.optimizers.random_draws import RandomDraws
 
     sc = load("single_robot")
     mean, std = sc.initial_distribution()
@@ -143,7 +148,7 @@ def test_random_draws_come_from_the_shaped_start():
         rollouts = 0
 
         def evaluate(self, thetas, rng=None):
-            from slambase.types import CostTerms
+            from activeslam.core.types import CostTerms
 
             thetas = np.atleast_2d(thetas)
             seen.append(thetas)
@@ -151,17 +156,29 @@ def test_random_draws_come_from_the_shaped_start():
             z = np.zeros(len(thetas))
             return CostTerms(z, {"goal": z, "uncertainty": z, "control": z}, z == 0)
 
-    problem = Probe(dim=mean.size, lower=lower, upper=upper, init_mean=mean, init_std=std,
-                    init_cov=cov, chart=chart)
+    problem = Probe(
+        dim=mean.size,
+        lower=lower,
+        upper=upper,
+        init_mean=mean,
+        init_std=std,
+        init_cov=cov,
+        chart=chart,
+    )
     assert np.array_equal(initial_covariance(problem), cov)
-    RandomDraws(population=2000, max_iterations=1, max_rollouts=None,
-                max_wall_time_s=None).run(problem, np.random.default_rng(0))
+    RandomDraws(population=2000, max_iterations=1, max_rollouts=None, max_wall_time_s=None).run(
+        problem, np.random.default_rng(0)
+    )
     draws = np.vstack(seen)[1:]  # the start plan first
     # exactly the images through the chart of draws from N(init_mean, init_cov) (same rng)
-    from optimizers.base import covariance_root
+    from activeslam.optimizers.base import covariance_root
 
-    u = np.clip(chart.from_plan(mean)[0] + np.random.default_rng(0).standard_normal(
-        (2000, mean.size)) @ covariance_root(cov).T, lower, upper)
+    u = np.clip(
+        chart.from_plan(mean)[0]
+        + np.random.default_rng(0).standard_normal((2000, mean.size)) @ covariance_root(cov).T,
+        lower,
+        upper,
+    )
     np.testing.assert_allclose(draws, chart.to_plan(u), rtol=0, atol=1e-12)
     # and that is not the diagonal distribution: the accelerations' covariance is the shaped
     acc = ~sc.controls_map().duration_mask()
@@ -175,17 +192,26 @@ def test_random_draws_come_from_the_shaped_start():
 def test_final_positions_equal_the_step_by_step_motion_model(name):
     """The chart's end points (model.motion_end: the Euler recursion as one running sum) are the
     System's noise-free motion iterated step by step, bitwise: one model, two evaluation orders
-    that add in the same order."""
-    from activeslam.system import System
+    that add in the same order.
+    """
+    from activeslam.model.system import System
 
     sc = load(name)
     mean, std = sc.initial_distribution()
     thetas = mean + np.random.default_rng(5).standard_normal((7, mean.size)) * std
     u = sc.controls_map().controls(thetas)
     R = sc.n_robots
-    robots = System(R, np.zeros((0, 2)), sc.dt, sc.wheel_base, sc.wheel_noise_density,
-                    sc.measurement_noise_std, sc.sensing_range, bool(sc.robot_sensing),
-                    sc.sensor_rate)
+    robots = System(
+        R,
+        np.zeros((0, 2)),
+        sc.dt,
+        sc.wheel_base,
+        sc.wheel_noise_density,
+        sc.measurement_noise_std,
+        sc.sensing_range,
+        bool(sc.robot_sensing),
+        sc.sensor_rate,
+    )
     x = np.tile(sc._starts.reshape(-1), (u.shape[0], 1))
     for k in range(u.shape[1]):
         x = robots.motion(x, u[:, k])

@@ -1,4 +1,4 @@
-"""The compiled rollout (:mod:`activeslam.kernel`) against the numpy reference path.
+"""The compiled rollout (:mod:`activeslam.rollout.kernel`) against the numpy reference path.
 
 Every scenario in ``conf/scenario/`` (built from its YAML, the horizon shortened by taking five
 times fewer, five times longer steps so the paths and the sightings along them stay the same) and
@@ -26,11 +26,11 @@ from filter_scenarios import (
     two_robot_mc,
 )
 
-from activeslam.problem import PlanningProblem
-from activeslam.registry import make_estimator
-from activeslam.rollout import kernel_applies, simulate
-from estimators.ekf import EKF, JosephEKF
-from estimators.ukf import UKF
+from activeslam.estimators.ekf import EKF, JosephEKF
+from activeslam.estimators.ukf import UKF
+from activeslam.experiments.registry import make_estimator
+from activeslam.planning.problem import PlanningProblem
+from activeslam.rollout.simulate import kernel_applies, simulate
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((REPO / "conf" / "scenario").glob("*.yaml"))
@@ -40,7 +40,9 @@ TOL = 1e-12
 def _assert_match(kern, ref):
     if ref.recording is not None:
         for name in ("true_poses", "est_poses", "pose_var", "trace", "est_landmarks"):
-            assert relative_error(getattr(kern.recording, name), getattr(ref.recording, name)) <= TOL, name
+            assert (
+                relative_error(getattr(kern.recording, name), getattr(ref.recording, name)) <= TOL
+            ), name
         np.testing.assert_array_equal(kern.recording.visible, ref.recording.visible)
     assert relative_error(kern.final_belief.cov, ref.final_belief.cov) <= TOL
     assert relative_error(kern.final_belief.mean, ref.final_belief.mean) <= TOL
@@ -58,8 +60,9 @@ def _both(system, est, x0, P0, controls, seed, obstacles=(), record=False):
     out = []
     for backend in ("numba", "numpy"):
         rng = None if seed is None else np.random.default_rng(seed)
-        out.append(simulate(system, est, x0, P0, controls, rng, obstacles, record=record,
-                            backend=backend))
+        out.append(
+            simulate(system, est, x0, P0, controls, rng, obstacles, record=record, backend=backend)
+        )
     return out
 
 
@@ -69,8 +72,16 @@ def _both(system, est, x0, P0, controls, seed, obstacles=(), record=False):
 def test_kernel_matches_reference_on_every_scenario(path, est_cls, noisy):
     sc = coarse_scenario(path)
     controls = sc.controls_map().controls(random_plans(sc, 5, 0))
-    kern, ref = _both(sc.system, est_cls(), sc.true_initial_state(), sc.prior_cov(), controls,
-                      3 if noisy else None, sc.obstacle_list, record=noisy)
+    kern, ref = _both(
+        sc.system,
+        est_cls(),
+        sc.true_initial_state(),
+        sc.prior_cov(),
+        controls,
+        3 if noisy else None,
+        sc.obstacle_list,
+        record=noisy,
+    )
     assert (ref.landmark_sightings + ref.robot_sightings).sum() > 0  # the updates were exercised
     _assert_match(kern, ref)
 
@@ -81,8 +92,14 @@ def test_kernel_matches_reference_on_every_scenario(path, est_cls, noisy):
 def test_kernel_matches_reference_on_filter_scenarios(case_fn, est_cls, noisy):
     case = case_fn(K=4, steps=120, seed=1)
     controls = np.ascontiguousarray(np.swapaxes(case.controls, 0, 1))
-    kern, ref = _both(case.system, est_cls(), case.prior.mean[0], case.prior.cov[0], controls,
-                      5 if noisy else None)
+    kern, ref = _both(
+        case.system,
+        est_cls(),
+        case.prior.mean[0],
+        case.prior.cov[0],
+        controls,
+        5 if noisy else None,
+    )
     assert (ref.landmark_sightings + ref.robot_sightings).sum() > 0
     _assert_match(kern, ref)
 
@@ -90,14 +107,21 @@ def test_kernel_matches_reference_on_filter_scenarios(case_fn, est_cls, noisy):
 @pytest.mark.parametrize("est_cls", [EKF, JosephEKF, UKF])
 def test_parallel_path_matches_reference(est_cls):
     """Enough sample-steps that the kernel runs on all numba threads (not the small-call path)."""
-    from activeslam import kernel
+    from activeslam.rollout import kernel
 
     sc = coarse_scenario(REPO / "conf" / "scenario" / "two_robot_obstacle.yaml")
     K = 24
     controls = sc.controls_map().controls(random_plans(sc, K, 5))
     assert K * controls.shape[1] >= kernel.PARALLEL_MIN_SAMPLE_STEPS
-    kern, ref = _both(sc.system, est_cls(), sc.true_initial_state(), sc.prior_cov(), controls, 11,
-                      sc.obstacle_list)
+    kern, ref = _both(
+        sc.system,
+        est_cls(),
+        sc.true_initial_state(),
+        sc.prior_cov(),
+        controls,
+        11,
+        sc.obstacle_list,
+    )
     _assert_match(kern, ref)
 
 
@@ -106,12 +130,17 @@ def test_sensing_mask_is_honoured_by_both_paths(monkeypatch):
     controls = sc.controls_map().controls(random_plans(sc, 4, 1))
     N = controls.shape[1]
     monkeypatch.setattr(type(sc.system), "sensing_steps", lambda system, n: np.arange(n) % 3 == 0)
-    kern, ref = _both(sc.system, JosephEKF(), sc.true_initial_state(), sc.prior_cov(), controls,
-                      7)
+    kern, ref = _both(sc.system, JosephEKF(), sc.true_initial_state(), sc.prior_cov(), controls, 7)
     _assert_match(kern, ref)
     monkeypatch.undo()
-    full = simulate(sc.system, JosephEKF(), sc.true_initial_state(), sc.prior_cov(), controls,
-                    np.random.default_rng(7))
+    full = simulate(
+        sc.system,
+        JosephEKF(),
+        sc.true_initial_state(),
+        sc.prior_cov(),
+        controls,
+        np.random.default_rng(7),
+    )
     assert N > 3 and ref.landmark_sightings.sum() < full.landmark_sightings.sum()
 
 
@@ -120,8 +149,12 @@ class InflatedEKF(EKF):
 
     def update(self, belief, system, measurements):
         from dataclasses import replace
-        return super().update(belief, replace(system, measurement_noise_std=(
-            2 * system.measurement_noise_std)), measurements)
+
+        return super().update(
+            belief,
+            replace(system, measurement_noise_std=(2 * system.measurement_noise_std)),
+            measurements,
+        )
 
 
 def test_plugins_and_unsupported_modes_run_on_the_reference_path():
@@ -149,7 +182,7 @@ def test_plugins_and_unsupported_modes_run_on_the_reference_path():
 
 
 def test_planning_problem_backend_argument():
-    from activeslam.registry import make
+    from activeslam.experiments.registry import make
 
     sc = coarse_scenario(REPO / "conf" / "scenario" / "two_robot_obstacle.yaml")
     thetas = random_plans(sc, 6, 4)
@@ -164,18 +197,30 @@ def test_planning_problem_backend_argument():
 
 
 def test_quick_benchmark_runs():
-    res = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench_rollout.py"), "--quick"],
-                         check=False, capture_output=True, text=True, timeout=300,
-                         cwd=REPO)
+    res = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "bench_rollout.py"), "--quick"],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=REPO,
+    )
     assert res.returncode == 0, res.stderr
     assert "(c) kernel" in res.stdout and "JosephEKF  2" in res.stdout
 
 
 def test_quick_app_benchmark_runs():
     """benchmarks/bench_app.py --quick: the jobs run as subprocesses and their time, CPU time and
-    peak memory are printed."""
-    res = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench_app.py"), "--quick"],
-                         check=False, capture_output=True, text=True, timeout=600, cwd=REPO)
+    peak memory are printed.
+    """
+    res = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "bench_app.py"), "--quick"],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=REPO,
+    )
     assert res.returncode == 0, res.stderr
     lines = {line.split()[0]: line for line in res.stdout.splitlines() if line.strip()}
     for job in ("main", "fig9_10"):

@@ -1,64 +1,129 @@
 """The import layering of ``docs/layout.md``, checked on the source (every import, lazy ones too).
 
-    slambase    imports nothing of the project (numpy only)
-    estimators  imports slambase
-    optimizers  imports slambase (and optimizers)
-    activeslam  imports slambase, estimators, and -- only in its app layer -- optimizers
-
-So there is no import cycle between packages, and nothing below ``activeslam`` imports it.
+Each layer of the one installed namespace ``activeslam`` imports only the layers below it, and
+no module imports another that imports it back, directly or around a loop: there is no import
+cycle, so no lazy import exists to dodge one.
 """
 
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("slambase", "estimators", "optimizers", "activeslam")
-#: package -> the project packages it may import
-ALLOWED = {
-    "slambase": set(),
-    "estimators": {"slambase"},
-    "optimizers": {"slambase"},
-    "activeslam": {"slambase", "estimators", "optimizers"},
+#: layer -> its source folder (the namespace maps optimizers/ and estimators/ into activeslam)
+FOLDERS = {
+    "core": ROOT / "activeslam" / "core",
+    "estimators": ROOT / "estimators",
+    "model": ROOT / "activeslam" / "model",
+    "rollout": ROOT / "activeslam" / "rollout",
+    "planning": ROOT / "activeslam" / "planning",
+    "optimizers": ROOT / "optimizers",
+    "reporting": ROOT / "activeslam" / "reporting",
+    "experiments": ROOT / "activeslam" / "experiments",
 }
-#: modules of ``activeslam`` that may import ``optimizers`` (the app layer, which runs them)
-APP_LAYER = {"app", "registry"}
-#: imports still to be moved at merge (files another branch is editing), as data
-PENDING: set[tuple[str, str]] = set()
+#: layer -> the layers it may import (besides itself); one direction only
+ALLOWED = {
+    "core": set(),
+    "estimators": {"core"},
+    "model": {"core"},
+    "rollout": {"core", "estimators", "model"},
+    "planning": {"core", "estimators", "model", "rollout"},
+    "optimizers": {"core", "estimators", "model", "rollout", "planning"},
+    "reporting": {"core"},
+    "experiments": {
+        "core",
+        "estimators",
+        "model",
+        "rollout",
+        "planning",
+        "optimizers",
+        "reporting",
+        "conf",
+    },
+    # the package itself: __init__, __main__ and the two command-line modules
+    "top": {"experiments", "reporting"},
+}
+#: the only modules directly in activeslam/ (besides __init__ and __main__): command lines
+TOP_MODULES = {"__init__", "__main__", "report", "collect"}
+#: what any module may import from the package root
+ROOT_NAMES = {"activeslam", "activeslam.__version__"}
+
+
+def _module_name(path: Path) -> str:
+    for layer, folder in FOLDERS.items():
+        if path.parent == folder:
+            return f"activeslam.{layer}.{path.stem}".removesuffix(".__init__")
+    return f"activeslam.{path.stem}".removesuffix(".__init__")
+
+
+def _files() -> list[Path]:
+    files = sorted((ROOT / "activeslam").glob("*.py"))
+    for folder in FOLDERS.values():
+        files += sorted(folder.glob("*.py"))
+    return files
 
 
 def _imports(path: Path) -> set[str]:
+    """Every ``activeslam...`` module or name ``path`` imports, at any depth of the code."""
     tree = ast.parse(path.read_text())
     out = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
-            out |= {a.name.split(".")[0] for a in node.names}
+            out |= {a.name for a in node.names}
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            out.add(node.module.split(".")[0])
-    return out & set(PACKAGES)
+            out |= {f"{node.module}.{a.name}" for a in node.names} | {node.module}
+    return {m for m in out if m.split(".")[0] == "activeslam"}
 
 
-def _files():
-    return [p for pkg in PACKAGES for p in sorted((ROOT / pkg).glob("*.py"))]
+def _layer(module: str) -> str:
+    parts = module.split(".")
+    if len(parts) == 1 or parts[1] not in {*FOLDERS, "conf"}:
+        return "top"
+    return parts[1]
 
 
-@pytest.mark.parametrize("path", _files(), ids=lambda p: f"{p.parent.name}/{p.name}")
+MODULES = {_module_name(p): p for p in _files()}
+
+
+@pytest.mark.parametrize("path", _files(), ids=lambda p: str(p.relative_to(ROOT)))
 def test_imports_follow_the_layering(path):
-    pkg = path.parent.name
-    allowed = ALLOWED[pkg] | {pkg}
-    if pkg == "activeslam" and path.stem not in APP_LAYER:
-        allowed = allowed - {"optimizers"}
-    rel = f"{pkg}/{path.name}"
-    bad = {m for m in _imports(path) - allowed if (rel, m) not in PENDING}
-    assert not bad, f"{rel} imports {sorted(bad)}; allowed: {sorted(allowed)} (docs/layout.md)"
+    module = _module_name(path)
+    layer = _layer(module)
+    allowed = ALLOWED[layer] | {layer}
+    bad = sorted(m for m in _imports(path) if _layer(m) not in allowed and m not in ROOT_NAMES)
+    assert not bad, f"{module} imports {bad}; {layer} may import {sorted(allowed)}"
 
 
-def test_pending_exceptions_are_still_needed():
-    for rel, module in PENDING:
-        assert module in _imports(ROOT / rel), f"{rel} no longer imports {module}: drop it"
+def test_no_import_cycle_between_modules():
+    graph = {
+        name: {m for m in _imports(path) if m in MODULES and m != name}
+        for name, path in MODULES.items()
+    }
+    state: dict[str, int] = {}
+
+    def visit(node: str, stack: list[str]) -> None:
+        state[node] = 1
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == 1:
+                cycle = stack[stack.index(nxt) :] + [nxt] if nxt in stack else [node, nxt]
+                pytest.fail(f"import cycle: {' -> '.join(cycle)}")
+            if nxt not in state:
+                visit(nxt, [*stack, nxt])
+        state[node] = 2
+
+    for name in sorted(graph):
+        if name not in state:
+            visit(name, [name])
+
+
+def test_the_package_root_holds_only_its_entry_points():
+    found = {p.stem for p in (ROOT / "activeslam").glob("*.py")}
+    assert found <= TOP_MODULES, f"modules directly in activeslam/: {sorted(found - TOP_MODULES)}"
 
 
 def test_one_definition_of_the_shared_helpers():
@@ -66,6 +131,21 @@ def test_one_definition_of_the_shared_helpers():
     for name in names:
         hits = [str(p.relative_to(ROOT)) for p in _files() if name in p.read_text()]
         assert len(hits) == 1, f"{name!r} defined in {hits}"
+
+
+def test_only_activeslam_is_installed_as_a_top_level_name(tmp_path):
+    """Outside the checkout, the old top-level names do not import: nothing can collide."""
+    code = (
+        "import importlib.util, sys\n"
+        "names = ['optimizers', 'estimators', 'slambase']\n"
+        "found = [n for n in names if importlib.util.find_spec(n) is not None]\n"
+        "import activeslam.optimizers.cem, activeslam.estimators.ekf, activeslam.core.types\n"
+        "sys.exit(f'importable: {found}' if found else 0)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr + done.stdout
 
 
 def test_a_missing_plugin_folder_is_an_error_not_dropped_tests(tmp_path):

@@ -33,14 +33,14 @@ def joint_conditioning(model, m0, P0, u, z, visible, t_end):
     mean = m0.copy()
     for t in range(T):
         M = A @ M
-        M[:, n * (t + 1): n * (t + 2)] += np.eye(n)
+        M[:, n * (t + 1) : n * (t + 2)] += np.eye(n)
         mean = A @ mean + B @ u[t]
         Ms.append(M.copy())
         means.append(mean.copy())
     noise_cov = np.zeros((n * (T + 1), n * (T + 1)))
     noise_cov[:n, :n] = P0
     for t in range(T):
-        noise_cov[n * (t + 1): n * (t + 2), n * (t + 1): n * (t + 2)] = Q
+        noise_cov[n * (t + 1) : n * (t + 2), n * (t + 1) : n * (t + 2)] = Q
     rows, obs_mean, obs, R_blocks = [], [], [], []
     for t in range(T):
         for j in np.flatnonzero(visible[t]):
@@ -55,13 +55,12 @@ def joint_conditioning(model, m0, P0, u, z, visible, t_end):
     Mz = np.vstack(rows)
     Rz = np.zeros((Mz.shape[0], Mz.shape[0]))
     for i, Rb in enumerate(R_blocks):
-        Rz[2 * i: 2 * i + 2, 2 * i: 2 * i + 2] = Rb
+        Rz[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] = Rb
     Sxx = Mx @ noise_cov @ Mx.T
     Sxz = Mx @ noise_cov @ Mz.T
     Szz = Mz @ noise_cov @ Mz.T + Rz
     gain = np.linalg.solve(Szz, Sxz.T).T
-    return (means[-1] + gain @ (np.concatenate(obs) - np.concatenate(obs_mean)),
-            Sxx - gain @ Sxz.T)
+    return (means[-1] + gain @ (np.concatenate(obs) - np.concatenate(obs_mean)), Sxx - gain @ Sxz.T)
 
 
 def test_reference_filter_equals_joint_gaussian_conditioning():
@@ -84,25 +83,27 @@ def test_dense_contract():
     model = small_model()
     rng = np.random.default_rng(1)
     x, u = rng.standard_normal((4, 3)), rng.standard_normal((4, 2))
-    np.testing.assert_allclose(model.motion(x, u),
-                               x @ model.transition_matrix.T + u @ model.control_matrix.T)
+    np.testing.assert_allclose(
+        model.motion(x, u), x @ model.transition_matrix.T + u @ model.control_matrix.T
+    )
     assert model.motion_jacobian(x, u).shape == (4, 3, 3)
     assert model.process_noise(x).shape == (4, 3, 3)
     assert model.n == 3 and model.n_controls == 2 and model.n_measurements == 2
     assert model.angle_indices.size == 0 and not model.has_structure
     for j in range(2):
         np.testing.assert_allclose(model.measure(x, j), model.measure_all(x)[:, j])
-        np.testing.assert_allclose(model.measurement_jacobian(x, j)[0],
-                                   model.measurement_matrices[j])
-        np.testing.assert_array_equal(model.measurement_noise(j),
-                                      model.measurement_noise_covs[j])
+        np.testing.assert_allclose(
+            model.measurement_jacobian(x, j)[0], model.measurement_matrices[j]
+        )
+        np.testing.assert_array_equal(model.measurement_noise(j), model.measurement_noise_covs[j])
     meas = model.sample_measurements(x, None)
     assert meas.visible.all() and meas.z.shape == (4, 2, 2)
     # sampled noise has the model's covariance
     big = np.zeros((20000, 3))
     w = model.sample_motion(big, np.zeros((20000, 2)), np.random.default_rng(0))
-    np.testing.assert_allclose(np.cov(w.T), model.process_noise_cov, atol=0.02 * np.max(
-        model.process_noise_cov))
+    np.testing.assert_allclose(
+        np.cov(w.T), model.process_noise_cov, atol=0.02 * np.max(model.process_noise_cov)
+    )
     v = model.sample_measurements(big, np.random.default_rng(0)).z[:, 1]
     np.testing.assert_allclose(np.cov(v.T), model.measurement_noise_covs[1], atol=0.02)
     with pytest.raises(ValueError, match=r"^u\b"):
@@ -111,24 +112,30 @@ def test_dense_contract():
 
 def _args():
     m = small_model()
-    return {"transition_matrix": m.transition_matrix, "control_matrix": m.control_matrix,
-                "process_noise_cov": m.process_noise_cov,
-                "measurement_matrices": m.measurement_matrices,
-                "measurement_noise_covs": m.measurement_noise_covs}
+    return {
+        "transition_matrix": m.transition_matrix,
+        "control_matrix": m.control_matrix,
+        "process_noise_cov": m.process_noise_cov,
+        "measurement_matrices": m.measurement_matrices,
+        "measurement_noise_covs": m.measurement_noise_covs,
+    }
 
 
-@pytest.mark.parametrize("key, value", [
-    ("transition_matrix", np.ones((3, 2))),
-    ("transition_matrix", np.full((3, 3), np.nan)),
-    ("control_matrix", np.ones((2, 2))),
-    ("process_noise_cov", -np.eye(3)),                       # negative noise
-    ("process_noise_cov", np.array([[1, 0.5, 0], [0, 1, 0], [0, 0, 1.0]])),  # not symmetric
-    ("process_noise_cov", np.eye(2)),
-    ("measurement_matrices", np.ones((2, 3, 3))),
-    ("measurement_noise_covs", np.ones((3, 2, 2))),
-    ("measurement_noise_covs", np.stack([np.eye(2), -np.eye(2)])),
-    ("measurement_noise_covs", np.stack([np.eye(2), np.zeros((2, 2))])),  # singular
-])
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("transition_matrix", np.ones((3, 2))),
+        ("transition_matrix", np.full((3, 3), np.nan)),
+        ("control_matrix", np.ones((2, 2))),
+        ("process_noise_cov", -np.eye(3)),  # negative noise
+        ("process_noise_cov", np.array([[1, 0.5, 0], [0, 1, 0], [0, 0, 1.0]])),  # not symmetric
+        ("process_noise_cov", np.eye(2)),
+        ("measurement_matrices", np.ones((2, 3, 3))),
+        ("measurement_noise_covs", np.ones((3, 2, 2))),
+        ("measurement_noise_covs", np.stack([np.eye(2), -np.eye(2)])),
+        ("measurement_noise_covs", np.stack([np.eye(2), np.zeros((2, 2))])),  # singular
+    ],
+)
 def test_bad_parameters_raise_value_error_naming_them(key, value):
     args = _args()
     args[key] = value
@@ -138,11 +145,20 @@ def test_bad_parameters_raise_value_error_naming_them(key, value):
 
 def test_reference_filter_rejects_bad_input():
     model = small_model()
-    good = {"prior_mean": np.zeros(3), "prior_cov": np.eye(3), "controls": np.zeros((2, 2)),
-                "z": np.zeros((2, 2, 2)), "visible": np.ones((2, 2), dtype=bool)}
-    for key, value in [("prior_mean", np.zeros(2)), ("prior_cov", -np.eye(3)),
-                       ("controls", np.zeros((2, 3))), ("z", np.zeros((3, 2, 2))),
-                       ("visible", np.ones((2, 3), dtype=bool))]:
+    good = {
+        "prior_mean": np.zeros(3),
+        "prior_cov": np.eye(3),
+        "controls": np.zeros((2, 2)),
+        "z": np.zeros((2, 2, 2)),
+        "visible": np.ones((2, 2), dtype=bool),
+    }
+    for key, value in [
+        ("prior_mean", np.zeros(2)),
+        ("prior_cov", -np.eye(3)),
+        ("controls", np.zeros((2, 3))),
+        ("z", np.zeros((3, 2, 2))),
+        ("visible", np.ones((2, 3), dtype=bool)),
+    ]:
         args = dict(good, **{key: value})
         with pytest.raises(ValueError, match=rf"^{key}\b"):
             kalman_filter(model, **args)

@@ -1,5 +1,6 @@
 """The multi-start combinator: it splits the run's budget across its starts and returns the best
-plan any start evaluated; the restarts: block of the cem and pi2 YAMLs builds the same policy."""
+plan any start evaluated; the restarts: block of the cem and pi2 YAMLs builds the same policy.
+"""
 
 from __future__ import annotations
 
@@ -8,16 +9,17 @@ import pytest
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
-from activeslam.costs import CostTerms
-from activeslam.registry import CONF_DIR
-from optimizers.base import Optimizer, OptimizeResult
-from optimizers.multistart import MultiStart, RestartPolicy
-from optimizers.problems import quadratic
+from activeslam.experiments.registry import CONF_DIR
+from activeslam.optimizers.base import Optimizer, OptimizeResult
+from activeslam.optimizers.multistart import MultiStart, RestartPolicy
+from activeslam.optimizers.problems import quadratic
+from activeslam.planning.costs import CostTerms
 
 
 class Probe(Optimizer):
     """A fake inner search: evaluates one batch of ``per_iter`` plans around its start's
-    ``init_mean`` per iteration until its budget is spent; records each start."""
+    ``init_mean`` per iteration until its budget is spent; records each start.
+    """
 
     name = "probe"
 
@@ -27,25 +29,43 @@ class Probe(Optimizer):
 
     def minimize(self, problem, rng, callback=None) -> OptimizeResult:
         begin, it, start_cost = problem.rollouts, 0, problem.best_cost
-        while self.budget.max_rollouts - (problem.rollouts - begin) >= self.population and \
-                (self.iterations is None or it < self.iterations):
+        while self.budget.max_rollouts - (problem.rollouts - begin) >= self.population and (
+            self.iterations is None or it < self.iterations
+        ):
             x = problem.init_mean + problem.init_std * rng.standard_normal(
-                (self.population, problem.dim))
+                (self.population, problem.dim)
+            )
             problem.evaluate(np.clip(x, problem.lower, problem.upper), rng)
             it += 1
-            callback({"iteration": it, "gamma": 0.0, "best": problem.best_cost,
-                      "elite_mean_cost": 0.0, "std_norm": 0.0, "rollouts": 0,
-                      "feasible_fraction": 1.0, "wall_time_s": 0.0})
-        self.starts.append((np.array(problem.init_mean), np.array(problem.init_std),
-                            self.budget.max_rollouts, problem.rollouts - begin,
-                            start_cost, problem._run.best_cost))
-        return OptimizeResult(problem.best_theta, problem.best_cost, 0, it, 0.0, None,
-                              "converged")
+            callback(
+                {
+                    "iteration": it,
+                    "gamma": 0.0,
+                    "best": problem.best_cost,
+                    "elite_mean_cost": 0.0,
+                    "std_norm": 0.0,
+                    "rollouts": 0,
+                    "feasible_fraction": 1.0,
+                    "wall_time_s": 0.0,
+                }
+            )
+        self.starts.append(
+            (
+                np.array(problem.init_mean),
+                np.array(problem.init_std),
+                self.budget.max_rollouts,
+                problem.rollouts - begin,
+                start_cost,
+                problem._run.best_cost,
+            )
+        )
+        return OptimizeResult(problem.best_theta, problem.best_cost, 0, it, 0.0, None, "converged")
 
 
 class Trap:
     """A problem whose basins are told apart by the start: cost 1 everywhere except a narrow
-    well at ``well`` (cost 0), which only a start placed there can find."""
+    well at ``well`` (cost 0), which only a start placed there can find.
+    """
 
     def __init__(self, problem, well):
         self.inner, self.well = problem, np.asarray(well, float)
@@ -77,31 +97,48 @@ def test_splits_the_budget_evenly_and_passes_on_what_a_start_leaves():
     # a start that stops early (2 iterations of 10) passes its share on to the next ones
     early = Probe(per_iter=10, iterations=2)
     MultiStart(early, starts=3, screen=0, max_rollouts=301).run(
-        quadratic(4), np.random.default_rng(0))
+        quadratic(4), np.random.default_rng(0)
+    )
     assert [s[2] for s in early.starts] == [100, 140, 260]
 
 
 class ShareProbe(Probe):
     """A probe that stops on its start's slice of the budget as the view reports it (not on
-    ``self.budget``), recording the slice it saw and what the view said was spent."""
+    ``self.budget``), recording the slice it saw and what the view said was spent.
+    """
 
     def minimize(self, problem, rng, callback=None) -> OptimizeResult:
         it = 0
         while problem.share_exhausted(it, self.population) is None:
-            problem.evaluate(np.clip(problem.init_mean + problem.init_std * rng.standard_normal(
-                (self.population, problem.dim)), problem.lower, problem.upper), rng)
+            problem.evaluate(
+                np.clip(
+                    problem.init_mean
+                    + problem.init_std * rng.standard_normal((self.population, problem.dim)),
+                    problem.lower,
+                    problem.upper,
+                ),
+                rng,
+            )
             it += 1
             callback({"iteration": it})
-        self.starts.append((problem.share, problem.share_spent()[0], it,
-                            problem.share_exhausted(it, self.population)))
-        return OptimizeResult(problem.best_theta, problem.best_cost, 0, it, 0.0, None,
-                              "max_rollouts")
+        self.starts.append(
+            (
+                problem.share,
+                problem.share_spent()[0],
+                it,
+                problem.share_exhausted(it, self.population),
+            )
+        )
+        return OptimizeResult(
+            problem.best_theta, problem.best_cost, 0, it, 0.0, None, "max_rollouts"
+        )
 
 
 def test_the_view_reports_each_starts_slice_of_the_budget():
     probe = ShareProbe(per_iter=10)
     result = MultiStart(probe, starts=3, screen=0, max_rollouts=301).run(
-        quadratic(4), np.random.default_rng(0))
+        quadratic(4), np.random.default_rng(0)
+    )
     # the view's share is the start's budget (100 of the 300 left after the start plan),
     # counted from the start's own beginning: each start spends exactly its 100
     assert [s[0].max_rollouts for s in probe.starts] == [100, 100, 100]
@@ -111,7 +148,8 @@ def test_the_view_reports_each_starts_slice_of_the_budget():
     # an iteration cap on the share is the method's count against the start's share
     capped = ShareProbe(per_iter=10)
     MultiStart(capped, starts=2, screen=0, max_iterations=6, max_rollouts=1001).run(
-        quadratic(4), np.random.default_rng(0))
+        quadratic(4), np.random.default_rng(0)
+    )
     assert [s[0].max_iterations for s in capped.starts] == [3, 3]
     assert [(s[2], s[3]) for s in capped.starts] == [(3, "max_iterations")] * 2
 
@@ -134,8 +172,9 @@ def test_returns_the_best_of_its_starts():
 def test_restart_on_stall_starts_from_the_best_with_a_screened_spread():
     probe = Probe(per_iter=10, iterations=3)  # converges after 3 iterations, budget left
     problem = quadratic(3)
-    opt = MultiStart(probe, starts=1, screen=20, screen_scales=2, restart_on_stall=True,
-                     max_rollouts=401)
+    opt = MultiStart(
+        probe, starts=1, screen=20, screen_scales=2, restart_on_stall=True, max_rollouts=401
+    )
     opt.run(problem, np.random.default_rng(0))
     assert len(probe.starts) >= 2
     # the restart begins no worse than the best plan of the start before it ...
@@ -148,11 +187,18 @@ def test_restart_on_stall_starts_from_the_best_with_a_screened_spread():
 def test_local_restarts_draw_from_the_initial_distribution_a_limited_number_of_times():
     """restart_from="initial" (SCP, casadi): each restart begins at the best of the screen's
     draws from N(init_mean, init_std^2), even when that is worse than the best so far; at most
-    restart_limit restarts; without a stall test a start ends only by itself."""
+    restart_limit restarts; without a stall test a start ends only by itself.
+    """
     probe = Probe(per_iter=10, iterations=2)
     opt = MultiStart(probe, starts=1, max_rollouts=2001)
-    opt.policy = RestartPolicy(starts=1, screen=5, restart_on_stall=True, stall_iterations=None,
-                               restart_from="initial", restart_limit=2)
+    opt.policy = RestartPolicy(
+        starts=1,
+        screen=5,
+        restart_on_stall=True,
+        stall_iterations=None,
+        restart_from="initial",
+        restart_limit=2,
+    )
     problem = quadratic(3)
     result = opt.run(problem, np.random.default_rng(0))
     assert len(probe.starts) == 3 and result.info["starts"] == 3  # the first and 2 restarts
@@ -189,7 +235,8 @@ def test_yaml_restarts_block_builds_the_policy(option):
 
 def test_a_budget_too_small_to_split_goes_to_one_start():
     probe = Probe(per_iter=10)
-    result = MultiStart(probe, starts=3, max_rollouts=25).run(quadratic(4),
-                                                              np.random.default_rng(0))
+    result = MultiStart(probe, starts=3, max_rollouts=25).run(
+        quadratic(4), np.random.default_rng(0)
+    )
     assert result.iterations >= 1 and result.rollouts <= 25
     assert probe.starts[0][2] == 24  # all that was left after the start plan

@@ -25,9 +25,9 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 from plugin_dirs import group_configs
 
-from activeslam.costs import CostTerms
-from optimizers.base import HISTORY_COLUMNS, Optimizer, OptimizeResult
-from optimizers.problems import quadratic, rosenbrock
+from activeslam.optimizers.base import HISTORY_COLUMNS, Optimizer, OptimizeResult
+from activeslam.optimizers.problems import quadratic, rosenbrock
+from activeslam.planning.costs import CostTerms
 
 BUDGET = 3000  # rollouts, the same for every optimizer
 CONFIGS = group_configs("optimizer")
@@ -192,13 +192,19 @@ class Slow(Recorder):
 
     def evaluate(self, thetas, rng=None) -> CostTerms:
         import time
+
         time.sleep(self.delay)
         return super().evaluate(thetas, rng)
 
 
 def test_honours_max_wall_time(option):
-    result = minimize(option, Slow(quadratic(4), 0.02), max_rollouts=None, max_iterations=None,
-                      max_wall_time_s=0.3)
+    result = minimize(
+        option,
+        Slow(quadratic(4), 0.02),
+        max_rollouts=None,
+        max_iterations=None,
+        max_wall_time_s=0.3,
+    )
     # stopped by the clock, or done before it (a gradient method's numeric work is small)
     assert result.status == "max_wall_time" or result.wall_time_s < 0.3
     assert result.iterations >= 1
@@ -212,8 +218,9 @@ def test_shared_budget_keys_override_the_optimizers(option):
     assert result.rollouts >= sum(len(batch) for batch in problem.seen)
     few = minimize(option, quadratic(4), max_rollouts=None, budget={"max_iterations": 2})
     assert 1 <= few.iterations <= 2
-    timed = minimize(option, Slow(quadratic(4), 0.02), max_rollouts=None,
-                     budget={"max_wall_time_s": 0.3})
+    timed = minimize(
+        option, Slow(quadratic(4), 0.02), max_rollouts=None, budget={"max_wall_time_s": 0.3}
+    )
     assert timed.wall_time_s < 0.6 and timed.status in ("max_wall_time", "converged")
 
 
@@ -238,7 +245,7 @@ def test_reports_history_with_common_columns(option):
     assert result.wall_time_s > 0 and isinstance(result.status, str) and result.status
     # the common columns are the base's, first, with one meaning for every optimizer
     hist = result.history
-    assert list(hist.columns[:len(HISTORY_COLUMNS)]) == list(HISTORY_COLUMNS)
+    assert list(hist.columns[: len(HISTORY_COLUMNS)]) == list(HISTORY_COLUMNS)
     assert list(hist["iteration"]) == list(range(1, len(hist) + 1))
     assert hist["best"].is_monotonic_decreasing and hist["best"].iloc[-1] >= result.cost
     assert hist["wall_time_s"].is_monotonic_increasing

@@ -34,13 +34,18 @@ def test_t_interval_known_answer_nan_and_n1():
 def test_goal_reached_holds_fails_and_skips_nan_and_failed_rows():
     good = table([{"preset": "p", "seed": s, "final_goal_error": 0.1 + 0.01 * s} for s in range(4)])
     assert C.goal_reached(good, "x", "p").holds is True
-    bad = table([{"preset": "p", "seed": s, "final_goal_error": e}
-                 for s, e in enumerate([0.1, 0.2, 0.7])])
+    bad = table(
+        [{"preset": "p", "seed": s, "final_goal_error": e} for s, e in enumerate([0.1, 0.2, 0.7])]
+    )
     c = C.goal_reached(bad, "x", "p")
     assert c.holds is False and c.n == 3
-    mixed = table([{"preset": "p", "seed": 0, "final_goal_error": 0.1},
-                   {"preset": "p", "seed": 1, "final_goal_error": np.nan},
-                   {"preset": "p", "seed": 2, "final_goal_error": 9.0, "status": "failed"}])
+    mixed = table(
+        [
+            {"preset": "p", "seed": 0, "final_goal_error": 0.1},
+            {"preset": "p", "seed": 1, "final_goal_error": np.nan},
+            {"preset": "p", "seed": 2, "final_goal_error": 9.0, "status": "failed"},
+        ]
+    )
     c = C.goal_reached(mixed, "x", "p")
     assert c.n == 1 and c.mean == pytest.approx(0.1)
     assert c.holds is None and "left out" in c.detail  # the failed seed might be the bad one
@@ -89,8 +94,12 @@ def test_lower_and_higher():
 
 
 def test_obstacle_claim():
-    ok = table([{"preset": "o", "seed": s, "min_obstacle_clearance": 0.3,
-                 "infeasible_fraction": 0.0} for s in range(3)])
+    ok = table(
+        [
+            {"preset": "o", "seed": s, "min_obstacle_clearance": 0.3, "infeasible_fraction": 0.0}
+            for s in range(3)
+        ]
+    )
     assert C.obstacle_safe(ok, "x", "o").holds is True
     hit = ok.copy()
     hit.loc[1, "infeasible_fraction"] = 0.02
@@ -101,29 +110,40 @@ def test_nees_band_and_claim():
     lo, hi = C.nees_band(50, 6)
     assert lo < 6 < hi
     assert (lo, hi) == pytest.approx(tuple(stats.chi2.ppf([0.025, 0.975], 300) / 50))
-    rows = [{"preset": "m", "seed": s, "nees": 6.0 + 0.1 * (s - 1), "nees_dof": 6,
-             "evaluation_runs": 50} for s in range(3)]
+    rows = [
+        {
+            "preset": "m",
+            "seed": s,
+            "nees": 6.0 + 0.1 * (s - 1),
+            "nees_dof": 6,
+            "evaluation_runs": 50,
+        }
+        for s in range(3)
+    ]
     assert C.nees_consistent(table(rows), "x", "m").holds is True
     for r in rows:
         r["nees"] = 18.0
     assert C.nees_consistent(table(rows), "x", "m").holds is False
 
 
-
 def test_nees_band_counts_each_noise_draw_once():
     """A job's evaluation noise comes from (evaluation seed, seed): rows of distinct seeds are
     independent (ten seeds of 20 runs are 200 draws, and NEES 19.36 lies outside that band), while
-    rows that share both seeds ran on the same 20 draws and count once (inside the 20-run band)."""
-    rows = [{"preset": "m", "seed": s, "nees": 19.36, "nees_dof": 18, "evaluation_runs": 20}
-            for s in range(10)]
+    rows that share both seeds ran on the same 20 draws and count once (inside the 20-run band).
+    """
+    rows = [
+        {"preset": "m", "seed": s, "nees": 19.36, "nees_dof": 18, "evaluation_runs": 20}
+        for s in range(10)
+    ]
     assert C.independent_runs(table(rows)) == 200
     assert C.nees_consistent(table(rows), "x", "m").holds is False
     same = table([{**r, "seed": 0} for r in rows])
     assert C.independent_runs(same) == 20
     shared = C.nees_consistent(same, "x", "m")
     assert shared.holds is True and "20 independent" in shared.detail
-    distinct = table([{**r, "seed": 0, C.EVALUATION_SEED_COLUMN: 100 + i}
-                      for i, r in enumerate(rows)])
+    distinct = table(
+        [{**r, "seed": 0, C.EVALUATION_SEED_COLUMN: 100 + i} for i, r in enumerate(rows)]
+    )
     assert C.independent_runs(distinct) == 200
 
 
@@ -132,20 +152,22 @@ def _artifact(blind_robot_saw_landmark=False):
     N = 10
     pairs = np.array([[0, 1], [1, 0], [0, 2], [1, 2]])
     vis = np.zeros((N + 1, 4), bool)
-    vis[2:4, 2] = True          # robot 0 sees the landmark at steps 2-3
+    vis[2:4, 2] = True  # robot 0 sees the landmark at steps 2-3
     if blind_robot_saw_landmark:
         vis[3, 3] = True
-    vis[6:8, 0] = True          # first robot-robot sighting at step 6 (robot 0 sees robot 1)
+    vis[6:8, 0] = True  # first robot-robot sighting at step 6 (robot 0 sees robot 1)
     var = np.ones((N + 1, 2, 3))
     var[:, 1, :2] = np.linspace(1.0, 2.0, N + 1)[:, None]
-    var[6:, 1, :2] *= 0.3       # robot 1's position variance drops by 70% at step 6
+    var[6:, 1, :2] *= 0.3  # robot 1's position variance drops by 70% at step 6
     return {"nominal_visible": vis, "pairs": pairs, "nominal_pose_var": var}
 
 
 def test_first_mutual_drop_picks_the_landmark_blind_robot():
     got = C.first_mutual_drop(_artifact())
     assert got["robot"] == [1] and got["step"] == 6
-    assert got["drop"] == pytest.approx(1 - 0.3 * 1.6 / 1.5)  # the sighting, net of one step of growth
+    assert got["drop"] == pytest.approx(
+        1 - 0.3 * 1.6 / 1.5
+    )  # the sighting, net of one step of growth
     assert C.first_mutual_drop(_artifact(blind_robot_saw_landmark=True)) is None
     anyway = C.first_mutual_drop(_artifact(blind_robot_saw_landmark=True), require_blind=False)
     assert anyway["robot"] == [1] and anyway["drop"] == pytest.approx(1 - 0.3 * 1.6 / 1.5)
@@ -161,14 +183,42 @@ def test_gap_closed_and_optimizer_claims():
     assert np.isnan(C.gap_closed([4.0], [4.0], [4.0])[0])
     rows = []
     for s in range(4):
-        rows.append({"preset": "p", "variant": "random", "budget_factor": 1, "seed": s,
-                     "cost_total": 10.0 + s})
-        rows.append({"preset": "p", "variant": "good", "budget_factor": 1, "seed": s,
-                     "cost_total": 5.0 + s + 0.1 * (s % 2)})
-        rows.append({"preset": "p", "variant": "weak", "budget_factor": 1, "seed": s,
-                     "cost_total": 9.5 + s - 0.05 * (s % 2)})
-        rows.append({"preset": "p", "variant": "good_x10", "budget_factor": 10, "seed": s,
-                     "cost_total": 4.0 + s})
+        rows.append(
+            {
+                "preset": "p",
+                "variant": "random",
+                "budget_factor": 1,
+                "seed": s,
+                "cost_total": 10.0 + s,
+            }
+        )
+        rows.append(
+            {
+                "preset": "p",
+                "variant": "good",
+                "budget_factor": 1,
+                "seed": s,
+                "cost_total": 5.0 + s + 0.1 * (s % 2),
+            }
+        )
+        rows.append(
+            {
+                "preset": "p",
+                "variant": "weak",
+                "budget_factor": 1,
+                "seed": s,
+                "cost_total": 9.5 + s - 0.05 * (s % 2),
+            }
+        )
+        rows.append(
+            {
+                "preset": "p",
+                "variant": "good_x10",
+                "budget_factor": 10,
+                "seed": s,
+                "cost_total": 4.0 + s,
+            }
+        )
     df = table(rows)
     beats, gap = C.optimizer_vs_random(df, "x", "p", "good")
     assert beats.holds is True and beats.mean < 0
@@ -191,11 +241,21 @@ def test_sweep_plans_from_conf():
     for sweep in ig:  # each builds: the preset's terminal-trace-only keys are deleted
         cfg = E.compose_config(sweep.override_list())
         assert set(cfg.cost) <= set(E.compose_config(["cost=information_gain"]).cost)
-    opt = E.plan_sweeps("optimizers", "paper", range(2), budget=500, optimizers=["cem", "pi2"],
-                        reference_optimizers=["cem"], presets=["fig1_trace"])
+    opt = E.plan_sweeps(
+        "optimizers",
+        "paper",
+        range(2),
+        budget=500,
+        optimizers=["cem", "pi2"],
+        reference_optimizers=["cem"],
+        presets=["fig1_trace"],
+    )
     assert {s.preset for s in opt} == {"fig1_trace"}
-    assert {(s.variant, s.budget) for s in opt if s.preset == "fig1_trace"} == \
-        {("cem", 500), ("pi2", 500), ("cem_x10", 5000)}
+    assert {(s.variant, s.budget) for s in opt if s.preset == "fig1_trace"} == {
+        ("cem", 500),
+        ("pi2", 500),
+        ("cem_x10", 5000),
+    }
     for sweep in opt[:3]:
         cfg = E.compose_config(sweep.override_list())
         budget = cfg.budget.max_rollouts if "budget" in cfg else cfg.optimizer.max_rollouts
@@ -217,23 +277,41 @@ def test_bad_input_exits_1(tmp_path, capsys):
 def test_end_to_end_tiny_fig8_10(tmp_path, capsys, monkeypatch):
     """Two seeds, a 10 s horizon, 120 rollouts: sweeps, rows, claims, figures, REPORT.md."""
     monkeypatch.setattr(study_run, "code_version", lambda: "commit-a")
-    tiny = ("scenario.duration_s=10 optimizer.max_rollouts=120 optimizer.population=20 "
-            "evaluation.runs=4 output.figures=false")
-    args = ["fig8_10", "--profile", "reduced", "--seeds", "2", "--out", str(tmp_path),
-            "--set", tiny]
+    tiny = (
+        "scenario.duration_s=10 optimizer.max_rollouts=120 optimizer.population=20 "
+        "evaluation.runs=4 output.figures=false"
+    )
+    args = [
+        "fig8_10",
+        "--profile",
+        "reduced",
+        "--seeds",
+        "2",
+        "--out",
+        str(tmp_path),
+        "--set",
+        tiny,
+    ]
     assert study_run.main(args) == 0
     report = (tmp_path / "REPORT.md").read_text()
-    for text in ("fig8_landmarks_no_trace", "fig9_10_landmarks_trace",
-                 "mutual visibility fraction", "first mutual sighting"):
+    for text in (
+        "fig8_landmarks_no_trace",
+        "fig9_10_landmarks_trace",
+        "mutual visibility fraction",
+        "first mutual sighting",
+    ):
         assert text in report
     results = pd.read_csv(tmp_path / "results.csv")
     assert len(results) == 4 and (results["status"] == "ok").all()
     assert sorted(results["seed"]) == [0, 0, 1, 1]
     claims = pd.read_csv(tmp_path / "claims.csv")
     assert len(claims) == 6 and (claims["n"] <= 2).all()
-    for name in ("fig8_10_overlay.png", "fig8_10_fig9_10_landmarks_trace_plan.png",
-                 "fig8_10_fig9_10_landmarks_trace_errors.png",
-                 "fig8_10_fig9_10_landmarks_trace_bounds.png"):
+    for name in (
+        "fig8_10_overlay.png",
+        "fig8_10_fig9_10_landmarks_trace_plan.png",
+        "fig8_10_fig9_10_landmarks_trace_errors.png",
+        "fig8_10_fig9_10_landmarks_trace_bounds.png",
+    ):
         assert (tmp_path / "figures" / name).stat().st_size > 0
     # a finished sweep is reused, not rerun; a different spec in the same folder is refused
     capsys.readouterr()

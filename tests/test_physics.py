@@ -34,8 +34,8 @@ import numpy as np
 import pytest
 from compose_helpers import compose_cfg
 
-from activeslam.app import build
-from activeslam.rollout import simulate
+from activeslam.experiments.app import build
+from activeslam.rollout.simulate import simulate
 
 DTS = (0.05, 0.1, 0.25)
 TRACE_RTOL = 0.10
@@ -66,12 +66,23 @@ def rollout(scenario_name: str, dt: float, old_model: bool = False):
     sc, problem = build(cfg)[:2]
     system = sc.system
     if old_model:
-        system = dataclasses.replace(system, wheel_noise_density=0.005 * np.sqrt(dt),
-                                     sensor_rate=None, measurement_noise_std=0.02)
+        system = dataclasses.replace(
+            system,
+            wheel_noise_density=0.005 * np.sqrt(dt),
+            sensor_rate=None,
+            measurement_noise_std=0.02,
+        )
     theta = fixed_plan(problem)
     controls = problem.controls_map.controls(theta[None])
-    batch = simulate(system, problem.estimator, sc.true_initial_state(), sc.prior_cov(),
-                     controls, None, record=True)
+    batch = simulate(
+        system,
+        problem.estimator,
+        sc.true_initial_state(),
+        sc.prior_cov(),
+        controls,
+        None,
+        record=True,
+    )
     R = sc.n_robots
     return {
         "trace": float(np.trace(batch.final_belief.cov[0])),

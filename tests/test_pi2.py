@@ -13,11 +13,11 @@ import pytest
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
-from activeslam.registry import CONF_DIR
-from optimizers.cem import CrossEntropy
-from optimizers.gaussian import GaussianSearch
-from optimizers.pi2 import PI2, pi2_weights
-from optimizers.problems import quadratic, rosenbrock
+from activeslam.experiments.registry import CONF_DIR
+from activeslam.optimizers.cem import CrossEntropy
+from activeslam.optimizers.gaussian import GaussianSearch
+from activeslam.optimizers.pi2 import PI2, pi2_weights
+from activeslam.optimizers.problems import quadratic, rosenbrock
 
 
 # ------------------------------------------------------------------ the weights
@@ -37,8 +37,9 @@ def test_larger_h_is_greedier():
     costs = np.linspace(0.0, 1.0, 20)
     soft, greedy = pi2_weights(costs, 2.0), pi2_weights(costs, 30.0)
     assert greedy[0] > soft[0] and greedy[-1] < soft[-1]
-    np.testing.assert_allclose(pi2_weights(costs, 10.0), np.exp(-10 * costs)
-                               / np.exp(-10 * costs).sum(), rtol=1e-12)
+    np.testing.assert_allclose(
+        pi2_weights(costs, 10.0), np.exp(-10 * costs) / np.exp(-10 * costs).sum(), rtol=1e-12
+    )
 
 
 def test_infinite_and_nan_costs_get_zero_weight_and_leave_the_range():
@@ -81,32 +82,46 @@ def history(opt, problem, seed=0):
 def test_decay_shrinks_the_covariance_geometrically():
     problem = quadratic(6)
     # one start (restarts=None): the covariance rule of a single search, not the restarts'
-    hist = history(PI2(population=10, exploration="decay", decay=0.8, max_iterations=12,
-                       std_floor=0.0, patience=100, restarts=None), problem)
+    hist = history(
+        PI2(
+            population=10,
+            exploration="decay",
+            decay=0.8,
+            max_iterations=12,
+            std_floor=0.0,
+            patience=100,
+            restarts=None,
+        ),
+        problem,
+    )
     # std_norm = sqrt(trace C) and C <- decay C: the ratio is sqrt(decay), whatever the samples
     ratios = hist["std_norm"].to_numpy()[1:] / hist["std_norm"].to_numpy()[:-1]
     np.testing.assert_allclose(ratios, np.sqrt(0.8), rtol=1e-12)
-    first = np.sqrt(0.8 * np.sum(problem.init_std ** 2))
+    first = np.sqrt(0.8 * np.sum(problem.init_std**2))
     assert hist["std_norm"].iloc[0] == pytest.approx(first, rel=1e-12)
 
 
 def test_decay_keeps_the_initial_shape_and_stops_at_the_floor():
-    opt = PI2(population=8, exploration="decay", decay=0.5, std_floor=0.1, max_iterations=20,
-              patience=100)
+    opt = PI2(
+        population=8, exploration="decay", decay=0.5, std_floor=0.1, max_iterations=20, patience=100
+    )
     init_std = np.array([1.0, 2.0, 0.5, 0.5])
-    cov = np.diag(init_std ** 2)
+    cov = np.diag(init_std**2)
     rng = np.random.default_rng(1)
     samples = rng.normal(size=(8, 4))
     w = opt.weights(rng.random(8))
-    np.testing.assert_allclose(opt.update_cov(samples, w, samples[0], w @ samples, cov, 1),
-                               0.5 * cov)
+    np.testing.assert_allclose(
+        opt.update_cov(samples, w, samples[0], w @ samples, cov, 1), 0.5 * cov
+    )
     hist = history(opt, rosenbrock(4))
     assert hist["std_norm"].iloc[-1] == pytest.approx(0.1 * np.sqrt(4 * 0.25), rel=1e-12)
 
 
 def test_decay_one_keeps_exploration_constant():
-    hist = history(PI2(population=10, exploration="decay", decay=1.0, max_iterations=5,
-                       patience=100), quadratic(4))
+    hist = history(
+        PI2(population=10, exploration="decay", decay=1.0, max_iterations=5, patience=100),
+        quadratic(4),
+    )
     np.testing.assert_allclose(hist["std_norm"], np.sqrt(4 * 0.25), rtol=1e-12)
 
 
@@ -147,13 +162,19 @@ def correlation(cov):
 def test_adapt_learns_the_valley_direction_decay_does_not():
     # Rosenbrock's curved valley: the full refit turns strongly correlated along it
     # one start each (restarts=None): the covariance of a single search
-    adapt = PI2(population=30, exploration="adapt", covariance="full", std_smoothing=0.3,
-                max_iterations=40, patience=100, restarts=None)
+    adapt = PI2(
+        population=30,
+        exploration="adapt",
+        covariance="full",
+        std_smoothing=0.3,
+        max_iterations=40,
+        patience=100,
+        restarts=None,
+    )
     result, covs = covariances(adapt, rosenbrock(2))
     assert result.cost < 0.1  # from 404
     assert max(abs(correlation(c)) for c in covs) > 0.9
-    decay = PI2(population=30, exploration="decay", max_iterations=40, patience=100,
-                restarts=None)
+    decay = PI2(population=30, exploration="decay", max_iterations=40, patience=100, restarts=None)
     _, covs = covariances(decay, rosenbrock(2))
     assert all(correlation(c) == 0.0 for c in covs)
 
@@ -161,8 +182,15 @@ def test_adapt_learns_the_valley_direction_decay_does_not():
 def test_rank_deficient_full_refit_still_samples():
     # 4 samples in 6 dimensions, no smoothing: the refit is singular (Cholesky fails); the base
     # then samples through a symmetric square root instead of crashing
-    opt = PI2(population=4, exploration="adapt", covariance="full", std_smoothing=1.0,
-              std_floor=0.0, max_iterations=6, patience=100)
+    opt = PI2(
+        population=4,
+        exploration="adapt",
+        covariance="full",
+        std_smoothing=1.0,
+        std_floor=0.0,
+        max_iterations=6,
+        patience=100,
+    )
     result, covs = covariances(opt, quadratic(6))
     assert np.linalg.matrix_rank(covs[0]) < 6
     assert result.iterations == 6 and np.isfinite(result.cost)
@@ -184,14 +212,32 @@ def test_same_seed_same_result_in_both_modes():
 
 
 # ------------------------------------------------------------ argument checks
-@pytest.mark.parametrize("key, value", [
-    ("h", 0.0), ("h", -1.0), ("h", np.inf), ("h", "ten"),
-    ("decay", 0.0), ("decay", 1.5), ("decay", -0.1), ("decay", None),
-    ("exploration", "cma"), ("exploration", 1),
-    ("population", 1), ("population", 2.5), ("std_smoothing", 0.0), ("mean_smoothing", 2.0),
-    ("std_floor", -1.0), ("tol", -1e-3), ("patience", 0), ("covariance", "sparse"),
-    ("max_rollouts", 0), ("max_iterations", 1.5), ("max_wall_time_s", -1.0),
-])
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("h", 0.0),
+        ("h", -1.0),
+        ("h", np.inf),
+        ("h", "ten"),
+        ("decay", 0.0),
+        ("decay", 1.5),
+        ("decay", -0.1),
+        ("decay", None),
+        ("exploration", "cma"),
+        ("exploration", 1),
+        ("population", 1),
+        ("population", 2.5),
+        ("std_smoothing", 0.0),
+        ("mean_smoothing", 2.0),
+        ("std_floor", -1.0),
+        ("tol", -1e-3),
+        ("patience", 0),
+        ("covariance", "sparse"),
+        ("max_rollouts", 0),
+        ("max_iterations", 1.5),
+        ("max_wall_time_s", -1.0),
+    ],
+)
 def test_bad_arguments_raise_naming_the_key(key, value):
     with pytest.raises(ValueError, match=rf"optimizer\.{key}"):
         PI2(**{key: value})
@@ -208,8 +254,10 @@ def test_no_budget_at_all_is_refused():
 
 def test_yaml_lists_every_argument_and_matches_the_class_defaults():
     cfg = OmegaConf.load(CONF_DIR / "optimizer" / "pi2.yaml")
-    args = (set(inspect.signature(PI2.__init__).parameters)
-            | set(inspect.signature(GaussianSearch.__init__).parameters)) - {"self", "kwargs"}
+    args = (
+        set(inspect.signature(PI2.__init__).parameters)
+        | set(inspect.signature(GaussianSearch.__init__).parameters)
+    ) - {"self", "kwargs"}
     assert set(cfg) - {"_target_"} == args
     from_yaml = instantiate(cfg, _convert_="all")
     assert isinstance(from_yaml, PI2)

@@ -16,7 +16,7 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 from plugin_dirs import group_configs
 
-from optimizers.problems import FunctionProblem
+from activeslam.optimizers.problems import FunctionProblem
 
 CONFIGS = group_configs("optimizer")
 
@@ -30,8 +30,15 @@ def build(option: str, **overrides):
 
 def flat(dim: int = 6) -> FunctionProblem:
     """A constant cost: no iteration ever improves, so only the spread rule can stop a search."""
-    return FunctionProblem("flat", lambda theta: 1.0 + 0.0 * theta[0], -np.ones(dim) * 5,
-                           np.ones(dim) * 5, np.zeros(dim), np.full(dim, 0.5), np.zeros(dim))
+    return FunctionProblem(
+        "flat",
+        lambda theta: 1.0 + 0.0 * theta[0],
+        -np.ones(dim) * 5,
+        np.ones(dim) * 5,
+        np.zeros(dim),
+        np.full(dim, 0.5),
+        np.zeros(dim),
+    )
 
 
 def test_cross_entropy_does_not_converge_while_wide():
@@ -59,14 +66,16 @@ def fig2_meet():
 
     from hydra import compose, initialize_config_dir
 
-    from activeslam.app import build as build_app
+    from activeslam.experiments.app import build as build_app
 
     conf = Path(__file__).resolve().parents[1] / "conf"
 
     def make(option: str):
         with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-            cfg = compose("config", overrides=["experiment=fig2_meet", "profile=reduced",
-                                               f"optimizer={option}"])
+            cfg = compose(
+                "config",
+                overrides=["experiment=fig2_meet", "profile=reduced", f"optimizer={option}"],
+            )
         _, problem, opt, _ = build_app(cfg)
         return problem, opt
 
@@ -83,8 +92,7 @@ def test_samplers_beat_random_at_equal_budget(fig2_meet):
         costs[option] = []
         for seed in SEEDS:
             problem, opt = fig2_meet(option)
-            result = opt.run(problem, np.random.default_rng(seed),
-                             budget={"max_rollouts": BUDGET})
+            result = opt.run(problem, np.random.default_rng(seed), budget={"max_rollouts": BUDGET})
             assert result.rollouts <= BUDGET
             costs[option].append(result.cost)
     random_cost = np.array(costs["random"])

@@ -5,8 +5,8 @@ import pytest
 from compose_helpers import compose_cfg
 from omegaconf import OmegaConf
 
-from activeslam.app import build
-from activeslam.registry import make
+from activeslam.experiments.app import build
+from activeslam.experiments.registry import make
 
 
 def problem_for(scenario="single_robot", extra=()):
@@ -20,8 +20,9 @@ def test_noise_free_rollout_keeps_estimate_on_truth_and_reports_terms():
     batch = problem.simulate(thetas, None)
     np.testing.assert_allclose(batch.final_true, batch.final_belief.mean, atol=1e-12)
     terms = problem.evaluate(thetas)
-    np.testing.assert_allclose(terms.total, terms.terms["goal"] + terms.terms["uncertainty"]
-                               + terms.terms["control"])
+    np.testing.assert_allclose(
+        terms.total, terms.terms["goal"] + terms.terms["uncertainty"] + terms.terms["control"]
+    )
     assert np.all(batch.information_gain <= 1e-15)
     assert problem.rollouts == 3
 
@@ -63,15 +64,19 @@ def test_control_cost_is_half_weighted_omega_squared():
     theta[1] = 0.01  # a non-zero acceleration in the first segment
     batch = problem.simulate(theta[None], None)
     omega = problem.controls_map.omegas(theta[None])[0]
-    expected = 0.5 * 4.0 * np.sum(omega ** 2) * problem.scenario.dt
+    expected = 0.5 * 4.0 * np.sum(omega**2) * problem.scenario.dt
     assert problem.cost(batch, problem.scenario).terms["control"][0] == pytest.approx(expected)
 
 
 #: two_robot_obstacle with both robots heading straight at their targets and not turning (its
 #: YAML starts them on their least-turning arcs, which pass outside the circle): the initial
 #: mean then runs both robots through the safety circle
-STRAIGHT_AT_OBSTACLE = ["scenario.robots.0.start=[3.0,0.0,2.1025]", "scenario.robots.0.initial_omega=0",
-                        "scenario.robots.1.start=[-1.0,0.0,1.7628]", "scenario.robots.1.initial_omega=0"]
+STRAIGHT_AT_OBSTACLE = [
+    "scenario.robots.0.start=[3.0,0.0,2.1025]",
+    "scenario.robots.0.initial_omega=0",
+    "scenario.robots.1.start=[-1.0,0.0,1.7628]",
+    "scenario.robots.1.initial_omega=0",
+]
 
 
 def test_obstacle_entering_plan_is_discarded_with_infinite_cost():
@@ -91,7 +96,7 @@ def test_non_finite_plans_cost_infinity():
 
 
 def test_every_scenario_builds_and_rolls_out():
-    from activeslam.registry import config_options
+    from activeslam.experiments.registry import config_options
 
     for name in config_options("scenario"):
         cfg = compose_cfg([f"scenario={name}", "scenario.duration_s=5"])  # 20 steps
@@ -102,25 +107,32 @@ def test_every_scenario_builds_and_rolls_out():
         assert terms.total.shape == (1,)
 
 
-@pytest.mark.parametrize("overrides, key, other", [
-    (["scenario.prior.landmark_std=0"], "scenario.prior.landmark_std", None),
-    (["scenario.prior.robot_pose_std=[0.01,0.0,0.005]"], "scenario.prior.robot_pose_std", None),
-    (["scenario.measurement_noise_std=0"], "scenario.measurement_noise_std", None),
-    (["scenario.dt=0.3"], "scenario.dt", "scenario.duration_s"),        # 50 / 0.3 steps
-    (["scenario.dt=0.5"], "scenario.dt", "scenario.sensor_rate"),       # slower than the sensor
-    (["scenario.horizon_steps=20"], "scenario.horizon_steps", "scenario.duration_s"),
-    # T/S < 0.5 s: the horizon or the segment count is wrong (which, the values cannot tell):
-    # both are named, first, and the bounds only as what they violate
-    (["scenario.duration_s=1"], "scenario.duration_s / scenario.segments", None),
-    (["scenario.segments=150"], "scenario.duration_s / scenario.segments", None),
-    (["scenario.segments=201", "scenario.min_duration=0.01"],
-     "scenario.duration_s / scenario.segments", "horizon_steps = 200"),      # > 200 steps
-    (["scenario.duration_s=0"], "scenario.duration_s", None),
-    (["scenario.min_duration=-1"], "scenario.min_duration", None),
-])
+@pytest.mark.parametrize(
+    "overrides, key, other",
+    [
+        (["scenario.prior.landmark_std=0"], "scenario.prior.landmark_std", None),
+        (["scenario.prior.robot_pose_std=[0.01,0.0,0.005]"], "scenario.prior.robot_pose_std", None),
+        (["scenario.measurement_noise_std=0"], "scenario.measurement_noise_std", None),
+        (["scenario.dt=0.3"], "scenario.dt", "scenario.duration_s"),  # 50 / 0.3 steps
+        (["scenario.dt=0.5"], "scenario.dt", "scenario.sensor_rate"),  # slower than the sensor
+        (["scenario.horizon_steps=20"], "scenario.horizon_steps", "scenario.duration_s"),
+        # T/S < 0.5 s: the horizon or the segment count is wrong (which, the values cannot tell):
+        # both are named, first, and the bounds only as what they violate
+        (["scenario.duration_s=1"], "scenario.duration_s / scenario.segments", None),
+        (["scenario.segments=150"], "scenario.duration_s / scenario.segments", None),
+        (
+            ["scenario.segments=201", "scenario.min_duration=0.01"],
+            "scenario.duration_s / scenario.segments",
+            "horizon_steps = 200",
+        ),  # > 200 steps
+        (["scenario.duration_s=0"], "scenario.duration_s", None),
+        (["scenario.min_duration=-1"], "scenario.min_duration", None),
+    ],
+)
 def test_bad_scenario_values_name_the_key_that_is_wrong(overrides, key, other):
     """Bad priors are rejected before any rollout; a wrong dt, horizon or segment count names
-    its own key (and the key it conflicts with), not ``scenario.min_duration``."""
+    its own key (and the key it conflicts with), not ``scenario.min_duration``.
+    """
     with pytest.raises(ValueError) as info:
         build(compose_cfg(overrides))
     message = str(info.value)
@@ -141,7 +153,7 @@ def test_horizon_in_seconds_and_a_consistent_step_count_are_accepted():
 def test_reduced_profile_overrides_the_scenario_and_experiment():
     from hydra import compose, initialize_config_dir
 
-    from activeslam.registry import CONF_DIR
+    from activeslam.experiments.registry import CONF_DIR
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", overrides=["profile=reduced", "experiment=fig9_10_landmarks_trace"])
@@ -153,7 +165,8 @@ def test_reduced_profile_overrides_the_scenario_and_experiment():
 
 def test_measurements_only_at_sensing_steps():
     """At dt = 0.05 the 4 Hz sensor ticks every 5th step: no sighting, update or information
-    gain in between, and the mutual-sight fraction is per sensing step."""
+    gain in between, and the mutual-sight fraction is per sensing step.
+    """
     problem = problem_for("two_robot_meet", ["scenario.dt=0.05"])
     batch = problem.simulate(problem.init_mean[None], None, record=True)
     sensing = problem.scenario.system.sensing_steps(problem.scenario.horizon_steps)

@@ -5,10 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from activeslam import plotting
+from activeslam.reporting import plotting
 
-TITLE = ("estimation error and 3-sigma bounds (one noisy execution) | single_robot | cem | "
-         "terminal_trace | joseph_ekf")
+TITLE = (
+    "estimation error and 3-sigma bounds (one noisy execution) | single_robot | cem | "
+    "terminal_trace | joseph_ekf"
+)
 
 
 @pytest.mark.parametrize("robots", [1, 2])
@@ -24,8 +26,14 @@ def test_errors_title_fits_the_figure(tmp_path, monkeypatch, robots):
 
     monkeypatch.setattr(plotting, "_save", keep)
     poses = np.zeros((11, robots, 3))
-    path = plotting.plot_errors(tmp_path / "errors.png", np.arange(11.0), poses, poses + 0.01,
-                                np.full((11, robots, 3), 1e-4), TITLE)
+    path = plotting.plot_errors(
+        tmp_path / "errors.png",
+        np.arange(11.0),
+        poses,
+        poses + 0.01,
+        np.full((11, robots, 3), 1e-4),
+        TITLE,
+    )
     assert path.is_file()
     title, canvas = seen["title"], seen["canvas"]
     assert canvas.x0 <= title.x0 and title.x1 <= canvas.x1

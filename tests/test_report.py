@@ -1,6 +1,6 @@
 """The sweep report (``python -m activeslam.report``) on a real, tiny sweep.
 
-The sweep is built by running actual jobs (``activeslam.app.run`` on configs composed from
+The sweep is built by running actual jobs (``activeslam.experiments.app.run`` on configs composed from
 ``conf/``): optimizer cem / pi2 x seeds 0, 1, plus one job that fails on a bad value (its failed
 row written as the app's entry point writes it) and one job that left only its ``.hydra/``
 record (missing). The report is built from the job folders (no table) and from a sweep table.
@@ -17,14 +17,24 @@ from compose_helpers import compose_cfg
 from omegaconf import OmegaConf
 from scipy import stats
 
-from activeslam import report
-from activeslam.app import run
-from activeslam.results import GROUPS, make_row, write_row
+from activeslam.experiments.app import run
+from activeslam.reporting.results import GROUPS, make_row, write_row
+from activeslam.reporting import report
 
-TINY = ["scenario.dt=0.25", "scenario.duration_s=25", "optimizer.population=4",
-        "optimizer.max_iterations=2", "evaluation.runs=2", "output.figures=false"]
-JOBS = [["optimizer=cem", "seed=0"], ["optimizer=cem", "seed=1"],
-        ["optimizer=pi2", "seed=0"], ["optimizer=pi2", "seed=1"]]
+TINY = [
+    "scenario.dt=0.25",
+    "scenario.duration_s=25",
+    "optimizer.population=4",
+    "optimizer.max_iterations=2",
+    "evaluation.runs=2",
+    "output.figures=false",
+]
+JOBS = [
+    ["optimizer=cem", "seed=0"],
+    ["optimizer=cem", "seed=1"],
+    ["optimizer=pi2", "seed=0"],
+    ["optimizer=pi2", "seed=1"],
+]
 FAILING = ["optimizer=cem", "seed=2", "cost.w_trace=-1"]
 MISSING = ["optimizer=pi2", "seed=2"]
 
@@ -49,8 +59,12 @@ def sweep(tmp_path_factory) -> Path:
     with pytest.raises(ValueError, match="w_trace") as err:
         run(cfg, job_dir, verbose=False)
     plain = OmegaConf.to_container(cfg, resolve=True)
-    choices = {"scenario": "single_robot", "estimator": "joseph_ekf", "cost": "terminal_trace",
-               "optimizer": "cem"}
+    choices = {
+        "scenario": "single_robot",
+        "estimator": "joseph_ekf",
+        "cost": "terminal_trace",
+        "optimizer": "cem",
+    }
     write_row(make_row(plain, choices, error=str(err.value)), job_dir / "result.parquet")
     # a job that never wrote its row
     _record_overrides(root / str(len(JOBS) + 1), MISSING)
@@ -73,9 +87,14 @@ def test_report_from_job_folders(sweep, tmp_path):
     out = tmp_path / "out"
     assert report.main([str(sweep), "--out", str(out)]) == 0
     text = (out / "report.md").read_text()
-    for section in ("## Factor tables", "## NEES against its chi-square expectation",
-                    "## Paired comparisons", "## Convergence", "## Plan overlays",
-                    "## Failures"):
+    for section in (
+        "## Factor tables",
+        "## NEES against its chi-square expectation",
+        "## Paired comparisons",
+        "## Convergence",
+        "## Plan overlays",
+        "## Failures",
+    ):
         assert section in text
     assert "Student-t" in text
     # factor table: both levels, intervals over 2 seeds
@@ -100,7 +119,8 @@ def test_report_from_job_folders(sweep, tmp_path):
 
 def test_report_from_a_sweep_table_with_gaps(sweep, tmp_path):
     """A results.parquet (as the collector writes it) with a NaN metric, a job whose history and
-    trajectory are gone, and a single seed: noted, never a crash, no fake interval."""
+    trajectory are gone, and a single seed: noted, never a crash, no fake interval.
+    """
     table = report.load_results(sweep)
     table["error_type"] = np.where(table["status"] == "failed", "ValueError", "")
     copy = tmp_path / "gone"
@@ -121,8 +141,7 @@ def test_report_from_a_sweep_table_with_gaps(sweep, tmp_path):
 
     one_seed = tmp_path / "one_seed"
     one_seed.mkdir()
-    table[(table["seed"] == 0) | (table["status"] != "ok")].to_parquet(
-        one_seed / "results.parquet")
+    table[(table["seed"] == 0) | (table["status"] != "ok")].to_parquet(one_seed / "results.parquet")
     assert report.main([str(one_seed), "--factors", "optimizer,scenario"]) == 0
     text = (one_seed / "report.md").read_text()
     cost_line = next(ln for ln in text.splitlines() if ln.startswith("| cost_total |"))
@@ -132,11 +151,14 @@ def test_report_from_a_sweep_table_with_gaps(sweep, tmp_path):
     assert pair_line.split("|")[2].strip() == "1" and "n/a" in pair_line
 
 
-@pytest.mark.parametrize("args, named", [
-    (["--factors", "no_such_key"], "--factors"),
-    (["--factors", "seed"], "--factors"),
-    (["--metric", "no_such_metric"], "--metric"),
-])
+@pytest.mark.parametrize(
+    "args, named",
+    [
+        (["--factors", "no_such_key"], "--factors"),
+        (["--factors", "seed"], "--factors"),
+        (["--metric", "no_such_metric"], "--metric"),
+    ],
+)
 def test_bad_arguments_exit_2_and_write_nothing(sweep, tmp_path, capsys, args, named):
     out = tmp_path / "out"
     assert report.main([str(sweep), "--out", str(out), *args]) == 2

@@ -1,28 +1,34 @@
-"""Sequential convex programming (``optimizers.scp``): trust region, linearised constraints,
+"""Sequential convex programming (``activeslam.optimizers.scp``): trust region, linearised constraints,
 rollout accounting, argument checks. The shared behaviour (convergence, bounds, seeds, NaN
-costs, history) is in the optimizer conformance suite."""
+costs, history) is in the optimizer conformance suite.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from activeslam.costs import CostTerms
-from optimizers.casadi_tools import GRADIENT_COST, SymbolicModel
-from optimizers.problems import FunctionProblem, SymbolicFunction, quadratic, rosenbrock
-from activeslam.registry import make
-from optimizers.scp import SequentialConvex
-from optimizers.trust_region import QuadraticModel, TrustRegionSubproblem, psd_factor
+from activeslam.experiments.registry import make
+from activeslam.optimizers.casadi_tools import GRADIENT_COST, SymbolicModel
+from activeslam.optimizers.problems import FunctionProblem, SymbolicFunction, quadratic, rosenbrock
+from activeslam.optimizers.scp import SequentialConvex
+from activeslam.optimizers.trust_region import QuadraticModel, TrustRegionSubproblem, psd_factor
+from activeslam.planning.costs import CostTerms
 
 
 def scp(**kwargs) -> SequentialConvex:
     """``conf/optimizer/scp.yaml`` with the mechanics under test: one candidate per iteration
     and one start, unless a test asks for more (the YAML's ladder of 4 and its restart are
-    checked by the conformance suite)."""
+    checked by the conformance suite).
+    """
     kwargs.setdefault("max_iterations", None)
     kwargs.setdefault("max_rollouts", 3000)
-    for key, value in {"candidates": 1, "restarts": 0, "restart_samples": 1,
-                       "sharpness": None}.items():
+    for key, value in {
+        "candidates": 1,
+        "restarts": 0,
+        "restart_samples": 1,
+        "sharpness": None,
+    }.items():
         kwargs.setdefault(key, value)
     return make("optimizer", "scp", **kwargs)
 
@@ -40,12 +46,13 @@ class DiscProblem(FunctionProblem):
     def symbolic(self, sharpness=None):
         c, r = self.centre, self.radius
         return SymbolicFunction(
-            self.fn, lambda t: [((t[0] - c[0]) ** 2 + (t[1] - c[1]) ** 2, r ** 2, np.inf)])
+            self.fn, lambda t: [((t[0] - c[0]) ** 2 + (t[1] - c[1]) ** 2, r**2, np.inf)]
+        )
 
     def evaluate(self, thetas, rng=None):
         terms = super().evaluate(thetas, rng)
         thetas = np.atleast_2d(thetas)
-        inside = ((thetas - self.centre) ** 2).sum(axis=1) < self.radius ** 2
+        inside = ((thetas - self.centre) ** 2).sum(axis=1) < self.radius**2
         total = np.where(inside, np.inf, terms.total)
         return CostTerms(total, terms.terms, np.isfinite(total))
 
@@ -56,8 +63,15 @@ def disc_problem() -> DiscProblem:
     def fn(theta):
         return (theta[0] - target[0]) ** 2 + (theta[1] - target[1]) ** 2
 
-    return DiscProblem("disc", fn, np.full(2, -2.0), np.full(2, 2.0), np.array([1.5, 0.3]),
-                       np.full(2, 0.5), np.array([0.5, 0.0]))
+    return DiscProblem(
+        "disc",
+        fn,
+        np.full(2, -2.0),
+        np.full(2, 2.0),
+        np.array([1.5, 0.3]),
+        np.full(2, 0.5),
+        np.array([0.5, 0.0]),
+    )
 
 
 class Recorder:
@@ -86,11 +100,14 @@ def test_rejected_step_shrinks_the_trust_region(kind):
     base = quadratic(4)
     start = base.init_mean.copy()
     if kind == "nan":  # candidates far from the start have no numeric cost
+
         def distort(t, f):
             return np.nan if np.max(np.abs(t - start)) > 0.2 else f
     else:  # the numeric cost rises steeply away from the start: the model over-predicts
+
         def distort(t, f):
             return f + 1e3 * np.sum((t - start) ** 2)
+
     problem = Recorder(base, distort)
     result = scp(max_rollouts=200).run(problem, np.random.default_rng(0))
     h = result.history
@@ -132,8 +149,7 @@ def test_initial_samples_screen_the_start():
 
 def test_radius_grows_on_good_agreement():
     problem = quadratic(4)
-    result = scp(hessian="exact", initial_radius=0.1).run(problem,
-                                                               np.random.default_rng(0))
+    result = scp(hessian="exact", initial_radius=0.1).run(problem, np.random.default_rng(0))
     assert result.history["radius"].max() > 0.1
     assert result.history["radius"].iloc[0] == pytest.approx(0.1)
 
@@ -167,13 +183,13 @@ def test_constrained_problem_stays_feasible_and_reaches_the_boundary():
     result = scp(constraint_margin=0.0).run(problem, np.random.default_rng(0))
     seen = np.concatenate(evaluated)
     # the disc constraint is convex, so its linearisation is conservative: no plan enters it
-    assert np.all(((seen - problem.centre) ** 2).sum(axis=1) >= problem.radius ** 2 - 1e-9)
+    assert np.all(((seen - problem.centre) ** 2).sum(axis=1) >= problem.radius**2 - 1e-9)
     np.testing.assert_allclose(result.theta, problem.optimum, atol=1e-3)
     assert result.cost == pytest.approx(0.09, abs=1e-4)
     assert result.status == "converged"
     # the default margin keeps the solution strictly outside: 1e-3 * max(1, 0.25) on ||.||^2
     tight = scp().run(disc_problem(), np.random.default_rng(0))
-    assert np.sum(tight.theta ** 2) == pytest.approx(0.251, abs=1e-6)
+    assert np.sum(tight.theta**2) == pytest.approx(0.251, abs=1e-6)
 
 
 def test_infeasible_linearisation_uses_slacks_not_a_failure():
@@ -181,7 +197,7 @@ def test_infeasible_linearisation_uses_slacks_not_a_failure():
     problem.init_mean = np.array([0.1, 0.05])  # inside the disc: numeric cost +inf
     result = scp().run(problem, np.random.default_rng(0))
     assert np.isfinite(result.cost)
-    assert np.sum((result.theta - problem.centre) ** 2) >= problem.radius ** 2 - 1e-9
+    assert np.sum((result.theta - problem.centre) ** 2) >= problem.radius**2 - 1e-9
     assert result.info.get("solver_solver_error", 0) == 0
 
 
@@ -191,16 +207,14 @@ def test_rollouts_count_numeric_and_symbolic_work():
     result = scp(max_rollouts=100).run(problem, np.random.default_rng(0))
     assert result.rollouts <= 100
     # the start mean (scored by Optimizer.run) + SCP's numeric and symbolic work
-    assert result.rollouts == 1 + result.info["numeric_rollouts"] + \
-        result.info["symbolic_rollouts"]
+    assert result.rollouts == 1 + result.info["numeric_rollouts"] + result.info["symbolic_rollouts"]
     assert problem.rollouts == 1 + result.info["numeric_rollouts"]
     # one gradient at the start and per accepted step (but the last, when the budget ran out
     # before its gradient): GRADIENT_COST each, no constraints
     n_grad = result.info["symbolic_rollouts"] / GRADIENT_COST
     assert n_grad in (result.info["accepted_steps"], result.info["accepted_steps"] + 1)
     assert result.info["final_radius"] > 0
-    assert sum(v for k, v in result.info.items() if k.startswith("solver_")) >= \
-        result.iterations
+    assert sum(v for k, v in result.info.items() if k.startswith("solver_")) >= result.iterations
 
 
 def test_budget_is_never_exceeded_with_tiny_budgets():
@@ -217,9 +231,11 @@ def test_budget_is_never_exceeded_with_tiny_budgets():
 
 def test_restarts_are_seeded_and_never_worse():
     a = scp(restarts=2, restart_samples=5, max_rollouts=1500).run(
-        rosenbrock(4), np.random.default_rng(3))
+        rosenbrock(4), np.random.default_rng(3)
+    )
     b = scp(restarts=2, restart_samples=5, max_rollouts=1500).run(
-        rosenbrock(4), np.random.default_rng(3))
+        rosenbrock(4), np.random.default_rng(3)
+    )
     np.testing.assert_array_equal(a.theta, b.theta)
     assert a.info["starts"] == 3
     assert set(a.history["start"]) == {0, 1, 2}
@@ -228,12 +244,14 @@ def test_restarts_are_seeded_and_never_worse():
 
 def test_bfgs_needs_fewer_rollouts_than_proximal():
     """The design choice, measured: on the ill-conditioned quadratic (condition number 100)
-    damped BFGS converges within a budget where the proximal (identity) model does not."""
+    damped BFGS converges within a budget where the proximal (identity) model does not.
+    """
     costs = {}
     for hessian in ("bfgs", "proximal"):
         problem = quadratic(8)
-        costs[hessian] = scp(hessian=hessian, max_rollouts=300).run(
-            problem, np.random.default_rng(0)).cost
+        costs[hessian] = (
+            scp(hessian=hessian, max_rollouts=300).run(problem, np.random.default_rng(0)).cost
+        )
     assert costs["bfgs"] < 1e-8 < costs["proximal"]
 
 
@@ -260,17 +278,36 @@ def test_symbolic_model_stacks_constraints():
 
 
 # ------------------------------------------------------------------- bad input
-@pytest.mark.parametrize("key, value", [
-    ("hessian", "newton"), ("initial_radius", 0.0), ("max_radius", 0.5),
-    ("min_radius", 2.0), ("shrink", 1.0), ("grow", 0.5), ("accept_ratio", 1.0),
-    ("shrink_below", 1.5), ("grow_above", 0.1), ("pred_tol", -1.0),
-    ("proximal_weight", 0.0), ("constraint_penalty", -1.0), ("constraint_margin", -1e-3),
-    ("solver", "NOPE"),
-    ("solver", 3), ("restarts", -1), ("restarts", 1.5), ("sharpness", 0.0),
-    ("symbol", "XX"), ("candidates", 0), ("initial_samples", -1),
-    ("restart_samples", 0), ("max_rollouts", 0), ("max_iterations", 0),
-    ("max_wall_time_s", -1.0),
-])
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("hessian", "newton"),
+        ("initial_radius", 0.0),
+        ("max_radius", 0.5),
+        ("min_radius", 2.0),
+        ("shrink", 1.0),
+        ("grow", 0.5),
+        ("accept_ratio", 1.0),
+        ("shrink_below", 1.5),
+        ("grow_above", 0.1),
+        ("pred_tol", -1.0),
+        ("proximal_weight", 0.0),
+        ("constraint_penalty", -1.0),
+        ("constraint_margin", -1e-3),
+        ("solver", "NOPE"),
+        ("solver", 3),
+        ("restarts", -1),
+        ("restarts", 1.5),
+        ("sharpness", 0.0),
+        ("symbol", "XX"),
+        ("candidates", 0),
+        ("initial_samples", -1),
+        ("restart_samples", 0),
+        ("max_rollouts", 0),
+        ("max_iterations", 0),
+        ("max_wall_time_s", -1.0),
+    ],
+)
 def test_bad_arguments_raise_naming_the_key(key, value):
     with pytest.raises(ValueError, match=f"optimizer.{key}"):
         make("optimizer", "scp", **{key: value})

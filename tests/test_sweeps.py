@@ -18,22 +18,29 @@ import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from activeslam.collect import collect
-from activeslam.registry import CONF_DIR
-from activeslam.results import make_row, write_table
-from activeslam.sweep import job_dir_name, read_marker
+from activeslam.experiments.collect import collect
+from activeslam.experiments.markers import read_marker
+from activeslam.experiments.registry import CONF_DIR
+from activeslam.reporting.results import make_row, write_table
+from activeslam.experiments.sweep import job_dir_name
 
 REPO = Path(__file__).resolve().parents[1]
 
 #: a tiny single_robot job (5 s in 20 steps, 2 segments) with a 2-iteration, 4-sample optimizer
-TINY = ["scenario.dt=0.25", "scenario.duration_s=5", "scenario.segments=2",
-        "evaluation.runs=2", "output.figures=false", "optimizer=probe"]
+TINY = [
+    "scenario.dt=0.25",
+    "scenario.duration_s=5",
+    "scenario.segments=2",
+    "evaluation.runs=2",
+    "output.figures=false",
+    "optimizer=probe",
+]
 
 PROBE = '''
 import os
 import time
 
-from optimizers.cem import CrossEntropy
+from activeslam.optimizers.cem import CrossEntropy
 
 
 class Probe(CrossEntropy):
@@ -63,14 +70,15 @@ def plugins(tmp_path):
     (folder / "optimizer").mkdir(parents=True)
     (folder / "probe.py").write_text(PROBE)
     (folder / "optimizer" / "probe.yaml").write_text(
-        "_target_: probe.Probe\npopulation: 4\nmax_iterations: 2\nsleep_s: 0.0\n"
-        "explode: false\n")
+        "_target_: probe.Probe\npopulation: 4\nmax_iterations: 2\nsleep_s: 0.0\nexplode: false\n"
+    )
     return folder
 
 
 def _env():
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO),
-                                                       os.environ.get("PYTHONPATH", "")]))
+    env = dict(
+        os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
+    )
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         env.pop(var, None)  # the sweep itself must pin them
     env["NUMBA_NUM_THREADS"] = "2"
@@ -78,26 +86,44 @@ def _env():
 
 
 def sweep_cmd(plugins, sweep_dir, *args):
-    return [sys.executable, "-m", "activeslam", "-m", "--config-dir", str(plugins), *TINY, *args,
-            f"hydra.sweep.dir={sweep_dir}"]
+    return [
+        sys.executable,
+        "-m",
+        "activeslam",
+        "-m",
+        "--config-dir",
+        str(plugins),
+        *TINY,
+        *args,
+        f"hydra.sweep.dir={sweep_dir}",
+    ]
 
 
 def sweep(plugins, sweep_dir, *args, timeout=240):
-    return subprocess.run(sweep_cmd(plugins, sweep_dir, *args), cwd=sweep_dir.parent,
-                          env=_env(), capture_output=True, text=True, timeout=timeout,
-                          check=False)
+    return subprocess.run(
+        sweep_cmd(plugins, sweep_dir, *args),
+        cwd=sweep_dir.parent,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+    )
 
 
 def table(sweep_dir):
     return pd.read_parquet(sweep_dir / "results.parquet")
 
 
-@pytest.mark.parametrize("launcher", [
-    ["hydra/launcher=parallel", "hydra.launcher.n_jobs=2"],
-    ["hydra/launcher=submitit_local", "hydra.launcher.timeout_min=5"],
-], ids=["joblib", "submitit_local"])
-def test_parallel_launchers_give_one_row_per_job_with_pinned_threads(tmp_path, plugins,
-                                                                     launcher):
+@pytest.mark.parametrize(
+    "launcher",
+    [
+        ["hydra/launcher=parallel", "hydra.launcher.n_jobs=2"],
+        ["hydra/launcher=submitit_local", "hydra.launcher.timeout_min=5"],
+    ],
+    ids=["joblib", "submitit_local"],
+)
+def test_parallel_launchers_give_one_row_per_job_with_pinned_threads(tmp_path, plugins, launcher):
     out = tmp_path / "sweep"
     proc = sweep(plugins, out, "seed=0,1,2,3", *launcher)
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -105,8 +131,16 @@ def test_parallel_launchers_give_one_row_per_job_with_pinned_threads(tmp_path, p
     assert len(rows) == 4 and (rows["status"] == "ok").all()
     assert sorted(rows["seed"]) == [0, 1, 2, 3]
     assert rows["job"].is_unique and all("seed=" in job for job in rows["job"])
-    for col in ("experiment", "job", "overrides", "run_dir", "started_at", "config_hash",
-                "activeslam_version", "git_commit"):
+    for col in (
+        "experiment",
+        "job",
+        "overrides",
+        "run_dir",
+        "started_at",
+        "config_hash",
+        "activeslam_version",
+        "git_commit",
+    ):
         assert col in rows.columns
     assert all(Path(d).is_dir() and Path(d).parent == out.resolve() for d in rows["run_dir"])
     assert (out / "results.csv").exists()
@@ -150,8 +184,14 @@ def test_failures_are_rows_and_every_job_runs(tmp_path, plugins):
     ghost = out / "ghost"
     (ghost / ".hydra").mkdir(parents=True)
     (ghost / ".hydra" / "overrides.yaml").write_text("- seed=7\n- optimizer=probe\n")
-    again = subprocess.run([sys.executable, "-m", "activeslam.collect", str(out)], env=_env(),
-                           capture_output=True, text=True, timeout=60, check=False)
+    again = subprocess.run(
+        [sys.executable, "-m", "activeslam.collect", str(out)],
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert again.returncode == 0, again.stderr
     rows = table(out)
     assert len(rows) == 5 and rows["job"].is_unique
@@ -164,7 +204,8 @@ def _ran_since(sweep_dir, t0_iso):
 
 
 def _iso_now():
-    from activeslam.sweep import now_iso
+    from activeslam.experiments.markers import now_iso
+
     return now_iso()
 
 
@@ -188,22 +229,26 @@ def test_resume_runs_only_what_is_missing_and_never_overwrites(tmp_path, plugins
     kept = pd.read_parquet(out / before.index[0] / "result.parquet")
     proc = sweep(plugins, out, "seed=0")
     assert proc.returncode == 1 and "resume" in proc.stderr
-    pd.testing.assert_frame_equal(kept, pd.read_parquet(out / before.index[0] /
-                                                        "result.parquet"))
+    pd.testing.assert_frame_equal(kept, pd.read_parquet(out / before.index[0] / "result.parquet"))
     # a different config under the same overrides (the plug-in's YAML changed) is refused
     yaml = plugins / "optimizer" / "probe.yaml"
     yaml.write_text(yaml.read_text().replace("population: 4", "population: 6"))
     proc = sweep(plugins, out, "seed=0", "resume=true")
     assert proc.returncode == 1 and "different config" in proc.stderr, proc.stderr
-    pd.testing.assert_frame_equal(kept, pd.read_parquet(out / before.index[0] /
-                                                        "result.parquet"))
+    pd.testing.assert_frame_equal(kept, pd.read_parquet(out / before.index[0] / "result.parquet"))
 
 
 def test_sigint_then_resume_gives_every_row_once(tmp_path, plugins):
     out = tmp_path / "sweep"
     args = ["optimizer.sleep_s=0,3", "seed=0"]
-    proc = subprocess.Popen(sweep_cmd(plugins, out, *args), cwd=tmp_path, env=_env(),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        sweep_cmd(plugins, out, *args),
+        cwd=tmp_path,
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 120
     running = None
     while time.time() < deadline and running is None:
@@ -242,21 +287,28 @@ def _options(group):
 
 def test_rows_of_every_option_save_together(tmp_path):
     """Rows from every optimizer, estimator, cost and scenario YAML, a sharpness list, a huge
-    integer and a failed row all go into one table, and read back the same values."""
+    integer and a failed row all go into one table, and read back the same values.
+    """
     rows = []
-    combos = [("optimizer", o) for o in _options("optimizer")] + \
-             [("estimator", e) for e in _options("estimator")] + \
-             [("cost", c) for c in _options("cost")] + \
-             [("scenario", s) for s in _options("scenario")]
-    extra = [["optimizer=casadi", "optimizer.sharpness=[5.0,20.0]"],
-             ["optimizer=scp", "++optimizer.flag=true"],
-             ["optimizer=cem", "++optimizer.flag=3", "++optimizer.big=99999999999999999999999"]]
+    combos = (
+        [("optimizer", o) for o in _options("optimizer")]
+        + [("estimator", e) for e in _options("estimator")]
+        + [("cost", c) for c in _options("cost")]
+        + [("scenario", s) for s in _options("scenario")]
+    )
+    extra = [
+        ["optimizer=casadi", "optimizer.sharpness=[5.0,20.0]"],
+        ["optimizer=scp", "++optimizer.flag=true"],
+        ["optimizer=cem", "++optimizer.flag=3", "++optimizer.big=99999999999999999999999"],
+    ]
     for overrides in [[f"{g}={o}"] for g, o in combos] + extra:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
             cfg = compose("config", overrides=overrides)
         plain = OmegaConf.to_container(cfg, resolve=True)
-        choices = {g: str(OmegaConf.select(cfg, f"{g}._target_")) for g in
-                   ("estimator", "cost", "optimizer")}
+        choices = {
+            g: str(OmegaConf.select(cfg, f"{g}._target_"))
+            for g in ("estimator", "cost", "optimizer")
+        }
         choices["scenario"] = cfg.scenario.name
         rows.append(make_row(plain, choices, {"cost_total": 1.0, "optimizer_status": "ok"}))
     rows.append(make_row({"seed": 10**30}, {}, error="seed: bad", error_type="ValueError"))

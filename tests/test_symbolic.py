@@ -1,4 +1,4 @@
-"""The CasADi form of the planning problem (activeslam/symbolic.py) against the numpy model.
+"""The CasADi form of the planning problem (activeslam/planning/symbolic.py) against the numpy model.
 
 With the smoothing made sharp the symbolic belief rollout must reproduce the numpy one (final
 covariance, cost terms, clearances) for plans that keep every landmark and robot away from the
@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from compose_helpers import compose_cfg
 
-from activeslam.app import build
-from activeslam.costs import InformationGain
-from activeslam.symbolic import SymbolicCore
+from activeslam.experiments.app import build
+from activeslam.planning.costs import InformationGain
+from activeslam.planning.symbolic import SymbolicCore
 
 #: the sigmoids saturate (exactly 0 or 1 in floating point) beyond |z| ~ 40
 SHARP = 1e5  # 1/m: exact beyond 0.4 mm from the sensing boundary
@@ -37,8 +37,13 @@ def boundary_margins(problem, theta):
     rec = problem.simulate(theta[None], None, record=True).recording
     sensing = system.sensing_steps(sc.horizon_steps)
     poses = rec.true_poses[0, 1:][sensing]  # (sensing steps, R, 3): where sightings are taken
-    targets = np.concatenate([poses[..., :2], np.broadcast_to(
-        system.landmarks, (poses.shape[0],) + system.landmarks.shape)], axis=1)
+    targets = np.concatenate(
+        [
+            poses[..., :2],
+            np.broadcast_to(system.landmarks, (poses.shape[0],) + system.landmarks.shape),
+        ],
+        axis=1,
+    )
     obs, tgt = system.pairs[:, 0], system.pairs[:, 1]
     d = np.linalg.norm(targets[:, tgt] - poses[:, obs, :2], axis=-1)
     durations, _ = problem.controls_map.split(theta[None])
@@ -50,9 +55,12 @@ def boundary_margins(problem, theta):
 #: (scenario, cost, seed of a plan that sees landmarks / robots and keeps every sighting
 #: >= 5 mm off the sensing boundary and every t_k >= 5 ms off a segment end; there the sharp
 #: sigmoids are saturated, SHARP * 5e-3 * min V > 40, so the two models must agree exactly)
-CASES = [("single_robot", "terminal_trace", 0), ("single_robot", "information_gain", 0),
-         ("two_robot_obstacle", "terminal_trace", 14),
-         ("two_robot_no_landmarks", "information_gain", 20)]
+CASES = [
+    ("single_robot", "terminal_trace", 0),
+    ("single_robot", "information_gain", 0),
+    ("two_robot_obstacle", "terminal_trace", 14),
+    ("two_robot_no_landmarks", "information_gain", 20),
+]
 
 
 @pytest.mark.parametrize("scenario,cost,seed", CASES)
@@ -67,8 +75,9 @@ def test_sharp_symbolic_model_equals_numpy_model(scenario, cost, seed):
     batch = problem.simulate(theta[None], None)
     want = problem.evaluate(theta[None])
     np.testing.assert_allclose(got["cov"], batch.final_belief.cov[0], rtol=1e-9, atol=1e-15)
-    np.testing.assert_allclose(got["poses"].ravel(),
-                               batch.final_true[0, : 3 * problem.scenario.n_robots], atol=1e-9)
+    np.testing.assert_allclose(
+        got["poses"].ravel(), batch.final_true[0, : 3 * problem.scenario.n_robots], atol=1e-9
+    )
     for term in ("goal", "uncertainty", "control"):
         assert got[term] == pytest.approx(want.terms[term][0], rel=1e-9, abs=1e-9), term
     if np.isfinite(want.total[0]):  # an obstacle-entering plan is +inf in numpy, not here
@@ -110,7 +119,8 @@ def test_clearance_constraints_match_the_numpy_trajectory():
     # the numpy clearance of the same plan (t_0 included there, outside the circle by design)
     batch = problem.simulate(theta[None], None)
     assert np.sqrt(g.min()) - obs.radius == pytest.approx(
-        min(batch.min_clearance[0], np.sqrt(g.min()) - obs.radius), abs=1e-12)
+        min(batch.min_clearance[0], np.sqrt(g.min()) - obs.radius), abs=1e-12
+    )
 
 
 def test_constraint_stride_subsamples_steps_and_keeps_the_last():
@@ -132,8 +142,9 @@ def test_gradient_matches_finite_differences_at_default_smoothing():
     for i in range(problem.dim):
         e = np.zeros(problem.dim)
         e[i] = step[i]
-        fd = (float(sym.cost_function(theta + e)) - float(sym.cost_function(theta - e))) \
-            / (2 * step[i])
+        fd = (float(sym.cost_function(theta + e)) - float(sym.cost_function(theta - e))) / (
+            2 * step[i]
+        )
         assert grad[i] == pytest.approx(fd, rel=1e-4, abs=1e-6 * np.abs(grad).max()), i
     # durations matter through the smoothed segment boundaries (nonzero gradient)
     assert np.all(grad[problem.controls_map.duration_mask()] != 0)
@@ -171,12 +182,14 @@ def test_unsupported_cost_is_refused():
 @pytest.mark.parametrize("estimator", ["ukf", "plugin"])
 def test_gradient_planners_refuse_an_estimator_without_a_symbolic_model(estimator):
     """The symbolic rollout models exactly the EKF and the Joseph EKF: the UKF, or a subclass
-    that may change the maths, is refused naming the estimator -- never planned with the EKF."""
-    from estimators.ekf import JosephEKF
+    that may change the maths, is refused naming the estimator -- never planned with the EKF.
+    """
+    from activeslam.estimators.ekf import JosephEKF
 
     if estimator == "ukf":
         problem = problem_for("single_robot", extra=["estimator=ukf"])
     else:
+
         class Inflated(JosephEKF):
             pass
 

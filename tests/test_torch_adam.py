@@ -1,6 +1,6 @@
 """The batched gradient planner (optimizers/torch_adam.py) and its torch smoothed rollout.
 
-The torch rollout (activeslam/smoothed.py) must be the CasADi one (activeslam/symbolic.py) for K
+The torch rollout (activeslam/rollout/smoothed.py) must be the CasADi one (activeslam/planning/symbolic.py) for K
 plans at once: the same smoothed cost terms, final covariance and gradient (autograd against
 CasADi's reverse mode), and the same clearance constraints (as a squared shortfall). Short
 horizons keep it fast. The optimizer's generic behaviour (convergence, bounds, budgets, NaN,
@@ -16,17 +16,19 @@ from test_symbolic import plan, problem_for
 
 torch = pytest.importorskip("torch")
 
-from activeslam.app import build
-from activeslam.costs import TerminalTrace
-from activeslam.smoothed import rollout
+from activeslam.experiments.app import build
+from activeslam.planning.costs import TerminalTrace
+from activeslam.rollout.smoothed import rollout
 
 SHORT = ["scenario.duration_s=10"]  # 40 steps of 0.25 s
 
 
 def adam_cfg(extra=()):
     """The app's config with optimizer=torch_adam at reduced scale (no population to shrink)."""
-    return compose_cfg(["optimizer=torch_adam", "scenario.dt=0.25", "evaluation.runs=4",
-                        *SHORT, *extra], fast=False)
+    return compose_cfg(
+        ["optimizer=torch_adam", "scenario.dt=0.25", "evaluation.runs=4", *SHORT, *extra],
+        fast=False,
+    )
 
 
 def _torch_terms(sym, thetas):
@@ -36,9 +38,14 @@ def _torch_terms(sym, thetas):
     return total.detach().numpy(), violation.detach().numpy(), terms, T.grad.numpy()
 
 
-@pytest.mark.parametrize("scenario,cost", [("single_robot", "terminal_trace"),
-                                           ("two_robot_landmarks", "log_det"),
-                                           ("two_robot_no_landmarks", "information_gain")])
+@pytest.mark.parametrize(
+    "scenario,cost",
+    [
+        ("single_robot", "terminal_trace"),
+        ("two_robot_landmarks", "log_det"),
+        ("two_robot_no_landmarks", "information_gain"),
+    ],
+)
 def test_torch_rollout_equals_the_casadi_rollout(scenario, cost):
     problem = problem_for(scenario, cost, SHORT)
     sym = problem.symbolic()
@@ -50,19 +57,24 @@ def test_torch_rollout_equals_the_casadi_rollout(scenario, cost):
         g = np.asarray(g, float).ravel()
         assert total[i] == pytest.approx(want["total"], rel=1e-10)
         for key in ("goal", "uncertainty", "control", "information_gain"):
-            assert float(terms[key][i].detach()) == pytest.approx(want[key], rel=1e-10, abs=1e-12), key
-        np.testing.assert_allclose(terms["cov"][i].detach().numpy(), want["cov"], rtol=1e-10,
-                                   atol=1e-15)
+            assert float(terms[key][i].detach()) == pytest.approx(
+                want[key], rel=1e-10, abs=1e-12
+            ), key
+        np.testing.assert_allclose(
+            terms["cov"][i].detach().numpy(), want["cov"], rtol=1e-10, atol=1e-15
+        )
         np.testing.assert_allclose(grad[i], g, rtol=1e-8, atol=1e-10 * np.abs(g).max())
 
 
-@pytest.mark.parametrize("sensing,skip_below", [("smoothstep", 1e-12), ("sigmoid", 0.0),
-                                                ("sigmoid", 0.5)])
+@pytest.mark.parametrize(
+    "sensing,skip_below", [("smoothstep", 1e-12), ("sigmoid", 0.0), ("sigmoid", 0.5)]
+)
 def test_torch_rollout_follows_the_cores_sensing_weight_and_skipping(sensing, skip_below):
-    """Both loops call the same step functions (activeslam/smoothed.py) with the core's options:
+    """Both loops call the same step functions (activeslam/rollout/smoothed.py) with the core's options:
     the compact-support weight, every sighting applied (skip_below = 0), and a coarse threshold
-    that drops every sighting weighted below one half."""
-    from activeslam.symbolic import SymbolicCore, build_symbolic
+    that drops every sighting weighted below one half.
+    """
+    from activeslam.planning.symbolic import SymbolicCore, build_symbolic
 
     problem = problem_for("two_robot_landmarks", "terminal_trace", SHORT)
     core = SymbolicCore(problem.scenario, problem.cost, sensing=sensing, skip_below=skip_below)
@@ -72,8 +84,9 @@ def test_torch_rollout_follows_the_cores_sensing_weight_and_skipping(sensing, sk
     for i, theta in enumerate(thetas):
         want = sym.terms(theta)
         assert total[i] == pytest.approx(want["total"], rel=1e-10)
-        np.testing.assert_allclose(terms["cov"][i].detach().numpy(), want["cov"], rtol=1e-10,
-                                   atol=1e-15)
+        np.testing.assert_allclose(
+            terms["cov"][i].detach().numpy(), want["cov"], rtol=1e-10, atol=1e-15
+        )
 
 
 def test_torch_violation_is_the_casadi_clearance_shortfall():
@@ -127,7 +140,7 @@ def test_torch_adam_refuses_what_it_cannot_plan_with():
         init_mean, init_std, rollouts = np.zeros(2), np.ones(2), 0
 
         def evaluate(self, thetas, rng=None):
-            from slambase.types import CostTerms
+            from activeslam.core.types import CostTerms
 
             t = np.sum(np.atleast_2d(thetas) ** 2, axis=1)
             return CostTerms(t, {"goal": t, "uncertainty": 0 * t, "control": 0 * t})

@@ -24,19 +24,20 @@ from filter_scenarios import coarse_scenario, random_plans, relative_error
 
 torch = pytest.importorskip("torch")
 
-from activeslam.app import build
-from activeslam.problem import PlanningProblem
-from activeslam.registry import make, make_estimator
-from activeslam.rollout import simulate, torch_applies
-from estimators.base import Estimator
-from estimators.ekf import EKF
-from estimators.ukf import UnscentedFilter
+from activeslam.estimators.base import Estimator
+from activeslam.estimators.ekf import EKF
+from activeslam.estimators.ukf import UnscentedFilter
+from activeslam.experiments.app import build
+from activeslam.experiments.registry import make, make_estimator
+from activeslam.planning.problem import PlanningProblem
+from activeslam.rollout.simulate import simulate, torch_applies
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((REPO / "conf" / "scenario").glob("*.yaml"))
 #: every estimator option, from its YAML, and the other path of each family (dense / full set)
-ESTIMATORS = {p.stem: make_estimator(p.stem)
-              for p in sorted((REPO / "conf" / "estimator").glob("*.yaml"))}
+ESTIMATORS = {
+    p.stem: make_estimator(p.stem) for p in sorted((REPO / "conf" / "estimator").glob("*.yaml"))
+}
 ESTIMATORS["joseph_ekf-dense"] = make_estimator("joseph_ekf", structured=False)
 ESTIMATORS["joseph_ukf-full"] = make_estimator("joseph_ukf", local=False)
 TOL = 1e-10
@@ -45,15 +46,27 @@ CUDA = torch.cuda.is_available()
 
 def _run(sc, est, controls, seed, backend):
     rng = None if seed is None else np.random.default_rng(seed)
-    return simulate(sc.system, est, sc.true_initial_state(), sc.prior_cov(), controls, rng,
-                    sc.obstacle_list, backend=backend)
+    return simulate(
+        sc.system,
+        est,
+        sc.true_initial_state(),
+        sc.prior_cov(),
+        controls,
+        rng,
+        sc.obstacle_list,
+        backend=backend,
+    )
 
 
 def _assert_match(got, ref):
-    for a, b in ((got.final_belief.cov, ref.final_belief.cov),
-                 (got.final_belief.mean, ref.final_belief.mean),
-                 (got.final_true, ref.final_true), (got.information_gain, ref.information_gain),
-                 (got.min_clearance, ref.min_clearance), (got.control_sq, ref.control_sq)):
+    for a, b in (
+        (got.final_belief.cov, ref.final_belief.cov),
+        (got.final_belief.mean, ref.final_belief.mean),
+        (got.final_true, ref.final_true),
+        (got.information_gain, ref.information_gain),
+        (got.min_clearance, ref.min_clearance),
+        (got.control_sq, ref.control_sq),
+    ):
         assert isinstance(a, np.ndarray)  # every backend returns numpy
         assert relative_error(a, b) <= TOL
     for name in ("landmark_sightings", "robot_sightings", "mutual_steps"):
@@ -78,18 +91,30 @@ def test_torch_matches_numpy_on_every_scenario(path, name, noisy):
 
 def test_every_estimator_option_is_covered():
     """The parametrisation above holds every option of ``conf/estimator/`` and both paths of
-    each family (structured / dense EKF, local / full-set UKF)."""
+    each family (structured / dense EKF, local / full-set UKF).
+    """
     options = {p.stem for p in (REPO / "conf" / "estimator").glob("*.yaml")}
     assert {"ekf", "joseph_ekf", "ukf", "joseph_ukf"} <= options <= set(ESTIMATORS)
-    paths = {(type(e).__name__, e.local) if isinstance(e, UnscentedFilter)
-             else (type(e).__name__, e.structured) for e in ESTIMATORS.values()}
-    assert {("JosephEKF", False), ("JosephUKF", False), ("UKF", True), ("JosephUKF", True),
-            ("EKF", True), ("JosephEKF", True)} <= paths
+    paths = {
+        (type(e).__name__, e.local)
+        if isinstance(e, UnscentedFilter)
+        else (type(e).__name__, e.structured)
+        for e in ESTIMATORS.values()
+    }
+    assert {
+        ("JosephEKF", False),
+        ("JosephUKF", False),
+        ("UKF", True),
+        ("JosephUKF", True),
+        ("EKF", True),
+        ("JosephEKF", True),
+    } <= paths
 
 
 def test_config_selects_torch_and_the_costs_match():
-    cfgs = {b: compose_cfg(["scenario=two_robot_obstacle", f"backend={b}"])
-            for b in ("numpy", "torch")}
+    cfgs = {
+        b: compose_cfg(["scenario=two_robot_obstacle", f"backend={b}"]) for b in ("numpy", "torch")
+    }
     problems = {b: build(cfg)[1] for b, cfg in cfgs.items()}
     assert problems["torch"].backend == "torch" and problems["torch"].device == "cpu"
     thetas = random_plans(problems["numpy"].scenario, 4, 3)
@@ -107,8 +132,9 @@ def test_sigma_point_square_root_fallbacks_on_torch():
     """The UKF's square root on torch takes the reference's fallbacks (torch's ``cholesky_ex``
     reports the failing matrices): a positive definite sample keeps its plain factor, a singular
     and a slightly indefinite one get a root of the same ``L L^T`` as numpy's, and the
-    ``"eigh"`` root reproduces ``P`` too."""
-    from slambase.linalg import psd_sqrt
+    ``"eigh"`` root reproduces ``P`` too.
+    """
+    from activeslam.core.linalg import psd_sqrt
 
     rng = np.random.default_rng(1)
     M = rng.standard_normal((5, 3))
@@ -121,8 +147,12 @@ def test_sigma_point_square_root_fallbacks_on_torch():
         got = psd_sqrt(torch.as_tensor(P), method)
         assert isinstance(got, torch.Tensor) and got.dtype == torch.float64
         got = got.numpy()
-        np.testing.assert_allclose(got @ np.swapaxes(got, 1, 2), ref @ np.swapaxes(ref, 1, 2),
-                                   rtol=0, atol=1e-12 * np.abs(P).max())
+        np.testing.assert_allclose(
+            got @ np.swapaxes(got, 1, 2),
+            ref @ np.swapaxes(ref, 1, 2),
+            rtol=0,
+            atol=1e-12 * np.abs(P).max(),
+        )
     got = psd_sqrt(torch.as_tensor(P)).numpy()
     np.testing.assert_allclose(got[0], np.linalg.cholesky(P[0]), rtol=0, atol=1e-15)
     assert np.allclose(np.triu(got[1], 1), 0.0)  # the jittered factor is a Cholesky factor
@@ -159,15 +189,25 @@ def test_estimators_not_on_the_array_api_are_refused_naming_them():
     with pytest.raises(ValueError, match=r"^backend: 'torch' .*NumpyOnlyFilter\(\)"):
         PlanningProblem(sc, plugin, make("cost", "terminal_trace"), backend="torch")
     with pytest.raises(ValueError, match=r"^backend: 'torch' keeps no per-step recording"):
-        simulate(sc.system, EKF(), sc.true_initial_state(), sc.prior_cov(), controls,
-                 record=True, backend="torch")
+        simulate(
+            sc.system,
+            EKF(),
+            sc.true_initial_state(),
+            sc.prior_cov(),
+            controls,
+            record=True,
+            backend="torch",
+        )
 
 
-@pytest.mark.parametrize("backend,device,match", [
-    ("numpy", "cuda", r"^device: 'cuda' needs backend=torch"),
-    ("torch", "tpu", r"^device: "),
-    ("torch", 3, r"^device: expected a device name"),
-])
+@pytest.mark.parametrize(
+    "backend,device,match",
+    [
+        ("numpy", "cuda", r"^device: 'cuda' needs backend=torch"),
+        ("torch", "tpu", r"^device: "),
+        ("torch", 3, r"^device: expected a device name"),
+    ],
+)
 def test_bad_device_is_named(backend, device, match):
     sc = coarse_scenario(SCENARIOS[0])
     with pytest.raises(ValueError, match=match):
@@ -179,8 +219,20 @@ def test_device_cuda_without_cuda_fails_naming_the_key(tmp_path):
     with pytest.raises(ValueError, match=r"^device: 'cuda' requested but CUDA is not available"):
         build(compose_cfg(["backend=torch", "device=cuda"]))
     proc = subprocess.run(
-        [sys.executable, "-m", "activeslam", *FAST, "backend=torch", "device=cuda",
-         f"hydra.run.dir={tmp_path}"], cwd=REPO, capture_output=True, text=True, check=False)
+        [
+            sys.executable,
+            "-m",
+            "activeslam",
+            *FAST,
+            "backend=torch",
+            "device=cuda",
+            f"hydra.run.dir={tmp_path}",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert proc.returncode == 1
     errors = [line for line in proc.stderr.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and "device" in errors[0], proc.stderr
@@ -194,14 +246,29 @@ def test_torch_on_cuda_matches_numpy(name):
     est = ESTIMATORS[name]
     controls = sc.controls_map().controls(random_plans(sc, 3, 1))
     ref = _run(sc, est, controls, 5, "numpy")
-    got = simulate(sc.system, est, sc.true_initial_state(), sc.prior_cov(), controls,
-                   np.random.default_rng(5), sc.obstacle_list, backend="torch", device="cuda")
+    got = simulate(
+        sc.system,
+        est,
+        sc.true_initial_state(),
+        sc.prior_cov(),
+        controls,
+        np.random.default_rng(5),
+        sc.obstacle_list,
+        backend="torch",
+        device="cuda",
+    )
     _assert_match(got, ref)
 
 
 def test_gpu_check_script_runs_on_the_cpu():
-    proc = subprocess.run([sys.executable, str(REPO / "benchmarks" / "gpu_check.py"), "--quick"],
-                          cwd=REPO, capture_output=True, text=True, check=False, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "gpu_check.py"), "--quick"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "float64 match" in proc.stdout
     if not CUDA:

@@ -1,6 +1,7 @@
 """UKF-specific checks: weights, sigma points, the robust square root, redrawing, parameters,
 and the local sigma-point sets (``local=True``) against independent dense forms of the same
-derivation (``estimators/ukf.py``)."""
+derivation (``estimators/ukf.py``).
+"""
 
 from __future__ import annotations
 
@@ -8,8 +9,8 @@ import numpy as np
 import pytest
 from filter_scenarios import two_robot_circles
 
-from estimators.base import Belief, Measurements
-from estimators.ukf import UKF, robust_cholesky
+from activeslam.estimators.base import Belief, Measurements
+from activeslam.estimators.ukf import UKF, robust_cholesky
 
 
 @pytest.mark.parametrize("n", [1, 3, 11, 34])
@@ -21,8 +22,10 @@ def test_default_weights_non_negative_and_normalised(n):
     assert np.isclose(c, np.sqrt(n))
 
 
-@pytest.mark.parametrize("params", [{}, {"alpha": 0.5, "beta": 2.0, "kappa": 1.0},
-                                    {"alpha": 1e-3, "beta": 2.0, "kappa": 0.0}])
+@pytest.mark.parametrize(
+    "params",
+    [{}, {"alpha": 0.5, "beta": 2.0, "kappa": 1.0}, {"alpha": 1e-3, "beta": 2.0, "kappa": 0.0}],
+)
 def test_sigma_points_reproduce_mean_and_covariance(params):
     ukf = UKF(**params)
     rng = np.random.default_rng(0)
@@ -36,8 +39,7 @@ def test_sigma_points_reproduce_mean_and_covariance(params):
     np.testing.assert_allclose(L @ np.swapaxes(L, 1, 2), cov, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(np.einsum("s,ksi->ki", Wm, X), mean, rtol=1e-9, atol=1e-9)
     dev = X - mean[:, None]
-    np.testing.assert_allclose(np.einsum("s,ksi,ksj->kij", Wc, dev, dev), cov, rtol=1e-9,
-                               atol=1e-9)
+    np.testing.assert_allclose(np.einsum("s,ksi,ksj->kij", Wc, dev, dev), cov, rtol=1e-9, atol=1e-9)
 
 
 def test_robust_cholesky_handles_singular_and_slightly_indefinite():
@@ -82,18 +84,19 @@ def test_update_redraws_sigma_points_from_the_current_belief():
     j1, j2 = np.flatnonzero(case.measurements[0].visible[0])[:2]
     vis[:, [j1, j2]] = True
     meas = Measurements(case.measurements[0].z, vis)
-    after_first = ukf.update(predicted, system, Measurements(meas.z, vis & (np.arange(
-        system.n_measurements) == j1)))
+    after_first = ukf.update(
+        predicted, system, Measurements(meas.z, vis & (np.arange(system.n_measurements) == j1))
+    )
     system.measured.clear()
     ukf.update(predicted, system, meas)
     assert [j for j, _ in system.measured] == [j1, j2]  # pairs order
     n = system.n
     expected_first, _ = ukf.sigma_points(predicted.mean, predicted.cov)
     expected_second, _ = ukf.sigma_points(after_first.mean, after_first.cov)
-    np.testing.assert_array_equal(system.measured[0][1].reshape(2, 2 * n + 1, n),
-                                  expected_first)
-    np.testing.assert_allclose(system.measured[1][1].reshape(2, 2 * n + 1, n),
-                               expected_second, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(system.measured[0][1].reshape(2, 2 * n + 1, n), expected_first)
+    np.testing.assert_allclose(
+        system.measured[1][1].reshape(2, 2 * n + 1, n), expected_second, rtol=1e-12, atol=1e-12
+    )
 
 
 def test_process_noise_is_added_at_the_prior_mean():
@@ -102,15 +105,20 @@ def test_process_noise_is_added_at_the_prior_mean():
     prior = case.prior
     tiny = Belief(prior.mean, prior.cov * 1e-18)
     out = UKF().predict(tiny, system, u)
-    np.testing.assert_allclose(out.cov, system.process_noise(prior.mean), rtol=1e-6,
-                               atol=1e-15)
+    np.testing.assert_allclose(out.cov, system.process_noise(prior.mean), rtol=1e-6, atol=1e-15)
     np.testing.assert_allclose(out.mean, system.motion(prior.mean, u), atol=1e-9)
 
 
-@pytest.mark.parametrize("kwargs, name", [({"alpha": 0.0}, "alpha"), ({"alpha": -1}, "alpha"),
-                                          ({"beta": np.nan}, "beta"),
-                                          ({"kappa": np.inf}, "kappa"),
-                                          ({"alpha": "1"}, "alpha")])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"alpha": 0.0}, "alpha"),
+        ({"alpha": -1}, "alpha"),
+        ({"beta": np.nan}, "beta"),
+        ({"kappa": np.inf}, "kappa"),
+        ({"alpha": "1"}, "alpha"),
+    ],
+)
 def test_bad_parameters_raise(kwargs, name):
     with pytest.raises(ValueError, match=rf"^estimator\.{name}\b"):
         UKF(**kwargs)
@@ -144,7 +152,8 @@ def _visible_case(seed=4):
 def test_local_update_is_the_dense_statistically_linearised_kalman_update():
     """One sighting: the local update equals the textbook Kalman update with the dense
     ``H = [H~ on the five columns, 0 elsewhere]``, ``H~ = (P_cc^-1 C_cc)^T`` from the five-state
-    sigma points (weights of dimension 5), the sigma-point ``S`` and ``z^``."""
+    sigma points (weights of dimension 5), the sigma-point ``S`` and ``z^``.
+    """
     case, predicted, meas, j = _visible_case()
     system, ukf = case.system, UKF()
     m, P = predicted.mean, predicted.cov
@@ -173,7 +182,8 @@ def test_local_update_is_the_dense_statistically_linearised_kalman_update():
 
 def test_local_predict_is_the_dense_statistically_linearised_propagation():
     """Predict: robot block from the 3R-state sigma points (+ Q at the prior mean), the
-    robot-landmark block ``A P_rl`` with ``A = Cov(f, x_r) P_rr^-1``, landmarks unchanged."""
+    robot-landmark block ``A P_rl`` with ``A = Cov(f, x_r) P_rr^-1``, landmarks unchanged.
+    """
     case = two_robot_circles(K=3, steps=1, seed=5)
     system, ukf, u = case.system, UKF(), case.controls[0]
     m, P = case.prior.mean, case.prior.cov
@@ -185,15 +195,14 @@ def test_local_predict_is_the_dense_statistically_linearised_propagation():
     Y = np.stack([system.motion(X[:, i], u)[:, :d] for i in range(2 * d + 1)], axis=1)
     mean_r = np.einsum("s,ksd->kd", Wm, Y)  # headings far from +-pi: a plain mean suffices
     dY, dX = Y - mean_r[:, None], Xr - m[:, None, :d]
-    A = np.swapaxes(np.linalg.solve(P[:, :d, :d], np.einsum("s,ksa,ksb->kab", Wc, dX, dY)),
-                    1, 2)
+    A = np.swapaxes(np.linalg.solve(P[:, :d, :d], np.einsum("s,ksa,ksb->kab", Wc, dX, dY)), 1, 2)
     got = ukf.predict(case.prior, system, u)
     Q = system.process_noise(m)
     np.testing.assert_allclose(got.mean[:, :d], mean_r, atol=1e-12)
     np.testing.assert_array_equal(got.mean[:, d:], m[:, d:])
-    np.testing.assert_allclose(got.cov[:, :d, :d],
-                               np.einsum("s,ksa,ksb->kab", Wc, dY, dY) + Q[:, :d, :d],
-                               atol=1e-14)
+    np.testing.assert_allclose(
+        got.cov[:, :d, :d], np.einsum("s,ksa,ksb->kab", Wc, dY, dY) + Q[:, :d, :d], atol=1e-14
+    )
     np.testing.assert_allclose(got.cov[:, :d, d:], A @ P[:, :d, d:], atol=1e-14)
     np.testing.assert_array_equal(got.cov[:, d:, d:], P[:, d:, d:])
     np.testing.assert_array_equal(got.cov, np.swapaxes(got.cov, 1, 2))
@@ -201,25 +210,28 @@ def test_local_predict_is_the_dense_statistically_linearised_propagation():
 
 def test_local_sets_touch_only_the_sightings_states():
     """The measurement is evaluated at 11 points per sample: the five touched states at the
-    5-dimensional sigma points, every other state at the mean."""
+    5-dimensional sigma points, every other state at the mean.
+    """
     case, predicted, meas, j = _visible_case(seed=6)
     system = StructuredRecordingSystem(case.system)
     UKF().update(predicted, system, meas)
-    (jj, pts), = system.measured
+    ((jj, pts),) = system.measured
     k, n = predicted.mean.shape
     pts = pts.reshape(k, 11, n)
     cols = case.system.measurement_columns(j)
     others = np.setdiff1d(np.arange(n), cols)
     assert jj == j
-    np.testing.assert_array_equal(pts[:, :, others],
-                                  np.repeat(predicted.mean[:, None, others], 11, axis=1))
+    np.testing.assert_array_equal(
+        pts[:, :, others], np.repeat(predicted.mean[:, None, others], 11, axis=1)
+    )
     want, _ = UKF().sigma_points(predicted.mean[:, cols], predicted.cov[:, cols][:, :, cols])
     np.testing.assert_array_equal(pts[:, :, cols], want)
 
 
 def test_local_and_classic_agree_in_the_near_linear_regime():
     """With a small covariance the measurement and motion are nearly linear over the sigma
-    points, where any UKF tends to the EKF: the local and the classic forms agree closely."""
+    points, where any UKF tends to the EKF: the local and the classic forms agree closely.
+    """
     case = two_robot_circles(K=2, steps=3, seed=7)
     small = Belief(case.prior.mean, case.prior.cov * 1e-4)
     a, b = small, small

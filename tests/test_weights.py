@@ -20,8 +20,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _load_weights():
-    spec = importlib.util.spec_from_file_location("paper_weights",
-                                                  ROOT / "studies" / "paper" / "weights.py")
+    spec = importlib.util.spec_from_file_location(
+        "paper_weights", ROOT / "studies" / "paper" / "weights.py"
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -40,8 +41,12 @@ def terms():
 
 def test_every_paper_scenario_has_a_preset():
     assert {s for s, _ in PRESETS.values()} == {
-        "single_robot", "two_robot_meet", "two_robot_no_landmarks", "two_robot_landmarks",
-        "two_robot_obstacle"}
+        "single_robot",
+        "two_robot_meet",
+        "two_robot_no_landmarks",
+        "two_robot_landmarks",
+        "two_robot_obstacle",
+    }
     # the w = 0 comparison of the paper is kept
     assert sum(not traced for _, traced in PRESETS.values()) == 3
 
@@ -63,10 +68,11 @@ def test_rule_bounds_what_the_trace_term_can_buy(terms):
     """w_trace * trace_init = D_REF^2, and one full turn over the horizon costs D_REF^2."""
     for t in terms.values():
         w = weights.rule(t)
-        assert w["w_trace"] * t["trace_init"] == pytest.approx(weights.D_REF ** 2)
+        assert w["w_trace"] * t["trace_init"] == pytest.approx(weights.D_REF**2)
         omega = 2 * math.pi / t["horizon"]
-        assert 0.5 * w["control_weight"] * omega ** 2 * t["horizon"] == pytest.approx(
-            weights.D_REF ** 2)
+        assert 0.5 * w["control_weight"] * omega**2 * t["horizon"] == pytest.approx(
+            weights.D_REF**2
+        )
         assert w["w_info"] == w["w_trace"]
 
 

@@ -2,7 +2,7 @@
 # Rule of studies/paper/weights.py: w_info = w_trace, since trace(Sigma_T) = trace(Sigma_0) +
 # prediction growth + information gain: with equal weights the two costs differ only in the
 # growth term, on the same scale. Values for the default scenario (single_robot).
-_target_: activeslam.costs.InformationGain
+_target_: activeslam.planning.costs.InformationGain
 w_info: 8.25          # = w_trace = D_REF^2 / trace_init(single_robot) = 0.25 / 0.0303
 control_weight: 0.633 # as in terminal_trace
 goal_weight: 1.0

@@ -1,6 +1,6 @@
 # D-optimality: goal + w_logdet log det(S) + control, S = Sigma_T (over: state) or the robots'
-# pose block (over: poses); activeslam/costs.py. Gradient optimizers: yes (Cholesky form).
-_target_: activeslam.costs.LogDet
+# pose block (over: poses); activeslam/planning/costs.py. Gradient optimizers: yes (Cholesky form).
+_target_: activeslam.planning.costs.LogDet
 over: state           # state | poses
 w_logdet: 0.0167      # the rule of docs/costs.md (the trace's, studies/paper/weights.py): a uniform
                       # relative shrink of Sigma_T is worth as much here as in terminal_trace at

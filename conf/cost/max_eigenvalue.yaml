@@ -1,7 +1,7 @@
 # E-optimality: goal + w_maxeig lambda_max(S) + control, S = Sigma_T (over: state) or the
-# robots' pose block (over: poses); activeslam/costs.py. No symbolic form (lambda_max is not
+# robots' pose block (over: poses); activeslam/planning/costs.py. No symbolic form (lambda_max is not
 # differentiable where eigenvalues cross): casadi and scp refuse it; cem, pi2, random run it.
-_target_: activeslam.costs.MaxEigenvalue
+_target_: activeslam.planning.costs.MaxEigenvalue
 over: state           # state | poses
 w_maxeig: 59.1        # the rule of docs/costs.md (the trace's, studies/paper/weights.py): a uniform
                       # relative shrink of Sigma_T is worth as much here as in terminal_trace at

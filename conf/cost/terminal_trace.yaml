@@ -4,7 +4,7 @@
 # ours it made w_trace * trace 1000-13000 against a goal term of 0.4-25 m^2, and the robots missed
 # their targets by metres. The values below are the rule's for the default scenario
 # (single_robot); each conf/experiment preset sets its own scenario's values.
-_target_: activeslam.costs.TerminalTrace
+_target_: activeslam.planning.costs.TerminalTrace
 w_trace: 8.25         # D_REF^2 / trace_init(single_robot) = 0.25 / 0.0303
 control_weight: 0.633 # R = 2 D_REF^2 T / (2 pi)^2, T = 50 s: a full turn over T costs D_REF^2
 goal_weight: 1.0

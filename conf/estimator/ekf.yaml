@@ -1,3 +1,3 @@
 # Extended Kalman filter, standard covariance update (I - K H) P.
-_target_: estimators.ekf.EKF
+_target_: activeslam.estimators.ekf.EKF
 structured: true

@@ -1,3 +1,3 @@
 # Extended Kalman filter, Joseph-form covariance update (eq. 12 of the paper).
-_target_: estimators.ekf.JosephEKF
+_target_: activeslam.estimators.ekf.JosephEKF
 structured: true

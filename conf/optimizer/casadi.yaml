@@ -1,8 +1,8 @@
 # Gradient baseline: IPOPT (L-BFGS) on the problem's smoothed CasADi form, multi-start; each
 # start's plans are scored by the same numpy evaluation as every other optimizer's
-# (optimizers/casadi_opt.py; the smoothed model: activeslam/smoothed.py, its CasADi graph
-# activeslam/symbolic.py).
-_target_: optimizers.casadi_opt.CasadiGradient
+# (optimizers/casadi_opt.py; the smoothed model: activeslam/rollout/smoothed.py, its CasADi graph
+# activeslam/planning/symbolic.py).
+_target_: activeslam.optimizers.casadi_opt.CasadiGradient
 restarts: 2            # starts after the first (the init mean), drawn from N(init_mean, init_std^2)
                        # by optimizers/multistart.py once the previous start ends
 sharpness: null        # sensing-range smoothing, 1/m (null: the problem's default, 10); a list

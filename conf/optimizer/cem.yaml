@@ -1,6 +1,6 @@
 # Cross-entropy with elite memory and a stopping rule that cannot fire early (the default CE;
 # optimizers/cem.py). The paper's plain cross-entropy is optimizer=cem_paper.
-_target_: optimizers.cem.CrossEntropy
+_target_: activeslam.optimizers.cem.CrossEntropy
 population: 30         # K samples per iteration: more, smaller iterations at a fixed budget (with
                        # the elite memory a batch need not cover the space alone)
 rho: 0.3               # elite fraction: 9 elites of 30 (never fewer than 2); fewer elites of a

@@ -1,7 +1,7 @@
 # The paper's plain cross-entropy (section III, eqs. 8-9; optimizers/cem.py): sort the K costs,
 # gamma = L_[rho K], refit the Gaussian to the elites by maximum likelihood, stop when gamma
 # shows no further improvement. No elite memory, no spread condition on the stopping rule.
-_target_: optimizers.cem.PaperCrossEntropy
+_target_: activeslam.optimizers.cem.PaperCrossEntropy
 population: 100        # K (the paper is silent; the project's original default)
 rho: 0.1               # the paper is silent; 0.1 is the top of Botev et al.'s range (0.01-0.1)
 max_iterations: 30

@@ -1,6 +1,6 @@
 # PI² black-box search (Theodorou, Buchli & Schaal 2010, the paper's ref. [9]; PI^BB / PI²-CMA of
 # Stulp & Sigaud 2012). Weights exp(-h (L - min L) / (max L - min L)), weighted mean update.
-_target_: optimizers.pi2.PI2
+_target_: activeslam.optimizers.pi2.PI2
 population: 30         # K samples per iteration (full adapt needs K well above the plan dimension)
 h: 20.0                # eliteness: best/worst weight ratio exp(h); larger is greedier. The weights
                        # normalise by the batch's cost range, and at the start spread a few draws

@@ -2,7 +2,7 @@
 # problem's smoothed CasADi form -- cost linearised plus a damped-BFGS quadratic model, obstacle
 # clearances linearised (L1 slacks) -- each step accepted by its actual (numeric evaluate) vs
 # predicted reduction. A local method from init_mean; see optimizers/scp.py.
-_target_: optimizers.scp.SequentialConvex
+_target_: activeslam.optimizers.scp.SequentialConvex
 max_iterations: 200     # iterations (batches of subproblems); null: no limit
 max_rollouts: null      # budget in rollout-equivalents: 1 per evaluated plan, 5 per gradient
                         # (casadi_tools.GRADIENT_COST; null: no limit)

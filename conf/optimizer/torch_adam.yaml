@@ -1,8 +1,8 @@
 # Batched gradient planner: projected Adam from many starts at once on the problem's smoothed
 # belief rollout, differentiated by torch autograd (optimizers/torch_adam.py; the rollout:
-# activeslam/smoothed.py). Each start's plans are scored by the same numpy evaluation as every
+# activeslam/rollout/smoothed.py). Each start's plans are scored by the same numpy evaluation as every
 # other optimizer's.
-_target_: optimizers.torch_adam.TorchAdam
+_target_: activeslam.optimizers.torch_adam.TorchAdam
 starts: 4              # plans descending in parallel: the init mean and 3 draws from
                        # N(init_mean, init_std^2) (one backward pass serves them all)
 learning_rate: 0.05    # Adam's first step, in box-normalised units (1 = the whole box); a

@@ -40,7 +40,7 @@ landmarks:
   - [6.3, 15.6]
 sensing_range: 2.5        # m; chosen with the layout above
 wheel_base: 0.5           # m, the paper's alpha (a small differential-drive robot)
-# Wheel-speed noise per second (white noise density, m/sqrt(s); see activeslam/system.py):
+# Wheel-speed noise per second (white noise density, m/sqrt(s); see activeslam/model/system.py):
 # 0.005 * sqrt(0.05) so that at the paper's dt = 0.05 one step has exactly the former per-step
 # speed std of 0.005 m/s (about 1.6% of V). Any dt now gives the same noise per second.
 wheel_noise_density: 1.1180340e-3   # m/sqrt(s)

@@ -1,4 +1,4 @@
-"""A cost plug-in written only to the public protocol (``activeslam.costs.Cost``).
+"""A cost plug-in written only to the public protocol (``activeslam.planning.costs.Cost``).
 
 ``cost(batch, scenario) -> CostTerms``: goal distance plus ``w_position`` times the summed
 position variances of the robots at ``T`` (the x and y diagonal entries of each robot's block of
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from activeslam.costs import Cost, CostTerms
+from activeslam.planning.costs import Cost, CostTerms
 
 
 class PositionVariance(Cost):
@@ -37,5 +37,7 @@ class PositionVariance(Cost):
         positions = var.reshape(batch.K, R, 3)[..., :2].sum(axis=(1, 2))
         uncertainty = self.w_position * positions
         control = 0.5 * self.control_weight * batch.control_sq
-        return CostTerms(goal + uncertainty + control,
-                         {"goal": goal, "uncertainty": uncertainty, "control": control})
+        return CostTerms(
+            goal + uncertainty + control,
+            {"goal": goal, "uncertainty": uncertainty, "control": control},
+        )

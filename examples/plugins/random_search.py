@@ -12,14 +12,23 @@ only searches; its history rows hold its own column, ``step``.
 
 import numpy as np
 
-from optimizers.base import Budget, Optimizer, Outcome, finite_costs
+from activeslam.optimizers.base import Budget, Optimizer, Outcome, finite_costs
 
 
 class RandomSearch(Optimizer):
     name = "random_search"
 
-    def __init__(self, population=20, step=1.0, grow=1.5, shrink=0.7, min_step=1e-6,
-                 max_iterations=100, max_rollouts=None, max_wall_time_s=None):
+    def __init__(
+        self,
+        population=20,
+        step=1.0,
+        grow=1.5,
+        shrink=0.7,
+        min_step=1e-6,
+        max_iterations=100,
+        max_rollouts=None,
+        max_wall_time_s=None,
+    ):
         if int(population) < 1:
             raise ValueError(f"optimizer.population: expected >= 1, got {population!r}")
         if not step > 0:
@@ -38,8 +47,11 @@ class RandomSearch(Optimizer):
             status = problem.exhausted(it, self.population)
             if status is not None:
                 return Outcome(status)
-            samples = np.clip(best + step * scale * rng.standard_normal(
-                (self.population, best.size)), lower, upper)
+            samples = np.clip(
+                best + step * scale * rng.standard_normal((self.population, best.size)),
+                lower,
+                upper,
+            )
             costs = finite_costs(problem.evaluate(samples, rng).total)  # NaN -> +inf
             it += 1
             i = int(np.argmin(costs))

@@ -1,7 +1,7 @@
 """The paper's claims as pure functions of the study's results table and trajectory artifacts.
 
 The table has one row per job with at least ``study_experiment``, ``preset``, ``variant``,
-``seed``, ``status`` and the metric columns of :mod:`activeslam.results`. Every claim returns a
+``seed``, ``status`` and the metric columns of :mod:`activeslam.reporting.results`. Every claim returns a
 :class:`Claim`: the statement, the measured quantity, its mean and 95% interval over seeds, and
 whether it holds.
 
@@ -124,14 +124,24 @@ def goal_reached(df, experiment: str, preset: str, tolerance: float = GOAL_TOLER
     finite = s[np.isfinite(s.to_numpy(float))]
     holds = _every(bool((finite < tolerance).all()), n, len(rows))
     worst = float(finite.max()) if n else math.nan
-    return Claim(experiment, f"`{preset}`: every robot reaches its target (mean final goal error "
-                 f"< {tolerance} m in every seed)", "final_goal_error [m]", n, mean, lo, hi,
-                 holds, f"max over seeds {_fmt(worst)}" + _left_out(rows, n))
+    return Claim(
+        experiment,
+        f"`{preset}`: every robot reaches its target (mean final goal error "
+        f"< {tolerance} m in every seed)",
+        "final_goal_error [m]",
+        n,
+        mean,
+        lo,
+        hi,
+        holds,
+        f"max over seeds {_fmt(worst)}" + _left_out(rows, n),
+    )
 
 
 def _every(all_measured_pass: bool, n: int, total: int) -> bool | None:
     """Verdict of a claim about every run: a measured failure decides it; otherwise it holds
-    only when no seed is left out (a failed or missing run might be the one that fails)."""
+    only when no seed is left out (a failed or missing run might be the one that fails).
+    """
     if n and not all_measured_pass:
         return False
     if n == 0 or n < total:
@@ -147,21 +157,42 @@ def obstacle_safe(df, experiment: str, preset: str) -> Claim:
     clear, infeasible = paired(clear, infeasible)
     n, mean, lo, hi = t_interval(clear)
     holds = _every(bool((clear > 0).all() and (infeasible == 0).all()), n, len(rows))
-    return Claim(experiment, f"`{preset}`: no run enters the safety circle", 
-                 "min_obstacle_clearance [m] (infeasible_fraction == 0 required)", n, mean, lo, hi,
-                 holds, f"min over seeds {_fmt(clear.min() if n else math.nan)}, max "
-                 f"infeasible_fraction {_fmt(infeasible.max() if n else math.nan)}"
-                 + _left_out(rows, n))
+    return Claim(
+        experiment,
+        f"`{preset}`: no run enters the safety circle",
+        "min_obstacle_clearance [m] (infeasible_fraction == 0 required)",
+        n,
+        mean,
+        lo,
+        hi,
+        holds,
+        f"min over seeds {_fmt(clear.min() if n else math.nan)}, max "
+        f"infeasible_fraction {_fmt(infeasible.max() if n else math.nan)}" + _left_out(rows, n),
+    )
 
 
 # ---------------------------------------------------------------------------------------------
 # paired comparisons of two conditions on the same seeds
 
 
-def _compare(df, experiment, base, treat, column, transform, threshold, null, direction,
-             claim, quantity, base_variant=None, treat_variant=None) -> Claim:
+def _compare(
+    df,
+    experiment,
+    base,
+    treat,
+    column,
+    transform,
+    threshold,
+    null,
+    direction,
+    claim,
+    quantity,
+    base_variant=None,
+    treat_variant=None,
+) -> Claim:
     """Generic paired claim. ``transform(a, b)`` gives the per-seed quantity; it must reach
-    ``threshold`` in ``direction`` (+1: at least, -1: at most) with the interval beyond ``null``."""
+    ``threshold`` in ``direction`` (+1: at least, -1: at most) with the interval beyond ``null``.
+    """
     a_rows, b_rows = select(df, base, base_variant), select(df, treat, treat_variant)
     a, b = paired(per_seed(a_rows, column), per_seed(b_rows, column))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -173,10 +204,12 @@ def _compare(df, experiment, base, treat, column, transform, threshold, null, di
         holds = bool(mean >= threshold and lo > null)
     else:
         holds = bool(mean <= threshold and hi < null)
-    detail = (f"paired over {n} seeds; {base}{'/' + base_variant if base_variant else ''} mean "
-              f"{_fmt(np.nanmean(a) if len(a) else math.nan)}, "
-              f"{treat}{'/' + treat_variant if treat_variant else ''} mean "
-              f"{_fmt(np.nanmean(b) if len(b) else math.nan)}")
+    detail = (
+        f"paired over {n} seeds; {base}{'/' + base_variant if base_variant else ''} mean "
+        f"{_fmt(np.nanmean(a) if len(a) else math.nan)}, "
+        f"{treat}{'/' + treat_variant if treat_variant else ''} mean "
+        f"{_fmt(np.nanmean(b) if len(b) else math.nan)}"
+    )
     if n < 2:
         detail += "; undetermined: fewer than 2 paired seeds"
     return Claim(experiment, claim, quantity, n, mean, lo, hi, holds, detail)
@@ -190,13 +223,28 @@ def ratio_at_least(df, experiment, base, treat, column, factor, what) -> Claim:
     when the ratio of the means reaches ``factor``. The claim holds when that mean is >= 0 and
     the interval of the plain paired difference ``treat - base`` is above 0.
     """
-    c = _compare(df, experiment, base, treat, column, lambda a, b: b - factor * a, 0.0, -np.inf,
-                 +1, f"with the trace term >= {factor}x the {what}",
-                 f"{column}(`{treat}`) - {factor} x {column}(`{base}`) per seed")
+    c = _compare(
+        df,
+        experiment,
+        base,
+        treat,
+        column,
+        lambda a, b: b - factor * a,
+        0.0,
+        -np.inf,
+        +1,
+        f"with the trace term >= {factor}x the {what}",
+        f"{column}(`{treat}`) - {factor} x {column}(`{base}`) per seed",
+    )
     a, b = paired(per_seed(select(df, base), column), per_seed(select(df, treat), column))
     n, _, lo, _ = t_interval(b.to_numpy(float) - a.to_numpy(float))
-    ratio = math.nan if not n else (float(b.mean() / a.mean()) if a.mean() > 0 else
-                                    (math.inf if b.mean() > 0 else math.nan))
+    ratio = (
+        math.nan
+        if not n
+        else (
+            float(b.mean() / a.mean()) if a.mean() > 0 else (math.inf if b.mean() > 0 else math.nan)
+        )
+    )
     c.detail += f"; ratio of the means {_fmt(ratio)}"
     if c.holds is not None:
         c.holds = bool(c.holds and lo > 0)
@@ -204,21 +252,53 @@ def ratio_at_least(df, experiment, base, treat, column, factor, what) -> Claim:
 
 
 def reduction_at_least(df, experiment, base, treat, column, fraction, what) -> Claim:
-    return _compare(df, experiment, base, treat, column, lambda a, b: 1 - b / a, fraction, 0.0,
-                    +1, f"with the trace term >= {fraction:.0%} lower {what}",
-                    f"1 - {column}(`{treat}`) / {column}(`{base}`) per seed")
+    return _compare(
+        df,
+        experiment,
+        base,
+        treat,
+        column,
+        lambda a, b: 1 - b / a,
+        fraction,
+        0.0,
+        +1,
+        f"with the trace term >= {fraction:.0%} lower {what}",
+        f"1 - {column}(`{treat}`) / {column}(`{base}`) per seed",
+    )
 
 
 def lower(df, experiment, base, treat, column, what, **variants) -> Claim:
-    return _compare(df, experiment, base, treat, column, lambda a, b: b - a, 0.0, 0.0, -1,
-                    f"with the trace term a lower {what}",
-                    f"{column}(`{treat}`) - {column}(`{base}`) per seed", **variants)
+    return _compare(
+        df,
+        experiment,
+        base,
+        treat,
+        column,
+        lambda a, b: b - a,
+        0.0,
+        0.0,
+        -1,
+        f"with the trace term a lower {what}",
+        f"{column}(`{treat}`) - {column}(`{base}`) per seed",
+        **variants,
+    )
 
 
 def higher(df, experiment, base, treat, column, what, **variants) -> Claim:
-    return _compare(df, experiment, base, treat, column, lambda a, b: b - a, 0.0, 0.0, +1,
-                    f"with the trace term a larger {what}",
-                    f"{column}(`{treat}`) - {column}(`{base}`) per seed", **variants)
+    return _compare(
+        df,
+        experiment,
+        base,
+        treat,
+        column,
+        lambda a, b: b - a,
+        0.0,
+        0.0,
+        +1,
+        f"with the trace term a larger {what}",
+        f"{column}(`{treat}`) - {column}(`{base}`) per seed",
+        **variants,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -241,19 +321,26 @@ def independent_runs(rows: pd.DataFrame) -> int:
     """Independent noise draws among the rows' Monte Carlo runs.
 
     A job's M evaluation runs are drawn from the pair (``evaluation.seed``, ``seed``)
-    (:func:`activeslam.evaluation.evaluation_seed`): rows of different seeds hold independent
+    (:func:`activeslam.planning.evaluation.evaluation_seed`): rows of different seeds hold independent
     draws, while rows that share both (the same seed run twice, or by another method) execute on
     the *same* M draws and, where their plans coincide, report the same number. So the draws are
     counted once per distinct pair (the largest ``evaluation_runs`` among its rows); a missing
     evaluation-seed column means the one configured seed.
     """
     runs = rows["evaluation_runs"].astype(int)
-    eval_seed = (pd.to_numeric(rows[EVALUATION_SEED_COLUMN], errors="coerce").fillna(-1)
-                 if EVALUATION_SEED_COLUMN in rows else pd.Series(-1, index=rows.index))
-    seed = pd.to_numeric(rows["seed"], errors="coerce").fillna(-1) if "seed" in rows \
+    eval_seed = (
+        pd.to_numeric(rows[EVALUATION_SEED_COLUMN], errors="coerce").fillna(-1)
+        if EVALUATION_SEED_COLUMN in rows
         else pd.Series(-1, index=rows.index)
-    draws = pd.DataFrame({"eval": eval_seed.to_numpy(), "seed": seed.to_numpy(),
-                          "runs": runs.to_numpy()})
+    )
+    seed = (
+        pd.to_numeric(rows["seed"], errors="coerce").fillna(-1)
+        if "seed" in rows
+        else pd.Series(-1, index=rows.index)
+    )
+    draws = pd.DataFrame(
+        {"eval": eval_seed.to_numpy(), "seed": seed.to_numpy(), "runs": runs.to_numpy()}
+    )
     return int(draws.groupby(["eval", "seed"])["runs"].max().sum())
 
 
@@ -272,28 +359,57 @@ def nees_consistent(df, experiment: str, preset: str) -> Claim:
     rows = ok_rows(select(df, preset))
     cols = ["nees", "nees_dof", "evaluation_runs"]
     if rows.empty or any(c not in rows for c in cols):
-        return Claim(experiment, f"`{preset}`: the filter is consistent (NEES in its chi2 band)",
-                     "terminal NEES", 0, math.nan, math.nan, math.nan, None, "no rows")
+        return Claim(
+            experiment,
+            f"`{preset}`: the filter is consistent (NEES in its chi2 band)",
+            "terminal NEES",
+            0,
+            math.nan,
+            math.nan,
+            math.nan,
+            None,
+            "no rows",
+        )
     keep = cols + [c for c in ("seed", EVALUATION_SEED_COLUMN) if c in rows]
     vals = rows[keep].apply(pd.to_numeric, errors="coerce").dropna(subset=cols)
     n, mean, lo, hi = t_interval(vals["nees"])
     if n == 0:
-        return Claim(experiment, f"`{preset}`: the filter is consistent (NEES in its chi2 band)",
-                     "terminal NEES", 0, math.nan, math.nan, math.nan, None, "no finite NEES")
+        return Claim(
+            experiment,
+            f"`{preset}`: the filter is consistent (NEES in its chi2 band)",
+            "terminal NEES",
+            0,
+            math.nan,
+            math.nan,
+            math.nan,
+            None,
+            "no finite NEES",
+        )
     dof = int(vals["nees_dof"].iloc[0])
     runs = vals["evaluation_runs"].astype(int)
     pooled = float((vals["nees"] * runs).sum() / runs.sum())
     draws = independent_runs(vals)
     band = nees_band(draws, dof)
-    inside = [nees_band(int(m), dof)[0] <= x <= nees_band(int(m), dof)[1]
-              for x, m in zip(vals["nees"], runs)]
+    inside = [
+        nees_band(int(m), dof)[0] <= x <= nees_band(int(m), dof)[1]
+        for x, m in zip(vals["nees"], runs)
+    ]
     holds = bool(band[0] <= pooled <= band[1])
-    return Claim(experiment, f"`{preset}`: the filter is consistent (NEES inside its chi2 band "
-                 "over the Monte Carlo runs)", f"terminal NEES (n = {dof} states)", n, mean, lo,
-                 hi, holds, f"pooled mean over {int(runs.sum())} runs {_fmt(pooled)}, band of "
-                 f"the {draws} independent noise draws they share [{_fmt(band[0])}, "
-                 f"{_fmt(band[1])}]; {np.mean(inside):.0%} of seeds inside their own band"
-                 + _left_out(select(df, preset), n))
+    return Claim(
+        experiment,
+        f"`{preset}`: the filter is consistent (NEES inside its chi2 band "
+        "over the Monte Carlo runs)",
+        f"terminal NEES (n = {dof} states)",
+        n,
+        mean,
+        lo,
+        hi,
+        holds,
+        f"pooled mean over {int(runs.sum())} runs {_fmt(pooled)}, band of "
+        f"the {draws} independent noise draws they share [{_fmt(band[0])}, "
+        f"{_fmt(band[1])}]; {np.mean(inside):.0%} of seeds inside their own band"
+        + _left_out(select(df, preset), n),
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -326,8 +442,11 @@ def first_mutual_drop(art: dict, require_blind: bool = True) -> dict | None:
     drops, robots = [], []
     if not require_blind:
         r = max(sorted(involved), key=lambda i: var[k - 1, i, :2].sum())
-        return {"drop": float(1 - var[k, r, :2].sum() / var[k - 1, r, :2].sum()), "robot": [r],
-                "step": k}
+        return {
+            "drop": float(1 - var[k, r, :2].sum() / var[k - 1, r, :2].sum()),
+            "robot": [r],
+            "step": k,
+        }
     for r in sorted(involved):
         landmark_cols = (pairs[:, 0] == r) & ~robot_pair
         if vis[:k, landmark_cols].any():
@@ -340,8 +459,9 @@ def first_mutual_drop(art: dict, require_blind: bool = True) -> dict | None:
     return {"drop": float(np.mean(drops)), "robot": robots, "step": k}
 
 
-def sighting_drop(experiment: str, preset: str, artifacts: dict,
-                  threshold: float = SIGHTING_DROP) -> Claim:
+def sighting_drop(
+    experiment: str, preset: str, artifacts: dict, threshold: float = SIGHTING_DROP
+) -> Claim:
     """``artifacts``: seed -> trajectory arrays (dict-like) of the preset's runs."""
     drops, skipped = [], 0
     for seed, art in sorted(artifacts.items()):
@@ -352,26 +472,48 @@ def sighting_drop(experiment: str, preset: str, artifacts: dict,
             drops.append(got["drop"])
     n, mean, lo, hi = t_interval(drops)
     holds = None if n < 2 else bool(mean >= threshold and lo > 0)
-    detail = f"{skipped} of {len(artifacts)} seeds without a landmark-blind robot at a first " \
-             "mutual sighting" if skipped else f"{n} seeds"
+    detail = (
+        f"{skipped} of {len(artifacts)} seeds without a landmark-blind robot at a first "
+        "mutual sighting"
+        if skipped
+        else f"{n} seeds"
+    )
     if n < 2:
         detail += "; undetermined: fewer than 2 seeds measured"
-    return Claim(experiment, f"`{preset}`: a robot-robot sighting sharply reduces the bound of a "
-                 f"robot that has seen no landmark (>= {threshold:.0%} of its position variance)",
-                 "1 - P(k)/P(k-1) at the first mutual sighting k, P = var_x + var_y (plan)",
-                 n, mean, lo, hi, holds, detail)
+    return Claim(
+        experiment,
+        f"`{preset}`: a robot-robot sighting sharply reduces the bound of a "
+        f"robot that has seen no landmark (>= {threshold:.0%} of its position variance)",
+        "1 - P(k)/P(k-1) at the first mutual sighting k, P = var_x + var_y (plan)",
+        n,
+        mean,
+        lo,
+        hi,
+        holds,
+        detail,
+    )
 
 
 def sighting_drop_any(experiment: str, preset: str, artifacts: dict) -> Claim:
     """Reported companion of :func:`sighting_drop`: the drop of the less certain robot of the
-    first mutual sighting, whether or not it saw a landmark before."""
+    first mutual sighting, whether or not it saw a landmark before.
+    """
     got = [first_mutual_drop(a, require_blind=False) for _, a in sorted(artifacts.items())]
     drops = [g["drop"] for g in got if g is not None]
     n, mean, lo, hi = t_interval(drops)
-    return Claim(experiment, f"`{preset}`: drop of the less certain robot's position variance at "
-                 "the first mutual sighting (reported)", "1 - P(k)/P(k-1), P = var_x + var_y "
-                 "(plan)", n, mean, lo, hi, None, f"{len(artifacts) - len(drops)} of "
-                 f"{len(artifacts)} seeds without a mutual sighting", kind="reported")
+    return Claim(
+        experiment,
+        f"`{preset}`: drop of the less certain robot's position variance at "
+        "the first mutual sighting (reported)",
+        "1 - P(k)/P(k-1), P = var_x + var_y (plan)",
+        n,
+        mean,
+        lo,
+        hi,
+        None,
+        f"{len(artifacts) - len(drops)} of {len(artifacts)} seeds without a mutual sighting",
+        kind="reported",
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -386,15 +528,42 @@ def cost_comparison(df, experiment: str, preset: str) -> list[Claim]:
     error are reported as paired differences with no verdict.
     """
     tt, ig = "terminal_trace", "information_gain"
-    out = [_compare(df, experiment, preset, preset, "final_trace", lambda a, b: b - a, 0.0, 0.0,
-                    +1, f"`{preset}`: terminal trace ends with a lower final trace than "
-                    "information gain", "final_trace(IG) - final_trace(TT) per seed",
-                    base_variant=tt, treat_variant=ig)]
-    for column, what in (("landmark_sightings", "landmark sightings"),
-                         ("final_goal_error", "final goal error [m]")):
-        c = _compare(df, experiment, preset, preset, column, lambda a, b: b - a, 0.0, 0.0, +1,
-                     f"`{preset}`: {what}, information gain against terminal trace (reported)",
-                     f"{column}(IG) - {column}(TT) per seed", base_variant=tt, treat_variant=ig)
+    out = [
+        _compare(
+            df,
+            experiment,
+            preset,
+            preset,
+            "final_trace",
+            lambda a, b: b - a,
+            0.0,
+            0.0,
+            +1,
+            f"`{preset}`: terminal trace ends with a lower final trace than information gain",
+            "final_trace(IG) - final_trace(TT) per seed",
+            base_variant=tt,
+            treat_variant=ig,
+        )
+    ]
+    for column, what in (
+        ("landmark_sightings", "landmark sightings"),
+        ("final_goal_error", "final goal error [m]"),
+    ):
+        c = _compare(
+            df,
+            experiment,
+            preset,
+            preset,
+            column,
+            lambda a, b: b - a,
+            0.0,
+            0.0,
+            +1,
+            f"`{preset}`: {what}, information gain against terminal trace (reported)",
+            f"{column}(IG) - {column}(TT) per seed",
+            base_variant=tt,
+            treat_variant=ig,
+        )
         c.holds, c.kind = None, "reported"
         out.append(c)
     return out
@@ -406,7 +575,8 @@ def cost_comparison(df, experiment: str, preset: str) -> list[Claim]:
 
 def best_known(df: pd.DataFrame, preset: str) -> pd.Series:
     """Per seed, the lowest Monte Carlo cost any run of the preset found (every method, every
-    budget, the references at ten times the budget included)."""
+    budget, the references at ten times the budget included).
+    """
     rows = ok_rows(select(df, preset))
     cost = pd.to_numeric(rows["cost_total"], errors="coerce")
     return cost.groupby(rows["seed"].astype(int).to_numpy()).min()
@@ -422,15 +592,27 @@ def gap_closed(random_cost, method_cost, best_cost) -> np.ndarray:
     return out
 
 
-def optimizer_vs_random(df, experiment: str, preset: str, method: str,
-                        random: str = "random") -> list[Claim]:
+def optimizer_vs_random(
+    df, experiment: str, preset: str, method: str, random: str = "random"
+) -> list[Claim]:
     """Two claims for one method on one preset at equal budget (variants without ``_x``)."""
     rows = select(df, preset)
     m_rows, r_rows = select(rows, preset, method), select(rows, preset, random)
-    diff = _compare(df, experiment, preset, preset, "cost_total", lambda a, b: b - a, 0.0, 0.0,
-                    -1, f"`{preset}`: {method} beats random at equal budget (lower mean cost)",
-                    f"cost_total({method}) - cost_total({random}) per seed",
-                    base_variant=random, treat_variant=method)
+    diff = _compare(
+        df,
+        experiment,
+        preset,
+        preset,
+        "cost_total",
+        lambda a, b: b - a,
+        0.0,
+        0.0,
+        -1,
+        f"`{preset}`: {method} beats random at equal budget (lower mean cost)",
+        f"cost_total({method}) - cost_total({random}) per seed",
+        base_variant=random,
+        treat_variant=method,
+    )
     best = best_known(df, preset)
     m, r = paired(per_seed(m_rows, "cost_total"), per_seed(r_rows, "cost_total"))
     seeds = m.index.intersection(best.index)
@@ -438,13 +620,23 @@ def optimizer_vs_random(df, experiment: str, preset: str, method: str,
     n, mean, lo, hi = t_interval(values)
     holds = None if n < 2 else bool(mean >= GAP_FRACTION)
     no_gap = int(np.sum(~np.isfinite(values)))
-    detail = f"{n} seeds" + (f"; {no_gap} seeds with no gap (random already best) left out"
-                             if no_gap else "")
+    detail = f"{n} seeds" + (
+        f"; {no_gap} seeds with no gap (random already best) left out" if no_gap else ""
+    )
     if n < 2:
         detail += "; undetermined: fewer than 2 seeds"
-    gap = Claim(experiment, f"`{preset}`: {method} closes >= {GAP_FRACTION:.0%} of the gap "
-                "between random and the best known plan", "(c_random - c_method) / (c_random - "
-                "c_best) per seed", n, mean, lo, hi, holds, detail)
+    gap = Claim(
+        experiment,
+        f"`{preset}`: {method} closes >= {GAP_FRACTION:.0%} of the gap "
+        "between random and the best known plan",
+        "(c_random - c_method) / (c_random - c_best) per seed",
+        n,
+        mean,
+        lo,
+        hi,
+        holds,
+        detail,
+    )
     return [diff, gap]
 
 

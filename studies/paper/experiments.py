@@ -50,8 +50,13 @@ COMPARED_OPTIMIZERS = ("cem", "cem_paper", "pi2", "casadi", "scp", "torch_adam",
 REFERENCE_OPTIMIZERS = ("cem", "pi2", "casadi", "scp")
 
 #: the trace-weighted preset of each paper scenario: the cost and optimizer comparisons run on these
-SCENARIO_PRESETS = ("fig1_trace", "fig2_meet", "fig5_7_no_landmarks_trace",
-                    "fig9_10_landmarks_trace", "fig11_obstacle")
+SCENARIO_PRESETS = (
+    "fig1_trace",
+    "fig2_meet",
+    "fig5_7_no_landmarks_trace",
+    "fig9_10_landmarks_trace",
+    "fig11_obstacle",
+)
 
 
 @dataclass(frozen=True)
@@ -67,21 +72,43 @@ class Experiment:
 
 
 EXPERIMENTS = {
-    e.name: e for e in (
-        Experiment("fig1", "Fig. 1: single robot, without and with the trace term",
-                   ("fig1_no_trace", "fig1_trace"), "fig1_no_trace", "fig1_trace"),
+    e.name: e
+    for e in (
+        Experiment(
+            "fig1",
+            "Fig. 1: single robot, without and with the trace term",
+            ("fig1_no_trace", "fig1_trace"),
+            "fig1_no_trace",
+            "fig1_trace",
+        ),
         Experiment("fig2_3", "Figs. 2-3: two robots meet", ("fig2_meet",)),
-        Experiment("fig4_7", "Figs. 4-7: two robots, no landmarks, without and with the trace term",
-                   ("fig4_6_no_landmarks_no_trace", "fig5_7_no_landmarks_trace"),
-                   "fig4_6_no_landmarks_no_trace", "fig5_7_no_landmarks_trace"),
-        Experiment("fig8_10", "Figs. 8-10: two robots through landmarks, without and with the "
-                   "trace term", ("fig8_landmarks_no_trace", "fig9_10_landmarks_trace"),
-                   "fig8_landmarks_no_trace", "fig9_10_landmarks_trace"),
+        Experiment(
+            "fig4_7",
+            "Figs. 4-7: two robots, no landmarks, without and with the trace term",
+            ("fig4_6_no_landmarks_no_trace", "fig5_7_no_landmarks_trace"),
+            "fig4_6_no_landmarks_no_trace",
+            "fig5_7_no_landmarks_trace",
+        ),
+        Experiment(
+            "fig8_10",
+            "Figs. 8-10: two robots through landmarks, without and with the trace term",
+            ("fig8_landmarks_no_trace", "fig9_10_landmarks_trace"),
+            "fig8_landmarks_no_trace",
+            "fig9_10_landmarks_trace",
+        ),
         Experiment("fig11", "Fig. 11: two robots around an obstacle", ("fig11_obstacle",)),
-        Experiment("costs", "Terminal trace against information gain on the same scenarios",
-                   SCENARIO_PRESETS, kind="costs"),
-        Experiment("optimizers", "Optimizers against random search at equal budget",
-                   SCENARIO_PRESETS, kind="optimizers"),
+        Experiment(
+            "costs",
+            "Terminal trace against information gain on the same scenarios",
+            SCENARIO_PRESETS,
+            kind="costs",
+        ),
+        Experiment(
+            "optimizers",
+            "Optimizers against random search at equal budget",
+            SCENARIO_PRESETS,
+            kind="optimizers",
+        ),
     )
 }
 
@@ -92,8 +119,8 @@ class Sweep:
 
     experiment: str
     preset: str
-    variant: str            # "" | cost option | optimizer option (+ "_x10" for references)
-    overrides: dict         # key -> value (constant over the jobs); "~key" -> None deletes
+    variant: str  # "" | cost option | optimizer option (+ "_x10" for references)
+    overrides: dict  # key -> value (constant over the jobs); "~key" -> None deletes
     seeds: list[int]
     budget: int | None = None
     budget_factor: int | None = None
@@ -104,9 +131,15 @@ class Sweep:
         return self.preset if not self.variant else f"{self.preset}/{self.variant}"
 
     def spec(self) -> dict:
-        return {"experiment": self.experiment, "preset": self.preset, "variant": self.variant,
-                "overrides": self.override_list(), "seeds": list(self.seeds),
-                "budget": self.budget, "budget_factor": self.budget_factor}
+        return {
+            "experiment": self.experiment,
+            "preset": self.preset,
+            "variant": self.variant,
+            "overrides": self.override_list(),
+            "seeds": list(self.seeds),
+            "budget": self.budget,
+            "budget_factor": self.budget_factor,
+        }
 
     def override_list(self) -> list[str]:
         out = []
@@ -126,7 +159,8 @@ def _hydra_value(value) -> str:
 
 def compose_config(overrides) -> DictConfig:
     """The composed config for ``overrides`` (cached: planning composes the same ones often;
-    callers only read it)."""
+    callers only read it).
+    """
     return _compose(tuple(overrides))
 
 
@@ -157,7 +191,8 @@ def profile_overrides(preset: str, profile: str) -> dict:
         raise ValueError(f"--profile: expected paper or reduced, got {profile!r}")
     if _has_profile_group():
         defaults = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "config.yaml")).get(
-            "defaults", [])
+            "defaults", []
+        )
         in_defaults = any(isinstance(d, dict) and "profile" in d for d in defaults)
         return {("profile" if in_defaults else "+profile"): "reduced"}
     scenario = compose_config([f"experiment={preset}"]).scenario
@@ -165,8 +200,10 @@ def profile_overrides(preset: str, profile: str) -> dict:
     if scenario.get("horizon_steps") is not None:
         steps = int(scenario.horizon_steps)
         if steps % REDUCED_FACTOR:
-            raise ValueError(f"experiment={preset}: scenario.horizon_steps = {steps} is not a "
-                             f"multiple of {REDUCED_FACTOR}; the reduced profile needs one")
+            raise ValueError(
+                f"experiment={preset}: scenario.horizon_steps = {steps} is not a "
+                f"multiple of {REDUCED_FACTOR}; the reduced profile needs one"
+            )
         out["scenario.horizon_steps"] = steps // REDUCED_FACTOR
     return out
 
@@ -192,7 +229,8 @@ def retarget(preset: str, group: str, option: str) -> dict:
 def budget_overrides(preset: str, option: str, budget: int) -> dict:
     """A rollout budget for ``optimizer=option``: the top-level ``budget.max_rollouts`` when this
     checkout has it, and the optimizer's own ``max_rollouts`` (both the same number, so either
-    precedence rule gives it); the optimizer's iteration cap is lifted so the rollouts bind."""
+    precedence rule gives it); the optimizer's iteration cap is lifted so the rollouts bind.
+    """
     cfg = compose_config([f"experiment={preset}", f"optimizer={option}"])
     out = {}
     if "budget" in cfg and cfg.budget is not None:
@@ -204,14 +242,23 @@ def budget_overrides(preset: str, option: str, budget: int) -> dict:
     return out
 
 
-def plan_sweeps(name: str, profile: str = "paper", seeds=range(10), budget: int | None = None,
-                optimizers=COMPARED_OPTIMIZERS, reference_optimizers=REFERENCE_OPTIMIZERS,
-                extra: dict | None = None, presets=None) -> list[Sweep]:
+def plan_sweeps(
+    name: str,
+    profile: str = "paper",
+    seeds=range(10),
+    budget: int | None = None,
+    optimizers=COMPARED_OPTIMIZERS,
+    reference_optimizers=REFERENCE_OPTIMIZERS,
+    extra: dict | None = None,
+    presets=None,
+) -> list[Sweep]:
     """The sweeps of one experiment. ``extra``: overrides applied to every job, last;
-    ``presets``: run only these of the experiment's presets (``None``: all)."""
+    ``presets``: run only these of the experiment's presets (``None``: all).
+    """
     if name not in EXPERIMENTS:
-        raise ValueError(f"experiment: expected one of {', '.join(EXPERIMENTS)} or all, got "
-                         f"{name!r}")
+        raise ValueError(
+            f"experiment: expected one of {', '.join(EXPERIMENTS)} or all, got {name!r}"
+        )
     exp = EXPERIMENTS[name]
     seeds = [int(s) for s in seeds]
     if not seeds:
@@ -221,16 +268,23 @@ def plan_sweeps(name: str, profile: str = "paper", seeds=range(10), budget: int 
     if presets is not None:
         unknown = [p for p in presets if p not in exp.presets]
         if unknown:
-            raise ValueError(f"--presets: {', '.join(unknown)} not in experiment {name} "
-                             f"({', '.join(exp.presets)})")
+            raise ValueError(
+                f"--presets: {', '.join(unknown)} not in experiment {name} "
+                f"({', '.join(exp.presets)})"
+            )
         chosen_presets = tuple(p for p in exp.presets if p in presets)
     sweeps = []
 
     def add(preset, variant="", group_overrides=None, budget_value=None, factor=None, notes=()):
-        overrides = {"experiment": preset, **profile_overrides(preset, profile),
-                     **(group_overrides or {}), **extra}
-        sweeps.append(Sweep(name, preset, variant, overrides, seeds, budget_value, factor,
-                            list(notes)))
+        overrides = {
+            "experiment": preset,
+            **profile_overrides(preset, profile),
+            **(group_overrides or {}),
+            **extra,
+        }
+        sweeps.append(
+            Sweep(name, preset, variant, overrides, seeds, budget_value, factor, list(notes))
+        )
 
     if exp.kind == "figure":
         for preset in chosen_presets:
@@ -251,8 +305,16 @@ def plan_sweeps(name: str, profile: str = "paper", seeds=range(10), budget: int 
                         continue
                     b = budget * factor
                     variant = option if factor == 1 else f"{option}_x{factor}"
-                    add(preset, variant, {**retarget(preset, "optimizer", option),
-                                          **budget_overrides(preset, option, b)}, b, factor)
+                    add(
+                        preset,
+                        variant,
+                        {
+                            **retarget(preset, "optimizer", option),
+                            **budget_overrides(preset, option, b),
+                        },
+                        b,
+                        factor,
+                    )
     return sweeps
 
 

@@ -21,16 +21,34 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from activeslam import plotting
-from activeslam.results import GROUPS, METRIC_COLUMNS
+from activeslam.reporting.results import GROUPS, METRIC_COLUMNS
+from activeslam.reporting import plotting
 from studies.paper import claims as C
 from studies.paper.experiments import EXPERIMENTS
 
-STUDY_COLUMNS = ("study_experiment", "preset", "variant", "budget", "budget_factor", "seed",
-                 "status", "error", "run_dir")
-KEEP = STUDY_COLUMNS + GROUPS + METRIC_COLUMNS + (
-    "cfg.scenario.sensing_range", "cfg.scenario.dt", "cfg.scenario.horizon_steps",
-    "cfg.scenario.duration_s", "cfg.scenario.wheel_noise_density")
+STUDY_COLUMNS = (
+    "study_experiment",
+    "preset",
+    "variant",
+    "budget",
+    "budget_factor",
+    "seed",
+    "status",
+    "error",
+    "run_dir",
+)
+KEEP = (
+    STUDY_COLUMNS
+    + GROUPS
+    + METRIC_COLUMNS
+    + (
+        "cfg.scenario.sensing_range",
+        "cfg.scenario.dt",
+        "cfg.scenario.horizon_steps",
+        "cfg.scenario.duration_s",
+        "cfg.scenario.wheel_noise_density",
+    )
+)
 PAPER_DT = 0.05  # s, the paper's time step (Sec. VI)
 
 
@@ -63,8 +81,9 @@ def _log_error(sweep_dir: Path) -> str:
     lines = log.read_text(errors="replace").splitlines() if log.exists() else []
     for line in reversed(lines):
         text = line.strip()
-        hint = text.startswith("error:") or any(w in text for w in ("Error", "Exception",
-                                                                     "not in struct"))
+        hint = text.startswith("error:") or any(
+            w in text for w in ("Error", "Exception", "not in struct")
+        )
         if hint and not text.startswith("Set the environment variable"):
             return f"the job left no row; sweep.log: {text[:200]}"
     return "the job left no row"
@@ -83,9 +102,19 @@ def load_results(out: Path) -> pd.DataFrame:
         present = set(df["seed"]) if not df.empty and "seed" in df else set()
         missing = [s for s in spec["seeds"] if s not in present]
         if missing:
-            df = pd.concat([df, pd.DataFrame({"seed": missing, "status": "missing",
-                                              "error": _log_error(spec_path.parent)})],
-                           ignore_index=True)
+            df = pd.concat(
+                [
+                    df,
+                    pd.DataFrame(
+                        {
+                            "seed": missing,
+                            "status": "missing",
+                            "error": _log_error(spec_path.parent),
+                        }
+                    ),
+                ],
+                ignore_index=True,
+            )
         df["study_experiment"] = spec["experiment"]
         df["preset"] = spec["preset"]
         df["variant"] = spec["variant"]
@@ -134,17 +163,33 @@ def evaluate_claims(df: pd.DataFrame) -> list[C.Claim]:
                 out.append(C.goal_reached(sub, name, preset))
             if name == "fig1":
                 b, t = exp.base, exp.treat
-                out.append(C.ratio_at_least(sub, name, b, t, "landmark_sightings",
-                                            C.SIGHTINGS_FACTOR, "landmark sightings"))
-                out.append(C.reduction_at_least(sub, name, b, t, "final_trace",
-                                                C.TRACE_REDUCTION, "final trace"))
+                out.append(
+                    C.ratio_at_least(
+                        sub,
+                        name,
+                        b,
+                        t,
+                        "landmark_sightings",
+                        C.SIGHTINGS_FACTOR,
+                        "landmark sightings",
+                    )
+                )
+                out.append(
+                    C.reduction_at_least(
+                        sub, name, b, t, "final_trace", C.TRACE_REDUCTION, "final trace"
+                    )
+                )
                 out.append(C.lower(sub, name, b, t, "final_position_rmse", "position RMSE"))
             if name in ("fig4_7", "fig8_10"):
                 b, t = exp.base, exp.treat
-                out.append(C.higher(sub, name, b, t, "mutual_visibility_fraction",
-                                    "mutual visibility fraction"))
-                out.append(C.lower(sub, name, b, t, "final_trace", "final trace (tighter final "
-                                   "bounds)"))
+                out.append(
+                    C.higher(
+                        sub, name, b, t, "mutual_visibility_fraction", "mutual visibility fraction"
+                    )
+                )
+                out.append(
+                    C.lower(sub, name, b, t, "final_trace", "final trace (tighter final bounds)")
+                )
             if name == "fig8_10":
                 arts = artifacts_of(sub, exp.treat)
                 out.append(C.sighting_drop(name, exp.treat, arts))
@@ -168,16 +213,36 @@ def evaluate_claims(df: pd.DataFrame) -> list[C.Claim]:
                     vrows = C.select(rows, preset, variant)
                     budget = vrows["budget"].dropna()
                     n, mean, lo, hi = C.t_interval(C.per_seed(vrows, "cost_total"))
-                    out.append(C.Claim(name, f"`{preset}`: {variant} at "
-                                       f"{int(budget.iloc[0]) if len(budget) else '?'} rollouts "
-                                       "(reported)", "cost_total (Monte Carlo)", n, mean, lo, hi,
-                                       None, f"{int((vrows['status'] != 'ok').sum())} of "
-                                       f"{len(vrows)} runs not ok", kind="reported"))
+                    out.append(
+                        C.Claim(
+                            name,
+                            f"`{preset}`: {variant} at "
+                            f"{int(budget.iloc[0]) if len(budget) else '?'} rollouts "
+                            "(reported)",
+                            "cost_total (Monte Carlo)",
+                            n,
+                            mean,
+                            lo,
+                            hi,
+                            None,
+                            f"{int((vrows['status'] != 'ok').sum())} of {len(vrows)} runs not ok",
+                            kind="reported",
+                        )
+                    )
                 if "random" not in set(equal["variant"]):
-                    out.append(C.Claim(name, f"`{preset}`: optimizers against random at equal "
-                                       "budget", "cost_total", 0, math.nan, math.nan, math.nan,
-                                       None, "no `random` runs (conf/optimizer/random.yaml is "
-                                       "not on this checkout)"))
+                    out.append(
+                        C.Claim(
+                            name,
+                            f"`{preset}`: optimizers against random at equal budget",
+                            "cost_total",
+                            0,
+                            math.nan,
+                            math.nan,
+                            math.nan,
+                            None,
+                            "no `random` runs (conf/optimizer/random.yaml is not on this checkout)",
+                        )
+                    )
                     continue
                 for method in methods:
                     out.extend(C.optimizer_vs_random(rows, name, preset, method))
@@ -205,8 +270,9 @@ def _sensing_range(df, preset) -> float:
 
 
 def _mutual(art) -> np.ndarray:
-    return plotting.robot_sightings_mask(art["nominal_visible"], art["pairs"],
-                                         art["nominal_poses"].shape[1])
+    return plotting.robot_sightings_mask(
+        art["nominal_visible"], art["pairs"], art["nominal_poses"].shape[1]
+    )
 
 
 def _faint(arts: dict, seed: int, art: dict) -> list:
@@ -219,16 +285,29 @@ def _plan(fig_dir, name, df, arts, preset, seed, title, colors=None, label=""):
     art = arts[seed]
     R = art["nominal_poses"].shape[1]
     colors = colors or [plotting._color(plotting.BEST_COLORS, r) for r in range(R)]
-    plan = {"poses": art["nominal_poses"], "color": colors, "label": label or preset,
-            "faint": _faint(arts, seed, art), "mutual": _mutual(art) if R > 1 else None}
-    return plotting.plot_plan_overlay(fig_dir / name, [plan], art["landmarks"],
-                                      _sensing_range(df, preset), art["starts"], art["targets"],
-                                      art["obstacles"], title)
+    plan = {
+        "poses": art["nominal_poses"],
+        "color": colors,
+        "label": label or preset,
+        "faint": _faint(arts, seed, art),
+        "mutual": _mutual(art) if R > 1 else None,
+    }
+    return plotting.plot_plan_overlay(
+        fig_dir / name,
+        [plan],
+        art["landmarks"],
+        _sensing_range(df, preset),
+        art["starts"],
+        art["targets"],
+        art["obstacles"],
+        title,
+    )
 
 
 def _errors(fig_dir, name, art, title):
-    return plotting.plot_errors(fig_dir / name, art["times"], art["true_poses"], art["est_poses"],
-                                art["pose_var"], title)
+    return plotting.plot_errors(
+        fig_dir / name, art["times"], art["true_poses"], art["est_poses"], art["pose_var"], title
+    )
 
 
 def make_figures(df: pd.DataFrame, fig_dir: Path) -> dict:
@@ -257,35 +336,76 @@ def make_figures(df: pd.DataFrame, fig_dir: Path) -> dict:
                 R = b["nominal_poses"].shape[1]
                 plans = []
                 for preset, art, color in ((exp.base, b, "tab:blue"), (exp.treat, t, "tab:red")):
-                    colors = [color] * R if R == 1 else \
-                        ([color, {"tab:blue": "tab:cyan", "tab:red": "tab:orange"}[color]] * R)[:R]
-                    plans.append({"poses": art["nominal_poses"], "color": colors, "label": preset,
-                                  "faint": _faint(arts[preset], seed, art),
-                                  "mutual": _mutual(art) if R > 1 else None})
-                paths.append(plotting.plot_plan_overlay(
-                    fig_dir / f"{name}_overlay.png", plans, b["landmarks"],
-                    _sensing_range(sub, exp.base), b["starts"], b["targets"], b["obstacles"],
-                    f"{exp.title} (seed {seed}; faint: other seeds)"))
+                    colors = (
+                        [color] * R
+                        if R == 1
+                        else (
+                            [color, {"tab:blue": "tab:cyan", "tab:red": "tab:orange"}[color]] * R
+                        )[:R]
+                    )
+                    plans.append(
+                        {
+                            "poses": art["nominal_poses"],
+                            "color": colors,
+                            "label": preset,
+                            "faint": _faint(arts[preset], seed, art),
+                            "mutual": _mutual(art) if R > 1 else None,
+                        }
+                    )
+                paths.append(
+                    plotting.plot_plan_overlay(
+                        fig_dir / f"{name}_overlay.png",
+                        plans,
+                        b["landmarks"],
+                        _sensing_range(sub, exp.base),
+                        b["starts"],
+                        b["targets"],
+                        b["obstacles"],
+                        f"{exp.title} (seed {seed}; faint: other seeds)",
+                    )
+                )
             for preset in exp.presets:
                 art = arts[preset][seed]
                 if art["nominal_poses"].shape[1] > 1 or not exp.base:
-                    paths.append(_plan(fig_dir, f"{name}_{preset}_plan.png", sub, arts[preset],
-                                       preset, seed, f"{preset} (seed {seed}; wide: robots see "
-                                       "each other)"))
-                paths.append(_errors(fig_dir, f"{name}_{preset}_errors.png", art,
-                                     f"{preset}: estimation error and 3-sigma bounds (seed "
-                                     f"{seed}, one noisy execution)"))
+                    paths.append(
+                        _plan(
+                            fig_dir,
+                            f"{name}_{preset}_plan.png",
+                            sub,
+                            arts[preset],
+                            preset,
+                            seed,
+                            f"{preset} (seed {seed}; wide: robots see each other)",
+                        )
+                    )
+                paths.append(
+                    _errors(
+                        fig_dir,
+                        f"{name}_{preset}_errors.png",
+                        art,
+                        f"{preset}: estimation error and 3-sigma bounds (seed "
+                        f"{seed}, one noisy execution)",
+                    )
+                )
             if name == "fig8_10":
                 art = arts[exp.treat][seed]
                 got = C.first_mutual_drop(art)
                 mutual = np.flatnonzero(_mutual(art))
                 mark = float(art["times"][mutual[0]]) if mutual.size else None
-                extra = f", drop {got['drop']:.0%} (robot {[r + 1 for r in got['robot']]})" \
-                    if got else ""
-                paths.append(plotting.plot_bounds(
-                    fig_dir / f"{name}_{exp.treat}_bounds.png", art["times"],
-                    art["nominal_pose_var"], mark, title=f"{exp.treat}: 3-sigma bounds of the "
-                    f"plan (seed {seed}){extra}"))
+                extra = (
+                    f", drop {got['drop']:.0%} (robot {[r + 1 for r in got['robot']]})"
+                    if got
+                    else ""
+                )
+                paths.append(
+                    plotting.plot_bounds(
+                        fig_dir / f"{name}_{exp.treat}_bounds.png",
+                        art["times"],
+                        art["nominal_pose_var"],
+                        mark,
+                        title=f"{exp.treat}: 3-sigma bounds of the plan (seed {seed}){extra}",
+                    )
+                )
         elif exp.kind == "costs":
             for preset in exp.presets:
                 variants = ("terminal_trace", "information_gain")
@@ -299,14 +419,28 @@ def make_figures(df: pd.DataFrame, fig_dir: Path) -> dict:
                 for v, color in zip(variants, ("tab:red", "tab:green")):
                     art = arts[v][seed]
                     R = art["nominal_poses"].shape[1]
-                    plans.append({"poses": art["nominal_poses"], "color": [color] * R,
-                                  "label": v, "faint": _faint(arts[v], seed, art),
-                                  "mutual": _mutual(art) if R > 1 else None})
+                    plans.append(
+                        {
+                            "poses": art["nominal_poses"],
+                            "color": [color] * R,
+                            "label": v,
+                            "faint": _faint(arts[v], seed, art),
+                            "mutual": _mutual(art) if R > 1 else None,
+                        }
+                    )
                 a0 = arts[variants[0]][seed]
-                paths.append(plotting.plot_plan_overlay(
-                    fig_dir / f"costs_{preset}_overlay.png", plans, a0["landmarks"],
-                    _sensing_range(sub, preset), a0["starts"], a0["targets"], a0["obstacles"],
-                    f"{preset}: terminal trace (red) vs information gain (green), seed {seed}"))
+                paths.append(
+                    plotting.plot_plan_overlay(
+                        fig_dir / f"costs_{preset}_overlay.png",
+                        plans,
+                        a0["landmarks"],
+                        _sensing_range(sub, preset),
+                        a0["starts"],
+                        a0["targets"],
+                        a0["obstacles"],
+                        f"{preset}: terminal trace (red) vs information gain (green), seed {seed}",
+                    )
+                )
         else:
             paths.extend(_optimizer_figures(sub, fig_dir))
     return figs
@@ -321,14 +455,17 @@ def _optimizer_figures(sub: pd.DataFrame, fig_dir: Path) -> list[Path]:
         if rows.empty:
             continue
         variants = list(dict.fromkeys(rows["variant"]))
-        stats_ = [C.t_interval(pd.to_numeric(rows[rows["variant"] == v]["cost_total"],
-                                             errors="coerce")) for v in variants]
+        stats_ = [
+            C.t_interval(pd.to_numeric(rows[rows["variant"] == v]["cost_total"], errors="coerce"))
+            for v in variants
+        ]
         fig, ax = plt.subplots(figsize=(1.0 + 0.8 * len(variants), 3.8))
         means = np.array([s[1] for s in stats_])
         err = np.array([[s[1] - s[2], s[3] - s[1]] for s in stats_]).T
         ax.bar(range(len(variants)), means, color="0.7")
-        ax.errorbar(range(len(variants)), means, yerr=np.nan_to_num(err), fmt="none", ecolor="k",
-                    capsize=3)
+        ax.errorbar(
+            range(len(variants)), means, yerr=np.nan_to_num(err), fmt="none", ecolor="k", capsize=3
+        )
         ax.set_xticks(range(len(variants)), variants, rotation=45, ha="right", fontsize=8)
         ax.set_ylabel("Monte Carlo cost (mean, 95% CI)")
         ax.set_title(preset, fontsize=9)
@@ -355,19 +492,22 @@ PER_STEP_WARNING = (
     "**Warning:** these runs use a coarser step than the paper's 0.05 s on a checkout whose "
     "wheel noise is given per step (no `scenario.wheel_noise_density`), so their noise per "
     "second is larger than at paper scale: read them as a check of the machinery, not of the "
-    "paper's numbers (issue 8, item 1).")
+    "paper's numbers (issue 8, item 1)."
+)
 
-SWEEPS_NOTE = ("Each sweep is `python -m activeslam -m <overrides> seed=<seeds>`; its command "
-               "and output are in its folder's `sweep.log`.")
+SWEEPS_NOTE = (
+    "Each sweep is `python -m activeslam -m <overrides> seed=<seeds>`; its command "
+    "and output are in its folder's `sweep.log`."
+)
 
 CAPTIONS = {
     "_overlay": "the compared conditions' plans on one map (as Fig. 1); faint: the other seeds' "
-                "plans, or the optimizer's samples when the run saved them",
+    "plans, or the optimizer's samples when the run saved them",
     "_plan": "the plan; the line is wider where the robots see each other (Figs. 6, 7, 9, 11)",
     "_errors": "estimation error of one noisy execution against its 3-sigma bounds, per robot "
-               "state (Figs. 2-5)",
+    "state (Figs. 2-5)",
     "_bounds": "3-sigma bound of each robot state of the plan over time; dashed: the first "
-               "robot-robot sighting (Fig. 10)",
+    "robot-robot sighting (Fig. 10)",
     "_cost": "Monte Carlo cost per method, mean and 95% interval over seeds",
 }
 
@@ -385,17 +525,29 @@ def _commit() -> str:
     import subprocess
 
     try:
-        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                             text=True, cwd=Path(__file__).parent, timeout=10, check=False)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, cwd=Path(__file__).parent,
-                               timeout=10, check=False)
+        rev = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            cwd=Path(__file__).parent,
+            timeout=10,
+            check=False,
+        )
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            cwd=Path(__file__).parent,
+            timeout=10,
+            check=False,
+        )
     except (OSError, subprocess.SubprocessError):
         return "git commit unknown"
     if rev.returncode:
         return "git commit unknown"
-    return f"git commit {rev.stdout.strip()}" + (" (with uncommitted changes)"
-                                                  if dirty.stdout.strip() else "")
+    return f"git commit {rev.stdout.strip()}" + (
+        " (with uncommitted changes)" if dirty.stdout.strip() else ""
+    )
 
 
 def write_report(out: Path) -> Path:
@@ -414,8 +566,10 @@ def write_report(out: Path) -> Path:
     dts = sorted(set(pd.to_numeric(df.get("cfg.scenario.dt"), errors="coerce").dropna()))
     counts = {k: int((df["status"] == k).sum()) for k in ("ok", "failed", "missing")}
     steps = ", ".join(f"{d:g} s" for d in dts) or "n/a"
-    summary = (f"Folder `{out}`. Jobs: {len(df)} ({counts['ok']} ok, {counts['failed']} failed, "
-               f"{counts['missing']} missing). Time steps: {steps}.")
+    summary = (
+        f"Folder `{out}`. Jobs: {len(df)} ({counts['ok']} ok, {counts['failed']} failed, "
+        f"{counts['missing']} missing). Time steps: {steps}."
+    )
     lines += [summary, ""]
     if any(d > PAPER_DT + 1e-12 for d in dts) and "cfg.scenario.wheel_noise_density" not in df:
         lines += [PER_STEP_WARNING, ""]
@@ -424,45 +578,67 @@ def write_report(out: Path) -> Path:
     n_fail = sum(c.holds is False for c in claims)
     n_rep = sum(c.kind == "reported" for c in claims)
     n_open = len(claims) - n_hold - n_fail - n_rep
-    verdicts = (f"**{n_hold} claims hold, {n_fail} do not, {n_open} undetermined; {n_rep} rows "
-                "are measurements reported without a verdict.**")
+    verdicts = (
+        f"**{n_hold} claims hold, {n_fail} do not, {n_open} undetermined; {n_rep} rows "
+        "are measurements reported without a verdict.**"
+    )
     lines += [verdicts, ""]
     for name, exp in EXPERIMENTS.items():
         rows = [c for c in claims if c.experiment == name]
         if not rows:
             continue
         seeds = sorted(set(df[df["study_experiment"] == name]["seed"].dropna().astype(int)))
-        lines += [f"## {exp.title}", "", f"Seeds: {len(seeds)} ({seeds[0]}-{seeds[-1]}).", "",
-                  "| claim | measured quantity | n | mean | 95% CI | holds | detail |",
-                  "| --- | --- | --- | --- | --- | --- | --- |"]
+        lines += [
+            f"## {exp.title}",
+            "",
+            f"Seeds: {len(seeds)} ({seeds[0]}-{seeds[-1]}).",
+            "",
+            "| claim | measured quantity | n | mean | 95% CI | holds | detail |",
+            "| --- | --- | --- | --- | --- | --- | --- |",
+        ]
         for c in rows:
             ci = f"[{_cell(c.lo)}, {_cell(c.hi)}]" if np.isfinite(c.lo) else ""
-            lines.append(f"| {c.claim} | {c.quantity} | {c.n} | {_cell(c.mean)} | {ci} | "
-                         f"{_verdict(c)} | {c.detail} |")
+            lines.append(
+                f"| {c.claim} | {c.quantity} | {c.n} | {_cell(c.mean)} | {ci} | "
+                f"{_verdict(c)} | {c.detail} |"
+            )
         lines.append("")
         for path in figs.get(name, []):
             stem = Path(path).stem
             caption = next((c for k, c in CAPTIONS.items() if stem.endswith(k)), "")
             lines += [f"![{stem}](figures/{Path(path).name})", "", f"*{stem}: {caption}*", ""]
         lines.append("")
-    lines += ["## Sweeps", "", SWEEPS_NOTE, "", "| folder | seeds | overrides | code |",
-              "| --- | --- | --- | --- |"]
+    lines += [
+        "## Sweeps",
+        "",
+        SWEEPS_NOTE,
+        "",
+        "| folder | seeds | overrides | code |",
+        "| --- | --- | --- | --- |",
+    ]
     for spec_path in sorted(out.rglob("sweep.json")):
         spec = json.loads(spec_path.read_text())
         seeds = spec["seeds"]
-        lines.append(f"| `{spec_path.parent.relative_to(out)}` | {len(seeds)} ({seeds[0]}-"
-                     f"{seeds[-1]}) | `{' '.join(spec['overrides'])}` | "
-                     f"{spec.get('code', 'not recorded')} |")
+        lines.append(
+            f"| `{spec_path.parent.relative_to(out)}` | {len(seeds)} ({seeds[0]}-"
+            f"{seeds[-1]}) | `{' '.join(spec['overrides'])}` | "
+            f"{spec.get('code', 'not recorded')} |"
+        )
     lines.append("")
     bad = df[df["status"] != "ok"]
     if not bad.empty:
-        lines += ["## Failed and missing jobs", "",
-                  "| experiment | preset | variant | seed | status | error |",
-                  "| --- | --- | --- | --- | --- | --- |"]
+        lines += [
+            "## Failed and missing jobs",
+            "",
+            "| experiment | preset | variant | seed | status | error |",
+            "| --- | --- | --- | --- | --- | --- |",
+        ]
         for _, r in bad.iterrows():
             err = str(r.get("error", "")).replace("|", "/").replace("\n", " ")[:200]
-            lines.append(f"| {r['study_experiment']} | {r['preset']} | {r['variant']} | "
-                         f"{r['seed']} | {r['status']} | {err} |")
+            lines.append(
+                f"| {r['study_experiment']} | {r['preset']} | {r['variant']} | "
+                f"{r['seed']} | {r['status']} | {err} |"
+            )
         lines.append("")
     path = out / "REPORT.md"
     tmp = path.with_suffix(".md.tmp")

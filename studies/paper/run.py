@@ -57,18 +57,26 @@ def _parse_set(items) -> dict:
 
 
 def sweep_command(sweep: E.Sweep, folder: Path, jobs: int) -> list[str]:
-    cmd = [sys.executable, "-m", "activeslam", "-m", *sweep.override_list(),
-           f"seed={','.join(str(s) for s in sweep.seeds)}", f"hydra.sweep.dir={folder}"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "activeslam",
+        "-m",
+        *sweep.override_list(),
+        f"seed={','.join(str(s) for s in sweep.seeds)}",
+        f"hydra.sweep.dir={folder}",
+    ]
     if jobs > 1:
         if importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is None:
-            raise ValueError("--jobs: > 1 needs hydra-joblib-launcher (pip install "
-                             "hydra-joblib-launcher)")
+            raise ValueError(
+                "--jobs: > 1 needs hydra-joblib-launcher (pip install hydra-joblib-launcher)"
+            )
         cmd += ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}"]
     return cmd
 
 
 def _complete(folder: Path, spec: dict) -> str:
-    """"complete" | "different" | "stale" | "incomplete" | "absent" | "foreign" for a folder."""
+    """ "complete" | "different" | "stale" | "incomplete" | "absent" | "foreign" for a folder."""
     path = folder / "sweep.json"
     if not folder.exists():
         return "absent"
@@ -91,10 +99,22 @@ def _complete(folder: Path, spec: dict) -> str:
 def code_version() -> str:
     """``git describe``-style commit of the code a sweep runs (``+dirty``: uncommitted edits)."""
     try:
-        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                             text=True, cwd=REPO, timeout=10, check=False)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, cwd=REPO, timeout=10, check=False)
+        rev = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            cwd=REPO,
+            timeout=10,
+            check=False,
+        )
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            cwd=REPO,
+            timeout=10,
+            check=False,
+        )
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     if rev.returncode:
@@ -110,21 +130,25 @@ def run_sweep(sweep: E.Sweep, out: Path, jobs: int, force: bool) -> int:
         print(f"[{sweep.experiment}] {sweep.folder}: complete, reused", flush=True)
         return 0
     if state == "foreign":
-        raise ValueError(f"--out: {folder} exists and is not a study sweep (no sweep.json); "
-                         "choose another --out")
+        raise ValueError(
+            f"--out: {folder} exists and is not a study sweep (no sweep.json); choose another --out"
+        )
     if state == "stale" and not force:
-        raise ValueError(f"--out: {folder} holds a sweep of this spec run on other code (its "
-                         f"sweep.json 'code' vs {code_version()}); pass --force to delete and "
-                         "rerun it, or choose another --out")
+        raise ValueError(
+            f"--out: {folder} holds a sweep of this spec run on other code (its "
+            f"sweep.json 'code' vs {code_version()}); pass --force to delete and "
+            "rerun it, or choose another --out"
+        )
     resume = state == "incomplete" and not force and E.supports_resume()
     if resume:
-        print(f"[{sweep.experiment}] {sweep.folder}: incomplete, resumed (resume=true)",
-              flush=True)
+        print(f"[{sweep.experiment}] {sweep.folder}: incomplete, resumed (resume=true)", flush=True)
     elif state in ("different", "incomplete", "complete", "stale"):
         if not force:
-            raise ValueError(f"--out: {folder} holds an {state} sweep "
-                             f"{'of another spec' if state == 'different' else ''}; pass "
-                             "--force to delete and rerun it, or choose another --out")
+            raise ValueError(
+                f"--out: {folder} holds an {state} sweep "
+                f"{'of another spec' if state == 'different' else ''}; pass "
+                "--force to delete and rerun it, or choose another --out"
+            )
         shutil.rmtree(folder)
     E.write_spec(sweep, folder, code=code_version())
     cmd = sweep_command(sweep, folder, jobs) + (["resume=true"] if resume else [])
@@ -134,38 +158,64 @@ def run_sweep(sweep: E.Sweep, out: Path, jobs: int, force: bool) -> int:
         log.write(" ".join(cmd) + "\n")
         log.flush()
         rc = subprocess.call(cmd, cwd=REPO, stdout=log, stderr=subprocess.STDOUT, env=env)
-    if importlib.util.find_spec("activeslam.collect") is not None:
-        subprocess.call([sys.executable, "-m", "activeslam.collect", str(folder)], cwd=REPO,
-                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-    print(f"[{sweep.experiment}] {sweep.folder}: {len(sweep.seeds)} seeds, exit {rc}, "
-          f"{time.perf_counter() - t0:.0f} s (log: {folder / 'sweep.log'})", flush=True)
+    if importlib.util.find_spec("activeslam.experiments.collect") is not None:
+        subprocess.call(
+            [sys.executable, "-m", "activeslam.collect", str(folder)],
+            cwd=REPO,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=env,
+        )
+    print(
+        f"[{sweep.experiment}] {sweep.folder}: {len(sweep.seeds)} seeds, exit {rc}, "
+        f"{time.perf_counter() - t0:.0f} s (log: {folder / 'sweep.log'})",
+        flush=True,
+    )
     return rc
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("experiments", nargs="+",
-                    help=f"{', '.join(E.EXPERIMENTS)}, all, or report (rebuild only)")
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument(
+        "experiments", nargs="+", help=f"{', '.join(E.EXPERIMENTS)}, all, or report (rebuild only)"
+    )
     ap.add_argument("--profile", default="paper", choices=("paper", "reduced"))
     ap.add_argument("--seeds", type=int, default=10, help="number of seeds (default 10)")
     ap.add_argument("--first-seed", type=int, default=0)
-    ap.add_argument("--out", type=Path, default=None,
-                    help="study folder (default outputs/paper_study/<profile>)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="study folder (default outputs/paper_study/<profile>)",
+    )
     ap.add_argument("--jobs", type=int, default=1, help="parallel jobs (hydra joblib launcher)")
-    ap.add_argument("--budget", type=int, default=None,
-                    help="rollouts per run in the optimizer comparison (default: paper 3000, "
-                    "reduced 1000); the references get 10x")
+    ap.add_argument(
+        "--budget",
+        type=int,
+        default=None,
+        help="rollouts per run in the optimizer comparison (default: paper 3000, "
+        "reduced 1000); the references get 10x",
+    )
     ap.add_argument("--optimizers", default=",".join(E.COMPARED_OPTIMIZERS))
     ap.add_argument("--reference-optimizers", default=",".join(E.REFERENCE_OPTIMIZERS))
-    ap.add_argument("--presets", default=None,
-                    help="comma-separated subset of an experiment's presets (e.g. the optimizer "
-                    "comparison on fig1_trace only); default: all")
-    ap.add_argument("--set", action="append", metavar="KEY=VALUE",
-                    help="extra Hydra overrides for every job (space separated; repeatable), "
-                    "applied last, e.g. --set 'evaluation.runs=20 optimizer.population=50'")
-    ap.add_argument("--force", action="store_true",
-                    help="delete and rerun sweep folders that exist")
+    ap.add_argument(
+        "--presets",
+        default=None,
+        help="comma-separated subset of an experiment's presets (e.g. the optimizer "
+        "comparison on fig1_trace only); default: all",
+    )
+    ap.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="extra Hydra overrides for every job (space separated; repeatable), "
+        "applied last, e.g. --set 'evaluation.runs=20 optimizer.population=50'",
+    )
+    ap.add_argument(
+        "--force", action="store_true", help="delete and rerun sweep folders that exist"
+    )
     args = ap.parse_args(argv)
     out = (args.out or REPO / "outputs" / "paper_study" / args.profile).resolve()
     try:
@@ -177,8 +227,10 @@ def main(argv=None) -> int:
             names = list(E.EXPERIMENTS)
         for name in names:
             if name not in E.EXPERIMENTS:
-                raise ValueError(f"experiment: expected one of {', '.join(E.EXPERIMENTS)}, all "
-                                 f"or report, got {name!r}")
+                raise ValueError(
+                    f"experiment: expected one of {', '.join(E.EXPERIMENTS)}, all "
+                    f"or report, got {name!r}"
+                )
         if args.seeds < 1:
             raise ValueError(f"--seeds: expected >= 1, got {args.seeds}")
         if args.jobs < 1:
@@ -193,13 +245,17 @@ def main(argv=None) -> int:
             chosen = presets
             if presets is not None and len(names) > 1:  # each experiment takes its own presets
                 chosen = [p for p in presets if p in E.EXPERIMENTS[name].presets]
-            sweeps += E.plan_sweeps(name, args.profile, seeds, args.budget, optimizers,
-                                    references, extra, chosen)
+            sweeps += E.plan_sweeps(
+                name, args.profile, seeds, args.budget, optimizers, references, extra, chosen
+            )
             if E.EXPERIMENTS[name].kind == "optimizers":
                 gone = E.missing_optimizers(optimizers + references)
                 if gone:
-                    print(f"note: no conf/optimizer/ YAML for {', '.join(gone)} on this "
-                          "checkout; those runs are skipped", flush=True)
+                    print(
+                        f"note: no conf/optimizer/ YAML for {', '.join(gone)} on this "
+                        "checkout; those runs are skipped",
+                        flush=True,
+                    )
         out.mkdir(parents=True, exist_ok=True)
         failed = [s.folder for s in sweeps if run_sweep(s, out, args.jobs, args.force) != 0]
         report = write_report(out)
@@ -210,8 +266,10 @@ def main(argv=None) -> int:
     bad = df[df["status"] != "ok"]
     print(f"wrote {report} ({len(df)} jobs, {len(bad)} not ok)")
     if failed or not bad.empty:
-        print(f"{len(failed)} sweeps exited non-zero, {len(bad)} jobs failed or missing",
-              file=sys.stderr)
+        print(
+            f"{len(failed)} sweeps exited non-zero, {len(bad)} jobs failed or missing",
+            file=sys.stderr,
+        )
         return 1
     return 0
 

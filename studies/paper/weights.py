@@ -60,7 +60,7 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from activeslam.app import CONF_DIR, build
+from activeslam.experiments.app import CONF_DIR, build
 
 #: goal scale, m: every weight is worth a goal error of D_REF (see the module docstring)
 D_REF = 0.5
@@ -80,67 +80,86 @@ def compose(overrides):
     """The app config composed from ``conf/`` with ``overrides``."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
+
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         return hydra_compose("config", overrides=list(overrides))
 
 
 def initial_plan_terms(scenario_name: str, estimator: str | None = None) -> dict:
     """``trace_init``, ``info_gain_init`` and the horizon ``T`` of a scenario's initial mean plan
-    (noise-free rollout with the configured estimator)."""
+    (noise-free rollout with the configured estimator).
+    """
     overrides = [f"scenario={scenario_name}"] + ([f"estimator={estimator}"] if estimator else [])
     scenario, problem, _, _ = build(compose(overrides))
     batch = problem.simulate(problem.init_mean[None], None)
-    return {"trace_init": float(np.trace(batch.final_belief.cov[0])),
-            "info_gain_init": float(batch.information_gain[0]),
-            "horizon": float(scenario.horizon)}
+    return {
+        "trace_init": float(np.trace(batch.final_belief.cov[0])),
+        "info_gain_init": float(batch.information_gain[0]),
+        "horizon": float(scenario.horizon),
+    }
 
 
 def rule(terms: dict, d_ref: float = D_REF) -> dict:
     """The weights of the rule (unrounded) from :func:`initial_plan_terms`."""
-    return {"w_trace": d_ref ** 2 / terms["trace_init"],
-            "w_info": d_ref ** 2 / terms["trace_init"],
-            "control_weight": 2 * d_ref ** 2 * terms["horizon"] / (2 * math.pi) ** 2}
+    return {
+        "w_trace": d_ref**2 / terms["trace_init"],
+        "w_info": d_ref**2 / terms["trace_init"],
+        "control_weight": 2 * d_ref**2 * terms["horizon"] / (2 * math.pi) ** 2,
+    }
 
 
 def presets() -> dict:
     """``{preset name: (scenario name, uses the trace term)}`` for conf/experiment/*.yaml; the
-    ``*no_trace*`` presets are the paper's w = 0 runs."""
+    ``*no_trace*`` presets are the paper's w = 0 runs.
+    """
     out = {}
     for path in sorted(EXPERIMENT_DIR.glob("*.yaml")):
         data = yaml.safe_load(path.read_text())
-        scenario = next(d["override /scenario"] for d in data["defaults"]
-                        if isinstance(d, dict) and "override /scenario" in d)
+        scenario = next(
+            d["override /scenario"]
+            for d in data["defaults"]
+            if isinstance(d, dict) and "override /scenario" in d
+        )
         out[path.stem] = (scenario, "no_trace" not in path.stem)
     return out
 
 
 def preset_weights(cache: dict | None = None) -> dict:
     """``{preset: {"w_trace", "control_weight", "trace_init", ...}}``, rounded as written
-    (``cache``: ``{scenario: initial_plan_terms(scenario)}`` already computed)."""
+    (``cache``: ``{scenario: initial_plan_terms(scenario)}`` already computed).
+    """
     cache, out = dict(cache or {}), {}
     for name, (scenario, traced) in presets().items():
         if scenario not in cache:
             cache[scenario] = initial_plan_terms(scenario)
         terms = cache[scenario]
         w = rule(terms)
-        out[name] = {"scenario": scenario, **terms,
-                     "w_trace": round_sig(w["w_trace"]) if traced else 0.0,
-                     "w_info": round_sig(w["w_info"]),
-                     "control_weight": round_sig(w["control_weight"])}
+        out[name] = {
+            "scenario": scenario,
+            **terms,
+            "w_trace": round_sig(w["w_trace"]) if traced else 0.0,
+            "w_info": round_sig(w["w_info"]),
+            "control_weight": round_sig(w["control_weight"]),
+        }
     return out
 
 
 def cost_block(p: dict) -> str:
     """The ``cost:`` block of a preset, each value with its rule."""
-    trace = (f"  w_trace: {p['w_trace']:g}   # D_REF^2 / trace_init = 0.25 / {p['trace_init']:.4g}"
-             if p["w_trace"] else "  w_trace: 0   # the paper's w = 0 comparison")
-    return ("cost:\n"
-            f"  # Written by studies/paper/weights.py (the rule is in its docstring; D_REF = {D_REF} m,\n"
-            f"  # trace_init = trace(Sigma_T) of the initial mean plan = {p['trace_init']:.4g},\n"
-            f"  # T = {p['horizon']:g} s). Rerun it after a change of layout or physics.\n"
-            f"{trace}\n"
-            f"  control_weight: {p['control_weight']:g}   # 2 D_REF^2 T / (2 pi)^2: one full turn "
-            "over T = D_REF^2\n")
+    trace = (
+        f"  w_trace: {p['w_trace']:g}   # D_REF^2 / trace_init = 0.25 / {p['trace_init']:.4g}"
+        if p["w_trace"]
+        else "  w_trace: 0   # the paper's w = 0 comparison"
+    )
+    return (
+        "cost:\n"
+        f"  # Written by studies/paper/weights.py (the rule is in its docstring; D_REF = {D_REF} m,\n"
+        f"  # trace_init = trace(Sigma_T) of the initial mean plan = {p['trace_init']:.4g},\n"
+        f"  # T = {p['horizon']:g} s). Rerun it after a change of layout or physics.\n"
+        f"{trace}\n"
+        f"  control_weight: {p['control_weight']:g}   # 2 D_REF^2 T / (2 pi)^2: one full turn "
+        "over T = D_REF^2\n"
+    )
 
 
 def write(table: dict) -> None:
@@ -154,16 +173,21 @@ def write(table: dict) -> None:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--write", action="store_true",
-                        help="rewrite the cost block of conf/experiment/*.yaml")
+    parser.add_argument(
+        "--write", action="store_true", help="rewrite the cost block of conf/experiment/*.yaml"
+    )
     args = parser.parse_args(argv)
     table = preset_weights()
-    print(f"{'preset':32s} {'scenario':24s} {'trace_init':>10s} {'info_init':>10s} "
-          f"{'w_trace':>9s} {'w_info':>9s} {'R':>7s}")
+    print(
+        f"{'preset':32s} {'scenario':24s} {'trace_init':>10s} {'info_init':>10s} "
+        f"{'w_trace':>9s} {'w_info':>9s} {'R':>7s}"
+    )
     for name, p in table.items():
-        print(f"{name:32s} {p['scenario']:24s} {p['trace_init']:10.4g} "
-              f"{p['info_gain_init']:10.4g} {p['w_trace']:9.4g} {p['w_info']:9.4g} "
-              f"{p['control_weight']:7.4g}")
+        print(
+            f"{name:32s} {p['scenario']:24s} {p['trace_init']:10.4g} "
+            f"{p['info_gain_init']:10.4g} {p['w_trace']:9.4g} {p['w_info']:9.4g} "
+            f"{p['control_weight']:7.4g}"
+        )
     if args.write:
         write(table)
     return 0

@@ -6,21 +6,21 @@ components, through an ops namespace ``xp`` that provides what the formula calls
 /``: ``sin``, ``cos`` and, for the smoothed sensing and segment weights, ``tanh``, ``exp``,
 ``log1p``, ``abs``, ``maximum``, ``clip``. That namespace is
 
-* ``numpy`` for the reference (:class:`activeslam.system.System`, which the estimators and the
+* ``numpy`` for the reference (:class:`activeslam.model.system.System`, which the estimators and the
   rollout call),
 * torch's array-API namespace (``array_api_compat``) for ``backend=torch``, through the same
-  :class:`~activeslam.system.System` methods,
-* :data:`activeslam.symbolic.CASADI_OPS` for the CasADi belief rollout of the gradient planners.
+  :class:`~activeslam.model.system.System` methods,
+* :data:`activeslam.planning.symbolic.CASADI_OPS` for the CasADi belief rollout of the gradient planners.
 
 So a change of the model is made here, once, and every rollout follows (the gradient planners'
-smoothed rollout composes these into its step once too, :mod:`activeslam.smoothed`, for both
+smoothed rollout composes these into its step once too, :mod:`activeslam.rollout.smoothed`, for both
 its CasADi graph and its torch batch). (The compiled kernel,
-:mod:`activeslam.kernel`, is a hand-fused fast path of the same equations, checked against the
+:mod:`activeslam.rollout.kernel`, is a hand-fused fast path of the same equations, checked against the
 reference to 1e-12 by ``tests/test_kernel.py``.)
 
 Robot pose ``(x, y, phi)``, commanded speed ``V`` and rotational speed ``omega``; wheel base
 ``alpha``; step ``dt``. Per-second process noise (Euler-Maruyama, see
-:mod:`activeslam.system`): the wheel-travel increments ``dW = (dW1, dW2)`` enter through ``g0``.
+:mod:`activeslam.model.system`): the wheel-travel increments ``dW = (dW1, dW2)`` enter through ``g0``.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from __future__ import annotations
 def motion(xp, x, y, phi, speed, omega, dt):
     """Noise-free pose step, eqs. (13)-(16) integrated over ``dt`` (Euler)::
 
-        x' = x + V cos(phi) dt,   y' = y + V sin(phi) dt,   phi' = phi + omega dt
+    x' = x + V cos(phi) dt,   y' = y + V sin(phi) dt,   phi' = phi + omega dt
     """
     return x + speed * xp.cos(phi) * dt, y + speed * xp.sin(phi) * dt, phi + omega * dt
 
@@ -41,28 +41,34 @@ def motion_end(xp, x, y, phi, speed, omega, dt):
     ``x, y, phi (...)``. The Euler recursion is a running sum, so it is computed as one:
     ``cumulative_sum`` adds in order, start value first, exactly as the step-by-step recursion
     does (bitwise the same result; ``tests/test_initial_covariance.py``). For the kinematics-only
-    end points the samplers' chart needs (:meth:`activeslam.scenario.Scenario.final_positions`).
+    end points the samplers' chart needs (:meth:`activeslam.model.scenario.Scenario.final_positions`).
     """
+
     def run(start, increments):
         first = xp.broadcast_to(start, increments.shape[:-1])[..., None]
         return xp.cumulative_sum(xp.concat([first, increments], axis=-1), axis=-1)
 
     headings = run(phi, omega * dt)  # (..., N + 1): phi_0 .. phi_N
     before = headings[..., :-1]  # the heading each step starts from
-    return (run(x, speed * xp.cos(before) * dt)[..., -1],
-            run(y, speed * xp.sin(before) * dt)[..., -1], headings[..., -1])
+    return (
+        run(x, speed * xp.cos(before) * dt)[..., -1],
+        run(y, speed * xp.sin(before) * dt)[..., -1],
+        headings[..., -1],
+    )
 
 
 def motion_jacobian(xp, phi, speed, dt):
     """The two off-identity entries of the robot block of ``Phi = df/dx`` (eq. 17):
     ``(dx'/dphi, dy'/dphi) = (-V sin(phi) dt, V cos(phi) dt)``; the block is the identity
-    otherwise, and landmarks are static (identity)."""
+    otherwise, and landmarks are static (identity).
+    """
     return -speed * xp.sin(phi) * dt, speed * xp.cos(phi) * dt
 
 
 def noise_gain(xp, phi, wheel_base):
     """``g0`` of eq. (18) without ``dt`` (it maps wheel *travel* increments, m): the rows
-    ``((cos/2, cos/2), (sin/2, sin/2), (1/alpha, -1/alpha))`` as nested tuples of components."""
+    ``((cos/2, cos/2), (sin/2, sin/2), (1/alpha, -1/alpha))`` as nested tuples of components.
+    """
     c, s = 0.5 * xp.cos(phi), 0.5 * xp.sin(phi)
     turn = 1.0 / wheel_base
     return (c, c), (s, s), (turn, -turn)
@@ -75,7 +81,8 @@ def noise_displacement(gain, dw1, dw2):
 
 def process_noise(gain, var1, var2):
     """``Q = g0 diag(var1, var2) g0^T`` (the robot block of eq. 11's ``Q``, ``var = sigma_c^2
-    dt``): the 3x3 entries as nested tuples (exactly symmetric: ``Q[i][l]`` is ``Q[l][i]``)."""
+    dt``): the 3x3 entries as nested tuples (exactly symmetric: ``Q[i][l]`` is ``Q[l][i]``).
+    """
     q = [[None] * 3 for _ in range(3)]
     for i in range(3):
         for l in range(i, 3):
@@ -86,7 +93,8 @@ def process_noise(gain, var1, var2):
 # -------------------------------------------------------------------------------- measurement
 def relative_position(xp, phi, dx, dy):
     """The sighting ``h = R(phi_r)^T (p_t - p_r)``, eqs. (20), (23)-(26), from the observer's
-    heading and the target offset ``(dx, dy) = p_t - p_r``: ``(z0, z1)``."""
+    heading and the target offset ``(dx, dy) = p_t - p_r``: ``(z0, z1)``.
+    """
     c, s = xp.cos(phi), xp.sin(phi)
     return c * dx + s * dy, -s * dx + c * dy
 
@@ -112,19 +120,22 @@ def sensing_margin(dx, dy, sensing_range):
 # --------------------------------------------------------------------- smoothed indicators
 def sigmoid(xp, z):
     """``1 / (1 + exp(-z))`` written as ``(1 + tanh(z / 2)) / 2``: no overflow, and exactly 0
-    or 1 in floating point once ``|z| > ~40`` (a large sharpness reproduces the hard model)."""
+    or 1 in floating point once ``|z| > ~40`` (a large sharpness reproduces the hard model).
+    """
     return 0.5 * (1.0 + xp.tanh(0.5 * z))
 
 
 def softplus(xp, z):
     """``log(1 + exp(z))`` written overflow-free, ``max(z, 0) + log1p(exp(-|z|))``: the
-    integral of :func:`sigmoid` (a smoothed step's mean over an interval)."""
+    integral of :func:`sigmoid` (a smoothed step's mean over an interval).
+    """
     return xp.maximum(z, 0.0) + xp.log1p(xp.exp(-xp.abs(z)))
 
 
 def smoothstep(xp, z):
     """Compact-support step with the sigmoid's slope at 0 (1/4): ``0`` for ``z <= -3``, ``1``
-    for ``z >= 3``, the cubic ``x^2 (3 - 2x)``, ``x = (z + 3) / 6``, in between (C^1)."""
+    for ``z >= 3``, the cubic ``x^2 (3 - 2x)``, ``x = (z + 3) / 6``, in between (C^1).
+    """
     x = xp.clip((z + 3.0) / 6.0, 0.0, 1.0)
     return x * x * (3.0 - 2.0 * x)
 

@@ -9,7 +9,7 @@ measurements), and the estimator is run along it::
     belief  = update(belief, y_{k+1})                 (only at sensing steps)
 
 A step is a *sensing step* when a sensor tick falls in ``(t_k, t_{k+1}]``
-(:meth:`~activeslam.system.System.sensing_steps`): measurements, the estimator update and
+(:meth:`~activeslam.model.system.System.sensing_steps`): measurements, the estimator update and
 everything counted from them (sightings, mutual-sight steps, information gain) happen only
 there, so that these quantities mean the same per second whatever ``dt`` is.
 
@@ -33,14 +33,14 @@ sensing or not). The numpy path draws step by step; the compiled path draws a bl
 once as ``(steps, K*2R + K*2J)``, which is the same stream.
 
 Backends (``backend``): ``"numpy"`` runs the estimator's own ``predict`` / ``update`` (the
-reference, any :class:`~estimators.base.Estimator`); ``"numba"`` runs the compiled kernel of
-:mod:`activeslam.kernel`, which exists for exactly the built-in :class:`~estimators.ekf.EKF` and
-:class:`~estimators.ekf.JosephEKF` on their structured path and :class:`~estimators.ukf.UKF` on
-its local path, on the built-in :class:`~activeslam.system.System` (a subclass -- a user's
+reference, any :class:`~activeslam.estimators.base.Estimator`); ``"numba"`` runs the compiled kernel of
+:mod:`activeslam.rollout.kernel`, which exists for exactly the built-in :class:`~activeslam.estimators.ekf.EKF` and
+:class:`~activeslam.estimators.ekf.JosephEKF` on their structured path and :class:`~activeslam.estimators.ukf.UKF` on
+its local path, on the built-in :class:`~activeslam.model.system.System` (a subclass -- a user's
 plug-in -- may change the maths, so it never silently runs the built-in kernel), with or without
 ``record``; ``"auto"`` (default) picks the kernel where it applies, the reference otherwise. ``"torch"`` runs the reference itself -- this
-module's loop, the :class:`~activeslam.system.System` methods and the estimator's ``predict`` /
-``update``, all written once on the array API (:mod:`slambase.arrays`) -- on float64 torch
+module's loop, the :class:`~activeslam.model.system.System` methods and the estimator's ``predict`` /
+``update``, all written once on the array API (:mod:`activeslam.core.arrays`) -- on float64 torch
 tensors on ``device`` (``"cpu"`` or ``"cuda"``): one code, so it matches numpy to round-off
 (``tests/test_torch_backend.py``). It takes estimators and systems that declare ``array_api =
 True`` (every built-in estimator: the EKF, the Joseph EKF, the UKF and the Joseph UKF, on either
@@ -53,56 +53,22 @@ is read on the host once per step.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 
 import numpy as np
 
-from activeslam.system import System
-from estimators.base import Estimator
-from estimators.ekf import EKF, JosephEKF
-from estimators.ukf import UKF
-from slambase.arrays import namespace, to_numpy, torch_device
-from slambase.linalg import psd_sqrt, wrap_angle
-from slambase.types import Belief, Measurements
+from activeslam.core.arrays import namespace, to_numpy, torch_device
+from activeslam.core.linalg import psd_sqrt, wrap_angle
+from activeslam.core.types import Belief, Measurements
+from activeslam.estimators.base import Estimator
+from activeslam.estimators.ekf import EKF, JosephEKF
+from activeslam.estimators.ukf import UKF
+from activeslam.model.system import System
+from activeslam.rollout.batch import Recording, RolloutBatch
 
 BACKENDS = ("auto", "numpy", "numba", "torch")
 #: exactly these estimator classes have a compiled kernel (value: the kernel's mode,
-#: activeslam.kernel.EKF_MODE / JOSEPH_MODE / UKF_MODE)
+#: activeslam.rollout.kernel.EKF_MODE / JOSEPH_MODE / UKF_MODE)
 _KERNELS = {EKF: 0, JosephEKF: 1, UKF: 2}
-
-
-@dataclass(frozen=True)
-class Recording:
-    """Per-step record of a rollout (index 0 is t_0): for figures and the trajectory artifact."""
-
-    true_poses: np.ndarray  # (K, N+1, R, 3)
-    est_poses: np.ndarray  # (K, N+1, R, 3)
-    pose_var: np.ndarray  # (K, N+1, R, 3) diagonal of each robot block of the covariance
-    trace: np.ndarray  # (K, N+1)
-    visible: np.ndarray  # (K, N+1, J) sightings taken at each step (none at t_0 and at
-    #                      steps without a sensor tick)
-    est_landmarks: np.ndarray  # (K, L, 2) final landmark estimates
-
-
-@dataclass(frozen=True)
-class RolloutBatch:
-    """What K rollouts produced. All per-sample arrays have leading dimension K."""
-
-    final_true: np.ndarray  # (K, n)
-    final_belief: Belief
-    landmark_sightings: np.ndarray  # (K,) landmark sightings over the horizon
-    robot_sightings: np.ndarray  # (K,) robot-robot sightings over the horizon
-    mutual_steps: np.ndarray  # (K,) sensing steps in which some pair of robots sees each other
-    information_gain: np.ndarray  # (K,) sum_k trace(P_k|k) - trace(P_k|k-1)  (<= 0)
-    control_sq: np.ndarray  # (K,) sum_k sum_r omega_r(t_k)^2 dt
-    min_clearance: np.ndarray  # (K,) min over time/robots/obstacles of distance - radius
-    horizon_steps: int
-    sensing_steps: int  # number of sensing steps in the horizon (the measurements taken)
-    recording: Recording | None = None
-
-    @property
-    def K(self) -> int:
-        return self.final_true.shape[0]
 
 
 def _trace(P):
@@ -113,20 +79,28 @@ def _robot_xy(x: np.ndarray, n_robots: int) -> np.ndarray:
     return x[:, : 3 * n_robots].reshape(x.shape[0], n_robots, 3)[..., :2]
 
 
-def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np.ndarray,
-             controls: np.ndarray, rng: np.random.Generator | None = None,
-             obstacles=(), record: bool = False, backend: str = "auto",
-             device: str = "cpu") -> RolloutBatch:
+def simulate(
+    system: System,
+    estimator: Estimator,
+    x0: np.ndarray,
+    prior_cov: np.ndarray,
+    controls: np.ndarray,
+    rng: np.random.Generator | None = None,
+    obstacles=(),
+    record: bool = False,
+    backend: str = "auto",
+    device: str = "cpu",
+) -> RolloutBatch:
     """Roll out K control sequences.
 
     Args:
         system: the SLAM model.
-        estimator: any :class:`~estimators.base.Estimator`.
+        estimator: any :class:`~activeslam.estimators.base.Estimator`.
         x0: ``(n,)`` true initial state (start poses, true landmarks).
         prior_cov: ``(n, n)`` initial covariance.
         controls: ``(K, N, R, 2)`` = ``(V, omega)`` per step and robot.
         rng: noise source; ``None`` for the noise-free (maximum-likelihood) rollout.
-        obstacles: sequence of :class:`~activeslam.scenario.Obstacle` (for the clearance).
+        obstacles: sequence of :class:`~activeslam.model.scenario.Obstacle` (for the clearance).
         record: keep the per-step :class:`Recording` (not on ``backend="torch"``).
         backend: ``"auto"``, ``"numpy"``, ``"numba"`` or ``"torch"`` (see the module docstring).
         device: where ``backend="torch"`` computes (``"cpu"``, ``"cuda"``, ``"cuda:1"``...);
@@ -134,14 +108,17 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
     """
     controls = np.asarray(controls, dtype=float)
     if controls.ndim != 4 or controls.shape[2:] != (system.n_robots, 2):
-        raise ValueError(f"controls: expected shape (K, N, {system.n_robots}, 2), "
-                         f"got {controls.shape}")
+        raise ValueError(
+            f"controls: expected shape (K, N, {system.n_robots}, 2), got {controls.shape}"
+        )
     check_backend(system, estimator, backend)
     use_kernel = kernel_applies(system, estimator)
     device = check_device(backend, device)
     if backend == "torch" and record:
-        raise ValueError("backend: 'torch' keeps no per-step recording; record=True runs on "
-                         "backend=numpy (PlanningProblem.simulate does that by itself)")
+        raise ValueError(
+            "backend: 'torch' keeps no per-step recording; record=True runs on "
+            "backend=numpy (PlanningProblem.simulate does that by itself)"
+        )
     if backend in ("numpy", "torch"):
         use_kernel = False
     K, N = controls.shape[:2]
@@ -153,11 +130,21 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
         root = psd_sqrt(prior.cov[0], method="eigh")  # a square root allowing zero variances
         prior = Belief(truth + rng.standard_normal((K, system.n)) @ root.T, prior.cov)
     if use_kernel:
-        from activeslam.kernel import simulate_batch  # imports numba: only on this path
+        from activeslam.rollout.kernel import simulate_batch  # imports numba: only on this path
 
         state = None if rng is None else rng.bit_generator.state
-        out = simulate_batch(system, _KERNELS[type(estimator)], estimator, truth, prior,
-                             controls, rng, obstacles, sense, record)
+        out = simulate_batch(
+            system,
+            _KERNELS[type(estimator)],
+            estimator,
+            truth,
+            prior,
+            controls,
+            rng,
+            obstacles,
+            sense,
+            record,
+        )
         if out is not None:
             return out
         if rng is not None:  # a UKF square root needed the reference's fallbacks: rerun there
@@ -176,6 +163,7 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
 
         def put(a):
             return a
+
     belief = Belief(put(prior.mean), put(prior.cov))
     truth = put(truth)
     controls_host, controls = controls, put(controls)
@@ -247,55 +235,72 @@ def simulate(system: System, estimator: Estimator, x0: np.ndarray, prior_cov: np
     control_sq = (controls_host[..., 1] ** 2).sum(axis=(1, 2)) * system.dt
     recording = None
     if record:
-        lm = belief.mean[:, 3 * R:].reshape(K, system.n_landmarks, 2)
+        lm = belief.mean[:, 3 * R :].reshape(K, system.n_landmarks, 2)
         recording = Recording(true_poses, est_poses, pose_var, traces, visible_rec, lm)
     host = to_numpy
-    return RolloutBatch(host(truth), Belief(host(belief.mean), host(belief.cov)),
-                        host(landmark_sightings), host(robot_sightings), host(mutual_steps),
-                        host(info_gain), control_sq, host(min_clearance), N, int(sense.sum()),
-                        recording)
+    return RolloutBatch(
+        host(truth),
+        Belief(host(belief.mean), host(belief.cov)),
+        host(landmark_sightings),
+        host(robot_sightings),
+        host(mutual_steps),
+        host(info_gain),
+        control_sq,
+        host(min_clearance),
+        N,
+        int(sense.sum()),
+        recording,
+    )
 
 
 def check_backend(system, estimator: Estimator, backend: str) -> None:
     """Raise a ``ValueError`` naming ``backend`` unless ``backend`` can run ``estimator`` on
-    ``system`` (``"auto"`` and ``"numpy"`` run every estimator)."""
+    ``system`` (``"auto"`` and ``"numpy"`` run every estimator).
+    """
     if backend not in BACKENDS:
         raise ValueError(f"backend: expected one of {BACKENDS}, got {backend!r}")
     if backend == "numba" and not kernel_applies(system, estimator):
         raise ValueError(
             f"backend: 'numba' has a kernel only for exactly EKF / JosephEKF with "
             f"structured=True and UKF with local=True, on the built-in System; got "
-            f"{estimator!r}")
+            f"{estimator!r}"
+        )
     if backend == "torch" and not torch_applies(system, estimator):
         raise ValueError(
             f"backend: 'torch' runs estimators written on the array API (class attribute "
             f"array_api = True: EKF, JosephEKF, UKF, JosephUKF) on a System that is too; got "
-            f"{estimator!r} on {type(system).__name__}; use backend=numpy or auto")
+            f"{estimator!r} on {type(system).__name__}; use backend=numpy or auto"
+        )
 
 
 def torch_applies(system, estimator: Estimator) -> bool:
     """Whether ``backend="torch"`` can run ``estimator`` on ``system``: both declare that they
     are written on the array API (``array_api = True``), so the reference code itself runs on
-    torch tensors -- a plug-in opts in the same way."""
+    torch tensors -- a plug-in opts in the same way.
+    """
     return bool(getattr(estimator, "array_api", False) and getattr(system, "array_api", False))
 
 
 def check_device(backend: str, device) -> str:
     """The validated ``device`` for ``backend``; ``ValueError`` naming ``device`` (or
     ``backend`` when torch is missing). numpy and numba compute on the CPU; torch on any device
-    it knows, a CUDA one only where CUDA is available (never a silent fall-back to the CPU)."""
+    it knows, a CUDA one only where CUDA is available (never a silent fall-back to the CPU).
+    """
     if not isinstance(device, str) or not device:
         raise ValueError(f"device: expected a device name such as 'cpu' or 'cuda', got {device!r}")
     if backend != "torch":
         if device != "cpu":
-            raise ValueError(f"device: {device!r} needs backend=torch (backend {backend!r} "
-                             "computes on the CPU); got device={device!r}")
+            raise ValueError(
+                f"device: {device!r} needs backend=torch (backend {backend!r} "
+                "computes on the CPU); got device={device!r}"
+            )
         return device
     try:
         import torch  # noqa: F401  (torch_device imports it; here: the error that names backend)
     except ImportError as exc:
-        raise ValueError("backend: 'torch' needs torch (pip install torch==2.13.0, or the "
-                         "project's torch extra)") from exc
+        raise ValueError(
+            "backend: 'torch' needs torch (pip install torch==2.13.0, or the project's torch extra)"
+        ) from exc
     return torch_device(device, "device")
 
 

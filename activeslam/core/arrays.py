@@ -29,7 +29,8 @@ def is_numpy(x) -> bool:
 
 def namespace(*arrays):
     """The array namespace of ``arrays``: ``numpy`` when all are numpy, else the array-API
-    namespace of the others (``array_api_compat``; mixing two non-numpy libraries is an error)."""
+    namespace of the others (``array_api_compat``; mixing two non-numpy libraries is an error).
+    """
     others = [a for a in arrays if a is not None and not is_numpy(a)]
     if not others:
         return np
@@ -40,7 +41,8 @@ def namespace(*arrays):
 
 def asarray_like(value, like):
     """``value`` (numpy or a number) as an array of ``like``'s namespace, float dtype and device
-    (``like`` itself unchanged when it is numpy)."""
+    (``like`` itself unchanged when it is numpy).
+    """
     if is_numpy(like):
         return np.asarray(value, dtype=float)
     xp = namespace(like)
@@ -58,7 +60,8 @@ def to_numpy(x) -> np.ndarray:
 
 def index_like(index, like):
     """A numpy integer or boolean ``index`` as an index array next to ``like`` (numpy: itself;
-    torch: a tensor on ``like``'s device, so a CUDA tensor is never indexed from the host)."""
+    torch: a tensor on ``like``'s device, so a CUDA tensor is never indexed from the host).
+    """
     if is_numpy(like):
         return index
     return namespace(like).asarray(np.array(index), device=like.device)
@@ -68,7 +71,8 @@ def torch_device(device, key: str) -> str:
     """The validated torch device name ``device``, errors naming the config ``key``: a name torch
     parses, ``cpu`` or a CUDA device, and CUDA only where it is available (never a silent
     fall-back to the CPU). The one check for every torch user (the rollout backend and
-    ``optimizer=torch_adam``). Imports torch, so call it only where torch is wanted."""
+    ``optimizer=torch_adam``). Imports torch, so call it only where torch is wanted.
+    """
     import torch
 
     if not isinstance(device, str) or not device:
@@ -76,11 +80,14 @@ def torch_device(device, key: str) -> str:
     try:
         dev = torch.device(device)
     except (RuntimeError, TypeError) as exc:
-        raise ValueError(f"{key}: expected a torch device such as 'cpu' or 'cuda', "
-                         f"got {device!r}") from exc
+        raise ValueError(
+            f"{key}: expected a torch device such as 'cpu' or 'cuda', got {device!r}"
+        ) from exc
     if dev.type == "cuda" and not torch.cuda.is_available():
-        raise ValueError(f"{key}: {device!r} requested but CUDA is not available here "
-                         f"(torch.cuda.is_available() is False); use {key}=cpu")
+        raise ValueError(
+            f"{key}: {device!r} requested but CUDA is not available here "
+            f"(torch.cuda.is_available() is False); use {key}=cpu"
+        )
     if dev.type not in ("cpu", "cuda"):
         raise ValueError(f"{key}: expected 'cpu' or a CUDA device, got {device!r}")
     return device

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from slambase.validation import as_finite_array, check_covariance
+from activeslam.core.validation import as_finite_array, check_covariance
 
 
 @dataclass(frozen=True)
@@ -98,7 +98,7 @@ class CostTerms:
     A cost returns ``terms`` with at least ``goal``, ``uncertainty`` and ``control`` and their
     weighted sum as ``total``; ``feasible`` defaults to all True. The planning problem then marks
     the rollouts that entered an obstacle's safety circle infeasible and sets their ``total`` (and
-    any NaN total) to ``+inf`` (:meth:`activeslam.problem.PlanningProblem.score`).
+    any NaN total) to ``+inf`` (:meth:`activeslam.planning.problem.PlanningProblem.score`).
     """
 
     total: np.ndarray

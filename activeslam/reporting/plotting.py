@@ -11,7 +11,7 @@ writes get fixed margins instead of an automatic layout pass (see :func:`_fixed_
   each robot (Figs. 3-5), from one noisy execution of the plan.
 * :func:`plot_trace`: trace of the covariance over time.
 * :func:`plot_overlay`: several runs' plans on one map, one colour per compared setting (the
-  report's plan overlays, :mod:`activeslam.report`); :func:`draw_map` is the map both share.
+  report's plan overlays, :mod:`activeslam.reporting.report`); :func:`draw_map` is the map both share.
 * :func:`plot_plan_overlay`: compared conditions' plans on one map, each with its own faint
   lines and its robot-robot sightings drawn wider (the paper study's Figs. 1, 6, 7, 9, 11);
   :func:`plot_bounds`: the 3-sigma bound of each robot state over time with the first mutual
@@ -27,13 +27,15 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 
-matplotlib.use("Agg")  # for the modules that draw with pyplot (activeslam.report, studies/)
+matplotlib.use(
+    "Agg"
+)  # for the modules that draw with pyplot (activeslam.reporting.report, studies/)
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from slambase.linalg import wrap_angle
+from activeslam.core.linalg import wrap_angle
 
 SAMPLE_COLORS = ("tab:orange", "m", "tab:olive", "tab:cyan")
 BEST_COLORS = ("tab:blue", "tab:green", "tab:purple", "tab:brown")
@@ -45,15 +47,24 @@ def _color(palette, r):
 
 def _subplots(nrows: int = 1, ncols: int = 1, **kwargs):
     """``(fig, axes)`` on a bare Agg canvas: no pyplot (not imported, no global figure
-    registry, nothing to close), which is all a non-interactive figure needs."""
+    registry, nothing to close), which is all a non-interactive figure needs.
+    """
     figure_kw = {k: kwargs.pop(k) for k in ("figsize", "layout") if k in kwargs}
     fig = Figure(**figure_kw)
     FigureCanvasAgg(fig)
     return fig, fig.subplots(nrows, ncols, **kwargs)
 
 
-def _fixed_margins(fig, title_lines: int, title_pt: float, left: float, bottom: float,
-                   right: float = 0.97, extra_top_pt: float = 8.0, **space) -> None:
+def _fixed_margins(
+    fig,
+    title_lines: int,
+    title_pt: float,
+    left: float,
+    bottom: float,
+    right: float = 0.97,
+    extra_top_pt: float = 8.0,
+    **space,
+) -> None:
     """Fixed subplot margins, with room at the top for ``title_lines`` lines of ``title_pt``.
 
     Used instead of ``tight_layout`` / constrained layout on the figures every run writes:
@@ -70,8 +81,14 @@ def _fixed_margins(fig, title_lines: int, title_pt: float, left: float, bottom: 
 _FIXED: weakref.WeakSet = weakref.WeakSet()
 
 
-def plot_plan(path: Path, scenario, best_poses: np.ndarray, sample_poses: np.ndarray | None,
-              mutual: np.ndarray | None, title: str = "") -> Path:
+def plot_plan(
+    path: Path,
+    scenario,
+    best_poses: np.ndarray,
+    sample_poses: np.ndarray | None,
+    mutual: np.ndarray | None,
+    title: str = "",
+) -> Path:
     """Plan figure.
 
     Args:
@@ -83,30 +100,49 @@ def plot_plan(path: Path, scenario, best_poses: np.ndarray, sample_poses: np.nda
     R = best_poses.shape[1]
     if sample_poses is not None:
         for r in range(R):  # one collection per robot: one artist, not one per sampled plan
-            ax.add_collection(LineCollection(sample_poses[:, :, r, :2],
-                                             colors=_color(SAMPLE_COLORS, r), linewidths=0.5,
-                                             alpha=0.25, zorder=1))
+            ax.add_collection(
+                LineCollection(
+                    sample_poses[:, :, r, :2],
+                    colors=_color(SAMPLE_COLORS, r),
+                    linewidths=0.5,
+                    alpha=0.25,
+                    zorder=1,
+                )
+            )
     obstacles = np.array([[*o.center, o.radius] for o in scenario.obstacle_list]).reshape(-1, 3)
     draw_map(ax, scenario.landmarks, scenario.sensing_range, obstacles)
     for r in range(R):
         c = _color(BEST_COLORS, r)
-        ax.plot(best_poses[:, r, 0], best_poses[:, r, 1], color=c, lw=2, zorder=5,
-                label=f"robot {r + 1} plan")
+        ax.plot(
+            best_poses[:, r, 0],
+            best_poses[:, r, 1],
+            color=c,
+            lw=2,
+            zorder=5,
+            label=f"robot {r + 1} plan",
+        )
         if mutual is not None and R > 1 and mutual.any():
             seen = np.where(mutual, best_poses[:, r, 1], np.nan)
-            ax.plot(best_poses[:, r, 0], seen, color=c, lw=5, alpha=0.8, zorder=6,
-                    label="robots see each other" if r == 0 else None)
+            ax.plot(
+                best_poses[:, r, 0],
+                seen,
+                color=c,
+                lw=5,
+                alpha=0.8,
+                zorder=6,
+                label="robots see each other" if r == 0 else None,
+            )
         ax.plot(*scenario.starts[r, :2], "o", color=c, ms=7, zorder=7)
-        ax.plot(*scenario.targets[r], "X", color=c, mec="k", ms=11, zorder=7,
-                label=f"target {r + 1}")
+        ax.plot(
+            *scenario.targets[r], "X", color=c, mec="k", ms=11, zorder=7, label=f"target {r + 1}"
+        )
     _finish_map(ax, title)
     ax.autoscale_view()  # a collection does not update the data limits by itself
     _fixed_margins(fig, ax.get_title().count("\n") + 1, 9, left=0.1, bottom=0.07)
     return _save(fig, path)
 
 
-def draw_map(ax, landmarks: np.ndarray, sensing_range: float | None,
-             obstacles: np.ndarray) -> None:
+def draw_map(ax, landmarks: np.ndarray, sensing_range: float | None, obstacles: np.ndarray) -> None:
     """The scenario's fixed map on ``ax``: landmarks (black stars) with their dotted sensing
     circles (radius ``sensing_range``; ``None``: no circles), and each obstacle's safety circle
     (red dashed) with its centre.
@@ -118,13 +154,24 @@ def draw_map(ax, landmarks: np.ndarray, sensing_range: float | None,
     landmarks = np.asarray(landmarks, float).reshape(-1, 2)
     if sensing_range is not None and np.isfinite(sensing_range):
         for lm in landmarks:
-            ax.add_patch(Circle(lm, sensing_range, fill=False, ls=":", lw=0.8, color="0.4",
-                                    zorder=2))
+            ax.add_patch(
+                Circle(lm, sensing_range, fill=False, ls=":", lw=0.8, color="0.4", zorder=2)
+            )
     if len(landmarks):
         ax.plot(*landmarks.T, "k*", ms=8, label="landmarks", zorder=4)
     for o, (cx, cy, radius) in enumerate(np.asarray(obstacles, float).reshape(-1, 3)):
-        ax.add_patch(Circle((cx, cy), radius, fill=False, ls="--", lw=1.5, color="r",
-                                zorder=3, label="obstacle (safety circle)" if o == 0 else None))
+        ax.add_patch(
+            Circle(
+                (cx, cy),
+                radius,
+                fill=False,
+                ls="--",
+                lw=1.5,
+                color="r",
+                zorder=3,
+                label="obstacle (safety circle)" if o == 0 else None,
+            )
+        )
         ax.plot(cx, cy, "r+", ms=8)
 
 
@@ -137,9 +184,16 @@ def _finish_map(ax, title: str) -> None:
     ax.grid(alpha=0.3)
 
 
-def plot_overlay(path: Path, landmarks: np.ndarray, sensing_range: float | None,
-                 obstacles: np.ndarray, starts: np.ndarray, targets: np.ndarray,
-                 plans: list, title: str = "") -> Path:
+def plot_overlay(
+    path: Path,
+    landmarks: np.ndarray,
+    sensing_range: float | None,
+    obstacles: np.ndarray,
+    starts: np.ndarray,
+    targets: np.ndarray,
+    plans: list,
+    title: str = "",
+) -> Path:
     """Several runs' plans on one map (the paper's Fig. 1: one colour per compared setting).
 
     Args:
@@ -154,22 +208,41 @@ def plot_overlay(path: Path, landmarks: np.ndarray, sensing_range: float | None,
         for i, poses in enumerate(poses_list):
             bold = i == best
             for r in range(poses.shape[1]):
-                ax.plot(poses[:, r, 0], poses[:, r, 1], color=color, lw=2.2 if bold else 0.8,
-                        alpha=1.0 if bold else 0.45, zorder=6 if bold else 5,
-                        label=label if bold and r == 0 else None)
+                ax.plot(
+                    poses[:, r, 0],
+                    poses[:, r, 1],
+                    color=color,
+                    lw=2.2 if bold else 0.8,
+                    alpha=1.0 if bold else 0.45,
+                    zorder=6 if bold else 5,
+                    label=label if bold and r == 0 else None,
+                )
     starts = np.asarray(starts, float).reshape(-1, 3)
     targets = np.asarray(targets, float).reshape(-1, 2)
     for r in range(len(starts)):
         ax.plot(*starts[r, :2], "ko", ms=6, zorder=7, label="start" if r == 0 else None)
     for r in range(len(targets)):
-        ax.plot(*targets[r], "X", color="w", mec="k", ms=11, zorder=7,
-                label="target" if r == 0 else None)
+        ax.plot(
+            *targets[r],
+            "X",
+            color="w",
+            mec="k",
+            ms=11,
+            zorder=7,
+            label="target" if r == 0 else None,
+        )
     _finish_map(ax, title)
     return _save(fig, path)
 
 
-def plot_errors(path: Path, times: np.ndarray, true_poses: np.ndarray, est_poses: np.ndarray,
-                pose_var: np.ndarray, title: str = "") -> Path:
+def plot_errors(
+    path: Path,
+    times: np.ndarray,
+    true_poses: np.ndarray,
+    est_poses: np.ndarray,
+    pose_var: np.ndarray,
+    title: str = "",
+) -> Path:
     """Error against 3-sigma bounds: arrays ``(N+1, R, 3)``; one column per robot."""
     R = true_poses.shape[1]
     err = true_poses - est_poses
@@ -193,8 +266,17 @@ def plot_errors(path: Path, times: np.ndarray, true_poses: np.ndarray, est_poses
     text = wrap_title(title, fig, 8)
     fig.suptitle(text, fontsize=8, y=1.0 - 4.0 / (fig.get_figheight() * 72.0), va="top")
     # below the suptitle: the robot columns' titles (10 pt)
-    _fixed_margins(fig, text.count("\n") + 1, 8, left=0.95 / fig.get_figwidth(), bottom=0.07,
-                   right=0.98, extra_top_pt=28.0, hspace=0.12, wspace=0.28)
+    _fixed_margins(
+        fig,
+        text.count("\n") + 1,
+        8,
+        left=0.95 / fig.get_figwidth(),
+        bottom=0.07,
+        right=0.98,
+        extra_top_pt=28.0,
+        hspace=0.12,
+        wspace=0.28,
+    )
     return _save(fig, path)
 
 
@@ -213,7 +295,8 @@ def plot_trace(path: Path, times: np.ndarray, trace: np.ndarray, title: str = ""
 
 def wrap_title(title: str, fig, fontsize: float) -> str:
     """``title`` broken into lines that fit the width of ``fig`` at ``fontsize`` points (an
-    average glyph is about 0.6 em wide; '|' separators are preferred break points)."""
+    average glyph is about 0.6 em wide; '|' separators are preferred break points).
+    """
     width_chars = max(20, int(fig.get_figwidth() * 72 / (0.6 * fontsize)) - 2)
     return textwrap.fill(title, width=width_chars, break_long_words=False)
 
@@ -239,8 +322,16 @@ def robot_sightings_mask(visible: np.ndarray, pairs: np.ndarray, n_robots: int) 
     return np.asarray(visible, bool)[:, pairs[:, 1] < n_robots].any(axis=1)
 
 
-def plot_plan_overlay(path: Path, plans: list[dict], landmarks, sensing_range, starts, targets,
-                      obstacles=(), title: str = "") -> Path:
+def plot_plan_overlay(
+    path: Path,
+    plans: list[dict],
+    landmarks,
+    sensing_range,
+    starts,
+    targets,
+    obstacles=(),
+    title: str = "",
+) -> Path:
     """Several plans on one map (e.g. Fig. 1: ``w = 0`` blue, with the trace red).
 
     Each plan is a dict: ``poses`` ``(N+1, R, 3)``, ``color`` (one colour, or one per robot),
@@ -259,8 +350,9 @@ def plot_plan_overlay(path: Path, plans: list[dict], landmarks, sensing_range, s
         colors = plan["color"] if isinstance(plan["color"], (list, tuple)) else [plan["color"]] * R
         for faint in plan.get("faint") or ():
             for r in range(R):
-                ax.plot(faint[:, r, 0], faint[:, r, 1], color=colors[r], lw=0.5, alpha=0.25,
-                        zorder=1)
+                ax.plot(
+                    faint[:, r, 0], faint[:, r, 1], color=colors[r], lw=0.5, alpha=0.25, zorder=1
+                )
         mutual = plan.get("mutual")
         for r in range(R):
             label = plan.get("label", "")
@@ -269,8 +361,15 @@ def plot_plan_overlay(path: Path, plans: list[dict], landmarks, sensing_range, s
             ax.plot(poses[:, r, 0], poses[:, r, 1], color=colors[r], lw=2, zorder=5, label=label)
             if mutual is not None and np.any(mutual):
                 seen = np.where(mutual, poses[:, r, 1], np.nan)
-                ax.plot(poses[:, r, 0], seen, color=colors[r], lw=6, alpha=0.6, zorder=6,
-                        label="robots see each other" if r == 0 else None)
+                ax.plot(
+                    poses[:, r, 0],
+                    seen,
+                    color=colors[r],
+                    lw=6,
+                    alpha=0.6,
+                    zorder=6,
+                    label="robots see each other" if r == 0 else None,
+                )
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -280,18 +379,26 @@ def plot_plan_overlay(path: Path, plans: list[dict], landmarks, sensing_range, s
     return _save(fig, path)
 
 
-def plot_bounds(path: Path, times: np.ndarray, pose_var: np.ndarray, mark_time: float | None = None,
-                mark_label: str = "first mutual sighting", title: str = "") -> Path:
+def plot_bounds(
+    path: Path,
+    times: np.ndarray,
+    pose_var: np.ndarray,
+    mark_time: float | None = None,
+    mark_label: str = "first mutual sighting",
+    title: str = "",
+) -> Path:
     """3-sigma bound of each robot state against time (Fig. 10): ``pose_var (N+1, R, 3)``, one
-    colour per robot, one panel per state; ``mark_time`` drawn as a vertical line."""
+    colour per robot, one panel per state; ``mark_time`` drawn as a vertical line.
+    """
     bound = 3 * np.sqrt(np.clip(np.asarray(pose_var, float), 0, None))
     R = bound.shape[1]
     fig, axes = _subplots(3, 1, figsize=(6.5, 7), sharex=True)
     for i, name in enumerate(("3-sigma x [m]", "3-sigma y [m]", "3-sigma phi [rad]")):
         ax = axes[i]
         for r in range(R):
-            ax.plot(times, bound[:, r, i], color=_color(BEST_COLORS, r), lw=1.5,
-                    label=f"robot {r + 1}")
+            ax.plot(
+                times, bound[:, r, i], color=_color(BEST_COLORS, r), lw=1.5, label=f"robot {r + 1}"
+            )
         if mark_time is not None:
             ax.axvline(mark_time, color="k", ls="--", lw=1, label=mark_label if i == 0 else None)
         ax.set_ylabel(name)

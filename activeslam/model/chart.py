@@ -94,7 +94,8 @@ class EndPointChart:
 
     def to_plan(self, u: np.ndarray) -> np.ndarray:
         """Plans ``(K, m)`` for chart points ``u (K, m)``: same null-space part, end points
-        ``p_end(mu_0) + A z(u)``."""
+        ``p_end(mu_0) + A z(u)``.
+        """
         u = np.atleast_2d(np.asarray(u, float))
         target = self.end0 + ((u - self.mean) / self.std) @ self.A.T
         theta = np.clip(u, self.lower, self.upper)
@@ -105,7 +106,8 @@ class EndPointChart:
 
     def from_plan(self, thetas: np.ndarray) -> np.ndarray:
         """Chart points ``(K, m)`` of plans ``thetas (K, m)`` (the inverse of :meth:`to_plan`
-        up to its convergence and the box)."""
+        up to its convergence and the box).
+        """
         thetas = np.atleast_2d(np.asarray(thetas, float))
         z = (thetas - self.mean) / self.std
         null = z - (z @ self.A.T) @ self.A_pinv.T

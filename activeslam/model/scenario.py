@@ -1,7 +1,7 @@
 """A planning scenario: robots with starts and targets, landmarks, obstacles, noise, plan space.
 
 A scenario is data (one YAML in ``conf/scenario/``), validated here once, from which the
-:class:`~activeslam.system.System`, the :class:`~activeslam.controls.PiecewiseAcceleration` map
+:class:`~activeslam.model.system.System`, the :class:`~activeslam.model.controls.PiecewiseAcceleration` map
 and the estimator prior are built. Every validation error names the config key
 (``scenario.<key>``) and what was expected.
 """
@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from activeslam import model
-from activeslam.chart import EndPointChart, end_point_jacobian
-from activeslam.controls import PiecewiseAcceleration
-from activeslam.system import System
-from slambase.validation import as_finite_array, check_scalar
+from activeslam.core.validation import as_finite_array, check_scalar
+from activeslam.model import equations as model
+from activeslam.model.chart import EndPointChart, end_point_jacobian
+from activeslam.model.controls import PiecewiseAcceleration
+from activeslam.model.system import System
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,7 @@ class Scenario:
         sensing_range: range of the relative-position sensor (> 0).
         wheel_base: the paper's ``alpha`` (> 0).
         wheel_noise_density: continuous-time wheel-speed noise density, m/sqrt(s) (>= 0):
-            scalar, pair or per robot pairs (see :mod:`activeslam.system`).
+            scalar, pair or per robot pairs (see :mod:`activeslam.model.system`).
         measurement_noise_std: measurement noise std (> 0): scalar, pair or per robot pairs.
         sensor_rate: measurements per second, Hz (> 0); ``dt <= 1 / sensor_rate``.
         prior: ``{robot_pose_std: [sx, sy, sphi], landmark_std: s}`` of the initial belief,
@@ -62,7 +62,7 @@ class Scenario:
             trajectories keep out of the safety circle itself.
         robot_sensing: whether robots measure each other.
         min_duration: shortest segment, s (``>= 0``, below ``T/S``); the durations are written as
-            fractions of the free time (see :mod:`activeslam.controls`), box ``[0, 1]``.
+            fractions of the free time (see :mod:`activeslam.model.controls`), box ``[0, 1]``.
         acceleration_bounds: ``[lo, hi]`` for the segment accelerations, rad/s^2.
         acceleration_init_std: std of the initial sampling distribution of the accelerations
             (mean 0); the durations start at equal ``T/S`` (the fractions
@@ -104,18 +104,21 @@ class Scenario:
         set_("dt", check_scalar(_key("dt"), self.dt, positive=True))
         self._set_horizon()
         set_("segments", check_scalar(_key("segments"), self.segments, integer=True, minimum=1))
-        horizon_key = _key("duration_s") if self.duration_s is not None else _key(
-            "horizon_steps")
+        horizon_key = _key("duration_s") if self.duration_s is not None else _key("horizon_steps")
         if self.segments > self.horizon_steps:
-            raise ValueError(f"{horizon_key} / {_key('segments')}: {self.segments} segments "
-                             f"over a horizon of horizon_steps = {self.horizon_steps} steps; "
-                             f"expected at most one segment per step")
+            raise ValueError(
+                f"{horizon_key} / {_key('segments')}: {self.segments} segments "
+                f"over a horizon of horizon_steps = {self.horizon_steps} steps; "
+                f"expected at most one segment per step"
+            )
         rate = check_scalar(_key("sensor_rate"), self.sensor_rate, positive=True)
         set_("sensor_rate", rate)
         if self.dt > (1.0 + 1e-9) / rate:
-            raise ValueError(f"{_key('dt')}: expected at most 1/{_key('sensor_rate')} = "
-                             f"{1.0 / rate:g} s (at most one measurement per step), got "
-                             f"dt = {self.dt:g} s with sensor_rate = {rate:g} Hz")
+            raise ValueError(
+                f"{_key('dt')}: expected at most 1/{_key('sensor_rate')} = "
+                f"{1.0 / rate:g} s (at most one measurement per step), got "
+                f"dt = {self.dt:g} s with sensor_rate = {rate:g} Hz"
+            )
         if not isinstance(self.robots, (list, tuple)) or len(self.robots) < 1:
             raise ValueError(f"{_key('robots')}: expected a list of at least one robot")
         starts, targets, speeds, omegas = [], [], [], []
@@ -125,8 +128,9 @@ class Scenario:
                 raise ValueError(f"{k}: expected a mapping with start, target, speed")
             unknown = set(robot) - {"start", "target", "speed", "initial_omega"}
             if unknown or not {"start", "target", "speed"} <= set(robot):
-                raise ValueError(f"{k}: expected keys start, target, speed[, initial_omega], "
-                                 f"got {sorted(robot)}")
+                raise ValueError(
+                    f"{k}: expected keys start, target, speed[, initial_omega], got {sorted(robot)}"
+                )
             starts.append(as_finite_array(f"{k}.start", robot["start"], shape=(3,)))
             targets.append(as_finite_array(f"{k}.target", robot["target"], shape=(2,)))
             speeds.append(check_scalar(f"{k}.speed", robot["speed"], positive=True))
@@ -135,28 +139,37 @@ class Scenario:
         set_("_targets", np.array(targets))
         set_("_speeds", np.array(speeds))
         set_("_omegas", np.array(omegas))
-        lms = as_finite_array(_key("landmarks"), self.landmarks if len(self.landmarks) else
-                              np.zeros((0, 2)))
+        lms = as_finite_array(
+            _key("landmarks"), self.landmarks if len(self.landmarks) else np.zeros((0, 2))
+        )
         if lms.ndim != 2 or lms.shape[1] != 2:
-            raise ValueError(f"{_key('landmarks')}: expected a list of [x, y] pairs, "
-                             f"got shape {lms.shape}")
+            raise ValueError(
+                f"{_key('landmarks')}: expected a list of [x, y] pairs, got shape {lms.shape}"
+            )
         set_("landmarks", lms)
-        set_("sensing_range", check_scalar(_key("sensing_range"), self.sensing_range,
-                                           positive=True))
+        set_(
+            "sensing_range", check_scalar(_key("sensing_range"), self.sensing_range, positive=True)
+        )
         set_("wheel_base", check_scalar(_key("wheel_base"), self.wheel_base, positive=True))
-        set_("safety_margin", check_scalar(_key("safety_margin"), self.safety_margin,
-                                           nonnegative=True))
-        if not isinstance(self.prior, dict) or set(self.prior) != {"robot_pose_std",
-                                                                  "landmark_std"}:
+        set_(
+            "safety_margin",
+            check_scalar(_key("safety_margin"), self.safety_margin, nonnegative=True),
+        )
+        if not isinstance(self.prior, dict) or set(self.prior) != {
+            "robot_pose_std",
+            "landmark_std",
+        }:
             raise ValueError(f"{_key('prior')}: expected keys robot_pose_std, landmark_std")
-        pose_std = as_finite_array(_key("prior.robot_pose_std"), self.prior["robot_pose_std"],
-                                   shape=(3,))
-        lm_std = check_scalar(_key("prior.landmark_std"), self.prior["landmark_std"],
-                              positive=True)
+        pose_std = as_finite_array(
+            _key("prior.robot_pose_std"), self.prior["robot_pose_std"], shape=(3,)
+        )
+        lm_std = check_scalar(_key("prior.landmark_std"), self.prior["landmark_std"], positive=True)
         if np.any(pose_std <= 0):
-            raise ValueError(f"{_key('prior.robot_pose_std')}: expected values > 0 (a zero "
-                             f"prior variance makes the covariance singular), got "
-                             f"{[float(v) for v in pose_std]}")
+            raise ValueError(
+                f"{_key('prior.robot_pose_std')}: expected values > 0 (a zero "
+                f"prior variance makes the covariance singular), got "
+                f"{[float(v) for v in pose_std]}"
+            )
         set_("_pose_std", pose_std)
         set_("_landmark_std", lm_std)
         obstacles = []
@@ -164,58 +177,89 @@ class Scenario:
             k = _key(f"obstacles[{i}]")
             if not isinstance(obs, dict) or set(obs) != {"center", "radius"}:
                 raise ValueError(f"{k}: expected keys center, radius")
-            obstacles.append(Obstacle(as_finite_array(f"{k}.center", obs["center"], shape=(2,)),
-                                      check_scalar(f"{k}.radius", obs["radius"], positive=True)))
+            obstacles.append(
+                Obstacle(
+                    as_finite_array(f"{k}.center", obs["center"], shape=(2,)),
+                    check_scalar(f"{k}.radius", obs["radius"], positive=True),
+                )
+            )
         set_("_obstacles", tuple(obstacles))
         for i, (start, target) in enumerate(zip(starts, targets, strict=True)):
             for o, obs in enumerate(obstacles):
                 keep_out = obs.radius + self.safety_margin
                 if np.hypot(*(start[:2] - obs.center)) <= keep_out:
-                    raise ValueError(f"{_key(f'robots[{i}].start')}: lies inside obstacle {o}'s "
-                                     f"safety circle (radius {obs.radius} + margin "
-                                     f"{self.safety_margin}); expected a start outside it")
+                    raise ValueError(
+                        f"{_key(f'robots[{i}].start')}: lies inside obstacle {o}'s "
+                        f"safety circle (radius {obs.radius} + margin "
+                        f"{self.safety_margin}); expected a start outside it"
+                    )
                 if np.hypot(*(target - obs.center)) <= keep_out:
-                    raise ValueError(f"{_key(f'robots[{i}].target')}: lies inside obstacle {o}'s "
-                                     f"safety circle (radius {obs.radius} + margin "
-                                     f"{self.safety_margin}); expected a target outside it")
+                    raise ValueError(
+                        f"{_key(f'robots[{i}].target')}: lies inside obstacle {o}'s "
+                        f"safety circle (radius {obs.radius} + margin "
+                        f"{self.safety_margin}); expected a target outside it"
+                    )
         for key in ("acceleration_bounds",):
             lo_hi = as_finite_array(_key(key), getattr(self, key), shape=(2,))
             if not lo_hi[0] < lo_hi[1]:
                 raise ValueError(f"{_key(key)}: expected [lo, hi] with lo < hi, got {list(lo_hi)}")
             set_(key, tuple(float(v) for v in lo_hi))
-        set_("min_duration", check_scalar(_key("min_duration"), self.min_duration,
-                                          nonnegative=True))
-        set_("acceleration_init_std", check_scalar(_key("acceleration_init_std"),
-                                                   self.acceleration_init_std, positive=True))
-        set_("duration_init_std", check_scalar(_key("duration_init_std"),
-                                               self.duration_init_std, positive=True))
+        set_(
+            "min_duration", check_scalar(_key("min_duration"), self.min_duration, nonnegative=True)
+        )
+        set_(
+            "acceleration_init_std",
+            check_scalar(_key("acceleration_init_std"), self.acceleration_init_std, positive=True),
+        )
+        set_(
+            "duration_init_std",
+            check_scalar(_key("duration_init_std"), self.duration_init_std, positive=True),
+        )
         if self.endpoint_init_std is not None:
-            set_("endpoint_init_std", check_scalar(_key("endpoint_init_std"),
-                                                   self.endpoint_init_std, positive=True))
+            set_(
+                "endpoint_init_std",
+                check_scalar(_key("endpoint_init_std"), self.endpoint_init_std, positive=True),
+            )
         mean_duration = self.horizon / self.segments
         if not self.min_duration < mean_duration:
             # The horizon and the segment count set the mean T/S (which of the two is wrong the
             # values cannot tell): both keys lead, the minimum is named as what is violated.
-            raise ValueError(f"{horizon_key} / {_key('segments')}: the horizon T = "
-                             f"{self.horizon:g} s in {self.segments} segments gives a mean "
-                             f"segment duration T/S = {mean_duration:g} s, not above "
-                             f"{_key('min_duration')} = {self.min_duration:g} s; expected a "
-                             f"longer horizon or fewer segments (or a shorter minimum)")
+            raise ValueError(
+                f"{horizon_key} / {_key('segments')}: the horizon T = "
+                f"{self.horizon:g} s in {self.segments} segments gives a mean "
+                f"segment duration T/S = {mean_duration:g} s, not above "
+                f"{_key('min_duration')} = {self.min_duration:g} s; expected a "
+                f"longer horizon or fewer segments (or a shorter minimum)"
+            )
         lo, hi = self.acceleration_bounds
         if not lo <= 0.0 <= hi:
-            raise ValueError(f"{_key('acceleration_bounds')}: expected bounds containing 0 "
-                             f"(the initial mean acceleration)")
+            raise ValueError(
+                f"{_key('acceleration_bounds')}: expected bounds containing 0 "
+                f"(the initial mean acceleration)"
+            )
         # Build once: errors in noise settings surface here with the scenario key.
         try:
-            set_("_system", System(len(starts), lms, self.dt, self.wheel_base,
-                                   self.wheel_noise_density, self.measurement_noise_std,
-                                   self.sensing_range, bool(self.robot_sensing),
-                                   self.sensor_rate))
+            set_(
+                "_system",
+                System(
+                    len(starts),
+                    lms,
+                    self.dt,
+                    self.wheel_base,
+                    self.wheel_noise_density,
+                    self.measurement_noise_std,
+                    self.sensing_range,
+                    bool(self.robot_sensing),
+                    self.sensor_rate,
+                ),
+            )
         except ValueError as exc:
             raise ValueError(f"scenario.{exc}") from None
         if np.any(self._system.measurement_noise_std <= 0):
-            raise ValueError(f"{_key('measurement_noise_std')}: expected values > 0 (a "
-                             f"noise-free measurement makes the covariance singular)")
+            raise ValueError(
+                f"{_key('measurement_noise_std')}: expected values > 0 (a "
+                f"noise-free measurement makes the covariance singular)"
+            )
 
     def _set_horizon(self):
         """Derive ``horizon_steps`` from ``duration_s / dt`` (and check a given one)."""
@@ -224,8 +268,10 @@ class Scenario:
             steps = check_scalar(_key("horizon_steps"), steps, integer=True, minimum=1)
         if self.duration_s is None:
             if steps is None:
-                raise ValueError(f"{_key('duration_s')}: expected the horizon in seconds "
-                                 f"(or {_key('horizon_steps')})")
+                raise ValueError(
+                    f"{_key('duration_s')}: expected the horizon in seconds "
+                    f"(or {_key('horizon_steps')})"
+                )
             object.__setattr__(self, "horizon_steps", steps)
             return
         duration = check_scalar(_key("duration_s"), self.duration_s, positive=True)
@@ -233,13 +279,17 @@ class Scenario:
         ratio = duration / self.dt
         derived = int(round(ratio))
         if abs(ratio - derived) > 1e-9 * max(1.0, ratio) or derived < 1:
-            raise ValueError(f"{_key('dt')}: expected a step that divides "
-                             f"{_key('duration_s')} = {duration:g} s into a whole number of "
-                             f"steps, got dt = {self.dt:g} s ({ratio:.6g} steps)")
+            raise ValueError(
+                f"{_key('dt')}: expected a step that divides "
+                f"{_key('duration_s')} = {duration:g} s into a whole number of "
+                f"steps, got dt = {self.dt:g} s ({ratio:.6g} steps)"
+            )
         if steps is not None and steps != derived:
-            raise ValueError(f"{_key('horizon_steps')}: {steps} steps disagree with "
-                             f"{_key('duration_s')} / {_key('dt')} = {duration:g} / "
-                             f"{self.dt:g} = {derived}; give one of them")
+            raise ValueError(
+                f"{_key('horizon_steps')}: {steps} steps disagree with "
+                f"{_key('duration_s')} / {_key('dt')} = {duration:g} / "
+                f"{self.dt:g} = {derived}; give one of them"
+            )
         object.__setattr__(self, "horizon_steps", derived)
 
     # -------------------------------------------------------------- accessors
@@ -285,8 +335,15 @@ class Scenario:
         return self.horizon_steps * self.dt
 
     def controls_map(self) -> PiecewiseAcceleration:
-        return PiecewiseAcceleration(self.n_robots, self.segments, self.horizon_steps, self.dt,
-                                     self._speeds, self._omegas, self.min_duration)
+        return PiecewiseAcceleration(
+            self.n_robots,
+            self.segments,
+            self.horizon_steps,
+            self.dt,
+            self._speeds,
+            self._omegas,
+            self.min_duration,
+        )
 
     def true_initial_state(self) -> np.ndarray:
         """``(n,)`` true state at t_0: the start poses and the true landmarks."""
@@ -294,13 +351,18 @@ class Scenario:
 
     def prior_cov(self) -> np.ndarray:
         """``(n, n)`` diagonal initial covariance (robot poses, then landmarks)."""
-        var = np.concatenate([np.tile(self._pose_std ** 2, self.n_robots),
-                              np.full(2 * self.system.n_landmarks, self._landmark_std ** 2)])
+        var = np.concatenate(
+            [
+                np.tile(self._pose_std**2, self.n_robots),
+                np.full(2 * self.system.n_landmarks, self._landmark_std**2),
+            ]
+        )
         return np.diag(var)
 
     def plan_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """``(lower (m,), upper (m,))`` box on theta: ``[0, 1]`` for the duration fractions,
-        ``acceleration_bounds`` for the accelerations."""
+        ``acceleration_bounds`` for the accelerations.
+        """
         mask = self.controls_map().duration_mask()
         lower = np.where(mask, 0.0, self.acceleration_bounds[0])
         upper = np.where(mask, 1.0, self.acceleration_bounds[1])
@@ -325,12 +387,14 @@ class Scenario:
 
     def final_positions(self, thetas: np.ndarray) -> np.ndarray:
         """``(K, R, 2)`` noise-free end points of plans ``thetas (K, m)`` (kinematics only: no
-        filter, no sensing)."""
+        filter, no sensing).
+        """
         u = self.controls_map().controls(np.atleast_2d(np.asarray(thetas, float)))  # (K, N, R, 2)
         starts = self._starts.reshape(self.n_robots, 3)
         speed, omega = (np.moveaxis(u[..., i], 1, -1) for i in (0, 1))  # (K, R, N)
-        px, py, _ = model.motion_end(np, starts[:, 0], starts[:, 1], starts[:, 2], speed,
-                                     omega, self.dt)
+        px, py, _ = model.motion_end(
+            np, starts[:, 0], starts[:, 1], starts[:, 2], speed, omega, self.dt
+        )
         return np.stack([px, py], axis=-1)
 
     def initial_covariance(self) -> np.ndarray:
@@ -363,7 +427,7 @@ class Scenario:
         2. **Second order: the chart.** Along the null space the end point still moves at
            second order, so in the plan coordinates themselves full-spread draws still miss the
            targets by a metre or more. The samplers therefore draw in the end-point coordinates
-           of :class:`activeslam.chart.EndPointChart` (:meth:`endpoint_chart`), in which the
+           of :class:`activeslam.model.chart.EndPointChart` (:meth:`endpoint_chart`), in which the
            end point is exactly linear in the draw: there this covariance moves the end points
            by exactly ``M``, at most ``D`` in every direction, and leaves the rest of the plan
            at the scenario's spread.
@@ -384,7 +448,7 @@ class Scenario:
         """
         mean, std = self.initial_distribution()
         if self.endpoint_init_std is None:
-            return np.diag(std ** 2)
+            return np.diag(std**2)
         m = mean.size
         A = end_point_jacobian(self, mean, std)  # (2R, m)
         # per robot (a robot's end point depends on its own plan only), in the SVD of its rows
@@ -395,7 +459,7 @@ class Scenario:
         miss = np.linalg.norm(self.final_positions(mean[None])[0] - self._targets, axis=1)
         cz = np.eye(m)
         for r in range(self.n_robots):
-            _, sing, vt = np.linalg.svd(A[2 * r: 2 * r + 2], full_matrices=False)
+            _, sing, vt = np.linalg.svd(A[2 * r : 2 * r + 2], full_matrices=False)
             cap = max(self.endpoint_init_std, float(miss[r]))
             with np.errstate(divide="ignore"):
                 keep = np.minimum(1.0, np.where(sing > 0, cap / sing, np.inf)) ** 2
@@ -404,10 +468,10 @@ class Scenario:
         return std[:, None] * cz * std[None, :]
 
     def endpoint_chart(self):
-        """The :class:`activeslam.chart.EndPointChart` the samplers draw in (``None`` when
-        ``endpoint_init_std`` is null: the plain plan coordinates)."""
+        """The :class:`activeslam.model.chart.EndPointChart` the samplers draw in (``None`` when
+        ``endpoint_init_std`` is null: the plain plan coordinates).
+        """
         if self.endpoint_init_std is None:
             return None
         mean, std = self.initial_distribution()
         return EndPointChart(self, mean, std, *self.plan_bounds())
-

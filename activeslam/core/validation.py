@@ -14,7 +14,8 @@ import numpy as np
 
 def fmt(value) -> str:
     """A value as a user typed it: plain numbers (``30.0``, not ``np.float64(30.0)``), lists and
-    tuples element by element, strings quoted so that ``'false'`` reads as text."""
+    tuples element by element, strings quoted so that ``'false'`` reads as text.
+    """
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, np.ndarray):
@@ -32,20 +33,23 @@ def fmt_bound(value) -> str:
 
 def check_bool(name: str, value) -> bool:
     """Accept only a real boolean (YAML ``true`` / ``false``); ``'false'``, ``0`` or ``'maybe'``
-    raise ``ValueError`` naming ``name`` -- ``bool('false')`` would silently be True."""
+    raise ``ValueError`` naming ``name`` -- ``bool('false')`` would silently be True.
+    """
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
     raise ValueError(f"{name}: expected a boolean (true or false, unquoted), got {fmt(value)}")
 
 
-def as_finite_array(name: str, value, ndim: int | None = None, shape: Sequence | None = None,
-                    dtype=float) -> np.ndarray:
+def as_finite_array(
+    name: str, value, ndim: int | None = None, shape: Sequence | None = None, dtype=float
+) -> np.ndarray:
     """Convert ``value`` to an array and check its finiteness, rank and (optional) shape.
 
     ``shape`` entries may be ``None`` for "any size". Raises ``ValueError`` naming ``name``.
     """
-    device_array = hasattr(value, "device") and hasattr(value, "shape") and not isinstance(
-        value, np.ndarray)  # e.g. a torch tensor (backend=torch): checked where it lives
+    device_array = (
+        hasattr(value, "device") and hasattr(value, "shape") and not isinstance(value, np.ndarray)
+    )  # e.g. a torch tensor (backend=torch): checked where it lives
     try:
         arr = value if device_array else np.asarray(value, dtype=dtype)
     except (TypeError, ValueError) as exc:
@@ -59,7 +63,7 @@ def as_finite_array(name: str, value, ndim: int | None = None, shape: Sequence |
             want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
             raise ValueError(f"{name}: expected shape {want}, got {tuple(arr.shape)}")
     if device_array:
-        from slambase.arrays import namespace
+        from activeslam.core.arrays import namespace
 
         xp = namespace(arr)
         finite = bool(xp.all(xp.isfinite(arr)))
@@ -70,9 +74,16 @@ def as_finite_array(name: str, value, ndim: int | None = None, shape: Sequence |
     return arr
 
 
-def check_scalar(name: str, value, *, positive: bool = False, nonnegative: bool = False,
-                 integer: bool = False, minimum: float | None = None,
-                 open_interval: tuple[float, float] | None = None) -> float | int:
+def check_scalar(
+    name: str,
+    value,
+    *,
+    positive: bool = False,
+    nonnegative: bool = False,
+    integer: bool = False,
+    minimum: float | None = None,
+    open_interval: tuple[float, float] | None = None,
+) -> float | int:
     """Check a scalar parameter; returns it as ``float`` (or ``int`` when ``integer``)."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"{name}: expected a number, got {fmt(value)}")
@@ -93,13 +104,15 @@ def check_scalar(name: str, value, *, positive: bool = False, nonnegative: bool 
     if open_interval is not None:
         lo, hi = open_interval
         if not lo < value < hi:
-            raise ValueError(f"{name}: expected a value in ({fmt_bound(lo)}, {fmt_bound(hi)}), got "
-                             f"{fmt(value)}")
+            raise ValueError(
+                f"{name}: expected a value in ({fmt_bound(lo)}, {fmt_bound(hi)}), got {fmt(value)}"
+            )
     return value
 
 
-def check_covariance(name: str, cov, n: int | None = None, *, batched: bool = False,
-                     rtol: float = 1e-9) -> np.ndarray:
+def check_covariance(
+    name: str, cov, n: int | None = None, *, batched: bool = False, rtol: float = 1e-9
+) -> np.ndarray:
     """Check a (batch of) covariance matrix: square, finite, symmetric, positive semi-definite.
 
     ``cov``: ``(n, n)`` or, with ``batched``, ``(K, n, n)``. Tolerances are relative to the

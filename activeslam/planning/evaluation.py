@@ -21,18 +21,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from activeslam.problem import PlanningProblem
-from activeslam.rollout import RolloutBatch, nees
+from activeslam.planning.problem import PlanningProblem
+from activeslam.rollout.simulate import RolloutBatch, nees
 
 
 def evaluation_seed(evaluation_seed: int, seed: int) -> tuple[int, int]:
     """The evaluation noise's seed for run ``seed``: the pair, fed to ``np.random.default_rng``
-    (a ``SeedSequence`` entropy pool, so nearby pairs give unrelated streams)."""
+    (a ``SeedSequence`` entropy pool, so nearby pairs give unrelated streams).
+    """
     return (int(evaluation_seed), int(seed))
 
 
-def evaluate_plan(problem: PlanningProblem, theta: np.ndarray, runs: int,
-                  seed) -> tuple[dict, RolloutBatch]:
+def evaluate_plan(
+    problem: PlanningProblem, theta: np.ndarray, runs: int, seed
+) -> tuple[dict, RolloutBatch]:
     """Monte Carlo metrics of plan ``theta (m,)`` over ``runs`` noisy executions; ``seed``: an
     int or :func:`evaluation_seed`'s pair.
 
@@ -62,10 +64,12 @@ def evaluate_plan(problem: PlanningProblem, theta: np.ndarray, runs: int,
         "landmark_sightings": float(np.mean(batch.landmark_sightings)),
         "robot_sightings": float(np.mean(batch.robot_sightings)),
         # per sensing step, so the fraction does not depend on dt (nor on the sensor rate)
-        "mutual_visibility_fraction": (float(np.mean(batch.mutual_steps)) / batch.sensing_steps
-                                       if R > 1 and batch.sensing_steps > 0 else float("nan")),
-        "min_obstacle_clearance": (float(np.min(clearance)) if sc.obstacle_list
-                                   else float("nan")),
+        "mutual_visibility_fraction": (
+            float(np.mean(batch.mutual_steps)) / batch.sensing_steps
+            if R > 1 and batch.sensing_steps > 0
+            else float("nan")
+        ),
+        "min_obstacle_clearance": (float(np.min(clearance)) if sc.obstacle_list else float("nan")),
         "evaluation_runs": int(runs),
     }
     return metrics, batch

@@ -4,7 +4,7 @@ A row is a flat mapping: the four group choices, ``seed``, the job's identity (`
 ``job``, ``overrides``, ``run_dir``, ``started_at``, ``config_hash``, ``activeslam_version``,
 ``git_commit``), every other config value flattened to ``cfg.<dotted.key>`` (lists and mappings
 inside a value are stored as JSON text so that every column is a scalar), ``status`` /
-``error_type`` / ``error``, and the metrics of :mod:`activeslam.evaluation` plus the optimizer's
+``error_type`` / ``error``, and the metrics of :mod:`activeslam.planning.evaluation` plus the optimizer's
 compute (``rollouts``, ``iterations``, ``wall_time_s``). A failed run still writes its row, with
 ``status = "failed"`` and the error, and NaN metrics: it never looks like a success.
 
@@ -27,16 +27,39 @@ GROUPS = ("scenario", "estimator", "cost", "optimizer")
 
 #: metric columns every row has (NaN when the run failed)
 METRIC_COLUMNS = (
-    "cost_total", "cost_goal", "cost_uncertainty", "cost_control", "infeasible_fraction",
-    "final_goal_error", "final_trace", "final_position_rmse", "nees", "nees_dof",
-    "landmark_sightings", "robot_sightings", "mutual_visibility_fraction",
-    "min_obstacle_clearance", "evaluation_runs", "plan_cost", "rollouts", "iterations",
-    "wall_time_s", "optimizer_status",
+    "cost_total",
+    "cost_goal",
+    "cost_uncertainty",
+    "cost_control",
+    "infeasible_fraction",
+    "final_goal_error",
+    "final_trace",
+    "final_position_rmse",
+    "nees",
+    "nees_dof",
+    "landmark_sightings",
+    "robot_sightings",
+    "mutual_visibility_fraction",
+    "min_obstacle_clearance",
+    "evaluation_runs",
+    "plan_cost",
+    "rollouts",
+    "iterations",
+    "wall_time_s",
+    "optimizer_status",
 )
 
 #: identity columns every row has (set by the app; empty outside it)
-IDENTITY_COLUMNS = ("experiment", "job", "overrides", "run_dir", "started_at", "config_hash",
-                    "activeslam_version", "git_commit")
+IDENTITY_COLUMNS = (
+    "experiment",
+    "job",
+    "overrides",
+    "run_dir",
+    "started_at",
+    "config_hash",
+    "activeslam_version",
+    "git_commit",
+)
 
 #: row states: ``ok`` and ``failed`` are written by the job; ``missing`` only by the collector
 STATUSES = ("ok", "failed", "missing")
@@ -60,8 +83,11 @@ def flatten(mapping, prefix: str = "") -> dict:
 
 def _seed(value):
     """The seed column holds int64 seeds only; anything else (a bad seed) is left out as None."""
-    if isinstance(value, (int, np.integer)) and not isinstance(value, bool) \
-            and _INT64[0] <= int(value) <= _INT64[1]:
+    if (
+        isinstance(value, (int, np.integer))
+        and not isinstance(value, bool)
+        and _INT64[0] <= int(value) <= _INT64[1]
+    ):
         return int(value)
     return None
 
@@ -79,9 +105,14 @@ def base_row(cfg: dict, choices: dict, identity: dict | None = None) -> dict:
     return row
 
 
-def make_row(cfg: dict, choices: dict, metrics: dict | None = None,
-             error: str | None = None, error_type: str | None = None,
-             identity: dict | None = None) -> dict:
+def make_row(
+    cfg: dict,
+    choices: dict,
+    metrics: dict | None = None,
+    error: str | None = None,
+    error_type: str | None = None,
+    identity: dict | None = None,
+) -> dict:
     """A complete row: identity and config columns, status, and metrics (NaN where absent)."""
     row = base_row(cfg, choices, identity)
     row["status"] = "ok" if error is None else "failed"
@@ -134,8 +165,9 @@ def normalize(table: pd.DataFrame) -> pd.DataFrame:
         if kinds <= {"int", "float"} and kinds:
             table[col] = pd.to_numeric(table[col])
         elif len(kinds) > 1 or "text" in kinds:
-            table[col] = pd.Series([_json_text(v) for v in table[col]], index=table.index,
-                                   dtype=object)
+            table[col] = pd.Series(
+                [_json_text(v) for v in table[col]], index=table.index, dtype=object
+            )
     return table
 
 

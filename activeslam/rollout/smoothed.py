@@ -2,21 +2,21 @@
 
 Gradient-based planners (the CasADi/IPOPT baseline, SCP, the batched ``torch_adam``) need the
 cost of a plan ``theta`` as a differentiable function. It is the planning problem's own
-(:class:`~activeslam.scenario.Scenario`, :class:`~activeslam.system.System`,
-:class:`~activeslam.controls.PiecewiseAcceleration` of eq. 29, the cost with its weights) as a
+(:class:`~activeslam.model.scenario.Scenario`, :class:`~activeslam.model.system.System`,
+:class:`~activeslam.model.controls.PiecewiseAcceleration` of eq. 29, the cost with its weights) as a
 *deterministic belief rollout*: noise-free truth equal to the mean and maximum-likelihood
 measurements, so the mean follows the nominal motion and only the covariance is filtered, with
 the two discontinuities of the exact model smoothed.
 
 The pieces of that rollout are the functions below, written once against an ops namespace
-``xp`` (:mod:`activeslam.model`'s: numpy, torch's array API, or
-:data:`activeslam.symbolic.CASADI_OPS`, which also give ``matrix_transpose`` for the sighting
+``xp`` (:mod:`activeslam.model.equations`'s: numpy, torch's array API, or
+:data:`activeslam.planning.symbolic.CASADI_OPS`, which also give ``matrix_transpose`` for the sighting
 update) on *components* (one array or CasADi scalar per quantity), and called by both loops over
-the steps: the CasADi graph of one plan (:class:`activeslam.symbolic.SymbolicCore`, packed
+the steps: the CasADi graph of one plan (:class:`activeslam.planning.symbolic.SymbolicCore`, packed
 covariance, one ``casadi.Function`` per step) and the torch rollout of ``K`` plans at once
 (:func:`rollout`). So a change of the smoothed step is made here, once, and both follow. The model's equations themselves
 (motion, Jacobians, ``g0``, ``Q``, sensing margin, the smoothed indicators) are
-:mod:`activeslam.model`'s, the ones the numpy filters evaluate.
+:mod:`activeslam.model.equations`'s, the ones the numpy filters evaluate.
 
 Per step ``k``::
 
@@ -33,12 +33,12 @@ Per step ``k``::
 
 ``P - U S^-1 U^T`` is the Joseph form, eq. (12), at the optimal gain (``K = U S^-1``:
 ``(I-KH)P(I-KH)^T + K R K^T = P - U S^-1 U^T``), so the rollout's covariance is the EKF's and
-the Joseph-form EKF's (the estimators it models, :data:`activeslam.symbolic.MODELLED_ESTIMATORS`).
+the Joseph-form EKF's (the estimators it models, :data:`activeslam.planning.symbolic.MODELLED_ESTIMATORS`).
 
 Smoothing (``sharpness`` in 1/m; the exact model is the limit ``sharpness -> inf``):
 
 * sensing range: sighting ``j`` is weighted by ``s_j = sigmoid(sharpness * margin_j)``, the
-  margin ``(r^2 - d_j^2) / (2 r) ~ r - d_j`` of :func:`activeslam.model.sensing_margin`
+  margin ``(r^2 - d_j^2) / (2 r) ~ r - d_j`` of :func:`activeslam.model.equations.sensing_margin`
   (``sharpness`` is the slope per metre at the boundary). The update ``P - s U S^-1 U^T =
   (1 - s) P + s P_Joseph`` is a convex combination of two PSD matrices (PSD for every ``s`` in
   [0, 1]) and is exact at ``s`` in {0, 1}, i.e. equals the numpy filter (``visible = d^2 <=
@@ -74,7 +74,7 @@ the batched ``(K, n, n)`` covariance and ``(K,)`` gains; the built-in costs take
 Obstacles are not in the cost (the numpy cost makes a plan that enters a safety circle
 infinite): the clearances ``(x_r(t_k) - c_x)^2 + (y_r(t_k) - c_y)^2 >= (radius +
 safety_margin)^2`` (:func:`clearance_sq`) for every robot and obstacle at steps ``k = stride, 2
-stride, ..., N`` (and ``N``, :attr:`~activeslam.symbolic.SymbolicCore.constraint_steps`) are
+stride, ..., N`` (and ``N``, :attr:`~activeslam.planning.symbolic.SymbolicCore.constraint_steps`) are
 IPOPT's and SCP's constraints, and torch_adam's penalty as the summed squared shortfall.
 
 ``tests/test_symbolic.py`` checks the CasADi rollout against the numpy model at sharp smoothing,
@@ -85,15 +85,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from activeslam import model
-from slambase.arrays import index_like, to_numpy
+from activeslam.core.arrays import index_like, to_numpy
+from activeslam.model import equations as model
 
 
 # --------------------------------------------------------------------- one step's maths
 def segment_ends(fractions, controls_map):
     """The ends ``e_i`` of segments ``1..S-1`` from their stick-breaking fractions ``v_i``
-    (:meth:`activeslam.controls.PiecewiseAcceleration.split`): segment ``i`` takes
-    ``min_duration`` plus the fraction ``v_i`` of the free time left."""
+    (:meth:`activeslam.model.controls.PiecewiseAcceleration.split`): segment ``i`` takes
+    ``min_duration`` plus the fraction ``v_i`` of the free time left.
+    """
     left, end, ends = controls_map.free_time, 0.0, []
     for v in fractions:
         free = v * left
@@ -117,17 +118,19 @@ def step_accelerations(xp, params, controls_map, t0, t1, time_sharpness):
     ends = segment_ends([params[2 * i] for i in range(S - 1)], controls_map)
     a = acc[0] + 0.0 * t0
     for i, e in enumerate(ends):
-        frac = (model.softplus(xp, time_sharpness * (t1 - e))
-                - model.softplus(xp, time_sharpness * (t0 - e))) \
-            / (time_sharpness * controls_map.dt)
+        frac = (
+            model.softplus(xp, time_sharpness * (t1 - e))
+            - model.softplus(xp, time_sharpness * (t0 - e))
+        ) / (time_sharpness * controls_map.dt)
         a = a + frac * (acc[i + 1] - acc[i])
     return a
 
 
 def pose_step(xp, x, y, phi, omega, acc, speed, dt):
     """``((x', y', phi'), omega', omega_mean)``: the pose step at the step's mean turn rate
-    ``omega_mean = omega + acc dt / 2`` (:func:`activeslam.model.motion`) and ``omega' = omega +
-    acc dt``."""
+    ``omega_mean = omega + acc dt / 2`` (:func:`activeslam.model.equations.motion`) and ``omega' = omega +
+    acc dt``.
+    """
     omega_mean = omega + 0.5 * dt * acc
     return model.motion(xp, x, y, phi, speed, omega_mean, dt), omega + acc * dt, omega_mean
 
@@ -135,15 +138,19 @@ def pose_step(xp, x, y, phi, omega, acc, speed, dt):
 def prediction(xp, phi, speed, dt, wheel_base, var1, var2):
     """What ``Phi P Phi^T + Q`` needs at the pre-step heading ``phi``: the off-identity entries
     ``(dx'/dphi, dy'/dphi)`` of the robot block of ``Phi`` and the 3x3 entries of its ``Q``
-    (``var = sigma_c^2 dt``, eqs. 11, 17, 18)."""
-    return (model.motion_jacobian(xp, phi, speed, dt),
-            model.process_noise(model.noise_gain(xp, phi, wheel_base), var1, var2))
+    (``var = sigma_c^2 dt``, eqs. 11, 17, 18).
+    """
+    return (
+        model.motion_jacobian(xp, phi, speed, dt),
+        model.process_noise(model.noise_gain(xp, phi, wheel_base), var1, var2),
+    )
 
 
 def sighting_geometry(xs, ys, phis, landmarks, pair):
     """The observer's heading and the target offset ``(phi_r, dx, dy) = (phi_r, p_t - p_r)`` of
     the sighting ``pair = (observer, target)`` (a target index ``>= R`` is landmark ``t - R``;
-    ``xs[r], ys[r], phis[r]`` the robots' pose components, ``landmarks (L, 2)``)."""
+    ``xs[r], ys[r], phis[r]`` the robots' pose components, ``landmarks (L, 2)``).
+    """
     obs, tgt = (int(v) for v in pair)
     R = len(xs)
     if tgt < R:
@@ -155,7 +162,8 @@ def sighting_geometry(xs, ys, phis, landmarks, pair):
 
 def sighting_weight(xp, sensing, sharpness, dx, dy, sensing_range):
     """``s_j = weight(sharpness * margin_j)`` of a target offset ``(dx, dy)``; ``sensing`` names
-    the weight in :data:`activeslam.model.SENSING_WEIGHTS`."""
+    the weight in :data:`activeslam.model.equations.SENSING_WEIGHTS`.
+    """
     margin = model.sensing_margin(dx, dy, sensing_range)  # ~ r - d, m
     return model.SENSING_WEIGHTS[sensing](xp, sharpness * margin)
 
@@ -163,7 +171,8 @@ def sighting_weight(xp, sensing, sharpness, dx, dy, sensing_range):
 def sighting_update(xp, P, u0, u1, s00, s01, s10, s11, weight):
     """``P - s_j U S^-1 U^T`` from the columns ``u0, u1`` of ``U = P H_j^T`` and the entries of
     ``S = H_j P H_j^T + R_j`` (eq. 28): ``U S^-1 = (g0, g1)`` by the 2x2 adjugate, with the
-    weight folded into the gains, ``P - g0 u0^T - g1 u1^T``."""
+    weight folded into the gains, ``P - g0 u0^T - g1 u1^T``.
+    """
     c = weight / (s00 * s11 - s01 * s10)
     g0 = c * (s11 * u0 - s10 * u1)
     g1 = c * (s00 * u1 - s01 * u0)
@@ -172,7 +181,8 @@ def sighting_update(xp, P, u0, u1, s00, s01, s10, s11, weight):
 
 def goal_distance_sq(xs, ys, targets):
     """``sum_r ||p*_r - p_r||^2`` of the robots' final positions (components ``xs[r]``,
-    ``ys[r]``) and targets ``(R, 2)``."""
+    ``ys[r]``) and targets ``(R, 2)``.
+    """
     total = 0.0
     for r, (x, y) in enumerate(zip(xs, ys, strict=True)):
         total = total + (x - float(targets[r, 0])) ** 2 + (y - float(targets[r, 1])) ** 2
@@ -181,7 +191,8 @@ def goal_distance_sq(xs, ys, targets):
 
 def cost_terms(core, goal_sq, P, information_gain, control_sq):
     """``(total, goal, uncertainty, control)`` with the cost's weights and its own symbolic
-    uncertainty term (``core``: the :class:`~activeslam.symbolic.SymbolicCore`)."""
+    uncertainty term (``core``: the :class:`~activeslam.planning.symbolic.SymbolicCore`).
+    """
     goal = core.goal_weight * goal_sq
     uncertainty = core.symbolic_uncertainty(P, information_gain, core.scenario)
     control = 0.5 * core.control_weight * control_sq
@@ -198,14 +209,16 @@ def constraint_steps(horizon_steps: int, stride: int) -> np.ndarray:
 
 def clearance_sq(x, y, obstacle):
     """Squared distance of ``(x, y)`` to the obstacle's centre, m^2: constrained to be at least
-    :func:`clearance_bound`."""
+    :func:`clearance_bound`.
+    """
     dx, dy = x - float(obstacle.center[0]), y - float(obstacle.center[1])
     return dx * dx + dy * dy
 
 
 def clearance_bound(obstacle, safety_margin: float) -> float:
     """``(radius + safety_margin)^2``, m^2: the least :func:`clearance_sq` outside the safety
-    circle."""
+    circle.
+    """
     return (obstacle.radius + safety_margin) ** 2
 
 
@@ -218,15 +231,27 @@ def _torch_namespace(like):
 
 def accelerations(xp, core, thetas, time_sharpness):
     """Smoothed mean step accelerations ``(K, R, N)`` of plans ``thetas (K, m)``
-    (:func:`step_accelerations` per robot)."""
+    (:func:`step_accelerations` per robot).
+    """
     ctl, S, N = core.controls_map, core.S, core.N
     kw = {"dtype": thetas.dtype, "device": thetas.device}
     t0 = xp.asarray(np.arange(N) * ctl.dt, **kw)
     t1 = xp.asarray(np.arange(1, N + 1) * ctl.dt, **kw)
     width = 2 * S - 1
-    return xp.stack([step_accelerations(
-        xp, [thetas[:, width * r + i, None] for i in range(width)], ctl, t0, t1, time_sharpness)
-        for r in range(core.R)], axis=1)
+    return xp.stack(
+        [
+            step_accelerations(
+                xp,
+                [thetas[:, width * r + i, None] for i in range(width)],
+                ctl,
+                t0,
+                t1,
+                time_sharpness,
+            )
+            for r in range(core.R)
+        ],
+        axis=1,
+    )
 
 
 def rollout(core, thetas, sharpness: float, time_sharpness: float):
@@ -279,18 +304,29 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     ixy = index_like(np.concatenate([3 * robot, 3 * robot + 1]), thetas)
     iphi2 = index_like(np.concatenate([3 * robot + 2, 3 * robot + 2]), thetas)
     # flat positions of the 3x3 robot blocks, ordered (i, l, r) as q_vals
-    q_index = index_like(np.array([(3 * r + i) * n + 3 * r + l for i in range(3)
-                                   for l in range(3) for r in range(R)]), thetas)
-    q_vals = xp.stack([xp.broadcast_to(q[i][l], (K, N, R)) for i in range(3) for l in range(3)],
-                      axis=2).reshape(K, N, 9 * R).unbind(1)
+    q_index = index_like(
+        np.array(
+            [(3 * r + i) * n + 3 * r + l for i in range(3) for l in range(3) for r in range(R)]
+        ),
+        thetas,
+    )
+    q_vals = (
+        xp.stack([xp.broadcast_to(q[i][l], (K, N, R)) for i in range(3) for l in range(3)], axis=2)
+        .reshape(K, N, 9 * R)
+        .unbind(1)
+    )
 
     # every sighting's weight at the post-step pose of the sensing steps; the Jacobians of those
     # some plan weighs (the only ones the loop applies)
     pairs = system.pairs
     sensing = index_like(np.flatnonzero(system.sensing_steps(N)) + 1, thetas)
     post = [[v[:, sensing, r] for r in range(R)] for v in (xs, ys, phis)]  # (K, sensing steps)
-    phi_obs, dx, dy = (xp.stack(v, axis=-1) for v in zip(
-        *[sighting_geometry(*post, system.landmarks, pair) for pair in pairs], strict=True))
+    phi_obs, dx, dy = (
+        xp.stack(v, axis=-1)
+        for v in zip(
+            *[sighting_geometry(*post, system.landmarks, pair) for pair in pairs], strict=True
+        )
+    )
     w = sighting_weight(xp, core.sensing, sharpness, dx, dy, system.sensing_range)  # (K, ., J)
     if core.skip_below > 0:
         w = xp.where(w >= core.skip_below, w, 0.0)
@@ -298,12 +334,14 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     steps_of = np.flatnonzero(system.sensing_steps(N))[active[:, 0]]
     at = [index_like(active[:, i], thetas) for i in range(2)]
     rows = model.relative_position_jacobian(
-        xp, phi_obs[:, at[0], at[1]], dx[:, at[0], at[1]], dy[:, at[0], at[1]])
+        xp, phi_obs[:, at[0], at[1]], dx[:, at[0], at[1]], dy[:, at[0], at[1]]
+    )
     H = xp.stack([xp.stack(row, axis=-1) for row in rows], axis=-2)  # (K, M, 2, 5)
     # dense over the state (zeros off the five columns): U = P H^T and H U are one matmul each
     columns = np.array([system.measurement_columns(j) for j in active[:, 1]], dtype=np.int64)
     H = xp.zeros((K, H.shape[1], 2, n), **kw).scatter(
-        -1, xp.broadcast_to(index_like(columns.reshape(-1, 1, 5), thetas), H.shape), H)
+        -1, xp.broadcast_to(index_like(columns.reshape(-1, 1, 5), thetas), H.shape), H
+    )
     H, HT = H.unbind(1), xp.matrix_transpose(H).unbind(1)
     w_act = w[:, at[0], at[1]][..., None, None].unbind(1)  # M of (K, 1, 1)
     noise = [const(system.measurement_noise(j)) for j in range(len(pairs))]
@@ -334,8 +372,9 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
         d2 = clearance_sq(xs[:, checked], ys[:, checked], obstacle)  # (K, steps, R)
         short = xp.clip(clearance_bound(obstacle, sc.safety_margin) - d2, 0.0, None)  # m^2
         violation = violation + xp.sum(short * short, axis=(1, 2))
-    goal_sq = goal_distance_sq([xs[:, -1, r] for r in range(R)], [ys[:, -1, r] for r in range(R)],
-                               sc.targets)
+    goal_sq = goal_distance_sq(
+        [xs[:, -1, r] for r in range(R)], [ys[:, -1, r] for r in range(R)], sc.targets
+    )
     control_sq = xp.sum(omega_means * omega_means, axis=(1, 2)) * dt
     try:
         total, goal, uncertainty, control = cost_terms(core, goal_sq, P, ig, control_sq)
@@ -343,8 +382,15 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
         raise ValueError(
             f"cost: {type(core.cost).__name__}.symbolic_uncertainty does not accept a batched "
             "torch covariance (K, n, n); the torch rollout (optimizer=torch_adam) needs it to, "
-            "as the built-in costs' do") from exc
-    terms = {"goal": goal, "uncertainty": uncertainty, "control": control,
-             "trace": xp.linalg.trace(P), "information_gain": ig, "cov": P,
-             "poses": xp.stack([xs[:, -1], ys[:, -1], phis[:, -1]], axis=-1)}
+            "as the built-in costs' do"
+        ) from exc
+    terms = {
+        "goal": goal,
+        "uncertainty": uncertainty,
+        "control": control,
+        "trace": xp.linalg.trace(P),
+        "information_gain": ig,
+        "cov": P,
+        "poses": xp.stack([xs[:, -1], ys[:, -1], phis[:, -1]], axis=-1),
+    }
     return total, violation, terms

@@ -63,11 +63,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from activeslam import model
-from slambase.arrays import asarray_like, index_like, namespace
-from slambase.linalg import wrap_angle
-from slambase.types import Measurements
-from slambase.validation import as_finite_array, check_scalar
+from activeslam.core.arrays import asarray_like, index_like, namespace
+from activeslam.core.linalg import wrap_angle
+from activeslam.core.types import Measurements
+from activeslam.core.validation import as_finite_array, check_scalar
+from activeslam.model import equations as model
 
 __all__ = ["System", "wrap_angle"]
 
@@ -137,16 +137,20 @@ class System:
         lms.setflags(write=False)
         object.__setattr__(self, "landmarks", lms)
         object.__setattr__(self, "dt", check_scalar("dt", self.dt, positive=True))
-        object.__setattr__(self, "wheel_base",
-                           check_scalar("wheel_base", self.wheel_base, positive=True))
-        object.__setattr__(self, "sensing_range",
-                           check_scalar("sensing_range", self.sensing_range, positive=True))
+        object.__setattr__(
+            self, "wheel_base", check_scalar("wheel_base", self.wheel_base, positive=True)
+        )
+        object.__setattr__(
+            self, "sensing_range", check_scalar("sensing_range", self.sensing_range, positive=True)
+        )
         if self.sensor_rate is not None:
             rate = check_scalar("sensor_rate", self.sensor_rate, positive=True)
             if self.dt > 1.0 / rate * (1.0 + 1e-9):
-                raise ValueError(f"dt: expected a step of at most 1/sensor_rate = {1.0 / rate:g} s "
-                                 f"(at most one measurement per step), got dt = {self.dt:g} s "
-                                 f"with sensor_rate = {rate:g} Hz")
+                raise ValueError(
+                    f"dt: expected a step of at most 1/sensor_rate = {1.0 / rate:g} s "
+                    f"(at most one measurement per step), got dt = {self.dt:g} s "
+                    f"with sensor_rate = {rate:g} Hz"
+                )
             object.__setattr__(self, "sensor_rate", rate)
         for name in ("wheel_noise_density", "measurement_noise_std"):
             arr = _per_robot(name, getattr(self, name), n_robots)
@@ -160,8 +164,9 @@ class System:
         pairs = np.array(pairs, dtype=int).reshape(-1, 2)
         pairs.setflags(write=False)
         object.__setattr__(self, "pairs", pairs)
-        cols = np.array([self.measurement_columns(j) for j in range(len(pairs))],
-                        dtype=int).reshape(-1, 5)
+        cols = np.array(
+            [self.measurement_columns(j) for j in range(len(pairs))], dtype=int
+        ).reshape(-1, 5)
         cols.setflags(write=False)
         object.__setattr__(self, "_sighting_columns", cols)
         object.__setattr__(self, "_device_index", {})  # _sighting_columns on other devices
@@ -201,8 +206,11 @@ class System:
     def stack_state(self, robot_poses, landmarks=None) -> np.ndarray:
         """Build a state vector from ``(R, 3)`` poses and ``(L, 2)`` landmarks (default: true)."""
         poses = as_finite_array("robot_poses", robot_poses, shape=(self.n_robots, 3))
-        lms = self.landmarks if landmarks is None else as_finite_array(
-            "landmarks", landmarks, shape=(self.n_landmarks, 2))
+        lms = (
+            self.landmarks
+            if landmarks is None
+            else as_finite_array("landmarks", landmarks, shape=(self.n_landmarks, 2))
+        )
         return np.concatenate([poses.ravel(), lms.ravel()])
 
     def check_state(self, name: str, x) -> np.ndarray:
@@ -215,7 +223,7 @@ class System:
 
     # ------------------------------------------------------------------ motion
     # Every method below is written once over the inputs' array namespace (numpy, or torch for
-    # ``backend=torch``: :mod:`slambase.arrays`), with the equations of :mod:`activeslam.model`.
+    # ``backend=torch``: :mod:`activeslam.core.arrays`), with the equations of :mod:`activeslam.model.equations`.
     def _robot_views(self, x):
         robots = x[:, : 3 * self.n_robots].reshape(x.shape[0], self.n_robots, 3)
         return robots[..., 0], robots[..., 1], robots[..., 2]
@@ -223,14 +231,15 @@ class System:
     def _with_poses(self, xp, x, px, py, phi):
         """``x`` with its robot poses replaced by the components ``(K, R)`` (a new array)."""
         robots = xp.stack([px, py, phi], axis=-1).reshape(x.shape[0], 3 * self.n_robots)
-        return xp.concat([robots, x[:, 3 * self.n_robots:]], axis=1)
+        return xp.concat([robots, x[:, 3 * self.n_robots :]], axis=1)
 
     def motion(self, x, u):
         """Noise-free motion ``f(x, u)``, eq. (17)/(22). ``x: (K, n)``, ``u: (K, R, 2)`` -> ``(K, n)``."""
         xp = namespace(x, u)
         px, py, phi = self._robot_views(x)
-        return self._with_poses(xp, x, *model.motion(xp, px, py, phi, u[..., 0], u[..., 1],
-                                                    self.dt))
+        return self._with_poses(
+            xp, x, *model.motion(xp, px, py, phi, u[..., 0], u[..., 1], self.dt)
+        )
 
     def robot_jacobian_blocks(self, x, u):
         """The 3x3 robot blocks of ``Phi = df/dx``: ``(K, R, 3, 3)``."""
@@ -246,14 +255,15 @@ class System:
         F = _eye_batch(xp, x.shape[0], self.n, x)
         blocks = self.robot_jacobian_blocks(x, u)
         for r in range(self.n_robots):
-            F[:, 3 * r: 3 * r + 3, 3 * r: 3 * r + 3] = blocks[:, r]
+            F[:, 3 * r : 3 * r + 3, 3 * r : 3 * r + 3] = blocks[:, r]
         return F
 
     @property
     def wheel_increment_var(self) -> np.ndarray:
         """``(R, 2)`` variance of the per-step wheel-travel increment ``dW``, m^2:
-        ``sigma_c^2 dt`` (Euler-Maruyama, see the module docstring)."""
-        return self.wheel_noise_density ** 2 * self.dt
+        ``sigma_c^2 dt`` (Euler-Maruyama, see the module docstring).
+        """
+        return self.wheel_noise_density**2 * self.dt
 
     @property
     def wheel_increment_cov(self) -> np.ndarray:
@@ -262,7 +272,8 @@ class System:
 
     def noise_gain_blocks(self, x):
         """``g0(x_r)`` of eq. (18) without ``dt`` (it maps the wheel *travel* increments, m),
-        per robot: ``(K, R, 3, 2)``."""
+        per robot: ``(K, R, 3, 2)``.
+        """
         xp = namespace(x)
         _, _, phi = self._robot_views(x)
         return _blocks(xp, model.noise_gain(xp, phi, self.wheel_base), phi)
@@ -270,11 +281,10 @@ class System:
     def noise_gain(self, x):
         """Dense ``G0(x)`` of eq. (22) (without ``dt``): ``(K, n, 2R)``."""
         xp = namespace(x)
-        G = xp.zeros((x.shape[0], self.n, 2 * self.n_robots), dtype=x.dtype,
-                     **_device_kw(xp, x))
+        G = xp.zeros((x.shape[0], self.n, 2 * self.n_robots), dtype=x.dtype, **_device_kw(xp, x))
         blocks = self.noise_gain_blocks(x)
         for r in range(self.n_robots):
-            G[:, 3 * r: 3 * r + 3, 2 * r: 2 * r + 2] = blocks[:, r]
+            G[:, 3 * r : 3 * r + 3, 2 * r : 2 * r + 2] = blocks[:, r]
         return G
 
     def process_noise_blocks(self, x):
@@ -291,17 +301,19 @@ class System:
         Q = xp.zeros((x.shape[0], self.n, self.n), dtype=x.dtype, **_device_kw(xp, x))
         blocks = self.process_noise_blocks(x)
         for r in range(self.n_robots):
-            Q[:, 3 * r: 3 * r + 3, 3 * r: 3 * r + 3] = blocks[:, r]
+            Q[:, 3 * r : 3 * r + 3, 3 * r : 3 * r + 3] = blocks[:, r]
         return Q
 
     def sample_motion(self, x: np.ndarray, u: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """True-state step with wheel noise: ``f(x, u) + G0(x) dW``,
-        ``dW ~ N(0, diag(wheel_increment_var))``, drawn from ``rng`` as ``(K, R, 2)`` normals."""
+        ``dW ~ N(0, diag(wheel_increment_var))``, drawn from ``rng`` as ``(K, R, 2)`` normals.
+        """
         return self.perturbed_motion(x, u, rng.standard_normal((x.shape[0], self.n_robots, 2)))
 
     def perturbed_motion(self, x, u, w):
         """``f(x, u) + G0(x) dW`` with ``dW = w sqrt(wheel_increment_var)`` from given standard
-        normals ``w (K, R, 2)`` (so every backend can consume one noise stream)."""
+        normals ``w (K, R, 2)`` (so every backend can consume one noise stream).
+        """
         xp = namespace(x, u, w)
         px, py, phi = self._robot_views(x)
         dw = w * asarray_like(np.sqrt(self.wheel_increment_var), x)
@@ -313,7 +325,8 @@ class System:
     def sensing_steps(self, n_steps: int) -> np.ndarray:
         """``(N,)`` bool: entry ``k`` says whether the robots measure after motion step ``k``
         (at ``t_{k+1}``), i.e. whether a sensor tick ``i / sensor_rate`` lies in
-        ``(t_k, t_{k+1}]``. All True when ``sensor_rate`` is None."""
+        ``(t_k, t_{k+1}]``. All True when ``sensor_rate`` is None.
+        """
         n_steps = check_scalar("n_steps", n_steps, integer=True, minimum=0)
         if self.sensor_rate is None:
             return np.ones(n_steps, dtype=bool)
@@ -330,7 +343,8 @@ class System:
     @staticmethod
     def _offset(sub):
         """Observer heading and target offset ``(phi_r, dx, dy)`` from the five touched
-        components ``(..., 5)`` (observer x, y, phi; target x, y)."""
+        components ``(..., 5)`` (observer x, y, phi; target x, y).
+        """
         return sub[..., 2], sub[..., 3] - sub[..., 0], sub[..., 4] - sub[..., 1]
 
     def _relative(self, sub):
@@ -378,14 +392,15 @@ class System:
 
     def visible(self, x):
         """Which sightings are within ``sensing_range`` on the (true) state ``x``: ``(K, J)``
-        (:func:`activeslam.model.sensing_margin` ``>= 0``)."""
+        (:func:`activeslam.model.equations.sensing_margin` ``>= 0``).
+        """
         _, dx, dy = self._offset(self._all_subs(x))
         return model.sensing_margin(dx, dy, self.sensing_range) >= 0
 
     def sample_measurements(self, x: np.ndarray, rng: np.random.Generator | None):
         """Noisy measurements of the true state ``x``; ``rng=None`` gives the noise-free ones.
 
-        Returns :class:`slambase.types.Measurements` with ``z (K, J, 2)`` and ``visible (K, J)``.
+        Returns :class:`activeslam.core.types.Measurements` with ``z (K, J, 2)`` and ``visible (K, J)``.
         """
         z = self.measure_all(x)
         if rng is not None:
@@ -407,7 +422,9 @@ def _eye_batch(xp, K: int, n: int, like):
 
 def _blocks(xp, rows, like):
     """Nested tuples of components (arrays shaped like ``like``, or numbers) -> one array
-    ``like.shape + (rows, cols)``."""
+    ``like.shape + (rows, cols)``.
+    """
+
     def full(e):
         return e if hasattr(e, "shape") and e.shape == like.shape else e + xp.zeros_like(like)
 

@@ -3,6 +3,6 @@
 Everything above imports from here and nothing here imports from above (numpy only), so the
 layers stay acyclic (``docs/layout.md``)::
 
-    slambase  <-  estimators  <-  activeslam (model, costs, problem)  <-  activeslam.app
-    slambase  <-  optimizers  <-  activeslam.app
+    activeslam.core  <-  estimators  <-  activeslam (model, costs, problem)  <-  activeslam.experiments.app
+    activeslam.core  <-  optimizers  <-  activeslam.experiments.app
 """

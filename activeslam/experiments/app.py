@@ -4,12 +4,12 @@ One run: build the scenario, estimator, cost and optimizer from the config group
 the best plan by the Monte Carlo evaluation (noise from evaluation.seed and seed, identical for every
 optimizer at one seed); write in the run's output folder (the files and columns: ``docs/results.md``):
 
-* ``result.parquet`` -- the result row (:mod:`activeslam.results`);
+* ``result.parquet`` -- the result row (:mod:`activeslam.reporting.results`);
 * ``history.parquet`` -- the optimizer's per-iteration history;
 * ``trajectory.npz`` -- the best plan: theta, controls, the noise-free poses and covariance
   record, and one noisy execution (true and estimated poses, 3-sigma record, sightings);
 * ``plan.png``, ``errors.png``, ``trace.png`` -- figures in the paper's style;
-* ``job.json`` -- the job marker (:mod:`activeslam.sweep`), ``traceback.txt`` when it failed.
+* ``job.json`` -- the job marker (:mod:`activeslam.experiments.sweep`), ``traceback.txt`` when it failed.
 
 ``run(cfg, out_dir)`` is the plain function tests call; :func:`main` is the command. A job never
 lets an exception escape: any exception (a ``ValueError`` naming the key, or anything else) gives a
@@ -33,14 +33,15 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
-from activeslam import __version__, sweep
-from activeslam.evaluation import evaluate_plan, evaluation_seed
-from activeslam.problem import PlanningProblem
-from activeslam.registry import CONF_DIR, instantiate_option
-from activeslam.results import GROUPS, make_row, write_row
-from activeslam.rollout import nominal_poses
-from activeslam.scenario import Scenario
-from slambase.validation import check_bool, check_scalar
+from activeslam import __version__
+from activeslam.core.validation import check_bool, check_scalar
+from activeslam.experiments import markers, sweep
+from activeslam.experiments.registry import CONF_DIR, instantiate_option
+from activeslam.reporting.results import GROUPS, make_row, write_row
+from activeslam.model.scenario import Scenario
+from activeslam.planning.evaluation import evaluate_plan, evaluation_seed
+from activeslam.planning.problem import PlanningProblem
+from activeslam.rollout.simulate import nominal_poses
 
 #: largest seed: the result tables store seeds as int64
 SEED_MAX = 2**63 - 1
@@ -49,8 +50,10 @@ SEED_MAX = 2**63 - 1
 def _instantiate(cfg: DictConfig, group: str):
     node = cfg.get(group)
     if node is None or "_target_" not in node:
-        raise ValueError(f"{group}: expected a config with a _target_ (choose one of "
-                         f"conf/{group}/*.yaml or add your own)")
+        raise ValueError(
+            f"{group}: expected a config with a _target_ (choose one of "
+            f"conf/{group}/*.yaml or add your own)"
+        )
     return instantiate_option(group, node)
 
 
@@ -83,28 +86,37 @@ def build(cfg: DictConfig):
     built = {group: _instantiate(cfg, group) for group in ("estimator", "cost", "optimizer")}
     planning = cfg.get("planning", {})
     rollout_noise = check_bool("planning.rollout_noise", planning.get("rollout_noise", False))
-    problem = PlanningProblem(scenario, built["estimator"], built["cost"],
-                              rollout_noise=rollout_noise,
-                              backend=cfg.get("backend", PlanningProblem.backend),
-                              device=cfg.get("device", PlanningProblem.device))
+    problem = PlanningProblem(
+        scenario,
+        built["estimator"],
+        built["cost"],
+        rollout_noise=rollout_noise,
+        backend=cfg.get("backend", PlanningProblem.backend),
+        device=cfg.get("device", PlanningProblem.device),
+    )
     return scenario, problem, built["optimizer"], built
 
 
 def _progress(name: str):
     def show(row: dict):
-        # the common history columns only (optimizers.base.HISTORY_COLUMNS): the others differ
-        print(f"[{name}] iter {row['iteration']:3d}  best {row['best']:.6g}  rollouts "
-              f"{row['rollouts']}  {row['wall_time_s']:.1f}s", flush=True)
+        # the common history columns only (activeslam.optimizers.base.HISTORY_COLUMNS): the others differ
+        print(
+            f"[{name}] iter {row['iteration']:3d}  best {row['best']:.6g}  rollouts "
+            f"{row['rollouts']}  {row['wall_time_s']:.1f}s",
+            flush=True,
+        )
+
     return show
 
 
-def run(cfg: DictConfig, out_dir: Path | str, verbose: bool = True,
-        identity: dict | None = None) -> dict:
+def run(
+    cfg: DictConfig, out_dir: Path | str, verbose: bool = True, identity: dict | None = None
+) -> dict:
     """Optimise, evaluate, write the artifacts in ``out_dir``; returns the result row.
 
     Raises ``ValueError`` for invalid config values (nothing is written in that case; the Hydra
     entry point writes the failed row). ``identity``: the row's job columns
-    (:data:`activeslam.results.IDENTITY_COLUMNS`), filled by the app.
+    (:data:`activeslam.reporting.results.IDENTITY_COLUMNS`), filled by the app.
     """
     out_dir = Path(out_dir)
     scenario, problem, optimizer, built = build(cfg)
@@ -120,11 +132,16 @@ def run(cfg: DictConfig, out_dir: Path | str, verbose: bool = True,
     budget = cfg.get("budget")  # the shared budget keys: they override the optimizer's own
     budget = OmegaConf.to_container(budget, resolve=True) if budget is not None else None
     result = optimizer.run(problem, rng, budget=budget, callback=callback)
-    metrics, batch = evaluate_plan(problem, result.theta, runs,
-                                   evaluation_seed(eval_seed, int(cfg.seed)))
-    metrics.update(plan_cost=result.cost, rollouts=result.rollouts,
-                   iterations=result.iterations, wall_time_s=result.wall_time_s,
-                   optimizer_status=result.status)
+    metrics, batch = evaluate_plan(
+        problem, result.theta, runs, evaluation_seed(eval_seed, int(cfg.seed))
+    )
+    metrics.update(
+        plan_cost=result.cost,
+        rollouts=result.rollouts,
+        iterations=result.iterations,
+        wall_time_s=result.wall_time_s,
+        optimizer_status=result.status,
+    )
     metrics.update({f"optimizer_{k}": v for k, v in result.info.items()})
     row = make_row(plain_cfg, choices, metrics, identity=identity)
 
@@ -147,53 +164,92 @@ def _write_artifacts(out_dir, cfg, scenario, problem, result, batch, choices) ->
     mutual = nominal.visible[0][:, is_robot].any(axis=1)
     times = np.arange(scenario.horizon_steps + 1) * scenario.dt
     np.savez_compressed(
-        out_dir / "trajectory.npz", theta=result.theta, controls=controls[0], times=times,
-        nominal_poses=nominal.true_poses[0], nominal_pose_var=nominal.pose_var[0],
-        nominal_trace=nominal.trace[0], nominal_visible=nominal.visible[0],
-        true_poses=rec.true_poses[0], est_poses=rec.est_poses[0], pose_var=rec.pose_var[0],
-        trace=rec.trace[0], visible=rec.visible[0], est_landmarks=rec.est_landmarks[0],
-        landmarks=scenario.landmarks, targets=scenario.targets, starts=scenario.starts,
+        out_dir / "trajectory.npz",
+        theta=result.theta,
+        controls=controls[0],
+        times=times,
+        nominal_poses=nominal.true_poses[0],
+        nominal_pose_var=nominal.pose_var[0],
+        nominal_trace=nominal.trace[0],
+        nominal_visible=nominal.visible[0],
+        true_poses=rec.true_poses[0],
+        est_poses=rec.est_poses[0],
+        pose_var=rec.pose_var[0],
+        trace=rec.trace[0],
+        visible=rec.visible[0],
+        est_landmarks=rec.est_landmarks[0],
+        landmarks=scenario.landmarks,
+        targets=scenario.targets,
+        starts=scenario.starts,
         pairs=system.pairs,
         obstacles=np.array([[*o.center, o.radius] for o in scenario.obstacle_list]).reshape(-1, 3),
     )
     paths = {"trajectory": out_dir / "trajectory.npz"}
     out = cfg.get("output", {})
     if out.get("figures", True):
-        from activeslam import plotting  # matplotlib is imported only by a run that draws
+        from activeslam.reporting import plotting  # matplotlib is imported only by a run that draws
 
         n_samples = int(out.get("sampled_trajectories", 30))
         samples = None
         if result.population is not None and n_samples > 0:
             pop = result.population[:n_samples]
-            samples = nominal_poses(system, scenario.true_initial_state(),
-                                    problem.controls_map.controls(pop))
-        label = f"{choices['scenario']} | {choices['optimizer']} | {choices['cost']} | " \
-                f"{choices['estimator']}"
-        paths["plan_figure"] = plotting.plot_plan(out_dir / "plan.png", scenario,
-                                                  nominal.true_poses[0], samples, mutual, label)
+            samples = nominal_poses(
+                system, scenario.true_initial_state(), problem.controls_map.controls(pop)
+            )
+        label = (
+            f"{choices['scenario']} | {choices['optimizer']} | {choices['cost']} | "
+            f"{choices['estimator']}"
+        )
+        paths["plan_figure"] = plotting.plot_plan(
+            out_dir / "plan.png", scenario, nominal.true_poses[0], samples, mutual, label
+        )
         paths["errors_figure"] = plotting.plot_errors(
-            out_dir / "errors.png", times, rec.true_poses[0], rec.est_poses[0], rec.pose_var[0],
-            f"estimation error and 3-sigma bounds (one noisy execution) | {label}")
-        paths["trace_figure"] = plotting.plot_trace(out_dir / "trace.png", times,
-                                                    nominal.trace[0], f"trace | {label}")
+            out_dir / "errors.png",
+            times,
+            rec.true_poses[0],
+            rec.est_poses[0],
+            rec.pose_var[0],
+            f"estimation error and 3-sigma bounds (one noisy execution) | {label}",
+        )
+        paths["trace_figure"] = plotting.plot_trace(
+            out_dir / "trace.png", times, nominal.trace[0], f"trace | {label}"
+        )
     return paths
 
 
 def _print_summary(row: dict, paths: dict, elapsed: float):
-    keys = ["scenario", "estimator", "cost", "optimizer", "seed", "plan_cost", "cost_total",
-            "cost_goal",
-            "cost_uncertainty", "final_goal_error", "final_trace", "final_position_rmse", "nees",
-            "landmark_sightings", "robot_sightings", "mutual_visibility_fraction",
-            "min_obstacle_clearance", "rollouts", "iterations", "wall_time_s",
-            "optimizer_status"]
+    keys = [
+        "scenario",
+        "estimator",
+        "cost",
+        "optimizer",
+        "seed",
+        "plan_cost",
+        "cost_total",
+        "cost_goal",
+        "cost_uncertainty",
+        "final_goal_error",
+        "final_trace",
+        "final_position_rmse",
+        "nees",
+        "landmark_sightings",
+        "robot_sightings",
+        "mutual_visibility_fraction",
+        "min_obstacle_clearance",
+        "rollouts",
+        "iterations",
+        "wall_time_s",
+        "optimizer_status",
+    ]
     table = pd.Series({k: row.get(k) for k in keys}, name="value").to_frame()
-    print("\nResult (Monte Carlo evaluation of the best plan, "
-          f"{row.get('evaluation_runs')} runs):")
+    print(f"\nResult (Monte Carlo evaluation of the best plan, {row.get('evaluation_runs')} runs):")
     print(table.to_string())
-    print("  plan_cost: the best plan's cost as the optimizer saw it (the 'best' of the progress "
-          "lines; noise-free belief rollout unless planning.rollout_noise)\n"
-          "  cost_total: the mean cost of the same plan over the Monte Carlo evaluation's noisy "
-          "executions (the number to compare across runs)")
+    print(
+        "  plan_cost: the best plan's cost as the optimizer saw it (the 'best' of the progress "
+        "lines; noise-free belief rollout unless planning.rollout_noise)\n"
+        "  cost_total: the mean cost of the same plan over the Monte Carlo evaluation's noisy "
+        "executions (the number to compare across runs)"
+    )
     print(f"\nwrote ({elapsed:.1f}s):")
     for name, path in paths.items():
         print(f"  {name:14s} {Path(path).resolve()}")
@@ -204,8 +260,11 @@ def _add_user_config_dirs_to_path():
     from hydra.core.hydra_config import HydraConfig
 
     for source in HydraConfig.get().runtime.config_sources:
-        if source.get("schema") == "file" and source.get("provider") in ("command-line",
-                                                                          "main", "hydra.searchpath"):
+        if source.get("schema") == "file" and source.get("provider") in (
+            "command-line",
+            "main",
+            "hydra.searchpath",
+        ):
             path = str(Path(source["path"]).resolve())
             if Path(path) != CONF_DIR and path not in sys.path:
                 sys.path.insert(0, path)
@@ -218,11 +277,20 @@ def git_commit() -> str:
     if not (repo / ".git").exists():
         return ""
     try:
-        commit = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True,
-                                text=True, timeout=10, check=False).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(repo), "status", "--porcelain",
-                                "--untracked-files=no"], capture_output=True, text=True,
-                               timeout=10, check=False).stdout.strip()
+        commit = subprocess.run(
+            ["git", "-C", str(repo), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=False,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=False,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return ""
     return f"{commit}+dirty" if commit and dirty else commit
@@ -232,14 +300,23 @@ def _identity(hc, out_dir: Path, config_hash: str) -> dict:
     from hydra.types import RunMode
 
     multirun = hc.mode == RunMode.MULTIRUN
-    job = (str(out_dir.relative_to(Path(hc.sweep.dir).resolve()))
-           if multirun and out_dir.is_relative_to(Path(hc.sweep.dir).resolve()) else out_dir.name)
+    job = (
+        str(out_dir.relative_to(Path(hc.sweep.dir).resolve()))
+        if multirun and out_dir.is_relative_to(Path(hc.sweep.dir).resolve())
+        else out_dir.name
+    )
     choices = hc.runtime.choices
     experiment = choices.get("experiment") or choices.get("study") or ""
-    return {"experiment": str(experiment), "job": job,
-            "overrides": " ".join(hc.overrides.task), "run_dir": str(out_dir),
-            "started_at": sweep.now_iso(), "config_hash": config_hash,
-            "activeslam_version": __version__, "git_commit": git_commit()}
+    return {
+        "experiment": str(experiment),
+        "job": job,
+        "overrides": " ".join(hc.overrides.task),
+        "run_dir": str(out_dir),
+        "started_at": markers.now_iso(),
+        "config_hash": config_hash,
+        "activeslam_version": __version__,
+        "git_commit": git_commit(),
+    }
 
 
 class Refused(ValueError):
@@ -255,21 +332,25 @@ def _one_line(exc: BaseException) -> str:
 
 def _guard_folder(out_dir: Path, config_hash: str, resume: bool) -> str | None:
     """Decide what may happen in ``out_dir``: ``"skip"``, ``None`` (run), or raise Refused."""
-    marker = sweep.read_marker(out_dir)
+    marker = markers.read_marker(out_dir)
     has_result = (out_dir / "result.parquet").exists()
     if marker is None and not has_result:
         return None
     stored = (marker or {}).get("config_hash")
     status = (marker or {}).get("status")
-    if stored != config_hash and (has_result or status in sweep.FINAL_STATES):
-        raise Refused(f"{out_dir} already holds a finished job with a different config "
-                      f"(config hash {stored} here, {config_hash} now); choose another "
-                      f"hydra.sweep.dir / hydra.run.dir")
+    if stored != config_hash and (has_result or status in markers.FINAL_STATES):
+        raise Refused(
+            f"{out_dir} already holds a finished job with a different config "
+            f"(config hash {stored} here, {config_hash} now); choose another "
+            f"hydra.sweep.dir / hydra.run.dir"
+        )
     if status == "ok" and has_result:
         if resume:
             return "skip"
-        raise Refused(f"resume: {out_dir} already holds this job's ok result; pass resume=true "
-                      f"to skip finished jobs, or choose another hydra.sweep.dir / hydra.run.dir")
+        raise Refused(
+            f"resume: {out_dir} already holds this job's ok result; pass resume=true "
+            f"to skip finished jobs, or choose another hydra.sweep.dir / hydra.run.dir"
+        )
     return None
 
 
@@ -292,8 +373,7 @@ def _job(cfg: DictConfig):
         resume = check_bool("resume", cfg.get("resume", False))
         threads = cfg.get("threads")
         if threads is not None or multirun:
-            n = 1 if threads is None else check_scalar("threads", threads, integer=True,
-                                                       minimum=1)
+            n = 1 if threads is None else check_scalar("threads", threads, integer=True, minimum=1)
             sweep.pin_threads(n)
         if _guard_folder(out_dir, config_hash, resume) == "skip":
             print(f"[{identity['job']}] skipped: finished ok before (resume=true)", flush=True)
@@ -306,37 +386,46 @@ def _job(cfg: DictConfig):
             return "refused"
         sys.exit(1)
 
-    for stale in ("result.parquet", sweep.TRACEBACK):
+    for stale in ("result.parquet", markers.TRACEBACK):
         (out_dir / stale).unlink(missing_ok=True)
-    marker = {"status": "running", "config_hash": config_hash,
-              "overrides": identity["overrides"], "started_at": identity["started_at"]}
-    sweep.write_marker(out_dir, **marker)
+    marker = {
+        "status": "running",
+        "config_hash": config_hash,
+        "overrides": identity["overrides"],
+        "started_at": identity["started_at"],
+    }
+    markers.write_marker(out_dir, **marker)
     _add_user_config_dirs_to_path()
     try:
         run(cfg, out_dir, identity=identity)
     except KeyboardInterrupt:
-        sweep.write_marker(out_dir, **{**marker, "status": "interrupted",
-                                       "finished_at": sweep.now_iso()})
+        markers.write_marker(
+            out_dir, **{**marker, "status": "interrupted", "finished_at": markers.now_iso()}
+        )
         raise
     except Exception as exc:  # noqa: BLE001 -- any failure of a job is that job's failed row
         message = _one_line(exc)
-        (out_dir / sweep.TRACEBACK).write_text(traceback.format_exc())
-        write_row(make_row(plain, choices, error=message, error_type=type(exc).__name__,
-                           identity=identity), out_dir / "result.parquet")
-        sweep.write_marker(out_dir, **{**marker, "status": "failed",
-                                       "finished_at": sweep.now_iso()})
-        where = f" (traceback: {out_dir / sweep.TRACEBACK})"
+        (out_dir / markers.TRACEBACK).write_text(traceback.format_exc())
+        write_row(
+            make_row(
+                plain, choices, error=message, error_type=type(exc).__name__, identity=identity
+            ),
+            out_dir / "result.parquet",
+        )
+        markers.write_marker(
+            out_dir, **{**marker, "status": "failed", "finished_at": markers.now_iso()}
+        )
+        where = f" (traceback: {out_dir / markers.TRACEBACK})"
         if multirun:
             print(f"[{identity['job']}] failed: {message}{where}", file=sys.stderr, flush=True)
             return "failed"
         print(f"error: {message}{where}", file=sys.stderr, flush=True)
         sys.exit(1)
-    sweep.write_marker(out_dir, **{**marker, "status": "ok", "finished_at": sweep.now_iso()})
+    markers.write_marker(out_dir, **{**marker, "status": "ok", "finished_at": markers.now_iso()})
     return "ok"
 
 
-_hydra_main = hydra.main(version_base="1.3", config_path=str(CONF_DIR),
-                         config_name="config")(_job)
+_hydra_main = hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")(_job)
 
 
 def main() -> None:
@@ -348,8 +437,10 @@ def main() -> None:
     except KeyboardInterrupt:
         if sweep.SweepState.sweep_dir is not None and sweep.SweepState.sweep_dir.is_dir():
             sweep.finish_sweep(sweep.SweepState.sweep_dir, interrupted=True)
-        print("interrupted: rerun the same command with resume=true to run what is missing",
-              file=sys.stderr)
+        print(
+            "interrupted: rerun the same command with resume=true to run what is missing",
+            file=sys.stderr,
+        )
         sys.exit(130)
     if sweep.SweepState.exit_code:
         sys.exit(sweep.SweepState.exit_code)

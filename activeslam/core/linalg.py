@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from slambase.arrays import is_numpy, namespace
+from activeslam.core.arrays import is_numpy, namespace
 
 
 def sym(P: np.ndarray) -> np.ndarray:
@@ -36,7 +36,8 @@ def _eigen_root(P, floor: float):
 def _try_cholesky(P):
     """The lower Cholesky factor of every matrix of ``P``, or ``None`` when some matrix is not
     numerically positive definite: numpy raises; torch's ``cholesky_ex`` reports it in ``info``
-    (no exception, and on CUDA one host read of ``info`` instead of an error check per call)."""
+    (no exception, and on CUDA one host read of ``info`` instead of an error check per call).
+    """
     if isinstance(P, np.ndarray):
         try:
             return np.linalg.cholesky(P)

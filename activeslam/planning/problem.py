@@ -1,7 +1,7 @@
 """The planning problem every optimizer sees: plans ``theta (K, m)`` in, costs ``(K,)`` out.
 
-``PlanningProblem`` ties a :class:`~activeslam.scenario.Scenario` (robots, landmarks, plan
-space), an :class:`~estimators.base.Estimator` and a cost together. Optimizers only rely on the
+``PlanningProblem`` ties a :class:`~activeslam.model.scenario.Scenario` (robots, landmarks, plan
+space), an :class:`~activeslam.estimators.base.Estimator` and a cost together. Optimizers only rely on the
 small protocol below (``dim``, ``lower``, ``upper``, ``init_mean``, ``init_std``,
 ``evaluate``), so test functions (quadratic, Rosenbrock) can stand in for it.
 
@@ -15,10 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from activeslam.costs import REQUIRED_TERMS, CostTerms
-from activeslam.rollout import RolloutBatch, check_backend, check_device, simulate
-from activeslam.scenario import Scenario
-from estimators.base import Estimator
+from activeslam.estimators.base import Estimator
+from activeslam.model.scenario import Scenario
+from activeslam.planning.costs import REQUIRED_TERMS, CostTerms
+from activeslam.rollout.simulate import RolloutBatch, check_backend, check_device, simulate
 
 
 @dataclass
@@ -28,7 +28,7 @@ class PlanningProblem:
     Args:
         scenario: validated scenario.
         estimator: the filter run along every rollout.
-        cost: a cost (the protocol of :class:`activeslam.costs.Cost`:
+        cost: a cost (the protocol of :class:`activeslam.planning.costs.Cost`:
             ``cost(batch, scenario) -> CostTerms``); feasibility is applied here, by
             :meth:`score`, identically for every cost.
         rollout_noise: simulate process and measurement noise in the planning rollouts (each
@@ -37,11 +37,11 @@ class PlanningProblem:
             plan costs comparable across optimizers (gradient methods included).
         chunk_size: evaluate at most this many plans at once (bounds memory).
         backend: rollout backend, ``"auto"`` (default: the compiled kernel where one exists for
-            the estimator, see :func:`activeslam.rollout.simulate`), ``"numpy"`` (force the
+            the estimator, see :func:`activeslam.rollout.simulate.simulate`), ``"numpy"`` (force the
             reference path), ``"numba"`` (require the kernel) or ``"torch"`` (the reference
             code on torch tensors, on ``device``).
         device: where ``backend="torch"`` computes, ``"cpu"`` (default) or ``"cuda"``
-            (:func:`activeslam.rollout.check_device`: a CUDA device without CUDA is an error).
+            (:func:`activeslam.rollout.simulate.check_device`: a CUDA device without CUDA is an error).
     """
 
     scenario: Scenario
@@ -63,7 +63,7 @@ class PlanningProblem:
         # (Scenario.initial_covariance); init_std stays the per-parameter scale (the units in
         # which gradient methods and the trust region measure a step)
         self.init_cov = self.scenario.initial_covariance()
-        # ... drawn in end-point coordinates (activeslam/chart.py; None: the plan coordinates)
+        # ... drawn in end-point coordinates (activeslam/model/chart.py; None: the plan coordinates)
         self.chart = self.scenario.endpoint_chart()
         self.rollouts = 0
 
@@ -75,48 +75,66 @@ class PlanningProblem:
         """Project plans onto the bounds (what :meth:`evaluate` does before a rollout)."""
         return np.clip(thetas, self.lower, self.upper)
 
-    def symbolic(self, sharpness: float | None = None, *, time_sharpness: float | None = None,
-                 constraint_stride: int = 1, sensing: str = "sigmoid"):
+    def symbolic(
+        self,
+        sharpness: float | None = None,
+        *,
+        time_sharpness: float | None = None,
+        constraint_stride: int = 1,
+        sensing: str = "sigmoid",
+    ):
         """The smoothed CasADi form of this problem for gradient methods (not counted here).
 
-        Returns a :class:`~activeslam.symbolic.SymbolicPlan`: ``cost(theta)`` (a CasADi scalar
+        Returns a :class:`~activeslam.planning.symbolic.SymbolicPlan`: ``cost(theta)`` (a CasADi scalar
         for an MX/SX/numeric ``theta (m, 1)``), ``constraints(theta)`` (obstacle clearances, a
         list of ``(expr, lower, upper)``), and ready ``cost_function``,
         ``cost_gradient_function``, ``constraint_function`` (+ ``lbg``, ``ubg``). ``sharpness``
-        (1/m, ``None``: :data:`~activeslam.symbolic.DEFAULT_SHARPNESS`) smooths the sensing
+        (1/m, ``None``: :data:`~activeslam.planning.symbolic.DEFAULT_SHARPNESS`) smooths the sensing
         range, ``time_sharpness`` (1/s, ``None``: ``sharpness * min V``) the segment
         boundaries; ``constraint_stride`` checks the clearance every that many steps; ``sensing``
         (``"sigmoid"`` or ``"smoothstep"``) the sensing-range weight. The sharpness-independent
-        part (:class:`~activeslam.symbolic.SymbolicCore`) is built once per problem and reused.
+        part (:class:`~activeslam.planning.symbolic.SymbolicCore`) is built once per problem and reused.
         """
-        from activeslam.symbolic import SymbolicCore, build_symbolic
+        from activeslam.planning.symbolic import SymbolicCore, build_symbolic
 
         cache = self.__dict__.setdefault("_symbolic_cores", {})
-        key = (id(self.scenario), id(self.cost), repr(self.cost), int(constraint_stride),
-               sensing)
+        key = (id(self.scenario), id(self.cost), repr(self.cost), int(constraint_stride), sensing)
         if key not in cache:
-            cache[key] = SymbolicCore(self.scenario, self.cost, constraint_stride,
-                                      sensing=sensing, estimator=self.estimator)
-        return build_symbolic(self.scenario, self.cost, sharpness, time_sharpness,
-                              core=cache[key])
+            cache[key] = SymbolicCore(
+                self.scenario,
+                self.cost,
+                constraint_stride,
+                sensing=sensing,
+                estimator=self.estimator,
+            )
+        return build_symbolic(self.scenario, self.cost, sharpness, time_sharpness, core=cache[key])
 
-    def simulate(self, thetas: np.ndarray, rng: np.random.Generator | None,
-                 record: bool = False) -> RolloutBatch:
+    def simulate(
+        self, thetas: np.ndarray, rng: np.random.Generator | None, record: bool = False
+    ) -> RolloutBatch:
         """Roll out plans ``thetas (K, m)`` (not counted in the budget)."""
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         sc = self.scenario
-        return simulate(sc.system, self.estimator, sc.true_initial_state(), sc.prior_cov(),
-                        self.controls_map.controls(thetas), rng, sc.obstacle_list, record,
-                        # torch keeps no recording (a handful of plans, for figures): the
-                        # reference records it; the kernel records by itself
-                        backend="numpy" if record and self.backend == "torch"
-                        else self.backend, device="cpu" if record else self.device)
+        return simulate(
+            sc.system,
+            self.estimator,
+            sc.true_initial_state(),
+            sc.prior_cov(),
+            self.controls_map.controls(thetas),
+            rng,
+            sc.obstacle_list,
+            record,
+            # torch keeps no recording (a handful of plans, for figures): the
+            # reference records it; the kernel records by itself
+            backend="numpy" if record and self.backend == "torch" else self.backend,
+            device="cpu" if record else self.device,
+        )
 
     def score(self, batch: RolloutBatch, margin: float | None = None) -> CostTerms:
         """The cost of a batch of rollouts, with feasibility applied.
 
         Calls ``cost(batch, scenario)``, checks what it returned (a :class:`CostTerms` with
-        ``total (K,)`` and the terms :data:`~activeslam.costs.REQUIRED_TERMS`, else a
+        ``total (K,)`` and the terms :data:`~activeslam.planning.costs.REQUIRED_TERMS`, else a
         ``ValueError`` naming ``cost``), then marks a rollout that came within ``radius +
         margin`` of an obstacle infeasible (``margin``: the scenario's planning
         ``safety_margin``; the final evaluation passes 0, the paper's safety circle itself) and
@@ -125,20 +143,25 @@ class PlanningProblem:
         terms = self.cost(batch, self.scenario)
         name = type(self.cost).__name__
         if not isinstance(terms, CostTerms):
-            raise ValueError(f"cost: {name} returned a {type(terms).__name__}, expected a "  # noqa: TRY004
-                             "CostTerms")
+            raise ValueError(
+                f"cost: {name} returned a {type(terms).__name__}, expected a "  # noqa: TRY004
+                "CostTerms"
+            )
         K = batch.K
         total = np.asarray(terms.total, dtype=float)
         if total.shape != (K,):
             raise ValueError(f"cost: {name} returned total of shape {total.shape}, expected ({K},)")
         missing = [t for t in REQUIRED_TERMS if t not in terms.terms]
         if missing:
-            raise ValueError(f"cost: {name} returned no {', '.join(missing)} term(s); every cost "
-                             f"reports {', '.join(REQUIRED_TERMS)}")
+            raise ValueError(
+                f"cost: {name} returned no {', '.join(missing)} term(s); every cost "
+                f"reports {', '.join(REQUIRED_TERMS)}"
+            )
         for key, value in terms.terms.items():
             if np.shape(value) != (K,):
-                raise ValueError(f"cost: {name} term {key!r} has shape {np.shape(value)}, "
-                                 f"expected ({K},)")
+                raise ValueError(
+                    f"cost: {name} term {key!r} has shape {np.shape(value)}, expected ({K},)"
+                )
         margin = self.scenario.safety_margin if margin is None else float(margin)
         feasible = np.asarray(terms.feasible, bool) & (batch.min_clearance > margin)
         total = np.where(feasible & ~np.isnan(total), total, np.inf)
@@ -159,13 +182,15 @@ class PlanningProblem:
         noise = rng if self.rollout_noise else None
         out = []
         for start in range(0, thetas.shape[0], self.chunk_size):
-            chunk = thetas[start: start + self.chunk_size]
+            chunk = thetas[start : start + self.chunk_size]
             finite = np.all(np.isfinite(chunk), axis=1)
             safe = np.where(finite[:, None], self.clip(chunk), self.init_mean)
             terms = self.score(self.simulate(safe, noise))
             total = np.where(finite, terms.total, np.inf)
             out.append(CostTerms(total, terms.terms, terms.feasible & finite))
         self.rollouts += thetas.shape[0]
-        return CostTerms(np.concatenate([c.total for c in out]),
-                         {k: np.concatenate([c.terms[k] for c in out]) for k in out[0].terms},
-                         np.concatenate([c.feasible for c in out]))
+        return CostTerms(
+            np.concatenate([c.total for c in out]),
+            {k: np.concatenate([c.terms[k] for c in out]) for k in out[0].terms},
+            np.concatenate([c.feasible for c in out]),
+        )

@@ -6,7 +6,7 @@
 
 ``CostTerms.total`` is ``(K,)`` and ``CostTerms.terms`` holds at least ``goal``,
 ``uncertainty`` and ``control`` (each ``(K,)``). A cost does *not* judge feasibility: the planning
-problem does, once, for every cost (:meth:`activeslam.problem.PlanningProblem.score`): a rollout
+problem does, once, for every cost (:meth:`activeslam.planning.problem.PlanningProblem.score`): a rollout
 that came closer to an obstacle than its safety circle (radius plus the scenario's planning
 ``safety_margin``; the final evaluation uses the circle itself) is marked infeasible and its total
 set to ``+inf``, and so is a NaN total, so neither can ever be an elite.
@@ -17,7 +17,7 @@ The built-in costs share one form (:class:`GoalUncertaintyControl`)::
 
 with ``u = omega`` (the planned rotational speeds; ``V`` is constant) and differ in the
 uncertainty term, written on the belief-trajectory quantities both the numeric rollout
-(:class:`~activeslam.rollout.RolloutBatch`) and the symbolic one (:mod:`activeslam.symbolic`)
+(:class:`~activeslam.rollout.simulate.RolloutBatch`) and the symbolic one (:mod:`activeslam.planning.symbolic`)
 provide -- the final covariance ``Sigma_T`` and the accumulated information gain:
 
 * *terminal trace* (the paper's cost, section VI-A; A-optimality): ``w_trace trace(Sigma_T)``;
@@ -43,7 +43,7 @@ silently optimised with its parent's term (:func:`symbolic_uncertainty_of`). A c
 symbolic form (``max_eigenvalue``: not differentiable where eigenvalues cross; any protocol-only
 plug-in) works with every sampling optimizer and is refused, naming the cost, by casadi and scp.
 The batched gradient planner (torch_adam) calls the same method with torch tensors, the
-covariances ``(K, n, n)`` and gains ``(K,)`` of K plans (:mod:`activeslam.smoothed`); the
+covariances ``(K, n, n)`` and gains ``(K,)`` of K plans (:mod:`activeslam.rollout.smoothed`); the
 built-in forms take both.
 
 Every weight is a required constructor argument: its value, and the reason for it, live in the
@@ -56,11 +56,22 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from slambase.types import CostTerms
-from slambase.validation import check_scalar
+from activeslam.core import ops
+from activeslam.core.types import CostTerms
+from activeslam.core.validation import check_scalar
 
-__all__ = ["REQUIRED_TERMS", "Cost", "CostTerms", "GoalUncertaintyControl", "InformationGain",
-           "LogDet", "MaxEigenvalue", "TerminalTrace", "goal_term", "symbolic_uncertainty_of"]
+__all__ = [
+    "REQUIRED_TERMS",
+    "Cost",
+    "CostTerms",
+    "GoalUncertaintyControl",
+    "InformationGain",
+    "LogDet",
+    "MaxEigenvalue",
+    "TerminalTrace",
+    "goal_term",
+    "symbolic_uncertainty_of",
+]
 
 #: the terms every cost reports (the result table's ``cost_goal``, ``cost_uncertainty``,
 #: ``cost_control``)
@@ -107,8 +118,7 @@ class GoalUncertaintyControl(Cost):
     """
 
     def __init__(self, *, control_weight: float, goal_weight: float):
-        self.control_weight = check_scalar("cost.control_weight", control_weight,
-                                           nonnegative=True)
+        self.control_weight = check_scalar("cost.control_weight", control_weight, nonnegative=True)
         self.goal_weight = check_scalar("cost.goal_weight", goal_weight, nonnegative=True)
 
     @abstractmethod
@@ -119,8 +129,10 @@ class GoalUncertaintyControl(Cost):
         goal = self.goal_weight * goal_term(batch, scenario)
         uncertainty = np.asarray(self.uncertainty(batch, scenario), dtype=float)
         control = 0.5 * self.control_weight * batch.control_sq
-        return CostTerms(goal + uncertainty + control,
-                         {"goal": goal, "uncertainty": uncertainty, "control": control})
+        return CostTerms(
+            goal + uncertainty + control,
+            {"goal": goal, "uncertainty": uncertainty, "control": control},
+        )
 
 
 def symbolic_uncertainty_of(cost):
@@ -132,45 +144,19 @@ def symbolic_uncertainty_of(cost):
     the numeric term it stands for.
     """
     cls = type(cost)
-    if not isinstance(cost, GoalUncertaintyControl) \
-            or cls.__call__ is not GoalUncertaintyControl.__call__:
+    if (
+        not isinstance(cost, GoalUncertaintyControl)
+        or cls.__call__ is not GoalUncertaintyControl.__call__
+    ):
         return None
     if "symbolic_uncertainty" not in cls.__dict__ or "uncertainty" not in cls.__dict__:
         return None
     return cost.symbolic_uncertainty
 
 
-def _is_casadi(x) -> bool:
-    return type(x).__module__.split(".")[0] == "casadi"
-
-
 def _block(cov, over: str, n_robots: int):
     """``cov (..., n, n)`` (numpy, torch) or ``(n, n)`` (CasADi), or its robots' pose block."""
-    if over == "state":
-        return cov
-    m = 3 * int(n_robots)
-    return cov[:m, :m] if _is_casadi(cov) else cov[..., :m, :m]
-
-
-def _symbolic_trace(cov):
-    """``trace`` of a CasADi ``(n, n)`` or of a batched torch ``(K, n, n)`` covariance (the
-    forms ``symbolic_uncertainty`` takes: the CasADi graph, the torch smoothed rollout)."""
-    if _is_casadi(cov):
-        import casadi as ca
-
-        return ca.trace(cov)
-    return cov.diagonal(dim1=-2, dim2=-1).sum(-1)
-
-
-def _symbolic_log_det(S):
-    """``log det S = 2 sum_i log L_ii`` (Cholesky) of a CasADi or batched torch SPD matrix."""
-    if _is_casadi(S):
-        from activeslam.symbolic import cholesky_log_det
-
-        return cholesky_log_det(S)
-    import torch
-
-    return 2.0 * torch.log(torch.linalg.cholesky(S).diagonal(dim1=-2, dim2=-1)).sum(-1)
+    return cov if over == "state" else ops.pose_block(cov, 3 * int(n_robots))
 
 
 def _check_over(over) -> str:
@@ -192,7 +178,7 @@ class TerminalTrace(GoalUncertaintyControl):
         return self.w_trace * np.einsum("kii->k", batch.final_belief.cov)
 
     def symbolic_uncertainty(self, cov, information_gain, scenario):
-        return self.w_trace * _symbolic_trace(cov)
+        return self.w_trace * ops.trace(cov)
 
 
 class InformationGain(GoalUncertaintyControl):
@@ -224,8 +210,7 @@ class LogDet(GoalUncertaintyControl):
 
     name = "log_det"
 
-    def __init__(self, *, w_logdet: float, over: str, control_weight: float,
-                 goal_weight: float):
+    def __init__(self, *, w_logdet: float, over: str, control_weight: float, goal_weight: float):
         super().__init__(control_weight=control_weight, goal_weight=goal_weight)
         self.w_logdet = check_scalar("cost.w_logdet", w_logdet, nonnegative=True)
         self.over = _check_over(over)
@@ -238,7 +223,7 @@ class LogDet(GoalUncertaintyControl):
         return self.w_logdet * np.where(finite, logdet, np.nan)
 
     def symbolic_uncertainty(self, cov, information_gain, scenario):
-        return self.w_logdet * _symbolic_log_det(_block(cov, self.over, scenario.n_robots))
+        return self.w_logdet * ops.log_det(_block(cov, self.over, scenario.n_robots))
 
 
 class MaxEigenvalue(GoalUncertaintyControl):
@@ -251,8 +236,7 @@ class MaxEigenvalue(GoalUncertaintyControl):
 
     name = "max_eigenvalue"
 
-    def __init__(self, *, w_maxeig: float, over: str, control_weight: float,
-                 goal_weight: float):
+    def __init__(self, *, w_maxeig: float, over: str, control_weight: float, goal_weight: float):
         super().__init__(control_weight=control_weight, goal_weight=goal_weight)
         self.w_maxeig = check_scalar("cost.w_maxeig", w_maxeig, nonnegative=True)
         self.over = _check_over(over)

@@ -48,7 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slambase.validation import as_finite_array, check_scalar
+from activeslam.core.validation import as_finite_array, check_scalar
 
 #: elements of the per-chunk temporaries in :meth:`PiecewiseAcceleration.accelerations`
 #: (32k doubles = 256 kB: an L2 cache's worth)
@@ -78,22 +78,34 @@ class PiecewiseAcceleration:
     min_duration: float = 0.0
 
     def __post_init__(self):
-        object.__setattr__(self, "n_robots", check_scalar("n_robots", self.n_robots,
-                                                           integer=True, minimum=1))
-        object.__setattr__(self, "segments", check_scalar("segments", self.segments,
-                                                          integer=True, minimum=1))
-        object.__setattr__(self, "horizon_steps", check_scalar(
-            "horizon_steps", self.horizon_steps, integer=True, minimum=1))
+        object.__setattr__(
+            self, "n_robots", check_scalar("n_robots", self.n_robots, integer=True, minimum=1)
+        )
+        object.__setattr__(
+            self, "segments", check_scalar("segments", self.segments, integer=True, minimum=1)
+        )
+        object.__setattr__(
+            self,
+            "horizon_steps",
+            check_scalar("horizon_steps", self.horizon_steps, integer=True, minimum=1),
+        )
         object.__setattr__(self, "dt", check_scalar("dt", self.dt, positive=True))
-        object.__setattr__(self, "speeds", as_finite_array("speeds", self.speeds,
-                                                           shape=(self.n_robots,)))
-        object.__setattr__(self, "initial_omega", as_finite_array(
-            "initial_omega", self.initial_omega, shape=(self.n_robots,)))
-        object.__setattr__(self, "min_duration", check_scalar(
-            "min_duration", self.min_duration, nonnegative=True))
+        object.__setattr__(
+            self, "speeds", as_finite_array("speeds", self.speeds, shape=(self.n_robots,))
+        )
+        object.__setattr__(
+            self,
+            "initial_omega",
+            as_finite_array("initial_omega", self.initial_omega, shape=(self.n_robots,)),
+        )
+        object.__setattr__(
+            self, "min_duration", check_scalar("min_duration", self.min_duration, nonnegative=True)
+        )
         if not self.segments * self.min_duration < self.horizon:
-            raise ValueError(f"min_duration: expected segments * min_duration < T = "
-                             f"{self.horizon:g} s, got {self.segments} * {self.min_duration:g}")
+            raise ValueError(
+                f"min_duration: expected segments * min_duration < T = "
+                f"{self.horizon:g} s, got {self.segments} * {self.min_duration:g}"
+            )
 
     @property
     def dim(self) -> int:
@@ -111,9 +123,10 @@ class PiecewiseAcceleration:
 
     def duration_mask(self) -> np.ndarray:
         """``(m,)`` bool: which plan entries are duration fractions ``v_i`` (the others
-        accelerations)."""
+        accelerations).
+        """
         per_robot = np.zeros(2 * self.segments - 1, dtype=bool)
-        per_robot[0: 2 * self.segments - 2: 2] = True
+        per_robot[0 : 2 * self.segments - 2 : 2] = True
         return np.tile(per_robot, self.n_robots)
 
     def equal_fractions(self) -> np.ndarray:
@@ -127,12 +140,13 @@ class PiecewiseAcceleration:
             raise ValueError(f"thetas: expected shape (K, {self.dim}), got {thetas.shape}")
         S = self.segments
         per_robot = thetas.reshape(thetas.shape[0], self.n_robots, 2 * S - 1)
-        fractions = per_robot[..., 0: 2 * S - 2: 2]
+        fractions = per_robot[..., 0 : 2 * S - 2 : 2]
         acc = per_robot[..., 1::2]
         acc = np.concatenate([acc, per_robot[..., -1:]], axis=-1)  # (a_1, ..., a_S)
         if np.any(~((fractions >= 0) & (fractions <= 1))):
-            raise ValueError("thetas: duration fractions must lie in [0, 1] (keep plans inside "
-                             "the bounds)")
+            raise ValueError(
+                "thetas: duration fractions must lie in [0, 1] (keep plans inside the bounds)"
+            )
         free = np.empty(fractions.shape[:-1] + (S,))
         left = np.full(fractions.shape[:-1], self.free_time)
         for i in range(S - 1):
@@ -143,7 +157,8 @@ class PiecewiseAcceleration:
 
     def accelerations(self, thetas: np.ndarray) -> np.ndarray:
         """Mean angular acceleration over each step, ``a_k = (A(t_{k+1}) - A(t_k)) / dt``
-        with ``A(t) = int_0^t a``: ``(K, N, R)``."""
+        with ``A(t) = int_0^t a``: ``(K, N, R)``.
+        """
         durations, acc = self.split(thetas)
         starts = np.cumsum(durations, axis=-1) - durations  # (K, R, S)
         t = np.arange(self.horizon_steps + 1) * self.dt  # t_k
@@ -162,7 +177,8 @@ class PiecewiseAcceleration:
 
     def omegas(self, thetas: np.ndarray) -> np.ndarray:
         """Mean rotational speed over each step, ``omega(t_k) + a_k dt / 2``: ``(K, N, R)``,
-        with ``omega(t_k)`` of eq. (29) (``omega(t_0)`` = initial)."""
+        with ``omega(t_k)`` of eq. (29) (``omega(t_0)`` = initial).
+        """
         acc = self.accelerations(thetas)
         increments = np.cumsum(acc[:, :-1] * self.dt, axis=1)
         omega = np.empty_like(acc)

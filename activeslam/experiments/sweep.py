@@ -1,14 +1,14 @@
 """Sweep bookkeeping: job folder names, the job marker, thread pinning, the multirun callback.
 
-A job's life, as the app runs it (:func:`activeslam.app.main`):
+A job's life, as the app runs it (:func:`activeslam.experiments.app.main`):
 
 1. its folder is named by its overrides (:func:`job_dir_name`, the ``activeslam_job_dir``
    resolver used by ``hydra.sweep.subdir``), so re-running a sweep maps every job to the same
    folder and a bigger sweep adds folders beside the old ones;
-2. before any work it writes ``job.json`` (:data:`MARKER`) with ``status = running``, the config
+2. before any work it writes ``job.json`` (:mod:`activeslam.experiments.markers`) with ``status = running``, the config
    hash and its overrides; the final status (``ok``, ``failed``, ``interrupted``) replaces it at
    the end. A folder whose marker is not final and that has no ``result.parquet`` is a job that
-   never finished (Ctrl-C, a killed process): :mod:`activeslam.collect` lists it as ``missing``;
+   never finished (Ctrl-C, a killed process): :mod:`activeslam.experiments.collect` lists it as ``missing``;
 3. a folder that already holds a finished job is never overwritten by a different config (the
    hash differs); with ``resume=true`` a finished ``ok`` job of the same config is skipped.
 
@@ -16,7 +16,7 @@ A job's life, as the app runs it (:func:`activeslam.app.main`):
 jobs' threads before the launcher starts its workers and, when every job has returned, writes the
 sweep's table and prints one line per job that did not end ``ok``. Jobs never raise (the app turns
 every exception into a failed row), so Hydra always reaches ``on_multirun_end``; should it not
-(Ctrl-C), :func:`activeslam.app.main` collects the table itself, and ``python -m
+(Ctrl-C), :func:`activeslam.experiments.app.main` collects the table itself, and ``python -m
 activeslam.collect DIR`` rebuilds it at any time.
 """
 
@@ -26,19 +26,23 @@ import hashlib
 import json
 import os
 import re
-from datetime import UTC, datetime
+import sys
 from pathlib import Path
 
 from hydra.experimental.callback import Callback
 from omegaconf import OmegaConf
 
-MARKER = "job.json"
-TRACEBACK = "traceback.txt"
-#: final marker states; any other state (``running``) means the job never finished
-FINAL_STATES = ("ok", "failed", "interrupted")
+from activeslam.experiments.collect import collect
+
 #: thread variables the BLAS / OpenMP / numba runtimes read when they load
-THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
-              "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "NUMBA_NUM_THREADS")
+THREAD_ENV = (
+    "OMP_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "NUMEXPR_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+    "NUMBA_NUM_THREADS",
+)
 #: longest readable part of a job folder name; 255 bytes is the usual file-name limit and a
 #: sweep over many keys gets long, so longer names are cut and keep a hash of the full string
 MAX_NAME = 200
@@ -68,30 +72,11 @@ if not OmegaConf.has_resolver("activeslam_job_dir"):
 
 def config_hash(plain_cfg: dict) -> str:
     """Hash of a resolved config: what makes a job this job (``hydra``, ``resume`` and ``threads``
-    left out: none of them changes a result)."""
+    left out: none of them changes a result).
+    """
     cfg = {k: v for k, v in plain_cfg.items() if k not in ("hydra", "resume", "threads")}
     text = json.dumps(cfg, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-def now_iso() -> str:
-    return datetime.now(UTC).isoformat(timespec="microseconds")
-
-
-def read_marker(job_dir: Path) -> dict | None:
-    try:
-        return json.loads((Path(job_dir) / MARKER).read_text())
-    except (OSError, ValueError):
-        return None
-
-
-def write_marker(job_dir: Path, **fields) -> None:
-    """Write ``job.json`` atomically (a reader sees the old or the new marker, never half)."""
-    path = Path(job_dir) / MARKER
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(fields, indent=1, default=str))
-    os.replace(tmp, path)
 
 
 def pin_threads(n: int) -> None:
@@ -150,20 +135,19 @@ class SweepCallback(Callback):
 
 def finish_sweep(sweep_dir: Path, interrupted: bool = False) -> int:
     """Write the sweep's table, print one line per job not ``ok``; returns the exit status."""
-    from activeslam.collect import collect
-
     table = collect(sweep_dir)
     bad = table[table["status"] != "ok"]
     refused = []
     if conflicts_path(sweep_dir).exists():
         refused = [line for line in conflicts_path(sweep_dir).read_text().splitlines() if line]
-    print(f"\nsweep {sweep_dir}: {len(table)} jobs, {int((table['status'] == 'ok').sum())} ok, "
-          f"{int((table['status'] == 'failed').sum())} failed, "
-          f"{int((table['status'] == 'missing').sum())} missing"
-          + (f", {len(refused)} refused" if refused else "")
-          + f"; table: {Path(sweep_dir) / 'results.parquet'}", flush=True)
-    import sys
-
+    print(
+        f"\nsweep {sweep_dir}: {len(table)} jobs, {int((table['status'] == 'ok').sum())} ok, "
+        f"{int((table['status'] == 'failed').sum())} failed, "
+        f"{int((table['status'] == 'missing').sum())} missing"
+        + (f", {len(refused)} refused" if refused else "")
+        + f"; table: {Path(sweep_dir) / 'results.parquet'}",
+        flush=True,
+    )
     for _, row in bad.iterrows():
         print(f"error: job {row['job']}: {row['status']}: {row['error']}", file=sys.stderr)
     for line in refused:

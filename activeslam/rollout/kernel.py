@@ -1,6 +1,6 @@
 """Compiled belief rollout for the EKF, the Joseph EKF and the local-sigma-point UKF (numba).
 
-:func:`activeslam.rollout.simulate` on its reference path runs K rollouts step by step over the
+:func:`activeslam.rollout.simulate.simulate` on its reference path runs K rollouts step by step over the
 whole batch: every step touches all K covariances (``K n^2`` doubles, far more than a core's
 cache at K = 200), so the batched numpy path streams the covariances through memory several
 times per step and pays Python overhead per sighting. This kernel turns the loops around: each
@@ -16,8 +16,8 @@ once, at the end of the block. That halves the ``O(n^2)`` work of every sighting
 ``O(n^2)`` term of a step. A row ``c`` of ``P`` that a sighting needs is read as
 ``P[min(c, i), max(c, i)]``.
 
-The arithmetic is the structured path of :mod:`estimators.ekf` (and the local path of
-:mod:`estimators.ukf`), operation for operation in the same order, so the kernel reproduces the
+The arithmetic is the structured path of :mod:`activeslam.estimators.ekf` (and the local path of
+:mod:`activeslam.estimators.ukf`), operation for operation in the same order, so the kernel reproduces the
 numpy reference to round-off (``tests/test_kernel.py`` checks 1e-12 on every scenario):
 
 * EKF predict, eq. (11): ``Phi P Phi^T + Q``. ``Phi`` is the identity but for the ``x_r, y_r``
@@ -25,16 +25,16 @@ numpy reference to round-off (``tests/test_kernel.py`` checks 1e-12 on every sce
   block (upper triangle: robot rows, landmark columns) it is a row update
   ``P[x_r, l] += a_r P[phi_r, l]``; the small ``3R x 3R`` robot block is copied out, updated by
   rows, then columns, ``Q_r = g0 diag(var_r) g0^T`` added (``var_r`` =
-  :attr:`~activeslam.system.System.wheel_increment_var`, ``g0`` the eq. (18) matrix without
+  :attr:`~activeslam.model.system.System.wheel_increment_var`, ``g0`` the eq. (18) matrix without
   ``dt``), symmetrised as the reference does, and written back. The landmark block is unchanged.
 * EKF update per visible sighting, in ``system.pairs`` order, ``H`` at the current mean (eq.
   12/28): ``U^T = H P`` from the five touched rows, ``S = H U + R_j``; standard form
   ``P - V V^T`` with ``V^T = L^-1 U^T`` (closed-form 2x2 Cholesky of ``S``; the gain form
   ``P - (K U^T + U K^T)/2`` if ``S`` is not positive definite); Joseph form
   ``P + K Z^T + Z K^T`` with ``Z = K S / 2 - U``.
-* UKF (:class:`estimators.ukf.UKF` with ``local=True``): predict on the sigma points of the
+* UKF (:class:`activeslam.estimators.ukf.UKF` with ``local=True``): predict on the sigma points of the
   ``3R``-dimensional robot marginal, the robot-landmark block by the statistical linearisation
-  ``A = Wc_1 c D^T L^-1`` (the derivation is in :mod:`estimators.ukf`); update per sighting on
+  ``A = Wc_1 c D^T L^-1`` (the derivation is in :mod:`activeslam.estimators.ukf`); update per sighting on
   the 11 sigma points of the five touched states, which gives an effective ``H~`` (``2 x 5``)
   and the sigma-point ``S``, then exactly the EKF's rank-2 ``P - V V^T`` correction. So the UKF
   costs an EKF's ``O(n^2)`` per sighting plus ``O(1)`` sigma-point work.
@@ -58,8 +58,12 @@ loop; written as ``range(i, n)`` on the full row it stayed scalar.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numba import njit, prange
+
+from activeslam.core.types import Belief
+from activeslam.rollout.batch import Recording, RolloutBatch
 
 #: estimator codes of the kernel (``mode``)
 EKF_MODE, JOSEPH_MODE, UKF_MODE = 0, 1, 2
@@ -68,7 +72,7 @@ _TWO_PI = 2.0 * np.pi
 
 @njit(cache=True, inline="always")
 def _wrap(a):
-    """``slambase.linalg.wrap_angle``: to ``[-pi, pi)`` (floor modulo, as numpy's ``%``)."""
+    """``activeslam.core.linalg.wrap_angle``: to ``[-pi, pi)`` (floor modulo, as numpy's ``%``)."""
     return (a + np.pi) % _TWO_PI - np.pi
 
 
@@ -98,7 +102,7 @@ def _rank2_update(Pk, n, Ut, Gt, Zt, s00, s01, s10, s11, joseph, r0, r1, mk, upd
     """``P <- P - U S^-1 U^T`` (standard) or the Joseph form, upper triangle; ``m += K r``.
 
     ``Ut`` holds ``U^T = H P`` (2 x n), ``S`` is given by its four entries. As
-    :meth:`estimators.ekf.KalmanFilter._sighting` (see there for the forms).
+    :meth:`activeslam.estimators.ekf.KalmanFilter._sighting` (see there for the forms).
     """
     if not joseph and s00 > 0.0:
         l00 = np.sqrt(s00)
@@ -164,7 +168,7 @@ def _rank2_update(Pk, n, Ut, Gt, Zt, s00, s01, s10, s11, joseph, r0, r1, mk, upd
         b0 = f0[i:]
         b1 = f1[i:]
         for q in range(n - i):
-            row[q] += ((k0 * b0[q] + k1 * b1[q]) + (a0[q] * y0 + a1[q] * y1))
+            row[q] += (k0 * b0[q] + k1 * b1[q]) + (a0[q] * y0 + a1[q] * y1)
     if update_mean:
         for i in range(n):
             mk[i] += g0[i] * r0
@@ -173,10 +177,43 @@ def _rank2_update(Pk, n, Ut, Gt, Zt, s00, s01, s10, s11, joseph, r0, r1, mk, upd
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v, noisy, sense,
-                  cols, meas_var, meas_std, robot_target, dt, alpha, range2, centers, radii,
-                  mode, ukf_p, ukf_u, lm_sight, rb_sight, mutual, info_gain, min_clear, fail,
-                  record, s_off, rec_true, rec_est, rec_var, rec_trace, rec_vis):
+def rollout_block(
+    P,
+    m,
+    truth,
+    controls,
+    wheel_std,
+    wheel_var,
+    noise_w,
+    noise_v,
+    noisy,
+    sense,
+    cols,
+    meas_var,
+    meas_std,
+    robot_target,
+    dt,
+    alpha,
+    range2,
+    centers,
+    radii,
+    mode,
+    ukf_p,
+    ukf_u,
+    lm_sight,
+    rb_sight,
+    mutual,
+    info_gain,
+    min_clear,
+    fail,
+    record,
+    s_off,
+    rec_true,
+    rec_est,
+    rec_var,
+    rec_trace,
+    rec_vis,
+):
     """Advance K rollouts through ``controls.shape[1]`` steps, in place.
 
     Args (K samples, B steps in this block, R robots, J sightings, n states, O obstacles):
@@ -434,8 +471,13 @@ def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v,
                         src = Pk[cq, cq:]
                         for i in range(n - cq):
                             dst[i] = src[i]
-                    c0, c1, c2, c3, c4 = (cols[j, 0], cols[j, 1], cols[j, 2], cols[j, 3],
-                                          cols[j, 4])
+                    c0, c1, c2, c3, c4 = (
+                        cols[j, 0],
+                        cols[j, 1],
+                        cols[j, 2],
+                        cols[j, 3],
+                        cols[j, 4],
+                    )
                     y0 = 0.0
                     y1 = 0.0
                     if track:
@@ -514,19 +556,44 @@ def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v,
                     h00, h01, h02, h03, h04 = Hc[0, 0], Hc[0, 1], Hc[0, 2], Hc[0, 3], Hc[0, 4]
                     h10, h11, h12, h13, h14 = Hc[1, 0], Hc[1, 1], Hc[1, 2], Hc[1, 3], Hc[1, 4]
                     for i in range(n):
-                        p0, p1, p2, p3, p4 = rows[0, i], rows[1, i], rows[2, i], rows[3, i], \
-                            rows[4, i]
+                        p0, p1, p2, p3, p4 = (
+                            rows[0, i],
+                            rows[1, i],
+                            rows[2, i],
+                            rows[3, i],
+                            rows[4, i],
+                        )
                         Ut[0, i] = h00 * p0 + h01 * p1 + h02 * p2 + h03 * p3 + h04 * p4
                         Ut[1, i] = h10 * p0 + h11 * p1 + h12 * p2 + h13 * p3 + h14 * p4
                     if not ukf:
-                        s00 = (Ut[0, c0] * h00 + Ut[0, c1] * h01 + Ut[0, c2] * h02
-                               + Ut[0, c3] * h03 + Ut[0, c4] * h04) + meas_var[j, 0]
-                        s01 = (Ut[0, c0] * h10 + Ut[0, c1] * h11 + Ut[0, c2] * h12
-                               + Ut[0, c3] * h13 + Ut[0, c4] * h14)
-                        s10 = (Ut[1, c0] * h00 + Ut[1, c1] * h01 + Ut[1, c2] * h02
-                               + Ut[1, c3] * h03 + Ut[1, c4] * h04)
-                        s11 = (Ut[1, c0] * h10 + Ut[1, c1] * h11 + Ut[1, c2] * h12
-                               + Ut[1, c3] * h13 + Ut[1, c4] * h14) + meas_var[j, 1]
+                        s00 = (
+                            Ut[0, c0] * h00
+                            + Ut[0, c1] * h01
+                            + Ut[0, c2] * h02
+                            + Ut[0, c3] * h03
+                            + Ut[0, c4] * h04
+                        ) + meas_var[j, 0]
+                        s01 = (
+                            Ut[0, c0] * h10
+                            + Ut[0, c1] * h11
+                            + Ut[0, c2] * h12
+                            + Ut[0, c3] * h13
+                            + Ut[0, c4] * h14
+                        )
+                        s10 = (
+                            Ut[1, c0] * h00
+                            + Ut[1, c1] * h01
+                            + Ut[1, c2] * h02
+                            + Ut[1, c3] * h03
+                            + Ut[1, c4] * h04
+                        )
+                        s11 = (
+                            Ut[1, c0] * h10
+                            + Ut[1, c1] * h11
+                            + Ut[1, c2] * h12
+                            + Ut[1, c3] * h13
+                            + Ut[1, c4] * h14
+                        ) + meas_var[j, 1]
                     else:
                         s00 = wc0 * Zs[0, 0] * Zs[0, 0]
                         s01 = wc0 * Zs[0, 0] * Zs[0, 1]
@@ -541,8 +608,9 @@ def rollout_block(P, m, truth, controls, wheel_std, wheel_var, noise_w, noise_v,
                         s11 += meas_var[j, 1]
                         s01 = 0.5 * (s01 + s10)
                         s10 = s01
-                    _rank2_update(Pk, n, Ut, Gt, Zt, s00, s01, s10, s11, joseph, y0 - z0,
-                                  y1 - z1, mk, track)
+                    _rank2_update(
+                        Pk, n, Ut, Gt, Zt, s00, s01, s10, s11, joseph, y0 - z0, y1 - z1, mk, track
+                    )
                 if fail[k]:
                     break
                 tr_post = 0.0
@@ -583,16 +651,11 @@ def _ukf_weights(estimator, d: int) -> np.ndarray:
     return np.array([Wm[0], Wc[0], Wm[1], c], dtype=float)
 
 
-def simulate_batch(system, mode, estimator, truth, prior, controls, rng, obstacles, sense,
-                   record):
-    """The compiled rollout behind :func:`activeslam.rollout.simulate`, fed the reference's
-    noise stream; returns its :class:`~activeslam.rollout.RolloutBatch`, or ``None`` when a UKF
+def simulate_batch(system, mode, estimator, truth, prior, controls, rng, obstacles, sense, record):
+    """The compiled rollout behind :func:`activeslam.rollout.simulate.simulate`, fed the reference's
+    noise stream; returns its :class:`~activeslam.rollout.simulate.RolloutBatch`, or ``None`` when a UKF
     sigma-point covariance was not positive definite (the caller reruns on the reference path).
     """
-    import numba
-
-    from activeslam.rollout import Recording, RolloutBatch
-
     K, N = controls.shape[:2]
     R, J = system.n_robots, system.n_measurements
     P = np.ascontiguousarray(prior.cov, dtype=float).copy()
@@ -600,8 +663,7 @@ def simulate_batch(system, mode, estimator, truth, prior, controls, rng, obstacl
     truth = np.ascontiguousarray(truth, dtype=float).copy()
     noisy = rng is not None
     track = noisy or mode == UKF_MODE
-    cols = np.array([system.measurement_columns(j) for j in range(J)],
-                    dtype=np.int64).reshape(J, 5)
+    cols = np.array([system.measurement_columns(j) for j in range(J)], dtype=np.int64).reshape(J, 5)
     obs = system.pairs[:, 0]
     meas_std = np.ascontiguousarray(system.measurement_noise_std[obs], dtype=float).reshape(J, 2)
     meas_var = np.ascontiguousarray(
@@ -653,15 +715,46 @@ def simulate_batch(system, mode, estimator, truth, prior, controls, rng, obstacl
             if noisy:
                 e = rng.standard_normal((s1 - s0, per_step))
                 nw = np.ascontiguousarray(e[:, : K * 2 * R].reshape(s1 - s0, K, R, 2))
-                nv = np.ascontiguousarray(e[:, K * 2 * R:].reshape(s1 - s0, K, J, 2))
+                nv = np.ascontiguousarray(e[:, K * 2 * R :].reshape(s1 - s0, K, J, 2))
             else:
                 nw = nv = empty
-            rollout_block(P, m, truth if track else m, np.ascontiguousarray(controls[:, s0:s1]),
-                          wheel_std, wheel_var, nw, nv, noisy, np.ascontiguousarray(sense[s0:s1]),
-                          cols, meas_var, meas_std, robot_target, float(system.dt),
-                          float(system.wheel_base), float(system.sensing_range) ** 2, centers,
-                          radii, int(mode), ukf_p, ukf_u, lm, rb, mutual, info, min_clear, fail,
-                          bool(record), s0, rec_true, rec_est, rec_var, rec_trace, rec_vis)
+            rollout_block(
+                P,
+                m,
+                truth if track else m,
+                np.ascontiguousarray(controls[:, s0:s1]),
+                wheel_std,
+                wheel_var,
+                nw,
+                nv,
+                noisy,
+                np.ascontiguousarray(sense[s0:s1]),
+                cols,
+                meas_var,
+                meas_std,
+                robot_target,
+                float(system.dt),
+                float(system.wheel_base),
+                float(system.sensing_range) ** 2,
+                centers,
+                radii,
+                int(mode),
+                ukf_p,
+                ukf_u,
+                lm,
+                rb,
+                mutual,
+                info,
+                min_clear,
+                fail,
+                bool(record),
+                s0,
+                rec_true,
+                rec_est,
+                rec_var,
+                rec_trace,
+                rec_vis,
+            )
             if fail.any():
                 return None
     finally:
@@ -670,9 +763,18 @@ def simulate_batch(system, mode, estimator, truth, prior, controls, rng, obstacl
     control_sq = (controls[..., 1] ** 2).sum(axis=(1, 2)) * system.dt
     recording = None
     if record:
-        lms = m[:, 3 * R:].reshape(K, system.n_landmarks, 2)
+        lms = m[:, 3 * R :].reshape(K, system.n_landmarks, 2)
         recording = Recording(rec_true, rec_est, rec_var, rec_trace, rec_vis, lms.copy())
-    from estimators.base import Belief
-
-    return RolloutBatch(final_true, Belief(m, P), lm, rb, mutual, info, control_sq, min_clear, N,
-                        int(sense.sum()), recording)
+    return RolloutBatch(
+        final_true,
+        Belief(m, P),
+        lm,
+        rb,
+        mutual,
+        info,
+        control_sq,
+        min_clear,
+        N,
+        int(sense.sum()),
+        recording,
+    )

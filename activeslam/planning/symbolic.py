@@ -1,7 +1,7 @@
 """The smoothed planning problem as CasADi Functions, for IPOPT and SCP.
 
 The cost of a plan ``theta`` as a differentiable CasADi expression: the smoothed belief rollout
-of :mod:`activeslam.smoothed`, whose docstring has the maths (the recursion per step, the
+of :mod:`activeslam.rollout.smoothed`, whose docstring has the maths (the recursion per step, the
 smoothing, the skipped sightings, the cost and the obstacle clearances). Every piece of a step is
 a function of that module, called here with :data:`CASADI_OPS`; this module adds the plumbing:
 
@@ -18,22 +18,23 @@ a function of that module, called here with :data:`CASADI_OPS`; this module adds
 
 The covariance is the EKF's and the Joseph-form EKF's (:data:`MODELLED_ESTIMATORS`); any other
 estimator (the UKF, a subclass, a plug-in), or a cost without its own ``symbolic_uncertainty``
-(:func:`activeslam.costs.symbolic_uncertainty_of`), is refused with a ``ValueError`` naming
+(:func:`activeslam.planning.costs.symbolic_uncertainty_of`), is refused with a ``ValueError`` naming
 ``estimator`` or ``cost``: never planned silently with a substitute.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
 
-from activeslam import model, smoothed
-from activeslam.costs import symbolic_uncertainty_of
-from estimators.ekf import EKF, JosephEKF
-from slambase.validation import check_scalar
+from activeslam.core.ops import casadi_ops
+from activeslam.core.validation import check_scalar
+from activeslam.estimators.ekf import EKF, JosephEKF
+from activeslam.model import equations as model
+from activeslam.planning.costs import symbolic_uncertainty_of
+from activeslam.rollout import smoothed
 
 #: default sensing-range smoothing, 1/m: the sigmoid goes from 0.05 to 0.95 over +-0.3 m
 DEFAULT_SHARPNESS = 10.0
@@ -41,12 +42,8 @@ DEFAULT_SHARPNESS = 10.0
 DEFAULT_SKIP_BELOW = 1e-12
 
 
-#: the ops namespace of :mod:`activeslam.model`'s equations on CasADi ``SX`` / ``MX`` / ``DM``
-#: (CasADi's own names differ from the array API's: ``fmax``, ``fabs``...)
-CASADI_OPS = SimpleNamespace(
-    sin=ca.sin, cos=ca.cos, tanh=ca.tanh, exp=ca.exp, log1p=ca.log1p, abs=ca.fabs,
-    maximum=ca.fmax, clip=lambda x, lo, hi: ca.fmin(ca.fmax(x, lo), hi),
-    matrix_transpose=lambda a: a.T)
+#: the ops namespace of the model's equations on CasADi
+CASADI_OPS = casadi_ops()
 
 
 #: the estimator classes whose covariance recursion the symbolic rollout reproduces (exact types)
@@ -55,44 +52,22 @@ MODELLED_ESTIMATORS = (EKF, JosephEKF)
 
 def check_symbolic_support(cost, estimator=None):
     """The cost's symbolic uncertainty term; ``ValueError`` naming ``cost`` or ``estimator``
-    when the symbolic rollout does not model them (never a silent substitute)."""
+    when the symbolic rollout does not model them (never a silent substitute).
+    """
     if estimator is not None and type(estimator) not in MODELLED_ESTIMATORS:
         raise ValueError(
             f"estimator: the gradient optimizers (casadi, scp) plan on a symbolic EKF / Joseph-EKF "
             f"model and have none of {type(estimator).__name__}; choose estimator=ekf or "
-            "joseph_ekf, or a sampling optimizer (cem, pi2, random)")
+            "joseph_ekf, or a sampling optimizer (cem, pi2, random)"
+        )
     term = symbolic_uncertainty_of(cost)
     if term is None:
         raise ValueError(
             f"cost: the gradient optimizers (casadi, scp) need a symbolic form of "
             f"{type(cost).__name__} (a symbolic_uncertainty method defined in its own class) "
-            "and it has none; use a sampling optimizer (cem, pi2, random) or add one")
+            "and it has none; use a sampling optimizer (cem, pi2, random) or add one"
+        )
     return term
-
-
-def _log_det_function(n: int) -> ca.Function:
-    """``A (n, n) SPD -> log det A = 2 sum_i log L_ii`` by an unrolled Cholesky (SX)."""
-    A = ca.SX.sym("A", n, n)
-    L = [[None] * n for _ in range(n)]
-    logdet = 0
-    for j in range(n):
-        diag = A[j, j] - sum((L[j][k] * L[j][k] for k in range(j)), ca.SX(0))
-        L[j][j] = ca.sqrt(diag)
-        logdet = logdet + ca.log(diag)  # 2 log L_jj
-        for i in range(j + 1, n):
-            L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] for k in range(j)), ca.SX(0))) / L[j][j]
-    return ca.Function("log_det", [A], [logdet])
-
-
-_LOG_DET = {}
-
-
-def cholesky_log_det(S):
-    """``log det S`` of a symmetric positive definite CasADi matrix ``S (n, n)`` (MX or SX)."""
-    n = int(S.shape[0])
-    if n not in _LOG_DET:
-        _LOG_DET[n] = _log_det_function(n)
-    return _LOG_DET[n](S)
 
 
 class SymbolicCore:
@@ -102,7 +77,7 @@ class SymbolicCore:
     (:class:`SymbolicPlan` binds them).
 
     Args:
-        scenario: :class:`~activeslam.scenario.Scenario`.
+        scenario: :class:`~activeslam.model.scenario.Scenario`.
         cost: a cost with a symbolic form (:func:`check_symbolic_support`).
         constraint_stride: check obstacle clearance every this many steps (and at step N).
         skip_below: a sighting weighted below this is skipped (0: apply every sighting).
@@ -111,18 +86,26 @@ class SymbolicCore:
             (``None``: not checked, for callers that only want the EKF model).
     """
 
-    def __init__(self, scenario, cost, constraint_stride: int = 1,
-                 skip_below: float = DEFAULT_SKIP_BELOW, sensing: str = "sigmoid",
-                 estimator=None):
+    def __init__(
+        self,
+        scenario,
+        cost,
+        constraint_stride: int = 1,
+        skip_below: float = DEFAULT_SKIP_BELOW,
+        sensing: str = "sigmoid",
+        estimator=None,
+    ):
         self.symbolic_uncertainty = check_symbolic_support(cost, estimator)
         self.cost, self.scenario = cost, scenario
         if sensing not in model.SENSING_WEIGHTS:
-            raise ValueError(f"sensing: expected one of {sorted(model.SENSING_WEIGHTS)}, "
-                             f"got {sensing!r}")
+            raise ValueError(
+                f"sensing: expected one of {sorted(model.SENSING_WEIGHTS)}, got {sensing!r}"
+            )
         self.sensing = sensing
         self.skip_below = check_scalar("skip_below", skip_below, nonnegative=True)
-        self.constraint_stride = check_scalar("constraint_stride", constraint_stride,
-                                              integer=True, minimum=1)
+        self.constraint_stride = check_scalar(
+            "constraint_stride", constraint_stride, integer=True, minimum=1
+        )
         self.goal_weight = float(cost.goal_weight)
         self.control_weight = float(cost.control_weight)
         system = scenario.system
@@ -140,7 +123,8 @@ class SymbolicCore:
     # ----------------------------------------------------------------- layout
     def _slices(self):
         """The state of a step: robot poses (3R) and turn rates (R), the packed covariance,
-        the information gain and the sum of ``omega^2 dt`` so far."""
+        the information gain and the sum of ``omega^2 dt`` so far.
+        """
         m, nc = 4 * self.R, self.n_cov
         return slice(0, m), slice(m, m + nc), m + nc, m + nc + 1
 
@@ -151,7 +135,8 @@ class SymbolicCore:
     # ------------------------------------------------------------------- step
     def _build_step(self) -> ca.Function:
         """``(state, acc (R,), sharpness, sense) -> state'``: one predict and, at a sensing step
-        (``sense`` 1, else 0), all sequential updates, each an ``if_else`` on its weight."""
+        (``sense`` 1, else 0), all sequential updates, each an ``if_else`` on its weight.
+        """
         R, dt = self.R, self.system.dt
         sl_motion, sl_cov, i_ig, i_csq = self._slices()
         predict, weights, updates = self._predict_fn(), self._weights_fn(), self._update_fns()
@@ -167,8 +152,13 @@ class SymbolicCore:
         ig = state[i_ig] + ca.sum1(p[self._diag_index]) - trace_pred
         csq = state[i_csq] + ca.sumsqr(omega_mean) * dt
         out = ca.vertcat(motion, p, ig, csq)
-        return ca.Function("belief_step", [state, acc, sharp, sense], [out],
-                           ["state", "acc", "sharpness", "sense"], ["next"])
+        return ca.Function(
+            "belief_step",
+            [state, acc, sharp, sense],
+            [out],
+            ["state", "acc", "sharpness", "sense"],
+            ["next"],
+        )
 
     @property
     def _diag_index(self) -> list:
@@ -185,7 +175,8 @@ class SymbolicCore:
 
     def _predict_fn(self) -> ca.Function:
         """``(poses (3R,), packed P) -> packed Phi P Phi^T + Q``, both at the pre-step pose
-        (:func:`activeslam.smoothed.prediction`, eq. 11)."""
+        (:func:`activeslam.rollout.smoothed.prediction`, eq. 11).
+        """
         system, R, n, dt = self.system, self.R, self.n, self.system.dt
         pose, p = ca.SX.sym("pose", 3 * R), ca.SX.sym("cov", self.n_cov)
         Phi = ca.SX.eye(n)  # identity outside the heading columns of the robot blocks
@@ -193,29 +184,45 @@ class SymbolicCore:
         for r in range(R):
             var1, var2 = (float(v) for v in system.wheel_increment_var[r])  # sigma_c^2 dt, m^2
             (Phi[3 * r, 3 * r + 2], Phi[3 * r + 1, 3 * r + 2]), q = smoothed.prediction(
-                CASADI_OPS, pose[3 * r + 2], float(self.speeds[r]), dt, system.wheel_base,
-                var1, var2)
-            Q[3 * r: 3 * r + 3, 3 * r: 3 * r + 3] = ca.vertcat(*[ca.horzcat(*row) for row in q])
+                CASADI_OPS,
+                pose[3 * r + 2],
+                float(self.speeds[r]),
+                dt,
+                system.wheel_base,
+                var1,
+                var2,
+            )
+            Q[3 * r : 3 * r + 3, 3 * r : 3 * r + 3] = ca.vertcat(*[ca.horzcat(*row) for row in q])
         P = self._unpacked(p)
         return ca.Function("predict", [pose, p], [self._packed(Phi @ P @ Phi.T + Q)])
 
     def _geometry(self, pose, j):
-        """:func:`activeslam.smoothed.sighting_geometry` of sighting ``j`` at ``pose (3R,)``."""
-        return smoothed.sighting_geometry(*[[pose[3 * r + i] for r in range(self.R)]
-                                            for i in range(3)], self.system.landmarks,
-                                          self.system.pairs[j])
+        """:func:`activeslam.rollout.smoothed.sighting_geometry` of sighting ``j`` at ``pose (3R,)``."""
+        return smoothed.sighting_geometry(
+            *[[pose[3 * r + i] for r in range(self.R)] for i in range(3)],
+            self.system.landmarks,
+            self.system.pairs[j],
+        )
 
     def _weights_fn(self) -> ca.Function:
         """``(poses, sharpness) -> s (J,)``: every sighting's smoothed weight."""
         pose, sharp = ca.SX.sym("pose", 3 * self.R), ca.SX.sym("sharpness")
-        w = [smoothed.sighting_weight(CASADI_OPS, self.sensing, sharp, *self._geometry(pose, j)[1:],
-                                      self.system.sensing_range)
-             for j in range(self.system.n_measurements)]
+        w = [
+            smoothed.sighting_weight(
+                CASADI_OPS,
+                self.sensing,
+                sharp,
+                *self._geometry(pose, j)[1:],
+                self.system.sensing_range,
+            )
+            for j in range(self.system.n_measurements)
+        ]
         return ca.Function("sighting_weights", [pose, sharp], [ca.vertcat(*w)])
 
     def _update_fns(self) -> list:
         """Per sighting ``j`` a Function ``(apply?, packed P, poses, s_j) -> packed P'``,
-        :func:`activeslam.smoothed.sighting_update` (the identity when not applied)."""
+        :func:`activeslam.rollout.smoothed.sighting_update` (the identity when not applied).
+        """
         system = self.system
         p, pose = ca.SX.sym("cov", self.n_cov), ca.SX.sym("pose", 3 * self.R)
         weight = ca.SX.sym("weight")
@@ -228,37 +235,58 @@ class SymbolicCore:
             cols = [int(i) for i in system.measurement_columns(j)]
             U = P[:, cols] @ Hs.T  # P H^T, (n, 2)
             Sm = Hs @ P[cols, cols] @ Hs.T + ca.DM(system.measurement_noise(j))
-            P_new = smoothed.sighting_update(CASADI_OPS, P, U[:, 0], U[:, 1], Sm[0, 0], Sm[0, 1],
-                                             Sm[1, 0], Sm[1, 1], weight)
+            P_new = smoothed.sighting_update(
+                CASADI_OPS, P, U[:, 0], U[:, 1], Sm[0, 0], Sm[0, 1], Sm[1, 0], Sm[1, 1], weight
+            )
             update = ca.Function(f"sighting_{j}", [p, pose, weight], [self._packed(P_new)])
             out.append(ca.Function.if_else(f"maybe_sighting_{j}", update, keep))
         return out
 
     def _build_pose_step(self) -> ca.Function:
         """``(poses+omegas (4R,), acc (R,)) -> (next (4R,), mean turn rates (R,))``: the motion
-        (:func:`activeslam.smoothed.pose_step`), for the belief step and the constraints."""
+        (:func:`activeslam.rollout.smoothed.pose_step`), for the belief step and the constraints.
+        """
         R, dt = self.R, self.system.dt
         state, acc = ca.SX.sym("pose_state", 4 * R), ca.SX.sym("acc", R)
         poses, omegas, means = [], [], []
         for r in range(R):
             pose, omega, mean = smoothed.pose_step(
-                CASADI_OPS, state[3 * r], state[3 * r + 1], state[3 * r + 2], state[3 * R + r],
-                acc[r], float(self.speeds[r]), dt)
+                CASADI_OPS,
+                state[3 * r],
+                state[3 * r + 1],
+                state[3 * r + 2],
+                state[3 * R + r],
+                acc[r],
+                float(self.speeds[r]),
+                dt,
+            )
             poses += pose
             omegas.append(omega)
             means.append(mean)
-        return ca.Function("pose_step", [state, acc], [ca.vertcat(*poses, *omegas),
-                                                        ca.vertcat(*means)])
+        return ca.Function(
+            "pose_step", [state, acc], [ca.vertcat(*poses, *omegas), ca.vertcat(*means)]
+        )
 
     # -------------------------------------------------------------- controls
     def accelerations(self, theta, time_sharpness):
         """Smoothed mean step accelerations ``(R, N)`` of ``theta (m, 1)``
-        (:func:`activeslam.smoothed.step_accelerations` per robot)."""
+        (:func:`activeslam.rollout.smoothed.step_accelerations` per robot).
+        """
         ctl, width = self.controls_map, 2 * self.S - 1
         t0, t1 = ca.DM(np.arange(self.N) * ctl.dt), ca.DM(np.arange(1, self.N + 1) * ctl.dt)
-        return ca.vertcat(*[smoothed.step_accelerations(
-            CASADI_OPS, [theta[width * r + i] for i in range(width)], ctl, t0, t1,
-            time_sharpness).T for r in range(self.R)])
+        return ca.vertcat(
+            *[
+                smoothed.step_accelerations(
+                    CASADI_OPS,
+                    [theta[width * r + i] for i in range(width)],
+                    ctl,
+                    t0,
+                    t1,
+                    time_sharpness,
+                ).T
+                for r in range(self.R)
+            ]
+        )
 
     def _build_rollouts(self):
         R, N = self.R, self.N
@@ -268,8 +296,9 @@ class SymbolicCore:
         tsharp = ca.MX.sym("time_sharpness")
         acc = self.accelerations(theta, tsharp)  # (R, N)
         omega0 = np.asarray(self.controls_map.initial_omega, float)
-        final = ca.vertcat(ca.DM(sc.starts.ravel()), ca.DM(omega0),
-                           self._packed(ca.DM(sc.prior_cov())), 0.0, 0.0)  # the state at t_0
+        final = ca.vertcat(
+            ca.DM(sc.starts.ravel()), ca.DM(omega0), self._packed(ca.DM(sc.prior_cov())), 0.0, 0.0
+        )  # the state at t_0
         # One call node of the step Function per step, chained (an O(N)-node MX graph; the SX
         # work stays inside the step), rather than ``step.fold(N)``: reverse mode through a fold
         # re-runs the steps' forward pass once more.
@@ -279,34 +308,60 @@ class SymbolicCore:
         _, sl_cov, i_ig, i_csq = self._slices()
         pose = final[: 3 * R]
         P = ca.tril2symm(ca.MX(self._cov_sparsity, final[sl_cov]))
-        goal_sq = smoothed.goal_distance_sq([pose[3 * r] for r in range(R)],
-                                            [pose[3 * r + 1] for r in range(R)], sc.targets)
-        total, goal, uncertainty, control = smoothed.cost_terms(self, goal_sq, P, final[i_ig],
-                                                                final[i_csq])
+        goal_sq = smoothed.goal_distance_sq(
+            [pose[3 * r] for r in range(R)], [pose[3 * r + 1] for r in range(R)], sc.targets
+        )
+        total, goal, uncertainty, control = smoothed.cost_terms(
+            self, goal_sq, P, final[i_ig], final[i_csq]
+        )
         #: (theta, sharpness, time_sharpness) -> total, goal, uncertainty, control, trace,
         #: information gain, final covariance (n, n), final poses (3R,)
         self.terms_function = ca.Function(
-            "terms", [theta, sharp, tsharp],
+            "terms",
+            [theta, sharp, tsharp],
             [total, goal, uncertainty, control, ca.trace(P), final[i_ig], ca.densify(P), pose],
             ["theta", "sharpness", "time_sharpness"],
-            ["total", "goal", "uncertainty", "control", "trace", "information_gain", "cov",
-             "poses"])
-        self.cost_function = ca.Function("cost", [theta, sharp, tsharp], [total],
-                                         ["theta", "sharpness", "time_sharpness"], ["cost"])
+            [
+                "total",
+                "goal",
+                "uncertainty",
+                "control",
+                "trace",
+                "information_gain",
+                "cov",
+                "poses",
+            ],
+        )
+        self.cost_function = ca.Function(
+            "cost",
+            [theta, sharp, tsharp],
+            [total],
+            ["theta", "sharpness", "time_sharpness"],
+            ["cost"],
+        )
         # clearances: squared distances of every robot to every obstacle at the checked steps
         self.constraint_steps = steps = smoothed.constraint_steps(N, self.constraint_stride)
         obstacles = sc.obstacle_list
         self.n_constraints = len(steps) * R * len(obstacles)
         states, _ = self.pose_step.mapaccum(N)(
-            ca.DM(np.concatenate([sc.starts.ravel(), omega0])), acc)  # (4R, N): column k-1 = step k
+            ca.DM(np.concatenate([sc.starts.ravel(), omega0])), acc
+        )  # (4R, N): column k-1 = step k
         cols = [int(k) - 1 for k in steps]
-        exprs = [smoothed.clearance_sq(states[3 * r, cols], states[3 * r + 1, cols], obs).T
-                 for r in range(R) for obs in obstacles]
-        self.constraint_lower = [smoothed.clearance_bound(obs, sc.safety_margin)
-                                 for _ in range(R) for obs in obstacles]
+        exprs = [
+            smoothed.clearance_sq(states[3 * r, cols], states[3 * r + 1, cols], obs).T
+            for r in range(R)
+            for obs in obstacles
+        ]
+        self.constraint_lower = [
+            smoothed.clearance_bound(obs, sc.safety_margin) for _ in range(R) for obs in obstacles
+        ]
         self.clearance_function = ca.Function(
-            "clearance_sq", [theta, tsharp], [ca.horzcat(*exprs) if exprs else ca.MX(len(steps), 0)],
-            ["theta", "time_sharpness"], ["distance_sq"])
+            "clearance_sq",
+            [theta, tsharp],
+            [ca.horzcat(*exprs) if exprs else ca.MX(len(steps), 0)],
+            ["theta", "time_sharpness"],
+            ["distance_sq"],
+        )
 
     def default_time_sharpness(self, sharpness: float) -> float:
         return float(sharpness) * float(self.speeds.min())
@@ -340,7 +395,8 @@ class SymbolicPlan:
         f = core.cost_function(theta, self.sharpness, self.time_sharpness)
         self.cost_function = ca.Function("cost", [theta], [f], ["theta"], ["cost"])
         self.cost_gradient_function = ca.Function(
-            "cost_gradient", [theta], [f, ca.gradient(f, theta)], ["theta"], ["cost", "gradient"])
+            "cost_gradient", [theta], [f, ca.gradient(f, theta)], ["theta"], ["cost", "gradient"]
+        )
         g = ca.vec(core.clearance_function(theta, self.time_sharpness))
         self.constraint_function = ca.Function("constraints", [theta], [g], ["theta"], ["g"])
         n_per = len(core.constraint_steps)
@@ -355,7 +411,8 @@ class SymbolicPlan:
     def cost(self, theta):
         """Smoothed cost of ``theta (m, 1)`` (MX, SX or numeric): a scalar expression. An MX
         ``theta`` keeps one call of the cost Function; an SX one inlines all ``N`` steps into one
-        scalar graph (large for 1000+ steps: prefer MX or :attr:`cost_gradient_function`)."""
+        scalar graph (large for 1000+ steps: prefer MX or :attr:`cost_gradient_function`).
+        """
         return self.core.cost_function(theta, self.sharpness, self.time_sharpness)
 
     def constraints(self, theta) -> list:
@@ -363,35 +420,52 @@ class SymbolicPlan:
         and obstacle (robot-major): ``expr`` the squared distances to the obstacle centre at the
         checked steps (:attr:`SymbolicCore.constraint_steps`), ``lower = (radius +
         safety_margin)^2`` and ``upper = inf`` (floats, broadcast over the rows). Empty
-        without obstacles."""
+        without obstacles.
+        """
         D = self.core.clearance_function(theta, self.time_sharpness)
         return [(D[:, i], lo, np.inf) for i, lo in enumerate(self.core.constraint_lower)]
 
     def torch_cost(self, thetas):
         """The smoothed cost of K plans on torch, for autograd: ``(cost (K,), violation (K,))``
         with ``violation`` the summed squared shortfall of the obstacle clearances
-        (:func:`activeslam.smoothed.rollout`; ``thetas`` a float64 tensor ``(K, m)``)."""
-        total, violation, _ = smoothed.rollout(self.core, thetas, self.sharpness, self.time_sharpness)
+        (:func:`activeslam.rollout.smoothed.rollout`; ``thetas`` a float64 tensor ``(K, m)``).
+        """
+        total, violation, _ = smoothed.rollout(
+            self.core, thetas, self.sharpness, self.time_sharpness
+        )
         return total, violation
 
     # ----------------------------------------------------------- numeric helpers
     def terms(self, theta) -> dict:
         """Numeric smoothed terms of one plan ``theta (m,)``: ``total``, ``goal``,
         ``uncertainty``, ``control``, ``trace``, ``information_gain`` (floats), ``cov (n, n)``
-        and ``poses (R, 3)`` at ``T``."""
-        res = self.core.terms_function.call({"theta": np.asarray(theta, float).reshape(-1, 1),
-                                             "sharpness": self.sharpness,
-                                             "time_sharpness": self.time_sharpness})
-        terms = {k: float(res[k]) for k in ("total", "goal", "uncertainty", "control", "trace",
-                                           "information_gain")}
+        and ``poses (R, 3)`` at ``T``.
+        """
+        res = self.core.terms_function.call(
+            {
+                "theta": np.asarray(theta, float).reshape(-1, 1),
+                "sharpness": self.sharpness,
+                "time_sharpness": self.time_sharpness,
+            }
+        )
+        terms = {
+            k: float(res[k])
+            for k in ("total", "goal", "uncertainty", "control", "trace", "information_gain")
+        }
         terms["cov"] = np.asarray(res["cov"], float)
         terms["poses"] = np.asarray(res["poses"], float).reshape(self.core.R, 3)
         return terms
 
 
-def build_symbolic(scenario, cost, sharpness: float | None = None,
-                   time_sharpness: float | None = None, constraint_stride: int = 1,
-                   core: SymbolicCore | None = None, estimator=None) -> SymbolicPlan:
+def build_symbolic(
+    scenario,
+    cost,
+    sharpness: float | None = None,
+    time_sharpness: float | None = None,
+    constraint_stride: int = 1,
+    core: SymbolicCore | None = None,
+    estimator=None,
+) -> SymbolicPlan:
     """The :class:`SymbolicPlan` of a scenario and cost (``sharpness=None``: the default)."""
     core = core or SymbolicCore(scenario, cost, constraint_stride, estimator=estimator)
     sharpness = DEFAULT_SHARPNESS if sharpness is None else sharpness

@@ -1,0 +1,158 @@
+"""The config directory and the option registry of every config group, in one place.
+
+An *option* is one YAML in ``conf/<group>/`` (``estimator``, ``cost``, ``optimizer``,
+``scenario``, ...), found by file name: ``_target_`` names the class and the other keys are its
+constructor's keyword arguments. A new option is one module plus one YAML; nothing here needs
+editing, and the conformance suites (``tests/test_*_conformance.py``) run over every option
+listed here.
+
+This is the app layer's registry (it knows ``conf/``); the packages below it (``activeslam.core``,
+``estimators``, ``optimizers``) never import it (``docs/layout.md``).
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Any
+
+from hydra.errors import InstantiationException
+from hydra.utils import instantiate
+from omegaconf import DictConfig, ListConfig, OmegaConf
+
+from activeslam import conf
+from activeslam.estimators.base import Estimator
+from activeslam.optimizers.base import Optimizer
+
+#: the repository's Hydra config directory (the only definition)
+CONF_DIR = Path(conf.__file__).resolve().parent
+
+
+def config_options(group: str) -> list[str]:
+    """Option names (YAML file stems) of a config group, sorted: e.g. ``["ekf", "ukf"]``."""
+    return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+
+
+def load_option(group: str, option: str) -> DictConfig:
+    """The YAML of ``group/option``; ``ValueError`` naming ``group`` for an unknown option."""
+    path = CONF_DIR / group / f"{option}.yaml"
+    if not path.is_file():
+        raise ValueError(
+            f"{group}: unknown option {option!r}; expected one of {config_options(group)}"
+        )
+    return OmegaConf.load(path)
+
+
+def _kind(group: str) -> type | None:
+    """The base class a group's ``_target_`` must build (``None``: any callable, for costs)."""
+    return {"estimator": Estimator, "optimizer": Optimizer}.get(group)
+
+
+#: module paths of the previous release -> their place in the one namespace (for one release)
+MOVED_MODULES = {
+    "optimizers": "activeslam.optimizers",
+    "estimators": "activeslam.estimators",
+    "slambase": "activeslam.core",
+    "activeslam.model": "activeslam.model.equations",
+    "activeslam.system": "activeslam.model.system",
+    "activeslam.controls": "activeslam.model.controls",
+    "activeslam.scenario": "activeslam.model.scenario",
+    "activeslam.chart": "activeslam.model.chart",
+    "activeslam.rollout": "activeslam.rollout.simulate",
+    "activeslam.kernel": "activeslam.rollout.kernel",
+    "activeslam.smoothed": "activeslam.rollout.smoothed",
+    "activeslam.symbolic": "activeslam.planning.symbolic",
+    "activeslam.costs": "activeslam.planning.costs",
+    "activeslam.problem": "activeslam.planning.problem",
+    "activeslam.evaluation": "activeslam.planning.evaluation",
+}
+_WARNED: set[str] = set()
+
+
+def current_target(target: str) -> str:
+    """``target`` with a module path of the previous release replaced by its new one.
+
+    The first use of each old path warns once (``DeprecationWarning`` naming the new path); the
+    old top-level modules are never installed, so nothing collides with a user's own package.
+    """
+    module, _, name = target.rpartition(".")
+    for old in sorted(MOVED_MODULES, key=len, reverse=True):
+        if (
+            module == old
+            or module.startswith(old + ".")
+            and old in {"optimizers", "estimators", "slambase"}
+        ):
+            new = MOVED_MODULES[old] + module[len(old) :] + "." + name
+            if target not in _WARNED:
+                _WARNED.add(target)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("always", DeprecationWarning)
+                    warnings.warn(
+                        f"_target_: {target} has moved to {new}; write {new} "
+                        "(the old path works for this release only)",
+                        DeprecationWarning,
+                        stacklevel=3,
+                    )
+            return new
+    return target
+
+
+def _current_targets(node: Any) -> Any:
+    """A copy of a config node with every ``_target_`` in it (at any depth) made current."""
+    if isinstance(node, DictConfig):
+        out = OmegaConf.create({}, flags={"allow_objects": True})
+        for key in node.keys():
+            value = node._get_node(key)
+            if key == "_target_" and isinstance(node[key], str):
+                out[key] = current_target(node[key])
+            elif isinstance(value, DictConfig | ListConfig):
+                out[key] = _current_targets(value)
+            else:
+                out[key] = value
+        return out
+    if isinstance(node, ListConfig):
+        return OmegaConf.create([_current_targets(node._get_node(i)) for i in range(len(node))])
+    return node
+
+
+def instantiate_option(group: str, cfg: DictConfig):
+    """Build the object of one group's config node and check it is that group's kind.
+
+    Raises ``ValueError``: the constructor's own (naming the bad key), or one naming ``group``.
+    """
+    try:
+        obj = instantiate(_current_targets(cfg), _convert_="all")
+    except InstantiationException as exc:  # the constructor's own ValueError names the key
+        if isinstance(exc.__cause__, ValueError):
+            raise exc.__cause__ from None
+        raise ValueError(f"{group}: could not build {cfg.get('_target_')}: {exc}") from None
+    kind = _kind(group)
+    if kind is not None and not isinstance(obj, kind):  # a config error: ValueError
+        raise ValueError(
+            f"{group}: _target_ {cfg.get('_target_')} built a "
+            f"{type(obj).__name__}, expected an {kind.__module__}.{kind.__name__}"
+        )
+    if group == "cost" and not callable(obj):
+        raise ValueError(
+            f"cost: _target_ {cfg.get('_target_')} built a "
+            f"{type(obj).__name__}, expected a callable cost"
+        )
+    return obj
+
+
+def make(group: str, option: str, **overrides):
+    """Instantiate ``group/option`` from its YAML, with keyword overrides of its values."""
+    cfg = load_option(group, option)
+    if overrides:
+        cfg = OmegaConf.merge(cfg, overrides)
+    return instantiate_option(group, cfg)
+
+
+def estimator_options() -> list[str]:
+    """Every estimator option in ``conf/estimator/``."""
+    return config_options("estimator")
+
+
+def make_estimator(option: str, **overrides):
+    """Instantiate the estimator option ``option`` (see :func:`make`)."""
+    return make("estimator", option, **overrides)

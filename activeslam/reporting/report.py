@@ -1,0 +1,896 @@
+"""Ablation report of a sweep: ``python -m activeslam.report DIR`` writes ``DIR/report.md``.
+
+Input: the sweep's table ``DIR/results.parquet`` (one row per job, :mod:`activeslam.reporting.results`
+plus the sweep columns ``status``, ``error_type``, ``overrides``, ``run_dir``, ``job``), or, when
+the table is absent, the rows of the job folders below ``DIR`` (:func:`load_results`; a job
+folder with a ``.hydra/`` record but no ``result.parquet`` is a ``missing`` job).
+
+Output (``--out``, default ``DIR``): ``report.md`` and its figures in ``report_figures/``:
+
+* **Factors.** A factor is a column whose value varies across the ok rows: one of the group
+  choices (``scenario``, ``estimator``, ``cost``, ``optimizer``) or a ``cfg.<key>`` value that is
+  not already fixed by the group choices (``cfg.optimizer.population`` changes with
+  ``optimizer=cem,casadi`` but is no factor of its own there; it is one in
+  ``optimizer.population=10,20``). ``seed`` is the replication, never a factor. ``--factors``
+  names them instead (``cost.w_trace`` is short for ``cfg.cost.w_trace``).
+* **Factor tables.** For each factor level, the mean and a 95% confidence interval over seeds
+  of each metric. The interval is Student's t on the *seed means*: for each seed the metric is
+  first averaged over the level's rows of that seed (the other factors' levels), then
+  ``mean +- t_{0.975, n-1} s / sqrt(n)`` over the ``n`` seeds. Seeds are the independent
+  replications (each seeds the optimizer), while rows of one seed share that seed, so the
+  seed is the unit. With one seed the table says ``n=1`` and gives no interval.
+* **NEES.** A row's ``nees`` is the mean over its ``M = evaluation_runs`` Monte Carlo runs of
+  the final-state NEES, each chi-square with ``n = nees_dof`` degrees of freedom for a
+  consistent filter, so ``M * nees ~ chi2(M n)``: the two-sided 95% band of one row is
+  ``chi2.ppf([0.025, 0.975], M n) / M`` (Bar-Shalom et al., *Estimation with Applications to
+  Tracking and Navigation*, sec. 5.4). The table gives ``n``, that band and how many rows fall
+  inside it.
+* **Paired comparisons.** Between two levels of a factor, rows are paired when they share the
+  seed and every other factor's level (so the difference isolates that factor). Reported: the
+  number of pairs, the mean difference with its Student-t 95% interval, the paired t-test
+  (``scipy.stats.ttest_rel``) and the Wilcoxon signed-rank test (``scipy.stats.wilcoxon``, from
+  6 pairs on: with fewer its smallest two-sided p-value exceeds 0.05). Pairs with a non-finite
+  value (an infeasible plan costs ``inf``) are left out and counted.
+* **Convergence.** Best cost against rollouts from each job's ``history.parquet``, one panel per
+  scenario, one line per optimizer (and the other factors): the median and the interquartile
+  band over seeds on a common rollout grid. A job's best-so-far is held constant between its
+  iterations and after its last one (its budget was spent), and is undefined before its first.
+* **Plan overlays.** Per scenario, the noise-free best plans (``trajectory.npz``) of the runs
+  on one map, one colour per level of ``--overlay`` (default: the first factor other than
+  ``scenario``); each level's lowest-cost run bold, the others thin.
+* **Failures.** Every row whose status is not ``ok``: status, error type, message, overrides.
+
+Bad input (no table and no job rows, an unknown factor or metric) is an error naming the
+argument, exit status 2, and nothing is written. The report itself is written to a temporary
+folder and moved into place at the end, so a crash never leaves half a report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from omegaconf import OmegaConf
+from scipy import stats
+
+from activeslam.reporting.results import GROUPS
+
+#: metrics of the factor tables, in this order, with their meaning for the reader
+TABLE_METRICS = {
+    "cost_total": "Monte Carlo mean of the planning cost (goal + uncertainty + control)",
+    "final_goal_error": "distance of the final position to the target, m (mean over runs/robots)",
+    "final_trace": "trace of the final covariance (robots and landmarks)",
+    "final_position_rmse": "RMS error of the estimated final robot positions, m",
+    "nees": "normalised estimation error squared of the final state (see the NEES section)",
+    "landmark_sightings": "robot-to-landmark sightings per run",
+    "robot_sightings": "robot-to-robot sightings per run",
+    "rollouts": "belief rollouts the optimizer spent (its compute budget)",
+    "wall_time_s": "optimizer wall time, s",
+}
+#: columns that say how or when a job ran, never what was compared
+BOOKKEEPING = {
+    "run_dir",
+    "started_at",
+    "job",
+    "overrides",
+    "experiment",
+    "status",
+    "error",
+    "error_type",
+    "seed",
+    "config_hash",
+    "activeslam_version",
+    "git_commit",
+    "finished_at",
+}
+#: top-level config keys that change how a job runs or what it draws, not its result
+RUN_KEYS = {"hydra", "resume", "threads", "output"}
+CONFIDENCE = 0.95
+#: a factor level drawn in the overlays: at most this many runs per level
+OVERLAY_RUNS = 10
+FIGURES = "report_figures"
+PALETTE = (
+    "tab:blue",
+    "tab:orange",
+    "tab:green",
+    "tab:red",
+    "tab:purple",
+    "tab:brown",
+    "tab:pink",
+    "tab:gray",
+    "tab:olive",
+    "tab:cyan",
+)
+
+
+class ReportError(ValueError):
+    """Bad input to the report; the message names the argument."""
+
+
+# ---------------------------------------------------------------------------------- loading
+def load_results(sweep_dir: Path | str) -> pd.DataFrame:
+    """The sweep's table: ``DIR/results.parquet``, or else the job folders' rows.
+
+    Without the table, every ``result.parquet`` below ``DIR`` is one row (its folder becomes
+    ``run_dir`` and ``job`` where the row lacks them), and every folder holding a ``.hydra/``
+    record but no ``result.parquet`` is a ``status = missing`` row with the overrides Hydra
+    recorded. Rows of different optimizers may carry different columns: the union is kept.
+
+    Raises:
+        ReportError: ``DIR`` is not a folder, or holds neither a table nor any job row.
+    """
+    sweep_dir = Path(sweep_dir)
+    if not sweep_dir.is_dir():
+        raise ReportError(f"DIR: {sweep_dir} is not a folder")
+    table = sweep_dir / "results.parquet"
+    if table.is_file():
+        return pd.read_parquet(table)
+    rows = []
+    for path in sorted(sweep_dir.rglob("result.parquet")):
+        frame = pd.read_parquet(path)
+        for column, value in (
+            ("run_dir", str(path.parent)),
+            ("job", str(path.parent.relative_to(sweep_dir))),
+        ):
+            if column not in frame or frame[column].fillna("").astype(str).eq("").all():
+                frame[column] = value  # a row written outside Hydra knows no folder of its own
+        if "overrides" not in frame:
+            frame["overrides"] = _hydra_overrides(path.parent)
+        rows.append(frame)
+    done = {Path(p).parent for p in sweep_dir.rglob("result.parquet")}
+    for hydra_dir in sorted(sweep_dir.rglob(".hydra")):
+        job_dir = hydra_dir.parent
+        if job_dir not in done and (hydra_dir / "overrides.yaml").is_file():
+            rows.append(
+                pd.DataFrame(
+                    [
+                        {
+                            "status": "missing",
+                            "error": "the job left no result.parquet",
+                            "error_type": "",
+                            "overrides": _hydra_overrides(job_dir),
+                            "run_dir": str(job_dir),
+                            "job": str(job_dir.relative_to(sweep_dir)),
+                        }
+                    ]
+                )
+            )
+    if not rows:
+        raise ReportError(
+            f"DIR: {sweep_dir} has no results.parquet and no job folder with a "
+            "result.parquet (run `python -m activeslam.collect DIR` or point at "
+            "a sweep folder)"
+        )
+    rows = [r.astype(object) for r in rows]
+    return pd.concat(rows, ignore_index=True, sort=False)
+
+
+def _hydra_overrides(job_dir: Path) -> str:
+    """The job's command-line overrides as Hydra recorded them, space-separated."""
+    path = job_dir / ".hydra" / "overrides.yaml"
+    try:
+        overrides = OmegaConf.to_container(OmegaConf.load(path)) if path.is_file() else []
+    except Exception:  # noqa: BLE001 (an unreadable record only loses the overrides text)
+        return ""
+    return " ".join(str(o) for o in overrides) if isinstance(overrides, list) else ""
+
+
+def job_folder(row, sweep_dir: Path) -> Path:
+    """A row's job folder: its ``run_dir``, or ``DIR/<job>`` when the sweep folder was moved."""
+    run_dir = Path(str(row.get("run_dir", "") or ""))
+    if str(run_dir) and run_dir.is_dir():
+        return run_dir
+    return Path(sweep_dir) / str(row.get("job", "") or "")
+
+
+# -------------------------------------------------------------------------------- factors
+def _level(value) -> str:
+    """A printable, hashable level: numbers without numpy's repr, NaN as ``-``."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    if isinstance(value, (bool, np.bool_)):
+        return str(bool(value)).lower()
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        return f"{float(value):.6g}"
+    return str(value)
+
+
+def _sort_key(level: str):
+    try:
+        return (0, float(level), level)
+    except ValueError:
+        return (1, 0.0, level)
+
+
+def _levels(ok: pd.DataFrame, factor: str) -> list[str]:
+    return sorted(ok[factor].map(_level).unique(), key=_sort_key)
+
+
+def detect_factors(ok: pd.DataFrame) -> list[str]:
+    """Varied columns of the ok rows: group choices first, then ``cfg.*`` values that the
+    varied group choices do not already determine (see the module docstring).
+    """
+    groups = [g for g in GROUPS if g in ok and ok[g].map(_level).nunique() > 1]
+    factors = list(groups)
+    keys = ok[groups].map(_level) if groups else None
+    for column in sorted(c for c in ok.columns if c.startswith("cfg.")):
+        if column.split(".", 1)[1].split(".")[0] in RUN_KEYS:
+            continue
+        values = ok[column].map(_level)
+        if values.nunique() <= 1:
+            continue
+        if keys is not None:
+            within = values.groupby([keys[g] for g in groups]).nunique()
+            if (within <= 1).all():
+                continue  # fixed by the group choices (e.g. cfg.optimizer.* with optimizer)
+        factors.append(column)
+    return factors
+
+
+def resolve_factors(table: pd.DataFrame, names: str | None) -> list[str]:
+    """``--factors a,b`` -> column names; ``None``: detected. Raises ``ReportError``."""
+    ok = table[table["status"] == "ok"]
+    if names is None:
+        return detect_factors(ok)
+    out = []
+    for name in (n.strip() for n in names.split(",")):
+        if not name:
+            continue
+        column = name if name in table else f"cfg.{name}"
+        if name == "seed":
+            raise ReportError(
+                "--factors: 'seed' is the replication over which intervals are taken, not a factor"
+            )
+        if column not in table or column in BOOKKEEPING:
+            known = [g for g in GROUPS if g in table] + sorted(
+                c[4:] for c in table.columns if c.startswith("cfg.")
+            )
+            raise ReportError(
+                f"--factors: unknown column {name!r}; choose among "
+                f"{', '.join(known[:40])}{' ...' if len(known) > 40 else ''}"
+            )
+        out.append(column)
+    if not out:
+        raise ReportError("--factors: expected a comma-separated list of column names")
+    return out
+
+
+def _short(level: str, width: int = 40) -> str:
+    """A level as a table header shows it (a JSON list can be long); identity keeps it whole."""
+    return level if len(level) <= width else level[: width - 3] + "..."
+
+
+def _label(factor: str) -> str:
+    return factor.removeprefix("cfg.")
+
+
+# ---------------------------------------------------------------------------------- stats
+def t_interval(values) -> tuple[float, float, float, int]:
+    """``(mean, lower, upper, n)`` of the finite values: Student-t, 95%; NaN bounds if n < 2."""
+    x = np.asarray(values, float)
+    x = x[np.isfinite(x)]
+    n = x.size
+    if n == 0:
+        return math.nan, math.nan, math.nan, 0
+    mean = float(x.mean())
+    if n < 2:
+        return mean, math.nan, math.nan, 1
+    half = float(stats.t.ppf(0.5 + CONFIDENCE / 2, n - 1) * x.std(ddof=1) / math.sqrt(n))
+    return mean, mean - half, mean + half, n
+
+
+def seed_means(rows: pd.DataFrame, metric: str) -> pd.Series:
+    """Mean of ``metric`` per seed over ``rows`` (finite values only)."""
+    values = pd.to_numeric(rows[metric], errors="coerce").astype(float)
+    values = values.where(np.isfinite(values))
+    return values.groupby(rows["seed"].map(_level)).mean().dropna()
+
+
+def nees_band(dof: float, runs: float) -> tuple[float, float]:
+    """Two-sided 95% band of the mean NEES over ``runs`` runs of a ``dof``-dimensional state."""
+    k = float(dof) * float(runs)
+    lo, hi = stats.chi2.ppf([0.5 - CONFIDENCE / 2, 0.5 + CONFIDENCE / 2], k)
+    return float(lo / runs), float(hi / runs)
+
+
+def _fmt(x: float) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "n/a"
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    if x != 0 and (abs(x) >= 1e5 or abs(x) < 1e-3):
+        return f"{x:.3e}"
+    return f"{x:.4g}"
+
+
+def _cell(values) -> str:
+    """``mean [lower, upper] (n=..)`` of seed means, with a note of non-finite values."""
+    mean, lo, hi, n = t_interval(values)
+    if n == 0:
+        return "n/a"
+    if n == 1:
+        return f"{_fmt(mean)} (n=1)"
+    return f"{_fmt(mean)} [{_fmt(lo)}, {_fmt(hi)}] (n={n})"
+
+
+def _md_escape(text) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    out = ["| " + " | ".join(_md_escape(h) for h in header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(_md_escape(c) for c in row) + " |" for row in rows]
+    return out
+
+
+# -------------------------------------------------------------------------------- sections
+def factor_table(ok: pd.DataFrame, factor: str, metrics: list[str]) -> list[str]:
+    levels = _levels(ok, factor)
+    level_of = ok[factor].map(_level)
+    header = ["metric"] + [f"{_label(factor)} = {_short(lv)}" for lv in levels]
+    rows = []
+    for metric in metrics:
+        if metric not in ok:
+            continue
+        cells = []
+        for lv in levels:
+            sel = ok[level_of == lv]
+            cell = _cell(seed_means(sel, metric))
+            raw = pd.to_numeric(sel[metric], errors="coerce").astype(float)
+            n_inf = int(np.isinf(raw).sum())
+            if n_inf:
+                cell += f"; {n_inf} row(s) inf, left out"
+            cells.append(cell)
+        rows.append([metric] + cells)
+    counts = ["rows (seeds)"] + [
+        f"{int((level_of == lv).sum())} ({ok[level_of == lv]['seed'].nunique()})" for lv in levels
+    ]
+    return _table(header, [counts] + rows)
+
+
+def nees_section(ok: pd.DataFrame, factors: list[str]) -> list[str]:
+    if "nees" not in ok or "nees_dof" not in ok or "evaluation_runs" not in ok:
+        return ["The table has no `nees` / `nees_dof` / `evaluation_runs` columns."]
+    nees = pd.to_numeric(ok["nees"], errors="coerce").astype(float)
+    dof = pd.to_numeric(ok["nees_dof"], errors="coerce").astype(float)
+    runs = pd.to_numeric(ok["evaluation_runs"], errors="coerce").astype(float)
+    bands = [
+        nees_band(d, m)
+        if np.isfinite(d) and np.isfinite(m) and m > 0 and d > 0
+        else (math.nan, math.nan)
+        for d, m in zip(dof, runs, strict=True)
+    ]
+    lo = np.array([b[0] for b in bands])
+    hi = np.array([b[1] for b in bands])
+    inside = (nees >= lo) & (nees <= hi)
+    keys = [ok[f].map(_level) for f in factors] if factors else [pd.Series("all", ok.index)]
+    frame = pd.DataFrame(
+        {
+            "nees": nees,
+            "dof": dof,
+            "runs": runs,
+            "lo": lo,
+            "hi": hi,
+            "inside": inside,
+            "valid": np.isfinite(nees) & np.isfinite(lo),
+        }
+    )
+    header = [_label(f) for f in factors] if factors else ["rows"]
+    header += [
+        "NEES mean over seeds [95% t]",
+        "expected n",
+        "95% chi2 band of one row",
+        "rows inside band",
+    ]
+    out_rows = []
+    for key, group in frame.groupby(keys, sort=True):
+        key = key if isinstance(key, tuple) else (key,)
+        sub = ok.loc[group.index]
+        d = group["dof"].dropna().unique()
+        band = "n/a"
+        if group["valid"].any():
+            band = f"[{_fmt(group['lo'].min())}, {_fmt(group['hi'].max())}]"
+            if group["runs"].nunique() > 1:
+                band += " (runs differ: widest)"
+        out_rows.append(
+            [
+                *key,
+                _cell(seed_means(sub, "nees")),
+                ", ".join(_fmt(float(v)) for v in d) or "n/a",
+                band,
+                f"{int(group['inside'].sum())}/{int(group['valid'].sum())}",
+            ]
+        )
+    return _table(header, out_rows)
+
+
+def paired(ok: pd.DataFrame, factor: str, factors: list[str], metric: str) -> list[list[str]]:
+    """Rows ``[comparison, n pairs, mean diff [95% t], t-test p, Wilcoxon p, note]``."""
+    levels = _levels(ok, factor)
+    if len(levels) < 2 or metric not in ok:
+        return []
+    others = [f for f in factors if f != factor]
+    frame = pd.DataFrame(
+        {
+            "level": ok[factor].map(_level),
+            "seed": ok["seed"].map(_level),
+            "value": pd.to_numeric(ok[metric], errors="coerce").astype(float),
+        }
+    )
+    for i, f in enumerate(others):
+        frame[f"k{i}"] = ok[f].map(_level)
+    key = ["seed"] + [f"k{i}" for i in range(len(others))]
+    # each pairing key once per level (duplicates, e.g. a resumed job, are averaged)
+    wide = frame.pivot_table(
+        index=key, columns="level", values="value", aggfunc="mean", dropna=False
+    )
+    if len(levels) <= 4:
+        pairs = [(a, b) for i, a in enumerate(levels) for b in levels[i + 1 :]]
+    else:  # many levels: each against the first (the reference), not every pair
+        pairs = [(levels[0], b) for b in levels[1:]]
+    out = []
+    for a, b in pairs:
+        if a not in wide or b not in wide:
+            continue
+        both = wide[[a, b]].dropna(how="any")
+        diff = (both[b] - both[a]).to_numpy(float)
+        finite = np.isfinite(diff)
+        dropped = int((~finite).sum())
+        diff = diff[finite]
+        n = diff.size
+        note = f"{dropped} pair(s) with a non-finite value left out" if dropped else ""
+        mean, lo, hi, _ = t_interval(diff)
+        interval = (
+            "n/a" if n == 0 else (_fmt(mean) if n < 2 else f"{_fmt(mean)} [{_fmt(lo)}, {_fmt(hi)}]")
+        )
+        t_p = w_p = "n/a"
+        if n >= 2 and np.ptp(diff) > 0:
+            t_p = _fmt(
+                float(
+                    stats.ttest_rel(
+                        both[b].to_numpy(float)[finite], both[a].to_numpy(float)[finite]
+                    ).pvalue
+                )
+            )
+        elif n >= 2:
+            t_p = "n/a (all differences equal)"
+        if n >= 6 and np.any(diff != 0):
+            w_p = _fmt(float(stats.wilcoxon(diff).pvalue))
+        elif n < 6:
+            w_p = "n/a (n < 6)"
+        out.append([f"{b} - {a}", str(n), interval, t_p, w_p, note])
+    return out
+
+
+def convergence_figure(
+    ok: pd.DataFrame, factors: list[str], path: Path, notes: list[str], sweep_dir: Path
+) -> Path | None:
+    """Median and IQR of best cost against rollouts; one panel per scenario."""
+    import matplotlib.pyplot as plt
+
+    line_factors = [f for f in factors if f != "scenario"]
+    if "optimizer" not in line_factors and "optimizer" in ok:
+        line_factors = ["optimizer", *line_factors]
+    curves = {}  # (scenario, line label) -> list of (rollouts, best)
+    missing = []
+    for _, row in ok.iterrows():
+        hist_path = job_folder(row, sweep_dir) / "history.parquet"
+        try:
+            hist = pd.read_parquet(hist_path, columns=["rollouts", "best"])
+        except (OSError, ValueError, KeyError):
+            missing.append(str(row.get("job", row.get("run_dir", "?"))))
+            continue
+        hist = hist.dropna()
+        if hist.empty:
+            missing.append(str(row.get("job", "?")))
+            continue
+        label = ", ".join(f"{_label(f)}={_level(row[f])}" for f in line_factors) or "all runs"
+        scen = _level(row.get("scenario", "-"))
+        curves.setdefault((scen, label), []).append(
+            (hist["rollouts"].to_numpy(float), hist["best"].to_numpy(float))
+        )
+    if missing:
+        notes.append(
+            f"Convergence: no usable `history.parquet` for {len(missing)} ok job(s): "
+            f"{', '.join(missing[:10])}{' ...' if len(missing) > 10 else ''}."
+        )
+    if not curves:
+        return None
+    scenarios = sorted({s for s, _ in curves}, key=_sort_key)
+    labels = sorted({lb for _, lb in curves}, key=_sort_key)
+    fig, axes = plt.subplots(
+        1, len(scenarios), figsize=(6 * len(scenarios), 4.5), squeeze=False, layout="constrained"
+    )
+    for ax, scen in zip(axes[0], scenarios, strict=True):
+        positive = True
+        for i, label in enumerate(labels):
+            runs = curves.get((scen, label))
+            if not runs:
+                continue
+            top = max(r[0].max() for r in runs)
+            bottom = min(r[0].min() for r in runs)
+            grid = np.linspace(bottom, top, 200) if top > bottom else np.array([bottom])
+            values = np.full((len(runs), grid.size), np.nan)
+            for j, (x, y) in enumerate(runs):
+                order = np.argsort(x, kind="stable")
+                x, y = x[order], np.minimum.accumulate(y[order])  # best so far
+                idx = np.searchsorted(x, grid, side="right") - 1
+                values[j] = np.where(idx >= 0, y[np.clip(idx, 0, None)], np.nan)
+            with np.errstate(all="ignore"):
+                med = np.nanmedian(values, axis=0)
+                q1, q3 = np.nanpercentile(values, [25, 75], axis=0)
+            color = PALETTE[i % len(PALETTE)]
+            ax.plot(grid, med, color=color, lw=1.8, label=f"{label} ({len(runs)} runs)")
+            if len(runs) > 1:
+                ax.fill_between(grid, q1, q3, color=color, alpha=0.2, lw=0)
+            finite = values[np.isfinite(values)]
+            positive &= bool(finite.size == 0 or finite.min() > 0)
+        if positive:
+            ax.set_yscale("log")
+        ax.set_title(f"scenario = {scen}", fontsize=9)
+        ax.set_xlabel("rollouts")
+        ax.set_ylabel("best planning cost so far" + (" (log)" if positive else ""))
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def overlay_figures(
+    ok: pd.DataFrame, factor: str | None, out_dir: Path, rel: str, notes: list[str], sweep_dir: Path
+) -> list[tuple[str, str]]:
+    """One plan-overlay PNG per scenario; returns ``(scenario, relative path)``."""
+    from activeslam.reporting import plotting
+
+    out = []
+    missing = []
+    scen_col = ok["scenario"].map(_level) if "scenario" in ok else pd.Series("-", ok.index)
+    for scen in sorted(scen_col.unique(), key=_sort_key):
+        rows = ok[scen_col == scen]
+        levels = _levels(rows, factor) if factor else ["all runs"]
+        level_of = rows[factor].map(_level) if factor else pd.Series("all runs", rows.index)
+        plans, base = [], None
+        for i, lv in enumerate(levels):
+            sel = rows[level_of == lv]
+            cost = pd.to_numeric(sel.get("cost_total"), errors="coerce").astype(float)
+            sel = sel.assign(_c=cost.fillna(np.inf)).sort_values("_c").head(OVERLAY_RUNS)
+            poses = []
+            for _, row in sel.iterrows():
+                path = job_folder(row, sweep_dir) / "trajectory.npz"
+                try:
+                    with np.load(path) as npz:
+                        poses.append(np.asarray(npz["nominal_poses"], float))
+                        if base is None:
+                            base = {
+                                k: np.asarray(npz[k], float)
+                                for k in ("landmarks", "obstacles", "starts", "targets")
+                            }
+                            base["sensing_range"] = pd.to_numeric(
+                                pd.Series([row.get("cfg.scenario.sensing_range")]), errors="coerce"
+                            ).iloc[0]
+                except (OSError, KeyError, ValueError):
+                    missing.append(str(row.get("job", row.get("run_dir", "?"))))
+            if poses:
+                label = f"{_label(factor)} = {lv}" if factor else lv
+                plans.append((f"{label} ({len(poses)} runs)", PALETTE[i % len(PALETTE)], poses, 0))
+        if not plans:
+            continue
+        name = f"overlay_{_slug(scen)}.png"
+        sr = base["sensing_range"]
+        plotting.plot_overlay(
+            out_dir / name,
+            base["landmarks"],
+            None if pd.isna(sr) else sr,
+            base["obstacles"],
+            base["starts"],
+            base["targets"],
+            plans,
+            f"best plans, scenario = {scen}" + (f", by {_label(factor)}" if factor else ""),
+        )
+        out.append((scen, f"{rel}/{name}"))
+    if missing:
+        notes.append(
+            f"Plan overlays: no usable `trajectory.npz` for {len(missing)} ok job(s): "
+            f"{', '.join(missing[:10])}{' ...' if len(missing) > 10 else ''}."
+        )
+    return out
+
+
+def _slug(text: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in str(text))[:60]
+
+
+def failures_section(table: pd.DataFrame) -> list[str]:
+    bad = table[table["status"] != "ok"]
+    if bad.empty:
+        return ["Every job finished with status `ok`."]
+    rows = []
+    for _, row in bad.iterrows():
+        rows.append(
+            [
+                str(row.get("job", "")),
+                str(row.get("status", "")),
+                str(row.get("error_type", "") if pd.notna(row.get("error_type", "")) else ""),
+                str(row.get("error", "") if pd.notna(row.get("error", "")) else ""),
+                f"`{row.get('overrides', '')}`" if str(row.get("overrides", "")) else "",
+            ]
+        )
+    return _table(["job", "status", "error type", "error", "overrides"], rows)
+
+
+# ---------------------------------------------------------------------------------- report
+def build_report(
+    sweep_dir: Path | str,
+    factors: str | None = None,
+    metrics: str | None = None,
+    out: Path | str | None = None,
+    overlay: str | None = None,
+) -> Path:
+    """Write ``report.md`` and ``report_figures/`` into ``out`` (default ``sweep_dir``).
+
+    Args:
+        factors: comma-separated columns to compare (default: detected).
+        metrics: comma-separated metrics of the paired comparisons (default ``cost_total``).
+        overlay: the factor whose levels colour the plan overlays (default: the first factor
+            other than ``scenario``).
+
+    Returns the path of ``report.md``. Raises :class:`ReportError` on bad input, before
+    anything is written.
+    """
+    sweep_dir = Path(sweep_dir)
+    table = load_results(sweep_dir)
+    if "status" not in table:
+        raise ReportError(f"DIR: {sweep_dir}/results.parquet has no `status` column")
+    table = table.copy()
+    table["status"] = table["status"].fillna("missing").astype(str)
+    if "seed" not in table:
+        table["seed"] = np.nan
+    chosen = resolve_factors(table, factors)
+    metric_list = (
+        ["cost_total"] if metrics is None else [m.strip() for m in metrics.split(",") if m.strip()]
+    )
+    for metric in metric_list if metrics is not None else []:
+        if metric not in table:
+            numeric = [c for c in TABLE_METRICS if c in table]
+            raise ReportError(f"--metric: unknown column {metric!r}; e.g. {', '.join(numeric)}")
+    if not metric_list:
+        raise ReportError("--metric: expected a comma-separated list of metric columns")
+    if overlay is not None:
+        overlay = resolve_factors(table, overlay)[0]
+    out = Path(out) if out is not None else sweep_dir
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".report-", dir=out))
+    try:
+        _write(table, sweep_dir, chosen, metric_list, overlay, tmp)
+        final_fig = out / FIGURES
+        if final_fig.exists():
+            shutil.rmtree(final_fig)
+        os.replace(tmp / FIGURES, final_fig)
+        os.replace(tmp / "report.md", out / "report.md")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out / "report.md"
+
+
+def _write(table, sweep_dir, factors, metrics, overlay, tmp: Path):
+    fig_dir = tmp / FIGURES
+    fig_dir.mkdir()
+    ok = table[table["status"] == "ok"].copy()
+    notes: list[str] = []
+    counts = table["status"].value_counts()
+    n_seeds = ok["seed"].nunique()
+    md = [
+        f"# Sweep report: `{sweep_dir}`",
+        "",
+        f"{len(table)} jobs: {int(counts.get('ok', 0))} ok, {int(counts.get('failed', 0))} "
+        f"failed, {int(counts.get('missing', 0))} missing"
+        + "".join(
+            f", {int(v)} {k}" for k, v in counts.items() if k not in ("ok", "failed", "missing")
+        )
+        + f". Seeds among the ok jobs: {n_seeds} "
+        f"({', '.join(sorted(ok['seed'].map(_level).unique(), key=_sort_key)[:20])}).",
+        "",
+    ]
+    md += [
+        "## How to read this report",
+        "",
+        (
+            "Each job is one planning run: an optimizer searches a plan for a scenario, and the "
+            "best plan is scored by a Monte Carlo evaluation (noisy executions on noise drawn "
+            "from the evaluation seed and the job's seed: the same for every job of one seed). A *factor* is a setting that varies "
+            "between jobs; the *seed* (which seeds the optimizer) is the replication."
+        ),
+        "",
+        (
+            f"Intervals are {int(CONFIDENCE * 100)}% Student-t confidence intervals over seeds: "
+            "for each seed the metric is averaged over the level's jobs of that seed (the other "
+            "factors' levels), and the interval is taken over those seed means, "
+            "`mean [lower, upper] (n=seeds)`. With a single seed the mean is shown with `n=1` "
+            "and no interval. Non-finite values (an infeasible plan's cost is `inf`) are left "
+            "out of means and counted in the cell."
+        ),
+        "",
+    ]
+    if not factors:
+        md += [
+            (
+                "No factor varies across the ok jobs: the tables below describe the sweep as "
+                "one setting."
+            ),
+            "",
+        ]
+    else:
+        md += [
+            "Factors (what varies): "
+            + "; ".join(
+                f"`{_label(f)}` ({', '.join(_levels(ok, f)) or 'no ok rows'})" for f in factors
+            )
+            + ".",
+            "",
+        ]
+    fixed = [g for g in GROUPS if g in ok and g not in factors and ok[g].notna().any()]
+    if fixed:
+        md += [
+            "Fixed: " + ", ".join(f"`{g}` = {', '.join(_levels(ok, g))}" for g in fixed) + ".",
+            "",
+        ]
+    md += [
+        "Metrics: "
+        + "; ".join(f"`{m}`: {d}" for m, d in TABLE_METRICS.items() if m in table)
+        + ".",
+        "",
+    ]
+
+    md += ["## Factor tables", ""]
+    if ok.empty:
+        md += ["No job finished with status `ok`: there is nothing to tabulate.", ""]
+    table_factors = (factors or [None]) if not ok.empty else []
+    for factor in table_factors:
+        if factor is None:
+            ok_all = ok.assign(_all="all jobs")
+            md += ["### All jobs", ""] + factor_table(ok_all, "_all", list(TABLE_METRICS)) + [""]
+            continue
+        levels = _levels(ok, factor)
+        md += [f"### {_label(factor)}", ""]
+        if len(levels) == 1:
+            md += [f"`{_label(factor)}` has one level among the ok jobs; no comparison.", ""]
+        md += factor_table(ok, factor, list(TABLE_METRICS)) + [""]
+
+    md += [
+        "## NEES against its chi-square expectation",
+        "",
+        (
+            "For a consistent filter a row's `nees` (the mean over its M Monte Carlo runs of "
+            "the final-state NEES) has expectation n (`nees_dof`, the state dimension), and "
+            "M x nees is chi-square with M n degrees of freedom: the band is "
+            "`chi2.ppf([0.025, 0.975], M n) / M`. Values above the band mean the filter is "
+            "overconfident, below it underconfident."
+        ),
+        "",
+    ]
+    md += (nees_section(ok, factors) if not ok.empty else ["No ok rows."]) + [""]
+
+    md += [
+        "## Paired comparisons",
+        "",
+        (
+            "Jobs are paired when they share the seed and every other factor's level, so each "
+            "difference isolates one factor. `b - a`: the mean paired difference with its "
+            "95% Student-t interval (an interval excluding 0 is a clear difference); p-values "
+            "of the paired t-test (`scipy.stats.ttest_rel`) and of the Wilcoxon signed-rank "
+            "test (`scipy.stats.wilcoxon`, given from 6 pairs on). Lower is better for costs, "
+            "errors and traces."
+        ),
+        "",
+    ]
+    any_pairs = False
+    for factor in factors:
+        for metric in metrics:
+            rows = paired(ok, factor, factors, metric)
+            if not rows:
+                continue
+            any_pairs = True
+            md += [f"### {_label(factor)}: {metric}", ""]
+            md += _table(
+                [
+                    "comparison",
+                    "n pairs",
+                    "mean difference [95% t]",
+                    "t-test p",
+                    "Wilcoxon p",
+                    "note",
+                ],
+                rows,
+            ) + [""]
+    if not any_pairs:
+        md += ["No factor has two levels with ok jobs: nothing to compare.", ""]
+
+    md += [
+        "## Convergence",
+        "",
+        (
+            "Best planning cost found so far (the optimizer's own, deterministic belief "
+            "rollout) against the rollouts spent: the median over seeds (line) and the "
+            "interquartile range (band) on a common rollout grid; jobs of the other factors' "
+            "levels are drawn as separate lines. A job's value is held after its last "
+            "iteration (its budget was spent)."
+        ),
+        "",
+    ]
+    conv = (
+        convergence_figure(ok, factors, fig_dir / "convergence.png", notes, sweep_dir)
+        if not ok.empty
+        else None
+    )
+    md += (
+        [f"![convergence]({FIGURES}/convergence.png)"] if conv else ["No job history to draw."]
+    ) + [""]
+
+    md += ["## Plan overlays", ""]
+    if overlay is None:
+        overlay = next((f for f in factors if f != "scenario"), None)
+    md += [
+        (
+            "The noise-free best plans of the runs on one map per scenario, one colour per "
+            f"level of `{_label(overlay)}`"
+            if overlay
+            else "The noise-free best plans of the runs on one map per scenario"
+        )
+        + f"; per level the lowest-cost run is bold, up to {OVERLAY_RUNS - 1} others "
+        "thin. Stars: landmarks with their sensing circles; red dashed: safety circles; "
+        "dots: starts; crosses: targets.",
+        "",
+    ]
+    overlays = (
+        overlay_figures(ok, overlay, fig_dir, FIGURES, notes, sweep_dir) if not ok.empty else []
+    )
+    for scen, rel in overlays:
+        md += [f"![plans, {scen}]({rel})", ""]
+    if not overlays:
+        md += ["No trajectory to draw.", ""]
+
+    md += ["## Failures", ""] + failures_section(table) + [""]
+    if notes:
+        md += ["## Notes", ""] + [f"- {n}" for n in notes] + [""]
+    (tmp / "report.md").write_text("\n".join(md))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m activeslam.report",
+        description="Write report.md (factor tables with 95% intervals over seeds, paired "
+        "comparisons, convergence curves, plan overlays, failures) for a sweep.",
+    )
+    parser.add_argument("dir", metavar="DIR", help="sweep folder (results.parquet or job folders)")
+    parser.add_argument(
+        "--factors",
+        help="comma-separated columns to compare, e.g. "
+        "optimizer,cost.w_trace (default: every varied column)",
+    )
+    parser.add_argument(
+        "--metric", help="comma-separated metrics of the paired comparisons (default: cost_total)"
+    )
+    parser.add_argument("--overlay", help="factor whose levels colour the plan overlays")
+    parser.add_argument("--out", help="output folder (default: DIR)")
+    args = parser.parse_args(argv)
+    try:
+        path = build_report(args.dir, args.factors, args.metric, args.out, args.overlay)
+    except ReportError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {path.resolve()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
