@@ -1,0 +1,136 @@
+"""The standardized search space: the coordinates every optimizer searches in.
+
+A point ``z`` of the space is an ``m``-vector whose start distribution is exactly ``N(0, I)``:
+the distribution every built-in sampler (``random``, ``cem``, ``pi2``, ``cmaes``, ...) starts from.
+The map from ``z`` to a plan folds in everything a search would otherwise have to know:
+
+    u = c_0 + L z                  (L L^T = C_0: the shaped start covariance; c_0 its centre)
+    u <- clip(u, lower, upper)     (the plan box, applied in these coordinates)
+    theta = chart.to_plan(u)       (the end-point chart; the identity for a problem without one)
+
+``C_0`` is the planning problem's start covariance, shaped by the plan's kinematics so that no
+direction moves a robot's end point by much more than ``scenario.endpoint_init_std``
+(:meth:`activeslam.model.scenario.Scenario.initial_covariance`), and the chart
+(:class:`activeslam.model.chart.EndPointChart`) makes the end points linear in ``u``. So an
+optimizer that knows nothing about either and samples ``N(0, sigma^2 I)`` with ``sigma = 1``
+starts exactly where the built-in samplers start, and ``random`` is the best of ``N`` draws of
+``N(0, I)``.
+
+Every ``z`` maps to a plan inside the box: the space itself is unbounded. :meth:`project` gives
+the point that stands for what was evaluated (the box applied), and :meth:`box` the box as the
+linear inequalities ``G z <= h`` for methods that want hard constraints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["SearchSpace", "covariance_root"]
+
+
+def covariance_root(cov: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``L`` with ``L L^T = cov`` (Cholesky; a symmetric root by ``eigh`` when ``cov`` is
+    singular, e.g. a shaped start with a zero direction).
+    """
+    try:
+        return np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        eigval, eigvec = np.linalg.eigh(0.5 * (cov + cov.T))
+        return eigvec * np.sqrt(np.clip(eigval, 0.0, None))
+
+
+@dataclass(frozen=True)
+class SearchSpace:
+    """Standardized coordinates ``z`` of a problem's plans (see the module docstring).
+
+    Args:
+        centre: ``c_0 (m,)``, the start distribution's centre in chart coordinates.
+        root: ``L (m, m)`` with ``L L^T = C_0``.
+        lower, upper: the plan box ``(m,)``, applied to ``u = c_0 + L z``.
+        chart: an object with ``to_plan(u)`` and ``from_plan(theta)`` (``(K, m)`` each), or
+            ``None`` for plain plan coordinates.
+    """
+
+    centre: NDArray[np.float64]
+    root: NDArray[np.float64]
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
+    chart: Any = None
+    _pinv: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name in ("centre", "root", "lower", "upper"):
+            object.__setattr__(self, name, np.asarray(getattr(self, name), dtype=float))
+        m = self.centre.shape[0]
+        if self.root.shape != (m, m) or self.lower.shape != (m,) or self.upper.shape != (m,):
+            raise ValueError(
+                f"space: expected centre (m,), root (m, m), lower and upper (m,); got "
+                f"{self.centre.shape}, {self.root.shape}, {self.lower.shape}, {self.upper.shape}"
+            )
+        object.__setattr__(self, "_pinv", np.linalg.pinv(self.root))
+
+    @classmethod
+    def of(
+        cls,
+        mean: NDArray[np.float64],
+        cov: NDArray[np.float64],
+        lower: NDArray[np.float64],
+        upper: NDArray[np.float64],
+        chart: Any = None,
+    ) -> SearchSpace:
+        """The space of a start distribution ``N(mean, cov)`` over plans (``mean`` in plan
+        coordinates; with a chart, ``cov`` is the covariance in chart coordinates).
+        """
+        lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+        start = np.clip(np.asarray(mean, float), lower, upper)
+        centre = start if chart is None else chart.from_plan(start[None])[0]
+        return cls(centre, covariance_root(np.asarray(cov, float)), lower, upper, chart)
+
+    @property
+    def dim(self) -> int:
+        """``m``, the number of coordinates."""
+        return int(self.centre.shape[0])
+
+    def _chart_points(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
+        u = self.centre + np.atleast_2d(np.asarray(z, float)) @ self.root.T
+        return np.clip(u, self.lower, self.upper)
+
+    def to_plan(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Plans ``(K, m)`` of points ``z (K, m)`` (always inside the box)."""
+        u = self._chart_points(z)
+        return u if self.chart is None else np.atleast_2d(self.chart.to_plan(u))
+
+    def project(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The points ``(K, m)`` whose images are the plans of ``z`` with the box applied
+        (``z`` itself when ``c_0 + L z`` is inside the box).
+        """
+        return (self._chart_points(z) - self.centre) @ self._pinv.T
+
+    def from_plan(self, thetas: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Points ``(K, m)`` of plans ``thetas (K, m)`` (the inverse of :meth:`to_plan` where
+        the chart's repair converged).
+        """
+        thetas = np.clip(np.atleast_2d(np.asarray(thetas, float)), self.lower, self.upper)
+        u = thetas if self.chart is None else self.chart.from_plan(thetas)
+        return (u - self.centre) @ self._pinv.T
+
+    def around(self, offset: NDArray[np.float64], scale: float) -> SearchSpace:
+        """The space whose ``z'`` is this one's ``offset + scale z'``: a restart's, centred at
+        ``offset`` with its start distribution ``N(offset, scale^2 I)`` here.
+        """
+        offset = np.asarray(offset, float)
+        if not np.any(offset) and scale == 1.0:
+            return self
+        return SearchSpace(
+            self.centre + self.root @ offset, scale * self.root, self.lower, self.upper, self.chart
+        )
+
+    def box(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The box as ``(G, h)`` with ``G z <= h`` (``2m`` rows: upper bounds, then lower)."""
+        G = np.vstack([self.root, -self.root])
+        h = np.concatenate([self.upper - self.centre, self.centre - self.lower])
+        return G, h
