@@ -1,4 +1,6 @@
-"""``python -m activeslam.collect DIR``: the command line of :mod:`activeslam.experiments.collect`."""
+"""``python -m activeslam.collect DIR``: the command line of
+:mod:`activeslam.experiments.collect`.
+"""
 
 import sys
 

@@ -19,10 +19,11 @@ cumulative time of the functions that begin each phase:
 
 * imports: importing :mod:`activeslam.experiments.app` (hydra, pandas, matplotlib, ...);
 * config: Hydra's composition of the config;
-* optimizer: the optimizer's ``run``, split into its rollouts (:func:`activeslam.rollout.simulate.simulate`
-  -- of which the compiled kernel, and numba loading its cached machine code on the first call),
-  the plan-to-controls map (:meth:`activeslam.model.controls.PiecewiseAcceleration.controls`), and the
-  rest (sampling, bookkeeping, cost);
+* optimizer: the optimizer's ``run``, split into its rollouts
+  (:func:`activeslam.rollout.simulate.simulate` -- of which the compiled kernel, and numba loading
+  its cached machine code on the first call), the plan-to-controls map
+  (:meth:`activeslam.model.controls.PiecewiseAcceleration.controls`), and the rest (sampling,
+  bookkeeping, cost);
 * Monte Carlo evaluation of the best plan;
 * writing files and figures.
 

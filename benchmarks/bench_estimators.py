@@ -128,6 +128,7 @@ if ARGS is not None and ARGS.threads > 0:
     for _v in _THREAD_VARS:
         os.environ[_v] = str(ARGS.threads)
 
+# ruff: noqa: E402 -- the thread variables must be set before numpy (and BLAS) is imported
 import time
 from dataclasses import dataclass
 from pathlib import Path

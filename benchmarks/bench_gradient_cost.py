@@ -6,11 +6,12 @@ Run from the repository root::
     python benchmarks/bench_gradient_cost.py --quick    # one scenario, few repeats
 
 The gradient optimizers (``optimizers/scp.py``, ``optimizers/casadi_opt.py``) are charged
-:data:`activeslam.optimizers.casadi_tools.GRADIENT_COST` rollout-equivalents per symbolic gradient, so that
-"equal budget" compares them with the sampling methods at equal compute. This script measures
-what that constant stands for, on each scenario's planning problem (``profile=reduced``, its
-start plan): the time of one symbolic cost evaluation and of one cost-and-gradient evaluation
-(reverse mode, the Functions the CasADi baseline calls), their ratio, and the constraint
+:data:`activeslam.optimizers.casadi_tools.GRADIENT_COST` rollout-equivalents per symbolic gradient,
+so that "equal budget" compares them with the sampling methods at equal compute. This script
+measures what that constant stands for, on each scenario's planning problem
+(``profile=reduced``, its start plan): the time of one symbolic cost evaluation and of one
+cost-and-gradient evaluation (reverse mode, the Functions the CasADi baseline calls), their
+ratio, and the constraint
 values' and Jacobian's time as a fraction of one cost (they are not charged: a pose-only
 rollout). Each time is the best of ``--repeats`` calls. Other processes on the machine slow
 every number down, the gradient (the longer call, preempted more often) more than the cost, so

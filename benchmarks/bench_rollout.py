@@ -6,9 +6,9 @@ Run from the repository root::
     python benchmarks/bench_rollout.py --quick      # tiny sizes, seconds (run by the test suite)
     python benchmarks/bench_rollout.py --repeats 5 --threads 2
 
-What is timed: :func:`activeslam.rollout.simulate.simulate` of K plans over T steps in the noise-free
-(planning) mode -- true/estimated trajectory, sightings on the truth, one predict and every visible
-sighting's update per step, and the accumulated costs -- for
+What is timed: :func:`activeslam.rollout.simulate.simulate` of K plans over T steps in the
+noise-free (planning) mode -- true/estimated trajectory, sightings on the truth, one predict and
+every visible sighting's update per step, and the accumulated costs -- for
 
 * **(a) dense loop**: a straightforward per-sample EKF written with plain numpy on dense ``n x n``
   matrices (``F P F^T + Q``, ``K = P H^T S^-1``, ``P - K H P``), one sample after the other, with
@@ -16,11 +16,11 @@ sighting's update per step, and the accumulated costs -- for
   on a few of the K samples and scaled; its final covariance is checked against the kernel's.
 * **(b) batched numpy**: ``simulate(..., backend="numpy")``, the reference path (the structured
   :mod:`activeslam.estimators.ekf` over all K samples at once);
-* **(c) kernel**: ``simulate(..., backend="numba")`` (:mod:`activeslam.rollout.kernel`), parallel over
-  samples on ``NUMBA_NUM_THREADS`` threads (``--threads``, default 2).
+* **(c) kernel**: ``simulate(..., backend="numba")`` (:mod:`activeslam.rollout.kernel`), parallel
+  over samples on ``NUMBA_NUM_THREADS`` threads (``--threads``, default 2).
 
-The UKF rows run :class:`activeslam.estimators.ukf.UKF` with its default local sigma points (the kernel and
-the numpy reference of the same filter); "(b) numpy" of the classic full-sigma-point UKF
+The UKF rows run :class:`activeslam.estimators.ukf.UKF` with its default local sigma points (the
+kernel and the numpy reference of the same filter); "(b) numpy" of the classic full-sigma-point UKF
 (``local=False``, ``O(n^3)`` per sighting) is printed below the table for scale, timed on a few
 steps. The dense loop is an EKF and has no UKF row.
 
@@ -93,6 +93,8 @@ if ARGS is not None:
         os.environ[_v] = "1"
     os.environ["NUMBA_NUM_THREADS"] = str(ARGS.threads)
 
+# ruff: noqa: E402 -- the thread variables must be set before numpy / numba are imported, and the
+# repository put on sys.path before activeslam is
 import subprocess
 import tempfile
 import time
@@ -288,7 +290,10 @@ def bench(est, R: int, args, dense: bool, rate1: float) -> dict:
     system, x0, P0, controls = build(R, args.L, args.K, args.steps, args.sightings, args.seed)
     K, T = controls.shape[:2]
     joseph = isinstance(est, JosephEKF)
-    run = lambda backend: simulate(system, est, x0, P0, controls, None, backend=backend)
+
+    def run(backend):
+        return simulate(system, est, x0, P0, controls, None, backend=backend)
+
     run("numba")  # compile or load from the cache, outside the timers
     cpu = []
     kernel_times = _time(lambda: run("numba"), args.repeats, cpu)
@@ -377,7 +382,8 @@ def main(args) -> int:
     print(
         "columns: sight = mean sightings per sample-step; spread = worst-best kernel rate over "
         f"{args.repeats} repeats; per core-s = kernel sample-steps per CPU-second of the process "
-        "(all threads; less sensitive to other load than the wall-clock rates); floor = kernel rate / rate at the compute floor "
+        "(all threads; less sensitive to other load than the wall-clock rates); "
+        "floor = kernel rate / rate at the compute floor "
         "(9 n^2 flops per sighting + 8 R n per predict, at the 1-thread matmul rate x threads); "
         "|dP| = max |P_kernel - P_other| / max |P_other| on the final covariances"
     )
@@ -396,7 +402,10 @@ def main(args) -> int:
     )
     one, two = rows[0], rows[3]
     ratios = [rows[0]["kernel"] / rows[2]["kernel"], rows[3]["kernel"] / rows[5]["kernel"]]
-    ok = lambda good: "met" if good else "NOT met"
+
+    def ok(good):
+        return "met" if good else "NOT met"
+
     print("targets (ratios within this run):")
     print(
         f"  EKF kernel, 1 robot: {one['kernel']:,.0f}/s vs >= {TARGETS['kernel_1robot']:,} "

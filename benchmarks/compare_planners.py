@@ -1,7 +1,7 @@
-"""Planners against random draws at equal budget: mean plan cost +- 95% CI over seeds.
+r"""Planners against random draws at equal budget: mean plan cost +- 95% CI over seeds.
 
-    python benchmarks/compare_planners.py            # the paper presets, seeds 100-109, 1000 rollouts
-    python benchmarks/compare_planners.py --budget 1000 --seeds 200 201 202 \\
+    python benchmarks/compare_planners.py     # the paper presets, seeds 100-109, 1000 rollouts
+    python benchmarks/compare_planners.py --budget 1000 --seeds 200 201 202 \
         --experiments fig1_trace fig11_obstacle --methods random cem cem_paper pi2 scp
     python benchmarks/compare_planners.py --scenarios single_robot   # a scenario's own weights
 
@@ -10,10 +10,10 @@ with the cost weights of ``conf/experiment/``), one per paper scenario (:data:`P
 ``--scenarios`` runs scenarios with the cost YAML's weights instead.
 
 Each (preset, method, seed) builds the app's problem from the YAMLs in ``conf/`` (at
-``profile=reduced``: ``dt = 0.25``, the same duration in seconds) and runs the optimizer through ``Optimizer.run`` with the shared
-``budget.max_rollouts``; the same seeds for every method. The score is the cost of the plan the
-optimizer returns on the planning problem (the deterministic belief rollout every method
-optimises), so the comparison is of search, not of evaluation noise.
+``profile=reduced``: ``dt = 0.25``, the same duration in seconds) and runs the optimizer through
+``Optimizer.run`` with the shared ``budget.max_rollouts``; the same seeds for every method. The
+score is the cost of the plan the optimizer returns on the planning problem (the deterministic
+belief rollout every method optimises), so the comparison is of search, not of evaluation noise.
 
 Printed per scenario: for each method, the mean cost with a Student-t 95% interval over the
 seeds; and, paired on the seeds, the mean difference from ``random`` with its 95% interval
@@ -40,6 +40,7 @@ from scipy import stats
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from activeslam.experiments.app import CONF_DIR, build
+from activeslam.optimizers.runner import minimize
 from activeslam.planning.evaluation import evaluate_plan, evaluation_seed
 
 #: one trace preset per paper scenario (the weights of the paper's trace experiments)
@@ -74,7 +75,9 @@ def run_one(
     _, problem, optimizer, _ = build(cfg)
     scenario = f"{cfg.scenario.name} ({case})" if preset else case
     t0 = time.perf_counter()
-    result = optimizer.run(problem, np.random.default_rng(seed), budget={"max_rollouts": budget})
+    result = minimize(
+        optimizer, problem, np.random.default_rng(seed), budget={"max_rollouts": budget}
+    )
     wall = time.perf_counter() - t0
     hist = result.history
     # the sampling searches' spread (a column of theirs, not a common one): NaN for the others

@@ -1,8 +1,8 @@
 """Extended Kalman filters: the linearisation moment approximation, with the standard or the
 Joseph-form covariance update (eq. 12 of the paper).
 
-An EKF is the :class:`~activeslam.estimators.gaussian.GaussianFilter` whose moments come from the model's
-Jacobians; ``EKF`` and ``JosephEKF`` differ only in the covariance update form they name.
+An EKF is the :class:`~activeslam.estimators.gaussian.GaussianFilter` whose moments come from the
+model's Jacobians; ``EKF`` and ``JosephEKF`` differ only in the covariance update form they name.
 
 Propagation, eq. (11)::
 
@@ -23,8 +23,8 @@ Two code paths compute the same numbers:
 * ``structured=True`` (default): ``Phi`` differs from the identity only in the heading column of
   each robot block, so ``Phi P Phi^T`` is two rank-R row/column updates; a sighting's ``H``
   touches five columns, so ``U = P H^T`` is an ``(n, 2)`` product and the updates are rank-2
-  (standard) or rank-4 (Joseph), written in :mod:`activeslam.estimators.gaussian` (shared with the UKF's
-  local sigma points). Every covariance this path returns is exactly symmetric. For speed it
+  (standard) or rank-4 (Joseph), written in :mod:`activeslam.estimators.gaussian` (shared with the
+  UKF's local sigma points). Every covariance this path returns is exactly symmetric. For speed it
   works in place on one copy per step, inverts the 2x2 ``S`` in closed form, applies a sighting
   seen by most of the batch to every sample with a zero gain where it is not seen (instead of
   gathering and scattering copies), and works through the batch in cache-sized chunks of
@@ -41,15 +41,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from activeslam.core.arrays import asarray_like, index_like, namespace
+from activeslam.core.arrays import Array, asarray_like, index_like, namespace
 from activeslam.core.linalg import sym
-from activeslam.core.validation import check_bool
-from activeslam.estimators.base import Belief, check_inputs
+from activeslam.core.params import Boolean, validated
+from activeslam.estimators.base import Belief, SystemLike, check_inputs
 from activeslam.estimators.gaussian import JOSEPH, STANDARD, GaussianFilter, _copy
 
 
-def kalman_gain(P: np.ndarray, H: np.ndarray, R: np.ndarray):
-    """Dense optimal gain: returns ``(K (k, n, q), S (k, q, q))`` for ``P (k,n,n)``, ``H (k,q,n)``."""
+def kalman_gain(P: np.ndarray, H: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Dense optimal gain ``(K (k, n, q), S (k, q, q))`` of ``P (k, n, n)``, ``H (k, q, n)``."""
     xp = namespace(P)
     U = P @ H.mT
     S = H @ U + asarray_like(R, P)
@@ -72,8 +72,9 @@ def joseph_covariance_update(
 
 
 class KalmanFilter(GaussianFilter):
-    """The linearisation moment approximation of :class:`~activeslam.estimators.gaussian.GaussianFilter`;
-    subclasses name the covariance update form.
+    """The linearisation moment approximation of
+    :class:`~activeslam.estimators.gaussian.GaussianFilter`; subclasses name the covariance update
+    form.
 
     Args:
         structured: use the structured fast path (default) or the dense reference path.
@@ -82,9 +83,12 @@ class KalmanFilter(GaussianFilter):
     #: written once on the array API (numpy, or torch on any device: ``backend=torch``)
     array_api = True
 
-    def __init__(self, structured: bool = True):
-        # only a real boolean: bool('false') would be True
-        self.structured = check_bool("estimator.structured", structured)
+    #: only a real boolean: bool('false') would be True
+    _parameter_constraints = {"structured": [Boolean()]}
+
+    @validated
+    def __init__(self, structured: bool = True) -> None:
+        self.structured = structured
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(structured={self.structured})"
@@ -94,7 +98,8 @@ class KalmanFilter(GaussianFilter):
         return self.structured and getattr(system, "has_structure", False)
 
     # ------------------------------------------------------------------ predict
-    def predict(self, belief: Belief, system, u) -> Belief:
+    def predict(self, belief: Belief, system: SystemLike, u: Array) -> Belief:
+        """Eq. (11): ``m' = f(m, u)``, ``P' = Phi P Phi^T + Q`` (structured or dense path)."""
         u = check_inputs(belief, system, u=u)
         m, P = belief.mean, belief.cov
         mean = system.motion(m, u)
@@ -107,7 +112,7 @@ class KalmanFilter(GaussianFilter):
 
     @staticmethod
     def _propagate_structured(P, system, m, u):
-        """``Phi P Phi^T + Q`` with ``Phi = I + E``, ``E`` nonzero only at (x_r, phi_r), (y_r, phi_r).
+        """``Phi P Phi^T + Q`` with ``Phi = I + E``, ``E`` nonzero at (x_r, phi_r), (y_r, phi_r).
 
         Only the rows and columns ``x_r, y_r`` change. The result is made exactly symmetric (its
         robot-robot block is symmetrised; the rest is symmetric by construction), so that the

@@ -8,8 +8,9 @@ Gaussian filters, where an EKF and a UKF are one conditioning step fed different
    moments the update needs: the predicted measurement ``z^``, the innovation covariance ``S``
    and the state-measurement cross-covariance ``C = Cov(x, z)``.
 
-   * linearisation (:class:`activeslam.estimators.ekf.KalmanFilter`): ``z^ = h_j(m)``, ``C = P H^T``,
-     ``S = H P H^T + R_j`` with ``H = dh_j/dx`` at ``m``; predict by ``F = df/dx``, eq. (11);
+   * linearisation (:class:`activeslam.estimators.ekf.KalmanFilter`): ``z^ = h_j(m)``,
+     ``C = P H^T``, ``S = H P H^T + R_j`` with ``H = dh_j/dx`` at ``m``; predict by
+     ``F = df/dx``, eq. (11);
    * sigma points (:class:`activeslam.estimators.ukf.UnscentedFilter`): the unscented transform of
      ``N(m, P)`` through ``h_j`` (and ``f``); ``C = P H~^T`` with ``H~`` the statistically
      linearised Jacobian.
@@ -61,9 +62,15 @@ from abc import abstractmethod
 
 import numpy as np
 
-from activeslam.core.arrays import asarray_like, index_like, namespace, to_numpy
+from activeslam.core.arrays import Array, asarray_like, index_like, namespace, to_numpy
 from activeslam.core.linalg import sym
-from activeslam.estimators.base import Belief, Estimator, Measurements, check_inputs
+from activeslam.estimators.base import (
+    Belief,
+    Estimator,
+    Measurements,
+    SystemLike,
+    check_inputs,
+)
 
 
 class StandardUpdate:
@@ -73,12 +80,20 @@ class StandardUpdate:
     joseph = False
 
     @staticmethod
-    def dense(P, K, C, S):
+    def dense(P: Array, K: Array, C: Array, S: Array) -> Array:
         """``sym(P - K C^T)`` for ``P (k,n,n)``, ``K, C (k,n,q)``, ``S (k,q,q)``."""
         return sym(P - K @ C.mT)
 
     @staticmethod
-    def rank2(m, P, Ut, S, residual, unseen, work) -> None:
+    def rank2(
+        m: Array,
+        P: Array,
+        Ut: Array,
+        S: Array,
+        residual: Array,
+        unseen: Array | None,
+        work: np.ndarray | None,
+    ) -> None:
         """``m += K r``, ``P -= U S^-1 U^T`` in place (``unseen``: samples with a zero gain)."""
         xp = namespace(P)
         k = m.shape[0]
@@ -107,12 +122,20 @@ class JosephUpdate:
     joseph = True
 
     @staticmethod
-    def dense(P, K, C, S):
+    def dense(P: Array, K: Array, C: Array, S: Array) -> Array:
         """``sym((P - K C^T) - (C - K S) K^T)``: the congruence, row block by row block."""
         return sym((P - K @ C.mT) - (C - K @ S) @ K.mT)
 
     @staticmethod
-    def rank2(m, P, Ut, S, residual, unseen, work) -> None:
+    def rank2(
+        m: Array,
+        P: Array,
+        Ut: Array,
+        S: Array,
+        residual: Array,
+        unseen: Array | None,
+        work: np.ndarray | None,
+    ) -> None:
         """``m += K r``, ``P += K Z^T + Z K^T`` (``Z = K S / 2 - U``) in place."""
         _gain_form(m, P, Ut, S, residual, unseen, work, joseph=True)
 
@@ -157,10 +180,10 @@ class GaussianFilter(Estimator):
     """
 
     #: the covariance update form: :data:`STANDARD` or :data:`JOSEPH`
-    covariance_update = STANDARD
+    covariance_update: StandardUpdate | JosephUpdate = STANDARD
     #: structured path: a sighting seen by at least this share of the batch is applied to every
     #: sample in place, with a zero gain where it is not seen; rarer sightings are applied to a
-    #: gathered copy of the samples that see them (measured break-even, see benchmarks/)
+    #: gathered copy of the samples that see them (0.5: the two paths' break-even, decisions.md)
     mask_fraction: float = 0.5
     #: structured path: bytes of covariance per chunk of samples processed together
     chunk_bytes: int = 4 << 20
@@ -186,7 +209,9 @@ class GaussianFilter(Estimator):
         """
 
     # ------------------------------------------------------------------- update
-    def innovation(self, belief: Belief, system, measurements: Measurements, j: int):
+    def innovation(
+        self, belief: Belief, system: SystemLike, measurements: Measurements, j: int
+    ) -> tuple[Array, Array]:
         """Innovation ``z_j - z^`` and ``S`` for every sample, from this filter's moments."""
         check_inputs(belief, system, measurements=measurements)
         m, P = belief.mean, belief.cov
@@ -197,7 +222,12 @@ class GaussianFilter(Estimator):
             zhat, S, _ = self._moments(m, P, system, j)
         return measurements.z[:, j] - zhat, sym(S)
 
-    def update(self, belief: Belief, system, measurements: Measurements) -> Belief:
+    def update(self, belief: Belief, system: SystemLike, measurements: Measurements) -> Belief:
+        """Eq. (12): the visible sightings applied one by one in ``system.pairs`` order.
+
+        Each applies ``K = C S^-1``, ``m' = m + K (z - z^)`` and this filter's covariance update
+        form to the samples that see it; the input belief is not modified.
+        """
         check_inputs(belief, system, measurements=measurements)
         mean, cov = _copy(belief.mean), _copy(belief.cov)
         if self._use_structure(system):
@@ -216,7 +246,9 @@ class GaussianFilter(Estimator):
             cov[idx] = self.covariance_update.dense(P, K, C, S)
         return Belief(mean, cov)
 
-    def step(self, belief: Belief, system, u, measurements: Measurements) -> Belief:
+    def step(
+        self, belief: Belief, system: SystemLike, u: Array, measurements: Measurements
+    ) -> Belief:
         """``update(predict(belief, u), measurements)``; the structured path updates the freshly
         predicted arrays in place instead of copying them again.
         """

@@ -1,7 +1,7 @@
 """Unscented Kalman filters with scaled sigma points (Julier 2002; Wan & van der Merwe 2000).
 
-The sigma-point moment approximation of :class:`~activeslam.estimators.gaussian.GaussianFilter`: this
-module computes the predicted belief and, per sighting, the moments ``z^``, ``S`` and the
+The sigma-point moment approximation of :class:`~activeslam.estimators.gaussian.GaussianFilter`:
+this module computes the predicted belief and, per sighting, the moments ``z^``, ``S`` and the
 cross-covariance ``C`` from sigma points; the Kalman update and the covariance form are shared
 with the EKFs. ``UKF`` names the standard form ``P - K S K^T``, ``JosephUKF`` the Joseph form
 of eq. 12 written on the joint sigma-point covariance, ``[I, -K] [[P, C], [C^T, S]] [I, -K]^T``
@@ -33,11 +33,12 @@ points per sighting and per step: about ten times the EKF at ``n = 43``.
 
 **Local sigma points** (``local=True``, the default, on a system with ``has_structure``). A step
 moves only the robots' ``3R`` states and a sighting ``h_j`` reads only five states (the
-observer's pose and the target's position, :meth:`~activeslam.model.system.System.measurement_columns`).
-The unscented transform is then applied to the *marginal* of the states a step or a sighting
-touches, and the rest of the state follows by the Gaussian conditional (statistical linear
-regression, Lefebvre, Bruyninckx & De Schutter 2002; the same partition as the O(n^2) unscented
-SLAM filters). Write ``x = (x_c, x_o)``, ``c`` the touched states (``d`` of them), ``o`` the
+observer's pose and the target's position,
+:meth:`~activeslam.model.system.System.measurement_columns`). The unscented transform is then
+applied to the *marginal* of the states a step or a sighting touches, and the rest of the state
+follows by the Gaussian conditional (statistical linear regression, Lefebvre, Bruyninckx & De
+Schutter 2002; the same partition as the O(n^2) unscented SLAM filters). Write ``x = (x_c, x_o)``,
+``c`` the touched states (``d`` of them), ``o`` the
 others, ``N(m, P)`` the belief. For a Gaussian ``x_o = m_o + P_oc P_cc^-1 (x_c - m_c) + e`` with
 ``e`` independent of ``x_c``. Hence for any ``g(x_c)``::
 
@@ -60,8 +61,8 @@ With ``P_cc = L L^T`` (``L`` the sigma points' factor) and ``X_{i}, X_{d+i} = m_
   with ``S = L_S L_S^T`` factored in closed form (Joseph: ``P + K Z^T + Z K^T``,
   ``Z = K S / 2 - U``) -- the very rank-2/rank-4 corrections of the EKF's structured path
   (:mod:`activeslam.estimators.gaussian`), fed ``H~`` instead of ``H``. Cost: the EKF's rank-2
-  ``O(n^2)`` plus a 5x5 factor and 11 evaluations of ``h_j``. The sigma points are still redrawn for every sighting, from the
-  current belief's 5-dimensional marginal.
+  ``O(n^2)`` plus a 5x5 factor and 11 evaluations of ``h_j``. The sigma points are still
+  redrawn for every sighting, from the current belief's 5-dimensional marginal.
 * Predict (``c`` = the ``3R`` robot states, ``g = f`` restricted to them; landmarks are static):
   the propagated robot block is ``sum Wc_i dev_i dev_i^T + Q_rr(m)`` (``dev`` the deviations
   of the propagated points from their mean, circular on the headings), the robot-landmark block
@@ -98,10 +99,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from activeslam.core.arrays import asarray_like, index_like, namespace
+from activeslam.core.arrays import Array, asarray_like, index_like, namespace
 from activeslam.core.linalg import psd_sqrt, sym, wrap_angle
-from activeslam.core.validation import check_bool, check_scalar
-from activeslam.estimators.base import Belief, check_inputs
+from activeslam.core.params import Boolean, Real, validated
+from activeslam.estimators.base import Belief, SystemLike, check_inputs
 from activeslam.estimators.gaussian import JOSEPH, STANDARD, GaussianFilter, _copy
 
 
@@ -127,8 +128,9 @@ def _repeat_rows(x, s: int):
 
 
 class UnscentedFilter(GaussianFilter):
-    """The sigma-point moment approximation of :class:`~activeslam.estimators.gaussian.GaussianFilter`,
-    for any system with the dense contract; subclasses name the covariance update form.
+    """The sigma-point moment approximation of
+    :class:`~activeslam.estimators.gaussian.GaussianFilter`, for any system with the dense
+    contract; subclasses name the covariance update form.
 
     Args:
         alpha: spread of the sigma points (> 0); default 1.
@@ -146,8 +148,8 @@ class UnscentedFilter(GaussianFilter):
     structure a system declares with ``has_structure``: ``n_robots`` (the first ``3R`` states
     move, the rest are static), ``process_noise_blocks`` and ``measurement_columns``.
 
-    Written once on the array API (:mod:`activeslam.core.arrays`), like the EKFs: the same code runs on
-    numpy (the reference) and on torch tensors (``backend=torch``). Index sets (headings,
+    Written once on the array API (:mod:`activeslam.core.arrays`), like the EKFs: the same code
+    runs on numpy (the reference) and on torch tensors (``backend=torch``). Index sets (headings,
     a sighting's columns) are built on the host and moved next to the data; the weights are
     computed on the host and moved too.
     """
@@ -155,13 +157,21 @@ class UnscentedFilter(GaussianFilter):
     #: written once on the array API (numpy, or torch on any device: ``backend=torch``)
     array_api = True
 
+    _parameter_constraints = {
+        "alpha": [Real(0, closed="neither")],
+        "beta": [Real()],
+        "kappa": [Real()],
+        "local": [Boolean()],
+    }
+
+    @validated
     def __init__(
         self, alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0, local: bool = True
-    ):
-        self.alpha = check_scalar("estimator.alpha", alpha, positive=True)
-        self.beta = check_scalar("estimator.beta", beta)
-        self.kappa = check_scalar("estimator.kappa", kappa)
-        self.local = check_bool("estimator.local", local)
+    ) -> None:
+        self.alpha = alpha
+        self.beta = beta
+        self.kappa = kappa
+        self.local = local
 
     def __repr__(self) -> str:
         return (
@@ -199,7 +209,7 @@ class UnscentedFilter(GaussianFilter):
         Wm, Wc, c = self.weights(n)
         return asarray_like(Wm, like), asarray_like(Wc, like), float(Wc[1]) * c
 
-    def sigma_points(self, mean: np.ndarray, cov: np.ndarray):
+    def sigma_points(self, mean: Array, cov: Array) -> tuple[Array, Array]:
         """Sigma points ``X (k, 2n+1, n)`` of ``N(mean, cov)`` and the square root ``L`` used.
 
         ``X_0 = mean``, ``X_i = mean + c L_i``, ``X_{n+i} = mean - c L_i`` (``L_i`` the i-th
@@ -238,7 +248,11 @@ class UnscentedFilter(GaussianFilter):
         return (A * Wc[None, :, None]).mT @ B
 
     # ------------------------------------------------------------------ predict
-    def predict(self, belief: Belief, system, u) -> Belief:
+    def predict(self, belief: Belief, system: SystemLike, u: Array) -> Belief:
+        """The unscented transform of ``N(m, P)`` through ``f``, plus ``Q`` (eq. 11's moments).
+
+        On a structured system only the robot marginal is transformed (local sigma points).
+        """
         u = check_inputs(belief, system, u=u)
         if self._use_structure(system):
             return self._predict_local(belief, system, u)

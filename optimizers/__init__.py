@@ -1,0 +1,11 @@
+"""Plan optimizers (installed as ``activeslam.optimizers``): they search a planning problem.
+
+Samplers: :mod:`~activeslam.optimizers.cem` (cross-entropy, the paper's section III, eqs. 8-9),
+:mod:`~activeslam.optimizers.pi2` (PI², the paper's ref. [9]),
+:mod:`~activeslam.optimizers.random_draws` (the best of N draws, the floor). Gradient methods on
+the smoothed rollout: :mod:`~activeslam.optimizers.casadi_opt` (IPOPT),
+:mod:`~activeslam.optimizers.scp` (sequential convex programming),
+:mod:`~activeslam.optimizers.torch_adam` (batched Adam). The shared loop, budget and restarts:
+:mod:`~activeslam.optimizers.base`, :mod:`~activeslam.optimizers.budget`,
+:mod:`~activeslam.optimizers.multistart`.
+"""

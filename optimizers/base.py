@@ -27,19 +27,25 @@ own names. A method therefore returns only what the base cannot know: an :class:
 stop reason, its ``info`` scalars, the plans to draw), or a full :class:`OptimizeResult`, whose
 bookkeeping fields the base replaces.
 
-The Gaussian sampling search shared by cross-entropy and PI² is :mod:`activeslam.optimizers.gaussian`.
+The Gaussian sampling search shared by cross-entropy and PI² is
+:mod:`activeslam.optimizers.gaussian`.
 """
 
 from __future__ import annotations
 
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import pandas as pd
 
-# the run's books live in activeslam.optimizers.budget; re-exported here, where optimizers import them
+from activeslam.core.types import CostTerms
+
+# the run's books live in activeslam.optimizers.budget; re-exported here, where optimizers import
+# them
 from activeslam.optimizers.budget import (  # noqa: F401
     BUDGET_KEYS,
     BUDGET_STATUS_KEYS,
@@ -47,23 +53,138 @@ from activeslam.optimizers.budget import (  # noqa: F401
     Budget,
     BudgetedProblem,
     BudgetExhausted,
+    OptimizeResult,
     finite_costs,
 )
 
+#: the callback a method calls after each iteration with its history row
+Callback = Callable[[dict[str, Any]], None]
 
-@dataclass
-class OptimizeResult:
-    """What :meth:`Optimizer.minimize` returns."""
 
-    theta: np.ndarray  # (m,) best plan found
-    cost: float  # its cost as the optimizer evaluated it
-    rollouts: int  # plans evaluated (rollout-equivalents for gradient methods)
-    iterations: int
-    wall_time_s: float
-    history: pd.DataFrame  # HISTORY_COLUMNS (+ optimizer-specific ones)
-    status: str  # why it stopped: converged | max_iterations | max_rollouts | max_wall_time | ...
-    population: np.ndarray | None = None  # last sampled plans, (K, m), for figures
-    info: dict = field(default_factory=dict)  # optimizer-specific scalars for the result row
+@runtime_checkable
+class Problem(Protocol):
+    """The problem an optimizer sees: a box of plans ``theta (m,)`` and a batched cost.
+
+    The planning problem (:class:`activeslam.planning.problem.PlanningProblem`) and the test
+    functions (:class:`activeslam.optimizers.problems.FunctionProblem`) satisfy it; inside
+    :meth:`Optimizer.run` a method sees it through a :class:`BudgetedProblem`. A problem may
+    also offer ``init_cov (m, m)`` (the samplers' start covariance,
+    :func:`initial_covariance`) and ``chart`` (the samplers' coordinates, :func:`to_plan`);
+    gradient methods need ``symbolic`` (:class:`SymbolicProblem`).
+
+    Attributes:
+        lower, upper: the box ``(m,)``.
+        init_mean: the start plan ``(m,)`` (clipped to the box before it is scored).
+        init_std: the per-parameter scale ``(m,)``.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    init_mean: np.ndarray
+    init_std: np.ndarray
+
+    @property
+    def dim(self) -> int:
+        """``m``, the number of plan parameters."""
+        ...
+
+    @property
+    def rollouts(self) -> int:
+        """Plans evaluated so far (the budget's unit)."""
+        ...
+
+    def evaluate(self, thetas: np.ndarray, rng: np.random.Generator | None = None) -> CostTerms:
+        """Score a batch of plans.
+
+        Args:
+            thetas: plans ``(K, m)``.
+            rng: the source of the rollout noise, where the problem has any.
+
+        Returns:
+            :class:`CostTerms` with ``total (K,)`` (``+inf`` for an infeasible plan), the terms
+            ``goal``, ``uncertainty``, ``control`` (each ``(K,)``) and ``feasible (K,)``.
+        """
+        ...
+
+
+@runtime_checkable
+class SymbolicProblem(Problem, Protocol):
+    """A :class:`Problem` with a smoothed symbolic form, what the gradient methods need."""
+
+    def symbolic(self, sharpness: float | None = None) -> Any:
+        """The problem's smoothed symbolic form (not counted in ``rollouts``).
+
+        Args:
+            sharpness: how sharply the smoothed sensing range switches (1/m; ``None``: the
+                problem's default). The planning problem takes more keyword options
+                (:meth:`activeslam.planning.problem.PlanningProblem.symbolic`).
+
+        Returns:
+            An object with ``cost(theta)`` (a CasADi scalar of ``theta (m, 1)``),
+            ``constraints(theta)`` (a list of ``(expr, lower, upper)``) and
+            ``torch_cost(thetas (K, m)) -> (cost (K,), violation (K,))``
+            (:class:`activeslam.planning.symbolic.SymbolicPlan`,
+            :class:`activeslam.optimizers.problems.SymbolicFunction`).
+        """
+        ...
+
+
+@runtime_checkable
+class OptimizerProtocol(Protocol):
+    """The optimizer interface as callers and the conformance suite use it today.
+
+    :class:`Optimizer` (the base class the registry builds) satisfies it: callers use
+    :meth:`run`; a method implements :meth:`minimize`, the hook :meth:`run` calls.
+
+    Attributes:
+        name: short name used in result tables.
+        converges: whether the search converges on a smooth bounded problem (``False`` for
+            baselines such as random draws).
+    """
+
+    name: str
+    converges: bool
+
+    def run(
+        self,
+        problem: Problem,
+        rng: np.random.Generator,
+        budget: Mapping[str, Any] | None = None,
+        callback: Callback | None = None,
+    ) -> OptimizeResult:
+        """Minimise ``problem`` within the budget.
+
+        Args:
+            problem: the problem, plans ``(m,)``.
+            rng: the run's only source of randomness.
+            budget: the shared ``budget.*`` keys (``None`` entries keep the optimizer's own).
+            callback: called with each history row.
+
+        Returns:
+            :class:`OptimizeResult`: the best plan evaluated ``theta (m,)``, its cost, the
+            rollouts spent, the history and the status that stopped the run.
+        """
+        ...
+
+    def minimize(
+        self, problem: BudgetedProblem, rng: np.random.Generator, callback: Callback | None = None
+    ) -> Outcome | OptimizeResult:
+        """The method's search (the hook :meth:`run` calls).
+
+        Args:
+            problem: the budgeted problem, its start plan already scored.
+            rng: the run's only source of randomness.
+            callback: to be called after each iteration with the method's history row.
+
+        Returns:
+            An :class:`Outcome` (status, info, plans ``(K, m)`` to draw) or an
+            :class:`OptimizeResult` of which the base keeps those three.
+        """
+        ...
+
+    def rollouts_per_iteration(self) -> int:
+        """Rollout-equivalents one iteration needs at least."""
+        ...
 
 
 @dataclass
@@ -96,7 +217,7 @@ class Optimizer(ABC):
 
     @abstractmethod
     def minimize(
-        self, problem, rng: np.random.Generator, callback=None
+        self, problem: BudgetedProblem, rng: np.random.Generator, callback: Callback | None = None
     ) -> Outcome | OptimizeResult:
         """The method's search (the hook :meth:`run` calls).
 
@@ -115,7 +236,13 @@ class Optimizer(ABC):
         """
         return int(getattr(self, "population", 1))
 
-    def run(self, problem, rng: np.random.Generator, budget=None, callback=None) -> OptimizeResult:
+    def run(
+        self,
+        problem: Problem,
+        rng: np.random.Generator,
+        budget: Mapping[str, Any] | None = None,
+        callback: Callback | None = None,
+    ) -> OptimizeResult:
         """Minimise ``problem`` within the budget; the entry point for every caller.
 
         Args:
@@ -140,7 +267,7 @@ class Optimizer(ABC):
         wrapped = BudgetedProblem(problem, effective, time.perf_counter())
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
         wrapped.evaluate(np.clip(np.asarray(problem.init_mean, float), lower, upper)[None], rng)
-        wrapped.__dict__["_window"] = [0, 0]  # the start plan belongs to no iteration
+        wrapped.__dict__["_window"] = [0, 0, np.inf]  # the start plan belongs to no iteration
         # an optimizer that reads self.budget stops itself after max_iterations rows, with its
         # own status (the limit here is one past it); one that does not is stopped here, at once
         history = _History(
@@ -155,7 +282,7 @@ class Optimizer(ABC):
         try:
             outcome = self._call_hook(wrapped, rng, history)
         finally:
-            if own_is_budget:
+            if isinstance(own, Budget):  # own_is_budget
                 self.budget = own
         return self._result(wrapped, history.rows, outcome, effective)
 
@@ -274,7 +401,7 @@ def _shared_only(budget) -> Budget:
     return Budget(**values, origin={k: f"budget.{k}" for k in BUDGET_KEYS})
 
 
-def initial_covariance(problem) -> np.ndarray:
+def initial_covariance(problem: Problem) -> np.ndarray:
     """``(m, m)``: the covariance the sampling optimizers (and ``random``) start from.
 
     A problem may offer ``init_cov`` (the planning problem's is shaped by the plan's kinematics,
@@ -287,7 +414,7 @@ def initial_covariance(problem) -> np.ndarray:
     return np.array(cov, dtype=float)
 
 
-def start_draws(problem, rng: np.random.Generator, k: int) -> np.ndarray:
+def start_draws(problem: Problem, rng: np.random.Generator, k: int) -> np.ndarray:
     """``k`` plans ``(k, m)`` drawn from the distribution every search starts from:
     ``N(init_mean, initial_covariance(problem))`` in the problem's sampling coordinates (its
     chart, :func:`to_plan`), clipped to the box there. The planning problem's is shaped so that
@@ -303,7 +430,7 @@ def start_draws(problem, rng: np.random.Generator, k: int) -> np.ndarray:
     )
 
 
-def to_plan(problem, u: np.ndarray) -> np.ndarray:
+def to_plan(problem: Problem, u: np.ndarray) -> np.ndarray:
     """Plans ``(K, m)`` for points ``u (K, m)`` of the coordinates the samplers draw in: the
     problem's ``chart`` where it has one (the planning problem's end-point coordinates,
     :class:`activeslam.model.chart.EndPointChart`), else ``u`` itself.
@@ -312,7 +439,7 @@ def to_plan(problem, u: np.ndarray) -> np.ndarray:
     return np.atleast_2d(u) if chart is None else chart.to_plan(u)
 
 
-def from_plan(problem, thetas: np.ndarray) -> np.ndarray:
+def from_plan(problem: Problem, thetas: np.ndarray) -> np.ndarray:
     """The samplers' coordinates ``(K, m)`` of plans ``thetas (K, m)`` (inverse of
     :func:`to_plan`).
     """

@@ -12,19 +12,31 @@ overrun the budget, keeps the best plan evaluated, and stamps each history row w
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import numpy as np
+import pandas as pd
 
-from activeslam.core.validation import check_scalar
+from activeslam.core.params import Integer, Real, validate_fields
+from activeslam.core.types import CostTerms
 
 #: columns every optimizer's history has (one row per iteration), stamped by
 #: :meth:`Optimizer.run` so they mean the same for every optimizer: the 1-based iteration; the
 #: run's rollout-equivalents so far (the start plan included: the unit of ``result.rollouts``);
 #: seconds since the run began; the best numeric cost evaluated so far (the start plan
-#: included); the share of the plans evaluated numerically since the previous row with a finite
-#: cost (NaN when the iteration evaluated none, e.g. an IPOPT iteration on the symbolic form)
-HISTORY_COLUMNS = ("iteration", "rollouts", "wall_time_s", "best", "feasible_fraction")
+#: included); the best cost of the plans evaluated since the previous row; the share of them with
+#: a finite cost (both NaN when the iteration evaluated none, e.g. an IPOPT iteration on the
+#: symbolic form)
+HISTORY_COLUMNS = (
+    "iteration",
+    "rollouts",
+    "wall_time_s",
+    "best",
+    "batch_best",
+    "feasible_fraction",
+)
 
 
 #: the budget keys every optimizer honours (its own YAML keys and the shared ``budget.*`` ones)
@@ -35,6 +47,22 @@ BUDGET_STATUS_KEYS = {
     "max_rollouts": "max_rollouts",
     "max_wall_time": "max_wall_time_s",
 }
+
+
+@dataclass
+class OptimizeResult:
+    """What a run returns, for every optimizer: the best plan and the run's books."""
+
+    theta: np.ndarray  # (m,) the best plan evaluated
+    cost: float  # its cost
+    rollouts: int  # plans evaluated (rollout-equivalents for gradient methods)
+    iterations: int
+    wall_time_s: float
+    history: pd.DataFrame  # HISTORY_COLUMNS (then ``start`` and the optimizer's own columns)
+    status: str | None  # why it stopped: converged | max_iterations | max_rollouts |
+    #                     max_wall_time | interrupted | ... (None: no reason was given)
+    population: np.ndarray | None = None  # the last batch of plans (K, m), for figures
+    info: dict = field(default_factory=dict)  # the optimizer's scalars for the result row
 
 
 @dataclass(frozen=True)
@@ -50,30 +78,27 @@ class Budget:
     max_wall_time_s: float | None = None
     origin: dict = field(default_factory=dict, compare=False)
 
-    def __post_init__(self):
-        for key in ("max_iterations", "max_rollouts"):
-            if getattr(self, key) is not None:
-                object.__setattr__(
-                    self,
-                    key,
-                    check_scalar(self.key(key), getattr(self, key), integer=True, minimum=1),
-                )
-        if self.max_wall_time_s is not None:
-            object.__setattr__(
-                self,
-                "max_wall_time_s",
-                check_scalar(self.key("max_wall_time_s"), self.max_wall_time_s, positive=True),
-            )
+    _parameter_constraints: ClassVar[dict] = {
+        "max_iterations": [Integer(1), None],
+        "max_rollouts": [Integer(1), None],
+        "max_wall_time_s": [Real(0, closed="neither"), None],
+    }
+
+    def __post_init__(self) -> None:
+        # an error names the argument (the app prefixes the optimizer's group), or the shared
+        # budget.<key> it came from
+        validate_fields(self, names=self.origin)
 
     @property
     def unlimited(self) -> bool:
+        """``True`` when no budget entry is set."""
         return all(getattr(self, k) is None for k in BUDGET_KEYS)
 
     def key(self, name: str) -> str:
         """The config key a budget entry came from (``optimizer.<name>`` unless shared)."""
         return self.origin.get(name, f"optimizer.{name}")
 
-    def override(self, shared) -> Budget:
+    def override(self, shared: Mapping[str, Any] | None) -> Budget:
         """This budget with the non-null entries of ``shared`` (a mapping of
         :data:`BUDGET_KEYS`, the config's ``budget:`` block) in place of its own.
         """
@@ -153,17 +178,19 @@ class BudgetedProblem:
             last_batch=None,
             iterations=0,
             symbolic_rollouts=0,
-            _window=[0, 0],
+            _window=[0, 0, np.inf],
         )
 
-    def __getattr__(self, name):  # only called for what the wrapper does not define
+    def __getattr__(self, name: str) -> Any:  # only called for what the wrapper does not define
         return getattr(self.__dict__["inner"], name)
 
     @property
     def rollouts(self) -> int:
+        """Rollout-equivalents spent so far (plans evaluated plus symbolic work charged)."""
         return self._rollouts
 
     def elapsed(self) -> float:
+        """Seconds since the run started."""
         return time.perf_counter() - self.t0
 
     def exhausted(self, iterations: int | None = None, next_rollouts: int = 0) -> str | None:
@@ -201,13 +228,18 @@ class BudgetedProblem:
         if self.stopped is None:
             self.__dict__["stopped"] = reason
 
-    def evaluate(self, thetas, rng=None):
+    def evaluate(self, thetas: np.ndarray, rng: np.random.Generator | None = None) -> CostTerms:
+        """The inner problem's ``evaluate``, charged ``K`` rollouts (or refused with
+        :class:`BudgetExhausted`); keeps the best plan seen (clipped to the bounds).
+        """
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         self._spend(thetas.shape[0])
         terms = self.inner.evaluate(thetas, rng)
         costs = finite_costs(terms.total)
         self._window[0] += costs.size
         self._window[1] += int(np.isfinite(costs).sum())
+        if costs.size:
+            self._window[2] = min(self._window[2], float(costs.min()))
         if costs.size:
             i = int(np.argmin(costs))
             if costs[i] < self.best_cost or self.best_theta is None:
@@ -224,14 +256,15 @@ class BudgetedProblem:
         """``row`` with the :data:`HISTORY_COLUMNS` of the iteration just ended (the base's
         history row; it counts the iteration).
         """
-        n, finite = self._window
-        self.__dict__["_window"] = [0, 0]
+        n, finite, batch_best = self._window
+        self.__dict__["_window"] = [0, 0, np.inf]
         self.__dict__["iterations"] += 1
         common = {
             "iteration": self.iterations,
             "rollouts": self._rollouts,
             "wall_time_s": self.elapsed(),
             "best": self.best_cost,
+            "batch_best": batch_best if n else np.nan,
             "feasible_fraction": finite / n if n else np.nan,
         }
         return common | {k: v for k, v in row.items() if k not in common}

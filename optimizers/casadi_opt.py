@@ -1,9 +1,9 @@
 """Gradient baseline: IPOPT on the problem's smoothed CasADi form, multi-start, numpy-scored.
 
-The problem's ``symbolic(sharpness)`` form (:mod:`activeslam.planning.symbolic` for the planning problem,
-:meth:`activeslam.optimizers.problems.FunctionProblem.symbolic` for the test functions) gives a smooth
-cost ``f(theta)`` and inequality constraints ``lbg <= g(theta) <= ubg`` (the obstacle
-clearances). Each start solves::
+The problem's ``symbolic(sharpness)`` form (:mod:`activeslam.planning.symbolic` for the planning
+problem, :meth:`activeslam.optimizers.problems.FunctionProblem.symbolic` for the test functions)
+gives a smooth cost ``f(theta)`` and inequality constraints ``lbg <= g(theta) <= ubg`` (the
+obstacle clearances). Each start solves::
 
     minimise_z   f(theta(z))    s.t.   lower <= theta(z) <= upper,   lbg' <= g(theta(z)) <= ubg'
 
@@ -12,8 +12,8 @@ approximation, monotone barrier update: the adaptive update lets the obstacle co
 barrier collapse early), in coordinates scaled by the sampling std, ``theta(z) = init_mean +
 init_std * z`` (plan parameters mix seconds and rad/s^2), with ``bound_relax_factor = 0`` so
 that every point IPOPT evaluates lies inside the box, and with the finite constraint bounds
-tightened (:func:`activeslam.optimizers.casadi_tools.tighten_bounds`) so that a plan on the boundary is
-still strictly feasible for the numpy check. The clearances are constrained every
+tightened (:func:`activeslam.optimizers.casadi_tools.tighten_bounds`) so that a plan on the
+boundary is still strictly feasible for the numpy check. The clearances are constrained every
 ``constraint_stride`` steps (where ``problem.symbolic`` takes that argument).
 
 Starts: the first at ``init_mean``; each of the ``restarts`` further ones, through the restart
@@ -32,10 +32,10 @@ range lower its trace), so its optimum is not trusted blindly: the numpy ``probl
 start's path. The run's result is the best plan evaluated.
 
 Budget, in rollout-equivalents: each plan evaluated 1, each symbolic cost 1, each symbolic
-gradient :data:`activeslam.optimizers.casadi_tools.GRADIENT_COST` (the one constant SCP is charged too),
-charged as IPOPT asks for them (:mod:`activeslam.optimizers.ipopt_callbacks`, which also stops IPOPT before
-the budget runs out); ``max_iterations`` caps the IPOPT iterations of the run, ``max_iter``
-those of one stage.
+gradient :data:`activeslam.optimizers.casadi_tools.GRADIENT_COST` (the one constant SCP is
+charged too), charged as IPOPT asks for them (:mod:`activeslam.optimizers.ipopt_callbacks`, which
+also stops IPOPT before the budget runs out); ``max_iterations`` caps the IPOPT iterations of the
+run, ``max_iter`` those of one stage.
 
 History columns beyond the common ones, one row per IPOPT iteration (iteration 0 of a stage,
 its start point, is not a row): ``objective`` (the smoothed objective at the iterate),
@@ -49,14 +49,24 @@ the constraint rows the iterate satisfies), ``max_violation``, ``start``, ``stag
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import partial
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from activeslam.core.validation import check_scalar
-from activeslam.optimizers.base import BUDGET_STATUS_KEYS, Budget, Optimizer, Outcome, finite_costs
+from activeslam.core.params import Instance, Integer, ParameterError, Real, check, validated
+from activeslam.optimizers.base import (
+    BUDGET_STATUS_KEYS,
+    Budget,
+    BudgetedProblem,
+    Callback,
+    Optimizer,
+    Outcome,
+    finite_costs,
+)
 from activeslam.optimizers.casadi_tools import GRADIENT_COST, stage_functions, tighten_bounds
 from activeslam.optimizers.ipopt_callbacks import Iterations, Ledger, Objective, StageMonitor
 from activeslam.optimizers.multistart import RestartPolicy, multistart_minimize
@@ -115,8 +125,9 @@ class CasadiGradient(Optimizer):
         sharpness: smoothing passed to ``problem.symbolic`` (``None``: the problem's default);
             a list solves each start at each value in turn (continuation).
         max_iter: IPOPT iterations per stage of one start.
-        max_iterations, max_rollouts, max_wall_time_s: the :class:`~activeslam.optimizers.base.Budget`
-            (iterations: IPOPT iterations; rollouts: rollout-equivalents).
+        max_iterations, max_rollouts, max_wall_time_s: the
+            :class:`~activeslam.optimizers.base.Budget` (iterations: IPOPT iterations; rollouts:
+            rollout-equivalents).
         tol: IPOPT's convergence tolerance (``tol``; ``acceptable_tol`` is 100x).
         constraint_margin: relative tightening of the finite constraint bounds (>= 0).
         lbfgs_memory: L-BFGS history length (IPOPT's ``limited_memory_max_history``).
@@ -136,62 +147,65 @@ class CasadiGradient(Optimizer):
     """
 
     name = "casadi"
+    #: differentiates the plan itself (the runner hands it the problem, not the space)
+    plan_coordinates = True
 
+    _parameter_constraints = {
+        "restarts": [Integer(0)],
+        "max_iter": [Integer(1)],
+        "tol": [Real(0, closed="neither")],
+        "constraint_margin": [Real(0)],
+        "lbfgs_memory": [Integer(1)],
+        "constraint_stride": [Integer(1)],
+        "stall_tol": [Real(0)],
+        "stall_patience": [Integer(1)],
+        "score_iterates": [Integer(1)],
+        "ipopt_options": [Instance(dict, "a mapping of IPOPT options"), None],
+    }
+    #: one stage's smoothing (``sharpness`` is one of these or a non-empty list of them)
+    _stage_sharpness = (Real(0, closed="neither"), None)
+
+    @validated
     def __init__(
         self,
         *,
-        restarts,
-        sharpness,
-        max_iter,
-        max_iterations,
-        max_rollouts,
-        max_wall_time_s,
-        tol,
-        constraint_margin,
-        lbfgs_memory,
-        score_iterates,
-        stall_tol,
-        stall_patience,
-        constraint_stride,
-        ipopt_options,
-    ):
-        self.restarts = check_scalar("optimizer.restarts", restarts, integer=True, minimum=0)
-        if sharpness is None or isinstance(sharpness, (int, float)):
-            stages = [sharpness]
-        else:
+        restarts: int,
+        sharpness: float | Sequence[float | None] | None,
+        max_iter: int,
+        max_iterations: int | None,
+        max_rollouts: int | None,
+        max_wall_time_s: float | None,
+        tol: float,
+        constraint_margin: float,
+        lbfgs_memory: int,
+        score_iterates: int,
+        stall_tol: float,
+        stall_patience: int,
+        constraint_stride: int,
+        ipopt_options: dict[str, Any] | None,
+    ) -> None:
+        self.restarts = restarts
+        # a list of stages is not one table entry: each stage is checked as a scalar would be
+        if isinstance(sharpness, list | tuple):
+            if not sharpness:
+                raise ParameterError("sharpness", "a number, null or a non-empty list", sharpness)
+            names = [f"sharpness[{i}]" for i in range(len(sharpness))]
             stages = list(sharpness)
-            if not stages:
-                raise ValueError(
-                    "optimizer.sharpness: expected a number, null or a non-empty list of numbers"
-                )
+        else:
+            names, stages = ["sharpness"], [sharpness]
         self.sharpness = [
-            None if s is None else check_scalar("optimizer.sharpness", s, positive=True)
-            for s in stages
+            check(name, s, self._stage_sharpness) for name, s in zip(names, stages, strict=True)
         ]
-        self.max_iter = check_scalar("optimizer.max_iter", max_iter, integer=True, minimum=1)
+
+        self.max_iter = max_iter
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
-        self.tol = check_scalar("optimizer.tol", tol, positive=True)
-        self.constraint_margin = check_scalar(
-            "optimizer.constraint_margin", constraint_margin, nonnegative=True
-        )
-        self.lbfgs_memory = check_scalar(
-            "optimizer.lbfgs_memory", lbfgs_memory, integer=True, minimum=1
-        )
-        self.constraint_stride = check_scalar(
-            "optimizer.constraint_stride", constraint_stride, integer=True, minimum=1
-        )
-        self.stall_tol = check_scalar("optimizer.stall_tol", stall_tol, nonnegative=True)
-        self.stall_patience = check_scalar(
-            "optimizer.stall_patience", stall_patience, integer=True, minimum=1
-        )
-        self.score_iterates = check_scalar(
-            "optimizer.score_iterates", score_iterates, integer=True, minimum=1
-        )
-        if ipopt_options is not None and not isinstance(ipopt_options, dict):
-            raise ValueError(
-                f"optimizer.ipopt_options: expected a mapping of IPOPT options, "
-                f"got {ipopt_options!r}"
-            )
+        self.tol = tol
+        self.constraint_margin = constraint_margin
+        self.lbfgs_memory = lbfgs_memory
+        self.constraint_stride = constraint_stride
+        self.stall_tol = stall_tol
+        self.stall_patience = stall_patience
+        self.score_iterates = score_iterates
         self.ipopt_options = dict(ipopt_options or {})
         # the restarts, as the combinator's policy: each a draw from the initial distribution
         # (a screen of one), with all the budget left
@@ -202,7 +216,6 @@ class CasadiGradient(Optimizer):
             stall_iterations=None,
             restart_from="initial",
             restart_limit=self.restarts,
-            prefix="optimizer",
         )
 
     # ------------------------------------------------------------------ the run
@@ -210,7 +223,12 @@ class CasadiGradient(Optimizer):
         """A start's first cost and gradient, and one plan to score."""
         return 2 + GRADIENT_COST
 
-    def minimize(self, problem, rng: np.random.Generator, callback=None) -> Outcome:
+    def minimize(
+        self, problem: BudgetedProblem, rng: np.random.Generator, callback: Callback | None = None
+    ) -> Outcome:
+        """Build the stages' CasADi functions once, then run every start through the restart
+        combinator; the status is the budget's or the best start's IPOPT status.
+        """
         lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
         scale = np.asarray(problem.init_std, float).copy()
         t_build = time.perf_counter()
@@ -279,6 +297,7 @@ class CasadiGradient(Optimizer):
             if monitor.stop is not None or ledger.refused:
                 stop = monitor.stop or ledger.refusal_reason()
                 break
+        assert ledger is not None, "a start has at least one stage"
         for key, n in (
             ("cost", ledger.n_cost),
             ("grad", ledger.n_grad),
@@ -366,7 +385,7 @@ class CasadiGradient(Optimizer):
         if k > 1 and visited:
             idx = np.unique(np.round(np.linspace(0, len(visited) - 1, k - 1)).astype(int))
             plans += [np.clip(np.asarray(visited[i], float), lower, upper) for i in idx[::-1]]
-        out = []
+        out: list[Any] = []
         for plan in plans:
             if np.all(np.isfinite(plan)) and not any(np.array_equal(plan, p) for p in out):
                 out.append(plan)

@@ -23,15 +23,17 @@ at equal compute; see :class:`~activeslam.optimizers.base.Budget`), shared with
   benchmark measures the fraction); problems whose constraints are expensive should fold them
   into the cost's rollout.
 
-:meth:`activeslam.optimizers.budget.BudgetedProblem.charge` adds such symbolic work to the run's count, so
-``result.rollouts`` is the same unit for every optimizer. :data:`GRADIENT_COST` is the only
-place the constant is stated: neither gradient optimizer has a key for it.
+:meth:`activeslam.optimizers.budget.BudgetedProblem.charge` adds such symbolic work to the run's
+count, so ``result.rollouts`` is the same unit for every optimizer. :data:`GRADIENT_COST` is the
+only place the constant is stated: neither gradient optimizer has a key for it.
 """
 
 from __future__ import annotations
 
 import inspect
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -42,7 +44,7 @@ GRADIENT_COST = 5
 COST_COST = 1
 
 
-def _bound(value, n: int, name: str) -> np.ndarray:
+def _bound(value: Any, n: int, name: str) -> np.ndarray:  # value: a number or array-like
     """A constraint bound (scalar or ``(n,)``, +-inf allowed) as an ``(n,)`` array."""
     arr = np.asarray(value, float).ravel()
     if arr.size == 1:
@@ -52,7 +54,8 @@ def _bound(value, n: int, name: str) -> np.ndarray:
     return arr.copy()
 
 
-def stack_constraints(sym, theta):
+# sym: a problem's symbolic form; theta and g: CasADi SX or MX
+def stack_constraints(sym: Any, theta: Any) -> tuple[Any, np.ndarray, np.ndarray]:
     """``sym.constraints(theta)`` stacked into one column: ``(g, lbg (n,), ubg (n,))``.
 
     Each item is ``(expr, lower, upper)`` with scalar or per-row bounds; raises ``ValueError``
@@ -79,7 +82,9 @@ def stack_constraints(sym, theta):
     )
 
 
-def tighten_bounds(lbg: np.ndarray, ubg: np.ndarray, margin: float):
+def tighten_bounds(
+    lbg: np.ndarray, ubg: np.ndarray, margin: float
+) -> tuple[np.ndarray, np.ndarray]:
     """The finite constraint bounds moved inwards by ``margin * max(1, |bound|)``, so that a
     plan a gradient method puts on a (linearised) boundary is still strictly feasible for the
     numeric check, which discards plans *on* a safety circle. Infinite bounds stay infinite.
@@ -102,6 +107,7 @@ class Linearization:
 
     @property
     def finite(self) -> bool:
+        """Cost, gradient, constraints and their Jacobian are all finite."""
         return bool(
             np.isfinite(self.cost)
             and np.all(np.isfinite(self.grad))
@@ -123,14 +129,15 @@ class SymbolicModel:
         ValueError: the problem has no ``symbolic`` form, or it is malformed.
     """
 
-    def __init__(self, problem, sharpness=None, symbol: str = "MX"):
+    def __init__(self, problem: Any, sharpness: float | None = None, symbol: str = "MX") -> None:
         require_symbolic(problem, "gradient-based optimizers")
         if symbol not in ("SX", "MX"):
             raise ValueError(f"symbol: expected 'SX' or 'MX', got {symbol!r}")
         sym = problem.symbolic() if sharpness is None else problem.symbolic(sharpness)
         m = int(problem.dim)
-        theta = (ca.SX if symbol == "SX" else ca.MX).sym("theta", m)
-        f = sym.cost(theta)
+        # SX or MX: CasADi's stubs type each Function argument as one of them, not the union
+        theta: Any = (ca.SX if symbol == "SX" else ca.MX).sym("theta", m)
+        f: Any = sym.cost(theta)
         if not isinstance(f, (ca.SX, ca.MX)) or f.numel() != 1:
             raise ValueError(
                 f"problem.symbolic: cost(theta) must be a scalar CasADi expression "
@@ -139,20 +146,22 @@ class SymbolicModel:
         g, self.lbg, self.ubg = stack_constraints(sym, theta)
         self.dim = m
         self.n_constraints = int(g.numel())
-        self._theta, self._f_expr = theta, f
-        self._f = ca.Function("cost", [theta], [f])
+        cost: Any = f  # the isinstance check narrowed f to SX | MX, which the stubs refuse
+        self._theta: Any = theta
+        self._f_expr: Any = cost
+        self._f = ca.Function("cost", [theta], [cost])
         self._g = ca.Function("constraints", [theta], [g])
         self._lin = ca.Function(
-            "linearize", [theta], [f, ca.gradient(f, theta), g, ca.jacobian(g, theta)]
+            "linearize", [theta], [cost, ca.gradient(cost, theta), g, ca.jacobian(g, theta)]
         )
-        self._hess = None
+        self._hess: Any = None  # built on first use
 
     # ------------------------------------------------------------ evaluation
-    def cost(self, theta) -> float:
+    def cost(self, theta: np.ndarray) -> float:
         """The symbolic (smoothed) cost at ``theta (m,)``; ``COST_COST`` rollout-equivalents."""
         return float(self._f(np.asarray(theta, float)))
 
-    def constraint_values(self, theta) -> np.ndarray:
+    def constraint_values(self, theta: np.ndarray) -> np.ndarray:
         """The stacked constraints ``g (n_g,)`` at ``theta`` (not charged, see the module
         docstring).
         """
@@ -167,7 +176,7 @@ class SymbolicModel:
         total = float(np.sum(low) + np.sum(high))
         return total if np.all(np.isfinite(g)) else np.inf
 
-    def linearize(self, theta) -> Linearization:
+    def linearize(self, theta: np.ndarray) -> Linearization:
         """Cost, gradient, constraint values and Jacobian at ``theta (m,)``
         (:meth:`linearization_cost` rollout-equivalents).
         """
@@ -179,7 +188,7 @@ class SymbolicModel:
             np.asarray(jac, float).reshape(self.n_constraints, self.dim),
         )
 
-    def hessian(self, theta) -> np.ndarray:
+    def hessian(self, theta: np.ndarray) -> np.ndarray:
         """The cost Hessian ``(m, m)`` at ``theta`` (:meth:`hessian_cost` rollout-equivalents)."""
         if self._hess is None:
             self._hess = ca.Function(
@@ -197,7 +206,7 @@ class SymbolicModel:
         return int(gradient_cost) * self.dim
 
 
-def require_symbolic(problem, who: str) -> None:
+def require_symbolic(problem: object, who: str) -> None:
     """``ValueError`` unless ``problem`` offers ``symbolic()``, which ``who`` needs."""
     if not callable(getattr(problem, "symbolic", None)):
         raise ValueError(  # noqa: TRY004 (the project reports bad input as ValueError)
@@ -205,7 +214,8 @@ def require_symbolic(problem, who: str) -> None:
         )
 
 
-def compiled_functions(sym, m: int):
+# sym: a problem's symbolic form; the three Functions are CasADi's (Any to its stubs' users)
+def compiled_functions(sym: Any, m: int) -> tuple[Any, Any, Any, np.ndarray, np.ndarray]:
     """``(cost, cost_and_gradient, constraints, lbg, ubg)`` of a symbolic form.
 
     Uses the form's ready ``cost_function`` / ``cost_gradient_function`` /
@@ -219,8 +229,13 @@ def compiled_functions(sym, m: int):
         f = sym.cost(theta)
         if not isinstance(f, (ca.MX, ca.SX)) or f.numel() != 1:
             raise ValueError("problem.symbolic: cost(theta) must be a scalar CasADi expression")
-        f_fn = ca.Function("cost", [theta], [f])
-        fg_fn = ca.Function("cost_gradient", [theta], [f, ca.gradient(f, theta)])
+        # CasADi's stubs type Function's inputs per symbol class; f may be SX or MX here
+        f_fn = ca.Function("cost", [theta], [f])  # type: ignore[list-item]
+        fg_fn = ca.Function(
+            "cost_gradient",
+            [theta],  # type: ignore[list-item]
+            [f, ca.gradient(f, theta)],  # type: ignore[list-item, arg-type]
+        )
     g_fn = getattr(sym, "constraint_function", None)
     if g_fn is not None:
         return f_fn, fg_fn, g_fn, np.asarray(sym.lbg, float), np.asarray(sym.ubg, float)
@@ -228,7 +243,7 @@ def compiled_functions(sym, m: int):
     return f_fn, fg_fn, ca.Function("constraints", [theta], [g]), lbg, ubg
 
 
-def accepts_keyword(fn, name: str) -> bool:
+def accepts_keyword(fn: Callable[..., Any], name: str) -> bool:
     """Whether callable ``fn`` takes a keyword argument ``name``."""
     try:
         params = inspect.signature(fn).parameters
@@ -237,7 +252,9 @@ def accepts_keyword(fn, name: str) -> bool:
     return name in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
 
 
-def stage_functions(problem, sharpness, constraint_stride: int = 1):
+def stage_functions(
+    problem: Any, sharpness: float | None, constraint_stride: int = 1
+) -> tuple[Any, Any, Any, np.ndarray, np.ndarray]:
     """:func:`compiled_functions` of ``problem.symbolic(sharpness)`` (``constraint_stride``
     passed where the problem's ``symbolic`` takes it).
     """

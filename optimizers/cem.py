@@ -14,35 +14,32 @@ Two configurations ship:
   = 3`` iterations without a relative improvement of ``tol``). The paper is silent on
   smoothing; its ref. [1] smooths the update (``mean_smoothing = 0.9``, ``std_smoothing =
   0.5``), and the unsmoothed fit collapses onto slopes, so the smoothed update is kept.
-* ``optimizer=cem`` (default) -- the same update with four changes, for reasons the planning
-  problems make plain. (1) Elite memory: the best plans seen so far compete with each new batch
-  for the elite set, so a good plan is not forgotten after one refit. On these problems the
-  initial distribution is wide and most of its draws are far worse than the start plan; the
-  plain method refits to elites that are worse than plans it has already seen and drifts, and
-  the best-of-N draws of ``optimizer=random`` can beat it. (2) Smaller batches (K = 30,
-  rho = 0.3) and so more refits at the same budget, which the memory makes safe, with a slower
-  covariance update (0.3) so the greedier elite set does not collapse the spread. (3) A
-  stopping rule that cannot fire early: the stall test watches the best-so-far, which only
-  moves when the search makes progress, and "converged" also needs ``sqrt(trace C)`` below 0.2
-  of its initial value; gamma, a quantile of a random batch, can stall for a few iterations
-  while the spread is still that of the start, so the plain rule can declare convergence
-  before the search has focused at all.
+* ``optimizer=cem`` (default) -- the same update with four changes:
 
-(4) Restarts (``restarts:``, :mod:`activeslam.optimizers.multistart`): the first start is this search
-from the initial distribution; a start that finds no new best plan for ``stall_iterations``
-iterations is ended and the search restarts around the best plan so far, at the spread a
-multi-scale screen finds improvements at. On the paper presets the start plan of the two-robot
-scenarios already reaches the goals, and at the initial spread every draw misses them by
-metres: a single run at that spread never improves on its start, and one that found a distant
-basin (single_robot) stays too wide to refine it. The restart fixes both without per-scenario
-settings; ``optimizer.restarts=null`` gives the single run.
+  1. elite memory: the ``keep_elites`` best plans seen so far compete with each new batch for
+     the elite set, so a good plan is not forgotten after one refit;
+  2. smaller batches (K = 30, rho = 0.3), so more refits at the same budget, with a slower
+     covariance update (``std_smoothing = 0.3``) so the greedier elite set does not collapse
+     the spread;
+  3. a stopping rule that cannot fire early: the stall test watches the best-so-far, which only
+     moves when the search makes progress, and "converged" also needs ``sqrt(trace C)`` below
+     ``converge_std_ratio = 0.2`` of its initial value;
+  4. restarts (``restarts:``, :mod:`activeslam.optimizers.multistart`): the first start is this
+     search from the initial distribution; a start that finds no new best plan for
+     ``stall_iterations`` iterations is ended and the search restarts around the best plan so
+     far, at the spread a multi-scale screen finds improvements at (``optimizer.restarts=null``:
+     one start).
+
+  What the plain method did on the planning problems that led to each change:
+  ``docs/decisions.md``.
 
 Both start from the problem's start covariance; on the planning problems it is shaped along the
-plans that keep the robots' end points (:meth:`activeslam.model.scenario.Scenario.initial_covariance`),
-correlated across segments. The "diagonal" refit is diagonal in that covariance's principal
-axes (:class:`~activeslam.optimizers.gaussian.GaussianSearch`), so it keeps the shape: a refit diagonal in
-the raw parameters would keep each parameter's marginal spread only, and throw the shape away at
-the first iteration.
+plans that keep the robots' end points
+(:meth:`activeslam.model.scenario.Scenario.initial_covariance`), correlated across segments. The
+"diagonal" refit is diagonal in that covariance's principal axes
+(:class:`~activeslam.optimizers.gaussian.GaussianSearch`), so it keeps the shape: a refit diagonal
+in the raw parameters would keep each parameter's marginal spread only, and throw the shape away
+at the first iteration.
 
 Colored (temporally correlated) noise, iCEM's other ingredient, is not used: the plan vector's
 layout (durations and accelerations per segment and robot) belongs to the scenario, and the
@@ -56,36 +53,45 @@ Planning* (CoRL 2020) for the elite memory and the population schedule.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
-from activeslam.core.validation import check_scalar
+from activeslam.core.params import Real, validated
 from activeslam.optimizers.gaussian import GaussianSearch
-from activeslam.optimizers.multistart import RESTARTS
+from activeslam.optimizers.restart_policy import RESTARTS, RestartPolicy
 
 
 class CrossEntropy(GaussianSearch):
     """Cross-entropy method. ``rho``: elite fraction in (0, 1); ``restarts``: the default
-    search's restart policy (:data:`activeslam.optimizers.multistart.RESTARTS`, ``None``: one start).
-    Other arguments: see base. The defaults here are ``conf/optimizer/cem.yaml``'s (the reasons
-    are written next to each value there; ``tests/test_config_defaults.py`` keeps them equal);
-    ``cem_paper.yaml`` overrides them with the paper's plain cross-entropy.
+    search's restart policy (:data:`activeslam.optimizers.multistart.RESTARTS`, ``None``: one
+    start). Other arguments: see base. The defaults here are ``conf/optimizer/cem.yaml``'s (each
+    value's meaning is written next to it there, the history behind it in ``docs/decisions.md``;
+    ``tests/test_config_defaults.py`` keeps them equal); ``cem_paper.yaml`` overrides them with
+    the paper's plain cross-entropy.
     """
 
     name = "cem"
 
+    _parameter_constraints = {
+        **GaussianSearch._parameter_constraints,
+        "rho": [Real(0, 1, closed="neither")],
+    }
+
+    @validated
     def __init__(
         self,
         rho: float = 0.3,
-        restarts=RESTARTS,
+        restarts: RestartPolicy | Mapping[str, Any] | None = RESTARTS,
         population: int = 30,
         max_iterations: int | None = 100,
         std_smoothing: float = 0.3,
         converge_std_ratio: float | None = 0.2,
         stall_on: str = "best",
         keep_elites: int = 9,
-        **kwargs,
-    ):
+        **kwargs: Any,
+    ) -> None:
         super().__init__(
             restarts=restarts,
             population=population,
@@ -96,13 +102,14 @@ class CrossEntropy(GaussianSearch):
             keep_elites=keep_elites,
             **kwargs,
         )
-        self.rho = check_scalar("optimizer.rho", rho, open_interval=(0.0, 1.0))
+        self.rho = rho
 
     def n_elites(self, n_finite: int) -> int:
         """``max(2, ceil(rho K))`` elites, but only among finite costs."""
         return min(max(2, math.ceil(self.rho * self.population)), n_finite)
 
     def weights(self, costs: np.ndarray) -> np.ndarray:
+        """Equal weights ``1 / n_elite`` on the lowest costs, zero elsewhere (eq. 8's indicator)."""
         n_elite = self.n_elites(int(np.isfinite(costs).sum()))
         elites = np.argsort(costs, kind="stable")[:n_elite]
         w = np.zeros(costs.shape[0])
@@ -110,6 +117,7 @@ class CrossEntropy(GaussianSearch):
         return w
 
     def level(self, costs: np.ndarray, weights: np.ndarray) -> tuple[float, float]:
+        """``(gamma, mean elite cost)``: gamma the worst elite's cost, the rho-quantile of eq. 9."""
         elite_costs = costs[weights > 0]
         return float(elite_costs.max()), float(elite_costs.mean())
 

@@ -56,7 +56,7 @@ class CMAES:
         self,
         population: int | None = None,
         sigma0: float = 1.0,
-        max_iterations: int | None = 100,
+        max_iterations: int | None = 250,
         max_rollouts: int | None = None,
         max_wall_time_s: float | None = None,
         restarts: dict[str, Any] | None = None,

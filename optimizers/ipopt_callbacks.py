@@ -2,9 +2,10 @@
 
 IPOPT evaluates the objective and its gradient through :class:`Objective` and
 :class:`ObjectiveGradient`, CasADi ``Callback`` s that hand every evaluation to a
-:class:`Ledger`, which charges it to the run (:meth:`activeslam.optimizers.base.BudgetedProblem.charge`)
-as it happens -- 1 rollout-equivalent per cost, :data:`~activeslam.optimizers.casadi_tools.GRADIENT_COST`
-per gradient, points already evaluated served from a small cache, uncharged. CasADi swallows
+:class:`Ledger`, which charges it to the run
+(:meth:`activeslam.optimizers.base.BudgetedProblem.charge`) as it happens -- 1 rollout-equivalent
+per cost, :data:`~activeslam.optimizers.casadi_tools.GRADIENT_COST` per gradient, points already
+evaluated served from a small cache, uncharged. CasADi swallows
 exceptions raised inside IPOPT callbacks (it reports a failed evaluation and carries on), so the
 ledger never relies on one: it checks the budget first and refuses (NaN) what it cannot pay.
 
@@ -20,6 +21,8 @@ they cause -- out of ordinary runs.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -29,12 +32,13 @@ from activeslam.optimizers.casadi_tools import GRADIENT_COST
 
 class Ledger:
     """Counts, charges and caches the symbolic evaluations of one start (``view``: the
-    combinator's :class:`~activeslam.optimizers.multistart.StartView`, whose ``share`` is the start's
-    budget; ``fns``: the stage's ``(cost, cost_and_gradient)`` Functions); refuses what the
+    combinator's :class:`~activeslam.optimizers.multistart.StartView`, whose ``share`` is the
+    start's budget; ``fns``: the stage's ``(cost, cost_and_gradient)`` Functions); refuses what the
     start's share cannot pay for (NaN, uncharged), so no evaluation ever overruns it.
     """
 
-    def __init__(self, view, fns):
+    # view: a multistart StartView; fns: CasADi Functions (untyped in CasADi's stubs)
+    def __init__(self, view: Any, fns: tuple[Any, Any]) -> None:
         self.problem, self.fns = view, fns
         self.reserve = 0  # rollouts kept back for scoring the current start's plan
         self.n_cost = self.n_grad = self.n_refused = 0
@@ -42,9 +46,11 @@ class Ledger:
         self._cache: list = []  # [(key, f, grad or None)], most recent last
 
     def spent(self) -> int:
+        """Rollout-equivalents this start has spent."""
         return self.problem.share_spent()[0]
 
     def affordable(self, k: int) -> bool:
+        """Whether the start's share can pay ``k`` more (the scoring reserve kept back)."""
         # iterations are IPOPT's to count (StageMonitor stops it): 0 leaves the rollouts and
         # the wall time to judge, as a start's share allows at least one iteration
         return self.problem.share_exhausted(0, k + self.reserve) is None
@@ -56,16 +62,17 @@ class Ledger:
             return "max_wall_time"
         return "max_rollouts"
 
-    def _lookup(self, key):
+    def _lookup(self, key: bytes) -> Any:
         for entry in self._cache:
             if entry[0] == key:
                 return entry
         return None
 
-    def _store(self, key, f, grad):
+    def _store(self, key: bytes, f: float, grad: np.ndarray | None) -> None:
         self._cache = [e for e in self._cache if e[0] != key][-7:] + [(key, f, grad)]
 
     def value(self, theta: np.ndarray) -> float:
+        """The symbolic cost at ``theta``: cached, charged 1, or NaN when refused."""
         key = theta.tobytes()
         hit = self._lookup(key)
         if hit is not None:
@@ -81,6 +88,7 @@ class Ledger:
         return f
 
     def gradient(self, theta: np.ndarray) -> np.ndarray:
+        """The symbolic gradient at ``theta``: cached, charged ``GRADIENT_COST``, or NaN."""
         key = theta.tobytes()
         hit = self._lookup(key)
         if hit is not None and hit[2] is not None:
@@ -101,38 +109,56 @@ class Ledger:
 class Objective(ca.Callback):
     """``z -> f(theta(z))`` evaluated (and charged) by the ledger; its Jacobian likewise."""
 
-    def __init__(self, name, ledger, scale, shift, lower, upper):
+    def __init__(
+        self,
+        name: str,
+        ledger: Ledger,
+        scale: np.ndarray,
+        shift: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+    ) -> None:
         ca.Callback.__init__(self)
         self.ledger, self.scale, self.shift = ledger, scale, shift
         self.lower, self.upper = lower, upper
         self.m = scale.size
-        self._jac = None
+        self._jac: ObjectiveGradient | None = None
         self.construct(name, {})
 
-    def theta(self, z) -> np.ndarray:
+    def theta(self, z: Any) -> np.ndarray:  # z: a CasADi DM or array-like
+        """The plan ``theta(z) = shift + scale * z``, clipped to the box."""
         return np.clip(
             self.shift + self.scale * np.asarray(z, float).ravel(), self.lower, self.upper
         )
 
-    def get_n_in(self):
+    def get_n_in(self) -> int:
+        """One input, ``z``."""
         return 1
 
-    def get_n_out(self):
+    def get_n_out(self) -> int:
+        """One output, ``f``."""
         return 1
 
-    def get_sparsity_in(self, i):
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        """``z`` is a dense ``(m, 1)`` column."""
         return ca.Sparsity.dense(self.m, 1)
 
-    def get_sparsity_out(self, i):
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        """``f`` is a scalar."""
         return ca.Sparsity.dense(1, 1)
 
-    def eval(self, arg):
+    def eval(self, arg: Sequence[ca.DM]) -> list[float]:
+        """``[f(theta(z))]``, charged by the ledger (NaN when refused)."""
         return [self.ledger.value(self.theta(arg[0]))]
 
-    def has_jacobian(self):
+    def has_jacobian(self) -> bool:
+        """The gradient comes from :class:`ObjectiveGradient`."""
         return True
 
-    def get_jacobian(self, name, inames, onames, opts):
+    def get_jacobian(
+        self, name: str, inames: Sequence[str], onames: Sequence[str], opts: Mapping[str, Any]
+    ) -> ObjectiveGradient:
+        """The :class:`ObjectiveGradient` of this objective (kept alive here)."""
         self._jac = ObjectiveGradient(name, self)
         return self._jac
 
@@ -140,24 +166,29 @@ class Objective(ca.Callback):
 class ObjectiveGradient(ca.Callback):
     """``(z, f) -> df/dz (1, m)`` for :class:`Objective`."""
 
-    def __init__(self, name, objective):
+    def __init__(self, name: str, objective: Objective) -> None:
         ca.Callback.__init__(self)
         self.objective = objective
         self.construct(name, {})
 
-    def get_n_in(self):
+    def get_n_in(self) -> int:
+        """Two inputs, ``z`` and ``f`` (CasADi's Jacobian signature)."""
         return 2
 
-    def get_n_out(self):
+    def get_n_out(self) -> int:
+        """One output, ``df/dz``."""
         return 1
 
-    def get_sparsity_in(self, i):
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        """``z`` a dense ``(m, 1)`` column, ``f`` a scalar."""
         return ca.Sparsity.dense(self.objective.m, 1) if i == 0 else ca.Sparsity.dense(1, 1)
 
-    def get_sparsity_out(self, i):
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        """``df/dz`` is a dense ``(1, m)`` row."""
         return ca.Sparsity.dense(1, self.objective.m)
 
-    def eval(self, arg):
+    def eval(self, arg: Sequence[ca.DM]) -> list[ca.DM]:
+        """``[df/dz] = [scale * df/dtheta]``, charged by the ledger (NaN when refused)."""
         obj = self.objective
         grad = obj.ledger.gradient(obj.theta(arg[0]))
         return [ca.DM(grad * obj.scale).T]
@@ -166,24 +197,35 @@ class ObjectiveGradient(ca.Callback):
 class Iterations(ca.Callback):
     """IPOPT's iteration callback: records each iterate, stops IPOPT when told to."""
 
-    def __init__(self, name, nx, ng, on_iterate):
+    def __init__(
+        self,
+        name: str,
+        nx: int,
+        ng: int,
+        on_iterate: Callable[[np.ndarray, float, np.ndarray], bool],
+    ) -> None:
         ca.Callback.__init__(self)
         self.nx, self.ng, self.on_iterate = nx, ng, on_iterate
         self.construct(name, {})
 
-    def get_n_in(self):
+    def get_n_in(self) -> int:
+        """One input per output of the NLP solver (``x``, ``f``, ``g``, multipliers)."""
         return ca.nlpsol_n_out()
 
-    def get_n_out(self):
+    def get_n_out(self) -> int:
+        """One output, ``stop``."""
         return 1
 
-    def get_name_in(self, i):
+    def get_name_in(self, i: int) -> str:
+        """The solver output's name."""
         return ca.nlpsol_out(i)
 
-    def get_name_out(self, i):
+    def get_name_out(self, i: int) -> str:
+        """``stop``."""
         return "stop"
 
-    def get_sparsity_in(self, i):
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        """Dense ``x``, ``lam_x`` (``nx``) and ``g``, ``lam_g`` (``ng``), scalar ``f``, or empty."""
         name = ca.nlpsol_out(i)
         if name == "f":
             return ca.Sparsity.scalar()
@@ -193,7 +235,8 @@ class Iterations(ca.Callback):
             return ca.Sparsity.dense(self.ng)
         return ca.Sparsity(0, 0)
 
-    def eval(self, arg):
+    def eval(self, arg: Sequence[ca.DM]) -> list[int]:
+        """Hand the iterate to ``on_iterate``; ``[1]`` asks IPOPT to stop, ``[0]`` to go on."""
         names = [ca.nlpsol_out(i) for i in range(ca.nlpsol_n_out())]
         values = dict(zip(names, arg, strict=True))
         stop = self.on_iterate(
@@ -219,15 +262,29 @@ class StageMonitor:
         callback: the run's history callback.
     """
 
-    def __init__(self, opt, ledger, to_theta, lbg, ubg, labels, theta0, iterations, pace, callback):
+    def __init__(
+        self,
+        opt: Any,  # the casadi optimizer (CasadiOpt; imported here it would loop the modules)
+        ledger: Ledger,
+        to_theta: Callable[[np.ndarray], np.ndarray],
+        lbg: np.ndarray,
+        ubg: np.ndarray,
+        labels: dict[str, Any],
+        theta0: np.ndarray,
+        iterations: int,
+        pace: dict[str, float],
+        callback: Callable[[dict[str, Any]], Any],
+    ) -> None:
         self.opt, self.ledger, self.to_theta, self.lbg, self.ubg = opt, ledger, to_theta, lbg, ubg
         self.labels, self.previous, self.iterations = labels, theta0, iterations
         self.pace, self.callback = pace, callback
-        self.iterates, self.window = [], []  # (theta, f, feasible); recent objectives
+        self.iterates: list[tuple[np.ndarray, float, bool]] = []  # (theta, f, feasible)
+        # recent objectives, None for an infeasible one (min/max run once none is left)
+        self.window: list[Any] = []
         self.ipopt_iter, self.stop, self.stalled, self.stage_best = 0, None, False, np.inf
         self.mark = (ledger.spent(), time.perf_counter())
 
-    def __call__(self, z, f, g) -> bool:
+    def __call__(self, z: np.ndarray, f: float, g: np.ndarray) -> bool:
         """Record an iterate; True stops IPOPT."""
         theta = self.to_theta(z)
         viol = np.maximum(np.maximum(self.lbg - g, g - self.ubg), 0.0) if g.size else np.zeros(0)
@@ -256,7 +313,7 @@ class StageMonitor:
             return True
         return self._watch_pace()
 
-    def _watch_stall(self, value, f):
+    def _watch_stall(self, value: float | None, f: float) -> None:
         """The stall rule: the objective within a relative band for ``stall_patience``
         feasible iterations (``None``: infeasible, which resets it).
         """
@@ -286,7 +343,7 @@ class StageMonitor:
         )
         return self.stop is not None
 
-    def handed_on(self, fallback, lower, upper) -> np.ndarray:
+    def handed_on(self, fallback: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
         """The plan the stage hands on: its feasible iterate with the lowest finite objective,
         else its last iterate with a finite objective, else ``fallback``.
         """

@@ -7,23 +7,25 @@ single run reaches: a run that focuses early on a poor basin spends the rest of 
 refining it, while best-of-N random draws, which never focus, see more basins. The remedy does
 not depend on the method, so it lives here, once, for every optimizer, in three parts:
 
-* :mod:`activeslam.optimizers.restart_policy` -- what to do: the planned starts, the stall test, the
-  restarts (validated config);
-* :mod:`activeslam.optimizers.screen` -- where a restart begins: the draws around the best plan so far
-  (or the initial distribution) at several spreads;
+* :mod:`activeslam.optimizers.restart_policy` -- what to do: the planned starts, the stall test,
+  the restarts (validated config);
+* :mod:`activeslam.optimizers.screen` -- where a restart begins: the draws around the best plan so
+  far (or the initial distribution) at several spreads;
 * this module -- the run loop: each start's share of the budget (start ``i`` of ``n`` gets
   ``left / (n - i)`` of the rollouts, iterations and wall time the run was granted, less what
   was already spent, so a start that converged passes what it left on), the inner search on a
   :class:`StartView`, and the result.
 
 The planned starts are the plain search from ``N(init_mean, C_0)`` (the problem's start
-covariance, :func:`~activeslam.optimizers.base.initial_covariance`), each with its own draws: at the full
-spread they are the part that explores, and find distant basins that no small step reaches.
+covariance, :func:`~activeslam.optimizers.base.initial_covariance`), each with its own draws: at
+the full spread they are the part that explores, and find distant basins that no small step
+reaches.
 
 The result is the best plan any start evaluated: the problem the inner search sees is a view of
-the run's :class:`~activeslam.optimizers.base.BudgetedProblem` (the same rollout count, budget refusal and
-global best-so-far), with its own ``init_mean`` / ``init_std`` and a per-start best-so-far, so a
-start's elite memory holds that start's plans, not the plans of a basin another start found.
+the run's :class:`~activeslam.optimizers.base.BudgetedProblem` (the same rollout count, budget
+refusal and global best-so-far), with its own ``init_mean`` / ``init_std`` and a per-start
+best-so-far, so a start's elite memory holds that start's plans, not the plans of a basin another
+start found.
 History rows carry the run-wide ``rollouts`` and a ``start`` column (0-based).
 
 A start that had all the budget left (the last planned start, or a restart) and ended on a
@@ -31,25 +33,32 @@ budget ends the run: what it left is what it judged too little for one more iter
 method's restarts (``restart_from: initial``) take all the budget left (``starts: 1``), so the
 first start is never cut short by a split.
 
-Use it as a combinator (``MultiStart(inner, starts=3, screen=100)``, or ``_target_:
-activeslam.optimizers.multistart.MultiStart`` with an ``inner:`` block), or through the ``restarts:`` block
-that :class:`~activeslam.optimizers.gaussian.GaussianSearch`'s YAMLs (cem, pi2) accept, which builds the
-same :class:`~activeslam.optimizers.restart_policy.RestartPolicy`.
+Use it as a combinator (``MultiStart(inner, starts=3, screen=100)``, or
+``_target_: activeslam.optimizers.multistart.MultiStart`` with an ``inner:`` block), or through
+the ``restarts:`` block that :class:`~activeslam.optimizers.gaussian.GaussianSearch`'s YAMLs (cem,
+pi2) accept, which builds the same :class:`~activeslam.optimizers.restart_policy.RestartPolicy`.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from activeslam.core.params import Instance, validated
+from activeslam.core.types import CostTerms
 from activeslam.optimizers.base import (
     BUDGET_KEYS,
     BUDGET_STATUS_KEYS,
     Budget,
+    BudgetedProblem,
+    Callback,
     Optimizer,
     OptimizeResult,
+    Outcome,
     finite_costs,
     initial_covariance,
 )
@@ -69,8 +78,8 @@ class StartView:
 
     Everything else (``evaluate`` and its charging, ``rollouts``, ``elapsed``, ``exhausted``,
     bounds, ``symbolic``, ...) is the run's :class:`~activeslam.optimizers.base.BudgetedProblem`'s.
-    ``share`` is the :class:`~activeslam.optimizers.base.Budget` the combinator granted this start (the
-    owner's ``budget`` while it runs), counted from the moment the view was made: a method
+    ``share`` is the :class:`~activeslam.optimizers.base.Budget` the combinator granted this start
+    (the owner's ``budget`` while it runs), counted from the moment the view was made: a method
     whose own loop must stop before the run's budget refuses a batch (a gradient method that
     keeps rollouts back to score its plans, IPOPT that cannot be interrupted mid-iteration)
     asks :meth:`share_exhausted` rather than keeping its own start counters.
@@ -105,10 +114,11 @@ class StartView:
         rollouts, seconds = self.share_spent()
         return self.share.exhausted(iterations, rollouts, seconds + next_seconds, next_rollouts)
 
-    def __getattr__(self, name):
+    def __getattr__(self, name: str) -> Any:
         return getattr(self.__dict__["_run"], name)
 
-    def evaluate(self, thetas, rng=None):
+    def evaluate(self, thetas: np.ndarray, rng: np.random.Generator | None = None) -> CostTerms:
+        """The run's ``evaluate`` (charged to the run); also updates this start's best-so-far."""
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         terms = self._run.evaluate(thetas, rng)
         costs = finite_costs(terms.total)
@@ -125,26 +135,29 @@ class StartView:
 
 def multistart_minimize(
     owner: Optimizer,
-    search,
+    search: Callable[..., Outcome | OptimizeResult],
     policy: RestartPolicy,
-    problem,
+    problem: BudgetedProblem,
     rng: np.random.Generator,
-    callback=None,
+    callback: Callback | None = None,
 ) -> OptimizeResult:
     """Run ``search(view, rng, callback)`` (one start of ``owner``'s method, which reads
-    ``owner.budget`` or, the same budget, the view's ``share``) over the starts of ``policy`` within ``owner.budget``; the best of all.
+    ``owner.budget`` or, the same budget, the view's ``share``) over the starts of ``policy``
+    within ``owner.budget``; the best of all.
 
-    ``problem`` is the run's :class:`~activeslam.optimizers.base.BudgetedProblem` (start plan scored).
+    ``problem`` is the run's :class:`~activeslam.optimizers.base.BudgetedProblem` (start plan
+    scored).
     """
     budget = owner.budget  # what Optimizer.run granted this run
     lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
     mean0 = np.clip(np.asarray(problem.init_mean, float), lower, upper)
     cov0 = initial_covariance(problem)
-    start_rollouts, rows = problem.rollouts, []
+    start_rollouts = problem.rollouts
+    rows: list[dict[str, Any]] = []
     status, population, start, cost0 = None, None, 0, problem.best_cost
-    watch = {"best": np.inf, "stalls": 0, "limit": policy.stall_iterations}
+    watch: dict[str, Any] = {"best": np.inf, "stalls": 0, "limit": policy.stall_iterations}
 
-    def on_row(row: dict):
+    def on_row(row: dict[str, Any]) -> None:
         row = dict(
             row,
             iteration=len(rows) + 1,
@@ -247,9 +260,9 @@ def multistart_minimize(
 
 
 def _start_budget(share: dict, screened: int, origin) -> Budget:
-    """The :class:`~activeslam.optimizers.base.Budget` a start runs on: its ``share`` (whole iterations
-    and rollouts, at least one of each, so that a start that cannot run one iteration says so
-    through its own budget test), less the ``screened`` rollouts its screen spent.
+    """The :class:`~activeslam.optimizers.base.Budget` a start runs on: its ``share`` (whole
+    iterations and rollouts, at least one of each, so that a start that cannot run one iteration
+    says so through its own budget test), less the ``screened`` rollouts its screen spent.
     """
     return Budget(
         max_iterations=None
@@ -280,6 +293,11 @@ class MultiStart(Optimizer):
             :class:`~activeslam.optimizers.base.Budget`, split across the starts.
     """
 
+    _parameter_constraints = {
+        "inner": [Instance(Optimizer, "an activeslam.optimizers.base.Optimizer")],
+    }
+
+    @validated
     def __init__(
         self,
         inner: Optimizer,
@@ -287,28 +305,27 @@ class MultiStart(Optimizer):
         screen: int = 0,
         screen_scales: int = 1,
         restart_on_stall: bool = False,
-        stall_iterations: int = 5,
+        stall_iterations: int | None = 5,
         max_iterations: int | None = None,
         max_rollouts: int | None = None,
         max_wall_time_s: float | None = None,
-    ):
-        if not isinstance(inner, Optimizer):
-            raise ValueError(
-                f"optimizer.inner: expected an activeslam.optimizers.base.Optimizer, "
-                f"got {type(inner).__name__}"
-            )
+    ) -> None:
         self.inner = inner
         self.policy = RestartPolicy(
-            starts, screen, screen_scales, restart_on_stall, stall_iterations, prefix="optimizer"
+            starts, screen, screen_scales, restart_on_stall, stall_iterations
         )
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
         self.name = f"multistart({inner.name})"
         self.converges = inner.converges
 
     def rollouts_per_iteration(self) -> int:
+        """The inner method's."""
         return self.inner.rollouts_per_iteration()
 
-    def minimize(self, problem, rng: np.random.Generator, callback=None) -> OptimizeResult:
+    def minimize(
+        self, problem: BudgetedProblem, rng: np.random.Generator, callback: Callback | None = None
+    ) -> OptimizeResult:
+        """The inner method's ``minimize`` run over the policy's starts, on this run's budget."""
         own = self.inner.__dict__.get("budget")
         self.inner.budget = self.budget
         try:
@@ -316,4 +333,4 @@ class MultiStart(Optimizer):
                 self.inner, self.inner.minimize, self.policy, problem, rng, callback
             )
         finally:
-            self.inner.budget = own
+            self.inner.__dict__["budget"] = own  # None: an inner method without budget keys

@@ -31,28 +31,31 @@ expected cost under the reweighted sample distribution, PI²'s counterpart of CE
 (it falls as the search focuses on good plans and settles when the mean stops improving). It is
 also reported as ``elite_mean_cost``. Sampling inside the bounds, NaN handling, smoothing, the
 floor, best-so-far, budgets, history and the stopping rule are the base class's, shared with CE
-(:mod:`activeslam.optimizers.cem`): the two differ only in :meth:`PI2.weights`, :meth:`PI2.level` and the
-exploration rule.
+(:mod:`activeslam.optimizers.cem`): the two differ only in :meth:`PI2.weights`,
+:meth:`PI2.level` and the exploration rule.
 
 Defaults (``conf/optimizer/pi2.yaml``): ``exploration="adapt"`` with a full covariance (it
 follows curved valleys that a diagonal refit or a fixed decay crawl along), ``population=30``
-(full adapt needs the population well above the plan dimension, and a learning rate
-``std_smoothing=0.3`` below ~0.5, or the refit from few effective samples, about 0.2 K at
-``h = 10``, collapses early), and the elite memory and stopping rule of the default
-cross-entropy (:mod:`activeslam.optimizers.cem`), for the same reasons: the best plans seen so far take
-part in every weighting, and convergence needs a stalled best-so-far and a spread below 0.2 of
-the initial one. The restarts of ``conf/optimizer/pi2.yaml`` (``restarts:``) are :mod:`activeslam.optimizers.multistart`'s,
-the same as cross-entropy's. Decay works best with many small iterations (its rate is tied to the
-iteration count). Comparisons at equal budget: ``benchmarks/compare_planners.py``.
+(full adapt needs the population well above the plan dimension: the refit uses few effective
+samples, about 0.2 K at ``h = 10``), ``h = 20`` and ``std_smoothing = 0.5``, and the elite
+memory and stopping rule of the default cross-entropy (:mod:`activeslam.optimizers.cem`): the
+best plans seen so far take part in every weighting, and convergence needs a stalled
+best-so-far and a spread below 0.2 of the initial one. The restarts (``restarts:``) are
+:mod:`activeslam.optimizers.multistart`'s, the same as cross-entropy's. Decay works best with
+many small iterations (its rate is tied to the iteration count). Why these values:
+``docs/decisions.md``; comparisons at equal budget: ``benchmarks/compare_planners.py``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
 
-from activeslam.core.validation import check_scalar
+from activeslam.core.params import Options, Real, validated
 from activeslam.optimizers.gaussian import GaussianSearch
-from activeslam.optimizers.multistart import RESTARTS
+from activeslam.optimizers.restart_policy import RESTARTS, RestartPolicy
 
 #: the exploration rules ``PI2(exploration=...)`` accepts
 EXPLORATION_RULES = ("decay", "adapt")
@@ -91,13 +94,21 @@ class PI2(GaussianSearch):
         decay: per-iteration factor on the covariance for ``exploration="decay"``, in (0, 1]
             (1: constant exploration).
         population, max_iterations, std_smoothing, patience, covariance: as in
-            :class:`~activeslam.optimizers.gaussian.GaussianSearch`, with PI²'s measured defaults (those of
-            ``conf/optimizer/pi2.yaml``).
+            :class:`~activeslam.optimizers.gaussian.GaussianSearch`, with PI²'s own defaults
+            (those of ``conf/optimizer/pi2.yaml``).
         **kwargs: the other budget, smoothing, floor and stopping keys of the base.
     """
 
     name = "pi2"
 
+    _parameter_constraints = {
+        **GaussianSearch._parameter_constraints,
+        "h": [Real(0, closed="neither")],
+        "exploration": [Options(EXPLORATION_RULES)],
+        "decay": [Real(0, 1, closed="right")],
+    }
+
+    @validated
     def __init__(
         self,
         h: float = 20.0,
@@ -111,9 +122,10 @@ class PI2(GaussianSearch):
         keep_elites: int = 15,
         stall_on: str = "best",
         converge_std_ratio: float | None = 0.2,
-        restarts=RESTARTS,
-        **kwargs,
-    ):
+        restarts: RestartPolicy | Mapping[str, Any] | None = RESTARTS,
+        **kwargs: Any,
+    ) -> None:
+
         super().__init__(
             population=population,
             max_iterations=max_iterations,
@@ -126,16 +138,12 @@ class PI2(GaussianSearch):
             restarts=restarts,
             **kwargs,
         )
-        self.h = check_scalar("optimizer.h", h, positive=True)
-        if exploration not in EXPLORATION_RULES:
-            raise ValueError(
-                f"optimizer.exploration: expected one of {list(EXPLORATION_RULES)}, "
-                f"got {exploration!r}"
-            )
+        self.h = h
         self.exploration = exploration
-        self.decay = check_scalar("optimizer.decay", decay, open_interval=(0.0, 1.0 + 1e-12))
+        self.decay = decay
 
     def weights(self, costs: np.ndarray) -> np.ndarray:
+        """The soft-max weights ``P_k`` of the module docstring (:func:`pi2_weights`)."""
         return pi2_weights(costs, self.h)
 
     def level(self, costs: np.ndarray, weights: np.ndarray) -> tuple[float, float]:
@@ -153,6 +161,7 @@ class PI2(GaussianSearch):
         cov: np.ndarray,
         iteration: int,
     ) -> np.ndarray:
+        """``decay * C`` (PI^BB), or the smoothed weighted refit around the sampling mean."""
         if self.exploration == "decay":
             return self.decay * cov
         # PI²-CMA: the base's smoothed weighted refit, taken around the mean the samples were

@@ -10,11 +10,18 @@ symbols and torch tensors (``torch_cost``, for the batched gradient planner).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from activeslam.core.types import CostTerms
+
+#: ``f(theta (m,))`` as plain arithmetic: a float for numpy, an expression for CasADi / torch
+TestFunction = Callable[[Any], Any]
+#: ``theta (m,) -> [(expr, lower, upper), ...]``
+ConstraintFunction = Callable[[Any], list[tuple[Any, Any, Any]]]
 
 
 @dataclass
@@ -24,16 +31,18 @@ class SymbolicFunction:
     ``constraints`` returns a list of ``(expr, lower, upper)`` (empty when unconstrained).
     """
 
-    fn: object
-    constraint_fn: object = None
+    fn: TestFunction
+    constraint_fn: ConstraintFunction | None = None
 
-    def cost(self, theta):
+    def cost(self, theta: Any) -> Any:
+        """The test function at ``theta`` (a CasADi expression for a symbolic ``theta``)."""
         return self.fn(theta)
 
-    def constraints(self, theta):
+    def constraints(self, theta: Any) -> list[tuple[Any, Any, Any]]:
+        """The ``(expr, lower, upper)`` constraints at ``theta`` (empty when unconstrained)."""
         return [] if self.constraint_fn is None else self.constraint_fn(theta)
 
-    def torch_cost(self, thetas):
+    def torch_cost(self, thetas: Any) -> tuple[Any, Any]:
         """``(cost (K,), violation (K,))`` of torch plans ``thetas (K, m)`` for autograd (the
         batched gradient planner): the same formula, row by row, and the summed squared
         violation of the constraints' bounds.
@@ -60,7 +69,7 @@ class FunctionProblem:
     """A box-bounded test function ``f(theta)`` (vectorised over rows of ``thetas``)."""
 
     name: str
-    fn: object  # f(theta (m,)) -> scalar; works on numpy and casadi
+    fn: TestFunction  # f(theta (m,)) -> scalar; works on numpy and casadi
     lower: np.ndarray
     upper: np.ndarray
     init_mean: np.ndarray
@@ -70,12 +79,17 @@ class FunctionProblem:
 
     @property
     def dim(self) -> int:
+        """Dimension ``m`` of the search space."""
         return len(self.lower)
 
-    def value(self, theta) -> float:
+    def value(self, theta: Any) -> float:
+        """The function's value at one point ``theta (m,)`` (not counted)."""
         return float(self.fn(np.asarray(theta, float)))
 
-    def evaluate(self, thetas, rng=None) -> CostTerms:
+    def evaluate(self, thetas: np.ndarray, rng: np.random.Generator | None = None) -> CostTerms:
+        """Values of ``thetas (K, m)`` as ``CostTerms`` (all in ``goal``; non-finite plans
+        ``inf``), counted in ``rollouts``.
+        """
         thetas = np.atleast_2d(np.asarray(thetas, float))
         total = np.array([self.fn(t) for t in thetas], dtype=float)
         total = np.where(np.all(np.isfinite(thetas), axis=1), total, np.inf)
@@ -85,7 +99,8 @@ class FunctionProblem:
             total, {"goal": total, "uncertainty": zeros, "control": zeros}, np.isfinite(total)
         )
 
-    def symbolic(self, sharpness=None) -> SymbolicFunction:
+    def symbolic(self, sharpness: float | None = None) -> SymbolicFunction:
+        """The function for gradient methods (already smooth: ``sharpness`` is ignored)."""
         return SymbolicFunction(self.fn)
 
 
@@ -94,7 +109,7 @@ def quadratic(dim: int = 12) -> FunctionProblem:
     weights = np.logspace(0, 2, dim)
     center = np.linspace(-0.5, 0.8, dim)
 
-    def fn(theta):
+    def fn(theta: Any) -> Any:
         return sum(weights[i] * (theta[i] - center[i]) ** 2 for i in range(dim))
 
     return FunctionProblem(
@@ -111,7 +126,7 @@ def quadratic(dim: int = 12) -> FunctionProblem:
 def rosenbrock(dim: int = 4) -> FunctionProblem:
     """``sum_i 100 (theta_{i+1} - theta_i^2)^2 + (1 - theta_i)^2`` on ``[-2, 2]^m``."""
 
-    def fn(theta):
+    def fn(theta: Any) -> Any:
         return sum(
             100.0 * (theta[i + 1] - theta[i] ** 2) ** 2 + (1.0 - theta[i]) ** 2
             for i in range(dim - 1)

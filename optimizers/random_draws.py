@@ -1,73 +1,66 @@
-"""Random draws: the best of N plans drawn from the problem's initial distribution.
+"""Random draws: the best of N draws of ``N(0, I)`` in the standardized space.
 
-No search at all: each iteration draws ``population`` plans from the same distribution every
-sampling planner starts from, ``N(init_mean, C_0)`` (:func:`~activeslam.optimizers.base.initial_covariance`:
-the planning problem's kinematically shaped ``init_cov``, else ``diag(init_std^2)``), in the same
-coordinates (the problem's end-point chart, :func:`~activeslam.optimizers.base.to_plan`), clipped to the
-bounds, and the
-result is the best plan evaluated (the start mean included). It is the floor of every
-comparison: a planner that does not beat it at equal budget has not planned, it has only
-sampled. Drawing in batches of ``population`` keeps the evaluation vectorised; the last batch is
-shrunk to what the rollout budget has left, so "best of N" uses exactly the budget it was given.
+No search at all: each iteration draws ``population`` points from the start distribution every
+sampling planner starts from, ``N(0, I)`` in the standardized space
+(:mod:`activeslam.planning.space`: the planning problem's shaped start covariance in its
+end-point chart), and the result is the best plan evaluated (the start plan included). It is the
+floor of every comparison: a planner that does not beat it at equal budget has not planned, it
+has only sampled. Drawing in batches of ``population`` keeps the evaluation vectorised; the
+runner cuts the last batch to what the rollout budget has left, so "best of N" uses exactly the
+budget it was given.
 
 The draws are independent of what was seen, so the method never converges: it stops only at a
 budget (``max_iterations`` batches, ``max_rollouts``, ``max_wall_time_s``, or the shared
-``budget.*`` keys, see :class:`~activeslam.optimizers.base.Budget`).
+``budget.*`` keys, see :class:`~activeslam.optimizers.budget.Budget`).
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import NDArray
 
-from activeslam.core.validation import check_scalar
-from activeslam.optimizers.base import Budget, Optimizer, Outcome, finite_costs, start_draws
+from activeslam.core.params import Integer, validated
+from activeslam.optimizers.budget import Budget
+from activeslam.planning.space import SearchSpace
 
 
-class RandomDraws(Optimizer):
+class RandomDraws:
     """Best of independent draws from the initial distribution.
 
     Args:
         population: plans per batch (>= 1).
-        max_iterations, max_rollouts, max_wall_time_s: the :class:`~activeslam.optimizers.base.Budget`
-            (at least one must be set: the method has no stopping rule of its own).
+        max_iterations, max_rollouts, max_wall_time_s: the
+            :class:`~activeslam.optimizers.budget.Budget` (at least one must be set: the method has
+            no stopping rule of its own).
     """
 
     name = "random"
     converges = False  # no search: the conformance suite checks best-of-N, not convergence
 
+    _parameter_constraints = {"population": [Integer(1)]}
+
+    @validated
     def __init__(
         self,
         population: int,
         max_iterations: int | None,
         max_rollouts: int | None,
         max_wall_time_s: float | None,
-    ):
-        self.population = check_scalar("optimizer.population", population, integer=True, minimum=1)
+    ) -> None:
+        self.population = population
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
 
-    def rollouts_per_iteration(self) -> int:
-        return 1  # the last batch shrinks to the budget left
+    def start(self, space: SearchSpace, rng: np.random.Generator) -> None:
+        """Draw in ``space`` (its start distribution ``N(0, I)``)."""
+        self._dim = space.dim
 
-    def minimize(self, problem, rng: np.random.Generator, callback=None) -> Outcome:
-        start, iteration = problem.rollouts, 0
-        while True:
-            k = self.population
-            if self.budget.max_rollouts is not None:
-                k = min(k, self.budget.max_rollouts - (problem.rollouts - start))
-            status = self.budget.exhausted(
-                iteration, problem.rollouts - start, problem.elapsed(), max(k, 1)
-            )
-            if status is not None:
-                return Outcome(status)
-            # the distribution the sampling searches start from (in the problem's chart)
-            draws = start_draws(problem, rng, k)
-            costs = finite_costs(problem.evaluate(draws, rng).total)
-            iteration += 1
-            finite = costs[np.isfinite(costs)]
-            if callback is not None:  # its own columns: the batch's best and mean finite cost
-                callback(
-                    {
-                        "batch_best": float(costs.min()),
-                        "batch_mean": float(finite.mean()) if finite.size else np.inf,
-                    }
-                )
+    def ask(self, rng: np.random.Generator) -> NDArray[np.float64]:
+        """``population`` draws of ``N(0, I)``."""
+        return rng.standard_normal((self.population, self._dim))
+
+    def tell(self, z: NDArray[np.float64], costs: NDArray[np.float64]) -> dict[str, Any]:
+        """Nothing to learn; the batch's mean finite cost as a history column."""
+        finite = costs[np.isfinite(costs)]
+        return {"batch_mean": float(finite.mean()) if finite.size else np.inf}

@@ -2,8 +2,9 @@
 
 It is configuration, read from the ``restarts:`` block of ``conf/optimizer/cem.yaml`` and
 ``pi2.yaml`` and from the restart keys of ``scp.yaml`` and ``casadi.yaml``, so it lives apart
-from the run loop that obeys it (:mod:`activeslam.optimizers.multistart`): every optimizer that builds a
-policy validates its keys here, once, naming the offending key, before any rollout is spent.
+from the run loop that obeys it (:mod:`activeslam.optimizers.multistart`): every optimizer that
+builds a policy validates its keys here, once, naming the offending key, before any rollout is
+spent.
 
 * **Budget split** (``starts``). ``starts`` runs of the inner search share the run's budget:
   start ``i`` of ``n`` gets ``left / (n - i)``, so what a start leaves unspent (it converged)
@@ -13,8 +14,9 @@ policy validates its keys here, once, naming the offending key, before any rollo
 * **Restart on stall** (``restart_on_stall``, ``stall_iterations``, ``stall_fraction``). A
   start that goes ``stall_iterations`` iterations in a row without a new best plan (or that
   converges) is ended, and the search restarts with what is left from a screen
-  (:mod:`activeslam.optimizers.screen`). :meth:`RestartPolicy.stall_limit` lengthens the test with the
-  start's share: a larger budget affords a full-spread start a longer way to a distant basin.
+  (:mod:`activeslam.optimizers.screen`). :meth:`RestartPolicy.stall_limit` lengthens the test
+  with the start's share: a larger budget affords a full-spread start a longer way to a distant
+  basin.
 * **Restarts of a local method** (``restart_from: initial``, ``restart_limit``,
   ``stall_iterations: null``). A deterministic local search (SCP, IPOPT) that has converged
   would converge again from the best plan, so its restarts screen the initial distribution
@@ -24,11 +26,20 @@ policy validates its keys here, once, naming the offending key, before any rollo
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
-from activeslam.core.validation import check_scalar
+from activeslam.core.params import (
+    Boolean,
+    Integer,
+    Options,
+    ParameterError,
+    Real,
+    validate_fields,
+)
 from activeslam.optimizers.budget import Budget
 
 #: the keys of a ``restarts:`` block
@@ -81,79 +92,57 @@ class RestartPolicy:
             is among the candidates) or ``"initial"`` (from ``N(init_mean, init_std^2)``, the
             best draw taken even when it is worse than the best so far).
         restart_limit: the most restarts (``None``: as many as the budget allows).
-        prefix: the config key the values came from (for error messages).
+
+    Raises:
+        ParameterError: naming the field (``starts: expected an integer >= 1, got 0``); built
+            from a YAML block by :meth:`from_config`, naming the block's key as well.
     """
 
     starts: int = 1
     screen: int = 0
     screen_scales: int = 1
     restart_on_stall: bool = False
-    stall_iterations: int = 5
+    stall_iterations: int | None = 5
     stall_fraction: float = 0.0
     restart_from: str = "best"
     restart_limit: int | None = None
-    prefix: str = "optimizer.restarts"
 
-    def __post_init__(self):
-        p = self.prefix
-        object.__setattr__(
-            self, "starts", check_scalar(f"{p}.starts", self.starts, integer=True, minimum=1)
-        )
-        object.__setattr__(
-            self, "screen", check_scalar(f"{p}.screen", self.screen, integer=True, nonnegative=True)
-        )
-        object.__setattr__(
-            self,
-            "screen_scales",
-            check_scalar(f"{p}.screen_scales", self.screen_scales, integer=True, minimum=1),
-        )
-        if self.stall_iterations is not None:
-            object.__setattr__(
-                self,
-                "stall_iterations",
-                check_scalar(
-                    f"{p}.stall_iterations", self.stall_iterations, integer=True, minimum=1
-                ),
-            )
-        if self.restart_limit is not None:
-            object.__setattr__(
-                self,
-                "restart_limit",
-                check_scalar(
-                    f"{p}.restart_limit", self.restart_limit, integer=True, nonnegative=True
-                ),
-            )
-        if self.restart_from not in RESTART_FROM:
-            raise ValueError(
-                f"{p}.restart_from: expected one of {list(RESTART_FROM)}, got {self.restart_from!r}"
-            )
-        object.__setattr__(
-            self,
-            "stall_fraction",
-            check_scalar(f"{p}.stall_fraction", self.stall_fraction, nonnegative=True),
-        )
-        if not isinstance(self.restart_on_stall, bool):
-            raise ValueError(
-                f"{p}.restart_on_stall: expected true or false, got {self.restart_on_stall!r}"
-            )
+    _parameter_constraints: ClassVar[dict] = {
+        "starts": [Integer(1)],
+        "screen": [Integer(0)],
+        "screen_scales": [Integer(1)],
+        "restart_on_stall": [Boolean()],
+        "stall_iterations": [Integer(1), None],
+        "stall_fraction": [Real(0)],
+        "restart_from": [Options(RESTART_FROM)],
+        "restart_limit": [Integer(0), None],
+    }
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
 
     @classmethod
-    def from_config(cls, block, prefix: str = "optimizer.restarts") -> RestartPolicy | None:
-        """A policy from a YAML block (a mapping of :data:`POLICY_KEYS`), ``None`` for null."""
+    def from_config(
+        cls, block: RestartPolicy | Mapping[str, Any] | None, key: str = "restarts"
+    ) -> RestartPolicy | None:
+        """A policy from a YAML block (a mapping of :data:`POLICY_KEYS`), ``None`` for null;
+        errors name ``<key>.<field>`` (the block's argument, ``restarts``).
+        """
         if block is None or isinstance(block, RestartPolicy):
             return block
         try:
             items = dict(block)
         except (TypeError, ValueError):
-            raise ValueError(
-                f"{prefix}: expected a mapping of {list(POLICY_KEYS)} or null, got {block!r}"
-            ) from None
+            raise ParameterError(key, f"a mapping of {list(POLICY_KEYS)} or null", block) from None
         unknown = sorted(set(items) - set(POLICY_KEYS))
         if unknown:
-            raise ValueError(
-                f"{prefix}.{unknown[0]}: unknown key (expected one of {list(POLICY_KEYS)})"
+            raise ParameterError.because(
+                f"{key}.{unknown[0]}", f"unknown key (expected one of {list(POLICY_KEYS)})"
             )
-        return cls(**items, prefix=prefix)
+        try:
+            return cls(**items)
+        except ParameterError as exc:
+            raise exc.prefixed(key) from None
 
     @property
     def trivial(self) -> bool:

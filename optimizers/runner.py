@@ -5,9 +5,11 @@ standardized space (:class:`activeslam.planning.space.SearchSpace`: points ``z``
 distribution is ``N(0, I)``). The runner owns everything else, the same way for every optimizer,
 built-in or a user's:
 
-* the loop: ``Z = opt.ask(rng)``, the plans ``space.to_plan(Z)`` rolled out, ``opt.tell(Z, costs)``
-  with ``Z`` projected onto the box (the points that stand for what was evaluated) and NaN costs
-  as ``+inf``. One ask/tell is one iteration;
+* the loop: after ``opt.start(space, rng)``, ``opt.tell`` of the origin (the start plan, scored
+  already, or a restart's centre) and its cost; then ``Z = opt.ask(rng)``, the plans
+  ``space.to_plan(Z)`` rolled out, ``opt.tell(Z, costs)`` with ``Z`` projected onto the box (the
+  points that stand for what was evaluated) and NaN costs as ``+inf``. One ask/tell is one
+  iteration;
 * the budget, here only: ``max_rollouts`` (the start plan counts; a batch that would overrun it
   is cut to what is left, so the budget is spent exactly and never exceeded), ``max_iterations``
   and ``max_wall_time_s`` (checked before each batch);
@@ -33,28 +35,34 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from activeslam.optimizers.budget import BUDGET_KEYS, Budget, finite_costs
+from activeslam.optimizers.base import Optimizer
+from activeslam.optimizers.budget import (
+    HISTORY_COLUMNS,
+    Budget,
+    OptimizeResult,
+    finite_costs,
+)
 from activeslam.optimizers.restart_policy import RestartPolicy
 from activeslam.planning.space import SearchSpace
 
-#: every history row's columns, the same for every optimizer: 1-based iteration; rollouts spent
-#: so far (the start plan included); seconds since the run began; best cost so far; best cost of
-#: this iteration's batch; share of the batch with a finite cost
-HISTORY_COLUMNS = (
-    "iteration",
-    "rollouts",
-    "wall_time_s",
-    "best",
-    "batch_best",
-    "feasible_fraction",
-)
+__all__ = [
+    "HISTORY_COLUMNS",
+    "AskTell",
+    "OptimizeResult",
+    "StandardizedView",
+    "effective_budget",
+    "minimize",
+    "run",
+    "space_of",
+]
+
 #: ratio between consecutive spreads of a restart's screen
 SCALE_RATIO = 3.0
 
@@ -74,23 +82,10 @@ class AskTell(Protocol):
     def tell(self, z: NDArray[np.float64], costs: NDArray[np.float64]) -> Mapping[str, Any] | None:
         """The batch's costs ``(K,)`` (``+inf``: infeasible) at points ``z (K, dim)``; may hold
         fewer rows than asked (the budget's last batch). Returns the optimizer's own history
-        columns, or ``None``; ``converged: True`` among them ends the start.
+        columns, or ``None``; ``converged: True`` among them ends the start. Right after
+        ``start``, before any ``ask``, the runner tells the origin and its cost (the start plan,
+        or a restart's centre): ``z`` one row of zeros; that call is no iteration.
         """
-
-
-@dataclass
-class OptimizeResult:
-    """What a run returns: the best plan and the run's books."""
-
-    theta: NDArray[np.float64]  # (m,) the best plan evaluated
-    cost: float  # its cost
-    rollouts: int  # plans evaluated (rollout-equivalents for gradient methods)
-    iterations: int
-    wall_time_s: float
-    history: pd.DataFrame  # HISTORY_COLUMNS, start, then the optimizer's own columns
-    status: str  # converged | max_iterations | max_rollouts | max_wall_time | interrupted | ...
-    population: NDArray[np.float64] | None = None  # the last batch of plans (K, m), for figures
-    info: dict[str, Any] = field(default_factory=dict)  # the optimizer's scalars for the row
 
 
 def space_of(problem: Any) -> SearchSpace:
@@ -103,22 +98,23 @@ def space_of(problem: Any) -> SearchSpace:
     cov = getattr(problem, "init_cov", None)
     if cov is None:
         cov = np.diag(np.asarray(problem.init_std, float) ** 2)
-    return SearchSpace.of(problem.init_mean, cov, problem.lower, problem.upper)
+    chart = getattr(problem, "chart", None)
+    return SearchSpace.of(problem.init_mean, cov, problem.lower, problem.upper, chart)
 
 
 def effective_budget(optimizer: object, shared: Mapping[str, Any] | None) -> Budget:
-    """The optimizer's own budget keys (its ``budget``, if it has one) under the shared
-    ``budget.*`` ones; an error naming the keys when nothing limits the run.
+    """The optimizer's own budget (a :class:`Budget` in ``budget``, or plain attributes
+    ``max_iterations``, ``max_rollouts``, ``max_wall_time_s``) under the shared ``budget.*``
+    keys; an error naming the keys when nothing limits the run.
     """
     own = getattr(optimizer, "budget", None)
-    if isinstance(own, Budget):
-        budget = own.override(shared)
-    else:
-        unknown = sorted(set(shared or {}) - set(BUDGET_KEYS))
-        if unknown:
-            raise ValueError(f"budget.{unknown[0]}: unknown key (expected one of {BUDGET_KEYS})")
-        values = {k: (shared or {}).get(k) for k in BUDGET_KEYS}
-        budget = Budget(**values, origin={k: f"budget.{k}" for k in BUDGET_KEYS})
+    if not isinstance(own, Budget):
+        own = Budget(
+            max_iterations=getattr(optimizer, "max_iterations", None),
+            max_rollouts=getattr(optimizer, "max_rollouts", None),
+            max_wall_time_s=getattr(optimizer, "max_wall_time_s", None),
+        )
+    budget = own.override(shared)
     if budget.unlimited:
         raise ValueError(
             "budget: expected at least one of budget.max_rollouts, budget.max_iterations, "
@@ -222,10 +218,11 @@ class _Books:
 
 def _screen(
     books: _Books, policy: RestartPolicy, rng: np.random.Generator
-) -> tuple[NDArray[np.float64], float]:
-    """Where a restart begins: ``(offset, scale)`` from draws around the best point (or the
-    origin, ``restart_from: initial``) at spreads ``3^-j``: the best of the draws and the centre,
-    with the largest spread at which some draw beats the centre (else the smallest).
+) -> tuple[NDArray[np.float64], float, float]:
+    """Where a restart begins: ``(offset, scale, cost)`` from draws around the best point (or
+    the origin, ``restart_from: initial``) at spreads ``3^-j``: the best of the draws and the
+    centre (and its cost), with the largest spread at which some draw beats the centre (else the
+    smallest).
     """
     n = max(1, policy.screen)
     if books.budget.max_rollouts is not None:
@@ -241,8 +238,8 @@ def _screen(
     scale = float(scales[better].max() if better.any() else scales.min())
     i = int(np.argmin(costs))
     if costs[i] < centre_cost or not np.isfinite(centre_cost):
-        centre = books.base.project(z[i : i + 1])[0]
-    return centre, scale
+        centre, centre_cost = books.base.project(z[i : i + 1])[0], float(costs[i])
+    return centre, scale, centre_cost
 
 
 def _share(books: _Books, policy: RestartPolicy | None, index: int) -> Budget | None:
@@ -289,18 +286,19 @@ def run(
     policy = RestartPolicy.from_config(getattr(optimizer, "restarts", None))
     space = space_of(problem)
     books = _Books(problem, space, limits, rng, clock)
-    books.evaluate(np.zeros((1, space.dim)))  # the start plan: the origin
+    start_cost = float(books.evaluate(np.zeros((1, space.dim)))[0])  # the start plan: z = 0
     status, index = None, 0
     with _interruptible() as interrupted:
         while True:
             if index == 0 or (policy is not None and index < policy.starts):
-                offset, scale = np.zeros(space.dim), 1.0  # a planned start: N(0, I) afresh
+                # a planned start: N(0, I) afresh around the start plan
+                offset, scale, origin_cost = np.zeros(space.dim), 1.0, start_cost
             elif (
                 policy is not None
                 and policy.restart_on_stall
                 and (policy.restart_limit is None or index - policy.starts < policy.restart_limit)
             ):
-                offset, scale = _screen(books, policy, rng)
+                offset, scale, origin_cost = _screen(books, policy, rng)
             else:
                 break
             start = _Start(
@@ -312,11 +310,12 @@ def run(
             if books.stop_reason(start) is not None:
                 break
             optimizer.start(space.around(offset, scale), rng)
+            optimizer.tell(np.zeros((1, space.dim)), np.array([origin_cost]))  # known: no row
             status = _search(optimizer, books, start, index, policy, rng, callback, interrupted)
             index += 1
             if status == "interrupted" or books.stop_reason() is not None:
                 break
-    if books.iterations == 0:
+    if books.iterations == 0 and status != "interrupted":
         raise ValueError(
             f"{limits.key('max_rollouts')}: the budget allowed no iteration of "
             f"{type(optimizer).__name__} after the start plan ({books.rollouts} rollouts); "
@@ -389,3 +388,65 @@ def _search(
                 start.stall_limit = policy.stall_limit(start.share or books.budget, len(asked))
             if start.stall_limit is not None and start.stalls >= start.stall_limit:
                 return "stalled"
+
+
+#: a legacy optimizer's box in the standardized space: beyond 5 start spreads the map clips to
+#: the plan box anyway
+LEGACY_BOUND = 5.0
+
+
+class StandardizedView:
+    """A problem as a legacy ``Optimizer`` subclass sees it: the standardized space itself.
+
+    ``init_mean`` is the origin, ``init_std`` ones, the box ``+-LEGACY_BOUND``; ``evaluate``
+    maps points to plans. So a plug-in written against the previous contract (sampling
+    ``N(init_mean, init_std^2)``) draws the start distribution every built-in draws.
+    """
+
+    def __init__(self, problem: Any, space: SearchSpace) -> None:
+        self.problem, self.space = problem, space
+        self.dim = space.dim
+        self.init_mean, self.init_std = np.zeros(space.dim), np.ones(space.dim)
+        self.lower = np.full(space.dim, -LEGACY_BOUND)
+        self.upper = np.full(space.dim, LEGACY_BOUND)
+
+    @property
+    def rollouts(self) -> int:
+        """Plans the wrapped problem has evaluated."""
+        return int(self.problem.rollouts)
+
+    def evaluate(self, z: NDArray[np.float64], rng: np.random.Generator | None = None) -> Any:
+        """The costs of the plans of points ``z (K, m)``."""
+        return self.problem.evaluate(self.space.to_plan(z), rng)
+
+
+def minimize(
+    optimizer: Any,
+    problem: Any,
+    rng: np.random.Generator,
+    budget: Mapping[str, Any] | None = None,
+    callback: Callable[[dict[str, Any]], None] | None = None,
+) -> OptimizeResult:
+    """Run any optimizer on ``problem``: the one entry point of the app and the checks.
+
+    An :class:`AskTell` goes through :func:`run`. A subclass of the previous contract's
+    ``activeslam.optimizers.base.Optimizer`` runs its own ``run`` on the problem's
+    :class:`StandardizedView` (its plans mapped back), except the gradient methods that
+    declare ``plan_coordinates = True`` (casadi, scp, torch_adam: they differentiate the plan
+    itself). Anything else is an error naming the contract.
+    """
+    if isinstance(optimizer, AskTell):
+        return run(optimizer, problem, rng, budget, callback)
+    if isinstance(optimizer, Optimizer):
+        if getattr(optimizer, "plan_coordinates", False):
+            return optimizer.run(problem, rng, budget=budget, callback=callback)
+        space = space_of(problem)
+        result = optimizer.run(StandardizedView(problem, space), rng, budget, callback)
+        result.theta = space.to_plan(result.theta)[0]
+        if result.population is not None:
+            result.population = space.to_plan(result.population)
+        return result
+    raise ValueError(
+        f"optimizer: {type(optimizer).__name__} has no start/ask/tell methods; an optimizer "
+        "is an ask/tell object (docs/plugins.md)"
+    )

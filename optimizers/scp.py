@@ -3,8 +3,9 @@
 Each iteration linearises the problem's ``symbolic(sharpness)`` form at the current plan
 ``theta_k`` (cost, gradient, constraint values and Jacobian, compiled by
 :class:`activeslam.optimizers.casadi_tools.SymbolicModel`) and solves the trust-region QP of
-:mod:`activeslam.optimizers.trust_region` (a quadratic model of the cost, the constraints linearised with
-L1 slacks of weight ``rho = constraint_penalty``, the trust region and the bounds as one box).
+:mod:`activeslam.optimizers.trust_region` (a quadratic model of the cost, the constraints
+linearised with L1 slacks of weight ``rho = constraint_penalty``, the trust region and the bounds
+as one box).
 The constraint bounds are tightened by ``constraint_margin * max(1, |bound|)``, so a plan on a
 linearised boundary stays feasible for the numeric check (which discards plans *on* a safety
 circle).
@@ -39,13 +40,13 @@ run goes on with ``restarts`` further starts through the restart combinator
 ``restart_samples`` draws from ``N(init_mean, init_std^2)`` and has all the budget left. With
 ``initial_samples`` a start is first screened against that many draws around it (one batch).
 
-Budget (rollout-equivalents, :mod:`activeslam.optimizers.casadi_tools`): each plan evaluated 1; each
-linearisation :data:`~activeslam.optimizers.casadi_tools.GRADIENT_COST` (the constant the CasADi baseline
-is charged too); each exact Hessian ``GRADIENT_COST * m``; ``max_iterations`` counts batches of
-subproblems. History columns beyond the common ones: ``current_cost`` (the accepted plan's
-numeric cost after the iteration), ``candidate_cost`` (the chosen candidate's; the smallest
-radius's when none was accepted), ``radius`` (at the start of the iteration, units of
-``init_std``), ``accepted``, ``ratio``, ``predicted``, ``actual``, ``step`` (``|delta|_inf``),
+Budget (rollout-equivalents, :mod:`activeslam.optimizers.casadi_tools`): each plan evaluated 1;
+each linearisation :data:`~activeslam.optimizers.casadi_tools.GRADIENT_COST` (the constant the
+CasADi baseline is charged too); each exact Hessian ``GRADIENT_COST * m``; ``max_iterations``
+counts batches of subproblems. History columns beyond the common ones: ``current_cost`` (the
+accepted plan's numeric cost after the iteration), ``candidate_cost`` (the chosen candidate's;
+the smallest radius's when none was accepted), ``radius`` (at the start of the iteration, units
+of ``init_std``), ``accepted``, ``ratio``, ``predicted``, ``actual``, ``step`` (``|delta|_inf``),
 ``solver_status``, ``candidates`` (evaluated) and ``start``.
 
 Reference: Mao, Szmuk & Acikmese, "Successive convexification of non-convex optimal control
@@ -60,8 +61,15 @@ from functools import partial
 
 import numpy as np
 
-from activeslam.core.validation import check_scalar
-from activeslam.optimizers.base import Budget, Optimizer, Outcome, finite_costs
+from activeslam.core.params import Integer, Options, ParameterError, Real, validated
+from activeslam.optimizers.base import (
+    Budget,
+    BudgetedProblem,
+    Callback,
+    Optimizer,
+    Outcome,
+    finite_costs,
+)
 from activeslam.optimizers.casadi_tools import GRADIENT_COST, SymbolicModel, tighten_bounds
 from activeslam.optimizers.multistart import RestartPolicy, multistart_minimize
 from activeslam.optimizers.scp_start import Setup, Start
@@ -85,11 +93,13 @@ SCP_COLUMNS = (
 class SequentialConvex(Optimizer):
     """Trust-region sequential convex programming (see the module docstring for the method).
 
-    Every argument comes from ``conf/optimizer/scp.yaml`` (where each value's reason is
-    written); none has a default here, so the YAML is their only source.
+    Every argument comes from ``conf/optimizer/scp.yaml`` (each value's meaning is written there,
+    the history of the paper-silent ones in ``docs/decisions.md``); none has a default here, so
+    the YAML is their only source.
 
     Args:
-        max_iterations, max_rollouts, max_wall_time_s: the :class:`~activeslam.optimizers.base.Budget`.
+        max_iterations, max_rollouts, max_wall_time_s: the
+            :class:`~activeslam.optimizers.base.Budget`.
         hessian: the quadratic model, one of :data:`~activeslam.optimizers.trust_region.HESSIANS`.
         initial_radius, max_radius, min_radius: trust-region half-widths in units of
             ``init_std`` (``0 < min_radius < initial_radius <= max_radius``).
@@ -113,87 +123,87 @@ class SequentialConvex(Optimizer):
     """
 
     name = "scp"
+    #: differentiates the plan itself (the runner hands it the problem, not the space)
+    plan_coordinates = True
 
+    _parameter_constraints = {
+        "hessian": [Options(HESSIANS)],
+        "initial_radius": [Real(0, closed="neither")],
+        "max_radius": [Real(0, closed="neither")],
+        "min_radius": [Real(0, closed="neither")],
+        "shrink": [Real(0, 1, closed="neither")],
+        "grow": [Real(1)],
+        "accept_ratio": [Real(0, 1, closed="left")],
+        "shrink_below": [Real(0, 1, closed="left")],
+        "grow_above": [Real(0, 1, closed="left")],
+        "pred_tol": [Real(0)],
+        "proximal_weight": [Real(0, closed="neither")],
+        "constraint_penalty": [Real(0, closed="neither")],
+        "constraint_margin": [Real(0)],
+        "candidates": [Integer(1)],
+        "initial_samples": [Integer(0)],
+        "restarts": [Integer(0), None],
+        "restart_samples": [Integer(1)],
+        "sharpness": [Real(0, closed="neither"), None],
+        "symbol": [Options(("SX", "MX"))],
+    }
+
+    @validated
     def __init__(
         self,
         *,
-        max_iterations,
-        max_rollouts,
-        max_wall_time_s,
-        hessian,
-        initial_radius,
-        max_radius,
-        min_radius,
-        shrink,
-        grow,
-        accept_ratio,
-        shrink_below,
-        grow_above,
-        pred_tol,
-        proximal_weight,
-        constraint_penalty,
-        constraint_margin,
-        solver,
-        candidates,
-        initial_samples,
-        restarts,
-        restart_samples,
-        sharpness,
-        symbol,
-    ):
+        max_iterations: int | None,
+        max_rollouts: int | None,
+        max_wall_time_s: float | None,
+        hessian: str,
+        initial_radius: float,
+        max_radius: float,
+        min_radius: float,
+        shrink: float,
+        grow: float,
+        accept_ratio: float,
+        shrink_below: float,
+        grow_above: float,
+        pred_tol: float,
+        proximal_weight: float,
+        constraint_penalty: float,
+        constraint_margin: float,
+        solver: str,
+        candidates: int,
+        initial_samples: int,
+        restarts: int | None,
+        restart_samples: int,
+        sharpness: float | None,
+        symbol: str,
+    ) -> None:
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
-        if hessian not in HESSIANS:
-            raise ValueError(
-                f"optimizer.hessian: expected one of {list(HESSIANS)}, got {hessian!r}"
-            )
         self.hessian = hessian
-        self.initial_radius = check_scalar(
-            "optimizer.initial_radius", initial_radius, positive=True
+        # the relations between arguments, which a per-argument table cannot state
+        _at_least("max_radius", max_radius, "initial_radius", initial_radius)
+        _below("min_radius", min_radius, "initial_radius", initial_radius)
+        _at_least("shrink_below", shrink_below, "accept_ratio", accept_ratio)
+        _at_least("grow_above", grow_above, "shrink_below", shrink_below)
+        self.initial_radius, self.max_radius, self.min_radius = (
+            initial_radius,
+            max_radius,
+            min_radius,
         )
-        self.max_radius = check_scalar(
-            "optimizer.max_radius", max_radius, minimum=self.initial_radius
+        self.shrink, self.grow = shrink, grow
+        self.accept_ratio, self.shrink_below, self.grow_above = (
+            accept_ratio,
+            shrink_below,
+            grow_above,
         )
-        self.min_radius = check_scalar("optimizer.min_radius", min_radius, positive=True)
-        if self.min_radius >= self.initial_radius:
-            raise ValueError(
-                f"optimizer.min_radius: expected a value < initial_radius "
-                f"({self.initial_radius}), got {min_radius!r}"
-            )
-        self.shrink = check_scalar("optimizer.shrink", shrink, open_interval=(0.0, 1.0))
-        self.grow = check_scalar("optimizer.grow", grow, minimum=1.0)
-        self.accept_ratio = _ratio("accept_ratio", accept_ratio, 0.0)
-        self.shrink_below = _ratio("shrink_below", shrink_below, self.accept_ratio)
-        self.grow_above = _ratio("grow_above", grow_above, self.shrink_below)
-        self.pred_tol = check_scalar("optimizer.pred_tol", pred_tol, nonnegative=True)
-        self.proximal_weight = check_scalar(
-            "optimizer.proximal_weight", proximal_weight, positive=True
-        )
-        self.constraint_penalty = check_scalar(
-            "optimizer.constraint_penalty", constraint_penalty, positive=True
-        )
-        self.constraint_margin = check_scalar(
-            "optimizer.constraint_margin", constraint_margin, nonnegative=True
-        )
+        self.pred_tol = pred_tol
+        self.proximal_weight = proximal_weight
+        self.constraint_penalty = constraint_penalty
+        self.constraint_margin = constraint_margin
         self.solver = check_solver(solver)
-        self.candidates = check_scalar("optimizer.candidates", candidates, integer=True, minimum=1)
-        self.initial_samples = check_scalar(
-            "optimizer.initial_samples", initial_samples, integer=True, nonnegative=True
-        )
-        self.restarts = (
-            None
-            if restarts is None
-            else check_scalar("optimizer.restarts", restarts, integer=True, nonnegative=True)
-        )
-        self.restart_samples = check_scalar(
-            "optimizer.restart_samples", restart_samples, integer=True, minimum=1
-        )
-        self.sharpness = (
-            None
-            if sharpness is None
-            else check_scalar("optimizer.sharpness", sharpness, positive=True)
-        )
-        if symbol not in ("SX", "MX"):
-            raise ValueError(f"optimizer.symbol: expected 'SX' or 'MX', got {symbol!r}")
+        self.candidates = candidates
+        self.initial_samples = initial_samples
+        self.restarts = restarts
+        self.restart_samples = restart_samples
+        self.sharpness = sharpness
         self.symbol = symbol
         # the restarts, as the combinator's policy: each start has all that is left
         self.policy = RestartPolicy(
@@ -203,14 +213,18 @@ class SequentialConvex(Optimizer):
             stall_iterations=None,
             restart_from="initial",
             restart_limit=self.restarts,
-            prefix="optimizer",
         )
 
     def rollouts_per_iteration(self) -> int:
         """A start's linearisation and one candidate."""
         return 1 + GRADIENT_COST
 
-    def minimize(self, problem, rng: np.random.Generator, callback=None) -> Outcome:
+    def minimize(
+        self, problem: BudgetedProblem, rng: np.random.Generator, callback: Callback | None = None
+    ) -> Outcome:
+        """Compile the symbolic model and the QP once, then run the starts through the restart
+        combinator; the status is the combinator's.
+        """
         model = SymbolicModel(problem, self.sharpness, self.symbol)
         lbg, ubg = tighten_bounds(model.lbg, model.ubg, self.constraint_margin)
         setup = Setup(
@@ -330,8 +344,13 @@ class _Tally:
     path: list = field(default_factory=list)  # the starts and the accepted plans
 
 
-def _ratio(key: str, value, minimum: float) -> float:
-    value = check_scalar(f"optimizer.{key}", value, minimum=minimum)
-    if value >= 1:
-        raise ValueError(f"optimizer.{key}: expected a value in [{minimum:g}, 1), got {value!r}")
-    return value
+def _at_least(name: str, value: float, other: str, bound: float) -> None:
+    """``ParameterError`` naming ``name`` unless ``value >= bound`` (the argument ``other``)."""
+    if not value >= bound:
+        raise ParameterError(name, f"a number >= {other} ({bound:g})", value)
+
+
+def _below(name: str, value: float, other: str, bound: float) -> None:
+    """``ParameterError`` naming ``name`` unless ``value < bound`` (the argument ``other``)."""
+    if not value < bound:
+        raise ParameterError(name, f"a number < {other} ({bound:g})", value)

@@ -1,21 +1,28 @@
-"""One start of SCP (:mod:`activeslam.optimizers.scp`): linearise, solve the ladder of QPs, judge, step.
+"""One start of SCP (:mod:`activeslam.optimizers.scp`): linearise, solve the QP ladder, judge, step.
 
 :class:`Setup` holds what every start of a run shares (the compiled symbolic model, the QP,
 the scaled bounds, the tightened constraint bounds); :class:`Start` is one start's state -- the
 accepted plan, its numeric cost and L1 merit, its scaled linearisation, the trust-region radius
 and the quadratic model -- and its iteration, :meth:`Start.iterate`. The method, its
-acceptance test and its radius rule are described in :mod:`activeslam.optimizers.scp`; the QP and the
-quadratic models in :mod:`activeslam.optimizers.trust_region`.
+acceptance test and its radius rule are described in :mod:`activeslam.optimizers.scp`; the QP
+and the quadratic models in :mod:`activeslam.optimizers.trust_region`.
 """
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from activeslam.optimizers.base import finite_costs
-from activeslam.optimizers.trust_region import TrustRegionSubproblem
+from activeslam.optimizers.trust_region import QuadraticModel, TrustRegionSubproblem
+
+if TYPE_CHECKING:
+    from activeslam.optimizers.budget import BudgetedProblem
+    from activeslam.optimizers.casadi_tools import SymbolicModel
+    from activeslam.optimizers.multistart import StartView
 
 
 @dataclass
@@ -43,7 +50,16 @@ class Step:
 class Setup:
     """What the starts of one SCP run share."""
 
-    def __init__(self, model, problem, lbg, ubg, penalty: float, solver: str, lin_cost: int):
+    def __init__(
+        self,
+        model: SymbolicModel,
+        problem: BudgetedProblem,
+        lbg: np.ndarray,
+        ubg: np.ndarray,
+        penalty: float,
+        solver: str,
+        lin_cost: int,
+    ) -> None:
         self.model, self.lbg, self.ubg, self.rho, self.lin_cost = model, lbg, ubg, penalty, lin_cost
         self.dim = model.dim
         self.lower = np.asarray(problem.lower, float)
@@ -82,7 +98,11 @@ class Setup:
 class Start:
     """One start's state and iteration (see the module docstring)."""
 
-    def __init__(self, setup: Setup, view, model, radius: float):
+    #: the current plan and its linearisation (``None`` until :meth:`reset` succeeds)
+    theta: np.ndarray | None
+    lin: Linearization | None
+
+    def __init__(self, setup: Setup, view: StartView, model: QuadraticModel, radius: float) -> None:
         self.setup, self.view, self.model, self.radius = setup, view, model, radius
         self.theta = self.lin = None
         self.cost = self.merit = np.inf
@@ -125,9 +145,10 @@ class Start:
         )
         return True
 
-    def subproblems(self, radii, statuses) -> list[Step]:
+    def subproblems(self, radii: list[float], statuses: Counter[str]) -> list[Step]:
         """The QP's steps at each radius of the ladder (failed solves left out)."""
         s, lin = self.setup, self.lin
+        assert lin is not None and self.theta is not None, "subproblems: reset() first"
         factor = self.model.factor(lin.hess)
         viol = s.linear_violation(lin, np.zeros(s.dim))
         steps = []
@@ -146,7 +167,9 @@ class Start:
             steps.append(Step(r, delta, pred, status))
         return steps
 
-    def judge(self, steps, costs, candidates):
+    def judge(
+        self, steps: list[Step], costs: np.ndarray, candidates: np.ndarray
+    ) -> tuple[list[float], list[float], list[float]]:
         """``(ratios, actuals, merits)`` of the evaluated candidates."""
         ratios, actuals, merits = [], [], []
         for step, cost, theta in zip(steps, costs, candidates, strict=True):
@@ -164,11 +187,15 @@ class Start:
             merits.append(merit)
         return ratios, actuals, merits
 
-    def iterate(self, steps, opt, rng) -> tuple[dict, str | None]:
+    # opt: the SCP optimizer (its step rules); imported here, scp and scp_start would loop
+    def iterate(
+        self, steps: list[Step], opt: Any, rng: np.random.Generator | None
+    ) -> tuple[dict, str | None]:
         """Evaluate the steps in one batch, take the best acceptable one, update the radius
         and the model. Returns the history row and a stop reason (or ``None``).
         """
         s, radius, stop = self.setup, self.radius, None
+        assert self.lin is not None and self.theta is not None, "iterate: reset() first"
         self.iterations += 1
         if not steps:  # every subproblem failed: a rejected step
             self.radius *= opt.shrink
@@ -218,15 +245,15 @@ class Start:
 
     def _row(
         self,
-        radius,
-        candidate_cost,
-        accepted,
-        ratio,
-        predicted,
-        actual,
-        step,
-        solver_status,
-        n_candidates,
+        radius: float,
+        candidate_cost: float,
+        accepted: bool,
+        ratio: float,
+        predicted: float,
+        actual: float,
+        step: float,
+        solver_status: str,
+        n_candidates: int,
     ) -> dict:
         return {
             "current_cost": self.cost,

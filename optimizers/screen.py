@@ -1,7 +1,7 @@
 """The screen: a batch of draws around a centre plan that picks a restart's mean and spread.
 
-A restart (:mod:`activeslam.optimizers.multistart`) should begin in the best basin seen, at a spread that
-suits it. Both are measured on the problem rather than guessed:
+A restart (:mod:`activeslam.optimizers.multistart`) should begin in the best basin seen, at a
+spread that suits it. Both are measured on the problem rather than guessed:
 
 * **Screened restarts** (``screen``). Before a restart, ``screen`` plans are drawn around the
   best plan so far (one batch, charged to that restart); the restart's mean is the best of them
@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from activeslam.optimizers.base import covariance_root, finite_costs, from_plan, to_plan
+from activeslam.optimizers.budget import BudgetedProblem
 from activeslam.optimizers.restart_policy import RestartPolicy
 
 #: ratio between consecutive spreads of a multi-scale screen
@@ -30,14 +31,14 @@ SCALE_RATIO = 3.0
 
 
 def restart_start(
-    problem,
+    problem: BudgetedProblem,
     rng: np.random.Generator,
     policy: RestartPolicy,
     share: dict,
     mean0: np.ndarray,
     cov0: np.ndarray,
     cost0: float,
-):
+) -> tuple[np.ndarray, np.ndarray, float]:
     """``(mean, cov, cost)`` of a restart granted ``share`` (a mapping of budget keys): the
     screen that ``policy.restart_from`` names, of at most ``policy.screen`` draws (one when
     the policy screens none) and at most half the share's rollouts, so that the restart keeps
@@ -58,7 +59,15 @@ def restart_start(
     )
 
 
-def screen(problem, rng, centre, centre_cost, cov0, n, scales):
+def screen(
+    problem: BudgetedProblem,
+    rng: np.random.Generator,
+    centre: np.ndarray,
+    centre_cost: float,
+    cov0: np.ndarray,
+    n: int,
+    scales: int,
+) -> tuple[np.ndarray, np.ndarray, float]:
     """Draw ``n`` plans around ``centre`` (already scored: ``centre_cost``) from ``N(centre,
     (3^-j)^2 cov0)`` (``j < scales``, cycling) in one batch; ``(mean, cov, cost)`` of the
     start.

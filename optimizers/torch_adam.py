@@ -2,10 +2,10 @@
 
 The problem's smoothed form (``problem.symbolic(sharpness)``, as for casadi and scp) offers
 ``torch_cost(thetas) -> (cost (K,), violation (K,))``: the smoothed belief rollout of K plans at
-once on torch tensors (:mod:`activeslam.rollout.smoothed` for the planning problem; the test functions'
-own formula for :class:`activeslam.optimizers.problems.FunctionProblem`), ``violation >= 0`` the summed
-squared shortfall of its constraints (obstacle clearances). One backward pass gives every start's
-gradient. Each iteration:
+once on torch tensors (:mod:`activeslam.rollout.smoothed` for the planning problem; the test
+functions' own formula for :class:`activeslam.optimizers.problems.FunctionProblem`),
+``violation >= 0`` the summed squared shortfall of its constraints (obstacle clearances). One
+backward pass gives every start's gradient. Each iteration:
 
 1. ``f_i = cost_i + penalty * violation_i`` for the K starts, and its gradient (autograd);
 2. per start, if ``f_i`` did not rise above the start's last accepted value the point is
@@ -26,8 +26,9 @@ gradient. Each iteration:
    result is the best plan so far under the same numbers as cem's or casadi's.
 
 Starts: the first is the problem's ``init_mean``, the others draws from the distribution the
-sampling planners start from (:func:`activeslam.optimizers.base.start_draws`: the shaped start covariance, in
-the problem's end-point chart), so that every start still reaches near the targets. A start
+sampling planners start from (:func:`activeslam.optimizers.base.start_draws`: the shaped start
+covariance, in the problem's end-point chart), so that every start still reaches near the
+targets. A start
 whose smoothed objective is not finite is frozen (its gradient is zeroed).
 
 Budget: every gradient is charged :data:`activeslam.optimizers.casadi_tools.GRADIENT_COST`
@@ -44,18 +45,28 @@ steers the descent.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from activeslam.core.arrays import torch_device
-from activeslam.core.validation import check_scalar
-from activeslam.optimizers.base import Budget, Optimizer, Outcome, start_draws
+from activeslam.core.params import Integer, ParameterError, Real, validated
+from activeslam.optimizers.base import (
+    Budget,
+    BudgetedProblem,
+    Callback,
+    Optimizer,
+    Outcome,
+    start_draws,
+)
 from activeslam.optimizers.casadi_tools import GRADIENT_COST
 
 #: Adam's moment decays and denominator guard (Kingma & Ba 2015's values)
 BETA1, BETA2, EPS = 0.9, 0.999, 1e-8
 #: backtracking: a start whose step raised its smoothed objective goes back and retries at half
-#: the rate along its preconditioned gradient; an accepted step lets the rate grow by 10 %, so after one halving it recovers in
-#: about 7 accepted steps (the rate then tracks the scale the objective allows)
+#: the rate along its preconditioned gradient; an accepted step lets the rate grow by 10 %, so
+#: after one halving it recovers in about 7 accepted steps (the rate then tracks the scale the
+#: objective allows)
 SHRINK, GROW = 0.5, 1.1
 
 
@@ -71,11 +82,25 @@ class TorchAdam(Optimizer):
             iterations (and at the end).
         tol, patience: the convergence test (relative improvement, iterations).
         device: torch device of the rollout (``"cpu"`` or ``"cuda"``).
-        max_iterations, max_rollouts, max_wall_time_s: the :class:`~activeslam.optimizers.base.Budget`.
+        max_iterations, max_rollouts, max_wall_time_s: the
+            :class:`~activeslam.optimizers.base.Budget`.
     """
 
     name = "torch_adam"
+    #: differentiates the plan itself (the runner hands it the problem, not the space)
+    plan_coordinates = True
 
+    _parameter_constraints = {
+        "starts": [Integer(1)],
+        "learning_rate": [Real(0, closed="neither")],
+        "sharpness": [Real(0, closed="neither"), None],
+        "penalty": [Real(0)],
+        "score_every": [Integer(1)],
+        "tol": [Real(0)],
+        "patience": [Integer(1)],
+    }
+
+    @validated
     def __init__(
         self,
         starts: int,
@@ -89,24 +114,19 @@ class TorchAdam(Optimizer):
         max_iterations: int | None,
         max_rollouts: int | None,
         max_wall_time_s: float | None,
-    ):
-        self.starts = check_scalar("optimizer.starts", starts, integer=True, minimum=1)
-        self.learning_rate = check_scalar("optimizer.learning_rate", learning_rate, positive=True)
-        self.sharpness = (
-            None
-            if sharpness is None
-            else check_scalar("optimizer.sharpness", sharpness, positive=True)
-        )
-        self.penalty = check_scalar("optimizer.penalty", penalty, nonnegative=True)
-        self.score_every = check_scalar(
-            "optimizer.score_every", score_every, integer=True, minimum=1
-        )
-        self.tol = check_scalar("optimizer.tol", tol, nonnegative=True)
-        self.patience = check_scalar("optimizer.patience", patience, integer=True, minimum=1)
+    ) -> None:
+        self.starts = starts
+        self.learning_rate = learning_rate
+        self.sharpness = sharpness
+        self.penalty = penalty
+        self.score_every = score_every
+        self.tol = tol
+        self.patience = patience
         self.device = _check_device(device)
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
 
     def rollouts_per_iteration(self) -> int:
+        """One gradient per start."""
         return self.starts * GRADIENT_COST
 
     def _objective(self, problem):
@@ -120,7 +140,12 @@ class TorchAdam(Optimizer):
             )
         return fn
 
-    def minimize(self, problem, rng: np.random.Generator, callback=None) -> Outcome:
+    def minimize(
+        self, problem: BudgetedProblem, rng: np.random.Generator, callback: Callback | None = None
+    ) -> Outcome:
+        """Projected Adam with backtracking on every start at once, in box-normalised
+        coordinates, until the budget or the convergence test stops it.
+        """
         import torch
 
         fn = self._objective(problem)
@@ -128,7 +153,7 @@ class TorchAdam(Optimizer):
         thetas = start_draws(problem, rng, self.starts)
         thetas[0] = np.clip(problem.init_mean, lower, upper)
         span = np.where(upper > lower, upper - lower, 1.0)
-        kw = {"dtype": torch.float64, "device": self.device}
+        kw: dict[str, Any] = {"dtype": torch.float64, "device": self.device}
         lo_t, span_t = torch.as_tensor(lower, **kw), torch.as_tensor(span, **kw)
         u = torch.as_tensor((thetas - lower) / span, **kw)  # the point being evaluated
         base = u.clone()  # each start's last accepted point
@@ -163,6 +188,7 @@ class TorchAdam(Optimizer):
             torch.where(finite, objective, torch.zeros_like(objective)).sum().backward()
             f = torch.where(finite, objective.detach(), torch.full_like(accepted_f, np.inf))
             with torch.no_grad():
+                assert point.grad is not None  # set by backward() above
                 grad = torch.where(finite[:, None], point.grad, torch.zeros_like(u))
                 # accept a step that did not raise the smoothed objective; otherwise go back
                 # and retry the same direction at half the rate (backtracking)
@@ -208,6 +234,9 @@ class TorchAdam(Optimizer):
         return Outcome(status, info={"torch_adam_starts": self.starts})
 
 
-def _check_device(device) -> str:
-    """``optimizer.device``: a torch device name; CUDA only where it is available."""
-    return torch_device(device, "optimizer.device")
+def _check_device(device: object) -> str:
+    """The ``device`` argument: a torch device name; CUDA only where it is available."""
+    try:
+        return torch_device(device, "device")
+    except ValueError as exc:  # as a ParameterError, so that the app names the config key
+        raise ParameterError.because("device", str(exc).partition(": ")[2]) from None

@@ -38,22 +38,20 @@ import numpy as np
 from scipy.optimize import BFGS
 
 from activeslam.core.linalg import psd_sqrt
+from activeslam.core.params import ParameterError
 
 HESSIANS = ("bfgs", "exact", "proximal")
 #: cvxpy solvers that take a convex QP (one of them must be installed to be chosen)
 QP_SOLVERS = ("CLARABEL", "OSQP", "SCS", "PIQP", "PROXQP", "ECOS", "CVXOPT", "GUROBI", "MOSEK")
 
 
-def check_solver(solver) -> str:
-    """``solver`` upper-cased, or ``ValueError`` naming ``optimizer.solver``."""
+def check_solver(solver: object) -> str:
+    """``solver`` upper-cased, or ``ParameterError`` naming the argument ``solver``."""
     if not isinstance(solver, str) or solver.upper() not in QP_SOLVERS:
-        raise ValueError(
-            f"optimizer.solver: expected a cvxpy QP solver "
-            f"({', '.join(QP_SOLVERS)}), got {solver!r}"
-        )
+        raise ParameterError("solver", f"a cvxpy QP solver ({', '.join(QP_SOLVERS)})", solver)
     if solver.upper() not in cp.installed_solvers():
-        raise ValueError(
-            f"optimizer.solver: {solver!r} is not installed; installed: {cp.installed_solvers()}"
+        raise ParameterError.because(
+            "solver", f"{solver!r} is not installed; installed: {cp.installed_solvers()}"
         )
     return solver.upper()
 
@@ -68,7 +66,7 @@ class TrustRegionSubproblem:
         solver: a cvxpy QP solver name (``"CLARABEL"``, ``"OSQP"``, ...).
     """
 
-    def __init__(self, dim: int, n_lower: int, n_upper: int, penalty: float, solver: str):
+    def __init__(self, dim: int, n_lower: int, n_upper: int, penalty: float, solver: str) -> None:
         self.solver = solver
         self.delta = cp.Variable(dim, name="delta")
         self.factor = cp.Parameter((dim, dim), name="factor")  # F, with B = F^T F
@@ -90,7 +88,17 @@ class TrustRegionSubproblem:
             objective = objective + penalty * cp.sum(slack)
         self.problem = cp.Problem(cp.Minimize(objective), constraints)
 
-    def solve(self, factor, grad, lo, hi, a_lo=None, b_lo=None, a_hi=None, b_hi=None):
+    def solve(
+        self,
+        factor: np.ndarray,
+        grad: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        a_lo: np.ndarray | None = None,
+        b_lo: np.ndarray | None = None,
+        a_hi: np.ndarray | None = None,
+        b_hi: np.ndarray | None = None,
+    ) -> tuple[np.ndarray | None, str]:
         """Solve for the step; returns ``(delta (m,) or None, status)``.
 
         ``delta`` is ``None`` unless the solver reports ``optimal`` / ``optimal_inaccurate``
@@ -98,9 +106,9 @@ class TrustRegionSubproblem:
         """
         self.factor.value, self.grad.value = factor, grad
         self.lo.value, self.hi.value = lo, hi
-        if self.a_lo is not None:
+        if self.a_lo is not None and self.b_lo is not None:  # built together
             self.a_lo.value, self.b_lo.value = a_lo, b_lo
-        if self.a_hi is not None:
+        if self.a_hi is not None and self.b_hi is not None:
             self.a_hi.value, self.b_hi.value = a_hi, b_hi
         try:
             with warnings.catch_warnings():  # "may be inaccurate": the status says so
@@ -135,7 +143,7 @@ class QuadraticModel:
         proximal_weight: ``B = proximal_weight * I`` for ``"proximal"``.
     """
 
-    def __init__(self, kind: str, dim: int, proximal_weight: float = 1.0):
+    def __init__(self, kind: str, dim: int, proximal_weight: float = 1.0) -> None:
         self.kind, self.dim, self.proximal_weight = kind, dim, proximal_weight
         self._bfgs = None
         if kind == "bfgs":
@@ -144,6 +152,7 @@ class QuadraticModel:
 
     def matrix(self) -> np.ndarray:
         """The current BFGS matrix ``B`` (``"bfgs"`` only)."""
+        assert self._bfgs is not None, "matrix: only the 'bfgs' model keeps a matrix"
         return self._bfgs.get_matrix()
 
     def update(self, step: np.ndarray, grad_change: np.ndarray) -> None:
@@ -162,6 +171,7 @@ class QuadraticModel:
         if self.kind == "proximal":
             return np.sqrt(self.proximal_weight) * np.eye(m)
         if self.kind == "exact":
+            assert hess is not None, "hess: the 'exact' model needs the Hessian"
             return psd_factor(hess)
         B = self.matrix()
         return np.linalg.cholesky(B + 1e-12 * max(1.0, float(np.trace(B)) / m) * np.eye(m)).T

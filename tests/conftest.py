@@ -22,6 +22,55 @@ from activeslam.experiments.registry import instantiate_option
 
 ESTIMATORS = group_configs("estimator")
 
+#: the slow tier, as data: whole modules, and tests (by function name) elsewhere. Full
+#: pipelines, Monte Carlo studies, long horizons, the torch backend's equivalence runs and every
+#: test that starts a subprocess; ``python -m pytest -q -m "not slow"`` leaves them out (the
+#: quick loop), the README's test command runs them all. A new test of this kind is marked with
+#: ``@pytest.mark.slow`` where it is written.
+SLOW_MODULES = {
+    "test_sweeps.py": "Hydra multiruns in subprocesses",
+    "test_torch_backend.py": "the torch backend against the reference on every scenario",
+    "test_torch_adam.py": "torch autograd planning runs",
+    "test_behaviour.py": "full planning pipelines on the paper's scenarios",
+    "test_claims.py": "the paper study's claims on real runs",
+    "test_casadi_warnings.py": "a CasADi run in a subprocess",
+}
+SLOW_TESTS = {
+    # subprocesses: the command line, the benchmarks, the paper study end to end
+    "test_cli_from_another_directory_prints_summary_and_paths",
+    "test_invalid_value_is_named_exits_nonzero_and_writes_no_success",
+    "test_unknown_option_gets_hydras_error",
+    "test_user_config_dir_plugin_cost",
+    "test_readme_plugin_optimizer_runs_from_its_config_dir",
+    "test_single_run_failure_of_any_kind_is_one_line_and_a_row",
+    "test_two_single_runs_in_the_same_second_get_two_folders",
+    "test_quick_benchmark_runs",
+    "test_quick_app_benchmark_runs",
+    "test_end_to_end_tiny_fig8_10",
+    # whole runs and long horizons
+    "test_run_writes_row_trajectory_and_figures",
+    "test_same_config_and_seed_give_the_same_row",
+    "test_covariance_symmetric_psd_over_long_horizon",
+    "test_structured_path_equals_dense_path_over_long_horizon",
+    "test_parallel_path_matches_reference",
+    "test_obstacle_constraints_give_a_feasible_plan",
+    "test_samplers_beat_random_at_equal_budget",
+    "test_protocol_only_cost_runs_end_to_end",
+    # Monte Carlo consistency and the torch rollout (200 runs; torch on every estimator)
+    "test_nees_consistent",
+    "test_nis_consistent",
+    "test_consistency_checks_reject_an_overconfident_filter",
+    "test_torch_rollout_matches_reference_or_is_refused",
+}
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark the tests of :data:`SLOW_MODULES` and :data:`SLOW_TESTS` ``slow``."""
+    for item in items:
+        name = getattr(item, "originalname", item.name)
+        if item.path.name in SLOW_MODULES or name in SLOW_TESTS:
+            item.add_marker(pytest.mark.slow)
+
 
 def pytest_sessionstart(session: pytest.Session) -> None:
     """Compile (or load) the numba kernel once, before the first test runs."""

@@ -3,6 +3,7 @@
 import os
 import subprocess
 import sys
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +11,8 @@ import pandas as pd
 import pytest
 from compose_helpers import FAST, compose_cfg
 
-from activeslam.experiments.app import run
+from activeslam.experiments.app import build, run
+from activeslam.planning.evaluation import evaluate_plan, evaluation_seed
 from activeslam.reporting.results import METRIC_COLUMNS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -64,6 +66,19 @@ def test_run_writes_row_trajectory_and_figures(tmp_path):
         assert (tmp_path / fig).stat().st_size > 10_000
     history = pd.read_parquet(tmp_path / "history.parquet")
     assert len(history) == row["iterations"]
+    # the row's numbers are the evaluation of the plan it saved, on the run's noise: redo it
+    cfg = compose_cfg(["scenario=two_robot_meet"])
+    problem = build(cfg)[1]
+    theta = traj["theta"]
+    assert row["plan_cost"] == pytest.approx(float(problem.evaluate(theta[None]).total[0]))
+    want, _ = evaluate_plan(
+        problem,
+        theta,
+        cfg.evaluation.runs,
+        evaluation_seed(cfg.evaluation.seed, cfg.seed),
+    )
+    for key, value in want.items():
+        assert table[key].iloc[0] == pytest.approx(value, rel=1e-12, nan_ok=True), key
 
 
 def test_same_config_and_seed_give_the_same_row(tmp_path):
@@ -200,7 +215,7 @@ def test_single_run_failure_of_any_kind_is_one_line_and_a_row(tmp_path):
     (plugin / "boom.py").write_text(
         "from activeslam.optimizers.cem import CrossEntropy\n"
         "class Boom(CrossEntropy):\n"
-        "    def minimize(self, problem, rng, callback=None):\n"
+        "    def ask(self, rng):\n"
         "        raise ZeroDivisionError('boom')\n"
     )
     (plugin / "optimizer" / "boom.yaml").write_text(
@@ -231,7 +246,45 @@ def test_single_run_failure_of_any_kind_is_one_line_and_a_row(tmp_path):
     assert "error: optimizer: _target_ collections.OrderedDict built a" in proc.stderr
 
 
-def test_two_single_runs_in_the_same_second_get_two_folders(tmp_path):
+def _run_dir_at(instant: datetime, monkeypatch, overrides=()) -> str:
+    """``hydra.run.dir`` as Hydra resolves it for a run started at ``instant`` (its ``now``
+    resolver reads ``datetime.now`` of ``hydra.core.utils``, frozen here).
+    """
+    import hydra.core.utils as hydra_utils
+    from hydra import compose, initialize_config_dir
+    from hydra.core.hydra_config import HydraConfig
+
+    from activeslam.experiments.registry import CONF_DIR
+
+    class Frozen(datetime):
+        @classmethod
+        def now(cls, tz=None):
+            return instant
+
+    monkeypatch.setattr(hydra_utils, "datetime", Frozen)
+    previous = HydraConfig.instance().cfg
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            cfg = compose("config", overrides=list(overrides), return_hydra_config=True)
+            HydraConfig.instance().set_config(cfg)
+            return str(cfg.hydra.run.dir)
+    finally:
+        HydraConfig.instance().cfg = previous
+
+
+def test_two_single_runs_in_the_same_second_get_two_folders(monkeypatch):
+    # two runs 1 microsecond apart in the same second (and two further apart in it)
+    first = _run_dir_at(datetime(2026, 3, 4, 5, 6, 7, 500_000), monkeypatch)
+    second = _run_dir_at(datetime(2026, 3, 4, 5, 6, 7, 500_001), monkeypatch)
+    last = _run_dir_at(datetime(2026, 3, 4, 5, 6, 7, 999_999), monkeypatch)
+    assert len({first, second, last}) == 3, (first, second, last)
+    # the name is the clock's: the same instant gives the same folder, under outputs/<date>/
+    assert _run_dir_at(datetime(2026, 3, 4, 5, 6, 7, 500_000), monkeypatch) == first
+    assert first.startswith("outputs/2026-03-04/05-06-07")
+    assert first.endswith("_single_robot_cem")
+
+
+def test_two_concurrent_single_runs_write_two_rows(tmp_path):
     env = dict(
         os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
     )

@@ -9,6 +9,7 @@ app's ``budget.*`` keys reach every optimizer.
 from __future__ import annotations
 
 import casadi as ca
+import fake_clock
 import numpy as np
 import pandas as pd
 import pytest
@@ -24,6 +25,7 @@ from activeslam.optimizers.base import (
     OptimizeResult,
 )
 from activeslam.optimizers.problems import quadratic
+from activeslam.optimizers.runner import minimize
 
 
 class Greedy(Optimizer):
@@ -64,10 +66,21 @@ def test_an_optimizer_that_ignores_the_budget_is_stopped_by_the_wrapper():
     result = Greedy().run(quadratic(3), rng, budget={"max_iterations": 4})
     assert result.status == "max_iterations" and result.iterations == 4
     assert result.rollouts == 1 + 4 * 10
-    result = Greedy().run(quadratic(3), rng, budget={"max_wall_time_s": 0.05})
-    assert result.status == "max_wall_time" and result.wall_time_s < 1.0
     with pytest.raises(ValueError, match=r"^budget: |^optimizer: expected at least one"):
         Greedy().run(quadratic(3), rng)
+
+
+def test_an_optimizer_that_ignores_the_wall_time_is_stopped_at_the_limit(monkeypatch):
+    # each batch takes 0.25 s on a fake clock: the start plan and 3 iterations use up 1 s, the
+    # next batch is refused (the clock is never read from the machine)
+    clock = fake_clock.install(monkeypatch)
+    problem = fake_clock.Ticking(quadratic(3), clock, 0.25)
+    result = Greedy().run(problem, np.random.default_rng(0), budget={"max_wall_time_s": 1.0})
+    assert result.status == "max_wall_time"
+    assert len(problem.seen) == 4 and result.iterations == 3
+    assert result.rollouts == 1 + 3 * 10
+    assert result.wall_time_s == 1.0
+    assert list(result.history["wall_time_s"]) == [0.5, 0.75, 1.0]
 
 
 def test_the_result_is_the_best_plan_evaluated_never_the_start_when_worse():
@@ -188,11 +201,8 @@ def test_app_budget_keys_reach_every_optimizer(option):
     cfg = compose_cfg([f"optimizer={option}", *REDUCED, "budget.max_rollouts=60"], fast=False)
     _, problem, opt, _ = build(cfg)
     budget = {k: cfg.budget[k] for k in cfg.budget}
-    if option == "cem_paper":  # population 100: 60 rollouts allow no iteration
-        with pytest.raises(ValueError, match=r"^budget\.max_rollouts: expected at least 101"):
-            opt.run(problem, np.random.default_rng(0), budget=budget)
-        return
-    result = opt.run(problem, np.random.default_rng(0), budget=budget)
+    # as the app runs it (cem_paper's population of 100: one batch cut to the 59 left)
+    result = minimize(opt, problem, np.random.default_rng(0), budget=budget)
     assert 1 <= result.rollouts <= 60 and result.iterations >= 1
     assert result.cost <= float(problem.evaluate(problem.init_mean[None]).total[0]) + 1e-9
 

@@ -8,6 +8,7 @@ seeded restarts, continuation stages and the result's info and history.
 
 from __future__ import annotations
 
+import fake_clock
 import numpy as np
 import pytest
 from compose_helpers import compose_cfg
@@ -114,14 +115,20 @@ def test_sharpness_continuation_runs_every_stage_per_start():
     assert len(result.info["ipopt_status"].split(";")) == 2
 
 
-def test_wall_time_and_iteration_budgets_stop_it():
+def test_wall_time_and_iteration_budgets_stop_it(monkeypatch):
     problem = problem_for()
     result = casadi(restarts=5, max_iterations=7).run(problem, np.random.default_rng(0))
     assert result.iterations == 7 and result.status == "max_iterations"
+    # a fake clock that moves 10 ms at each reading (the budget's, the IPOPT callbacks' pace):
+    # deterministic, whatever the machine's load
+    clock = fake_clock.install(monkeypatch, per_read=0.01)
     result = casadi(restarts=5, max_iterations=None, max_wall_time_s=1.0).run(
         problem, np.random.default_rng(0)
     )
-    assert result.status == "max_wall_time" and result.wall_time_s < 10.0
+    assert result.status == "max_wall_time"
+    assert result.iterations >= 1 and clock.reads > 0
+    assert result.wall_time_s <= 1.0  # stopped before the limit: it watches its pace
+    assert result.info["starts_solved"] < 6  # the clock, not the 1 + 5 starts, ended it
 
 
 @pytest.mark.parametrize(

@@ -12,7 +12,13 @@ import pytest
 from compose_helpers import compose_cfg
 
 from activeslam.experiments.app import build, run
-from studies.paper.claims import SIGHTING_DROP, first_mutual_drop
+from studies.paper.claims import (
+    GOAL_TOLERANCE,
+    SIGHTING_DROP,
+    SIGHTINGS_FACTOR,
+    TRACE_REDUCTION,
+    first_mutual_drop,
+)
 
 REDUCED = ["profile=reduced", "evaluation.runs=8", "output.figures=false"]
 
@@ -22,10 +28,10 @@ def fig1_claim(without: dict, with_trace: dict) -> bool:
     least 20% lower, a lower position RMSE, and both plans at their target (< 0.5 m).
     """
     return bool(
-        with_trace["landmark_sightings"] >= 1.3 * without["landmark_sightings"]
-        and with_trace["final_trace"] <= 0.8 * without["final_trace"]
+        with_trace["landmark_sightings"] >= SIGHTINGS_FACTOR * without["landmark_sightings"]
+        and with_trace["final_trace"] <= (1 - TRACE_REDUCTION) * without["final_trace"]
         and with_trace["final_position_rmse"] < without["final_position_rmse"]
-        and max(without["final_goal_error"], with_trace["final_goal_error"]) < 0.5
+        and max(without["final_goal_error"], with_trace["final_goal_error"]) < GOAL_TOLERANCE
     )
 
 
@@ -33,16 +39,30 @@ def fig1_claim(without: dict, with_trace: dict) -> bool:
 def test_fig1_claim_fails_when_the_trace_term_is_ignored(tmp_path, seed):
     """The fig1_trace preset with its trace weight zeroed is the w = 0 problem again: the same
     measurement that holds for the real preset (tests/test_behaviour.py) must not hold.
+
+    The zeroed preset composes to exactly ``fig1_no_trace`` (checked), so comparing it with
+    ``fig1_no_trace`` at the same seed would compare a row with itself (the claim's strict
+    inequalities fail on any such pair). The broken run is therefore the w = 0 problem at
+    another seed (another search, other evaluation noise): the claim's margins must not be met
+    by the w = 0 plan's scatter from seed to seed, in either direction.
     """
 
-    def row(preset, *extra):
-        cfg = compose_cfg([*REDUCED, f"experiment={preset}", f"seed={seed}", *extra], fast=False)
-        return run(cfg, tmp_path / f"{preset}{len(extra)}", verbose=False)
+    def overrides(preset, run_seed, *extra):
+        return [*REDUCED, f"experiment={preset}", f"seed={run_seed}", *extra]
 
-    without = row("fig1_no_trace")
-    assert fig1_claim(without, row("fig1_trace"))
-    broken = row("fig1_trace", "cost.w_trace=0")
+    def row(preset, run_seed, *extra):
+        cfg = compose_cfg(overrides(preset, run_seed, *extra), fast=False)
+        return run(cfg, tmp_path / f"{preset}{run_seed}{len(extra)}", verbose=False)
+
+    zeroed = compose_cfg(overrides("fig1_trace", seed, "cost.w_trace=0"), fast=False)
+    assert zeroed == compose_cfg(overrides("fig1_no_trace", seed), fast=False)
+
+    without = row("fig1_no_trace", seed)
+    assert fig1_claim(without, row("fig1_trace", seed))
+    broken = row("fig1_trace", seed + 1, "cost.w_trace=0")
+    assert broken["cost_total"] != without["cost_total"]  # a different run, not a copy
     assert not fig1_claim(without, broken)
+    assert not fig1_claim(broken, without)
 
 
 def _nominal_record(experiment: str, *extra):
@@ -63,29 +83,52 @@ def test_fig10_drop_needs_the_robot_sightings():
     by at least the claim's threshold. With robot-robot sightings dropped from the model
     (``scenario.robot_sensing=false``) there is no such sighting, so the claim cannot hold.
     """
-    drop = first_mutual_drop(_nominal_record("fig2_meet"))
+    real = _nominal_record("fig2_meet")
+    drop = first_mutual_drop(real)
     assert drop is not None and drop["drop"] >= SIGHTING_DROP, drop
-    assert first_mutual_drop(_nominal_record("fig2_meet", "scenario.robot_sensing=false")) is None
-    assert (
-        first_mutual_drop(
-            _nominal_record("fig2_meet", "scenario.robot_sensing=false"), require_blind=False
-        )
-        is None
-    )
+    broken = _nominal_record("fig2_meet", "scenario.robot_sensing=false")
+    # without robot sensing the model has no robot-robot pair at all (so the claim's function
+    # finds no sighting by construction: that alone says nothing about the variances)
+    R = real["nominal_pose_var"].shape[1]
+    assert not (np.asarray(broken["pairs"]).reshape(-1, 2)[:, 1] < R).any()
+    assert first_mutual_drop(broken) is None
+    assert first_mutual_drop(broken, require_blind=False) is None
+    # the measurement itself, on the same plan: the two models agree up to the step before
+    # the first robot-robot sighting; at that step the real model's blind robots lose at least
+    # SIGHTING_DROP of their position variance, the broken model's gain (prediction only)
+    k = drop["step"]
+    var_real = real["nominal_pose_var"][..., :2].sum(-1)  # (N+1, R): var_x + var_y
+    var_broken = broken["nominal_pose_var"][..., :2].sum(-1)
+    np.testing.assert_allclose(var_broken[:k], var_real[:k], rtol=1e-9)
+    for r in drop["robot"]:
+        assert 1 - var_real[k, r] / var_real[k - 1, r] >= SIGHTING_DROP
+        assert var_broken[k, r] >= var_broken[k - 1, r]  # no information: it only grows
 
 
 def test_mutual_sightings_shrink_the_final_bounds():
     """What Figs. 4-7 rest on: without landmarks, the robots' only information is each other.
     The same plan with robot-robot sightings dropped ends with a looser terminal covariance.
+
+    Extra Kalman updates at the same linearisation points can only lower the trace, so the
+    bare ``with < without`` holds for any update at all; the claim is about how much: measured,
+    the sightings leave 0.42 of the trace and of each robot's position variance (0.039 against
+    0.092). Checked: at most 0.6 of each, the sightings taken, no landmark seen by either.
     """
-    traces = []
+    batches = []
     for extra in ([], ["scenario.robot_sensing=false"]):
-        _, problem, _, _ = build(
+        scenario, problem, _, _ = build(
             compose_cfg(
                 ["experiment=fig5_7_no_landmarks_trace", "profile=reduced", *extra], fast=False
             )
         )
-        batch = problem.simulate(problem.init_mean[None], None)
-        traces.append(float(np.trace(batch.final_belief.cov[0])))
-    with_sightings, without = traces
-    assert with_sightings < without
+        batches.append(problem.simulate(problem.init_mean[None], None))
+    with_sightings, without = batches
+    assert with_sightings.landmark_sightings[0] == without.landmark_sightings[0] == 0
+    assert with_sightings.robot_sightings[0] > 0 and without.robot_sightings[0] == 0
+    cov_with, cov_without = with_sightings.final_belief.cov[0], without.final_belief.cov[0]
+    assert np.trace(cov_with) <= 0.6 * np.trace(cov_without)
+    for r in range(scenario.n_robots):
+        position = [3 * r, 3 * r + 1]
+        var_with = np.trace(cov_with[np.ix_(position, position)])
+        var_without = np.trace(cov_without[np.ix_(position, position)])
+        assert var_with <= 0.6 * var_without, r

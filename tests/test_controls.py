@@ -42,7 +42,10 @@ def test_no_flat_direction_each_fraction_moves_its_segment_end():
     ctl = make_min(R=1, S=4)
     theta = np.zeros((1, ctl.dim))
     theta[0, ctl.duration_mask()] = ctl.equal_fractions()
-    ends = lambda th: np.cumsum(ctl.split(th)[0][0, 0])[:-1]
+
+    def ends(th):
+        return np.cumsum(ctl.split(th)[0][0, 0])[:-1]
+
     jac = []
     for i in np.flatnonzero(ctl.duration_mask()):
         step = np.zeros_like(theta)

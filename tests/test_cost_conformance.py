@@ -13,9 +13,9 @@ give a ``+inf`` total (never NaN, never an elite); feasibility (a batch that cro
 safety circle, or its planning margin, is infeasible with a ``+inf`` total, the same as for the
 paper's cost); the symbolic form agrees with the numeric one at sharp smoothing where it exists
 and is refused naming the cost where it does not; a protocol-only cost runs end to end with cem
-and random through ``activeslam.experiments.app.run`` and is refused by casadi and scp; a cost the symbolic
-model cannot represent (a subclass with another uncertainty term) and an estimator it does not
-model (the UKF) are refused, never silently substituted.
+and random through ``activeslam.experiments.app.run`` and is refused by casadi and scp; a cost the
+symbolic model cannot represent (a subclass with another uncertainty term) and an estimator it
+does not model (the UKF) are refused, never silently substituted.
 """
 
 from __future__ import annotations
@@ -168,11 +168,29 @@ def test_crossing_a_safety_circle_is_infeasible_with_inf_total(option):
 
 def test_a_real_obstacle_crossing_rollout_is_infeasible(option):
     problem = problem_with(cost_of(option))
-    batch = problem.simulate(plans(problem, 64, seed=1), None)
-    inside = batch.min_clearance <= 0.0
-    assert inside.any() and (~inside).any()  # the draw has both kinds
+    sc = problem.scenario
+    batch = problem.simulate(plans(problem, 64, seed=1), None, record=True)
+    # decided here, from the recorded true positions (t_0 included), not by the rollout's own
+    # min_clearance: the closest approach of any robot to any obstacle's circle
+    xy = batch.recording.true_poses[..., :2]  # (K, N+1, R, 2)
+    clearance = np.min(
+        [
+            np.linalg.norm(xy - o.center, axis=-1).min(axis=(1, 2)) - o.radius
+            for o in sc.obstacle_list
+        ],
+        axis=0,
+    )  # (K,)
+    inside = clearance <= 0.0
+    in_margin = (clearance > 0.0) & (clearance <= sc.safety_margin)
+    clear = clearance > sc.safety_margin
+    assert inside.any() and clear.any()  # the draw has both kinds
     scored = problem.score(batch)
     assert np.all(~scored.feasible[inside]) and np.all(scored.total[inside] == np.inf)
+    assert np.all(~scored.feasible[in_margin]) and np.all(scored.total[in_margin] == np.inf)
+    assert np.all(scored.feasible[clear]) and np.all(np.isfinite(scored.total[clear]))
+    # the final evaluation's circle only (margin 0): the margin's plans become feasible
+    final = problem.score(batch, margin=0.0)
+    np.testing.assert_array_equal(final.feasible, ~inside)
 
 
 # ------------------------------------------------------------ symbolic agreement

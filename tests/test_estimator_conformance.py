@@ -465,9 +465,9 @@ def _assert_rollouts_match(got, ref, tol: float):
 
 @pytest.mark.parametrize("noisy", [False, True], ids=["noise_free", "noisy"])
 def test_compiled_rollout_matches_reference(estimator, noisy):
-    """Where a compiled kernel exists for the estimator (``activeslam.rollout.kernel``), the rollout it
-    runs matches the numpy reference to 1e-12; where none exists, ``backend="auto"`` is the
-    reference and ``backend="numba"`` is refused.
+    """Where a compiled kernel exists for the estimator (``activeslam.rollout.kernel``), the
+    rollout it runs matches the numpy reference to 1e-12; where none exists, ``backend="auto"`` is
+    the reference and ``backend="numba"`` is refused.
     """
     from activeslam.rollout.simulate import kernel_applies
 

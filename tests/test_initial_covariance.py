@@ -136,6 +136,8 @@ def test_random_draws_come_from_the_shaped_start():
     from types import SimpleNamespace
 
     from activeslam.optimizers.random_draws import RandomDraws
+    from activeslam.optimizers.runner import minimize
+    from activeslam.planning.space import principal_root
 
     sc = load("single_robot")
     mean, std = sc.initial_distribution()
@@ -166,16 +168,16 @@ def test_random_draws_come_from_the_shaped_start():
         chart=chart,
     )
     assert np.array_equal(initial_covariance(problem), cov)
-    RandomDraws(population=2000, max_iterations=1, max_rollouts=None, max_wall_time_s=None).run(
-        problem, np.random.default_rng(0)
-    )
+    opt = RandomDraws(population=2000, max_iterations=1, max_rollouts=None, max_wall_time_s=None)
+    minimize(opt, problem, np.random.default_rng(0))
     draws = np.vstack(seen)[1:]  # the start plan first
-    # exactly the images through the chart of draws from N(init_mean, init_cov) (same rng)
-    from activeslam.optimizers.base import covariance_root
-
+    # exactly the images through the chart of draws from N(init_mean, init_cov) (same rng),
+    # drawn along the covariance's principal axes (the standardized space's root)
+    root = principal_root(cov)
+    np.testing.assert_allclose(root @ root.T, cov, rtol=0, atol=1e-12 * np.abs(cov).max())
     u = np.clip(
         chart.from_plan(mean)[0]
-        + np.random.default_rng(0).standard_normal((2000, mean.size)) @ covariance_root(cov).T,
+        + np.random.default_rng(0).standard_normal((2000, mean.size)) @ root.T,
         lower,
         upper,
     )

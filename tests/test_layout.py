@@ -25,6 +25,7 @@ FOLDERS = {
     "optimizers": ROOT / "optimizers",
     "reporting": ROOT / "activeslam" / "reporting",
     "experiments": ROOT / "activeslam" / "experiments",
+    "testing": ROOT / "activeslam" / "testing",
 }
 #: layer -> the layers it may import (besides itself); one direction only
 ALLOWED = {
@@ -43,6 +44,18 @@ ALLOWED = {
         "planning",
         "optimizers",
         "reporting",
+        "conf",
+    },
+    # the shipped checks build real problems from the YAMLs, as the app does
+    "testing": {
+        "core",
+        "estimators",
+        "model",
+        "rollout",
+        "planning",
+        "optimizers",
+        "reporting",
+        "experiments",
         "conf",
     },
     # the package itself: __init__, __main__ and the two command-line modules
@@ -158,3 +171,31 @@ def test_a_missing_plugin_folder_is_an_error_not_dropped_tests(tmp_path):
     (tmp_path / "mine" / "cost" / "c.yaml").write_text("_target_: x.C\n")
     found = group_configs("cost", str(tmp_path / "mine"))
     assert "mine/c" in found and "terminal_trace" in found
+
+
+def test_an_old_target_path_builds_with_one_deprecation_warning():
+    from omegaconf import OmegaConf
+
+    from activeslam.experiments import registry
+
+    cfg = OmegaConf.load(registry.CONF_DIR / "estimator" / "ekf.yaml")
+    cfg._target_ = "estimators.ekf.EKF"  # the previous release's top-level path
+    registry._WARNED.discard(cfg._target_)
+    with pytest.warns(
+        DeprecationWarning,
+        match=r"estimators\.ekf\.EKF has moved to "
+        r"activeslam\.estimators\.ekf\.EKF",
+    ):
+        first = registry.instantiate_option("estimator", cfg)
+    assert type(first).__module__ == "activeslam.estimators.ekf"
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)  # the second use does not warn
+        registry.instantiate_option("estimator", cfg)
+    assert registry.current_target("activeslam.costs.TerminalTrace").startswith(
+        "activeslam.planning.costs."
+    )
+    assert registry.current_target("activeslam.model.system.System") == (
+        "activeslam.model.system.System"  # a current path is left alone
+    )

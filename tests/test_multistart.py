@@ -13,6 +13,7 @@ from activeslam.experiments.registry import CONF_DIR
 from activeslam.optimizers.base import Optimizer, OptimizeResult
 from activeslam.optimizers.multistart import MultiStart, RestartPolicy
 from activeslam.optimizers.problems import quadratic
+from activeslam.optimizers.runner import minimize
 from activeslam.planning.costs import CostTerms
 
 
@@ -202,24 +203,25 @@ def test_local_restarts_draw_from_the_initial_distribution_a_limited_number_of_t
     problem = quadratic(3)
     result = opt.run(problem, np.random.default_rng(0))
     assert len(probe.starts) == 3 and result.info["starts"] == 3  # the first and 2 restarts
-    for mean, std, _, _, cost, best_before in probe.starts[1:]:
+    for mean, std, _, _, cost, _best_before in probe.starts[1:]:
         np.testing.assert_array_equal(std, problem.init_std)  # one scale: the initial spread
         assert not np.array_equal(mean, problem.init_mean)  # a draw, not the best so far
         assert cost == pytest.approx(problem.value(mean))
     assert probe.starts[1][4] > probe.starts[0][5]  # taken although worse than the best so far
     assert result.rollouts == 1 + 3 * 20 + 2 * 5  # every start ran its own 2 iterations
-    with pytest.raises(ValueError, match=r"^optimizer\.restarts\.restart_from: "):
+    with pytest.raises(ValueError, match=r"^restarts\.restart_from: "):
         RestartPolicy.from_config({"restart_from": "centre"})
-    with pytest.raises(ValueError, match=r"^optimizer\.restarts\.restart_limit: "):
+    with pytest.raises(ValueError, match=r"^restarts\.restart_limit: "):
         RestartPolicy.from_config({"restart_limit": -1})
 
 
 def test_policy_errors_name_the_key():
-    with pytest.raises(ValueError, match=r"^optimizer\.restarts\.starts: "):
+    # the policy names its block's argument; the registry prefixes the group (test_bad_input)
+    with pytest.raises(ValueError, match=r"^restarts\.starts: "):
         RestartPolicy.from_config({"starts": 0})
-    with pytest.raises(ValueError, match=r"^optimizer\.restarts\.screns: unknown"):
+    with pytest.raises(ValueError, match=r"^restarts\.screns: unknown"):
         RestartPolicy.from_config({"screns": 10})
-    with pytest.raises(ValueError, match=r"^optimizer\.restarts: expected a mapping"):
+    with pytest.raises(ValueError, match=r"^restarts: expected a mapping"):
         RestartPolicy.from_config(3)
 
 
@@ -228,7 +230,7 @@ def test_yaml_restarts_block_builds_the_policy(option):
     cfg = OmegaConf.load(CONF_DIR / "optimizer" / f"{option}.yaml")
     opt = instantiate(cfg, _convert_="all")
     assert opt.restarts == RestartPolicy.from_config(cfg.restarts)
-    result = opt.run(quadratic(4), np.random.default_rng(0), budget={"max_rollouts": 400})
+    result = minimize(opt, quadratic(4), np.random.default_rng(0), budget={"max_rollouts": 400})
     assert result.rollouts <= 400
     assert result.info.get("starts", 0) >= 1
 

@@ -18,6 +18,7 @@ Besides ``conf/optimizer/`` the suite checks every optimizer YAML in the plug-in
 
 from __future__ import annotations
 
+import fake_clock
 import numpy as np
 import pandas as pd
 import pytest
@@ -27,6 +28,7 @@ from plugin_dirs import group_configs
 
 from activeslam.optimizers.base import HISTORY_COLUMNS, Optimizer, OptimizeResult
 from activeslam.optimizers.problems import quadratic, rosenbrock
+from activeslam.optimizers.runner import minimize as run_any
 from activeslam.planning.costs import CostTerms
 
 BUDGET = 3000  # rollouts, the same for every optimizer
@@ -40,7 +42,6 @@ def build(option: str, **overrides) -> Optimizer:
     for key, value in overrides.items():
         cfg[key] = value
     opt = instantiate(cfg, _convert_="all")
-    assert isinstance(opt, Optimizer)
     return opt
 
 
@@ -79,7 +80,7 @@ class Recorder:
 
 
 def minimize(option, problem, seed=0, budget=None, **overrides) -> OptimizeResult:
-    return build(option, **overrides).run(problem, np.random.default_rng(seed), budget=budget)
+    return run_any(build(option, **overrides), problem, np.random.default_rng(seed), budget=budget)
 
 
 def converges(option) -> bool:
@@ -101,14 +102,53 @@ def test_converges_on_bounded_quadratic(option):
 
 
 def test_converges_on_bounded_rosenbrock(option):
+    """Measured at this budget on seeds 100-123 (none of them used to tune an optimizer): every
+    converging optimizer ends on the valley floor, ``|theta_2 - theta_1^2| <= 0.0034``, on the
+    optimum's side of it, ``theta_1 >= 0.54``; casadi, scp and pi2 reach ``f < 1e-7``,
+    torch_adam ``f <= 0.016``, cem ``f <= 0.11`` (median 1.6e-3) and the paper's plain
+    cross-entropy (cem_paper), which stalls along the valley, ``0.05 <= f <= 0.21``. The bounds
+    below leave about 1.5x of margin on the worst of them; the valley bound alone rejects a plan
+    a sample's width off the floor (``100 (theta_2 - theta_1^2)^2`` is then ~0.4, which the
+    former bound ``f < 1e-3 start = 0.404`` let through).
+    """
     problem = rosenbrock(2)
     start = problem.value(problem.init_mean)  # 404, on the far side of the curved valley
-    result = minimize(option, problem)
+    result = minimize(option, problem, seed=100)
+    theta = result.theta
     if converges(option):
-        assert problem.value(result.theta) < 1e-3 * start
-        assert np.linalg.norm(result.theta - problem.optimum) < 1.0  # started 2.83 away
+        assert problem.value(theta) < 0.3
+        assert abs(theta[1] - theta[0] ** 2) < 0.01  # on the valley floor
+        assert theta[0] > 0.3  # crossed to the optimum's side (it started at theta_1 = -1)
+        assert np.linalg.norm(theta - problem.optimum) < 1.0  # started 2.83 away
     else:
-        assert problem.value(result.theta) < start
+        assert problem.value(theta) < start
+
+
+@pytest.mark.parametrize("seed", [20, 23])
+def test_moves_the_search_towards_a_distant_optimum_on_a_small_budget(option, seed):
+    """The search must go where the costs are low, not merely keep the best draw.
+
+    The start mean (1.8, ...) is 1-2.3 from the quadratic's optimum, four start deviations away,
+    so draws around the start improve on it only a little (the best of random's 800 draws:
+    ``f >= 0.09 start``). Measured on seeds 20-29 at 800 rollouts: every converging optimizer's
+    best plan is below ``0.04 start`` (cmaes; the others below ``0.01 start``) and the median
+    cost of its last batch below ``0.04 start``; a cross-entropy or PI² that weights the worst
+    plans (elites chosen from the top of the costs, or a soft-max with its sign flipped) keeps
+    a best plan of ``0.017 start`` or more, and a last batch whose median is above
+    ``1.1 start``: it walks away. The last batch is the decisive check.
+    """
+    problem = quadratic(4)
+    problem.init_mean = np.full(4, 1.8)
+    start = problem.value(problem.init_mean)
+    result = minimize(option, problem, seed=seed, max_rollouts=800)
+    best = problem.value(result.theta)
+    if not converges(option):  # a baseline: a clear improvement by its draws alone
+        assert best < 0.5 * start
+        return
+    assert best < 0.1 * start
+    if result.population is not None and len(result.population) > 1:
+        last = np.median([problem.value(theta) for theta in result.population])
+        assert last < 0.25 * start
 
 
 def test_respects_bounds_and_budget(option):
@@ -123,6 +163,18 @@ def test_respects_bounds_and_budget(option):
     assert result.rollouts <= 800
     # every numeric evaluation is charged (gradient methods also charge their symbolic work)
     assert result.rollouts >= sum(len(batch) for batch in problem.seen)
+    # the answer lies on the bound: the box's optimum is the unconstrained one clipped to it (a
+    # separable quadratic), its first two coordinates (centres -0.5, -0.24) at the bound 0.
+    # Measured on seeds 30-35: every converging optimizer ends within 0.19 of the bound on
+    # them (cem_paper; the others within 0.06) and below 0.05 of the start's cost
+    boxed = np.clip(problem.optimum, problem.lower, problem.upper)
+    on_bound = boxed == problem.lower
+    assert on_bound.sum() == 2
+    if converges(option):
+        assert np.all(result.theta[on_bound] - problem.lower[on_bound] < 0.3)
+        assert problem.value(result.theta) < 0.1 * problem.value(problem.init_mean)
+    else:
+        assert problem.value(result.theta) < problem.value(problem.init_mean)
 
 
 def test_same_seed_same_result(option):
@@ -183,56 +235,53 @@ def test_honours_max_iterations(option):
     assert result.status in ("max_iterations", "converged") or result.status.startswith("ipopt")
 
 
-class Slow(Recorder):
-    """Each evaluation takes at least ``delay`` seconds."""
-
-    def __init__(self, problem, delay: float):
-        super().__init__(problem)
-        self.delay = delay
-
-    def evaluate(self, thetas, rng=None) -> CostTerms:
-        import time
-
-        time.sleep(self.delay)
-        return super().evaluate(thetas, rng)
+#: the fake clock's limit and what one evaluated batch costs on it (exact binary fractions)
+WALL_LIMIT_S, TICK_S = 1.0, 0.25
 
 
-def test_honours_max_wall_time(option):
-    result = minimize(
-        option,
-        Slow(quadratic(4), 0.02),
-        max_rollouts=None,
-        max_iterations=None,
-        max_wall_time_s=0.3,
-    )
-    # stopped by the clock, or done before it (a gradient method's numeric work is small)
-    assert result.status == "max_wall_time" or result.wall_time_s < 0.3
+def _check_stopped_by_the_clock(result, problem):
+    """Stopped by ``max_wall_time`` within one batch of the limit, never past it; the result's
+    wall time is the fake clock's (it moved only in the evaluations).
+    """
+    allowed = int(WALL_LIMIT_S / TICK_S)  # batches that fit before the limit (the start included)
+    assert result.status == "max_wall_time"
+    # never an evaluation after the limit; a cooperative optimizer may stop one batch early
+    assert allowed - 1 <= len(problem.seen) <= allowed
+    assert result.wall_time_s == TICK_S * len(problem.seen)
     assert result.iterations >= 1
-    assert result.wall_time_s < 0.3 + 0.3  # at most one evaluation (+ overhead) past the limit
 
 
-def test_shared_budget_keys_override_the_optimizers(option):
+def test_honours_max_wall_time(option, monkeypatch):
+    clock = fake_clock.install(monkeypatch)
+    problem = fake_clock.Ticking(quadratic(4), clock, TICK_S)
+    result = minimize(
+        option, problem, max_rollouts=None, max_iterations=None, max_wall_time_s=WALL_LIMIT_S
+    )
+    _check_stopped_by_the_clock(result, problem)
+
+
+def test_shared_budget_keys_override_the_optimizers(option, monkeypatch):
     problem = Recorder(quadratic(4))
     result = minimize(option, problem, budget={"max_rollouts": 300, "max_iterations": None})
     assert result.rollouts <= 300 < BUDGET  # the YAML's max_rollouts (BUDGET) is overridden
     assert result.rollouts >= sum(len(batch) for batch in problem.seen)
     few = minimize(option, quadratic(4), max_rollouts=None, budget={"max_iterations": 2})
     assert 1 <= few.iterations <= 2
-    timed = minimize(
-        option, Slow(quadratic(4), 0.02), max_rollouts=None, budget={"max_wall_time_s": 0.3}
-    )
-    assert timed.wall_time_s < 0.6 and timed.status in ("max_wall_time", "converged")
+    clock = fake_clock.install(monkeypatch)
+    ticking = fake_clock.Ticking(quadratic(4), clock, TICK_S)
+    timed = minimize(option, ticking, max_rollouts=None, budget={"max_wall_time_s": WALL_LIMIT_S})
+    _check_stopped_by_the_clock(timed, ticking)
 
 
 def test_budget_below_one_iteration_names_the_key(option):
-    opt = build(option)
-    too_small = opt.rollouts_per_iteration()  # the start plan needs one more
+    opt, rng = build(option), np.random.default_rng(0)
+    too_small = 1  # the start plan alone: no iteration is left
     with pytest.raises(ValueError, match=r"^budget\.max_rollouts: "):
-        opt.run(quadratic(4), np.random.default_rng(0), budget={"max_rollouts": too_small})
+        run_any(opt, quadratic(4), rng, budget={"max_rollouts": too_small})
     with pytest.raises(ValueError, match=r"^optimizer\.max_rollouts: "):
-        build(option, max_rollouts=too_small).run(quadratic(4), np.random.default_rng(0))
+        run_any(build(option, max_rollouts=too_small), quadratic(4), rng)
     with pytest.raises(ValueError, match=r"^budget\.max_rolouts: unknown"):
-        opt.run(quadratic(4), np.random.default_rng(0), budget={"max_rolouts": 100})
+        run_any(opt, quadratic(4), rng, budget={"max_rolouts": 100})
 
 
 def test_reports_history_with_common_columns(option):

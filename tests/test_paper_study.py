@@ -230,10 +230,6 @@ def test_gap_closed_and_optimizer_claims():
 def test_sweep_plans_from_conf():
     fig1 = E.plan_sweeps("fig1", "reduced", range(3))
     assert [s.preset for s in fig1] == ["fig1_no_trace", "fig1_trace"]
-    if not (E.CONF_DIR / "profile" / "reduced.yaml").exists():
-        paper_steps = E.compose_config(["experiment=fig1_trace"]).scenario.horizon_steps
-        assert fig1[0].overrides["scenario.horizon_steps"] == paper_steps // 5
-        assert fig1[0].overrides["scenario.dt"] == E.REDUCED_DT
     assert E.plan_sweeps("fig1", "paper", range(3))[0].overrides == {"experiment": "fig1_no_trace"}
     costs = E.plan_sweeps("costs", "paper", range(2))
     ig = [s for s in costs if s.variant == "information_gain"]
@@ -262,6 +258,66 @@ def test_sweep_plans_from_conf():
         assert budget == sweep.budget
     with pytest.raises(ValueError, match="experiment"):
         E.plan_sweeps("fig99")
+
+
+def _horizon_s(scenario) -> float:
+    if scenario.get("horizon_steps") is not None:
+        return float(scenario.horizon_steps) * float(scenario.dt)
+    return float(scenario.duration_s)
+
+
+@pytest.mark.parametrize("name", ["fig1", "fig2_3", "fig4_7", "fig8_10", "fig11"])
+def test_reduced_profile_composes_to_the_reduced_scale(name):
+    """Each reduced sweep builds a config at dt = 0.25 s with the paper sweep's horizon in
+    seconds and fewer evaluation runs; the paper sweep keeps the paper's dt = 0.05 s.
+    """
+    paper = E.plan_sweeps(name, "paper", range(2))
+    reduced = E.plan_sweeps(name, "reduced", range(2))
+    assert [(s.preset, s.variant) for s in reduced] == [(s.preset, s.variant) for s in paper]
+    for p, r in zip(paper, reduced, strict=True):
+        cp, cr = E.compose_config(p.override_list()), E.compose_config(r.override_list())
+        assert cp.scenario.dt == pytest.approx(0.05)
+        assert cr.scenario.dt == pytest.approx(E.REDUCED_DT)
+        assert _horizon_s(cr.scenario) == pytest.approx(_horizon_s(cp.scenario))
+        assert cr.evaluation.runs < cp.evaluation.runs
+        # the rest of the job is the paper's: same cost and optimizer
+        assert cr.cost == cp.cost and cr.optimizer == cp.optimizer
+
+
+def test_reduced_profile_without_the_profile_group_sets_dt_and_steps(monkeypatch):
+    """A checkout without ``conf/profile/reduced.yaml``: the study sets ``scenario.dt`` itself and
+    divides a preset's ``horizon_steps`` by 5 (the same horizon in seconds).
+    """
+    from types import SimpleNamespace
+
+    from omegaconf import OmegaConf
+
+    monkeypatch.setattr(E, "_has_profile_group", lambda: False)
+    # fig1 gives its horizon in seconds: only dt changes
+    assert E.profile_overrides("fig1_trace", "reduced") == {"scenario.dt": E.REDUCED_DT}
+    sweep = E.plan_sweeps("fig1", "reduced", range(1))[1]
+    assert sweep.overrides == {"experiment": "fig1_trace", "scenario.dt": E.REDUCED_DT}
+    cfg = E.compose_config(sweep.override_list())
+    assert cfg.scenario.dt == pytest.approx(E.REDUCED_DT)
+    fig1 = E.compose_config(["experiment=fig1_trace"])
+    assert cfg.scenario.duration_s == fig1.scenario.duration_s
+    # a preset given in steps: 100 paper steps -> 20 reduced steps
+    steps = {"horizon_steps": 100}
+    monkeypatch.setattr(
+        E,
+        "compose_config",
+        lambda overrides: SimpleNamespace(scenario=OmegaConf.create(steps)),
+    )
+    assert E.profile_overrides("any", "reduced") == {
+        "scenario.dt": E.REDUCED_DT,
+        "scenario.horizon_steps": 20,
+    }
+    steps["horizon_steps"] = 101
+    with pytest.raises(ValueError, match="multiple of 5"):
+        E.profile_overrides("any", "reduced")
+    assert E.profile_overrides("any", "paper") == {}
+    with pytest.raises(ValueError, match="--profile"):
+        E.profile_overrides("any", "tiny")
 
 
 def test_bad_input_exits_1(tmp_path, capsys):

@@ -18,6 +18,7 @@ from activeslam.optimizers.cem import CrossEntropy
 from activeslam.optimizers.gaussian import GaussianSearch
 from activeslam.optimizers.pi2 import PI2, pi2_weights
 from activeslam.optimizers.problems import quadratic, rosenbrock
+from activeslam.optimizers.runner import minimize
 
 
 # ------------------------------------------------------------------ the weights
@@ -76,7 +77,7 @@ def test_level_is_the_weighted_mean_cost_over_finite_costs():
 
 # ------------------------------------------------------------- exploration
 def history(opt, problem, seed=0):
-    return opt.run(problem, np.random.default_rng(seed)).history
+    return minimize(opt, problem, np.random.default_rng(seed)).history
 
 
 def test_decay_shrinks_the_covariance_geometrically():
@@ -97,7 +98,7 @@ def test_decay_shrinks_the_covariance_geometrically():
     # std_norm = sqrt(trace C) and C <- decay C: the ratio is sqrt(decay), whatever the samples
     ratios = hist["std_norm"].to_numpy()[1:] / hist["std_norm"].to_numpy()[:-1]
     np.testing.assert_allclose(ratios, np.sqrt(0.8), rtol=1e-12)
-    first = np.sqrt(0.8 * np.sum(problem.init_std**2))
+    first = np.sqrt(0.8 * problem.dim)  # the search starts from N(0, I) in the standardized space
     assert hist["std_norm"].iloc[0] == pytest.approx(first, rel=1e-12)
 
 
@@ -114,7 +115,7 @@ def test_decay_keeps_the_initial_shape_and_stops_at_the_floor():
         opt.update_cov(samples, w, samples[0], w @ samples, cov, 1), 0.5 * cov
     )
     hist = history(opt, rosenbrock(4))
-    assert hist["std_norm"].iloc[-1] == pytest.approx(0.1 * np.sqrt(4 * 0.25), rel=1e-12)
+    assert hist["std_norm"].iloc[-1] == pytest.approx(0.1 * np.sqrt(4), rel=1e-12)  # in z units
 
 
 def test_decay_one_keeps_exploration_constant():
@@ -122,7 +123,7 @@ def test_decay_one_keeps_exploration_constant():
         PI2(population=10, exploration="decay", decay=1.0, max_iterations=5, patience=100),
         quadratic(4),
     )
-    np.testing.assert_allclose(hist["std_norm"], np.sqrt(4 * 0.25), rtol=1e-12)
+    np.testing.assert_allclose(hist["std_norm"], np.sqrt(4), rtol=1e-12)  # C = I throughout
 
 
 @pytest.mark.parametrize("covariance", ["diagonal", "full"])
@@ -151,7 +152,7 @@ def covariances(opt, problem, seed=0):
         return seen[-1]
 
     opt.update_cov = spy
-    result = opt.run(problem, np.random.default_rng(seed))
+    result = minimize(opt, problem, np.random.default_rng(seed))
     return result, seen
 
 
@@ -198,7 +199,9 @@ def test_rank_deficient_full_refit_still_samples():
 
 def test_pi2_and_cem_share_the_loop():
     # the two differ only in weights, level and the covariance rule
-    assert PI2.minimize is GaussianSearch.minimize is CrossEntropy.minimize
+    for method in ("start", "ask", "tell"):
+        assert getattr(PI2, method) is getattr(GaussianSearch, method)
+        assert getattr(CrossEntropy, method) is getattr(GaussianSearch, method)
     assert issubclass(PI2, GaussianSearch)
 
 
@@ -206,8 +209,8 @@ def test_same_seed_same_result_in_both_modes():
     for exploration in ("decay", "adapt"):
         a = PI2(exploration=exploration, max_rollouts=300, max_iterations=None, population=15)
         b = PI2(exploration=exploration, max_rollouts=300, max_iterations=None, population=15)
-        ra = a.run(rosenbrock(3), np.random.default_rng(5))
-        rb = b.run(rosenbrock(3), np.random.default_rng(5))
+        ra = minimize(a, rosenbrock(3), np.random.default_rng(5))
+        rb = minimize(b, rosenbrock(3), np.random.default_rng(5))
         np.testing.assert_array_equal(ra.theta, rb.theta)
 
 
@@ -239,16 +242,16 @@ def test_same_seed_same_result_in_both_modes():
     ],
 )
 def test_bad_arguments_raise_naming_the_key(key, value):
-    with pytest.raises(ValueError, match=rf"optimizer\.{key}"):
+    with pytest.raises(ValueError, match=rf"^{key}\b"):  # the argument; the app adds optimizer.
         PI2(**{key: value})
 
 
 def test_no_budget_at_all_is_refused():
     # refused when it runs (the shared budget.* keys may still supply one)
     opt = PI2(max_iterations=None, max_rollouts=None, max_wall_time_s=None)
-    with pytest.raises(ValueError, match="^optimizer: expected at least one of"):
-        opt.run(rosenbrock(3), np.random.default_rng(0))
-    result = opt.run(rosenbrock(3), np.random.default_rng(0), budget={"max_rollouts": 100})
+    with pytest.raises(ValueError, match="^budget: expected at least one of"):
+        minimize(opt, rosenbrock(3), np.random.default_rng(0))
+    result = minimize(opt, rosenbrock(3), np.random.default_rng(0), budget={"max_rollouts": 100})
     assert result.rollouts <= 100
 
 

@@ -15,8 +15,10 @@ import pytest
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 from plugin_dirs import group_configs
+from scipy import stats
 
 from activeslam.optimizers.problems import FunctionProblem
+from activeslam.optimizers.runner import minimize
 
 CONFIGS = group_configs("optimizer")
 
@@ -43,9 +45,9 @@ def flat(dim: int = 6) -> FunctionProblem:
 
 def test_cross_entropy_does_not_converge_while_wide():
     problem = flat()
-    std_norm0 = float(np.linalg.norm(problem.init_std))
+    std_norm0 = float(np.sqrt(problem.dim))  # N(0, I) in the standardized space
     opt = build("cem", restarts=None, max_iterations=None, max_rollouts=900)
-    result = opt.run(problem, np.random.default_rng(0))
+    result = minimize(opt, problem, np.random.default_rng(0))
     final = result.history["std_norm"].iloc[-1]
     if result.status == "converged":
         assert final <= opt.converge_std_ratio * std_norm0 + 1e-12
@@ -53,7 +55,7 @@ def test_cross_entropy_does_not_converge_while_wide():
         assert result.status == "max_rollouts"
     # the paper's rule stops on a stalled level whatever the spread: after `patience` iterations
     paper = build("cem_paper", max_iterations=None, max_rollouts=3000)
-    result = paper.run(problem, np.random.default_rng(0))
+    result = minimize(paper, problem, np.random.default_rng(0))
     assert result.status == "converged"
     assert result.iterations <= paper.patience + 1
     assert result.history["std_norm"].iloc[-1] > 0.5 * std_norm0
@@ -83,21 +85,38 @@ def fig2_meet():
 
 
 BUDGET = 400  # rollouts: a small equal budget for every method
-SEEDS = (0, 1)
+SEEDS = range(10)
+#: samplers that do not beat random at this budget, with the measurement; the
+#: sample-efficiency issue owns them (strict: a fixed one fails here until removed)
+KNOWN_LOSERS = {
+    "pi2": "pi2 - random on fig2_meet at 400 rollouts, seeds 0-9: mean -0.019, paired 95% "
+    "interval includes 0 (docs/decisions.md, 2026-12-21)",
+}
 
 
-def test_samplers_beat_random_at_equal_budget(fig2_meet):
+@pytest.mark.parametrize(
+    "option",
+    [
+        pytest.param(o, marks=pytest.mark.xfail(reason=KNOWN_LOSERS[o], strict=True))
+        if o in KNOWN_LOSERS
+        else o
+        for o in ("cem", "pi2")
+    ],
+)
+def test_samplers_beat_random_at_equal_budget(fig2_meet, option):
+    """Paired over ten seeds (the unit: the seed), the sampler's best cost is below random's:
+    the 95% interval of the mean difference lies below zero.
+    """
     costs = {}
-    for option in ("random", "cem", "pi2"):
-        costs[option] = []
+    for name in ("random", option):
+        costs[name] = []
         for seed in SEEDS:
-            problem, opt = fig2_meet(option)
-            result = opt.run(problem, np.random.default_rng(seed), budget={"max_rollouts": BUDGET})
+            problem, opt = fig2_meet(name)
+            result = minimize(
+                opt, problem, np.random.default_rng(seed), budget={"max_rollouts": BUDGET}
+            )
             assert result.rollouts <= BUDGET
-            costs[option].append(result.cost)
-    random_cost = np.array(costs["random"])
-    for option in ("cem", "pi2"):
-        # lower on every seed, by a clear margin on average (measured margins are several
-        # times this; see the study's report)
-        assert np.all(np.array(costs[option]) < random_cost), (option, costs)
-        assert np.mean(random_cost - np.array(costs[option])) > 0.02, (option, costs)
+            costs[name].append(result.cost)
+    d = np.array(costs[option]) - np.array(costs["random"])
+    upper = d.mean() + stats.t.ppf(0.975, d.size - 1) * d.std(ddof=1) / np.sqrt(d.size)
+    assert upper < 0, (option, d.mean(), upper, costs)

@@ -7,6 +7,7 @@ from omegaconf import OmegaConf
 
 from activeslam.experiments.app import build
 from activeslam.experiments.registry import make
+from activeslam.planning.evaluation import evaluate_plan
 
 
 def problem_for(scenario="single_robot", extra=()):
@@ -173,7 +174,26 @@ def test_measurements_only_at_sensing_steps():
     rec = batch.recording
     assert batch.sensing_steps == sensing.sum() == 200  # 50 s at 4 Hz
     assert not rec.visible[0, 1:][~sensing].any() and rec.visible[0, 1:][sensing].any()
-    # between ticks the trace only grows (prediction), at a tick with sightings it drops
+    # between ticks the trace only grows (prediction); at a tick with sightings the update takes
+    # information: the trace grows less than over the prediction-only step before it (it need
+    # not drop below the previous step's: the prediction adds noise first)
     grows = np.diff(rec.trace[0])
     assert np.all(grows[~sensing] >= 0)
-    assert batch.mutual_steps[0] <= batch.sensing_steps
+    seen = rec.visible[0, 1:].any(axis=-1)  # (N,) steps 1..N with any sighting
+    ticks = np.flatnonzero(sensing & seen)
+    assert ticks.size > 0 and np.all(ticks > 0)
+    assert np.all(grows[ticks] < grows[ticks - 1])
+    assert batch.information_gain[0] < 0
+    # the counters, from the recorded sightings: robot-robot pairs are those whose target < R
+    robot_pair = np.asarray(problem.scenario.system.pairs)[:, 1] < problem.scenario.n_robots
+    visible = rec.visible[0, 1:]
+    assert batch.robot_sightings[0] == visible[:, robot_pair].sum()
+    assert batch.landmark_sightings[0] == visible[:, ~robot_pair].sum()
+    assert batch.mutual_steps[0] == visible[:, robot_pair].any(axis=-1).sum()
+    assert 0 < batch.mutual_steps[0] <= batch.sensing_steps
+    # the mutual-sight fraction is per sensing step (200), not per time step (1000)
+    metrics, noisy = evaluate_plan(problem, problem.init_mean, runs=2, seed=0)
+    assert noisy.sensing_steps == sensing.sum()
+    assert metrics["mutual_visibility_fraction"] == pytest.approx(
+        noisy.mutual_steps.mean() / sensing.sum()
+    )

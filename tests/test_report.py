@@ -1,9 +1,13 @@
 """The sweep report (``python -m activeslam.report``) on a real, tiny sweep.
 
-The sweep is built by running actual jobs (``activeslam.experiments.app.run`` on configs composed from
-``conf/``): optimizer cem / pi2 x seeds 0, 1, plus one job that fails on a bad value (its failed
-row written as the app's entry point writes it) and one job that left only its ``.hydra/``
+The sweep is built by running actual jobs (``activeslam.experiments.app.run`` on configs composed
+from ``conf/``): optimizer cem / pi2 x seeds 0, 1, plus one job that fails on a bad value (its
+failed row written as the app's entry point writes it) and one job that left only its ``.hydra/``
 record (missing). The report is built from the job folders (no table) and from a sweep table.
+
+Its numbers are checked on a synthetic table whose values the tests choose: each level's mean and
+interval over seed means, the paired differences ``b - a`` with their intervals and p-values, the
+infinite rows left out, the NEES band counts, all against values computed in the test.
 """
 
 from __future__ import annotations
@@ -12,14 +16,15 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from compose_helpers import compose_cfg
 from omegaconf import OmegaConf
 from scipy import stats
 
 from activeslam.experiments.app import run
-from activeslam.reporting.results import GROUPS, make_row, write_row
 from activeslam.reporting import report
+from activeslam.reporting.results import GROUPS, make_row, write_row
 
 TINY = [
     "scenario.dt=0.25",
@@ -199,3 +204,199 @@ def test_a_sweep_where_no_job_succeeded_still_reports_its_failures(sweep, tmp_pa
     assert "2 jobs: 0 ok, 1 failed, 1 missing" in text
     assert "No job finished with status `ok`" in text
     assert "w_trace" in text.split("## Failures")[1]
+
+
+# ------------------------------------------------------------- numbers on a synthetic table
+#: a synthetic sweep: optimizer cem / pi2 x cost.w_trace 0 / 1 x seeds 0, 1, 2 (12 ok rows);
+#: cost_total = 10 seed + 5 [pi2] + 2 [w = 1] + 3 [pi2 and w = 1] + a seeded jitter, so every
+#: level has its own mean, pi2 is worse than cem (the paired difference pi2 - cem is positive)
+#: and the two levels of w differ by an amount that depends on the optimizer
+SYN_SEEDS = (0, 1, 2)
+
+
+def _synthetic_table() -> pd.DataFrame:
+    rng = np.random.default_rng(1234)
+    rows = []
+    for seed in SYN_SEEDS:
+        for opt in ("cem", "pi2"):
+            for w in (0.0, 1.0):
+                pi2, heavy = opt == "pi2", w == 1.0
+                cost = 10 * seed + 5 * pi2 + 2 * heavy + 3 * (pi2 and heavy) + rng.normal(0, 0.5)
+                rows.append(
+                    {
+                        "status": "ok",
+                        "seed": seed,
+                        "scenario": "single_robot",
+                        "optimizer": opt,
+                        "cfg.cost.w_trace": w,
+                        "cost_total": cost,
+                        "final_goal_error": 1.0 + 0.1 * seed + (0.5 if pi2 else 0.0),
+                        "nees": 3.0,
+                        "nees_dof": 3,
+                        "evaluation_runs": 10,
+                    }
+                )
+    return pd.DataFrame(rows)
+
+
+def _numbers(cell: str) -> tuple[float, float, float, int]:
+    """``mean [lo, hi] (n=k)`` -> the four numbers."""
+    import re
+
+    m = re.fullmatch(r"(\S+) \[(\S+), (\S+)\] \(n=(\d+)\)", cell.strip())
+    assert m, cell
+    return float(m[1]), float(m[2]), float(m[3]), int(m[4])
+
+
+def _t95(x) -> tuple[float, float, float]:
+    """Mean and Student-t 95% interval, from the textbook formula."""
+    x = np.asarray(x, float)
+    half = stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size)
+    return x.mean(), x.mean() - half, x.mean() + half
+
+
+def _cells(lines: list[str], first: str) -> list[str]:
+    line = next(ln for ln in lines if ln.startswith(f"| {first} |"))
+    return [c.strip() for c in line.strip().strip("|").split("|")][1:]
+
+
+def _close(got, want):
+    # the report prints 4 significant digits
+    assert got == pytest.approx(want, rel=1e-3, abs=1e-3)
+
+
+def test_factor_table_gives_each_level_its_own_seed_mean_interval():
+    table = _synthetic_table()
+    lines = report.factor_table(table, "optimizer", ["cost_total", "final_goal_error"])
+    assert lines[0] == "| metric | optimizer = cem | optimizer = pi2 |"
+    assert _cells(lines, "rows (seeds)") == ["6 (3)", "6 (3)"]
+    for metric in ("cost_total", "final_goal_error"):
+        cells = _cells(lines, metric)
+        for cell, level in zip(cells, ("cem", "pi2"), strict=True):
+            # per seed: the mean over the level's rows of that seed (both w levels)
+            per_seed = [
+                np.mean(
+                    [r[metric] for _, r in table.iterrows() if r.optimizer == level and r.seed == s]
+                )
+                for s in SYN_SEEDS
+            ]
+            mean, lo, hi, n = _numbers(cell)
+            assert n == 3
+            for got, want in zip((mean, lo, hi), _t95(per_seed), strict=True):
+                _close(got, want)
+    # the two levels differ (pi2 is 5 + 1.5 worse on average): not one table for all rows
+    cem, pi2 = (_numbers(c)[0] for c in _cells(lines, "cost_total"))
+    assert pi2 - cem == pytest.approx(6.5, abs=1.0)
+
+
+def test_factor_table_counts_and_leaves_out_infinite_rows():
+    table = _synthetic_table()
+    table.loc[
+        (table.optimizer == "cem") & (table.seed == 0) & (table["cfg.cost.w_trace"] == 0),
+        "cost_total",
+    ] = np.inf
+    lines = report.factor_table(table, "optimizer", ["cost_total"])
+    cem_cell, pi2_cell = _cells(lines, "cost_total")
+    assert cem_cell.endswith("; 1 row(s) inf, left out") and "inf" not in pi2_cell
+    # seed 0 of cem is now its w = 1 row alone
+    per_seed = []
+    for s in SYN_SEEDS:
+        vals = table[(table.optimizer == "cem") & (table.seed == s)]["cost_total"].to_numpy()
+        per_seed.append(vals[np.isfinite(vals)].mean())
+    mean, lo, hi, n = _numbers(cem_cell.split(";")[0])
+    assert n == 3
+    for got, want in zip((mean, lo, hi), _t95(per_seed), strict=True):
+        _close(got, want)
+
+
+def test_paired_difference_is_b_minus_a_over_pairs_that_share_seed_and_other_levels():
+    table = _synthetic_table()
+    factors = ["optimizer", "cfg.cost.w_trace"]
+    value = {
+        (r.optimizer, r["cfg.cost.w_trace"], r.seed): r.cost_total for _, r in table.iterrows()
+    }
+    # optimizer: pairs (seed, w), six of them, difference pi2 - cem
+    diff = np.array(
+        [value["pi2", w, s] - value["cem", w, s] for s in SYN_SEEDS for w in (0.0, 1.0)]
+    )
+    assert (diff > 0).all()  # pi2 is worse in every pair
+    (row,) = report.paired(table, "optimizer", factors, "cost_total")
+    comparison, n, interval, t_p, w_p, note = row
+    assert comparison == "pi2 - cem" and n == "6" and note == ""
+    mean, lo, hi = (
+        float(x) for x in interval.replace("[", "").replace("]", "").replace(",", "").split()
+    )
+    for got, want in zip((mean, lo, hi), _t95(diff), strict=True):
+        _close(got, want)
+    assert mean > 0 and lo > 0  # the sign: pi2 costs more
+    a = np.array([value["cem", w, s] for s in SYN_SEEDS for w in (0.0, 1.0)])
+    _close(float(t_p), stats.ttest_rel(a + diff, a).pvalue)
+    _close(float(w_p), stats.wilcoxon(diff).pvalue)
+
+    # w_trace: pairs (seed, optimizer), difference w=1 - w=0: 2 for cem, 5 for pi2 (+ jitter)
+    diff = np.array(
+        [value[o, 1.0, s] - value[o, 0.0, s] for s in SYN_SEEDS for o in ("cem", "pi2")]
+    )
+    (row,) = report.paired(table, "cfg.cost.w_trace", factors, "cost_total")
+    assert row[0] == "1 - 0" and row[1] == "6"
+    mean, lo, hi = (
+        float(x) for x in row[2].replace("[", "").replace("]", "").replace(",", "").split()
+    )
+    for got, want in zip((mean, lo, hi), _t95(diff), strict=True):
+        _close(got, want)
+    assert mean == pytest.approx(3.5, abs=1.0)
+
+
+def test_paired_leaves_out_a_pair_with_an_infinite_value():
+    table = _synthetic_table()
+    sel = (table.optimizer == "pi2") & (table.seed == 2) & (table["cfg.cost.w_trace"] == 1.0)
+    table.loc[sel, "cost_total"] = np.inf
+    value = {
+        (r.optimizer, r["cfg.cost.w_trace"], r.seed): r.cost_total for _, r in table.iterrows()
+    }
+    diff = np.array(
+        [value["pi2", w, s] - value["cem", w, s] for s in SYN_SEEDS for w in (0.0, 1.0)]
+    )
+    diff = diff[np.isfinite(diff)]
+    (row,) = report.paired(table, "optimizer", ["optimizer", "cfg.cost.w_trace"], "cost_total")
+    assert row[1] == "5" and row[-1] == "1 pair(s) with a non-finite value left out"
+    assert row[4] == "n/a (n < 6)"
+    _close(float(row[2].split()[0]), diff.mean())
+
+
+def test_nees_section_counts_rows_inside_the_chi2_band():
+    table = _synthetic_table()
+    lo, hi = stats.chi2.ppf([0.025, 0.975], 30) / 10  # M = 10 runs, n = 3
+    # cem: 2 of its 6 rows outside the band (one above, one below); pi2: all inside
+    nees = np.full(len(table), 3.0)
+    cem = np.flatnonzero(table.optimizer == "cem")
+    nees[cem[0]], nees[cem[1]] = hi + 0.1, lo - 0.1
+    table["nees"] = nees
+    lines = report.nees_section(table, ["optimizer"])
+    cem_row, pi2_row = (_cells(lines, lv) for lv in ("cem", "pi2"))
+    assert cem_row[-1] == "4/6" and pi2_row[-1] == "6/6"
+    assert cem_row[1] == "3"
+    band = cem_row[2].strip("[]").split(", ")
+    _close(float(band[0]), lo)
+    _close(float(band[1]), hi)
+
+
+def test_report_md_carries_the_synthetic_numbers(tmp_path):
+    table = _synthetic_table()
+    table.to_parquet(tmp_path / "results.parquet")
+    assert report.main([str(tmp_path), "--factors", "optimizer"]) == 0
+    text = (tmp_path / "report.md").read_text()
+    section = text.split("### optimizer\n")[1].split("###")[0].splitlines()
+    cem, pi2 = (_numbers(c)[0] for c in _cells(section, "cost_total"))
+    _close(cem, table[table.optimizer == "cem"].cost_total.mean())
+    _close(pi2, table[table.optimizer == "pi2"].cost_total.mean())
+    # only the optimizer is a factor: pairs share the seed, the w levels are averaged first
+    pair = next(ln for ln in text.splitlines() if ln.startswith("| pi2 - cem |"))
+    per_seed = [
+        table[(table.optimizer == "pi2") & (table.seed == s)].cost_total.mean()
+        - table[(table.optimizer == "cem") & (table.seed == s)].cost_total.mean()
+        for s in SYN_SEEDS
+    ]
+    cells = [c.strip() for c in pair.strip().strip("|").split("|")]
+    assert cells[1] == "3"
+    _close(float(cells[2].split()[0]), np.mean(per_seed))

@@ -1,6 +1,6 @@
-"""Sequential convex programming (``activeslam.optimizers.scp``): trust region, linearised constraints,
-rollout accounting, argument checks. The shared behaviour (convergence, bounds, seeds, NaN
-costs, history) is in the optimizer conformance suite.
+"""Sequential convex programming (``activeslam.optimizers.scp``): trust region, linearised
+constraints, rollout accounting, argument checks. The shared behaviour (convergence, bounds,
+seeds, NaN costs, history) is in the optimizer conformance suite.
 """
 
 from __future__ import annotations

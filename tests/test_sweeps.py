@@ -21,8 +21,8 @@ from omegaconf import OmegaConf
 from activeslam.experiments.collect import collect
 from activeslam.experiments.markers import read_marker
 from activeslam.experiments.registry import CONF_DIR
-from activeslam.reporting.results import make_row, write_table
 from activeslam.experiments.sweep import job_dir_name
+from activeslam.reporting.results import make_row, write_table
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -52,15 +52,16 @@ class Probe(CrossEntropy):
         super().__init__(**kwargs)
         self.sleep_s, self.explode = float(sleep_s), explode
 
-    def minimize(self, problem, rng, callback=None):
+    def start(self, space, rng):
         if self.explode:
             raise RuntimeError("probe exploded on purpose")
         time.sleep(self.sleep_s)
-        result = super().minimize(problem, rng, callback)
+        super().start(space, rng)
+
+    def tell(self, z, costs):
         import numba
-        result.info.update(omp_threads=os.environ.get("OMP_NUM_THREADS", "unset"),
-                           numba_threads=numba.get_num_threads())
-        return result
+        return {**super().tell(z, costs), "omp_threads": os.environ.get("OMP_NUM_THREADS", "unset"),
+                "numba_threads": numba.get_num_threads()}
 '''
 
 
@@ -145,8 +146,9 @@ def test_parallel_launchers_give_one_row_per_job_with_pinned_threads(tmp_path, p
     assert all(Path(d).is_dir() and Path(d).parent == out.resolve() for d in rows["run_dir"])
     assert (out / "results.csv").exists()
     # each job ran with one BLAS / numba thread, though the command's environment set none
-    assert (rows["optimizer_omp_threads"] == "1").all()
-    assert (rows["optimizer_numba_threads"] == 1).all()
+    for run_dir in rows["run_dir"]:
+        history = pd.read_parquet(Path(run_dir) / "history.parquet")
+        assert (history["omp_threads"] == "1").all() and (history["numba_threads"] == 1).all()
 
 
 def test_failures_are_rows_and_every_job_runs(tmp_path, plugins):
@@ -165,7 +167,7 @@ def test_failures_are_rows_and_every_job_runs(tmp_path, plugins):
     bad_value = pick("cost.w_trace=-1")
     assert (bad_value["status"] == "failed").all() and len(bad_value) == 2
     assert bad_value["error"].str.startswith("cost.w_trace:").all()
-    assert (bad_value["error_type"] == "ValueError").all()
+    assert (bad_value["error_type"] == "ParameterError").all()  # a ValueError naming the key
     boom = pick("cost.w_trace=1", "optimizer.explode=True")
     assert boom["status"].tolist() == ["failed"]
     assert boom["error_type"].tolist() == ["RuntimeError"]

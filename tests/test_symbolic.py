@@ -1,4 +1,4 @@
-"""The CasADi form of the planning problem (activeslam/planning/symbolic.py) against the numpy model.
+"""The CasADi form of the planning problem (activeslam/planning/symbolic.py) vs the numpy model.
 
 With the smoothing made sharp the symbolic belief rollout must reproduce the numpy one (final
 covariance, cost terms, clearances) for plans that keep every landmark and robot away from the
@@ -98,8 +98,9 @@ def test_sharp_smoothstep_sensing_equals_numpy_model_too():
         problem.symbolic(sensing="step")
 
 
-def test_clearance_constraints_match_the_numpy_trajectory():
-    problem = problem_for("two_robot_obstacle")
+@pytest.mark.parametrize("backend", ["auto", "numpy"])
+def test_clearance_constraints_match_the_numpy_trajectory(backend):
+    problem = problem_for("two_robot_obstacle", extra=[f"backend={backend}"])
     theta = plan(problem, 4)
     sym = problem.symbolic(SHARP)
     sc = problem.scenario
@@ -116,11 +117,15 @@ def test_clearance_constraints_match_the_numpy_trajectory():
     for r, (expr, lo, hi) in enumerate(items):
         np.testing.assert_allclose(np.asarray(expr, float).ravel(), want[:, r], rtol=1e-10)
         assert lo == pytest.approx((obs.radius + sc.safety_margin) ** 2) and hi == np.inf
-    # the numpy clearance of the same plan (t_0 included there, outside the circle by design)
+    # the clearance of the same plan from the recorded true poses: the symbolic constraints
+    # cover steps 1..N, the numpy rollout's min_clearance t_0..N (the start lies outside the
+    # circle by design); both equal the distance computed here, step by step
+    all_xy = rec.true_poses[0, :, :, :2]  # (N+1, R, 2), t_0 included
+    clearance = np.sqrt(((all_xy - obs.center) ** 2).sum(-1)) - obs.radius  # (N+1, R)
+    assert np.sqrt(g.min()) - obs.radius == pytest.approx(clearance[1:].min(), abs=1e-12)
     batch = problem.simulate(theta[None], None)
-    assert np.sqrt(g.min()) - obs.radius == pytest.approx(
-        min(batch.min_clearance[0], np.sqrt(g.min()) - obs.radius), abs=1e-12
-    )
+    assert batch.min_clearance[0] == pytest.approx(clearance.min(), abs=1e-12)
+    assert clearance[0].min() > 0  # the start is outside the circle
 
 
 def test_constraint_stride_subsamples_steps_and_keeps_the_last():

@@ -1,8 +1,9 @@
 """The batched gradient planner (optimizers/torch_adam.py) and its torch smoothed rollout.
 
-The torch rollout (activeslam/rollout/smoothed.py) must be the CasADi one (activeslam/planning/symbolic.py) for K
-plans at once: the same smoothed cost terms, final covariance and gradient (autograd against
-CasADi's reverse mode), and the same clearance constraints (as a squared shortfall). Short
+The torch rollout (activeslam/rollout/smoothed.py) must be the CasADi one
+(activeslam/planning/symbolic.py) for K plans at once: the same smoothed cost terms, final
+covariance and gradient (autograd against CasADi's reverse mode), and the same clearance
+constraints (as a squared shortfall). Short
 horizons keep it fast. The optimizer's generic behaviour (convergence, bounds, budgets, NaN,
 determinism) is the optimizer conformance suite's, which picks up conf/optimizer/torch_adam.yaml.
 """
@@ -14,11 +15,11 @@ import pytest
 from compose_helpers import compose_cfg
 from test_symbolic import plan, problem_for
 
-torch = pytest.importorskip("torch")
-
 from activeslam.experiments.app import build
 from activeslam.planning.costs import TerminalTrace
 from activeslam.rollout.smoothed import rollout
+
+torch = pytest.importorskip("torch")
 
 SHORT = ["scenario.duration_s=10"]  # 40 steps of 0.25 s
 
@@ -70,9 +71,9 @@ def test_torch_rollout_equals_the_casadi_rollout(scenario, cost):
     "sensing,skip_below", [("smoothstep", 1e-12), ("sigmoid", 0.0), ("sigmoid", 0.5)]
 )
 def test_torch_rollout_follows_the_cores_sensing_weight_and_skipping(sensing, skip_below):
-    """Both loops call the same step functions (activeslam/rollout/smoothed.py) with the core's options:
-    the compact-support weight, every sighting applied (skip_below = 0), and a coarse threshold
-    that drops every sighting weighted below one half.
+    """Both loops call the same step functions (activeslam/rollout/smoothed.py) with the core's
+    options: the compact-support weight, every sighting applied (skip_below = 0), and a coarse
+    threshold that drops every sighting weighted below one half.
     """
     from activeslam.planning.symbolic import SymbolicCore, build_symbolic
 

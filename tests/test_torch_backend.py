@@ -22,8 +22,6 @@ import pytest
 from compose_helpers import FAST, compose_cfg
 from filter_scenarios import coarse_scenario, random_plans, relative_error
 
-torch = pytest.importorskip("torch")
-
 from activeslam.estimators.base import Estimator
 from activeslam.estimators.ekf import EKF
 from activeslam.estimators.ukf import UnscentedFilter
@@ -31,6 +29,8 @@ from activeslam.experiments.app import build
 from activeslam.experiments.registry import make, make_estimator
 from activeslam.planning.problem import PlanningProblem
 from activeslam.rollout.simulate import simulate, torch_applies
+
+torch = pytest.importorskip("torch")
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((REPO / "conf" / "scenario").glob("*.yaml"))

@@ -120,7 +120,7 @@ def test_process_noise_is_added_at_the_prior_mean():
     ],
 )
 def test_bad_parameters_raise(kwargs, name):
-    with pytest.raises(ValueError, match=rf"^estimator\.{name}\b"):
+    with pytest.raises(ValueError, match=rf"^{name}\b"):  # the argument; the app adds estimator.
         UKF(**kwargs)
 
 
@@ -251,5 +251,5 @@ def test_local_kappa_is_checked_on_the_local_dimension():
 
 
 def test_local_flag_must_be_a_bool():
-    with pytest.raises(ValueError, match=r"^estimator\.local\b"):
+    with pytest.raises(ValueError, match=r"^local\b"):  # the argument; the app adds estimator.
         UKF(local="yes")

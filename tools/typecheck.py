@@ -41,6 +41,7 @@ def build_tree() -> Path:
 
 
 def main() -> int:
+    """Build the shadow tree and run mypy on ``activeslam`` through it; mypy's exit status."""
     tree = build_tree()
     cmd = [sys.executable, "-m", "mypy", "-p", "activeslam"]
     return subprocess.call(cmd, cwd=ROOT, env={**os.environ, "MYPYPATH": str(tree)})

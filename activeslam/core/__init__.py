@@ -3,6 +3,12 @@
 Everything above imports from here and nothing here imports from above (numpy only), so the
 layers stay acyclic (``docs/layout.md``)::
 
-    activeslam.core  <-  estimators  <-  activeslam (model, costs, problem)  <-  activeslam.experiments.app
-    activeslam.core  <-  optimizers  <-  activeslam.experiments.app
+    core  <-  estimators, model  <-  rollout  <-  planning  <-  optimizers  <-  experiments
+    core  <-  reporting  <-  experiments
+
+:mod:`~activeslam.core.types` (``Belief``, ``Measurements``, ``CostTerms``),
+:mod:`~activeslam.core.validation` and :mod:`~activeslam.core.params` (input checks),
+:mod:`~activeslam.core.linalg` (``psd_sqrt``, ``wrap_angle``, ``sym``),
+:mod:`~activeslam.core.arrays` (the numpy / torch array namespace) and
+:mod:`~activeslam.core.ops` (the model's ops namespace on CasADi).
 """

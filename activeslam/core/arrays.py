@@ -17,17 +17,28 @@ control flow) and moved next to the data they index with :func:`index_like`.
 
 from __future__ import annotations
 
+from types import ModuleType
+from typing import Any, TypeAlias
+
 import numpy as np
 
-__all__ = ["asarray_like", "index_like", "is_numpy", "namespace", "to_numpy"]
+__all__ = ["Array", "Namespace", "asarray_like", "index_like", "is_numpy", "namespace", "to_numpy"]
+
+#: an array of any namespace this project computes in: a numpy array (the reference), a torch
+#: tensor (``backend=torch``) or, where the code runs over :mod:`activeslam.core.ops`, a CasADi
+#: symbol; typed ``Any`` because the three libraries share no static type
+Array: TypeAlias = Any
+#: the namespace a computation calls (``xp``): numpy, torch's array-API namespace, or the CasADi
+#: ops of :func:`activeslam.core.ops.casadi_ops`
+Namespace: TypeAlias = Any
 
 
-def is_numpy(x) -> bool:
+def is_numpy(x: object) -> bool:
     """Whether ``x`` is a numpy array or scalar (or a plain Python number)."""
     return isinstance(x, (np.ndarray, np.generic, float, int, bool))
 
 
-def namespace(*arrays):
+def namespace(*arrays: Any) -> ModuleType:
     """The array namespace of ``arrays``: ``numpy`` when all are numpy, else the array-API
     namespace of the others (``array_api_compat``; mixing two non-numpy libraries is an error).
     """
@@ -39,7 +50,7 @@ def namespace(*arrays):
     return array_namespace(*others)
 
 
-def asarray_like(value, like):
+def asarray_like(value: Any, like: Array) -> Array:
     """``value`` (numpy or a number) as an array of ``like``'s namespace, float dtype and device
     (``like`` itself unchanged when it is numpy).
     """
@@ -49,7 +60,7 @@ def asarray_like(value, like):
     return xp.asarray(np.asarray(value, dtype=float), dtype=like.dtype, device=like.device)
 
 
-def to_numpy(x) -> np.ndarray:
+def to_numpy(x: Array) -> np.ndarray:
     """A numpy copy of an array of any namespace (a CUDA tensor is brought to the host)."""
     if is_numpy(x):
         return np.asarray(x)
@@ -58,7 +69,7 @@ def to_numpy(x) -> np.ndarray:
     return np.asarray(x)
 
 
-def index_like(index, like):
+def index_like(index: np.ndarray, like: Array) -> Array:
     """A numpy integer or boolean ``index`` as an index array next to ``like`` (numpy: itself;
     torch: a tensor on ``like``'s device, so a CUDA tensor is never indexed from the host).
     """
@@ -67,7 +78,7 @@ def index_like(index, like):
     return namespace(like).asarray(np.array(index), device=like.device)
 
 
-def torch_device(device, key: str) -> str:
+def torch_device(device: object, key: str) -> str:
     """The validated torch device name ``device``, errors naming the config ``key``: a name torch
     parses, ``cpu`` or a CUDA device, and CUDA only where it is available (never a silent
     fall-back to the CPU). The one check for every torch user (the rollout backend and

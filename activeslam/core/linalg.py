@@ -11,15 +11,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from activeslam.core.arrays import is_numpy, namespace
+from activeslam.core.arrays import Array, is_numpy, namespace
 
 
-def sym(P: np.ndarray) -> np.ndarray:
+def sym(P: Array) -> Array:
     """``(P + P^T) / 2`` over the last two axes (a new array)."""
     return 0.5 * (P + np.swapaxes(P, -1, -2))
 
 
-def wrap_angle(a):
+def wrap_angle(a: Array) -> Array:
     """Wrap angles to ``[-pi, pi)`` (numbers and sequences as numpy; a tensor stays one)."""
     if is_numpy(a) or not hasattr(a, "shape"):
         a = np.asarray(a)
@@ -48,7 +48,7 @@ def _try_cholesky(P):
     return None if bool(xp.any(info != 0)) else L
 
 
-def psd_sqrt(P, method: str = "cholesky", floor: float = 0.0):
+def psd_sqrt(P: Array, method: str = "cholesky", floor: float = 0.0) -> Array:
     """A square root ``L (..., n, n)`` with ``L L^T = P`` of symmetric ``P (..., n, n)``.
 
     ``P`` is symmetrised first. Two methods, because their callers need different roots:

@@ -51,7 +51,8 @@ def _log_det_function(n: int) -> Any:
 
     A = ca.SX.sym("A", n, n)
     L: list[list[Any]] = [[None] * n for _ in range(n)]
-    logdet = 0
+    logdet: Any = 0
+
     for j in range(n):
         diag = A[j, j] - sum((L[j][k] * L[j][k] for k in range(j)), ca.SX(0))
         L[j][j] = ca.sqrt(diag)

@@ -11,6 +11,7 @@ Every array is batched over K sampled trajectories: a belief is ``mean (K, n)`` 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -28,7 +29,7 @@ class Belief:
     mean: np.ndarray
     cov: np.ndarray
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         # shapes only (np.shape reads ``.shape``: numpy arrays and torch tensors alike)
         m, P = np.shape(self.mean), np.shape(self.cov)
         if len(m) != 2:
@@ -37,7 +38,8 @@ class Belief:
             raise ValueError(f"belief.cov: expected shape {(m[0], m[1], m[1])}, got {P}")
 
     @classmethod
-    def checked(cls, mean, cov, name: str = "belief") -> Belief:
+    def checked(cls, mean: Any, cov: Any, name: str = "belief") -> Belief:
+        """A belief from ``mean (K, n)`` and ``cov (K, n, n)``, checked: finite, symmetric PSD."""
         mean = as_finite_array(f"{name}.mean", mean, ndim=2)
         cov = check_covariance(f"{name}.cov", cov, mean.shape[1], batched=True)
         if cov.shape[0] != mean.shape[0]:
@@ -45,7 +47,7 @@ class Belief:
         return cls(mean, cov)
 
     @classmethod
-    def tile(cls, mean, cov, K: int) -> Belief:
+    def tile(cls, mean: Any, cov: Any, K: int) -> Belief:
         """The same prior ``mean (n,)``, ``cov (n, n)`` for K samples (validated)."""
         mean = as_finite_array("prior_mean", mean, ndim=1)
         cov = check_covariance("prior_cov", cov, mean.shape[0])
@@ -53,13 +55,15 @@ class Belief:
 
     @property
     def K(self) -> int:
+        """Number of samples (beliefs) in the batch."""
         return int(self.mean.shape[0])
 
     @property
     def n(self) -> int:
+        """State dimension."""
         return int(self.mean.shape[1])
 
-    def __getitem__(self, idx) -> Belief:
+    def __getitem__(self, idx: Any) -> Belief:
         """Select samples: ``belief[idx]`` keeps the batch axis."""
         idx = np.atleast_1d(np.arange(self.K)[idx])
         return Belief(self.mean[idx], self.cov[idx])
@@ -75,7 +79,7 @@ class Measurements:
     z: np.ndarray
     visible: np.ndarray
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         z, vis = np.shape(self.z), np.shape(self.visible)
         if len(z) != 3 or z[2] != 2:
             raise ValueError(f"measurements.z: expected shape (K, J, 2), got {z}")
@@ -86,7 +90,7 @@ class Measurements:
                 f"got {dtype} {vis}"
             )
 
-    def __getitem__(self, idx) -> Measurements:
+    def __getitem__(self, idx: Any) -> Measurements:
         idx = np.atleast_1d(np.arange(self.z.shape[0])[idx])
         return Measurements(self.z[idx], self.visible[idx])
 
@@ -102,13 +106,15 @@ class CostTerms:
     """
 
     total: np.ndarray
-    terms: dict
+    terms: dict[str, np.ndarray]
     feasible: np.ndarray | None = field(default=None)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
+
         if self.feasible is None:
             object.__setattr__(self, "feasible", np.ones(np.shape(self.total), dtype=bool))
 
     @property
     def K(self) -> int:
+        """Number of plans scored."""
         return self.total.shape[0]

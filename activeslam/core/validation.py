@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any, Literal, overload
 
 import numpy as np
 
 
-def fmt(value) -> str:
+def fmt(value: object) -> str:
     """A value as a user typed it: plain numbers (``30.0``, not ``np.float64(30.0)``), lists and
     tuples element by element, strings quoted so that ``'false'`` reads as text.
     """
@@ -26,12 +27,12 @@ def fmt(value) -> str:
     return repr(value)
 
 
-def fmt_bound(value) -> str:
+def fmt_bound(value: float) -> str:
     """A bound of a check, to 6 significant digits (``1``, not ``1.000000000001``)."""
     return f"{float(value):.6g}"
 
 
-def check_bool(name: str, value) -> bool:
+def check_bool(name: str, value: object) -> bool:
     """Accept only a real boolean (YAML ``true`` / ``false``); ``'false'``, ``0`` or ``'maybe'``
     raise ``ValueError`` naming ``name`` -- ``bool('false')`` would silently be True.
     """
@@ -41,7 +42,11 @@ def check_bool(name: str, value) -> bool:
 
 
 def as_finite_array(
-    name: str, value, ndim: int | None = None, shape: Sequence | None = None, dtype=float
+    name: str,
+    value: Any,
+    ndim: int | None = None,
+    shape: Sequence[int | None] | None = None,
+    dtype: Any = float,
 ) -> np.ndarray:
     """Convert ``value`` to an array and check its finiteness, rank and (optional) shape.
 
@@ -74,9 +79,35 @@ def as_finite_array(
     return arr
 
 
+@overload
 def check_scalar(
     name: str,
-    value,
+    value: object,
+    *,
+    positive: bool = ...,
+    nonnegative: bool = ...,
+    integer: Literal[True],
+    minimum: float | None = ...,
+    open_interval: tuple[float, float] | None = ...,
+) -> int: ...
+
+
+@overload
+def check_scalar(
+    name: str,
+    value: object,
+    *,
+    positive: bool = ...,
+    nonnegative: bool = ...,
+    integer: Literal[False] = ...,
+    minimum: float | None = ...,
+    open_interval: tuple[float, float] | None = ...,
+) -> float: ...
+
+
+def check_scalar(
+    name: str,
+    value: Any,
     *,
     positive: bool = False,
     nonnegative: bool = False,
@@ -111,7 +142,7 @@ def check_scalar(
 
 
 def check_covariance(
-    name: str, cov, n: int | None = None, *, batched: bool = False, rtol: float = 1e-9
+    name: str, cov: Any, n: int | None = None, *, batched: bool = False, rtol: float = 1e-9
 ) -> np.ndarray:
     """Check a (batch of) covariance matrix: square, finite, symmetric, positive semi-definite.
 

@@ -1,15 +1,17 @@
 """The command-line app: ``python -m activeslam`` / ``activeslam`` (Hydra).
 
-One run: build the scenario, estimator, cost and optimizer from the config groups; optimise; score
-the best plan by the Monte Carlo evaluation (noise from evaluation.seed and seed, identical for every
-optimizer at one seed); write in the run's output folder (the files and columns: ``docs/results.md``):
+One run: build the scenario, estimator, cost and optimizer from the config groups; optimise;
+score the best plan by the Monte Carlo evaluation (noise from evaluation.seed and seed, identical
+for every optimizer at one seed); write in the run's output folder (the files and columns:
+``docs/results.md``):
 
 * ``result.parquet`` -- the result row (:mod:`activeslam.reporting.results`);
 * ``history.parquet`` -- the optimizer's per-iteration history;
 * ``trajectory.npz`` -- the best plan: theta, controls, the noise-free poses and covariance
   record, and one noisy execution (true and estimated poses, 3-sigma record, sightings);
 * ``plan.png``, ``errors.png``, ``trace.png`` -- figures in the paper's style;
-* ``job.json`` -- the job marker (:mod:`activeslam.experiments.sweep`), ``traceback.txt`` when it failed.
+* ``job.json`` -- the job marker (:mod:`activeslam.experiments.markers`), ``traceback.txt`` when
+  it failed.
 
 ``run(cfg, out_dir)`` is the plain function tests call; :func:`main` is the command. A job never
 lets an exception escape: any exception (a ``ValueError`` naming the key, or anything else) gives a
@@ -27,6 +29,7 @@ import sys
 import time
 import traceback
 from pathlib import Path
+from typing import Any, cast
 
 import hydra
 import numpy as np
@@ -34,13 +37,14 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from activeslam import __version__
-from activeslam.core.validation import check_bool, check_scalar
+from activeslam.core.params import Boolean, Constraint, Integer, validate_params
 from activeslam.experiments import markers, sweep
 from activeslam.experiments.registry import CONF_DIR, instantiate_option
-from activeslam.reporting.results import GROUPS, make_row, write_row
 from activeslam.model.scenario import Scenario
+from activeslam.optimizers.runner import minimize
 from activeslam.planning.evaluation import evaluate_plan, evaluation_seed
 from activeslam.planning.problem import PlanningProblem
+from activeslam.reporting.results import GROUPS, make_row, write_row
 from activeslam.rollout.simulate import nominal_poses
 
 #: largest seed: the result tables store seeds as int64
@@ -77,15 +81,38 @@ def _choices(cfg: DictConfig, built: dict) -> dict:
     return out
 
 
-def build(cfg: DictConfig):
+#: the app's own config keys and their constraints (the groups' classes declare theirs, and
+#: :func:`~activeslam.experiments.registry.instantiate_option` prefixes the group to their names)
+APP_CONSTRAINTS: dict[str, list[Constraint]] = {
+    "seed": [Integer(0, SEED_MAX)],
+    "planning.rollout_noise": [Boolean()],
+    "evaluation.runs": [Integer(1)],
+    "evaluation.seed": [Integer(0)],
+    "output.figures": [Boolean()],
+    "output.sampled_trajectories": [Integer(0)],
+    "resume": [Boolean()],
+    "threads": [Integer(1), None],
+}
+_ABSENT = object()
+
+
+def check_keys(cfg: DictConfig, *keys: str) -> dict[str, Any]:
+    """The values of the app's config ``keys`` (dotted) that ``cfg`` sets, checked against
+    :data:`APP_CONSTRAINTS`; :class:`~activeslam.core.params.ParameterError` naming the key.
+    """
+    values = {key: OmegaConf.select(cfg, key, default=_ABSENT) for key in keys}
+    present = {key: value for key, value in values.items() if value is not _ABSENT}
+    return validate_params({key: APP_CONSTRAINTS[key] for key in keys}, present)
+
+
+def build(cfg: DictConfig) -> tuple[Scenario, PlanningProblem, Any, dict[str, Any]]:
     """Config -> ``(scenario, problem, optimizer, built)``; raises ``ValueError`` on bad values."""
-    if isinstance(cfg.seed, int) and not isinstance(cfg.seed, bool) and cfg.seed > SEED_MAX:
-        raise ValueError(f"seed: expected an integer in [0, 2^63 - 1], got {cfg.seed}")
-    check_scalar("seed", cfg.seed, integer=True, nonnegative=True)
-    scenario = Scenario.from_dict(OmegaConf.to_container(cfg.scenario, resolve=True))
+    checked = check_keys(cfg, "seed", "planning.rollout_noise")
+    scenario = Scenario.from_dict(
+        cast(dict[str, Any], OmegaConf.to_container(cfg.scenario, resolve=True))
+    )
     built = {group: _instantiate(cfg, group) for group in ("estimator", "cost", "optimizer")}
-    planning = cfg.get("planning", {})
-    rollout_noise = check_bool("planning.rollout_noise", planning.get("rollout_noise", False))
+    rollout_noise = checked.get("planning.rollout_noise", False)
     problem = PlanningProblem(
         scenario,
         built["estimator"],
@@ -99,7 +126,8 @@ def build(cfg: DictConfig):
 
 def _progress(name: str):
     def show(row: dict):
-        # the common history columns only (activeslam.optimizers.base.HISTORY_COLUMNS): the others differ
+        # the common history columns only (activeslam.optimizers.base.HISTORY_COLUMNS): the
+        # others differ
         print(
             f"[{name}] iter {row['iteration']:3d}  best {row['best']:.6g}  rollouts "
             f"{row['rollouts']}  {row['wall_time_s']:.1f}s",
@@ -119,31 +147,48 @@ def run(
     (:data:`activeslam.reporting.results.IDENTITY_COLUMNS`), filled by the app.
     """
     out_dir = Path(out_dir)
+    # the app's own keys first: a bad one fails before any compute is spent
+    checked = check_keys(
+        cfg, "evaluation.runs", "evaluation.seed", "output.figures", "output.sampled_trajectories"
+    )
     scenario, problem, optimizer, built = build(cfg)
-    eval_cfg = cfg.evaluation
-    runs = check_scalar("evaluation.runs", eval_cfg.runs, integer=True, minimum=1)
-    eval_seed = check_scalar("evaluation.seed", eval_cfg.seed, integer=True, nonnegative=True)
+    runs, eval_seed = checked["evaluation.runs"], checked["evaluation.seed"]
     choices = _choices(cfg, built)
-    plain_cfg = OmegaConf.to_container(cfg, resolve=True)
+    plain_cfg = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))
 
     rng = np.random.default_rng(int(cfg.seed))
     t0 = time.perf_counter()
     callback = _progress(choices["optimizer"]) if verbose else None
-    budget = cfg.get("budget")  # the shared budget keys: they override the optimizer's own
-    budget = OmegaConf.to_container(budget, resolve=True) if budget is not None else None
-    result = optimizer.run(problem, rng, budget=budget, callback=callback)
+    shared = cfg.get("budget")  # the shared budget keys: they override the optimizer's own
+    budget = (
+        None
+        if shared is None
+        else cast(dict[str, Any], OmegaConf.to_container(shared, resolve=True))
+    )
+    result = minimize(optimizer, problem, rng, budget=budget, callback=callback)
+    if result.status == "interrupted":  # Ctrl-C: keep the best plan so far, then stop the job
+        out_dir.mkdir(parents=True, exist_ok=True)
+        result.history.to_parquet(out_dir / "history.parquet", index=False)
+        np.savez_compressed(
+            out_dir / "interrupted_plan.npz",
+            theta=result.theta,
+            plan_cost=result.cost,
+            rollouts=result.rollouts,
+        )
+        raise KeyboardInterrupt
     metrics, batch = evaluate_plan(
         problem, result.theta, runs, evaluation_seed(eval_seed, int(cfg.seed))
     )
-    metrics.update(
+    row_metrics: dict[str, Any] = dict(metrics)
+    row_metrics.update(
         plan_cost=result.cost,
         rollouts=result.rollouts,
         iterations=result.iterations,
         wall_time_s=result.wall_time_s,
         optimizer_status=result.status,
     )
-    metrics.update({f"optimizer_{k}": v for k, v in result.info.items()})
-    row = make_row(plain_cfg, choices, metrics, identity=identity)
+    row_metrics.update({f"optimizer_{k}": v for k, v in result.info.items()})
+    row = make_row(plain_cfg, choices, row_metrics, identity=identity)
 
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = _write_artifacts(out_dir, cfg, scenario, problem, result, batch, choices)
@@ -217,6 +262,26 @@ def _write_artifacts(out_dir, cfg, scenario, problem, result, batch, choices) ->
     return paths
 
 
+def collision_warning(row: dict) -> str | None:
+    """``warning: ...`` when some evaluation runs of ``row`` entered a safety circle, else
+    ``None`` (the row keeps the rate; its cost columns are over the collision-free runs).
+    """
+    rate, runs = row.get("collision_rate"), row.get("evaluation_runs")
+    if rate is None or not np.isfinite(rate) or rate <= 0:
+        return None
+    hit = int(round(rate * runs)) if runs else None
+    count = f"{hit} of {runs}" if hit is not None else f"{rate:.1%} of the"
+    what = (
+        "the cost columns are means over the collision-free runs"
+        if rate < 1
+        else "no run was collision-free: the cost columns are NaN"
+    )
+    return (
+        f"warning: {count} evaluation runs entered an obstacle's safety circle "
+        f"(collision_rate = {rate:.3g}); {what}"
+    )
+
+
 def _print_summary(row: dict, paths: dict, elapsed: float):
     keys = [
         "scenario",
@@ -236,6 +301,7 @@ def _print_summary(row: dict, paths: dict, elapsed: float):
         "robot_sightings",
         "mutual_visibility_fraction",
         "min_obstacle_clearance",
+        "collision_rate",
         "rollouts",
         "iterations",
         "wall_time_s",
@@ -248,8 +314,11 @@ def _print_summary(row: dict, paths: dict, elapsed: float):
         "  plan_cost: the best plan's cost as the optimizer saw it (the 'best' of the progress "
         "lines; noise-free belief rollout unless planning.rollout_noise)\n"
         "  cost_total: the mean cost of the same plan over the Monte Carlo evaluation's noisy "
-        "executions (the number to compare across runs)"
+        "executions (the number to compare across runs), the collision-free ones only"
     )
+    warning = collision_warning(row)
+    if warning:
+        print(f"\n{warning}", flush=True)
     print(f"\nwrote ({elapsed:.1f}s):")
     for name, path in paths.items():
         print(f"  {name:14s} {Path(path).resolve()}")
@@ -259,7 +328,9 @@ def _add_user_config_dirs_to_path():
     """Let a user's ``--config-dir`` hold the Python modules its ``_target_``s name."""
     from hydra.core.hydra_config import HydraConfig
 
-    for source in HydraConfig.get().runtime.config_sources:
+    # typed as ConfigSourceInfo records; at run time each is a DictConfig node
+    sources: Any = HydraConfig.get().runtime.config_sources
+    for source in sources:
         if source.get("schema") == "file" and source.get("provider") in (
             "command-line",
             "main",
@@ -363,18 +434,18 @@ def _job(cfg: DictConfig):
     out_dir = Path(hc.runtime.output_dir).resolve()
     multirun = hc.mode == RunMode.MULTIRUN
     try:
-        plain = OmegaConf.to_container(cfg, resolve=True)
+        plain = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))
     except Exception:  # noqa: BLE001 -- an unresolvable config still gets a failed row
         plain = {}
     config_hash = sweep.config_hash(plain) if plain else ""
     identity = _identity(hc, out_dir, config_hash)
     choices = {g: str(hc.runtime.choices.get(g)) for g in GROUPS}
     try:
-        resume = check_bool("resume", cfg.get("resume", False))
-        threads = cfg.get("threads")
+        checked = check_keys(cfg, "resume", "threads")
+        resume = checked.get("resume", False)
+        threads = checked.get("threads")
         if threads is not None or multirun:
-            n = 1 if threads is None else check_scalar("threads", threads, integer=True, minimum=1)
-            sweep.pin_threads(n)
+            sweep.pin_threads(1 if threads is None else threads)
         if _guard_folder(out_dir, config_hash, resume) == "skip":
             print(f"[{identity['job']}] skipped: finished ok before (resume=true)", flush=True)
             return "skipped"
@@ -428,12 +499,106 @@ def _job(cfg: DictConfig):
 _hydra_main = hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")(_job)
 
 
+def _yaml_error_line(exc: BaseException | None) -> str | None:
+    """``<file>, line L, column C: invalid YAML: ...`` for a YAML syntax error anywhere in
+    ``exc``'s chain (a plug-in folder's config that does not parse), else ``None``.
+    """
+    import yaml
+
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, yaml.MarkedYAMLError) and exc.problem_mark is not None:
+            mark = exc.problem_mark
+            text = f"{mark.name}, line {mark.line + 1}, column {mark.column + 1}: invalid YAML"
+            if exc.problem:
+                text += f": {exc.problem}"
+            if exc.context:
+                text += f" ({exc.context}"
+                if exc.context_mark is not None:
+                    ctx = exc.context_mark
+                    text += f" started at line {ctx.line + 1}, column {ctx.column + 1}"
+                text += ")"
+            return " ".join(text.split())
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def _output_dir_error_line(exc: BaseException) -> str | None:
+    """``hydra.run.dir: cannot create ...`` (``hydra.sweep.dir`` in a multirun) when Hydra
+    could not make or write the output folder, else ``None``.
+
+    Hydra has reset its config by the time the error arrives here, so the folder is read from
+    the frame that was making it: ``hydra.core.utils.run_job`` (a job's folder, ``output_dir``)
+    or a sweeper's ``sweep`` / launcher's ``launch`` (the sweep folder, ``sweep_dir``); the error
+    counts only when the path that failed is that folder, inside it or one of its parents.
+    """
+    from hydra.types import RunMode
+
+    if not isinstance(exc, OSError) or not exc.filename:
+        return None
+    key = folder = None
+    tb = exc.__traceback__
+    while tb is not None and folder is None:
+        frame, tb = tb.tb_frame, tb.tb_next
+        module, name = frame.f_globals.get("__name__", ""), frame.f_code.co_name
+        if module == "hydra.core.utils" and name == "run_job":
+            folder, config = frame.f_locals.get("output_dir"), frame.f_locals.get("config")
+            mode = OmegaConf.select(config, "hydra.mode") if config is not None else None
+            key = "hydra.sweep.dir" if mode == RunMode.MULTIRUN else "hydra.run.dir"
+        elif ("sweeper" in module and name == "sweep") or (
+            "launcher" in module and name == "launch"
+        ):
+            folder, key = frame.f_locals.get("sweep_dir"), "hydra.sweep.dir"
+    if folder is None or key is None:
+        return None
+    folder, failed = Path(str(folder)).absolute(), Path(str(exc.filename)).absolute()
+    if not (folder.is_relative_to(failed) or failed.is_relative_to(folder)):
+        return None
+    reason = exc.strerror or type(exc).__name__
+    return f"{key}: cannot create or write the output folder {folder} ({reason}: {failed})"
+
+
+def _run_hydra() -> None:
+    """Hydra's run, with the errors it meets before any job (a YAML that does not parse, an
+    output folder it cannot make) as one ``error:`` line and exit 1; Hydra reports the others
+    itself, as it always does (all of them in full with ``HYDRA_FULL_ERROR=1``).
+    """
+    import os
+
+    full = os.environ.get("HYDRA_FULL_ERROR")
+    os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra raises instead of printing a traceback
+    try:
+        _hydra_main()
+    except Exception as exc:  # noqa: BLE001 -- reported here, or re-raised to Hydra's report
+        line = _yaml_error_line(exc) or _output_dir_error_line(exc)
+        if line is None or full == "1":
+            if full is None:
+                del os.environ["HYDRA_FULL_ERROR"]
+            from hydra._internal.utils import run_and_report
+
+            error = exc
+
+            def _raise() -> None:
+                raise error
+
+            run_and_report(_raise)  # prints Hydra's short report and exits 1
+            raise
+        print(f"error: {line}", file=sys.stderr, flush=True)
+        sys.exit(1)
+    finally:
+        if full is None:
+            os.environ.pop("HYDRA_FULL_ERROR", None)
+        else:
+            os.environ["HYDRA_FULL_ERROR"] = full
+
+
 def main() -> None:
     """The command: Hydra runs the job(s); a multirun then exits 1 if any job was not ok."""
     sweep.SweepState.sweep_dir = None
     sweep.SweepState.exit_code = 0
     try:
-        _hydra_main()
+        _run_hydra()
     except KeyboardInterrupt:
         if sweep.SweepState.sweep_dir is not None and sweep.SweepState.sweep_dir.is_dir():
             sweep.finish_sweep(sweep.SweepState.sweep_dir, interrupted=True)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 import yaml
@@ -62,7 +63,7 @@ def missing_row(job: Path, sweep_dir: Path) -> dict:
         why = f"started at {marker.get('started_at')} and never finished (killed, or running)"
     else:
         why = "no row and no job marker (the job did not start)"
-    row = {group: None for group in GROUPS}
+    row: dict[str, Any] = {group: None for group in GROUPS}
     row["seed"] = None
     row.update({col: "" for col in IDENTITY_COLUMNS})
     row.update(
@@ -120,7 +121,8 @@ def collect(sweep_dir: Path | str, write: bool = True) -> pd.DataFrame:
     return table
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
+    """The command line ``python -m activeslam.collect DIR``; returns the exit status."""
     ap = argparse.ArgumentParser(
         prog="python -m activeslam.collect",
         description=__doc__,

@@ -11,6 +11,7 @@ import json
 import os
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 __all__ = ["FINAL_STATES", "MARKER", "TRACEBACK", "now_iso", "read_marker", "write_marker"]
 
@@ -33,7 +34,7 @@ def read_marker(job_dir: Path) -> dict | None:
         return None
 
 
-def write_marker(job_dir: Path, **fields) -> None:
+def write_marker(job_dir: Path, **fields: Any) -> None:
     """Write ``job.json`` atomically (a reader sees the old or the new marker, never half)."""
     path = Path(job_dir) / MARKER
     path.parent.mkdir(parents=True, exist_ok=True)

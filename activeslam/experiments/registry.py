@@ -21,8 +21,10 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from activeslam import conf
+from activeslam.core.params import ParameterError
 from activeslam.estimators.base import Estimator
 from activeslam.optimizers.base import Optimizer
+from activeslam.optimizers.runner import AskTell
 
 #: the repository's Hydra config directory (the only definition)
 CONF_DIR = Path(conf.__file__).resolve().parent
@@ -40,12 +42,20 @@ def load_option(group: str, option: str) -> DictConfig:
         raise ValueError(
             f"{group}: unknown option {option!r}; expected one of {config_options(group)}"
         )
-    return OmegaConf.load(path)
+    cfg = OmegaConf.load(path)
+    if not isinstance(cfg, DictConfig):
+        raise ValueError(f"{group}: {path} holds a list, expected a mapping of keyword arguments")
+    return cfg
 
 
-def _kind(group: str) -> type | None:
-    """The base class a group's ``_target_`` must build (``None``: any callable, for costs)."""
-    return {"estimator": Estimator, "optimizer": Optimizer}.get(group)
+#: what each group's ``_target_`` must build, and how an error names it (costs: any callable)
+KINDS: dict[str, tuple[tuple[type, ...], str]] = {
+    "estimator": ((Estimator,), "an activeslam.estimators.base.Estimator"),
+    "optimizer": (
+        (AskTell, Optimizer),
+        "an ask/tell optimizer (start, ask, tell: docs/plugins.md)",
+    ),
+}
 
 
 #: module paths of the previous release -> their place in the one namespace (for one release)
@@ -97,6 +107,16 @@ def current_target(target: str) -> str:
     return target
 
 
+def _old_module_imported(exc: BaseException) -> str | None:
+    """The old top-level module (``optimizers``, ...) whose import failed under ``exc``."""
+    seen: BaseException | None = exc
+    while seen is not None:
+        if isinstance(seen, ModuleNotFoundError) and seen.name in MOVED_MODULES:
+            return seen.name
+        seen = seen.__cause__ or seen.__context__
+    return None
+
+
 def _current_targets(node: Any) -> Any:
     """A copy of a config node with every ``_target_`` in it (at any depth) made current."""
     if isinstance(node, DictConfig):
@@ -115,22 +135,33 @@ def _current_targets(node: Any) -> Any:
     return node
 
 
-def instantiate_option(group: str, cfg: DictConfig):
+def instantiate_option(group: str, cfg: DictConfig) -> Any:
     """Build the object of one group's config node and check it is that group's kind.
 
-    Raises ``ValueError``: the constructor's own (naming the bad key), or one naming ``group``.
+    Raises ``ValueError``: the constructor's :class:`~activeslam.core.params.ParameterError`
+    (it names the argument, ``population``) with ``group`` prefixed, so that it names the config
+    key (``optimizer.population: expected an integer >= 2, got 1``); another ``ValueError`` of
+    the constructor as it is; or one naming ``group``.
     """
     try:
         obj = instantiate(_current_targets(cfg), _convert_="all")
-    except InstantiationException as exc:  # the constructor's own ValueError names the key
+    except InstantiationException as exc:
+        if isinstance(exc.__cause__, ParameterError):  # the class knows the argument only
+            raise exc.__cause__.prefixed(group) from None
         if isinstance(exc.__cause__, ValueError):
             raise exc.__cause__ from None
+        old = _old_module_imported(exc)
+        if old is not None:
+            raise ValueError(
+                f"{group}: {cfg.get('_target_')} imports {old}, which is now "
+                f"{MOVED_MODULES[old]} (one installed name, activeslam); an optimizer is an "
+                "ask/tell object: docs/plugins.md"
+            ) from None
         raise ValueError(f"{group}: could not build {cfg.get('_target_')}: {exc}") from None
-    kind = _kind(group)
-    if kind is not None and not isinstance(obj, kind):  # a config error: ValueError
+    if group in KINDS and not isinstance(obj, KINDS[group][0]):  # a config error: ValueError
         raise ValueError(
             f"{group}: _target_ {cfg.get('_target_')} built a "
-            f"{type(obj).__name__}, expected an {kind.__module__}.{kind.__name__}"
+            f"{type(obj).__name__}, expected {KINDS[group][1]}"
         )
     if group == "cost" and not callable(obj):
         raise ValueError(
@@ -140,11 +171,13 @@ def instantiate_option(group: str, cfg: DictConfig):
     return obj
 
 
-def make(group: str, option: str, **overrides):
+def make(group: str, option: str, **overrides: Any) -> Any:
     """Instantiate ``group/option`` from its YAML, with keyword overrides of its values."""
     cfg = load_option(group, option)
     if overrides:
-        cfg = OmegaConf.merge(cfg, overrides)
+        merged = OmegaConf.merge(cfg, overrides)
+        assert isinstance(merged, DictConfig)  # a mapping merged into a mapping
+        cfg = merged
     return instantiate_option(group, cfg)
 
 
@@ -153,6 +186,6 @@ def estimator_options() -> list[str]:
     return config_options("estimator")
 
 
-def make_estimator(option: str, **overrides):
+def make_estimator(option: str, **overrides: Any) -> Any:
     """Instantiate the estimator option ``option`` (see :func:`make`)."""
     return make("estimator", option, **overrides)

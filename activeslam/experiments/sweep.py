@@ -1,14 +1,15 @@
-"""Sweep bookkeeping: job folder names, the job marker, thread pinning, the multirun callback.
+"""Sweep bookkeeping: job folder names, thread pinning, the multirun callback.
 
 A job's life, as the app runs it (:func:`activeslam.experiments.app.main`):
 
 1. its folder is named by its overrides (:func:`job_dir_name`, the ``activeslam_job_dir``
    resolver used by ``hydra.sweep.subdir``), so re-running a sweep maps every job to the same
    folder and a bigger sweep adds folders beside the old ones;
-2. before any work it writes ``job.json`` (:mod:`activeslam.experiments.markers`) with ``status = running``, the config
-   hash and its overrides; the final status (``ok``, ``failed``, ``interrupted``) replaces it at
-   the end. A folder whose marker is not final and that has no ``result.parquet`` is a job that
-   never finished (Ctrl-C, a killed process): :mod:`activeslam.experiments.collect` lists it as ``missing``;
+2. before any work it writes ``job.json`` (:mod:`activeslam.experiments.markers`) with
+   ``status = running``, the config hash and its overrides; the final status (``ok``,
+   ``failed``, ``interrupted``) replaces it at the end. A folder whose marker is not final and
+   that has no ``result.parquet`` is a job that never finished (Ctrl-C, a killed process):
+   :mod:`activeslam.experiments.collect` lists it as ``missing``;
 3. a folder that already holds a finished job is never overwritten by a different config (the
    hash differs); with ``resume=true`` a finished ``ok`` job of the same config is skipped.
 
@@ -28,9 +29,10 @@ import os
 import re
 import sys
 from pathlib import Path
+from typing import Any
 
 from hydra.experimental.callback import Callback
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 from activeslam.experiments.collect import collect
 
@@ -95,7 +97,9 @@ def pin_threads(n: int) -> None:
     if "numba" in sys.modules:
         import numba
 
-        numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
+        # numba.config sets its attributes at import time, out of mypy's sight
+        limit = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
+        numba.set_num_threads(max(1, min(n, limit)))
 
 
 class SweepState:
@@ -106,10 +110,13 @@ class SweepState:
 
 
 def conflicts_path(sweep_dir: Path) -> Path:
+    """The sweep's ``refused.log``: one line per job refused before it ran (its folder holds a
+    different config, or ``resume`` / ``threads`` is invalid).
+    """
     return Path(sweep_dir) / "refused.log"
 
 
-def _threads(config) -> int:
+def _threads(config: DictConfig) -> int:
     """``threads`` for the workers; a bad value is left to each job to report (as a failed row)."""
     value = config.get("threads")
     try:
@@ -121,7 +128,8 @@ def _threads(config) -> int:
 class SweepCallback(Callback):
     """Hydra callback: pin threads at the start of a multirun; table and failures at its end."""
 
-    def on_multirun_start(self, config, **kwargs) -> None:
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        """Create the sweep folder, clear its ``refused.log`` and pin the threads."""
         sweep_dir = Path(str(config.hydra.sweep.dir))
         SweepState.sweep_dir = sweep_dir
         SweepState.exit_code = 0
@@ -129,7 +137,8 @@ class SweepCallback(Callback):
         conflicts_path(sweep_dir).unlink(missing_ok=True)
         pin_threads(_threads(config))
 
-    def on_multirun_end(self, config, **kwargs) -> None:
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        """Write the sweep's table and report the jobs that did not end ``ok``."""
         finish_sweep(Path(str(config.hydra.sweep.dir)))
 
 

@@ -24,17 +24,13 @@ found by correcting ``u`` along the row space of ``A`` with a few Gauss-Newton s
 (:data:`REPAIR_STEPS`, each a minimum-norm step ``-s A^+ (p_end(theta) - target)``: the chord
 method, with ``A`` fixed at ``mu_0``). Where the chord method converges the end points are
 *linear* in ``u`` -- a Gaussian in ``u`` moves them by its linear image -- and the rest of the
-plan is ``u``'s. For draws within a third of the start spread the median end point lands
-within 1 cm of its target on four of the five shipped scenarios (0.1 m on
-two_robot_no_landmarks), against 0.2-0.9 m uncorrected. At the full start spread the heading of
-the widest draws turns by radians and ``A`` no longer points the right way: the median miss
-falls from 1.5-4 m to 0.2-0.7 m on single_robot, two_robot_meet and two_robot_obstacle, but the
-chord steps overshoot on two_robot_landmarks (median 8 m uncorrected, 20 m after). A
-safeguarded repair (each draw keeps its iterate closest to its target) was tried: it made
-``random``'s full-spread draws better and the samplers' margin over it smaller (fig2_meet, 400
-rollouts), and there was no time left to measure it on every preset, so the plain chord steps
-are kept (``tests/test_initial_covariance.py`` checks what holds). So the chart straightens the valley near the
-mean exactly and the far draws partly; the optimizers need no more than that (a sampler
+plan is ``u``'s. Near the mean (draws within a fraction of the start spread) the chord method
+converges and the end points land on their first-order images. At the full start spread the
+heading of the widest draws turns by radians and ``A``, fixed at ``mu_0``, no longer points the
+right way: the chord steps reduce the miss on most scenarios and can overshoot on others
+(``tests/test_initial_covariance.py`` checks what holds; the measurements and the safeguarded
+variant that was not adopted: ``docs/decisions.md``). So the chart straightens the valley near
+the mean exactly and the far draws partly; the optimizers need no more than that (a sampler
 focuses), and every plan evaluated is a real plan either way. ``from_plan`` inverts
 ``to_plan`` where it converged (the null-space part of ``z(theta)`` plus ``A^+ (p_end(theta) -
 p_end(mu_0))``), so a plan found elsewhere (a restart's best) has a chart point too.
@@ -49,10 +45,12 @@ use the chart: they follow the curve by themselves.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
-#: Gauss-Newton (chord) steps of :meth:`EndPointChart.to_plan` (three: see the module docstring
-#: for what they achieve on the shipped scenarios)
+#: Gauss-Newton (chord) steps of :meth:`EndPointChart.to_plan` (what three achieve on the
+#: shipped scenarios: ``docs/decisions.md``)
 REPAIR_STEPS = 3
 #: relative cut-off of the pseudo-inverse of ``A`` (the shipped scenarios' smallest singular
 #: values are 4-10% of their largest; a straight start arc gives 1e-12)
@@ -61,7 +59,8 @@ PINV_RCOND = 1e-6
 JACOBIAN_STEP = 1e-3
 
 
-def end_point_jacobian(scenario, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
+# scenario: a Scenario (any object with final_positions); scenario imports this module
+def end_point_jacobian(scenario: Any, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
     """``A = d p_end / d z`` at ``mean`` (``(2R, m)``, ``z = (theta - mean) / std``)."""
     m = mean.size
     steps = JACOBIAN_STEP * np.diag(std)

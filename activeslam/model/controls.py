@@ -45,10 +45,12 @@ durations depend on ``T`` and ``min_duration`` only, not on ``dt`` -- gives the 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
-from activeslam.core.validation import as_finite_array, check_scalar
+from activeslam.core.params import Integer, ParameterError, Real, validate_fields
+from activeslam.core.validation import as_finite_array
 
 #: elements of the per-chunk temporaries in :meth:`PiecewiseAcceleration.accelerations`
 #: (32k doubles = 256 kB: an L2 cache's worth)
@@ -77,19 +79,16 @@ class PiecewiseAcceleration:
     initial_omega: np.ndarray
     min_duration: float = 0.0
 
-    def __post_init__(self):
-        object.__setattr__(
-            self, "n_robots", check_scalar("n_robots", self.n_robots, integer=True, minimum=1)
-        )
-        object.__setattr__(
-            self, "segments", check_scalar("segments", self.segments, integer=True, minimum=1)
-        )
-        object.__setattr__(
-            self,
-            "horizon_steps",
-            check_scalar("horizon_steps", self.horizon_steps, integer=True, minimum=1),
-        )
-        object.__setattr__(self, "dt", check_scalar("dt", self.dt, positive=True))
+    _parameter_constraints: ClassVar[dict] = {
+        "n_robots": [Integer(1)],
+        "segments": [Integer(1)],
+        "horizon_steps": [Integer(1)],
+        "dt": [Real(0, closed="neither")],
+        "min_duration": [Real(0)],
+    }
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
         object.__setattr__(
             self, "speeds", as_finite_array("speeds", self.speeds, shape=(self.n_robots,))
         )
@@ -98,13 +97,11 @@ class PiecewiseAcceleration:
             "initial_omega",
             as_finite_array("initial_omega", self.initial_omega, shape=(self.n_robots,)),
         )
-        object.__setattr__(
-            self, "min_duration", check_scalar("min_duration", self.min_duration, nonnegative=True)
-        )
-        if not self.segments * self.min_duration < self.horizon:
-            raise ValueError(
-                f"min_duration: expected segments * min_duration < T = "
-                f"{self.horizon:g} s, got {self.segments} * {self.min_duration:g}"
+        if not self.segments * self.min_duration < self.horizon:  # a relation
+            raise ParameterError.because(
+                "min_duration",
+                f"expected segments * min_duration < T = "
+                f"{self.horizon:g} s, got {self.segments} * {self.min_duration:g}",
             )
 
     @property
@@ -114,6 +111,7 @@ class PiecewiseAcceleration:
 
     @property
     def horizon(self) -> float:
+        """``T = horizon_steps * dt``, s."""
         return self.horizon_steps * self.dt
 
     @property
@@ -133,7 +131,7 @@ class PiecewiseAcceleration:
         """``(S-1,)`` the ``v_i = 1 / (S - i + 1)`` that give equal durations ``T/S``."""
         return 1.0 / (self.segments - np.arange(self.segments - 1))
 
-    def split(self, thetas: np.ndarray):
+    def split(self, thetas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``thetas (K, m)`` -> durations and accelerations, each ``(K, R, S)``."""
         thetas = np.asarray(thetas, dtype=float)
         if thetas.ndim != 2 or thetas.shape[1] != self.dim:

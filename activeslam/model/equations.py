@@ -6,28 +6,38 @@ components, through an ops namespace ``xp`` that provides what the formula calls
 /``: ``sin``, ``cos`` and, for the smoothed sensing and segment weights, ``tanh``, ``exp``,
 ``log1p``, ``abs``, ``maximum``, ``clip``. That namespace is
 
-* ``numpy`` for the reference (:class:`activeslam.model.system.System`, which the estimators and the
-  rollout call),
+* ``numpy`` for the reference (:class:`activeslam.model.system.System`, which the estimators and
+  the rollout call),
 * torch's array-API namespace (``array_api_compat``) for ``backend=torch``, through the same
   :class:`~activeslam.model.system.System` methods,
-* :data:`activeslam.planning.symbolic.CASADI_OPS` for the CasADi belief rollout of the gradient planners.
+* CasADi's (:func:`activeslam.core.ops.casadi_ops`, used as
+  :data:`activeslam.planning.symbolic.CASADI_OPS`) for the CasADi belief rollout of the gradient
+  planners.
 
 So a change of the model is made here, once, and every rollout follows (the gradient planners'
-smoothed rollout composes these into its step once too, :mod:`activeslam.rollout.smoothed`, for both
-its CasADi graph and its torch batch). (The compiled kernel,
-:mod:`activeslam.rollout.kernel`, is a hand-fused fast path of the same equations, checked against the
-reference to 1e-12 by ``tests/test_kernel.py``.)
+smoothed rollout composes these into its step once too, :mod:`activeslam.rollout.smoothed`, for
+both its CasADi graph and its torch batch). (The compiled kernel,
+:mod:`activeslam.rollout.kernel`, is a hand-fused fast path of the same equations, checked
+against the reference to 1e-12 by ``tests/test_kernel.py``.)
 
 Robot pose ``(x, y, phi)``, commanded speed ``V`` and rotational speed ``omega``; wheel base
 ``alpha``; step ``dt``. Per-second process noise (Euler-Maruyama, see
-:mod:`activeslam.model.system`): the wheel-travel increments ``dW = (dW1, dW2)`` enter through ``g0``.
+:mod:`activeslam.model.system`): the wheel-travel increments ``dW = (dW1, dW2)`` enter through
+``g0``.
 """
 
 from __future__ import annotations
 
+from activeslam.core.arrays import Array, Namespace
+
+#: three components of a pose, or a row of a small matrix, as arrays of one batch shape
+Triple = tuple[Array, Array, Array]
+
 
 # ------------------------------------------------------------------------------------- motion
-def motion(xp, x, y, phi, speed, omega, dt):
+def motion(
+    xp: Namespace, x: Array, y: Array, phi: Array, speed: Array, omega: Array, dt: float
+) -> Triple:
     """Noise-free pose step, eqs. (13)-(16) integrated over ``dt`` (Euler)::
 
     x' = x + V cos(phi) dt,   y' = y + V sin(phi) dt,   phi' = phi + omega dt
@@ -35,16 +45,19 @@ def motion(xp, x, y, phi, speed, omega, dt):
     return x + speed * xp.cos(phi) * dt, y + speed * xp.sin(phi) * dt, phi + omega * dt
 
 
-def motion_end(xp, x, y, phi, speed, omega, dt):
+def motion_end(
+    xp: Namespace, x: Array, y: Array, phi: Array, speed: Array, omega: Array, dt: float
+) -> Triple:
     """The end pose of :func:`motion` iterated over a whole control sequence, without a Python
     loop over the steps: ``speed, omega (..., N)`` along the last axis, the start pose
     ``x, y, phi (...)``. The Euler recursion is a running sum, so it is computed as one:
     ``cumulative_sum`` adds in order, start value first, exactly as the step-by-step recursion
     does (bitwise the same result; ``tests/test_initial_covariance.py``). For the kinematics-only
-    end points the samplers' chart needs (:meth:`activeslam.model.scenario.Scenario.final_positions`).
+    end points the samplers' chart needs
+    (:meth:`activeslam.model.scenario.Scenario.final_positions`).
     """
 
-    def run(start, increments):
+    def run(start: Array, increments: Array) -> Array:
         first = xp.broadcast_to(start, increments.shape[:-1])[..., None]
         return xp.cumulative_sum(xp.concat([first, increments], axis=-1), axis=-1)
 
@@ -57,7 +70,7 @@ def motion_end(xp, x, y, phi, speed, omega, dt):
     )
 
 
-def motion_jacobian(xp, phi, speed, dt):
+def motion_jacobian(xp: Namespace, phi: Array, speed: Array, dt: float) -> tuple[Array, Array]:
     """The two off-identity entries of the robot block of ``Phi = df/dx`` (eq. 17):
     ``(dx'/dphi, dy'/dphi) = (-V sin(phi) dt, V cos(phi) dt)``; the block is the identity
     otherwise, and landmarks are static (identity).
@@ -65,7 +78,9 @@ def motion_jacobian(xp, phi, speed, dt):
     return -speed * xp.sin(phi) * dt, speed * xp.cos(phi) * dt
 
 
-def noise_gain(xp, phi, wheel_base):
+def noise_gain(
+    xp: Namespace, phi: Array, wheel_base: float
+) -> tuple[tuple[Array, Array], tuple[Array, Array], tuple[Array, Array]]:
     """``g0`` of eq. (18) without ``dt`` (it maps wheel *travel* increments, m): the rows
     ``((cos/2, cos/2), (sin/2, sin/2), (1/alpha, -1/alpha))`` as nested tuples of components.
     """
@@ -74,24 +89,28 @@ def noise_gain(xp, phi, wheel_base):
     return (c, c), (s, s), (turn, -turn)
 
 
-def noise_displacement(gain, dw1, dw2):
+def noise_displacement(
+    gain: tuple[tuple[Array, Array], ...], dw1: Array, dw2: Array
+) -> tuple[Array, ...]:
     """``g0 dW``: the pose change of the wheel-travel increments ``(dW1, dW2)``, m."""
     return tuple(row[0] * dw1 + row[1] * dw2 for row in gain)
 
 
-def process_noise(gain, var1, var2):
+def process_noise(
+    gain: tuple[tuple[Array, Array], ...], var1: Array, var2: Array
+) -> tuple[tuple[Array, ...], ...]:
     """``Q = g0 diag(var1, var2) g0^T`` (the robot block of eq. 11's ``Q``, ``var = sigma_c^2
-    dt``): the 3x3 entries as nested tuples (exactly symmetric: ``Q[i][l]`` is ``Q[l][i]``).
+    dt``): the 3x3 entries as nested tuples (exactly symmetric: ``Q[i][j]`` is ``Q[j][i]``).
     """
-    q = [[None] * 3 for _ in range(3)]
+    q: list[list[Array]] = [[None] * 3 for _ in range(3)]
     for i in range(3):
-        for l in range(i, 3):
-            q[i][l] = q[l][i] = gain[i][0] * var1 * gain[l][0] + gain[i][1] * var2 * gain[l][1]
+        for j in range(i, 3):
+            q[i][j] = q[j][i] = gain[i][0] * var1 * gain[j][0] + gain[i][1] * var2 * gain[j][1]
     return tuple(tuple(row) for row in q)
 
 
 # -------------------------------------------------------------------------------- measurement
-def relative_position(xp, phi, dx, dy):
+def relative_position(xp: Namespace, phi: Array, dx: Array, dy: Array) -> tuple[Array, Array]:
     """The sighting ``h = R(phi_r)^T (p_t - p_r)``, eqs. (20), (23)-(26), from the observer's
     heading and the target offset ``(dx, dy) = p_t - p_r``: ``(z0, z1)``.
     """
@@ -99,14 +118,16 @@ def relative_position(xp, phi, dx, dy):
     return c * dx + s * dy, -s * dx + c * dy
 
 
-def relative_position_jacobian(xp, phi, dx, dy):
+def relative_position_jacobian(
+    xp: Namespace, phi: Array, dx: Array, dy: Array
+) -> tuple[tuple[Array, ...], tuple[Array, ...]]:
     """``dh/d(x_r, y_r, phi_r, x_t, y_t)``: the two rows of the five nonzero columns of ``H``."""
     c, s = xp.cos(phi), xp.sin(phi)
     z0, z1 = c * dx + s * dy, -s * dx + c * dy
     return (-c, -s, z1, c, s), (s, -c, -z0, -s, c)
 
 
-def sensing_margin(dx, dy, sensing_range):
+def sensing_margin(dx: Array, dy: Array, sensing_range: float) -> Array:
     """``(r^2 - d^2) / (2 r)`` for the target offset ``(dx, dy)`` and range ``r``.
 
     A target is seen iff the margin is ``>= 0`` (``d <= r``; floating point keeps the sign of
@@ -118,21 +139,21 @@ def sensing_margin(dx, dy, sensing_range):
 
 
 # --------------------------------------------------------------------- smoothed indicators
-def sigmoid(xp, z):
+def sigmoid(xp: Namespace, z: Array) -> Array:
     """``1 / (1 + exp(-z))`` written as ``(1 + tanh(z / 2)) / 2``: no overflow, and exactly 0
     or 1 in floating point once ``|z| > ~40`` (a large sharpness reproduces the hard model).
     """
     return 0.5 * (1.0 + xp.tanh(0.5 * z))
 
 
-def softplus(xp, z):
+def softplus(xp: Namespace, z: Array) -> Array:
     """``log(1 + exp(z))`` written overflow-free, ``max(z, 0) + log1p(exp(-|z|))``: the
     integral of :func:`sigmoid` (a smoothed step's mean over an interval).
     """
     return xp.maximum(z, 0.0) + xp.log1p(xp.exp(-xp.abs(z)))
 
 
-def smoothstep(xp, z):
+def smoothstep(xp: Namespace, z: Array) -> Array:
     """Compact-support step with the sigmoid's slope at 0 (1/4): ``0`` for ``z <= -3``, ``1``
     for ``z >= 3``, the cubic ``x^2 (3 - 2x)``, ``x = (z + 3) / 6``, in between (C^1).
     """

@@ -1,18 +1,27 @@
 """A planning scenario: robots with starts and targets, landmarks, obstacles, noise, plan space.
 
 A scenario is data (one YAML in ``conf/scenario/``), validated here once, from which the
-:class:`~activeslam.model.system.System`, the :class:`~activeslam.model.controls.PiecewiseAcceleration` map
-and the estimator prior are built. Every validation error names the config key
-(``scenario.<key>``) and what was expected.
+:class:`~activeslam.model.system.System` (section V, eqs. 13-26), the
+:class:`~activeslam.model.controls.PiecewiseAcceleration` map (the plan ``theta`` of eq. 29) and
+the estimator prior are built. Every validation error names the config key (``scenario.<key>``)
+and what was expected.
+
+It also gives the samplers' start distribution over plans: the diagonal one of the YAML, shaped
+along the plans that keep the robots' end points (:meth:`Scenario.initial_covariance`: the
+end-point Jacobian ``A = d p_end / d z`` and the covariance ``C_z`` with ``A C_z A^T`` capped at
+``D^2`` per robot), and the end-point chart the samplers draw in
+(:meth:`Scenario.endpoint_chart`, :mod:`activeslam.model.chart`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, ClassVar, cast
 
 import numpy as np
 
-from activeslam.core.validation import as_finite_array, check_scalar
+from activeslam.core.params import Boolean, Integer, ParameterError, Real, check, validate_fields
+from activeslam.core.validation import as_finite_array
 from activeslam.model import equations as model
 from activeslam.model.chart import EndPointChart, end_point_jacobian
 from activeslam.model.controls import PiecewiseAcceleration
@@ -27,8 +36,12 @@ class Obstacle:
     radius: float
 
 
+#: the config key of a scenario: the nested paths below name it (``scenario.robots[1].start``)
+SCENARIO_KEY = "scenario"
+
+
 def _key(name: str) -> str:
-    return f"scenario.{name}"
+    return f"{SCENARIO_KEY}.{name}"
 
 
 @dataclass(frozen=True)
@@ -83,8 +96,8 @@ class Scenario:
     landmarks: np.ndarray
     sensing_range: float
     wheel_base: float
-    wheel_noise_density: object
-    measurement_noise_std: object
+    wheel_noise_density: Any  # as written: a scalar, a pair or (R, 2); System checks it
+    measurement_noise_std: Any
     sensor_rate: float
     prior: dict
     min_duration: float
@@ -99,20 +112,53 @@ class Scenario:
     horizon_steps: int | None = None
     endpoint_init_std: float | None = None
 
-    def __post_init__(self):
-        set_ = lambda k, v: object.__setattr__(self, k, v)
-        set_("dt", check_scalar(_key("dt"), self.dt, positive=True))
+    if TYPE_CHECKING:  # set by __post_init__ (frozen: object.__setattr__); not fields
+        _system: System = field(init=False)
+        _starts: np.ndarray = field(init=False)
+        _targets: np.ndarray = field(init=False)
+        _speeds: np.ndarray = field(init=False)
+        _omegas: np.ndarray = field(init=False)
+        _pose_std: np.ndarray = field(init=False)
+        _landmark_std: float = field(init=False)
+        _obstacles: tuple[Obstacle, ...] = field(init=False)
+
+    #: the scalar fields; the nested ones (robots, obstacles, prior) and the relations between
+    #: fields are checked below, each error naming its full ``scenario.`` path
+    _parameter_constraints: ClassVar[dict] = {
+        "dt": [Real(0, closed="neither")],
+        "duration_s": [Real(0, closed="neither"), None],
+        "horizon_steps": [Integer(1), None],
+        "segments": [Integer(1)],
+        "sensor_rate": [Real(0, closed="neither")],
+        "sensing_range": [Real(0, closed="neither")],
+        "wheel_base": [Real(0, closed="neither")],
+        "safety_margin": [Real(0)],
+        "robot_sensing": [Boolean()],
+        "min_duration": [Real(0)],
+        "acceleration_init_std": [Real(0, closed="neither")],
+        "duration_init_std": [Real(0, closed="neither")],
+        "endpoint_init_std": [Real(0, closed="neither"), None],
+    }
+
+    def __post_init__(self) -> None:
+
+        def set_(key: str, value: Any) -> None:
+            object.__setattr__(self, key, value)
+
+        try:
+            validate_fields(self)
+        except ParameterError as exc:
+            raise exc.prefixed(SCENARIO_KEY) from None
         self._set_horizon()
-        set_("segments", check_scalar(_key("segments"), self.segments, integer=True, minimum=1))
+
         horizon_key = _key("duration_s") if self.duration_s is not None else _key("horizon_steps")
-        if self.segments > self.horizon_steps:
+        if self.segments > cast(int, self.horizon_steps):  # an int once _set_horizon ran
             raise ValueError(
                 f"{horizon_key} / {_key('segments')}: {self.segments} segments "
                 f"over a horizon of horizon_steps = {self.horizon_steps} steps; "
                 f"expected at most one segment per step"
             )
-        rate = check_scalar(_key("sensor_rate"), self.sensor_rate, positive=True)
-        set_("sensor_rate", rate)
+        rate = self.sensor_rate
         if self.dt > (1.0 + 1e-9) / rate:
             raise ValueError(
                 f"{_key('dt')}: expected at most 1/{_key('sensor_rate')} = "
@@ -133,8 +179,8 @@ class Scenario:
                 )
             starts.append(as_finite_array(f"{k}.start", robot["start"], shape=(3,)))
             targets.append(as_finite_array(f"{k}.target", robot["target"], shape=(2,)))
-            speeds.append(check_scalar(f"{k}.speed", robot["speed"], positive=True))
-            omegas.append(check_scalar(f"{k}.initial_omega", robot.get("initial_omega", 0.0)))
+            speeds.append(check(f"{k}.speed", robot["speed"], [Real(0, closed="neither")]))
+            omegas.append(check(f"{k}.initial_omega", robot.get("initial_omega", 0.0), [Real()]))
         set_("_starts", np.array(starts))
         set_("_targets", np.array(targets))
         set_("_speeds", np.array(speeds))
@@ -147,14 +193,7 @@ class Scenario:
                 f"{_key('landmarks')}: expected a list of [x, y] pairs, got shape {lms.shape}"
             )
         set_("landmarks", lms)
-        set_(
-            "sensing_range", check_scalar(_key("sensing_range"), self.sensing_range, positive=True)
-        )
-        set_("wheel_base", check_scalar(_key("wheel_base"), self.wheel_base, positive=True))
-        set_(
-            "safety_margin",
-            check_scalar(_key("safety_margin"), self.safety_margin, nonnegative=True),
-        )
+
         if not isinstance(self.prior, dict) or set(self.prior) != {
             "robot_pose_std",
             "landmark_std",
@@ -163,7 +202,9 @@ class Scenario:
         pose_std = as_finite_array(
             _key("prior.robot_pose_std"), self.prior["robot_pose_std"], shape=(3,)
         )
-        lm_std = check_scalar(_key("prior.landmark_std"), self.prior["landmark_std"], positive=True)
+        lm_std = check(
+            _key("prior.landmark_std"), self.prior["landmark_std"], [Real(0, closed="neither")]
+        )
         if np.any(pose_std <= 0):
             raise ValueError(
                 f"{_key('prior.robot_pose_std')}: expected values > 0 (a zero "
@@ -180,7 +221,7 @@ class Scenario:
             obstacles.append(
                 Obstacle(
                     as_finite_array(f"{k}.center", obs["center"], shape=(2,)),
-                    check_scalar(f"{k}.radius", obs["radius"], positive=True),
+                    check(f"{k}.radius", obs["radius"], [Real(0, closed="neither")]),
                 )
             )
         set_("_obstacles", tuple(obstacles))
@@ -204,22 +245,6 @@ class Scenario:
             if not lo_hi[0] < lo_hi[1]:
                 raise ValueError(f"{_key(key)}: expected [lo, hi] with lo < hi, got {list(lo_hi)}")
             set_(key, tuple(float(v) for v in lo_hi))
-        set_(
-            "min_duration", check_scalar(_key("min_duration"), self.min_duration, nonnegative=True)
-        )
-        set_(
-            "acceleration_init_std",
-            check_scalar(_key("acceleration_init_std"), self.acceleration_init_std, positive=True),
-        )
-        set_(
-            "duration_init_std",
-            check_scalar(_key("duration_init_std"), self.duration_init_std, positive=True),
-        )
-        if self.endpoint_init_std is not None:
-            set_(
-                "endpoint_init_std",
-                check_scalar(_key("endpoint_init_std"), self.endpoint_init_std, positive=True),
-            )
         mean_duration = self.horizon / self.segments
         if not self.min_duration < mean_duration:
             # The horizon and the segment count set the mean T/S (which of the two is wrong the
@@ -253,8 +278,10 @@ class Scenario:
                     self.sensor_rate,
                 ),
             )
+        except ParameterError as exc:
+            raise exc.prefixed(SCENARIO_KEY) from None
         except ValueError as exc:
-            raise ValueError(f"scenario.{exc}") from None
+            raise ValueError(f"{SCENARIO_KEY}.{exc}") from None
         if np.any(self._system.measurement_noise_std <= 0):
             raise ValueError(
                 f"{_key('measurement_noise_std')}: expected values > 0 (a "
@@ -263,9 +290,7 @@ class Scenario:
 
     def _set_horizon(self):
         """Derive ``horizon_steps`` from ``duration_s / dt`` (and check a given one)."""
-        steps = self.horizon_steps
-        if steps is not None:
-            steps = check_scalar(_key("horizon_steps"), steps, integer=True, minimum=1)
+        steps = self.horizon_steps  # checked by the table (validate_fields)
         if self.duration_s is None:
             if steps is None:
                 raise ValueError(
@@ -274,8 +299,7 @@ class Scenario:
                 )
             object.__setattr__(self, "horizon_steps", steps)
             return
-        duration = check_scalar(_key("duration_s"), self.duration_s, positive=True)
-        object.__setattr__(self, "duration_s", duration)
+        duration = self.duration_s
         ratio = duration / self.dt
         derived = int(round(ratio))
         if abs(ratio - derived) > 1e-9 * max(1.0, ratio) or derived < 1:
@@ -309,10 +333,12 @@ class Scenario:
 
     @property
     def system(self) -> System:
+        """The :class:`~activeslam.model.system.System` (motion and measurement model)."""
         return self._system
 
     @property
     def n_robots(self) -> int:
+        """Number of robots ``R``."""
         return len(self._starts)
 
     @property
@@ -327,18 +353,20 @@ class Scenario:
 
     @property
     def obstacle_list(self) -> tuple[Obstacle, ...]:
+        """The obstacles as validated :class:`Obstacle` records."""
         return self._obstacles
 
     @property
     def horizon(self) -> float:
         """``T = horizon_steps * dt``, s."""
-        return self.horizon_steps * self.dt
+        return cast(int, self.horizon_steps) * self.dt  # set by __post_init__
 
     def controls_map(self) -> PiecewiseAcceleration:
+        """The plan-to-controls map of eq. (29) for this scenario's robots, segments and horizon."""
         return PiecewiseAcceleration(
             self.n_robots,
             self.segments,
-            self.horizon_steps,
+            cast(int, self.horizon_steps),  # set by __post_init__
             self.dt,
             self._speeds,
             self._omegas,
@@ -438,11 +466,6 @@ class Scenario:
         Computing ``A`` costs ``2 m`` noise-free kinematic integrations (no filter), a property
         of the scenario like its bounds, not charged to any optimizer's budget.
 
-        Measured before the chart existed (first order alone, in the plan coordinates): the
-        samplers improved on fig1 and, on some seeds only, on fig2; and a calibration that
-        shrank the accelerations until fixed draws moved the end points by ``D`` left them a
-        tenth of ``acceleration_init_std``, too narrow to leave the start plan.
-
         ``random`` draws from this distribution too (it is the floor the samplers are compared
         with, from the same start). ``endpoint_init_std: null`` returns ``diag(std^2)``.
         """
@@ -467,7 +490,7 @@ class Scenario:
         cz = 0.5 * (cz + cz.T)
         return std[:, None] * cz * std[None, :]
 
-    def endpoint_chart(self):
+    def endpoint_chart(self) -> EndPointChart | None:
         """The :class:`activeslam.model.chart.EndPointChart` the samplers draw in (``None`` when
         ``endpoint_init_std`` is null: the plain plan coordinates).
         """

@@ -22,11 +22,9 @@ i.e. ``x' = f(x, u) + g0(x) dW`` with ``g0`` the matrix of eq. (18) *without* ``
 ``dW ~ N(0, diag(sigma_c^2 dt))`` (:attr:`System.wheel_increment_var`, m^2). The covariance of a
 step is ``Q = g0 diag(sigma_c^2 dt) g0^T``, proportional to ``dt``: over a fixed time the sum of
 ``T/dt`` steps' ``Q`` is the same for every ``dt`` (to the O(dt) Euler error in the heading along
-the way). The previous per-step model, ``Q = dt^2 g Sigma_w g^T`` with a fixed speed std, gave a
-noise per second growing with ``dt`` (a 50 s plan ended with 4.4x the trace at ``dt = 0.25`` as at
-``0.05``). The scenarios set ``sigma_c = 0.005 sqrt(0.05)`` m/sqrt(s): at the paper's
-``dt = 0.05`` that is exactly the former 0.005 m/s per-step speed std, so paper-scale runs keep
-their physics.
+the way). The scenarios set ``sigma_c = 0.005 sqrt(0.05)`` m/sqrt(s): a per-step speed std of
+0.005 m/s at the paper's ``dt = 0.05`` (why per second rather than per step, and what a per-step
+model measured: ``docs/decisions.md``).
 
 Measurements come at a sensor rate ``sensor_rate`` (Hz) that does not depend on ``dt`` either:
 after motion step ``k`` (at ``t_{k+1}``) the robots measure iff a sensor tick ``i / sensor_rate``
@@ -36,8 +34,8 @@ noise scaled with ``dt`` (one measurement per step with variance ``~ 1/dt``) bec
 a real sensor does and keeps the measurement model of eqs. (20), (23)-(26) unchanged; the price
 is a tick timing offset of at most ``dt``. The information a sensor delivers per second on a
 target it sees is ``sensor_rate / sigma_v^2``; the scenarios use 4 Hz (so the reduced profile's
-``dt = 0.25`` is allowed) with ``sigma_v = 0.02 sqrt(4 / 20)`` m, the same information per second
-as the former one-measurement-per-step 20 Hz (``dt = 0.05``) sensor of 0.02 m.
+``dt = 0.25`` is allowed) with ``sigma_v = 0.02 sqrt(4 / 20)`` m, the information per second of a
+20 Hz sensor of 0.02 m (one measurement per paper step of 0.05 s).
 ``sensor_rate=None`` measures after every step (a rate of ``1/dt``), which the filter tests use.
 
 Landmarks are static (``dp/dt = 0``), so the state Jacobian ``Phi`` is the identity outside the
@@ -60,13 +58,22 @@ landmarks in index order, then the other robots in index order; then observer ro
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import numpy as np
 
-from activeslam.core.arrays import asarray_like, index_like, namespace
+from activeslam.core.arrays import Array, asarray_like, index_like, namespace
 from activeslam.core.linalg import wrap_angle
+from activeslam.core.params import (
+    Boolean,
+    Integer,
+    ParameterError,
+    Real,
+    check,
+    validate_fields,
+)
 from activeslam.core.types import Measurements
-from activeslam.core.validation import as_finite_array, check_scalar
+from activeslam.core.validation import as_finite_array
 from activeslam.model import equations as model
 
 __all__ = ["System", "wrap_angle"]
@@ -125,9 +132,18 @@ class System:
     #: every method runs on numpy arrays and on torch tensors alike (``backend=torch``)
     array_api = True
 
-    def __post_init__(self):
-        n_robots = check_scalar("n_robots", self.n_robots, integer=True, minimum=1)
-        object.__setattr__(self, "n_robots", n_robots)
+    _parameter_constraints: ClassVar[dict] = {
+        "n_robots": [Integer(1)],
+        "dt": [Real(0, closed="neither")],
+        "wheel_base": [Real(0, closed="neither")],
+        "sensing_range": [Real(0, closed="neither")],
+        "robot_sensing": [Boolean()],
+        "sensor_rate": [Real(0, closed="neither"), None],
+    }
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
+        n_robots = self.n_robots
         lms = as_finite_array("landmarks", self.landmarks)
         if lms.size == 0:
             lms = np.zeros((0, 2))
@@ -136,32 +152,26 @@ class System:
         lms = lms.copy()
         lms.setflags(write=False)
         object.__setattr__(self, "landmarks", lms)
-        object.__setattr__(self, "dt", check_scalar("dt", self.dt, positive=True))
-        object.__setattr__(
-            self, "wheel_base", check_scalar("wheel_base", self.wheel_base, positive=True)
-        )
-        object.__setattr__(
-            self, "sensing_range", check_scalar("sensing_range", self.sensing_range, positive=True)
-        )
         if self.sensor_rate is not None:
-            rate = check_scalar("sensor_rate", self.sensor_rate, positive=True)
-            if self.dt > 1.0 / rate * (1.0 + 1e-9):
-                raise ValueError(
-                    f"dt: expected a step of at most 1/sensor_rate = {1.0 / rate:g} s "
+            rate = self.sensor_rate
+            if self.dt > 1.0 / rate * (1.0 + 1e-9):  # a relation: not one table entry
+                raise ParameterError.because(
+                    "dt",
+                    f"expected a step of at most 1/sensor_rate = {1.0 / rate:g} s "
                     f"(at most one measurement per step), got dt = {self.dt:g} s "
-                    f"with sensor_rate = {rate:g} Hz"
+                    f"with sensor_rate = {rate:g} Hz",
                 )
-            object.__setattr__(self, "sensor_rate", rate)
+
         for name in ("wheel_noise_density", "measurement_noise_std"):
             arr = _per_robot(name, getattr(self, name), n_robots)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
-        pairs = []
+        pair_list: list[tuple[int, int]] = []
         for r in range(n_robots):
-            pairs += [(r, n_robots + i) for i in range(lms.shape[0])]
+            pair_list += [(r, n_robots + i) for i in range(lms.shape[0])]
             if self.robot_sensing:
-                pairs += [(r, s) for s in range(n_robots) if s != r]
-        pairs = np.array(pairs, dtype=int).reshape(-1, 2)
+                pair_list += [(r, s) for s in range(n_robots) if s != r]
+        pairs = np.array(pair_list, dtype=int).reshape(-1, 2)
         pairs.setflags(write=False)
         object.__setattr__(self, "pairs", pairs)
         cols = np.array(
@@ -174,6 +184,7 @@ class System:
     # ------------------------------------------------------------------ layout
     @property
     def n_landmarks(self) -> int:
+        """Number of landmarks ``L``."""
         return self.landmarks.shape[0]
 
     @property
@@ -203,7 +214,7 @@ class System:
         ti = self.target_index(t)
         return np.array([3 * r, 3 * r + 1, 3 * r + 2, ti, ti + 1])
 
-    def stack_state(self, robot_poses, landmarks=None) -> np.ndarray:
+    def stack_state(self, robot_poses: Any, landmarks: Any = None) -> np.ndarray:
         """Build a state vector from ``(R, 3)`` poses and ``(L, 2)`` landmarks (default: true)."""
         poses = as_finite_array("robot_poses", robot_poses, shape=(self.n_robots, 3))
         lms = (
@@ -213,17 +224,18 @@ class System:
         )
         return np.concatenate([poses.ravel(), lms.ravel()])
 
-    def check_state(self, name: str, x) -> np.ndarray:
+    def check_state(self, name: str, x: Any) -> np.ndarray:
         """Validate a batch of states ``(K, n)``."""
         return as_finite_array(name, x, shape=(None, self.n))
 
-    def check_controls(self, name: str, u) -> np.ndarray:
+    def check_controls(self, name: str, u: Any) -> np.ndarray:
         """Validate controls ``(K, R, 2)`` holding ``(V, omega)`` per robot."""
         return as_finite_array(name, u, shape=(None, self.n_robots, 2))
 
     # ------------------------------------------------------------------ motion
     # Every method below is written once over the inputs' array namespace (numpy, or torch for
-    # ``backend=torch``: :mod:`activeslam.core.arrays`), with the equations of :mod:`activeslam.model.equations`.
+    # ``backend=torch``: :mod:`activeslam.core.arrays`), with the equations of
+    # :mod:`activeslam.model.equations`.
     def _robot_views(self, x):
         robots = x[:, : 3 * self.n_robots].reshape(x.shape[0], self.n_robots, 3)
         return robots[..., 0], robots[..., 1], robots[..., 2]
@@ -233,15 +245,18 @@ class System:
         robots = xp.stack([px, py, phi], axis=-1).reshape(x.shape[0], 3 * self.n_robots)
         return xp.concat([robots, x[:, 3 * self.n_robots :]], axis=1)
 
-    def motion(self, x, u):
-        """Noise-free motion ``f(x, u)``, eq. (17)/(22). ``x: (K, n)``, ``u: (K, R, 2)`` -> ``(K, n)``."""
+    def motion(self, x: Array, u: Array) -> Array:
+        """Noise-free motion ``f(x, u)``, eq. (17)/(22).
+
+        ``x: (K, n)``, ``u: (K, R, 2)`` -> ``(K, n)``.
+        """
         xp = namespace(x, u)
         px, py, phi = self._robot_views(x)
         return self._with_poses(
             xp, x, *model.motion(xp, px, py, phi, u[..., 0], u[..., 1], self.dt)
         )
 
-    def robot_jacobian_blocks(self, x, u):
+    def robot_jacobian_blocks(self, x: Array, u: Array) -> Array:
         """The 3x3 robot blocks of ``Phi = df/dx``: ``(K, R, 3, 3)``."""
         xp = namespace(x, u)
         _, _, phi = self._robot_views(x)
@@ -249,7 +264,7 @@ class System:
         one, zero = xp.ones_like(phi), xp.zeros_like(phi)
         return _blocks(xp, ((one, zero, a), (zero, one, b), (zero, zero, one)), phi)
 
-    def motion_jacobian(self, x, u):
+    def motion_jacobian(self, x: Array, u: Array) -> Array:
         """Dense ``Phi = df/dx``: ``(K, n, n)`` (identity outside the robot blocks)."""
         xp = namespace(x, u)
         F = _eye_batch(xp, x.shape[0], self.n, x)
@@ -270,7 +285,7 @@ class System:
         """``(2R, 2R)`` diagonal covariance of all robots' wheel-travel increments, m^2."""
         return np.diag(self.wheel_increment_var.ravel())
 
-    def noise_gain_blocks(self, x):
+    def noise_gain_blocks(self, x: Array) -> Array:
         """``g0(x_r)`` of eq. (18) without ``dt`` (it maps the wheel *travel* increments, m),
         per robot: ``(K, R, 3, 2)``.
         """
@@ -278,7 +293,7 @@ class System:
         _, _, phi = self._robot_views(x)
         return _blocks(xp, model.noise_gain(xp, phi, self.wheel_base), phi)
 
-    def noise_gain(self, x):
+    def noise_gain(self, x: Array) -> Array:
         """Dense ``G0(x)`` of eq. (22) (without ``dt``): ``(K, n, 2R)``."""
         xp = namespace(x)
         G = xp.zeros((x.shape[0], self.n, 2 * self.n_robots), dtype=x.dtype, **_device_kw(xp, x))
@@ -287,7 +302,7 @@ class System:
             G[:, 3 * r : 3 * r + 3, 2 * r : 2 * r + 2] = blocks[:, r]
         return G
 
-    def process_noise_blocks(self, x):
+    def process_noise_blocks(self, x: Array) -> Array:
         """Robot blocks of ``Q = g0 diag(sigma_c^2 dt) g0^T``: ``(K, R, 3, 3)`` (zero elsewhere)."""
         xp = namespace(x)
         _, _, phi = self._robot_views(x)
@@ -295,7 +310,7 @@ class System:
         gain = model.noise_gain(xp, phi, self.wheel_base)
         return _blocks(xp, model.process_noise(gain, var[:, 0], var[:, 1]), phi)
 
-    def process_noise(self, x):
+    def process_noise(self, x: Array) -> Array:
         """Dense ``Q = G0 diag(sigma_c^2 dt) G0^T``: ``(K, n, n)``."""
         xp = namespace(x)
         Q = xp.zeros((x.shape[0], self.n, self.n), dtype=x.dtype, **_device_kw(xp, x))
@@ -310,7 +325,7 @@ class System:
         """
         return self.perturbed_motion(x, u, rng.standard_normal((x.shape[0], self.n_robots, 2)))
 
-    def perturbed_motion(self, x, u, w):
+    def perturbed_motion(self, x: Array, u: Array, w: Array) -> Array:
         """``f(x, u) + G0(x) dW`` with ``dW = w sqrt(wheel_increment_var)`` from given standard
         normals ``w (K, R, 2)`` (so every backend can consume one noise stream).
         """
@@ -327,7 +342,7 @@ class System:
         (at ``t_{k+1}``), i.e. whether a sensor tick ``i / sensor_rate`` lies in
         ``(t_k, t_{k+1}]``. All True when ``sensor_rate`` is None.
         """
-        n_steps = check_scalar("n_steps", n_steps, integer=True, minimum=0)
+        n_steps = check("n_steps", n_steps, [Integer(0)])
         if self.sensor_rate is None:
             return np.ones(n_steps, dtype=bool)
         # ticks up to t_k, with a tolerance so that a tick landing on t_k (e.g. 5 * 0.05 * 4 = 1)
@@ -336,8 +351,11 @@ class System:
         return np.diff(ticks) > 0
 
     # ------------------------------------------------------------ measurements
-    def measure(self, x, j: int):
-        """Noise-free sighting ``h_j(x) = R(phi_r)^T (p_t - p_r)``: ``(K, 2)``, eqs. (20), (23)-(26)."""
+    def measure(self, x: Array, j: int) -> Array:
+        """Noise-free sighting ``h_j(x) = R(phi_r)^T (p_t - p_r)``: ``(K, 2)``.
+
+        Eqs. (20), (23)-(26).
+        """
         return self._relative(x[:, index_like(self.measurement_columns(j), x)])
 
     @staticmethod
@@ -352,14 +370,14 @@ class System:
         xp = namespace(sub)
         return xp.stack(model.relative_position(xp, *self._offset(sub)), axis=-1)
 
-    def measurement_jacobian_blocks(self, x, j: int):
+    def measurement_jacobian_blocks(self, x: Array, j: int) -> Array:
         """Nonzero columns of ``H_j`` (those of :meth:`measurement_columns`): ``(K, 2, 5)``."""
         xp = namespace(x)
         sub = x[:, index_like(self.measurement_columns(j), x)]
         rows = model.relative_position_jacobian(xp, *self._offset(sub))
         return xp.stack([xp.stack(row, axis=-1) for row in rows], axis=-2)
 
-    def measurement_jacobian(self, x, j: int):
+    def measurement_jacobian(self, x: Array, j: int) -> Array:
         """Dense ``H_j = dh_j/dx``: ``(K, 2, n)``."""
         xp = namespace(x)
         H = xp.zeros((x.shape[0], 2, self.n), dtype=x.dtype, **_device_kw(xp, x))
@@ -386,21 +404,22 @@ class System:
             self._device_index[key] = index_like(self._sighting_columns, x)
         return x[:, self._device_index[key]]
 
-    def measure_all(self, x):
+    def measure_all(self, x: Array) -> Array:
         """Noise-free ``h_j(x)`` for every sighting: ``(K, J, 2)``."""
         return self._relative(self._all_subs(x))
 
-    def visible(self, x):
+    def visible(self, x: Array) -> Array:
         """Which sightings are within ``sensing_range`` on the (true) state ``x``: ``(K, J)``
         (:func:`activeslam.model.equations.sensing_margin` ``>= 0``).
         """
         _, dx, dy = self._offset(self._all_subs(x))
         return model.sensing_margin(dx, dy, self.sensing_range) >= 0
 
-    def sample_measurements(self, x: np.ndarray, rng: np.random.Generator | None):
+    def sample_measurements(self, x: np.ndarray, rng: np.random.Generator | None) -> Measurements:
         """Noisy measurements of the true state ``x``; ``rng=None`` gives the noise-free ones.
 
-        Returns :class:`activeslam.core.types.Measurements` with ``z (K, J, 2)`` and ``visible (K, J)``.
+        Returns :class:`activeslam.core.types.Measurements` with ``z (K, J, 2)`` and
+        ``visible (K, J)``.
         """
         z = self.measure_all(x)
         if rng is not None:

@@ -6,10 +6,10 @@
 
 ``CostTerms.total`` is ``(K,)`` and ``CostTerms.terms`` holds at least ``goal``,
 ``uncertainty`` and ``control`` (each ``(K,)``). A cost does *not* judge feasibility: the planning
-problem does, once, for every cost (:meth:`activeslam.planning.problem.PlanningProblem.score`): a rollout
-that came closer to an obstacle than its safety circle (radius plus the scenario's planning
-``safety_margin``; the final evaluation uses the circle itself) is marked infeasible and its total
-set to ``+inf``, and so is a NaN total, so neither can ever be an elite.
+problem does, once, for every cost (:meth:`activeslam.planning.problem.PlanningProblem.score`): a
+rollout that came closer to an obstacle than its safety circle (radius plus the scenario's
+planning ``safety_margin``; the final evaluation uses the circle itself) is marked infeasible and
+its total set to ``+inf``, and so is a NaN total, so neither can ever be an elite.
 
 The built-in costs share one form (:class:`GoalUncertaintyControl`)::
 
@@ -17,8 +17,9 @@ The built-in costs share one form (:class:`GoalUncertaintyControl`)::
 
 with ``u = omega`` (the planned rotational speeds; ``V`` is constant) and differ in the
 uncertainty term, written on the belief-trajectory quantities both the numeric rollout
-(:class:`~activeslam.rollout.simulate.RolloutBatch`) and the symbolic one (:mod:`activeslam.planning.symbolic`)
-provide -- the final covariance ``Sigma_T`` and the accumulated information gain:
+(:class:`~activeslam.rollout.batch.RolloutBatch`) and the symbolic one
+(:mod:`activeslam.planning.symbolic`) provide -- the final covariance ``Sigma_T`` and the
+accumulated information gain:
 
 * *terminal trace* (the paper's cost, section VI-A; A-optimality): ``w_trace trace(Sigma_T)``;
 * *information gain* (the paper's discussion, after Sim and Roy)::
@@ -53,18 +54,26 @@ cost's YAML in ``conf/cost/`` only (one source of defaults).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
+from typing import Any, Protocol, cast, runtime_checkable
 
 import numpy as np
 
 from activeslam.core import ops
+from activeslam.core.arrays import Array
+from activeslam.core.params import Constraint, Options, Real, validated
 from activeslam.core.types import CostTerms
-from activeslam.core.validation import check_scalar
+from activeslam.model.scenario import Scenario
+from activeslam.rollout.batch import RolloutBatch
 
 __all__ = [
     "REQUIRED_TERMS",
     "Cost",
+    "CostProtocol",
     "CostTerms",
     "GoalUncertaintyControl",
+    "SymbolicCostProtocol",
+    "SymbolicUncertainty",
     "InformationGain",
     "LogDet",
     "MaxEigenvalue",
@@ -79,6 +88,60 @@ REQUIRED_TERMS = ("goal", "uncertainty", "control")
 #: where a covariance criterion is taken: the full state, or the robots' pose block
 OVER = ("state", "poses")
 
+#: a cost's symbolic uncertainty term: ``(cov, information_gain, scenario) -> expression``, on
+#: CasADi ``cov (n, n)`` and a scalar gain, or on torch ``cov (K, n, n)`` and gains ``(K,)``
+SymbolicUncertainty = Callable[[Array, Array, Scenario], Array]
+
+
+@runtime_checkable
+class CostProtocol(Protocol):
+    """The cost interface: a named callable from a batch of K rollouts to their cost terms.
+
+    The planning problem calls it once per batch and applies feasibility itself
+    (:meth:`activeslam.planning.problem.PlanningProblem.score`), so a cost only computes its
+    terms. :class:`Cost` (and every built-in cost) satisfies it; so may any plug-in object with
+    these two members.
+
+    Attributes:
+        name: short name used in result tables.
+    """
+
+    name: str
+
+    def __call__(self, batch: RolloutBatch, scenario: Scenario) -> CostTerms:
+        """The cost terms of K rollouts.
+
+        Args:
+            batch: the rollouts (``final_belief`` ``mean (K, n)``, ``cov (K, n, n)``,
+                ``final_true (K, n)``, ``information_gain (K,)``, ``control_sq (K,)``, ...).
+            scenario: the scenario they were planned for (``targets (R, 2)``, ``n_robots``).
+
+        Returns:
+            :class:`CostTerms` with ``total (K,)`` and ``terms`` holding at least
+            :data:`REQUIRED_TERMS` (``goal``, ``uncertainty``, ``control``), each ``(K,)``.
+        """
+        ...
+
+
+@runtime_checkable
+class SymbolicCostProtocol(CostProtocol, Protocol):
+    """A cost that also offers its uncertainty term to the gradient optimizers (casadi, scp,
+    torch_adam); see the module docstring for why the method must be in the cost's own class.
+    """
+
+    def symbolic_uncertainty(self, cov: Array, information_gain: Array, scenario: Scenario) -> Any:
+        """The uncertainty term as an expression of the final covariance and the gain.
+
+        Args:
+            cov: the final covariance, a CasADi ``(n, n)`` matrix, or torch ``(K, n, n)``.
+            information_gain: the accumulated gain, a CasADi scalar, or torch ``(K,)``.
+            scenario: the scenario (``n_robots`` for a pose-block criterion).
+
+        Returns:
+            A CasADi scalar expression, or a torch ``(K,)`` tensor.
+        """
+        ...
+
 
 class Cost(ABC):
     """The public cost protocol: ``cost(batch, scenario) -> CostTerms`` (see the module).
@@ -91,7 +154,7 @@ class Cost(ABC):
     name: str = "cost"
 
     @abstractmethod
-    def __call__(self, batch, scenario) -> CostTerms:
+    def __call__(self, batch: RolloutBatch, scenario: Scenario) -> CostTerms:
         """Terms of K rollouts: ``total (K,)`` and ``terms`` with :data:`REQUIRED_TERMS`."""
 
     def __repr__(self) -> str:
@@ -99,7 +162,7 @@ class Cost(ABC):
         return f"{type(self).__name__}({args})"
 
 
-def goal_term(batch, scenario) -> np.ndarray:
+def goal_term(batch: RolloutBatch, scenario: Scenario) -> np.ndarray:
     """``sum_r ||p*_r - p_r(T)||^2`` on the true final positions: ``(K,)``."""
     R = scenario.n_robots
     xy = batch.final_true[:, : 3 * R].reshape(batch.K, R, 3)[..., :2]
@@ -117,15 +180,22 @@ class GoalUncertaintyControl(Cost):
         goal_weight: weight of the squared goal distance (>= 0).
     """
 
-    def __init__(self, *, control_weight: float, goal_weight: float):
-        self.control_weight = check_scalar("cost.control_weight", control_weight, nonnegative=True)
-        self.goal_weight = check_scalar("cost.goal_weight", goal_weight, nonnegative=True)
+    _parameter_constraints: dict[str, list[Constraint]] = {
+        "control_weight": [Real(0)],
+        "goal_weight": [Real(0)],
+    }
+
+    @validated
+    def __init__(self, *, control_weight: float, goal_weight: float) -> None:
+        self.control_weight = control_weight
+        self.goal_weight = goal_weight
 
     @abstractmethod
-    def uncertainty(self, batch, scenario) -> np.ndarray:
+    def uncertainty(self, batch: RolloutBatch, scenario: Scenario) -> np.ndarray:
         """The (weighted) uncertainty term ``(K,)`` of a batch of rollouts."""
 
-    def __call__(self, batch, scenario) -> CostTerms:
+    def __call__(self, batch: RolloutBatch, scenario: Scenario) -> CostTerms:
+        """The total ``(K,)`` and its ``goal``, ``uncertainty`` and ``control`` terms."""
         goal = self.goal_weight * goal_term(batch, scenario)
         uncertainty = np.asarray(self.uncertainty(batch, scenario), dtype=float)
         control = 0.5 * self.control_weight * batch.control_sq
@@ -135,7 +205,7 @@ class GoalUncertaintyControl(Cost):
         )
 
 
-def symbolic_uncertainty_of(cost):
+def symbolic_uncertainty_of(cost: object) -> SymbolicUncertainty | None:
     """The cost's own ``symbolic_uncertainty`` method, or ``None`` when it has none.
 
     Only a method defined in the body of ``type(cost)`` itself counts, and only on a
@@ -151,18 +221,12 @@ def symbolic_uncertainty_of(cost):
         return None
     if "symbolic_uncertainty" not in cls.__dict__ or "uncertainty" not in cls.__dict__:
         return None
-    return cost.symbolic_uncertainty
+    return cast(SymbolicCostProtocol, cost).symbolic_uncertainty
 
 
-def _block(cov, over: str, n_robots: int):
+def _block(cov: Array, over: str, n_robots: int) -> Array:
     """``cov (..., n, n)`` (numpy, torch) or ``(n, n)`` (CasADi), or its robots' pose block."""
     return cov if over == "state" else ops.pose_block(cov, 3 * int(n_robots))
-
-
-def _check_over(over) -> str:
-    if over not in OVER:
-        raise ValueError(f"cost.over: expected one of {list(OVER)}, got {over!r}")
-    return over
 
 
 class TerminalTrace(GoalUncertaintyControl):
@@ -170,14 +234,19 @@ class TerminalTrace(GoalUncertaintyControl):
 
     name = "terminal_trace"
 
-    def __init__(self, *, w_trace: float, control_weight: float, goal_weight: float):
-        super().__init__(control_weight=control_weight, goal_weight=goal_weight)
-        self.w_trace = check_scalar("cost.w_trace", w_trace, nonnegative=True)
+    _parameter_constraints = {**GoalUncertaintyControl._parameter_constraints, "w_trace": [Real(0)]}
 
-    def uncertainty(self, batch, scenario) -> np.ndarray:
+    @validated
+    def __init__(self, *, w_trace: float, control_weight: float, goal_weight: float) -> None:
+        super().__init__(control_weight=control_weight, goal_weight=goal_weight)
+        self.w_trace = w_trace
+
+    def uncertainty(self, batch: RolloutBatch, scenario: Scenario) -> np.ndarray:
+        """``w_trace trace(Sigma_T)`` per rollout: ``(K,)``."""
         return self.w_trace * np.einsum("kii->k", batch.final_belief.cov)
 
-    def symbolic_uncertainty(self, cov, information_gain, scenario):
+    def symbolic_uncertainty(self, cov: Array, information_gain: Array, scenario: Scenario) -> Any:
+        """``w_trace trace(Sigma_T)`` of the symbolic final covariance ``cov``."""
         return self.w_trace * ops.trace(cov)
 
 
@@ -186,14 +255,19 @@ class InformationGain(GoalUncertaintyControl):
 
     name = "information_gain"
 
-    def __init__(self, *, w_info: float, control_weight: float, goal_weight: float):
-        super().__init__(control_weight=control_weight, goal_weight=goal_weight)
-        self.w_info = check_scalar("cost.w_info", w_info, nonnegative=True)
+    _parameter_constraints = {**GoalUncertaintyControl._parameter_constraints, "w_info": [Real(0)]}
 
-    def uncertainty(self, batch, scenario) -> np.ndarray:
+    @validated
+    def __init__(self, *, w_info: float, control_weight: float, goal_weight: float) -> None:
+        super().__init__(control_weight=control_weight, goal_weight=goal_weight)
+        self.w_info = w_info
+
+    def uncertainty(self, batch: RolloutBatch, scenario: Scenario) -> np.ndarray:
+        """``w_info`` times the accumulated information gain per rollout: ``(K,)``."""
         return self.w_info * batch.information_gain
 
-    def symbolic_uncertainty(self, cov, information_gain, scenario):
+    def symbolic_uncertainty(self, cov: Array, information_gain: Array, scenario: Scenario) -> Any:
+        """``w_info`` times the symbolic accumulated information gain."""
         return self.w_info * information_gain
 
 
@@ -210,19 +284,30 @@ class LogDet(GoalUncertaintyControl):
 
     name = "log_det"
 
-    def __init__(self, *, w_logdet: float, over: str, control_weight: float, goal_weight: float):
-        super().__init__(control_weight=control_weight, goal_weight=goal_weight)
-        self.w_logdet = check_scalar("cost.w_logdet", w_logdet, nonnegative=True)
-        self.over = _check_over(over)
+    _parameter_constraints = {
+        **GoalUncertaintyControl._parameter_constraints,
+        "w_logdet": [Real(0)],
+        "over": [Options(OVER)],
+    }
 
-    def uncertainty(self, batch, scenario) -> np.ndarray:
+    @validated
+    def __init__(
+        self, *, w_logdet: float, over: str, control_weight: float, goal_weight: float
+    ) -> None:
+        super().__init__(control_weight=control_weight, goal_weight=goal_weight)
+        self.w_logdet = w_logdet
+        self.over = over
+
+    def uncertainty(self, batch: RolloutBatch, scenario: Scenario) -> np.ndarray:
+        """``w_logdet log det(S)`` per rollout (``-inf`` for a singular ``S``, NaN if not PSD)."""
         S = _block(batch.final_belief.cov, self.over, scenario.n_robots)
         finite = np.all(np.isfinite(S), axis=(-2, -1))
         sign, logdet = np.linalg.slogdet(np.where(finite[:, None, None], S, 1.0))
         logdet = np.where(sign > 0, logdet, np.where(sign == 0, -np.inf, np.nan))
         return self.w_logdet * np.where(finite, logdet, np.nan)
 
-    def symbolic_uncertainty(self, cov, information_gain, scenario):
+    def symbolic_uncertainty(self, cov: Array, information_gain: Array, scenario: Scenario) -> Any:
+        """``w_logdet log det(S)`` of the symbolic final covariance (Cholesky form)."""
         return self.w_logdet * ops.log_det(_block(cov, self.over, scenario.n_robots))
 
 
@@ -236,12 +321,22 @@ class MaxEigenvalue(GoalUncertaintyControl):
 
     name = "max_eigenvalue"
 
-    def __init__(self, *, w_maxeig: float, over: str, control_weight: float, goal_weight: float):
-        super().__init__(control_weight=control_weight, goal_weight=goal_weight)
-        self.w_maxeig = check_scalar("cost.w_maxeig", w_maxeig, nonnegative=True)
-        self.over = _check_over(over)
+    _parameter_constraints = {
+        **GoalUncertaintyControl._parameter_constraints,
+        "w_maxeig": [Real(0)],
+        "over": [Options(OVER)],
+    }
 
-    def uncertainty(self, batch, scenario) -> np.ndarray:
+    @validated
+    def __init__(
+        self, *, w_maxeig: float, over: str, control_weight: float, goal_weight: float
+    ) -> None:
+        super().__init__(control_weight=control_weight, goal_weight=goal_weight)
+        self.w_maxeig = w_maxeig
+        self.over = over
+
+    def uncertainty(self, batch: RolloutBatch, scenario: Scenario) -> np.ndarray:
+        """``w_maxeig lambda_max(S)`` per rollout (NaN where ``S`` is not finite)."""
         S = _block(batch.final_belief.cov, self.over, scenario.n_robots)
         finite = np.all(np.isfinite(S), axis=(-2, -1))
         out = np.full(S.shape[0], np.nan)

@@ -6,15 +6,21 @@ same seed executes its plan on identical noise, so rows compare fairly (paired, 
 numbers), while different seeds draw independent noise, so an interval over seeds carries the
 evaluation's own variability and a pooled statistic over S seeds (e.g. the NEES of S*M runs) has
 S*M independent draws. (With one evaluation stream for every seed, seeds that end in the same
-plan would report the same number S times.) The metrics are the result table's (``docs/results.md``): cost terms are means
-over the runs; ``final_goal_error`` is the mean over runs and robots of the terminal distance to
-the target; ``final_trace`` the mean terminal ``trace(Sigma_T)``; ``final_position_rmse`` the RMSE
-of the estimated robot positions at ``T`` over runs and robots; ``nees`` the mean over runs of the
-full-state NEES at ``T`` (its expectation is ``n`` for a consistent filter, reported with
-``nees_dof``); sightings are per run; ``mutual_visibility_fraction`` is the share of *sensing* steps
-(those with a sensor tick) in which some pair of robots sees each other; a run that enters a safety circle costs ``inf``
-(``infeasible_fraction`` counts them; the planning ``safety_margin`` does not apply here); ``min_obstacle_clearance`` the smallest distance of any run's
-true path to an obstacle's safety circle (NaN without obstacles).
+plan would report the same number S times.) The metrics are the result table's
+(``docs/results.md``): cost terms are means over the collision-free runs (NaN when none is);
+``collision_rate`` the share of runs whose true path entered a safety circle; the other metrics
+are over all runs: ``final_goal_error`` is the mean over
+runs and robots of the terminal distance to the target; ``final_trace`` the mean terminal
+``trace(Sigma_T)``; ``final_position_rmse`` the RMSE of the estimated robot positions at ``T``
+over runs and robots; ``nees`` the mean over runs of the full-state NEES at ``T`` (its
+expectation is ``n`` for a consistent filter, reported with ``nees_dof``); sightings are per run;
+``mutual_visibility_fraction`` is the share of *sensing* steps (those with a sensor tick) in
+which some pair of robots sees each other; a run that enters a safety circle costs ``inf`` in
+the planning problem's scoring, so it is left out of the cost means and counted instead
+(``collision_rate``; ``infeasible_fraction``, kept for existing tables, also counts a run a cost
+itself marked infeasible; the planning ``safety_margin`` does not apply here);
+``min_obstacle_clearance`` the smallest distance of any run's true path to an obstacle's safety
+circle (NaN without obstacles).
 """
 
 from __future__ import annotations
@@ -33,8 +39,8 @@ def evaluation_seed(evaluation_seed: int, seed: int) -> tuple[int, int]:
 
 
 def evaluate_plan(
-    problem: PlanningProblem, theta: np.ndarray, runs: int, seed
-) -> tuple[dict, RolloutBatch]:
+    problem: PlanningProblem, theta: np.ndarray, runs: int, seed: int | tuple[int, int]
+) -> tuple[dict[str, float | int], RolloutBatch]:
     """Monte Carlo metrics of plan ``theta (m,)`` over ``runs`` noisy executions; ``seed``: an
     int or :func:`evaluation_seed`'s pair.
 
@@ -50,12 +56,22 @@ def evaluate_plan(
     est_xy = batch.final_belief.mean[:, : 3 * R].reshape(runs, R, 3)[..., :2]
     goal_dist = np.linalg.norm(true_xy - sc.targets, axis=-1)  # (runs, R)
     clearance = batch.min_clearance
+    feasible = np.asarray(terms.feasible, bool)
+    # the costs over the collision-free runs only: a run that entered a safety circle costs
+    # +inf, and one such run would make the mean, and every statistic of a sweep over it,
+    # infinite; the collision stays visible in collision_rate (docs/results.md)
+    free = feasible & np.isfinite(terms.total)
+
+    def mean_free(values) -> float:
+        return float(np.mean(np.asarray(values, float)[free])) if free.any() else float("nan")
+
     metrics = {
-        "cost_total": float(np.mean(terms.total)),
-        "cost_goal": float(np.mean(terms.terms["goal"])),
-        "cost_uncertainty": float(np.mean(terms.terms["uncertainty"])),
-        "cost_control": float(np.mean(terms.terms["control"])),
-        "infeasible_fraction": float(np.mean(~terms.feasible)),
+        "cost_total": mean_free(terms.total),
+        "cost_goal": mean_free(terms.terms["goal"]),
+        "cost_uncertainty": mean_free(terms.terms["uncertainty"]),
+        "cost_control": mean_free(terms.terms["control"]),
+        "collision_rate": float(np.mean(clearance <= 0.0)) if sc.obstacle_list else 0.0,
+        "infeasible_fraction": float(np.mean(~feasible)),
         "final_goal_error": float(goal_dist.mean()),
         "final_trace": float(np.mean(np.einsum("kii->k", batch.final_belief.cov))),
         "final_position_rmse": float(np.sqrt(np.mean(np.sum((true_xy - est_xy) ** 2, -1)))),

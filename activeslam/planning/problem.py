@@ -1,8 +1,8 @@
 """The planning problem every optimizer sees: plans ``theta (K, m)`` in, costs ``(K,)`` out.
 
 ``PlanningProblem`` ties a :class:`~activeslam.model.scenario.Scenario` (robots, landmarks, plan
-space), an :class:`~activeslam.estimators.base.Estimator` and a cost together. Optimizers only rely on the
-small protocol below (``dim``, ``lower``, ``upper``, ``init_mean``, ``init_std``,
+space), an :class:`~activeslam.estimators.base.Estimator` and a cost together. Optimizers only
+rely on the small protocol below (``dim``, ``lower``, ``upper``, ``init_mean``, ``init_std``,
 ``evaluate``), so test functions (quadratic, Rosenbrock) can stand in for it.
 
 ``evaluate`` counts every plan it rolls out in ``rollouts`` so that budgets are enforced and
@@ -12,12 +12,20 @@ reported in the same unit for every optimizer.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
 from activeslam.estimators.base import Estimator
 from activeslam.model.scenario import Scenario
-from activeslam.planning.costs import REQUIRED_TERMS, CostTerms
+from activeslam.planning.costs import (
+    REQUIRED_TERMS,
+    CostProtocol,
+    CostTerms,
+    GoalUncertaintyControl,
+)
+from activeslam.planning.space import SearchSpace
+from activeslam.planning.symbolic import SymbolicCore, SymbolicPlan, build_symbolic
 from activeslam.rollout.simulate import RolloutBatch, check_backend, check_device, simulate
 
 
@@ -41,18 +49,19 @@ class PlanningProblem:
             reference path), ``"numba"`` (require the kernel) or ``"torch"`` (the reference
             code on torch tensors, on ``device``).
         device: where ``backend="torch"`` computes, ``"cpu"`` (default) or ``"cuda"``
-            (:func:`activeslam.rollout.simulate.check_device`: a CUDA device without CUDA is an error).
+            (:func:`activeslam.rollout.simulate.check_device`: a CUDA device without CUDA is an
+            error).
     """
 
     scenario: Scenario
     estimator: Estimator
-    cost: object
+    cost: CostProtocol
     rollout_noise: bool = False
     chunk_size: int = 256
     backend: str = "auto"
     device: str = "cpu"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         # refused here, when the run is built, not at its first rollout
         check_backend(self.scenario.system, self.estimator, self.backend)
         self.device = check_device(self.backend, self.device)
@@ -65,10 +74,15 @@ class PlanningProblem:
         self.init_cov = self.scenario.initial_covariance()
         # ... drawn in end-point coordinates (activeslam/model/chart.py; None: the plan coordinates)
         self.chart = self.scenario.endpoint_chart()
+        # the standardized space every optimizer searches (activeslam/planning/space.py)
+        self.space = SearchSpace.of(
+            self.init_mean, self.init_cov, self.lower, self.upper, self.chart
+        )
         self.rollouts = 0
 
     @property
     def dim(self) -> int:
+        """Plan dimension ``m``."""
         return self.controls_map.dim
 
     def clip(self, thetas: np.ndarray) -> np.ndarray:
@@ -82,32 +96,34 @@ class PlanningProblem:
         time_sharpness: float | None = None,
         constraint_stride: int = 1,
         sensing: str = "sigmoid",
-    ):
+    ) -> SymbolicPlan:
         """The smoothed CasADi form of this problem for gradient methods (not counted here).
 
-        Returns a :class:`~activeslam.planning.symbolic.SymbolicPlan`: ``cost(theta)`` (a CasADi scalar
-        for an MX/SX/numeric ``theta (m, 1)``), ``constraints(theta)`` (obstacle clearances, a
-        list of ``(expr, lower, upper)``), and ready ``cost_function``,
+        Returns a :class:`~activeslam.planning.symbolic.SymbolicPlan`: ``cost(theta)`` (a CasADi
+        scalar for an MX/SX/numeric ``theta (m, 1)``), ``constraints(theta)`` (obstacle
+        clearances, a list of ``(expr, lower, upper)``), and ready ``cost_function``,
         ``cost_gradient_function``, ``constraint_function`` (+ ``lbg``, ``ubg``). ``sharpness``
-        (1/m, ``None``: :data:`~activeslam.planning.symbolic.DEFAULT_SHARPNESS`) smooths the sensing
-        range, ``time_sharpness`` (1/s, ``None``: ``sharpness * min V``) the segment
+        (1/m, ``None``: :data:`~activeslam.planning.symbolic.DEFAULT_SHARPNESS`) smooths the
+        sensing range, ``time_sharpness`` (1/s, ``None``: ``sharpness * min V``) the segment
         boundaries; ``constraint_stride`` checks the clearance every that many steps; ``sensing``
         (``"sigmoid"`` or ``"smoothstep"``) the sensing-range weight. The sharpness-independent
-        part (:class:`~activeslam.planning.symbolic.SymbolicCore`) is built once per problem and reused.
+        part (:class:`~activeslam.planning.symbolic.SymbolicCore`) is built once per problem and
+        reused.
         """
-        from activeslam.planning.symbolic import SymbolicCore, build_symbolic
-
+        # SymbolicCore refuses, naming the cost, one without a symbolic form
+        # (activeslam.planning.symbolic.check_symbolic_support)
+        cost = cast(GoalUncertaintyControl, self.cost)
         cache = self.__dict__.setdefault("_symbolic_cores", {})
         key = (id(self.scenario), id(self.cost), repr(self.cost), int(constraint_stride), sensing)
         if key not in cache:
             cache[key] = SymbolicCore(
                 self.scenario,
-                self.cost,
+                cost,
                 constraint_stride,
                 sensing=sensing,
                 estimator=self.estimator,
             )
-        return build_symbolic(self.scenario, self.cost, sharpness, time_sharpness, core=cache[key])
+        return build_symbolic(self.scenario, cost, sharpness, time_sharpness, core=cache[key])
 
     def simulate(
         self, thetas: np.ndarray, rng: np.random.Generator | None, record: bool = False

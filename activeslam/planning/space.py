@@ -4,7 +4,8 @@ A point ``z`` of the space is an ``m``-vector whose start distribution is exactl
 the distribution every built-in sampler (``random``, ``cem``, ``pi2``, ``cmaes``, ...) starts from.
 The map from ``z`` to a plan folds in everything a search would otherwise have to know:
 
-    u = c_0 + L z                  (L L^T = C_0: the shaped start covariance; c_0 its centre)
+    u = c_0 + L z                  (L = E Lambda^(1/2), C_0 = E Lambda E^T: the shaped start
+                                    covariance along its principal axes; c_0 its centre)
     u <- clip(u, lower, upper)     (the plan box, applied in these coordinates)
     theta = chart.to_plan(u)       (the end-point chart; the identity for a problem without one)
 
@@ -29,7 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["SearchSpace", "covariance_root"]
+__all__ = ["SearchSpace", "covariance_root", "principal_root"]
 
 
 def covariance_root(cov: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -37,10 +38,23 @@ def covariance_root(cov: NDArray[np.float64]) -> NDArray[np.float64]:
     singular, e.g. a shaped start with a zero direction).
     """
     try:
-        return np.linalg.cholesky(cov)
+        return np.asarray(np.linalg.cholesky(cov), dtype=np.float64)
     except np.linalg.LinAlgError:
         eigval, eigvec = np.linalg.eigh(0.5 * (cov + cov.T))
         return eigvec * np.sqrt(np.clip(eigval, 0.0, None))
+
+
+def principal_root(cov: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``L = E Lambda^(1/2)`` with ``cov = E Lambda E^T``: the root whose coordinates are the
+    principal axes of ``cov`` (``diag(sqrt(cov))`` itself for a diagonal ``cov``).
+
+    In these coordinates a covariance that is diagonal in ``cov``'s principal axes is diagonal,
+    so a diagonal search in ``z`` keeps the start's shape (``optimizer.covariance: diagonal``).
+    """
+    if not np.any(cov - np.diag(np.diag(cov))):
+        return np.diag(np.sqrt(np.clip(np.diag(cov), 0.0, None)))
+    eigval, eigvec = np.linalg.eigh(0.5 * (cov + cov.T))
+    return eigvec * np.sqrt(np.clip(eigval, 0.0, None))
 
 
 @dataclass(frozen=True)
@@ -88,7 +102,7 @@ class SearchSpace:
         lower, upper = np.asarray(lower, float), np.asarray(upper, float)
         start = np.clip(np.asarray(mean, float), lower, upper)
         centre = start if chart is None else chart.from_plan(start[None])[0]
-        return cls(centre, covariance_root(np.asarray(cov, float)), lower, upper, chart)
+        return cls(centre, principal_root(np.asarray(cov, float)), lower, upper, chart)
 
     @property
     def dim(self) -> int:

@@ -25,16 +25,23 @@ estimator (the UKF, a subclass, a plug-in), or a cost without its own ``symbolic
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import casadi as ca
 import numpy as np
 
 from activeslam.core.ops import casadi_ops
-from activeslam.core.validation import check_scalar
+from activeslam.core.params import Integer, Options, Real, check, validate_fields, validated
 from activeslam.estimators.ekf import EKF, JosephEKF
 from activeslam.model import equations as model
 from activeslam.planning.costs import symbolic_uncertainty_of
 from activeslam.rollout import smoothed
+
+if TYPE_CHECKING:
+    from activeslam.estimators.base import Estimator
+    from activeslam.model.scenario import Scenario
+    from activeslam.planning.costs import GoalUncertaintyControl, SymbolicUncertainty
+
 
 #: default sensing-range smoothing, 1/m: the sigmoid goes from 0.05 to 0.95 over +-0.3 m
 DEFAULT_SHARPNESS = 10.0
@@ -50,7 +57,7 @@ CASADI_OPS = casadi_ops()
 MODELLED_ESTIMATORS = (EKF, JosephEKF)
 
 
-def check_symbolic_support(cost, estimator=None):
+def check_symbolic_support(cost: object, estimator: Estimator | None = None) -> SymbolicUncertainty:
     """The cost's symbolic uncertainty term; ``ValueError`` naming ``cost`` or ``estimator``
     when the symbolic rollout does not model them (never a silent substitute).
     """
@@ -86,26 +93,27 @@ class SymbolicCore:
             (``None``: not checked, for callers that only want the EKF model).
     """
 
+    _parameter_constraints = {
+        "constraint_stride": [Integer(1)],
+        "skip_below": [Real(0)],
+        "sensing": [Options(set(model.SENSING_WEIGHTS))],
+    }
+
+    @validated
     def __init__(
         self,
-        scenario,
-        cost,
+        scenario: Scenario,
+        cost: GoalUncertaintyControl,
         constraint_stride: int = 1,
         skip_below: float = DEFAULT_SKIP_BELOW,
         sensing: str = "sigmoid",
-        estimator=None,
-    ):
+        estimator: Estimator | None = None,
+    ) -> None:
         self.symbolic_uncertainty = check_symbolic_support(cost, estimator)
         self.cost, self.scenario = cost, scenario
-        if sensing not in model.SENSING_WEIGHTS:
-            raise ValueError(
-                f"sensing: expected one of {sorted(model.SENSING_WEIGHTS)}, got {sensing!r}"
-            )
         self.sensing = sensing
-        self.skip_below = check_scalar("skip_below", skip_below, nonnegative=True)
-        self.constraint_stride = check_scalar(
-            "constraint_stride", constraint_stride, integer=True, minimum=1
-        )
+        self.skip_below = skip_below
+        self.constraint_stride = constraint_stride
         self.goal_weight = float(cost.goal_weight)
         self.control_weight = float(cost.control_weight)
         system = scenario.system
@@ -130,6 +138,7 @@ class SymbolicCore:
 
     @property
     def state_size(self) -> int:
+        """Length of a step's state: poses and turn rates ``4R``, packed covariance, two sums."""
         return 4 * self.R + self.n_cov + 2
 
     # ------------------------------------------------------------------- step
@@ -196,10 +205,15 @@ class SymbolicCore:
         P = self._unpacked(p)
         return ca.Function("predict", [pose, p], [self._packed(Phi @ P @ Phi.T + Q)])
 
-    def _geometry(self, pose, j):
-        """:func:`activeslam.rollout.smoothed.sighting_geometry` of sighting ``j`` at ``pose (3R,)``."""
+    def _geometry(self, pose: Any, j: int) -> tuple[Any, Any, Any]:
+        """:func:`activeslam.rollout.smoothed.sighting_geometry` of sighting ``j`` at
+        ``pose (3R,)``.
+        """
+        xs, ys, phis = ([pose[3 * r + i] for r in range(self.R)] for i in range(3))
         return smoothed.sighting_geometry(
-            *[[pose[3 * r + i] for r in range(self.R)] for i in range(3)],
+            xs,
+            ys,
+            phis,
             self.system.landmarks,
             self.system.pairs[j],
         )
@@ -248,7 +262,9 @@ class SymbolicCore:
         """
         R, dt = self.R, self.system.dt
         state, acc = ca.SX.sym("pose_state", 4 * R), ca.SX.sym("acc", R)
-        poses, omegas, means = [], [], []
+        poses: list[Any] = []
+        omegas: list[Any] = []
+        means: list[Any] = []
         for r in range(R):
             pose, omega, mean = smoothed.pose_step(
                 CASADI_OPS,
@@ -268,7 +284,7 @@ class SymbolicCore:
         )
 
     # -------------------------------------------------------------- controls
-    def accelerations(self, theta, time_sharpness):
+    def accelerations(self, theta: Any, time_sharpness: Any) -> Any:
         """Smoothed mean step accelerations ``(R, N)`` of ``theta (m, 1)``
         (:func:`activeslam.rollout.smoothed.step_accelerations` per robot).
         """
@@ -364,6 +380,7 @@ class SymbolicCore:
         )
 
     def default_time_sharpness(self, sharpness: float) -> float:
+        """Segment-boundary sharpness, 1/s: ``sharpness * min V`` (the same blur in metres)."""
         return float(sharpness) * float(self.speeds.min())
 
 
@@ -387,9 +404,13 @@ class SymbolicPlan:
     sharpness: float
     time_sharpness: float
 
-    def __post_init__(self):
-        self.sharpness = check_scalar("sharpness", self.sharpness, positive=True)
-        self.time_sharpness = check_scalar("time_sharpness", self.time_sharpness, positive=True)
+    _parameter_constraints: ClassVar[dict] = {
+        "sharpness": [Real(0, closed="neither")],
+        "time_sharpness": [Real(0, closed="neither")],
+    }
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
         core = self.core
         theta = ca.MX.sym("theta", core.dim)
         f = core.cost_function(theta, self.sharpness, self.time_sharpness)
@@ -405,17 +426,18 @@ class SymbolicPlan:
 
     @property
     def dim(self) -> int:
+        """Plan dimension ``m``."""
         return self.core.dim
 
     # ------------------------------------------------------- the shared interface
-    def cost(self, theta):
+    def cost(self, theta: Any) -> Any:
         """Smoothed cost of ``theta (m, 1)`` (MX, SX or numeric): a scalar expression. An MX
         ``theta`` keeps one call of the cost Function; an SX one inlines all ``N`` steps into one
         scalar graph (large for 1000+ steps: prefer MX or :attr:`cost_gradient_function`).
         """
         return self.core.cost_function(theta, self.sharpness, self.time_sharpness)
 
-    def constraints(self, theta) -> list:
+    def constraints(self, theta: Any) -> list[tuple[Any, float, float]]:
         """Obstacle clearances: a list of ``(expr (n_steps, 1), lower, upper)``, one per robot
         and obstacle (robot-major): ``expr`` the squared distances to the obstacle centre at the
         checked steps (:attr:`SymbolicCore.constraint_steps`), ``lower = (radius +
@@ -425,7 +447,7 @@ class SymbolicPlan:
         D = self.core.clearance_function(theta, self.time_sharpness)
         return [(D[:, i], lo, np.inf) for i, lo in enumerate(self.core.constraint_lower)]
 
-    def torch_cost(self, thetas):
+    def torch_cost(self, thetas: Any) -> tuple[Any, Any]:
         """The smoothed cost of K plans on torch, for autograd: ``(cost (K,), violation (K,))``
         with ``violation`` the summed squared shortfall of the obstacle clearances
         (:func:`activeslam.rollout.smoothed.rollout`; ``thetas`` a float64 tensor ``(K, m)``).
@@ -436,7 +458,7 @@ class SymbolicPlan:
         return total, violation
 
     # ----------------------------------------------------------- numeric helpers
-    def terms(self, theta) -> dict:
+    def terms(self, theta: np.ndarray) -> dict[str, Any]:
         """Numeric smoothed terms of one plan ``theta (m,)``: ``total``, ``goal``,
         ``uncertainty``, ``control``, ``trace``, ``information_gain`` (floats), ``cov (n, n)``
         and ``poses (R, 3)`` at ``T``.
@@ -448,7 +470,7 @@ class SymbolicPlan:
                 "time_sharpness": self.time_sharpness,
             }
         )
-        terms = {
+        terms: dict[str, Any] = {
             k: float(res[k])
             for k in ("total", "goal", "uncertainty", "control", "trace", "information_gain")
         }
@@ -458,18 +480,19 @@ class SymbolicPlan:
 
 
 def build_symbolic(
-    scenario,
-    cost,
+    scenario: Scenario,
+    cost: GoalUncertaintyControl,
     sharpness: float | None = None,
     time_sharpness: float | None = None,
     constraint_stride: int = 1,
     core: SymbolicCore | None = None,
-    estimator=None,
+    estimator: Estimator | None = None,
 ) -> SymbolicPlan:
     """The :class:`SymbolicPlan` of a scenario and cost (``sharpness=None``: the default)."""
     core = core or SymbolicCore(scenario, cost, constraint_stride, estimator=estimator)
     sharpness = DEFAULT_SHARPNESS if sharpness is None else sharpness
-    sharpness = check_scalar("sharpness", sharpness, positive=True)
+    sharpness = check("sharpness", sharpness, [Real(0, closed="neither")])
+
     if time_sharpness is None:
         time_sharpness = core.default_time_sharpness(sharpness)
     return SymbolicPlan(core, sharpness, time_sharpness)

@@ -11,7 +11,8 @@ writes get fixed margins instead of an automatic layout pass (see :func:`_fixed_
   each robot (Figs. 3-5), from one noisy execution of the plan.
 * :func:`plot_trace`: trace of the covariance over time.
 * :func:`plot_overlay`: several runs' plans on one map, one colour per compared setting (the
-  report's plan overlays, :mod:`activeslam.reporting.report`); :func:`draw_map` is the map both share.
+  report's plan overlays, :mod:`activeslam.reporting.report`); :func:`draw_map` is the map both
+  share.
 * :func:`plot_plan_overlay`: compared conditions' plans on one map, each with its own faint
   lines and its robot-robot sightings drawn wider (the paper study's Figs. 1, 6, 7, 9, 11);
   :func:`plot_bounds`: the 3-sigma bound of each robot state over time with the first mutual
@@ -22,7 +23,9 @@ from __future__ import annotations
 
 import textwrap
 import weakref
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 import numpy as np
@@ -34,18 +37,23 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
+from numpy.typing import ArrayLike
 
 from activeslam.core.linalg import wrap_angle
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 SAMPLE_COLORS = ("tab:orange", "m", "tab:olive", "tab:cyan")
 BEST_COLORS = ("tab:blue", "tab:green", "tab:purple", "tab:brown")
 
 
-def _color(palette, r):
+def _color(palette: Sequence[str], r: int) -> str:
     return palette[r % len(palette)]
 
 
-def _subplots(nrows: int = 1, ncols: int = 1, **kwargs):
+# the axes: one Axes, or an array of them (matplotlib's subplots types them as Any)
+def _subplots(nrows: int = 1, ncols: int = 1, **kwargs: Any) -> tuple[Figure, Any]:
     """``(fig, axes)`` on a bare Agg canvas: no pyplot (not imported, no global figure
     registry, nothing to close), which is all a non-interactive figure needs.
     """
@@ -56,14 +64,14 @@ def _subplots(nrows: int = 1, ncols: int = 1, **kwargs):
 
 
 def _fixed_margins(
-    fig,
+    fig: Figure,
     title_lines: int,
     title_pt: float,
     left: float,
     bottom: float,
     right: float = 0.97,
     extra_top_pt: float = 8.0,
-    **space,
+    **space: float,
 ) -> None:
     """Fixed subplot margins, with room at the top for ``title_lines`` lines of ``title_pt``.
 
@@ -83,7 +91,7 @@ _FIXED: weakref.WeakSet = weakref.WeakSet()
 
 def plot_plan(
     path: Path,
-    scenario,
+    scenario: Any,  # a model Scenario (reporting imports only core, so it is not named here)
     best_poses: np.ndarray,
     sample_poses: np.ndarray | None,
     mutual: np.ndarray | None,
@@ -102,7 +110,7 @@ def plot_plan(
         for r in range(R):  # one collection per robot: one artist, not one per sampled plan
             ax.add_collection(
                 LineCollection(
-                    sample_poses[:, :, r, :2],
+                    list(sample_poses[:, :, r, :2]),
                     colors=_color(SAMPLE_COLORS, r),
                     linewidths=0.5,
                     alpha=0.25,
@@ -142,7 +150,9 @@ def plot_plan(
     return _save(fig, path)
 
 
-def draw_map(ax, landmarks: np.ndarray, sensing_range: float | None, obstacles: np.ndarray) -> None:
+def draw_map(
+    ax: Axes, landmarks: ArrayLike, sensing_range: float | None, obstacles: ArrayLike
+) -> None:
     """The scenario's fixed map on ``ax``: landmarks (black stars) with their dotted sensing
     circles (radius ``sensing_range``; ``None``: no circles), and each obstacle's safety circle
     (red dashed) with its centre.
@@ -175,7 +185,7 @@ def draw_map(ax, landmarks: np.ndarray, sensing_range: float | None, obstacles: 
         ax.plot(cx, cy, "r+", ms=8)
 
 
-def _finish_map(ax, title: str) -> None:
+def _finish_map(ax: Axes, title: str) -> None:
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -293,7 +303,9 @@ def plot_trace(path: Path, times: np.ndarray, trace: np.ndarray, title: str = ""
     return _save(fig, path)
 
 
-def wrap_title(title: str, fig, fontsize: float) -> str:
+# fig: a Figure; Any, as callers pass ax.figure (typed Figure | SubFigure, and only a Figure
+# has get_figwidth)
+def wrap_title(title: str, fig: Any, fontsize: float) -> str:
     """``title`` broken into lines that fit the width of ``fig`` at ``fontsize`` points (an
     average glyph is about 0.6 em wide; '|' separators are preferred break points).
     """
@@ -301,7 +313,7 @@ def wrap_title(title: str, fig, fontsize: float) -> str:
     return textwrap.fill(title, width=width_chars, break_long_words=False)
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig: Figure, path: Path) -> Path:
     """Write ``fig`` as a PNG, laid out by ``tight_layout`` unless it has fixed margins."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -319,17 +331,17 @@ def _save(fig, path: Path) -> Path:
 def robot_sightings_mask(visible: np.ndarray, pairs: np.ndarray, n_robots: int) -> np.ndarray:
     """``(N+1,)`` bool: steps with any robot-robot sighting (``pairs[j, 1] < n_robots``)."""
     pairs = np.asarray(pairs, int).reshape(-1, 2)
-    return np.asarray(visible, bool)[:, pairs[:, 1] < n_robots].any(axis=1)
+    return np.asarray(np.asarray(visible, bool)[:, pairs[:, 1] < n_robots].any(axis=1))
 
 
 def plot_plan_overlay(
     path: Path,
     plans: list[dict],
-    landmarks,
-    sensing_range,
-    starts,
-    targets,
-    obstacles=(),
+    landmarks: ArrayLike,
+    sensing_range: float | None,
+    starts: ArrayLike,
+    targets: ArrayLike,
+    obstacles: ArrayLike = (),
     title: str = "",
 ) -> Path:
     """Several plans on one map (e.g. Fig. 1: ``w = 0`` blue, with the trace red).

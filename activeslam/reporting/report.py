@@ -1,9 +1,10 @@
 """Ablation report of a sweep: ``python -m activeslam.report DIR`` writes ``DIR/report.md``.
 
-Input: the sweep's table ``DIR/results.parquet`` (one row per job, :mod:`activeslam.reporting.results`
-plus the sweep columns ``status``, ``error_type``, ``overrides``, ``run_dir``, ``job``), or, when
-the table is absent, the rows of the job folders below ``DIR`` (:func:`load_results`; a job
-folder with a ``.hydra/`` record but no ``result.parquet`` is a ``missing`` job).
+Input: the sweep's table ``DIR/results.parquet`` (one row per job,
+:mod:`activeslam.reporting.results` plus the sweep columns ``status``, ``error_type``,
+``overrides``, ``run_dir``, ``job``), or, when the table is absent, the rows of the job folders
+below ``DIR`` (:func:`load_results`; a job folder with a ``.hydra/`` record but no
+``result.parquet`` is a ``missing`` job).
 
 Output (``--out``, default ``DIR``): ``report.md`` and its figures in ``report_figures/``:
 
@@ -53,10 +54,13 @@ import os
 import shutil
 import sys
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
+from numpy.typing import ArrayLike
 from omegaconf import OmegaConf
 from scipy import stats
 
@@ -182,7 +186,7 @@ def _hydra_overrides(job_dir: Path) -> str:
     return " ".join(str(o) for o in overrides) if isinstance(overrides, list) else ""
 
 
-def job_folder(row, sweep_dir: Path) -> Path:
+def job_folder(row: pd.Series, sweep_dir: Path) -> Path:
     """A row's job folder: its ``run_dir``, or ``DIR/<job>`` when the sweep folder was moved."""
     run_dir = Path(str(row.get("run_dir", "") or ""))
     if str(run_dir) and run_dir.is_dir():
@@ -191,7 +195,7 @@ def job_folder(row, sweep_dir: Path) -> Path:
 
 
 # -------------------------------------------------------------------------------- factors
-def _level(value) -> str:
+def _level(value: object) -> str:
     """A printable, hashable level: numbers without numpy's repr, NaN as ``-``."""
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "-"
@@ -204,7 +208,7 @@ def _level(value) -> str:
     return str(value)
 
 
-def _sort_key(level: str):
+def _sort_key(level: str) -> tuple[int, float, str]:
     try:
         return (0, float(level), level)
     except ValueError:
@@ -274,7 +278,7 @@ def _label(factor: str) -> str:
 
 
 # ---------------------------------------------------------------------------------- stats
-def t_interval(values) -> tuple[float, float, float, int]:
+def t_interval(values: ArrayLike) -> tuple[float, float, float, int]:
     """``(mean, lower, upper, n)`` of the finite values: Student-t, 95%; NaN bounds if n < 2."""
     x = np.asarray(values, float)
     x = x[np.isfinite(x)]
@@ -312,7 +316,7 @@ def _fmt(x: float) -> str:
     return f"{x:.4g}"
 
 
-def _cell(values) -> str:
+def _cell(values: ArrayLike) -> str:
     """``mean [lower, upper] (n=..)`` of seed means, with a note of non-finite values."""
     mean, lo, hi, n = t_interval(values)
     if n == 0:
@@ -322,7 +326,7 @@ def _cell(values) -> str:
     return f"{_fmt(mean)} [{_fmt(lo)}, {_fmt(hi)}] (n={n})"
 
 
-def _md_escape(text) -> str:
+def _md_escape(text: object) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
@@ -334,6 +338,11 @@ def _table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 # -------------------------------------------------------------------------------- sections
 def factor_table(ok: pd.DataFrame, factor: str, metrics: list[str]) -> list[str]:
+    """Markdown lines: per level of ``factor``, each metric's mean over seeds with its interval.
+
+    Each level's cells are computed from that level's rows only; infinite values are left out
+    and counted, and a first row gives the rows (and seeds) per level.
+    """
     levels = _levels(ok, factor)
     level_of = ok[factor].map(_level)
     header = ["metric"] + [f"{_label(factor)} = {_short(lv)}" for lv in levels]
@@ -358,6 +367,11 @@ def factor_table(ok: pd.DataFrame, factor: str, metrics: list[str]) -> list[str]
 
 
 def nees_section(ok: pd.DataFrame, factors: list[str]) -> list[str]:
+    """Markdown lines: the NEES per combination of ``factors`` against its 95% chi-square band.
+
+    Each row's band comes from its ``nees_dof`` and ``evaluation_runs``; the table gives the
+    mean over seeds, the expected ``n`` and how many rows fall inside their band.
+    """
     if "nees" not in ok or "nees_dof" not in ok or "evaluation_runs" not in ok:
         return ["The table has no `nees` / `nees_dof` / `evaluation_runs` columns."]
     nees = pd.to_numeric(ok["nees"], errors="coerce").astype(float)
@@ -480,7 +494,7 @@ def convergence_figure(
     line_factors = [f for f in factors if f != "scenario"]
     if "optimizer" not in line_factors and "optimizer" in ok:
         line_factors = ["optimizer", *line_factors]
-    curves = {}  # (scenario, line label) -> list of (rollouts, best)
+    curves: dict[tuple[Any, str], list[Any]] = {}  # (scenario, label) -> [(rollouts, best)]
     missing = []
     for _, row in ok.iterrows():
         hist_path = job_folder(row, sweep_dir) / "history.parquet"
@@ -559,7 +573,8 @@ def overlay_figures(
         rows = ok[scen_col == scen]
         levels = _levels(rows, factor) if factor else ["all runs"]
         level_of = rows[factor].map(_level) if factor else pd.Series("all runs", rows.index)
-        plans, base = [], None
+        plans: list[Any] = []
+        base: dict[str, Any] | None = None
         for i, lv in enumerate(levels):
             sel = rows[level_of == lv]
             cost = pd.to_numeric(sel.get("cost_total"), errors="coerce").astype(float)
@@ -583,7 +598,7 @@ def overlay_figures(
             if poses:
                 label = f"{_label(factor)} = {lv}" if factor else lv
                 plans.append((f"{label} ({len(poses)} runs)", PALETTE[i % len(PALETTE)], poses, 0))
-        if not plans:
+        if not plans or base is None:  # base: read with the first plan
             continue
         name = f"overlay_{_slug(scen)}.png"
         sr = base["sensing_range"]
@@ -611,6 +626,7 @@ def _slug(text: str) -> str:
 
 
 def failures_section(table: pd.DataFrame) -> list[str]:
+    """Markdown lines: one table row per job whose status is not ``ok`` (error and overrides)."""
     bad = table[table["status"] != "ok"]
     if bad.empty:
         return ["Every job finished with status `ok`."]
@@ -682,7 +698,14 @@ def build_report(
     return out / "report.md"
 
 
-def _write(table, sweep_dir, factors, metrics, overlay, tmp: Path):
+def _write(
+    table: pd.DataFrame,
+    sweep_dir: Path,
+    factors: list[str],
+    metrics: list[str],
+    overlay: str | None,
+    tmp: Path,
+) -> None:
     fig_dir = tmp / FIGURES
     fig_dir.mkdir()
     ok = table[table["status"] == "ok"].copy()
@@ -707,8 +730,9 @@ def _write(table, sweep_dir, factors, metrics, overlay, tmp: Path):
         (
             "Each job is one planning run: an optimizer searches a plan for a scenario, and the "
             "best plan is scored by a Monte Carlo evaluation (noisy executions on noise drawn "
-            "from the evaluation seed and the job's seed: the same for every job of one seed). A *factor* is a setting that varies "
-            "between jobs; the *seed* (which seeds the optimizer) is the replication."
+            "from the evaluation seed and the job's seed: the same for every job of one seed). "
+            "A *factor* is a setting that varies between jobs; the *seed* (which seeds the "
+            "optimizer) is the replication."
         ),
         "",
         (
@@ -754,7 +778,7 @@ def _write(table, sweep_dir, factors, metrics, overlay, tmp: Path):
     md += ["## Factor tables", ""]
     if ok.empty:
         md += ["No job finished with status `ok`: there is nothing to tabulate.", ""]
-    table_factors = (factors or [None]) if not ok.empty else []
+    table_factors: Sequence[str | None] = (factors or [None]) if not ok.empty else []
     for factor in table_factors:
         if factor is None:
             ok_all = ok.assign(_all="all jobs")
@@ -865,7 +889,8 @@ def _write(table, sweep_dir, factors, metrics, overlay, tmp: Path):
     (tmp / "report.md").write_text("\n".join(md))
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
+    """The command line ``python -m activeslam.report DIR``; returns the exit status."""
     parser = argparse.ArgumentParser(
         prog="python -m activeslam.report",
         description="Write report.md (factor tables with 95% intervals over seeds, paired "

@@ -4,9 +4,9 @@ A row is a flat mapping: the four group choices, ``seed``, the job's identity (`
 ``job``, ``overrides``, ``run_dir``, ``started_at``, ``config_hash``, ``activeslam_version``,
 ``git_commit``), every other config value flattened to ``cfg.<dotted.key>`` (lists and mappings
 inside a value are stored as JSON text so that every column is a scalar), ``status`` /
-``error_type`` / ``error``, and the metrics of :mod:`activeslam.planning.evaluation` plus the optimizer's
-compute (``rollouts``, ``iterations``, ``wall_time_s``). A failed run still writes its row, with
-``status = "failed"`` and the error, and NaN metrics: it never looks like a success.
+``error_type`` / ``error``, and the metrics of :mod:`activeslam.planning.evaluation` plus the
+optimizer's compute (``rollouts``, ``iterations``, ``wall_time_s``). A failed run still writes its
+row, with ``status = "failed"`` and the error, and NaN metrics: it never looks like a success.
 
 Rows of different runs go into one table (:func:`write_table`). A config value can change type
 between runs (``cfg.optimizer.sharpness`` is null for one optimizer, a number or a list for
@@ -18,19 +18,23 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Iterable, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
 GROUPS = ("scenario", "estimator", "cost", "optimizer")
 
-#: metric columns every row has (NaN when the run failed)
+#: metric columns every row has (NaN when the run failed); the cost columns are means over the
+#: collision-free evaluation runs, ``collision_rate`` the share that entered a safety circle
 METRIC_COLUMNS = (
     "cost_total",
     "cost_goal",
     "cost_uncertainty",
     "cost_control",
+    "collision_rate",
     "infeasible_fraction",
     "final_goal_error",
     "final_trace",
@@ -67,7 +71,7 @@ STATUSES = ("ok", "failed", "missing")
 _INT64 = (-(2**63), 2**63 - 1)
 
 
-def flatten(mapping, prefix: str = "") -> dict:
+def flatten(mapping: Mapping[str, Any], prefix: str = "") -> dict:
     """``{"a": {"b": 1}, "c": [1, 2]}`` -> ``{"a.b": 1, "c": "[1, 2]"}``."""
     out = {}
     for key, value in mapping.items():
@@ -81,7 +85,7 @@ def flatten(mapping, prefix: str = "") -> dict:
     return out
 
 
-def _seed(value):
+def _seed(value: object) -> int | None:
     """The seed column holds int64 seeds only; anything else (a bad seed) is left out as None."""
     if (
         isinstance(value, (int, np.integer))
@@ -126,7 +130,7 @@ def make_row(
     return row
 
 
-def _kind(value) -> str | None:
+def _kind(value: object) -> str | None:
     if value is None or (isinstance(value, float) and np.isnan(value)):
         return None
     if isinstance(value, (bool, np.bool_)):
@@ -140,7 +144,7 @@ def _kind(value) -> str | None:
     return "text"
 
 
-def _json_text(value):
+def _json_text(value: object) -> str | None:
     if _kind(value) is None:
         return None
     if isinstance(value, np.generic):
@@ -185,7 +189,7 @@ def write_row(row: dict, path: Path) -> Path:
     return _atomic_parquet(pd.DataFrame([row]), path)
 
 
-def write_table(rows, path: Path) -> Path:
+def write_table(rows: pd.DataFrame | Iterable[Mapping[str, Any]], path: Path) -> Path:
     """Write many rows (dicts or a DataFrame) to ``path`` (parquet) and a ``.csv`` beside it."""
     table = normalize(rows if isinstance(rows, pd.DataFrame) else pd.DataFrame(list(rows)))
     path = _atomic_parquet(table, path)

@@ -47,4 +47,5 @@ class RolloutBatch:
 
     @property
     def K(self) -> int:
+        """Number of rollouts in the batch."""
         return self.final_true.shape[0]

@@ -1,12 +1,12 @@
 """Compiled belief rollout for the EKF, the Joseph EKF and the local-sigma-point UKF (numba).
 
-:func:`activeslam.rollout.simulate.simulate` on its reference path runs K rollouts step by step over the
-whole batch: every step touches all K covariances (``K n^2`` doubles, far more than a core's
-cache at K = 200), so the batched numpy path streams the covariances through memory several
-times per step and pays Python overhead per sighting. This kernel turns the loops around: each
-thread takes one sample and runs it through a block of time steps, so that sample's ``n x n``
-covariance (15 kB at n = 43) stays in the L1/L2 cache for the whole block, and the samples are
-spread over the cores with ``prange``.
+:func:`activeslam.rollout.simulate.simulate` on its reference path runs K rollouts step by step over
+the whole batch: every step touches all K covariances (``K n^2`` doubles, far more than a core's
+cache at K = 200), so the batched numpy path streams the covariances through memory several times
+per step and pays Python overhead per sighting. This kernel turns the loops around: each thread
+takes one sample and runs it through a block of time steps, so that sample's ``n x n`` covariance
+(15 kB at n = 43) stays in the L1/L2 cache for the whole block, and the samples are spread over the
+cores with ``prange``.
 
 **Only the upper triangle is updated.** The covariance is exactly symmetric on the reference
 path (every correction there is computed from commuting products), so an entry ``(j, i)`` would
@@ -17,8 +17,9 @@ once, at the end of the block. That halves the ``O(n^2)`` work of every sighting
 ``P[min(c, i), max(c, i)]``.
 
 The arithmetic is the structured path of :mod:`activeslam.estimators.ekf` (and the local path of
-:mod:`activeslam.estimators.ukf`), operation for operation in the same order, so the kernel reproduces the
-numpy reference to round-off (``tests/test_kernel.py`` checks 1e-12 on every scenario):
+:mod:`activeslam.estimators.ukf`), operation for operation in the same order, so the kernel
+reproduces the numpy reference to round-off (``tests/test_kernel.py`` checks 1e-12 on every
+scenario):
 
 * EKF predict, eq. (11): ``Phi P Phi^T + Q``. ``Phi`` is the identity but for the ``x_r, y_r``
   rows' heading entries ``a_r = -V sin(phi) dt``, ``b_r = V cos(phi) dt``: on the robot-landmark
@@ -32,12 +33,13 @@ numpy reference to round-off (``tests/test_kernel.py`` checks 1e-12 on every sce
   ``P - V V^T`` with ``V^T = L^-1 U^T`` (closed-form 2x2 Cholesky of ``S``; the gain form
   ``P - (K U^T + U K^T)/2`` if ``S`` is not positive definite); Joseph form
   ``P + K Z^T + Z K^T`` with ``Z = K S / 2 - U``.
-* UKF (:class:`activeslam.estimators.ukf.UKF` with ``local=True``): predict on the sigma points of the
-  ``3R``-dimensional robot marginal, the robot-landmark block by the statistical linearisation
-  ``A = Wc_1 c D^T L^-1`` (the derivation is in :mod:`activeslam.estimators.ukf`); update per sighting on
-  the 11 sigma points of the five touched states, which gives an effective ``H~`` (``2 x 5``)
-  and the sigma-point ``S``, then exactly the EKF's rank-2 ``P - V V^T`` correction. So the UKF
-  costs an EKF's ``O(n^2)`` per sighting plus ``O(1)`` sigma-point work.
+* UKF (:class:`activeslam.estimators.ukf.UKF` with ``local=True``): predict on the sigma points of
+  the ``3R``-dimensional robot marginal, the robot-landmark block by the statistical
+  linearisation ``A = Wc_1 c D^T L^-1`` (the derivation is in :mod:`activeslam.estimators.ukf`);
+  update per sighting on the 11 sigma points of the five touched states, which gives an
+  effective ``H~`` (``2 x 5``) and the sigma-point ``S``, then exactly the EKF's rank-2
+  ``P - V V^T`` correction. So the UKF costs an EKF's ``O(n^2)`` per sighting plus ``O(1)``
+  sigma-point work.
 
 The noise is not drawn here: the caller passes the standard-normal draws of a block of steps in
 the reference's order (per step: wheel increments ``(K, R, 2)``, then measurement noise
@@ -58,12 +60,20 @@ loop; written as ``range(i, n)`` on the full row it stayed scalar.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
 import numba
 import numpy as np
 from numba import njit, prange
 
 from activeslam.core.types import Belief
 from activeslam.rollout.batch import Recording, RolloutBatch
+
+if TYPE_CHECKING:
+    from activeslam.estimators.base import Estimator
+    from activeslam.model.scenario import Obstacle
+    from activeslam.model.system import System
 
 #: estimator codes of the kernel (``mode``)
 EKF_MODE, JOSEPH_MODE, UKF_MODE = 0, 1, 2
@@ -246,7 +256,7 @@ def rollout_block(
     K, n = m.shape
     B, R = controls.shape[1], controls.shape[2]
     J = cols.shape[0]
-    O = radii.shape[0]
+    n_obstacles = radii.shape[0]
     nr = 3 * R
     joseph = mode == JOSEPH_MODE
     ukf = mode == UKF_MODE
@@ -434,7 +444,7 @@ def rollout_block(
                     mk[3 * r + 2] += om * dt
             # ---------------- clearance of the true robots
             for r in range(R):
-                for o in range(O):
+                for o in range(n_obstacles):
                     dx = tk[3 * r] - centers[o, 0]
                     dy = tk[3 * r + 1] - centers[o, 1]
                     d = np.sqrt(dx * dx + dy * dy) - radii[o]
@@ -640,8 +650,8 @@ def rollout_block(
 #: noise draws per compiled block are capped at this many doubles (bounds the memory)
 NOISE_BLOCK_DOUBLES = 1 << 21  # 16 MB
 #: compiled rollouts of fewer sample-steps than this run on one thread: that is a few ms of work,
-#: while starting the parallel region costs microseconds on an idle machine but measured 8-24 ms
-#: on a loaded 2-core one (the second thread has to be scheduled before the region can finish)
+#: and on a loaded machine starting the parallel region can cost more than the work itself (the
+#: second thread has to be scheduled before the region can finish; numbers: docs/decisions.md)
 PARALLEL_MIN_SAMPLE_STEPS = 4096
 
 
@@ -651,10 +661,24 @@ def _ukf_weights(estimator, d: int) -> np.ndarray:
     return np.array([Wm[0], Wc[0], Wm[1], c], dtype=float)
 
 
-def simulate_batch(system, mode, estimator, truth, prior, controls, rng, obstacles, sense, record):
-    """The compiled rollout behind :func:`activeslam.rollout.simulate.simulate`, fed the reference's
-    noise stream; returns its :class:`~activeslam.rollout.simulate.RolloutBatch`, or ``None`` when a UKF
-    sigma-point covariance was not positive definite (the caller reruns on the reference path).
+def simulate_batch(
+    system: System,
+    mode: int,
+    estimator: Estimator,
+    truth: np.ndarray,
+    prior: Belief,
+    controls: np.ndarray,
+    # a np.random.Generator, or None (noise-free); Any, as the body tests it as `noisy`, which
+    # mypy does not narrow
+    rng: Any,
+    obstacles: Sequence[Obstacle],
+    sense: np.ndarray,
+    record: bool,
+) -> RolloutBatch | None:
+    """The compiled rollout behind :func:`activeslam.rollout.simulate.simulate`, fed the
+    reference's noise stream; returns its :class:`~activeslam.rollout.batch.RolloutBatch`, or
+    ``None`` when a UKF sigma-point covariance was not positive definite (the caller reruns on the
+    reference path).
     """
     K, N = controls.shape[:2]
     R, J = system.n_robots, system.n_measurements

@@ -33,26 +33,28 @@ sensing or not). The numpy path draws step by step; the compiled path draws a bl
 once as ``(steps, K*2R + K*2J)``, which is the same stream.
 
 Backends (``backend``): ``"numpy"`` runs the estimator's own ``predict`` / ``update`` (the
-reference, any :class:`~activeslam.estimators.base.Estimator`); ``"numba"`` runs the compiled kernel of
-:mod:`activeslam.rollout.kernel`, which exists for exactly the built-in :class:`~activeslam.estimators.ekf.EKF` and
-:class:`~activeslam.estimators.ekf.JosephEKF` on their structured path and :class:`~activeslam.estimators.ukf.UKF` on
-its local path, on the built-in :class:`~activeslam.model.system.System` (a subclass -- a user's
-plug-in -- may change the maths, so it never silently runs the built-in kernel), with or without
-``record``; ``"auto"`` (default) picks the kernel where it applies, the reference otherwise. ``"torch"`` runs the reference itself -- this
-module's loop, the :class:`~activeslam.model.system.System` methods and the estimator's ``predict`` /
-``update``, all written once on the array API (:mod:`activeslam.core.arrays`) -- on float64 torch
-tensors on ``device`` (``"cpu"`` or ``"cuda"``): one code, so it matches numpy to round-off
-(``tests/test_torch_backend.py``). It takes estimators and systems that declare ``array_api =
-True`` (every built-in estimator: the EKF, the Joseph EKF, the UKF and the Joseph UKF, on either
-of their paths; a plug-in opts in the same way, and one that does not is refused naming
-``backend``), draws the noise from the same numpy stream (moved to the device), and returns
-numpy arrays, as every backend does. Sighting visibility drives the filters' control flow and
-is read on the host once per step.
+reference, any :class:`~activeslam.estimators.base.Estimator`); ``"numba"`` runs the compiled
+kernel of :mod:`activeslam.rollout.kernel`, which exists for exactly the built-in
+:class:`~activeslam.estimators.ekf.EKF` and :class:`~activeslam.estimators.ekf.JosephEKF` on their
+structured path and :class:`~activeslam.estimators.ukf.UKF` on its local path, on the built-in
+:class:`~activeslam.model.system.System` (a subclass -- a user's plug-in -- may change the maths,
+so it never silently runs the built-in kernel), with or without ``record``; ``"auto"`` (default)
+picks the kernel where it applies, the reference otherwise. ``"torch"`` runs the reference
+itself -- this module's loop, the :class:`~activeslam.model.system.System` methods and the
+estimator's ``predict`` / ``update``, all written once on the array API
+(:mod:`activeslam.core.arrays`) -- on float64 torch tensors on ``device`` (``"cpu"`` or
+``"cuda"``): one code, so it matches numpy to round-off (``tests/test_torch_backend.py``). It
+takes estimators and systems that declare ``array_api = True`` (every built-in estimator: the
+EKF, the Joseph EKF, the UKF and the Joseph UKF, on either of their paths; a plug-in opts in the
+same way, and one that does not is refused naming ``backend``), draws the noise from the same numpy
+stream (moved to the device), and returns numpy arrays, as every backend does. Sighting visibility
+drives the filters' control flow and is read on the host once per step.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -62,6 +64,7 @@ from activeslam.core.types import Belief, Measurements
 from activeslam.estimators.base import Estimator
 from activeslam.estimators.ekf import EKF, JosephEKF
 from activeslam.estimators.ukf import UKF
+from activeslam.model.scenario import Obstacle
 from activeslam.model.system import System
 from activeslam.rollout.batch import Recording, RolloutBatch
 
@@ -86,7 +89,7 @@ def simulate(
     prior_cov: np.ndarray,
     controls: np.ndarray,
     rng: np.random.Generator | None = None,
-    obstacles=(),
+    obstacles: Sequence[Obstacle] = (),
     record: bool = False,
     backend: str = "auto",
     device: str = "cpu",
@@ -147,8 +150,8 @@ def simulate(
         )
         if out is not None:
             return out
-        if rng is not None:  # a UKF square root needed the reference's fallbacks: rerun there
-            rng.bit_generator.state = state
+        if rng is not None and state is not None:  # a UKF square root needed the reference's
+            rng.bit_generator.state = state  # fallbacks: rerun there
     # the reference loop, written once on the array API: numpy, or torch tensors on `device`
     if backend == "torch":
         import torch
@@ -253,7 +256,7 @@ def simulate(
     )
 
 
-def check_backend(system, estimator: Estimator, backend: str) -> None:
+def check_backend(system: System, estimator: Estimator, backend: str) -> None:
     """Raise a ``ValueError`` naming ``backend`` unless ``backend`` can run ``estimator`` on
     ``system`` (``"auto"`` and ``"numpy"`` run every estimator).
     """
@@ -273,7 +276,7 @@ def check_backend(system, estimator: Estimator, backend: str) -> None:
         )
 
 
-def torch_applies(system, estimator: Estimator) -> bool:
+def torch_applies(system: System, estimator: Estimator) -> bool:
     """Whether ``backend="torch"`` can run ``estimator`` on ``system``: both declare that they
     are written on the array API (``array_api = True``), so the reference code itself runs on
     torch tensors -- a plug-in opts in the same way.
@@ -281,7 +284,7 @@ def torch_applies(system, estimator: Estimator) -> bool:
     return bool(getattr(estimator, "array_api", False) and getattr(system, "array_api", False))
 
 
-def check_device(backend: str, device) -> str:
+def check_device(backend: str, device: object) -> str:
     """The validated ``device`` for ``backend``; ``ValueError`` naming ``device`` (or
     ``backend`` when torch is missing). numpy and numba compute on the CPU; torch on any device
     it knows, a CUDA one only where CUDA is available (never a silent fall-back to the CPU).
@@ -308,10 +311,13 @@ def kernel_applies(system: System, estimator: Estimator) -> bool:
     """Whether the compiled kernel reproduces ``estimator`` on ``system`` (exact types only)."""
     if type(system) is not System or not system.has_structure:
         return False
-    kind = type(estimator)
-    if kind is UKF:
+    if type(estimator) is UKF:
         return estimator.local
-    return kind in _KERNELS and estimator.structured
+    return (
+        isinstance(estimator, (EKF, JosephEKF))
+        and type(estimator) in _KERNELS
+        and estimator.structured
+    )
 
 
 def estimation_error(system: System, truth: np.ndarray, mean: np.ndarray) -> np.ndarray:

@@ -10,12 +10,13 @@ the two discontinuities of the exact model smoothed.
 
 The pieces of that rollout are the functions below, written once against an ops namespace
 ``xp`` (:mod:`activeslam.model.equations`'s: numpy, torch's array API, or
-:data:`activeslam.planning.symbolic.CASADI_OPS`, which also give ``matrix_transpose`` for the sighting
-update) on *components* (one array or CasADi scalar per quantity), and called by both loops over
-the steps: the CasADi graph of one plan (:class:`activeslam.planning.symbolic.SymbolicCore`, packed
-covariance, one ``casadi.Function`` per step) and the torch rollout of ``K`` plans at once
-(:func:`rollout`). So a change of the smoothed step is made here, once, and both follow. The model's equations themselves
-(motion, Jacobians, ``g0``, ``Q``, sensing margin, the smoothed indicators) are
+:data:`activeslam.planning.symbolic.CASADI_OPS`, which also give ``matrix_transpose`` for the
+sighting update) on *components* (one array or CasADi scalar per quantity), and called by both
+loops over the steps: the CasADi graph of one plan
+(:class:`activeslam.planning.symbolic.SymbolicCore`, packed covariance, one ``casadi.Function``
+per step) and the torch rollout of ``K`` plans at once (:func:`rollout`). So a change of the
+smoothed step is made here, once, and both follow. The model's equations themselves (motion,
+Jacobians, ``g0``, ``Q``, sensing margin, the smoothed indicators) are
 :mod:`activeslam.model.equations`'s, the ones the numpy filters evaluate.
 
 Per step ``k``::
@@ -33,7 +34,8 @@ Per step ``k``::
 
 ``P - U S^-1 U^T`` is the Joseph form, eq. (12), at the optimal gain (``K = U S^-1``:
 ``(I-KH)P(I-KH)^T + K R K^T = P - U S^-1 U^T``), so the rollout's covariance is the EKF's and
-the Joseph-form EKF's (the estimators it models, :data:`activeslam.planning.symbolic.MODELLED_ESTIMATORS`).
+the Joseph-form EKF's (the estimators it models,
+:data:`activeslam.planning.symbolic.MODELLED_ESTIMATORS`).
 
 Smoothing (``sharpness`` in 1/m; the exact model is the limit ``sharpness -> inf``):
 
@@ -74,8 +76,8 @@ the batched ``(K, n, n)`` covariance and ``(K,)`` gains; the built-in costs take
 Obstacles are not in the cost (the numpy cost makes a plan that enters a safety circle
 infinite): the clearances ``(x_r(t_k) - c_x)^2 + (y_r(t_k) - c_y)^2 >= (radius +
 safety_margin)^2`` (:func:`clearance_sq`) for every robot and obstacle at steps ``k = stride, 2
-stride, ..., N`` (and ``N``, :attr:`~activeslam.planning.symbolic.SymbolicCore.constraint_steps`) are
-IPOPT's and SCP's constraints, and torch_adam's penalty as the summed squared shortfall.
+stride, ..., N`` (and ``N``, :attr:`~activeslam.planning.symbolic.SymbolicCore.constraint_steps`)
+are IPOPT's and SCP's constraints, and torch_adam's penalty as the summed squared shortfall.
 
 ``tests/test_symbolic.py`` checks the CasADi rollout against the numpy model at sharp smoothing,
 ``tests/test_torch_adam.py`` the torch rollout against the CasADi one.
@@ -83,19 +85,29 @@ IPOPT's and SCP's constraints, and torch_adam's penalty as the summed squared sh
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
 
-from activeslam.core.arrays import index_like, to_numpy
+from activeslam.core.arrays import Array, Namespace, index_like, to_numpy
 from activeslam.model import equations as model
+from activeslam.model.controls import PiecewiseAcceleration
+from activeslam.model.scenario import Obstacle
+
+#: the sharpness-independent symbolic model, :class:`activeslam.planning.symbolic.SymbolicCore`
+#: (a layer above this one, so typed structurally: ``controls_map``, ``R``, ``S``, ``N``, ...)
+CoreLike = Any
 
 
 # --------------------------------------------------------------------- one step's maths
-def segment_ends(fractions, controls_map):
+def segment_ends(fractions: Sequence[Array], controls_map: PiecewiseAcceleration) -> list[Array]:
     """The ends ``e_i`` of segments ``1..S-1`` from their stick-breaking fractions ``v_i``
     (:meth:`activeslam.model.controls.PiecewiseAcceleration.split`): segment ``i`` takes
     ``min_duration`` plus the fraction ``v_i`` of the free time left.
     """
-    left, end, ends = controls_map.free_time, 0.0, []
+    left, end = controls_map.free_time, 0.0
+    ends: list[Array] = []
     for v in fractions:
         free = v * left
         left = left - free
@@ -104,7 +116,14 @@ def segment_ends(fractions, controls_map):
     return ends
 
 
-def step_accelerations(xp, params, controls_map, t0, t1, time_sharpness):
+def step_accelerations(
+    xp: Namespace,
+    params: Sequence[Array],
+    controls_map: PiecewiseAcceleration,
+    t0: Array,
+    t1: Array,
+    time_sharpness: Array,
+) -> Array:
     """One robot's smoothed mean step accelerations ``a_k`` (see the module).
 
     ``params`` are the robot's ``2S - 1`` plan parameters ``(v_1, a_1, ..., v_{S-1}, a_{S-1},
@@ -126,16 +145,33 @@ def step_accelerations(xp, params, controls_map, t0, t1, time_sharpness):
     return a
 
 
-def pose_step(xp, x, y, phi, omega, acc, speed, dt):
+def pose_step(
+    xp: Namespace,
+    x: Array,
+    y: Array,
+    phi: Array,
+    omega: Array,
+    acc: Array,
+    speed: Array,
+    dt: float,
+) -> tuple[tuple[Array, Array, Array], Array, Array]:
     """``((x', y', phi'), omega', omega_mean)``: the pose step at the step's mean turn rate
-    ``omega_mean = omega + acc dt / 2`` (:func:`activeslam.model.equations.motion`) and ``omega' = omega +
-    acc dt``.
+    ``omega_mean = omega + acc dt / 2`` (:func:`activeslam.model.equations.motion`) and
+    ``omega' = omega + acc dt``.
     """
     omega_mean = omega + 0.5 * dt * acc
     return model.motion(xp, x, y, phi, speed, omega_mean, dt), omega + acc * dt, omega_mean
 
 
-def prediction(xp, phi, speed, dt, wheel_base, var1, var2):
+def prediction(
+    xp: Namespace,
+    phi: Array,
+    speed: Array,
+    dt: float,
+    wheel_base: float,
+    var1: Array,
+    var2: Array,
+) -> tuple[tuple[Array, Array], tuple[tuple[Array, ...], ...]]:
     """What ``Phi P Phi^T + Q`` needs at the pre-step heading ``phi``: the off-identity entries
     ``(dx'/dphi, dy'/dphi)`` of the robot block of ``Phi`` and the 3x3 entries of its ``Q``
     (``var = sigma_c^2 dt``, eqs. 11, 17, 18).
@@ -146,7 +182,13 @@ def prediction(xp, phi, speed, dt, wheel_base, var1, var2):
     )
 
 
-def sighting_geometry(xs, ys, phis, landmarks, pair):
+def sighting_geometry(
+    xs: Sequence[Array],
+    ys: Sequence[Array],
+    phis: Sequence[Array],
+    landmarks: np.ndarray,
+    pair: Sequence[int] | np.ndarray,
+) -> tuple[Array, Array, Array]:
     """The observer's heading and the target offset ``(phi_r, dx, dy) = (phi_r, p_t - p_r)`` of
     the sighting ``pair = (observer, target)`` (a target index ``>= R`` is landmark ``t - R``;
     ``xs[r], ys[r], phis[r]`` the robots' pose components, ``landmarks (L, 2)``).
@@ -160,7 +202,9 @@ def sighting_geometry(xs, ys, phis, landmarks, pair):
     return phis[obs], tx - xs[obs], ty - ys[obs]
 
 
-def sighting_weight(xp, sensing, sharpness, dx, dy, sensing_range):
+def sighting_weight(
+    xp: Namespace, sensing: str, sharpness: Array, dx: Array, dy: Array, sensing_range: float
+) -> Array:
     """``s_j = weight(sharpness * margin_j)`` of a target offset ``(dx, dy)``; ``sensing`` names
     the weight in :data:`activeslam.model.equations.SENSING_WEIGHTS`.
     """
@@ -168,7 +212,17 @@ def sighting_weight(xp, sensing, sharpness, dx, dy, sensing_range):
     return model.SENSING_WEIGHTS[sensing](xp, sharpness * margin)
 
 
-def sighting_update(xp, P, u0, u1, s00, s01, s10, s11, weight):
+def sighting_update(
+    xp: Namespace,
+    P: Array,
+    u0: Array,
+    u1: Array,
+    s00: Array,
+    s01: Array,
+    s10: Array,
+    s11: Array,
+    weight: Array,
+) -> Array:
     """``P - s_j U S^-1 U^T`` from the columns ``u0, u1`` of ``U = P H_j^T`` and the entries of
     ``S = H_j P H_j^T + R_j`` (eq. 28): ``U S^-1 = (g0, g1)`` by the 2x2 adjugate, with the
     weight folded into the gains, ``P - g0 u0^T - g1 u1^T``.
@@ -179,17 +233,19 @@ def sighting_update(xp, P, u0, u1, s00, s01, s10, s11, weight):
     return P - (g0 @ xp.matrix_transpose(u0) + g1 @ xp.matrix_transpose(u1))
 
 
-def goal_distance_sq(xs, ys, targets):
+def goal_distance_sq(xs: Sequence[Array], ys: Sequence[Array], targets: np.ndarray) -> Array:
     """``sum_r ||p*_r - p_r||^2`` of the robots' final positions (components ``xs[r]``,
     ``ys[r]``) and targets ``(R, 2)``.
     """
-    total = 0.0
+    total: Array = 0.0
     for r, (x, y) in enumerate(zip(xs, ys, strict=True)):
         total = total + (x - float(targets[r, 0])) ** 2 + (y - float(targets[r, 1])) ** 2
     return total
 
 
-def cost_terms(core, goal_sq, P, information_gain, control_sq):
+def cost_terms(
+    core: CoreLike, goal_sq: Array, P: Array, information_gain: Array, control_sq: Array
+) -> tuple[Array, Array, Array, Array]:
     """``(total, goal, uncertainty, control)`` with the cost's weights and its own symbolic
     uncertainty term (``core``: the :class:`~activeslam.planning.symbolic.SymbolicCore`).
     """
@@ -207,7 +263,7 @@ def constraint_steps(horizon_steps: int, stride: int) -> np.ndarray:
     return np.array(steps)
 
 
-def clearance_sq(x, y, obstacle):
+def clearance_sq(x: Array, y: Array, obstacle: Obstacle) -> Array:
     """Squared distance of ``(x, y)`` to the obstacle's centre, m^2: constrained to be at least
     :func:`clearance_bound`.
     """
@@ -215,7 +271,7 @@ def clearance_sq(x, y, obstacle):
     return dx * dx + dy * dy
 
 
-def clearance_bound(obstacle, safety_margin: float) -> float:
+def clearance_bound(obstacle: Obstacle, safety_margin: float) -> float:
     """``(radius + safety_margin)^2``, m^2: the least :func:`clearance_sq` outside the safety
     circle.
     """
@@ -223,13 +279,13 @@ def clearance_bound(obstacle, safety_margin: float) -> float:
 
 
 # ---------------------------------------------------------------- the batched torch loop
-def _torch_namespace(like):
+def _torch_namespace(like: Array) -> Namespace:
     from array_api_compat import array_namespace
 
     return array_namespace(like)
 
 
-def accelerations(xp, core, thetas, time_sharpness):
+def accelerations(xp: Namespace, core: CoreLike, thetas: Array, time_sharpness: float) -> Array:
     """Smoothed mean step accelerations ``(K, R, N)`` of plans ``thetas (K, m)``
     (:func:`step_accelerations` per robot).
     """
@@ -254,7 +310,9 @@ def accelerations(xp, core, thetas, time_sharpness):
     )
 
 
-def rollout(core, thetas, sharpness: float, time_sharpness: float):
+def rollout(
+    core: CoreLike, thetas: Array, sharpness: float, time_sharpness: float
+) -> tuple[Array, Array, dict[str, Array]]:
     """``(total (K,), violation (K,), terms)`` of the smoothed problem for plans ``thetas``.
 
     ``thetas`` is a float64 torch tensor ``(K, m)`` (differentiable); ``terms`` holds
@@ -303,15 +361,15 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     robot = np.arange(R)
     ixy = index_like(np.concatenate([3 * robot, 3 * robot + 1]), thetas)
     iphi2 = index_like(np.concatenate([3 * robot + 2, 3 * robot + 2]), thetas)
-    # flat positions of the 3x3 robot blocks, ordered (i, l, r) as q_vals
+    # flat positions of the 3x3 robot blocks, ordered (i, j, r) as q_vals
     q_index = index_like(
         np.array(
-            [(3 * r + i) * n + 3 * r + l for i in range(3) for l in range(3) for r in range(R)]
+            [(3 * r + i) * n + 3 * r + j for i in range(3) for j in range(3) for r in range(R)]
         ),
         thetas,
     )
     q_vals = (
-        xp.stack([xp.broadcast_to(q[i][l], (K, N, R)) for i in range(3) for l in range(3)], axis=2)
+        xp.stack([xp.broadcast_to(q[i][j], (K, N, R)) for i in range(3) for j in range(3)], axis=2)
         .reshape(K, N, 9 * R)
         .unbind(1)
     )
@@ -321,10 +379,11 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     pairs = system.pairs
     sensing = index_like(np.flatnonzero(system.sensing_steps(N)) + 1, thetas)
     post = [[v[:, sensing, r] for r in range(R)] for v in (xs, ys, phis)]  # (K, sensing steps)
+    post3 = (post[0], post[1], post[2])  # three components, a fixed number of arguments
     phi_obs, dx, dy = (
         xp.stack(v, axis=-1)
         for v in zip(
-            *[sighting_geometry(*post, system.landmarks, pair) for pair in pairs], strict=True
+            *[sighting_geometry(*post3, system.landmarks, pair) for pair in pairs], strict=True
         )
     )
     w = sighting_weight(xp, core.sensing, sharpness, dx, dy, system.sensing_range)  # (K, ., J)
@@ -345,7 +404,7 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
     H, HT = H.unbind(1), xp.matrix_transpose(H).unbind(1)
     w_act = w[:, at[0], at[1]][..., None, None].unbind(1)  # M of (K, 1, 1)
     noise = [const(system.measurement_noise(j)) for j in range(len(pairs))]
-    updates_at = {}
+    updates_at: dict[int, list[int]] = {}
     for m, k in enumerate(steps_of):
         updates_at.setdefault(int(k), []).append(m)
 
@@ -362,7 +421,9 @@ def rollout(core, thetas, sharpness: float, time_sharpness: float):
             j = int(active[m, 1])
             U = P @ HT[m]  # P H^T, (K, n, 2)
             Sm = (H[m] @ U + noise[j]).reshape(K, 4, 1, 1).unbind(1)
-            P = sighting_update(xp, P, *U.split(1, dim=-1), *Sm, w_act[m])
+            u0, u1 = U.split(1, dim=-1)
+            s00, s01, s10, s11 = Sm
+            P = sighting_update(xp, P, u0, u1, s00, s01, s10, s11, w_act[m])
         P = 0.5 * (P + P.mT)  # the updates' round-off asymmetry, removed
         ig = ig + xp.linalg.trace(P) - trace_pred
 

@@ -20,4 +20,4 @@ score_iterates: 10     # plans per start scored by problem.evaluate (one batch):
 constraint_margin: 1.0e-3  # tighten each finite constraint bound by this x max(1, |bound|)
 constraint_stride: 10  # constrain obstacle clearance every this many steps (and the last)
 lbfgs_memory: 10       # L-BFGS history (IPOPT's limited_memory_max_history)
-ipopt_options: {}      # further IPOPT options by name, overriding ours (e.g. {mu_strategy: adaptive})
+ipopt_options: {}      # further IPOPT options by name, overriding ours ({mu_strategy: adaptive})

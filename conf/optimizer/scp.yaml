@@ -23,18 +23,11 @@ constraint_penalty: 1.0e4  # L1 weight of the slacks on linearised constraints (
 constraint_margin: 1.0e-3  # constraint bounds tightened by this * max(1, |bound|): a plan on a
                            # safety circle is discarded by the numeric check
 solver: CLARABEL        # cvxpy QP solver (installed): CLARABEL (interior point) or OSQP (ADMM)
-candidates: 4           # subproblems per iteration at radii r, grow*r (from 3 on), r*shrink,
-                        # r*shrink^2, ..., evaluated in one batch (a batched rollout's wall time
-                        # is mostly its per-step loop: benchmarks/bench_rollout.py)
-initial_samples: 0      # screen each start against this many draws around it (spread
-                        # init_std), one batch; begin at the lowest cost
-restarts: null          # extra starts after a start ends (SCP is local: the start picks the
-                        # basin; two_robot_obstacle's init_mean crosses the safety circle), run
-                        # by optimizers/multistart.py, each with all the budget left; null: until
-                        # the budget is spent (with 1, a start converged after 40-90% of a
-                        # 1000-rollout budget and the rest went unused)
+candidates: 4           # subproblems per iteration at radii r, grow*r, r*shrink, ... (one batch)
+initial_samples: 0      # screen each start against this many draws around it (spread init_std)
+restarts: null          # extra starts after a start ends (optimizers/multistart.py); null: until
+                        # the budget is spent (SCP is local: the start picks the basin)
 restart_samples: 50     # each restart: the best of this many draws from N(init_mean, init_std^2)
-sharpness: 100.0        # sensing-range smoothing of the symbolic form, 1/m (null: the problem's
-                        # default, 10): at 100 the smoothed cost matches the numeric one, so the
-                        # predicted reductions are trustworthy (10 and 30 stall on single_robot)
+sharpness: 100.0        # sensing-range smoothing, 1/m (null: the problem's default, 10); at 100
+                        # the smoothed cost matches the numeric one (docs/decisions.md)
 symbol: MX              # CasADi symbol type: MX (a folded rollout stays one call) or SX

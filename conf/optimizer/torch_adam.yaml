@@ -1,7 +1,7 @@
 # Batched gradient planner: projected Adam from many starts at once on the problem's smoothed
 # belief rollout, differentiated by torch autograd (optimizers/torch_adam.py; the rollout:
-# activeslam/rollout/smoothed.py). Each start's plans are scored by the same numpy evaluation as every
-# other optimizer's.
+# activeslam/rollout/smoothed.py). Each start's plans are scored by the same numpy evaluation as
+# every other optimizer's.
 _target_: activeslam.optimizers.torch_adam.TorchAdam
 starts: 4              # plans descending in parallel: the init mean and 3 draws from
                        # N(init_mean, init_std^2) (one backward pass serves them all)

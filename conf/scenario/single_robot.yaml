@@ -41,13 +41,11 @@ landmarks:
 sensing_range: 2.5        # m; chosen with the layout above
 wheel_base: 0.5           # m, the paper's alpha (a small differential-drive robot)
 # Wheel-speed noise per second (white noise density, m/sqrt(s); see activeslam/model/system.py):
-# 0.005 * sqrt(0.05) so that at the paper's dt = 0.05 one step has exactly the former per-step
-# speed std of 0.005 m/s (about 1.6% of V). Any dt now gives the same noise per second.
+# 0.005 * sqrt(0.05), a per-step speed std of 0.005 m/s (about 1.6% of V) at the paper's dt = 0.05.
 wheel_noise_density: 1.1180340e-3   # m/sqrt(s)
 # Relative-position sensor (a laser scanner, per axis) at a fixed rate, independent of dt.
-# 4 Hz allows the reduced profile's dt = 0.25 (dt <= 1/sensor_rate). Rule: keep the information
-# per second (rate / sigma^2) of the former 20 Hz (one per 0.05 s step) 0.02 m sensor:
-# sigma = 0.02 * sqrt(4 / 20).
+# 4 Hz allows the reduced profile's dt = 0.25 (dt <= 1/sensor_rate); sigma = 0.02 * sqrt(4 / 20)
+# gives the information per second (rate / sigma^2) of a 20 Hz sensor of 0.02 m.
 sensor_rate: 4.0               # Hz
 measurement_noise_std: 0.0089443 # m
 prior:
@@ -56,10 +54,8 @@ prior:
 obstacles: []
 safety_margin: 0.0
 robot_sensing: true
-min_duration: 0.5                 # s, shortest segment (durations: fractions of the free time, box [0, 1])
+min_duration: 0.5                 # s, shortest segment (durations: fractions of the free time)
 acceleration_bounds: [-0.05, 0.05] # rad/s^2
 duration_init_std: 2.0            # s
-acceleration_init_std: 0.005      # rad/s^2: gentle initial plans (0.01 gives loops that trap the search)
-endpoint_init_std: 0.5          # m, the weight rule's D_REF: the samplers' start distribution is shaped so
-                                 # that no direction moves an end point by more (first order;
-                                 # Scenario.initial_covariance; the same rule for every scenario)
+acceleration_init_std: 0.005      # rad/s^2: gentle start plans (0.01 gives loops that trap search)
+endpoint_init_std: 0.5          # m, D_REF: largest end-point spread of the start distribution

@@ -37,6 +37,4 @@ min_duration: 0.5
 acceleration_bounds: [-0.05, 0.05]
 duration_init_std: 2.0
 acceleration_init_std: 0.005     # as in single_robot
-endpoint_init_std: 0.5          # m, the weight rule's D_REF: the samplers' start distribution is shaped so
-                                 # that no direction moves an end point by more (first order;
-                                 # Scenario.initial_covariance; the same rule for every scenario)
+endpoint_init_std: 0.5          # m, as in single_robot

@@ -25,8 +25,6 @@ robots:
   # i.e. some goal error), which only the trace term pays: kept in sight, two robots without
   # landmarks end with ~10x less uncertainty (a 50 s parallel drive: trace 0.0086 against
   # 0.093 apart), so the trace-optimal plan splits later (paper Fig. 7 against Fig. 6).
-  # (The former layout turned the headings 1.1 rad apart: the robots were out of sight within
-  # 1 s and turning back cost more path than V*T leaves, so the trace term could not act.)
   - {start: [-0.3797, -0.6257, 0.2450], target: [15.0, 0.0], speed: 0.31, initial_omega: -0.008173}
   - {start: [-0.8647, 1.3146, 0.2450], target: [13.0, 8.0], speed: 0.31, initial_omega: 0.008173}
 landmarks: []
@@ -45,6 +43,4 @@ min_duration: 0.5
 acceleration_bounds: [-0.05, 0.05]
 duration_init_std: 2.0
 acceleration_init_std: 0.005     # as in single_robot
-endpoint_init_std: 0.5          # m, the weight rule's D_REF: the samplers' start distribution is shaped so
-                                 # that no direction moves an end point by more (first order;
-                                 # Scenario.initial_covariance; the same rule for every scenario)
+endpoint_init_std: 0.5          # m, as in single_robot

@@ -1,8 +1,7 @@
 # Paper, section VI-B, Fig. 11: an obstacle at [-1.5, 10] with safety radius 2 that no
 # trajectory may enter; targets p1* = [-7, 17] and p2* = [-4.5, 18]; horizon and V as in
 # two_robot_landmarks. Sensor, noise, prior and search settings as in every scenario. Starts and
-# landmarks are this scenario's own (they were two_robot_landmarks' until that layout was
-# redesigned for the meeting of Figs. 9-10): arcs made to pass on either side of the obstacle.
+# landmarks are this scenario's own: arcs made to pass on either side of the obstacle.
 name: two_robot_obstacle
 description: "Two robots to [-7, 17] and [-4.5, 18] around an obstacle (paper Fig. 11)"
 dt: 0.05
@@ -28,11 +27,8 @@ robots:
   - {start: [-1.0, 0.0, 2.8480], target: [-4.5, 18.0], speed: 0.3, initial_omega: -0.028937}
 landmarks:
   # two early along robot 1's way (on the right), 1.5 m left of its start arc at t = 10 s and
-  # 20 s: it sees landmarks first, robot 2 none. (The second was at [0.3, 5.2], 3.4 m from the
-  # arc, outside the 2.5 m range: one sighting of an unseen landmark removes its whole prior,
-  # 2 * 0.05^2 = 0.005 of the trace, so that layout hid a cliff worth a third of the start
-  # plan's cost 0.9 m beyond reach, which the samplers found on 2-4 of 10 seeds: a lottery,
-  # not a planning problem. Every landmark is now seen by the start plan.)
+  # 20 s: it sees landmarks first, robot 2 none. Every landmark is seen by the start plan (an
+  # unseen one within reach would be a cliff in the cost: docs/decisions.md).
   - [2.2, 3.0]
   - [2.2, 5.7]
   # one off robot 2's way on the left, reachable with a detour
@@ -63,6 +59,4 @@ min_duration: 0.5
 acceleration_bounds: [-0.05, 0.05]
 duration_init_std: 2.0
 acceleration_init_std: 0.005     # as in single_robot
-endpoint_init_std: 0.5          # m, the weight rule's D_REF: the samplers' start distribution is shaped so
-                                 # that no direction moves an end point by more (first order;
-                                 # Scenario.initial_covariance; the same rule for every scenario)
+endpoint_init_std: 0.5          # m, as in single_robot

@@ -1,6 +1,6 @@
 # @package _global_
-# Optimizers at equal compute (was studies/compare_optimizers.py): every optimizer (and the random floor) on the single
-# robot and the two robots with landmarks at reduced scale, the same budget of 1000 rollouts,
+# Optimizers at equal compute: every optimizer (and the random floor) on the single robot and
+# the two robots with landmarks at reduced scale, the same budget of 1000 rollouts,
 # seeds 0-4, the default estimator and cost, 10-run Monte Carlo evaluation: 50 jobs.
 #   python -m activeslam -m +study=compare_optimizers
 #   python -m activeslam -m +study=compare_optimizers budget.max_rollouts=2000   # other budget

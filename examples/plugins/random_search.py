@@ -1,21 +1,24 @@
 """A user's optimizer plug-in, written outside the package: adaptive random search.
 
-Each iteration perturbs the incumbent plan with Gaussian noise of one common step size (scaled
-per coordinate by the problem's initial std), keeps the best sample if it improves, and adapts
-the step: grow it after a success, shrink it after a failure (a batched 1/5th-success rule).
+It searches the standardized space every optimizer sees (``docs/plugins.md``): points ``z``
+whose start distribution is ``N(0, I)``, mapped to plans by the planning problem. Each iteration
+perturbs the incumbent ``z`` with ``N(0, step^2 I)``, keeps the best sample if it improves, and
+adapts the step: it grows after a success and shrinks after a failure (a batched 1/5th-success
+rule, Rechenberg 1973). The incumbent starts at the origin with ``step = 1``: exactly where the
+built-in samplers start.
 
-The base class does the bookkeeping: ``Optimizer.run`` scores the start plan, counts rollouts,
-iterations and wall time against the budget (this YAML's keys, or the shared ``budget.*``),
-keeps the best plan evaluated, stamps the history rows and assembles the result. The plug-in
-only searches; its history rows hold its own column, ``step``.
+The runner does the bookkeeping: it scores the start plan, counts rollouts, iterations and wall
+time against the budget (this YAML's ``max_*`` keys, or the shared ``budget.*``), keeps the best
+plan evaluated, writes the history and assembles the result. The plug-in only searches; its
+history rows hold its own column, ``step``.
 """
 
 import numpy as np
 
-from activeslam.optimizers.base import Budget, Optimizer, Outcome, finite_costs
 
+class RandomSearch:
+    """Adaptive random search: ``population`` perturbations of the incumbent per iteration."""
 
-class RandomSearch(Optimizer):
     name = "random_search"
 
     def __init__(
@@ -30,35 +33,30 @@ class RandomSearch(Optimizer):
         max_wall_time_s=None,
     ):
         if int(population) < 1:
-            raise ValueError(f"optimizer.population: expected >= 1, got {population!r}")
+            raise ValueError(f"population: expected an integer >= 1, got {population!r}")
         if not step > 0:
-            raise ValueError(f"optimizer.step: expected > 0, got {step!r}")
-        self.population, self.step = int(population), float(step)
+            raise ValueError(f"step: expected a number > 0, got {step!r}")
+        self.population, self.step0 = int(population), float(step)
         self.grow, self.shrink, self.min_step = float(grow), float(shrink), float(min_step)
-        self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
+        # the run's budget keys: the runner reads them (the shared budget.* keys win)
+        self.max_iterations, self.max_rollouts = max_iterations, max_rollouts
+        self.max_wall_time_s = max_wall_time_s
 
-    def minimize(self, problem, rng, callback=None):
-        # problem: the base's BudgetedProblem, start plan already scored
-        lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
-        scale = np.asarray(problem.init_std, float)
-        best, best_cost = problem.best_theta.copy(), problem.best_cost
-        step, it = self.step, 0
-        while step > self.min_step:
-            status = problem.exhausted(it, self.population)
-            if status is not None:
-                return Outcome(status)
-            samples = np.clip(
-                best + step * scale * rng.standard_normal((self.population, best.size)),
-                lower,
-                upper,
-            )
-            costs = finite_costs(problem.evaluate(samples, rng).total)  # NaN -> +inf
-            it += 1
-            i = int(np.argmin(costs))
-            if costs[i] < best_cost:
-                best, best_cost, step = samples[i].copy(), float(costs[i]), step * self.grow
-            else:
-                step *= self.shrink
-            if callback:
-                callback({"step": step})
-        return Outcome("converged")
+    def start(self, space, rng):
+        """Begin at the origin of ``space`` (the start plan, already scored) with ``step``."""
+        self.best, self.best_cost, self.step = np.zeros(space.dim), np.inf, self.step0
+
+    def ask(self, rng):
+        """``population`` perturbations of the incumbent, ``(K, dim)``."""
+        noise = rng.standard_normal((self.population, self.best.size))
+        return self.best + self.step * noise
+
+    def tell(self, z, costs):
+        """Keep the best sample if it improves; adapt the step; stop when it is tiny."""
+        i = int(np.argmin(costs))  # infeasible plans cost +inf
+        if costs[i] < self.best_cost:
+            self.best, self.best_cost = z[i].copy(), float(costs[i])
+            self.step *= self.grow
+        else:
+            self.step *= self.shrink
+        return {"step": self.step, "converged": self.step < self.min_step}

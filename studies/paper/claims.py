@@ -1,9 +1,9 @@
 """The paper's claims as pure functions of the study's results table and trajectory artifacts.
 
 The table has one row per job with at least ``study_experiment``, ``preset``, ``variant``,
-``seed``, ``status`` and the metric columns of :mod:`activeslam.reporting.results`. Every claim returns a
-:class:`Claim`: the statement, the measured quantity, its mean and 95% interval over seeds, and
-whether it holds.
+``seed``, ``status`` and the metric columns of :mod:`activeslam.reporting.results`. Every claim
+returns a :class:`Claim`: the statement, the measured quantity, its mean and 95% interval over
+seeds, and whether it holds.
 
 Statistics (decided here; the paper gives none):
 
@@ -150,7 +150,7 @@ def _every(all_measured_pass: bool, n: int, total: int) -> bool | None:
 
 
 def obstacle_safe(df, experiment: str, preset: str) -> Claim:
-    """No Monte Carlo run enters a safety circle: clearance > 0 and no infeasible run, every seed."""
+    """No Monte Carlo run enters a safety circle: clearance > 0, no infeasible run, every seed."""
     rows = select(df, preset)
     clear = per_seed(rows, "min_obstacle_clearance")
     infeasible = per_seed(rows, "infeasible_fraction")
@@ -321,9 +321,10 @@ def independent_runs(rows: pd.DataFrame) -> int:
     """Independent noise draws among the rows' Monte Carlo runs.
 
     A job's M evaluation runs are drawn from the pair (``evaluation.seed``, ``seed``)
-    (:func:`activeslam.planning.evaluation.evaluation_seed`): rows of different seeds hold independent
-    draws, while rows that share both (the same seed run twice, or by another method) execute on
-    the *same* M draws and, where their plans coincide, report the same number. So the draws are
+    (:func:`activeslam.planning.evaluation.evaluation_seed`): rows of different seeds hold
+    independent draws, while rows that share both (the same seed run twice, or by another
+    method) execute on the *same* M draws and, where their plans coincide, report the same
+    number. So the draws are
     counted once per distinct pair (the largest ``evaluation_runs`` among its rows); a missing
     evaluation-seed column means the one configured seed.
     """
@@ -392,7 +393,7 @@ def nees_consistent(df, experiment: str, preset: str) -> Claim:
     band = nees_band(draws, dof)
     inside = [
         nees_band(int(m), dof)[0] <= x <= nees_band(int(m), dof)[1]
-        for x, m in zip(vals["nees"], runs)
+        for x, m in zip(vals["nees"], runs, strict=True)
     ]
     holds = bool(band[0] <= pooled <= band[1])
     return Claim(
@@ -464,7 +465,7 @@ def sighting_drop(
 ) -> Claim:
     """``artifacts``: seed -> trajectory arrays (dict-like) of the preset's runs."""
     drops, skipped = [], 0
-    for seed, art in sorted(artifacts.items()):
+    for _seed, art in sorted(artifacts.items()):
         got = first_mutual_drop(art)
         if got is None:
             skipped += 1

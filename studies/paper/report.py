@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from activeslam.reporting.results import GROUPS, METRIC_COLUMNS
 from activeslam.reporting import plotting
+from activeslam.reporting.results import GROUPS, METRIC_COLUMNS
 from studies.paper import claims as C
 from studies.paper.experiments import EXPERIMENTS
 
@@ -140,7 +140,7 @@ def load_artifact(run_dir) -> dict | None:
 def artifacts_of(df: pd.DataFrame, preset: str, variant: str = "") -> dict:
     rows = C.ok_rows(C.select(df, preset, variant))
     out = {}
-    for seed, run_dir in zip(rows["seed"].astype(int), rows["run_dir"]):
+    for seed, run_dir in zip(rows["seed"].astype(int), rows["run_dir"], strict=True):
         art = load_artifact(run_dir)
         if art is not None:
             out[seed] = art
@@ -416,7 +416,7 @@ def make_figures(df: pd.DataFrame, fig_dir: Path) -> dict:
                 if any(seed not in a for a in arts.values()):
                     continue
                 plans = []
-                for v, color in zip(variants, ("tab:red", "tab:green")):
+                for v, color in zip(variants, ("tab:red", "tab:green"), strict=True):
                     art = arts[v][seed]
                     R = art["nominal_poses"].shape[1]
                     plans.append(
@@ -516,8 +516,9 @@ Intervals are 95% Student-t intervals over seeds. A claim that compares two cond
 its quantity is computed per seed on the seeds both conditions finished, and it holds when the
 mean meets the paper's threshold *and* the interval excludes "no effect"; with fewer than 2
 paired seeds it is undetermined. A claim about every run (goal reached, no collision) holds when
-every seed meets it (one failing seed decides it; a seed left out leaves it undetermined). Rows that failed, are missing or are NaN are left out of every statistic and
-listed at the end. The rules are in `studies/paper/claims.py`.
+every seed meets it (one failing seed decides it; a seed left out leaves it undetermined). Rows
+that failed, are missing or are NaN are left out of every statistic and listed at the end. The
+rules are in `studies/paper/claims.py`.
 """
 
 

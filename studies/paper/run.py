@@ -17,7 +17,8 @@ A sweep folder whose jobs all finished with the same spec on the same commit (cl
 reused (so ``all`` after ``fig1`` does not redo Fig. 1); one from other code is refused unless
 ``--force``; an unfinished one is resumed with the app's ``resume=true`` where the app
 has it (only the missing and failed jobs run); a different one, or an unfinished one without
-``resume``, is an error unless ``--force`` (which deletes and reruns it). Exit status 1 when any job failed or is missing.
+``resume``, is an error unless ``--force`` (which deletes and reruns it). Exit status 1 when any
+job failed or is missing.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ REPO = Path(__file__).resolve().parents[2]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+# ruff: noqa: E402 -- run as a script: the repository goes on sys.path before ``studies`` is imported
 from studies.paper import experiments as E
 from studies.paper.report import load_results, write_report
 
@@ -76,7 +78,7 @@ def sweep_command(sweep: E.Sweep, folder: Path, jobs: int) -> list[str]:
 
 
 def _complete(folder: Path, spec: dict) -> str:
-    """ "complete" | "different" | "stale" | "incomplete" | "absent" | "foreign" for a folder."""
+    """The state of a study folder: complete, different, stale, incomplete, absent or foreign."""
     path = folder / "sweep.json"
     if not folder.exists():
         return "absent"

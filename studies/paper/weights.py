@@ -60,6 +60,7 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+# ruff: noqa: E402 -- run as a script: the repository goes on sys.path before activeslam is imported
 from activeslam.experiments.app import CONF_DIR, build
 
 #: goal scale, m: every weight is worth a goal error of D_REF (see the module docstring)
@@ -153,7 +154,8 @@ def cost_block(p: dict) -> str:
     )
     return (
         "cost:\n"
-        f"  # Written by studies/paper/weights.py (the rule is in its docstring; D_REF = {D_REF} m,\n"
+        "  # Written by studies/paper/weights.py (the rule is in its docstring; "
+        f"D_REF = {D_REF} m,\n"
         f"  # trace_init = trace(Sigma_T) of the initial mean plan = {p['trace_init']:.4g},\n"
         f"  # T = {p['horizon']:g} s). Rerun it after a change of layout or physics.\n"
         f"{trace}\n"

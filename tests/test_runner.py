@@ -1,0 +1,205 @@
+"""The one runner (``activeslam.optimizers.runner``) and the standardized space it hands out."""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from activeslam.optimizers.base import Optimizer, Outcome, finite_costs
+from activeslam.optimizers.problems import quadratic
+from activeslam.optimizers.runner import HISTORY_COLUMNS, minimize, run
+from activeslam.planning.space import SearchSpace, covariance_root, principal_root
+from activeslam.testing.optimizers import floor_problem
+
+
+class Draws:
+    """Asks ``k`` draws of ``N(0, I)`` each iteration; records what it was told."""
+
+    def __init__(self, k=30, max_iterations=None, max_rollouts=None, converge_after=None):
+        self.k, self.converge_after = k, converge_after
+        self.max_iterations, self.max_rollouts = max_iterations, max_rollouts
+        self.told, self.spaces = [], []
+
+    def start(self, space, rng):
+        self.m, self.n, self.asked = space.dim, 0, False
+        self.spaces.append(space)
+        self.origin_told = []
+
+    def ask(self, rng):
+        self.asked = True
+        return rng.standard_normal((self.k, self.m))
+
+    def tell(self, z, costs):
+        if not self.asked:  # the origin and its cost, right after start
+            self.origin_told.append((z.copy(), costs.copy()))
+            return None
+        self.n += 1
+        self.told.append((z.copy(), costs.copy()))
+        done = self.converge_after is not None and self.n >= self.converge_after
+        return {"mine": self.n, "converged": done}
+
+
+@pytest.fixture(scope="module")
+def planning():
+    return floor_problem()
+
+
+def test_the_budget_is_spent_exactly_and_the_last_batch_is_cut():
+    opt = Draws(k=30)
+    result = run(opt, quadratic(4), np.random.default_rng(0), {"max_rollouts": 100})
+    assert result.rollouts == 100 and result.status == "max_rollouts"
+    assert [len(z) for z, _ in opt.told] == [30, 30, 30, 9]  # 1 start plan + 99
+    # before its first ask, the search is told the origin (the start plan) and its cost
+    ((origin, cost),) = opt.origin_told
+    np.testing.assert_array_equal(origin, np.zeros((1, 4)))
+    problem = quadratic(4)
+    assert cost[0] == pytest.approx(problem.value(problem.init_mean), rel=1e-12)
+    assert list(result.history["rollouts"]) == [31, 61, 91, 100]
+    assert list(result.history.columns[: len(HISTORY_COLUMNS)]) == list(HISTORY_COLUMNS)
+    assert list(result.history["mine"]) == [1, 2, 3, 4]  # the optimizer's own column
+
+
+def test_iterations_count_ask_tell_rounds():
+    result = run(Draws(k=5), quadratic(4), np.random.default_rng(0), {"max_iterations": 3})
+    assert result.iterations == 3 and result.status == "max_iterations"
+    assert result.rollouts == 1 + 3 * 5
+
+
+def test_the_wall_time_budget_reads_the_runners_clock():
+    ticks = iter(range(1000))
+    result = run(
+        Draws(k=5),
+        quadratic(4),
+        np.random.default_rng(0),
+        {"max_wall_time_s": 4.5},
+        clock=lambda: float(next(ticks)),
+    )
+    assert result.status == "max_wall_time"
+    assert 1 <= result.iterations < 5  # the clock advances at least once per iteration
+
+
+def test_shared_budget_overrides_the_optimizers_own():
+    opt = Draws(k=5, max_iterations=2)
+    assert run(opt, quadratic(4), np.random.default_rng(0)).iterations == 2
+    assert run(opt, quadratic(4), np.random.default_rng(0), {"max_iterations": 4}).iterations == 4
+
+
+def test_no_limit_and_bad_batches_are_errors_naming_them():
+    with pytest.raises(ValueError, match=r"^budget: expected at least one of"):
+        run(Draws(), quadratic(4), np.random.default_rng(0))
+
+    class Wrong(Draws):
+        def ask(self, rng):
+            return np.zeros((3, self.m + 1))
+
+    with pytest.raises(ValueError, match=r"^optimizer: Wrong.ask returned shape \(3, 5\)"):
+        run(Wrong(), quadratic(4), np.random.default_rng(0), {"max_iterations": 2})
+
+
+def test_the_best_plan_is_kept_and_never_worse_than_the_start():
+    class Worst(Draws):  # asks far away: every draw is worse than the start
+        def ask(self, rng):
+            return 50.0 + rng.standard_normal((self.k, self.m))
+
+    problem = quadratic(4)
+    start = float(problem.evaluate(problem.init_mean[None]).total[0])
+    result = run(Worst(), problem, np.random.default_rng(0), {"max_rollouts": 100})
+    assert result.cost == pytest.approx(start, rel=1e-12)
+    np.testing.assert_allclose(result.theta, problem.init_mean, atol=1e-12)
+
+
+def test_convergence_ends_the_run_without_a_restart_policy():
+    opt = Draws(k=5, converge_after=3)
+    result = run(opt, quadratic(4), np.random.default_rng(0), {"max_rollouts": 500})
+    assert result.status == "converged" and result.iterations == 3
+
+
+def test_restarts_begin_a_new_start_in_the_space_recentred_at_the_best():
+    opt = Draws(k=5, converge_after=2)
+    opt.restarts = {"starts": 1, "screen": 10, "screen_scales": 2, "restart_on_stall": True}
+    problem = quadratic(4)
+    result = run(opt, problem, np.random.default_rng(0), {"max_rollouts": 200})
+    assert result.rollouts == 200 and result.info["starts"] > 2
+    assert list(result.history["start"].unique()) == list(range(result.info["starts"]))
+    # a restart's space starts from N(0, I) around a point at least as good as the best so far
+    second = opt.spaces[1]
+    assert second is not opt.spaces[0]
+    centre = problem.value(second.to_plan(np.zeros(4))[0])
+    assert centre <= result.history["best"][result.history["start"] == 0].min() + 1e-12
+
+
+def test_sigint_stops_with_the_best_plan_so_far():
+    class Interrupting(Draws):
+        def tell(self, z, costs):
+            out = super().tell(z, costs)
+            if self.n == 2:
+                os.kill(os.getpid(), signal.SIGINT)
+            return out
+
+    opt = Interrupting(k=5)
+    result = run(opt, quadratic(4), np.random.default_rng(0), {"max_rollouts": 1000})
+    assert result.status == "interrupted" and result.iterations == 2
+    assert result.cost <= min(c.min() for _, c in opt.told)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+def test_the_space_maps_the_start_distribution_of_every_sampler(planning):
+    """``random`` in the space draws what the samplers drew before: ``N(c_0, C_0)`` in the
+    end-point chart, clipped to the box, mapped to plans; the same seed, the same plans.
+    """
+    space = planning.space
+    C0 = planning.init_cov
+    L = principal_root(C0)
+    np.testing.assert_allclose(L @ L.T, C0, atol=1e-12 * np.abs(C0).max())
+    chol = covariance_root(C0)
+    np.testing.assert_allclose(L @ L.T, chol @ chol.T, atol=1e-12 * np.abs(C0).max())
+    z = np.random.default_rng(3).standard_normal((20, space.dim))
+    centre = planning.chart.from_plan(
+        np.clip(planning.init_mean, planning.lower, planning.upper)[None]
+    )[0]
+    before = planning.chart.to_plan(np.clip(centre + z @ L.T, planning.lower, planning.upper))
+    np.testing.assert_allclose(space.to_plan(z), before, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        space.from_plan(space.to_plan(np.zeros((1, space.dim)))), 0.0, atol=1e-6
+    )
+
+
+def test_projection_stands_for_the_plan_evaluated():
+    problem = quadratic(3)
+    space = SearchSpace.of(
+        problem.init_mean, np.diag(problem.init_std**2), problem.lower, problem.upper
+    )
+    z = np.array([[100.0, 0.0, -100.0]])  # far outside the box
+    np.testing.assert_allclose(space.to_plan(space.project(z)), space.to_plan(z), atol=1e-12)
+    G, h = space.box()
+    assert np.all(G @ space.project(z)[0] <= h + 1e-9)
+
+
+def test_a_legacy_optimizer_runs_in_the_standardized_space(planning):
+    """A plug-in of the previous contract that samples N(init_mean, init_std^2) draws N(0, I)."""
+    seen = {}
+
+    class Legacy(Optimizer):
+        name = "legacy"
+
+        def minimize(self, problem, rng, callback=None):
+            seen.update(mean=problem.init_mean.copy(), std=problem.init_std.copy())
+            z = problem.init_mean + problem.init_std * rng.standard_normal((50, problem.dim))
+            finite_costs(problem.evaluate(z, rng).total)
+            callback({})
+            return Outcome("converged")
+
+    result = minimize(Legacy(), planning, np.random.default_rng(0), {"max_rollouts": 60})
+    np.testing.assert_array_equal(seen["mean"], 0.0)
+    np.testing.assert_array_equal(seen["std"], 1.0)
+    assert np.all(result.theta >= planning.lower) and np.all(result.theta <= planning.upper)
+    again = minimize(Legacy(), planning, np.random.default_rng(0), {"max_rollouts": 60})
+    np.testing.assert_array_equal(again.theta, result.theta)
+
+
+def test_anything_else_is_refused_naming_the_contract():
+    with pytest.raises(ValueError, match=r"^optimizer: object has no start/ask/tell"):
+        minimize(object(), quadratic(3), np.random.default_rng(0), {"max_iterations": 1})
