@@ -34,7 +34,11 @@ SLOW_MODULES = {
     "test_behaviour.py": "full planning pipelines on the paper's scenarios",
     "test_claims.py": "the paper study's claims on real runs",
     "test_casadi_warnings.py": "a CasADi run in a subprocess",
+    "test_casadi_opt.py": "IPOPT runs on the CasADi graph",
 }
+#: options whose parametrisations of the conformance suites are slow: the gradient methods build
+#: a CasADi graph (or a torch rollout) per run; the quick tier checks the samplers
+SLOW_OPTIONS = {"casadi", "scp", "torch_adam"}
 SLOW_TESTS = {
     # subprocesses: the command line, the benchmarks, the paper study end to end
     "test_cli_from_another_directory_prints_summary_and_paths",
@@ -61,14 +65,43 @@ SLOW_TESTS = {
     "test_nis_consistent",
     "test_consistency_checks_reject_an_overconfident_filter",
     "test_torch_rollout_matches_reference_or_is_refused",
+    # the kernel against the reference on every scenario and filter case (the quick tier keeps
+    # the conformance suite's comparison on each estimator: test_compiled_rollout_matches...)
+    "test_kernel_matches_reference_on_every_scenario",
+    "test_kernel_matches_reference_on_filter_scenarios",
+    # the heavier conformance checks (the quick tier keeps the shipped checks on every option)
+    "test_batch_equals_separate_runs",
+    "test_update_is_sequential_in_pairs_order",
+    "test_converges_on_bounded_rosenbrock",
+    "test_survives_nan_and_infinite_costs",
+    "test_joseph_ukf_equals_ukf_and_stays_symmetric_psd",
+    # whole-config compositions and seeded restarts of the gradient methods
+    "test_sweep_plans_from_conf",
+    "test_two_concurrent_single_runs_write_two_rows",
+    "test_preset_weights_follow_the_rule",
+    "test_reduced_profile_composes_to_the_reduced_scale",
+    "test_restarts_are_seeded_and_never_worse",
+    "test_gradient_planners_refuse_an_estimator_without_a_symbolic_model",
+    "test_seeded_restarts_are_reproducible_and_drawn_from_the_initial_distribution",
+    "test_compiled_rollout_matches_reference",
+    "test_the_tutorial_plugins_pass_their_checks",  # includes a floor check
+    "test_report_from_a_sweep_table_with_gaps",  # a sweep's job folders, written and read
+    "test_loader_reads_job_folders_and_marks_the_missing_job",
 }
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Mark the tests of :data:`SLOW_MODULES` and :data:`SLOW_TESTS` ``slow``."""
+    """Mark the tests of :data:`SLOW_MODULES`, :data:`SLOW_TESTS` and the conformance
+    parametrisations of :data:`SLOW_OPTIONS` ``slow``."""
     for item in items:
         name = getattr(item, "originalname", item.name)
-        if item.path.name in SLOW_MODULES or name in SLOW_TESTS:
+        params = getattr(getattr(item, "callspec", None), "params", {})
+        option = params.get("option")
+        if (
+            item.path.name in SLOW_MODULES
+            or name in SLOW_TESTS
+            or (isinstance(option, str) and option in SLOW_OPTIONS)
+        ):
             item.add_marker(pytest.mark.slow)
 
 

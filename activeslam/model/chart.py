@@ -48,6 +48,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 #: Gauss-Newton (chord) steps of :meth:`EndPointChart.to_plan` (what three achieve on the
 #: shipped scenarios: ``docs/decisions.md``)
@@ -77,7 +78,9 @@ class EndPointChart:
         lower, upper: the plan box (plans are kept inside it).
     """
 
-    def __init__(self, scenario, mean, std, lower, upper):
+    def __init__(
+        self, scenario: Any, mean: ArrayLike, std: ArrayLike, lower: ArrayLike, upper: ArrayLike
+    ) -> None:
         self.scenario = scenario
         self.mean, self.std = np.asarray(mean, float), np.asarray(std, float)
         self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
