@@ -92,7 +92,8 @@ SLOW_TESTS = {
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Mark the tests of :data:`SLOW_MODULES`, :data:`SLOW_TESTS` and the conformance
-    parametrisations of :data:`SLOW_OPTIONS` ``slow``."""
+    parametrisations of :data:`SLOW_OPTIONS` ``slow``.
+    """
     for item in items:
         name = getattr(item, "originalname", item.name)
         params = getattr(getattr(item, "callspec", None), "params", {})
