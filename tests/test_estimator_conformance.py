@@ -6,7 +6,7 @@ estimator (one module + one YAML) is tested here without edits. No test branches
 Checks:
 
 * exact Kalman filter on a linear-Gaussian model (against the closed form
-  :func:`linear_model.kalman_filter`, relative error <= 1e-10);
+  :func:`activeslam.testing.linear_model.kalman_filter`, relative error <= 1e-10);
 * symmetric PSD covariance at every step of a 1500-step two-robot horizon with many sightings;
 * Monte Carlo consistency (NEES and NIS), see below;
 * the batch equals the samples run one by one; an update is the composition of one-sighting
@@ -59,7 +59,6 @@ from filter_scenarios import (
     two_robot_circles,
     two_robot_mc,
 )
-from linear_model import LinearGaussianModel, kalman_filter
 from omegaconf import OmegaConf
 from plugin_dirs import group_configs
 from scipy.stats import chi2
@@ -68,46 +67,13 @@ from activeslam.estimators.base import Belief, Measurements
 from activeslam.estimators.ekf import EKF
 from activeslam.experiments.registry import instantiate_option
 from activeslam.model.system import wrap_angle
+from activeslam.testing.estimators import check_linear_exact
 
 
 # ---------------------------------------------------------------- linear-Gaussian
-def _linear_case(seed=0, K=4, T=25, n=5, p=2, J=3):
-    rng = np.random.default_rng(seed)
-    A = np.eye(n) + 0.15 * rng.standard_normal((n, n))
-    B = rng.standard_normal((n, p))
-    G = 0.3 * rng.standard_normal((n, n))
-    H = rng.standard_normal((J, 2, n))
-    R = np.empty((J, 2, 2))
-    for j in range(J):
-        M = 0.4 * rng.standard_normal((2, 2))
-        R[j] = M @ M.T + 0.05 * np.eye(2)
-    model = LinearGaussianModel(A, B, G @ G.T + 0.01 * np.eye(n), H, R)
-    means = rng.standard_normal((K, n))
-    covs = np.empty((K, n, n))
-    for k in range(K):
-        M = rng.standard_normal((n, n))
-        covs[k] = M @ M.T / n + 0.1 * np.eye(n)
-    u = rng.standard_normal((T, K, p))
-    z = rng.standard_normal((T, K, J, 2)) * 3.0
-    visible = rng.random((T, K, J)) < 0.5
-    visible[3] = False  # a step without sightings
-    return model, Belief.checked(means, covs), u, z, visible
-
-
 def test_exact_on_linear_gaussian_model(estimator):
-    model, prior, u, z, visible = _linear_case()
-    belief, got_m, got_P = prior, [], []
-    for t in range(u.shape[0]):
-        belief = estimator.step(belief, model, u[t], Measurements(z[t], visible[t]))
-        got_m.append(belief.mean)
-        got_P.append(belief.cov)
-    got_m, got_P = np.array(got_m), np.array(got_P)
-    for k in range(prior.K):
-        ref_m, ref_P = kalman_filter(
-            model, prior.mean[k], prior.cov[k], u[:, k], z[:, k], visible[:, k]
-        )
-        assert relative_error(got_m[:, k], ref_m) <= 1e-10
-        assert relative_error(got_P[:, k], ref_P) <= 1e-10
+    for seed in (0, 1):  # two random linear-Gaussian models (activeslam.testing.estimators)
+        check_linear_exact(estimator, seed)
 
 
 # ------------------------------------------------------------------- long horizon

@@ -1,6 +1,6 @@
 """The linear-Gaussian model and its reference Kalman filter.
 
-The reference :func:`linear_model.kalman_filter` is itself checked against brute-force
+The reference :func:`activeslam.testing.linear_model.kalman_filter` is itself checked against
 Gaussian conditioning of the whole trajectory (the joint Gaussian of all states and all
 visible measurements, built from the independent noises), so the conformance suite's "exact on
 a linear-Gaussian model" check compares every estimator with a trusted answer.
@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from linear_model import LinearGaussianModel, kalman_filter
+
+from activeslam.testing.linear_model import LinearGaussianModel, kalman_filter
 
 
 def small_model(seed=0, n=3, p=2, J=2):

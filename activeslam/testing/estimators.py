@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from activeslam.core.types import Belief, Measurements
 from activeslam.testing.linear_model import LinearGaussianModel, kalman_filter
 
-__all__ = ["check_estimator"]
+__all__ = ["check_estimator", "check_linear_exact"]
 
 
 def _relative_error(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
@@ -98,29 +98,36 @@ def _two_robot_case(
     return system, prior, us, meas
 
 
+def check_linear_exact(estimator: Any, seed: int = 0) -> None:
+    """The ``linear_exact`` check alone: the Kalman filter, to 1e-10, on a random
+    linear-Gaussian model (``seed`` picks it).
+    """
+    model, prior, u, z, visible = _linear_case(seed)
+    belief, means, covs = prior, [], []
+    for t in range(u.shape[0]):
+        belief = estimator.step(belief, model, u[t], Measurements(z[t], visible[t]))
+        means.append(belief.mean)
+        covs.append(belief.cov)
+    for k in range(prior.K):
+        ref_m, ref_P = kalman_filter(
+            model, prior.mean[k], prior.cov[k], u[:, k], z[:, k], visible[:, k]
+        )
+        err = max(
+            _relative_error(np.array(means)[:, k], ref_m),
+            _relative_error(np.array(covs)[:, k], ref_P),
+        )
+        if err > 1e-10:
+            raise _fail(
+                "linear_exact",
+                f"relative error {err:.2e} against the Kalman "
+                "filter on a linear-Gaussian model (expected <= 1e-10)",
+            )
+
+
 def check_estimator(estimator: Any, exact: bool = True) -> None:
     """Run every check of the module docstring on ``estimator``."""
     if exact:
-        model, prior, u, z, visible = _linear_case()
-        belief, means, covs = prior, [], []
-        for t in range(u.shape[0]):
-            belief = estimator.step(belief, model, u[t], Measurements(z[t], visible[t]))
-            means.append(belief.mean)
-            covs.append(belief.cov)
-        for k in range(prior.K):
-            ref_m, ref_P = kalman_filter(
-                model, prior.mean[k], prior.cov[k], u[:, k], z[:, k], visible[:, k]
-            )
-            err = max(
-                _relative_error(np.array(means)[:, k], ref_m),
-                _relative_error(np.array(covs)[:, k], ref_P),
-            )
-            if err > 1e-10:
-                raise _fail(
-                    "linear_exact",
-                    f"relative error {err:.2e} against the Kalman "
-                    "filter on a linear-Gaussian model (expected <= 1e-10)",
-                )
+        check_linear_exact(estimator)
     system, prior, us, meas = _two_robot_case()
     before = estimator.predict(prior, system, us[0])
     snapshot = [a.copy() for a in (before.mean, before.cov, us[1], meas[0].z, meas[0].visible)]
