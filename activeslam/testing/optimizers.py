@@ -6,7 +6,8 @@ optimizer through :func:`activeslam.optimizers.runner.minimize`, the app's own e
 shared budget (the optimizer's own budget keys do not matter), and fails with an
 ``AssertionError`` naming the check:
 
-* ``budget``: never more rollouts than ``budget.max_rollouts``; the history's ``rollouts`` rise
+* ``budget``: never more rollouts than ``budget.max_rollouts`` (an ask/tell optimizer spends
+  exactly that, unless it converged); the history's ``rollouts`` rise
   (to the result's, for an ask/tell optimizer; a gradient method may score its iterates after
   its last row) and its ``iteration`` counts the rows;
 * ``history``: the common columns (:data:`~activeslam.optimizers.runner.HISTORY_COLUMNS`);
@@ -32,7 +33,7 @@ from scipy import stats
 
 from activeslam.core.types import CostTerms
 from activeslam.optimizers.problems import quadratic
-from activeslam.optimizers.runner import HISTORY_COLUMNS, OptimizeResult, minimize
+from activeslam.optimizers.runner import HISTORY_COLUMNS, AskTell, OptimizeResult, minimize
 
 __all__ = ["FLOOR_OVERRIDES", "check_floor", "check_optimizer", "floor_problem"]
 
@@ -172,6 +173,12 @@ def check_optimizer(
         result.rollouts <= rollouts,
         f"{result.rollouts} rollouts spent of a budget of {rollouts}",
     )
+    if isinstance(optimizer, AskTell):  # the runner spends a budget exactly, or converged
+        _check(
+            "budget",
+            result.rollouts == rollouts or result.status == "converged",
+            f"{result.rollouts} rollouts spent of {rollouts}, status {result.status}",
+        )
     missing = [c for c in HISTORY_COLUMNS if c not in history.columns]
     _check("history", not missing, f"history lacks the columns {missing}")
     _check(
