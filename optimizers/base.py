@@ -56,6 +56,7 @@ from activeslam.optimizers.budget import (  # noqa: F401
     OptimizeResult,
     finite_costs,
 )
+from activeslam.planning.space import covariance_root  # noqa: F401  (re-exported)
 
 #: the callback a method calls after each iteration with its history row
 Callback = Callable[[dict[str, Any]], None]
@@ -445,14 +446,3 @@ def from_plan(problem: Problem, thetas: np.ndarray) -> np.ndarray:
     """
     chart = getattr(problem, "chart", None)
     return np.atleast_2d(np.asarray(thetas, float)) if chart is None else chart.from_plan(thetas)
-
-
-def covariance_root(cov: np.ndarray) -> np.ndarray:
-    """``L`` with ``L L^T = cov`` (Cholesky; a symmetric square root by ``eigh`` when ``cov``
-    is singular, e.g. a rank-deficient refit or a shaped start with a zero direction).
-    """
-    try:
-        return np.linalg.cholesky(cov)
-    except np.linalg.LinAlgError:
-        eigval, eigvec = np.linalg.eigh(0.5 * (cov + cov.T))
-        return eigvec * np.sqrt(np.clip(eigval, 0.0, None))

@@ -42,7 +42,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from activeslam.optimizers.base import Optimizer
+from activeslam.optimizers.base import Optimizer, initial_covariance
 from activeslam.optimizers.budget import (
     HISTORY_COLUMNS,
     Budget,
@@ -95,9 +95,7 @@ def space_of(problem: Any) -> SearchSpace:
     space = getattr(problem, "space", None)
     if isinstance(space, SearchSpace):
         return space
-    cov = getattr(problem, "init_cov", None)
-    if cov is None:
-        cov = np.diag(np.asarray(problem.init_std, float) ** 2)
+    cov = initial_covariance(problem)
     chart = getattr(problem, "chart", None)
     return SearchSpace.of(problem.init_mean, cov, problem.lower, problem.upper, chart)
 

@@ -22,9 +22,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from activeslam.optimizers.base import covariance_root, finite_costs, from_plan, to_plan
+from activeslam.optimizers.base import finite_costs, from_plan, to_plan
 from activeslam.optimizers.budget import BudgetedProblem
 from activeslam.optimizers.restart_policy import RestartPolicy
+from activeslam.planning.space import covariance_root
 
 #: ratio between consecutive spreads of a multi-scale screen
 SCALE_RATIO = 3.0

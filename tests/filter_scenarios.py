@@ -26,6 +26,7 @@ import yaml
 from activeslam.estimators.base import Belief, Measurements
 from activeslam.model.scenario import Scenario
 from activeslam.model.system import System
+from activeslam.testing.estimators import relative_error  # noqa: F401  (the tests' import)
 
 
 @dataclass
@@ -217,15 +218,3 @@ def random_plans(sc: Scenario, K: int, seed: int) -> np.ndarray:
     mean, std = sc.initial_distribution()
     rng = np.random.default_rng(seed)
     return np.clip(mean + std * rng.standard_normal((K, mean.size)), lo, hi)
-
-
-def relative_error(a, b) -> float:
-    """Largest ``|a - b|`` over the finite entries of ``b``, relative to its largest entry; the two
-    must be finite at the same places (what the backend tests compare against the reference).
-    """
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    fin = np.isfinite(b)
-    assert np.array_equal(fin, np.isfinite(a))
-    if not fin.any():
-        return 0.0
-    return float(np.max(np.abs(a[fin] - b[fin])) / max(np.max(np.abs(b[fin])), 1e-300))

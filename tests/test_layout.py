@@ -140,7 +140,15 @@ def test_the_package_root_holds_only_its_entry_points():
 
 
 def test_one_definition_of_the_shared_helpers():
-    names = ("def wrap_angle", "def psd_sqrt", "def sym(", "CONF_DIR =", "def config_options")
+    names = (
+        "def wrap_angle",
+        "def psd_sqrt",
+        "def sym(",
+        "CONF_DIR =",
+        "def config_options",
+        "def covariance_root",
+        "def relative_error",
+    )
     for name in names:
         hits = [str(p.relative_to(ROOT)) for p in _files() if name in p.read_text()]
         assert len(hits) == 1, f"{name!r} defined in {hits}"

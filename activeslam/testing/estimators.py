@@ -25,12 +25,19 @@ from numpy.typing import NDArray
 from activeslam.core.types import Belief, Measurements
 from activeslam.testing.linear_model import LinearGaussianModel, kalman_filter
 
-__all__ = ["check_estimator", "check_linear_exact"]
+__all__ = ["check_estimator", "check_linear_exact", "relative_error"]
 
 
-def _relative_error(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
-    scale = max(float(np.max(np.abs(b))), 1e-300)
-    return float(np.max(np.abs(np.asarray(a) - np.asarray(b)))) / scale
+def relative_error(a: Any, b: Any) -> float:
+    """Largest ``|a - b|`` over the finite entries of ``b``, relative to its largest entry; the two
+    must be finite at the same places (what the backend tests compare against the reference).
+    """
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    fin = np.isfinite(b)
+    assert np.array_equal(fin, np.isfinite(a))
+    if not fin.any():
+        return 0.0
+    return float(np.max(np.abs(a[fin] - b[fin])) / max(np.max(np.abs(b[fin])), 1e-300))
 
 
 def _fail(name: str, message: str) -> AssertionError:
@@ -113,8 +120,8 @@ def check_linear_exact(estimator: Any, seed: int = 0) -> None:
             model, prior.mean[k], prior.cov[k], u[:, k], z[:, k], visible[:, k]
         )
         err = max(
-            _relative_error(np.array(means)[:, k], ref_m),
-            _relative_error(np.array(covs)[:, k], ref_P),
+            relative_error(np.array(means)[:, k], ref_m),
+            relative_error(np.array(covs)[:, k], ref_P),
         )
         if err > 1e-10:
             raise _fail(
@@ -157,7 +164,7 @@ def check_estimator(estimator: Any, exact: bool = True) -> None:
     for u, m in zip(us, meas, strict=True):
         alone = estimator.step(alone, system, u[[1]], m[[1]])
     err = max(
-        _relative_error(alone.mean, belief.mean[[1]]), _relative_error(alone.cov, belief.cov[[1]])
+        relative_error(alone.mean, belief.mean[[1]]), relative_error(alone.cov, belief.cov[[1]])
     )
     if err > 1e-12:
         raise _fail("batch", f"a belief run alone differs from the batch by {err:.2e}")
