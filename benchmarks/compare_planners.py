@@ -10,10 +10,11 @@ with the cost weights of ``conf/experiment/``), one per paper scenario (:data:`P
 ``--scenarios`` runs scenarios with the cost YAML's weights instead.
 
 Each (preset, method, seed) builds the app's problem from the YAMLs in ``conf/`` (at
-``profile=reduced``: ``dt = 0.25``, the same duration in seconds) and runs the optimizer through
-``Optimizer.run`` with the shared ``budget.max_rollouts``; the same seeds for every method. The
-score is the cost of the plan the optimizer returns on the planning problem (the deterministic
-belief rollout every method optimises), so the comparison is of search, not of evaluation noise.
+``profile=reduced``: ``dt = 0.25``, the same duration in seconds) and runs the optimizer
+through ``activeslam.optimizers.runner.minimize`` with the shared ``budget.max_rollouts``; the
+same seeds for every method. The score is the cost of the plan the optimizer returns on the
+planning problem (the deterministic belief rollout every method optimises), so the comparison
+is of search, not of evaluation noise.
 
 Printed per scenario: for each method, the mean cost with a Student-t 95% interval over the
 seeds; and, paired on the seeds, the mean difference from ``random`` with its 95% interval

@@ -5,7 +5,7 @@ Samplers: :mod:`~activeslam.optimizers.cem` (cross-entropy, the paper's section 
 :mod:`~activeslam.optimizers.random_draws` (the best of N draws, the floor). Gradient methods on
 the smoothed rollout: :mod:`~activeslam.optimizers.casadi_opt` (IPOPT),
 :mod:`~activeslam.optimizers.scp` (sequential convex programming),
-:mod:`~activeslam.optimizers.torch_adam` (batched Adam). The shared loop, budget and restarts:
-:mod:`~activeslam.optimizers.base`, :mod:`~activeslam.optimizers.budget`,
-:mod:`~activeslam.optimizers.multistart`.
+:mod:`~activeslam.optimizers.torch_adam` (batched Adam). The one runner (loop, budget, history,
+restarts) for both kinds: :mod:`~activeslam.optimizers.runner`; the budget and the result:
+:mod:`~activeslam.optimizers.budget`; :mod:`~activeslam.optimizers.cmaes` (CMA-ES, pycma).
 """

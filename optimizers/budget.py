@@ -1,17 +1,23 @@
-"""The books of one optimizer run: the budget, the counting wrapper that keeps it, the history.
+"""The budget every optimizer honours, the result every run returns, the history's columns.
 
-:class:`Budget` holds the compute limits every optimizer honours (``max_iterations``,
-``max_rollouts``, ``max_wall_time_s``, each from the optimizer's YAML or the shared
-``budget.*`` keys). :class:`BudgetedProblem` is the problem as a method sees it inside
-:meth:`activeslam.optimizers.base.Optimizer.run`: it charges every rollout (and, through
-:meth:`~BudgetedProblem.charge`, the rollout-equivalents of symbolic work), refuses what would
-overrun the budget, keeps the best plan evaluated, and stamps each history row with the
-:data:`HISTORY_COLUMNS`, which therefore mean the same for every optimizer.
+:class:`Budget` holds the compute limits (``max_iterations``, ``max_rollouts``,
+``max_wall_time_s``, each from the optimizer's YAML or the shared ``budget.*`` keys); the runner
+(:mod:`activeslam.optimizers.runner`) is the only place they are enforced. The unit of
+``max_rollouts`` is the rollout-equivalent, the same for every optimizer:
+
+* a numeric ``problem.evaluate`` of K plans: K;
+* a symbolic cost: :data:`COST_COST` = 1;
+* a gradient (cost and reverse-mode gradient in one call): :data:`GRADIENT_COST` = 5, the
+  ratio of gradient to cost time (reverse-mode theory bounds it by a small constant, Griewank &
+  Walther, *Evaluating Derivatives*; ``benchmarks/bench_gradient_cost.py`` measures it on every
+  scenario). casadi, scp and torch_adam are charged this one constant;
+* a cost Hessian: ``GRADIENT_COST * m`` (m Hessian-vector products, each about a gradient);
+* constraint values and their Jacobian: not charged (the obstacle clearances come from a
+  pose-only rollout, a small fraction of one belief cost; the same benchmark measures it).
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -20,10 +26,9 @@ import numpy as np
 import pandas as pd
 
 from activeslam.core.params import Integer, Real, validate_fields
-from activeslam.core.types import CostTerms
 
-#: columns every optimizer's history has (one row per iteration), stamped by
-#: :meth:`Optimizer.run` so they mean the same for every optimizer: the 1-based iteration; the
+#: columns every optimizer's history has (one row per iteration), written by the runner so
+#: they mean the same for every optimizer: the 1-based iteration; the
 #: run's rollout-equivalents so far (the start plan included: the unit of ``result.rollouts``);
 #: seconds since the run began; the best numeric cost evaluated so far (the start plan
 #: included); the best cost of the plans evaluated since the previous row; the share of them with
@@ -38,6 +43,9 @@ HISTORY_COLUMNS = (
     "feasible_fraction",
 )
 
+
+#: rollout-equivalents of a symbolic cost and of a gradient (the module docstring)
+COST_COST, GRADIENT_COST = 1, 5
 
 #: the budget keys every optimizer honours (its own YAML keys and the shared ``budget.*`` ones)
 BUDGET_KEYS = ("max_iterations", "max_rollouts", "max_wall_time_s")
@@ -132,142 +140,6 @@ class Budget:
         if self.max_wall_time_s is not None and elapsed >= self.max_wall_time_s:
             return "max_wall_time"
         return None
-
-
-class BudgetExhausted(Exception):
-    """Raised by :class:`BudgetedProblem` when a batch would overrun the budget; the base
-    class's :meth:`Optimizer.run` catches it. Private to the optimizer core: optimizers need not
-    catch it (a cooperative one checks :meth:`BudgetedProblem.exhausted` first).
-    """
-
-    def __init__(self, reason: str):
-        super().__init__(f"activeslam budget exhausted: {reason}")
-        self.reason = reason
-
-
-class BudgetedProblem:
-    """The problem as an optimizer sees it inside :meth:`Optimizer.run`: a counting wrapper.
-
-    It forwards everything to the wrapped problem (``dim``, bounds, ``init_*``, ``symbolic``,
-    ...) and owns the run's bookkeeping:
-
-    * ``rollouts``: rollout-equivalents spent in this run (read-only). ``evaluate`` charges one
-      per plan; gradient methods charge their symbolic work with :meth:`charge`.
-    * the budget: a batch (or a charge) that would exceed ``max_rollouts``, or that arrives
-      after ``max_wall_time_s``, is refused whole with :class:`BudgetExhausted`, and every later
-      one too (``stopped`` says why). The refusal is recorded before it is raised, so an
-      optimizer that swallows the exception (CasADi turns exceptions inside IPOPT callbacks into
-      failed evaluations) still ends with the right status.
-    * the best-so-far: ``best_theta`` / ``best_cost``, the lowest finite cost of every plan
-      evaluated (NaN counts as ``+inf``), so the run's result is the best plan evaluated.
-    * ``last_batch``: the latest batch of more than one plan (the figures' sampled plans).
-    * ``symbolic_rollouts``: the part of ``rollouts`` charged with :meth:`charge`; and the
-      plans evaluated (and the finite ones among them) since the last history row, for its
-      ``feasible_fraction``.
-    """
-
-    def __init__(self, problem, budget: Budget, t0: float | None = None):
-        self.__dict__.update(
-            inner=problem,
-            budget=budget,
-            t0=time.perf_counter() if t0 is None else t0,
-            _rollouts=0,
-            stopped=None,
-            best_cost=np.inf,
-            best_theta=None,
-            last_batch=None,
-            iterations=0,
-            symbolic_rollouts=0,
-            _window=[0, 0, np.inf],
-        )
-
-    def __getattr__(self, name: str) -> Any:  # only called for what the wrapper does not define
-        return getattr(self.__dict__["inner"], name)
-
-    @property
-    def rollouts(self) -> int:
-        """Rollout-equivalents spent so far (plans evaluated plus symbolic work charged)."""
-        return self._rollouts
-
-    def elapsed(self) -> float:
-        """Seconds since the run started."""
-        return time.perf_counter() - self.t0
-
-    def exhausted(self, iterations: int | None = None, next_rollouts: int = 0) -> str | None:
-        """The budget that forbids spending ``next_rollouts`` more (after ``iterations``
-        iterations; ``None``: the count the base has seen), or ``None``.
-        """
-        if self.stopped is not None:
-            return self.stopped
-        return self.budget.exhausted(
-            self.iterations if iterations is None else iterations,
-            self._rollouts,
-            self.elapsed(),
-            next_rollouts,
-        )
-
-    def charge(self, n: int) -> None:
-        """Spend ``n`` rollout-equivalents of symbolic work, or raise :class:`BudgetExhausted`."""
-        self._spend(n)
-        self.__dict__["symbolic_rollouts"] += int(n)
-
-    def _spend(self, n: int) -> None:
-        n = int(n)
-        if self.stopped is None:
-            budget = self.budget
-            if budget.max_wall_time_s is not None and self.elapsed() >= budget.max_wall_time_s:
-                self.__dict__["stopped"] = "max_wall_time"
-            elif budget.max_rollouts is not None and self._rollouts + n > budget.max_rollouts:
-                self.__dict__["stopped"] = "max_rollouts"
-        if self.stopped is not None:
-            raise BudgetExhausted(self.stopped)
-        self.__dict__["_rollouts"] += n
-
-    def stop(self, reason: str) -> None:
-        """Refuse every later batch (the base calls this when the iterations are spent)."""
-        if self.stopped is None:
-            self.__dict__["stopped"] = reason
-
-    def evaluate(self, thetas: np.ndarray, rng: np.random.Generator | None = None) -> CostTerms:
-        """The inner problem's ``evaluate``, charged ``K`` rollouts (or refused with
-        :class:`BudgetExhausted`); keeps the best plan seen (clipped to the bounds).
-        """
-        thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
-        self._spend(thetas.shape[0])
-        terms = self.inner.evaluate(thetas, rng)
-        costs = finite_costs(terms.total)
-        self._window[0] += costs.size
-        self._window[1] += int(np.isfinite(costs).sum())
-        if costs.size:
-            self._window[2] = min(self._window[2], float(costs.min()))
-        if costs.size:
-            i = int(np.argmin(costs))
-            if costs[i] < self.best_cost or self.best_theta is None:
-                lower = np.asarray(self.inner.lower, float)
-                upper = np.asarray(self.inner.upper, float)
-                self.__dict__.update(
-                    best_cost=float(costs[i]), best_theta=np.clip(thetas[i], lower, upper)
-                )
-        if thetas.shape[0] > 1:
-            self.__dict__["last_batch"] = thetas.copy()
-        return terms
-
-    def stamp(self, row: dict) -> dict:
-        """``row`` with the :data:`HISTORY_COLUMNS` of the iteration just ended (the base's
-        history row; it counts the iteration).
-        """
-        n, finite, batch_best = self._window
-        self.__dict__["_window"] = [0, 0, np.inf]
-        self.__dict__["iterations"] += 1
-        common = {
-            "iteration": self.iterations,
-            "rollouts": self._rollouts,
-            "wall_time_s": self.elapsed(),
-            "best": self.best_cost,
-            "batch_best": batch_best if n else np.nan,
-            "feasible_fraction": finite / n if n else np.nan,
-        }
-        return common | {k: v for k, v in row.items() if k not in common}
 
 
 def finite_costs(costs: np.ndarray) -> np.ndarray:

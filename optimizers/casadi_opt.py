@@ -16,10 +16,10 @@ tightened (:func:`activeslam.optimizers.casadi_tools.tighten_bounds`) so that a 
 boundary is still strictly feasible for the numpy check. The clearances are constrained every
 ``constraint_stride`` steps (where ``problem.symbolic`` takes that argument).
 
-Starts: the first at ``init_mean``; each of the ``restarts`` further ones, through the restart
-combinator (:mod:`activeslam.optimizers.multistart`, ``restart_from: initial``), at a draw from the
-initial distribution the sampling methods use, ``N(init_mean, diag(init_std^2))``, once the
-previous start has ended, with all the budget left. With a list of sharpness values a start is
+Starts: the first at the start plan; each of the ``restarts`` further ones, through the
+runner's restarts (``restart_from: initial``), at a draw from the start distribution the
+sampling methods use (``N(0, I)`` in the standardized space), once the previous start has
+ended, with all the budget left. With a list of sharpness values a start is
 solved at each in turn (a continuation: coarse smoothing first, each stage warm-started from
 the plan the previous one handed on: its feasible iterate with the lowest smoothed objective).
 A stage ends at IPOPT's own tests, at ``max_iter``, or when stalled (``stall_tol``,
@@ -32,9 +32,10 @@ range lower its trace), so its optimum is not trusted blindly: the numpy ``probl
 start's path. The run's result is the best plan evaluated.
 
 Budget, in rollout-equivalents: each plan evaluated 1, each symbolic cost 1, each symbolic
-gradient :data:`activeslam.optimizers.casadi_tools.GRADIENT_COST` (the one constant SCP is
-charged too), charged as IPOPT asks for them (:mod:`activeslam.optimizers.ipopt_callbacks`, which
-also stops IPOPT before the budget runs out); ``max_iterations`` caps the IPOPT iterations of the
+gradient :data:`activeslam.optimizers.budget.GRADIENT_COST` (the one constant scp and
+torch_adam are charged too), charged to the runner's meter as IPOPT asks for them
+(:mod:`activeslam.optimizers.ipopt_callbacks`, which also stops IPOPT before the budget runs
+out); ``max_iterations`` caps the IPOPT iterations of the
 run, ``max_iter`` those of one stage.
 
 History columns beyond the common ones, one row per IPOPT iteration (iteration 0 of a stage,
@@ -51,25 +52,17 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from functools import partial
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from activeslam.core.params import Instance, Integer, ParameterError, Real, check, validated
-from activeslam.optimizers.base import (
-    BUDGET_STATUS_KEYS,
-    Budget,
-    BudgetedProblem,
-    Callback,
-    Optimizer,
-    Outcome,
-    finite_costs,
-)
-from activeslam.optimizers.casadi_tools import GRADIENT_COST, stage_functions, tighten_bounds
+from activeslam.optimizers.budget import BUDGET_STATUS_KEYS, GRADIENT_COST, Budget
+from activeslam.optimizers.casadi_tools import stage_functions, tighten_bounds
 from activeslam.optimizers.ipopt_callbacks import Iterations, Ledger, Objective, StageMonitor
-from activeslam.optimizers.multistart import RestartPolicy, multistart_minimize
+from activeslam.optimizers.restart_policy import RestartPolicy
+from activeslam.optimizers.runner import Meter
 
 #: history columns beyond the common ones
 EXTRA_COLUMNS = (
@@ -107,6 +100,7 @@ class _Run:
     scores: list = field(default_factory=list)  # the best numeric score, per start
     best_start: int = -1
     counts: dict = field(default_factory=lambda: {"cost": 0, "grad": 0, "refused": 0})
+    build_s: float = 0.0  # seconds to build the stages' CasADi functions
 
     def theta(self, z) -> np.ndarray:
         return np.clip(
@@ -114,7 +108,7 @@ class _Run:
         )
 
 
-class CasadiGradient(Optimizer):
+class CasadiGradient:
     """IPOPT (L-BFGS) on the problem's smoothed CasADi form, multi-start, numpy-scored.
 
     Every argument comes from ``conf/optimizer/casadi.yaml`` (where each value's reason is
@@ -147,8 +141,7 @@ class CasadiGradient(Optimizer):
     """
 
     name = "casadi"
-    #: differentiates the plan itself (the runner hands it the problem, not the space)
-    plan_coordinates = True
+    converges = True
 
     _parameter_constraints = {
         "restarts": [Integer(0)],
@@ -184,7 +177,6 @@ class CasadiGradient(Optimizer):
         constraint_stride: int,
         ipopt_options: dict[str, Any] | None,
     ) -> None:
-        self.restarts = restarts
         # a list of stages is not one table entry: each stage is checked as a scalar would be
         if isinstance(sharpness, list | tuple):
             if not sharpness:
@@ -207,48 +199,44 @@ class CasadiGradient(Optimizer):
         self.stall_patience = stall_patience
         self.score_iterates = score_iterates
         self.ipopt_options = dict(ipopt_options or {})
-        # the restarts, as the combinator's policy: each a draw from the initial distribution
-        # (a screen of one), with all the budget left
-        self.policy = RestartPolicy(
+        # the runner's restarts: each a draw from the start distribution (a screen of one),
+        # with all the budget left
+        self.restarts = RestartPolicy(
             starts=1,
             screen=1,
-            restart_on_stall=self.restarts > 0,
+            restart_on_stall=restarts > 0,
             stall_iterations=None,
             restart_from="initial",
-            restart_limit=self.restarts,
+            restart_limit=restarts,
         )
+        self._run: _Run | None = None
 
-    # ------------------------------------------------------------------ the run
-    def rollouts_per_iteration(self) -> int:
-        """A start's first cost and gradient, and one plan to score."""
-        return 2 + GRADIENT_COST
-
-    def minimize(
-        self, problem: BudgetedProblem, rng: np.random.Generator, callback: Callback | None = None
-    ) -> Outcome:
-        """Build the stages' CasADi functions once, then run every start through the restart
-        combinator; the status is the budget's or the best start's IPOPT status.
+    # ------------------------------------------------------------- one start
+    def descend(self, meter: Meter, rng: np.random.Generator) -> dict[str, Any]:
+        """One start from ``meter.start_plan``: its stages, then its plans scored numerically.
+        The first start of a run builds the stages' CasADi functions; the status is the
+        budget's or the best start's IPOPT status.
         """
-        lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
-        scale = np.asarray(problem.init_std, float).copy()
-        t_build = time.perf_counter()
-        run = _Run(
-            [stage_functions(problem, s, self.constraint_stride) for s in self.sharpness],
-            lower,
-            upper,
-            np.clip(np.asarray(problem.init_mean, float), lower, upper),
-            np.where(scale > 0, scale, np.maximum(upper - lower, 1.0)),
-            float(problem.best_cost),
-        )
-        build_s = time.perf_counter() - t_build
-        result = multistart_minimize(
-            self, partial(self._search, run), self.policy, problem, rng, callback
-        )
-        status = result.status
-        if status not in BUDGET_STATUS_KEYS:  # every start ran: report the best one's solve
-            best = run.start_status[max(run.best_start, 0)] if run.start_status else "not_started"
+        if meter.index == 0 or self._run is None:
+            t_build = time.perf_counter()
+            lower, upper = np.asarray(meter.lower, float), np.asarray(meter.upper, float)
+            scale = np.asarray(meter.init_std, float)
+            self._run = _Run(
+                [stage_functions(meter.problem, s, self.constraint_stride) for s in self.sharpness],
+                lower,
+                upper,
+                np.clip(np.asarray(meter.init_mean, float), lower, upper),
+                np.where(scale > 0, scale, np.maximum(upper - lower, 1.0)),
+                float(meter.start_cost),
+            )
+            self._run.build_s = time.perf_counter() - t_build
+        run = self._run
+        status = self._search(run, meter, rng)
+        if status not in BUDGET_STATUS_KEYS and status != "interrupted":
+            best = run.start_status[max(run.best_start, 0)]
             status = "converged" if best in SOLVED else f"ipopt_{best}"
-        info = {
+        return {
+            "status": status,
             "starts_solved": len(run.scores),
             "best_start": run.best_start,
             "ipopt_status": ";".join(run.statuses),
@@ -258,18 +246,16 @@ class CasadiGradient(Optimizer):
             "refused_evaluations": run.counts["refused"],
             "sharpness": ";".join("default" if s is None else f"{s:g}" for s in self.sharpness),
             "candidate_costs": ";".join(f"{c:.6g}" for c in run.scores),
-            "symbolic_build_s": build_s,
+            "symbolic_build_s": run.build_s,
         }
-        return Outcome(status, info, None)
 
-    # ------------------------------------------------------------- one start
-    def _search(self, run: _Run, view, rng, callback) -> Outcome:
-        """One start from ``view.init_mean``: its stages, then its plans scored numerically."""
-        budget, i_start = self.budget, len(run.start_status)
-        theta = np.clip(np.asarray(view.init_mean, float), run.lower, run.upper)
+    def _search(self, run: _Run, meter: Meter, rng: np.random.Generator) -> str:
+        """One start's stages, then its plans scored numerically; why it ended."""
+        i_start = len(run.start_status)
+        theta = np.clip(meter.start_plan, run.lower, run.upper)
         ledger, stop, visited, iterations = None, None, [], 0
         for i_stage, (fns, sharp) in enumerate(zip(run.stages, self.sharpness, strict=True)):
-            ledger = self._ledger(view, fns, ledger)
+            ledger = self._ledger(meter, fns, ledger)
             labels = {
                 "start": i_start,
                 "stage": i_stage,
@@ -285,9 +271,9 @@ class CasadiGradient(Optimizer):
                 theta,
                 iterations,
                 run.pace,
-                callback,
+                meter.record,
             )
-            status, n_iter = self._solve(run, ledger, theta, fns, monitor, iterations)
+            status, n_iter = self._solve(run, ledger, theta, fns, monitor, meter)
             iterations = monitor.iterations
             status = STALLED if monitor.stalled else status
             run.statuses.append(status)
@@ -305,28 +291,27 @@ class CasadiGradient(Optimizer):
         ):
             run.counts[key] += n
         run.start_status.append(status)
-        n_score = ledger.reserve
-        if budget.max_rollouts is not None:
-            n_score = min(n_score, budget.max_rollouts - ledger.spent())
+        n_score = int(min(ledger.reserve, meter.left()))
         ledger.reserve = 0
-        thetas = self._to_score(visited, theta, max(n_score, 1), run.lower, run.upper)
-        costs = finite_costs(view.evaluate(thetas, rng).total)
-        run.scores.append(float(costs.min()))
-        if costs.min() < run.best_score:
-            run.best_score, run.best_start = float(costs.min()), i_start
-        return Outcome(
-            stop if stop is not None else "converged" if status in SOLVED else f"ipopt_{status}"
-        )
+        if n_score >= 1:
+            thetas = self._to_score(visited, theta, n_score, run.lower, run.upper)
+            costs = meter.evaluate(thetas)
+            run.scores.append(float(costs.min()))
+            if costs.min() < run.best_score:
+                run.best_score, run.best_start = float(costs.min()), i_start
+        if stop is not None:
+            return str(stop)
+        return "converged" if status in SOLVED else f"ipopt_{status}"
 
-    def _ledger(self, view, fns, previous: Ledger | None) -> Ledger:
+    def _ledger(self, meter: Meter, fns, previous: Ledger | None) -> Ledger:
         """The start's ledger for a stage's Functions (its counts and reserve carried on)."""
         if previous is not None:
             previous.fns, previous.refused, previous._cache = fns[:2], False, []
             return previous
-        ledger = Ledger(view, fns[:2])
+        ledger = Ledger(meter, fns[:2])
         ledger.reserve = self.score_iterates
-        if self.budget.max_rollouts is not None:  # keep enough for at least one iteration
-            room = self.budget.max_rollouts - 2 - GRADIENT_COST
+        if np.isfinite(meter.left()):  # keep enough for at least one iteration
+            room = int(meter.left()) - 1 - GRADIENT_COST
             ledger.reserve = max(1, min(self.score_iterates, room))
         return ledger
 
@@ -347,7 +332,7 @@ class CasadiGradient(Optimizer):
             "error_on_fail": False,
         } | {f"ipopt.{k}": v for k, v in self.ipopt_options.items()}
 
-    def _solve(self, run: _Run, ledger, theta0, fns, monitor, iterations_so_far):
+    def _solve(self, run: _Run, ledger, theta0, fns, monitor, meter: Meter):
         """One IPOPT solve from ``theta0``; returns ``(ipopt status, iterations)``."""
         _, _, g_fn, lbg, ubg = fns
         mean, scale, m = run.mean, run.scale, run.mean.size
@@ -355,9 +340,7 @@ class CasadiGradient(Optimizer):
         objective = Objective("objective", ledger, scale, mean, run.lower, run.upper)
         g = ca.vec(g_fn(mean + scale * z)) if lbg.size else ca.MX(0, 1)
         lbg_t, ubg_t = tighten_bounds(lbg, ubg, self.constraint_margin)
-        max_iter = self.max_iter
-        if self.budget.max_iterations is not None:
-            max_iter = max(1, min(max_iter, self.budget.max_iterations - iterations_so_far))
+        max_iter = int(max(1, min(self.max_iter, meter.iterations_left())))
         iterate_cb = Iterations("iterations", m, int(lbg.size), monitor)
         solver = ca.nlpsol(
             "casadi_gradient",

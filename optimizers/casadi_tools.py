@@ -6,26 +6,9 @@ expression in a CasADi symbol ``theta (m,)``) and ``constraints(theta)`` (a list
 the cost, its gradient, the stacked constraint values ``g (n_g,)`` with their bounds, the
 constraint Jacobian ``(n_g, m)`` and, on request, the cost Hessian.
 
-Rollout-equivalent accounting (the budget's unit, so gradient methods compare with sampling ones
-at equal compute; see :class:`~activeslam.optimizers.base.Budget`), shared with
-:mod:`activeslam.optimizers.casadi_opt`:
-
-* a numeric ``problem.evaluate`` of K plans: K (counted by the problem itself);
-* a symbolic cost: :data:`COST_COST` = 1;
-* a gradient (cost and reverse-mode gradient in one call): :data:`GRADIENT_COST` = 5, the
-  ratio of gradient to cost time. Reverse-mode theory bounds it by a small constant (Griewank &
-  Walther, *Evaluating Derivatives*); ``benchmarks/bench_gradient_cost.py`` measures it on
-  every scenario (``benchmarks/results/gradient_cost.csv``). Both gradient optimizers charge
-  this one constant;
-* a cost Hessian: ``GRADIENT_COST * m`` (m Hessian-vector products, each about a gradient);
-* constraint values and their Jacobian: not charged. The planning problem's obstacle
-  clearances come from a pose-only rollout, a small fraction of one belief cost (the same
-  benchmark measures the fraction); problems whose constraints are expensive should fold them
-  into the cost's rollout.
-
-:meth:`activeslam.optimizers.budget.BudgetedProblem.charge` adds such symbolic work to the run's
-count, so ``result.rollouts`` is the same unit for every optimizer. :data:`GRADIENT_COST` is the
-only place the constant is stated: neither gradient optimizer has a key for it.
+Every evaluation is charged in rollout-equivalents as :mod:`activeslam.optimizers.budget`
+states (:data:`~activeslam.optimizers.budget.GRADIENT_COST` for a gradient), through the
+runner's :class:`~activeslam.optimizers.runner.Meter`.
 """
 
 from __future__ import annotations
@@ -38,10 +21,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-#: rollout-equivalents of one gradient (cost + one reverse sweep), see the module docstring
-GRADIENT_COST = 5
-#: rollout-equivalents of one symbolic cost evaluation
-COST_COST = 1
+from activeslam.optimizers.budget import GRADIENT_COST
 
 
 def _bound(value: Any, n: int, name: str) -> np.ndarray:  # value: a number or array-like

@@ -24,7 +24,7 @@ Two configurations ship:
   3. a stopping rule that cannot fire early: the stall test watches the best-so-far, which only
      moves when the search makes progress, and "converged" also needs ``sqrt(trace C)`` below
      ``converge_std_ratio = 0.2`` of its initial value;
-  4. restarts (``restarts:``, :mod:`activeslam.optimizers.multistart`): the first start is this
+  4. restarts (``restarts:``, :mod:`activeslam.optimizers.runner`): the first start is this
      search from the initial distribution; a start that finds no new best plan for
      ``stall_iterations`` iterations is ended and the search restarts around the best plan so
      far, at the spread a multi-scale screen finds improvements at (``optimizer.restarts=null``:
@@ -65,7 +65,7 @@ from activeslam.optimizers.restart_policy import RESTARTS, RestartPolicy
 
 class CrossEntropy(GaussianSearch):
     """Cross-entropy method. ``rho``: elite fraction in (0, 1); ``restarts``: the default
-    search's restart policy (:data:`activeslam.optimizers.multistart.RESTARTS`, ``None``: one
+    search's restart policy (:data:`activeslam.optimizers.restart_policy.RESTARTS`, ``None``: one
     start). Other arguments: see base. The defaults here are ``conf/optimizer/cem.yaml``'s (each
     value's meaning is written next to it there, the history behind it in ``docs/decisions.md``;
     ``tests/test_config_defaults.py`` keeps them equal); ``cem_paper.yaml`` overrides them with

@@ -2,12 +2,11 @@
 
 IPOPT evaluates the objective and its gradient through :class:`Objective` and
 :class:`ObjectiveGradient`, CasADi ``Callback`` s that hand every evaluation to a
-:class:`Ledger`, which charges it to the run
-(:meth:`activeslam.optimizers.base.BudgetedProblem.charge`) as it happens -- 1 rollout-equivalent
-per cost, :data:`~activeslam.optimizers.casadi_tools.GRADIENT_COST` per gradient, points already
-evaluated served from a small cache, uncharged. CasADi swallows
-exceptions raised inside IPOPT callbacks (it reports a failed evaluation and carries on), so the
-ledger never relies on one: it checks the budget first and refuses (NaN) what it cannot pay.
+:class:`Ledger`, which charges it to the runner's meter
+(:meth:`activeslam.optimizers.runner.Meter.charge`) as it happens -- 1 rollout-equivalent per
+cost, :data:`~activeslam.optimizers.budget.GRADIENT_COST` per gradient, points already
+evaluated served from a small cache, uncharged. It checks the budget first and refuses (NaN)
+what it cannot pay; nothing is raised inside IPOPT.
 
 :class:`Iterations` is IPOPT's iteration callback; :class:`StageMonitor` is what it calls: it
 records each iterate, hands a history row to the run, and stops IPOPT (``User_Requested_Stop``)
@@ -27,19 +26,19 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from activeslam.optimizers.casadi_tools import GRADIENT_COST
+from activeslam.optimizers.budget import GRADIENT_COST
 
 
 class Ledger:
-    """Counts, charges and caches the symbolic evaluations of one start (``view``: the
-    combinator's :class:`~activeslam.optimizers.multistart.StartView`, whose ``share`` is the
-    start's budget; ``fns``: the stage's ``(cost, cost_and_gradient)`` Functions); refuses what the
-    start's share cannot pay for (NaN, uncharged), so no evaluation ever overruns it.
+    """Counts, charges and caches the symbolic evaluations of one start (``meter``: the
+    runner's :class:`~activeslam.optimizers.runner.Meter`; ``fns``: the stage's ``(cost,
+    cost_and_gradient)`` Functions); refuses what the budget left cannot pay for (NaN,
+    uncharged), so no evaluation ever overruns it.
     """
 
-    # view: a multistart StartView; fns: CasADi Functions (untyped in CasADi's stubs)
-    def __init__(self, view: Any, fns: tuple[Any, Any]) -> None:
-        self.problem, self.fns = view, fns
+    # fns: CasADi Functions (untyped in CasADi's stubs)
+    def __init__(self, meter: Any, fns: tuple[Any, Any]) -> None:
+        self.meter, self.fns = meter, fns
         self.reserve = 0  # rollouts kept back for scoring the current start's plan
         self.n_cost = self.n_grad = self.n_refused = 0
         self.refused = False
@@ -47,20 +46,18 @@ class Ledger:
 
     def spent(self) -> int:
         """Rollout-equivalents this start has spent."""
-        return self.problem.share_spent()[0]
+        return int(self.meter.spent())
 
     def affordable(self, k: int) -> bool:
         """Whether the start's share can pay ``k`` more (the scoring reserve kept back)."""
-        # iterations are IPOPT's to count (StageMonitor stops it): 0 leaves the rollouts and
-        # the wall time to judge, as a start's share allows at least one iteration
-        return self.problem.share_exhausted(0, k + self.reserve) is None
+        # iterations are IPOPT's to count (StageMonitor stops it): the rollouts and the wall
+        # time judge an evaluation
+        return self.meter.exhausted(k + self.reserve, iterations=False) is None
 
     def refusal_reason(self) -> str:
         """The budget a refused evaluation ran into."""
-        share, seconds = self.problem.share, self.problem.share_spent()[1]
-        if share.max_wall_time_s is not None and seconds >= share.max_wall_time_s:
-            return "max_wall_time"
-        return "max_rollouts"
+        reason = self.meter.exhausted(0, iterations=False)
+        return "max_rollouts" if reason is None else str(reason)
 
     def _lookup(self, key: bytes) -> Any:
         for entry in self._cache:
@@ -81,7 +78,7 @@ class Ledger:
             self.refused = True
             self.n_refused += 1
             return float("nan")
-        self.problem.charge(1)
+        self.meter.charge(1)
         self.n_cost += 1
         f = float(self.fns[0](theta))
         self._store(key, f, None)
@@ -98,7 +95,7 @@ class Ledger:
             self.refused = True
             self.n_refused += 1
             return np.full(theta.shape, np.nan)
-        self.problem.charge(cost)
+        self.meter.charge(cost)
         self.n_grad += 1
         f, grad = self.fns[1](theta)
         grad = np.asarray(grad, float).ravel()
@@ -251,15 +248,14 @@ class StageMonitor:
     """One IPOPT stage of one start, as the iteration callback sees it (module docstring).
 
     Args:
-        opt: the casadi optimizer (``budget``: the start's share; ``stall_tol``,
-            ``stall_patience``).
+        opt: the casadi optimizer (``stall_tol``, ``stall_patience``).
         ledger: the start's :class:`Ledger`.
         to_theta: ``z -> theta`` (scaled coordinates to plan, clipped to the bounds).
         lbg, ubg: the stage's constraint bounds (untightened: the rows' feasibility).
         labels: ``start``/``stage``/``sharpness`` columns of the stage's rows.
         theta0: the stage's start plan; iterations: the start's IPOPT iterations so far.
         pace: the run's ``{"rollouts", "seconds"}``, the most one iteration has cost.
-        callback: the run's history callback.
+        callback: the meter's ``record``.
     """
 
     def __init__(
@@ -338,9 +334,7 @@ class StageMonitor:
         pace["seconds"] = max(pace["seconds"], now - self.mark[1])
         self.mark = (spent, now)
         need = max(1 + GRADIENT_COST, pace["rollouts"])
-        self.stop = self.ledger.problem.share_exhausted(
-            self.iterations, need + self.ledger.reserve, pace["seconds"]
-        )
+        self.stop = self.ledger.meter.exhausted(need + self.ledger.reserve, pace["seconds"])
         return self.stop is not None
 
     def handed_on(self, fallback: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:

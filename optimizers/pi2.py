@@ -41,7 +41,7 @@ samples, about 0.2 K at ``h = 10``), ``h = 20`` and ``std_smoothing = 0.5``, and
 memory and stopping rule of the default cross-entropy (:mod:`activeslam.optimizers.cem`): the
 best plans seen so far take part in every weighting, and convergence needs a stalled
 best-so-far and a spread below 0.2 of the initial one. The restarts (``restarts:``) are
-:mod:`activeslam.optimizers.multistart`'s, the same as cross-entropy's. Decay works best with
+:mod:`activeslam.optimizers.runner`'s, the same as cross-entropy's. Decay works best with
 many small iterations (its rate is tied to the iteration count). Why these values:
 ``docs/decisions.md``; comparisons at equal budget: ``benchmarks/compare_planners.py``.
 """

@@ -2,7 +2,7 @@
 
 It is configuration, read from the ``restarts:`` block of ``conf/optimizer/cem.yaml`` and
 ``pi2.yaml`` and from the restart keys of ``scp.yaml`` and ``casadi.yaml``, so it lives apart
-from the run loop that obeys it (:mod:`activeslam.optimizers.multistart`): every optimizer that
+from the run loop that obeys it (:mod:`activeslam.optimizers.runner`): every optimizer that
 builds a policy validates its keys here, once, naming the offending key, before any rollout is
 spent.
 
@@ -14,7 +14,7 @@ spent.
 * **Restart on stall** (``restart_on_stall``, ``stall_iterations``, ``stall_fraction``). A
   start that goes ``stall_iterations`` iterations in a row without a new best plan (or that
   converges) is ended, and the search restarts with what is left from a screen
-  (:mod:`activeslam.optimizers.screen`). :meth:`RestartPolicy.stall_limit` lengthens the test
+  (the runner's screen). :meth:`RestartPolicy.stall_limit` lengthens the test
   with the start's share: a larger budget affords a full-spread start a longer way to a distant
   basin.
 * **Restarts of a local method** (``restart_from: initial``, ``restart_limit``,

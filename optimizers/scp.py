@@ -35,14 +35,16 @@ without extra calls: a batched rollout's wall time is dominated by its per-time-
 
 Starts: a start has converged when ``r < min_radius`` or the predicted reduction is at most
 ``pred_tol * max(1, |f_k|)``. SCP is local: the basin it ends in is set by its start, so the
-run goes on with ``restarts`` further starts through the restart combinator
-(:mod:`activeslam.optimizers.multistart`, ``restart_from: initial``): each begins at the best of
-``restart_samples`` draws from ``N(init_mean, init_std^2)`` and has all the budget left. With
-``initial_samples`` a start is first screened against that many draws around it (one batch).
+run goes on with ``restarts`` further starts through the runner's restarts (``restart_from:
+initial``): each begins at the best of ``restart_samples`` draws from the start distribution
+(``N(0, I)`` in the standardized space) and has all the budget left. With ``initial_samples`` a
+start is first screened against that many draws from the start distribution around it (one
+batch).
 
-Budget (rollout-equivalents, :mod:`activeslam.optimizers.casadi_tools`): each plan evaluated 1;
-each linearisation :data:`~activeslam.optimizers.casadi_tools.GRADIENT_COST` (the constant the
-CasADi baseline is charged too); each exact Hessian ``GRADIENT_COST * m``; ``max_iterations``
+Budget (rollout-equivalents, :mod:`activeslam.optimizers.budget`, charged to the runner's
+meter): each plan evaluated 1; each linearisation
+:data:`~activeslam.optimizers.budget.GRADIENT_COST` (the constant casadi and torch_adam are
+charged too); each exact Hessian ``GRADIENT_COST * m``; ``max_iterations``
 counts batches of subproblems. History columns beyond the common ones: ``current_cost`` (the
 accepted plan's numeric cost after the iteration), ``candidate_cost`` (the chosen candidate's;
 the smallest radius's when none was accepted), ``radius`` (at the start of the iteration, units
@@ -57,25 +59,19 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
-from functools import partial
+from typing import Any
 
 import numpy as np
 
 from activeslam.core.params import Integer, Options, ParameterError, Real, validated
-from activeslam.optimizers.base import (
-    Budget,
-    BudgetedProblem,
-    Callback,
-    Optimizer,
-    Outcome,
-    finite_costs,
-)
-from activeslam.optimizers.casadi_tools import GRADIENT_COST, SymbolicModel, tighten_bounds
-from activeslam.optimizers.multistart import RestartPolicy, multistart_minimize
+from activeslam.optimizers.budget import GRADIENT_COST, Budget
+from activeslam.optimizers.casadi_tools import SymbolicModel, tighten_bounds
+from activeslam.optimizers.restart_policy import RestartPolicy
+from activeslam.optimizers.runner import Meter
 from activeslam.optimizers.scp_start import Setup, Start
 from activeslam.optimizers.trust_region import HESSIANS, QuadraticModel, check_solver
 
-#: history columns beyond the common ones (and the combinator's ``start``)
+#: history columns beyond the common ones (and the runner's ``start``)
 SCP_COLUMNS = (
     "current_cost",
     "candidate_cost",
@@ -90,7 +86,7 @@ SCP_COLUMNS = (
 )
 
 
-class SequentialConvex(Optimizer):
+class SequentialConvex:
     """Trust-region sequential convex programming (see the module docstring for the method).
 
     Every argument comes from ``conf/optimizer/scp.yaml`` (each value's meaning is written there,
@@ -123,8 +119,7 @@ class SequentialConvex(Optimizer):
     """
 
     name = "scp"
-    #: differentiates the plan itself (the runner hands it the problem, not the space)
-    plan_coordinates = True
+    converges = True
 
     _parameter_constraints = {
         "hessian": [Options(HESSIANS)],
@@ -201,68 +196,60 @@ class SequentialConvex(Optimizer):
         self.solver = check_solver(solver)
         self.candidates = candidates
         self.initial_samples = initial_samples
-        self.restarts = restarts
         self.restart_samples = restart_samples
         self.sharpness = sharpness
         self.symbol = symbol
-        # the restarts, as the combinator's policy: each start has all that is left
-        self.policy = RestartPolicy(
+        # the runner's restarts: each start has all that is left
+        self.restarts = RestartPolicy(
             starts=1,
-            screen=self.restart_samples,
-            restart_on_stall=self.restarts != 0,
+            screen=restart_samples,
+            restart_on_stall=restarts != 0,
             stall_iterations=None,
             restart_from="initial",
-            restart_limit=self.restarts,
+            restart_limit=restarts,
         )
+        self._run: tuple[Setup, _Tally] | None = None
 
-    def rollouts_per_iteration(self) -> int:
-        """A start's linearisation and one candidate."""
-        return 1 + GRADIENT_COST
-
-    def minimize(
-        self, problem: BudgetedProblem, rng: np.random.Generator, callback: Callback | None = None
-    ) -> Outcome:
-        """Compile the symbolic model and the QP once, then run the starts through the restart
-        combinator; the status is the combinator's.
-        """
-        model = SymbolicModel(problem, self.sharpness, self.symbol)
-        lbg, ubg = tighten_bounds(model.lbg, model.ubg, self.constraint_margin)
-        setup = Setup(
-            model,
-            problem,
-            lbg,
-            ubg,
-            self.constraint_penalty,
-            self.solver,
-            model.linearization_cost(GRADIENT_COST)
-            + (model.hessian_cost(GRADIENT_COST) if self.hessian == "exact" else 0),
-        )
-        tally = _Tally()
-        result = multistart_minimize(
-            self, partial(self._search, setup, tally), self.policy, problem, rng, callback
-        )
+    def descend(self, meter: Meter, rng: np.random.Generator) -> dict[str, Any]:
+        """One start; the first start of a run compiles the symbolic model and the QP."""
+        if meter.index == 0 or self._run is None:
+            model = SymbolicModel(meter.problem, self.sharpness, self.symbol)
+            lbg, ubg = tighten_bounds(model.lbg, model.ubg, self.constraint_margin)
+            setup = Setup(
+                model,
+                meter,
+                lbg,
+                ubg,
+                self.constraint_penalty,
+                self.solver,
+                model.linearization_cost(GRADIENT_COST)
+                + (model.hessian_cost(GRADIENT_COST) if self.hessian == "exact" else 0),
+            )
+            self._run = (setup, _Tally())
+        setup, tally = self._run
+        status = self._search(setup, tally, meter, rng)
         info = {
+            "status": status,
             "accepted_steps": tally.accepted,
             "final_radius": float(tally.radius),
-            "starts": result.info["starts"],
             "hessian": self.hessian,
-            "symbolic_rollouts": problem.symbolic_rollouts,
+            "symbolic_rollouts": meter.charged,
+            "numeric_rollouts": meter.rollouts - meter.charged,
+            "population": np.array(tally.path) if tally.path else None,
         }
-        info["numeric_rollouts"] = result.rollouts - info["symbolic_rollouts"]
-        info.update({f"solver_{k}": int(v) for k, v in sorted(tally.statuses.items())})
-        return Outcome(result.status, info, np.array(tally.path) if tally.path else None)
+        return info | {f"solver_{k}": int(v) for k, v in sorted(tally.statuses.items())}
 
     # ------------------------------------------------------------- one start
-    def _search(self, setup: Setup, tally: _Tally, view, rng, callback) -> Outcome:
-        """One start from ``view.init_mean`` (the combinator's :class:`StartView`)."""
+    def _search(self, setup: Setup, tally: _Tally, view: Meter, rng) -> str:
+        """One start from ``view.start_plan``; why it ended."""
         begun = self._begin(setup, tally, view, rng)
         if isinstance(begun, str):
-            return Outcome(begun)
+            return begun
         start = begun
         while True:
             reason = start.exhausted(1)
             if reason is not None:
-                return Outcome(reason)
+                return reason
             steps = None
             if start.radius >= self.min_radius:
                 steps = start.subproblems(self._radii(start.radius), tally.statuses)
@@ -273,7 +260,7 @@ class SequentialConvex(Optimizer):
                 ):
                     steps = None
             if steps is None:
-                return Outcome("converged")
+                return "converged"
             while len(steps) > 1 and start.exhausted(len(steps)) is not None:
                 steps.pop()  # what the budget allows (at least one: checked above)
             row, stop = start.iterate(steps, self, rng)
@@ -281,12 +268,12 @@ class SequentialConvex(Optimizer):
             if row["accepted"]:
                 tally.accepted += 1
                 tally.path.append(start.theta.copy())
-            callback(row)
+            view.record(row)
             if stop is not None:
-                return Outcome(stop)
+                return stop
 
     def _begin(self, setup: Setup, tally: _Tally, view, rng):
-        """A start at ``view.init_mean`` (already scored), screened against
+        """A start at ``view.start_plan`` (already scored), screened against
         ``initial_samples`` draws around it; then linearised. A :class:`Start` or a reason.
         """
         start = Start(
@@ -296,19 +283,15 @@ class SequentialConvex(Optimizer):
             self.initial_radius,
         )
         theta, cost = (
-            np.clip(np.asarray(view.init_mean, float), setup.lower, setup.upper),
-            float(view.best_cost),
+            np.clip(view.start_plan, setup.lower, setup.upper),
+            float(view.start_cost),
         )
         n = self.initial_samples
         while n > 0 and start.exhausted(n + setup.lin_cost) is not None:
             n //= 2
         if n:
-            draws = np.clip(
-                theta + np.asarray(view.init_std, float) * rng.standard_normal((n, setup.dim)),
-                setup.lower,
-                setup.upper,
-            )
-            costs = finite_costs(view.evaluate(draws, rng).total)
+            draws = np.clip(view.draws(n, rng), setup.lower, setup.upper)
+            costs = view.evaluate(draws)
             i = int(np.argmin(costs))
             if costs[i] < cost:  # ties: the start itself
                 theta, cost = draws[i].copy(), float(costs[i])

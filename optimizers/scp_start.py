@@ -16,13 +16,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from activeslam.optimizers.base import finite_costs
 from activeslam.optimizers.trust_region import QuadraticModel, TrustRegionSubproblem
 
 if TYPE_CHECKING:
-    from activeslam.optimizers.budget import BudgetedProblem
     from activeslam.optimizers.casadi_tools import SymbolicModel
-    from activeslam.optimizers.multistart import StartView
+    from activeslam.optimizers.runner import Meter
 
 
 @dataclass
@@ -53,7 +51,7 @@ class Setup:
     def __init__(
         self,
         model: SymbolicModel,
-        problem: BudgetedProblem,
+        problem: Meter,
         lbg: np.ndarray,
         ubg: np.ndarray,
         penalty: float,
@@ -102,7 +100,7 @@ class Start:
     theta: np.ndarray | None
     lin: Linearization | None
 
-    def __init__(self, setup: Setup, view: StartView, model: QuadraticModel, radius: float) -> None:
+    def __init__(self, setup: Setup, view: Meter, model: QuadraticModel, radius: float) -> None:
         self.setup, self.view, self.model, self.radius = setup, view, model, radius
         self.theta = self.lin = None
         self.cost = self.merit = np.inf
@@ -110,10 +108,10 @@ class Start:
         self.last_status = "not_solved"
 
     def exhausted(self, n: int) -> str | None:
-        """The reason the start's share of the budget (the combinator's
-        :class:`~activeslam.optimizers.multistart.StartView`) forbids spending ``n`` more.
+        """The reason the runner's budget (the start's
+        :class:`~activeslam.optimizers.runner.Meter`) forbids spending ``n`` more.
         """
-        return self.view.share_exhausted(self.iterations, n)
+        return self.view.exhausted(n)
 
     def linearize(self, theta: np.ndarray) -> Linearization | None:
         """Charged model data at ``theta`` (``None`` where anything is not finite)."""
@@ -205,7 +203,7 @@ class Start:
         candidates = np.clip(
             self.theta + s.scale * np.array([st.delta for st in steps]), s.lower, s.upper
         )
-        costs = finite_costs(self.view.evaluate(candidates, rng).total)
+        costs = self.view.evaluate(candidates)
         ratios, actuals, merits = self.judge(steps, costs, candidates)
         ok = [k for k in range(len(steps)) if ratios[k] >= opt.accept_ratio]
         k = (

@@ -25,17 +25,16 @@ backward pass gives every start's gradient. Each iteration:
    ``problem.evaluate`` -- the exact (unsmoothed) model every optimizer is judged by -- so the
    result is the best plan so far under the same numbers as cem's or casadi's.
 
-Starts: the first is the problem's ``init_mean``, the others draws from the distribution the
-sampling planners start from (:func:`activeslam.optimizers.base.start_draws`: the shaped start
-covariance, in the problem's end-point chart), so that every start still reaches near the
-targets. A start
-whose smoothed objective is not finite is frozen (its gradient is zeroed).
+Starts: the first is the start plan, the others draws from the distribution the sampling
+planners start from (``N(0, I)`` in the standardized space, ``meter.draws``), so that every
+start still reaches near the targets. A start whose smoothed objective is not finite is frozen
+(its gradient is zeroed).
 
-Budget: every gradient is charged :data:`activeslam.optimizers.casadi_tools.GRADIENT_COST`
-rollout-equivalents per start, as for every gradient optimizer, and every scored plan one
-rollout; ``max_iterations`` counts Adam steps. It stops as ``converged`` when no start improved
-its accepted smoothed objective by more than ``tol`` (relative) over the last ``patience``
-iterations.
+Budget: every gradient is charged :data:`activeslam.optimizers.budget.GRADIENT_COST`
+rollout-equivalents per start through the runner's meter, as for every gradient optimizer, and
+every scored plan one rollout; ``max_iterations`` counts Adam steps. It stops as
+``converged`` when no start improved its accepted smoothed objective by more than ``tol``
+(relative) over the last ``patience`` iterations.
 
 The obstacle penalty replaces IPOPT's constraints (Adam has none): ``penalty`` (per m^4 of
 squared shortfall) must make a plan that enters a safety circle costlier than any plan that
@@ -51,15 +50,8 @@ import numpy as np
 
 from activeslam.core.arrays import torch_device
 from activeslam.core.params import Integer, ParameterError, Real, validated
-from activeslam.optimizers.base import (
-    Budget,
-    BudgetedProblem,
-    Callback,
-    Optimizer,
-    Outcome,
-    start_draws,
-)
-from activeslam.optimizers.casadi_tools import GRADIENT_COST
+from activeslam.optimizers.budget import GRADIENT_COST, Budget
+from activeslam.optimizers.runner import Meter
 
 #: Adam's moment decays and denominator guard (Kingma & Ba 2015's values)
 BETA1, BETA2, EPS = 0.9, 0.999, 1e-8
@@ -70,7 +62,7 @@ BETA1, BETA2, EPS = 0.9, 0.999, 1e-8
 SHRINK, GROW = 0.5, 1.1
 
 
-class TorchAdam(Optimizer):
+class TorchAdam:
     """Projected Adam from ``starts`` starts at once on the problem's smoothed torch cost.
 
     Args:
@@ -87,8 +79,7 @@ class TorchAdam(Optimizer):
     """
 
     name = "torch_adam"
-    #: differentiates the plan itself (the runner hands it the problem, not the space)
-    plan_coordinates = True
+    converges = True
 
     _parameter_constraints = {
         "starts": [Integer(1)],
@@ -125,10 +116,6 @@ class TorchAdam(Optimizer):
         self.device = _check_device(device)
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
 
-    def rollouts_per_iteration(self) -> int:
-        """One gradient per start."""
-        return self.starts * GRADIENT_COST
-
     def _objective(self, problem):
         sym = problem.symbolic(self.sharpness) if self.sharpness is not None else problem.symbolic()
         fn = getattr(sym, "torch_cost", None)
@@ -140,18 +127,15 @@ class TorchAdam(Optimizer):
             )
         return fn
 
-    def minimize(
-        self, problem: BudgetedProblem, rng: np.random.Generator, callback: Callback | None = None
-    ) -> Outcome:
+    def descend(self, meter: Meter, rng: np.random.Generator) -> dict[str, Any]:
         """Projected Adam with backtracking on every start at once, in box-normalised
         coordinates, until the budget or the convergence test stops it.
         """
         import torch
 
-        fn = self._objective(problem)
-        lower, upper = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
-        thetas = start_draws(problem, rng, self.starts)
-        thetas[0] = np.clip(problem.init_mean, lower, upper)
+        fn = self._objective(meter.problem)
+        lower, upper = np.asarray(meter.lower, float), np.asarray(meter.upper, float)
+        thetas = np.vstack([meter.start_plan[None], meter.draws(self.starts - 1, rng)])
         span = np.where(upper > lower, upper - lower, 1.0)
         kw: dict[str, Any] = {"dtype": torch.float64, "device": self.device}
         lo_t, span_t = torch.as_tensor(lower, **kw), torch.as_tensor(span, **kw)
@@ -162,7 +146,6 @@ class TorchAdam(Optimizer):
         lr = torch.full((self.starts, 1), self.learning_rate, **kw)
         accepted_f = torch.full((self.starts,), np.inf, **kw)
         steps = torch.zeros((self.starts, 1), **kw)  # accepted steps per start (bias correction)
-        start_rollouts = problem.rollouts
         per_step = self.starts * GRADIENT_COST
         trail: list[np.ndarray] = []
         iteration, status = 0, None
@@ -171,16 +154,13 @@ class TorchAdam(Optimizer):
             return np.clip(lower + span * base.cpu().numpy(), lower, upper)
 
         def score() -> None:
-            if problem.exhausted(0, self.starts) is None:  # rollouts and time only
-                problem.evaluate(plans(), rng)
+            if meter.exhausted(self.starts, iterations=False) is None:
+                meter.evaluate(plans())
 
         while True:
-            status = self.budget.exhausted(
-                iteration, problem.rollouts - start_rollouts, problem.elapsed(), per_step
-            )
-            if status is not None:
+            status = meter.exhausted(per_step)
+            if status is not None or not meter.charge(per_step):
                 break
-            problem.charge(per_step)
             point = u.clone().requires_grad_(True)
             cost, violation = fn(lo_t + span_t * point)
             objective = cost + self.penalty * violation
@@ -213,15 +193,14 @@ class TorchAdam(Optimizer):
                 score()
             spread = plans().std(axis=0) if self.starts > 1 else np.zeros(lower.size)
             fin = values[np.isfinite(values)]
-            if callback is not None:  # its own columns (the base stamps the common ones)
-                callback(
-                    {
-                        "smoothed_best": float(values.min()),
-                        "smoothed_mean": float(fin.mean()) if fin.size else np.inf,
-                        "start_spread": float(np.linalg.norm(spread)),
-                        "learning_rate": float(lr.max()),
-                    }
-                )
+            meter.record(
+                {
+                    "smoothed_best": float(values.min()),
+                    "smoothed_mean": float(fin.mean()) if fin.size else np.inf,
+                    "start_spread": float(np.linalg.norm(spread)),
+                    "learning_rate": float(lr.max()),
+                }
+            )
             if len(trail) > self.patience and np.isfinite(values).any():
                 old, new = trail[-1 - self.patience], trail[-1]
                 with np.errstate(invalid="ignore"):
@@ -231,7 +210,7 @@ class TorchAdam(Optimizer):
                     break
         if iteration % self.score_every != 0:
             score()  # the final plans, where the budget allows
-        return Outcome(status, info={"torch_adam_starts": self.starts})
+        return {"status": status, "torch_adam_starts": self.starts}
 
 
 def _check_device(device: object) -> str:

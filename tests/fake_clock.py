@@ -1,11 +1,11 @@
 """A fake clock for the optimizers' wall-time budget: deterministic tests of ``max_wall_time_s``.
 
-The optimizer core reads the time as ``time.perf_counter()`` through its modules' ``time`` name
-(``optimizers/budget.py``, ``optimizers/base.py``, ``optimizers/multistart.py``,
-``optimizers/ipopt_callbacks.py``, ...). :func:`install` replaces that name, in every loaded
-module of ``activeslam.optimizers``, by a :class:`FakeClock` whose ``perf_counter`` stands still
-until a test advances it (e.g. a fixed amount per evaluated batch: :class:`Ticking`); every other
-``time`` function is the real one. No test then depends on how fast the machine is.
+The optimizer core reads the time as ``time.perf_counter()`` through its modules' ``time``
+name (``optimizers/runner.py``, ``optimizers/ipopt_callbacks.py``, ...). :func:`install`
+replaces that name, in every loaded module of ``activeslam.optimizers``, by a
+:class:`FakeClock` whose ``perf_counter`` stands still until a test advances it (e.g. a fixed
+amount per evaluated batch: :class:`Ticking`); every other ``time`` function is the real one.
+No test then depends on how fast the machine is.
 """
 
 from __future__ import annotations
@@ -54,8 +54,7 @@ def install(monkeypatch, per_read: float = 0.0) -> FakeClock:
     at call time) and a function default bound to ``time.perf_counter`` at import (``def
     run(..., clock=time.perf_counter)``).
     """
-    import activeslam.optimizers.base  # noqa: F401 (the modules that read the clock)
-    import activeslam.optimizers.budget  # noqa: F401
+    import activeslam.optimizers.runner  # noqa: F401 (the module that reads the clock)
 
     clock = FakeClock(per_read=per_read)
     patched = []
@@ -72,7 +71,7 @@ def install(monkeypatch, per_read: float = 0.0) -> FakeClock:
                 fake = tuple(clock.perf_counter if _is_clock(d) else d for d in defaults)
                 monkeypatch.setattr(func, "__defaults__", fake)
                 patched.append(f"{name}.{attr}")
-    assert "activeslam.optimizers.budget" in patched, patched
+    assert "activeslam.optimizers.runner.minimize" in patched, patched
     return clock
 
 

@@ -117,7 +117,6 @@ DECLARING_MODULES = (
     "activeslam.optimizers.budget",
     "activeslam.optimizers.casadi_opt",
     "activeslam.optimizers.cem",
-    "activeslam.optimizers.multistart",
     "activeslam.optimizers.pi2",
     "activeslam.optimizers.random_draws",
     "activeslam.optimizers.restart_policy",

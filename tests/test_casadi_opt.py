@@ -18,6 +18,7 @@ from activeslam.experiments.registry import make
 from activeslam.optimizers.base import HISTORY_COLUMNS
 from activeslam.optimizers.casadi_opt import EXTRA_COLUMNS, CasadiGradient
 from activeslam.optimizers.casadi_tools import GRADIENT_COST
+from activeslam.optimizers.runner import minimize
 
 REDUCED = ["scenario.dt=0.25"]  # the horizon in seconds stays; horizon_steps derived
 
@@ -38,12 +39,12 @@ def test_improves_on_the_start_mean_and_charges_every_evaluation():
     start = float(problem.evaluate(problem.init_mean[None]).total[0])
     problem.rollouts = 0
     opt = casadi(restarts=0, max_iter=15, max_iterations=None, max_rollouts=400)
-    result = opt.run(problem, np.random.default_rng(0))
+    result = minimize(opt, problem, np.random.default_rng(0))
     assert result.cost < 0.5 * start
     assert result.cost == pytest.approx(float(problem.evaluate(result.theta[None]).total[0]))
     info = result.info
     charged = info["cost_evaluations"] + GRADIENT_COST * info["gradient_evaluations"]
-    n_scored = result.rollouts - charged - 1  # 1: the start mean (scored by Optimizer.run)
+    n_scored = result.rollouts - charged - 1  # 1: the start plan (scored by the runner)
     assert 1 <= n_scored <= opt.score_iterates
     # numeric evaluations: the start mean, the scored plans, and the check just above
     assert problem.rollouts == 1 + n_scored + 1
@@ -57,7 +58,7 @@ def test_improves_on_the_start_mean_and_charges_every_evaluation():
 def test_rollout_budget_is_never_exceeded():
     problem = problem_for()
     opt = casadi(restarts=3, max_iterations=None, max_rollouts=60)
-    result = opt.run(problem, np.random.default_rng(1))
+    result = minimize(opt, problem, np.random.default_rng(1))
     assert problem.rollouts <= result.rollouts <= 60  # symbolic work charged on top
     assert result.status == "max_rollouts"
     assert np.isfinite(result.cost)
@@ -79,7 +80,7 @@ def test_obstacle_constraints_give_a_feasible_plan():
     start = problem.evaluate(problem.init_mean[None])
     assert not start.feasible[0]  # the straight plans cross the safety circle
     opt = casadi(restarts=0, max_iter=10, max_iterations=None, max_rollouts=600, score_iterates=3)
-    result = opt.run(problem, np.random.default_rng(0))
+    result = minimize(opt, problem, np.random.default_rng(0))
     assert np.isfinite(result.cost)
     assert problem.evaluate(result.theta[None]).feasible[0]
     assert result.history["max_violation"].iloc[-1] == 0.0
@@ -96,8 +97,8 @@ def test_seeded_restarts_are_reproducible_and_drawn_from_the_initial_distributio
         max_rollouts=400,
         score_iterates=2,
     )
-    a = opt.run(problem, np.random.default_rng(3))
-    b = opt.run(problem, np.random.default_rng(3))
+    a = minimize(opt, problem, np.random.default_rng(3))
+    b = minimize(opt, problem, np.random.default_rng(3))
     np.testing.assert_array_equal(a.theta, b.theta)
     assert a.cost == b.cost and a.info == {**b.info, "symbolic_build_s": a.info["symbolic_build_s"]}
     assert a.info["starts_solved"] == 3
@@ -109,7 +110,7 @@ def test_sharpness_continuation_runs_every_stage_per_start():
     opt = casadi(
         restarts=0, sharpness=[3.0, 30.0], max_iter=4, max_iterations=None, max_rollouts=400
     )
-    result = opt.run(problem, np.random.default_rng(0))
+    result = minimize(opt, problem, np.random.default_rng(0))
     assert list(result.history.groupby("stage")["sharpness"].first()) == [3.0, 30.0]
     assert result.info["sharpness"] == "3;30"
     assert len(result.info["ipopt_status"].split(";")) == 2
@@ -117,17 +118,21 @@ def test_sharpness_continuation_runs_every_stage_per_start():
 
 def test_wall_time_and_iteration_budgets_stop_it(monkeypatch):
     problem = problem_for()
-    result = casadi(restarts=5, max_iterations=7).run(problem, np.random.default_rng(0))
+    result = minimize(casadi(restarts=5, max_iterations=7), problem, np.random.default_rng(0))
     assert result.iterations == 7 and result.status == "max_iterations"
     # a fake clock that moves 10 ms at each reading (the budget's, the IPOPT callbacks' pace):
     # deterministic, whatever the machine's load
     clock = fake_clock.install(monkeypatch, per_read=0.01)
-    result = casadi(restarts=5, max_iterations=None, max_wall_time_s=1.0).run(
-        problem, np.random.default_rng(0)
+    result = minimize(
+        casadi(restarts=5, max_iterations=None, max_wall_time_s=1.0),
+        problem,
+        np.random.default_rng(0),
     )
     assert result.status == "max_wall_time"
     assert result.iterations >= 1 and clock.reads > 0
-    assert result.wall_time_s <= 1.0  # stopped before the limit: it watches its pace
+    # stopped before the limit (it watches its pace), give or take the runner's closing
+    # readings of the clock (10 ms each here); an iteration takes far more readings
+    assert result.wall_time_s <= 1.0 + 3 * 0.01
     assert result.info["starts_solved"] < 6  # the clock, not the 1 + 5 starts, ended it
 
 

@@ -33,6 +33,7 @@ from activeslam.core.types import Belief, CostTerms
 from activeslam.experiments.app import build, run
 from activeslam.experiments.registry import instantiate_option, make
 from activeslam.optimizers.cem import CrossEntropy
+from activeslam.optimizers.runner import minimize
 from activeslam.planning.costs import REQUIRED_TERMS, Cost, TerminalTrace, symbolic_uncertainty_of
 from activeslam.planning.problem import PlanningProblem
 from activeslam.planning.symbolic import SymbolicCore
@@ -293,7 +294,7 @@ def test_gradient_optimizers_refuse_a_trace_subclass_with_another_term(tmp_path,
     cost = HalfTrace(**{k: v for k, v in vars(problem.cost).items()})
     problem = PlanningProblem(scenario, problem.estimator, cost)
     with pytest.raises(ValueError, match=r"^cost: .*symbolic form of HalfTrace"):
-        opt.run(problem, np.random.default_rng(0))
+        minimize(opt, problem, np.random.default_rng(0))
 
 
 @pytest.mark.parametrize("optimizer", GRADIENT)

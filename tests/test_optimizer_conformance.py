@@ -1,7 +1,7 @@
 """Optimizer conformance: every ``conf/optimizer/*.yaml`` goes through the same checks.
 
 No per-name branches: an optimizer is built from its YAML with a common rollout budget
-(``max_rollouts``), run through the base class's ``Optimizer.run`` as the app runs it, and must
+(``max_rollouts``), run through the runner's ``minimize`` as the app runs it, and must
 converge on a bounded quadratic and Rosenbrock function (a baseline that declares
 ``converges = False`` must instead return the best plan it evaluated and improve on the start),
 keep every evaluated plan inside the bounds, be deterministic under a seed, never return a plan

@@ -5,7 +5,7 @@ registry and checked against its Protocol twice: ``isinstance`` (the Protocols a
 ``runtime_checkable``: every member is present) and, with ``inspect``, every method's signature
 (the Protocol's parameters in the same order, names and kinds; any extra parameter optional; an
 annotation, where the implementation writes one, no wider than the Protocol's). The problems an
-optimizer sees (the planning problem, the test functions, the budgeted wrapper) are checked
+optimizer sees (the planning problem, the test functions) are checked
 against :class:`~activeslam.optimizers.base.Problem` the same way.
 """
 
@@ -23,16 +23,9 @@ from compose_helpers import compose_cfg
 from activeslam.estimators.base import Estimator, EstimatorProtocol
 from activeslam.experiments.app import build
 from activeslam.experiments.registry import config_options, make
-from activeslam.optimizers.base import (
-    Budget,
-    BudgetedProblem,
-    Optimizer,
-    OptimizerProtocol,
-    Problem,
-    SymbolicProblem,
-)
+from activeslam.optimizers.base import Problem, SymbolicProblem
 from activeslam.optimizers.problems import quadratic, rosenbrock
-from activeslam.optimizers.runner import AskTell
+from activeslam.optimizers.runner import AskTell, Descent
 from activeslam.planning.costs import (
     Cost,
     CostProtocol,
@@ -131,7 +124,7 @@ def test_the_protocols_declare_their_methods():
     assert _methods(EstimatorProtocol) == ["innovation", "predict", "step", "update"]
     assert _methods(CostProtocol) == ["__call__"]
     assert _methods(SymbolicCostProtocol) == ["__call__", "symbolic_uncertainty"]
-    assert _methods(OptimizerProtocol) == ["minimize", "rollouts_per_iteration", "run"]
+    assert _methods(Descent) == ["descend"]
     assert _methods(AskTell) == ["ask", "start", "tell"]
     assert _methods(Problem) == ["evaluate"]
     assert _methods(SymbolicProblem) == ["evaluate", "symbolic"]
@@ -140,11 +133,11 @@ def test_the_protocols_declare_their_methods():
 @pytest.mark.parametrize(("group", "option"), OPTIONS, ids=[f"{g}/{o}" for g, o in OPTIONS])
 def test_every_built_in_satisfies_its_protocol(group, option):
     obj = make(group, option)
-    # an optimizer is an ask/tell object; the gradient methods keep the previous contract
-    protocol = OptimizerProtocol if isinstance(obj, Optimizer) else PROTOCOLS[group]
+    # an optimizer is an ask/tell sampler or a gradient method's Descent
+    protocol = Descent if isinstance(obj, Descent) else PROTOCOLS[group]
     check_protocol(obj, protocol, f"{group}/{option}")
     # the base classes satisfy their Protocol too, so a plug-in subclass starts from it
-    base = Optimizer if protocol is OptimizerProtocol else BASES.get(group)
+    base = BASES.get(group)
     for name in _methods(protocol) if base is not None else []:
         check_signature(getattr(base, name), getattr(protocol, name), base.__name__)
     if group == "cost" and symbolic_uncertainty_of(obj) is not None:
@@ -152,7 +145,7 @@ def test_every_built_in_satisfies_its_protocol(group, option):
 
 
 def test_an_object_without_the_methods_satisfies_none():
-    for protocol in (*PROTOCOLS.values(), OptimizerProtocol, Problem, SymbolicProblem):
+    for protocol in (*PROTOCOLS.values(), Descent, Problem, SymbolicProblem):
         assert not isinstance(object(), protocol)
 
 
@@ -162,7 +155,6 @@ def test_the_problems_an_optimizer_sees_satisfy_the_problem_protocol():
         "planning": problem,
         "quadratic": quadratic(),
         "rosenbrock": rosenbrock(),
-        "budgeted": BudgetedProblem(quadratic(), Budget(max_rollouts=10)),
     }
     for where, p in problems.items():
         check_protocol(p, SymbolicProblem, where)

@@ -8,9 +8,10 @@ import signal
 import numpy as np
 import pytest
 
-from activeslam.optimizers.base import Optimizer, Outcome, finite_costs
+from activeslam.optimizers.base import Optimizer
+from activeslam.optimizers.budget import GRADIENT_COST
 from activeslam.optimizers.problems import quadratic
-from activeslam.optimizers.runner import HISTORY_COLUMNS, minimize, run
+from activeslam.optimizers.runner import HISTORY_COLUMNS, minimize
 from activeslam.planning.space import SearchSpace, covariance_root, principal_root
 from activeslam.testing.optimizers import floor_problem
 
@@ -49,7 +50,7 @@ def planning():
 
 def test_the_budget_is_spent_exactly_and_the_last_batch_is_cut():
     opt = Draws(k=30)
-    result = run(opt, quadratic(4), np.random.default_rng(0), {"max_rollouts": 100})
+    result = minimize(opt, quadratic(4), np.random.default_rng(0), {"max_rollouts": 100})
     assert result.rollouts == 100 and result.status == "max_rollouts"
     assert [len(z) for z, _ in opt.told] == [30, 30, 30, 9]  # 1 start plan + 99
     # before its first ask, the search is told the origin (the start plan) and its cost
@@ -63,14 +64,14 @@ def test_the_budget_is_spent_exactly_and_the_last_batch_is_cut():
 
 
 def test_iterations_count_ask_tell_rounds():
-    result = run(Draws(k=5), quadratic(4), np.random.default_rng(0), {"max_iterations": 3})
+    result = minimize(Draws(k=5), quadratic(4), np.random.default_rng(0), {"max_iterations": 3})
     assert result.iterations == 3 and result.status == "max_iterations"
     assert result.rollouts == 1 + 3 * 5
 
 
 def test_the_wall_time_budget_reads_the_runners_clock():
     ticks = iter(range(1000))
-    result = run(
+    result = minimize(
         Draws(k=5),
         quadratic(4),
         np.random.default_rng(0),
@@ -83,20 +84,22 @@ def test_the_wall_time_budget_reads_the_runners_clock():
 
 def test_shared_budget_overrides_the_optimizers_own():
     opt = Draws(k=5, max_iterations=2)
-    assert run(opt, quadratic(4), np.random.default_rng(0)).iterations == 2
-    assert run(opt, quadratic(4), np.random.default_rng(0), {"max_iterations": 4}).iterations == 4
+    assert minimize(opt, quadratic(4), np.random.default_rng(0)).iterations == 2
+    assert (
+        minimize(opt, quadratic(4), np.random.default_rng(0), {"max_iterations": 4}).iterations == 4
+    )
 
 
 def test_no_limit_and_bad_batches_are_errors_naming_them():
     with pytest.raises(ValueError, match=r"^budget: expected at least one of"):
-        run(Draws(), quadratic(4), np.random.default_rng(0))
+        minimize(Draws(), quadratic(4), np.random.default_rng(0))
 
     class Wrong(Draws):
         def ask(self, rng):
             return np.zeros((3, self.m + 1))
 
     with pytest.raises(ValueError, match=r"^optimizer: Wrong.ask returned shape \(3, 5\)"):
-        run(Wrong(), quadratic(4), np.random.default_rng(0), {"max_iterations": 2})
+        minimize(Wrong(), quadratic(4), np.random.default_rng(0), {"max_iterations": 2})
 
 
 def test_the_best_plan_is_kept_and_never_worse_than_the_start():
@@ -106,14 +109,14 @@ def test_the_best_plan_is_kept_and_never_worse_than_the_start():
 
     problem = quadratic(4)
     start = float(problem.evaluate(problem.init_mean[None]).total[0])
-    result = run(Worst(), problem, np.random.default_rng(0), {"max_rollouts": 100})
+    result = minimize(Worst(), problem, np.random.default_rng(0), {"max_rollouts": 100})
     assert result.cost == pytest.approx(start, rel=1e-12)
     np.testing.assert_allclose(result.theta, problem.init_mean, atol=1e-12)
 
 
 def test_convergence_ends_the_run_without_a_restart_policy():
     opt = Draws(k=5, converge_after=3)
-    result = run(opt, quadratic(4), np.random.default_rng(0), {"max_rollouts": 500})
+    result = minimize(opt, quadratic(4), np.random.default_rng(0), {"max_rollouts": 500})
     assert result.status == "converged" and result.iterations == 3
 
 
@@ -121,7 +124,7 @@ def test_restarts_begin_a_new_start_in_the_space_recentred_at_the_best():
     opt = Draws(k=5, converge_after=2)
     opt.restarts = {"starts": 1, "screen": 10, "screen_scales": 2, "restart_on_stall": True}
     problem = quadratic(4)
-    result = run(opt, problem, np.random.default_rng(0), {"max_rollouts": 200})
+    result = minimize(opt, problem, np.random.default_rng(0), {"max_rollouts": 200})
     assert result.rollouts == 200 and result.info["starts"] > 2
     assert list(result.history["start"].unique()) == list(range(result.info["starts"]))
     # a restart's space starts from N(0, I) around a point at least as good as the best so far
@@ -140,7 +143,7 @@ def test_sigint_stops_with_the_best_plan_so_far():
             return out
 
     opt = Interrupting(k=5)
-    result = run(opt, quadratic(4), np.random.default_rng(0), {"max_rollouts": 1000})
+    result = minimize(opt, quadratic(4), np.random.default_rng(0), {"max_rollouts": 1000})
     assert result.status == "interrupted" and result.iterations == 2
     assert result.cost <= min(c.min() for _, c in opt.told)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
@@ -178,26 +181,69 @@ def test_projection_stands_for_the_plan_evaluated():
     assert np.all(G @ space.project(z)[0] <= h + 1e-9)
 
 
-def test_a_legacy_optimizer_runs_in_the_standardized_space(planning):
-    """A plug-in of the previous contract that samples N(init_mean, init_std^2) draws N(0, I)."""
-    seen = {}
+def test_a_legacy_optimizer_fails_with_one_line_naming_the_contract():
+    """A plug-in of the previous contract never runs with a handicap: it is refused."""
 
     class Legacy(Optimizer):
-        name = "legacy"
-
         def minimize(self, problem, rng, callback=None):
-            seen.update(mean=problem.init_mean.copy(), std=problem.init_std.copy())
-            z = problem.init_mean + problem.init_std * rng.standard_normal((50, problem.dim))
-            finite_costs(problem.evaluate(z, rng).total)
-            callback({})
-            return Outcome("converged")
+            raise AssertionError("never called")
 
-    result = minimize(Legacy(), planning, np.random.default_rng(0), {"max_rollouts": 60})
-    np.testing.assert_array_equal(seen["mean"], 0.0)
-    np.testing.assert_array_equal(seen["std"], 1.0)
-    assert np.all(result.theta >= planning.lower) and np.all(result.theta <= planning.upper)
-    again = minimize(Legacy(), planning, np.random.default_rng(0), {"max_rollouts": 60})
-    np.testing.assert_array_equal(again.theta, result.theta)
+    with pytest.raises(ValueError, match=r"^optimizer: Legacy is written against the previous"):
+        minimize(Legacy(), quadratic(3), np.random.default_rng(0), {"max_rollouts": 60})
+
+
+class Steps:
+    """A Descent: per iteration one gradient (charged) and one plan evaluated, until told to
+    stop; records each start's plan.
+    """
+
+    def __init__(self, restarts=None, obey=True):
+        self.restarts, self.obey, self.starts = restarts, obey, []
+
+    def descend(self, meter, rng):
+        self.starts.append(meter.start_plan.copy())
+        theta = meter.start_plan
+        for _ in range(7):
+            if self.obey and meter.exhausted(1 + GRADIENT_COST) is not None:
+                return {"status": meter.exhausted(1 + GRADIENT_COST)}
+            assert meter.charge(GRADIENT_COST) or not self.obey
+            theta = np.clip(0.5 * theta, meter.lower, meter.upper)
+            meter.evaluate(theta[None])
+            meter.record({"step": 1.0})
+        return {"status": "converged", "mine": len(self.starts)}
+
+
+def test_a_descent_is_charged_through_the_meter_and_never_overruns():
+    opt = Steps()
+    result = minimize(opt, quadratic(3), np.random.default_rng(0), {"max_rollouts": 20})
+    # the start plan, then 3 iterations of a gradient (5) and a plan (1): 19; a 4th would not fit
+    assert result.rollouts == 19 and result.iterations == 3
+    assert result.status == "max_rollouts"
+    assert list(result.history.columns) == [*HISTORY_COLUMNS, "start", "step"]
+    assert list(result.history["rollouts"]) == [7, 13, 19]
+    done = minimize(Steps(), quadratic(3), np.random.default_rng(0), {"max_rollouts": 500})
+    assert done.status == "converged" and done.iterations == 7 and done.info["mine"] == 1
+
+
+def test_a_descents_restarts_draw_from_the_start_distribution():
+    opt = Steps(
+        restarts={
+            "screen": 1,
+            "restart_on_stall": True,
+            "stall_iterations": None,
+            "restart_from": "initial",
+            "restart_limit": 2,
+        }
+    )
+    result = minimize(opt, quadratic(3), np.random.default_rng(0), {"max_rollouts": 500})
+    assert result.info["starts"] == 3 and len(opt.starts) == 3
+    assert not np.allclose(opt.starts[1], opt.starts[0])  # a draw, not the start plan again
+    assert result.rollouts == 1 + 3 * 7 * (1 + GRADIENT_COST) + 2  # + one screen per restart
+
+
+def test_a_descent_that_ignores_the_budget_is_an_error_naming_the_contract():
+    with pytest.raises(RuntimeError, match=r"^optimizer: Steps.descend evaluated plans after"):
+        minimize(Steps(obey=False), quadratic(3), np.random.default_rng(0), {"max_rollouts": 8})
 
 
 def test_anything_else_is_refused_naming_the_contract():

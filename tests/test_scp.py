@@ -11,6 +11,7 @@ import pytest
 from activeslam.experiments.registry import make
 from activeslam.optimizers.casadi_tools import GRADIENT_COST, SymbolicModel
 from activeslam.optimizers.problems import FunctionProblem, SymbolicFunction, quadratic, rosenbrock
+from activeslam.optimizers.runner import minimize
 from activeslam.optimizers.scp import SequentialConvex
 from activeslam.optimizers.trust_region import QuadraticModel, TrustRegionSubproblem, psd_factor
 from activeslam.planning.costs import CostTerms
@@ -109,7 +110,7 @@ def test_rejected_step_shrinks_the_trust_region(kind):
             return f + 1e3 * np.sum((t - start) ** 2)
 
     problem = Recorder(base, distort)
-    result = scp(max_rollouts=200).run(problem, np.random.default_rng(0))
+    result = minimize(scp(max_rollouts=200), problem, np.random.default_rng(0))
     h = result.history
     assert not h["accepted"].iloc[0]
     assert h["radius"].iloc[1] < h["radius"].iloc[0]
@@ -126,18 +127,18 @@ def test_candidates_backtrack_within_one_batch():
     base = quadratic(4)
     start = base.init_mean.copy()
     problem = Recorder(base, lambda t, f: np.nan if np.max(np.abs(t - start)) > 0.2 else f)
-    result = scp(candidates=3, max_rollouts=200).run(problem, np.random.default_rng(0))
+    result = minimize(scp(candidates=3, max_rollouts=200), problem, np.random.default_rng(0))
     first = result.history.iloc[0]
     assert first["candidates"] == 3 and first["accepted"]  # the r / 4 or r / 16 step passed
     assert first["step"] < first["radius"] and 0 < first["feasible_fraction"] < 1
-    # seen[0]: the start (Optimizer.run), seen[1]: SCP's first start; then the candidates
+    # seen[0]: the start plan (the runner), seen[1]: SCP's first start; then the candidates
     assert problem.seen[2].shape[0] == 3  # one evaluate call for the three candidates
     assert result.rollouts == problem.rollouts + result.info["symbolic_rollouts"]
 
 
 def test_initial_samples_screen_the_start():
     problem = Recorder(rosenbrock(2), lambda t, f: f)
-    result = scp(initial_samples=10).run(problem, np.random.default_rng(0))
+    result = minimize(scp(initial_samples=10), problem, np.random.default_rng(0))
     # the init mean is the run's start plan (seen[0], scored once); then 10 draws, one batch
     np.testing.assert_array_equal(problem.seen[0][0], problem.init_mean)
     assert problem.seen[1].shape == (10, 2)
@@ -149,7 +150,7 @@ def test_initial_samples_screen_the_start():
 
 def test_radius_grows_on_good_agreement():
     problem = quadratic(4)
-    result = scp(hessian="exact", initial_radius=0.1).run(problem, np.random.default_rng(0))
+    result = minimize(scp(hessian="exact", initial_radius=0.1), problem, np.random.default_rng(0))
     assert result.history["radius"].max() > 0.1
     assert result.history["radius"].iloc[0] == pytest.approx(0.1)
 
@@ -180,7 +181,7 @@ def test_constrained_problem_stays_feasible_and_reaches_the_boundary():
         return inner_evaluate(thetas, rng)
 
     problem.evaluate = recording
-    result = scp(constraint_margin=0.0).run(problem, np.random.default_rng(0))
+    result = minimize(scp(constraint_margin=0.0), problem, np.random.default_rng(0))
     seen = np.concatenate(evaluated)
     # the disc constraint is convex, so its linearisation is conservative: no plan enters it
     assert np.all(((seen - problem.centre) ** 2).sum(axis=1) >= problem.radius**2 - 1e-9)
@@ -188,14 +189,14 @@ def test_constrained_problem_stays_feasible_and_reaches_the_boundary():
     assert result.cost == pytest.approx(0.09, abs=1e-4)
     assert result.status == "converged"
     # the default margin keeps the solution strictly outside: 1e-3 * max(1, 0.25) on ||.||^2
-    tight = scp().run(disc_problem(), np.random.default_rng(0))
+    tight = minimize(scp(), disc_problem(), np.random.default_rng(0))
     assert np.sum(tight.theta**2) == pytest.approx(0.251, abs=1e-6)
 
 
 def test_infeasible_linearisation_uses_slacks_not_a_failure():
     problem = disc_problem()
     problem.init_mean = np.array([0.1, 0.05])  # inside the disc: numeric cost +inf
-    result = scp().run(problem, np.random.default_rng(0))
+    result = minimize(scp(), problem, np.random.default_rng(0))
     assert np.isfinite(result.cost)
     assert np.sum((result.theta - problem.centre) ** 2) >= problem.radius**2 - 1e-9
     assert result.info.get("solver_solver_error", 0) == 0
@@ -204,11 +205,11 @@ def test_infeasible_linearisation_uses_slacks_not_a_failure():
 # ------------------------------------------------------------- accounting / info
 def test_rollouts_count_numeric_and_symbolic_work():
     problem = rosenbrock(3)
-    result = scp(max_rollouts=100).run(problem, np.random.default_rng(0))
+    result = minimize(scp(max_rollouts=100), problem, np.random.default_rng(0))
     assert result.rollouts <= 100
-    # the start mean (scored by Optimizer.run) + SCP's numeric and symbolic work
-    assert result.rollouts == 1 + result.info["numeric_rollouts"] + result.info["symbolic_rollouts"]
-    assert problem.rollouts == 1 + result.info["numeric_rollouts"]
+    # the numeric work (the start plan included) and the symbolic work charged to the meter
+    assert result.rollouts == result.info["numeric_rollouts"] + result.info["symbolic_rollouts"]
+    assert problem.rollouts == result.info["numeric_rollouts"]
     # one gradient at the start and per accepted step (but the last, when the budget ran out
     # before its gradient): GRADIENT_COST each, no constraints
     n_grad = result.info["symbolic_rollouts"] / GRADIENT_COST
@@ -221,20 +222,24 @@ def test_budget_is_never_exceeded_with_tiny_budgets():
     smallest = 2 + GRADIENT_COST  # the run's start plan, a linearisation, a candidate
     for budget in (smallest, smallest + 1, smallest + 4, 2 * smallest):
         problem = quadratic(3)
-        result = scp(max_rollouts=budget).run(problem, np.random.default_rng(0))
+        result = minimize(scp(max_rollouts=budget), problem, np.random.default_rng(0))
         assert problem.rollouts <= result.rollouts <= budget
         assert result.cost <= problem.value(problem.init_mean)
     for budget in (1, smallest - 1):  # below one iteration: an error naming the key
-        with pytest.raises(ValueError, match=r"^optimizer\.max_rollouts: expected at least"):
-            scp(max_rollouts=budget).run(quadratic(3), np.random.default_rng(0))
+        with pytest.raises(ValueError, match=r"^optimizer\.max_rollouts: the budget allowed no"):
+            minimize(scp(max_rollouts=budget), quadratic(3), np.random.default_rng(0))
 
 
 def test_restarts_are_seeded_and_never_worse():
-    a = scp(restarts=2, restart_samples=5, max_rollouts=1500).run(
-        rosenbrock(4), np.random.default_rng(3)
+    a = minimize(
+        scp(restarts=2, restart_samples=5, max_rollouts=1500),
+        rosenbrock(4),
+        np.random.default_rng(3),
     )
-    b = scp(restarts=2, restart_samples=5, max_rollouts=1500).run(
-        rosenbrock(4), np.random.default_rng(3)
+    b = minimize(
+        scp(restarts=2, restart_samples=5, max_rollouts=1500),
+        rosenbrock(4),
+        np.random.default_rng(3),
     )
     np.testing.assert_array_equal(a.theta, b.theta)
     assert a.info["starts"] == 3
@@ -249,9 +254,9 @@ def test_bfgs_needs_fewer_rollouts_than_proximal():
     costs = {}
     for hessian in ("bfgs", "proximal"):
         problem = quadratic(8)
-        costs[hessian] = (
-            scp(hessian=hessian, max_rollouts=300).run(problem, np.random.default_rng(0)).cost
-        )
+        costs[hessian] = minimize(
+            scp(hessian=hessian, max_rollouts=300), problem, np.random.default_rng(0)
+        ).cost
     assert costs["bfgs"] < 1e-8 < costs["proximal"]
 
 
@@ -323,4 +328,4 @@ def test_problem_without_symbolic_form_raises():
             return quadratic(2).evaluate(thetas)
 
     with pytest.raises(ValueError, match="problem"):
-        scp().run(Plain(), np.random.default_rng(0))
+        minimize(scp(), Plain(), np.random.default_rng(0))

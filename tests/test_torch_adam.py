@@ -16,6 +16,7 @@ from compose_helpers import compose_cfg
 from test_symbolic import plan, problem_for
 
 from activeslam.experiments.app import build
+from activeslam.optimizers.runner import minimize
 from activeslam.planning.costs import TerminalTrace
 from activeslam.rollout.smoothed import rollout
 
@@ -122,7 +123,7 @@ def test_torch_adam_runs_from_the_config_and_never_ends_worse_than_the_start():
     cfg = adam_cfg(["optimizer.max_iterations=3", "optimizer.score_every=2"])
     _, problem, optimizer, _ = build(cfg)
     start = float(problem.evaluate(problem.clip(problem.init_mean)[None]).total[0])
-    result = optimizer.run(problem, np.random.default_rng(0))
+    result = minimize(optimizer, problem, np.random.default_rng(0))
     assert result.iterations == 3 and result.status == "max_iterations"
     assert result.cost <= start
     # 3 gradients of 4 starts at 5 rollout-equivalents, the start plan, two scorings of 4
@@ -134,7 +135,7 @@ def test_torch_adam_runs_from_the_config_and_never_ends_worse_than_the_start():
 def test_torch_adam_refuses_what_it_cannot_plan_with():
     with pytest.raises(ValueError, match=r"^estimator: .*UKF"):
         _, problem, optimizer, _ = build(adam_cfg(["estimator=ukf"]))
-        optimizer.run(problem, np.random.default_rng(0))
+        minimize(optimizer, problem, np.random.default_rng(0))
 
     class NoTorch:
         dim, lower, upper = 2, -np.ones(2), np.ones(2)
@@ -151,7 +152,7 @@ def test_torch_adam_refuses_what_it_cannot_plan_with():
 
     _, _, optimizer, _ = build(adam_cfg())
     with pytest.raises(ValueError, match=r"^problem: .*torch_cost"):
-        optimizer.run(NoTorch(), np.random.default_rng(0))
+        minimize(optimizer, NoTorch(), np.random.default_rng(0))
     if not torch.cuda.is_available():
         with pytest.raises(ValueError, match=r"^optimizer\.device: 'cuda' requested"):
             build(adam_cfg(["optimizer.device=cuda"]))

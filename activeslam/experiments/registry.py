@@ -24,7 +24,7 @@ from activeslam import conf
 from activeslam.core.params import ParameterError
 from activeslam.estimators.base import Estimator
 from activeslam.optimizers.base import Optimizer
-from activeslam.optimizers.runner import AskTell
+from activeslam.optimizers.runner import AskTell, Descent
 
 #: the repository's Hydra config directory (the only definition)
 CONF_DIR = Path(conf.__file__).resolve().parent
@@ -52,7 +52,7 @@ def load_option(group: str, option: str) -> DictConfig:
 KINDS: dict[str, tuple[tuple[type, ...], str]] = {
     "estimator": ((Estimator,), "an activeslam.estimators.base.Estimator"),
     "optimizer": (
-        (AskTell, Optimizer),
+        (AskTell, Descent),
         "an ask/tell optimizer (start, ask, tell: docs/plugins.md)",
     ),
 }
@@ -159,9 +159,11 @@ def instantiate_option(group: str, cfg: DictConfig) -> Any:
             ) from None
         raise ValueError(f"{group}: could not build {cfg.get('_target_')}: {exc}") from None
     if group in KINDS and not isinstance(obj, KINDS[group][0]):  # a config error: ValueError
+        legacy = " (the previous Optimizer contract, which no longer runs)"
         raise ValueError(
             f"{group}: _target_ {cfg.get('_target_')} built a "
-            f"{type(obj).__name__}, expected {KINDS[group][1]}"
+            f"{type(obj).__name__}{legacy if isinstance(obj, Optimizer) else ''}, "
+            f"expected {KINDS[group][1]}"
         )
     if group == "cost" and not callable(obj):
         raise ValueError(

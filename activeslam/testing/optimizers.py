@@ -33,7 +33,13 @@ from scipy import stats
 
 from activeslam.core.types import CostTerms
 from activeslam.optimizers.problems import quadratic
-from activeslam.optimizers.runner import HISTORY_COLUMNS, AskTell, OptimizeResult, minimize
+from activeslam.optimizers.runner import (
+    HISTORY_COLUMNS,
+    AskTell,
+    Descent,
+    OptimizeResult,
+    minimize,
+)
 
 __all__ = ["FLOOR_OVERRIDES", "check_floor", "check_optimizer", "floor_problem"]
 
@@ -205,7 +211,7 @@ def check_optimizer(
         f"returned cost {result.cost:.6g}, worse than the start plan's {start_cost:.6g}",
     )
     _check_improves(optimizer)
-    if not getattr(optimizer, "plan_coordinates", False):  # gradient methods need symbolic()
+    if not isinstance(optimizer, Descent):  # gradient methods need symbolic()
         stuck = _run(optimizer, _Infeasible(), 0, 60)
         _check(
             "survives_infeasible",

@@ -4,7 +4,7 @@
 # activeslam/planning/symbolic.py).
 _target_: activeslam.optimizers.casadi_opt.CasadiGradient
 restarts: 2            # starts after the first (the init mean), drawn from N(init_mean, init_std^2)
-                       # by optimizers/multistart.py once the previous start ends
+                       # by optimizers/runner.py once the previous start ends
 sharpness: null        # sensing-range smoothing, 1/m (null: the problem's default, 10); a list
                        # such as [5.0, 20.0, 80.0] solves each start coarse to fine (continuation)
 max_iter: 100          # IPOPT iterations per start (per stage with a sharpness list)

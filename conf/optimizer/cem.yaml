@@ -16,7 +16,7 @@ stall_on: best         # the best-so-far, not the noisy elite threshold gamma
 keep_elites: 9         # best plans seen so far joining each elite selection (= the elite count)
 population_decay: 1.0  # iCEM's schedule K_i = max(K/4, K d^-i); 1: fixed population
 covariance: diagonal   # independent stds along the start covariance's principal axes (or full)
-restarts:              # the budget split across starts (optimizers/multistart.py; null: one start)
+restarts:              # the budget split across starts (optimizers/runner.py; null: one start)
   starts: 1            # planned starts from init_mean at the full start spread
   screen: 100          # plans screened around the best before a restart on stall
   screen_scales: 5     # ... at spreads init_std * 3^-j, j = 0..4

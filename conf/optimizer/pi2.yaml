@@ -18,7 +18,7 @@ stall_on: best         # the best-so-far, not the noisy weighted mean cost
 keep_elites: 15        # best plans seen so far joining each weighting (elite memory): half a batch
 population_decay: 1.0  # iCEM's schedule K_i = max(K/4, K d^-i); 1: fixed population
 covariance: full       # full or diagonal refit (adapt only; decay keeps the initial diagonal shape)
-restarts:              # the budget split across starts (optimizers/multistart.py; null: one start)
+restarts:              # the budget split across starts (optimizers/runner.py; null: one start)
   starts: 1            # planned starts from init_mean at the full start spread
   screen: 100          # plans screened around the best before a restart on stall
   screen_scales: 5     # ... at spreads init_std * 3^-j, j = 0..4

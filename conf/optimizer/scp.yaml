@@ -25,7 +25,7 @@ constraint_margin: 1.0e-3  # constraint bounds tightened by this * max(1, |bound
 solver: CLARABEL        # cvxpy QP solver (installed): CLARABEL (interior point) or OSQP (ADMM)
 candidates: 4           # subproblems per iteration at radii r, grow*r, r*shrink, ... (one batch)
 initial_samples: 0      # screen each start against this many draws around it (spread init_std)
-restarts: null          # extra starts after a start ends (optimizers/multistart.py); null: until
+restarts: null          # extra starts after a start ends (optimizers/runner.py); null: until
                         # the budget is spent (SCP is local: the start picks the basin)
 restart_samples: 50     # each restart: the best of this many draws from N(init_mean, init_std^2)
 sharpness: 100.0        # sensing-range smoothing, 1/m (null: the problem's default, 10); at 100
