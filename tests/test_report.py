@@ -23,7 +23,7 @@ from omegaconf import OmegaConf
 from scipy import stats
 
 from activeslam.experiments.app import run
-from activeslam.reporting import report
+from activeslam.reporting import compare, report
 from activeslam.reporting.results import GROUPS, make_row, write_row
 
 TINY = [
@@ -153,7 +153,7 @@ def test_report_from_a_sweep_table_with_gaps(sweep, tmp_path):
     assert "(n=1)" in cost_line and "[" not in cost_line
     assert "`scenario` has one level" in text
     pair_line = next(ln for ln in text.splitlines() if ln.startswith("| pi2 - cem |"))
-    assert pair_line.split("|")[2].strip() == "1" and "n/a" in pair_line
+    assert pair_line.split("|")[2].strip() == "1" and "n/a (n < 6)" in pair_line
 
 
 @pytest.mark.parametrize(
@@ -309,59 +309,45 @@ def test_factor_table_counts_and_leaves_out_infinite_rows():
         _close(got, want)
 
 
-def test_paired_difference_is_b_minus_a_over_pairs_that_share_seed_and_other_levels():
+def test_paired_difference_is_level_minus_reference_per_stratum_over_seeds():
     table = _synthetic_table()
     factors = ["optimizer", "cfg.cost.w_trace"]
     value = {
         (r.optimizer, r["cfg.cost.w_trace"], r.seed): r.cost_total for _, r in table.iterrows()
     }
-    # optimizer: pairs (seed, w), six of them, difference pi2 - cem
-    diff = np.array(
-        [value["pi2", w, s] - value["cem", w, s] for s in SYN_SEEDS for w in (0.0, 1.0)]
-    )
-    assert (diff > 0).all()  # pi2 is worse in every pair
-    (row,) = report.paired(table, "optimizer", factors, "cost_total")
-    comparison, n, interval, t_p, w_p, note = row
-    assert comparison == "pi2 - cem" and n == "6" and note == ""
-    mean, lo, hi = (
-        float(x) for x in interval.replace("[", "").replace("]", "").replace(",", "").split()
-    )
-    for got, want in zip((mean, lo, hi), _t95(diff), strict=True):
-        _close(got, want)
-    assert mean > 0 and lo > 0  # the sign: pi2 costs more
-    a = np.array([value["cem", w, s] for s in SYN_SEEDS for w in (0.0, 1.0)])
-    _close(float(t_p), stats.ttest_rel(a + diff, a).pvalue)
-    _close(float(w_p), stats.wilcoxon(diff).pvalue)
-
-    # w_trace: pairs (seed, optimizer), difference w=1 - w=0: 2 for cem, 5 for pi2 (+ jitter)
-    diff = np.array(
-        [value[o, 1.0, s] - value[o, 0.0, s] for s in SYN_SEEDS for o in ("cem", "pi2")]
-    )
-    (row,) = report.paired(table, "cfg.cost.w_trace", factors, "cost_total")
-    assert row[0] == "1 - 0" and row[1] == "6"
-    mean, lo, hi = (
-        float(x) for x in row[2].replace("[", "").replace("]", "").replace(",", "").split()
-    )
-    for got, want in zip((mean, lo, hi), _t95(diff), strict=True):
-        _close(got, want)
-    assert mean == pytest.approx(3.5, abs=1.0)
+    # optimizer: within each w_trace level (a stratum), pairs over the 3 seeds, pi2 - cem
+    tab = compare.compare(table, "optimizer", factors, "cost_total", "cem")
+    assert list(tab["cfg.cost.w_trace"]) == ["0", "1"] and set(tab["level"]) == {"pi2"}
+    for w, row in zip((0.0, 1.0), tab.itertuples(), strict=True):
+        diff = np.array([value["pi2", w, s] - value["cem", w, s] for s in SYN_SEEDS])
+        assert row.n == len(SYN_SEEDS) and row.wins == 0 and row.losses == 3
+        for got, want in zip((row.mean_diff, row.ci_low, row.ci_high), _t95(diff), strict=True):
+            _close(got, want)
+        a = np.array([value["cem", w, s] for s in SYN_SEEDS])
+        _close(row.p_t, stats.ttest_rel(a + diff, a).pvalue)
+        assert np.isnan(row.p_wilcoxon)  # 3 pairs: below the Wilcoxon's 6
+    # Holm over the table's two comparisons: the smaller p doubled, then the larger one
+    p = np.sort(tab["p_t"].to_numpy())
+    np.testing.assert_allclose(np.sort(tab["p_holm"]), [min(1, 2 * p[0]), max(2 * p[0], p[1])])
+    # w_trace: within each optimizer, w=1 - w=0: 2 for cem, 5 for pi2 (+ jitter)
+    tab = compare.compare(table, "cfg.cost.w_trace", factors, "cost_total", "0")
+    assert list(tab["optimizer"]) == ["cem", "pi2"]
+    assert tab["mean_diff"].to_numpy() == pytest.approx([2.0, 5.0], abs=1.0)
 
 
-def test_paired_leaves_out_a_pair_with_an_infinite_value():
+def test_paired_leaves_out_a_seed_with_an_infinite_value():
     table = _synthetic_table()
     sel = (table.optimizer == "pi2") & (table.seed == 2) & (table["cfg.cost.w_trace"] == 1.0)
     table.loc[sel, "cost_total"] = np.inf
-    value = {
-        (r.optimizer, r["cfg.cost.w_trace"], r.seed): r.cost_total for _, r in table.iterrows()
-    }
-    diff = np.array(
-        [value["pi2", w, s] - value["cem", w, s] for s in SYN_SEEDS for w in (0.0, 1.0)]
+    tab = compare.compare(
+        table, "optimizer", ["optimizer", "cfg.cost.w_trace"], "cost_total", "cem"
     )
-    diff = diff[np.isfinite(diff)]
-    (row,) = report.paired(table, "optimizer", ["optimizer", "cfg.cost.w_trace"], "cost_total")
-    assert row[1] == "5" and row[-1] == "1 pair(s) with a non-finite value left out"
-    assert row[4] == "n/a (n < 6)"
-    _close(float(row[2].split()[0]), diff.mean())
+    assert list(tab["n"]) == [3, 2] and list(tab["left_out"]) == [0, 1]
+
+
+def test_holm_is_the_textbook_step_down():
+    p = [0.01, 0.04, 0.03, np.nan, 0.005]
+    np.testing.assert_allclose(compare.holm(p), [0.03, 0.06, 0.06, np.nan, 0.02], equal_nan=True)
 
 
 def test_nees_section_counts_rows_inside_the_chi2_band():

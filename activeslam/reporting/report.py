@@ -6,7 +6,8 @@ Input: the sweep's table ``DIR/results.parquet`` (one row per job,
 below ``DIR`` (:func:`load_results`; a job folder with a ``.hydra/`` record but no
 ``result.parquet`` is a ``missing`` job).
 
-Output (``--out``, default ``DIR``): ``report.md`` and its figures in ``report_figures/``:
+Output (``--out``, default ``DIR``): ``report.md``, ``comparisons.csv`` and the figures in
+``report_figures/``:
 
 * **Factors.** A factor is a column whose value varies across the ok rows: one of the group
   choices (``scenario``, ``estimator``, ``cost``, ``optimizer``) or a ``cfg.<key>`` value that is
@@ -26,12 +27,14 @@ Output (``--out``, default ``DIR``): ``report.md`` and its figures in ``report_f
   ``chi2.ppf([0.025, 0.975], M n) / M`` (Bar-Shalom et al., *Estimation with Applications to
   Tracking and Navigation*, sec. 5.4). The table gives ``n``, that band and how many rows fall
   inside it.
-* **Paired comparisons.** Between two levels of a factor, rows are paired when they share the
-  seed and every other factor's level (so the difference isolates that factor). Reported: the
-  number of pairs, the mean difference with its Student-t 95% interval, the paired t-test
-  (``scipy.stats.ttest_rel``) and the Wilcoxon signed-rank test (``scipy.stats.wilcoxon``, from
-  6 pairs on: with fewer its smallest two-sided p-value exceeds 0.05). Pairs with a non-finite
-  value (an infeasible plan costs ``inf``) are left out and counted.
+* **Paired comparisons against a reference** (:mod:`activeslam.reporting.compare`). A problem
+  (the scenario, or the experiment preset where presets vary) is a stratum, never pooled: the
+  factor tables are per problem, and each level of a factor is compared with the factor's
+  reference level (``--reference optimizer=cem``; default ``random`` for the optimizer when
+  present, else the first level) within one problem and one combination of the other factors'
+  levels, over the seeds: n, the mean difference with its Student-t 95% interval, the paired
+  t-test and Wilcoxon p-values, the Holm-adjusted p-value over the table's comparisons, wins,
+  ties and losses. The rows are also written to ``comparisons.csv``.
 * **Convergence.** Best cost against rollouts from each job's ``history.parquet``, one panel per
   scenario, one line per optimizer (and the other factors): the median and the interquartile
   band over seeds on a common rollout grid. A job's best-so-far is held constant between its
@@ -64,6 +67,9 @@ from numpy.typing import ArrayLike
 from omegaconf import OmegaConf
 from scipy import stats
 
+from activeslam.reporting import compare as cmp
+from activeslam.reporting.compare import level as _level
+from activeslam.reporting.compare import sort_key as _sort_key
 from activeslam.reporting.results import GROUPS
 
 #: metrics of the factor tables, in this order, with their meaning for the reader
@@ -100,6 +106,7 @@ CONFIDENCE = 0.95
 #: a factor level drawn in the overlays: at most this many runs per level
 OVERLAY_RUNS = 10
 FIGURES = "report_figures"
+COMPARISONS = "comparisons.csv"
 PALETTE = (
     "tab:blue",
     "tab:orange",
@@ -195,26 +202,6 @@ def job_folder(row: pd.Series, sweep_dir: Path) -> Path:
 
 
 # -------------------------------------------------------------------------------- factors
-def _level(value: object) -> str:
-    """A printable, hashable level: numbers without numpy's repr, NaN as ``-``."""
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "-"
-    if isinstance(value, (bool, np.bool_)):
-        return str(bool(value)).lower()
-    if isinstance(value, (int, np.integer)):
-        return str(int(value))
-    if isinstance(value, (float, np.floating)):
-        return f"{float(value):.6g}"
-    return str(value)
-
-
-def _sort_key(level: str) -> tuple[int, float, str]:
-    try:
-        return (0, float(level), level)
-    except ValueError:
-        return (1, 0.0, level)
-
-
 def _levels(ok: pd.DataFrame, factor: str) -> list[str]:
     return sorted(ok[factor].map(_level).unique(), key=_sort_key)
 
@@ -427,62 +414,98 @@ def nees_section(ok: pd.DataFrame, factors: list[str]) -> list[str]:
     return _table(header, out_rows)
 
 
-def paired(ok: pd.DataFrame, factor: str, factors: list[str], metric: str) -> list[list[str]]:
-    """Rows ``[comparison, n pairs, mean diff [95% t], t-test p, Wilcoxon p, note]``."""
-    levels = _levels(ok, factor)
-    if len(levels) < 2 or metric not in ok:
-        return []
-    others = [f for f in factors if f != factor]
-    frame = pd.DataFrame(
-        {
-            "level": ok[factor].map(_level),
-            "seed": ok["seed"].map(_level),
-            "value": pd.to_numeric(ok[metric], errors="coerce").astype(float),
-        }
-    )
-    for i, f in enumerate(others):
-        frame[f"k{i}"] = ok[f].map(_level)
-    key = ["seed"] + [f"k{i}" for i in range(len(others))]
-    # each pairing key once per level (duplicates, e.g. a resumed job, are averaged)
-    wide = frame.pivot_table(
-        index=key, columns="level", values="value", aggfunc="mean", dropna=False
-    )
-    if len(levels) <= 4:
-        pairs = [(a, b) for i, a in enumerate(levels) for b in levels[i + 1 :]]
-    else:  # many levels: each against the first (the reference), not every pair
-        pairs = [(levels[0], b) for b in levels[1:]]
-    out = []
-    for a, b in pairs:
-        if a not in wide or b not in wide:
+def comparisons_section(
+    ok: pd.DataFrame,
+    factors: list[str],
+    metrics: list[str],
+    references: dict[str, str],
+    csv: Path,
+) -> list[str]:
+    """Markdown lines of the comparisons against each factor's reference, per problem; the
+    rows go to ``csv`` (:data:`activeslam.reporting.compare.COLUMNS` after the strata).
+    """
+    problems = cmp.problem_columns(ok)
+    md = [
+        (
+            "Each level of a factor is compared with the factor's reference level within one "
+            "problem"
+            + (f" ({', '.join(f'`{c}`' for c in problems)})" if problems else "")
+            + " and one combination of the other factors' levels; the unit is the seed, so n "
+            "is the number of seeds where both values are finite. `level - reference`: the "
+            "mean paired difference with its 95% Student-t interval, the paired t-test and "
+            "Wilcoxon signed-rank p-values (Wilcoxon from 6 pairs on), the t-test p-value "
+            "Holm-adjusted over the comparisons of the table, and wins/ties/losses (a win: "
+            "the level is lower, better for costs, errors and traces). Problems are never "
+            "compared with each other, and no comparison pools them."
+        ),
+        "",
+    ]
+    frames = []
+    for factor in factors:
+        if factor in problems:
+            continue  # a stratum: scenario A against scenario B means nothing
+        levels = _levels(ok, factor)
+        if len(levels) < 2:
             continue
-        both = wide[[a, b]].dropna(how="any")
-        diff = (both[b] - both[a]).to_numpy(float)
-        finite = np.isfinite(diff)
-        dropped = int((~finite).sum())
-        diff = diff[finite]
-        n = diff.size
-        note = f"{dropped} pair(s) with a non-finite value left out" if dropped else ""
-        mean, lo, hi, _ = t_interval(diff)
-        interval = (
-            "n/a" if n == 0 else (_fmt(mean) if n < 2 else f"{_fmt(mean)} [{_fmt(lo)}, {_fmt(hi)}]")
-        )
-        t_p = w_p = "n/a"
-        if n >= 2 and np.ptp(diff) > 0:
-            t_p = _fmt(
-                float(
-                    stats.ttest_rel(
-                        both[b].to_numpy(float)[finite], both[a].to_numpy(float)[finite]
-                    ).pvalue
-                )
-            )
-        elif n >= 2:
-            t_p = "n/a (all differences equal)"
-        if n >= 6 and np.any(diff != 0):
-            w_p = _fmt(float(stats.wilcoxon(diff).pvalue))
-        elif n < 6:
-            w_p = "n/a (n < 6)"
-        out.append([f"{b} - {a}", str(n), interval, t_p, w_p, note])
-    return out
+        ref = references.get(factor) or cmp.default_reference(factor, levels)
+        how = "chosen with --reference" if factor in references else "the default"
+        for metric in metrics:
+            if metric not in ok:
+                continue
+            tab = cmp.compare(ok, factor, factors, metric, ref)
+            if tab.empty:
+                continue
+            frames.append(tab)
+            strata = [c for c in tab.columns if c not in cmp.COLUMNS]
+            family = int(np.isfinite(tab["p_holm"].to_numpy(float)).sum())
+            dropped = int(tab["left_out"].sum())
+            md += [
+                f"### {_label(factor)}: {metric}, against {ref}",
+                "",
+                f"Reference `{_label(factor)} = {ref}` ({how}); the Holm correction covers "
+                f"{family} comparison(s)"
+                + (f"; {dropped} seed value(s) left out (non-finite or missing)" if dropped else "")
+                + ".",
+                "",
+            ]
+            md += _table(
+                [
+                    *(_label(c) for c in strata),
+                    "level - reference",
+                    "n",
+                    "mean difference [95% t]",
+                    "t-test p",
+                    "Wilcoxon p",
+                    "Holm p",
+                    "wins / ties / losses",
+                ],
+                [
+                    [
+                        *(str(r[c]) for c in strata),
+                        f"{r['level']} - {r['reference']}",
+                        str(r["n"]),
+                        _fmt(r["mean_diff"])
+                        + (
+                            f" [{_fmt(r['ci_low'])}, {_fmt(r['ci_high'])}]"
+                            if np.isfinite(r["ci_low"])
+                            else ""
+                        ),
+                        _fmt(r["p_t"]),
+                        _fmt(r["p_wilcoxon"]) if r["n"] >= cmp.WILCOXON_MIN else "n/a (n < 6)",
+                        _fmt(r["p_holm"]),
+                        f"{r['wins']} / {r['ties']} / {r['losses']}",
+                    ]
+                    for _, r in tab.iterrows()
+                ],
+            ) + [""]
+    if not frames:
+        md += ["No factor has two levels with ok jobs: nothing to compare.", ""]
+    table = (
+        pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=list(cmp.COLUMNS))
+    )
+    strata = [c for c in table.columns if c not in cmp.COLUMNS]
+    table[[*strata, *cmp.COLUMNS]].to_csv(csv, index=False)
+    return md
 
 
 def convergence_figure(
@@ -651,14 +674,18 @@ def build_report(
     metrics: str | None = None,
     out: Path | str | None = None,
     overlay: str | None = None,
+    reference: str | None = None,
 ) -> Path:
-    """Write ``report.md`` and ``report_figures/`` into ``out`` (default ``sweep_dir``).
+    """Write ``report.md``, ``comparisons.csv`` and ``report_figures/`` into ``out`` (default
+    ``sweep_dir``).
 
     Args:
         factors: comma-separated columns to compare (default: detected).
         metrics: comma-separated metrics of the paired comparisons (default ``cost_total``).
         overlay: the factor whose levels colour the plan overlays (default: the first factor
             other than ``scenario``).
+        reference: ``factor=level``, the level every other level of that factor is compared
+            with (default: ``random`` for the optimizer when present, else the first level).
 
     Returns the path of ``report.md``. Raises :class:`ReportError` on bad input, before
     anything is written.
@@ -683,15 +710,23 @@ def build_report(
         raise ReportError("--metric: expected a comma-separated list of metric columns")
     if overlay is not None:
         overlay = resolve_factors(table, overlay)[0]
+    ok = table[table["status"] == "ok"]
+    problems = cmp.problem_columns(ok)
+    compared = {f: _levels(ok, f) for f in chosen if f not in problems}
+    try:
+        references = cmp.parse_reference(reference, compared)
+    except ValueError as exc:
+        raise ReportError(str(exc)) from None
     out = Path(out) if out is not None else sweep_dir
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".report-", dir=out))
     try:
-        _write(table, sweep_dir, chosen, metric_list, overlay, tmp)
+        _write(table, sweep_dir, chosen, metric_list, overlay, references, tmp)
         final_fig = out / FIGURES
         if final_fig.exists():
             shutil.rmtree(final_fig)
         os.replace(tmp / FIGURES, final_fig)
+        os.replace(tmp / COMPARISONS, out / COMPARISONS)
         os.replace(tmp / "report.md", out / "report.md")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -704,6 +739,7 @@ def _write(
     factors: list[str],
     metrics: list[str],
     overlay: str | None,
+    references: dict[str, str],
     tmp: Path,
 ) -> None:
     fig_dir = tmp / FIGURES
@@ -785,10 +821,24 @@ def _write(
             md += ["### All jobs", ""] + factor_table(ok_all, "_all", list(TABLE_METRICS)) + [""]
             continue
         levels = _levels(ok, factor)
-        md += [f"### {_label(factor)}", ""]
         if len(levels) == 1:
+            md += [f"### {_label(factor)}", ""]
             md += [f"`{_label(factor)}` has one level among the ok jobs; no comparison.", ""]
-        md += factor_table(ok, factor, list(TABLE_METRICS)) + [""]
+        problems = [c for c in cmp.problem_columns(ok) if c != factor]
+        if not problems:
+            md += [f"### {_label(factor)}", ""] if len(levels) > 1 else []
+            md += factor_table(ok, factor, list(TABLE_METRICS)) + [""]
+            continue
+        # a problem is a stratum: one table per problem, never pooled across their scales
+        keys = [ok[c].map(_level) for c in problems]
+        for key, sub in ok.groupby(keys, sort=True):
+            key = key if isinstance(key, tuple) else (key,)
+            where = ", ".join(f"{c} = {v}" for c, v in zip(problems, key, strict=True))
+            md += (
+                [f"### {_label(factor)}, {where}", ""]
+                + factor_table(sub, factor, list(TABLE_METRICS))
+                + [""]
+            )
 
     md += [
         "## NEES against its chi-square expectation",
@@ -804,40 +854,8 @@ def _write(
     ]
     md += (nees_section(ok, factors) if not ok.empty else ["No ok rows."]) + [""]
 
-    md += [
-        "## Paired comparisons",
-        "",
-        (
-            "Jobs are paired when they share the seed and every other factor's level, so each "
-            "difference isolates one factor. `b - a`: the mean paired difference with its "
-            "95% Student-t interval (an interval excluding 0 is a clear difference); p-values "
-            "of the paired t-test (`scipy.stats.ttest_rel`) and of the Wilcoxon signed-rank "
-            "test (`scipy.stats.wilcoxon`, given from 6 pairs on). Lower is better for costs, "
-            "errors and traces."
-        ),
-        "",
-    ]
-    any_pairs = False
-    for factor in factors:
-        for metric in metrics:
-            rows = paired(ok, factor, factors, metric)
-            if not rows:
-                continue
-            any_pairs = True
-            md += [f"### {_label(factor)}: {metric}", ""]
-            md += _table(
-                [
-                    "comparison",
-                    "n pairs",
-                    "mean difference [95% t]",
-                    "t-test p",
-                    "Wilcoxon p",
-                    "note",
-                ],
-                rows,
-            ) + [""]
-    if not any_pairs:
-        md += ["No factor has two levels with ok jobs: nothing to compare.", ""]
+    md += ["## Paired comparisons against the reference", ""]
+    md += comparisons_section(ok, factors, metrics, references, tmp / COMPARISONS)
 
     md += [
         "## Convergence",
@@ -906,10 +924,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--metric", help="comma-separated metrics of the paired comparisons (default: cost_total)"
     )
     parser.add_argument("--overlay", help="factor whose levels colour the plan overlays")
+    parser.add_argument(
+        "--reference",
+        help="FACTOR=LEVEL every other level of FACTOR is compared with, e.g. optimizer=cem "
+        "(default: random for the optimizer when present, otherwise the first level)",
+    )
     parser.add_argument("--out", help="output folder (default: DIR)")
     args = parser.parse_args(argv)
     try:
-        path = build_report(args.dir, args.factors, args.metric, args.out, args.overlay)
+        path = build_report(
+            args.dir, args.factors, args.metric, args.out, args.overlay, args.reference
+        )
     except ReportError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
