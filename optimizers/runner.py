@@ -189,7 +189,8 @@ class _Books:
         if plans is None:
             assert base_z is not None, "evaluate: points or plans"
             plans = self.space.to_plan(base_z)
-        plans = np.atleast_2d(plans)
+        else:  # a gradient method's plans: the box is the problem's
+            plans = np.clip(np.atleast_2d(plans), self.problem.lower, self.problem.upper)
         costs = np.full(plans.shape[0], np.inf)
         n = int(max(0, min(plans.shape[0], self.left(start))))
         if n:
@@ -231,8 +232,10 @@ class Meter:
     """The runner's books as a :class:`Descent` sees them during one start.
 
     It forwards the problem's attributes (``dim``, ``lower``, ``upper``, ``symbolic``, ...)
-    except ``evaluate``, which is charged. Nothing it does raises: what the budget cannot pay is
-    refused and reported, and the method checks :meth:`exhausted` before each iteration.
+    except ``evaluate``, which is charged. The budget is no exception: what it cannot pay is
+    refused and reported (``charge`` returns ``False``, ``evaluate`` ``+inf`` rows), and the
+    method checks :meth:`exhausted` before each iteration; only a method that evaluates plans
+    with nothing left, having ignored that check, gets an error naming the contract.
 
     Attributes:
         space: this start's standardized space (its origin is the start plan).

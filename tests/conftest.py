@@ -87,6 +87,10 @@ SLOW_TESTS = {
     "test_the_tutorial_plugins_pass_their_checks",  # includes a floor check
     "test_report_from_a_sweep_table_with_gaps",  # a sweep's job folders, written and read
     "test_loader_reads_job_folders_and_marks_the_missing_job",
+    # symbolic compilations against numpy on every case, and the physics at every dt (the quick
+    # tier keeps one comparison each: test_symbolic's and test_physics's other tests)
+    "test_clearance_constraints_match_the_numpy_trajectory",
+    "test_same_plan_in_seconds_gives_the_same_physics_at_every_dt",
 }
 
 
