@@ -77,6 +77,7 @@ SLOW_TESTS = {
     "test_joseph_ukf_equals_ukf_and_stays_symmetric_psd",
     # whole-config compositions and seeded restarts of the gradient methods
     "test_sweep_plans_from_conf",
+    "test_information_gain_runs_at_the_weight_rule_of_every_preset",
     "test_two_concurrent_single_runs_write_two_rows",
     "test_preset_weights_follow_the_rule",
     "test_reduced_profile_composes_to_the_reduced_scale",

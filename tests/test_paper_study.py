@@ -260,6 +260,34 @@ def test_sweep_plans_from_conf():
         E.plan_sweeps("fig99")
 
 
+def test_information_gain_runs_at_the_weight_rule_of_every_preset():
+    """The rule (studies/paper/weights.py) sets w_info = w_trace of the preset's scenario: the
+    cost comparison's information-gain runs must not keep the YAML's single-robot value.
+    """
+    traced = {}
+    for path in sorted((E.CONF_DIR / "experiment").glob("*.yaml")):
+        cfg = E.compose_config([f"experiment={path.stem}"])
+        if cfg.cost.w_trace > 0:
+            traced.setdefault(cfg.scenario.name, set()).add(float(cfg.cost.w_trace))
+    assert all(len(v) == 1 for v in traced.values()), traced  # one rule value per scenario
+    for path in sorted((E.CONF_DIR / "experiment").glob("*.yaml")):
+        overrides = E.retarget(path.stem, "cost", "information_gain")
+        cfg = E.compose_config(
+            [
+                f"experiment={path.stem}",
+                *(f"{k}={v}" for k, v in overrides.items() if v is not None),
+            ]
+            + [k for k, v in overrides.items() if v is None]
+        )
+        (want,) = traced[cfg.scenario.name]
+        assert cfg.cost.w_info == want, f"{path.stem}: w_info {cfg.cost.w_info}, rule {want}"
+    # and the study's own sweeps compose to it
+    for sweep in E.plan_sweeps("costs", "reduced", range(1)):
+        cfg = E.compose_config(sweep.override_list())
+        if sweep.variant == "information_gain":
+            assert {float(cfg.cost.w_info)} == traced[cfg.scenario.name], sweep.preset
+
+
 def _horizon_s(scenario) -> float:
     if scenario.get("horizon_steps") is not None:
         return float(scenario.horizon_steps) * float(scenario.dt)

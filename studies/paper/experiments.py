@@ -223,7 +223,32 @@ def retarget(preset: str, group: str, option: str) -> dict:
     for key in merged:
         if key not in own:
             out[f"~{group}.{key}"] = None
+    if group == "cost":
+        for key, source in RULE_EQUAL.items():
+            if key in own:
+                out[f"cost.{key}"] = rule_weight(preset, source)
     return out
+
+
+#: cost keys that the weight rule (studies/paper/weights.py) sets equal to another: an option
+#: switched in by :func:`retarget` takes the preset's value of the source key, so information
+#: gain runs at ``w_info = w_trace`` of its scenario, not at the YAML's single-robot value
+RULE_EQUAL = {"w_info": "w_trace"}
+
+
+def rule_weight(preset: str, key: str) -> float:
+    """The preset's cost ``key`` under the weight rule: its own value, or, for a preset that
+    sets it to 0 (the paper's w = 0 runs), the value of the traced preset of the same scenario.
+    """
+    value = float(compose_config([f"experiment={preset}"]).cost[key])
+    if value > 0:
+        return value
+    scenario = compose_config([f"experiment={preset}"]).scenario.name
+    for other in sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml")):
+        cfg = compose_config([f"experiment={other}"])
+        if cfg.scenario.name == scenario and float(cfg.cost.get(key, 0.0)) > 0:
+            return float(cfg.cost[key])
+    raise ValueError(f"experiment={preset}: no preset of its scenario sets cost.{key} > 0")
 
 
 def budget_overrides(preset: str, option: str, budget: int) -> dict:
