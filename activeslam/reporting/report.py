@@ -824,7 +824,8 @@ def _write(
         if len(levels) == 1:
             md += [f"### {_label(factor)}", ""]
             md += [f"`{_label(factor)}` has one level among the ok jobs; no comparison.", ""]
-        problems = [c for c in cmp.problem_columns(ok) if c != factor]
+        # a problem column's own table describes each problem; any other is one per problem
+        problems = [] if factor in cmp.PROBLEM_COLUMNS else cmp.problem_columns(ok)
         if not problems:
             md += [f"### {_label(factor)}", ""] if len(levels) > 1 else []
             md += factor_table(ok, factor, list(TABLE_METRICS)) + [""]
