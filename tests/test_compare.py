@@ -123,3 +123,48 @@ def test_a_bad_reference_is_one_error_line_and_writes_nothing(tmp_path, capsys, 
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: --reference: ") and says in err[0]
     assert not (tmp_path / "report.md").exists() and not (tmp_path / "comparisons.csv").exists()
+
+
+def test_a_curve_is_the_recorded_best_at_every_history_row_and_never_after_the_last():
+    """A gradient run's history (IPOPT rows evaluate no plan, so ``batch_best`` is NaN there):
+    its curve at each row's rollouts is that row's ``best``, and after the last row it holds.
+    """
+    rollouts = np.array([1.0, 13.0, 19.0, 40.0, 77.0])
+    best = np.array([0.9, 0.9, 0.5, 0.5, 0.31])
+    np.testing.assert_array_equal(compare.best_so_far(rollouts, best, rollouts), best)
+    np.testing.assert_array_equal(compare.best_so_far(rollouts, best, np.array([100.0])), [0.31])
+    assert np.isnan(compare.best_so_far(rollouts, best, np.array([0.5]))[0])
+    runs = [(rollouts, best), (rollouts + 1, best * 2)]
+    curve = compare.budget_curves(runs)
+    assert curve["rollouts"].is_monotonic_increasing and curve["rollouts"].iloc[-1] == 78.0
+    last = curve.iloc[-1]
+    assert last["n"] == 2 and last["mean_best"] == pytest.approx((0.31 + 0.62) / 2)
+    assert last["ci_low"] < last["mean_best"] < last["ci_high"]
+
+
+def test_the_report_writes_the_curves_per_problem(tmp_path):
+    """Job folders with histories: ``curves.csv`` has one curve per (problem, optimizer)."""
+    rows = []
+    for scen in ("fig1", "fig11"):
+        for opt in ("random", "cem"):
+            for seed in range(3):
+                job = tmp_path / f"{scen}-{opt}-{seed}"
+                job.mkdir()
+                final = 0.5 if opt == "random" else 0.3
+                pd.DataFrame(
+                    {"rollouts": [1.0, 50.0, 100.0], "best": [1.0, 0.7, final + 0.01 * seed]}
+                ).to_parquet(job / "history.parquet")
+                rows.append(
+                    {"status": "ok", "seed": seed, "scenario": scen, "optimizer": opt}
+                    | {"cost_total": final + 0.01 * seed, "run_dir": str(job)}
+                )
+    pd.DataFrame(rows).to_parquet(tmp_path / "results.parquet")
+    assert report.main([str(tmp_path)]) == 0
+    curves = pd.read_csv(tmp_path / "curves.csv")
+    assert list(curves.columns) == ["scenario", *compare.CURVE_COLUMNS]
+    assert set(zip(curves["scenario"], curves["label"], strict=True)) == {
+        (s, f"optimizer={o}") for s in ("fig1", "fig11") for o in ("random", "cem")
+    }
+    end = curves[curves["rollouts"] == 100.0].set_index(["scenario", "label"])
+    assert end.loc[("fig1", "optimizer=cem"), "mean_best"] == pytest.approx(0.31)
+    assert (end["n"] == 3).all()

@@ -193,3 +193,45 @@ def compare(
     if not out.empty:
         out["p_holm"] = holm(out["p_t"].to_numpy(float))
     return out[[*strata, *COLUMNS]]
+
+
+#: the columns of ``curves.csv`` after the stratum columns
+CURVE_COLUMNS = ("label", "rollouts", "mean_best", "ci_low", "ci_high", "n")
+
+
+def best_so_far(rollouts: np.ndarray, best: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """One run's best cost at each rollout count of ``grid``, from its history rows only: the
+    lowest ``best`` of the rows with ``rollouts <= grid`` (NaN before the first row; after the
+    last row its value holds, never a value from after it).
+    """
+    order = np.argsort(rollouts, kind="stable")
+    x = np.asarray(rollouts, float)[order]
+    y = np.minimum.accumulate(np.asarray(best, float)[order])
+    idx = np.searchsorted(x, grid, side="right") - 1
+    return np.where(idx >= 0, y[np.clip(idx, 0, None)], np.nan)
+
+
+def budget_curves(runs: Sequence[tuple[np.ndarray, np.ndarray]], points: int = 60) -> pd.DataFrame:
+    """Mean best-so-far over ``runs`` (each ``(rollouts, best)`` of its history rows) with its
+    Student-t 95% interval, on a common log-spaced grid of rollout counts from the first row to
+    the largest count any run reached; ``n``: the runs with a value at that count.
+    """
+    top = max(float(np.max(r)) for r, _ in runs)
+    bottom = max(1.0, min(float(np.min(r)) for r, _ in runs))
+    grid = np.unique(np.geomspace(bottom, top, points).round()) if top > bottom else np.array([top])
+    values = np.array([best_so_far(r, b, grid) for r, b in runs])
+    rows = []
+    for j, x in enumerate(grid):
+        v = values[:, j]
+        v = v[np.isfinite(v)]
+        mean = float(v.mean()) if v.size else math.nan
+        half = (
+            float(stats.t.ppf(0.5 + CONFIDENCE / 2, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size))
+            if v.size > 1
+            else math.nan
+        )
+        rows.append(
+            {"rollouts": float(x), "mean_best": mean, "ci_low": mean - half}
+            | {"ci_high": mean + half, "n": int(v.size)}
+        )
+    return pd.DataFrame(rows)

@@ -35,10 +35,12 @@ Output (``--out``, default ``DIR``): ``report.md``, ``comparisons.csv`` and the 
   levels, over the seeds: n, the mean difference with its Student-t 95% interval, the paired
   t-test and Wilcoxon p-values, the Holm-adjusted p-value over the table's comparisons, wins,
   ties and losses. The rows are also written to ``comparisons.csv``.
-* **Convergence.** Best cost against rollouts from each job's ``history.parquet``, one panel per
-  scenario, one line per optimizer (and the other factors): the median and the interquartile
-  band over seeds on a common rollout grid. A job's best-so-far is held constant between its
-  iterations and after its last one (its budget was spent), and is undefined before its first.
+* **Budget curves.** Best cost against rollouts from each job's ``history.parquet``, one panel
+  per problem, one line per optimizer (and the other factors): the mean over seeds with its
+  Student-t 95% interval on a common log-spaced rollout grid
+  (:func:`activeslam.reporting.compare.budget_curves`), also in ``curves.csv``. A job's
+  best-so-far comes from its history rows only: held between rows and after its last one,
+  undefined before its first.
 * **Plan overlays.** Per scenario, the noise-free best plans (``trajectory.npz``) of the runs
   on one map, one colour per level of ``--overlay`` (default: the first factor other than
   ``scenario``); each level's lowest-cost run bold, the others thin.
@@ -107,6 +109,7 @@ CONFIDENCE = 0.95
 OVERLAY_RUNS = 10
 FIGURES = "report_figures"
 COMPARISONS = "comparisons.csv"
+CURVES = "curves.csv"
 PALETTE = (
     "tab:blue",
     "tab:orange",
@@ -509,15 +512,25 @@ def comparisons_section(
 
 
 def convergence_figure(
-    ok: pd.DataFrame, factors: list[str], path: Path, notes: list[str], sweep_dir: Path
+    ok: pd.DataFrame,
+    factors: list[str],
+    path: Path,
+    notes: list[str],
+    sweep_dir: Path,
+    csv: Path | None = None,
 ) -> Path | None:
-    """Median and IQR of best cost against rollouts; one panel per scenario."""
+    """Budget curves: the mean best cost so far against rollouts with its 95% interval over
+    seeds (:func:`activeslam.reporting.compare.budget_curves`), one panel per problem, one line
+    per optimizer (and level of the other factors), log-scaled rollouts; the numbers go to
+    ``csv`` (``curves.csv``).
+    """
     import matplotlib.pyplot as plt
 
-    line_factors = [f for f in factors if f != "scenario"]
+    problems = cmp.problem_columns(ok) or (["scenario"] if "scenario" in ok else [])
+    line_factors = [f for f in factors if f not in problems]
     if "optimizer" not in line_factors and "optimizer" in ok:
         line_factors = ["optimizer", *line_factors]
-    curves: dict[tuple[Any, str], list[Any]] = {}  # (scenario, label) -> [(rollouts, best)]
+    runs: dict[tuple[tuple[str, ...], str], list[Any]] = {}  # (problem, label) -> histories
     missing = []
     for _, row in ok.iterrows():
         hist_path = job_folder(row, sweep_dir) / "history.parquet"
@@ -531,8 +544,8 @@ def convergence_figure(
             missing.append(str(row.get("job", "?")))
             continue
         label = ", ".join(f"{_label(f)}={_level(row[f])}" for f in line_factors) or "all runs"
-        scen = _level(row.get("scenario", "-"))
-        curves.setdefault((scen, label), []).append(
+        key = tuple(_level(row.get(c, "-")) for c in problems)
+        runs.setdefault((key, label), []).append(
             (hist["rollouts"].to_numpy(float), hist["best"].to_numpy(float))
         )
     if missing:
@@ -540,46 +553,60 @@ def convergence_figure(
             f"Convergence: no usable `history.parquet` for {len(missing)} ok job(s): "
             f"{', '.join(missing[:10])}{' ...' if len(missing) > 10 else ''}."
         )
-    if not curves:
+    if not runs:
+        if csv is not None:
+            pd.DataFrame(columns=[*problems, *cmp.CURVE_COLUMNS]).to_csv(csv, index=False)
         return None
-    scenarios = sorted({s for s, _ in curves}, key=_sort_key)
-    labels = sorted({lb for _, lb in curves}, key=_sort_key)
+    keys = sorted({k for k, _ in runs})
+    labels = sorted({lb for _, lb in runs}, key=_sort_key)
     fig, axes = plt.subplots(
-        1, len(scenarios), figsize=(6 * len(scenarios), 4.5), squeeze=False, layout="constrained"
+        1, len(keys), figsize=(6 * len(keys), 4.5), squeeze=False, layout="constrained"
     )
-    for ax, scen in zip(axes[0], scenarios, strict=True):
+    tables = []
+    for ax, key in zip(axes[0], keys, strict=True):
         positive = True
         for i, label in enumerate(labels):
-            runs = curves.get((scen, label))
-            if not runs:
+            if (key, label) not in runs:
                 continue
-            top = max(r[0].max() for r in runs)
-            bottom = min(r[0].min() for r in runs)
-            grid = np.linspace(bottom, top, 200) if top > bottom else np.array([bottom])
-            values = np.full((len(runs), grid.size), np.nan)
-            for j, (x, y) in enumerate(runs):
-                order = np.argsort(x, kind="stable")
-                x, y = x[order], np.minimum.accumulate(y[order])  # best so far
-                idx = np.searchsorted(x, grid, side="right") - 1
-                values[j] = np.where(idx >= 0, y[np.clip(idx, 0, None)], np.nan)
-            with np.errstate(all="ignore"):
-                med = np.nanmedian(values, axis=0)
-                q1, q3 = np.nanpercentile(values, [25, 75], axis=0)
+            curve = cmp.budget_curves(runs[key, label])
+            tables.append(curve.assign(label=label, **dict(zip(problems, key, strict=True))))
             color = PALETTE[i % len(PALETTE)]
-            ax.plot(grid, med, color=color, lw=1.8, label=f"{label} ({len(runs)} runs)")
-            if len(runs) > 1:
-                ax.fill_between(grid, q1, q3, color=color, alpha=0.2, lw=0)
-            finite = values[np.isfinite(values)]
+            n = len(runs[key, label])
+            ax.plot(
+                curve["rollouts"],
+                curve["mean_best"],
+                color=color,
+                lw=1.8,
+                label=f"{label} ({n} runs)",
+            )
+            if n > 1:
+                ax.fill_between(
+                    curve["rollouts"],
+                    curve["ci_low"],
+                    curve["ci_high"],
+                    color=color,
+                    alpha=0.2,
+                    lw=0,
+                )
+            finite = curve[["mean_best", "ci_low"]].to_numpy(float)
+            finite = finite[np.isfinite(finite)]
             positive &= bool(finite.size == 0 or finite.min() > 0)
         if positive:
             ax.set_yscale("log")
-        ax.set_title(f"scenario = {scen}", fontsize=9)
-        ax.set_xlabel("rollouts")
+        ax.set_xscale("log")
+        ax.set_title(
+            ", ".join(f"{c} = {v}" for c, v in zip(problems, key, strict=True)), fontsize=9
+        )
+        ax.set_xlabel("rollouts (log)")
         ax.set_ylabel("best planning cost so far" + (" (log)" if positive else ""))
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    if csv is not None:
+        pd.concat(tables, ignore_index=True)[[*problems, *cmp.CURVE_COLUMNS]].to_csv(
+            csv, index=False
+        )
     return path
 
 
@@ -727,6 +754,10 @@ def build_report(
             shutil.rmtree(final_fig)
         os.replace(tmp / FIGURES, final_fig)
         os.replace(tmp / COMPARISONS, out / COMPARISONS)
+        if (tmp / CURVES).exists():
+            os.replace(tmp / CURVES, out / CURVES)
+        elif (out / CURVES).exists():
+            (out / CURVES).unlink()  # a stale table of an earlier report
         os.replace(tmp / "report.md", out / "report.md")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -863,15 +894,17 @@ def _write(
         "",
         (
             "Best planning cost found so far (the optimizer's own, deterministic belief "
-            "rollout) against the rollouts spent: the median over seeds (line) and the "
-            "interquartile range (band) on a common rollout grid; jobs of the other factors' "
-            "levels are drawn as separate lines. A job's value is held after its last "
-            "iteration (its budget was spent)."
+            "rollout) against the rollouts spent, one panel per problem: the mean over seeds "
+            "(line) and its 95% Student-t interval (band) on a common log-spaced grid of "
+            "rollout counts; jobs of the other factors' levels are drawn as separate lines. A "
+            "job's value comes from its history rows only (the best of the rows up to that "
+            "count; held after its last row, never a value from after it). The numbers are in "
+            "`curves.csv`."
         ),
         "",
     ]
     conv = (
-        convergence_figure(ok, factors, fig_dir / "convergence.png", notes, sweep_dir)
+        convergence_figure(ok, factors, fig_dir / "convergence.png", notes, sweep_dir, tmp / CURVES)
         if not ok.empty
         else None
     )
