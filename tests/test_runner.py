@@ -143,10 +143,11 @@ def test_sigint_stops_with_the_best_plan_so_far():
             return out
 
     opt = Interrupting(k=5)
+    before = signal.getsignal(signal.SIGINT)
     result = minimize(opt, quadratic(4), np.random.default_rng(0), {"max_rollouts": 1000})
     assert result.status == "interrupted" and result.iterations == 2
     assert result.cost <= min(c.min() for _, c in opt.told)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    assert signal.getsignal(signal.SIGINT) is before  # restored
 
 
 def test_the_space_maps_the_start_distribution_of_every_sampler(planning):

@@ -240,6 +240,10 @@ def test_resume_runs_only_what_is_missing_and_never_overwrites(tmp_path, plugins
     pd.testing.assert_frame_equal(kept, pd.read_parquet(out / before.index[0] / "result.parquet"))
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_sigint_then_resume_gives_every_row_once(tmp_path, plugins):
     out = tmp_path / "sweep"
     args = ["optimizer.sleep_s=0,3", "seed=0"]
@@ -250,6 +254,9 @@ def test_sigint_then_resume_gives_every_row_once(tmp_path, plugins):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # Ctrl-C as a terminal delivers it, also when this suite runs in the background (where
+        # the shell hands its children SIGINT ignored)
+        preexec_fn=_default_sigint,
     )
     deadline = time.time() + 120
     running = None
