@@ -21,7 +21,6 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
-import cma
 import numpy as np
 from numpy.typing import NDArray
 
@@ -77,6 +76,8 @@ class CMAES:
         }
         if self.population is not None:
             opts["popsize"] = self.population
+        import cma  # here: importing pycma takes seconds (scipy.stats), paid only when used
+
         self._es = cma.CMAEvolutionStrategy(np.zeros(space.dim), self.sigma0, opts)
 
     def ask(self, rng: np.random.Generator) -> NDArray[np.float64]:

@@ -69,7 +69,8 @@ SLOW_TESTS = {
     # the conformance suite's comparison on each estimator: test_compiled_rollout_matches...)
     "test_kernel_matches_reference_on_every_scenario",
     "test_kernel_matches_reference_on_filter_scenarios",
-    # the heavier conformance checks (the quick tier keeps the shipped checks on every option)
+    # the heavier conformance checks (the quick tier keeps the shipped optimizer checks on every
+    # option)
     "test_batch_equals_separate_runs",
     "test_update_is_sequential_in_pairs_order",
     "test_converges_on_bounded_rosenbrock",
@@ -92,6 +93,12 @@ SLOW_TESTS = {
     # tier keeps one comparison each: test_symbolic's and test_physics's other tests)
     "test_clearance_constraints_match_the_numpy_trajectory",
     "test_same_plan_in_seconds_gives_the_same_physics_at_every_dt",
+    # the shipped estimator and cost checks on every option, and the symbolic-against-numeric
+    # check of every cost (the quick tier keeps the conformance suites' lighter checks on each,
+    # and the shipped checks' own negative tests)
+    "test_every_estimator_passes_check_estimator",
+    "test_every_cost_passes_check_cost",
+    "test_symbolic_form_agrees_with_numeric_or_is_refused",
 }
 
 

@@ -31,13 +31,13 @@ COSTS = group_configs("cost")
 #: issue owns them
 FLOOR_KNOWN_FAILURES: dict[str, tuple[str, bool]] = {
     "scp": (
-        "a local trust-region method from the start plan, in plan coordinates: worse than "
-        "random at 300 rollouts (docs/decisions.md, 2026-12-21)",
+        "a local trust-region method from the start plan (its steps scaled by init_std): worse "
+        "than random at 300 rollouts (docs/decisions.md, 2026-12-21)",
         True,
     ),
     "torch_adam": (
-        "projected Adam on the smoothed rollout, in plan coordinates: worse than random at 300 "
-        "rollouts (docs/decisions.md, 2026-12-21); not run: its floor check takes minutes",
+        "projected Adam on the smoothed rollout, in box-normalised plan units: worse than random "
+        "at 300 rollouts (docs/decisions.md, 2026-12-21); not run: its floor check takes minutes",
         False,
     ),
 }
