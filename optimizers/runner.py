@@ -40,7 +40,13 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from activeslam.optimizers.base import Optimizer, initial_covariance
-from activeslam.optimizers.budget import HISTORY_COLUMNS, Budget, OptimizeResult, finite_costs
+from activeslam.optimizers.budget import (
+    BUDGET_KEYS,
+    HISTORY_COLUMNS,
+    Budget,
+    OptimizeResult,
+    finite_costs,
+)
 from activeslam.optimizers.restart_policy import RestartPolicy
 from activeslam.planning.space import SearchSpace
 
@@ -98,8 +104,7 @@ def effective_budget(optimizer: object, shared: Mapping[str, Any] | None) -> Bud
     """
     own = getattr(optimizer, "budget", None)
     if not isinstance(own, Budget):
-        keys = ("max_iterations", "max_rollouts", "max_wall_time_s")
-        own = Budget(**{k: getattr(optimizer, k, None) for k in keys})  # type: ignore[arg-type]
+        own = Budget(**{k: getattr(optimizer, k, None) for k in BUDGET_KEYS})  # type: ignore[arg-type]
     budget = own.override(shared)
     if budget.unlimited:
         raise ValueError(
