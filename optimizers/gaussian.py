@@ -177,11 +177,19 @@ class GaussianSearch(ABC):
         self._asked = False
 
     def ask(self, rng: np.random.Generator) -> NDArray[np.float64]:
-        """``K_i`` draws of ``N(mean, C)``."""
+        """``K_i`` draws of ``N(mean, C)``: ``mean + e L^T`` with ``L L^T = C`` and ``e`` the
+        :meth:`noise`.
+        """
         self._asked = True
         k = self.batch_size(self._iteration)
         root = covariance_root(self._cov)
-        return self._mean + rng.standard_normal((k, self._mean.size)) @ root.T
+        return self._mean + self.noise(k, rng) @ root.T
+
+    def noise(self, k: int, rng: np.random.Generator) -> NDArray[np.float64]:
+        """``(k, m)`` standard normal draws (a subclass may correlate them, keeping their
+        total variance ``m``).
+        """
+        return rng.standard_normal((k, self._mean.size))
 
     def tell(self, z: NDArray[np.float64], costs: NDArray[np.float64]) -> dict[str, Any]:
         """Refit ``mean`` and ``C`` from the weighted batch (and the elite memory); the origin

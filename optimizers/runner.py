@@ -147,6 +147,7 @@ class _Start:
     cost: float  # the origin's
     share: Budget | None
     begin: tuple[int, int, float]
+    stage: int | None = None  # a chain's stage (its history column ``stage``)
 
 
 class _Books:
@@ -227,6 +228,8 @@ class _Books:
             "feasible_fraction": finite,
             "start": start.index,
         }
+        if start.stage is not None:
+            row["stage"] = start.stage
         row |= {k: v for k, v in own.items() if k not in row and k != "converged"}
         self.rows.append(row)
         if callback is not None:
@@ -326,6 +329,39 @@ class Meter:
     def record(self, row: Mapping[str, Any]) -> None:
         """One iteration's history row (the method's own columns)."""
         self._books.record(self._start, row, self._callback)
+
+    def run_stage(
+        self,
+        optimizer: Any,
+        rng: np.random.Generator,
+        stage: int,
+        rollouts: int | None = None,
+        iterations: int | None = None,
+    ) -> Mapping[str, Any]:
+        """Run ``optimizer`` (ask/tell or :class:`Descent`) from the best point so far on the
+        same books, within ``rollouts`` and ``iterations`` (``None``: all this start has left):
+        a chain's stage (:mod:`activeslam.optimizers.chain`). Returns ``{"status": ...}`` and
+        a :class:`Descent`'s result scalars.
+        """
+        books, parent = self._books, self._start
+        if (reason := books.stop_reason(parent)) is not None:
+            return {"status": reason}
+        if parent.share is not None:  # the stage's limits within the start's share
+            r0, i0, _ = parent.begin
+            if parent.share.max_rollouts is not None:
+                left = parent.share.max_rollouts - (books.rollouts - r0)
+                rollouts = left if rollouts is None else min(rollouts, left)
+            if parent.share.max_iterations is not None:
+                left = parent.share.max_iterations - (books.iterations - i0)
+                iterations = left if iterations is None else min(iterations, left)
+        share = None
+        if rollouts is not None or iterations is not None:
+            share = Budget(iterations, rollouts, None)
+        begin = (books.rollouts, books.iterations, books.elapsed())
+        start = _Start(parent.index, books.best_z.copy(), 1.0, books.best_cost, share, begin, stage)
+        if isinstance(optimizer, Descent):
+            return dict(optimizer.descend(Meter(books, start, optimizer, self._callback), rng))
+        return {"status": _search(optimizer, books, start, None, rng, self._callback)}
 
 
 def _screen(

@@ -38,7 +38,7 @@ SLOW_MODULES = {
 }
 #: options whose parametrisations of the conformance suites are slow: the gradient methods build
 #: a CasADi graph (or a torch rollout) per run; the quick tier checks the samplers
-SLOW_OPTIONS = {"casadi", "scp", "torch_adam"}
+SLOW_OPTIONS = {"casadi", "scp", "torch_adam", "chain"}
 SLOW_TESTS = {
     # subprocesses: the command line, the benchmarks, the paper study end to end
     "test_cli_from_another_directory_prints_summary_and_paths",

@@ -127,6 +127,18 @@ class PiecewiseAcceleration:
         per_robot[0 : 2 * self.segments - 2 : 2] = True
         return np.tile(per_robot, self.n_robots)
 
+    def sequences(self) -> tuple[np.ndarray, ...]:
+        """The plan's time series: for each robot its ``S`` accelerations, then its ``S - 1``
+        duration fractions, each an index array into the plan in time order (what a sampler
+        with temporally correlated noise correlates along).
+        """
+        per = 2 * self.segments - 1
+        acc = np.append(np.arange(1, per - 1, 2), per - 1)
+        fractions = np.arange(0, per - 1, 2)
+        return tuple(
+            r * per + idx for r in range(self.n_robots) for idx in (acc, fractions) if idx.size
+        )
+
     def equal_fractions(self) -> np.ndarray:
         """``(S-1,)`` the ``v_i = 1 / (S - i + 1)`` that give equal durations ``T/S``."""
         return 1.0 / (self.segments - np.arange(self.segments - 1))

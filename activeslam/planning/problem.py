@@ -76,7 +76,12 @@ class PlanningProblem:
         self.chart = self.scenario.endpoint_chart()
         # the standardized space every optimizer searches (activeslam/planning/space.py)
         self.space = SearchSpace.of(
-            self.init_mean, self.init_cov, self.lower, self.upper, self.chart
+            self.init_mean,
+            self.init_cov,
+            self.lower,
+            self.upper,
+            self.chart,
+            self.controls_map.sequences(),
         )
         self.rollouts = 0
 

@@ -67,6 +67,10 @@ class SearchSpace:
         lower, upper: the plan box ``(m,)``, applied to ``u = c_0 + L z``.
         chart: an object with ``to_plan(u)`` and ``from_plan(theta)`` (``(K, m)`` each), or
             ``None`` for plain plan coordinates.
+        sequences: the plan's time series, index arrays into ``u`` in time order (a planning
+            problem's: each robot's accelerations and duration fractions,
+            :meth:`activeslam.model.controls.PiecewiseAcceleration.sequences`); ``None``: the
+            whole vector is one series.
     """
 
     centre: NDArray[np.float64]
@@ -74,6 +78,7 @@ class SearchSpace:
     lower: NDArray[np.float64]
     upper: NDArray[np.float64]
     chart: Any = None
+    sequences: tuple[NDArray[np.intp], ...] | None = field(default=None, compare=False)
     _pinv: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -95,6 +100,7 @@ class SearchSpace:
         lower: NDArray[np.float64],
         upper: NDArray[np.float64],
         chart: Any = None,
+        sequences: tuple[NDArray[np.intp], ...] | None = None,
     ) -> SearchSpace:
         """The space of a start distribution ``N(mean, cov)`` over plans (``mean`` in plan
         coordinates; with a chart, ``cov`` is the covariance in chart coordinates).
@@ -102,7 +108,8 @@ class SearchSpace:
         lower, upper = np.asarray(lower, float), np.asarray(upper, float)
         start = np.clip(np.asarray(mean, float), lower, upper)
         centre = start if chart is None else chart.from_plan(start[None])[0]
-        return cls(centre, principal_root(np.asarray(cov, float)), lower, upper, chart)
+        root = principal_root(np.asarray(cov, float))
+        return cls(centre, root, lower, upper, chart, sequences)
 
     @property
     def dim(self) -> int:
@@ -140,8 +147,42 @@ class SearchSpace:
         if not np.any(offset) and scale == 1.0:
             return self
         return SearchSpace(
-            self.centre + self.root @ offset, scale * self.root, self.lower, self.upper, self.chart
+            self.centre + self.root @ offset,
+            scale * self.root,
+            self.lower,
+            self.upper,
+            self.chart,
+            self.sequences,
         )
+
+    def series(self) -> tuple[NDArray[np.intp], ...]:
+        """:attr:`sequences`, or the whole vector as one series when there are none."""
+        return self.sequences if self.sequences is not None else (np.arange(self.dim),)
+
+    def axes(self) -> NDArray[np.float64]:
+        """``E (m, m)``: the unit directions in ``u`` of the coordinates of ``z`` (the root's
+        columns normalised; a zero column stays zero). A noise ``e`` given per coordinate of
+        ``u`` is the point ``e @ E`` here: ``u - c_0 = C_0^(1/2) e`` with ``C_0^(1/2) = E
+        Lambda^(1/2) E^T`` the symmetric root, so a white ``e`` is ``N(0, I)`` here and a
+        correlated one keeps its correlation along the series of ``u``.
+        """
+        norms = np.linalg.norm(self.root, axis=0)
+        return np.divide(self.root, norms, out=np.zeros_like(self.root), where=norms > 0)
+
+    def shift(self, z: NDArray[np.float64], steps: int = 1) -> NDArray[np.float64]:
+        """Points ``(K, m)`` of ``z`` advanced by ``steps`` entries along every series of ``u``
+        (chart coordinates, before the box), the last entry repeated into the freed tail: a
+        receding-horizon warm start, whose plan begins where the previous one was ``steps``
+        segments on.
+        """
+        u = self.centre + np.atleast_2d(np.asarray(z, float)) @ self.root.T
+        out = u.copy()
+        for idx in self.series():
+            k = min(steps, idx.size - 1) if idx.size else 0
+            if k > 0:
+                out[:, idx[:-k]] = u[:, idx[k:]]
+                out[:, idx[-k:]] = u[:, idx[-1:]]
+        return (out - self.centre) @ self._pinv.T
 
     def box(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The box as ``(G, h)`` with ``G z <= h`` (``2m`` rows: upper bounds, then lower)."""
