@@ -3,10 +3,10 @@
 ``optimizer=chain optimizer.stages=[cem,casadi]`` runs its stages in turn, each from the best
 plan found so far (the runner's books: one budget, one best plan, one history whose rows carry a
 ``stage`` column). Stage ``i`` of all but the last gets ``shares[i]`` of the rollouts (and
-iterations) the chain began with; the last gets what is left. A stage is the name of a
-``conf/optimizer/`` option (built from its YAML, so it runs as that option runs alone) or an
-optimizer object. Within a chain a stage runs once: the chain's restarts are the chain's own
-(none by default), not its stages'.
+iterations) the chain began with; the last gets what is left. In a config a stage is the name of
+a ``conf/optimizer/`` option, built from its YAML so that it runs as that option runs alone
+(:func:`activeslam.experiments.registry.instantiate_option`). Within a chain a stage runs once:
+the chain's restarts are the chain's own (none by default), not its stages'.
 
 Why: a sampler finds the basin cheaply and a gradient method descends it far faster than a
 sampler refines it; each alone spends its budget on the part it is poor at.
@@ -21,25 +21,15 @@ import numpy as np
 
 from activeslam.core.params import ParameterError
 from activeslam.optimizers.budget import Budget
-from activeslam.optimizers.runner import Meter
-
-
-def _built(stage: Any, index: int) -> Any:
-    if not isinstance(stage, str):
-        return stage
-    from activeslam.experiments.registry import config_options, make  # the YAMLs: lazy
-
-    if stage == "chain" or stage not in config_options("optimizer"):
-        options = [o for o in config_options("optimizer") if o != "chain"]
-        raise ParameterError(f"stages[{index}]", f"one of {options}", stage)
-    return make("optimizer", stage)
+from activeslam.optimizers.runner import AskTell, Descent, Meter
 
 
 class Chain:
     """Optimizers run in turn on one budget (see the module docstring).
 
     Args:
-        stages: two or more optimizers or ``conf/optimizer`` option names.
+        stages: two or more optimizers (in a YAML or on the command line, ``conf/optimizer``
+            option names: the registry builds each from its YAML).
         shares: for every stage but the last, its fraction of the budget the chain starts
             with (each in (0, 1), summing to less than 1).
         max_iterations, max_rollouts, max_wall_time_s: the chain's budget (the runner's).
@@ -50,7 +40,7 @@ class Chain:
 
     def __init__(
         self,
-        stages: Sequence[Any] = ("cem", "casadi"),
+        stages: Sequence[Any],
         shares: Sequence[float] = (0.5,),
         max_iterations: int | None = None,
         max_rollouts: int | None = 1000,
@@ -66,7 +56,10 @@ class Chain:
             )
         if any(not 0 < s < 1 for s in shares) or sum(shares) >= 1:
             raise ParameterError("shares", "fractions in (0, 1) summing to less than 1", shares)
-        self.stages = [_built(s, i) for i, s in enumerate(stages)]
+        for i, stage in enumerate(stages):
+            if not isinstance(stage, (AskTell, Descent)):
+                raise ParameterError(f"stages[{i}]", "an ask/tell optimizer or a Descent", stage)
+        self.stages = stages
         self.shares = shares
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
         self.restarts = restarts

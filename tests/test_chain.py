@@ -7,7 +7,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from activeslam.core.params import ParameterError
 from activeslam.experiments.registry import make
 from activeslam.optimizers.chain import Chain
 from activeslam.optimizers.problems import quadratic
@@ -74,14 +73,20 @@ def test_same_seed_same_plan():
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "key"),
+    ("overrides", "message"),
     [
-        ({"stages": ["cem"]}, "stages"),
-        ({"stages": ["cem", "nope"]}, "stages[1]"),
-        ({"stages": ["cem", "random"], "shares": [0.5, 0.2]}, "shares"),
-        ({"stages": ["cem", "random"], "shares": [1.0]}, "shares"),
+        ({"stages": ["cem"]}, "stages: expected a list of two or more"),
+        ({"stages": ["cem", "nope"]}, r"optimizer.stages.1: expected one of \["),
+        ({"stages": ["cem", "random"], "shares": [0.5, 0.2]}, "shares: expected 1 fractions"),
+        ({"stages": ["cem", "random"], "shares": [1.0]}, "shares: expected fractions in"),
     ],
 )
-def test_bad_stages_and_shares_name_the_key(kwargs, key):
-    with pytest.raises(ParameterError, match=rf"^{key.replace('[', '.').replace(']', '.')}"):
-        Chain(**kwargs)
+def test_bad_stages_and_shares_name_the_key(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        make("optimizer", "chain", **overrides)
+
+
+def test_the_yaml_builds_each_stage_from_its_option():
+    chain = make("optimizer", "chain")
+    assert [type(s).__name__ for s in chain.stages] == ["CrossEntropy", "CasadiGradient"]
+    assert chain.stages[0].population == make("optimizer", "cem").population

@@ -135,6 +135,27 @@ def _current_targets(node: Any) -> Any:
     return node
 
 
+def _with_stages(cfg: DictConfig) -> DictConfig:
+    """A chain's config with each stage named by a ``conf/optimizer`` option replaced by that
+    option's YAML node (so that Hydra builds it as the option is built alone).
+    """
+    stages = cfg.stages
+    if not isinstance(stages, ListConfig):
+        raise ValueError(f"optimizer.stages: expected a list of optimizer options, got {stages!r}")
+    options = [o for o in config_options("optimizer") if o != "chain"]
+    nodes = []
+    for i, stage in enumerate(stages):
+        if isinstance(stage, str):
+            if stage not in options:
+                raise ValueError(f"optimizer.stages.{i}: expected one of {options}, got {stage!r}")
+            nodes.append(load_option("optimizer", stage))
+        else:
+            nodes.append(stage)
+    out = cfg.copy()
+    out.stages = OmegaConf.create(nodes)
+    return out
+
+
 def instantiate_option(group: str, cfg: DictConfig) -> Any:
     """Build the object of one group's config node and check it is that group's kind.
 
@@ -143,6 +164,8 @@ def instantiate_option(group: str, cfg: DictConfig) -> Any:
     key (``optimizer.population: expected an integer >= 2, got 1``); another ``ValueError`` of
     the constructor as it is; or one naming ``group``.
     """
+    if group == "optimizer" and isinstance(cfg, DictConfig) and cfg.get("stages") is not None:
+        cfg = _with_stages(cfg)
     try:
         obj = instantiate(_current_targets(cfg), _convert_="all")
     except InstantiationException as exc:
