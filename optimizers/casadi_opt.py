@@ -1,50 +1,18 @@
 """Gradient baseline: IPOPT on the problem's smoothed CasADi form, multi-start, numpy-scored.
 
-The problem's ``symbolic(sharpness)`` form (:mod:`activeslam.planning.symbolic` for the planning
-problem, :meth:`activeslam.optimizers.problems.FunctionProblem.symbolic` for the test functions)
-gives a smooth cost ``f(theta)`` and inequality constraints ``lbg <= g(theta) <= ubg`` (the
-obstacle clearances). Each start solves::
+Each start solves, in coordinates scaled by the sampling std (``theta(z) = init_mean + init_std
+* z``)::
 
     minimise_z   f(theta(z))    s.t.   lower <= theta(z) <= upper,   lbg' <= g(theta(z)) <= ubg'
 
-with IPOPT (Waechter & Biegler, Math. Prog. 106, 2006; interior point, L-BFGS Hessian
-approximation, monotone barrier update: the adaptive update lets the obstacle constraints'
-barrier collapse early), in coordinates scaled by the sampling std, ``theta(z) = init_mean +
-init_std * z`` (plan parameters mix seconds and rad/s^2), with ``bound_relax_factor = 0`` so
-that every point IPOPT evaluates lies inside the box, and with the finite constraint bounds
-tightened (:func:`activeslam.optimizers.casadi_tools.tighten_bounds`) so that a plan on the
-boundary is still strictly feasible for the numpy check. The clearances are constrained every
-``constraint_stride`` steps (where ``problem.symbolic`` takes that argument).
-
-Starts: the first at the start plan; each of the ``restarts`` further ones, through the
-runner's restarts (``restart_from: initial``), at a draw from the start distribution the
-sampling methods use (``N(0, I)`` in the standardized space), once the previous start has
-ended, with all the budget left. With a list of sharpness values a start is
-solved at each in turn (a continuation: coarse smoothing first, each stage warm-started from
-the plan the previous one handed on: its feasible iterate with the lowest smoothed objective).
-A stage ends at IPOPT's own tests, at ``max_iter``, or when stalled (``stall_tol``,
-``stall_patience``).
-
-Scoring: the smoothed model is not the exact one (partial sightings just beyond the sensing
-range lower its trace), so its optimum is not trusted blindly: the numpy ``problem.evaluate``
--- the cost every optimizer is judged by -- scores, per start, in one batch, up to
-``score_iterates`` plans: the one the last stage handed on and iterates spread evenly along the
-start's path. The run's result is the best plan evaluated.
-
-Budget, in rollout-equivalents: each plan evaluated 1, each symbolic cost 1, each symbolic
-gradient :data:`activeslam.optimizers.budget.GRADIENT_COST` (the one constant scp and
-torch_adam are charged too), charged to the runner's meter as IPOPT asks for them
-(:mod:`activeslam.optimizers.ipopt_callbacks`, which also stops IPOPT before the budget runs
-out); ``max_iterations`` caps the IPOPT iterations of the
-run, ``max_iter`` those of one stage.
-
-History columns beyond the common ones, one row per IPOPT iteration (iteration 0 of a stage,
-its start point, is not a row): ``objective`` (the smoothed objective at the iterate),
-``stage_best`` (the lowest smoothed objective of the stage's feasible iterates so far),
-``step_norm`` (the last step's length in theta units), ``constraint_fraction`` (the share of
-the constraint rows the iterate satisfies), ``max_violation``, ``start``, ``stage``,
-``sharpness`` (NaN: the problem's default) and ``ipopt_iter``. The common
-``feasible_fraction`` is NaN on these rows: an IPOPT iteration evaluates no plan numerically.
+with ``f``, ``g`` from ``problem.symbolic(sharpness)`` and ``lbg'``, ``ubg'`` the tightened
+bounds (:func:`~activeslam.optimizers.casadi_tools.tighten_bounds`), by IPOPT (Waechter &
+Biegler, Math. Prog. 106, 2006; L-BFGS, monotone barrier, ``bound_relax_factor = 0``). A list of
+sharpness values solves each start at each in turn, warm-started from the plan the previous
+stage handed on. Each start then scores up to ``score_iterates`` of its plans with
+``problem.evaluate``; the result is the best plan evaluated. Restarts are the runner's
+(``restart_from: initial``). Budget and history columns: ``docs/plugins.md``,
+``docs/results.md``; why these choices: ``docs/decisions.md``.
 """
 
 from __future__ import annotations
@@ -65,16 +33,9 @@ from activeslam.optimizers.restart_policy import RestartPolicy
 from activeslam.optimizers.runner import Meter
 
 #: history columns beyond the common ones
-EXTRA_COLUMNS = (
-    "objective",
-    "stage_best",
-    "step_norm",
-    "constraint_fraction",
-    "max_violation",
-    "start",
-    "stage",
-    "sharpness",
-    "ipopt_iter",
+EXTRA_COLUMNS = tuple(
+    "objective stage_best step_norm constraint_fraction max_violation start stage sharpness "
+    "ipopt_iter".split()
 )
 
 #: the status of a stage stopped by the stall rule (``stall_tol``, ``stall_patience``)
@@ -111,33 +72,24 @@ class _Run:
 class CasadiGradient:
     """IPOPT (L-BFGS) on the problem's smoothed CasADi form, multi-start, numpy-scored.
 
-    Every argument comes from ``conf/optimizer/casadi.yaml`` (where each value's reason is
-    written); none has a default here, so the YAML is their only source.
+    Every argument comes from ``conf/optimizer/casadi.yaml``; none has a default here.
 
     Args:
-        restarts: starts after the first (the init mean), drawn from the initial distribution.
+        restarts: starts after the first, each from a draw of the start distribution.
         sharpness: smoothing passed to ``problem.symbolic`` (``None``: the problem's default);
             a list solves each start at each value in turn (continuation).
         max_iter: IPOPT iterations per stage of one start.
-        max_iterations, max_rollouts, max_wall_time_s: the
-            :class:`~activeslam.optimizers.base.Budget` (iterations: IPOPT iterations; rollouts:
-            rollout-equivalents).
-        tol: IPOPT's convergence tolerance (``tol``; ``acceptable_tol`` is 100x).
+        max_iterations, max_rollouts, max_wall_time_s: the budget (iterations: IPOPT's).
+        tol: IPOPT's ``tol`` (``acceptable_tol`` is 100x).
         constraint_margin: relative tightening of the finite constraint bounds (>= 0).
-        lbfgs_memory: L-BFGS history length (IPOPT's ``limited_memory_max_history``).
-        stall_tol, stall_patience: a stage stops (status ``Stalled``, counted as solved) when
-            the smoothed objective stayed within a relative band of ``stall_tol`` over the last
-            ``stall_patience`` iterations, all feasible (0: IPOPT's own tests only). (A
-            best-so-far rule would stop too early with constraints: IPOPT's barrier first
-            pushes feasible iterates away from the constraints, raising the objective.)
-        constraint_stride: obstacle clearances are constrained every this many steps (and at
-            the last), passed to ``problem.symbolic`` where it takes it (fewer constraints make
-            a weaker barrier, which IPOPT crosses more easily; a violation between the checked
-            steps is still caught by the numpy scoring).
-        score_iterates: plans of each start scored by ``problem.evaluate`` (in one batch): the
-            final one and iterates spread over the start's path (>= 1).
-        ipopt_options: further IPOPT options by name (e.g. ``{mu_strategy: adaptive}``); they
-            override the ones set here.
+        lbfgs_memory: IPOPT's ``limited_memory_max_history``.
+        stall_tol, stall_patience: a stage stops (``Stalled``, counted as solved) when the
+            smoothed objective stayed within a relative band of ``stall_tol`` over the last
+            ``stall_patience`` iterations, all feasible (0: IPOPT's own tests only).
+        constraint_stride: obstacle clearances constrained every this many steps (and at the
+            last), where ``problem.symbolic`` takes it.
+        score_iterates: plans of each start scored by ``problem.evaluate`` (>= 1).
+        ipopt_options: further IPOPT options by name, overriding the ones set here.
     """
 
     name = "casadi"
@@ -189,26 +141,13 @@ class CasadiGradient:
             check(name, s, self._stage_sharpness) for name, s in zip(names, stages, strict=True)
         ]
 
-        self.max_iter = max_iter
+        self.max_iter, self.tol, self.lbfgs_memory = max_iter, tol, lbfgs_memory
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
-        self.tol = tol
-        self.constraint_margin = constraint_margin
-        self.lbfgs_memory = lbfgs_memory
-        self.constraint_stride = constraint_stride
-        self.stall_tol = stall_tol
-        self.stall_patience = stall_patience
+        self.constraint_margin, self.constraint_stride = constraint_margin, constraint_stride
+        self.stall_tol, self.stall_patience = stall_tol, stall_patience
         self.score_iterates = score_iterates
         self.ipopt_options = dict(ipopt_options or {})
-        # the runner's restarts: each a draw from the start distribution (a screen of one),
-        # with all the budget left
-        self.restarts = RestartPolicy(
-            starts=1,
-            screen=1,
-            restart_on_stall=restarts > 0,
-            stall_iterations=None,
-            restart_from="initial",
-            restart_limit=restarts,
-        )
+        self.restarts = RestartPolicy.local(screen=1, limit=restarts)
         self._run: _Run | None = None
 
     # ------------------------------------------------------------- one start
@@ -253,28 +192,15 @@ class CasadiGradient:
         """One start's stages, then its plans scored numerically; why it ended."""
         i_start = len(run.start_status)
         theta = np.clip(meter.start_plan, run.lower, run.upper)
-        ledger, stop, visited, iterations = None, None, [], 0
+        ledger, stop, visited = Ledger(meter, self._reserve(meter)), None, []
         for i_stage, (fns, sharp) in enumerate(zip(run.stages, self.sharpness, strict=True)):
-            ledger = self._ledger(meter, fns, ledger)
-            labels = {
-                "start": i_start,
-                "stage": i_stage,
-                "sharpness": np.nan if sharp is None else sharp,
-            }
+            ledger.stage(fns[:2])
+            sharpness = np.nan if sharp is None else sharp
+            labels = {"start": i_start, "stage": i_stage, "sharpness": sharpness}
             monitor = StageMonitor(
-                self,
-                ledger,
-                run.theta,
-                fns[3],
-                fns[4],
-                labels,
-                theta,
-                iterations,
-                run.pace,
-                meter.record,
+                self, ledger, run.theta, fns[3], fns[4], labels, theta, run.pace, meter.record
             )
             status, n_iter = self._solve(run, ledger, theta, fns, monitor, meter)
-            iterations = monitor.iterations
             status = STALLED if monitor.stalled else status
             run.statuses.append(status)
             run.iterations.append(n_iter)
@@ -283,19 +209,14 @@ class CasadiGradient:
             if monitor.stop is not None or ledger.refused:
                 stop = monitor.stop or ledger.refusal_reason()
                 break
-        assert ledger is not None, "a start has at least one stage"
-        for key, n in (
-            ("cost", ledger.n_cost),
-            ("grad", ledger.n_grad),
-            ("refused", ledger.n_refused),
-        ):
-            run.counts[key] += n
+        run.counts["cost"] += ledger.n_cost
+        run.counts["grad"] += ledger.n_grad
+        run.counts["refused"] += ledger.n_refused
         run.start_status.append(status)
         n_score = int(min(ledger.reserve, meter.left()))
         ledger.reserve = 0
         if n_score >= 1:
-            thetas = self._to_score(visited, theta, n_score, run.lower, run.upper)
-            costs = meter.evaluate(thetas)
+            costs = meter.evaluate(self._to_score(visited, theta, n_score, run.lower, run.upper))
             run.scores.append(float(costs.min()))
             if costs.min() < run.best_score:
                 run.best_score, run.best_start = float(costs.min()), i_start
@@ -303,17 +224,11 @@ class CasadiGradient:
             return str(stop)
         return "converged" if status in SOLVED else f"ipopt_{status}"
 
-    def _ledger(self, meter: Meter, fns, previous: Ledger | None) -> Ledger:
-        """The start's ledger for a stage's Functions (its counts and reserve carried on)."""
-        if previous is not None:
-            previous.fns, previous.refused, previous._cache = fns[:2], False, []
-            return previous
-        ledger = Ledger(meter, fns[:2])
-        ledger.reserve = self.score_iterates
-        if np.isfinite(meter.left()):  # keep enough for at least one iteration
-            room = int(meter.left()) - 1 - GRADIENT_COST
-            ledger.reserve = max(1, min(self.score_iterates, room))
-        return ledger
+    def _reserve(self, meter: Meter) -> int:
+        """Rollouts a start keeps back to score its plans (enough left for one iteration)."""
+        if not np.isfinite(meter.left()):
+            return self.score_iterates
+        return max(1, min(self.score_iterates, int(meter.left()) - 1 - GRADIENT_COST))
 
     def _ipopt_options(self, max_iter: int, callback) -> dict:
         return {
@@ -337,39 +252,29 @@ class CasadiGradient:
         _, _, g_fn, lbg, ubg = fns
         mean, scale, m = run.mean, run.scale, run.mean.size
         z = ca.MX.sym("z", m)
-        objective = Objective("objective", ledger, scale, mean, run.lower, run.upper)
+        objective = Objective("objective", ledger, run.theta, scale)
         g = ca.vec(g_fn(mean + scale * z)) if lbg.size else ca.MX(0, 1)
         lbg_t, ubg_t = tighten_bounds(lbg, ubg, self.constraint_margin)
         max_iter = int(max(1, min(self.max_iter, meter.iterations_left())))
-        iterate_cb = Iterations("iterations", m, int(lbg.size), monitor)
-        solver = ca.nlpsol(
-            "casadi_gradient",
-            "ipopt",
-            {"x": z, "f": objective(z), "g": g},
-            self._ipopt_options(max_iter, iterate_cb),
-        )
+        options = self._ipopt_options(max_iter, Iterations("iterations", m, int(lbg.size), monitor))
+        solver = ca.nlpsol("casadi_gradient", "ipopt", {"x": z, "f": objective(z), "g": g}, options)
         z_lo, z_hi = (run.lower - mean) / scale, (run.upper - mean) / scale
-        solver(
-            x0=np.clip((theta0 - mean) / scale, z_lo, z_hi),
-            lbx=z_lo,
-            ubx=z_hi,
-            lbg=lbg_t,
-            ubg=ubg_t,
-        )
+        x0 = np.clip((theta0 - mean) / scale, z_lo, z_hi)
+        solver(x0=x0, lbx=z_lo, ubx=z_hi, lbg=lbg_t, ubg=ubg_t)
         stats = solver.stats()
         return str(stats.get("return_status", "unknown")), int(stats.get("iter_count", 0))
 
     @staticmethod
     def _to_score(visited, final, k: int, lower, upper) -> np.ndarray:
-        """Up to ``k`` distinct plans of one start to score numerically: the plan its last stage
-        handed on, and iterates spread evenly over its path (the last one included).
+        """Up to ``k`` distinct finite plans of one start: the plan its last stage handed on,
+        then iterates spread evenly over its path, the last one first.
         """
-        plans = [np.clip(np.asarray(final, float), lower, upper)]
+        plans = [final]
         if k > 1 and visited:
             idx = np.unique(np.round(np.linspace(0, len(visited) - 1, k - 1)).astype(int))
-            plans += [np.clip(np.asarray(visited[i], float), lower, upper) for i in idx[::-1]]
+            plans += [visited[i] for i in idx[::-1]]
         out: list[Any] = []
-        for plan in plans:
+        for plan in (np.clip(np.asarray(p, float), lower, upper) for p in plans):
             if np.all(np.isfinite(plan)) and not any(np.array_equal(plan, p) for p in out):
                 out.append(plan)
         return np.array(out[:k])

@@ -1,14 +1,9 @@
 """CasADi helpers shared by the gradient-based optimizers (SCP, the IPOPT baseline).
 
-A problem that offers ``symbolic(sharpness=None)`` returns an object with ``cost(theta)`` (an
-expression in a CasADi symbol ``theta (m,)``) and ``constraints(theta)`` (a list of
-``(expr, lower, upper)``). :class:`SymbolicModel` turns that into compiled CasADi Functions:
-the cost, its gradient, the stacked constraint values ``g (n_g,)`` with their bounds, the
-constraint Jacobian ``(n_g, m)`` and, on request, the cost Hessian.
-
-Every evaluation is charged in rollout-equivalents as :mod:`activeslam.optimizers.budget`
-states (:data:`~activeslam.optimizers.budget.GRADIENT_COST` for a gradient), through the
-runner's :class:`~activeslam.optimizers.runner.Meter`.
+A problem's ``symbolic(sharpness=None)`` form offers ``cost(theta)`` (a scalar CasADi expression
+of ``theta (m,)``) and ``constraints(theta)`` (a list of ``(expr, lower, upper)``); these turn it
+into compiled CasADi Functions. Their evaluations are charged as
+:mod:`activeslam.optimizers.budget` states, through the runner's meter.
 """
 
 from __future__ import annotations
@@ -36,10 +31,8 @@ def _bound(value: Any, n: int, name: str) -> np.ndarray:  # value: a number or a
 
 # sym: a problem's symbolic form; theta and g: CasADi SX or MX
 def stack_constraints(sym: Any, theta: Any) -> tuple[Any, np.ndarray, np.ndarray]:
-    """``sym.constraints(theta)`` stacked into one column: ``(g, lbg (n,), ubg (n,))``.
-
-    Each item is ``(expr, lower, upper)`` with scalar or per-row bounds; raises ``ValueError``
-    naming the bad item. Shared by every gradient optimizer.
+    """``sym.constraints(theta)`` stacked into one column: ``(g, lbg (n,), ubg (n,))``; a
+    ``ValueError`` names a bad item (not ``(expr, lower, upper)``, or bounds of the wrong size).
     """
     exprs, lbs, ubs = [], [], []
     for k, item in enumerate(sym.constraints(theta)):
@@ -62,12 +55,22 @@ def stack_constraints(sym: Any, theta: Any) -> tuple[Any, np.ndarray, np.ndarray
     )
 
 
+def scalar_cost(sym: Any, theta: Any) -> Any:
+    """``sym.cost(theta)``, or ``ValueError`` unless it is a scalar CasADi expression."""
+    f = sym.cost(theta)
+    if not isinstance(f, (ca.SX, ca.MX)) or f.numel() != 1:
+        raise ValueError(
+            "problem.symbolic: cost(theta) must be a scalar CasADi expression of theta, "
+            f"got {type(f).__name__}"
+        )
+    return f  # Any: CasADi's stubs type each Function argument as SX or MX, not the union
+
+
 def tighten_bounds(
     lbg: np.ndarray, ubg: np.ndarray, margin: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The finite constraint bounds moved inwards by ``margin * max(1, |bound|)``, so that a
-    plan a gradient method puts on a (linearised) boundary is still strictly feasible for the
-    numeric check, which discards plans *on* a safety circle. Infinite bounds stay infinite.
+    """The finite constraint bounds moved inwards by ``margin * max(1, |bound|)`` (a plan on a
+    safety circle is infeasible for the numeric check); infinite bounds stay infinite.
     """
     lbg, ubg = np.array(lbg, float), np.array(ubg, float)
     lo, hi = np.isfinite(lbg), np.isfinite(ubg)
@@ -117,44 +120,19 @@ class SymbolicModel:
         m = int(problem.dim)
         # SX or MX: CasADi's stubs type each Function argument as one of them, not the union
         theta: Any = (ca.SX if symbol == "SX" else ca.MX).sym("theta", m)
-        f: Any = sym.cost(theta)
-        if not isinstance(f, (ca.SX, ca.MX)) or f.numel() != 1:
-            raise ValueError(
-                f"problem.symbolic: cost(theta) must be a scalar CasADi expression "
-                f"of theta, got {type(f).__name__}"
-            )
+        cost = scalar_cost(sym, theta)
         g, self.lbg, self.ubg = stack_constraints(sym, theta)
-        self.dim = m
-        self.n_constraints = int(g.numel())
-        cost: Any = f  # the isinstance check narrowed f to SX | MX, which the stubs refuse
-        self._theta: Any = theta
-        self._f_expr: Any = cost
-        self._f = ca.Function("cost", [theta], [cost])
+        self.dim, self.n_constraints = m, int(g.numel())
+        self._theta, self._f_expr = theta, cost
         self._g = ca.Function("constraints", [theta], [g])
         self._lin = ca.Function(
             "linearize", [theta], [cost, ca.gradient(cost, theta), g, ca.jacobian(g, theta)]
         )
         self._hess: Any = None  # built on first use
 
-    # ------------------------------------------------------------ evaluation
-    def cost(self, theta: np.ndarray) -> float:
-        """The symbolic (smoothed) cost at ``theta (m,)``; ``COST_COST`` rollout-equivalents."""
-        return float(self._f(np.asarray(theta, float)))
-
     def constraint_values(self, theta: np.ndarray) -> np.ndarray:
-        """The stacked constraints ``g (n_g,)`` at ``theta`` (not charged, see the module
-        docstring).
-        """
+        """The stacked constraints ``g (n_g,)`` at ``theta`` (not charged)."""
         return np.asarray(self._g(np.asarray(theta, float)), float).ravel()
-
-    def violation(self, g: np.ndarray) -> float:
-        """L1 constraint violation ``sum max(0, lbg - g) + sum max(0, g - ubg)``."""
-        g = np.asarray(g, float)
-        with np.errstate(invalid="ignore"):
-            low = np.where(np.isfinite(self.lbg), np.maximum(self.lbg - g, 0.0), 0.0)
-            high = np.where(np.isfinite(self.ubg), np.maximum(g - self.ubg, 0.0), 0.0)
-        total = float(np.sum(low) + np.sum(high))
-        return total if np.all(np.isfinite(g)) else np.inf
 
     def linearize(self, theta: np.ndarray) -> Linearization:
         """Cost, gradient, constraint values and Jacobian at ``theta (m,)``
@@ -176,7 +154,6 @@ class SymbolicModel:
             )
         return np.asarray(self._hess(np.asarray(theta, float)), float)
 
-    # ------------------------------------------------------------ accounting
     def linearization_cost(self, gradient_cost: int = GRADIENT_COST) -> int:
         """Rollout-equivalents of :meth:`linearize`: one gradient (constraints are free)."""
         return int(gradient_cost)
@@ -206,16 +183,9 @@ def compiled_functions(sym: Any, m: int) -> tuple[Any, Any, Any, np.ndarray, np.
     f_fn = getattr(sym, "cost_function", None)
     fg_fn = getattr(sym, "cost_gradient_function", None)
     if f_fn is None or fg_fn is None:
-        f = sym.cost(theta)
-        if not isinstance(f, (ca.MX, ca.SX)) or f.numel() != 1:
-            raise ValueError("problem.symbolic: cost(theta) must be a scalar CasADi expression")
-        # CasADi's stubs type Function's inputs per symbol class; f may be SX or MX here
-        f_fn = ca.Function("cost", [theta], [f])  # type: ignore[list-item]
-        fg_fn = ca.Function(
-            "cost_gradient",
-            [theta],  # type: ignore[list-item]
-            [f, ca.gradient(f, theta)],  # type: ignore[list-item, arg-type]
-        )
+        f = scalar_cost(sym, theta)
+        f_fn = ca.Function("cost", [theta], [f])
+        fg_fn = ca.Function("cost_gradient", [theta], [f, ca.gradient(f, theta)])
     g_fn = getattr(sym, "constraint_function", None)
     if g_fn is not None:
         return f_fn, fg_fn, g_fn, np.asarray(sym.lbg, float), np.asarray(sym.ubg, float)

@@ -1,20 +1,12 @@
 """CasADi callbacks that run the casadi optimizer's IPOPT solves on the run's budget.
 
-IPOPT evaluates the objective and its gradient through :class:`Objective` and
-:class:`ObjectiveGradient`, CasADi ``Callback`` s that hand every evaluation to a
-:class:`Ledger`, which charges it to the runner's meter
-(:meth:`activeslam.optimizers.runner.Meter.charge`) as it happens -- 1 rollout-equivalent per
-cost, :data:`~activeslam.optimizers.budget.GRADIENT_COST` per gradient, points already
-evaluated served from a small cache, uncharged. It checks the budget first and refuses (NaN)
-what it cannot pay; nothing is raised inside IPOPT.
-
-:class:`Iterations` is IPOPT's iteration callback; :class:`StageMonitor` is what it calls: it
-records each iterate, hands a history row to the run, and stops IPOPT (``User_Requested_Stop``)
-when the stage has stalled (``stall_tol``, ``stall_patience``) or the budget left could not pay
-for one more iteration at the dearest pace seen so far (the most rollout-equivalents, and
-seconds, any one iteration has taken, line search included), keeping the start's scoring batch
-in reserve. The pace rule is what keeps refusals -- and CasADi's "NaN detected" warning that
-they cause -- out of ordinary runs.
+:class:`Objective` and :class:`ObjectiveGradient` hand every evaluation IPOPT asks for to a
+:class:`Ledger`, which charges it to the runner's meter (1 per cost,
+:data:`~activeslam.optimizers.budget.GRADIENT_COST` per gradient, repeated points served from a
+small cache) and refuses (NaN) what the budget cannot pay; nothing is raised inside IPOPT.
+:class:`Iterations` is IPOPT's iteration callback; :class:`StageMonitor`, which it calls, writes
+the history rows and stops IPOPT when the stage has stalled or the budget could not pay for one
+more iteration at the dearest pace seen so far (the scoring reserve kept back).
 """
 
 from __future__ import annotations
@@ -30,28 +22,28 @@ from activeslam.optimizers.budget import GRADIENT_COST
 
 
 class Ledger:
-    """Counts, charges and caches the symbolic evaluations of one start (``meter``: the
-    runner's :class:`~activeslam.optimizers.runner.Meter`; ``fns``: the stage's ``(cost,
-    cost_and_gradient)`` Functions); refuses what the budget left cannot pay for (NaN,
-    uncharged), so no evaluation ever overruns it.
+    """Counts, charges and caches the symbolic evaluations of one start on ``meter`` (the
+    runner's :class:`~activeslam.optimizers.runner.Meter`), keeping ``reserve`` rollouts back
+    for scoring the start's plans; what the budget cannot pay is refused (NaN, uncharged).
     """
 
-    # fns: CasADi Functions (untyped in CasADi's stubs)
-    def __init__(self, meter: Any, fns: tuple[Any, Any]) -> None:
-        self.meter, self.fns = meter, fns
-        self.reserve = 0  # rollouts kept back for scoring the current start's plan
+    def __init__(self, meter: Any, reserve: int) -> None:
+        self.meter, self.reserve = meter, reserve
         self.n_cost = self.n_grad = self.n_refused = 0
-        self.refused = False
-        self._cache: list = []  # [(key, f, grad or None)], most recent last
+
+    def stage(self, fns: tuple[Any, Any]) -> None:
+        """Begin a stage with its CasADi ``(cost, cost_and_gradient)`` Functions."""
+        self.fns, self.refused = fns, False
+        self._cache: dict[bytes, tuple] = {}  # theta -> (f, grad or None), the last 8 stored
 
     def spent(self) -> int:
         """Rollout-equivalents this start has spent."""
         return int(self.meter.spent())
 
     def affordable(self, k: int) -> bool:
-        """Whether the start's share can pay ``k`` more (the scoring reserve kept back)."""
-        # iterations are IPOPT's to count (StageMonitor stops it): the rollouts and the wall
-        # time judge an evaluation
+        """Whether the start can pay ``k`` more, the reserve kept back (iterations not counted:
+        the monitor stops IPOPT).
+        """
         return self.meter.exhausted(k + self.reserve, iterations=False) is None
 
     def refusal_reason(self) -> str:
@@ -59,26 +51,26 @@ class Ledger:
         reason = self.meter.exhausted(0, iterations=False)
         return "max_rollouts" if reason is None else str(reason)
 
-    def _lookup(self, key: bytes) -> Any:
-        for entry in self._cache:
-            if entry[0] == key:
-                return entry
-        return None
+    def _pay(self, k: int) -> bool:
+        if not self.affordable(k):
+            self.refused, self.n_refused = True, self.n_refused + 1
+            return False
+        self.meter.charge(k)
+        return True
 
     def _store(self, key: bytes, f: float, grad: np.ndarray | None) -> None:
-        self._cache = [e for e in self._cache if e[0] != key][-7:] + [(key, f, grad)]
+        self._cache.pop(key, None)
+        self._cache[key] = (f, grad)
+        if len(self._cache) > 8:
+            del self._cache[next(iter(self._cache))]
 
     def value(self, theta: np.ndarray) -> float:
         """The symbolic cost at ``theta``: cached, charged 1, or NaN when refused."""
         key = theta.tobytes()
-        hit = self._lookup(key)
-        if hit is not None:
-            return hit[1]
-        if not self.affordable(1):
-            self.refused = True
-            self.n_refused += 1
+        if key in self._cache:
+            return self._cache[key][0]
+        if not self._pay(1):
             return float("nan")
-        self.meter.charge(1)
         self.n_cost += 1
         f = float(self.fns[0](theta))
         self._store(key, f, None)
@@ -87,15 +79,10 @@ class Ledger:
     def gradient(self, theta: np.ndarray) -> np.ndarray:
         """The symbolic gradient at ``theta``: cached, charged ``GRADIENT_COST``, or NaN."""
         key = theta.tobytes()
-        hit = self._lookup(key)
-        if hit is not None and hit[2] is not None:
-            return hit[2]
-        cost = GRADIENT_COST
-        if not self.affordable(cost):
-            self.refused = True
-            self.n_refused += 1
+        if self._cache.get(key, (None, None))[1] is not None:
+            return self._cache[key][1]
+        if not self._pay(GRADIENT_COST):
             return np.full(theta.shape, np.nan)
-        self.meter.charge(cost)
         self.n_grad += 1
         f, grad = self.fns[1](theta)
         grad = np.asarray(grad, float).ravel()
@@ -104,45 +91,22 @@ class Ledger:
 
 
 class Objective(ca.Callback):
-    """``z -> f(theta(z))`` evaluated (and charged) by the ledger; its Jacobian likewise."""
+    """``z -> f(theta(z))`` evaluated (and charged) by the ledger, its Jacobian likewise;
+    ``theta``: the scaled coordinates to the plan (clipped to the box), ``scale``: their unit.
+    One input ``z (m, 1)``, one scalar output (CasADi's defaults).
+    """
 
     def __init__(
-        self,
-        name: str,
-        ledger: Ledger,
-        scale: np.ndarray,
-        shift: np.ndarray,
-        lower: np.ndarray,
-        upper: np.ndarray,
+        self, name: str, ledger: Ledger, theta: Callable[[Any], np.ndarray], scale: np.ndarray
     ) -> None:
         ca.Callback.__init__(self)
-        self.ledger, self.scale, self.shift = ledger, scale, shift
-        self.lower, self.upper = lower, upper
-        self.m = scale.size
+        self.ledger, self.theta, self.scale, self.m = ledger, theta, scale, scale.size
         self._jac: ObjectiveGradient | None = None
         self.construct(name, {})
-
-    def theta(self, z: Any) -> np.ndarray:  # z: a CasADi DM or array-like
-        """The plan ``theta(z) = shift + scale * z``, clipped to the box."""
-        return np.clip(
-            self.shift + self.scale * np.asarray(z, float).ravel(), self.lower, self.upper
-        )
-
-    def get_n_in(self) -> int:
-        """One input, ``z``."""
-        return 1
-
-    def get_n_out(self) -> int:
-        """One output, ``f``."""
-        return 1
 
     def get_sparsity_in(self, i: int) -> ca.Sparsity:
         """``z`` is a dense ``(m, 1)`` column."""
         return ca.Sparsity.dense(self.m, 1)
-
-    def get_sparsity_out(self, i: int) -> ca.Sparsity:
-        """``f`` is a scalar."""
-        return ca.Sparsity.dense(1, 1)
 
     def eval(self, arg: Sequence[ca.DM]) -> list[float]:
         """``[f(theta(z))]``, charged by the ledger (NaN when refused)."""
@@ -161,7 +125,7 @@ class Objective(ca.Callback):
 
 
 class ObjectiveGradient(ca.Callback):
-    """``(z, f) -> df/dz (1, m)`` for :class:`Objective`."""
+    """``(z, f) -> df/dz (1, m)`` for :class:`Objective` (one output)."""
 
     def __init__(self, name: str, objective: Objective) -> None:
         ca.Callback.__init__(self)
@@ -171,10 +135,6 @@ class ObjectiveGradient(ca.Callback):
     def get_n_in(self) -> int:
         """Two inputs, ``z`` and ``f`` (CasADi's Jacobian signature)."""
         return 2
-
-    def get_n_out(self) -> int:
-        """One output, ``df/dz``."""
-        return 1
 
     def get_sparsity_in(self, i: int) -> ca.Sparsity:
         """``z`` a dense ``(m, 1)`` column, ``f`` a scalar."""
@@ -192,15 +152,9 @@ class ObjectiveGradient(ca.Callback):
 
 
 class Iterations(ca.Callback):
-    """IPOPT's iteration callback: records each iterate, stops IPOPT when told to."""
+    """IPOPT's iteration callback: hands each iterate on, one output ``stop``."""
 
-    def __init__(
-        self,
-        name: str,
-        nx: int,
-        ng: int,
-        on_iterate: Callable[[np.ndarray, float, np.ndarray], bool],
-    ) -> None:
+    def __init__(self, name: str, nx: int, ng: int, on_iterate: Callable[..., bool]) -> None:
         ca.Callback.__init__(self)
         self.nx, self.ng, self.on_iterate = nx, ng, on_iterate
         self.construct(name, {})
@@ -208,10 +162,6 @@ class Iterations(ca.Callback):
     def get_n_in(self) -> int:
         """One input per output of the NLP solver (``x``, ``f``, ``g``, multipliers)."""
         return ca.nlpsol_n_out()
-
-    def get_n_out(self) -> int:
-        """One output, ``stop``."""
-        return 1
 
     def get_name_in(self, i: int) -> str:
         """The solver output's name."""
@@ -234,14 +184,9 @@ class Iterations(ca.Callback):
 
     def eval(self, arg: Sequence[ca.DM]) -> list[int]:
         """Hand the iterate to ``on_iterate``; ``[1]`` asks IPOPT to stop, ``[0]`` to go on."""
-        names = [ca.nlpsol_out(i) for i in range(ca.nlpsol_n_out())]
-        values = dict(zip(names, arg, strict=True))
-        stop = self.on_iterate(
-            np.asarray(values["x"], float).ravel(),
-            float(values["f"]),
-            np.asarray(values["g"], float).ravel(),
-        )
-        return [1 if stop else 0]
+        values = {ca.nlpsol_out(i): value for i, value in enumerate(arg)}
+        x, g = (np.asarray(values[k], float).ravel() for k in ("x", "g"))
+        return [1 if self.on_iterate(x, float(values["f"]), g) else 0]
 
 
 class StageMonitor:
@@ -253,30 +198,27 @@ class StageMonitor:
         to_theta: ``z -> theta`` (scaled coordinates to plan, clipped to the bounds).
         lbg, ubg: the stage's constraint bounds (untightened: the rows' feasibility).
         labels: ``start``/``stage``/``sharpness`` columns of the stage's rows.
-        theta0: the stage's start plan; iterations: the start's IPOPT iterations so far.
+        theta0: the stage's start plan.
         pace: the run's ``{"rollouts", "seconds"}``, the most one iteration has cost.
         callback: the meter's ``record``.
     """
 
     def __init__(
         self,
-        opt: Any,  # the casadi optimizer (CasadiOpt; imported here it would loop the modules)
+        opt: Any,  # the casadi optimizer (imported here it would loop the modules)
         ledger: Ledger,
         to_theta: Callable[[np.ndarray], np.ndarray],
         lbg: np.ndarray,
         ubg: np.ndarray,
         labels: dict[str, Any],
         theta0: np.ndarray,
-        iterations: int,
         pace: dict[str, float],
         callback: Callable[[dict[str, Any]], Any],
     ) -> None:
         self.opt, self.ledger, self.to_theta, self.lbg, self.ubg = opt, ledger, to_theta, lbg, ubg
-        self.labels, self.previous, self.iterations = labels, theta0, iterations
-        self.pace, self.callback = pace, callback
+        self.labels, self.previous, self.pace, self.callback = labels, theta0, pace, callback
         self.iterates: list[tuple[np.ndarray, float, bool]] = []  # (theta, f, feasible)
-        # recent objectives, None for an infeasible one (min/max run once none is left)
-        self.window: list[Any] = []
+        self.window: list[Any] = []  # recent objectives, None for an infeasible one
         self.ipopt_iter, self.stop, self.stalled, self.stage_best = 0, None, False, np.inf
         self.mark = (ledger.spent(), time.perf_counter())
 
@@ -291,7 +233,6 @@ class StageMonitor:
         if feasible and np.isfinite(f):
             self.stage_best = min(self.stage_best, f)
         if k > 0:  # iteration 0 is the start point, not an iteration
-            self.iterations += 1
             self.callback(
                 {
                     "objective": f,
@@ -313,21 +254,15 @@ class StageMonitor:
         """The stall rule: the objective within a relative band for ``stall_patience``
         feasible iterations (``None``: infeasible, which resets it).
         """
-        patience = self.opt.stall_patience
-        self.window.append(value)
-        del self.window[: -1 - patience]
-        if (
-            self.opt.stall_tol > 0
-            and len(self.window) > patience
-            and None not in self.window
-            and max(self.window) - min(self.window) <= self.opt.stall_tol * max(abs(f), 1e-12)
-        ):
-            self.stalled = True
+        patience, w = self.opt.stall_patience, self.window
+        w.append(value)
+        del w[: -1 - patience]
+        band = self.opt.stall_tol * max(abs(f), 1e-12)
+        if self.opt.stall_tol > 0 and len(w) > patience and None not in w:
+            self.stalled |= max(w) - min(w) <= band
 
     def _watch_pace(self) -> bool:
-        """Stop while the budget can still pay for the next iteration at the dearest pace
-        seen so far (an evaluation refused mid-iteration must hand IPOPT a NaN).
-        """
+        """Stop unless the budget can pay for the next iteration at the dearest pace seen."""
         spent, now = self.ledger.spent(), time.perf_counter()
         pace = self.pace
         pace["rollouts"] = max(pace["rollouts"], spent - self.mark[0])
@@ -344,9 +279,7 @@ class StageMonitor:
         finite = [(theta, f, ok) for theta, f, ok in self.iterates if np.isfinite(f)]
         feasible = [(theta, f) for theta, f, ok in finite if ok]
         if feasible:
-            theta = min(feasible, key=lambda item: item[1])[0]
+            fallback = min(feasible, key=lambda item: item[1])[0]
         elif finite:
-            theta = finite[-1][0]
-        else:
-            theta = fallback
-        return np.clip(np.asarray(theta, float), lower, upper)
+            fallback = finite[-1][0]
+        return np.clip(np.asarray(fallback, float), lower, upper)

@@ -1,32 +1,18 @@
 """SCP's convex subproblem: a trust-region QP (cvxpy) and the quadratic models it minimises.
 
-Around the current plan ``theta_k``, in coordinates scaled by the problem's ``init_std``
-(``theta = theta_k + S delta``, ``S = diag(init_std)``, so that one unit is one sampling std of
-that parameter -- plan parameters mix seconds and rad/s^2), :class:`TrustRegionSubproblem`
-solves::
+Around the current plan ``theta_k``, in coordinates scaled by ``init_std`` (``theta = theta_k +
+S delta``, ``S = diag(init_std)``), :class:`TrustRegionSubproblem` solves::
 
     minimise_delta   q_k^T delta + 1/2 delta^T B_k delta + rho (1^T s_lo + 1^T s_hi)
     subject to       lo <= delta <= hi                (trust region and parameter bounds, a box)
                      c_k + J_k S delta + s_lo >= lbg,  s_lo >= 0   (linearised constraints)
                      c_k + J_k S delta - s_hi <= ubg,  s_hi >= 0
 
-with ``q_k = S grad f(theta_k)`` and ``c_k, J_k`` the constraint values and Jacobian. The
-slacks (an exact L1 penalty, weight ``rho``) keep the QP feasible when the linearised
-constraints and the box have no common point (e.g. a start inside a safety circle); with a
-large enough ``rho`` they are zero whenever the hard QP is feasible. The QP is built once with
-cvxpy parameters (DPP: they enter affinely), so later solves only refill the numbers.
-
-The quadratic model ``B_k`` (:class:`QuadraticModel`, SCP's ``hessian=``):
-
-* ``"bfgs"``: scipy's BFGS update with Powell's damping
-  (``scipy.optimize.BFGS(exception_strategy="damp_update")``; Nocedal & Wright, *Numerical
-  Optimization*, proc. 18.2) from the gradients at accepted plans, scaled at its first update
-  by ``y^T y / s^T y`` (their eq. 6.20). Positive definite by construction, so the QP is
-  convex, and it needs no derivative beyond the gradient the linearisation computes anyway.
-* ``"exact"``: the CasADi Hessian of the (smoothed) cost, projected onto the PSD cone
-  (eigenvalues floored at ``1e-8 max(1, |lambda|_max)``): Newton steps, at ``m`` gradients per
-  linearisation.
-* ``"proximal"``: ``B = proximal_weight * I`` -- projected-gradient steps in a trust region.
+with ``q_k = S grad f(theta_k)`` and ``c_k, J_k`` the constraint values and Jacobian; the L1
+slacks keep the QP feasible. ``B_k`` (:class:`QuadraticModel`, SCP's ``hessian=``): ``"bfgs"``,
+scipy's damped BFGS update (Nocedal & Wright, proc. 18.2) from the gradients at accepted plans;
+``"exact"``, the CasADi Hessian projected onto the PSD cone; ``"proximal"``, ``proximal_weight *
+I``.
 """
 
 from __future__ import annotations
@@ -67,12 +53,9 @@ class TrustRegionSubproblem:
     """
 
     def __init__(self, dim: int, n_lower: int, n_upper: int, penalty: float, solver: str) -> None:
-        self.solver = solver
-        self.delta = cp.Variable(dim, name="delta")
+        self.solver, self.delta = solver, cp.Variable(dim, name="delta")
         self.factor = cp.Parameter((dim, dim), name="factor")  # F, with B = F^T F
-        self.grad = cp.Parameter(dim, name="grad")
-        self.lo = cp.Parameter(dim, name="lo")
-        self.hi = cp.Parameter(dim, name="hi")
+        self.grad, self.lo, self.hi = (cp.Parameter(dim, name=n) for n in ("grad", "lo", "hi"))
         objective = 0.5 * cp.sum_squares(self.factor @ self.delta) + self.grad @ self.delta
         constraints = [self.delta >= self.lo, self.delta <= self.hi]
         self.a_lo = self.b_lo = self.a_hi = self.b_hi = None
@@ -99,10 +82,8 @@ class TrustRegionSubproblem:
         a_hi: np.ndarray | None = None,
         b_hi: np.ndarray | None = None,
     ) -> tuple[np.ndarray | None, str]:
-        """Solve for the step; returns ``(delta (m,) or None, status)``.
-
-        ``delta`` is ``None`` unless the solver reports ``optimal`` / ``optimal_inaccurate``
-        with a finite step; ``status`` is cvxpy's status or ``"solver_error"``.
+        """``(delta (m,), status)``: ``delta`` ``None`` unless cvxpy's ``status`` is
+        ``optimal`` / ``optimal_inaccurate`` with a finite step (``"solver_error"``: it raised).
         """
         self.factor.value, self.grad.value = factor, grad
         self.lo.value, self.hi.value = lo, hi
@@ -118,11 +99,8 @@ class TrustRegionSubproblem:
             return None, "solver_error"
         status = str(self.problem.status)
         delta = self.delta.value
-        if (
-            status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
-            or delta is None
-            or not np.all(np.isfinite(delta))
-        ):
+        solved = status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and delta is not None
+        if not solved or not np.all(np.isfinite(delta)):
             return None, status
         return np.clip(np.asarray(delta, float), lo, hi), status
 
