@@ -1,49 +1,19 @@
 """Policy improvement with path integrals, black-box form (PI^BB), with optional PI²-CMA.
 
-PI² (Theodorou, Buchli & Schaal 2010, the paper's ref. [9]) updates a plan by probability-
-weighted averaging of perturbed plans. In its black-box form (Stulp & Sigaud 2012, "Path
-integral policy improvement with covariance matrix adaptation") each iteration samples K plans
-``theta_k ~ N(mu, C)``, scores them, and turns the costs into soft-max weights normalised by the
-population's cost range::
+PI² (Theodorou, Buchli & Schaal 2010, the paper's ref. [9]) in its black-box form (Stulp &
+Sigaud 2012) samples K points per iteration, scores them, and turns the costs into soft-max
+weights normalised by the population's cost range::
 
     P_k = exp(-h (L_k - min L) / (max L - min L)) / sum_j exp(-h (L_j - min L) / (max L - min L))
 
-so the best plan always gets ``exp(0) = 1`` before normalisation, the worst ``exp(-h)``, and the
-weights do not depend on the cost's scale or offset; ``h`` (the "eliteness", 10 in both papers)
-plays the role of CE's elite fraction. Infinite or NaN costs (discarded trajectories) get weight
-0 and do not enter the range; when all finite costs are equal the weights are uniform over them.
-The new mean is ``mu <- sum_k P_k theta_k`` (smoothed by the base class).
-
-Exploration, ``exploration=``:
-
-* ``"decay"`` (PI^BB): the covariance is not estimated from the samples, it shrinks
-  geometrically, ``C <- decay * C`` per iteration (dmpbbo's ``UpdaterCovarDecay``, whose factor
-  multiplies the std, i.e. ``C <- d^2 C``: our ``decay = 0.93`` is its ``d ~ 0.964``), down to
-  the std floor. ``covariance`` and ``std_smoothing`` play no part.
-* ``"adapt"`` (PI²-CMA): the covariance is refitted from the same weights around the mean the
-  samples were drawn from, ``C_fit = sum_k P_k (theta_k - mu_old)(theta_k - mu_old)^T`` (as in
-  CMA-ES's rank-mu update, so a step along a valley widens the search along it), full or
-  diagonal (``covariance``), smoothed ``C <- b C_fit + (1 - b) C`` (``b = std_smoothing``, the
-  PI²-CMA learning rate) and floored.
-
-The level ``gamma`` the stopping rule watches is the weighted mean cost ``sum_k P_k L_k``: the
-expected cost under the reweighted sample distribution, PI²'s counterpart of CE's elite mean
-(it falls as the search focuses on good plans and settles when the mean stops improving). It is
-also reported as ``elite_mean_cost``. Sampling inside the bounds, NaN handling, smoothing, the
-floor, best-so-far, budgets, history and the stopping rule are the base class's, shared with CE
-(:mod:`activeslam.optimizers.cem`): the two differ only in :meth:`PI2.weights`,
-:meth:`PI2.level` and the exploration rule.
-
-Defaults (``conf/optimizer/pi2.yaml``): ``exploration="adapt"`` with a full covariance (it
-follows curved valleys that a diagonal refit or a fixed decay crawl along), ``population=30``
-(full adapt needs the population well above the plan dimension: the refit uses few effective
-samples, about 0.2 K at ``h = 10``), ``h = 20`` and ``std_smoothing = 0.5``, and the elite
-memory and stopping rule of the default cross-entropy (:mod:`activeslam.optimizers.cem`): the
-best plans seen so far take part in every weighting, and convergence needs a stalled
-best-so-far and a spread below 0.2 of the initial one. The restarts (``restarts:``) are
-:mod:`activeslam.optimizers.runner`'s, the same as cross-entropy's. Decay works best with
-many small iterations (its rate is tied to the iteration count). Why these values:
-``docs/decisions.md``; comparisons at equal budget: ``benchmarks/compare_planners.py``.
+(infinite or NaN costs weigh 0 and stay out of the range; equal finite costs weigh alike). The
+new mean is ``sum_k P_k z_k``. Exploration: ``"decay"`` (PI^BB) shrinks the covariance, ``C <-
+decay * C`` (dmpbbo's ``UpdaterCovarDecay`` with ``d^2 = decay``); ``"adapt"`` (PI²-CMA) refits
+it from the same weights around the mean the samples were drawn from, full or diagonal,
+smoothed by ``std_smoothing``. The level the stopping rule watches is the weighted mean cost
+``sum_k P_k L_k``. Everything else is :class:`~activeslam.optimizers.gaussian.GaussianSearch`'s,
+shared with cross-entropy; the defaults are ``conf/optimizer/pi2.yaml``'s
+(``docs/decisions.md`` says why).
 """
 
 from __future__ import annotations
@@ -62,10 +32,8 @@ EXPLORATION_RULES = ("decay", "adapt")
 
 
 def pi2_weights(costs: np.ndarray, h: float) -> np.ndarray:
-    """PI^BB weights ``(K,)`` of ``costs (K,)``: range-normalised soft-max with eliteness ``h``.
-
-    Non-finite costs (NaN, +inf) get weight 0 and are left out of ``min L`` / ``max L``; equal
-    finite costs get equal weights; all non-finite: all zeros. The weights sum to 1 otherwise.
+    """PI^BB weights ``(K,)`` of ``costs (K,)`` with eliteness ``h`` (module docstring); all
+    zeros when no cost is finite, else summing to 1.
     """
     costs = np.asarray(costs, dtype=float)
     finite = np.isfinite(costs)
@@ -93,10 +61,8 @@ class PI2(GaussianSearch):
             (weighted refit around the sampling mean, PI²-CMA).
         decay: per-iteration factor on the covariance for ``exploration="decay"``, in (0, 1]
             (1: constant exploration).
-        population, max_iterations, std_smoothing, patience, covariance: as in
-            :class:`~activeslam.optimizers.gaussian.GaussianSearch`, with PI²'s own defaults
-            (those of ``conf/optimizer/pi2.yaml``).
-        **kwargs: the other budget, smoothing, floor and stopping keys of the base.
+        **kwargs: the base's (:class:`~activeslam.optimizers.gaussian.GaussianSearch`),
+            with PI²'s defaults.
     """
 
     name = "pi2"
@@ -125,7 +91,6 @@ class PI2(GaussianSearch):
         restarts: RestartPolicy | Mapping[str, Any] | None = RESTARTS,
         **kwargs: Any,
     ) -> None:
-
         super().__init__(
             population=population,
             max_iterations=max_iterations,
@@ -138,9 +103,7 @@ class PI2(GaussianSearch):
             restarts=restarts,
             **kwargs,
         )
-        self.h = h
-        self.exploration = exploration
-        self.decay = decay
+        self.h, self.exploration, self.decay = h, exploration, decay
 
     def weights(self, costs: np.ndarray) -> np.ndarray:
         """The soft-max weights ``P_k`` of the module docstring (:func:`pi2_weights`)."""
@@ -164,6 +127,5 @@ class PI2(GaussianSearch):
         """``decay * C`` (PI^BB), or the smoothed weighted refit around the sampling mean."""
         if self.exploration == "decay":
             return self.decay * cov
-        # PI²-CMA: the base's smoothed weighted refit, taken around the mean the samples were
-        # drawn from (passed as the centre) rather than around the new mean
+        # PI²-CMA: the base's refit, around the mean the samples were drawn from
         return super().update_cov(samples, weights, mean, mean, cov, iteration)

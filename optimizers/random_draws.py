@@ -1,17 +1,9 @@
 """Random draws: the best of N draws of ``N(0, I)`` in the standardized space.
 
-No search at all: each iteration draws ``population`` points from the start distribution every
-sampling planner starts from, ``N(0, I)`` in the standardized space
-(:mod:`activeslam.planning.space`: the planning problem's shaped start covariance in its
-end-point chart), and the result is the best plan evaluated (the start plan included). It is the
-floor of every comparison: a planner that does not beat it at equal budget has not planned, it
-has only sampled. Drawing in batches of ``population`` keeps the evaluation vectorised; the
-runner cuts the last batch to what the rollout budget has left, so "best of N" uses exactly the
-budget it was given.
-
-The draws are independent of what was seen, so the method never converges: it stops only at a
-budget (``max_iterations`` batches, ``max_rollouts``, ``max_wall_time_s``, or the shared
-``budget.*`` keys, see :class:`~activeslam.optimizers.budget.Budget`).
+No search: each iteration draws ``population`` points from the start distribution every
+sampling planner starts from (:mod:`activeslam.planning.space`); the result is the best plan
+evaluated, the start plan included. It is the floor of every comparison. The runner cuts the last
+batch to the rollouts left, so "best of N" spends exactly its budget; it never converges.
 """
 
 from __future__ import annotations

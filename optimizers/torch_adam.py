@@ -1,45 +1,22 @@
 """Batched gradient planner: many starts descend in parallel by Adam on torch autograd.
 
-The problem's smoothed form (``problem.symbolic(sharpness)``, as for casadi and scp) offers
-``torch_cost(thetas) -> (cost (K,), violation (K,))``: the smoothed belief rollout of K plans at
-once on torch tensors (:mod:`activeslam.rollout.smoothed` for the planning problem; the test
-functions' own formula for :class:`activeslam.optimizers.problems.FunctionProblem`),
-``violation >= 0`` the summed squared shortfall of its constraints (obstacle clearances). One
-backward pass gives every start's gradient. Each iteration:
+The problem's smoothed form offers ``torch_cost(thetas) -> (cost (K,), violation (K,))``, the
+smoothed rollout of K plans at once (``violation``: the summed squared shortfall of the obstacle
+clearances). Each iteration, in box-normalised coordinates ``u = (theta - lower) / (upper -
+lower)`` projected onto ``[0, 1]``:
 
-1. ``f_i = cost_i + penalty * violation_i`` for the K starts, and its gradient (autograd);
+1. ``f_i = cost_i + penalty * violation_i`` for the K starts and its gradient (one backward pass);
 2. per start, if ``f_i`` did not rise above the start's last accepted value the point is
    accepted: Adam's moments (Kingma & Ba 2015) take its gradient, the rate grows by
-   :data:`GROW`, and the next point is ``u - rate * adam_direction``; otherwise the start goes
-   back to its accepted point, drops its momentum (Adam's direction need not descend) and
-   retries along the preconditioned gradient there, a descent direction, at :data:`SHRINK`
-   times the rate.
-   Adam alone has no safeguard: a plan's cost can change by orders of magnitude over a box-sized
-   step (a turn rate integrated over the horizon), so a fixed rate that suits the quadratic test
-   function makes the SLAM plans diverge; backtracking keeps every start's smoothed objective
-   non-increasing and makes ``learning_rate`` only the first guess. Coordinates are normalised
-   to the box, ``u = (theta - lower) / (upper - lower)``, so one rate suits every plan parameter
-   (accelerations in rad/s^2, duration fractions in [0, 1]), and every point is clipped to
-   ``[0, 1]`` (projected);
+   :data:`GROW` and the next point is ``u - rate * adam_direction``; otherwise the start goes
+   back to its accepted point, drops its momentum and retries along the preconditioned gradient
+   there at :data:`SHRINK` times the rate;
 3. every ``score_every`` iterations, and at the end, the K accepted plans are scored by
-   ``problem.evaluate`` -- the exact (unsmoothed) model every optimizer is judged by -- so the
-   result is the best plan so far under the same numbers as cem's or casadi's.
+   ``problem.evaluate``.
 
-Starts: the first is the start plan, the others draws from the distribution the sampling
-planners start from (``N(0, I)`` in the standardized space, ``meter.draws``), so that every
-start still reaches near the targets. A start whose smoothed objective is not finite is frozen
-(its gradient is zeroed).
-
-Budget: every gradient is charged :data:`activeslam.optimizers.budget.GRADIENT_COST`
-rollout-equivalents per start through the runner's meter, as for every gradient optimizer, and
-every scored plan one rollout; ``max_iterations`` counts Adam steps. It stops as
-``converged`` when no start improved its accepted smoothed objective by more than ``tol``
-(relative) over the last ``patience`` iterations.
-
-The obstacle penalty replaces IPOPT's constraints (Adam has none): ``penalty`` (per m^4 of
-squared shortfall) must make a plan that enters a safety circle costlier than any plan that
-does not; the exact scoring makes such plans infeasible (``+inf``) anyway, so the penalty only
-steers the descent.
+Starts: the start plan and ``starts - 1`` draws of the start distribution (``meter.draws``); a
+start whose objective is not finite is frozen. ``converged``: no start improved its accepted
+objective by more than ``tol`` (relative) over ``patience`` iterations.
 """
 
 from __future__ import annotations
@@ -55,10 +32,7 @@ from activeslam.optimizers.runner import Meter
 
 #: Adam's moment decays and denominator guard (Kingma & Ba 2015's values)
 BETA1, BETA2, EPS = 0.9, 0.999, 1e-8
-#: backtracking: a start whose step raised its smoothed objective goes back and retries at half
-#: the rate along its preconditioned gradient; an accepted step lets the rate grow by 10 %, so
-#: after one halving it recovers in about 7 accepted steps (the rate then tracks the scale the
-#: objective allows)
+#: backtracking: the rate's factor after a rejected and after an accepted step
 SHRINK, GROW = 0.5, 1.1
 
 
@@ -74,8 +48,7 @@ class TorchAdam:
             iterations (and at the end).
         tol, patience: the convergence test (relative improvement, iterations).
         device: torch device of the rollout (``"cpu"`` or ``"cuda"``).
-        max_iterations, max_rollouts, max_wall_time_s: the
-            :class:`~activeslam.optimizers.base.Budget`.
+        max_iterations, max_rollouts, max_wall_time_s: the budget (iterations: Adam steps).
     """
 
     name = "torch_adam"
@@ -106,13 +79,13 @@ class TorchAdam:
         max_rollouts: int | None,
         max_wall_time_s: float | None,
     ) -> None:
-        self.starts = starts
-        self.learning_rate = learning_rate
-        self.sharpness = sharpness
-        self.penalty = penalty
-        self.score_every = score_every
-        self.tol = tol
-        self.patience = patience
+        self.starts, self.learning_rate, self.sharpness = starts, learning_rate, sharpness
+        self.penalty, self.score_every, self.tol, self.patience = (
+            penalty,
+            score_every,
+            tol,
+            patience,
+        )
         self.device = _check_device(device)
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
 
@@ -170,8 +143,6 @@ class TorchAdam:
             with torch.no_grad():
                 assert point.grad is not None  # set by backward() above
                 grad = torch.where(finite[:, None], point.grad, torch.zeros_like(u))
-                # accept a step that did not raise the smoothed objective; otherwise go back
-                # and retry the same direction at half the rate (backtracking)
                 ok = (f <= accepted_f)[:, None]
                 accepted_f = torch.where(ok[:, 0], f, accepted_f)
                 base = torch.where(ok, u, base)
