@@ -1,28 +1,9 @@
 """One runner for every optimizer: the loop, the budget, the best plan, the history, restarts.
 
-Every optimizer searches the problem's standardized space
-(:class:`activeslam.planning.space.SearchSpace`: points ``z`` whose start distribution is
-``N(0, I)``) and is one of two kinds, both driven here (``docs/plugins.md`` writes the contract
-out):
-
-* an :class:`AskTell` sampler: after ``start(space, rng)`` and a ``tell`` of the origin and its
-  cost (no iteration), each iteration is ``Z = ask(rng)``, the plans ``space.to_plan(Z)`` rolled
-  out, ``tell(Z, costs)`` with ``Z`` projected onto the box and NaN costs as ``+inf``;
-* a :class:`Descent` (a gradient method: casadi, scp, torch_adam): ``descend(meter, rng)`` owns
-  its inner loop, and the :class:`Meter` charges every evaluation to the runner's counter (a
-  plan 1 rollout, symbolic work what ``charge`` is told: a gradient
-  :data:`~activeslam.optimizers.budget.GRADIENT_COST`), refuses what the budget cannot pay (no
-  exception) and writes the method's history rows.
-
-The budget is kept here only: ``max_rollouts`` (the start plan counts; a batch that would
-overrun it is cut to what is left), ``max_iterations`` and ``max_wall_time_s`` (checked before
-each iteration). The result is the best plan evaluated, the start plan included. History rows
-have :data:`HISTORY_COLUMNS`, then ``start`` and the optimizer's own columns. Restarts are the
-optimizer's ``restarts`` policy (:class:`~activeslam.optimizers.restart_policy.RestartPolicy`):
-planned starts split the budget; a start that ends by itself (or stalls) is followed by a screen
-of draws around the best point (or the origin) at spreads ``3^-j`` and a new start in the space
-re-centred there. Ctrl-C (SIGINT) ends the run after the batch in flight with the best plan so
-far, status ``interrupted``; a second one interrupts at once.
+Every optimizer searches the problem's standardized space (points ``z`` whose start distribution
+is ``N(0, I)``) and is an :class:`AskTell` sampler or a :class:`Descent` (a gradient method that
+spends the budget through its :class:`~activeslam.optimizers.meter.Meter`); ``docs/plugins.md``
+writes the contract out, ``docs/results.md`` the history. Only the runner enforces the budget.
 """
 
 from __future__ import annotations
@@ -47,6 +28,7 @@ from activeslam.optimizers.budget import (
     OptimizeResult,
     finite_costs,
 )
+from activeslam.optimizers.meter import Meter
 from activeslam.optimizers.restart_policy import RestartPolicy
 from activeslam.planning.space import SearchSpace
 
@@ -60,18 +42,15 @@ class AskTell(Protocol):
     """A sampling optimizer: the three methods a plug-in writes (state lives on the object)."""
 
     def start(self, space: SearchSpace, rng: np.random.Generator) -> None:
-        """Begin a search (again, at a restart) in ``space``, whose start distribution is
-        ``N(0, I)`` in ``space.dim`` dimensions.
-        """
+        """Begin a search (again, at a restart) in ``space``, starting from ``N(0, I)``."""
 
     def ask(self, rng: np.random.Generator) -> Array:
         """The next batch of points ``(K, space.dim)``."""
 
     def tell(self, z: Array, costs: Array) -> Mapping[str, Any] | None:
-        """The costs ``(K,)`` (``+inf``: infeasible) of points ``z (K, dim)``, perhaps fewer
-        rows than asked (the budget's last batch). Returns the optimizer's own history columns
-        or ``None``; ``converged: True`` ends the start. Right after ``start`` the runner tells
-        the origin (one row of zeros) and its cost: no iteration.
+        """The costs ``(K,)`` (``+inf``: infeasible) of ``z (K, dim)``, perhaps fewer rows than
+        asked; returns the optimizer's own history columns (``converged: True`` ends the
+        start) or ``None``. Right after ``start`` it is told the origin's cost: no iteration.
         """
 
 
@@ -86,27 +65,23 @@ class Descent(Protocol):
 
 
 def space_of(problem: Any) -> SearchSpace:
-    """The problem's standardized space: its ``space``, or (a test function) the one of
-    ``N(init_mean, init_cov or diag(init_std^2))`` over the box ``[lower, upper]``.
+    """The problem's ``space``, or (a test function) that of ``N(init_mean, init_cov or
+    diag(init_std^2))`` over the box ``[lower, upper]``.
     """
-    space = getattr(problem, "space", None)
-    if isinstance(space, SearchSpace):
+    if isinstance(space := getattr(problem, "space", None), SearchSpace):
         return space
-    cov = initial_covariance(problem)
-    chart = getattr(problem, "chart", None)
+    cov, chart = initial_covariance(problem), getattr(problem, "chart", None)
     return SearchSpace.of(problem.init_mean, cov, problem.lower, problem.upper, chart)
 
 
 def effective_budget(optimizer: object, shared: Mapping[str, Any] | None) -> Budget:
-    """The optimizer's budget (a :class:`Budget` in ``budget``, or the plain attributes
-    ``max_iterations``, ``max_rollouts``, ``max_wall_time_s``) under the shared ``budget.*``
-    keys; an error naming the keys when nothing limits the run.
+    """The optimizer's budget (a :class:`Budget` in ``budget``, or the attributes of
+    :data:`BUDGET_KEYS`) under the shared ``budget.*`` keys; an error when nothing limits it.
     """
     own = getattr(optimizer, "budget", None)
     if not isinstance(own, Budget):
         own = Budget(**{k: getattr(optimizer, k, None) for k in BUDGET_KEYS})  # type: ignore[arg-type]
-    budget = own.override(shared)
-    if budget.unlimited:
+    if (budget := own.override(shared)).unlimited:
         raise ValueError(
             "budget: expected at least one of budget.max_rollouts, budget.max_iterations, "
             f"budget.max_wall_time_s to be set; {type(optimizer).__name__} has no limit"
@@ -121,14 +96,13 @@ def _interruptible() -> Iterator[threading.Event]:
     if threading.current_thread() is not threading.main_thread():
         yield flag
         return
-    previous = signal.getsignal(signal.SIGINT)
 
     def handler(signum: int, frame: Any) -> None:
         if flag.is_set():
             raise KeyboardInterrupt
         flag.set()
 
-    signal.signal(signal.SIGINT, handler)
+    previous = signal.signal(signal.SIGINT, handler)
     try:
         yield flag
     finally:
@@ -137,8 +111,8 @@ def _interruptible() -> Iterator[threading.Event]:
 
 @dataclass
 class _Start:
-    """One start: the base space re-centred at ``offset``, scaled by ``scale``; its share of
-    the budget, counted from ``begin`` (rollouts, iterations, seconds).
+    """One start: the base space re-centred at ``offset``, scaled by ``scale``; its share of the
+    budget, counted from ``begin`` (rollouts, iterations, seconds); a chain's ``stage``.
     """
 
     index: int
@@ -147,15 +121,17 @@ class _Start:
     cost: float  # the origin's
     share: Budget | None
     begin: tuple[int, int, float]
-    stage: int | None = None  # a chain's stage (its history column ``stage``)
+    stage: int | None = None
 
 
 class _Books:
     """The run's counters, best plan and history: the only place the budget is checked."""
 
-    def __init__(self, problem: Any, budget: Budget, rng: Any, interrupted: Any, clock: Any):
+    def __init__(
+        self, problem: Any, budget: Budget, rng: Any, interrupted: Any, clock: Any, callback: Any
+    ):
         self.problem, self.space, self.budget, self.rng = problem, space_of(problem), budget, rng
-        self.interrupted, self.clock, self.t0 = interrupted, clock, clock()
+        self.interrupted, self.clock, self.t0, self.callback = interrupted, clock, clock(), callback
         self.rollouts = self.iterations = self.charged = 0  # charged: symbolic work's share
         self.best_cost, self.best_z = np.inf, np.zeros(self.space.dim)
         self.best_theta = self.space.to_plan(self.best_z)[0]
@@ -166,12 +142,18 @@ class _Books:
     def elapsed(self) -> float:
         return self.clock() - self.t0
 
-    def left(self, start: _Start | None) -> float:
-        """Rollouts left (the run's and the start's share)."""
-        left = [np.inf if self.budget.max_rollouts is None else self.budget.max_rollouts]
-        if start is not None and start.share is not None and start.share.max_rollouts is not None:
-            left.append(start.share.max_rollouts + start.begin[0])
-        return min(left) - self.rollouts
+    def mark(self) -> tuple[int, int, float]:
+        """``(rollouts, iterations, seconds)`` so far: where a start begins."""
+        return self.rollouts, self.iterations, self.elapsed()
+
+    def left(self, start: _Start | None, iterations: bool = False) -> float:
+        """Rollouts (or iterations) left to the run and to ``start``'s share."""
+        key, i = ("max_iterations", 1) if iterations else ("max_rollouts", 0)
+        limits = [getattr(self.budget, key)]
+        if start is not None and start.share is not None and getattr(start.share, key) is not None:
+            limits.append(getattr(start.share, key) + start.begin[i])
+        used = self.iterations if iterations else self.rollouts
+        return min(np.inf if x is None else x for x in limits) - used
 
     def stop_reason(self, start: _Start | None, need: int = 1, seconds: float = 0.0) -> str | None:
         """What forbids an iteration that costs ``need`` rollouts and ``seconds``, or ``None``."""
@@ -189,22 +171,20 @@ class _Books:
     def evaluate(
         self, base_z: Array | None, start: _Start | None, plans: Array | None = None
     ) -> Array:
-        """Costs ``(K,)`` of base-space points (or of ``plans``), charged, NaN as ``+inf``; the
-        rows beyond the rollouts left are not evaluated (``+inf``). The best is kept.
+        """Costs ``(K,)`` of base-space points (or of a gradient method's ``plans``, clipped to
+        the box), charged, NaN as ``+inf``; rows beyond the rollouts left are not evaluated
+        (``+inf``). The best is kept.
         """
         if plans is None:
-            assert base_z is not None, "evaluate: points or plans"
-            plans = self.space.to_plan(base_z)
-        else:  # a gradient method's plans: the box is the problem's
+            plans = self.space.to_plan(base_z)  # type: ignore[arg-type]  (points or plans)
+        else:
             plans = np.clip(np.atleast_2d(plans), self.problem.lower, self.problem.upper)
         costs = np.full(plans.shape[0], np.inf)
-        n = int(max(0, min(plans.shape[0], self.left(start))))
-        if n:
+        if n := int(max(0, min(plans.shape[0], self.left(start)))):
             costs[:n] = finite_costs(self.problem.evaluate(plans[:n], self.rng).total)
             self.rollouts += n
             self.window.append(costs[:n])
-        i = int(np.argmin(costs))
-        if costs[i] < self.best_cost:
+        if costs[i := int(np.argmin(costs))] < self.best_cost:
             self.best_cost, self.best_theta = float(costs[i]), plans[i].copy()
             z = self.space.from_plan(plans[i : i + 1]) if base_z is None else base_z[i : i + 1]
             self.best_z = self.space.project(z)[0]
@@ -212,156 +192,55 @@ class _Books:
             self.last_batch = plans[:n]
         return costs
 
-    def record(self, start: _Start, own: Mapping[str, Any], callback: Any) -> None:
-        """A history row: the common columns, ``start``, then the optimizer's own (the batch
-        columns are NaN when the iteration evaluated no plan, e.g. an IPOPT iteration).
-        """
+    def record(self, start: _Start, own: Mapping[str, Any]) -> None:
+        """A row: :data:`HISTORY_COLUMNS`, ``start`` (a chain's ``stage``), the optimizer's own."""
         batch = np.concatenate(self.window) if self.window else np.full(1, np.nan)
         self.window, self.iterations = [], self.iterations + 1
         finite = np.nan if np.isnan(batch).all() else float(np.isfinite(batch).mean())
-        row = {
-            "iteration": self.iterations,
-            "rollouts": self.rollouts,
-            "wall_time_s": self.elapsed(),
-            "best": self.best_cost,
-            "batch_best": float(batch.min()),
-            "feasible_fraction": finite,
-            "start": start.index,
-        }
-        if start.stage is not None:
-            row["stage"] = start.stage
+        values = (
+            self.iterations,
+            self.rollouts,
+            self.elapsed(),
+            self.best_cost,
+            float(batch.min()),
+            finite,
+        )
+        row = dict(zip(HISTORY_COLUMNS, values, strict=True))
+        row |= {"start": start.index} | ({} if start.stage is None else {"stage": start.stage})
         row |= {k: v for k, v in own.items() if k not in row and k != "converged"}
         self.rows.append(row)
-        if callback is not None:
-            callback(row)
+        if self.callback is not None:
+            self.callback(row)
 
-
-class Meter:
-    """The runner's books as a :class:`Descent` sees them during one start.
-
-    It forwards the problem's attributes (``dim``, ``lower``, ``upper``, ``symbolic``, ...)
-    except ``evaluate``, which is charged. The budget is no exception: what it cannot pay is
-    refused and reported (``charge`` returns ``False``, ``evaluate`` ``+inf`` rows), and the
-    method checks :meth:`exhausted` before each iteration; only a method that evaluates plans
-    with nothing left, having ignored that check, gets an error naming the contract.
-
-    Attributes:
-        space: this start's standardized space (its origin is the start plan).
-        start_plan, start_cost: the plan ``(m,)`` the start begins at, and its cost.
-        index: the start's number in the run (0: the first; a method resets its run state).
-    """
-
-    def __init__(self, books: _Books, start: _Start, owner: Any, callback: Any) -> None:
-        self._books, self._start, self._owner, self._callback = books, start, owner, callback
-        self.problem, self.index = books.problem, start.index
-        self.space = books.space.around(start.offset, start.scale)
-        self.start_plan, self.start_cost = (
-            self.space.to_plan(np.zeros((1, books.space.dim)))[0],
-            start.cost,
-        )
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.__dict__["problem"], name)
-
-    def draws(self, k: int, rng: np.random.Generator) -> Array:
-        """``k`` plans ``(k, m)`` from the start distribution (``N(0, I)`` in :attr:`space`)."""
-        return self.space.to_plan(rng.standard_normal((k, self.space.dim)))
-
-    def evaluate(self, thetas: Array, rng: Any = None) -> Array:
-        """Costs ``(K,)`` of plans, charged 1 each; ``+inf`` for the rows the budget left
-        could not pay (not evaluated). A method that evaluates with no rollout left has ignored
-        :meth:`exhausted`: an error naming the contract.
-        """
-        if self.left() < 1:
-            raise RuntimeError(
-                f"optimizer: {type(self._owner).__name__}.descend evaluated plans after the "
-                "budget was spent; a Descent checks meter.exhausted() before each iteration "
-                "(docs/plugins.md)"
-            )
-        return self._books.evaluate(None, self._start, np.asarray(thetas, float))
-
-    def charge(self, n: int) -> bool:
-        """Spend ``n`` rollout-equivalents of symbolic work; ``False`` (nothing spent) when the
-        rollouts left cannot pay for it.
-        """
-        if n > self._books.left(self._start):
-            return False
-        self._books.rollouts += int(n)
-        self._books.charged += int(n)
-        return True
-
-    @property
-    def rollouts(self) -> int:
-        """Rollout-equivalents the run has spent (plans and symbolic work)."""
-        return self._books.rollouts
-
-    @property
-    def charged(self) -> int:
-        """The part of :attr:`rollouts` that :meth:`charge` spent (symbolic work)."""
-        return self._books.charged
-
-    def left(self) -> float:
-        """Rollouts left to this start (``inf``: unlimited)."""
-        return self._books.left(self._start)
-
-    def iterations_left(self) -> float:
-        """Iterations left to this start (``inf``: unlimited)."""
-        books, share = self._books, self._start.share
-        out = [np.inf if books.budget.max_iterations is None else books.budget.max_iterations]
-        if share is not None and share.max_iterations is not None:
-            out.append(share.max_iterations + self._start.begin[1])
-        return min(out) - books.iterations
-
-    def spent(self) -> int:
-        """Rollout-equivalents this start has spent."""
-        return self._books.rollouts - self._start.begin[0]
-
-    def exhausted(self, need: int = 1, seconds: float = 0.0, iterations: bool = True) -> str | None:
-        """What forbids spending ``need`` more rollouts (and ``seconds``), or ``None``: the
-        budget key's status, or ``interrupted``; ``iterations=False`` leaves the iteration
-        count out (the scoring of a method's final plans).
-        """
-        reason = self._books.stop_reason(self._start, need, seconds)
-        if reason == "max_iterations" and not iterations:
-            reason = None if need <= self.left() else "max_rollouts"
-        return reason
-
-    def record(self, row: Mapping[str, Any]) -> None:
-        """One iteration's history row (the method's own columns)."""
-        self._books.record(self._start, row, self._callback)
-
-    def run_stage(
+    def stage(
         self,
+        parent: _Start,
         optimizer: Any,
-        rng: np.random.Generator,
+        rng: Any,
         stage: int,
-        rollouts: int | None = None,
-        iterations: int | None = None,
+        rollouts: int | None,
+        iterations: int | None,
     ) -> Mapping[str, Any]:
-        """Run ``optimizer`` (ask/tell or :class:`Descent`) from the best point so far on the
-        same books, within ``rollouts`` and ``iterations`` (``None``: all this start has left):
-        a chain's stage (:mod:`activeslam.optimizers.chain`). Returns ``{"status": ...}`` and
-        a :class:`Descent`'s result scalars.
-        """
-        books, parent = self._books, self._start
-        if (reason := books.stop_reason(parent)) is not None:
+        """:meth:`Meter.run_stage`: ``optimizer`` from the best point on these books."""
+        if (reason := self.stop_reason(parent)) is not None:
             return {"status": reason}
         if parent.share is not None:  # the stage's limits within the start's share
             r0, i0, _ = parent.begin
             if parent.share.max_rollouts is not None:
-                left = parent.share.max_rollouts - (books.rollouts - r0)
+                left = parent.share.max_rollouts - (self.rollouts - r0)
                 rollouts = left if rollouts is None else min(rollouts, left)
             if parent.share.max_iterations is not None:
-                left = parent.share.max_iterations - (books.iterations - i0)
+                left = parent.share.max_iterations - (self.iterations - i0)
                 iterations = left if iterations is None else min(iterations, left)
-        share = None
-        if rollouts is not None or iterations is not None:
-            share = Budget(iterations, rollouts, None)
-        begin = (books.rollouts, books.iterations, books.elapsed())
-        start = _Start(parent.index, books.best_z.copy(), 1.0, books.best_cost, share, begin, stage)
+        share = (
+            None if rollouts is None and iterations is None else Budget(iterations, rollouts, None)
+        )
+        start = _Start(
+            parent.index, self.best_z.copy(), 1.0, self.best_cost, share, self.mark(), stage
+        )
         if isinstance(optimizer, Descent):
-            return dict(optimizer.descend(Meter(books, start, optimizer, self._callback), rng))
-        return {"status": _search(optimizer, books, start, None, rng, self._callback)}
+            return dict(optimizer.descend(Meter(self, start, optimizer), rng))
+        return {"status": _search(optimizer, self, start, None, rng)}
 
 
 def _screen(
@@ -423,29 +302,27 @@ def minimize(
         callback: called with each history row.
         clock: the wall clock the time budget reads.
 
-    Returns the :class:`OptimizeResult` of the best plan evaluated.
+    Returns the :class:`OptimizeResult` of the best plan evaluated, the start plan included.
 
     Raises:
         ValueError: naming the key or the contract: a budget that limits nothing or allows no
             iteration, an optimizer of neither kind.
     """
-    descent = isinstance(optimizer, Descent)
-    if not descent and not isinstance(optimizer, AskTell):
-        legacy = isinstance(optimizer, Optimizer)
+    if not (descent := isinstance(optimizer, Descent)) and not isinstance(optimizer, AskTell):
+        why = (
+            "is written against the previous Optimizer contract"
+            if isinstance(optimizer, Optimizer)
+            else "has no start/ask/tell methods"
+        )
         raise ValueError(
-            f"optimizer: {type(optimizer).__name__} "
-            + (
-                "is written against the previous Optimizer contract"
-                if legacy
-                else "has no start/ask/tell methods"
-            )
-            + "; an optimizer is an ask/tell object in the standardized space (docs/plugins.md)"
+            f"optimizer: {type(optimizer).__name__} {why}; an optimizer is an ask/tell object "
+            "in the standardized space (docs/plugins.md)"
         )
     limits = effective_budget(optimizer, budget)
     policy = RestartPolicy.from_config(getattr(optimizer, "restarts", None))
     status, index, info, population = None, 0, {}, None
     with _interruptible() as interrupted:
-        books = _Books(problem, limits, rng, interrupted, clock)
+        books = _Books(problem, limits, rng, interrupted, clock, callback)
         start_cost = float(books.evaluate(np.zeros((1, books.space.dim)), None)[0])
         while True:
             if index == 0 or (policy is not None and index < policy.starts):
@@ -458,24 +335,15 @@ def minimize(
                 offset, scale, cost = _screen(books, policy, rng)
             else:
                 break
-            share = _share(books, policy, index)
-            start = _Start(
-                index,
-                offset,
-                scale,
-                cost,
-                share,
-                (books.rollouts, books.iterations, books.elapsed()),
-            )
+            start = _Start(index, offset, scale, cost, _share(books, policy, index), books.mark())
             if books.stop_reason(start) is not None:
                 break
             books.window = []
             if descent:
-                info = dict(optimizer.descend(Meter(books, start, optimizer, callback), rng))
-                status = info.pop("status", None)
-                population = info.pop("population", None)
+                info = dict(optimizer.descend(Meter(books, start, optimizer), rng))
+                status, population = info.pop("status", None), info.pop("population", None)
             else:
-                status = _search(optimizer, books, start, policy, rng, callback)
+                status = _search(optimizer, books, start, policy, rng)
             index += 1
             if status == "interrupted" or books.stop_reason(None) is not None:
                 break
@@ -489,13 +357,16 @@ def minimize(
             "raise it"
         )
     final = books.stop_reason(None) if status != "interrupted" else status
+    history = (
+        pd.DataFrame(books.rows) if books.rows else pd.DataFrame(columns=list(HISTORY_COLUMNS))
+    )
     return OptimizeResult(
         books.best_theta.copy(),
         books.best_cost,
         books.rollouts,
         books.iterations,
         wall,
-        pd.DataFrame(books.rows) if books.rows else pd.DataFrame(columns=list(HISTORY_COLUMNS)),
+        history,
         str(final or status),
         books.last_batch if population is None else population,
         {"starts": index, **info},
@@ -508,7 +379,6 @@ def _search(
     start: _Start,
     policy: RestartPolicy | None,
     rng: np.random.Generator,
-    callback: Any,
 ) -> str:
     """One start's ask/tell loop; why it ended: a budget status, ``converged``, ``stalled`` (no
     new best for the policy's stall length) or ``interrupted``.
@@ -516,9 +386,7 @@ def _search(
     dim = books.space.dim
     optimizer.start(books.space.around(start.offset, start.scale), rng)
     optimizer.tell(np.zeros((1, dim)), np.array([start.cost]))  # known: no iteration
-    stalls, limit = 0, None
-    if policy is not None and policy.restart_on_stall:
-        limit = -1.0  # set from the first batch's size
+    stalls, limit = 0, -1.0 if policy is not None and policy.restart_on_stall else None
     while (reason := books.stop_reason(start)) is None:
         asked = np.asarray(optimizer.ask(rng), dtype=float)
         if asked.ndim != 2 or asked.shape[1] != dim or asked.shape[0] < 1:
@@ -530,14 +398,15 @@ def _search(
         base_z = start.offset + start.scale * asked
         previous = books.best_cost
         costs = books.evaluate(base_z, start)
-        z = (books.space.project(base_z) - start.offset) / start.scale
-        own = dict(optimizer.tell(z, costs) or {})
-        books.record(start, own, callback)
+        own = dict(
+            optimizer.tell((books.space.project(base_z) - start.offset) / start.scale, costs) or {}
+        )
+        books.record(start, own)
         if own.get("converged"):
             return "converged"
         stalls = stalls + 1 if books.best_cost >= previous else 0
         if limit is not None and policy is not None:
-            if limit < 0:
+            if limit < 0:  # set from the first batch's size
                 limit = policy.stall_limit(start.share or books.budget, len(asked))
             if limit is not None and stalls >= limit:
                 return "stalled"
