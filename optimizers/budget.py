@@ -1,19 +1,10 @@
 """The budget every optimizer honours, the result every run returns, the history's columns.
 
-:class:`Budget` holds the compute limits (``max_iterations``, ``max_rollouts``,
-``max_wall_time_s``, each from the optimizer's YAML or the shared ``budget.*`` keys); the runner
-(:mod:`activeslam.optimizers.runner`) is the only place they are enforced. The unit of
-``max_rollouts`` is the rollout-equivalent, the same for every optimizer:
-
-* a numeric ``problem.evaluate`` of K plans: K;
-* a symbolic cost: :data:`COST_COST` = 1;
-* a gradient (cost and reverse-mode gradient in one call): :data:`GRADIENT_COST` = 5, the
-  ratio of gradient to cost time (reverse-mode theory bounds it by a small constant, Griewank &
-  Walther, *Evaluating Derivatives*; ``benchmarks/bench_gradient_cost.py`` measures it on every
-  scenario). casadi, scp and torch_adam are charged this one constant;
-* a cost Hessian: ``GRADIENT_COST * m`` (m Hessian-vector products, each about a gradient);
-* constraint values and their Jacobian: not charged (the obstacle clearances come from a
-  pose-only rollout, a small fraction of one belief cost; the same benchmark measures it).
+The runner (:mod:`activeslam.optimizers.runner`) alone enforces :class:`Budget`. The unit of
+``max_rollouts`` is the rollout-equivalent, the same for every optimizer: a numeric evaluation
+of K plans K; a symbolic cost :data:`COST_COST`; a cost and its reverse-mode gradient
+:data:`GRADIENT_COST` (``benchmarks/bench_gradient_cost.py`` measures the ratio); a cost Hessian
+``GRADIENT_COST * m``; constraint values and their Jacobian nothing (a pose-only rollout).
 """
 
 from __future__ import annotations
@@ -27,13 +18,7 @@ import pandas as pd
 
 from activeslam.core.params import Integer, Real, validate_fields
 
-#: columns every optimizer's history has (one row per iteration), written by the runner so
-#: they mean the same for every optimizer: the 1-based iteration; the
-#: run's rollout-equivalents so far (the start plan included: the unit of ``result.rollouts``);
-#: seconds since the run began; the best numeric cost evaluated so far (the start plan
-#: included); the best cost of the plans evaluated since the previous row; the share of them with
-#: a finite cost (both NaN when the iteration evaluated none, e.g. an IPOPT iteration on the
-#: symbolic form)
+#: the columns the runner writes first in every history row (their meaning: docs/results.md)
 HISTORY_COLUMNS = (
     "iteration",
     "rollouts",
@@ -44,8 +29,7 @@ HISTORY_COLUMNS = (
 )
 
 
-#: rollout-equivalents of a symbolic cost and of a gradient (the module docstring)
-COST_COST, GRADIENT_COST = 1, 5
+COST_COST, GRADIENT_COST = 1, 5  #: rollout-equivalents of a symbolic cost, of a gradient
 
 #: the budget keys every optimizer honours (its own YAML keys and the shared ``budget.*`` ones)
 BUDGET_KEYS = ("max_iterations", "max_rollouts", "max_wall_time_s")
@@ -93,9 +77,7 @@ class Budget:
     }
 
     def __post_init__(self) -> None:
-        # an error names the argument (the app prefixes the optimizer's group), or the shared
-        # budget.<key> it came from
-        validate_fields(self, names=self.origin)
+        validate_fields(self, names=self.origin)  # naming the argument or the shared budget.<key>
 
     @property
     def unlimited(self) -> bool:
@@ -107,9 +89,7 @@ class Budget:
         return self.origin.get(name, f"optimizer.{name}")
 
     def override(self, shared: Mapping[str, Any] | None) -> Budget:
-        """This budget with the non-null entries of ``shared`` (a mapping of
-        :data:`BUDGET_KEYS`, the config's ``budget:`` block) in place of its own.
-        """
+        """This budget with the non-null entries of ``shared`` (the ``budget:`` block)."""
         if shared is None:
             return self
         if isinstance(shared, Budget):
@@ -120,8 +100,7 @@ class Budget:
             raise ValueError(
                 f"budget: expected a mapping of {list(BUDGET_KEYS)}, got {shared!r}"
             ) from None
-        values = {k: getattr(self, k) for k in BUDGET_KEYS}
-        origin = dict(self.origin)
+        values, origin = {k: getattr(self, k) for k in BUDGET_KEYS}, dict(self.origin)
         for key, value in items:
             if key not in BUDGET_KEYS:
                 raise ValueError(f"budget.{key}: unknown key (expected one of {list(BUDGET_KEYS)})")

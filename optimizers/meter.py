@@ -9,13 +9,10 @@ what cannot be paid is refused (``charge`` returns ``False``, ``evaluate`` ``+in
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-
-if TYPE_CHECKING:
-    from activeslam.optimizers.runner import _Books, _Start
 
 
 class Meter:
@@ -28,7 +25,8 @@ class Meter:
         index: the start's number in the run (0: the first; a method resets its run state).
     """
 
-    def __init__(self, books: _Books, start: _Start, owner: Any) -> None:
+    # books, start: the runner's (runner._Books, runner._Start; imported, the modules would loop)
+    def __init__(self, books: Any, start: Any, owner: Any) -> None:
         self._books, self._start, self._owner = books, start, owner
         self.problem, self.index, self.start_cost = books.problem, start.index, start.cost
         self.space = books.space.around(start.offset, start.scale)

@@ -176,7 +176,8 @@ class _Books:
         (``+inf``). The best is kept.
         """
         if plans is None:
-            plans = self.space.to_plan(base_z)  # type: ignore[arg-type]  (points or plans)
+            assert base_z is not None, "evaluate: points or plans"
+            plans = self.space.to_plan(base_z)
         else:
             plans = np.clip(np.atleast_2d(plans), self.problem.lower, self.problem.upper)
         costs = np.full(plans.shape[0], np.inf)
@@ -308,10 +309,12 @@ def minimize(
         ValueError: naming the key or the contract: a budget that limits nothing or allows no
             iteration, an optimizer of neither kind.
     """
-    if not (descent := isinstance(optimizer, Descent)) and not isinstance(optimizer, AskTell):
+    descent = isinstance(optimizer, Descent)
+    if not descent and not isinstance(optimizer, AskTell):
+        legacy = isinstance(optimizer, Optimizer)
         why = (
             "is written against the previous Optimizer contract"
-            if isinstance(optimizer, Optimizer)
+            if legacy
             else "has no start/ask/tell methods"
         )
         raise ValueError(

@@ -99,8 +99,8 @@ class TrustRegionSubproblem:
             return None, "solver_error"
         status = str(self.problem.status)
         delta = self.delta.value
-        solved = status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and delta is not None
-        if not solved or not np.all(np.isfinite(delta)):
+        solved = status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+        if delta is None or not solved or not np.all(np.isfinite(delta)):
             return None, status
         return np.clip(np.asarray(delta, float), lo, hi), status
 
