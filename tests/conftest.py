@@ -4,9 +4,9 @@ The options are ``conf/estimator/*.yaml`` plus the ``estimator/`` YAMLs of every
 named by ``ACTIVESLAM_PLUGIN_DIRS`` (``tests/plugin_dirs.py``), so the estimator suites check a
 user's estimator without edits.
 
-The compiled rollout kernel is compiled (or loaded from numba's on-disk cache) once, when the
-session starts, so that no single test carries the compilation (about a minute on 2 cores with an
-empty cache, about a second from the cache).
+The compiled rollout kernels (the EKFs' and the UKF's) are compiled, or loaded from numba's
+on-disk cache, once, when the session starts, so that no single test carries the compilation
+(tens of seconds on 2 cores with an empty cache, about a second from the cache).
 """
 
 from __future__ import annotations
@@ -119,19 +119,22 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 
 def pytest_sessionstart(session: pytest.Session) -> None:
-    """Compile (or load) the numba kernel once, before the first test runs."""
+    """Compile (or load) the numba kernels (the EKFs' and the UKF's) once, before the first test
+    runs.
+    """
     from filter_scenarios import single_robot_mc
 
     from activeslam.estimators.ekf import EKF
+    from activeslam.estimators.ukf import UKF
     from activeslam.rollout.simulate import simulate
 
     start = time.perf_counter()
     case = single_robot_mc(K=2, steps=8, seed=0)
     controls = np.ascontiguousarray(np.swapaxes(case.controls, 0, 1))
-    for rng in (None, np.random.default_rng(0)):
+    for est, rng in ((EKF(), None), (EKF(), np.random.default_rng(0)), (UKF(), None)):
         simulate(
             case.system,
-            EKF(),
+            est,
             case.prior.mean[0],
             case.prior.cov[0],
             controls,
@@ -141,7 +144,7 @@ def pytest_sessionstart(session: pytest.Session) -> None:
         )
     elapsed = time.perf_counter() - start
     if elapsed > 5:
-        print(f"\ncompiled the rollout kernel in {elapsed:.0f} s (cached for later sessions)")
+        print(f"\ncompiled the rollout kernels in {elapsed:.0f} s (cached for later sessions)")
 
 
 @pytest.fixture(params=list(ESTIMATORS), ids=str)

@@ -12,13 +12,15 @@ components, through an ops namespace ``xp`` that provides what the formula calls
   :class:`~activeslam.model.system.System` methods,
 * CasADi's (:func:`activeslam.core.ops.casadi_ops`, used as
   :data:`activeslam.planning.symbolic.CASADI_OPS`) for the CasADi belief rollout of the gradient
-  planners.
+  planners,
+* ``numpy`` again inside the compiled kernel (:mod:`activeslam.rollout.kernel`), which compiles
+  these very functions with numba and inlines them into its loops, on scalars.
 
 So a change of the model is made here, once, and every rollout follows (the gradient planners'
 smoothed rollout composes these into its step once too, :mod:`activeslam.rollout.smoothed`, for
-both its CasADi graph and its torch batch). (The compiled kernel,
-:mod:`activeslam.rollout.kernel`, is a hand-fused fast path of the same equations, checked
-against the reference to 1e-12 by ``tests/test_kernel.py``.)
+both its CasADi graph and its torch batch). For numba's sake the functions that the kernel
+calls stay plain arithmetic on numbers and tuples: no lists or generators, and no calls but to
+``xp`` and to each other.
 
 Robot pose ``(x, y, phi)``, commanded speed ``V`` and rotational speed ``omega``; wheel base
 ``alpha``; step ``dt``. Per-second process noise (Euler-Maruyama, see
@@ -61,13 +63,12 @@ def motion_end(
         first = xp.broadcast_to(start, increments.shape[:-1])[..., None]
         return xp.cumulative_sum(xp.concat([first, increments], axis=-1), axis=-1)
 
-    headings = run(phi, omega * dt)  # (..., N + 1): phi_0 .. phi_N
-    before = headings[..., :-1]  # the heading each step starts from
-    return (
-        run(x, speed * xp.cos(before) * dt)[..., -1],
-        run(y, speed * xp.sin(before) * dt)[..., -1],
-        headings[..., -1],
-    )
+    # the increments of each step are those of `motion` from the origin (`0 + a` is `a`)
+    zero = 0.0 * speed
+    turn = motion(xp, zero, zero, zero, speed, omega, dt)[2]
+    headings = run(phi, turn)  # (..., N + 1): phi_0 .. phi_N
+    dx, dy, _ = motion(xp, zero, zero, headings[..., :-1], speed, omega, dt)
+    return run(x, dx)[..., -1], run(y, dy)[..., -1], headings[..., -1]
 
 
 def motion_jacobian(xp: Namespace, phi: Array, speed: Array, dt: float) -> tuple[Array, Array]:
@@ -89,24 +90,33 @@ def noise_gain(
     return (c, c), (s, s), (turn, -turn)
 
 
+def _row_dot(row: tuple[Array, Array], a1: Array, a2: Array) -> Array:
+    """``row . (a1, a2)`` for a row of ``g0``."""
+    return row[0] * a1 + row[1] * a2
+
+
 def noise_displacement(
     gain: tuple[tuple[Array, Array], ...], dw1: Array, dw2: Array
-) -> tuple[Array, ...]:
+) -> tuple[Array, Array, Array]:
     """``g0 dW``: the pose change of the wheel-travel increments ``(dW1, dW2)``, m."""
-    return tuple(row[0] * dw1 + row[1] * dw2 for row in gain)
+    gx, gy, gphi = gain
+    return _row_dot(gx, dw1, dw2), _row_dot(gy, dw1, dw2), _row_dot(gphi, dw1, dw2)
 
 
 def process_noise(
     gain: tuple[tuple[Array, Array], ...], var1: Array, var2: Array
-) -> tuple[tuple[Array, ...], ...]:
+) -> tuple[tuple[Array, Array, Array], ...]:
     """``Q = g0 diag(var1, var2) g0^T`` (the robot block of eq. 11's ``Q``, ``var = sigma_c^2
     dt``): the 3x3 entries as nested tuples (exactly symmetric: ``Q[i][j]`` is ``Q[j][i]``).
     """
-    q: list[list[Array]] = [[None] * 3 for _ in range(3)]
-    for i in range(3):
-        for j in range(i, 3):
-            q[i][j] = q[j][i] = gain[i][0] * var1 * gain[j][0] + gain[i][1] * var2 * gain[j][1]
-    return tuple(tuple(row) for row in q)
+    gx, gy, gphi = gain
+
+    def entry(gi: tuple[Array, Array], gj: tuple[Array, Array]) -> Array:
+        return gi[0] * var1 * gj[0] + gi[1] * var2 * gj[1]
+
+    xx, xy, xphi = entry(gx, gx), entry(gx, gy), entry(gx, gphi)
+    yy, yphi, phiphi = entry(gy, gy), entry(gy, gphi), entry(gphi, gphi)
+    return (xx, xy, xphi), (xy, yy, yphi), (xphi, yphi, phiphi)
 
 
 # -------------------------------------------------------------------------------- measurement
@@ -123,7 +133,7 @@ def relative_position_jacobian(
 ) -> tuple[tuple[Array, ...], tuple[Array, ...]]:
     """``dh/d(x_r, y_r, phi_r, x_t, y_t)``: the two rows of the five nonzero columns of ``H``."""
     c, s = xp.cos(phi), xp.sin(phi)
-    z0, z1 = c * dx + s * dy, -s * dx + c * dy
+    z0, z1 = relative_position(xp, phi, dx, dy)
     return (-c, -s, z1, c, s), (s, -c, -z0, -s, c)
 
 

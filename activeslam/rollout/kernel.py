@@ -8,6 +8,12 @@ takes one sample and runs it through a block of time steps, so that sample's ``n
 (15 kB at n = 43) stays in the L1/L2 cache for the whole block, and the samples are spread over the
 cores with ``prange``.
 
+**One model.** The kernel writes no equation of the paper itself: the motion, its Jacobian, the
+noise gain and ``Q``, the relative-position measurement, its Jacobian and the sensing test are
+the functions of :mod:`activeslam.model.equations`, compiled by :func:`compile_equations`
+(``numba.njit(inline="always")``, with ``numpy`` as their ops namespace) and inlined into the
+loops below. What the kernel adds is the fused arithmetic of the filters on one sample.
+
 **Only the upper triangle is updated.** The covariance is exactly symmetric on the reference
 path (every correction there is computed from commuting products), so an entry ``(j, i)`` would
 be computed from the same operands as ``(i, j)`` and is not computed at all here: inside a block
@@ -22,12 +28,12 @@ reproduces the numpy reference to round-off (``tests/test_kernel.py`` checks 1e-
 scenario):
 
 * EKF predict, eq. (11): ``Phi P Phi^T + Q``. ``Phi`` is the identity but for the ``x_r, y_r``
-  rows' heading entries ``a_r = -V sin(phi) dt``, ``b_r = V cos(phi) dt``: on the robot-landmark
-  block (upper triangle: robot rows, landmark columns) it is a row update
+  rows' heading entries ``(a_r, b_r)`` of :func:`~activeslam.model.equations.motion_jacobian`:
+  on the robot-landmark block (upper triangle: robot rows, landmark columns) it is a row update
   ``P[x_r, l] += a_r P[phi_r, l]``; the small ``3R x 3R`` robot block is copied out, updated by
-  rows, then columns, ``Q_r = g0 diag(var_r) g0^T`` added (``var_r`` =
-  :attr:`~activeslam.model.system.System.wheel_increment_var`, ``g0`` the eq. (18) matrix without
-  ``dt``), symmetrised as the reference does, and written back. The landmark block is unchanged.
+  rows, then columns, ``Q_r`` of :func:`~activeslam.model.equations.process_noise` added
+  (``var_r`` = :attr:`~activeslam.model.system.System.wheel_increment_var`), symmetrised as the
+  reference does, and written back. The landmark block is unchanged.
 * EKF update per visible sighting, in ``system.pairs`` order, ``H`` at the current mean (eq.
   12/28): ``U^T = H P`` from the five touched rows, ``S = H U + R_j``; standard form
   ``P - V V^T`` with ``V^T = L^-1 U^T`` (closed-form 2x2 Cholesky of ``S``; the gain form
@@ -48,26 +54,38 @@ truth and estimate coincide (the maximum-likelihood measurements give zero resid
 the covariance is propagated and the mean is the noise-free trajectory; the UKF's sigma-point
 mean departs from ``f(m)``, so it tracks the (noise-free) truth separately.
 
-Compiled once with ``cache=True`` (the machine code is stored next to this module in
-``__pycache__`` and loaded on later imports); every argument has one fixed dtype so there is a
-single signature. ``fastmath`` is off: the 1e-12 agreement with the reference is the contract,
-and reassociation would reorder the sums the reference evaluates left to right (exact symmetry
-does not need it either: only one triangle is computed). What made the ``O(n^2)`` loops fast is
-their form: each runs over a slice from index 0 (``row = P[i, i:]``, ``range(n - i)``), so numba
-knows the index is non-negative, drops its negative-index wraparound and LLVM vectorises the
-loop; written as ``range(i, n)`` on the full row it stayed scalar.
+**Two kernels, compiled when first used.** :func:`kernel` builds one kernel for the EKFs and one
+for the UKF (the filter family is a compile-time constant, so each compiles only its own
+branches); a run compiles only the one its estimator needs. Each is compiled with
+``cache=True``: the machine code is stored in numba's cache (``__pycache__`` next to this module,
+or under ``NUMBA_CACHE_DIR``) and loaded on later runs; the cache key includes the source of the
+equations the kernel inlines (:class:`ModelCache`), so a change of the model recompiles it.
+Before it compiles, the first run says so on stderr (:func:`announce_compile`). Every argument
+has one fixed type, so there is one signature per kernel. ``fastmath`` is off: the 1e-12
+agreement with the reference is the contract, and reassociation would reorder the sums the
+reference evaluates left to right (exact symmetry does not need it either: only one triangle is
+computed). What made the ``O(n^2)`` loops fast is their form: each runs over a slice from index
+0 (``row = P[i, i:]``, ``range(n - i)``), so numba knows the index is non-negative, drops its
+negative-index wraparound and LLVM vectorises the loop; written as ``range(i, n)`` on the full
+row it stayed scalar.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+import hashlib
+import inspect
+import sys
+import types
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numba
 import numpy as np
 from numba import njit, prange
+from numba.core.caching import FunctionCache
 
 from activeslam.core.types import Belief
+from activeslam.model import equations as model
 from activeslam.rollout.batch import Recording, RolloutBatch
 
 if TYPE_CHECKING:
@@ -78,6 +96,34 @@ if TYPE_CHECKING:
 #: estimator codes of the kernel (``mode``)
 EKF_MODE, JOSEPH_MODE, UKF_MODE = 0, 1, 2
 _TWO_PI = 2.0 * np.pi
+
+
+# ------------------------------------------------------------------------- the model, compiled
+def compile_equations(equations: types.ModuleType = model, jit: bool = True) -> types.ModuleType:
+    """A module holding every function of ``equations``, compiled with
+    ``numba.njit(inline="always")`` (``jit=False``: the plain functions), whose calls to each
+    other go to the compiled forms. Compilation is lazy: only what a kernel calls compiles.
+
+    Its ``fingerprint`` is a hash of the functions' source, for the kernel's cache key.
+    """
+    namespace = dict(vars(equations))  # the functions' globals: their names rebound below
+    out = types.ModuleType(f"{equations.__name__}[compiled]")
+    digest = hashlib.sha256()
+    for name, fn in vars(equations).items():
+        if not isinstance(fn, types.FunctionType):
+            continue
+        digest.update(name.encode() + inspect.getsource(fn).encode())
+        rebound = types.FunctionType(
+            fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__
+        )
+        namespace[name] = njit(inline="always")(rebound) if jit else rebound
+        setattr(out, name, namespace[name])
+    out.fingerprint = digest.hexdigest()  # type: ignore[attr-defined]
+    return out
+
+
+#: the equations as the kernels call them
+eq = compile_equations()
 
 
 @njit(cache=True, inline="always")
@@ -186,89 +232,148 @@ def _rank2_update(Pk, n, Ut, Gt, Zt, s00, s01, s10, s11, joseph, r0, r1, mk, upd
             mk[i] += g1[i] * r1
 
 
-@njit(cache=True, parallel=True, nogil=True)
-def rollout_block(
-    P,
-    m,
-    truth,
-    controls,
-    wheel_std,
-    wheel_var,
-    noise_w,
-    noise_v,
-    noisy,
-    sense,
-    cols,
-    meas_var,
-    meas_std,
-    robot_target,
-    dt,
-    alpha,
-    range2,
-    centers,
-    radii,
-    mode,
-    ukf_p,
-    ukf_u,
-    lm_sight,
-    rb_sight,
-    mutual,
-    info_gain,
-    min_clear,
-    fail,
-    record,
-    s_off,
-    rec_true,
-    rec_est,
-    rec_var,
-    rec_trace,
-    rec_vis,
-):
-    """Advance K rollouts through ``controls.shape[1]`` steps, in place.
-
-    Args (K samples, B steps in this block, R robots, J sightings, n states, O obstacles):
-        P: ``(K, n, n)`` covariances (exactly symmetric), updated in place.
-        m: ``(K, n)`` estimated means, updated in place.
-        truth: ``(K, n)`` true states, updated in place (ignored, and left as is, when neither
-            ``noisy`` nor the UKF: the truth is then ``m``).
-        controls: ``(K, B, R, 2)`` ``(V, omega)``.
-        wheel_std, wheel_var: ``(R, 2)`` std and variance of the per-step wheel increments.
-        noise_w, noise_v: ``(B, K, R, 2)`` and ``(B, K, J, 2)`` standard-normal draws (any
-            shape when not ``noisy``).
-        noisy: bool, simulate process and measurement noise.
-        sense: ``(B,)`` bool, take the measurements after step ``b`` (predict only otherwise).
-        cols: ``(J, 5)`` int64 touched state columns of each sighting.
-        meas_var, meas_std: ``(J, 2)`` measurement noise variance / std of each sighting.
-        robot_target: ``(J,)`` bool, the target of sighting ``j`` is a robot.
-        dt, alpha, range2: step, wheel base, squared sensing range.
-        centers, radii: ``(O, 2)``, ``(O,)`` obstacles (for the clearance).
-        mode: ``EKF_MODE``, ``JOSEPH_MODE`` or ``UKF_MODE``.
-        ukf_p, ukf_u: ``(4,)`` UKF weights ``(Wm_0, Wc_0, Wm_i = Wc_i, c)`` for the predict's
-            ``3R``-dimensional and the update's 5-dimensional sigma-point sets.
-        lm_sight, rb_sight, mutual: ``(K,)`` int64 accumulators; info_gain, min_clear ``(K,)``.
-        fail: ``(K,)`` int64, set to 1 where a UKF sigma-point covariance was not positive
-            definite (the caller then reruns the batch on the reference path, whose square
-            root has the jitter fallbacks).
-        record: keep the per-step record in ``rec_*`` at step index ``s_off + b + 1``:
-            ``rec_true, rec_est, rec_var (K, N+1, R, 3)``, ``rec_trace (K, N+1)``,
-            ``rec_vis (K, N+1, J)`` (any shape when not ``record``).
+# ------------------------------------------------------------------- the kernel's arguments
+class State(NamedTuple):
+    """What a block of steps advances, in place: ``cov (K, n, n)`` (exactly symmetric),
+    ``mean (K, n)`` estimates and ``truth (K, n)`` true states (the same array as ``mean`` when
+    neither noisy nor the UKF: the truth is then the mean).
     """
-    K, n = m.shape
-    B, R = controls.shape[1], controls.shape[2]
-    J = cols.shape[0]
-    n_obstacles = radii.shape[0]
-    nr = 3 * R
-    joseph = mode == JOSEPH_MODE
-    ukf = mode == UKF_MODE
-    track = noisy or ukf  # the truth is a separate state
-    for k in prange(K):
+
+    cov: np.ndarray
+    mean: np.ndarray
+    truth: np.ndarray
+
+
+class Inputs(NamedTuple):
+    """The block's inputs (B steps): ``controls (K, B, R, 2)`` ``(V, omega)``; ``sense (B,)``
+    bool, measure after step ``b``; ``noisy``, simulate process and measurement noise from the
+    standard-normal draws ``noise_w (B, K, R, 2)`` and ``noise_v (B, K, J, 2)`` (any shape when
+    not ``noisy``).
+    """
+
+    controls: np.ndarray
+    sense: np.ndarray
+    noisy: bool
+    noise_w: np.ndarray
+    noise_v: np.ndarray
+
+
+class Model(NamedTuple):
+    """The system's constants: step ``dt``, ``wheel_base`` (alpha), ``sensing_range``;
+    ``wheel_std, wheel_var (R, 2)`` std and variance of the per-step wheel increments;
+    ``cols (J, 5)`` int64 touched state columns of each sighting; ``meas_std, meas_var (J, 2)``
+    its measurement noise; ``robot_target (J,)`` bool, its target is a robot; obstacles
+    ``centers (O, 2)``, ``radii (O,)`` (for the clearance).
+    """
+
+    dt: float
+    wheel_base: float
+    sensing_range: float
+    wheel_std: np.ndarray
+    wheel_var: np.ndarray
+    cols: np.ndarray
+    meas_std: np.ndarray
+    meas_var: np.ndarray
+    robot_target: np.ndarray
+    centers: np.ndarray
+    radii: np.ndarray
+
+
+class Filter(NamedTuple):
+    """``mode`` (``EKF_MODE``, ``JOSEPH_MODE`` or ``UKF_MODE``) and the UKF weights
+    ``(Wm_0, Wc_0, Wm_i = Wc_i, c)`` of the predict's ``3R``-dimensional (``ukf_predict``) and
+    the update's 5-dimensional (``ukf_update``) sigma-point sets (zeros for the EKFs).
+    """
+
+    mode: int
+    ukf_predict: np.ndarray
+    ukf_update: np.ndarray
+
+
+class Tallies(NamedTuple):
+    """``(K,)`` accumulators: int64 ``landmark_sightings``, ``robot_sightings``,
+    ``mutual_steps``; ``information_gain``, ``min_clearance``; int64 ``fail``, set to 1 where a
+    UKF sigma-point covariance was not positive definite (the caller then reruns the batch on
+    the reference path, whose square root has the jitter fallbacks).
+    """
+
+    landmark_sightings: np.ndarray
+    robot_sightings: np.ndarray
+    mutual_steps: np.ndarray
+    information_gain: np.ndarray
+    min_clearance: np.ndarray
+    fail: np.ndarray
+
+
+class Record(NamedTuple):
+    """The per-step record, kept when ``on`` at step index ``offset + b + 1``:
+    ``true, est, var (K, N+1, R, 3)``, ``trace (K, N+1)``, ``visible (K, N+1, J)`` (any shape
+    when not ``on``).
+    """
+
+    on: bool
+    offset: int
+    true: np.ndarray
+    est: np.ndarray
+    var: np.ndarray
+    trace: np.ndarray
+    visible: np.ndarray
+
+
+class ModelCache(FunctionCache):
+    """numba's on-disk cache of a kernel, its key extended by the fingerprint of the equations
+    the kernel inlines: numba keys a cached function by its own source file and bytecode only,
+    and would otherwise load a kernel compiled from equations that have since changed.
+    """
+
+    def __init__(self, py_func, fingerprint: str) -> None:
+        super().__init__(py_func)
+        self._fingerprint = fingerprint
+
+    def _index_key(self, sig, codegen):
+        return (*super()._index_key(sig, codegen), self._fingerprint)
+
+    def holds_compiled(self, codegen) -> bool:
+        """Whether the cache holds this kernel (for any signature: it has one)."""
+        try:
+            index = self._cache_file._load_index()
+        except Exception:  # an unreadable index: numba recompiles, and so do we say
+            return False
+        own = self._index_key(None, codegen)[1:]
+        return any(tuple(key[1:]) == own for key in index)
+
+
+# -------------------------------------------------------------------------------- the kernel
+def _sample_of(ukf_family: bool) -> Callable[..., None]:
+    """The Python source of one sample's rollout through a block of steps, for one filter
+    family: the UKF's (``ukf_family``) or the EKFs'; ``UKF`` is a compile-time constant of the
+    closure, so numba prunes the other family's branches.
+    """
+    UKF = ukf_family
+
+    def advance_sample(k, state, inputs, system, filt, tallies, record):
+        """Advance sample ``k`` through the block, in place (arguments: :func:`kernel`)."""
+        P, m, truth = state
+        controls, sense, noisy, noise_w, noise_v = inputs
+        dt, alpha, sensing_range, wheel_std, wheel_var, cols = system[0:6]
+        meas_std, meas_var, robot_target, centers, radii = system[6:11]
+        mode, ukf_p, ukf_u = filt
+        lm_sight, rb_sight, mutual, info_gain, min_clear, fail = tallies
+        rec_on, s_off, rec_true, rec_est, rec_var, rec_trace, rec_vis = record
+        n = m.shape[1]
+        B, R = controls.shape[1], controls.shape[2]
+        J = cols.shape[0]
+        n_obstacles = radii.shape[0]
+        nr = 3 * R
+        joseph = mode == JOSEPH_MODE
+        track = noisy or UKF  # the truth is a separate state
         Pk = P[k]
         mk = m[k]
-        tk = truth[k] if track else m[k]
-        a = np.empty(R)
-        b = np.empty(R)
-        cph = np.empty(R)  # cos / sin of the prior mean headings: the Jacobian, Q and the
-        sph = np.empty(R)  # mean's predict all take them at the same angle
+        tk = truth[k]
+        a = np.empty(R)  # the Jacobian's heading entries, Q and the EKF's next mean: all at
+        b = np.empty(R)  # the prior mean heading
+        Qr = np.empty((R, 3, 3))
+        mnext = np.empty((R, 3))
         vis = np.empty(J, dtype=np.bool_)
         Ut = np.empty((2, n))
         Gt = np.empty((2, n))
@@ -286,41 +391,49 @@ def rollout_block(
         Zs = np.empty((11, 2))
         Hc = np.empty((2, 5))
         for s in range(B):
-            # ---------------- motion of the truth (noisy: + g0 delta)
+            # ---------------- motion of the truth (noisy: + g0 dW)
             if track:
                 for r in range(R):
-                    V = controls[k, s, r, 0]
-                    om = controls[k, s, r, 1]
                     phi = tk[3 * r + 2]
-                    c = np.cos(phi)
-                    sn = np.sin(phi)
-                    x = tk[3 * r] + V * c * dt
-                    y = tk[3 * r + 1] + V * sn * dt
-                    h = tk[3 * r + 2] + om * dt
+                    x, y, h = eq.motion(
+                        np,
+                        tk[3 * r],
+                        tk[3 * r + 1],
+                        phi,
+                        controls[k, s, r, 0],
+                        controls[k, s, r, 1],
+                        dt,
+                    )
                     if noisy:
-                        d0 = noise_w[s, k, r, 0] * wheel_std[r, 0]
-                        d1 = noise_w[s, k, r, 1] * wheel_std[r, 1]
-                        tk[3 * r] = x + (0.5 * c * d0 + 0.5 * c * d1)
-                        tk[3 * r + 1] = y + (0.5 * sn * d0 + 0.5 * sn * d1)
-                        tk[3 * r + 2] = h + ((1.0 / alpha) * d0 + (-1.0 / alpha) * d1)
-                    else:
-                        tk[3 * r] = x
-                        tk[3 * r + 1] = y
-                        tk[3 * r + 2] = h
+                        d0, d1, d2 = eq.noise_displacement(
+                            eq.noise_gain(np, phi, alpha),
+                            noise_w[s, k, r, 0] * wheel_std[r, 0],
+                            noise_w[s, k, r, 1] * wheel_std[r, 1],
+                        )
+                        x, y, h = x + d0, y + d1, h + d2
+                    tk[3 * r], tk[3 * r + 1], tk[3 * r + 2] = x, y, h
+            # ---------------- at the prior mean: Jacobian, Q, the EKF's next mean
             for r in range(R):
-                cph[r] = np.cos(mk[3 * r + 2])
-                sph[r] = np.sin(mk[3 * r + 2])
+                phi = mk[3 * r + 2]
+                V = controls[k, s, r, 0]
+                q = eq.process_noise(
+                    eq.noise_gain(np, phi, alpha), wheel_var[r, 0], wheel_var[r, 1]
+                )
+                for i in range(3):
+                    for jj in range(3):
+                        Qr[r, i, jj] = q[i][jj]
+                if not UKF:
+                    a[r], b[r] = eq.motion_jacobian(np, phi, V, dt)
+                    mnext[r, 0], mnext[r, 1], mnext[r, 2] = eq.motion(
+                        np, mk[3 * r], mk[3 * r + 1], phi, V, controls[k, s, r, 1], dt
+                    )
             # ---------------- robot block M (full, from the upper triangle)
             for i in range(nr):
                 for jj in range(i, nr):
                     M[i, jj] = Pk[i, jj]
                     M[jj, i] = Pk[i, jj]
-            if not ukf:
+            if not UKF:
                 # ------------ EKF predict: Phi P Phi^T (Jacobian at the prior mean)
-                for r in range(R):
-                    V = controls[k, s, r, 0]
-                    a[r] = -V * sph[r] * dt
-                    b[r] = V * cph[r] * dt
                 for r in range(R):
                     ix, iy, ip = 3 * r, 3 * r + 1, 3 * r + 2
                     ar, br = a[r], b[r]
@@ -353,13 +466,17 @@ def rollout_block(
                             Yr[p, q] = mr[q] + cs * Lr[q, p - 1]
                         else:
                             Yr[p, q] = mr[q] - cs * Lr[q, p - 1 - nr]
-                    for r in range(R):  # the motion f, as System.motion
-                        V = controls[k, s, r, 0]
-                        om = controls[k, s, r, 1]
-                        phi = Yr[p, 3 * r + 2]
-                        Yr[p, 3 * r] += V * np.cos(phi) * dt
-                        Yr[p, 3 * r + 1] += V * np.sin(phi) * dt
-                        Yr[p, 3 * r + 2] += om * dt
+                    for r in range(R):  # the motion f of every sigma point
+                        o = 3 * r
+                        Yr[p, o], Yr[p, o + 1], Yr[p, o + 2] = eq.motion(
+                            np,
+                            Yr[p, o],
+                            Yr[p, o + 1],
+                            Yr[p, o + 2],
+                            controls[k, s, r, 0],
+                            controls[k, s, r, 1],
+                            dt,
+                        )
                 for q in range(nr):  # weighted mean (circular on the headings)
                     acc = wm0 * Yr[0, q]
                     for p in range(1, npts):
@@ -407,41 +524,18 @@ def rollout_block(
                             row[col] += f * Tr[i, col]
             # ---------------- + Q at the prior mean, symmetrise the robot block, write back
             for r in range(R):
-                g00 = 0.5 * cph[r]
-                g10 = 0.5 * sph[r]
-                g20 = 1.0 / alpha
-                g21 = -1.0 / alpha
-                v0 = wheel_var[r, 0]
-                v1 = wheel_var[r, 1]
                 o = 3 * r
-                # Q = g0 diag(v) g0^T, g0 = [[g00, g00], [g10, g10], [g20, g21]]
-                M[o, o] += g00 * v0 * g00 + g00 * v1 * g00
-                q01 = g00 * v0 * g10 + g00 * v1 * g10
-                q02 = g00 * v0 * g20 + g00 * v1 * g21
-                q12 = g10 * v0 * g20 + g10 * v1 * g21
-                M[o, o + 1] += q01
-                M[o + 1, o] += q01
-                M[o, o + 2] += q02
-                M[o + 2, o] += q02
-                M[o + 1, o + 1] += g10 * v0 * g10 + g10 * v1 * g10
-                M[o + 1, o + 2] += q12
-                M[o + 2, o + 1] += q12
-                M[o + 2, o + 2] += g20 * v0 * g20 + g21 * v1 * g21
+                for i in range(3):
+                    for jj in range(3):
+                        M[o + i, o + jj] += Qr[r, i, jj]
             for i in range(nr):
                 Pk[i, i] = M[i, i]
                 for jj in range(i + 1, nr):
                     Pk[i, jj] = 0.5 * (M[i, jj] + M[jj, i])
             # ---------------- the mean
-            if ukf:
-                for q in range(nr):
-                    mk[q] = mr[q]
-            else:
-                for r in range(R):
-                    V = controls[k, s, r, 0]
-                    om = controls[k, s, r, 1]
-                    mk[3 * r] += V * cph[r] * dt
-                    mk[3 * r + 1] += V * sph[r] * dt
-                    mk[3 * r + 2] += om * dt
+            for r in range(R):
+                for q in range(3):
+                    mk[3 * r + q] = mr[3 * r + q] if UKF else mnext[r, q]
             # ---------------- clearance of the true robots
             for r in range(R):
                 for o in range(n_obstacles):
@@ -454,9 +548,8 @@ def rollout_block(
                 any_robot = False
                 for j in range(J):
                     c0, c1, c3, c4 = cols[j, 0], cols[j, 1], cols[j, 3], cols[j, 4]
-                    dx = tk[c3] - tk[c0]
-                    dy = tk[c4] - tk[c1]
-                    vis[j] = dx * dx + dy * dy <= range2
+                    margin = eq.sensing_margin(tk[c3] - tk[c0], tk[c4] - tk[c1], sensing_range)
+                    vis[j] = margin >= 0
                     if vis[j]:
                         if robot_target[j]:
                             rb_sight[k] += 1
@@ -491,25 +584,17 @@ def rollout_block(
                     y0 = 0.0
                     y1 = 0.0
                     if track:
-                        tdx = tk[c3] - tk[c0]
-                        tdy = tk[c4] - tk[c1]
-                        tc = np.cos(tk[c2])
-                        ts = np.sin(tk[c2])
-                        y0 = tc * tdx + ts * tdy
-                        y1 = -ts * tdx + tc * tdy
+                        y0, y1 = eq.relative_position(np, tk[c2], tk[c3] - tk[c0], tk[c4] - tk[c1])
                         if noisy:
                             y0 = y0 + noise_v[s, k, j, 0] * meas_std[j, 0]
                             y1 = y1 + noise_v[s, k, j, 1] * meas_std[j, 1]
-                    if not ukf:
-                        dx = mk[c3] - mk[c0]
-                        dy = mk[c4] - mk[c1]
-                        c = np.cos(mk[c2])
-                        sn = np.sin(mk[c2])
-                        z0 = c * dx + sn * dy
-                        z1 = -sn * dx + c * dy
-                        # H = [[-c, -s, z1, c, s], [s, -c, -z0, -s, c]] on columns cols[j]
-                        Hc[0, 0], Hc[0, 1], Hc[0, 2], Hc[0, 3], Hc[0, 4] = -c, -sn, z1, c, sn
-                        Hc[1, 0], Hc[1, 1], Hc[1, 2], Hc[1, 3], Hc[1, 4] = sn, -c, -z0, -sn, c
+                    if not UKF:
+                        phi, dx, dy = mk[c2], mk[c3] - mk[c0], mk[c4] - mk[c1]
+                        z0, z1 = eq.relative_position(np, phi, dx, dy)
+                        h0, h1 = eq.relative_position_jacobian(np, phi, dx, dy)
+                        for q in range(5):  # H on columns cols[j]
+                            Hc[0, q] = h0[q]
+                            Hc[1, q] = h1[q]
                     else:
                         # 11 sigma points of the 5 touched states; H~ = w1 c (L^-T D)^T
                         wm0, wc0, w1, cs = ukf_u[0], ukf_u[1], ukf_u[2], ukf_u[3]
@@ -539,12 +624,7 @@ def rollout_block(
                                     xs2 = xs2 - cs * Lc[2, i]
                                     xs3 = xs3 - cs * Lc[3, i]
                                     xs4 = xs4 - cs * Lc[4, i]
-                            ddx = xs3 - xs0
-                            ddy = xs4 - xs1
-                            cp = np.cos(xs2)
-                            sp = np.sin(xs2)
-                            Zs[p, 0] = cp * ddx + sp * ddy
-                            Zs[p, 1] = -sp * ddx + cp * ddy
+                            Zs[p, 0], Zs[p, 1] = eq.relative_position(np, xs2, xs3 - xs0, xs4 - xs1)
                         z0 = wm0 * Zs[0, 0]
                         z1 = wm0 * Zs[0, 1]
                         for p in range(1, 11):
@@ -575,7 +655,7 @@ def rollout_block(
                         )
                         Ut[0, i] = h00 * p0 + h01 * p1 + h02 * p2 + h03 * p3 + h04 * p4
                         Ut[1, i] = h10 * p0 + h11 * p1 + h12 * p2 + h13 * p3 + h14 * p4
-                    if not ukf:
+                    if not UKF:
                         s00 = (
                             Ut[0, c0] * h00
                             + Ut[0, c1] * h01
@@ -619,7 +699,20 @@ def rollout_block(
                         s01 = 0.5 * (s01 + s10)
                         s10 = s01
                     _rank2_update(
-                        Pk, n, Ut, Gt, Zt, s00, s01, s10, s11, joseph, y0 - z0, y1 - z1, mk, track
+                        Pk,
+                        n,
+                        Ut,
+                        Gt,
+                        Zt,
+                        s00,
+                        s01,
+                        s10,
+                        s11,
+                        joseph,
+                        y0 - z0,
+                        y1 - z1,
+                        mk,
+                        track,
                     )
                 if fail[k]:
                     break
@@ -627,7 +720,7 @@ def rollout_block(
                 for i in range(n):
                     tr_post += Pk[i, i]
                 info_gain[k] += tr_post - tr_pred
-            if record:
+            if rec_on:
                 g = s_off + s + 1
                 tr = 0.0
                 for i in range(n):
@@ -646,6 +739,77 @@ def rollout_block(
             for jj in range(i + 1, n):
                 Pk[jj, i] = Pk[i, jj]
 
+    return advance_sample
+
+
+def _compiled(fn: Callable[..., None], **options) -> Any:
+    """``fn`` compiled with numba, cached on disk under a key that includes the equations'
+    fingerprint (:class:`ModelCache`).
+    """
+    dispatcher = njit(nogil=True, **options)(fn)
+    dispatcher._cache = ModelCache(dispatcher.py_func, eq.fingerprint)
+    return dispatcher
+
+
+_ekf_sample = _compiled(_sample_of(False))
+_ukf_sample = _compiled(_sample_of(True))
+
+
+def _rollout_block_of(ukf_family: bool) -> Callable[..., None]:
+    """The Python source of the kernel of one filter family: the samples, spread over the
+    threads, each advanced by its family's sample function.
+    """
+    UKF = ukf_family
+
+    def rollout_block(state, inputs, system, filt, tallies, record):
+        """Advance K rollouts through ``inputs.controls.shape[1]`` steps, in place."""
+        for k in prange(state.mean.shape[0]):
+            if UKF:
+                _ukf_sample(k, state, inputs, system, filt, tallies, record)
+            else:
+                _ekf_sample(k, state, inputs, system, filt, tallies, record)
+
+    return rollout_block
+
+
+_KERNELS: dict[bool, Any] = {}
+#: how long each kernel's compilation took on 2 cores with an empty cache, s (the first-run line)
+COMPILE_SECONDS = {False: 25, True: 35}
+
+
+def kernel(ukf_family: bool):
+    """The compiled kernel of the UKF (``ukf_family``) or of the EKFs, built on first use.
+
+    ``rollout_block(state, inputs, system, filt, tallies, record)`` advances K rollouts through
+    a block of steps in place (:class:`State`, :class:`Inputs`, :class:`Model`, :class:`Filter`,
+    :class:`Tallies`, :class:`Record`).
+    """
+    if ukf_family not in _KERNELS:
+        _KERNELS[ukf_family] = _compiled(_rollout_block_of(ukf_family), parallel=True)
+    return _KERNELS[ukf_family]
+
+
+def announce_compile(ukf_family: bool, stream=None) -> bool:
+    """Print one line to ``stream`` (stderr) before a kernel compiles: what compiles, that it
+    happens once per machine, where the cache lives. Silent once the kernel is loaded in this
+    process or when its cache holds it. Returns whether it printed.
+    """
+    dispatcher = kernel(ukf_family)
+    if dispatcher.overloads:
+        return False
+    cache = dispatcher._cache
+    if cache.holds_compiled(dispatcher.targetctx.codegen()):
+        return False
+    family = "UKF" if ukf_family else "EKF"
+    print(
+        f"activeslam: compiling the {family} rollout kernel with numba (about "
+        f"{COMPILE_SECONDS[ukf_family]} s on 2 cores), once per machine and version; "
+        f"cached in {cache.cache_path}",
+        file=sys.stderr if stream is None else stream,
+        flush=True,
+    )
+    return True
+
 
 #: noise draws per compiled block are capped at this many doubles (bounds the memory)
 NOISE_BLOCK_DOUBLES = 1 << 21  # 16 MB
@@ -659,6 +823,30 @@ def _ukf_weights(estimator, d: int) -> np.ndarray:
     """``(Wm_0, Wc_0, Wm_i = Wc_i, c)`` of a ``d``-dimensional sigma-point set."""
     Wm, Wc, c = estimator.weights(d)
     return np.array([Wm[0], Wc[0], Wm[1], c], dtype=float)
+
+
+def model_arrays(system: System, obstacles: Sequence[Obstacle]) -> Model:
+    """The kernel's :class:`Model` of ``system`` and the obstacles."""
+    J = system.n_measurements
+    obs = system.pairs[:, 0]
+    wheel_var = np.ascontiguousarray(system.wheel_increment_var, dtype=float)
+    return Model(
+        dt=float(system.dt),
+        wheel_base=float(system.wheel_base),
+        sensing_range=float(system.sensing_range),
+        wheel_std=np.sqrt(wheel_var),
+        wheel_var=wheel_var,
+        cols=np.array([system.measurement_columns(j) for j in range(J)], dtype=np.int64).reshape(
+            J, 5
+        ),
+        meas_std=np.ascontiguousarray(system.measurement_noise_std[obs], dtype=float).reshape(J, 2),
+        meas_var=np.ascontiguousarray(
+            np.array([np.diag(system.measurement_noise(j)) for j in range(J)], dtype=float)
+        ).reshape(J, 2),
+        robot_target=np.ascontiguousarray(system.pairs[:, 1] < system.n_robots),
+        centers=np.array([o.center for o in obstacles], dtype=float).reshape(-1, 2),
+        radii=np.array([o.radius for o in obstacles], dtype=float).reshape(-1),
+    )
 
 
 def simulate_batch(
@@ -686,50 +874,49 @@ def simulate_batch(
     m = np.ascontiguousarray(prior.mean, dtype=float).copy()
     truth = np.ascontiguousarray(truth, dtype=float).copy()
     noisy = rng is not None
-    track = noisy or mode == UKF_MODE
-    cols = np.array([system.measurement_columns(j) for j in range(J)], dtype=np.int64).reshape(J, 5)
-    obs = system.pairs[:, 0]
-    meas_std = np.ascontiguousarray(system.measurement_noise_std[obs], dtype=float).reshape(J, 2)
-    meas_var = np.ascontiguousarray(
-        np.array([np.diag(system.measurement_noise(j)) for j in range(J)], dtype=float)
-    ).reshape(J, 2)
-    robot_target = np.ascontiguousarray(system.pairs[:, 1] < R)
-    wheel_var = np.ascontiguousarray(system.wheel_increment_var, dtype=float)
-    wheel_std = np.sqrt(wheel_var)
-    centers = np.array([o.center for o in obstacles], dtype=float).reshape(-1, 2)
-    radii = np.array([o.radius for o in obstacles], dtype=float).reshape(-1)
-    if mode == UKF_MODE:
-        ukf_p, ukf_u = _ukf_weights(estimator, 3 * R), _ukf_weights(estimator, 5)
+    ukf = mode == UKF_MODE
+    track = noisy or ukf
+    consts = model_arrays(system, obstacles)
+    if ukf:
+        filt = Filter(int(mode), _ukf_weights(estimator, 3 * R), _ukf_weights(estimator, 5))
     else:
-        ukf_p = ukf_u = np.zeros(4)
-    lm = np.zeros(K, dtype=np.int64)
-    rb = np.zeros(K, dtype=np.int64)
-    mutual = np.zeros(K, dtype=np.int64)
-    info = np.zeros(K)
-    min_clear = np.full(K, np.inf)
-    fail = np.zeros(K, dtype=np.int64)
-    if len(radii):
+        filt = Filter(int(mode), np.zeros(4), np.zeros(4))
+    tallies = Tallies(
+        np.zeros(K, dtype=np.int64),
+        np.zeros(K, dtype=np.int64),
+        np.zeros(K, dtype=np.int64),
+        np.zeros(K),
+        np.full(K, np.inf),
+        np.zeros(K, dtype=np.int64),
+    )
+    if len(consts.radii):
         xy = truth[:, : 3 * R].reshape(K, R, 3)[..., :2]
-        d = np.linalg.norm(xy[:, :, None, :] - centers[None, None], axis=-1) - radii
-        min_clear = np.minimum(min_clear, d.min(axis=(1, 2)))
+        d = np.linalg.norm(xy[:, :, None, :] - consts.centers[None, None], axis=-1) - consts.radii
+        tallies.min_clearance[:] = np.minimum(tallies.min_clearance, d.min(axis=(1, 2)))
     if record:
-        rec_true = np.empty((K, N + 1, R, 3))
-        rec_est = np.empty((K, N + 1, R, 3))
-        rec_var = np.empty((K, N + 1, R, 3))
-        rec_trace = np.empty((K, N + 1))
-        rec_vis = np.zeros((K, N + 1, J), dtype=bool)
-        rec_true[:, 0] = truth[:, : 3 * R].reshape(K, R, 3)
-        rec_est[:, 0] = m[:, : 3 * R].reshape(K, R, 3)
+        rec = Record(
+            True,
+            0,
+            np.empty((K, N + 1, R, 3)),
+            np.empty((K, N + 1, R, 3)),
+            np.empty((K, N + 1, R, 3)),
+            np.empty((K, N + 1)),
+            np.zeros((K, N + 1, J), dtype=bool),
+        )
+        rec.true[:, 0] = truth[:, : 3 * R].reshape(K, R, 3)
+        rec.est[:, 0] = m[:, : 3 * R].reshape(K, R, 3)
         diag = np.arange(3 * R)
-        rec_var[:, 0] = P[:, diag, diag].reshape(K, R, 3)
-        rec_trace[:, 0] = np.einsum("kii->k", P)
+        rec.var[:, 0] = P[:, diag, diag].reshape(K, R, 3)
+        rec.trace[:, 0] = np.einsum("kii->k", P)
     else:
-        rec_true = rec_est = rec_var = np.zeros((0, 0, 0, 0))
-        rec_trace = np.zeros((0, 0))
-        rec_vis = np.zeros((0, 0, 0), dtype=bool)
+        none4 = np.zeros((0, 0, 0, 0))
+        rec = Record(False, 0, none4, none4, none4, np.zeros((0, 0)), np.zeros((0, 0, 0), bool))
+    state = State(P, m, truth if track else m)
     per_step = K * 2 * (R + J)
     block = max(1, min(N, NOISE_BLOCK_DOUBLES // max(per_step, 1))) if noisy else max(N, 1)
     empty = np.zeros((0, 0, 0, 0))
+    rollout_block = kernel(ukf)
+    announce_compile(ukf)
     threads = numba.get_num_threads()
     if K * N < PARALLEL_MIN_SAMPLE_STEPS:
         numba.set_num_threads(1)
@@ -742,44 +929,15 @@ def simulate_batch(
                 nv = np.ascontiguousarray(e[:, K * 2 * R :].reshape(s1 - s0, K, J, 2))
             else:
                 nw = nv = empty
-            rollout_block(
-                P,
-                m,
-                truth if track else m,
+            inputs = Inputs(
                 np.ascontiguousarray(controls[:, s0:s1]),
-                wheel_std,
-                wheel_var,
+                np.ascontiguousarray(sense[s0:s1]),
+                noisy,
                 nw,
                 nv,
-                noisy,
-                np.ascontiguousarray(sense[s0:s1]),
-                cols,
-                meas_var,
-                meas_std,
-                robot_target,
-                float(system.dt),
-                float(system.wheel_base),
-                float(system.sensing_range) ** 2,
-                centers,
-                radii,
-                int(mode),
-                ukf_p,
-                ukf_u,
-                lm,
-                rb,
-                mutual,
-                info,
-                min_clear,
-                fail,
-                bool(record),
-                s0,
-                rec_true,
-                rec_est,
-                rec_var,
-                rec_trace,
-                rec_vis,
             )
-            if fail.any():
+            rollout_block(state, inputs, consts, filt, tallies, rec._replace(offset=s0))
+            if tallies.fail.any():
                 return None
     finally:
         numba.set_num_threads(threads)
@@ -788,16 +946,16 @@ def simulate_batch(
     recording = None
     if record:
         lms = m[:, 3 * R :].reshape(K, system.n_landmarks, 2)
-        recording = Recording(rec_true, rec_est, rec_var, rec_trace, rec_vis, lms.copy())
+        recording = Recording(rec.true, rec.est, rec.var, rec.trace, rec.visible, lms.copy())
     return RolloutBatch(
         final_true,
         Belief(m, P),
-        lm,
-        rb,
-        mutual,
-        info,
+        tallies.landmark_sightings,
+        tallies.robot_sightings,
+        tallies.mutual_steps,
+        tallies.information_gain,
         control_sq,
-        min_clear,
+        tallies.min_clearance,
         N,
         int(sense.sum()),
         recording,
