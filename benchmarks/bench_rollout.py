@@ -5,6 +5,8 @@ Run from the repository root::
     python benchmarks/bench_rollout.py              # the issue-10 table (about a minute)
     python benchmarks/bench_rollout.py --quick      # tiny sizes, seconds (run by the test suite)
     python benchmarks/bench_rollout.py --repeats 5 --threads 2
+    python benchmarks/bench_rollout.py --against main   # + the kernel of a git revision, ratio
+    python benchmarks/bench_rollout.py --against main --kernels-only --repeats 9   # that alone
 
 What is timed: :func:`activeslam.rollout.simulate.simulate` of K plans over T steps in the
 noise-free (planning) mode -- true/estimated trajectory, sightings on the truth, one predict and
@@ -24,7 +26,13 @@ kernel and the numpy reference of the same filter); "(b) numpy" of the classic f
 (``local=False``, ``O(n^3)`` per sighting) is printed below the table for scale, timed on a few
 steps. The dense loop is an EKF and has no UKF row.
 
-All three run in the same process, on the same plans, with BLAS on one thread. Ratios are taken
+* **(d) landed** (``--against REV``): the kernel module ``activeslam/rollout/kernel.py`` as it
+  is at the git revision ``REV``, loaded from ``git show`` (cached, with its numba cache, under
+  the temporary directory), timed on the same inputs in the same run, the repeats alternating
+  with (c)'s; "c/d" is the ratio of the best rates (> 1: today's kernel is faster). Both are
+  called through their ``simulate_batch``, so the ratio is the kernels' alone.
+
+All of them run in the same process, on the same plans, with BLAS on one thread. Ratios are taken
 within the same run. Each configuration is repeated (``--repeats``) and the best and the spread
 of the kernel's rate are printed; other processes on the machine slow every number down (the
 load average is printed at start and end).
@@ -77,6 +85,17 @@ def _parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--repeats", type=int, default=None, help="kernel repeats (default 5)")
     p.add_argument("--threads", type=int, default=2, help="NUMBA_NUM_THREADS (default 2)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--kernels-only",
+        action="store_true",
+        help="time the kernel(s) alone: no dense loop, numpy, compile subprocesses or targets",
+    )
+    p.add_argument(
+        "--against",
+        default=None,
+        metavar="REV",
+        help="also time the kernel of this git revision (e.g. main) on the same inputs",
+    )
     args = p.parse_args(argv)
     q = args.quick
     args.K = args.K or (8 if q else 200)
@@ -105,10 +124,11 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from activeslam.core.types import Belief
 from activeslam.estimators.ekf import EKF, JosephEKF
 from activeslam.estimators.ukf import UKF
 from activeslam.model.system import System
-from activeslam.rollout.simulate import simulate
+from activeslam.rollout.simulate import _KERNELS, simulate
 
 TARGETS = {
     "kernel_1robot": 1_000_000,
@@ -269,6 +289,46 @@ def compile_times(threads: int) -> tuple[float, float]:
     return out[0], out[1]
 
 
+def landed_kernel(rev: str):
+    """The module ``activeslam/rollout/kernel.py`` at git revision ``rev``, imported from a copy
+    in the temporary directory (kept, so numba's cache next to it survives between runs).
+    """
+    import importlib.util
+
+    sha = subprocess.run(
+        ["git", "rev-parse", "--short=12", rev],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
+    source = subprocess.run(
+        ["git", "show", f"{sha}:activeslam/rollout/kernel.py"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    folder = Path(tempfile.gettempdir()) / "activeslam-bench-kernels"
+    folder.mkdir(exist_ok=True)
+    path = folder / f"kernel_{sha}.py"
+    if not path.exists() or path.read_text() != source:
+        path.write_text(source)
+    spec = importlib.util.spec_from_file_location(f"landed_kernel_{sha}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.REVISION = sha
+    return module
+
+
+def _kernel_args(system: System, est, x0, P0, controls) -> tuple:
+    """The arguments of ``simulate_batch`` for a noise-free rollout, as ``simulate`` builds them."""
+    prior = Belief.tile(x0, P0, controls.shape[0])
+    sense = system.sensing_steps(controls.shape[1])
+    mode = _KERNELS[type(est)]
+    return (system, mode, est, prior.mean.copy(), prior, controls, None, (), sense, False)
+
+
 def _rel(a, b) -> float:
     return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
 
@@ -286,7 +346,7 @@ def _time(fn, repeats: int, cpu: list | None = None) -> list[float]:
     return times
 
 
-def bench(est, R: int, args, dense: bool, rate1: float) -> dict:
+def bench(est, R: int, args, dense: bool, rate1: float, landed=None) -> dict:
     system, x0, P0, controls = build(R, args.L, args.K, args.steps, args.sightings, args.seed)
     K, T = controls.shape[:2]
     joseph = isinstance(est, JosephEKF)
@@ -296,11 +356,24 @@ def bench(est, R: int, args, dense: bool, rate1: float) -> dict:
 
     run("numba")  # compile or load from the cache, outside the timers
     cpu = []
-    kernel_times = _time(lambda: run("numba"), args.repeats, cpu)
+    landed_times = []
+    if landed is None:
+        kernel_times = _time(lambda: run("numba"), args.repeats, cpu)
+    else:
+        from activeslam.rollout.kernel import simulate_batch
+
+        kargs = _kernel_args(system, est, x0, P0, controls)
+        old = landed.simulate_batch(*kargs)
+        new = simulate_batch(*kargs)
+        assert _rel(new.final_belief.cov, old.final_belief.cov) <= 1e-12
+        kernel_times = []
+        for _ in range(args.repeats):  # alternating, so that a change of load hits both
+            kernel_times += _time(lambda: simulate_batch(*kargs), 1, cpu)
+            landed_times += _time(lambda: landed.simulate_batch(*kargs), 1)
     out_c = run("numba")
     t0 = time.perf_counter()
-    out_b = run("numpy")
-    t_b = time.perf_counter() - t0
+    out_b = out_c if args.kernels_only else run("numpy")
+    t_b = np.inf if args.kernels_only else time.perf_counter() - t0
     sight = (out_b.landmark_sightings + out_b.robot_sightings).mean() / T
     row = {
         "est": type(est).__name__,
@@ -319,8 +392,9 @@ def bench(est, R: int, args, dense: bool, rate1: float) -> dict:
             _rel(out_c.information_gain, out_b.information_gain),
         ),
         "rel_dense": np.nan,
+        "landed": K * T / min(landed_times) if landed_times else np.nan,
     }
-    if dense:
+    if dense and not args.kernels_only:
         samples = np.linspace(0, K - 1, min(args.dense_samples, K)).round().astype(int)
         t0 = time.perf_counter()
         Ps = [dense_loop(system, x0, P0, controls[k], joseph) for k in samples]
@@ -345,17 +419,21 @@ def main(args) -> int:
     print("load average at start: " + " ".join(f"{x:.2f}" for x in load0))
     rate1 = matmul_rate(256 if args.quick else 512)
     print(f"dense matmul rate, 1 thread: {rate1 / 1e9:.1f} GFlop/s")
-    if not args.quick:
+    if not (args.quick or args.kernels_only):
         first, cached = compile_times(args.threads)
         print(
             f"kernel first call in a fresh process: {first:.1f} s with an empty cache "
             f"(compile), {cached:.2f} s from the on-disk cache (both include the imports)"
         )
+    landed = None
+    if args.against:
+        landed = landed_kernel(args.against)
+        print(f"(d) landed: the kernel of {args.against} ({landed.REVISION}), alternating with (c)")
     print()
     hdr = (
         f"{'estimator':<10} {'R':>1} {'n':>3} {'sight':>5} {'(a) dense':>10} {'(b) numpy':>10} "
         f"{'(c) kernel':>11} {'spread':>17} {'per core-s':>10} {'c/a':>7} {'c/b':>6} {'floor':>6} "
-        f"{'|dP| vs b':>9} {'vs a':>8}"
+        f"{'|dP| vs b':>9} {'vs a':>8}" + (f" {'(d) landed':>11} {'c/d':>6}" if landed else "")
     )
     print(hdr)
     rows = []
@@ -367,14 +445,15 @@ def main(args) -> int:
         (JosephEKF(), 2, False),
         (UKF(), 2, False),
     ):
-        r = bench(est, R, args, dense, rate1)
+        r = bench(est, R, args, dense, rate1, landed)
         rows.append(r)
         print(
             f"{r['est']:<10} {r['R']:>1} {r['n']:>3} {r['sight']:>5.2f} {r['dense']:>10.0f} "
             f"{r['numpy']:>10.0f} {r['kernel']:>11.0f} "
             f"{r['kernel_worst']:>8.0f}-{r['kernel']:<8.0f} {r['kernel_core']:>10.0f} "
             f"{r['kernel'] / r['dense']:>6.0f}x {r['kernel'] / r['numpy']:>5.1f}x "
-            f"{r['floor']:>6.2f} {r['rel_numpy']:>9.1e} {r['rel_dense']:>8.1e}",
+            f"{r['floor']:>6.2f} {r['rel_numpy']:>9.1e} {r['rel_dense']:>8.1e}"
+            + (f" {r['landed']:>11.0f} {r['kernel'] / r['landed']:>5.3f}x" if landed else ""),
             flush=True,
         )
     load1 = os.getloadavg() if hasattr(os, "getloadavg") else (np.nan,) * 3
@@ -387,6 +466,8 @@ def main(args) -> int:
         "(9 n^2 flops per sighting + 8 R n per predict, at the 1-thread matmul rate x threads); "
         "|dP| = max |P_kernel - P_other| / max |P_other| on the final covariances"
     )
+    if args.kernels_only:
+        return 0
     classic = {}
     for R in (1, 2):
         system, x0, P0, controls = build(

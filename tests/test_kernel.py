@@ -26,6 +26,8 @@ from filter_scenarios import (
     two_robot_mc,
 )
 
+from activeslam.core.linalg import psd_sqrt
+from activeslam.core.types import Belief
 from activeslam.estimators.ekf import EKF, JosephEKF
 from activeslam.estimators.ukf import UKF
 from activeslam.experiments.registry import make_estimator
@@ -225,3 +227,50 @@ def test_quick_app_benchmark_runs():
     lines = {line.split()[0]: line for line in res.stdout.splitlines() if line.strip()}
     for job in ("main", "fig9_10"):
         assert "MiB" in lines[job]
+
+
+def _sped_up_motion(xp, x, y, phi, speed, omega, dt):
+    """``model.motion`` with the speed doubled and the turn rate halved: another physics."""
+    return (
+        x + 2.0 * speed * xp.cos(phi) * dt,
+        y + 2.0 * speed * xp.sin(phi) * dt,
+        phi + omega * dt / 2,
+    )
+
+
+@pytest.mark.parametrize("est_cls", [JosephEKF, UKF])
+def test_the_kernel_runs_the_models_equations(monkeypatch, est_cls):
+    """One model: the kernel's own code, interpreted on ``model.equations``, is the compiled
+    kernel; with ``model.motion`` changed, it follows the change exactly as the numpy reference
+    (whose ``System`` calls the same function) does. Tiny sizes: the interpreted kernel is slow.
+    """
+    from activeslam.model import equations
+    from activeslam.rollout import kernel
+    from activeslam.rollout.simulate import _KERNELS
+
+    case = single_robot_mc(K=2, steps=6, seed=1)
+    controls = np.ascontiguousarray(np.swapaxes(case.controls, 0, 1))
+    system, x0, P0 = case.system, case.prior.mean[0], case.prior.cov[0]
+    ukf = est_cls is UKF
+
+    def run(rollout_block=None, seed=4):
+        rng = np.random.default_rng(seed)
+        prior = Belief.tile(x0, P0, controls.shape[0])
+        truth = prior.mean.copy()
+        root = psd_sqrt(prior.cov[0], method="eigh")  # as simulate draws the prior mean
+        prior = Belief(truth + rng.standard_normal(truth.shape) @ root.T, prior.cov)
+        sense = system.sensing_steps(controls.shape[1])
+        args = (system, _KERNELS[est_cls], est_cls(), truth, prior, controls, rng, (), sense, False)
+        return kernel.simulate_batch(*args, rollout_block=rollout_block)
+
+    compiled = run()
+    _assert_match(run(kernel.interpreted(ukf)), compiled)
+    monkeypatch.setattr(equations, "motion", _sped_up_motion)
+    changed = run(kernel.interpreted(ukf, equations))
+    assert relative_error(changed.final_true, compiled.final_true) > 1e-3
+    reference = simulate(
+        system, est_cls(), x0, P0, controls, np.random.default_rng(4), backend="numpy"
+    )
+    assert relative_error(changed.final_true, reference.final_true) <= TOL
+    assert relative_error(changed.final_belief.cov, reference.final_belief.cov) <= TOL
+    assert relative_error(changed.final_belief.mean, reference.final_belief.mean) <= TOL

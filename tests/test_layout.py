@@ -207,3 +207,31 @@ def test_an_old_target_path_builds_with_one_deprecation_warning():
     assert registry.current_target("activeslam.model.system.System") == (
         "activeslam.model.system.System"  # a current path is left alone
     )
+
+
+def test_the_models_trigonometry_is_written_once():
+    """No equation of the paper is written out a second time: every ``cos`` / ``sin`` of the
+    rollouts and filters is in ``model/equations.py``, but for the circular mean of the UKF's
+    headings (the estimator's, in its numpy form and in the kernel's fused form). The kernel's
+    use of the equations themselves is checked in ``tests/test_kernel.py``
+    (``test_the_kernel_runs_the_models_equations``).
+    """
+    folders = ("model", "rollout", "estimators", "planning")
+    found = {}
+    for path in _files():
+        if path.parent not in {FOLDERS[f] for f in folders} or path.name == "equations.py":
+            continue
+        calls = [
+            node
+            for node in ast.walk(ast.parse(path.read_text()))
+            if isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Attribute)
+            and node.func.attr in {"cos", "sin", "tan", "arctan2", "atan2"}
+        ]
+        if calls:
+            found[str(path.relative_to(ROOT))] = sorted(c.func.attr for c in calls)
+    circular_mean = ["arctan2", "cos", "sin"]
+    assert found == {
+        "activeslam/rollout/kernel.py": circular_mean,
+        "estimators/ukf.py": ["atan2", "cos", "sin"],
+    }

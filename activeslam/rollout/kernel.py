@@ -789,6 +789,30 @@ def kernel(ukf_family: bool):
     return _KERNELS[ukf_family]
 
 
+def interpreted(ukf_family: bool, equations: types.ModuleType = model) -> Callable[..., None]:
+    """The kernel of :func:`kernel` as plain Python (``prange`` a ``range``), calling the plain
+    functions of ``equations``: the compiled kernel's own code, for tests and debugging (slow:
+    tiny batches only). ``simulate_batch(..., rollout_block=interpreted(...))`` runs it.
+    """
+    namespace = dict(globals())
+    namespace.update(
+        eq=compile_equations(equations, jit=False),
+        prange=range,
+        _wrap=_wrap.py_func,
+        _cholesky=_cholesky.py_func,
+        _rank2_update=_rank2_update.py_func,
+    )
+
+    def rebuilt(fn: Callable[..., None]) -> Callable[..., None]:
+        code = fn.__code__  # type: ignore[attr-defined]
+        closure = fn.__closure__  # type: ignore[attr-defined]
+        return types.FunctionType(code, namespace, fn.__name__, None, closure)
+
+    namespace["_ekf_sample"] = rebuilt(_sample_of(False))
+    namespace["_ukf_sample"] = rebuilt(_sample_of(True))
+    return rebuilt(_rollout_block_of(ukf_family))
+
+
 def announce_compile(ukf_family: bool, stream=None) -> bool:
     """Print one line to ``stream`` (stderr) before a kernel compiles: what compiles, that it
     happens once per machine, where the cache lives. Silent once the kernel is loaded in this
@@ -862,11 +886,13 @@ def simulate_batch(
     obstacles: Sequence[Obstacle],
     sense: np.ndarray,
     record: bool,
+    rollout_block: Callable[..., None] | None = None,
 ) -> RolloutBatch | None:
     """The compiled rollout behind :func:`activeslam.rollout.simulate.simulate`, fed the
     reference's noise stream; returns its :class:`~activeslam.rollout.batch.RolloutBatch`, or
     ``None`` when a UKF sigma-point covariance was not positive definite (the caller reruns on the
-    reference path).
+    reference path). ``rollout_block``: the kernel to run (default: the compiled one of the
+    estimator's family, :func:`kernel`; :func:`interpreted` gives another).
     """
     K, N = controls.shape[:2]
     R, J = system.n_robots, system.n_measurements
@@ -915,8 +941,9 @@ def simulate_batch(
     per_step = K * 2 * (R + J)
     block = max(1, min(N, NOISE_BLOCK_DOUBLES // max(per_step, 1))) if noisy else max(N, 1)
     empty = np.zeros((0, 0, 0, 0))
-    rollout_block = kernel(ukf)
-    announce_compile(ukf)
+    if rollout_block is None:
+        rollout_block = kernel(ukf)
+        announce_compile(ukf)
     threads = numba.get_num_threads()
     if K * N < PARALLEL_MIN_SAMPLE_STEPS:
         numba.set_num_threads(1)
