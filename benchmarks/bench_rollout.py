@@ -314,8 +314,10 @@ def landed_kernel(rev: str):
     path = folder / f"kernel_{sha}.py"
     if not path.exists() or path.read_text() != source:
         path.write_text(source)
-    spec = importlib.util.spec_from_file_location(f"landed_kernel_{sha}", path)
+    name = f"landed_kernel_{sha}"
+    spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # numba's cache finds the module of a cached function by name
     spec.loader.exec_module(module)
     module.REVISION = sha
     return module
@@ -373,7 +375,7 @@ def bench(est, R: int, args, dense: bool, rate1: float, landed=None) -> dict:
     out_c = run("numba")
     t0 = time.perf_counter()
     out_b = out_c if args.kernels_only else run("numpy")
-    t_b = np.inf if args.kernels_only else time.perf_counter() - t0
+    t_b = np.nan if args.kernels_only else time.perf_counter() - t0
     sight = (out_b.landmark_sightings + out_b.robot_sightings).mean() / T
     row = {
         "est": type(est).__name__,

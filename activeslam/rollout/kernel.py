@@ -773,8 +773,6 @@ def _rollout_block_of(ukf_family: bool) -> Callable[..., None]:
 
 
 _KERNELS: dict[bool, Any] = {}
-#: how long each kernel's compilation took on 2 cores with an empty cache, s (the first-run line)
-COMPILE_SECONDS = {False: 25, True: 35}
 
 
 def kernel(ukf_family: bool):
@@ -804,8 +802,8 @@ def interpreted(ukf_family: bool, equations: types.ModuleType = model) -> Callab
     )
 
     def rebuilt(fn: Callable[..., None]) -> Callable[..., None]:
-        code = fn.__code__  # type: ignore[attr-defined]
-        closure = fn.__closure__  # type: ignore[attr-defined]
+        code = fn.__code__
+        closure = fn.__closure__
         return types.FunctionType(code, namespace, fn.__name__, None, closure)
 
     namespace["_ekf_sample"] = rebuilt(_sample_of(False))
@@ -826,9 +824,8 @@ def announce_compile(ukf_family: bool, stream=None) -> bool:
         return False
     family = "UKF" if ukf_family else "EKF"
     print(
-        f"activeslam: compiling the {family} rollout kernel with numba (about "
-        f"{COMPILE_SECONDS[ukf_family]} s on 2 cores), once per machine and version; "
-        f"cached in {cache.cache_path}",
+        f"activeslam: compiling the {family} rollout kernel with numba (tens of seconds), "
+        f"once per machine and version; cached in {cache.cache_path}",
         file=sys.stderr if stream is None else stream,
         flush=True,
     )
