@@ -22,10 +22,10 @@ import fake_clock
 import numpy as np
 import pandas as pd
 import pytest
-from hydra.utils import instantiate
 from omegaconf import OmegaConf
 from plugin_dirs import group_configs
 
+from activeslam.experiments.registry import instantiate_option
 from activeslam.optimizers.base import HISTORY_COLUMNS, Optimizer, OptimizeResult
 from activeslam.optimizers.problems import quadratic, rosenbrock
 from activeslam.optimizers.runner import minimize as run_any
@@ -41,8 +41,7 @@ def build(option: str, **overrides) -> Optimizer:
     cfg.max_iterations = None  # the rollout budget is the common limit
     for key, value in overrides.items():
         cfg[key] = value
-    opt = instantiate(cfg, _convert_="all")
-    return opt
+    return instantiate_option("optimizer", cfg)  # as the app builds it
 
 
 @pytest.fixture(params=list(CONFIGS))
