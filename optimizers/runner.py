@@ -211,12 +211,15 @@ class _Books:
             self.last_batch = plans[:n]
         return costs
 
-    def record(self, start: _Start, own: Mapping[str, Any], callback: Any) -> None:
+    def record(
+        self, start: int, own: Mapping[str, Any], callback: Any, iteration: bool = True
+    ) -> None:
         """A history row: the common columns, ``start``, then the optimizer's own (the batch
         columns are NaN when the iteration evaluated no plan, e.g. an IPOPT iteration).
+        ``iteration=False``: a closing row that counts no iteration (see :meth:`close`).
         """
         batch = np.concatenate(self.window) if self.window else np.full(1, np.nan)
-        self.window, self.iterations = [], self.iterations + 1
+        self.window, self.iterations = [], self.iterations + int(iteration)
         finite = np.nan if np.isnan(batch).all() else float(np.isfinite(batch).mean())
         row = {
             "iteration": self.iterations,
@@ -225,12 +228,20 @@ class _Books:
             "best": self.best_cost,
             "batch_best": float(batch.min()),
             "feasible_fraction": finite,
-            "start": start.index,
+            "start": start,
         }
         row |= {k: v for k, v in own.items() if k not in row and k != "converged"}
         self.rows.append(row)
         if callback is not None:
             callback(row)
+
+    def close(self, start: int, callback: Any) -> None:
+        """A closing row for plans evaluated since the last row (a gradient method's final
+        scoring of its iterates, a restart's screen): without it the history would end before
+        the run's best plan and its last rollouts. It repeats the last iteration number.
+        """
+        if self.window:
+            self.record(start, {}, callback, iteration=False)
 
 
 class Meter:
@@ -325,7 +336,7 @@ class Meter:
 
     def record(self, row: Mapping[str, Any]) -> None:
         """One iteration's history row (the method's own columns)."""
-        self._books.record(self._start, row, self._callback)
+        self._books.record(self._start.index, row, self._callback)
 
 
 def _screen(
@@ -440,11 +451,14 @@ def minimize(
                 population = info.pop("population", None)
             else:
                 status = _search(optimizer, books, start, policy, rng, callback)
+            books.close(start.index, callback)
             index += 1
             if status == "interrupted" or books.stop_reason(None) is not None:
                 break
             if books.iterations == start.begin[1]:
                 break  # the start made no iteration: another would not either
+        if books.rows:
+            books.close(books.rows[-1]["start"], callback)  # a screen no start followed
     wall = books.elapsed()
     if books.iterations == 0 and status != "interrupted":
         raise ValueError(
@@ -496,7 +510,7 @@ def _search(
         costs = books.evaluate(base_z, start)
         z = (books.space.project(base_z) - start.offset) / start.scale
         own = dict(optimizer.tell(z, costs) or {})
-        books.record(start, own, callback)
+        books.record(start.index, own, callback)
         if own.get("converged"):
             return "converged"
         stalls = stalls + 1 if books.best_cost >= previous else 0

@@ -250,3 +250,43 @@ def test_a_descent_that_ignores_the_budget_is_an_error_naming_the_contract():
 def test_anything_else_is_refused_naming_the_contract():
     with pytest.raises(ValueError, match=r"^optimizer: object has no start/ask/tell"):
         minimize(object(), quadratic(3), np.random.default_rng(0), {"max_iterations": 1})
+
+
+class ScoresAtTheEnd:
+    """A Descent like IPOPT's: its iterations evaluate no plan (a gradient each), and its
+    iterates are scored numerically in one batch after its last iteration.
+    """
+
+    restarts = None
+
+    def descend(self, meter, rng):
+        theta, visited = meter.start_plan, []
+        for i in range(5):
+            if meter.exhausted(GRADIENT_COST + 3) is not None:
+                break
+            meter.charge(GRADIENT_COST)
+            theta = 0.5 * (theta + np.linspace(-0.5, 0.8, theta.size))  # towards the optimum
+            visited.append(theta)
+            meter.record({"ipopt_iter": i + 1})
+        meter.evaluate(np.array(visited[-3:]))
+        return {"status": "converged"}
+
+
+def test_a_gradient_runs_history_ends_at_its_best_plan_and_its_last_rollout():
+    """The final scoring batch gets a closing row (no iteration counted): the history's last
+    row carries the result's best cost and rollouts, so a budget curve drawn from the rows
+    alone ends where the run did, and at every row it is the recorded best.
+    """
+    from activeslam.reporting.compare import best_so_far
+
+    problem = quadratic(3)
+    result = minimize(ScoresAtTheEnd(), problem, np.random.default_rng(0), {"max_rollouts": 500})
+    hist = result.history
+    assert result.iterations == 5 and len(hist) == 6
+    assert list(hist["rollouts"]) == [6, 11, 16, 21, 26, 29]
+    assert list(hist["iteration"]) == [1, 2, 3, 4, 5, 5]  # the closing row counts none
+    assert hist["best"].iloc[-2] == pytest.approx(problem.value(problem.init_mean))  # start
+    assert hist["best"].iloc[-1] == result.cost < hist["best"].iloc[0]
+    assert hist["rollouts"].iloc[-1] == result.rollouts
+    rollouts, best = hist["rollouts"].to_numpy(float), hist["best"].to_numpy(float)
+    np.testing.assert_array_equal(best_so_far(rollouts, best, rollouts), best)
