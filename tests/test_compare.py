@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from activeslam.reporting import compare, report
+from activeslam.reporting import compare, profiles, report
 
 SEEDS = range(10)
 
@@ -48,7 +48,7 @@ def test_each_problem_is_its_own_stratum_and_no_winner_is_pooled(tmp_path):
     _sweep(effects, noise=0.01).to_parquet(tmp_path / "results.parquet")
     assert report.main([str(tmp_path)]) == 0
     table = pd.read_csv(tmp_path / "comparisons.csv")
-    assert list(table.columns) == ["scenario", *compare.COLUMNS]
+    assert list(table.columns) == ["scenario", *compare.COLUMNS]  # exactly issue 18's list
     assert set(table["reference"]) == {"random"}  # the default for the optimizer factor
     assert (table["n"] == len(SEEDS)).all()  # the seed is the unit, never seeds x problems
     by = table.set_index(["scenario", "level"])["mean_diff"]
@@ -162,9 +162,24 @@ def test_the_report_writes_the_curves_per_problem(tmp_path):
     assert report.main([str(tmp_path)]) == 0
     curves = pd.read_csv(tmp_path / "curves.csv")
     assert list(curves.columns) == ["scenario", *compare.CURVE_COLUMNS]
-    assert set(zip(curves["scenario"], curves["label"], strict=True)) == {
-        (s, f"optimizer={o}") for s in ("fig1", "fig11") for o in ("random", "cem")
+    assert set(zip(curves["scenario"], curves["optimizer"], strict=True)) == {
+        (s, o) for s in ("fig1", "fig11") for o in ("random", "cem")
     }
-    end = curves[curves["rollouts"] == 100.0].set_index(["scenario", "label"])
-    assert end.loc[("fig1", "optimizer=cem"), "mean_best"] == pytest.approx(0.31)
+    end = curves[curves["rollouts"] == 100.0].set_index(["scenario", "optimizer"])
+    assert end.loc[("fig1", "cem"), "mean_best"] == pytest.approx(0.31)
     assert (end["n"] == 3).all()
+    # rollouts-to-target and the profiles from the same histories: floor 1.0 (every first
+    # row), best known 0.3 (cem, seed 0): the 50% target 0.65 is reached at 100 rollouts by
+    # every run (0.7 at 50 is above it), the 90% target 0.37 by cem's runs only
+    targets = pd.read_csv(tmp_path / "targets.csv")
+    assert list(targets.columns) == ["scenario", "optimizer", *profiles.TARGET_COLUMNS]
+    by = targets.set_index(["scenario", "optimizer", "target"])
+    assert by.loc[("fig1", "random", 0.5), "ert"] == 100.0
+    assert by.loc[("fig1", "cem", 0.9), "reached"] == 3
+    assert by.loc[("fig1", "random", 0.9), "reached"] == 0
+    assert by.loc[("fig1", "random", 0.9), "ert"] == np.inf
+    prof = pd.read_csv(tmp_path / "profiles.csv")
+    assert list(prof.columns) == ["optimizer", *profiles.PROFILE_COLUMNS]
+    data = prof[(prof["profile"] == "data") & (prof["target"] == 0.9)]
+    assert data.groupby("optimizer")["fraction"].max().to_dict() == {"cem": 1.0, "random": 0.0}
+    assert (out := tmp_path / "report_figures" / "profiles.png").stat().st_size > 1000, out

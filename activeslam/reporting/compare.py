@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-#: the columns of ``comparisons.csv`` after the stratum columns
+#: the columns of ``comparisons.csv`` after the stratum columns (issue 18's list)
 COLUMNS = (
     "metric",
     "factor",
@@ -41,8 +41,9 @@ COLUMNS = (
     "wins",
     "ties",
     "losses",
-    "left_out",
 )
+#: what :func:`compare` adds after :data:`COLUMNS` (the report says it; the csv does not)
+LEFT_OUT = "left_out"
 #: the columns that name a problem, in the order they stratify
 PROBLEM_COLUMNS = ("experiment", "scenario")
 #: the Wilcoxon test is given from this many pairs on (below, its smallest two-sided p > 0.05)
@@ -143,8 +144,8 @@ def compare(
     The strata are the varying problem columns and the other ``factors``; within a stratum,
     each seed's value of a level is the mean over its rows (columns that are no factor are
     averaged). Returns a frame of the stratum columns then :data:`COLUMNS`, one row per
-    (stratum, level); ``left_out`` counts the seeds dropped for a non-finite value. The Holm
-    family is the whole frame.
+    (stratum, level), and ``left_out``: the seeds dropped for a non-finite or missing value.
+    The Holm family is the whole frame.
     """
     strata = [c for c in [*problem_columns(ok), *factors] if c != factor and c in ok]
     strata = [c for c in dict.fromkeys(strata) if ok[c].map(level).nunique() > 1]
@@ -162,7 +163,7 @@ def compare(
         index=[*strata, "_seed"], columns="_level", values="_value", aggfunc="mean"
     )
     if reference not in wide:
-        return pd.DataFrame(columns=[*strata, *COLUMNS])
+        return pd.DataFrame(columns=[*strata, *COLUMNS, LEFT_OUT])
     levels = sorted((c for c in wide.columns if c != reference), key=sort_key)
     groups = wide.groupby(level=list(range(len(strata))), sort=True) if strata else [((), wide)]
     rows = []
@@ -189,14 +190,15 @@ def compare(
                     "left_out": int((~finite).sum()) + int((~present).sum()),
                 }
             )
-    out = pd.DataFrame(rows, columns=[*strata, *COLUMNS])
+    out = pd.DataFrame(rows, columns=[*strata, *COLUMNS, LEFT_OUT])
     if not out.empty:
         out["p_holm"] = holm(out["p_t"].to_numpy(float))
-    return out[[*strata, *COLUMNS]]
+    return out
 
 
-#: the columns of ``curves.csv`` after the stratum columns
-CURVE_COLUMNS = ("label", "rollouts", "mean_best", "ci_low", "ci_high", "n")
+#: the columns of ``curves.csv`` after the stratum columns (and any varied setting of the
+#: optimizer's own)
+CURVE_COLUMNS = ("optimizer", "rollouts", "mean_best", "ci_low", "ci_high", "n")
 
 
 def best_so_far(rollouts: np.ndarray, best: np.ndarray, grid: np.ndarray) -> np.ndarray:

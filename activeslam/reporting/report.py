@@ -70,6 +70,7 @@ from omegaconf import OmegaConf
 from scipy import stats
 
 from activeslam.reporting import compare as cmp
+from activeslam.reporting import profiles
 from activeslam.reporting.compare import level as _level
 from activeslam.reporting.compare import sort_key as _sort_key
 from activeslam.reporting.results import GROUPS
@@ -110,6 +111,10 @@ OVERLAY_RUNS = 10
 FIGURES = "report_figures"
 COMPARISONS = "comparisons.csv"
 CURVES = "curves.csv"
+TARGETS_CSV = "targets.csv"
+PROFILES = "profiles.csv"
+#: the tables written next to report.md
+TABLES = (COMPARISONS, CURVES, TARGETS_CSV, PROFILES)
 PALETTE = (
     "tab:blue",
     "tab:orange",
@@ -459,7 +464,7 @@ def comparisons_section(
             if tab.empty:
                 continue
             frames.append(tab)
-            strata = [c for c in tab.columns if c not in cmp.COLUMNS]
+            strata = [c for c in tab.columns if c not in (*cmp.COLUMNS, cmp.LEFT_OUT)]
             family = int(np.isfinite(tab["p_holm"].to_numpy(float)).sum())
             dropped = int(tab["left_out"].sum())
             md += [
@@ -506,32 +511,38 @@ def comparisons_section(
     table = (
         pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=list(cmp.COLUMNS))
     )
-    strata = [c for c in table.columns if c not in cmp.COLUMNS]
+    strata = [c for c in table.columns if c not in (*cmp.COLUMNS, cmp.LEFT_OUT)]
     table[[*strata, *cmp.COLUMNS]].to_csv(csv, index=False)
     return md
 
 
-def convergence_figure(
-    ok: pd.DataFrame,
-    factors: list[str],
-    path: Path,
-    notes: list[str],
-    sweep_dir: Path,
-    csv: Path | None = None,
-) -> Path | None:
-    """Budget curves: the mean best cost so far against rollouts with its 95% interval over
-    seeds (:func:`activeslam.reporting.compare.budget_curves`), one panel per problem, one line
-    per optimizer (and level of the other factors), log-scaled rollouts; the numbers go to
-    ``csv`` (``curves.csv``).
+def solver_factors(factors: Sequence[str]) -> list[str]:
+    """The factors that define a solver: the optimizer and its own settings (``optimizer.*``,
+    ``budget.*``); every other factor is part of the problem (a cost weight, an estimator).
     """
-    import matplotlib.pyplot as plt
+    extra = [f for f in factors if f.startswith(("cfg.optimizer.", "cfg.budget."))]
+    return ["optimizer", *(f for f in extra if f != "optimizer")]
 
+
+def problem_strata(ok: pd.DataFrame, factors: Sequence[str]) -> list[str]:
+    """The columns that name a problem of the budget curves and profiles: the varying problem
+    columns (or ``scenario``), then the factors that are no solver factor.
+    """
     problems = cmp.problem_columns(ok) or (["scenario"] if "scenario" in ok else [])
-    line_factors = [f for f in factors if f not in problems]
-    if "optimizer" not in line_factors and "optimizer" in ok:
-        line_factors = ["optimizer", *line_factors]
-    runs: dict[tuple[tuple[str, ...], str], list[Any]] = {}  # (problem, label) -> histories
-    missing = []
+    solvers = solver_factors(factors)
+    return [*problems, *(f for f in factors if f not in problems and f not in solvers)]
+
+
+def read_histories(
+    ok: pd.DataFrame, factors: Sequence[str], sweep_dir: Path, notes: list[str]
+) -> tuple[list[str], list[str], list[profiles.Run]]:
+    """``(problem columns, solver columns, runs)``: every ok job's ``history.parquet``
+    (``rollouts``, ``best``) as a :class:`~activeslam.reporting.profiles.Run`; the jobs without
+    a usable history are named in ``notes``.
+    """
+    strata = problem_strata(ok, factors)
+    solvers = [f for f in solver_factors(factors) if f in ok]
+    runs, missing = [], []
     for _, row in ok.iterrows():
         hist_path = job_folder(row, sweep_dir) / "history.parquet"
         try:
@@ -543,41 +554,78 @@ def convergence_figure(
         if hist.empty:
             missing.append(str(row.get("job", "?")))
             continue
-        label = ", ".join(f"{_label(f)}={_level(row[f])}" for f in line_factors) or "all runs"
-        key = tuple(_level(row.get(c, "-")) for c in problems)
-        runs.setdefault((key, label), []).append(
-            (hist["rollouts"].to_numpy(float), hist["best"].to_numpy(float))
+        runs.append(
+            profiles.Run(
+                tuple(_level(row.get(c, "-")) for c in strata),
+                tuple(_level(row.get(c, "-")) for c in solvers),
+                _level(row.get("seed")),
+                hist["rollouts"].to_numpy(float),
+                hist["best"].to_numpy(float),
+            )
         )
     if missing:
         notes.append(
-            f"Convergence: no usable `history.parquet` for {len(missing)} ok job(s): "
+            f"Budget curves, rollouts-to-target and profiles: no usable `history.parquet` for "
+            f"{len(missing)} ok job(s), left out: "
             f"{', '.join(missing[:10])}{' ...' if len(missing) > 10 else ''}."
         )
-    if not runs:
+    return strata, solvers, runs
+
+
+def _where(columns: Sequence[str], key: Sequence[str]) -> str:
+    return ", ".join(f"{_label(c)} = {v}" for c, v in zip(columns, key, strict=True)) or "all"
+
+
+def _solver_label(columns: Sequence[str], key: Sequence[str]) -> str:
+    return ", ".join(f"{_label(c)}={v}" for c, v in zip(columns, key, strict=True)) or "all runs"
+
+
+def convergence_figure(
+    strata: list[str],
+    solvers: list[str],
+    runs: list[profiles.Run],
+    path: Path,
+    csv: Path | None = None,
+) -> Path | None:
+    """Budget curves: the mean best cost so far against rollouts with its 95% interval over
+    seeds (:func:`activeslam.reporting.compare.budget_curves`), one panel per problem, one line
+    per solver (the optimizer and its own factors), log-scaled rollouts; the numbers go to
+    ``csv`` (``curves.csv``: the problem columns, the solver columns other than the optimizer,
+    then :data:`activeslam.reporting.compare.CURVE_COLUMNS`).
+    """
+    import matplotlib.pyplot as plt
+
+    extra = [c for c in solvers if c != "optimizer"]
+    columns = [*strata, *extra, *cmp.CURVE_COLUMNS]
+    groups: dict[tuple[tuple[str, ...], tuple[str, ...]], list[Any]] = {}
+    for run in runs:
+        groups.setdefault((run.problem, run.solver), []).append((run.rollouts, run.best))
+    if not groups:
         if csv is not None:
-            pd.DataFrame(columns=[*problems, *cmp.CURVE_COLUMNS]).to_csv(csv, index=False)
+            pd.DataFrame(columns=columns).to_csv(csv, index=False)
         return None
-    keys = sorted({k for k, _ in runs})
-    labels = sorted({lb for _, lb in runs}, key=_sort_key)
+    keys = sorted({k for k, _ in groups})
+    labels = sorted({s for _, s in groups}, key=lambda s: [_sort_key(v) for v in s])
     fig, axes = plt.subplots(
         1, len(keys), figsize=(6 * len(keys), 4.5), squeeze=False, layout="constrained"
     )
     tables = []
     for ax, key in zip(axes[0], keys, strict=True):
         positive = True
-        for i, label in enumerate(labels):
-            if (key, label) not in runs:
+        for i, solver in enumerate(labels):
+            if (key, solver) not in groups:
                 continue
-            curve = cmp.budget_curves(runs[key, label])
-            tables.append(curve.assign(label=label, **dict(zip(problems, key, strict=True))))
+            curve = cmp.budget_curves(groups[key, solver])
+            named = dict(zip(solvers, solver, strict=True))
+            tables.append(curve.assign(**dict(zip(strata, key, strict=True)), **named))
             color = PALETTE[i % len(PALETTE)]
-            n = len(runs[key, label])
+            n = len(groups[key, solver])
             ax.plot(
                 curve["rollouts"],
                 curve["mean_best"],
                 color=color,
                 lw=1.8,
-                label=f"{label} ({n} runs)",
+                label=f"{_solver_label(solvers, solver)} ({n} runs)",
             )
             if n > 1:
                 ax.fill_between(
@@ -594,9 +642,7 @@ def convergence_figure(
         if positive:
             ax.set_yscale("log")
         ax.set_xscale("log")
-        ax.set_title(
-            ", ".join(f"{c} = {v}" for c, v in zip(problems, key, strict=True)), fontsize=9
-        )
+        ax.set_title(_where(strata, key), fontsize=9)
         ax.set_xlabel("rollouts (log)")
         ax.set_ylabel("best planning cost so far" + (" (log)" if positive else ""))
         ax.grid(alpha=0.3, which="both")
@@ -604,10 +650,130 @@ def convergence_figure(
     fig.savefig(path, dpi=110)
     plt.close(fig)
     if csv is not None:
-        pd.concat(tables, ignore_index=True)[[*problems, *cmp.CURVE_COLUMNS]].to_csv(
-            csv, index=False
-        )
+        pd.concat(tables, ignore_index=True)[columns].to_csv(csv, index=False)
     return path
+
+
+def _ert_text(row: pd.Series) -> str:
+    """``ERT [low, high] (k/n reached)``."""
+    if row["reached"] == 0:
+        return f"not reached (0/{row['n']})"
+    text = _fmt(row["ert"])
+    if np.isfinite(row["ci_low"]):
+        text += f" [{_fmt(row['ci_low'])}, {_fmt(row['ci_high'])}]"
+    return text + f" ({row['reached']}/{row['n']} reached)"
+
+
+def targets_section(
+    strata: list[str], solvers: list[str], runs: list[profiles.Run], csv: Path
+) -> list[str]:
+    """Markdown lines: rollouts-to-target per problem and solver
+    (:func:`activeslam.reporting.profiles.rollouts_to_target`); the rows go to ``csv``.
+    """
+    table = profiles.rollouts_to_target(runs)
+    columns = [*strata, *solvers, *profiles.TARGET_COLUMNS]
+    if table.empty:
+        pd.DataFrame(columns=columns).to_csv(csv, index=False)
+        return ["No problem with a gap between its floor and its best known cost.", ""]
+    flat = table.drop(columns=["problem", "solver"])
+    flat[strata] = pd.DataFrame(table["problem"].tolist(), index=table.index)
+    flat[solvers] = pd.DataFrame(table["solver"].tolist(), index=table.index)
+    flat[columns].to_csv(csv, index=False)
+    md = []
+    for key, sub in table.groupby("problem", sort=True):
+        first = sub.iloc[0]
+        md += [
+            f"### {_where(strata, key)}",
+            "",
+            f"Floor {_fmt(first['floor'])} (the worst first history row), best known "
+            f"{_fmt(first['best_known'])}; targets: "
+            + ", ".join(
+                f"{t:.0%} of the gap = {_fmt(c)}"
+                for t, c in sub.groupby("target")["target_cost"].first().items()
+            )
+            + ".",
+            "",
+        ]
+        rows = []
+        for solver, by in sub.groupby("solver", sort=False):
+            cells = {t: _ert_text(r) for t, (_, r) in zip(by["target"], by.iterrows(), strict=True)}
+            rows.append(
+                [_solver_label(solvers, solver)] + [cells.get(t, "n/a") for t in profiles.TARGETS]
+            )
+        md += _table(
+            ["solver"]
+            + [f"rollouts to {t:.0%} of the gap: ERT [95% bootstrap]" for t in profiles.TARGETS],
+            rows,
+        ) + [""]
+    return md
+
+
+def profiles_figure(
+    strata: list[str],
+    solvers: list[str],
+    runs: list[profiles.Run],
+    path: Path,
+    csv: Path,
+) -> tuple[Path | None, str]:
+    """Data and performance profiles across the problems (a 2 x targets grid), the numbers in
+    ``csv`` (the solver columns, then :data:`activeslam.reporting.profiles.PROFILE_COLUMNS`).
+    Returns ``(figure or None, why there is none)``: profiles need two or more problems and
+    two or more solvers.
+    """
+    import matplotlib.pyplot as plt
+
+    table = profiles.profiles(runs)
+    problems = {r.problem for r in runs}
+    solver_keys = sorted({r.solver for r in runs}, key=lambda s: [_sort_key(v) for v in s])
+    why = ""
+    if len(problems) < 2:
+        why = f"the sweep has {len(problems)} problem(s) with a history; profiles need two or more"
+    elif len(solver_keys) < 2:
+        why = "one solver ran; profiles compare two or more"
+    elif table.empty:
+        why = "no problem has a gap between its floor and its best known cost"
+    if why:
+        pd.DataFrame(columns=[*solvers, *profiles.PROFILE_COLUMNS]).to_csv(csv, index=False)
+        return None, why
+    flat = table.drop(columns=["solver"])
+    flat[solvers] = pd.DataFrame(table["solver"].tolist(), index=table.index)
+    flat[[*solvers, *profiles.PROFILE_COLUMNS]].to_csv(csv, index=False)
+    targets = sorted(set(table["target"]))
+    fig, axes = plt.subplots(
+        2, len(targets), figsize=(5.5 * len(targets), 8), squeeze=False, layout="constrained"
+    )
+    for row, (name, xlabel) in enumerate(
+        (("data", "rollouts (log)"), ("performance", "ratio to the fastest, tau (log)"))
+    ):
+        for col, target in enumerate(targets):
+            ax = axes[row, col]
+            sub = table[(table["profile"] == name) & (table["target"] == target)]
+            for i, solver in enumerate(solver_keys):
+                line = sub[sub["solver"] == solver]
+                if line.empty:
+                    continue
+                ax.step(
+                    line["x"],
+                    line["fraction"],
+                    where="post",
+                    color=PALETTE[i % len(PALETTE)],
+                    lw=1.8,
+                    label=_solver_label(solvers, solver),
+                )
+            ax.set_xscale("log")
+            ax.set_ylim(-0.02, 1.02)
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel("share of problems solved")
+            ax.set_title(
+                f"{name} profile, target: {target:.0%} of the gap "
+                f"({int(sub['problems'].max()) if len(sub) else 0} problems)",
+                fontsize=9,
+            )
+            ax.grid(alpha=0.3, which="both")
+            ax.legend(fontsize=7, loc="lower right")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path, ""
 
 
 def overlay_figures(
@@ -753,11 +919,11 @@ def build_report(
         if final_fig.exists():
             shutil.rmtree(final_fig)
         os.replace(tmp / FIGURES, final_fig)
-        os.replace(tmp / COMPARISONS, out / COMPARISONS)
-        if (tmp / CURVES).exists():
-            os.replace(tmp / CURVES, out / CURVES)
-        elif (out / CURVES).exists():
-            (out / CURVES).unlink()  # a stale table of an earlier report
+        for name in TABLES:
+            if (tmp / name).exists():
+                os.replace(tmp / name, out / name)
+            elif (out / name).exists():
+                (out / name).unlink()  # a stale table of an earlier report
         os.replace(tmp / "report.md", out / "report.md")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -889,6 +1055,9 @@ def _write(
     md += ["## Paired comparisons against the reference", ""]
     md += comparisons_section(ok, factors, metrics, references, tmp / COMPARISONS)
 
+    strata, solvers, runs = (
+        read_histories(ok, factors, sweep_dir, notes) if not ok.empty else ([], [], [])
+    )
     md += [
         "## Convergence",
         "",
@@ -896,21 +1065,65 @@ def _write(
             "Best planning cost found so far (the optimizer's own, deterministic belief "
             "rollout) against the rollouts spent, one panel per problem: the mean over seeds "
             "(line) and its 95% Student-t interval (band) on a common log-spaced grid of "
-            "rollout counts; jobs of the other factors' levels are drawn as separate lines. A "
-            "job's value comes from its history rows only (the best of the rows up to that "
-            "count; held after its last row, never a value from after it). The numbers are in "
+            "rollout counts; one line per optimizer (and level of its own settings). A job's "
+            "value comes from its history rows only (the best of the rows up to that count; "
+            "held after its last row, never a value from after it). The numbers are in "
             "`curves.csv`."
         ),
         "",
     ]
-    conv = (
-        convergence_figure(ok, factors, fig_dir / "convergence.png", notes, sweep_dir, tmp / CURVES)
-        if not ok.empty
-        else None
-    )
+    conv = convergence_figure(strata, solvers, runs, fig_dir / "convergence.png", tmp / CURVES)
     md += (
         [f"![convergence]({FIGURES}/convergence.png)"] if conv else ["No job history to draw."]
     ) + [""]
+
+    md += [
+        "## Rollouts to target",
+        "",
+        (
+            "Per problem, the gap runs from the *floor* (the worst `best` of the problem's "
+            "first history rows: the start plan's cost whenever a run's first row did not "
+            "improve on it) to the *best known* cost (the lowest `best` any run of the "
+            "problem reached). A run reaches a target, 50% or 90% of the gap closed, at its "
+            "first history row at or below it. ERT (expected running time, as COCO/BBOB): "
+            "the rollouts of every run until it reached the target or stopped, over the runs "
+            "that reached it (`inf` when none did), with a 95% percentile bootstrap interval "
+            f"over the seeds ({profiles.BOOTSTRAP} resamples). The numbers are in "
+            f"`{TARGETS_CSV}`."
+        ),
+        "",
+    ]
+    md += (
+        targets_section(strata, solvers, runs, tmp / TARGETS_CSV)
+        if runs
+        else [
+            "No job history.",
+            "",
+        ]
+    )
+    if not runs:
+        pd.DataFrame(columns=[*strata, *solvers, *profiles.TARGET_COLUMNS]).to_csv(
+            tmp / TARGETS_CSV, index=False
+        )
+
+    md += [
+        "## Data and performance profiles",
+        "",
+        (
+            "Across the problems, each weighed alike (the only pooled view in this report, "
+            "normalised by each problem's gap). Data profile (More & Wild 2009): the share of "
+            "problems an optimizer solves to the target (50% or 90% of the gap closed) within "
+            "a budget of rollouts; a problem counts by the share of its seeds that reach it. "
+            "Performance profile (Dolan & More 2002): on each problem and seed, the rollouts "
+            "to the target over the fastest optimizer's; the share of them within a ratio "
+            "tau (at tau = 1: how often it was the fastest; at large tau: how often it "
+            "reached the target at all). The numbers are in "
+            f"`{PROFILES}`."
+        ),
+        "",
+    ]
+    prof, why = profiles_figure(strata, solvers, runs, fig_dir / "profiles.png", tmp / PROFILES)
+    md += ([f"![profiles]({FIGURES}/profiles.png)"] if prof else [f"No profiles: {why}."]) + [""]
 
     md += ["## Plan overlays", ""]
     if overlay is None:
