@@ -88,6 +88,11 @@ SLOW_TESTS = {
     "test_compiled_rollout_matches_reference",
     "test_the_tutorial_plugins_pass_their_checks",  # includes a floor check
     "test_report_from_a_sweep_table_with_gaps",  # a sweep's job folders, written and read
+    # report.html: a whole report built and read back, and opened in a headless browser (the
+    # quick tier keeps the converter's own test)
+    "test_the_html_page_is_self_contained_and_has_every_table_and_figure",
+    "test_the_report_says_what_it_left_out_and_which_reference_it_used",
+    "test_the_html_page_in_a_headless_browser",
     "test_loader_reads_job_folders_and_marks_the_missing_job",
     # symbolic compilations against numpy on every case, and the physics at every dt (the quick
     # tier keeps one comparison each: test_symbolic's and test_physics's other tests)

@@ -73,6 +73,7 @@ from activeslam.reporting import compare as cmp
 from activeslam.reporting import profiles
 from activeslam.reporting.compare import level as _level
 from activeslam.reporting.compare import sort_key as _sort_key
+from activeslam.reporting.html import markdown_to_html
 from activeslam.reporting.results import GROUPS
 
 #: metrics of the factor tables, in this order, with their meaning for the reader
@@ -113,6 +114,7 @@ COMPARISONS = "comparisons.csv"
 CURVES = "curves.csv"
 TARGETS_CSV = "targets.csv"
 PROFILES = "profiles.csv"
+HTML = "report.html"
 #: the tables written next to report.md
 TABLES = (COMPARISONS, CURVES, TARGETS_CSV, PROFILES)
 PALETTE = (
@@ -428,9 +430,12 @@ def comparisons_section(
     metrics: list[str],
     references: dict[str, str],
     csv: Path,
+    used: list[str] | None = None,
 ) -> list[str]:
     """Markdown lines of the comparisons against each factor's reference, per problem; the
-    rows go to ``csv`` (:data:`activeslam.reporting.compare.COLUMNS` after the strata).
+    rows go to ``csv`` (:data:`activeslam.reporting.compare.COLUMNS` after the strata). One
+    line per table (its reference, the comparisons its Holm correction covers, the seed
+    values it left out) is appended to ``used``.
     """
     problems = cmp.problem_columns(ok)
     md = [
@@ -467,6 +472,12 @@ def comparisons_section(
             strata = [c for c in tab.columns if c not in (*cmp.COLUMNS, cmp.LEFT_OUT)]
             family = int(np.isfinite(tab["p_holm"].to_numpy(float)).sum())
             dropped = int(tab["left_out"].sum())
+            if used is not None:
+                used.append(
+                    f"`{_label(factor)}` on `{metric}`: reference `{ref}` ({how}); "
+                    f"{len(tab)} comparison(s), the Holm correction covering the {family} "
+                    f"with a p-value; {dropped} seed value(s) left out (non-finite or missing)."
+                )
             md += [
                 f"### {_label(factor)}: {metric}, against {ref}",
                 "",
@@ -841,6 +852,50 @@ def _slug(text: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in str(text))[:60]
 
 
+def left_out_section(
+    table: pd.DataFrame,
+    ok: pd.DataFrame,
+    metrics: list[str],
+    used: list[str],
+    histories: int,
+) -> list[str]:
+    """Markdown lines: which rows the report left out and why (not ok, non-finite values,
+    no history), which references the comparisons used and what each Holm correction covers.
+    """
+    counts = table["status"].value_counts()
+    bad = {k: int(v) for k, v in counts.items() if k != "ok"}
+    lines = [
+        "Jobs left out of every table: "
+        + (
+            ", ".join(f"{v} {k}" for k, v in sorted(bad.items())) + " (listed under Failures)"
+            if bad
+            else "none (every job is ok)"
+        )
+        + "."
+    ]
+    values = []
+    for metric in dict.fromkeys([*TABLE_METRICS, *metrics]):
+        if metric not in ok:
+            continue
+        x = pd.to_numeric(ok[metric], errors="coerce").astype(float)
+        n_inf, n_nan = int(np.isinf(x).sum()), int(np.isnan(x).sum())
+        if n_inf or n_nan:
+            parts = [f"{n_inf} inf"] * bool(n_inf) + [f"{n_nan} NaN or missing"] * bool(n_nan)
+            values.append(f"`{metric}` {' and '.join(parts)}")
+    lines.append(
+        "Non-finite values among the ok jobs, left out of the means, intervals and comparisons "
+        "(and counted where they are left out): " + ("; ".join(values) if values else "none") + "."
+    )
+    if not ok.empty:
+        lines.append(
+            f"Budget curves, rollouts-to-target and profiles: {histories} of {len(ok)} ok "
+            "job(s) with a usable history"
+            + (" (the others are named under Notes)." if histories < len(ok) else ".")
+        )
+    lines += used or ["No paired comparison (no factor with two levels)."]
+    return ["## What this report used and left out", ""] + [f"- {ln}" for ln in lines] + [""]
+
+
 def failures_section(table: pd.DataFrame) -> list[str]:
     """Markdown lines: one table row per job whose status is not ``ok`` (error and overrides)."""
     bad = table[table["status"] != "ok"]
@@ -924,6 +979,7 @@ def build_report(
                 os.replace(tmp / name, out / name)
             elif (out / name).exists():
                 (out / name).unlink()  # a stale table of an earlier report
+        os.replace(tmp / HTML, out / HTML)
         os.replace(tmp / "report.md", out / "report.md")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -1008,6 +1064,7 @@ def _write(
         "",
     ]
 
+    honesty = len(md)  # the section on what was left out goes here, once it is known
     md += ["## Factor tables", ""]
     if ok.empty:
         md += ["No job finished with status `ok`: there is nothing to tabulate.", ""]
@@ -1053,7 +1110,8 @@ def _write(
     md += (nees_section(ok, factors) if not ok.empty else ["No ok rows."]) + [""]
 
     md += ["## Paired comparisons against the reference", ""]
-    md += comparisons_section(ok, factors, metrics, references, tmp / COMPARISONS)
+    used: list[str] = []
+    md += comparisons_section(ok, factors, metrics, references, tmp / COMPARISONS, used)
 
     strata, solvers, runs = (
         read_histories(ok, factors, sweep_dir, notes) if not ok.empty else ([], [], [])
@@ -1148,10 +1206,13 @@ def _write(
     if not overlays:
         md += ["No trajectory to draw.", ""]
 
+    md[honesty:honesty] = left_out_section(table, ok, metrics, used, len(runs))
     md += ["## Failures", ""] + failures_section(table) + [""]
     if notes:
         md += ["## Notes", ""] + [f"- {n}" for n in notes] + [""]
-    (tmp / "report.md").write_text("\n".join(md))
+    text = "\n".join(md)
+    (tmp / "report.md").write_text(text)
+    (tmp / HTML).write_text(markdown_to_html(text, tmp, f"Sweep report: {sweep_dir}"))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
