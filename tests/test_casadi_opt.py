@@ -19,6 +19,7 @@ from activeslam.optimizers.base import HISTORY_COLUMNS
 from activeslam.optimizers.casadi_opt import EXTRA_COLUMNS, CasadiGradient
 from activeslam.optimizers.casadi_tools import GRADIENT_COST
 from activeslam.optimizers.runner import minimize
+from activeslam.reporting.compare import best_so_far
 
 REDUCED = ["scenario.dt=0.25"]  # the horizon in seconds stays; horizon_steps derived
 
@@ -50,8 +51,17 @@ def test_improves_on_the_start_mean_and_charges_every_evaluation():
     assert problem.rollouts == 1 + n_scored + 1
     assert result.rollouts <= 400
     assert set(HISTORY_COLUMNS) | set(EXTRA_COLUMNS) <= set(result.history.columns)
-    assert len(result.history) == result.iterations == info["ipopt_iterations"]
-    assert result.history["rollouts"].is_monotonic_increasing
+    # one row per IPOPT iteration, then the closing row of the scored plans (no iteration):
+    # the history ends at the result, and a budget curve drawn from it is the recorded best
+    # at every row (issue 18: casadi's curve was drawn flat at the start plan's cost)
+    hist = result.history
+    assert len(hist) == result.iterations + 1 and result.iterations == info["ipopt_iterations"]
+    assert hist["iteration"].iloc[-1] == hist["iteration"].iloc[-2] == result.iterations
+    assert hist["best"].iloc[-1] == result.cost < hist["best"].iloc[0]
+    assert hist["rollouts"].iloc[-1] == result.rollouts
+    assert hist["rollouts"].is_monotonic_increasing
+    rollouts, best = hist["rollouts"].to_numpy(float), hist["best"].to_numpy(float)
+    np.testing.assert_array_equal(best_so_far(rollouts, best, rollouts), best)
     assert np.all(result.theta >= problem.lower) and np.all(result.theta <= problem.upper)
 
 
@@ -83,7 +93,7 @@ def test_obstacle_constraints_give_a_feasible_plan():
     result = minimize(opt, problem, np.random.default_rng(0))
     assert np.isfinite(result.cost)
     assert problem.evaluate(result.theta[None]).feasible[0]
-    assert result.history["max_violation"].iloc[-1] == 0.0
+    assert result.history["max_violation"].dropna().iloc[-1] == 0.0  # the last IPOPT row
     assert result.history["constraint_fraction"].iloc[0] < 1.0  # it started infeasible
 
 
