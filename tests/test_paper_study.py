@@ -226,6 +226,25 @@ def test_gap_closed_and_optimizer_claims():
     beats, gap = C.optimizer_vs_random(df, "x", "p", "weak")
     assert beats.holds is True and gap.holds is False
 
+    # the claims report's paired comparisons are the sweep report's (one implementation):
+    # per preset, n = seeds, Holm over the experiment's comparisons, the 10x reference left out
+    from activeslam.reporting import compare
+    from studies.paper import report as study_report
+
+    df["study_experiment"] = "optimizers"
+    table_ = study_report.optimizer_comparisons(df)
+    assert list(table_.columns) == ["study_experiment", "preset", *compare.COLUMNS]
+    assert sorted(table_["level"]) == ["good", "weak"] and (table_["n"] == 4).all()
+    frame = df.assign(optimizer=df["variant"])[df["budget_factor"] == 1]
+    same = compare.compare(frame, "optimizer", ["optimizer"], "cost_total", "random")
+    pd.testing.assert_frame_equal(
+        table_[list(compare.COLUMNS)].reset_index(drop=True), same[list(compare.COLUMNS)]
+    )
+    beats, _ = C.optimizer_vs_random(df, "optimizers", "p", "good")
+    beats = study_report._with_holm(beats, table_, "p", "good")
+    assert "Holm-adjusted over 2 comparisons" in beats.detail
+    assert "wins/ties/losses 4/0/0" in beats.detail
+
 
 def test_sweep_plans_from_conf():
     fig1 = E.plan_sweeps("fig1", "reduced", range(3))

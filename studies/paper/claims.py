@@ -5,7 +5,9 @@ The table has one row per job with at least ``study_experiment``, ``preset``, ``
 returns a :class:`Claim`: the statement, the measured quantity, its mean and 95% interval over
 seeds, and whether it holds.
 
-Statistics (decided here; the paper gives none):
+Statistics (decided here; the paper gives none), computed with the sweep report's functions
+(:mod:`activeslam.reporting`: one implementation of intervals, NEES bands, gap fractions and
+the paired comparisons with Holm's correction that ``studies/paper/report.py`` adds):
 
 * Intervals are Student-t over seeds: ``mean +- t_{0.975, n-1} s / sqrt(n)``. Where a claim
   compares two conditions, the quantity is computed per seed on the seeds both conditions share
@@ -28,7 +30,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 import pandas as pd
-from scipy import stats
+
+from activeslam.reporting import profiles
+from activeslam.reporting.report import nees_band as report_nees_band
+from activeslam.reporting.report import t_interval as report_t_interval
 
 GOAL_TOLERANCE = 0.5  # m, issue 8: Monte Carlo mean final goal error below 0.5 m
 SIGHTINGS_FACTOR = 1.3  # Fig. 1: at least 1.3x the landmark sightings with the trace term
@@ -38,7 +43,6 @@ TRACE_REDUCTION = 0.2  # Fig. 1: at least 20% lower final trace
 #: sighting; odometry alone only grows the variance, so any drop comes from the sighting.
 SIGHTING_DROP = 0.5
 GAP_FRACTION = 0.5  # issue 8: at least half of the gap between random and the best known closed
-LEVEL = 0.95
 
 
 @dataclass
@@ -58,18 +62,13 @@ class Claim:
         return asdict(self)
 
 
-def t_interval(values, level: float = LEVEL) -> tuple[int, float, float, float]:
-    """``(n, mean, lo, hi)`` over the finite values; NaN interval when ``n < 2``."""
-    x = np.asarray(values, float).ravel()
-    x = x[np.isfinite(x)]
-    n = int(x.size)
-    if n == 0:
-        return 0, math.nan, math.nan, math.nan
-    mean = float(x.mean())
-    if n < 2:
-        return 1, mean, math.nan, math.nan
-    half = float(stats.t.ppf(0.5 + level / 2, n - 1) * x.std(ddof=1) / math.sqrt(n))
-    return n, mean, mean - half, mean + half
+def t_interval(values) -> tuple[int, float, float, float]:
+    """``(n, mean, lo, hi)`` over the finite values; NaN interval when ``n < 2``: the sweep
+    report's :func:`activeslam.reporting.report.t_interval` (one implementation), in the
+    order the claims read it.
+    """
+    mean, lo, hi, n = report_t_interval(np.asarray(values, float).ravel())
+    return n, mean, lo, hi
 
 
 def ok_rows(df: pd.DataFrame) -> pd.DataFrame:
@@ -305,11 +304,11 @@ def higher(df, experiment, base, treat, column, what, **variants) -> Claim:
 # filter consistency
 
 
-def nees_band(runs: int, dof: int, level: float = LEVEL) -> tuple[float, float]:
-    """Band of the mean of ``runs`` independent chi2_dof variables."""
-    q = np.array([(1 - level) / 2, (1 + level) / 2])
-    lo, hi = stats.chi2.ppf(q, runs * dof) / runs
-    return float(lo), float(hi)
+def nees_band(runs: int, dof: int) -> tuple[float, float]:
+    """Band of the mean of ``runs`` independent chi2_dof variables (the sweep report's
+    :func:`activeslam.reporting.report.nees_band`).
+    """
+    return report_nees_band(dof, runs)
 
 
 #: the results column of the evaluation noise seed (absent from the study's results table: the
@@ -584,13 +583,10 @@ def best_known(df: pd.DataFrame, preset: str) -> pd.Series:
 
 
 def gap_closed(random_cost, method_cost, best_cost) -> np.ndarray:
-    """``(c_random - c_method) / (c_random - c_best)`` per seed; NaN where there is no gap."""
-    r, m, b = (np.asarray(x, float) for x in (random_cost, method_cost, best_cost))
-    gap = r - b
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out = (r - m) / gap
-    out[~(gap > 1e-12 * np.maximum(1.0, np.abs(r)))] = np.nan
-    return out
+    """``(c_random - c_method) / (c_random - c_best)`` per seed; NaN where there is no gap
+    (:func:`activeslam.reporting.profiles.gap_closed`, with random's cost as the floor).
+    """
+    return profiles.gap_closed(random_cost, method_cost, best_cost)
 
 
 def optimizer_vs_random(

@@ -5,7 +5,7 @@ Layout of a study folder (``run.py`` writes it)::
     OUT/<experiment>/<preset>[/<variant>]/sweep.json   # what the sweep ran (seeds, overrides)
     OUT/<experiment>/<preset>[/<variant>]/<job>/       # Hydra's job folders: result.parquet,
                                                        #   trajectory.npz, history.parquet
-    OUT/REPORT.md, OUT/claims.csv, OUT/results.csv, OUT/figures/*.png
+    OUT/REPORT.md, OUT/claims.csv, OUT/comparisons.csv, OUT/results.csv, OUT/figures/*.png
 
 A sweep's rows come from its ``results.parquet`` when ``python -m activeslam.collect`` wrote one,
 else from the job folders' ``result.parquet``. A seed the sweep asked for that left no row is a
@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from activeslam.reporting import compare as cmp
 from activeslam.reporting import plotting
 from activeslam.reporting.results import GROUPS, METRIC_COLUMNS
 from studies.paper import claims as C
@@ -151,8 +152,54 @@ def artifacts_of(df: pd.DataFrame, preset: str, variant: str = "") -> dict:
 # claims
 
 
-def evaluate_claims(df: pd.DataFrame) -> list[C.Claim]:
-    """Every claim whose experiment is in ``df``."""
+def optimizer_comparisons(df: pd.DataFrame) -> pd.DataFrame:
+    """Every method against ``random`` at equal budget, per preset, by the sweep report's
+    :func:`activeslam.reporting.compare.compare` (one implementation): n = seeds, the mean
+    difference with its t interval, paired t and Wilcoxon p-values, wins / ties / losses, and
+    Holm's correction over the comparisons of one experiment. Columns: ``study_experiment``,
+    ``preset``, then :data:`~activeslam.reporting.compare.COLUMNS`.
+    """
+    frames = []
+    for name, exp in EXPERIMENTS.items():
+        rows = C.ok_rows(df[df["study_experiment"] == name])
+        if exp.kind != "optimizers" or rows.empty:
+            continue
+        rows = rows[pd.to_numeric(rows["budget_factor"], errors="coerce").fillna(1) == 1]
+        if "random" not in set(rows["variant"]):
+            continue
+        # the preset is the problem (a stratum, never pooled); the variant is the optimizer
+        frame = rows.assign(experiment=rows["preset"], optimizer=rows["variant"])
+        table = cmp.compare(frame, "optimizer", ["optimizer"], "cost_total", "random")
+        if "experiment" not in table:
+            table.insert(0, "experiment", frame["preset"].iloc[0])
+        table = table.rename(columns={"experiment": "preset"})
+        frames.append(table.assign(study_experiment=name))
+    columns = ["study_experiment", "preset", *cmp.COLUMNS]
+    if not frames:
+        return pd.DataFrame(columns=columns)
+    return pd.concat(frames, ignore_index=True)[columns]
+
+
+def _with_holm(claim: C.Claim, comparisons: pd.DataFrame, preset: str, method: str) -> C.Claim:
+    """The claim's detail with its paired test and Holm-adjusted p-value, where compared."""
+    hit = comparisons[(comparisons["preset"] == preset) & (comparisons["level"] == method)]
+    if hit.empty:
+        return claim
+    row = hit.iloc[0]
+    family = int((comparisons["study_experiment"] == row["study_experiment"]).sum())
+    claim.detail += (
+        f"; paired t p = {C._fmt(row['p_t'])}, Holm-adjusted over {family} comparisons "
+        f"{C._fmt(row['p_holm'])}; wins/ties/losses {row['wins']}/{row['ties']}/{row['losses']}"
+    )
+    return claim
+
+
+def evaluate_claims(df: pd.DataFrame, comparisons: pd.DataFrame | None = None) -> list[C.Claim]:
+    """Every claim whose experiment is in ``df``; ``comparisons``
+    (:func:`optimizer_comparisons`, computed when not given) add their Holm-adjusted p-values
+    to the optimizer claims.
+    """
+    comparisons = optimizer_comparisons(df) if comparisons is None else comparisons
     out = []
     for name, exp in EXPERIMENTS.items():
         sub = df[df["study_experiment"] == name]
@@ -245,7 +292,8 @@ def evaluate_claims(df: pd.DataFrame) -> list[C.Claim]:
                     )
                     continue
                 for method in methods:
-                    out.extend(C.optimizer_vs_random(rows, name, preset, method))
+                    beats, gap = C.optimizer_vs_random(rows, name, preset, method)
+                    out += [_with_holm(beats, comparisons, preset, method), gap]
     return out
 
 
@@ -552,12 +600,16 @@ def _commit() -> str:
 
 
 def write_report(out: Path) -> Path:
-    """Rebuild ``OUT/REPORT.md``, ``claims.csv``, ``results.csv`` and ``figures/``."""
+    """Rebuild ``OUT/REPORT.md``, ``claims.csv``, ``comparisons.csv`` (the optimizers against
+    ``random``, :func:`optimizer_comparisons`), ``results.csv`` and ``figures/``.
+    """
     out = Path(out)
     df = load_results(out)
     if df.empty:
         raise ValueError(f"--out: no sweeps (sweep.json) under {out}")
-    claims = evaluate_claims(df)
+    comparisons = optimizer_comparisons(df)
+    comparisons.to_csv(out / "comparisons.csv", index=False)
+    claims = evaluate_claims(df, comparisons)
     table = C.claims_table(claims)
     table.to_csv(out / "claims.csv", index=False)
     df.to_csv(out / "results.csv", index=False)
