@@ -6,8 +6,13 @@ Input: the sweep's table ``DIR/results.parquet`` (one row per job,
 below ``DIR`` (:func:`load_results`; a job folder with a ``.hydra/`` record but no
 ``result.parquet`` is a ``missing`` job).
 
-Output (``--out``, default ``DIR``): ``report.md``, ``comparisons.csv`` and the figures in
-``report_figures/``:
+Output (``--out``, default ``DIR``): ``report.md``, the same report as one self-contained
+page ``report.html`` (:mod:`activeslam.reporting.html`), the tables ``comparisons.csv``,
+``curves.csv``, ``targets.csv`` and ``profiles.csv``, and the figures in ``report_figures/``:
+
+* **What was used and left out.** The jobs that are not ok, the non-finite values of each
+  metric among the ok jobs, the jobs without a history, each comparison table's reference and
+  how many comparisons its Holm correction covers.
 
 * **Factors.** A factor is a column whose value varies across the ok rows: one of the group
   choices (``scenario``, ``estimator``, ``cost``, ``optimizer``) or a ``cfg.<key>`` value that is
@@ -41,6 +46,12 @@ Output (``--out``, default ``DIR``): ``report.md``, ``comparisons.csv`` and the 
   (:func:`activeslam.reporting.compare.budget_curves`), also in ``curves.csv``. A job's
   best-so-far comes from its history rows only: held between rows and after its last one,
   undefined before its first.
+* **Rollouts to target, data and performance profiles** (:mod:`activeslam.reporting.profiles`).
+  From the same histories: per problem and optimizer the expected rollouts (ERT, with a
+  bootstrap interval over seeds) to close 50% and 90% of the gap from the problem's floor to
+  its best known cost (``targets.csv``); across two or more problems, More & Wild's data
+  profiles and Dolan & More's performance profiles at those targets (``profiles.csv``). A
+  problem there is the problem columns and every factor that is no optimizer setting.
 * **Plan overlays.** Per scenario, the noise-free best plans (``trajectory.npz``) of the runs
   on one map, one colour per level of ``--overlay`` (default: the first factor other than
   ``scenario``); each level's lowest-cost run bold, the others thin.
@@ -774,14 +785,18 @@ def profiles_figure(
             ax.set_xscale("log")
             ax.set_ylim(-0.02, 1.02)
             ax.set_xlabel(xlabel)
-            ax.set_ylabel("share of problems solved")
+            ax.set_ylabel(
+                "share of problems solved"
+                if name == "data"
+                else "share of problems within tau of the fastest"
+            )
             ax.set_title(
                 f"{name} profile, target: {target:.0%} of the gap "
                 f"({int(sub['problems'].max()) if len(sub) else 0} problems)",
                 fontsize=9,
             )
             ax.grid(alpha=0.3, which="both")
-            ax.legend(fontsize=7, loc="lower right")
+            ax.legend(fontsize=7, loc="upper left")
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path, ""
@@ -924,8 +939,8 @@ def build_report(
     overlay: str | None = None,
     reference: str | None = None,
 ) -> Path:
-    """Write ``report.md``, ``comparisons.csv`` and ``report_figures/`` into ``out`` (default
-    ``sweep_dir``).
+    """Write ``report.md``, ``report.html``, the tables (:data:`TABLES`) and
+    ``report_figures/`` into ``out`` (default ``sweep_dir``).
 
     Args:
         factors: comma-separated columns to compare (default: detected).
@@ -1219,8 +1234,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """The command line ``python -m activeslam.report DIR``; returns the exit status."""
     parser = argparse.ArgumentParser(
         prog="python -m activeslam.report",
-        description="Write report.md (factor tables with 95% intervals over seeds, paired "
-        "comparisons, convergence curves, plan overlays, failures) for a sweep.",
+        description="Write report.md and report.html (factor tables with 95% intervals over "
+        "seeds, paired comparisons against a reference, budget curves, rollouts-to-target, data "
+        "and performance profiles, plan overlays, failures) and their csv tables for a sweep.",
     )
     parser.add_argument("dir", metavar="DIR", help="sweep folder (results.parquet or job folders)")
     parser.add_argument(
