@@ -214,9 +214,17 @@ def _hits(runs: Sequence[Run], fraction: float) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["problem", "solver", "seed", "t", "spent"])
 
 
-def _share(per_problem: pd.Series, problems: Sequence[tuple[str, ...]]) -> float:
-    """Mean over ``problems`` of a per-problem share (a problem without runs counts 0)."""
-    return float(sum(per_problem.get(p, 0.0) for p in problems) / len(problems))
+def _share(
+    values: pd.Series, problems: pd.Index | pd.Series, grid: np.ndarray, n: int
+) -> np.ndarray:
+    """At each ``grid`` point: the mean over the ``n`` problems of the share of a problem's
+    ``values`` at or below it (a problem without values counts 0).
+    """
+    total = np.zeros(grid.size)
+    for _, sub in values.groupby(np.asarray(problems, dtype=object), sort=False):
+        x = np.sort(sub.to_numpy(float))
+        total += np.searchsorted(x, grid, side="right") / x.size
+    return total / n
 
 
 def data_profile(runs: Sequence[Run], fraction: float) -> pd.DataFrame:
@@ -228,12 +236,11 @@ def data_profile(runs: Sequence[Run], fraction: float) -> pd.DataFrame:
         return pd.DataFrame(columns=["solver", "x", "fraction"])
     problems = sorted(set(hits["problem"]))
     grid = np.unique(np.r_[hits["t"][np.isfinite(hits["t"])].to_numpy(float), hits["spent"].max()])
-    rows = []
+    frames = []
     for solver, group in hits.groupby("solver", sort=True):
-        for x in grid:
-            solved = (group["t"] <= x).groupby(group["problem"]).mean()
-            rows.append({"solver": solver, "x": float(x), "fraction": _share(solved, problems)})
-    return pd.DataFrame(rows)
+        share = _share(group["t"], group["problem"], grid, len(problems))
+        frames.append(pd.DataFrame({"solver": [solver] * grid.size, "x": grid, "fraction": share}))
+    return pd.concat(frames, ignore_index=True)
 
 
 def performance_profile(runs: Sequence[Run], fraction: float) -> pd.DataFrame:
@@ -255,14 +262,12 @@ def performance_profile(runs: Sequence[Run], fraction: float) -> pd.DataFrame:
     ratio = ratio.fillna(math.inf)
     finite = ratio.to_numpy(float)
     grid = np.unique(np.r_[1.0, finite[np.isfinite(finite)]])
-    by_problem = ratio.index.get_level_values("problem")
-    rows = []
+    by_problem = pd.Series(ratio.index.get_level_values("problem"), index=ratio.index)
+    frames = []
     for solver in solvers:
-        r = ratio[solver]
-        for x in grid:
-            solved = (r <= x).groupby(by_problem).mean()
-            rows.append({"solver": solver, "x": float(x), "fraction": _share(solved, problems)})
-    return pd.DataFrame(rows)
+        share = _share(ratio[solver], by_problem, grid, len(problems))
+        frames.append(pd.DataFrame({"solver": [solver] * grid.size, "x": grid, "fraction": share}))
+    return pd.concat(frames, ignore_index=True)
 
 
 def profiles(runs: Sequence[Run], targets: Sequence[float] = TARGETS) -> pd.DataFrame:
