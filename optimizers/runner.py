@@ -161,6 +161,7 @@ class _Books:
         self.rows: list[dict[str, Any]] = []
         self.last_batch: Array | None = None
         self.window: list[Array] = []  # numeric costs since the last history row
+        self.row_batch: Array = np.full(1, np.nan)  # the last row's (NaN: it evaluated none)
 
     def elapsed(self) -> float:
         return self.clock() - self.t0
@@ -211,37 +212,44 @@ class _Books:
             self.last_batch = plans[:n]
         return costs
 
-    def record(
-        self, start: int, own: Mapping[str, Any], callback: Any, iteration: bool = True
-    ) -> None:
+    def record(self, start: int, own: Mapping[str, Any], callback: Any) -> None:
         """A history row: the common columns, ``start``, then the optimizer's own (the batch
         columns are NaN when the iteration evaluated no plan, e.g. an IPOPT iteration).
-        ``iteration=False``: a closing row that counts no iteration (see :meth:`close`).
         """
         batch = np.concatenate(self.window) if self.window else np.full(1, np.nan)
-        self.window, self.iterations = [], self.iterations + int(iteration)
-        finite = np.nan if np.isnan(batch).all() else float(np.isfinite(batch).mean())
-        row = {
-            "iteration": self.iterations,
+        self.window, self.iterations = [], self.iterations + 1
+        self.rows.append({"iteration": self.iterations} | self._books_columns(batch))
+        self.rows[-1] |= {"start": start}
+        self.rows[-1] |= {
+            k: v for k, v in own.items() if k not in self.rows[-1] and k != "converged"
+        }
+        self.row_batch = batch
+        if callback is not None:
+            callback(self.rows[-1])
+
+    def _books_columns(self, batch: Array) -> dict[str, Any]:
+        """The counters' columns of a row whose iteration evaluated ``batch`` (NaN: none)."""
+        finite = (
+            np.nan if np.isnan(batch).all() else float(np.isfinite(batch[~np.isnan(batch)]).mean())
+        )
+        return {
             "rollouts": self.rollouts,
             "wall_time_s": self.elapsed(),
             "best": self.best_cost,
-            "batch_best": float(batch.min()),
+            "batch_best": float(np.nanmin(batch)) if not np.isnan(batch).all() else np.nan,
             "feasible_fraction": finite,
-            "start": start,
         }
-        row |= {k: v for k, v in own.items() if k not in row and k != "converged"}
-        self.rows.append(row)
-        if callback is not None:
-            callback(row)
 
-    def close(self, start: int, callback: Any) -> None:
-        """A closing row for plans evaluated since the last row (a gradient method's final
-        scoring of its iterates, a restart's screen): without it the history would end before
-        the run's best plan and its last rollouts. It repeats the last iteration number.
+    def close(self) -> None:
+        """Fold the plans evaluated since the last row (a gradient method's final scoring of
+        its iterates, a restart's screen that no start followed) into that row: its counters
+        become the run's after them, so the history ends at the run's best plan and its last
+        rollout, still one row per iteration.
         """
-        if self.window:
-            self.record(start, {}, callback, iteration=False)
+        if self.window and self.rows:
+            batch = np.concatenate([self.row_batch, *self.window])
+            self.window, self.row_batch = [], batch
+            self.rows[-1] |= self._books_columns(batch)
 
 
 class Meter:
@@ -451,14 +459,13 @@ def minimize(
                 population = info.pop("population", None)
             else:
                 status = _search(optimizer, books, start, policy, rng, callback)
-            books.close(start.index, callback)
+            books.close()
             index += 1
             if status == "interrupted" or books.stop_reason(None) is not None:
                 break
             if books.iterations == start.begin[1]:
                 break  # the start made no iteration: another would not either
-        if books.rows:
-            books.close(books.rows[-1]["start"], callback)  # a screen no start followed
+        books.close()  # a screen that no start followed
     wall = books.elapsed()
     if books.iterations == 0 and status != "interrupted":
         raise ValueError(

@@ -51,12 +51,11 @@ def test_improves_on_the_start_mean_and_charges_every_evaluation():
     assert problem.rollouts == 1 + n_scored + 1
     assert result.rollouts <= 400
     assert set(HISTORY_COLUMNS) | set(EXTRA_COLUMNS) <= set(result.history.columns)
-    # one row per IPOPT iteration, then the closing row of the scored plans (no iteration):
-    # the history ends at the result, and a budget curve drawn from it is the recorded best
-    # at every row (issue 18: casadi's curve was drawn flat at the start plan's cost)
+    # one row per IPOPT iteration, the scored plans folded into the last: the history ends at
+    # the result, and a budget curve drawn from it is the recorded best at every row (issue
+    # 18: casadi's curve was drawn flat at the start plan's cost)
     hist = result.history
-    assert len(hist) == result.iterations + 1 and result.iterations == info["ipopt_iterations"]
-    assert hist["iteration"].iloc[-1] == hist["iteration"].iloc[-2] == result.iterations
+    assert len(hist) == result.iterations == info["ipopt_iterations"]
     assert hist["best"].iloc[-1] == result.cost < hist["best"].iloc[0]
     assert hist["rollouts"].iloc[-1] == result.rollouts
     assert hist["rollouts"].is_monotonic_increasing
@@ -93,7 +92,7 @@ def test_obstacle_constraints_give_a_feasible_plan():
     result = minimize(opt, problem, np.random.default_rng(0))
     assert np.isfinite(result.cost)
     assert problem.evaluate(result.theta[None]).feasible[0]
-    assert result.history["max_violation"].dropna().iloc[-1] == 0.0  # the last IPOPT row
+    assert result.history["max_violation"].iloc[-1] == 0.0
     assert result.history["constraint_fraction"].iloc[0] < 1.0  # it started infeasible
 
 

@@ -273,20 +273,22 @@ class ScoresAtTheEnd:
 
 
 def test_a_gradient_runs_history_ends_at_its_best_plan_and_its_last_rollout():
-    """The final scoring batch gets a closing row (no iteration counted): the history's last
-    row carries the result's best cost and rollouts, so a budget curve drawn from the rows
-    alone ends where the run did, and at every row it is the recorded best.
+    """The final scoring batch is folded into the last history row (still one row per
+    iteration): that row carries the result's best cost and rollouts, so a budget curve drawn
+    from the rows alone ends where the run did, and at every row it is the recorded best.
     """
     from activeslam.reporting.compare import best_so_far
 
     problem = quadratic(3)
     result = minimize(ScoresAtTheEnd(), problem, np.random.default_rng(0), {"max_rollouts": 500})
     hist = result.history
-    assert result.iterations == 5 and len(hist) == 6
-    assert list(hist["rollouts"]) == [6, 11, 16, 21, 26, 29]
-    assert list(hist["iteration"]) == [1, 2, 3, 4, 5, 5]  # the closing row counts none
-    assert hist["best"].iloc[-2] == pytest.approx(problem.value(problem.init_mean))  # start
-    assert hist["best"].iloc[-1] == result.cost < hist["best"].iloc[0]
+    assert result.iterations == len(hist) == 5 and list(hist["iteration"]) == [1, 2, 3, 4, 5]
+    assert list(hist["rollouts"]) == [6, 11, 16, 21, 29]  # the last: 26 + the 3 plans scored
+    start = problem.value(problem.init_mean)
+    assert list(hist["best"].iloc[:4]) == pytest.approx([start] * 4)  # no plan evaluated yet
+    assert hist["best"].iloc[-1] == result.cost < start
     assert hist["rollouts"].iloc[-1] == result.rollouts
+    assert hist["feasible_fraction"].iloc[-1] == 1.0 and np.isnan(hist["batch_best"].iloc[0])
+    assert list(hist["ipopt_iter"]) == [1, 2, 3, 4, 5]  # the method's own columns stay
     rollouts, best = hist["rollouts"].to_numpy(float), hist["best"].to_numpy(float)
     np.testing.assert_array_equal(best_so_far(rollouts, best, rollouts), best)

@@ -129,9 +129,9 @@ def test_torch_adam_runs_from_the_config_and_never_ends_worse_than_the_start():
     # 3 gradients of 4 starts at 5 rollout-equivalents, the start plan, two scorings of 4
     assert result.rollouts == 3 * 4 * 5 + 1 + 2 * 4
     assert {"smoothed_best", "learning_rate"} <= set(result.history.columns)
-    hist = result.history  # its 3 iterations, then the closing row of the final scoring
-    assert hist["smoothed_best"].dropna().is_monotonic_decreasing  # backtracking: never up
-    assert len(hist) == 4 and hist["smoothed_best"].isna().iloc[-1]
+    hist = result.history  # its 3 iterations, the final scoring folded into the last row
+    assert hist["smoothed_best"].is_monotonic_decreasing  # backtracking: never up
+    assert len(hist) == 3
     assert hist["best"].iloc[-1] == result.cost and hist["rollouts"].iloc[-1] == result.rollouts
 
 

@@ -118,6 +118,8 @@ BOOKKEEPING = {
 #: top-level config keys that change how a job runs or what it draws, not its result
 RUN_KEYS = {"hydra", "resume", "threads", "output"}
 CONFIDENCE = 0.95
+#: budget-curve panels (one per problem) side by side before the next row
+PANELS_PER_ROW = 2
 #: a factor level drawn in the overlays: at most this many runs per level
 OVERLAY_RUNS = 10
 FIGURES = "report_figures"
@@ -628,11 +630,15 @@ def convergence_figure(
         return None
     keys = sorted({k for k, _ in groups})
     labels = sorted({s for _, s in groups}, key=lambda s: [_sort_key(v) for v in s])
+    ncols = min(len(keys), PANELS_PER_ROW)
+    nrows = -(-len(keys) // ncols)
     fig, axes = plt.subplots(
-        1, len(keys), figsize=(6 * len(keys), 4.5), squeeze=False, layout="constrained"
+        nrows, ncols, figsize=(6 * ncols, 4.5 * nrows), squeeze=False, layout="constrained"
     )
+    for ax in axes.flat[len(keys) :]:
+        ax.set_visible(False)
     tables = []
-    for ax, key in zip(axes[0], keys, strict=True):
+    for ax, key in zip(axes.flat, keys, strict=False):
         positive = True
         for i, solver in enumerate(labels):
             if (key, solver) not in groups:
@@ -731,7 +737,6 @@ def targets_section(
 
 
 def profiles_figure(
-    strata: list[str],
     solvers: list[str],
     runs: list[profiles.Run],
     path: Path,
@@ -1195,7 +1200,7 @@ def _write(
         ),
         "",
     ]
-    prof, why = profiles_figure(strata, solvers, runs, fig_dir / "profiles.png", tmp / PROFILES)
+    prof, why = profiles_figure(solvers, runs, fig_dir / "profiles.png", tmp / PROFILES)
     md += ([f"![profiles]({FIGURES}/profiles.png)"] if prof else [f"No profiles: {why}."]) + [""]
 
     md += ["## Plan overlays", ""]
