@@ -28,7 +28,7 @@ def _sweep():
         # p: a reaches 0.5 at 20 / 40 rollouts and 0.1 only on seed 0 (at 60)
         _run("p", "a", 0, [10, 20, 60, 100], [0.9, 0.5, 0.0, 0.0]),
         _run("p", "a", 1, [10, 40, 100], [0.8, 0.4, 0.3]),
-        # p: g is flat at the start plan, then its closing row at 100
+        # p: g is flat at the start plan until its last row (its final scoring) at 100
         _run("p", "g", 0, [5, 50, 100], [1.0, 1.0, 0.45]),
         _run("p", "g", 1, [5, 50, 100], [1.0, 1.0, 1.0]),
         # q: b reaches both targets at 30 on both seeds; a never gets below 6
@@ -53,7 +53,7 @@ def test_expected_running_time_counts_the_runs_that_missed_the_target():
     assert half.target_cost == pytest.approx(0.5)
     ninety = table.loc[(("p",), ("a",), 0.9)]
     assert (ninety.reached, ninety.ert) == (1, 160.0)  # (60 + 100 spent) / 1 success
-    # the flat gradient run reaches 50% only at its closing row (0.45 at 100 rollouts)
+    # the flat gradient run reaches 50% only at its last row (0.45 at 100 rollouts)
     g = table.loc[(("p",), ("g",), 0.5)]
     assert (g.reached, g.ert) == (1, 200.0)
     assert table.loc[(("q",), ("a",), 0.5)].ert == math.inf
