@@ -17,7 +17,9 @@ out):
 The budget is kept here only: ``max_rollouts`` (the start plan counts; a batch that would
 overrun it is cut to what is left), ``max_iterations`` and ``max_wall_time_s`` (checked before
 each iteration). The result is the best plan evaluated, the start plan included. History rows
-have :data:`HISTORY_COLUMNS`, then ``start`` and the optimizer's own columns. Restarts are the
+have :data:`HISTORY_COLUMNS`, then ``start`` and the optimizer's own columns, one per
+iteration; plans evaluated after a start's last row (a gradient method's final scoring) are
+folded into that row, so the last row's ``best`` and ``rollouts`` are the result's. Restarts are the
 optimizer's ``restarts`` policy (:class:`~activeslam.optimizers.restart_policy.RestartPolicy`):
 planned starts split the budget; a start that ends by itself (or stalls) is followed by a screen
 of draws around the best point (or the origin) at spreads ``3^-j`` and a new start in the space
