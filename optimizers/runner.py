@@ -3,7 +3,9 @@
 Every optimizer searches the problem's standardized space (points ``z`` whose start distribution
 is ``N(0, I)``) and is an :class:`AskTell` sampler or a :class:`Descent` (a gradient method that
 spends the budget through its :class:`~activeslam.optimizers.meter.Meter`); ``docs/plugins.md``
-writes the contract out, ``docs/results.md`` the history. Only the runner enforces the budget.
+writes the contract out, ``docs/results.md`` the history (one row per iteration; plans evaluated
+after a start's last row, a gradient method's final scoring, are folded into that row, so the
+last row's ``best`` and ``rollouts`` are the result's). Only the runner enforces the budget.
 """
 
 from __future__ import annotations
@@ -138,6 +140,7 @@ class _Books:
         self.rows: list[dict[str, Any]] = []
         self.last_batch: Array | None = None
         self.window: list[Array] = []  # numeric costs since the last history row
+        self.row_batch: Array = np.full(1, np.nan)  # the last row's (NaN: it evaluated none)
 
     def elapsed(self) -> float:
         return self.clock() - self.t0
@@ -196,22 +199,33 @@ class _Books:
     def record(self, start: _Start, own: Mapping[str, Any]) -> None:
         """A row: :data:`HISTORY_COLUMNS`, ``start`` (a chain's ``stage``), the optimizer's own."""
         batch = np.concatenate(self.window) if self.window else np.full(1, np.nan)
-        self.window, self.iterations = [], self.iterations + 1
-        finite = np.nan if np.isnan(batch).all() else float(np.isfinite(batch).mean())
-        values = (
-            self.iterations,
-            self.rollouts,
-            self.elapsed(),
-            self.best_cost,
-            float(batch.min()),
-            finite,
-        )
-        row = dict(zip(HISTORY_COLUMNS, values, strict=True))
+        self.window, self.iterations, self.row_batch = [], self.iterations + 1, batch
+        row = {"iteration": self.iterations} | self._counters(batch)
         row |= {"start": start.index} | ({} if start.stage is None else {"stage": start.stage})
         row |= {k: v for k, v in own.items() if k not in row and k != "converged"}
         self.rows.append(row)
         if self.callback is not None:
             self.callback(row)
+
+    def _counters(self, batch: Array) -> dict[str, Any]:
+        """:data:`HISTORY_COLUMNS` but the iteration, for a row that evaluated ``batch``
+        (NaN: none).
+        """
+        done = batch[~np.isnan(batch)]
+        values = (self.rollouts, self.elapsed(), self.best_cost)
+        values += (
+            (float(done.min()), float(np.isfinite(done).mean())) if done.size else (np.nan,) * 2
+        )
+        return dict(zip(HISTORY_COLUMNS[1:], values, strict=True))
+
+    def close(self) -> None:
+        """Fold the plans evaluated since the last row (a gradient method's final scoring, a
+        screen no start followed) into that row: the history ends at the result.
+        """
+        if self.window and self.rows:
+            self.row_batch = np.concatenate([self.row_batch, *self.window])
+            self.window = []
+            self.rows[-1] |= self._counters(self.row_batch)
 
     def stage(
         self,
@@ -240,8 +254,11 @@ class _Books:
             parent.index, self.best_z.copy(), 1.0, self.best_cost, share, self.mark(), stage
         )
         if isinstance(optimizer, Descent):
-            return dict(optimizer.descend(Meter(self, start, optimizer), rng))
-        return {"status": _search(optimizer, self, start, None, rng)}
+            out = dict(optimizer.descend(Meter(self, start, optimizer), rng))
+        else:
+            out = {"status": _search(optimizer, self, start, None, rng)}
+        self.close()
+        return out
 
 
 def _screen(
@@ -347,11 +364,13 @@ def minimize(
                 status, population = info.pop("status", None), info.pop("population", None)
             else:
                 status = _search(optimizer, books, start, policy, rng)
+            books.close()
             index += 1
             if status == "interrupted" or books.stop_reason(None) is not None:
                 break
             if books.iterations == start.begin[1]:
                 break  # the start made no iteration: another would not either
+        books.close()  # a screen that no start followed
     wall = books.elapsed()
     if books.iterations == 0 and status != "interrupted":
         raise ValueError(

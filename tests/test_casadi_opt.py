@@ -19,6 +19,7 @@ from activeslam.optimizers.base import HISTORY_COLUMNS
 from activeslam.optimizers.casadi_opt import EXTRA_COLUMNS, CasadiGradient
 from activeslam.optimizers.casadi_tools import GRADIENT_COST
 from activeslam.optimizers.runner import minimize
+from activeslam.reporting.compare import best_so_far
 
 REDUCED = ["scenario.dt=0.25"]  # the horizon in seconds stays; horizon_steps derived
 
@@ -50,8 +51,16 @@ def test_improves_on_the_start_mean_and_charges_every_evaluation():
     assert problem.rollouts == 1 + n_scored + 1
     assert result.rollouts <= 400
     assert set(HISTORY_COLUMNS) | set(EXTRA_COLUMNS) <= set(result.history.columns)
-    assert len(result.history) == result.iterations == info["ipopt_iterations"]
-    assert result.history["rollouts"].is_monotonic_increasing
+    # one row per IPOPT iteration, the scored plans folded into the last: the history ends at
+    # the result, and a budget curve drawn from it is the recorded best at every row (issue
+    # 18: casadi's curve was drawn flat at the start plan's cost)
+    hist = result.history
+    assert len(hist) == result.iterations == info["ipopt_iterations"]
+    assert hist["best"].iloc[-1] == result.cost < hist["best"].iloc[0]
+    assert hist["rollouts"].iloc[-1] == result.rollouts
+    assert hist["rollouts"].is_monotonic_increasing
+    rollouts, best = hist["rollouts"].to_numpy(float), hist["best"].to_numpy(float)
+    np.testing.assert_array_equal(best_so_far(rollouts, best, rollouts), best)
     assert np.all(result.theta >= problem.lower) and np.all(result.theta <= problem.upper)
 
 

@@ -6,8 +6,13 @@ Input: the sweep's table ``DIR/results.parquet`` (one row per job,
 below ``DIR`` (:func:`load_results`; a job folder with a ``.hydra/`` record but no
 ``result.parquet`` is a ``missing`` job).
 
-Output (``--out``, default ``DIR``): ``report.md``, ``comparisons.csv`` and the figures in
-``report_figures/``:
+Output (``--out``, default ``DIR``): ``report.md``, the same report as one self-contained
+page ``report.html`` (:mod:`activeslam.reporting.html`), the tables ``comparisons.csv``,
+``curves.csv``, ``targets.csv`` and ``profiles.csv``, and the figures in ``report_figures/``:
+
+* **What was used and left out.** The jobs that are not ok, the non-finite values of each
+  metric among the ok jobs, the jobs without a history, each comparison table's reference and
+  how many comparisons its Holm correction covers.
 
 * **Factors.** A factor is a column whose value varies across the ok rows: one of the group
   choices (``scenario``, ``estimator``, ``cost``, ``optimizer``) or a ``cfg.<key>`` value that is
@@ -41,6 +46,12 @@ Output (``--out``, default ``DIR``): ``report.md``, ``comparisons.csv`` and the 
   (:func:`activeslam.reporting.compare.budget_curves`), also in ``curves.csv``. A job's
   best-so-far comes from its history rows only: held between rows and after its last one,
   undefined before its first.
+* **Rollouts to target, data and performance profiles** (:mod:`activeslam.reporting.profiles`).
+  From the same histories: per problem and optimizer the expected rollouts (ERT, with a
+  bootstrap interval over seeds) to close 50% and 90% of the gap from the problem's floor to
+  its best known cost (``targets.csv``); across two or more problems, More & Wild's data
+  profiles and Dolan & More's performance profiles at those targets (``profiles.csv``). A
+  problem there is the problem columns and every factor that is no optimizer setting.
 * **Plan overlays.** Per scenario, the noise-free best plans (``trajectory.npz``) of the runs
   on one map, one colour per level of ``--overlay`` (default: the first factor other than
   ``scenario``); each level's lowest-cost run bold, the others thin.
@@ -70,8 +81,10 @@ from omegaconf import OmegaConf
 from scipy import stats
 
 from activeslam.reporting import compare as cmp
+from activeslam.reporting import profiles
 from activeslam.reporting.compare import level as _level
 from activeslam.reporting.compare import sort_key as _sort_key
+from activeslam.reporting.html import markdown_to_html
 from activeslam.reporting.results import GROUPS
 
 #: metrics of the factor tables, in this order, with their meaning for the reader
@@ -105,11 +118,18 @@ BOOKKEEPING = {
 #: top-level config keys that change how a job runs or what it draws, not its result
 RUN_KEYS = {"hydra", "resume", "threads", "output"}
 CONFIDENCE = 0.95
+#: budget-curve panels (one per problem) side by side before the next row
+PANELS_PER_ROW = 2
 #: a factor level drawn in the overlays: at most this many runs per level
 OVERLAY_RUNS = 10
 FIGURES = "report_figures"
 COMPARISONS = "comparisons.csv"
 CURVES = "curves.csv"
+TARGETS_CSV = "targets.csv"
+PROFILES = "profiles.csv"
+HTML = "report.html"
+#: the tables written next to report.md
+TABLES = (COMPARISONS, CURVES, TARGETS_CSV, PROFILES)
 PALETTE = (
     "tab:blue",
     "tab:orange",
@@ -423,9 +443,12 @@ def comparisons_section(
     metrics: list[str],
     references: dict[str, str],
     csv: Path,
+    used: list[str] | None = None,
 ) -> list[str]:
     """Markdown lines of the comparisons against each factor's reference, per problem; the
-    rows go to ``csv`` (:data:`activeslam.reporting.compare.COLUMNS` after the strata).
+    rows go to ``csv`` (:data:`activeslam.reporting.compare.COLUMNS` after the strata). One
+    line per table (its reference, the comparisons its Holm correction covers, the seed
+    values it left out) is appended to ``used``.
     """
     problems = cmp.problem_columns(ok)
     md = [
@@ -459,9 +482,15 @@ def comparisons_section(
             if tab.empty:
                 continue
             frames.append(tab)
-            strata = [c for c in tab.columns if c not in cmp.COLUMNS]
+            strata = [c for c in tab.columns if c not in (*cmp.COLUMNS, cmp.LEFT_OUT)]
             family = int(np.isfinite(tab["p_holm"].to_numpy(float)).sum())
             dropped = int(tab["left_out"].sum())
+            if used is not None:
+                used.append(
+                    f"`{_label(factor)}` on `{metric}`: reference `{ref}` ({how}); "
+                    f"{len(tab)} comparison(s), the Holm correction covering the {family} "
+                    f"with a p-value; {dropped} seed value(s) left out (non-finite or missing)."
+                )
             md += [
                 f"### {_label(factor)}: {metric}, against {ref}",
                 "",
@@ -506,32 +535,38 @@ def comparisons_section(
     table = (
         pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=list(cmp.COLUMNS))
     )
-    strata = [c for c in table.columns if c not in cmp.COLUMNS]
+    strata = [c for c in table.columns if c not in (*cmp.COLUMNS, cmp.LEFT_OUT)]
     table[[*strata, *cmp.COLUMNS]].to_csv(csv, index=False)
     return md
 
 
-def convergence_figure(
-    ok: pd.DataFrame,
-    factors: list[str],
-    path: Path,
-    notes: list[str],
-    sweep_dir: Path,
-    csv: Path | None = None,
-) -> Path | None:
-    """Budget curves: the mean best cost so far against rollouts with its 95% interval over
-    seeds (:func:`activeslam.reporting.compare.budget_curves`), one panel per problem, one line
-    per optimizer (and level of the other factors), log-scaled rollouts; the numbers go to
-    ``csv`` (``curves.csv``).
+def solver_factors(factors: Sequence[str]) -> list[str]:
+    """The factors that define a solver: the optimizer and its own settings (``optimizer.*``,
+    ``budget.*``); every other factor is part of the problem (a cost weight, an estimator).
     """
-    import matplotlib.pyplot as plt
+    extra = [f for f in factors if f.startswith(("cfg.optimizer.", "cfg.budget."))]
+    return ["optimizer", *(f for f in extra if f != "optimizer")]
 
+
+def problem_strata(ok: pd.DataFrame, factors: Sequence[str]) -> list[str]:
+    """The columns that name a problem of the budget curves and profiles: the varying problem
+    columns (or ``scenario``), then the factors that are no solver factor.
+    """
     problems = cmp.problem_columns(ok) or (["scenario"] if "scenario" in ok else [])
-    line_factors = [f for f in factors if f not in problems]
-    if "optimizer" not in line_factors and "optimizer" in ok:
-        line_factors = ["optimizer", *line_factors]
-    runs: dict[tuple[tuple[str, ...], str], list[Any]] = {}  # (problem, label) -> histories
-    missing = []
+    solvers = solver_factors(factors)
+    return [*problems, *(f for f in factors if f not in problems and f not in solvers)]
+
+
+def read_histories(
+    ok: pd.DataFrame, factors: Sequence[str], sweep_dir: Path, notes: list[str]
+) -> tuple[list[str], list[str], list[profiles.Run]]:
+    """``(problem columns, solver columns, runs)``: every ok job's ``history.parquet``
+    (``rollouts``, ``best``) as a :class:`~activeslam.reporting.profiles.Run`; the jobs without
+    a usable history are named in ``notes``.
+    """
+    strata = problem_strata(ok, factors)
+    solvers = [f for f in solver_factors(factors) if f in ok]
+    runs, missing = [], []
     for _, row in ok.iterrows():
         hist_path = job_folder(row, sweep_dir) / "history.parquet"
         try:
@@ -543,41 +578,82 @@ def convergence_figure(
         if hist.empty:
             missing.append(str(row.get("job", "?")))
             continue
-        label = ", ".join(f"{_label(f)}={_level(row[f])}" for f in line_factors) or "all runs"
-        key = tuple(_level(row.get(c, "-")) for c in problems)
-        runs.setdefault((key, label), []).append(
-            (hist["rollouts"].to_numpy(float), hist["best"].to_numpy(float))
+        runs.append(
+            profiles.Run(
+                tuple(_level(row.get(c, "-")) for c in strata),
+                tuple(_level(row.get(c, "-")) for c in solvers),
+                _level(row.get("seed")),
+                hist["rollouts"].to_numpy(float),
+                hist["best"].to_numpy(float),
+            )
         )
     if missing:
         notes.append(
-            f"Convergence: no usable `history.parquet` for {len(missing)} ok job(s): "
+            f"Budget curves, rollouts-to-target and profiles: no usable `history.parquet` for "
+            f"{len(missing)} ok job(s), left out: "
             f"{', '.join(missing[:10])}{' ...' if len(missing) > 10 else ''}."
         )
-    if not runs:
+    return strata, solvers, runs
+
+
+def _where(columns: Sequence[str], key: Sequence[str]) -> str:
+    return ", ".join(f"{_label(c)} = {v}" for c, v in zip(columns, key, strict=True)) or "all"
+
+
+def _solver_label(columns: Sequence[str], key: Sequence[str]) -> str:
+    return ", ".join(f"{_label(c)}={v}" for c, v in zip(columns, key, strict=True)) or "all runs"
+
+
+def convergence_figure(
+    strata: list[str],
+    solvers: list[str],
+    runs: list[profiles.Run],
+    path: Path,
+    csv: Path | None = None,
+) -> Path | None:
+    """Budget curves: the mean best cost so far against rollouts with its 95% interval over
+    seeds (:func:`activeslam.reporting.compare.budget_curves`), one panel per problem, one line
+    per solver (the optimizer and its own factors), log-scaled rollouts; the numbers go to
+    ``csv`` (``curves.csv``: the problem columns, the solver columns other than the optimizer,
+    then :data:`activeslam.reporting.compare.CURVE_COLUMNS`).
+    """
+    import matplotlib.pyplot as plt
+
+    extra = [c for c in solvers if c != "optimizer"]
+    columns = [*strata, *extra, *cmp.CURVE_COLUMNS]
+    groups: dict[tuple[tuple[str, ...], tuple[str, ...]], list[Any]] = {}
+    for run in runs:
+        groups.setdefault((run.problem, run.solver), []).append((run.rollouts, run.best))
+    if not groups:
         if csv is not None:
-            pd.DataFrame(columns=[*problems, *cmp.CURVE_COLUMNS]).to_csv(csv, index=False)
+            pd.DataFrame(columns=columns).to_csv(csv, index=False)
         return None
-    keys = sorted({k for k, _ in runs})
-    labels = sorted({lb for _, lb in runs}, key=_sort_key)
+    keys = sorted({k for k, _ in groups})
+    labels = sorted({s for _, s in groups}, key=lambda s: [_sort_key(v) for v in s])
+    ncols = min(len(keys), PANELS_PER_ROW)
+    nrows = -(-len(keys) // ncols)
     fig, axes = plt.subplots(
-        1, len(keys), figsize=(6 * len(keys), 4.5), squeeze=False, layout="constrained"
+        nrows, ncols, figsize=(6 * ncols, 4.5 * nrows), squeeze=False, layout="constrained"
     )
+    for ax in axes.flat[len(keys) :]:
+        ax.set_visible(False)
     tables = []
-    for ax, key in zip(axes[0], keys, strict=True):
+    for ax, key in zip(axes.flat, keys, strict=False):
         positive = True
-        for i, label in enumerate(labels):
-            if (key, label) not in runs:
+        for i, solver in enumerate(labels):
+            if (key, solver) not in groups:
                 continue
-            curve = cmp.budget_curves(runs[key, label])
-            tables.append(curve.assign(label=label, **dict(zip(problems, key, strict=True))))
+            curve = cmp.budget_curves(groups[key, solver])
+            named = dict(zip(solvers, solver, strict=True))
+            tables.append(curve.assign(**dict(zip(strata, key, strict=True)), **named))
             color = PALETTE[i % len(PALETTE)]
-            n = len(runs[key, label])
+            n = len(groups[key, solver])
             ax.plot(
                 curve["rollouts"],
                 curve["mean_best"],
                 color=color,
                 lw=1.8,
-                label=f"{label} ({n} runs)",
+                label=f"{_solver_label(solvers, solver)} ({n} runs)",
             )
             if n > 1:
                 ax.fill_between(
@@ -594,9 +670,7 @@ def convergence_figure(
         if positive:
             ax.set_yscale("log")
         ax.set_xscale("log")
-        ax.set_title(
-            ", ".join(f"{c} = {v}" for c, v in zip(problems, key, strict=True)), fontsize=9
-        )
+        ax.set_title(_where(strata, key), fontsize=9)
         ax.set_xlabel("rollouts (log)")
         ax.set_ylabel("best planning cost so far" + (" (log)" if positive else ""))
         ax.grid(alpha=0.3, which="both")
@@ -604,10 +678,133 @@ def convergence_figure(
     fig.savefig(path, dpi=110)
     plt.close(fig)
     if csv is not None:
-        pd.concat(tables, ignore_index=True)[[*problems, *cmp.CURVE_COLUMNS]].to_csv(
-            csv, index=False
-        )
+        pd.concat(tables, ignore_index=True)[columns].to_csv(csv, index=False)
     return path
+
+
+def _ert_text(row: pd.Series) -> str:
+    """``ERT [low, high] (k/n reached)``."""
+    if row["reached"] == 0:
+        return f"not reached (0/{row['n']})"
+    text = _fmt(row["ert"])
+    if np.isfinite(row["ci_low"]):
+        text += f" [{_fmt(row['ci_low'])}, {_fmt(row['ci_high'])}]"
+    return text + f" ({row['reached']}/{row['n']} reached)"
+
+
+def targets_section(
+    strata: list[str], solvers: list[str], runs: list[profiles.Run], csv: Path
+) -> list[str]:
+    """Markdown lines: rollouts-to-target per problem and solver
+    (:func:`activeslam.reporting.profiles.rollouts_to_target`); the rows go to ``csv``.
+    """
+    table = profiles.rollouts_to_target(runs)
+    columns = [*strata, *solvers, *profiles.TARGET_COLUMNS]
+    if table.empty:
+        pd.DataFrame(columns=columns).to_csv(csv, index=False)
+        return ["No problem with a gap between its floor and its best known cost.", ""]
+    flat = table.drop(columns=["problem", "solver"])
+    flat[strata] = pd.DataFrame(table["problem"].tolist(), index=table.index)
+    flat[solvers] = pd.DataFrame(table["solver"].tolist(), index=table.index)
+    flat[columns].to_csv(csv, index=False)
+    md = []
+    for key, sub in table.groupby("problem", sort=True):
+        first = sub.iloc[0]
+        md += [
+            f"### {_where(strata, key)}",
+            "",
+            f"Floor {_fmt(first['floor'])} (the worst first history row), best known "
+            f"{_fmt(first['best_known'])}; targets: "
+            + ", ".join(
+                f"{t:.0%} of the gap = {_fmt(c)}"
+                for t, c in sub.groupby("target")["target_cost"].first().items()
+            )
+            + ".",
+            "",
+        ]
+        rows = []
+        for solver, by in sub.groupby("solver", sort=False):
+            cells = {t: _ert_text(r) for t, (_, r) in zip(by["target"], by.iterrows(), strict=True)}
+            rows.append(
+                [_solver_label(solvers, solver)] + [cells.get(t, "n/a") for t in profiles.TARGETS]
+            )
+        md += _table(
+            ["solver"]
+            + [f"rollouts to {t:.0%} of the gap: ERT [95% bootstrap]" for t in profiles.TARGETS],
+            rows,
+        ) + [""]
+    return md
+
+
+def profiles_figure(
+    solvers: list[str],
+    runs: list[profiles.Run],
+    path: Path,
+    csv: Path,
+) -> tuple[Path | None, str]:
+    """Data and performance profiles across the problems (a 2 x targets grid), the numbers in
+    ``csv`` (the solver columns, then :data:`activeslam.reporting.profiles.PROFILE_COLUMNS`).
+    Returns ``(figure or None, why there is none)``: profiles need two or more problems and
+    two or more solvers.
+    """
+    import matplotlib.pyplot as plt
+
+    table = profiles.profiles(runs)
+    problems = {r.problem for r in runs}
+    solver_keys = sorted({r.solver for r in runs}, key=lambda s: [_sort_key(v) for v in s])
+    why = ""
+    if len(problems) < 2:
+        why = f"the sweep has {len(problems)} problem(s) with a history; profiles need two or more"
+    elif len(solver_keys) < 2:
+        why = "one solver ran; profiles compare two or more"
+    elif table.empty:
+        why = "no problem has a gap between its floor and its best known cost"
+    if why:
+        pd.DataFrame(columns=[*solvers, *profiles.PROFILE_COLUMNS]).to_csv(csv, index=False)
+        return None, why
+    flat = table.drop(columns=["solver"])
+    flat[solvers] = pd.DataFrame(table["solver"].tolist(), index=table.index)
+    flat[[*solvers, *profiles.PROFILE_COLUMNS]].to_csv(csv, index=False)
+    targets = sorted(set(table["target"]))
+    fig, axes = plt.subplots(
+        2, len(targets), figsize=(5.5 * len(targets), 8), squeeze=False, layout="constrained"
+    )
+    for row, (name, xlabel) in enumerate(
+        (("data", "rollouts (log)"), ("performance", "ratio to the fastest, tau (log)"))
+    ):
+        for col, target in enumerate(targets):
+            ax = axes[row, col]
+            sub = table[(table["profile"] == name) & (table["target"] == target)]
+            for i, solver in enumerate(solver_keys):
+                line = sub[sub["solver"] == solver]
+                if line.empty:
+                    continue
+                ax.step(
+                    line["x"],
+                    line["fraction"],
+                    where="post",
+                    color=PALETTE[i % len(PALETTE)],
+                    lw=1.8,
+                    label=_solver_label(solvers, solver),
+                )
+            ax.set_xscale("log")
+            ax.set_ylim(-0.02, 1.02)
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(
+                "share of problems solved"
+                if name == "data"
+                else "share of problems within tau of the fastest"
+            )
+            ax.set_title(
+                f"{name} profile, target: {target:.0%} of the gap "
+                f"({int(sub['problems'].max()) if len(sub) else 0} problems)",
+                fontsize=9,
+            )
+            ax.grid(alpha=0.3, which="both")
+            ax.legend(fontsize=7, loc="upper left")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path, ""
 
 
 def overlay_figures(
@@ -675,6 +872,50 @@ def _slug(text: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in str(text))[:60]
 
 
+def left_out_section(
+    table: pd.DataFrame,
+    ok: pd.DataFrame,
+    metrics: list[str],
+    used: list[str],
+    histories: int,
+) -> list[str]:
+    """Markdown lines: which rows the report left out and why (not ok, non-finite values,
+    no history), which references the comparisons used and what each Holm correction covers.
+    """
+    counts = table["status"].value_counts()
+    bad = {k: int(v) for k, v in counts.items() if k != "ok"}
+    lines = [
+        "Jobs left out of every table: "
+        + (
+            ", ".join(f"{v} {k}" for k, v in sorted(bad.items())) + " (listed under Failures)"
+            if bad
+            else "none (every job is ok)"
+        )
+        + "."
+    ]
+    values = []
+    for metric in dict.fromkeys([*TABLE_METRICS, *metrics]):
+        if metric not in ok:
+            continue
+        x = pd.to_numeric(ok[metric], errors="coerce").astype(float)
+        n_inf, n_nan = int(np.isinf(x).sum()), int(np.isnan(x).sum())
+        if n_inf or n_nan:
+            parts = [f"{n_inf} inf"] * bool(n_inf) + [f"{n_nan} NaN or missing"] * bool(n_nan)
+            values.append(f"`{metric}` {' and '.join(parts)}")
+    lines.append(
+        "Non-finite values among the ok jobs, left out of the means, intervals and comparisons "
+        "(and counted where they are left out): " + ("; ".join(values) if values else "none") + "."
+    )
+    if not ok.empty:
+        lines.append(
+            f"Budget curves, rollouts-to-target and profiles: {histories} of {len(ok)} ok "
+            "job(s) with a usable history"
+            + (" (the others are named under Notes)." if histories < len(ok) else ".")
+        )
+    lines += used or ["No paired comparison (no factor with two levels)."]
+    return ["## What this report used and left out", ""] + [f"- {ln}" for ln in lines] + [""]
+
+
 def failures_section(table: pd.DataFrame) -> list[str]:
     """Markdown lines: one table row per job whose status is not ``ok`` (error and overrides)."""
     bad = table[table["status"] != "ok"]
@@ -703,8 +944,8 @@ def build_report(
     overlay: str | None = None,
     reference: str | None = None,
 ) -> Path:
-    """Write ``report.md``, ``comparisons.csv`` and ``report_figures/`` into ``out`` (default
-    ``sweep_dir``).
+    """Write ``report.md``, ``report.html``, the tables (:data:`TABLES`) and
+    ``report_figures/`` into ``out`` (default ``sweep_dir``).
 
     Args:
         factors: comma-separated columns to compare (default: detected).
@@ -753,11 +994,12 @@ def build_report(
         if final_fig.exists():
             shutil.rmtree(final_fig)
         os.replace(tmp / FIGURES, final_fig)
-        os.replace(tmp / COMPARISONS, out / COMPARISONS)
-        if (tmp / CURVES).exists():
-            os.replace(tmp / CURVES, out / CURVES)
-        elif (out / CURVES).exists():
-            (out / CURVES).unlink()  # a stale table of an earlier report
+        for name in TABLES:
+            if (tmp / name).exists():
+                os.replace(tmp / name, out / name)
+            elif (out / name).exists():
+                (out / name).unlink()  # a stale table of an earlier report
+        os.replace(tmp / HTML, out / HTML)
         os.replace(tmp / "report.md", out / "report.md")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -842,6 +1084,7 @@ def _write(
         "",
     ]
 
+    honesty = len(md)  # the section on what was left out goes here, once it is known
     md += ["## Factor tables", ""]
     if ok.empty:
         md += ["No job finished with status `ok`: there is nothing to tabulate.", ""]
@@ -887,8 +1130,12 @@ def _write(
     md += (nees_section(ok, factors) if not ok.empty else ["No ok rows."]) + [""]
 
     md += ["## Paired comparisons against the reference", ""]
-    md += comparisons_section(ok, factors, metrics, references, tmp / COMPARISONS)
+    used: list[str] = []
+    md += comparisons_section(ok, factors, metrics, references, tmp / COMPARISONS, used)
 
+    strata, solvers, runs = (
+        read_histories(ok, factors, sweep_dir, notes) if not ok.empty else ([], [], [])
+    )
     md += [
         "## Convergence",
         "",
@@ -896,21 +1143,65 @@ def _write(
             "Best planning cost found so far (the optimizer's own, deterministic belief "
             "rollout) against the rollouts spent, one panel per problem: the mean over seeds "
             "(line) and its 95% Student-t interval (band) on a common log-spaced grid of "
-            "rollout counts; jobs of the other factors' levels are drawn as separate lines. A "
-            "job's value comes from its history rows only (the best of the rows up to that "
-            "count; held after its last row, never a value from after it). The numbers are in "
+            "rollout counts; one line per optimizer (and level of its own settings). A job's "
+            "value comes from its history rows only (the best of the rows up to that count; "
+            "held after its last row, never a value from after it). The numbers are in "
             "`curves.csv`."
         ),
         "",
     ]
-    conv = (
-        convergence_figure(ok, factors, fig_dir / "convergence.png", notes, sweep_dir, tmp / CURVES)
-        if not ok.empty
-        else None
-    )
+    conv = convergence_figure(strata, solvers, runs, fig_dir / "convergence.png", tmp / CURVES)
     md += (
         [f"![convergence]({FIGURES}/convergence.png)"] if conv else ["No job history to draw."]
     ) + [""]
+
+    md += [
+        "## Rollouts to target",
+        "",
+        (
+            "Per problem, the gap runs from the *floor* (the worst `best` of the problem's "
+            "first history rows: the start plan's cost whenever a run's first row did not "
+            "improve on it) to the *best known* cost (the lowest `best` any run of the "
+            "problem reached). A run reaches a target, 50% or 90% of the gap closed, at its "
+            "first history row at or below it. ERT (expected running time, as COCO/BBOB): "
+            "the rollouts of every run until it reached the target or stopped, over the runs "
+            "that reached it (`inf` when none did), with a 95% percentile bootstrap interval "
+            f"over the seeds ({profiles.BOOTSTRAP} resamples). The numbers are in "
+            f"`{TARGETS_CSV}`."
+        ),
+        "",
+    ]
+    md += (
+        targets_section(strata, solvers, runs, tmp / TARGETS_CSV)
+        if runs
+        else [
+            "No job history.",
+            "",
+        ]
+    )
+    if not runs:
+        pd.DataFrame(columns=[*strata, *solvers, *profiles.TARGET_COLUMNS]).to_csv(
+            tmp / TARGETS_CSV, index=False
+        )
+
+    md += [
+        "## Data and performance profiles",
+        "",
+        (
+            "Across the problems, each weighed alike (the only pooled view in this report, "
+            "normalised by each problem's gap). Data profile (More & Wild 2009): the share of "
+            "problems an optimizer solves to the target (50% or 90% of the gap closed) within "
+            "a budget of rollouts; a problem counts by the share of its seeds that reach it. "
+            "Performance profile (Dolan & More 2002): on each problem and seed, the rollouts "
+            "to the target over the fastest optimizer's; the share of them within a ratio "
+            "tau (at tau = 1: how often it was the fastest; at large tau: how often it "
+            "reached the target at all). The numbers are in "
+            f"`{PROFILES}`."
+        ),
+        "",
+    ]
+    prof, why = profiles_figure(solvers, runs, fig_dir / "profiles.png", tmp / PROFILES)
+    md += ([f"![profiles]({FIGURES}/profiles.png)"] if prof else [f"No profiles: {why}."]) + [""]
 
     md += ["## Plan overlays", ""]
     if overlay is None:
@@ -935,18 +1226,22 @@ def _write(
     if not overlays:
         md += ["No trajectory to draw.", ""]
 
+    md[honesty:honesty] = left_out_section(table, ok, metrics, used, len(runs))
     md += ["## Failures", ""] + failures_section(table) + [""]
     if notes:
         md += ["## Notes", ""] + [f"- {n}" for n in notes] + [""]
-    (tmp / "report.md").write_text("\n".join(md))
+    text = "\n".join(md)
+    (tmp / "report.md").write_text(text)
+    (tmp / HTML).write_text(markdown_to_html(text, tmp, f"Sweep report: {sweep_dir}"))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """The command line ``python -m activeslam.report DIR``; returns the exit status."""
     parser = argparse.ArgumentParser(
         prog="python -m activeslam.report",
-        description="Write report.md (factor tables with 95% intervals over seeds, paired "
-        "comparisons, convergence curves, plan overlays, failures) for a sweep.",
+        description="Write report.md and report.html (factor tables with 95% intervals over "
+        "seeds, paired comparisons against a reference, budget curves, rollouts-to-target, data "
+        "and performance profiles, plan overlays, failures) and their csv tables for a sweep.",
     )
     parser.add_argument("dir", metavar="DIR", help="sweep folder (results.parquet or job folders)")
     parser.add_argument(
