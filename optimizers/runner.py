@@ -212,10 +212,10 @@ class _Books:
         (NaN: none).
         """
         done = batch[~np.isnan(batch)]
-        values = (self.rollouts, self.elapsed(), self.best_cost)
-        values += (
-            (float(done.min()), float(np.isfinite(done).mean())) if done.size else (np.nan,) * 2
+        batch_best, feasible = (
+            (float(done.min()), float(np.isfinite(done).mean())) if done.size else (np.nan, np.nan)
         )
+        values = (self.rollouts, self.elapsed(), self.best_cost, batch_best, feasible)
         return dict(zip(HISTORY_COLUMNS[1:], values, strict=True))
 
     def close(self) -> None:
