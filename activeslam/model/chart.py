@@ -65,7 +65,14 @@ def end_point_jacobian(scenario: Any, mean: np.ndarray, std: np.ndarray) -> np.n
     """``A = d p_end / d z`` at ``mean`` (``(2R, m)``, ``z = (theta - mean) / std``)."""
     m = mean.size
     steps = JACOBIAN_STEP * np.diag(std)
-    ends = scenario.final_positions(np.vstack([mean + steps, mean - steps])).reshape(2 * m, -1)
+    plus, minus = mean + steps, mean - steps
+    lower, upper = getattr(scenario, "plan_bounds", lambda: (None, None))()
+    if lower is not None and (np.any(plus > upper) or np.any(minus < lower)):
+        # a plan on the box (a warm start's duration fraction at 0 or 1): one-sided there
+        plus, minus = np.clip(plus, lower, upper), np.clip(minus, lower, upper)
+        ends = scenario.final_positions(np.vstack([plus, minus])).reshape(2 * m, -1)
+        return ((ends[:m] - ends[m:]) / (np.diag(plus - minus) / std)[:, None]).T
+    ends = scenario.final_positions(np.vstack([plus, minus])).reshape(2 * m, -1)
     return ((ends[:m] - ends[m:]) / (2 * JACOBIAN_STEP)).T
 
 

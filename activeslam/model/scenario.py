@@ -425,9 +425,10 @@ class Scenario:
         )
         return np.stack([px, py], axis=-1)
 
-    def initial_covariance(self) -> np.ndarray:
+    def initial_covariance(self, centre: np.ndarray | None = None) -> np.ndarray:
         """``(m, m)`` covariance of the Gaussian every sampling optimizer starts from (around
-        :meth:`initial_distribution`'s mean), shaped by the plan's kinematics.
+        :meth:`initial_distribution`'s mean, or around the plan ``centre (m,)``: a warm start),
+        shaped by the plan's kinematics.
 
         Why. The goal term is the squared end-point error, and the end point is very sensitive
         to the early accelerations: the heading integrates omega and the position integrates the
@@ -470,6 +471,7 @@ class Scenario:
         with, from the same start). ``endpoint_init_std: null`` returns ``diag(std^2)``.
         """
         mean, std = self.initial_distribution()
+        mean = mean if centre is None else np.asarray(centre, float)
         if self.endpoint_init_std is None:
             return np.diag(std**2)
         m = mean.size
@@ -490,11 +492,13 @@ class Scenario:
         cz = 0.5 * (cz + cz.T)
         return std[:, None] * cz * std[None, :]
 
-    def endpoint_chart(self) -> EndPointChart | None:
+    def endpoint_chart(self, centre: np.ndarray | None = None) -> EndPointChart | None:
         """The :class:`activeslam.model.chart.EndPointChart` the samplers draw in (``None`` when
-        ``endpoint_init_std`` is null: the plain plan coordinates).
+        ``endpoint_init_std`` is null: the plain plan coordinates), with its origin at
+        :meth:`initial_distribution`'s mean or at the plan ``centre (m,)``.
         """
         if self.endpoint_init_std is None:
             return None
         mean, std = self.initial_distribution()
+        mean = mean if centre is None else np.asarray(centre, float)
         return EndPointChart(self, mean, std, *self.plan_bounds())

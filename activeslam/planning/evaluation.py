@@ -49,6 +49,15 @@ def evaluate_plan(
     rng = np.random.default_rng(seed)
     thetas = np.repeat(np.asarray(theta, float)[None], runs, axis=0)
     batch = problem.simulate(thetas, rng, record=True)
+    return evaluation_metrics(problem, batch), batch
+
+
+def evaluation_metrics(problem: PlanningProblem, batch: RolloutBatch) -> dict[str, float | int]:
+    """The metrics of executed runs ``batch`` (one row per run; see the module docstring),
+    scored by ``problem``'s cost: the open loop's runs or the closed loop's
+    (:mod:`activeslam.planning.closed_loop`).
+    """
+    runs = batch.K
     sc, system = problem.scenario, problem.scenario.system
     terms = problem.score(batch, margin=0.0)  # the safety circle itself, not the planning margin
     R = sc.n_robots
@@ -88,4 +97,4 @@ def evaluate_plan(
         "min_obstacle_clearance": (float(np.min(clearance)) if sc.obstacle_list else float("nan")),
         "evaluation_runs": int(runs),
     }
-    return metrics, batch
+    return metrics

@@ -16,6 +16,7 @@ from typing import cast
 
 import numpy as np
 
+from activeslam.core.types import Belief
 from activeslam.estimators.base import Estimator
 from activeslam.model.scenario import Scenario
 from activeslam.planning.costs import (
@@ -51,6 +52,14 @@ class PlanningProblem:
         device: where ``backend="torch"`` computes, ``"cpu"`` (default) or ``"cuda"``
             (:func:`activeslam.rollout.simulate.check_device`: a CUDA device without CUDA is an
             error).
+        initial_belief: ``None`` (default): rollouts start at the scenario's initial state
+            with its prior covariance. Else a belief ``mean (1, n)``, ``cov (1, n, n)`` the
+            rollouts start from instead (a replan from the filter's current estimate,
+            :mod:`activeslam.planning.closed_loop`).
+        start_plan: ``None`` (default): the samplers start around the scenario's mean plan.
+            Else a plan ``(m,)`` the search space is centred at (its origin), so that every
+            optimizer starts there: a warm start.
+        first_step: the step of the sensor's clock the rollouts begin at (default 0).
     """
 
     scenario: Scenario
@@ -60,6 +69,9 @@ class PlanningProblem:
     chunk_size: int = 256
     backend: str = "auto"
     device: str = "cpu"
+    initial_belief: Belief | None = None
+    start_plan: np.ndarray | None = None
+    first_step: int = 0
 
     def __post_init__(self) -> None:
         # refused here, when the run is built, not at its first rollout
@@ -68,12 +80,20 @@ class PlanningProblem:
         self.controls_map = self.scenario.controls_map()
         self.lower, self.upper = self.scenario.plan_bounds()
         self.init_mean, self.init_std = self.scenario.initial_distribution()
+        if self.start_plan is not None:
+            start = np.asarray(self.start_plan, dtype=float)
+            if start.shape != self.init_mean.shape:
+                raise ValueError(
+                    f"start_plan: expected shape {self.init_mean.shape}, got {start.shape}"
+                )
+            self.init_mean = np.clip(start, self.lower, self.upper)
         # the samplers' start distribution N(init_mean, init_cov), shaped by the kinematics
         # (Scenario.initial_covariance); init_std stays the per-parameter scale (the units in
         # which gradient methods and the trust region measure a step)
-        self.init_cov = self.scenario.initial_covariance()
+        centre = None if self.start_plan is None else self.init_mean  # a warm start's plan
+        self.init_cov = self.scenario.initial_covariance(centre)
         # ... drawn in end-point coordinates (activeslam/model/chart.py; None: the plan coordinates)
-        self.chart = self.scenario.endpoint_chart()
+        self.chart = self.scenario.endpoint_chart(centre)
         # the standardized space every optimizer searches (activeslam/planning/space.py)
         self.space = SearchSpace.of(
             self.init_mean,
@@ -135,12 +155,14 @@ class PlanningProblem:
     ) -> RolloutBatch:
         """Roll out plans ``thetas (K, m)`` (not counted in the budget)."""
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
-        sc = self.scenario
+        sc, start = self.scenario, self.initial_belief
+        x0 = sc.true_initial_state() if start is None else start.mean[0]
+        prior_cov = sc.prior_cov() if start is None else start.cov[0]
         return simulate(
             sc.system,
             self.estimator,
-            sc.true_initial_state(),
-            sc.prior_cov(),
+            x0,
+            prior_cov,
             self.controls_map.controls(thetas),
             rng,
             sc.obstacle_list,
@@ -149,6 +171,7 @@ class PlanningProblem:
             # reference records it; the kernel records by itself
             backend="numpy" if record and self.backend == "torch" else self.backend,
             device="cpu" if record else self.device,
+            first_step=self.first_step,
         )
 
     def score(self, batch: RolloutBatch, margin: float | None = None) -> CostTerms:

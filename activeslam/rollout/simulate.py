@@ -93,6 +93,8 @@ def simulate(
     record: bool = False,
     backend: str = "auto",
     device: str = "cpu",
+    initial_belief: Belief | None = None,
+    first_step: int = 0,
 ) -> RolloutBatch:
     """Roll out K control sequences.
 
@@ -108,6 +110,13 @@ def simulate(
         backend: ``"auto"``, ``"numpy"``, ``"numba"`` or ``"torch"`` (see the module docstring).
         device: where ``backend="torch"`` computes (``"cpu"``, ``"cuda"``, ``"cuda:1"``...);
             the other backends run on ``"cpu"`` only (:func:`check_device`).
+        initial_belief: ``None`` (default): the belief starts at the prior above (drawn around
+            ``x0`` in the noisy mode). Else the filter's belief ``mean (K, n)``, ``cov (K, n,
+            n)`` at the first step, used as it is (no prior draw), with ``x0`` the true state
+            ``(n,)`` or ``(K, n)`` and ``prior_cov`` unused: a rollout that continues an
+            execution (:mod:`activeslam.planning.closed_loop`).
+        first_step: the index of the first step on the sensor's clock, so that a continued
+            rollout senses at the same steps as the whole one (default 0).
     """
     controls = np.asarray(controls, dtype=float)
     if controls.ndim != 4 or controls.shape[2:] != (system.n_robots, 2):
@@ -126,10 +135,14 @@ def simulate(
         use_kernel = False
     K, N = controls.shape[:2]
     R = system.n_robots
-    sense = system.sensing_steps(N)
-    prior = Belief.tile(x0, prior_cov, K)
-    truth = prior.mean.copy()
-    if rng is not None:
+    sense = system.sensing_steps(first_step + N)[first_step:]
+    if initial_belief is not None:
+        prior = initial_belief
+        truth = np.array(np.broadcast_to(np.asarray(x0, dtype=float), prior.mean.shape))
+    else:
+        prior = Belief.tile(x0, prior_cov, K)
+        truth = prior.mean.copy()
+    if rng is not None and initial_belief is None:
         root = psd_sqrt(prior.cov[0], method="eigh")  # a square root allowing zero variances
         prior = Belief(truth + rng.standard_normal((K, system.n)) @ root.T, prior.cov)
     if use_kernel:
