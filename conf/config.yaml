@@ -5,6 +5,7 @@ defaults:
   - estimator: joseph_ekf
   - cost: terminal_trace
   - optimizer: cem
+  - execution: open_loop   # or execution=closed_loop: replan from the belief while executing
   - _self_
   - experiment: null    # a preset from conf/experiment/, e.g. experiment=fig1_trace
   - profile: paper      # paper scale, or profile=reduced (dt = 0.25, fewer evaluation runs);

@@ -42,7 +42,8 @@ from activeslam.experiments import markers, sweep
 from activeslam.experiments.registry import CONF_DIR, instantiate_option
 from activeslam.model.scenario import Scenario
 from activeslam.optimizers.runner import minimize
-from activeslam.planning.evaluation import evaluate_plan, evaluation_seed
+from activeslam.planning.closed_loop import Execution, Replanner, execute
+from activeslam.planning.evaluation import evaluate_plan, evaluation_metrics, evaluation_seed
 from activeslam.planning.problem import PlanningProblem
 from activeslam.reporting.results import GROUPS, make_row, write_row
 from activeslam.rollout.simulate import nominal_poses
@@ -151,7 +152,13 @@ def run(
     checked = check_keys(
         cfg, "evaluation.runs", "evaluation.seed", "output.figures", "output.sampled_trajectories"
     )
+    execution = Execution.from_config(
+        cast(dict[str, Any] | None, OmegaConf.to_container(cfg.execution, resolve=True))
+        if cfg.get("execution") is not None
+        else None
+    )
     scenario, problem, optimizer, built = build(cfg)
+    replan_steps = execution.replan_steps(scenario)  # a bad replan_every_s fails before compute
     runs, eval_seed = checked["evaluation.runs"], checked["evaluation.seed"]
     choices = _choices(cfg, built)
     plain_cfg = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))
@@ -176,10 +183,25 @@ def run(
             rollouts=result.rollouts,
         )
         raise KeyboardInterrupt
-    metrics, batch = evaluate_plan(
-        problem, result.theta, runs, evaluation_seed(eval_seed, int(cfg.seed))
-    )
+    noise_seed = evaluation_seed(eval_seed, int(cfg.seed))
+    if execution.closed:
+        assert execution.replan_rollouts is not None  # Execution checks it in closed loop
+        replanner = Replanner(problem, _replan_planner(cfg), execution.replan_rollouts)
+        loop = execute(
+            problem, result.theta, runs, noise_seed, replanner, replan_steps, int(cfg.seed)
+        )
+        batch = loop.batch
+        metrics = evaluation_metrics(problem, batch)
+        replans, replan_rollouts, replan_s = loop.replans, loop.rollouts, loop.seconds
+    else:
+        metrics, batch = evaluate_plan(problem, result.theta, runs, noise_seed)
+        replans, replan_rollouts, replan_s = 0, 0, 0.0
     row_metrics: dict[str, Any] = dict(metrics)
+    row_metrics.update(
+        replans=replans,
+        rollouts_total=result.rollouts + replan_rollouts,
+        compute_s=result.wall_time_s + replan_s,
+    )
     row_metrics.update(
         plan_cost=result.cost,
         rollouts=result.rollouts,
@@ -198,6 +220,21 @@ def run(
     if verbose:
         _print_summary(row, paths, time.perf_counter() - t0)
     return row
+
+
+def _replan_planner(cfg: DictConfig):
+    """One replan: a fresh optimizer of the run's config, through the one runner, on
+    ``max_rollouts`` (the optimizer's own limits still apply); Ctrl-C stops the run.
+    """
+
+    def plan(problem: PlanningProblem, rng: np.random.Generator, max_rollouts: int):
+        optimizer = _instantiate(cfg, "optimizer")
+        result = minimize(optimizer, problem, rng, budget={"max_rollouts": max_rollouts})
+        if result.status == "interrupted":
+            raise KeyboardInterrupt
+        return result.theta, result.rollouts
+
+    return plan
 
 
 def _write_artifacts(out_dir, cfg, scenario, problem, result, batch, choices) -> dict:
@@ -306,6 +343,9 @@ def _print_summary(row: dict, paths: dict, elapsed: float):
         "iterations",
         "wall_time_s",
         "optimizer_status",
+        "replans",
+        "rollouts_total",
+        "compute_s",
     ]
     table = pd.Series({k: row.get(k) for k in keys}, name="value").to_frame()
     print(f"\nResult (Monte Carlo evaluation of the best plan, {row.get('evaluation_runs')} runs):")

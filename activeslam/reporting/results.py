@@ -51,6 +51,9 @@ METRIC_COLUMNS = (
     "iterations",
     "wall_time_s",
     "optimizer_status",
+    "replans",
+    "rollouts_total",
+    "compute_s",
 )
 
 #: identity columns every row has (set by the app; empty outside it)
