@@ -44,9 +44,21 @@ DEFAULT_BUDGET = {"paper": 3000, "reduced": 1000}
 REFERENCE_FACTOR = 10
 
 #: the optimizers compared at equal budget (``random`` is the floor; ``cem_paper`` the paper's
-#: plain cross-entropy; ``torch_adam`` the batched gradient planner on autograd; an option without
+#: plain cross-entropy; ``icem``, ``cmaes`` and ``chain`` (cem then casadi) the sample-efficient
+#: planners of issue 19; ``torch_adam`` the batched gradient planner on autograd; an option without
 #: a YAML on this checkout is skipped with a note) and those run at the reference budget
-COMPARED_OPTIMIZERS = ("cem", "cem_paper", "pi2", "casadi", "scp", "torch_adam", "random")
+COMPARED_OPTIMIZERS = (
+    "cem",
+    "cem_paper",
+    "pi2",
+    "icem",
+    "cmaes",
+    "chain",
+    "casadi",
+    "scp",
+    "torch_adam",
+    "random",
+)
 REFERENCE_OPTIMIZERS = ("cem", "pi2", "casadi", "scp")
 
 #: the trace-weighted preset of each paper scenario: the cost and optimizer comparisons run on these
