@@ -35,6 +35,7 @@ SLOW_MODULES = {
     "test_claims.py": "the paper study's claims on real runs",
     "test_casadi_warnings.py": "a CasADi run in a subprocess",
     "test_casadi_opt.py": "IPOPT runs on the CasADi graph",
+    "test_gradients.py": "CasADi and torch gradients against finite differences on a preset",
 }
 #: options whose parametrisations of the conformance suites are slow: the gradient methods build
 #: a CasADi graph (or a torch rollout) per run; the quick tier checks the samplers
