@@ -426,3 +426,28 @@ def test_end_to_end_tiny_fig8_10(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(study_run, "code_version", lambda: "commit-b")
     assert study_run.main(args) == 1
     assert "other code" in capsys.readouterr().err
+
+
+def test_tuned_values_run_beside_the_defaults(tmp_path):
+    """``--tuned``: each compared option named in a tuned.yaml gets a ``<option>_tuned`` sweep
+    at the same budget with its values, and the config it composes carries them.
+    """
+    path = tmp_path / "tuned.yaml"
+    path.write_text("cem:\n  population: 20\n  rho: 0.2\nnot_compared:\n  x: 1\n")
+    tuned = E.read_tuned(path)
+    opt = E.plan_sweeps(
+        "optimizers",
+        "reduced",
+        range(2),
+        budget=300,
+        optimizers=["cem", "random"],
+        reference_optimizers=[],
+        presets=["fig1_trace"],
+        tuned=tuned,
+    )
+    assert {s.variant for s in opt} == {"cem", "random", "cem_tuned"}
+    sweep = next(s for s in opt if s.variant == "cem_tuned")
+    cfg = E.compose_config(sweep.override_list())
+    assert (cfg.optimizer.population, cfg.optimizer.rho, sweep.budget) == (20, 0.2, 300)
+    with pytest.raises(ValueError, match="--tuned"):
+        E.read_tuned(tmp_path / "missing.yaml")

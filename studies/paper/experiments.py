@@ -288,9 +288,12 @@ def plan_sweeps(
     reference_optimizers=REFERENCE_OPTIMIZERS,
     extra: dict | None = None,
     presets=None,
+    tuned: dict | None = None,
 ) -> list[Sweep]:
     """The sweeps of one experiment. ``extra``: overrides applied to every job, last;
-    ``presets``: run only these of the experiment's presets (``None``: all).
+    ``presets``: run only these of the experiment's presets (``None``: all); ``tuned``: the
+    optimizer comparison also runs each compared option it names with those values (variant
+    ``<option>_tuned``; :func:`read_tuned`).
     """
     if name not in EXPERIMENTS:
         raise ValueError(
@@ -352,7 +355,34 @@ def plan_sweeps(
                         b,
                         factor,
                     )
+            for option, values in (tuned or {}).items():
+                if option not in have or option not in optimizers:
+                    continue
+                add(
+                    preset,
+                    f"{option}_tuned",
+                    {
+                        **retarget(preset, "optimizer", option),
+                        **budget_overrides(preset, option, budget),
+                        **{f"optimizer.{k}": v for k, v in values.items()},
+                    },
+                    budget,
+                    1,
+                    ["tuned values: studies/tuning/run.py"],
+                )
     return sweeps
+
+
+def read_tuned(path: Path | str) -> dict:
+    """``{option: {key: value}}`` from a ``tuned.yaml`` of ``studies/tuning/run.py``; an error
+    naming ``--tuned`` when it is not that.
+    """
+    if not Path(path).is_file():
+        raise ValueError(f"--tuned: no such file: {path}")
+    data = OmegaConf.to_container(OmegaConf.load(path))
+    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
+        raise ValueError(f"--tuned: expected a mapping of option -> {{key: value}}, got {path}")
+    return data
 
 
 def missing_optimizers(optimizers) -> list[str]:

@@ -216,6 +216,13 @@ def main(argv=None) -> int:
         "applied last, e.g. --set 'evaluation.runs=20 optimizer.population=50'",
     )
     ap.add_argument(
+        "--tuned",
+        type=Path,
+        default=None,
+        help="a tuned.yaml of studies/tuning/run.py: the optimizer comparison also runs each "
+        "optimizer it names with its tuned values (variant <option>_tuned), beside the defaults",
+    )
+    ap.add_argument(
         "--force", action="store_true", help="delete and rerun sweep folders that exist"
     )
     args = ap.parse_args(argv)
@@ -248,7 +255,15 @@ def main(argv=None) -> int:
             if presets is not None and len(names) > 1:  # each experiment takes its own presets
                 chosen = [p for p in presets if p in E.EXPERIMENTS[name].presets]
             sweeps += E.plan_sweeps(
-                name, args.profile, seeds, args.budget, optimizers, references, extra, chosen
+                name,
+                args.profile,
+                seeds,
+                args.budget,
+                optimizers,
+                references,
+                extra,
+                chosen,
+                E.read_tuned(args.tuned) if args.tuned else None,
             )
             if E.EXPERIMENTS[name].kind == "optimizers":
                 gone = E.missing_optimizers(optimizers + references)

@@ -1,0 +1,1 @@
+"""Equal-budget tuning of the samplers' own hyperparameters (``run.py``, ``grids.yaml``)."""
