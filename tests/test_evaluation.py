@@ -11,6 +11,7 @@ in the test from the definitions in ``docs/results.md``, never by the code under
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from types import SimpleNamespace
 
@@ -20,7 +21,7 @@ import pytest
 from activeslam.core.types import Belief, CostTerms
 from activeslam.planning.evaluation import evaluate_plan
 from activeslam.planning.problem import PlanningProblem
-from activeslam.rollout.batch import RolloutBatch
+from activeslam.rollout.batch import Recording, RolloutBatch
 
 #: every key evaluate_plan returns; a new metric must get a check here
 METRICS = {
@@ -33,6 +34,7 @@ METRICS = {
     "final_goal_error",
     "final_trace",
     "final_position_rmse",
+    "ate",
     "nees",
     "nees_dof",
     "landmark_sightings",
@@ -71,7 +73,38 @@ VAR = np.array(
 )
 
 
-def hand_batch(min_clearance=(2.0, 0.75), sensing_steps=10, mutual=(3, 6)) -> RolloutBatch:
+# a recording of 3 steps (t_0..t_2) of the two runs: true paths, and estimates off by (dx, dy)
+# per run, step and robot, chosen with position errors of length 0, 5 (3-4-5) and 1 (and one 13,
+# 5-12-13) so that the ATE's RMSE differs from a mean of distances; the heading errors (1.0) and
+# the path itself must not enter it
+PATH = np.arange(2 * 3 * R * 3, dtype=float).reshape(2, 3, R, 3) / 7.0
+OFFSET = np.array(
+    [
+        [[[0.0, 0.0], [3.0, 4.0]], [[1.0, 0.0], [0.0, -1.0]], [[-3.0, 4.0], [0.0, 1.0]]],
+        [[[5.0, 12.0], [0.0, 0.0]], [[0.0, 0.0], [-1.0, 0.0]], [[4.0, -3.0], [1.0, 0.0]]],
+    ]
+)  # (runs, steps, robots, 2): squared lengths 0 25 1 1 25 1 / 169 0 0 1 25 1, sum 249 over 12
+ATE = math.sqrt(249.0 / 12.0)
+
+
+def hand_recording(offset=OFFSET) -> Recording:
+    est = PATH.copy()
+    est[..., :2] += offset
+    est[..., 2] += 1.0
+    K, steps = PATH.shape[:2]
+    return Recording(
+        PATH.copy(),
+        est,
+        np.ones_like(PATH),
+        np.ones((K, steps)),
+        np.zeros((K, steps, 1), bool),
+        np.zeros((K, L, 2)),
+    )
+
+
+def hand_batch(
+    min_clearance=(2.0, 0.75), sensing_steps=10, mutual=(3, 6), recording=None
+) -> RolloutBatch:
     cov = np.stack([np.diag(v) for v in VAR])
     K = TRUE.shape[0]
     return RolloutBatch(
@@ -85,6 +118,7 @@ def hand_batch(min_clearance=(2.0, 0.75), sensing_steps=10, mutual=(3, 6)) -> Ro
         min_clearance=np.asarray(min_clearance, float),
         horizon_steps=20,
         sensing_steps=sensing_steps,
+        recording=hand_recording() if recording is None else recording,
     )
 
 
@@ -147,6 +181,8 @@ def test_every_metric_equals_its_definition_on_a_hand_made_batch():
         "final_trace": (10.55 + 17.25) / 2,
         # sqrt of the mean squared position error over runs and robots: sqrt((1 + 1 + 1 + 49) / 4)
         "final_position_rmse": math.sqrt(13.0),
+        # the RMSE over runs, steps and robots of the recorded position errors (OFFSET)
+        "ate": ATE,
         "nees_dof": 8,
         "landmark_sightings": 6.5,
         "robot_sightings": 3.5,
@@ -213,3 +249,20 @@ def test_one_robot_has_no_mutual_visibility_and_its_own_rmse():
     assert metrics["final_position_rmse"] == pytest.approx(1.0)
     # its goal distances: 3 and 5
     assert metrics["final_goal_error"] == pytest.approx(4.0)
+
+
+@pytest.mark.parametrize(("dx", "dy"), [(0.3, -0.4), (0.0, 2.0), (-1.5, 0.0)])
+def test_an_estimate_offset_by_a_constant_has_that_offset_as_its_ate(dx, dy):
+    """Every estimated position off the true one by ``(dx, dy)`` at every step, run and robot
+    (the headings off too, which the ATE ignores): the ATE is ``|(dx, dy)|``.
+    """
+    offset = np.broadcast_to([dx, dy], OFFSET.shape)
+    problem = HandProblem(hand_batch(recording=hand_recording(offset)))
+    metrics, _ = evaluate_plan(problem, np.zeros(3), runs=2, seed=0)
+    assert metrics["ate"] == pytest.approx(math.hypot(dx, dy), rel=1e-12)
+
+
+def test_a_batch_without_a_recording_has_no_ate():
+    batch = dataclasses.replace(hand_batch(), recording=None)
+    metrics, _ = evaluate_plan(HandProblem(batch), np.zeros(3), runs=2, seed=0)
+    assert math.isnan(metrics["ate"])

@@ -333,6 +333,7 @@ def _print_summary(row: dict, paths: dict, elapsed: float):
         "final_goal_error",
         "final_trace",
         "final_position_rmse",
+        "ate",
         "nees",
         "landmark_sightings",
         "robot_sightings",

@@ -12,8 +12,11 @@ plan would report the same number S times.) The metrics are the result table's
 are over all runs: ``final_goal_error`` is the mean over
 runs and robots of the terminal distance to the target; ``final_trace`` the mean terminal
 ``trace(Sigma_T)``; ``final_position_rmse`` the RMSE of the estimated robot positions at ``T``
-over runs and robots; ``nees`` the mean over runs of the full-state NEES at ``T`` (its
-expectation is ``n`` for a consistent filter, reported with ``nees_dof``); sightings are per run;
+over runs and robots; ``ate`` the absolute trajectory error, the RMSE of the estimated robot
+positions against the true ones over every recorded step ``t_0 .. t_N``, runs and robots
+(:func:`absolute_trajectory_error`; NaN for a batch without a recording); ``nees`` the mean
+over runs of the full-state NEES at ``T`` (its expectation is ``n`` for a consistent filter,
+reported with ``nees_dof``); sightings are per run;
 ``mutual_visibility_fraction`` is the share of *sensing* steps (those with a sensor tick) in
 which some pair of robots sees each other; a run that enters a safety circle costs ``inf`` in
 the planning problem's scoring, so it is left out of the cost means and counted instead
@@ -36,6 +39,23 @@ def evaluation_seed(evaluation_seed: int, seed: int) -> tuple[int, int]:
     (a ``SeedSequence`` entropy pool, so nearby pairs give unrelated streams).
     """
     return (int(evaluation_seed), int(seed))
+
+
+def absolute_trajectory_error(true_poses: np.ndarray, est_poses: np.ndarray) -> float:
+    """The absolute trajectory error (ATE) of the robots' estimated paths, metres.
+
+    ``ATE = sqrt(mean_{i,k,r} |p_est[i,k,r] - p_true[i,k,r]|^2)``: the RMSE of the estimated
+    position ``(x, y)`` against the true one over runs ``i``, time steps ``k = 0..N`` and robots
+    ``r``: the ATE of the TUM RGB-D benchmark (Sturm et al., IROS 2012) that active-SLAM papers
+    report, without its alignment step: estimate and truth share the world frame (the prior is
+    anchored at the known start), so no rigid transform is fitted away.
+
+    Args:
+        true_poses: ``(K, N+1, R, 3)`` true poses ``(x, y, heading)``.
+        est_poses: ``(K, N+1, R, 3)`` the filter's estimates at the same steps.
+    """
+    diff = np.asarray(est_poses, float)[..., :2] - np.asarray(true_poses, float)[..., :2]
+    return float(np.sqrt(np.mean(np.sum(diff**2, axis=-1))))
 
 
 def evaluate_plan(
@@ -84,6 +104,11 @@ def evaluation_metrics(problem: PlanningProblem, batch: RolloutBatch) -> dict[st
         "final_goal_error": float(goal_dist.mean()),
         "final_trace": float(np.mean(np.einsum("kii->k", batch.final_belief.cov))),
         "final_position_rmse": float(np.sqrt(np.mean(np.sum((true_xy - est_xy) ** 2, -1)))),
+        "ate": (
+            absolute_trajectory_error(batch.recording.true_poses, batch.recording.est_poses)
+            if batch.recording is not None
+            else float("nan")
+        ),
         "nees": float(np.mean(nees(system, batch.final_true, batch.final_belief))),
         "nees_dof": system.n,
         "landmark_sightings": float(np.mean(batch.landmark_sightings)),

@@ -39,6 +39,7 @@ METRIC_COLUMNS = (
     "final_goal_error",
     "final_trace",
     "final_position_rmse",
+    "ate",
     "nees",
     "nees_dof",
     "landmark_sightings",
