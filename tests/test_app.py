@@ -89,7 +89,7 @@ def test_same_config_and_seed_give_the_same_row(tmp_path):
     a = run(compose_cfg([*off, "seed=3"]), tmp_path / "a", verbose=False)
     b = run(compose_cfg([*off, "seed=3"]), tmp_path / "b", verbose=False)
     c = run(compose_cfg([*off, "seed=4"]), tmp_path / "c", verbose=False)
-    keys = [k for k in a if k != "wall_time_s"]
+    keys = [k for k in a if k not in ("wall_time_s", "compute_s")]  # wall clock
     pd.testing.assert_frame_equal(pd.DataFrame([a])[keys], pd.DataFrame([b])[keys])
     assert a["plan_cost"] != c["plan_cost"]
 

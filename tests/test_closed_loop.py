@@ -269,3 +269,63 @@ def test_a_continued_rollout_is_the_whole_rollout(backend):
     np.testing.assert_array_equal(
         head.landmark_sightings + tail.landmark_sightings, whole.landmark_sightings
     )
+
+
+def _sigint_in_minimize(monkeypatch, interrupt_call: int):
+    """Make the app's ``interrupt_call``-th optimisation (0: the initial plan, 1: the first
+    replan, ...) receive SIGINT after its first batch, as a Ctrl-C at the terminal would; the
+    runner's handler, the app and the executor then do what they do on a real Ctrl-C.
+    """
+    import os
+    import signal
+
+    from activeslam.experiments import app
+
+    real, calls = app.minimize, []
+
+    def minimize(optimizer, problem, rng, *args, **kwargs):
+        if len(calls) == interrupt_call:
+            tell = optimizer.tell
+
+            def tell_then_sigint(z, costs):
+                out = tell(z, costs)
+                if len(z) > 1:  # the first sampled batch (the start's origin is told alone)
+                    os.kill(os.getpid(), signal.SIGINT)
+                return out
+
+            optimizer.tell = tell_then_sigint
+        calls.append(problem.first_step)
+        return real(optimizer, problem, rng, *args, **kwargs)
+
+    monkeypatch.setattr(app, "minimize", minimize)
+    return calls
+
+
+def test_an_interrupted_replan_leaves_an_interrupted_row(tmp_path, monkeypatch):
+    import pandas as pd
+
+    calls = _sigint_in_minimize(monkeypatch, interrupt_call=2)  # the second replan
+    cfg = compose_cfg([*SHORT, *CLOSED, "budget.max_rollouts=60", "output.figures=false"])
+    with pytest.raises(KeyboardInterrupt):
+        run(cfg, tmp_path, verbose=False)
+    assert calls == [0, 20, 20]  # the initial plan, run 0's replan at 5 s, run 1's (stopped)
+    row = pd.read_parquet(tmp_path / "result.parquet").iloc[0]
+    assert row["status"] == "interrupted" and row["error_type"] == "KeyboardInterrupt"
+    assert "t = 5 s after 1 replans" in row["error"]
+    assert row["replans"] == 1 and 0 < row["rollouts_total"] - row["rollouts"] <= 24
+    assert row["compute_s"] > row["wall_time_s"]
+    for key in ("final_goal_error", "final_trace", "ate", "cost_total"):
+        assert np.isnan(row[key]), key  # no evaluation finished: nothing looks like a result
+    assert (tmp_path / "interrupted_plan.npz").exists()
+    assert (tmp_path / "history.parquet").exists()
+
+
+def test_an_interrupted_initial_plan_leaves_an_interrupted_row(tmp_path, monkeypatch):
+    import pandas as pd
+
+    _sigint_in_minimize(monkeypatch, interrupt_call=0)
+    with pytest.raises(KeyboardInterrupt):
+        run(compose_cfg([*SHORT, "output.figures=false"]), tmp_path, verbose=False)
+    row = pd.read_parquet(tmp_path / "result.parquet").iloc[0]
+    assert row["status"] == "interrupted" and row["optimizer_status"] == "interrupted"
+    assert row["replans"] == 0 and np.isnan(row["final_goal_error"])

@@ -271,8 +271,8 @@ def test_sigint_then_resume_gives_every_row_once(tmp_path, plugins):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     rows = collect(out)
-    assert sorted(rows["status"]) == ["missing", "ok"]
-    assert "interrupted" in rows.loc[rows["status"] == "missing", "error"].iloc[0]
+    assert sorted(rows["status"]) == ["interrupted", "ok"]
+    assert "Ctrl-C" in rows.loc[rows["status"] == "interrupted", "error"].iloc[0]
     assert read_marker(running)["status"] == "interrupted"
 
     done = sweep(plugins, out, *args, "resume=true")

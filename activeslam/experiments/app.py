@@ -18,7 +18,9 @@ lets an exception escape: any exception (a ``ValueError`` naming the key, or any
 ``status = failed`` row with ``error_type`` and a one-line ``error``, and the traceback goes to
 ``traceback.txt``. A single run then prints one ``error: ...`` line and exits 1; in a multirun
 every job runs, the sweep's table is written at the end, one line is printed per job that did
-not end ``ok``, and the command exits 1 if there was one.
+not end ``ok``, and the command exits 1 if there was one. Ctrl-C (while planning, or during a
+closed loop's replan) leaves a ``status = interrupted`` row, the best initial plan so far
+(``interrupted_plan.npz``) and the history, then stops the job and the multirun (exit 130).
 """
 
 from __future__ import annotations
@@ -42,7 +44,12 @@ from activeslam.experiments import markers, sweep
 from activeslam.experiments.registry import CONF_DIR, instantiate_option
 from activeslam.model.scenario import Scenario
 from activeslam.optimizers.runner import minimize
-from activeslam.planning.closed_loop import Execution, Replanner, execute
+from activeslam.planning.closed_loop import (
+    Execution,
+    ExecutionInterrupted,
+    Replanner,
+    execute,
+)
 from activeslam.planning.evaluation import evaluate_plan, evaluation_metrics, evaluation_seed
 from activeslam.planning.problem import PlanningProblem
 from activeslam.reporting.results import GROUPS, make_row, write_row
@@ -174,22 +181,32 @@ def run(
     )
     result = minimize(optimizer, problem, rng, budget=budget, callback=callback)
     if result.status == "interrupted":  # Ctrl-C: keep the best plan so far, then stop the job
-        out_dir.mkdir(parents=True, exist_ok=True)
-        result.history.to_parquet(out_dir / "history.parquet", index=False)
-        np.savez_compressed(
-            out_dir / "interrupted_plan.npz",
-            theta=result.theta,
-            plan_cost=result.cost,
-            rollouts=result.rollouts,
+        _write_interrupted(
+            out_dir, plain_cfg, choices, identity, result, "interrupted (Ctrl-C) while planning"
         )
         raise KeyboardInterrupt
     noise_seed = evaluation_seed(eval_seed, int(cfg.seed))
     if execution.closed:
         assert execution.replan_rollouts is not None  # Execution checks it in closed loop
         replanner = Replanner(problem, _replan_planner(cfg), execution.replan_rollouts)
-        loop = execute(
-            problem, result.theta, runs, noise_seed, replanner, replan_steps, int(cfg.seed)
-        )
+        try:
+            loop = execute(
+                problem, result.theta, runs, noise_seed, replanner, replan_steps, int(cfg.seed)
+            )
+        except ExecutionInterrupted as stop:  # Ctrl-C in a replan: the same, with the replans
+            _write_interrupted(
+                out_dir,
+                plain_cfg,
+                choices,
+                identity,
+                result,
+                f"interrupted (Ctrl-C) while executing, at t = {stop.step * scenario.dt:g} s "
+                f"after {stop.replans} replans",
+                replans=stop.replans,
+                replan_rollouts=stop.rollouts,
+                replan_s=stop.seconds,
+            )
+            raise KeyboardInterrupt from stop
         batch = loop.batch
         metrics = evaluation_metrics(problem, batch)
         replans, replan_rollouts, replan_s = loop.replans, loop.rollouts, loop.seconds
@@ -197,19 +214,7 @@ def run(
         metrics, batch = evaluate_plan(problem, result.theta, runs, noise_seed)
         replans, replan_rollouts, replan_s = 0, 0, 0.0
     row_metrics: dict[str, Any] = dict(metrics)
-    row_metrics.update(
-        replans=replans,
-        rollouts_total=result.rollouts + replan_rollouts,
-        compute_s=result.wall_time_s + replan_s,
-    )
-    row_metrics.update(
-        plan_cost=result.cost,
-        rollouts=result.rollouts,
-        iterations=result.iterations,
-        wall_time_s=result.wall_time_s,
-        optimizer_status=result.status,
-    )
-    row_metrics.update({f"optimizer_{k}": v for k, v in result.info.items()})
+    row_metrics.update(_compute_columns(result, replans, replan_rollouts, replan_s))
     row = make_row(plain_cfg, choices, row_metrics, identity=identity)
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -220,6 +225,54 @@ def run(
     if verbose:
         _print_summary(row, paths, time.perf_counter() - t0)
     return row
+
+
+def _compute_columns(result, replans: int, replan_rollouts: int, replan_s: float) -> dict:
+    """The row's planner columns: the initial plan's compute, then the replans'."""
+    out: dict[str, Any] = {
+        "replans": replans,
+        "rollouts_total": result.rollouts + replan_rollouts,
+        "compute_s": result.wall_time_s + replan_s,
+        "plan_cost": result.cost,
+        "rollouts": result.rollouts,
+        "iterations": result.iterations,
+        "wall_time_s": result.wall_time_s,
+        "optimizer_status": result.status,
+    }
+    out.update({f"optimizer_{k}": v for k, v in result.info.items()})
+    return out
+
+
+def _write_interrupted(
+    out_dir: Path,
+    plain_cfg: dict,
+    choices: dict,
+    identity: dict | None,
+    result,
+    why: str,
+    replans: int = 0,
+    replan_rollouts: int = 0,
+    replan_s: float = 0.0,
+) -> None:
+    """After Ctrl-C: the optimizer's history, the initial plan (``interrupted_plan.npz``) and a
+    ``status = interrupted`` row (the planner's columns so far; the evaluation's NaN).
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    result.history.to_parquet(out_dir / "history.parquet", index=False)
+    np.savez_compressed(
+        out_dir / "interrupted_plan.npz",
+        theta=result.theta,
+        plan_cost=result.cost,
+        rollouts=result.rollouts,
+    )
+    row = make_row(
+        plain_cfg,
+        choices,
+        _compute_columns(result, replans, replan_rollouts, replan_s),
+        identity=identity,
+    )
+    row.update(status="interrupted", error_type="KeyboardInterrupt", error=why)
+    write_row(row, out_dir / "result.parquet")
 
 
 def _replan_planner(cfg: DictConfig):

@@ -3,10 +3,11 @@
 Every folder under ``DIR`` that Hydra made for a job (it holds ``.hydra/overrides.yaml``, or a
 ``job.json`` marker, or a ``result.parquet``) gives exactly one row:
 
-* its ``result.parquet`` row (``status`` ``ok`` or ``failed``) when the job finished;
+* its ``result.parquet`` row (``status`` ``ok``, ``failed``, or ``interrupted`` after Ctrl-C)
+  when the job wrote one;
 * otherwise a ``status = missing`` row with the job's ``overrides`` (from ``.hydra/``), its
-  ``run_dir`` and ``job``, and in ``error`` what is known: interrupted, or started and never
-  finished (killed, or still running).
+  ``run_dir`` and ``job``, and in ``error`` what is known: interrupted before its row, or
+  started and never finished (killed, or still running).
 
 The table is written to ``DIR/results.parquet`` and ``DIR/results.csv`` (sorted by ``job``), and
 rebuilding it is idempotent: the job folders are the only input, the tables are only output. The
@@ -25,7 +26,13 @@ import pandas as pd
 import yaml
 
 from activeslam.experiments.markers import FINAL_STATES, read_marker
-from activeslam.reporting.results import GROUPS, IDENTITY_COLUMNS, METRIC_COLUMNS, write_table
+from activeslam.reporting.results import (
+    GROUPS,
+    IDENTITY_COLUMNS,
+    METRIC_COLUMNS,
+    STATUSES,
+    write_table,
+)
 
 RESULT = "result.parquet"
 TABLE = "results.parquet"
@@ -138,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     counts = table["status"].value_counts().to_dict()
     print(
         f"{args.dir}: {len(table)} jobs "
-        + ", ".join(f"{counts.get(s, 0)} {s}" for s in ("ok", "failed", "missing"))
+        + ", ".join(f"{counts.get(s, 0)} {s}" for s in STATUSES)
         + f"; wrote {args.dir / TABLE} and {args.dir / 'results.csv'}"
     )
     return 0

@@ -152,6 +152,7 @@ def finish_sweep(sweep_dir: Path, interrupted: bool = False) -> int:
     print(
         f"\nsweep {sweep_dir}: {len(table)} jobs, {int((table['status'] == 'ok').sum())} ok, "
         f"{int((table['status'] == 'failed').sum())} failed, "
+        f"{int((table['status'] == 'interrupted').sum())} interrupted, "
         f"{int((table['status'] == 'missing').sum())} missing"
         + (f", {len(refused)} refused" if refused else "")
         + f"; table: {Path(sweep_dir) / 'results.parquet'}",

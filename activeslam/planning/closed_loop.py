@@ -60,6 +60,7 @@ __all__ = [
     "MODES",
     "ClosedLoopRun",
     "Execution",
+    "ExecutionInterrupted",
     "Plan",
     "Replanner",
     "execute",
@@ -323,6 +324,26 @@ class ClosedLoopRun:
     plans: list[list[Plan]]
 
 
+class ExecutionInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`execute` (a replan, or a stretch between two): what was done.
+
+    A ``KeyboardInterrupt``, so whatever stops on Ctrl-C stops on it; the app writes the run's
+    ``status = interrupted`` row from its fields.
+
+    Attributes:
+        step: the step the runs had reached (the replan step in progress, or the stretch's start).
+        replans, rollouts, seconds: the replans finished before it, their rollouts and seconds.
+        plans: each run's plans so far, as :attr:`ClosedLoopRun.plans`.
+    """
+
+    def __init__(
+        self, step: int, replans: int, rollouts: int, seconds: float, plans: list[list[Plan]]
+    ) -> None:
+        super().__init__(f"interrupted at step {step} after {replans} replans")
+        self.step, self.replans, self.rollouts, self.seconds = step, replans, rollouts, seconds
+        self.plans = plans
+
+
 def current_belief(batch: RolloutBatch) -> Belief:
     """The filter's belief at the end of an executed chunk: what a replan is handed."""
     return batch.final_belief
@@ -343,6 +364,10 @@ def execute(
     The runs advance together between replan steps (one batched rollout per stretch, continued
     from the true states and the beliefs where the last one ended); at a replan step each run's
     belief goes to ``replanner`` (its optimizer's noise: ``(plan_seed, run, step)``).
+
+    Raises:
+        ExecutionInterrupted: on Ctrl-C (a ``KeyboardInterrupt`` in a replan or a stretch), with
+            the replans done so far.
     """
     sc = problem.scenario
     N = int(sc.horizon_steps or 0)
@@ -357,35 +382,44 @@ def execute(
     belief: Belief | None = None
     replans = spent = 0
     seconds = 0.0
-    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-        chunk = simulate(
-            sc.system,
-            problem.estimator,
-            sc.true_initial_state() if truth is None else truth,
-            sc.prior_cov(),
-            controls[:, a:b],
-            rng,
-            sc.obstacle_list,
-            True,
-            backend=backend,
-            initial_belief=belief,
-            first_step=a,
-        )
-        chunks.append(chunk)
-        if b == N:
-            break
-        truth, belief = chunk.final_true, current_belief(chunk)
-        t0 = time.perf_counter()
-        for i in range(runs):
-            one = Belief(belief.mean[i : i + 1].copy(), belief.cov[i : i + 1].copy())
-            made = replanner.replan(one, plans[i][-1], b, np.random.default_rng((plan_seed, i, b)))
-            if made is None:
-                continue
-            plan, used = made
-            controls[i, b:] = plan.controls()
-            plans[i].append(plan)
-            replans, spent = replans + 1, spent + used
-        seconds += time.perf_counter() - t0
+    step, t0 = 0, None  # where the runs are; when the replans in progress began
+    try:
+        for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+            step = a
+            chunk = simulate(
+                sc.system,
+                problem.estimator,
+                sc.true_initial_state() if truth is None else truth,
+                sc.prior_cov(),
+                controls[:, a:b],
+                rng,
+                sc.obstacle_list,
+                True,
+                backend=backend,
+                initial_belief=belief,
+                first_step=a,
+            )
+            chunks.append(chunk)
+            if b == N:
+                break
+            truth, belief = chunk.final_true, current_belief(chunk)
+            step, t0 = b, time.perf_counter()
+            for i in range(runs):
+                one = Belief(belief.mean[i : i + 1].copy(), belief.cov[i : i + 1].copy())
+                noise = np.random.default_rng((plan_seed, i, b))
+                made = replanner.replan(one, plans[i][-1], b, noise)
+                if made is None:
+                    continue
+                plan, used = made
+                controls[i, b:] = plan.controls()
+                plans[i].append(plan)
+                replans, spent = replans + 1, spent + used
+            seconds += time.perf_counter() - t0
+            t0 = None
+    except KeyboardInterrupt as exc:  # Ctrl-C: what was done goes with it
+        if t0 is not None:
+            seconds += time.perf_counter() - t0
+        raise ExecutionInterrupted(step, replans, spent, seconds, plans) from exc
     return ClosedLoopRun(_join(chunks), replans, spent, seconds, plans)
 
 

@@ -69,8 +69,9 @@ IDENTITY_COLUMNS = (
     "git_commit",
 )
 
-#: row states: ``ok`` and ``failed`` are written by the job; ``missing`` only by the collector
-STATUSES = ("ok", "failed", "missing")
+#: row states: ``ok``, ``failed`` and ``interrupted`` (Ctrl-C) are written by the job;
+#: ``missing`` only by the collector
+STATUSES = ("ok", "failed", "interrupted", "missing")
 
 _INT64 = (-(2**63), 2**63 - 1)
 
