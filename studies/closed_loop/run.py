@@ -52,7 +52,7 @@ import numpy as np
 import pandas as pd
 from hydra import compose, initialize_config_dir
 
-from activeslam.experiments.app import run
+from activeslam.experiments.app import git_commit, run
 from activeslam.experiments.registry import CONF_DIR
 from activeslam.reporting.report import t_interval
 
@@ -85,7 +85,7 @@ def overrides(preset: str, mode: str, seed: int, runs: int | None) -> list[str]:
 
 def run_jobs(seeds: list[int], runs: int | None, jobs_dir: Path) -> pd.DataFrame:
     """Every (preset, mode, seed) job through the app's ``run``; one row each."""
-    rows = []
+    rows, commit = [], git_commit()  # run() outside a Hydra job leaves the row's git_commit empty
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         for preset in PRESETS:
             for seed in seeds:
@@ -94,6 +94,7 @@ def run_jobs(seeds: list[int], runs: int | None, jobs_dir: Path) -> pd.DataFrame
                     t0 = time.perf_counter()
                     row = run(cfg, jobs_dir / preset / mode / f"seed={seed}", verbose=False)
                     row.update(preset=preset, mode=mode, job_s=time.perf_counter() - t0)
+                    row["git_commit"] = commit
                     rows.append(row)
                     print(
                         f"{preset:24s} {mode:11s} seed {seed}: goal error "
