@@ -257,9 +257,10 @@ def report(df: pd.DataFrame, note: str = "") -> str:
         "",
         "* the comparison at equal total rollouts (open loop given the closed loop's "
         "`rollouts_total` for its one plan), and `icem`: issue 20 asks for both;",
-        "* 10 seeds (the issue's count): `--seeds 10` runs them.",
-        "",
     ]
+    if len(seeds) < 10:
+        lines.append("* 10 seeds (the issue's count): `--seeds 10` runs them.")
+    lines.append("")
     return "\n".join(lines)
 
 
