@@ -23,6 +23,10 @@ from activeslam.core.params import ParameterError
 from activeslam.optimizers.budget import Budget
 from activeslam.optimizers.runner import AskTell, Descent, Meter
 
+#: the default budget fractions: half to the first stage, the rest to the second (a list, as
+#: the YAML writes it; the constructor copies it)
+SHARES = [0.5]
+
 
 class Chain:
     """Optimizers run in turn on one budget (see the module docstring).
@@ -41,7 +45,7 @@ class Chain:
     def __init__(
         self,
         stages: Sequence[Any],
-        shares: Sequence[float] = (0.5,),
+        shares: Sequence[float] = SHARES,
         max_iterations: int | None = None,
         max_rollouts: int | None = 1000,
         max_wall_time_s: float | None = None,

@@ -87,8 +87,6 @@ def _same(a, b) -> bool:
         return math.isclose(a, b, rel_tol=1e-12, abs_tol=0.0)
     if a in (None, {}, []) and b in (None, {}, []):
         return repr(a) == repr(b) or {repr(a), repr(b)} <= {"{}", "[]", "None"}
-    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):  # a tuple default is
-        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))  # a list
     return a == b
 
 
