@@ -49,19 +49,25 @@ Array = NDArray[np.float64]
 
 
 @lru_cache(maxsize=64)
-def powerlaw_correlation(n: int, beta: float, period: int | None = None) -> Array:
+def powerlaw_correlation(n: int, beta: float) -> Array:
     """``(n, n)`` correlation of ``n`` consecutive entries of a periodic series of length
-    ``period`` (default ``2 n``) with power spectrum ``P(f) = max(f, 1/period)^-beta`` at the
-    frequencies ``f_j = min(j, period - j) / period``: the leading block of the circulant
-    matrix whose eigenvalues are ``P``, scaled to a unit diagonal.
+    ``p = 2 n`` with power spectrum ``P(f) = max(f, 1/p)^-beta`` at the frequencies
+    ``f_j = min(j, p - j) / p``: the leading block of the circulant matrix whose eigenvalues
+    are ``P``, scaled to a unit diagonal.
     """
-    p = 2 * n if period is None else period
+    p = 2 * n
     j = np.arange(p)
     f = np.maximum(np.minimum(j, p - j) / p, 1.0 / p)
     autocov = np.fft.ifft(f**-beta).real
     i = np.arange(n)
     corr = autocov[(i[:, None] - i[None, :]) % p] / autocov[0]
     return 0.5 * (corr + corr.T)
+
+
+@lru_cache(maxsize=64)
+def _powerlaw_root(n: int, beta: float) -> Array:
+    """A root of :func:`powerlaw_correlation` (computed once per length and exponent)."""
+    return covariance_root(powerlaw_correlation(n, beta))
 
 
 def colored_noise(
@@ -74,7 +80,7 @@ def colored_noise(
     out = white.copy()
     for idx in series:
         if idx.size > 1:
-            out[:, idx] = white[:, idx] @ covariance_root(powerlaw_correlation(idx.size, beta)).T
+            out[:, idx] = white[:, idx] @ _powerlaw_root(idx.size, beta).T
     return out
 
 
