@@ -240,13 +240,8 @@ class _Books:
         if (reason := self.stop_reason(parent)) is not None:
             return {"status": reason}
         if parent.share is not None:  # the stage's limits within the start's share
-            r0, i0, _ = parent.begin
-            if parent.share.max_rollouts is not None:
-                left = parent.share.max_rollouts - (self.rollouts - r0)
-                rollouts = left if rollouts is None else min(rollouts, left)
-            if parent.share.max_iterations is not None:
-                left = parent.share.max_iterations - (self.iterations - i0)
-                iterations = left if iterations is None else min(iterations, left)
+            rollouts = _within(rollouts, self.left(parent))
+            iterations = _within(iterations, self.left(parent, iterations=True))
         share = (
             None if rollouts is None and iterations is None else Budget(iterations, rollouts, None)
         )
@@ -259,6 +254,13 @@ class _Books:
             out = {"status": _search(optimizer, self, start, None, rng)}
         self.close()
         return out
+
+
+def _within(asked: int | None, left: float) -> int | None:
+    """``asked`` (``None``: all) capped at ``left`` (``inf``: no cap)."""
+    if not np.isfinite(left):
+        return asked
+    return int(left) if asked is None else min(asked, int(left))
 
 
 def _screen(
