@@ -62,6 +62,9 @@ class SequentialConvex:
         initial_samples: draws around each start it is screened against first (>= 0).
         restarts: further starts after one ends (>= 0; ``None``: until the budget is spent).
         restart_samples: draws screened for each restart, the best taken (>= 1).
+        stall_tol, stall_patience: a start ends (``stalled``, and the runner restarts) when its
+            cost fell by no more than ``stall_tol`` (relative) over the last ``stall_patience``
+            iterations (``stall_tol`` 0: only when it did not fall at all).
         sharpness: smoothing passed to ``problem.symbolic`` (``None``: the problem's default).
         symbol: CasADi symbol type, ``"SX"`` or ``"MX"``.
 
@@ -90,6 +93,8 @@ class SequentialConvex:
         "initial_samples": [Integer(0)],
         "restarts": [Integer(0), None],
         "restart_samples": [Integer(1)],
+        "stall_tol": [Real(0)],
+        "stall_patience": [Integer(1)],
         "sharpness": [Real(0, closed="neither"), None],
         "symbol": [Options(("SX", "MX"))],
     }
@@ -119,6 +124,8 @@ class SequentialConvex:
         initial_samples: int,
         restarts: int | None,
         restart_samples: int,
+        stall_tol: float,
+        stall_patience: int,
         sharpness: float | None,
         symbol: str,
     ) -> None:
@@ -138,6 +145,7 @@ class SequentialConvex:
         self.solver = check_solver(solver)
         self.candidates, self.sharpness, self.symbol = candidates, sharpness, symbol
         self.initial_samples, self.restart_samples = initial_samples, restart_samples
+        self.stall_tol, self.stall_patience = stall_tol, stall_patience
         self.restarts = RestartPolicy.local(screen=restart_samples, limit=restarts)
         self._run: tuple[Setup, _Tally] | None = None
 
@@ -170,7 +178,7 @@ class SequentialConvex:
         begun = self._begin(setup, tally, view, rng)
         if isinstance(begun, str):
             return begun
-        start = begun
+        start, trail = begun, [begun.cost]
         while True:
             if (reason := view.exhausted(1)) is not None:
                 return reason
@@ -195,6 +203,11 @@ class SequentialConvex:
             view.record(row)
             if stop is not None:
                 return stop
+            trail.append(start.cost)
+            if len(trail) > self.stall_patience:
+                old = trail[-1 - self.stall_patience]
+                if np.isfinite(old) and old - start.cost <= self.stall_tol * abs(old):
+                    return "stalled"
 
     def _begin(self, setup: Setup, tally: _Tally, view, rng):
         """A start at ``view.start_plan`` (already scored), screened against

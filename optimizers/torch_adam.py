@@ -2,8 +2,12 @@
 
 The problem's smoothed form offers ``torch_cost(thetas) -> (cost (K,), violation (K,))``, the
 smoothed rollout of K plans at once (``violation``: the summed squared shortfall of the obstacle
-clearances). Each iteration, in box-normalised coordinates ``u = (theta - lower) / (upper -
-lower)`` projected onto ``[0, 1]``:
+clearances). Each start ``k`` descends in coordinates ``w`` of the standardized space's spread
+at its own plan, ``theta_k(w) = clip(theta_k0 + D w, lower, upper)`` with ``D = d plan / d z``
+at the space's origin (central differences of ``space.to_plan``, not charged: kinematics
+only): a step of 1 in ``w`` moves a plan as far as one standard deviation of the start
+distribution, whose shape already equalises how far each direction moves the end points.
+Each iteration:
 
 1. ``f_i = cost_i + penalty * violation_i`` for the K starts and its gradient (one backward pass);
 2. per start, if ``f_i`` did not rise above the start's last accepted value the point is
@@ -14,9 +18,12 @@ lower)`` projected onto ``[0, 1]``:
 3. every ``score_every`` iterations, and at the end, the K accepted plans are scored by
    ``problem.evaluate``.
 
-Starts: the start plan and ``starts - 1`` draws of the start distribution (``meter.draws``); a
-start whose objective is not finite is frozen. ``converged``: no start improved its accepted
-objective by more than ``tol`` (relative) over ``patience`` iterations.
+Starts: the best ``starts`` of the start plan and ``screen`` draws of the start distribution
+(``meter.draws``, scored by ``problem.evaluate``): a local method descends the basin it starts in,
+and the start plan alone is often a poor one. A start whose objective is not finite is frozen.
+``converged``: no start improved its accepted objective by more than ``tol`` (relative) over
+``patience`` iterations; the runner then restarts with what is left (``restarts``), each restart
+screened again.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ import numpy as np
 from activeslam.core.arrays import torch_device
 from activeslam.core.params import Integer, ParameterError, Real, validated
 from activeslam.optimizers.budget import GRADIENT_COST, Budget
+from activeslam.optimizers.restart_policy import RestartPolicy
 from activeslam.optimizers.runner import Meter
 
 #: Adam's moment decays and denominator guard (Kingma & Ba 2015's values)
@@ -41,7 +49,11 @@ class TorchAdam:
 
     Args:
         starts: plans descending in parallel (>= 1).
-        learning_rate: Adam's initial step, in box-normalised units (> 0).
+        screen: draws of the start distribution scored first, the best ``starts`` of them and
+            the start plan descended (>= 0).
+        restarts: further starts after one converges (>= 0; ``None``: until the budget is
+            spent), each screened anew (around a draw of the start distribution).
+        learning_rate: Adam's initial step, in units of the start distribution's spread (> 0).
         sharpness: smoothing passed to ``problem.symbolic`` (``None``: the problem's default).
         penalty: weight of the squared constraint shortfall (>= 0).
         score_every: score the current plans with ``problem.evaluate`` every this many
@@ -56,6 +68,8 @@ class TorchAdam:
 
     _parameter_constraints = {
         "starts": [Integer(1)],
+        "screen": [Integer(0)],
+        "restarts": [Integer(0), None],
         "learning_rate": [Real(0, closed="neither")],
         "sharpness": [Real(0, closed="neither"), None],
         "penalty": [Real(0)],
@@ -68,6 +82,8 @@ class TorchAdam:
     def __init__(
         self,
         starts: int,
+        screen: int,
+        restarts: int | None,
         learning_rate: float,
         sharpness: float | None,
         penalty: float,
@@ -87,6 +103,8 @@ class TorchAdam:
             patience,
         )
         self.device = _check_device(device)
+        self.screen = screen
+        self.restarts = RestartPolicy.local(screen=1, limit=restarts)
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
 
     def _objective(self, problem):
@@ -100,6 +118,18 @@ class TorchAdam:
             )
         return fn
 
+    def _starts(self, meter: Meter, rng: np.random.Generator) -> np.ndarray:
+        """The ``starts`` best of the start plan and ``screen`` scored draws (fewer draws when
+        the budget is short; unscored draws make up the count when ``screen < starts - 1``).
+        """
+        n = int(min(self.screen, max(0.0, meter.left() - self.starts * GRADIENT_COST)))
+        k = max(n, self.starts - 1)
+        draws = meter.draws(k, rng) if k else np.empty((0, meter.start_plan.size))
+        costs = np.concatenate([[meter.start_cost], meter.evaluate(draws[:n]) if n else []])
+        pool = np.vstack([meter.start_plan[None], draws[:n]])
+        best = pool[np.argsort(costs, kind="stable")[: self.starts]]
+        return np.vstack([best, draws[n:]])[: self.starts]
+
     def descend(self, meter: Meter, rng: np.random.Generator) -> dict[str, Any]:
         """Projected Adam with backtracking on every start at once, in box-normalised
         coordinates, until the budget or the convergence test stops it.
@@ -108,11 +138,12 @@ class TorchAdam:
 
         fn = self._objective(meter.problem)
         lower, upper = np.asarray(meter.lower, float), np.asarray(meter.upper, float)
-        thetas = np.vstack([meter.start_plan[None], meter.draws(self.starts - 1, rng)])
-        span = np.where(upper > lower, upper - lower, 1.0)
+        thetas = self._starts(meter, rng)
+        jac = _spread(meter.space)
         kw: dict[str, Any] = {"dtype": torch.float64, "device": self.device}
-        lo_t, span_t = torch.as_tensor(lower, **kw), torch.as_tensor(span, **kw)
-        u = torch.as_tensor((thetas - lower) / span, **kw)  # the point being evaluated
+        lo_t, hi_t = torch.as_tensor(lower, **kw), torch.as_tensor(upper, **kw)
+        origin, jac_t = torch.as_tensor(thetas, **kw), torch.as_tensor(jac, **kw)
+        u = torch.zeros_like(origin)  # the point being evaluated (w, per start)
         base = u.clone()  # each start's last accepted point
         first, second = torch.zeros_like(u), torch.zeros_like(u)  # Adam's moments
         g_base = torch.zeros_like(u)  # the gradient at each start's accepted point
@@ -124,7 +155,7 @@ class TorchAdam:
         iteration, status = 0, None
 
         def plans() -> np.ndarray:
-            return np.clip(lower + span * base.cpu().numpy(), lower, upper)
+            return np.clip(thetas + base.cpu().numpy() @ jac.T, lower, upper)
 
         def score() -> None:
             if meter.exhausted(self.starts, iterations=False) is None:
@@ -135,7 +166,7 @@ class TorchAdam:
             if status is not None or not meter.charge(per_step):
                 break
             point = u.clone().requires_grad_(True)
-            cost, violation = fn(lo_t + span_t * point)
+            cost, violation = fn(torch.clamp(origin + point @ jac_t.T, lo_t, hi_t))
             objective = cost + self.penalty * violation
             finite = torch.isfinite(objective)
             torch.where(finite, objective, torch.zeros_like(objective)).sum().backward()
@@ -156,7 +187,7 @@ class TorchAdam:
                 first = torch.where(ok, first, g_base * (1 - BETA1**steps))
                 scale = (second / (1 - BETA2 ** steps.clamp(min=1))).sqrt() + EPS
                 direction = first / (1 - BETA1 ** steps.clamp(min=1)) / scale
-                u = (base - lr * direction).clamp(0.0, 1.0)  # projected onto the box
+                u = base - lr * direction  # the box: applied to the plan (clip above)
             iteration += 1
             values = accepted_f.cpu().numpy()
             trail.append(values.copy())
@@ -182,6 +213,12 @@ class TorchAdam:
         if iteration % self.score_every != 0:
             score()  # the final plans, where the budget allows
         return {"status": status, "torch_adam_starts": self.starts}
+
+
+def _spread(space: Any, h: float = 1e-3) -> np.ndarray:
+    """``D (m, m) = d plan / d z`` at the origin of ``space`` (central differences)."""
+    steps = h * np.eye(space.dim)
+    return ((space.to_plan(steps) - space.to_plan(-steps)) / (2 * h)).T
 
 
 def _check_device(device: object) -> str:

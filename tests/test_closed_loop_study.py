@@ -12,8 +12,9 @@ from studies.closed_loop import run as study
 
 
 def _table(goal_closed: float = 0.5, trace_closed: float = 1.05, collision: float = 0.0):
-    """Open loop: goal error 1 + 0.1 s, trace 1 + 0.01 s on seeds s = 0..4; closed loop: those
-    times ``goal_closed`` and ``trace_closed``; the same plan cost in both modes.
+    """Open loop (both references): goal error 1 + 0.1 s, trace 1 + 0.01 s on seeds s = 0..4;
+    closed loop: those times ``goal_closed`` and ``trace_closed``; the same plan cost in open and
+    closed loop; one optimizer, cem.
     """
     rows = []
     for preset in study.PRESETS:
@@ -24,6 +25,7 @@ def _table(goal_closed: float = 0.5, trace_closed: float = 1.05, collision: floa
                 rows.append(
                     {
                         "preset": preset,
+                        "optimizer": "cem",
                         "mode": mode,
                         "seed": seed,
                         "status": "ok",
@@ -36,7 +38,7 @@ def _table(goal_closed: float = 0.5, trace_closed: float = 1.05, collision: floa
                         "replans": 80 if closed else 0,
                         "rollouts_total": 15000 if closed else 3000,
                         "compute_s": 5.0 if closed else 1.0,
-                        "plan_cost": 3.0 + seed,
+                        "plan_cost": 3.0 + seed - (mode == "open_loop_equal"),
                         "evaluation_runs": 20,
                     }
                 )
@@ -44,11 +46,11 @@ def _table(goal_closed: float = 0.5, trace_closed: float = 1.05, collision: floa
 
 
 def _verdicts(df):
-    return {(c["claim"], c["preset"]): c["holds"] for c in study.claims(df)}
+    return {(c["claim"], c["preset"], c["reference"]): c["holds"] for c in study.claims(df)}
 
 
 def test_the_paired_difference_is_closed_minus_open_per_seed():
-    table = study.paired_table(_table(goal_closed=0.5), "fig1_trace").set_index("metric")
+    table = study.paired_table(_table(goal_closed=0.5), "fig1_trace", "cem").set_index("metric")
     goal = table.loc["final_goal_error"]
     # differences -0.5 (1 + 0.1 s) over s = 0..4: mean -0.6, spread 0.05 s
     diffs = -0.5 * (1.0 + 0.1 * np.arange(5))
@@ -57,12 +59,14 @@ def test_the_paired_difference_is_closed_minus_open_per_seed():
     assert (goal["lo"], goal["hi"]) == pytest.approx((diffs.mean() - half, diffs.mean() + half))
     assert goal["n"] == 5 and goal["relative"] == pytest.approx(-0.5)
     assert "collision_rate" not in table.index
-    assert "collision_rate" in study.paired_table(_table(), "fig11_obstacle")["metric"].values
+    obstacle = study.paired_table(_table(), "fig11_obstacle", "cem")
+    assert "collision_rate" in obstacle["metric"].values
 
 
 def test_the_claims_hold_and_fail_at_their_thresholds():
     ok = _verdicts(_table(goal_closed=0.65, trace_closed=1.05))
     assert all(ok.values()), ok
+    assert {r for _, _, r in ok} == {"open_loop", "open_loop_equal", "-"}
     # 25% lower goal error: not 30%; 15% higher trace: beyond the margin; one collision
     bad = _verdicts(_table(goal_closed=0.75, trace_closed=1.15, collision=0.05))
     assert not any(bad.values()), bad
@@ -70,6 +74,22 @@ def test_the_claims_hold_and_fail_at_their_thresholds():
 
 def test_the_report_states_each_verdict():
     text = study.report(_table(goal_closed=0.75))
-    assert "goal error at least 30% lower, on every preset: does not hold" in text
-    assert "final trace at most 10% above, on every preset: holds" in text
-    assert "initial plan's cost is equal in both modes on every seed of every preset: yes" in text
+    for reference in study.REFERENCES:
+        assert (
+            f"cem, against {reference}: goal error at least 30% lower, on every preset: "
+            "does not hold"
+        ) in text
+        assert (
+            f"cem, against {reference}: final trace at most 10% above, on every preset: holds"
+        ) in text
+    assert "open and closed loop on every seed of every preset and optimizer: yes" in text
+    assert "`icem`: the issue asks for them" in text  # what the table lacks is said
+
+
+def test_equal_rollouts_are_one_executions_share():
+    # 3000 for the initial plan, 20 runs of 7 replans of 150 rollouts each
+    closed = {"rollouts": 3000, "rollouts_total": 3000 + 20 * 7 * 150, "evaluation_runs": 20}
+    assert study.equal_rollouts(closed) == 3000 + 7 * 150
+    assert study.overrides("fig1_trace", "icem", "open_loop_equal", 3, None, 4050)[-1:] == [
+        "budget.max_rollouts=4050"
+    ]

@@ -229,6 +229,17 @@ def test_quick_app_benchmark_runs():
         assert "MiB" in lines[job]
 
 
+def test_each_filter_family_has_its_own_cache_files():
+    """The two families' kernels (closures of one source) never share a numba cache index."""
+    from activeslam.rollout import kernel
+
+    names = {
+        str(d._cache._cache_file._index_path)
+        for d in (kernel._ekf_sample, kernel._ukf_sample, kernel.kernel(False), kernel.kernel(True))
+    }
+    assert len(names) == 4
+
+
 def _sped_up_motion(xp, x, y, phi, speed, omega, dt):
     """``model.motion`` with the speed doubled and the turn rate halved: another physics."""
     return (

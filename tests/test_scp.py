@@ -19,8 +19,8 @@ from activeslam.planning.costs import CostTerms
 
 def scp(**kwargs) -> SequentialConvex:
     """``conf/optimizer/scp.yaml`` with the mechanics under test: one candidate per iteration
-    and one start, unless a test asks for more (the YAML's ladder of 4 and its restart are
-    checked by the conformance suite).
+    and one unscreened start, unless a test asks for more (the YAML's ladder of 4, its screen
+    and its restarts are checked by the conformance suite).
     """
     kwargs.setdefault("max_iterations", None)
     kwargs.setdefault("max_rollouts", 3000)
@@ -28,6 +28,7 @@ def scp(**kwargs) -> SequentialConvex:
         "candidates": 1,
         "restarts": 0,
         "restart_samples": 1,
+        "initial_samples": 0,
         "sharpness": None,
     }.items():
         kwargs.setdefault(key, value)
@@ -148,6 +149,17 @@ def test_initial_samples_screen_the_start():
     assert problem.inner.value(result.theta) < 1e-6
 
 
+def test_a_start_whose_cost_stops_falling_ends_as_stalled():
+    """A numeric cost that never falls (a flat plateau the smoothed model does not see): the start
+    ends after ``stall_patience`` iterations, long before its radius reaches ``min_radius``.
+    """
+    problem = Recorder(quadratic(4), lambda t, f: 1.0)
+    result = minimize(scp(stall_patience=3), problem, np.random.default_rng(0))
+    assert result.status == "stalled" and len(result.history) == 3
+    falling = Recorder(quadratic(4), lambda t, f: f)  # the same search where the cost falls
+    assert len(minimize(scp(stall_patience=3), falling, np.random.default_rng(0)).history) > 3
+
+
 def test_radius_grows_on_good_agreement():
     problem = quadratic(4)
     result = minimize(scp(hessian="exact", initial_radius=0.1), problem, np.random.default_rng(0))
@@ -181,7 +193,8 @@ def test_constrained_problem_stays_feasible_and_reaches_the_boundary():
         return inner_evaluate(thetas, rng)
 
     problem.evaluate = recording
-    result = minimize(scp(constraint_margin=0.0), problem, np.random.default_rng(0))
+    # the trust region's own test ends it (the stall rule would stop its last small steps)
+    result = minimize(scp(constraint_margin=0.0, stall_tol=0.0), problem, np.random.default_rng(0))
     seen = np.concatenate(evaluated)
     # the disc constraint is convex, so its linearisation is conservative: no plan enters it
     assert np.all(((seen - problem.centre) ** 2).sum(axis=1) >= problem.radius**2 - 1e-9)

@@ -30,11 +30,6 @@ COSTS = group_configs("cost")
 #: the check runs (strict: a fixed one fails here until it is removed); the sample-efficiency
 #: issue owns them
 FLOOR_KNOWN_FAILURES: dict[str, tuple[str, bool]] = {
-    "scp": (
-        "a local trust-region method from the start plan (its steps scaled by init_std): worse "
-        "than random at 300 rollouts (docs/decisions.md, 2026-12-21)",
-        True,
-    ),
     "torch_adam": (
         "projected Adam on the smoothed rollout, in box-normalised plan units: worse than random "
         "at 300 rollouts (docs/decisions.md, 2026-12-21); not run: its floor check takes minutes",

@@ -120,19 +120,48 @@ def test_a_casadi_only_cost_is_refused_naming_the_cost():
 
 
 def test_torch_adam_runs_from_the_config_and_never_ends_worse_than_the_start():
-    cfg = adam_cfg(["optimizer.max_iterations=3", "optimizer.score_every=2"])
+    cfg = adam_cfg(
+        ["optimizer.max_iterations=3", "optimizer.score_every=2", "optimizer.starts=4"]
+        + ["optimizer.screen=50", "optimizer.tol=0"]
+    )
     _, problem, optimizer, _ = build(cfg)
     start = float(problem.evaluate(problem.clip(problem.init_mean)[None]).total[0])
     result = minimize(optimizer, problem, np.random.default_rng(0))
     assert result.iterations == 3 and result.status == "max_iterations"
     assert result.cost <= start
-    # 3 gradients of 4 starts at 5 rollout-equivalents, the start plan, two scorings of 4
-    assert result.rollouts == 3 * 4 * 5 + 1 + 2 * 4
+    # 3 gradients of 4 starts at 5 rollout-equivalents, the start plan, the screen of 50
+    # draws, two scorings of 4
+    assert result.rollouts == 3 * 4 * 5 + 1 + 50 + 2 * 4
     assert {"smoothed_best", "learning_rate"} <= set(result.history.columns)
     hist = result.history  # its 3 iterations, the final scoring folded into the last row
     assert hist["smoothed_best"].is_monotonic_decreasing  # backtracking: never up
     assert len(hist) == 3
     assert hist["best"].iloc[-1] == result.cost and hist["rollouts"].iloc[-1] == result.rollouts
+
+
+def test_torch_adam_starts_are_the_best_of_its_screen():
+    """The descent starts from the best plans of the start plan and the screened draws; one
+    start with no screen descends from the start plan alone.
+    """
+    cfg = adam_cfg(["optimizer.max_iterations=1", "optimizer.starts=2", "optimizer.screen=6"])
+    _, problem, optimizer, _ = build(cfg)
+    seen = []
+    evaluate = problem.evaluate
+
+    def recording(thetas, rng=None):
+        seen.append(np.atleast_2d(thetas).copy())
+        return evaluate(thetas, rng)
+
+    problem.evaluate = recording
+    result = minimize(optimizer, problem, np.random.default_rng(0))
+    screened = np.vstack(seen[:2])  # the runner's start plan, then the screen of 6
+    best_two = set(np.argsort(evaluate(screened).total)[:2])
+    assert seen[1].shape[0] == 6 and result.population.shape[0] == 2  # the final scoring
+    for final in result.population:  # one Adam step away from one of the two best
+        assert int(np.argmin(np.linalg.norm(screened - final, axis=1))) in best_two
+    lone = adam_cfg(["optimizer.max_iterations=2", "optimizer.starts=1", "optimizer.screen=0"])
+    _, problem, optimizer, _ = build(lone)
+    assert minimize(optimizer, problem, np.random.default_rng(0)).iterations == 2
 
 
 def test_torch_adam_refuses_what_it_cannot_plan_with():

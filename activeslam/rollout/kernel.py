@@ -739,7 +739,18 @@ def _sample_of(ukf_family: bool) -> Callable[..., None]:
             for jj in range(i + 1, n):
                 Pk[jj, i] = Pk[i, jj]
 
-    return advance_sample
+    return _named(advance_sample, ukf_family)
+
+
+def _named(fn: Callable[..., None], ukf_family: bool) -> Callable[..., None]:
+    """``fn`` with its family in its ``__qualname__``: numba names a function's cache files by
+    qualified name and line, so the two families' closures of one source would share an index
+    file, and processes compiling different families at once could each write an entry numbered
+    for the other's machine code (docs/decisions.md: a cached UKF kernel that disagreed with its
+    own code).
+    """
+    fn.__qualname__ = f"{fn.__qualname__}_{'ukf' if ukf_family else 'ekf'}"
+    return fn
 
 
 def _compiled(fn: Callable[..., None], **options) -> Any:
@@ -769,7 +780,7 @@ def _rollout_block_of(ukf_family: bool) -> Callable[..., None]:
             else:
                 _ekf_sample(k, state, inputs, system, filt, tallies, record)
 
-    return rollout_block
+    return _named(rollout_block, ukf_family)
 
 
 _KERNELS: dict[bool, Any] = {}

@@ -24,10 +24,13 @@ constraint_margin: 1.0e-3  # constraint bounds tightened by this * max(1, |bound
                            # safety circle is discarded by the numeric check
 solver: CLARABEL        # cvxpy QP solver (installed): CLARABEL (interior point) or OSQP (ADMM)
 candidates: 4           # subproblems per iteration at radii r, grow*r, r*shrink, ... (one batch)
-initial_samples: 0      # screen each start against this many draws around it (spread init_std)
+initial_samples: 50     # every start begins at the best of its plan and this many draws of the
+                        # start distribution around it (a local method: the start picks the basin)
 restarts: null          # extra starts after a start ends (optimizers/runner.py); null: until
                         # the budget is spent (SCP is local: the start picks the basin)
 restart_samples: 50     # each restart: the best of this many draws from N(init_mean, init_std^2)
+stall_tol: 1.0e-3       # a start ends (and the runner restarts) when its cost fell by no more
+stall_patience: 5       #   than this (relative) over this many iterations
 sharpness: 100.0        # sensing-range smoothing, 1/m (null: the problem's default, 10); at 100
                         # the smoothed cost matches the numeric one (docs/decisions.md)
 symbol: MX              # CasADi symbol type: MX (a folded rollout stays one call) or SX
