@@ -90,6 +90,7 @@ def test_equal_rollouts_are_one_executions_share():
     # 3000 for the initial plan, 20 runs of 7 replans of 150 rollouts each
     closed = {"rollouts": 3000, "rollouts_total": 3000 + 20 * 7 * 150, "evaluation_runs": 20}
     assert study.equal_rollouts(closed) == 3000 + 7 * 150
-    assert study.overrides("fig1_trace", "icem", "open_loop_equal", 3, None, 4050)[-1:] == [
-        "budget.max_rollouts=4050"
+    assert study.overrides("fig1_trace", "icem", "open_loop_equal", 3, None, 4050)[-2:] == [
+        "budget.max_rollouts=4050",
+        "optimizer.max_iterations=null",
     ]

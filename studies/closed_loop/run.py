@@ -14,8 +14,8 @@ three times:
   150 rollouts);
 * ``open_loop_equal``: open loop whose one plan gets the rollouts one closed-loop execution
   spent (its initial plan plus its share of the replans, ``rollouts + (rollouts_total -
-  rollouts) / evaluation.runs`` of the seed's closed-loop row), as ``budget.max_rollouts``: the
-  comparison at equal total rollouts.
+  rollouts) / evaluation.runs`` of the seed's closed-loop row), as ``budget.max_rollouts`` (and
+  no iteration limit): the comparison at equal total rollouts.
 
 The open and closed runs of a seed plan the same initial plan (the same optimizer seed) and
 every run executes on the same noise (the evaluation seed pair), so the closed-minus-open
@@ -94,8 +94,8 @@ def overrides(
         f"seed={seed}",
         "output.figures=false",
     ]
-    if budget is not None:
-        out.append(f"budget.max_rollouts={budget}")
+    if budget is not None:  # the rollouts alone limit it (not the optimizer's own iterations)
+        out += [f"budget.max_rollouts={budget}", "optimizer.max_iterations=null"]
     if runs is not None:
         out.append(f"evaluation.runs={runs}")
     return out
