@@ -330,3 +330,22 @@ def test_rows_of_every_option_save_together(tmp_path):
     assert set(back["cfg.optimizer.flag"].dropna()) == {"true", "3"}
     assert back["cfg.optimizer.big"].dropna().tolist() == ["99999999999999999999999"]
     assert pd.read_csv(tmp_path / "results.csv").shape[0] == len(rows)
+
+
+def test_pin_threads_caps_the_loaded_libraries(monkeypatch):
+    """``threads`` reaches numba and torch when they are already loaded (a job's process)."""
+    torch = pytest.importorskip("torch")
+    import numba
+
+    from activeslam.experiments import sweep
+
+    for var in sweep.THREAD_ENV:  # restored after the test
+        monkeypatch.setenv(var, os.environ.get(var, ""))
+    before = torch.get_num_threads(), numba.get_num_threads()
+    try:
+        sweep.pin_threads(1)
+        assert torch.get_num_threads() == 1 and numba.get_num_threads() == 1
+        assert all(os.environ[var] == "1" for var in sweep.THREAD_ENV)
+    finally:
+        torch.set_num_threads(before[0])
+        numba.set_num_threads(before[1])

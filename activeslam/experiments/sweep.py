@@ -87,8 +87,11 @@ def pin_threads(n: int) -> None:
     The environment variables reach every worker a launcher starts afterwards (joblib's loky
     workers, submitit's local processes, and Slurm jobs, which inherit the submitting
     environment); there they are read when numpy and numba load. In a process where numba is
-    already loaded its pool is capped with ``numba.set_num_threads``. An already-loaded BLAS keeps
-    its pool: that only matters for the basic launcher, which runs jobs one at a time anyway.
+    already loaded its pool is capped with ``numba.set_num_threads``, and torch's (read from
+    ``OMP_NUM_THREADS`` when it loads) with ``torch.set_num_threads``: its small per-step tensors
+    gain nothing from more threads, and on a busy machine lose several times over to them. An
+    already-loaded BLAS keeps its pool: that only matters for the basic launcher, which runs
+    jobs one at a time anyway.
     """
     for var in THREAD_ENV:
         os.environ[var] = str(n)
@@ -100,6 +103,8 @@ def pin_threads(n: int) -> None:
         # numba.config sets its attributes at import time, out of mypy's sight
         limit = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
         numba.set_num_threads(max(1, min(n, limit)))
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(n)
 
 
 class SweepState:
