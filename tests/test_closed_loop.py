@@ -177,6 +177,36 @@ def test_the_budget_holds_across_replans(tmp_path):
     assert row["compute_s"] >= row["wall_time_s"]
 
 
+def test_a_closed_loop_run_draws_its_replans_and_both_modes_over_time(tmp_path, monkeypatch):
+    """``replans.png``: the first execution's path, its initial plan and 3 replans (each from
+    where it was made), its beliefs at the replans; ``over_time.png``: open against closed loop
+    on the same noise, ending at the row's final goal error.
+    """
+    from activeslam.reporting import plotting
+
+    drawn = {}
+    for name in ("plot_replans", "plot_over_time"):
+        real = getattr(plotting, name)
+
+        def keep(*args, _real=real, _name=name, **kwargs):
+            drawn[_name] = args
+            return _real(*args, **kwargs)
+
+        monkeypatch.setattr(plotting, name, keep)
+    cfg = compose_cfg([*SHORT, *CLOSED, "budget.max_rollouts=60", "output.sampled_trajectories=0"])
+    row = run(cfg, tmp_path, verbose=False)
+    assert (tmp_path / "replans.png").stat().st_size > 0
+    assert (tmp_path / "over_time.png").stat().st_size > 0
+    _, scenario, true_poses, planned, beliefs, _ = drawn["plot_replans"]
+    assert len(planned) == 4 and len(beliefs) == 3  # replans at 5, 10, 15 s
+    assert [len(p) for p in planned] == [81, 61, 41, 21]  # each to the end of the horizon
+    np.testing.assert_allclose(planned[0][0], true_poses[0])  # the initial plan: from the start
+    _, times, modes, _ = drawn["plot_over_time"]
+    goal, trace = modes["closed loop"]
+    assert goal.shape == trace.shape == (4, times.size)
+    assert goal[:, -1].mean() == pytest.approx(row["final_goal_error"])
+
+
 def test_the_open_loop_row_is_the_evaluation_of_the_plan(tmp_path):
     cfg = compose_cfg([*SHORT, "output.figures=false"])
     assert cfg.execution.mode == "open_loop"

@@ -209,16 +209,22 @@ def run(
             raise KeyboardInterrupt from stop
         batch = loop.batch
         metrics = evaluation_metrics(problem, batch)
+        closed_loop_run = loop
         replans, replan_rollouts, replan_s = loop.replans, loop.rollouts, loop.seconds
     else:
         metrics, batch = evaluate_plan(problem, result.theta, runs, noise_seed)
         replans, replan_rollouts, replan_s = 0, 0, 0.0
+        closed_loop_run = None
     row_metrics: dict[str, Any] = dict(metrics)
     row_metrics.update(_compute_columns(result, replans, replan_rollouts, replan_s))
     row = make_row(plain_cfg, choices, row_metrics, identity=identity)
 
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = _write_artifacts(out_dir, cfg, scenario, problem, result, batch, choices)
+    if closed_loop_run is not None and cfg.get("output", {}).get("figures", True):
+        paths |= _closed_loop_figures(
+            out_dir, problem, result.theta, closed_loop_run, runs, noise_seed, choices
+        )
     result.history.to_parquet(out_dir / "history.parquet", index=False)
     paths["history"] = out_dir / "history.parquet"
     paths["result"] = write_row(row, out_dir / "result.parquet")
@@ -349,6 +355,51 @@ def _write_artifacts(out_dir, cfg, scenario, problem, result, batch, choices) ->
         paths["trace_figure"] = plotting.plot_trace(
             out_dir / "trace.png", times, nominal.trace[0], f"trace | {label}"
         )
+    return paths
+
+
+def _closed_loop_figures(out_dir, problem, theta, loop, runs, noise_seed, choices) -> dict:
+    """``replans.png`` (the first execution: its path, its plans, its beliefs at the replans)
+    and ``over_time.png`` (goal distance and trace over time, this closed loop against the open
+    loop of the same initial plan on the same noise).
+    """
+    from activeslam.reporting import plotting
+
+    scenario, rec = problem.scenario, loop.batch.recording
+    x0 = scenario.true_initial_state()
+    planned, beliefs = [], []
+    for plan in loop.plans[0]:  # each from where it was made: the start, then the belief mean
+        start = x0 if plan.first_step == 0 else rec.est_poses[0, plan.first_step].reshape(-1)
+        controls = plan.controls()[None, : scenario.horizon_steps - plan.first_step]
+        planned.append(nominal_poses(scenario.system, start, controls)[0])
+        if plan.first_step > 0:
+            step = plan.first_step
+            beliefs.append((rec.est_poses[0, step], rec.pose_var[0, step]))
+    label = f"{choices['scenario']} | {choices['optimizer']} | closed loop"
+    paths = {
+        "replans_figure": plotting.plot_replans(
+            out_dir / "replans.png",
+            scenario,
+            rec.true_poses[0],
+            planned,
+            beliefs,
+            f"one execution, {len(planned) - 1} replans | {label}",
+        )
+    }
+    _, opened = evaluate_plan(problem, theta, runs, noise_seed)
+    times = np.arange(scenario.horizon_steps + 1) * scenario.dt
+
+    def series(batch):
+        poses = batch.recording.true_poses[..., :2]  # (M, N+1, R, 2)
+        goal = np.linalg.norm(poses - scenario.targets[None, None], axis=-1).mean(axis=-1)
+        return goal, batch.recording.trace
+
+    paths["over_time_figure"] = plotting.plot_over_time(
+        out_dir / "over_time.png",
+        times,
+        {"open loop": series(opened), "closed loop": series(loop.batch)},
+        f"mean over {runs} executions (band: 10-90%) | {label}",
+    )
     return paths
 
 

@@ -303,6 +303,91 @@ def plot_trace(path: Path, times: np.ndarray, trace: np.ndarray, title: str = ""
     return _save(fig, path)
 
 
+def plot_replans(
+    path: Path,
+    scenario: Any,
+    true_poses: np.ndarray,
+    planned: Sequence[np.ndarray],
+    beliefs: Sequence[tuple[np.ndarray, np.ndarray]],
+    title: str = "",
+) -> Path:
+    """One closed-loop execution: the path it drove, every plan it made (the superseded ones
+    faint, the last one dashed) and the belief at each replan.
+
+    Args:
+        true_poses: ``(N+1, R, 3)`` the executed (true) poses.
+        planned: each plan's noise-free poses ``(n_j, R, 3)`` from where it was made, in order.
+        beliefs: at each replan, the estimated poses ``(R, 3)`` and their variances ``(R, 3)``;
+            drawn as 3-sigma ellipses of the position variances.
+    """
+    from matplotlib.patches import Ellipse
+
+    fig, ax = _subplots(figsize=(6.5, 6.5))
+    R = true_poses.shape[1]
+    obstacles = np.array([[*o.center, o.radius] for o in scenario.obstacle_list]).reshape(-1, 3)
+    draw_map(ax, scenario.landmarks, scenario.sensing_range, obstacles)
+    for r in range(R):
+        c = _color(BEST_COLORS, r)
+        old = [p[:, r, :2] for p in planned[:-1]]
+        if old:
+            ax.add_collection(LineCollection(old, colors=c, linewidths=0.8, alpha=0.3, zorder=3))
+        if planned:
+            last = planned[-1][:, r]
+            ax.plot(last[:, 0], last[:, 1], "--", color=c, lw=1, zorder=4)
+        ax.plot(
+            true_poses[:, r, 0], true_poses[:, r, 1], color=c, lw=2, zorder=5,
+            label=f"robot {r + 1} executed",
+        )  # fmt: skip
+        for mean, var in beliefs:
+            w, h = 6 * np.sqrt(np.clip(var[r, :2], 0, None))  # 3-sigma: twice 3 std
+            centre = (float(mean[r, 0]), float(mean[r, 1]))
+            ax.add_patch(Ellipse(centre, w, h, fill=False, ec="k", lw=0.8, zorder=6))
+        ax.plot(*scenario.starts[r, :2], "o", color=c, ms=7, zorder=7)
+        ax.plot(
+            *scenario.targets[r], "X", color=c, mec="k", ms=11, zorder=7, label=f"target {r + 1}"
+        )
+    ax.plot([], [], color="0.5", alpha=0.4, label="superseded plans")
+    ax.plot([], [], "--", color="0.5", label="last plan")
+    ax.add_patch(Ellipse((np.nan, np.nan), 0, 0, fill=False, ec="k", label="belief at replans"))
+    _finish_map(ax, title)
+    ax.autoscale_view()
+    _fixed_margins(fig, ax.get_title().count("\n") + 1, 9, left=0.1, bottom=0.07)
+    return _save(fig, path)
+
+
+def plot_over_time(
+    path: Path,
+    times: np.ndarray,
+    runs: dict[str, tuple[np.ndarray, np.ndarray]],
+    title: str = "",
+) -> Path:
+    """The goal error and the covariance trace over time, one line per mode.
+
+    Args:
+        runs: per label (e.g. ``"open loop"``), the distance to the goal ``(M, N+1)`` (the
+            mean over the robots) and the trace ``(M, N+1)`` of M executions; their means
+            are drawn (log scales: the last seconds are where the modes differ), with the band
+            between the 10% and 90% quantiles of the goal distance.
+    """
+    fig, axes = _subplots(1, 2, figsize=(10, 3.8))
+    for i, (label, (goal, trace)) in enumerate(runs.items()):
+        c = _color(BEST_COLORS, i)
+        axes[0].semilogy(times, goal.mean(axis=0), color=c, lw=1.5, label=label)
+        lo, hi = np.quantile(goal, [0.1, 0.9], axis=0)
+        axes[0].fill_between(times, lo, hi, color=c, alpha=0.15, lw=0)
+        axes[1].semilogy(times, trace.mean(axis=0), color=c, lw=1.5, label=label)
+    axes[0].set_ylabel("distance to the goal [m]")
+    axes[1].set_ylabel("trace(Sigma)")
+    for ax in axes:
+        ax.set_xlabel("t [s]")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].legend(fontsize=8)
+    text = wrap_title(title, fig, 9)
+    fig.suptitle(text, fontsize=9, y=1.0 - 4.0 / (fig.get_figheight() * 72.0), va="top")
+    _fixed_margins(fig, text.count("\n") + 1, 9, left=0.07, bottom=0.13, right=0.98, wspace=0.25)
+    return _save(fig, path)
+
+
 # fig: a Figure; Any, as callers pass ax.figure (typed Figure | SubFigure, and only a Figure
 # has get_figwidth)
 def wrap_title(title: str, fig: Any, fontsize: float) -> str:
