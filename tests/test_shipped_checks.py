@@ -27,15 +27,9 @@ OPTIMIZERS = group_configs("optimizer")
 ESTIMATORS = group_configs("estimator")
 COSTS = group_configs("cost")
 #: built-ins that are worse than ``random`` at the floor check's budget: the reason, and whether
-#: the check runs (strict: a fixed one fails here until it is removed); the sample-efficiency
-#: issue owns them
-FLOOR_KNOWN_FAILURES: dict[str, tuple[str, bool]] = {
-    "torch_adam": (
-        "projected Adam on the smoothed rollout, in box-normalised plan units: worse than random "
-        "at 300 rollouts (docs/decisions.md, 2026-12-21); not run: its floor check takes minutes",
-        False,
-    ),
-}
+#: the check runs (strict: a fixed one fails here until it is removed); none since scp and
+#: torch_adam start from a screen (docs/decisions.md, 2026-12-25)
+FLOOR_KNOWN_FAILURES: dict[str, tuple[str, bool]] = {}
 
 
 def _build(group: str, configs: dict, option: str):
