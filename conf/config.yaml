@@ -50,6 +50,8 @@ hydra:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     # a job's folder is named by its overrides, so a rerun (resume=true) finds it again
     subdir: ${activeslam_job_dir:${hydra:job.override_dirname}}
+  help:                  # --help: Hydra's header, then the options marked experimental
+    header: "${hydra.help.app_name} is powered by Hydra.\n\n${activeslam_experimental:}"
   job:
     chdir: false
     config:

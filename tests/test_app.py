@@ -318,3 +318,25 @@ def test_readme_override_example_composes_and_builds():
     start = readme.index("Any value can be overridden (`") + len("Any value can be overridden (`")
     example = readme[start : readme.index("`", start)].split()
     compose_and_build(example)
+
+
+def test_help_names_the_experimental_options(tmp_path):
+    """An option whose YAML begins ``# experimental: why`` is listed, with why, by ``--help``."""
+    from activeslam.experiments.registry import experimental_options
+
+    marked = experimental_options()
+    assert "optimizer=torch_adam" in marked and "fig2_meet" in marked["optimizer=torch_adam"]
+    (tmp_path / "optimizer").mkdir()
+    (tmp_path / "optimizer" / "mine.yaml").write_text("# experimental: untested\n_target_: x\n")
+    (tmp_path / "optimizer" / "plain.yaml").write_text("# a comment\n_target_: x\n")
+    assert experimental_options(tmp_path) == {"optimizer=mine": "untested"}
+    res = subprocess.run(
+        [sys.executable, "-m", "activeslam", "--help"],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=300,
+        cwd=tmp_path,
+    )
+    assert res.returncode == 0, res.stderr
+    assert f"optimizer=torch_adam: {marked['optimizer=torch_adam']}" in res.stdout

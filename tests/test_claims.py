@@ -12,6 +12,7 @@ import pytest
 from compose_helpers import compose_cfg
 
 from activeslam.experiments.app import build, run
+from studies.paper import claims as C
 from studies.paper.claims import (
     GOAL_TOLERANCE,
     SIGHTING_DROP,
@@ -132,3 +133,59 @@ def test_mutual_sightings_shrink_the_final_bounds():
         var_with = np.trace(cov_with[np.ix_(position, position)])
         var_without = np.trace(cov_without[np.ix_(position, position)])
         assert var_with <= 0.6 * var_without, r
+
+
+def _fig10_runs(blind_after=1.0, seeing_after=0.44, late_blind=0.9, runs=3):
+    """Two robots, one landmark (pair targets >= 2 are landmarks): robot 0 sees the landmark
+    at steps 1-2, the robots see each other at step 3, robot 0 sees the landmark again at 4.
+    Position variances P (var_x = var_y = P / 2) per step and robot.
+    """
+    pairs = np.array([[0, 1], [1, 0], [0, 2], [1, 2]])
+    vis = np.zeros((6, 4), bool)
+    vis[[1, 2], 2] = True
+    vis[3, [0, 1]] = True
+    vis[4, 2] = True
+    P = np.array(
+        [
+            [1.0, 0.5, 0.45, seeing_after, 0.9 * seeing_after, seeing_after],
+            [4.0, 4.1, 4.2, blind_after, late_blind, 0.95],
+        ]
+    ).T
+    var = np.repeat((P / 2)[..., None], 3, axis=-1)
+    var[..., 2] = 0.01
+    return {"visible": np.stack([vis] * runs), "pose_var": np.stack([var] * runs), "pairs": pairs}
+
+
+def test_fig10_per_robot_reads_each_robots_drop_at_contact_and_after():
+    runs = _fig10_runs()
+    got = C.robot_drops(runs["visible"][0], runs["pairs"], runs["pose_var"][0])
+    assert (got["step"], got["blind"], got["seeing"], got["late"]) == (3, 1, 0, 4)
+    assert got["blind_drop"] == pytest.approx(1 - 1.0 / 4.2)
+    assert got["seeing_drop"] == pytest.approx(1 - 0.44 / 0.45)
+    assert got["late_drops"] == pytest.approx((1 - 0.9 / 1.0, 0.1))
+    claims = C.fig10_per_robot("fig8_10", "p", {s: _fig10_runs() for s in range(3)})
+    assert [c.holds for c in claims] == [True, True, True]
+
+
+@pytest.mark.parametrize(
+    "kwargs, broken",
+    [
+        ({"blind_after": 3.0}, 0),  # the blind robot loses 29%: not a sharp drop
+        ({"seeing_after": 0.3}, 1),  # the seeing robot loses 33%: drastically reduced
+        ({"late_blind": 1.0}, 2),  # the late landmark does not reduce the blind robot
+    ],
+)
+def test_each_fig10_per_robot_claim_fails_when_violated(kwargs, broken):
+    runs = {0: _fig10_runs(), 1: _fig10_runs(), 2: _fig10_runs(**kwargs)}  # one bad seed
+    holds = [c.holds for c in C.fig10_per_robot("fig8_10", "p", runs)]
+    assert holds[broken] is False
+    assert all(h for i, h in enumerate(holds) if i != broken)
+
+
+def test_fig10_per_robot_is_undetermined_on_one_seed_and_skips_unclear_roles():
+    assert [c.holds for c in C.fig10_per_robot("x", "p", {0: _fig10_runs()})] == [None] * 3
+    both_blind = _fig10_runs()
+    both_blind["visible"][:, [1, 2], 2] = False  # nobody saw a landmark before the contact
+    claims = C.fig10_per_robot("x", "p", {0: both_blind, 1: both_blind})
+    assert all(c.n == 0 and c.holds is None for c in claims)
+    assert "6 executions without one blind and one seeing robot" in claims[0].detail

@@ -35,6 +35,35 @@ def config_options(group: str) -> list[str]:
     return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
 
 
+#: the first line of an option's YAML that marks it experimental, followed by the reason
+EXPERIMENTAL_MARK = "# experimental:"
+
+
+def experimental_options(conf_dir: Path = CONF_DIR) -> dict[str, str]:
+    """``{"group=option": reason}`` of the options whose YAML begins with
+    :data:`EXPERIMENTAL_MARK` (an option measured not to do what its group promises).
+    """
+    out = {}
+    for path in sorted(conf_dir.glob("*/*.yaml")):
+        first = path.read_text().partition("\n")[0]
+        if first.startswith(EXPERIMENTAL_MARK):
+            out[f"{path.parent.name}={path.stem}"] = first[len(EXPERIMENTAL_MARK) :].strip()
+    return out
+
+
+def experimental_help() -> str:
+    """The ``--help`` lines naming the experimental options (empty when there are none)."""
+    marked = experimental_options()
+    if not marked:
+        return ""
+    lines = [f"  {name}: {why}" for name, why in marked.items()]
+    return "\n".join(["Experimental options (measured, see docs/decisions.md):", *lines, ""])
+
+
+if not OmegaConf.has_resolver("activeslam_experimental"):  # conf/config.yaml's hydra.help
+    OmegaConf.register_new_resolver("activeslam_experimental", experimental_help)
+
+
 def load_option(group: str, option: str) -> DictConfig:
     """The YAML of ``group/option``; ``ValueError`` naming ``group`` for an unknown option."""
     path = CONF_DIR / group / f"{option}.yaml"

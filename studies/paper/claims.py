@@ -516,6 +516,122 @@ def sighting_drop_any(experiment: str, preset: str, artifacts: dict) -> Claim:
     )
 
 
+#: Fig. 10 per robot (issue 21): at the first mutual sighting the robot that has seen no
+#: landmark loses at least SIGHTING_DROP of its position variance, and the robot with
+#: "continuous landmark detection" less than SEEING_DROP_MAX ("not drastically reduced");
+#: at the first landmark sighting after that contact both robots lose at least LATE_DROP_MIN
+#: (odometry only grows a variance, so any drop is the sighting's).
+SEEING_DROP_MAX = 0.2
+LATE_DROP_MIN = 0.01
+
+
+def robot_drops(visible, pairs, pose_var) -> dict | None:
+    """Per-robot drops of one execution: ``visible (N+1, J)`` the sightings of ``pairs (J, 2)``
+    (observer, target; target < R a robot), ``pose_var (N+1, R, 3)`` the variances after them.
+
+    At the first step ``k`` with a robot-robot sighting, the *blind* robot is the one of the two
+    that saw no landmark before ``k``, the *seeing* robot the other, which saw one; drops are
+    ``1 - P(k) / P(k-1)`` with ``P = var_x + var_y``. ``late`` is the first step after ``k`` with
+    a landmark sighting, and ``late_drops`` both robots' drops there (NaN when there is none).
+    Returns ``{"step", "blind", "seeing", "blind_drop", "seeing_drop", "late",
+    "late_drops"}``, or ``None`` without a mutual sighting or when the roles are not one blind
+    and one seeing robot.
+    """
+    vis = np.asarray(visible, bool)
+    pairs = np.asarray(pairs, int).reshape(-1, 2)
+    var = np.asarray(pose_var, float)[..., :2].sum(axis=-1)  # (N+1, R)
+    R = var.shape[1]
+    robot_pair = pairs[:, 1] < R
+    steps = np.flatnonzero(vis[:, robot_pair].any(axis=1))
+    if steps.size == 0 or steps[0] == 0:
+        return None
+    k = int(steps[0])
+    involved = sorted(set(pairs[robot_pair & vis[k]].ravel().tolist()))
+    saw = {r: bool(vis[:k, (pairs[:, 0] == r) & ~robot_pair].any()) for r in involved}
+    blind = [r for r in involved if not saw[r]]
+    seeing = [r for r in involved if saw[r]]
+    if len(blind) != 1 or len(seeing) != 1:
+        return None
+
+    def drop(step: int, r: int) -> float:
+        return float(1.0 - var[step, r] / var[step - 1, r])
+
+    later = np.flatnonzero(vis[k + 1 :, ~robot_pair].any(axis=1))
+    late = int(k + 1 + later[0]) if later.size else None
+    both = (blind[0], seeing[0])
+    return {
+        "step": k,
+        "blind": blind[0],
+        "seeing": seeing[0],
+        "blind_drop": drop(k, blind[0]),
+        "seeing_drop": drop(k, seeing[0]),
+        "late": late,
+        "late_drops": tuple(drop(late, r) if late is not None else math.nan for r in both),
+    }
+
+
+def fig10_per_robot(experiment: str, preset: str, runs_by_seed: dict) -> list[Claim]:
+    """Fig. 10 as the paper says it, per robot, on the Monte Carlo executions.
+
+    ``runs_by_seed``: seed -> ``{"visible" (M, N+1, J), "pose_var" (M, N+1, R, 3), "pairs"}``,
+    the M noisy executions of the seed's plan. Per seed, each robot's drop is the mean over the
+    executions that have one blind and one seeing robot at their first mutual sighting. Each
+    claim is about every seed: it holds when every measured seed meets it (and at least two
+    were measured), and fails when one does not.
+    """
+    blind, seeing, late, skipped = [], [], [], 0
+    for _seed, runs in sorted(runs_by_seed.items()):
+        got = [
+            robot_drops(v, runs["pairs"], p)
+            for v, p in zip(runs["visible"], runs["pose_var"], strict=True)
+        ]
+        got = [g for g in got if g is not None]
+        skipped += len(runs["visible"]) - len(got)
+        if not got:
+            continue
+        blind.append(np.mean([g["blind_drop"] for g in got]))
+        seeing.append(np.mean([g["seeing_drop"] for g in got]))
+        lates = np.array([g["late_drops"] for g in got], float)
+        late.append(np.nanmean(lates, axis=0).min() if np.isfinite(lates).any() else math.nan)
+    detail = f"{len(blind)} seeds; {skipped} executions without one blind and one seeing robot"
+
+    def every(values, ok) -> bool | None:
+        finite = [v for v in values if np.isfinite(v)]
+        if any(not ok(v) for v in finite):
+            return False
+        return True if len(finite) >= 2 else None
+
+    where = f"`{preset}`, first mutual sighting (Monte Carlo executions)"
+    rows = [
+        (
+            f"{where}: the robot that has seen no landmark loses >= {SIGHTING_DROP:.0%} of its "
+            "position variance",
+            "blind robot's 1 - P(k)/P(k-1), every seed",
+            blind,
+            lambda v: v >= SIGHTING_DROP,
+        ),
+        (
+            f"{where}: the robot with landmark detection is not drastically reduced (< "
+            f"{SEEING_DROP_MAX:.0%})",
+            "seeing robot's 1 - P(k)/P(k-1), every seed",
+            seeing,
+            lambda v: v < SEEING_DROP_MAX,
+        ),
+        (
+            f"`{preset}`: at the first landmark seen after the contact both robots' variance "
+            f"drops (>= {LATE_DROP_MIN:.0%} each)",
+            "the smaller of the two robots' drops, every seed",
+            late,
+            lambda v: v >= LATE_DROP_MIN,
+        ),
+    ]
+    out = []
+    for claim, quantity, values, ok in rows:
+        n, mean, lo, hi = t_interval(values)
+        out.append(Claim(experiment, claim, quantity, n, mean, lo, hi, every(values, ok), detail))
+    return out
+
+
 # ---------------------------------------------------------------------------------------------
 # cost comparison
 

@@ -148,6 +148,33 @@ def artifacts_of(df: pd.DataFrame, preset: str, variant: str = "") -> dict:
     return out
 
 
+def monte_carlo_of(df: pd.DataFrame, preset: str, variant: str = "") -> dict:
+    """seed -> the Monte Carlo executions of the seed's plan (``visible``, ``pose_var``,
+    ``pairs``), rerun from the job folder: its config (``.hydra/config.yaml``), its plan
+    (``trajectory.npz``) and the app's evaluation noise, so they are the executions the row's
+    metrics came from.
+    """
+    from omegaconf import OmegaConf
+
+    from activeslam.experiments.app import build
+    from activeslam.planning.evaluation import evaluate_plan, evaluation_seed
+
+    rows = C.ok_rows(C.select(df, preset, variant))
+    out = {}
+    for seed, run_dir in zip(rows["seed"].astype(int), rows["run_dir"], strict=True):
+        config = Path(str(run_dir)) / ".hydra" / "config.yaml"
+        art = load_artifact(run_dir)
+        if art is None or not config.is_file():
+            continue
+        cfg = OmegaConf.load(config)
+        _, problem, _, _ = build(cfg)  # type: ignore[arg-type]
+        noise = evaluation_seed(int(cfg.evaluation.seed), int(cfg.seed))
+        _, batch = evaluate_plan(problem, art["theta"], int(cfg.evaluation.runs), noise)
+        rec = batch.recording
+        out[seed] = {"visible": rec.visible, "pose_var": rec.pose_var, "pairs": art["pairs"]}
+    return out
+
+
 # ---------------------------------------------------------------------------------------------
 # claims
 
@@ -241,6 +268,7 @@ def evaluate_claims(df: pd.DataFrame, comparisons: pd.DataFrame | None = None) -
                 arts = artifacts_of(sub, exp.treat)
                 out.append(C.sighting_drop(name, exp.treat, arts))
                 out.append(C.sighting_drop_any(name, exp.treat, arts))
+                out.extend(C.fig10_per_robot(name, exp.treat, monte_carlo_of(sub, exp.treat)))
             if name == "fig2_3":
                 out.append(C.nees_consistent(sub, name, exp.presets[0]))
             if name == "fig11":
