@@ -163,6 +163,7 @@ def test_fig10_per_robot_reads_each_robots_drop_at_contact_and_after():
     assert got["blind_drop"] == pytest.approx(1 - 1.0 / 4.2)
     assert got["seeing_drop"] == pytest.approx(1 - 0.44 / 0.45)
     assert got["late_drops"] == pytest.approx((1 - 0.9 / 1.0, 0.1))
+    assert got["seeing_gap"] == 1  # robot 0 saw the landmark at step 2, the contact is at 3
     claims = C.fig10_per_robot("fig8_10", "p", {s: _fig10_runs() for s in range(3)})
     assert [c.holds for c in claims] == [True, True, True]
 

@@ -533,8 +533,9 @@ def robot_drops(visible, pairs, pose_var) -> dict | None:
     that saw no landmark before ``k``, the *seeing* robot the other, which saw one; drops are
     ``1 - P(k) / P(k-1)`` with ``P = var_x + var_y``. ``late`` is the first step after ``k`` with
     a landmark sighting, and ``late_drops`` both robots' drops there (NaN when there is none).
-    Returns ``{"step", "blind", "seeing", "blind_drop", "seeing_drop", "late",
-    "late_drops"}``, or ``None`` without a mutual sighting or when the roles are not one blind
+    ``seeing_gap``: the steps from the seeing robot's last landmark sighting to ``k`` (1: it saw
+    one at the step before). Returns ``{"step", "blind", "seeing", "blind_drop", "seeing_drop",
+    "late", "late_drops", "seeing_gap"}``, or ``None`` without a mutual sighting or when the roles are not one blind
     and one seeing robot.
     """
     vis = np.asarray(visible, bool)
@@ -556,6 +557,7 @@ def robot_drops(visible, pairs, pose_var) -> dict | None:
     def drop(step: int, r: int) -> float:
         return float(1.0 - var[step, r] / var[step - 1, r])
 
+    seen = np.flatnonzero(vis[:k, (pairs[:, 0] == seeing[0]) & ~robot_pair].any(axis=1))
     later = np.flatnonzero(vis[k + 1 :, ~robot_pair].any(axis=1))
     late = int(k + 1 + later[0]) if later.size else None
     both = (blind[0], seeing[0])
@@ -567,6 +569,7 @@ def robot_drops(visible, pairs, pose_var) -> dict | None:
         "seeing_drop": drop(k, seeing[0]),
         "late": late,
         "late_drops": tuple(drop(late, r) if late is not None else math.nan for r in both),
+        "seeing_gap": int(k - seen[-1]),
     }
 
 
@@ -579,7 +582,7 @@ def fig10_per_robot(experiment: str, preset: str, runs_by_seed: dict) -> list[Cl
     claim is about every seed: it holds when every measured seed meets it (and at least two
     were measured), and fails when one does not.
     """
-    blind, seeing, late, skipped = [], [], [], 0
+    blind, seeing, late, gaps, skipped = [], [], [], [], 0
     for _seed, runs in sorted(runs_by_seed.items()):
         got = [
             robot_drops(v, runs["pairs"], p)
@@ -591,9 +594,15 @@ def fig10_per_robot(experiment: str, preset: str, runs_by_seed: dict) -> list[Cl
             continue
         blind.append(np.mean([g["blind_drop"] for g in got]))
         seeing.append(np.mean([g["seeing_drop"] for g in got]))
+        gaps.extend(g["seeing_gap"] for g in got)
         lates = np.array([g["late_drops"] for g in got], float)
         late.append(np.nanmean(lates, axis=0).min() if np.isfinite(lates).any() else math.nan)
     detail = f"{len(blind)} seeds; {skipped} executions without one blind and one seeing robot"
+    if gaps:
+        detail += (
+            f"; the seeing robot's last landmark sighting before the contact: {min(gaps)} to "
+            f"{max(gaps)} steps earlier (median {np.median(gaps):g})"
+        )
 
     def every(values, ok) -> bool | None:
         finite = [v for v in values if np.isfinite(v)]
