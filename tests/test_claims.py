@@ -190,3 +190,33 @@ def test_fig10_per_robot_is_undetermined_on_one_seed_and_skips_unclear_roles():
     claims = C.fig10_per_robot("x", "p", {0: both_blind, 1: both_blind})
     assert all(c.n == 0 and c.holds is None for c in claims)
     assert "6 executions without one blind and one seeing robot" in claims[0].detail
+
+
+def _executions(outside: float, seed: int = 0, M: int = 10, N: int = 100):
+    """Two robots whose pose errors are exactly 2 sigma, except a share ``outside`` of the steps
+    of robot 2's heading at 4 sigma (wrapped: sigma small).
+    """
+    rng = np.random.default_rng(seed)
+    var = np.full((M, N + 1, 2, 3), 0.01)
+    sign = np.where(rng.random((M, N + 1, 2, 3)) < 0.5, -1.0, 1.0)
+    err = 2.0 * 0.1 * sign
+    bad = rng.random((M, N + 1)) < outside
+    err[..., 1, 2] = np.where(bad, 4.0 * 0.1 * sign[..., 1, 2], err[..., 1, 2])
+    est = rng.standard_normal((M, N + 1, 2, 3))
+    return {"true_poses": est + err, "est_poses": est, "pose_var": var}
+
+
+def test_inside_three_sigma_counts_each_robot_state():
+    share = C.inside_three_sigma(**_executions(outside=0.1))
+    assert share.shape == (2, 3)
+    assert np.all(share[0] == 1.0) and np.all(share[1, :2] == 1.0)
+    assert share[1, 2] == pytest.approx(0.9, abs=0.02)
+
+
+def test_consistency_through_the_trajectory_fails_when_one_seed_leaves_the_bounds():
+    good = {s: _executions(outside=0.0, seed=s) for s in range(3)}
+    assert C.consistent_through_trajectory("fig2_3", "p", good).holds is True
+    bad = {**good, 3: _executions(outside=0.05, seed=3)}  # 95% inside: below 99%
+    claim = C.consistent_through_trajectory("fig2_3", "p", bad)
+    assert claim.holds is False and "robot 2 heading" in claim.detail
+    assert C.consistent_through_trajectory("fig2_3", "p", {}).holds is None

@@ -535,8 +535,8 @@ def robot_drops(visible, pairs, pose_var) -> dict | None:
     a landmark sighting, and ``late_drops`` both robots' drops there (NaN when there is none).
     ``seeing_gap``: the steps from the seeing robot's last landmark sighting to ``k`` (1: it saw
     one at the step before). Returns ``{"step", "blind", "seeing", "blind_drop", "seeing_drop",
-    "late", "late_drops", "seeing_gap"}``, or ``None`` without a mutual sighting or when the roles are not one blind
-    and one seeing robot.
+    "late", "late_drops", "seeing_gap"}``, or ``None`` without a mutual sighting or when the
+    roles are not one blind and one seeing robot.
     """
     vis = np.asarray(visible, bool)
     pairs = np.asarray(pairs, int).reshape(-1, 2)
@@ -639,6 +639,53 @@ def fig10_per_robot(experiment: str, preset: str, runs_by_seed: dict) -> list[Cl
         n, mean, lo, hi = t_interval(values)
         out.append(Claim(experiment, claim, quantity, n, mean, lo, hi, every(values, ok), detail))
     return out
+
+
+#: consistency through the trajectory (issue 21 item 6): the share of steps whose error lies
+#: inside 3 sigma, per robot and pose state. A consistent Gaussian estimate keeps 99.73% inside;
+#: decided here: at least 99%, for the errors' non-Gaussian tails and their time correlation.
+INSIDE_3SIGMA_MIN = 0.99
+
+
+def inside_three_sigma(true_poses, est_poses, pose_var) -> np.ndarray:
+    """Share ``(R, 3)`` of the executions' steps (``t_1 .. t_N``, all executions) whose error
+    (x, y, heading wrapped) lies inside 3 sigma of its own variance, per robot and pose state;
+    arrays ``(M, N+1, R, 3)``.
+    """
+    err = np.asarray(true_poses, float) - np.asarray(est_poses, float)
+    err[..., 2] = (err[..., 2] + np.pi) % (2 * np.pi) - np.pi
+    bound = 3.0 * np.sqrt(np.clip(np.asarray(pose_var, float), 0.0, None))
+    return np.mean(np.abs(err[:, 1:]) <= bound[:, 1:], axis=(0, 1))
+
+
+def consistent_through_trajectory(experiment: str, preset: str, runs_by_seed: dict) -> Claim:
+    """Every seed's executions keep at least :data:`INSIDE_3SIGMA_MIN` of the steps inside
+    3 sigma for every robot and pose state (the worst robot-state share per seed).
+    ``runs_by_seed``: seed -> ``{"true_poses", "est_poses", "pose_var"}`` ``(M, N+1, R, 3)``.
+    """
+    worst, where = [], []
+    for _seed, runs in sorted(runs_by_seed.items()):
+        share = inside_three_sigma(runs["true_poses"], runs["est_poses"], runs["pose_var"])
+        r, i = np.unravel_index(int(np.argmin(share)), share.shape)
+        worst.append(float(share[r, i]))
+        where.append(f"robot {r + 1} {('x', 'y', 'heading')[i]}")
+    n, mean, lo, hi = t_interval(worst)
+    bad = [v for v in worst if v < INSIDE_3SIGMA_MIN]
+    holds = False if bad else (True if n >= 1 else None)
+    detail = f"{n} seeds; lowest {min(worst):.4f} ({where[int(np.argmin(worst))]})" if n else ""
+    return Claim(
+        experiment,
+        f"`{preset}`: the estimate is consistent through the trajectory: every robot pose "
+        f"state's error inside 3 sigma on >= {INSIDE_3SIGMA_MIN:.0%} of the steps (Monte Carlo "
+        "executions, every seed)",
+        "share of steps inside 3 sigma, worst robot and state per seed",
+        n,
+        mean,
+        lo,
+        hi,
+        holds,
+        detail,
+    )
 
 
 # ---------------------------------------------------------------------------------------------

@@ -171,7 +171,13 @@ def monte_carlo_of(df: pd.DataFrame, preset: str, variant: str = "") -> dict:
         noise = evaluation_seed(int(cfg.evaluation.seed), int(cfg.seed))
         _, batch = evaluate_plan(problem, art["theta"], int(cfg.evaluation.runs), noise)
         rec = batch.recording
-        out[seed] = {"visible": rec.visible, "pose_var": rec.pose_var, "pairs": art["pairs"]}
+        out[seed] = {
+            "visible": rec.visible,
+            "pose_var": rec.pose_var,
+            "true_poses": rec.true_poses,
+            "est_poses": rec.est_poses,
+            "pairs": art["pairs"],
+        }
     return out
 
 
@@ -264,11 +270,15 @@ def evaluate_claims(df: pd.DataFrame, comparisons: pd.DataFrame | None = None) -
                 out.append(
                     C.lower(sub, name, b, t, "final_trace", "final trace (tighter final bounds)")
                 )
+            if name in ("fig2_3", "fig4_7", "fig8_10", "fig11"):  # the two-robot experiments
+                executions = {p: monte_carlo_of(sub, p) for p in exp.presets}
+                for preset, runs in executions.items():
+                    out.append(C.consistent_through_trajectory(name, preset, runs))
             if name == "fig8_10":
                 arts = artifacts_of(sub, exp.treat)
                 out.append(C.sighting_drop(name, exp.treat, arts))
                 out.append(C.sighting_drop_any(name, exp.treat, arts))
-                out.extend(C.fig10_per_robot(name, exp.treat, monte_carlo_of(sub, exp.treat)))
+                out.extend(C.fig10_per_robot(name, exp.treat, executions[exp.treat]))
             if name == "fig2_3":
                 out.append(C.nees_consistent(sub, name, exp.presets[0]))
             if name == "fig11":
