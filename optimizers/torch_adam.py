@@ -18,12 +18,11 @@ Each iteration:
 3. every ``score_every`` iterations, and at the end, the K accepted plans are scored by
    ``problem.evaluate``.
 
-Starts: the best ``starts`` of the start plan and ``screen`` draws of the start distribution
-(``meter.draws``, scored by ``problem.evaluate``): a local method descends the basin it starts in,
-and the start plan alone is often a poor one. A start whose objective is not finite is frozen.
-``converged``: no start improved its accepted objective by more than ``tol`` (relative) over
-``patience`` iterations; the runner then restarts with what is left (``restarts``), each restart
-screened again.
+Starts: the best ``starts`` of the start plan and ``screen`` scored draws of the start
+distribution (a local method descends the basin it starts in, and the start plan's is often a
+poor one); a start whose objective is not finite is frozen. ``converged``: no start improved
+its accepted objective by more than ``tol`` (relative) over ``patience`` iterations; the runner
+then restarts with what is left (``restarts``), each restart screened again.
 """
 
 from __future__ import annotations
@@ -95,15 +94,9 @@ class TorchAdam:
         max_rollouts: int | None,
         max_wall_time_s: float | None,
     ) -> None:
-        self.starts, self.learning_rate, self.sharpness = starts, learning_rate, sharpness
-        self.penalty, self.score_every, self.tol, self.patience = (
-            penalty,
-            score_every,
-            tol,
-            patience,
-        )
-        self.device = _check_device(device)
-        self.screen = screen
+        self.starts, self.screen, self.learning_rate = starts, screen, learning_rate
+        self.sharpness, self.penalty, self.score_every = sharpness, penalty, score_every
+        self.tol, self.patience, self.device = tol, patience, _check_device(device)
         self.restarts = RestartPolicy.local(screen=1, limit=restarts)
         self.budget = Budget(max_iterations, max_rollouts, max_wall_time_s)
 
@@ -131,8 +124,8 @@ class TorchAdam:
         return np.vstack([best, draws[n:]])[: self.starts]
 
     def descend(self, meter: Meter, rng: np.random.Generator) -> dict[str, Any]:
-        """Projected Adam with backtracking on every start at once, in box-normalised
-        coordinates, until the budget or the convergence test stops it.
+        """Adam with backtracking on every start at once, in the start spread's coordinates,
+        until the budget or the convergence test stops it.
         """
         import torch
 
