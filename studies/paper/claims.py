@@ -137,6 +137,93 @@ def goal_reached(df, experiment: str, preset: str, tolerance: float = GOAL_TOLER
     )
 
 
+#: the Monte Carlo goal error is the drift the noise model predicts when the 95% interval of
+#: (measured / predicted) over seeds lies inside this band (decided here: +-20-25%)
+DRIFT_RATIO_BAND = (0.8, 1.25)
+
+
+def drift_distance(offset, cov, draws: int = 20000, seed: int = 0) -> float:
+    """``E ||offset_r + e_r||`` averaged over the robots, ``e_r ~ N(0, cov_r)``: the mean final
+    goal error that the noise predicts for a plan whose noise-free end misses its target by
+    ``offset (R, 2)``, with the drift covariances ``cov (R, 2, 2)`` (Monte Carlo over
+    ``draws``, seeded).
+
+    Derivation: the executed truth starts at the true start and moves by the plan's controls
+    plus the wheel-speed noise; to first order its deviation from the noise-free path obeys the
+    filter's prediction step with no measurement, ``P_{k+1} = F_k P_k F_k^T + G_k Q G_k^T``
+    from ``P_0 = 0`` (``F``, ``G``, ``Q``: the motion Jacobian, the noise gain and the wheel
+    noise of ``activeslam/model/equations.py``, along the noise-free path), so the end position
+    is ``N(p_end, P_N[xy])`` and the goal error ``||p_end - target + e||``.
+    """
+    offset, cov = np.asarray(offset, float), np.asarray(cov, float)
+    rng = np.random.default_rng(seed)
+    out = []
+    for r in range(offset.shape[0]):
+        root = np.linalg.cholesky(cov[r] + 1e-18 * np.eye(2))
+        e = rng.standard_normal((draws, 2)) @ root.T
+        out.append(np.linalg.norm(offset[r] + e, axis=1).mean())
+    return float(np.mean(out))
+
+
+def goal_error_explained(experiment: str, preset: str, seeds: dict) -> list[Claim]:
+    """Checks of the goal that read the plan and the noise model, not the goal term alone.
+
+    ``seeds``: seed -> ``{"plan": the noise-free plan's mean final goal error over the robots,
+    "noise": the drift's own mean distance (a plan ending on its targets), "predicted": the
+    predicted Monte Carlo goal error (:func:`drift_distance`), "measured": the row's
+    ``final_goal_error``}``.
+
+    * the noise-free plan misses its targets by less than the noise moves its end point, every
+      seed: the measured goal error is the noise's, not the planner's;
+    * the measured goal error is the predicted one: the interval of measured / predicted over
+      seeds inside :data:`DRIFT_RATIO_BAND`.
+    """
+    rows = [seeds[k] for k in sorted(seeds)]
+    plan = [r["plan"] for r in rows]
+    noise = [r["noise"] for r in rows]
+    ratio = [r["measured"] / r["predicted"] for r in rows]
+    n, mean, lo, hi = t_interval(np.subtract(plan, noise))
+    misses = [p >= q for p, q in zip(plan, noise, strict=True)]
+    within = None if n < 1 else not any(misses)
+    detail = (
+        f"noise-free plan {np.mean(plan):.4f} m against a drift of {np.mean(noise):.4f} m "
+        f"(means over {n} seeds)"
+        if n
+        else "no seed measured"
+    )
+    first = Claim(
+        experiment,
+        f"`{preset}`: the noise-free plan ends closer to its targets than the noise moves it "
+        "(every seed)",
+        "noise-free goal error - drift distance [m]",
+        n,
+        mean,
+        lo,
+        hi,
+        within,
+        detail,
+    )
+    n2, mean2, lo2, hi2 = t_interval(ratio)
+    band = DRIFT_RATIO_BAND
+    holds = None if n2 < 2 else bool(band[0] <= lo2 and hi2 <= band[1])
+    second = Claim(
+        experiment,
+        f"`{preset}`: the Monte Carlo goal error is the drift the noise model predicts "
+        f"(ratio within [{band[0]:g}, {band[1]:g}])",
+        "measured / predicted final goal error",
+        n2,
+        mean2,
+        lo2,
+        hi2,
+        holds,
+        f"measured {np.mean([r['measured'] for r in rows]):.4f} m, predicted "
+        f"{np.mean([r['predicted'] for r in rows]):.4f} m"
+        if rows
+        else "no seed measured",
+    )
+    return [first, second]
+
+
 def _every(all_measured_pass: bool, n: int, total: int) -> bool | None:
     """Verdict of a claim about every run: a measured failure decides it; otherwise it holds
     only when no seed is left out (a failed or missing run might be the one that fails).

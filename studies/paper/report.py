@@ -148,26 +148,70 @@ def artifacts_of(df: pd.DataFrame, preset: str, variant: str = "") -> dict:
     return out
 
 
+def _job_problem(run_dir):
+    """The job's planning problem and config, rebuilt from its ``.hydra/config.yaml``, or
+    ``None`` when the folder has none.
+    """
+    from omegaconf import OmegaConf
+
+    from activeslam.experiments.app import build
+
+    config = Path(str(run_dir)) / ".hydra" / "config.yaml"
+    if not config.is_file():
+        return None
+    cfg = OmegaConf.load(config)
+    return build(cfg)[1], cfg  # type: ignore[arg-type]
+
+
+def drift_of(df: pd.DataFrame, preset: str, variant: str = "") -> dict:
+    """seed -> the goal error's parts (:func:`studies.paper.claims.goal_error_explained`): the
+    noise-free plan's, the drift covariance predicted along it (the job's estimator predicting
+    from the true start with no measurement, ``P_0 = 0``), and the row's measured one.
+    """
+    from activeslam.core.types import Belief
+
+    rows = C.ok_rows(C.select(df, preset, variant))
+    out = {}
+    for seed, run_dir, measured in zip(
+        rows["seed"].astype(int), rows["run_dir"], rows["final_goal_error"], strict=True
+    ):
+        art, built = load_artifact(run_dir), _job_problem(run_dir)
+        if art is None or built is None or not np.isfinite(measured):
+            continue
+        problem, _ = built
+        sc = problem.scenario
+        x0 = sc.true_initial_state()
+        belief = Belief(x0[None], np.zeros((1, x0.size, x0.size)))
+        controls = problem.controls_map.controls(np.asarray(art["theta"], float)[None])
+        for k in range(controls.shape[1]):
+            belief = problem.estimator.predict(belief, sc.system, controls[:, k])
+        R = sc.n_robots
+        cov = np.stack([belief.cov[0][3 * r : 3 * r + 2, 3 * r : 3 * r + 2] for r in range(R)])
+        offset = art["nominal_poses"][-1, :, :2] - art["targets"]
+        out[seed] = {
+            "plan": float(np.linalg.norm(offset, axis=1).mean()),
+            "noise": C.drift_distance(np.zeros_like(offset), cov),
+            "predicted": C.drift_distance(offset, cov),
+            "measured": float(measured),
+        }
+    return out
+
+
 def monte_carlo_of(df: pd.DataFrame, preset: str, variant: str = "") -> dict:
     """seed -> the Monte Carlo executions of the seed's plan (``visible``, ``pose_var``,
     ``pairs``), rerun from the job folder: its config (``.hydra/config.yaml``), its plan
     (``trajectory.npz``) and the app's evaluation noise, so they are the executions the row's
     metrics came from.
     """
-    from omegaconf import OmegaConf
-
-    from activeslam.experiments.app import build
     from activeslam.planning.evaluation import evaluate_plan, evaluation_seed
 
     rows = C.ok_rows(C.select(df, preset, variant))
     out = {}
     for seed, run_dir in zip(rows["seed"].astype(int), rows["run_dir"], strict=True):
-        config = Path(str(run_dir)) / ".hydra" / "config.yaml"
-        art = load_artifact(run_dir)
-        if art is None or not config.is_file():
+        art, built = load_artifact(run_dir), _job_problem(run_dir)
+        if art is None or built is None:
             continue
-        cfg = OmegaConf.load(config)
-        _, problem, _, _ = build(cfg)  # type: ignore[arg-type]
+        problem, cfg = built
         noise = evaluation_seed(int(cfg.evaluation.seed), int(cfg.seed))
         _, batch = evaluate_plan(problem, art["theta"], int(cfg.evaluation.runs), noise)
         rec = batch.recording
@@ -241,6 +285,7 @@ def evaluate_claims(df: pd.DataFrame, comparisons: pd.DataFrame | None = None) -
         if exp.kind == "figure":
             for preset in exp.presets:
                 out.append(C.goal_reached(sub, name, preset))
+                out.extend(C.goal_error_explained(name, preset, drift_of(sub, preset)))
             if name == "fig1":
                 b, t = exp.base, exp.treat
                 out.append(
