@@ -220,3 +220,34 @@ def test_consistency_through_the_trajectory_fails_when_one_seed_leaves_the_bound
     claim = C.consistent_through_trajectory("fig2_3", "p", bad)
     assert claim.holds is False and "robot 2 heading" in claim.detail
     assert C.consistent_through_trajectory("fig2_3", "p", {}).holds is None
+
+
+def test_drift_distance_is_the_mean_distance_of_the_shifted_gaussian():
+    cov = np.stack([np.diag([0.04, 0.04]), np.diag([0.01, 0.09])])
+    # on target: the mean of a Rayleigh(0.2) for robot 1; far off target: about the offset
+    at = C.drift_distance(np.zeros((1, 2)), cov[:1])
+    assert at == pytest.approx(0.2 * np.sqrt(np.pi / 2), rel=0.02)
+    far = C.drift_distance(np.array([[10.0, 0.0], [0.0, -10.0]]), cov)
+    assert far == pytest.approx(10.0, rel=0.01)
+
+
+def _drift_seeds(plan=0.05, noise=0.2, ratio=1.0, n=5):
+    return {
+        s: {
+            "plan": plan,
+            "noise": noise,
+            "predicted": 0.21,
+            "measured": 0.21 * ratio * (1 + 0.01 * s),
+        }
+        for s in range(n)
+    }
+
+
+def test_the_goal_error_claims_fail_when_violated():
+    ok = C.goal_error_explained("fig1", "p", _drift_seeds())
+    assert [c.holds for c in ok] == [True, True]
+    # the plan itself misses by more than the noise; the measured error is 1.5x the predicted
+    assert C.goal_error_explained("fig1", "p", _drift_seeds(plan=0.3))[0].holds is False
+    assert C.goal_error_explained("fig1", "p", _drift_seeds(ratio=1.5))[1].holds is False
+    assert C.goal_error_explained("fig1", "p", _drift_seeds(ratio=0.5))[1].holds is False
+    assert [c.holds for c in C.goal_error_explained("fig1", "p", {})] == [None, None]
