@@ -1,4 +1,4 @@
-# experimental: a local first-order method; it beats random on fig1_trace but not on fig2_meet at 1000 rollouts (docs/decisions.md, 2026-12-25): use scp, casadi or chain
+# experimental: beats random on fig1_trace, not on fig2_meet at 1000 rollouts (docs/decisions.md, 2026-12-25); use scp, casadi or chain
 # Batched gradient planner: projected Adam from many starts at once on the problem's smoothed
 # belief rollout, differentiated by torch autograd (optimizers/torch_adam.py; the rollout:
 # activeslam/rollout/smoothed.py). Each start's plans are scored by the same numpy evaluation as
