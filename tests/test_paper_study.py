@@ -408,7 +408,11 @@ def test_end_to_end_tiny_fig8_10(tmp_path, capsys, monkeypatch):
     assert len(results) == 4 and (results["status"] == "ok").all()
     assert sorted(results["seed"]) == [0, 0, 1, 1]
     claims = pd.read_csv(tmp_path / "claims.csv")
-    assert len(claims) == 6 and (claims["n"] <= 2).all()
+    # per preset: goal reached, the plan's miss against the drift, the drift ratio, consistency
+    # through the trajectory; then visibility, trace, the two sighting drops and Fig. 10 per robot
+    assert len(claims) == 2 * 4 + 2 + 2 + 3 and (claims["n"] <= 2).all()
+    for text in ("the drift the noise model predicts", "inside 3 sigma", "not drastically"):
+        assert claims["claim"].str.contains(text).any(), text
     for name in (
         "fig8_10_overlay.png",
         "fig8_10_fig9_10_landmarks_trace_plan.png",
