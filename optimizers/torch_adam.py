@@ -205,7 +205,8 @@ class TorchAdam:
                     break
         if iteration % self.score_every != 0:
             score()  # the final plans, where the budget allows
-        return {"status": status, "torch_adam_starts": self.starts}
+        # the plans it ends with: the runner's last batch would be the screen, not the search
+        return {"status": status, "torch_adam_starts": self.starts, "population": plans()}
 
 
 def _spread(space: Any, h: float = 1e-3) -> np.ndarray:

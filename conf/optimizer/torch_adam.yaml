@@ -1,4 +1,4 @@
-# experimental: beats random on fig1_trace, not on fig2_meet at 1000 rollouts (docs/decisions.md, 2026-12-25); use scp, casadi or chain
+# experimental: does not beat random on fig1_trace or fig2_meet at 1000 rollouts (docs/decisions.md, 2026-12-25); use scp, casadi or chain
 # Batched gradient planner: projected Adam from many starts at once on the problem's smoothed
 # belief rollout, differentiated by torch autograd (optimizers/torch_adam.py; the rollout:
 # activeslam/rollout/smoothed.py). Each start's plans are scored by the same numpy evaluation as
@@ -17,7 +17,7 @@ penalty: 1.0e+4        # per m^4 of squared clearance shortfall (the exact score
                        # plans infeasible anyway; this only steers the descent)
 score_every: 10        # score the current plans with the exact model every this many steps
 tol: 1.0e-3            # converged: no start improved its smoothed objective by more than this
-patience: 5            #   (relative) over this many iterations
+patience: 10           #   (relative) over this many iterations
 device: cpu            # where the rollout runs: cpu or cuda (an error without CUDA)
 max_iterations: 200    # budget: Adam steps (null: no limit)
 max_rollouts: null     # budget in rollout-equivalents: 5 per gradient and start
