@@ -330,13 +330,5 @@ def test_help_names_the_experimental_options(tmp_path):
     (tmp_path / "optimizer" / "mine.yaml").write_text("# experimental: untested\n_target_: x\n")
     (tmp_path / "optimizer" / "plain.yaml").write_text("# a comment\n_target_: x\n")
     assert experimental_options(tmp_path) == {"optimizer=mine": "untested"}
-    res = subprocess.run(
-        [sys.executable, "-m", "activeslam", "--help"],
-        capture_output=True,
-        text=True,
-        check=False,
-        timeout=300,
-        cwd=tmp_path,
-    )
-    assert res.returncode == 0, res.stderr
+    res = cli(["--help"], cwd=tmp_path, check_rc=0)
     assert f"optimizer=torch_adam: {marked['optimizer=torch_adam']}" in res.stdout

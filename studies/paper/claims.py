@@ -503,6 +503,19 @@ def nees_consistent(df, experiment: str, preset: str) -> Claim:
 # Fig. 10: the first robot-robot sighting
 
 
+def first_contact(vis: np.ndarray, pairs: np.ndarray, R: int) -> tuple | None:
+    """The first robot-robot sighting of ``vis (N+1, J)`` over ``pairs (J, 2)`` (target < ``R``:
+    a robot): ``(step, the robots it involves (sorted), the robot-pair mask (J,))``, or ``None``
+    when there is none after ``t_0``.
+    """
+    robot_pair = pairs[:, 1] < R
+    steps = np.flatnonzero(vis[:, robot_pair].any(axis=1))
+    if steps.size == 0 or steps[0] == 0:
+        return None
+    k = int(steps[0])
+    return k, sorted(set(pairs[robot_pair & vis[k]].ravel().tolist())), robot_pair
+
+
 def first_mutual_drop(art: dict, require_blind: bool = True) -> dict | None:
     """Drop of a landmark-blind robot's position variance at the first robot-robot sighting.
 
@@ -519,22 +532,19 @@ def first_mutual_drop(art: dict, require_blind: bool = True) -> dict | None:
     vis = np.asarray(art["nominal_visible"], bool)
     pairs = np.asarray(art["pairs"], int).reshape(-1, 2)
     var = np.asarray(art["nominal_pose_var"], float)
-    R = var.shape[1]
-    robot_pair = pairs[:, 1] < R
-    steps = np.flatnonzero(vis[:, robot_pair].any(axis=1))
-    if steps.size == 0 or steps[0] == 0:
+    contact = first_contact(vis, pairs, var.shape[1])
+    if contact is None:
         return None
-    k = int(steps[0])
-    involved = set(pairs[robot_pair & vis[k]].ravel().tolist())
+    k, involved, robot_pair = contact
     drops, robots = [], []
     if not require_blind:
-        r = max(sorted(involved), key=lambda i: var[k - 1, i, :2].sum())
+        r = max(involved, key=lambda i: var[k - 1, i, :2].sum())
         return {
             "drop": float(1 - var[k, r, :2].sum() / var[k - 1, r, :2].sum()),
             "robot": [r],
             "step": k,
         }
-    for r in sorted(involved):
+    for r in involved:
         landmark_cols = (pairs[:, 0] == r) & ~robot_pair
         if vis[:k, landmark_cols].any():
             continue
@@ -628,13 +638,10 @@ def robot_drops(visible, pairs, pose_var) -> dict | None:
     vis = np.asarray(visible, bool)
     pairs = np.asarray(pairs, int).reshape(-1, 2)
     var = np.asarray(pose_var, float)[..., :2].sum(axis=-1)  # (N+1, R)
-    R = var.shape[1]
-    robot_pair = pairs[:, 1] < R
-    steps = np.flatnonzero(vis[:, robot_pair].any(axis=1))
-    if steps.size == 0 or steps[0] == 0:
+    contact = first_contact(vis, pairs, var.shape[1])
+    if contact is None:
         return None
-    k = int(steps[0])
-    involved = sorted(set(pairs[robot_pair & vis[k]].ravel().tolist()))
+    k, involved, robot_pair = contact
     saw = {r: bool(vis[:k, (pairs[:, 0] == r) & ~robot_pair].any()) for r in involved}
     blind = [r for r in involved if not saw[r]]
     seeing = [r for r in involved if saw[r]]

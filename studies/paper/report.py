@@ -14,6 +14,7 @@ else from the job folders' ``result.parquet``. A seed the sweep asked for that l
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from pathlib import Path
@@ -150,15 +151,21 @@ def artifacts_of(df: pd.DataFrame, preset: str, variant: str = "") -> dict:
 
 def _job_problem(run_dir):
     """The job's planning problem and config, rebuilt from its ``.hydra/config.yaml``, or
-    ``None`` when the folder has none.
+    ``None`` when the folder has none (built once per job and config file: the drift and the
+    Monte Carlo claims both read it).
     """
+    config = Path(str(run_dir)) / ".hydra" / "config.yaml"
+    if not config.is_file():
+        return None
+    return _built(str(config), config.stat().st_mtime_ns)
+
+
+@functools.cache
+def _built(config: str, _mtime_ns: int):
     from omegaconf import OmegaConf
 
     from activeslam.experiments.app import build
 
-    config = Path(str(run_dir)) / ".hydra" / "config.yaml"
-    if not config.is_file():
-        return None
     cfg = OmegaConf.load(config)
     return build(cfg)[1], cfg  # type: ignore[arg-type]
 
