@@ -22,6 +22,8 @@ budget:                  # shared by every optimizer, built-in or plug-in (optim
 planning:
   rollout_noise: false   # plan on the deterministic belief rollout (maximum-likelihood
                          # measurements); true: each sampled plan gets its own noise draw
+  obstacles: true        # false: plan as if the scenario had no obstacle; the executions still
+                         # meet them (a control run: does the planner avoid them? open loop only)
 
 backend: auto            # rollouts: auto (the compiled kernel where one applies, else numpy),
                          # numpy (the reference), numba (require the kernel), or torch (the
@@ -32,6 +34,8 @@ evaluation:
   runs: 50               # M noisy executions of the best plan
   seed: 20261213         # with the run seed, seeds the evaluation noise: identical noise for
                          # every optimizer at one seed, independent noise across seeds
+  wheel_noise_scale: 1.0 # the true wheel noise as a multiple of the scenario's, which the filter
+                         # assumes: 1, the paper's; 2, a filter that underestimates its noise
 
 output:
   figures: true

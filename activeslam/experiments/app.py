@@ -25,6 +25,7 @@ closed loop's replan) leaves a ``status = interrupted`` row, the best initial pl
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import subprocess
 import sys
@@ -39,7 +40,7 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from activeslam import __version__
-from activeslam.core.params import Boolean, Constraint, Integer, validate_params
+from activeslam.core.params import Boolean, Constraint, Integer, Real, validate_params
 from activeslam.experiments import markers, sweep
 from activeslam.experiments.registry import CONF_DIR, instantiate_option
 from activeslam.model.scenario import Scenario
@@ -94,8 +95,10 @@ def _choices(cfg: DictConfig, built: dict) -> dict:
 APP_CONSTRAINTS: dict[str, list[Constraint]] = {
     "seed": [Integer(0, SEED_MAX)],
     "planning.rollout_noise": [Boolean()],
+    "planning.obstacles": [Boolean()],
     "evaluation.runs": [Integer(1)],
     "evaluation.seed": [Integer(0)],
+    "evaluation.wheel_noise_scale": [Real(0, closed="neither")],
     "output.figures": [Boolean()],
     "output.sampled_trajectories": [Integer(0)],
     "resume": [Boolean()],
@@ -114,15 +117,20 @@ def check_keys(cfg: DictConfig, *keys: str) -> dict[str, Any]:
 
 
 def build(cfg: DictConfig) -> tuple[Scenario, PlanningProblem, Any, dict[str, Any]]:
-    """Config -> ``(scenario, problem, optimizer, built)``; raises ``ValueError`` on bad values."""
-    checked = check_keys(cfg, "seed", "planning.rollout_noise")
+    """Config -> ``(scenario, problem, optimizer, built)``; raises ``ValueError`` on bad values.
+
+    ``problem`` is the planner's: on the scenario without its obstacles when
+    ``planning.obstacles`` is false (:func:`judge` gives the one the executions are scored by).
+    """
+    checked = check_keys(cfg, "seed", "planning.rollout_noise", "planning.obstacles")
     scenario = Scenario.from_dict(
         cast(dict[str, Any], OmegaConf.to_container(cfg.scenario, resolve=True))
     )
     built = {group: _instantiate(cfg, group) for group in ("estimator", "cost", "optimizer")}
     rollout_noise = checked.get("planning.rollout_noise", False)
+    planned = scenario if checked.get("planning.obstacles", True) else scenario.without_obstacles()
     problem = PlanningProblem(
-        scenario,
+        planned,
         built["estimator"],
         built["cost"],
         rollout_noise=rollout_noise,
@@ -130,6 +138,15 @@ def build(cfg: DictConfig) -> tuple[Scenario, PlanningProblem, Any, dict[str, An
         device=cfg.get("device", PlanningProblem.device),
     )
     return scenario, problem, built["optimizer"], built
+
+
+def judge(problem: PlanningProblem, scenario: Scenario) -> PlanningProblem:
+    """The problem the executions are scored by: ``problem`` on the full ``scenario`` (the
+    planner's own unless ``planning.obstacles`` is false).
+    """
+    return (
+        problem if problem.scenario is scenario else dataclasses.replace(problem, scenario=scenario)
+    )
 
 
 def _progress(name: str):
@@ -157,7 +174,12 @@ def run(
     out_dir = Path(out_dir)
     # the app's own keys first: a bad one fails before any compute is spent
     checked = check_keys(
-        cfg, "evaluation.runs", "evaluation.seed", "output.figures", "output.sampled_trajectories"
+        cfg,
+        "evaluation.runs",
+        "evaluation.seed",
+        "evaluation.wheel_noise_scale",
+        "output.figures",
+        "output.sampled_trajectories",
     )
     execution = Execution.from_config(
         cast(dict[str, Any] | None, OmegaConf.to_container(cfg.execution, resolve=True))
@@ -166,7 +188,13 @@ def run(
     )
     scenario, problem, optimizer, built = build(cfg)
     replan_steps = execution.replan_steps(scenario)  # a bad replan_every_s fails before compute
+    if execution.closed and problem.scenario is not scenario:
+        raise ValueError(
+            "planning.obstacles: false is a control of the open loop (the replans would plan "
+            "without the obstacles the executions meet); use execution=open_loop"
+        )
     runs, eval_seed = checked["evaluation.runs"], checked["evaluation.seed"]
+    noise_scale = float(checked.get("evaluation.wheel_noise_scale", 1.0))
     choices = _choices(cfg, built)
     plain_cfg = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))
 
@@ -191,7 +219,14 @@ def run(
         replanner = Replanner(problem, _replan_planner(cfg), execution.replan_rollouts)
         try:
             loop = execute(
-                problem, result.theta, runs, noise_seed, replanner, replan_steps, int(cfg.seed)
+                problem,
+                result.theta,
+                runs,
+                noise_seed,
+                replanner,
+                replan_steps,
+                int(cfg.seed),
+                noise_scale,
             )
         except ExecutionInterrupted as stop:  # Ctrl-C in a replan: the same, with the replans
             _write_interrupted(
@@ -212,7 +247,9 @@ def run(
         closed_loop_run = loop
         replans, replan_rollouts, replan_s = loop.replans, loop.rollouts, loop.seconds
     else:
-        metrics, batch = evaluate_plan(problem, result.theta, runs, noise_seed)
+        metrics, batch = evaluate_plan(
+            judge(problem, scenario), result.theta, runs, noise_seed, noise_scale
+        )
         replans, replan_rollouts, replan_s = 0, 0, 0.0
         closed_loop_run = None
     row_metrics: dict[str, Any] = dict(metrics)

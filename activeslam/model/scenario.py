@@ -15,7 +15,7 @@ end-point Jacobian ``A = d p_end / d z`` and the covariance ``C_z`` with ``A C_z
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, ClassVar, cast
 
 import numpy as np
@@ -355,6 +355,10 @@ class Scenario:
     def obstacle_list(self) -> tuple[Obstacle, ...]:
         """The obstacles as validated :class:`Obstacle` records."""
         return self._obstacles
+
+    def without_obstacles(self) -> Scenario:
+        """This scenario with no obstacle (a planner that ignores them: ``planning.obstacles``)."""
+        return replace(self, obstacles=[])
 
     @property
     def horizon(self) -> float:

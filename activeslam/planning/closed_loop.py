@@ -357,9 +357,11 @@ def execute(
     replanner: Replanner,
     steps: Sequence[int],
     plan_seed: int = 0,
+    wheel_noise_scale: float = 1.0,
 ) -> ClosedLoopRun:
-    """Execute plan ``theta (m,)`` ``runs`` times under the evaluation's noise (``seed``: as
-    :func:`~activeslam.planning.evaluation.evaluate_plan`'s), replanning each run at ``steps``.
+    """Execute plan ``theta (m,)`` ``runs`` times under the evaluation's noise (``seed``,
+    ``wheel_noise_scale``: as :func:`~activeslam.planning.evaluation.evaluate_plan`'s),
+    replanning each run at ``steps``.
 
     The runs advance together between replan steps (one batched rollout per stretch, continued
     from the true states and the beliefs where the last one ended); at a replan step each run's
@@ -398,6 +400,7 @@ def execute(
                 backend=backend,
                 initial_belief=belief,
                 first_step=a,
+                truth_noise_scale=wheel_noise_scale,
             )
             chunks.append(chunk)
             if b == N:

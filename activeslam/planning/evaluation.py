@@ -59,16 +59,22 @@ def absolute_trajectory_error(true_poses: np.ndarray, est_poses: np.ndarray) -> 
 
 
 def evaluate_plan(
-    problem: PlanningProblem, theta: np.ndarray, runs: int, seed: int | tuple[int, int]
+    problem: PlanningProblem,
+    theta: np.ndarray,
+    runs: int,
+    seed: int | tuple[int, int],
+    wheel_noise_scale: float = 1.0,
 ) -> tuple[dict[str, float | int], RolloutBatch]:
     """Monte Carlo metrics of plan ``theta (m,)`` over ``runs`` noisy executions; ``seed``: an
-    int or :func:`evaluation_seed`'s pair.
+    int or :func:`evaluation_seed`'s pair; ``wheel_noise_scale``: the true wheel noise as a
+    multiple of the one the filter assumes (``evaluation.wheel_noise_scale``; 1: none).
 
     Returns ``(metrics, batch)``; ``batch`` holds the runs with their per-step recording.
     """
     rng = np.random.default_rng(seed)
     thetas = np.repeat(np.asarray(theta, float)[None], runs, axis=0)
-    batch = problem.simulate(thetas, rng, record=True)
+    mismatch = {} if wheel_noise_scale == 1.0 else {"truth_noise_scale": wheel_noise_scale}
+    batch = problem.simulate(thetas, rng, record=True, **mismatch)
     return evaluation_metrics(problem, batch), batch
 
 

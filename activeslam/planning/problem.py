@@ -151,9 +151,15 @@ class PlanningProblem:
         return build_symbolic(self.scenario, cost, sharpness, time_sharpness, core=cache[key])
 
     def simulate(
-        self, thetas: np.ndarray, rng: np.random.Generator | None, record: bool = False
+        self,
+        thetas: np.ndarray,
+        rng: np.random.Generator | None,
+        record: bool = False,
+        truth_noise_scale: float = 1.0,
     ) -> RolloutBatch:
-        """Roll out plans ``thetas (K, m)`` (not counted in the budget)."""
+        """Roll out plans ``thetas (K, m)`` (not counted in the budget); ``truth_noise_scale``:
+        :func:`~activeslam.rollout.simulate.simulate`'s (the evaluation's model mismatch).
+        """
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         sc, start = self.scenario, self.initial_belief
         x0 = sc.true_initial_state() if start is None else start.mean[0]
@@ -172,6 +178,7 @@ class PlanningProblem:
             backend="numpy" if record and self.backend == "torch" else self.backend,
             device="cpu" if record else self.device,
             first_step=self.first_step,
+            truth_noise_scale=truth_noise_scale,
         )
 
     def score(self, batch: RolloutBatch, margin: float | None = None) -> CostTerms:

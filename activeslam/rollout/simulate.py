@@ -95,6 +95,7 @@ def simulate(
     device: str = "cpu",
     initial_belief: Belief | None = None,
     first_step: int = 0,
+    truth_noise_scale: float = 1.0,
 ) -> RolloutBatch:
     """Roll out K control sequences.
 
@@ -131,7 +132,9 @@ def simulate(
             "backend: 'torch' keeps no per-step recording; record=True runs on "
             "backend=numpy (PlanningProblem.simulate does that by itself)"
         )
-    if backend in ("numpy", "torch"):
+    if not truth_noise_scale > 0:
+        raise ValueError(f"truth_noise_scale: expected > 0, got {truth_noise_scale!r}")
+    if backend in ("numpy", "torch") or truth_noise_scale != 1.0:
         use_kernel = False
     K, N = controls.shape[:2]
     R = system.n_robots
@@ -225,7 +228,10 @@ def simulate(
         if rng is None:
             truth = system.motion(truth, u)
         else:
-            truth = system.perturbed_motion(truth, u, put(rng.standard_normal((K, R, 2))))
+            w = rng.standard_normal((K, R, 2))
+            truth = system.perturbed_motion(
+                truth, u, put(w if truth_noise_scale == 1 else w * truth_noise_scale)
+            )
             meas_noise = put(rng.standard_normal((K, J, 2)))
         predicted = estimator.predict(belief, system, u)
         if sense[k]:

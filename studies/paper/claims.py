@@ -503,12 +503,28 @@ def nees_consistent(df, experiment: str, preset: str) -> Claim:
 # Fig. 10: the first robot-robot sighting
 
 
-def first_contact(vis: np.ndarray, pairs: np.ndarray, R: int) -> tuple | None:
+def first_contact(
+    vis: np.ndarray, pairs: np.ndarray, R: int, poses=None, sensing_range: float | None = None
+) -> tuple | None:
     """The first robot-robot sighting of ``vis (N+1, J)`` over ``pairs (J, 2)`` (target < ``R``:
     a robot): ``(step, the robots it involves (sorted), the robot-pair mask (J,))``, or ``None``
     when there is none after ``t_0``.
+
+    Without a robot-robot pair (``robot_sensing: false``, the negative control of the Fig. 10
+    claims) and given the robots' ``poses (N+1, R, 3)`` and the ``sensing_range``, the contact is
+    the first step at which two robots are within range of each other: the sighting they would
+    have made.
     """
     robot_pair = pairs[:, 1] < R
+    if not robot_pair.any() and poses is not None and sensing_range is not None:
+        xy = np.asarray(poses, float)[..., :2]
+        near = np.linalg.norm(xy[:, :, None] - xy[:, None], axis=-1) <= sensing_range
+        near &= ~np.eye(R, dtype=bool)
+        steps = np.flatnonzero(near.any(axis=(1, 2)))
+        if steps.size == 0 or steps[0] == 0:
+            return None
+        k = int(steps[0])
+        return k, sorted(set(np.argwhere(near[k]).ravel().tolist())), robot_pair
     steps = np.flatnonzero(vis[:, robot_pair].any(axis=1))
     if steps.size == 0 or steps[0] == 0:
         return None
@@ -516,7 +532,9 @@ def first_contact(vis: np.ndarray, pairs: np.ndarray, R: int) -> tuple | None:
     return k, sorted(set(pairs[robot_pair & vis[k]].ravel().tolist())), robot_pair
 
 
-def first_mutual_drop(art: dict, require_blind: bool = True) -> dict | None:
+def first_mutual_drop(
+    art: dict, require_blind: bool = True, sensing_range: float | None = None
+) -> dict | None:
     """Drop of a landmark-blind robot's position variance at the first robot-robot sighting.
 
     From the noise-free record of the plan: ``nominal_visible[k, j]`` is the sighting of pair
@@ -528,11 +546,12 @@ def first_mutual_drop(art: dict, require_blind: bool = True) -> dict | None:
     there is no robot-robot sighting or every robot saw a landmark first.
     ``require_blind=False``: the robot of the sighting with the larger position variance just
     before it, whatever it saw (a reported companion of the claim when no robot is blind).
+    ``sensing_range``: :func:`first_contact`'s (a contact without robot-robot measurements).
     """
     vis = np.asarray(art["nominal_visible"], bool)
     pairs = np.asarray(art["pairs"], int).reshape(-1, 2)
     var = np.asarray(art["nominal_pose_var"], float)
-    contact = first_contact(vis, pairs, var.shape[1])
+    contact = first_contact(vis, pairs, var.shape[1], art.get("nominal_poses"), sensing_range)
     if contact is None:
         return None
     k, involved, robot_pair = contact
@@ -557,12 +576,16 @@ def first_mutual_drop(art: dict, require_blind: bool = True) -> dict | None:
 
 
 def sighting_drop(
-    experiment: str, preset: str, artifacts: dict, threshold: float = SIGHTING_DROP
+    experiment: str,
+    preset: str,
+    artifacts: dict,
+    threshold: float = SIGHTING_DROP,
+    sensing_range: float | None = None,
 ) -> Claim:
     """``artifacts``: seed -> trajectory arrays (dict-like) of the preset's runs."""
     drops, skipped = [], 0
     for _seed, art in sorted(artifacts.items()):
-        got = first_mutual_drop(art)
+        got = first_mutual_drop(art, sensing_range=sensing_range)
         if got is None:
             skipped += 1
         else:
@@ -591,11 +614,16 @@ def sighting_drop(
     )
 
 
-def sighting_drop_any(experiment: str, preset: str, artifacts: dict) -> Claim:
+def sighting_drop_any(
+    experiment: str, preset: str, artifacts: dict, sensing_range: float | None = None
+) -> Claim:
     """Reported companion of :func:`sighting_drop`: the drop of the less certain robot of the
     first mutual sighting, whether or not it saw a landmark before.
     """
-    got = [first_mutual_drop(a, require_blind=False) for _, a in sorted(artifacts.items())]
+    got = [
+        first_mutual_drop(a, require_blind=False, sensing_range=sensing_range)
+        for _, a in sorted(artifacts.items())
+    ]
     drops = [g["drop"] for g in got if g is not None]
     n, mean, lo, hi = t_interval(drops)
     return Claim(
@@ -622,7 +650,9 @@ SEEING_DROP_MAX = 0.2
 LATE_DROP_MIN = 0.01
 
 
-def robot_drops(visible, pairs, pose_var) -> dict | None:
+def robot_drops(
+    visible, pairs, pose_var, poses=None, sensing_range: float | None = None
+) -> dict | None:
     """Per-robot drops of one execution: ``visible (N+1, J)`` the sightings of ``pairs (J, 2)``
     (observer, target; target < R a robot), ``pose_var (N+1, R, 3)`` the variances after them.
 
@@ -633,12 +663,13 @@ def robot_drops(visible, pairs, pose_var) -> dict | None:
     ``seeing_gap``: the steps from the seeing robot's last landmark sighting to ``k`` (1: it saw
     one at the step before). Returns ``{"step", "blind", "seeing", "blind_drop", "seeing_drop",
     "late", "late_drops", "seeing_gap"}``, or ``None`` without a mutual sighting or when the
-    roles are not one blind and one seeing robot.
+    roles are not one blind and one seeing robot. ``poses`` (the true ones), ``sensing_range``:
+    :func:`first_contact`'s.
     """
     vis = np.asarray(visible, bool)
     pairs = np.asarray(pairs, int).reshape(-1, 2)
     var = np.asarray(pose_var, float)[..., :2].sum(axis=-1)  # (N+1, R)
-    contact = first_contact(vis, pairs, var.shape[1])
+    contact = first_contact(vis, pairs, var.shape[1], poses, sensing_range)
     if contact is None:
         return None
     k, involved, robot_pair = contact
@@ -670,17 +701,19 @@ def robot_drops(visible, pairs, pose_var) -> dict | None:
 def fig10_per_robot(experiment: str, preset: str, runs_by_seed: dict) -> list[Claim]:
     """Fig. 10 as the paper says it, per robot, on the Monte Carlo executions.
 
-    ``runs_by_seed``: seed -> ``{"visible" (M, N+1, J), "pose_var" (M, N+1, R, 3), "pairs"}``,
-    the M noisy executions of the seed's plan. Per seed, each robot's drop is the mean over the
+    ``runs_by_seed``: seed -> ``{"visible" (M, N+1, J), "pose_var" (M, N+1, R, 3), "pairs",
+    "true_poses" (M, N+1, R, 3), "sensing_range"}`` (the last two optional), the M noisy
+    executions of the seed's plan. Per seed, each robot's drop is the mean over the
     executions that have one blind and one seeing robot at their first mutual sighting. Each
     claim is about every seed: it holds when every measured seed meets it (and at least two
     were measured), and fails when one does not.
     """
     blind, seeing, late, gaps, skipped = [], [], [], [], 0
     for _seed, runs in sorted(runs_by_seed.items()):
+        poses = runs.get("true_poses", [None] * len(runs["visible"]))
         got = [
-            robot_drops(v, runs["pairs"], p)
-            for v, p in zip(runs["visible"], runs["pose_var"], strict=True)
+            robot_drops(v, runs["pairs"], p, x, runs.get("sensing_range"))
+            for v, p, x in zip(runs["visible"], runs["pose_var"], poses, strict=True)
         ]
         got = [g for g in got if g is not None]
         skipped += len(runs["visible"]) - len(got)

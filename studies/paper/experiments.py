@@ -125,6 +125,75 @@ EXPERIMENTS = {
 }
 
 
+@dataclass(frozen=True)
+class Control:
+    """A negative control (issue 21): ``experiments`` rerun with ``overrides``, a condition that
+    should break the claims whose text contains one of ``targets``. Each claim it targets must
+    come out "does not hold" under it; one that still holds cannot discriminate that condition.
+    """
+
+    name: str
+    condition: str
+    experiments: tuple[str, ...]
+    overrides: dict
+    targets: tuple[str, ...]
+
+
+#: the negative controls, one condition each (``studies/paper/run.py controls``)
+CONTROLS = {
+    c.name: c
+    for c in (
+        Control(
+            "no_trace",
+            "the trace term off in the traced presets (cost.w_trace = 0)",
+            ("fig1", "fig4_7", "fig8_10"),
+            {"cost.w_trace": 0.0},
+            ("with the trace term",),
+        ),
+        Control(
+            "no_goal",
+            "the goal term off (cost.goal_weight = 0): the planner is not asked to reach the "
+            "target",
+            ("fig1", "fig2_3", "fig4_7", "fig8_10", "fig11"),
+            {"cost.goal_weight": 0.0},
+            ("reaches its target", "noise-free plan ends closer"),
+        ),
+        Control(
+            "wheel_noise_x2",
+            "the true wheel noise twice what the filter assumes (evaluation.wheel_noise_scale = 2)",
+            ("fig1", "fig2_3", "fig4_7", "fig8_10", "fig11"),
+            {"evaluation.wheel_noise_scale": 2.0},
+            ("consistent", "drift the noise model predicts"),
+        ),
+        Control(
+            "no_robot_sensing",
+            "no robot-robot measurements (scenario.robot_sensing = false); the contact is the "
+            "first step the robots are within sensing range of each other",
+            ("fig8_10",),
+            {"scenario.robot_sensing": False},
+            ("robot-robot sighting", "first mutual sighting", "after the contact"),
+        ),
+        Control(
+            "obstacle_ignored",
+            "the planner does not see the obstacle (planning.obstacles = false); the executions "
+            "still meet it",
+            ("fig11",),
+            {"planning.obstacles": False},
+            ("safety circle",),
+        ),
+    )
+}
+
+
+def control_sweeps(control: Control, profile: str, seeds, extra: dict | None = None) -> list:
+    """The sweeps of ``control``: its experiments under its overrides (then ``extra``)."""
+    return [
+        sweep
+        for name in control.experiments
+        for sweep in plan_sweeps(name, profile, seeds, extra={**control.overrides, **(extra or {})})
+    ]
+
+
 @dataclass
 class Sweep:
     """One multirun: a preset, a variant label, and the constant overrides of every job."""
@@ -157,11 +226,11 @@ class Sweep:
         out = []
         for key, value in self.overrides.items():
             deletion = key.startswith("~") and value is None
-            out.append(key if deletion else f"{key}={_hydra_value(value)}")
+            out.append(key if deletion else f"{key}={hydra_value(value)}")
         return out
 
 
-def _hydra_value(value) -> str:
+def hydra_value(value) -> str:
     if value is None:
         return "null"
     if isinstance(value, bool):

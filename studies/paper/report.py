@@ -220,7 +220,8 @@ def monte_carlo_of(df: pd.DataFrame, preset: str, variant: str = "") -> dict:
             continue
         problem, cfg = built
         noise = evaluation_seed(int(cfg.evaluation.seed), int(cfg.seed))
-        _, batch = evaluate_plan(problem, art["theta"], int(cfg.evaluation.runs), noise)
+        scale = float(cfg.evaluation.get("wheel_noise_scale", 1.0))
+        _, batch = evaluate_plan(problem, art["theta"], int(cfg.evaluation.runs), noise, scale)
         rec = batch.recording
         out[seed] = {
             "visible": rec.visible,
@@ -228,6 +229,7 @@ def monte_carlo_of(df: pd.DataFrame, preset: str, variant: str = "") -> dict:
             "true_poses": rec.true_poses,
             "est_poses": rec.est_poses,
             "pairs": art["pairs"],
+            "sensing_range": float(problem.scenario.sensing_range),
         }
     return out
 
@@ -327,9 +329,9 @@ def evaluate_claims(df: pd.DataFrame, comparisons: pd.DataFrame | None = None) -
                 for preset, runs in executions.items():
                     out.append(C.consistent_through_trajectory(name, preset, runs))
             if name == "fig8_10":
-                arts = artifacts_of(sub, exp.treat)
-                out.append(C.sighting_drop(name, exp.treat, arts))
-                out.append(C.sighting_drop_any(name, exp.treat, arts))
+                arts, reach = artifacts_of(sub, exp.treat), _sensing_range(sub, exp.treat)
+                out.append(C.sighting_drop(name, exp.treat, arts, sensing_range=reach))
+                out.append(C.sighting_drop_any(name, exp.treat, arts, reach))
                 out.extend(C.fig10_per_robot(name, exp.treat, executions[exp.treat]))
             if name == "fig2_3":
                 out.append(C.nees_consistent(sub, name, exp.presets[0]))
@@ -783,6 +785,167 @@ def write_report(out: Path) -> Path:
                 f"{r['seed']} | {r['status']} | {err} |"
             )
         lines.append("")
+    path = out / "REPORT.md"
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text("\n".join(lines))
+    tmp.replace(path)
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
+# negative controls
+
+
+def _holds(value) -> bool | None:
+    """A ``claims.csv`` verdict read back: ``True``, ``False`` or ``None`` (undetermined)."""
+    if isinstance(value, str):
+        return {"true": True, "false": False}.get(value.strip().lower())
+    if value is None or (isinstance(value, float) and not np.isfinite(value)):
+        return None
+    return bool(value)
+
+
+def control_verdicts(main: pd.DataFrame, controls: dict) -> pd.DataFrame:
+    """One row per (claim of ``main``, control that targets it): the claim's verdict in the main
+    study and under the control, and whether the control breaks it.
+
+    ``main``: the main study's ``claims.csv`` rows (``reported`` rows are left out);
+    ``controls``: control name -> (:class:`~studies.paper.experiments.Control`, its
+    ``claims.csv`` rows). A claim no control targets gets one row with ``control`` empty: it
+    cannot discriminate. ``breaks``: ``True`` when the claim does not hold under the control.
+    """
+    rows = []
+    for _, claim in main[main["kind"] != "reported"].iterrows():
+        matched = False
+        for name, (control, table) in controls.items():
+            if claim["experiment"] not in control.experiments or not any(
+                t in claim["claim"] for t in control.targets
+            ):
+                continue
+            hit = table[
+                (table["experiment"] == claim["experiment"]) & (table["claim"] == claim["claim"])
+            ]
+            if hit.empty:
+                continue
+            matched = True
+            under = _holds(hit.iloc[0]["holds"])
+            rows.append(
+                {
+                    "experiment": claim["experiment"],
+                    "claim": claim["claim"],
+                    "holds": _holds(claim["holds"]),
+                    "mean": claim["mean"],
+                    "control": name,
+                    "control_mean": hit.iloc[0]["mean"],
+                    "control_holds": under,
+                    "breaks": None if under is None else not under,
+                }
+            )
+        if not matched:
+            rows.append(
+                {
+                    "experiment": claim["experiment"],
+                    "claim": claim["claim"],
+                    "holds": _holds(claim["holds"]),
+                    "mean": claim["mean"],
+                    "control": "",
+                    "control_mean": math.nan,
+                    "control_holds": None,
+                    "breaks": None,
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def discrimination(verdicts: pd.DataFrame) -> pd.Series:
+    """Per claim (experiment, claim): ``discriminates`` when some control breaks it,
+    ``cannot discriminate`` when none targets it or every one that does leaves it holding,
+    ``undetermined`` otherwise.
+    """
+
+    def one(group: pd.DataFrame) -> str:
+        if (group["breaks"] == True).any():  # noqa: E712  (object column: True/False/None)
+            return "discriminates"
+        if (group["control"] == "").all() or (group["breaks"] == False).all():  # noqa: E712
+            return "cannot discriminate"
+        return "undetermined"
+
+    return verdicts.groupby(["experiment", "claim"], sort=False).apply(one)
+
+
+def write_controls_report(out: Path, main: list[Path]) -> Path:
+    """``OUT/REPORT.md`` and ``OUT/controls.csv`` of the negative controls: every claim of the
+    main study folders ``main`` (their ``claims.csv``; the first folder that has a claim gives
+    it), its verdict there, and under each control of ``OUT/<control>/`` (a study folder built
+    by :func:`write_report`, the main report's machinery) that targets it.
+    """
+    from studies.paper.experiments import CONTROLS, hydra_value
+
+    out = Path(out)
+    tables = []
+    for folder in main:
+        path = Path(folder) / "claims.csv"
+        if not path.is_file():
+            raise ValueError(f"--main: no claims.csv in {folder} (run the main study first)")
+        tables.append(pd.read_csv(path).assign(folder=Path(folder).name))
+    claims = pd.concat(tables).drop_duplicates(["experiment", "claim"], keep="first")
+    controls = {}
+    for name, control in CONTROLS.items():
+        path = out / name / "claims.csv"
+        if path.is_file():
+            controls[name] = (control, pd.read_csv(path))
+    if not controls:
+        raise ValueError(f"--out: no control folder with a claims.csv under {out}")
+    verdicts = control_verdicts(claims, controls)
+    verdicts.to_csv(out / "controls.csv", index=False)
+    summary = discrimination(verdicts)
+    counts = summary.value_counts()
+    lines = [
+        "# The paper study: negative controls",
+        "",
+        f"Report built at {_commit()}. Each control reruns the experiments it names under a "
+        "condition that should break the claims it targets; its folder holds the study report "
+        "of those runs (the same machinery as the main report). A claim **discriminates** when "
+        "some control makes it not hold; it **cannot discriminate** when no control targets it "
+        "or it still holds under every one that does.",
+        "",
+        f"Main study: {', '.join(f'`{Path(m)}`' for m in main)}.",
+        "",
+        f"**{int(counts.get('discriminates', 0))} claims discriminate, "
+        f"{int(counts.get('cannot discriminate', 0))} cannot, "
+        f"{int(counts.get('undetermined', 0))} undetermined.**",
+        "",
+        "## Controls",
+        "",
+        "| control | condition | experiments | overrides |",
+        "| --- | --- | --- | --- |",
+    ]
+    for name, (control, _) in controls.items():
+        overrides = " ".join(f"{k}={hydra_value(v)}" for k, v in control.overrides.items())
+        lines.append(
+            f"| [{name}]({name}/REPORT.md) | {control.condition} | "
+            f"{', '.join(control.experiments)} | `{overrides}` |"
+        )
+    lines += [
+        "",
+        "## Claims",
+        "",
+        "| experiment | claim | holds | mean | control | mean under it | holds under it "
+        "| verdict |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+
+    def yes(v) -> str:
+        return "undetermined" if v is None else ("yes" if v else "no")
+
+    for _, r in verdicts.iterrows():
+        verdict = summary[(r["experiment"], r["claim"])]
+        lines.append(
+            f"| {r['experiment']} | {r['claim']} | {yes(r['holds'])} | {_cell(r['mean'])} | "
+            f"{r['control'] or '(none)'} | {_cell(r['control_mean'])} | "
+            f"{yes(r['control_holds']) if r['control'] else ''} | {verdict} |"
+        )
+    lines.append("")
     path = out / "REPORT.md"
     tmp = path.with_suffix(".md.tmp")
     tmp.write_text("\n".join(lines))

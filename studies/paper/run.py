@@ -4,6 +4,8 @@
     python studies/paper/run.py fig1 --profile reduced     # quick check (dt = 0.25)
     python studies/paper/run.py all --jobs 2               # every experiment, joblib, 2 jobs
     python studies/paper/run.py report --out DIR           # rebuild REPORT.md and the figures
+    python studies/paper/run.py controls --profile reduced --out DIR --main M1,M2
+                                                           # the negative controls (issue 21)
 
 Experiments: fig1, fig2_3, fig4_7, fig8_10, fig11, costs, optimizers (see
 ``studies/paper/experiments.py``). Each is a set of Hydra multirun sweeps over the seeds
@@ -19,6 +21,11 @@ reused (so ``all`` after ``fig1`` does not redo Fig. 1); one from other code is 
 has it (only the missing and failed jobs run); a different one, or an unfinished one without
 ``resume``, is an error unless ``--force`` (which deletes and reruns it). Exit status 1 when any
 job failed or is missing.
+
+``controls`` runs each negative control of ``experiments.CONTROLS`` (``--controls`` picks some):
+its experiments under its condition into ``OUT/<control>/`` (each a study folder with its own
+``REPORT.md``), then ``OUT/REPORT.md`` and ``OUT/controls.csv`` set every claim of the main study
+folders ``--main`` against its verdict under the controls that target it.
 """
 
 from __future__ import annotations
@@ -39,7 +46,7 @@ if str(REPO) not in sys.path:
 
 # ruff: noqa: E402 -- run as a script: the repository goes on sys.path before ``studies`` is imported
 from studies.paper import experiments as E
-from studies.paper.report import load_results, write_report
+from studies.paper.report import load_results, write_controls_report, write_report
 
 THREAD_ENV = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
 
@@ -225,6 +232,17 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--force", action="store_true", help="delete and rerun sweep folders that exist"
     )
+    ap.add_argument(
+        "--controls",
+        default=",".join(E.CONTROLS),
+        help=f"controls: the negative controls to run (default all: {', '.join(E.CONTROLS)})",
+    )
+    ap.add_argument(
+        "--main",
+        default=None,
+        help="controls: comma-separated main study folders whose claims.csv the controls are "
+        "set against",
+    )
     args = ap.parse_args(argv)
     out = (args.out or REPO / "outputs" / "paper_study" / args.profile).resolve()
     try:
@@ -232,6 +250,8 @@ def main(argv=None) -> int:
         if names == ["report"]:
             print(f"wrote {write_report(out)}")
             return 0
+        if names == ["controls"]:
+            return _controls(args, out)
         if "all" in names:
             names = list(E.EXPERIMENTS)
         for name in names:
@@ -289,6 +309,29 @@ def main(argv=None) -> int:
         )
         return 1
     return 0
+
+
+def _controls(args, out: Path) -> int:
+    """The ``controls`` command (the module docstring); raises ``ValueError`` on bad input."""
+    if not args.main:
+        raise ValueError("--main: controls needs the main study folders (comma-separated)")
+    main = [Path(m).resolve() for m in args.main.split(",") if m]
+    chosen = [c for c in args.controls.split(",") if c]
+    unknown = [c for c in chosen if c not in E.CONTROLS]
+    if unknown:
+        raise ValueError(
+            f"--controls: {', '.join(unknown)} unknown (expected some of {', '.join(E.CONTROLS)})"
+        )
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    failed = 0
+    for name in chosen:
+        folder = out / name
+        folder.mkdir(parents=True, exist_ok=True)
+        sweeps = E.control_sweeps(E.CONTROLS[name], args.profile, seeds, _parse_set(args.set))
+        failed += sum(run_sweep(s, folder, args.jobs, args.force) != 0 for s in sweeps)
+        print(f"wrote {write_report(folder)}", flush=True)
+    print(f"wrote {write_controls_report(out, main)}")
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":
