@@ -124,6 +124,8 @@ def test_unknown_option_gets_hydras_error(tmp_path):
         ("scenario.robots.0.target=[-1.5,10.0]", "scenario.robots[0].target"),
         ("scenario.robots.1.start=[-1.0,9.0,0.0]", "scenario.robots[1].start"),
         ("planning.rollout_noise='false'", "planning.rollout_noise"),
+        ("planning.obstacles=maybe", "planning.obstacles"),
+        ("evaluation.wheel_noise_scale=0", "evaluation.wheel_noise_scale"),
         ("estimator.structured=maybe", "estimator.structured"),
         ("seed=99999999999999999999999", "seed"),
     ],
@@ -332,3 +334,20 @@ def test_help_names_the_experimental_options(tmp_path):
     assert experimental_options(tmp_path) == {"optimizer=mine": "untested"}
     res = cli(["--help"], cwd=tmp_path, check_rc=0)
     assert f"optimizer=torch_adam: {marked['optimizer=torch_adam']}" in res.stdout
+
+
+def test_a_planner_blind_to_the_obstacle_is_still_judged_by_it(tmp_path):
+    """planning.obstacles=false (the Fig. 11 negative control): the optimizer's problem has no
+    obstacle, the executions are scored against it, and closed loop refuses it.
+    """
+    cfg = compose_cfg(["scenario=two_robot_obstacle", "planning.obstacles=false"])
+    scenario, problem, _, _ = build(cfg)
+    assert scenario.obstacle_list and not problem.scenario.obstacle_list
+    row = run(cfg, tmp_path, verbose=False)
+    assert np.isfinite(row["min_obstacle_clearance"])  # the executions met the obstacle
+    closed = compose_cfg(
+        ["scenario=two_robot_obstacle", "planning.obstacles=false", "execution=closed_loop"]
+    )
+    with pytest.raises(ValueError, match="planning.obstacles"):
+        run(closed, tmp_path / "closed", verbose=False)
+    assert not (tmp_path / "closed").exists()

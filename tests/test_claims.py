@@ -251,3 +251,79 @@ def test_the_goal_error_claims_fail_when_violated():
     assert C.goal_error_explained("fig1", "p", _drift_seeds(ratio=1.5))[1].holds is False
     assert C.goal_error_explained("fig1", "p", _drift_seeds(ratio=0.5))[1].holds is False
     assert [c.holds for c in C.goal_error_explained("fig1", "p", {})] == [None, None]
+
+
+def test_without_robot_measurements_the_contact_is_the_first_step_in_range():
+    """The negative control of the Fig. 10 claims (scenario.robot_sensing = false): no pair
+    targets a robot, so the contact is where the robots come within range, and a variance that
+    does not drop there breaks the claims.
+    """
+    runs = _fig10_runs()
+    landmark_only = runs["pairs"][2:]  # (0, 2), (1, 2): no robot-robot pair
+    vis = runs["visible"][0][:, 2:]
+    poses = np.zeros((6, 2, 3))
+    poses[:, 1, 0] = [9.0, 8.0, 7.0, 2.0, 1.5, 1.0]  # robot 1 comes within 2.5 m at step 3
+    assert C.first_contact(vis, landmark_only, 2) is None  # no range given: no contact
+    k, involved, robot_pair = C.first_contact(vis, landmark_only, 2, poses, 2.5)
+    assert (k, involved, robot_pair.any()) == (3, [0, 1], False)
+    flat = runs["pose_var"][0].copy()
+    flat[3:, 1] = flat[2, 1]  # no update at the contact: the blind robot's variance stays
+    got = C.robot_drops(vis, landmark_only, flat, poses, 2.5)
+    assert got["blind"] == 1 and got["blind_drop"] == pytest.approx(0.0)
+    arm = {"visible": np.stack([vis] * 2), "pose_var": np.stack([flat] * 2)}
+    arm |= {"pairs": landmark_only, "true_poses": np.stack([poses] * 2), "sensing_range": 2.5}
+    claims = C.fig10_per_robot("fig8_10", "p", {0: arm, 1: arm})
+    assert claims[0].holds is False  # the blind robot does not drop by half
+
+
+def _gain_parts(reductions, trace_T, cost_tt, cost_ig, in_view=None):
+    red = np.asarray(reductions, float)
+    view = np.ones(red.size, int) if in_view is None else np.asarray(in_view)
+    return {
+        "growth": np.full(red.size, 1e-4),
+        "reduction": red,
+        "in_view": view,
+        "sightings": (red < 0).astype(int) * view,
+        "trace_T": trace_T,
+        "cost_tt": cost_tt,
+        "cost_ig": cost_ig,
+    }
+
+
+def _ig_pairs(ig_trace, ig_cost_of_ig, seeds=4):
+    """The TT plan: many small reductions in a dense region; the IG plan: two large ones."""
+    out = {}
+    for s in range(seeds):
+        tt = _gain_parts([-0.001] * 40, 0.05, 1.0, 1.2 + 0.01 * s, in_view=[3] * 40)
+        ig = _gain_parts([-0.03, -0.02] + [0.0] * 38, ig_trace + 0.001 * s, 1.3, ig_cost_of_ig)
+        out[s] = {"tt": tt, "ig": ig}
+    return out
+
+
+def test_the_information_gain_pathology_is_measured_and_fails_when_absent():
+    claims = C.information_gain_pathology("costs", "p", _ig_pairs(ig_trace=0.08, ig_cost_of_ig=1.1))
+    shown, prefers, reductions, top, dense = claims
+    assert shown.holds is True and prefers.holds is True
+    assert reductions.mean == pytest.approx(2 - 40) and reductions.kind == "reported"
+    assert top.detail.startswith("IG plan 1, TT plan 0.125")
+    assert dense.mean == pytest.approx(0.0 - 1.0)
+    # an IG plan that ends with the lower trace: no pathology; one its objective scores worse
+    # than the TT plan: a failed search, not the objective's preference
+    assert C.information_gain_pathology("c", "p", _ig_pairs(0.03, 1.1))[0].holds is False
+    failed = C.information_gain_pathology("c", "p", _ig_pairs(0.08, 1.5))[1]
+    assert failed.holds is False and "failed" in failed.detail and "on 4 of 4" in failed.detail
+
+
+def test_gain_parts_add_up_to_the_rollouts_information_gain_and_final_trace():
+    from studies.paper.report import gain_parts
+
+    _, problem, _, _ = build(compose_cfg(["scenario=two_robot_landmarks"]))
+    theta = problem.init_mean
+    parts = gain_parts(problem, theta)
+    batch = problem.simulate(theta[None], None)
+    assert parts["reduction"].sum() == pytest.approx(batch.information_gain[0], abs=1e-12)
+    assert (parts["reduction"] <= 1e-15).all() and (parts["growth"] >= 0).all()
+    trace_0 = np.trace(problem.scenario.prior_cov())
+    total = trace_0 + parts["growth"].sum() + parts["reduction"].sum()
+    assert total == pytest.approx(np.trace(batch.final_belief.cov[0]), rel=1e-12)
+    assert parts["sightings"].sum() == batch.landmark_sightings[0]

@@ -266,3 +266,27 @@ def test_a_batch_without_a_recording_has_no_ate():
     batch = dataclasses.replace(hand_batch(), recording=None)
     metrics, _ = evaluate_plan(HandProblem(batch), np.zeros(3), runs=2, seed=0)
     assert math.isnan(metrics["ate"])
+
+
+def test_a_true_wheel_noise_twice_the_filters_doubles_the_drift_and_breaks_the_nees():
+    """evaluation.wheel_noise_scale (the consistency claims' negative control): the same noise
+    draws, the wheel increments scaled; the filter keeps its own model.
+    """
+    from compose_helpers import compose_cfg
+
+    from activeslam.experiments.app import build
+    from activeslam.reporting.report import nees_band
+
+    _, problem, _, _ = build(compose_cfg(["scenario.duration_s=20"]))
+    theta = problem.init_mean
+    nominal = problem.simulate(theta[None], None).final_true[0, :2]
+    base, one = evaluate_plan(problem, theta, 200, (1, 2))
+    double, two = evaluate_plan(problem, theta, 200, (1, 2), wheel_noise_scale=2.0)
+
+    def drift(batch) -> float:
+        return float(np.mean(np.linalg.norm(batch.final_true[:, :2] - nominal, axis=1)))
+
+    assert drift(two) == pytest.approx(2 * drift(one), rel=0.05)
+    lo, hi = nees_band(base["nees_dof"], 200)
+    assert lo <= base["nees"] <= hi < double["nees"]  # consistent, then overconfident
+    assert double["final_trace"] == pytest.approx(base["final_trace"], rel=1e-6)

@@ -4,6 +4,7 @@ the sweep plans built from conf/, and one end-to-end run of an experiment at a t
 These check the machinery, not the paper's numbers.
 """
 
+import json
 import math
 
 import numpy as np
@@ -455,3 +456,73 @@ def test_tuned_values_run_beside_the_defaults(tmp_path):
     assert (cfg.optimizer.population, cfg.optimizer.rho, sweep.budget) == (20, 0.2, 300)
     with pytest.raises(ValueError, match="--tuned"):
         E.read_tuned(tmp_path / "missing.yaml")
+
+
+def test_a_claim_discriminates_only_when_a_control_that_targets_it_breaks_it():
+    from studies.paper.report import control_verdicts, discrimination
+
+    def claims(*rows):
+        return pd.DataFrame(
+            [
+                {"experiment": e, "claim": c, "holds": h, "mean": m, "kind": "claim"}
+                for e, c, h, m in rows
+            ]
+        )
+
+    main = claims(
+        ("fig1", "with the trace term >= 1.3x the landmark sightings", True, 30.0),
+        ("fig1", "`fig1_trace`: every robot reaches its target", True, 0.1),
+        ("fig11", "`fig11_obstacle`: no run enters the safety circle", True, 1.0),
+        ("fig8_10", "`p`: a robot-robot sighting sharply reduces the bound", True, 0.9),
+    )
+    controls = {
+        "no_trace": (
+            E.CONTROLS["no_trace"],
+            claims(("fig1", "with the trace term >= 1.3x the landmark sightings", False, 1.0)),
+        ),
+        "obstacle_ignored": (
+            E.CONTROLS["obstacle_ignored"],
+            claims(("fig11", "`fig11_obstacle`: no run enters the safety circle", True, 0.8)),
+        ),
+        "no_robot_sensing": (
+            E.CONTROLS["no_robot_sensing"],
+            claims(
+                ("fig8_10", "`p`: a robot-robot sighting sharply reduces the bound", math.nan, 0.0)
+            ),
+        ),
+    }
+    verdicts = control_verdicts(main, controls)
+    assert list(verdicts["control"]) == ["no_trace", "", "obstacle_ignored", "no_robot_sensing"]
+    assert list(discrimination(verdicts)) == [
+        "discriminates",  # the control breaks it
+        "cannot discriminate",  # no control targets it
+        "cannot discriminate",  # it still holds under its control
+        "undetermined",  # the control left it undetermined
+    ]
+
+
+@pytest.mark.slow
+def test_end_to_end_tiny_negative_control(tmp_path, monkeypatch):
+    """The main fig1 study and its no_trace control at a tiny size: the control's own study
+    report, and the controls report built from both.
+    """
+    monkeypatch.setattr(study_run, "code_version", lambda: "commit-a")
+    tiny = [
+        "--set",
+        "optimizer.max_rollouts=60 optimizer.population=20 evaluation.runs=3 output.figures=false",
+    ]
+    common = ["--profile", "reduced", "--seeds", "2", *tiny]
+    main = tmp_path / "main"
+    assert study_run.main(["fig1", "--out", str(main), *common]) == 0
+    out = tmp_path / "controls"
+    assert study_run.main(["controls", "--controls", "no_trace", "--out", str(out), *common]) == 1
+    args = ["controls", "--controls", "no_trace", "--main", str(main), "--out", str(out), *common]
+    assert study_run.main(args) == 0
+    assert (out / "no_trace" / "REPORT.md").is_file()  # the control's own study report
+    verdicts = pd.read_csv(out / "controls.csv").fillna({"control": ""})
+    traced = verdicts[verdicts["claim"].str.contains("with the trace term")]
+    assert len(traced) == 3 and set(traced["control"]) == {"no_trace"}
+    assert set(verdicts[~verdicts["claim"].str.contains("with the trace term")]["control"]) == {""}
+    assert "negative controls" in (out / "REPORT.md").read_text()
+    spec = json.loads((out / "no_trace" / "fig1" / "fig1_trace" / "sweep.json").read_text())
+    assert "cost.w_trace=0.0" in spec["overrides"]  # the control's condition, last

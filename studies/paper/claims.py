@@ -868,6 +868,134 @@ def cost_comparison(df, experiment: str, preset: str) -> list[Claim]:
     return out
 
 
+#: the information-gain breakdown (issue 21 item 7): a reduction is an update that lowers the
+#: trace by more than this share of the prior's trace (smaller ones are round-off); the share of
+#: the gain that the TOP_REDUCTIONS largest reductions make; a step whose sensors see at least
+#: DENSE_VIEW landmarks at once is in a dense region (the paper's "high landmark density")
+REDUCTION_TOL = 1e-9
+TOP_REDUCTIONS = 5
+DENSE_VIEW = 2
+
+
+def gain_summary(parts: dict, trace_0: float) -> dict:
+    """One plan's information gain broken down: ``gain`` (the summed reductions, <= 0),
+    ``growth``, ``reductions`` (how many updates lowered the trace), ``top_share`` (the share of
+    the gain in the :data:`TOP_REDUCTIONS` largest), ``dense_share`` (the share of its landmark
+    sightings made seeing at least :data:`DENSE_VIEW` landmarks at once).
+    """
+    red = -np.asarray(parts["reduction"], float)
+    red = red[red > REDUCTION_TOL * max(trace_0, 0.0)]
+    sightings, view = np.asarray(parts["sightings"]), np.asarray(parts["in_view"])
+    total = float(red.sum())
+    return {
+        "gain": -total,
+        "growth": float(np.sum(parts["growth"])),
+        "reductions": int(red.size),
+        "top_share": float(np.sort(red)[::-1][:TOP_REDUCTIONS].sum() / total)
+        if total
+        else math.nan,
+        "dense_share": (
+            float(sightings[view >= DENSE_VIEW].sum() / sightings.sum())
+            if sightings.sum()
+            else math.nan
+        ),
+        "trace_T": float(parts["trace_T"]),
+    }
+
+
+def information_gain_pathology(experiment: str, preset: str, pairs: dict) -> list[Claim]:
+    """The pathology the paper's Discussion warns of, measured on the noise-free plans.
+
+    ``pairs``: seed -> ``{"tt": parts, "ig": parts}``, each plan's step-by-step trace changes
+    (``growth``, ``reduction``, ``in_view``, ``sightings``, ``trace_T``, as
+    ``studies/paper/report.py``'s ``gain_parts``) and its cost under both objectives
+    (``cost_tt``, ``cost_ig``). The pathology shows where the information-gain plan gathers
+    the larger information gain (summed reductions) **and** ends with the larger terminal trace
+    (paired over seeds, both intervals clear of 0). Whether the objective prefers that plan, or
+    its search failed, is the sign of ``cost_ig(IG plan) - cost_ig(TT plan)``. The reductions'
+    number and concentration and the dense-region sightings are reported.
+    """
+    rows = []
+    for _seed, both in sorted(pairs.items()):
+        trace_0 = float(
+            both["tt"]["trace_T"] - np.sum(both["tt"]["growth"]) - np.sum(both["tt"]["reduction"])
+        )
+        tt, ig = gain_summary(both["tt"], trace_0), gain_summary(both["ig"], trace_0)
+        rows.append(
+            {
+                "more_gain": tt["gain"] - ig["gain"],  # > 0: the IG plan reduces more
+                "more_trace": ig["trace_T"] - tt["trace_T"],
+                "prefers": both["ig"]["cost_ig"] - both["tt"]["cost_ig"],
+                "tt_prefers": both["tt"]["cost_tt"] - both["ig"]["cost_tt"],
+                **{f"tt_{k}": v for k, v in tt.items()},
+                **{f"ig_{k}": v for k, v in ig.items()},
+            }
+        )
+    t = pd.DataFrame(rows)
+    if t.empty:
+        return []
+    where = f"`{preset}`, information gain against terminal trace (noise-free plans)"
+    n, mean, lo, hi = t_interval(t["more_trace"])
+    gn, gmean, glo, ghi = t_interval(t["more_gain"])
+    shown = None if n < 2 else bool(lo > 0 and glo > 0)
+    out = [
+        Claim(
+            experiment,
+            f"{where}: the pathology shows: the information-gain plan gathers the larger "
+            "information gain and ends with the larger terminal trace",
+            "trace_T(IG plan) - trace_T(TT plan) per seed",
+            n,
+            mean,
+            lo,
+            hi,
+            shown,
+            f"summed reductions, IG plan minus TT plan: {_fmt(gmean)} [{_fmt(glo)}, {_fmt(ghi)}]; "
+            f"{int(((t['more_trace'] > 0) & (t['more_gain'] > 0)).sum())} of {n} seeds show both",
+        )
+    ]
+    n, mean, lo, hi = t_interval(t["prefers"])
+    failed = int((t["prefers"] > 0).sum())
+    out.append(
+        Claim(
+            experiment,
+            f"{where}: information gain's own objective prefers its plan (the pathology is the "
+            "objective's, not a failed search)",
+            "cost_IG(IG plan) - cost_IG(TT plan) per seed",
+            n,
+            mean,
+            lo,
+            hi,
+            None if n < 2 else bool(hi < 0),
+            f"the IG search failed (the TT plan scores lower under IG's objective) on {failed} of "
+            f"{n} seeds; under the trace objective cost_TT(TT plan) - cost_TT(IG plan) = "
+            f"{_fmt(t['tt_prefers'].mean())}",
+        )
+    )
+    for key, what in (
+        ("reductions", "updates that lower the trace"),
+        ("top_share", f"share of the gain in the {TOP_REDUCTIONS} largest reductions"),
+        ("dense_share", f"share of landmark sightings made seeing >= {DENSE_VIEW} landmarks"),
+    ):
+        diff = t[f"ig_{key}"] - t[f"tt_{key}"]
+        n, mean, lo, hi = t_interval(diff)
+        out.append(
+            Claim(
+                experiment,
+                f"{where}: {what} (reported)",
+                f"{key}(IG plan) - {key}(TT plan) per seed",
+                n,
+                mean,
+                lo,
+                hi,
+                None,
+                f"IG plan {_fmt(t[f'ig_{key}'].mean())}, TT plan {_fmt(t[f'tt_{key}'].mean())} "
+                "(means over seeds)",
+                kind="reported",
+            )
+        )
+    return out
+
+
 # ---------------------------------------------------------------------------------------------
 # optimizers against random at equal budget
 

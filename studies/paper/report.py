@@ -234,6 +234,75 @@ def monte_carlo_of(df: pd.DataFrame, preset: str, variant: str = "") -> dict:
     return out
 
 
+def gain_parts(problem, theta) -> dict:
+    """The noise-free rollout of plan ``theta (m,)`` under ``problem``'s estimator, step by step
+    (``trace(Sigma_T) = trace(Sigma_0) + growth + gain``): ``growth (N,)`` each prediction's
+    trace increase, ``reduction (N,)`` each update's trace change (<= 0; their sum is the
+    information gain the cost weighs), ``in_view (N,)`` the landmarks seen at the step (by any
+    robot), ``sightings (N,)`` the landmark sightings, ``trace_T``.
+    """
+    from activeslam.core.types import Belief, Measurements
+
+    sc = problem.scenario
+    system, estimator = sc.system, problem.estimator
+    x = sc.true_initial_state()[None]
+    belief = Belief(x.copy(), sc.prior_cov()[None])
+    controls = problem.controls_map.controls(np.asarray(theta, float)[None])
+    sense = system.sensing_steps(controls.shape[1])
+    landmark = system.pairs[:, 1] >= sc.n_robots
+    target = system.pairs[:, 1]
+    growth, reduction, in_view, sightings = [], [], [], []
+
+    def trace(b) -> float:
+        return float(np.trace(b.cov[0]))
+
+    for k in range(controls.shape[1]):
+        u = controls[:, k]
+        x = system.motion(x, u)
+        predicted = estimator.predict(belief, system, u)
+        growth.append(trace(predicted) - trace(belief))
+        belief, seen = predicted, np.zeros(len(landmark), bool)
+        if sense[k]:
+            seen = np.asarray(system.visible(x), bool)[0]
+            meas = Measurements(z=system.measure_all(x), visible=seen[None])
+            belief = estimator.update(predicted, system, meas)
+        reduction.append(trace(belief) - trace(predicted))
+        in_view.append(len(set(target[seen & landmark].tolist())))
+        sightings.append(int((seen & landmark).sum()))
+    return {
+        "growth": np.array(growth),
+        "reduction": np.array(reduction),
+        "in_view": np.array(in_view),
+        "sightings": np.array(sightings),
+        "trace_T": trace(belief),
+    }
+
+
+def cost_pairs_of(df: pd.DataFrame, preset: str) -> dict:
+    """seed -> ``{"tt": ..., "ig": ...}`` for the cost comparison's two plans of the seed: each
+    plan's :func:`gain_parts` and its noise-free cost under both objectives (``cost_tt``,
+    ``cost_ig``: the two jobs' problems scoring it).
+    """
+    jobs = {}
+    for variant, key in (("terminal_trace", "tt"), ("information_gain", "ig")):
+        rows = C.ok_rows(C.select(df, preset, variant))
+        for seed, run_dir in zip(rows["seed"].astype(int), rows["run_dir"], strict=True):
+            art, built = load_artifact(run_dir), _job_problem(run_dir)
+            if art is not None and built is not None:
+                jobs.setdefault(seed, {})[key] = (np.asarray(art["theta"], float), built[0])
+    out = {}
+    for seed, both in sorted(jobs.items()):
+        if set(both) != {"tt", "ig"}:
+            continue
+        out[seed] = {}
+        for key, (theta, problem) in both.items():
+            scores = {
+                f"cost_{k}": float(p.evaluate(theta[None]).total[0]) for k, (_, p) in both.items()
+            }
+            out[seed][key] = {**gain_parts(problem, theta), **scores}
+    return out
+
+
 # ---------------------------------------------------------------------------------------------
 # claims
 
@@ -341,6 +410,9 @@ def evaluate_claims(df: pd.DataFrame, comparisons: pd.DataFrame | None = None) -
             for preset in exp.presets:
                 if not C.select(sub, preset).empty:
                     out.extend(C.cost_comparison(sub, name, preset))
+                    out.extend(
+                        C.information_gain_pathology(name, preset, cost_pairs_of(sub, preset))
+                    )
         else:
             for preset in exp.presets:
                 rows = C.select(sub, preset)
