@@ -135,6 +135,7 @@ class _Books:
         self.problem, self.space, self.budget, self.rng = problem, space_of(problem), budget, rng
         self.interrupted, self.clock, self.t0, self.callback = interrupted, clock, clock(), callback
         self.rollouts = self.iterations = self.charged = 0  # charged: symbolic work's share
+        self.discarded = 0  # plans scored +inf (infeasible), for the row's optimizer_discarded
         self.best_cost, self.best_z = np.inf, np.zeros(self.space.dim)
         self.best_theta = self.space.to_plan(self.best_z)[0]
         self.rows: list[dict[str, Any]] = []
@@ -186,7 +187,10 @@ class _Books:
         costs = np.full(plans.shape[0], np.inf)
         if n := int(max(0, min(plans.shape[0], self.left(start)))):
             costs[:n] = finite_costs(self.problem.evaluate(plans[:n], self.rng).total)
-            self.rollouts += n
+            self.rollouts, self.discarded = (
+                self.rollouts + n,
+                self.discarded + int(np.isinf(costs[:n]).sum()),
+            )
             self.window.append(costs[:n])
         if costs[i := int(np.argmin(costs))] < self.best_cost:
             self.best_cost, self.best_theta = float(costs[i]), plans[i].copy()
@@ -393,7 +397,7 @@ def minimize(
         history,
         str(final or status),
         books.last_batch if population is None else population,
-        {"starts": index, **info},
+        {"starts": index, "discarded": books.discarded, **info},
     )
 
 

@@ -8,7 +8,7 @@ defaults:
 
 cost:
   # Written by studies/paper/weights.py (the rule is in its docstring; D_REF = 0.5 m,
-  # trace_init = trace(Sigma_T) of the initial mean plan = 0.006273,
+  # trace_init = trace(Sigma_T) of the initial mean plan = 0.004939,
   # T = 75 s). Rerun it after a change of layout or physics.
-  w_trace: 39.9   # D_REF^2 / trace_init = 0.25 / 0.006273
+  w_trace: 50.6   # D_REF^2 / trace_init = 0.25 / 0.004939
   control_weight: 0.95   # 2 D_REF^2 T / (2 pi)^2: one full turn over T = D_REF^2

@@ -253,8 +253,17 @@ def obstacle_safe(df, experiment: str, preset: str) -> Claim:
         hi,
         holds,
         f"min over seeds {_fmt(clear.min() if n else math.nan)}, max "
-        f"infeasible_fraction {_fmt(infeasible.max() if n else math.nan)}" + _left_out(rows, n),
+        f"infeasible_fraction {_fmt(infeasible.max() if n else math.nan)}{_discarded(rows)}"
+        + _left_out(rows, n),
     )
+
+
+def _discarded(rows: pd.DataFrame) -> str:
+    """How many sampled plans the feasibility rule discarded (mean per seed), if recorded."""
+    if "optimizer_discarded" not in rows or rows["optimizer_discarded"].isna().all():
+        return ""
+    gone, spent = per_seed(rows, "optimizer_discarded"), per_seed(rows, "rollouts")
+    return f"; the planner discarded {gone.mean():.0f} of {spent.mean():.0f} plans (mean per seed)"
 
 
 # ---------------------------------------------------------------------------------------------

@@ -49,6 +49,7 @@ KEEP = (
         "cfg.scenario.horizon_steps",
         "cfg.scenario.duration_s",
         "cfg.scenario.wheel_noise_density",
+        "optimizer_discarded",
     )
 )
 PAPER_DT = 0.05  # s, the paper's time step (Sec. VI)
