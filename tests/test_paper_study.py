@@ -526,3 +526,20 @@ def test_end_to_end_tiny_negative_control(tmp_path, monkeypatch):
     assert "negative controls" in (out / "REPORT.md").read_text()
     spec = json.loads((out / "no_trace" / "fig1" / "fig1_trace" / "sweep.json").read_text())
     assert "cost.w_trace=0.0" in spec["overrides"]  # the control's condition, last
+
+
+def test_a_claim_names_the_papers_sentence_or_is_marked_the_projects_own():
+    blind = "`p`, first mutual sighting: the robot that has seen no landmark loses >= 50%"
+    assert "drastic reduction" in C.paper_statement("fig8_10", blind)[0]
+    assert C.paper_statement("fig11", "`fig11_obstacle`: no run enters the safety circle") == (
+        "while avoiding the obstacle that is in their way",
+        "Sec. VI-B, Fig. 11",
+    )
+    # the paper states consistency for Figs. 2-5 only; the optimizer claims are ours
+    assert C.paper_statement("fig2_3", "`fig2_meet`: the estimate is consistent") is not None
+    assert C.paper_statement("fig8_10", "`p`: the estimate is consistent through it") is None
+    assert C.paper_statement("optimizers", "`fig1_trace`: cem beats random") is None
+    assert (
+        C.paper_statement("fig1", "`fig1_trace`: the noise-free plan ends closer to its targets")
+        is None
+    )

@@ -45,6 +45,129 @@ SIGHTING_DROP = 0.5
 GAP_FRACTION = 0.5  # issue 8: at least half of the gap between random and the best known closed
 
 
+#: the paper's sentence each claim checks, found by (experiments, a marker in the claim text):
+#: ``(quote, where)``; a claim with none is this project's own addition (paper_statement)
+PAPER_STATEMENTS = (
+    (
+        ("fig1",),
+        "landmark sightings",
+        "the robot can see more landmarks than in the first case, update more times its state",
+        "Sec. VI-A, Fig. 1",
+    ),
+    (
+        ("fig1",),
+        "lower final trace",
+        "and further reduce the total uncertainty",
+        "Sec. VI-A, Fig. 1",
+    ),
+    (
+        ("fig1",),
+        "position RMSE",
+        "the task is to reach the desired target but also minimize the localization error",
+        "Sec. VI-A, Fig. 1",
+    ),
+    (("fig1",), "target", "The task for the robot is to reach the target", "Sec. VI-A"),
+    (
+        ("fig2_3",),
+        "target",
+        "it can be seen that the robots reach the aforementioned point",
+        "Sec. VI-B, Fig. 2",
+    ),
+    (
+        ("fig2_3",),
+        "consistent",
+        "the EKF remains consistent through the trajectory as it can be deduced by the 3σ bound "
+        "plots",
+        "Sec. VI-B, Fig. 3",
+    ),
+    (("fig4_7",), "consistent", "Again, the estimator remains consistent.", "Sec. VI-B, Figs. 4-5"),
+    (
+        ("fig4_7",),
+        "mutual visibility",
+        "the planner chooses trajectories that will bring the robots within sensing distance for "
+        "a longer period of time",
+        "Sec. VI-B, Figs. 6-7",
+    ),
+    (
+        ("fig4_7",),
+        "tighter final bounds",
+        "the uncertainty bounds for the estimates are tighter when the localization error is "
+        "considered in the planning cost",
+        "Sec. VI-B, Figs. 4-5",
+    ),
+    (
+        ("fig8_10",),
+        "mutual visibility",
+        "the resulting trajectories bring the robots within sensing range of each other for a "
+        "longer part of the path",
+        "Sec. VI-B, Figs. 8-9",
+    ),
+    (
+        ("fig8_10",),
+        "seen no landmark",
+        "When robot to robot detection occurs this event causes the drastic reduction of the "
+        "localization error in robot 2 (on the left) even though robot 2 has not detected any "
+        "landmark",
+        "Sec. VI-B, Fig. 10",
+    ),
+    (
+        ("fig8_10",),
+        "not drastically reduced",
+        "The localization error of robot 1 is not drastically reduced from this event due to "
+        "continuous landmark detection",
+        "Sec. VI-B, Fig. 10",
+    ),
+    (
+        ("fig8_10",),
+        "after the contact",
+        "detection of a new landmark in later phase of the trajectory results in a simultaneous "
+        "reduction of the localization error for both robots",
+        "Sec. VI-B, Fig. 10",
+    ),
+    (("fig4_7",), "target", "In this case the task is to reach", "Sec. VI-B, Figs. 4-7"),
+    (
+        ("fig8_10",),
+        "target",
+        "In the third experiment the task is to reach another set of points",
+        "Sec. VI-B, Figs. 8-10",
+    ),
+    (
+        ("fig11",),
+        "target",
+        "show the robots reaching their target",
+        "Sec. VI-B, Fig. 11",
+    ),
+    (
+        ("fig11",),
+        "safety circle",
+        "while avoiding the obstacle that is in their way",
+        "Sec. VI-B, Fig. 11",
+    ),
+    (
+        ("costs",),
+        "information gain",
+        "Maximization of the information gain over state trajectories may result either from the "
+        "summation of many uncertainty reductions which are small(=high landmark density "
+        "regions), or from the summation of few but rather large reductions [...] To avoid this "
+        "ambiguity in this work we use the trace of covariance matrix at the terminal state",
+        "Sec. VII",
+    ),
+)
+
+
+def paper_statement(experiment: str, claim: str) -> tuple[str, str] | None:
+    """The paper's ``(quote, where)`` that ``claim`` checks, or ``None``: the project's own
+    (the optimizer comparison, the goal-error decomposition of a scenario the paper is silent
+    on, consistency where the paper does not state it).
+    """
+    if "noise-free plan" in claim or "drift the noise model" in claim:
+        return None  # the goal claims' decomposition: this project's check, outside the objective
+    for experiments, marker, quote, where in PAPER_STATEMENTS:
+        if experiment in experiments and marker in claim:
+            return quote, where
+    return None
+
+
 @dataclass
 class Claim:
     experiment: str

@@ -1003,9 +1003,9 @@ def write_controls_report(out: Path, main: list[Path]) -> Path:
         "",
         "## Claims",
         "",
-        "| experiment | claim | holds | mean | control | mean under it | holds under it "
-        "| verdict |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| experiment | the paper says | claim (check and threshold) | holds | mean | control | "
+        "mean under it | holds under it | verdict |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
 
     def yes(v) -> str:
@@ -1013,8 +1013,11 @@ def write_controls_report(out: Path, main: list[Path]) -> Path:
 
     for _, r in verdicts.iterrows():
         verdict = summary[(r["experiment"], r["claim"])]
+        said = C.paper_statement(r["experiment"], r["claim"])
+        paper = f'"{said[0]}" ({said[1]})' if said else "(this project's check)"
         lines.append(
-            f"| {r['experiment']} | {r['claim']} | {yes(r['holds'])} | {_cell(r['mean'])} | "
+            f"| {r['experiment']} | {paper} | {r['claim']} | {yes(r['holds'])} | "
+            f"{_cell(r['mean'])} | "
             f"{r['control'] or '(none)'} | {_cell(r['control_mean'])} | "
             f"{yes(r['control_holds']) if r['control'] else ''} | {verdict} |"
         )
