@@ -327,3 +327,24 @@ def test_gain_parts_add_up_to_the_rollouts_information_gain_and_final_trace():
     total = trace_0 + parts["growth"].sum() + parts["reduction"].sum()
     assert total == pytest.approx(np.trace(batch.final_belief.cov[0]), rel=1e-12)
     assert parts["sightings"].sum() == batch.landmark_sightings[0]
+
+
+def _pose_runs(scale: float, seed: int = 0, M: int = 40, N: int = 50):
+    """Executions whose pose errors are drawn from the filter's own covariance times ``scale``."""
+    rng = np.random.default_rng(seed)
+    cov = np.array([[0.04, 0.01, 0.0], [0.01, 0.02, 0.0], [0.0, 0.0, 0.001]])
+    pose_cov = np.broadcast_to(cov, (M, N + 1, 2, 3, 3)).copy()
+    err = rng.multivariate_normal(np.zeros(3), cov, size=(M, N + 1, 2)) * np.sqrt(scale)
+    est = rng.standard_normal((M, N + 1, 2, 3))
+    return {"true_poses": est + err, "est_poses": est, "pose_cov": pose_cov}
+
+
+def test_the_time_averaged_pose_nees_is_3_and_fails_for_an_overconfident_filter():
+    nees = C.pose_nees(**_pose_runs(1.0))
+    assert nees.shape == (40, 50, 2) and nees.mean() == pytest.approx(3.0, rel=0.05)
+    ok = C.nees_through_trajectory("x", "p", {s: _pose_runs(1.0, s) for s in range(3)})
+    assert ok.holds is True and ok.mean == pytest.approx(3.0, rel=0.1)
+    off = {0: _pose_runs(1.0, 0), 1: _pose_runs(1.0, 1), 2: _pose_runs(1.6, 2)}
+    assert C.nees_through_trajectory("x", "p", off).holds is False  # one seed 1.6x its NEES
+    unrecorded = C.nees_through_trajectory("x", "p", {0: {**_pose_runs(1.0), "pose_cov": None}})
+    assert unrecorded.holds is None and "no seed recorded" in unrecorded.detail

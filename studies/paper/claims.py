@@ -947,6 +947,62 @@ def consistent_through_trajectory(experiment: str, preset: str, runs_by_seed: di
     )
 
 
+def pose_nees(true_poses, est_poses, pose_cov) -> np.ndarray:
+    """``(M, N, R)`` NEES of each robot pose ``(x, y, heading)`` at steps ``t_1 .. t_N``:
+    ``e^T P^-1 e`` with ``e`` the error (heading wrapped) and ``P`` the robot's 3x3 block;
+    arrays ``(M, N+1, R, 3)`` and ``(M, N+1, R, 3, 3)``. Its expectation is 3 for a consistent
+    filter.
+    """
+    err = np.asarray(true_poses, float) - np.asarray(est_poses, float)
+    err[..., 2] = (err[..., 2] + np.pi) % (2 * np.pi) - np.pi
+    e = err[:, 1:]
+    solved = np.linalg.solve(np.asarray(pose_cov, float)[:, 1:], e[..., None])[..., 0]
+    return np.einsum("mkri,mkri->mkr", e, solved)
+
+
+def nees_through_trajectory(experiment: str, preset: str, runs_by_seed: dict) -> Claim:
+    """Issue 21 item 6: per robot pose, the NEES averaged over the M executions at each step
+    (ANEES_k), then over the steps, lies inside the 95% band of an M-execution average of
+    chi2_3 variables, on every seed and for every robot. The band is one step's: the time average
+    is far less variable than one step's average, so a filter that is off by a constant factor
+    leaves it (an underestimated noise, the negative control, does). ``detail`` reports the share
+    of steps whose ANEES_k lies inside the band (95% expected). ``runs_by_seed``: seed ->
+    ``{"true_poses", "est_poses", "pose_cov"}``.
+    """
+    means, inside, bad, measured = [], [], 0, 0
+    for _seed, runs in sorted(runs_by_seed.items()):
+        if runs.get("pose_cov") is None:
+            continue
+        measured += 1
+        per_step = pose_nees(runs["true_poses"], runs["est_poses"], runs["pose_cov"]).mean(axis=0)
+        lo, hi = nees_band(len(runs["true_poses"]), 3)
+        average = per_step.mean(axis=0)  # (R,)
+        worst = average[int(np.argmax(np.abs(np.log(average / 3.0))))]
+        means.append(float(worst))
+        inside.append(float(np.mean((per_step >= lo) & (per_step <= hi))))
+        bad += int(np.any((average < lo) | (average > hi)))
+    n, mean, lo_ci, hi_ci = t_interval(means)
+    holds = None if measured == 0 else (bad == 0)
+    detail = (
+        f"{measured} seeds; {bad} with a robot outside the band; steps inside the band "
+        f"{np.mean(inside):.1%} on average (95% expected)"
+        if measured
+        else "no seed recorded the pose covariances"
+    )
+    return Claim(
+        experiment,
+        f"`{preset}`: the filter is consistent through the trajectory: each robot pose's NEES "
+        "averaged over the executions and the steps lies inside its chi2 band (every seed)",
+        "time-averaged ANEES of the robot pose furthest from 3, per seed (3 dof)",
+        n,
+        mean,
+        lo_ci,
+        hi_ci,
+        holds,
+        detail,
+    )
+
+
 # ---------------------------------------------------------------------------------------------
 # cost comparison
 

@@ -229,6 +229,7 @@ def monte_carlo_of(df: pd.DataFrame, preset: str, variant: str = "") -> dict:
             "pose_var": rec.pose_var,
             "true_poses": rec.true_poses,
             "est_poses": rec.est_poses,
+            "pose_cov": getattr(rec, "pose_cov", None),
             "pairs": art["pairs"],
             "sensing_range": float(problem.scenario.sensing_range),
         }
@@ -398,6 +399,7 @@ def evaluate_claims(df: pd.DataFrame, comparisons: pd.DataFrame | None = None) -
                 executions = {p: monte_carlo_of(sub, p) for p in exp.presets}
                 for preset, runs in executions.items():
                     out.append(C.consistent_through_trajectory(name, preset, runs))
+                    out.append(C.nees_through_trajectory(name, preset, runs))
             if name == "fig8_10":
                 arts, reach = artifacts_of(sub, exp.treat), _sensing_range(sub, exp.treat)
                 out.append(C.sighting_drop(name, exp.treat, arts, sensing_range=reach))

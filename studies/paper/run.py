@@ -238,6 +238,11 @@ def main(argv=None) -> int:
         help=f"controls: the negative controls to run (default all: {', '.join(E.CONTROLS)})",
     )
     ap.add_argument(
+        "--rebuild",
+        action="store_true",
+        help="controls: rebuild the controls' reports from their folders, running nothing",
+    )
+    ap.add_argument(
         "--main",
         default=None,
         help="controls: comma-separated main study folders whose claims.csv the controls are "
@@ -327,8 +332,9 @@ def _controls(args, out: Path) -> int:
     for name in chosen:
         folder = out / name
         folder.mkdir(parents=True, exist_ok=True)
-        sweeps = E.control_sweeps(E.CONTROLS[name], args.profile, seeds, _parse_set(args.set))
-        failed += sum(run_sweep(s, folder, args.jobs, args.force) != 0 for s in sweeps)
+        if not args.rebuild:
+            sweeps = E.control_sweeps(E.CONTROLS[name], args.profile, seeds, _parse_set(args.set))
+            failed += sum(run_sweep(s, folder, args.jobs, args.force) != 0 for s in sweeps)
         print(f"wrote {write_report(folder)}", flush=True)
     print(f"wrote {write_controls_report(out, main)}")
     return 1 if failed else 0
