@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from activeslam.estimators.base import Belief, Measurements
 from activeslam.model.scenario import Scenario
@@ -205,7 +204,12 @@ def coarse_scenario(path: Path, factor: int = 5) -> Scenario:
     """The scenario YAML at ``path`` with ``dt`` multiplied by ``factor`` (the horizon follows
     from ``duration_s``): the same physics, fewer steps.
     """
-    d = yaml.safe_load(Path(path).read_text())
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    with initialize_config_dir(config_dir=str(Path(path).parent.parent), version_base="1.3"):
+        cfg = compose("config", overrides=[f"scenario={Path(path).stem}"])  # its defaults too
+    d = OmegaConf.to_container(cfg.scenario, resolve=True)
     d["dt"] = d["dt"] * factor
     return Scenario.from_dict(d)
 

@@ -23,7 +23,10 @@ SCENARIOS = sorted(p.stem for p in CONF.glob("*.yaml"))
 
 
 def load(name: str, **overrides) -> Scenario:
-    d = OmegaConf.to_container(OmegaConf.load(CONF / f"{name}.yaml"), resolve=True)
+    from compose_helpers import compose_cfg
+
+    cfg = compose_cfg([f"scenario={name}"], fast=False)  # with the scenario's own defaults
+    d = OmegaConf.to_container(cfg.scenario, resolve=True)
     d.update(dt=0.25, horizon_steps=None, **overrides)  # the reduced profile's step
     return Scenario.from_dict(d)
 

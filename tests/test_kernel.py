@@ -41,7 +41,7 @@ TOL = 1e-12
 
 def _assert_match(kern, ref):
     if ref.recording is not None:
-        for name in ("true_poses", "est_poses", "pose_var", "trace", "est_landmarks"):
+        for name in ("true_poses", "est_poses", "pose_var", "pose_cov", "trace", "est_landmarks"):
             assert (
                 relative_error(getattr(kern.recording, name), getattr(ref.recording, name)) <= TOL
             ), name

@@ -58,7 +58,7 @@ def boundary_margins(problem, theta):
 CASES = [
     ("single_robot", "terminal_trace", 0),
     ("single_robot", "information_gain", 0),
-    ("two_robot_obstacle", "terminal_trace", 14),
+    ("two_robot_obstacle", "terminal_trace", 15),
     ("two_robot_no_landmarks", "information_gain", 20),
 ]
 

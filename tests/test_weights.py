@@ -42,13 +42,14 @@ def terms():
 def test_every_paper_scenario_has_a_preset():
     assert {s for s, _ in PRESETS.values()} == {
         "single_robot",
+        "single_robot_left",  # Fig. 1's second layout (issue 21)
         "two_robot_meet",
         "two_robot_no_landmarks",
         "two_robot_landmarks",
         "two_robot_obstacle",
     }
-    # the w = 0 comparison of the paper is kept
-    assert sum(not traced for _, traced in PRESETS.values()) == 3
+    # the w = 0 comparison of the paper is kept (Fig. 1 in both layouts)
+    assert sum(not traced for _, traced in PRESETS.values()) == 4
 
 
 @pytest.mark.parametrize("preset", sorted(PRESETS))

@@ -445,6 +445,7 @@ def _join(chunks: list[RolloutBatch]) -> RolloutBatch:
         along("trace"),
         along("visible"),
         last.recording.est_landmarks,  # type: ignore[union-attr]
+        None if any(r.pose_cov is None for r in recs) else along("pose_cov"),  # type: ignore[union-attr]
     )
     return RolloutBatch(
         last.final_true,

@@ -27,6 +27,7 @@ class Recording:
     visible: np.ndarray  # (K, N+1, J) sightings taken at each step (none at t_0 and at
     #                      steps without a sensor tick)
     est_landmarks: np.ndarray  # (K, L, 2) final landmark estimates
+    pose_cov: np.ndarray | None = None  # (K, N+1, R, 3, 3) each robot's pose covariance block
 
 
 @dataclass(frozen=True)

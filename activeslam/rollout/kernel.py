@@ -307,15 +307,15 @@ class Tallies(NamedTuple):
 
 class Record(NamedTuple):
     """The per-step record, kept when ``on`` at step index ``offset + b + 1``:
-    ``true, est, var (K, N+1, R, 3)``, ``trace (K, N+1)``, ``visible (K, N+1, J)`` (any shape
-    when not ``on``).
+    ``true, est (K, N+1, R, 3)``, ``cov (K, N+1, R, 3, 3)`` (each robot's pose block),
+    ``trace (K, N+1)``, ``visible (K, N+1, J)`` (any shape when not ``on``).
     """
 
     on: bool
     offset: int
     true: np.ndarray
     est: np.ndarray
-    var: np.ndarray
+    cov: np.ndarray
     trace: np.ndarray
     visible: np.ndarray
 
@@ -359,7 +359,7 @@ def _sample_of(ukf_family: bool) -> Callable[..., None]:
         meas_std, meas_var, robot_target, centers, radii = system[6:11]
         mode, ukf_p, ukf_u = filt
         lm_sight, rb_sight, mutual, info_gain, min_clear, fail = tallies
-        rec_on, s_off, rec_true, rec_est, rec_var, rec_trace, rec_vis = record
+        rec_on, s_off, rec_true, rec_est, rec_cov, rec_trace, rec_vis = record
         n = m.shape[1]
         B, R = controls.shape[1], controls.shape[2]
         J = cols.shape[0]
@@ -730,7 +730,11 @@ def _sample_of(ukf_family: bool) -> Callable[..., None]:
                     for q in range(3):
                         rec_true[k, g, r, q] = tk[3 * r + q]
                         rec_est[k, g, r, q] = mk[3 * r + q]
-                        rec_var[k, g, r, q] = Pk[3 * r + q, 3 * r + q]
+                    for i0 in range(3):  # the upper triangle is the current one
+                        for i1 in range(i0, 3):
+                            v = Pk[3 * r + i0, 3 * r + i1]
+                            rec_cov[k, g, r, i0, i1] = v
+                            rec_cov[k, g, r, i1, i0] = v
                 if sense[s]:
                     for j in range(J):
                         rec_vis[k, g, j] = vis[j]
@@ -933,18 +937,19 @@ def simulate_batch(
             0,
             np.empty((K, N + 1, R, 3)),
             np.empty((K, N + 1, R, 3)),
-            np.empty((K, N + 1, R, 3)),
+            np.empty((K, N + 1, R, 3, 3)),
             np.empty((K, N + 1)),
             np.zeros((K, N + 1, J), dtype=bool),
         )
         rec.true[:, 0] = truth[:, : 3 * R].reshape(K, R, 3)
         rec.est[:, 0] = m[:, : 3 * R].reshape(K, R, 3)
-        diag = np.arange(3 * R)
-        rec.var[:, 0] = P[:, diag, diag].reshape(K, R, 3)
+        for r in range(R):
+            rec.cov[:, 0, r] = P[:, 3 * r : 3 * r + 3, 3 * r : 3 * r + 3]
         rec.trace[:, 0] = np.einsum("kii->k", P)
     else:
         none4 = np.zeros((0, 0, 0, 0))
-        rec = Record(False, 0, none4, none4, none4, np.zeros((0, 0)), np.zeros((0, 0, 0), bool))
+        none5 = np.zeros((0, 0, 0, 0, 0))
+        rec = Record(False, 0, none4, none4, none5, np.zeros((0, 0)), np.zeros((0, 0, 0), bool))
     state = State(P, m, truth if track else m)
     per_step = K * 2 * (R + J)
     block = max(1, min(N, NOISE_BLOCK_DOUBLES // max(per_step, 1))) if noisy else max(N, 1)
@@ -981,7 +986,8 @@ def simulate_batch(
     recording = None
     if record:
         lms = m[:, 3 * R :].reshape(K, system.n_landmarks, 2)
-        recording = Recording(rec.true, rec.est, rec.var, rec.trace, rec.visible, lms.copy())
+        var = np.diagonal(rec.cov, axis1=-2, axis2=-1).copy()
+        recording = Recording(rec.true, rec.est, var, rec.trace, rec.visible, lms.copy(), rec.cov)
     return RolloutBatch(
         final_true,
         Belief(m, P),

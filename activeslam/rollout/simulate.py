@@ -210,15 +210,16 @@ def simulate(
     if record:
         true_poses = np.empty((K, N + 1, R, 3))
         est_poses = np.empty((K, N + 1, R, 3))
-        pose_var = np.empty((K, N + 1, R, 3))
+        pose_cov = np.empty((K, N + 1, R, 3, 3))
         traces = np.empty((K, N + 1))
         visible_rec = np.zeros((K, N + 1, J), dtype=bool)
-        robot_diag = np.arange(3 * R)
 
         def store(k, truth_k, bel):
             true_poses[:, k] = truth_k[:, : 3 * R].reshape(K, R, 3)
             est_poses[:, k] = bel.mean[:, : 3 * R].reshape(K, R, 3)
-            pose_var[:, k] = bel.cov[:, robot_diag, robot_diag].reshape(K, R, 3)
+            for r in range(R):
+                block = bel.cov[:, 3 * r : 3 * r + 3, 3 * r : 3 * r + 3]
+                pose_cov[:, k, r] = to_numpy(block)
             traces[:, k] = _trace(bel.cov)
 
         store(0, truth, belief)
@@ -258,7 +259,8 @@ def simulate(
     recording = None
     if record:
         lm = belief.mean[:, 3 * R :].reshape(K, system.n_landmarks, 2)
-        recording = Recording(true_poses, est_poses, pose_var, traces, visible_rec, lm)
+        pose_var = np.diagonal(pose_cov, axis1=-2, axis2=-1).copy()
+        recording = Recording(true_poses, est_poses, pose_var, traces, visible_rec, lm, pose_cov)
     host = to_numpy
     return RolloutBatch(
         host(truth),

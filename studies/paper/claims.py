@@ -49,24 +49,42 @@ GAP_FRACTION = 0.5  # issue 8: at least half of the gap between random and the b
 #: ``(quote, where)``; a claim with none is this project's own addition (paper_statement)
 PAPER_STATEMENTS = (
     (
-        ("fig1",),
+        ("fig1", "fig1_left"),
         "landmark sightings",
         "the robot can see more landmarks than in the first case, update more times its state",
         "Sec. VI-A, Fig. 1",
     ),
     (
-        ("fig1",),
+        ("fig1", "fig1_left"),
         "lower final trace",
         "and further reduce the total uncertainty",
         "Sec. VI-A, Fig. 1",
     ),
     (
-        ("fig1",),
+        ("fig1", "fig1_left"),
         "position RMSE",
         "the task is to reach the desired target but also minimize the localization error",
         "Sec. VI-A, Fig. 1",
     ),
-    (("fig1",), "target", "The task for the robot is to reach the target", "Sec. VI-A"),
+    (
+        ("fig1", "fig1_left"),
+        "target",
+        "The task for the robot is to reach the target",
+        "Sec. VI-A",
+    ),
+    (
+        ("fig1", "fig1_left"),
+        "line landmarks",
+        "the optimal path is different than the first case as it visits the part of the state "
+        "space with maximum landmark visibility",
+        "Sec. VI-A, Fig. 1",
+    ),
+    (
+        ("fig1", "fig1_left"),
+        "best plan found",
+        "it visits the part of the state space with maximum landmark visibility",
+        "Sec. VI-A, Fig. 1",
+    ),
     (
         ("fig2_3",),
         "target",
@@ -387,6 +405,64 @@ def _discarded(rows: pd.DataFrame) -> str:
         return ""
     gone, spent = per_seed(rows, "optimizer_discarded"), per_seed(rows, "rollouts")
     return f"; the planner discarded {gone.mean():.0f} of {spent.mean():.0f} plans (mean per seed)"
+
+
+#: Fig. 1 at the paper's strength (issue 21 item 3): the five landmarks of the line
+#: (conf/scenario/single_robot*.yaml: the first five; the sixth lies past the target), and the
+#: share of the best goal-reaching plan's sightings the trace plan must reach
+LINE_LANDMARKS = (0, 1, 2, 3, 4)
+STRENGTH_FRACTION = 0.75
+
+
+def line_landmarks_seen(experiment: str, preset: str, artifacts: dict) -> Claim:
+    """Every seed's noise-free plan sights each landmark of :data:`LINE_LANDMARKS` at least once
+    (``artifacts``: seed -> ``nominal_visible``, ``pairs``).
+    """
+    seen, total = [], len(LINE_LANDMARKS)
+    for _seed, art in sorted(artifacts.items()):
+        vis, pairs = np.asarray(art["nominal_visible"], bool), np.asarray(art["pairs"], int)
+        R = np.asarray(art["nominal_poses"]).shape[1]
+        seen.append(sum(bool(vis[:, pairs[:, 1] == R + j].any()) for j in LINE_LANDMARKS))
+    n, mean, lo, hi = t_interval(seen)
+    return Claim(
+        experiment,
+        f"`{preset}`: the plan sees all {total} line landmarks (every seed)",
+        "line landmarks the noise-free plan sights at least once",
+        n,
+        mean,
+        lo,
+        hi,
+        _every(all(v == total for v in seen), n, len(artifacts)),
+        f"{n} seeds; fewest {min(seen) if seen else 'n/a'} of {total}",
+    )
+
+
+def sightings_of_best(df, experiment: str, preset: str, reference: str) -> Claim:
+    """Every seed's plan makes at least :data:`STRENGTH_FRACTION` of the landmark sightings of
+    the best goal-reaching plan found for the same seed (variant ``reference``: cem at 10x the
+    budget; a reference that misses the goal by :data:`GOAL_TOLERANCE` is left out).
+    """
+    ref = select(df, preset, reference)
+    reaches = per_seed(ref, "final_goal_error") < GOAL_TOLERANCE
+    a, b = paired(
+        per_seed(select(df, preset, ""), "landmark_sightings"),
+        per_seed(ref, "landmark_sightings")[reaches],
+    )
+    ratio = (a / b).replace([np.inf, -np.inf], np.nan).dropna()
+    n, mean, lo, hi = t_interval(ratio)
+    return Claim(
+        experiment,
+        f"`{preset}`: the plan makes >= {STRENGTH_FRACTION:.0%} of the sightings of the "
+        f"best plan found ({reference}, goal reached; every seed)",
+        f"landmark_sightings / landmark_sightings({reference}) per seed",
+        n,
+        mean,
+        lo,
+        hi,
+        _every(bool((ratio >= STRENGTH_FRACTION).all()), n, len(ref)),
+        f"{n} seeds; lowest {_fmt(ratio.min() if n else math.nan)}; the reference makes "
+        f"{_fmt(b.mean() if len(b) else math.nan)} sightings per run",
+    )
 
 
 # ---------------------------------------------------------------------------------------------

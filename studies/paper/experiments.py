@@ -81,6 +81,9 @@ class Experiment:
     base: str | None = None
     treat: str | None = None
     kind: str = "figure"  # figure | costs | optimizers
+    #: the treated preset also runs cem at REFERENCE_FACTOR x its own budget (variant
+    #: ``cem_x10``): the best goal-reaching plan found, that Fig. 1's strength is measured against
+    reference: bool = False
 
 
 EXPERIMENTS = {
@@ -92,6 +95,16 @@ EXPERIMENTS = {
             ("fig1_no_trace", "fig1_trace"),
             "fig1_no_trace",
             "fig1_trace",
+            reference=True,
+        ),
+        Experiment(
+            "fig1_left",
+            "Fig. 1, second layout: the start arc bows toward the line (conf/scenario/"
+            "single_robot_left.yaml)",
+            ("fig1_left_no_trace", "fig1_left_trace"),
+            "fig1_left_no_trace",
+            "fig1_left_trace",
+            reference=True,
         ),
         Experiment("fig2_3", "Figs. 2-3: two robots meet", ("fig2_meet",)),
         Experiment(
@@ -146,22 +159,22 @@ CONTROLS = {
         Control(
             "no_trace",
             "the trace term off in the traced presets (cost.w_trace = 0)",
-            ("fig1", "fig4_7", "fig8_10"),
+            ("fig1", "fig1_left", "fig4_7", "fig8_10"),
             {"cost.w_trace": 0.0},
-            ("with the trace term",),
+            ("with the trace term", "line landmarks", "best plan found"),
         ),
         Control(
             "no_goal",
             "the goal term off (cost.goal_weight = 0): the planner is not asked to reach the "
             "target",
-            ("fig1", "fig2_3", "fig4_7", "fig8_10", "fig11"),
+            ("fig1", "fig1_left", "fig2_3", "fig4_7", "fig8_10", "fig11"),
             {"cost.goal_weight": 0.0},
             ("reaches its target", "noise-free plan ends closer"),
         ),
         Control(
             "wheel_noise_x2",
             "the true wheel noise twice what the filter assumes (evaluation.wheel_noise_scale = 2)",
-            ("fig1", "fig2_3", "fig4_7", "fig8_10", "fig11"),
+            ("fig1", "fig1_left", "fig2_3", "fig4_7", "fig8_10", "fig11"),
             {"evaluation.wheel_noise_scale": 2.0},
             ("consistent", "drift the noise model predicts"),
         ),
@@ -187,11 +200,14 @@ CONTROLS = {
 
 def control_sweeps(control: Control, profile: str, seeds, extra: dict | None = None) -> list:
     """The sweeps of ``control``: its experiments under its overrides (then ``extra``)."""
-    return [
-        sweep
-        for name in control.experiments
-        for sweep in plan_sweeps(name, profile, seeds, extra={**control.overrides, **(extra or {})})
-    ]
+    out = []
+    for name in control.experiments:
+        treated = plan_sweeps(name, profile, seeds, extra={**control.overrides, **(extra or {})})
+        plain = {s.folder: s for s in plan_sweeps(name, profile, seeds, extra=extra)}
+        # a reference run (the best plan found at 10x the budget) is the yardstick, not the
+        # planner under test: it runs without the control's condition
+        out += [plain[s.folder] if (s.budget_factor or 1) > 1 else s for s in treated]
+    return out
 
 
 @dataclass
@@ -287,6 +303,11 @@ def profile_overrides(preset: str, profile: str) -> dict:
             )
         out["scenario.horizon_steps"] = steps // REDUCED_FACTOR
     return out
+
+
+def profile_list(preset: str, profile: str) -> list[str]:
+    """:func:`profile_overrides` as Hydra override strings."""
+    return [f"{k}={hydra_value(v)}" for k, v in profile_overrides(preset, profile).items()]
 
 
 def retarget(preset: str, group: str, option: str) -> dict:
@@ -398,6 +419,18 @@ def plan_sweeps(
     if exp.kind == "figure":
         for preset in chosen_presets:
             add(preset)
+            if exp.reference and preset == exp.treat:
+                cfg = compose_config([f"experiment={preset}", *profile_list(preset, profile)])
+                b = (
+                    REFERENCE_FACTOR
+                    * int(cfg.optimizer.population)
+                    * int(cfg.optimizer.max_iterations)
+                )
+                group = {
+                    **retarget(preset, "optimizer", "cem"),
+                    **budget_overrides(preset, "cem", b),
+                }
+                add(preset, f"cem_x{REFERENCE_FACTOR}", group, b, REFERENCE_FACTOR)
     elif exp.kind == "costs":
         for preset in chosen_presets:
             for cost in ("terminal_trace", "information_gain"):

@@ -363,11 +363,16 @@ def evaluate_claims(df: pd.DataFrame, comparisons: pd.DataFrame | None = None) -
         if sub.empty:
             continue
         if exp.kind == "figure":
+            everything = sub  # with the reference runs (variant cem_x10)
+            sub = sub[sub["variant"].fillna("") == ""]
             for preset in exp.presets:
                 out.append(C.goal_reached(sub, name, preset))
                 out.extend(C.goal_error_explained(name, preset, drift_of(sub, preset)))
-            if name == "fig1":
+            if name in ("fig1", "fig1_left"):
                 b, t = exp.base, exp.treat
+                out.append(C.line_landmarks_seen(name, t, artifacts_of(sub, t)))
+                if not C.select(everything, t, "cem_x10").empty:
+                    out.append(C.sightings_of_best(everything, name, t, "cem_x10"))
                 out.append(
                     C.ratio_at_least(
                         sub,
