@@ -249,7 +249,12 @@ def test_gap_closed_and_optimizer_claims():
 
 def test_sweep_plans_from_conf():
     fig1 = E.plan_sweeps("fig1", "reduced", range(3))
-    assert [s.preset for s in fig1] == ["fig1_no_trace", "fig1_trace"]
+    assert [(s.preset, s.variant) for s in fig1] == [
+        ("fig1_no_trace", ""),
+        ("fig1_trace", ""),
+        ("fig1_trace", "cem_x10"),  # the best plan found, that Fig. 1's strength is judged by
+    ]
+    assert fig1[2].budget == 10 * 30 * 100 and fig1[2].overrides["budget.max_rollouts"] == 30000
     assert E.plan_sweeps("fig1", "paper", range(3))[0].overrides == {"experiment": "fig1_no_trace"}
     costs = E.plan_sweeps("costs", "paper", range(2))
     ig = [s for s in costs if s.variant == "information_gain"]
@@ -410,8 +415,9 @@ def test_end_to_end_tiny_fig8_10(tmp_path, capsys, monkeypatch):
     assert sorted(results["seed"]) == [0, 0, 1, 1]
     claims = pd.read_csv(tmp_path / "claims.csv")
     # per preset: goal reached, the plan's miss against the drift, the drift ratio, consistency
-    # through the trajectory; then visibility, trace, the two sighting drops and Fig. 10 per robot
-    assert len(claims) == 2 * 4 + 2 + 2 + 3 and (claims["n"] <= 2).all()
+    # through the trajectory (3 sigma, NEES); then visibility, trace, the two sighting drops and
+    # Fig. 10 per robot
+    assert len(claims) == 2 * 5 + 2 + 2 + 3 and (claims["n"] <= 2).all()
     for text in ("the drift the noise model predicts", "inside 3 sigma", "not drastically"):
         assert claims["claim"].str.contains(text).any(), text
     for name in (
@@ -509,7 +515,7 @@ def test_end_to_end_tiny_negative_control(tmp_path, monkeypatch):
     monkeypatch.setattr(study_run, "code_version", lambda: "commit-a")
     tiny = [
         "--set",
-        "optimizer.max_rollouts=60 optimizer.population=20 evaluation.runs=3 output.figures=false",
+        "budget.max_rollouts=60 optimizer.population=20 evaluation.runs=3 output.figures=false",
     ]
     common = ["--profile", "reduced", "--seeds", "2", *tiny]
     main = tmp_path / "main"
@@ -520,9 +526,9 @@ def test_end_to_end_tiny_negative_control(tmp_path, monkeypatch):
     assert study_run.main(args) == 0
     assert (out / "no_trace" / "REPORT.md").is_file()  # the control's own study report
     verdicts = pd.read_csv(out / "controls.csv").fillna({"control": ""})
-    traced = verdicts[verdicts["claim"].str.contains("with the trace term")]
-    assert len(traced) == 3 and set(traced["control"]) == {"no_trace"}
-    assert set(verdicts[~verdicts["claim"].str.contains("with the trace term")]["control"]) == {""}
+    targeted = verdicts["claim"].str.contains("with the trace term|line landmarks|best plan found")
+    assert targeted.sum() == 5 and set(verdicts[targeted]["control"]) == {"no_trace"}
+    assert set(verdicts[~targeted]["control"]) == {""}
     assert "negative controls" in (out / "REPORT.md").read_text()
     spec = json.loads((out / "no_trace" / "fig1" / "fig1_trace" / "sweep.json").read_text())
     assert "cost.w_trace=0.0" in spec["overrides"]  # the control's condition, last
