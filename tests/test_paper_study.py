@@ -549,3 +549,15 @@ def test_a_claim_names_the_papers_sentence_or_is_marked_the_projects_own():
         C.paper_statement("fig1", "`fig1_trace`: the noise-free plan ends closer to its targets")
         is None
     )
+
+
+def test_a_placebo_control_runs_one_condition_under_both_labels_and_references_run_plain():
+    same = E.control_sweeps(E.CONTROLS["same_cost"], "reduced", range(2))
+    by = {(s.preset, s.variant): s for s in same}
+    assert (
+        by["fig2_meet", "information_gain"].overrides == by["fig2_meet", "terminal_trace"].overrides
+    )
+    no_trace = E.control_sweeps(E.CONTROLS["no_trace"], "reduced", range(2))
+    reference = next(s for s in no_trace if s.variant == "cem_x10")
+    assert "cost.w_trace" not in reference.overrides  # the yardstick keeps its own objective
+    assert all(s.overrides.get("cost.w_trace") == 0.0 for s in no_trace if s.variant == "")

@@ -150,6 +150,9 @@ class Control:
     experiments: tuple[str, ...]
     overrides: dict
     targets: tuple[str, ...]
+    #: a placebo: variant -> the variant whose runs it gets instead (under its own label), so
+    #: that two "different" conditions are the same one
+    placebo: dict = field(default_factory=dict)
 
 
 #: the negative controls, one condition each (``studies/paper/run.py controls``)
@@ -187,6 +190,15 @@ CONTROLS = {
             ("robot-robot sighting", "first mutual sighting", "after the contact"),
         ),
         Control(
+            "same_cost",
+            "a placebo: the information-gain runs are terminal-trace runs (same seeds), so the "
+            "two costs cannot differ",
+            ("costs",),
+            {},
+            ("information gain",),
+            placebo={"information_gain": "terminal_trace"},
+        ),
+        Control(
             "obstacle_ignored",
             "the planner does not see the obstacle (planning.obstacles = false); the executions "
             "still meet it",
@@ -206,7 +218,12 @@ def control_sweeps(control: Control, profile: str, seeds, extra: dict | None = N
         plain = {s.folder: s for s in plan_sweeps(name, profile, seeds, extra=extra)}
         # a reference run (the best plan found at 10x the budget) is the yardstick, not the
         # planner under test: it runs without the control's condition
-        out += [plain[s.folder] if (s.budget_factor or 1) > 1 else s for s in treated]
+        treated = [plain[s.folder] if (s.budget_factor or 1) > 1 else s for s in treated]
+        by_variant = {(s.preset, s.variant): s for s in treated}
+        for s in treated:
+            if s.variant in control.placebo:
+                s.overrides = dict(by_variant[(s.preset, control.placebo[s.variant])].overrides)
+        out += treated
     return out
 
 
