@@ -173,6 +173,37 @@ PAPER_STATEMENTS = (
 )
 
 
+#: why each claim's threshold is what it is, by a marker in the claim text (first match)
+THRESHOLD_REASONS = (
+    ("reaches its target", "D_REF = 0.5 m, the weight rule's goal scale"),
+    ("noise-free plan ends closer", "the planner's own miss, apart from the open-loop drift"),
+    ("drift the noise model predicts", "1 +- 25%, decided before measuring"),
+    ("1.3x the landmark", "issue 8's; far below what the layout sets"),
+    ("20% lower final trace", "issue 8's; far below what the layout sets"),
+    ("line landmarks", "the paper's maximum visibility: the whole line"),
+    ("best plan found", "75% of the best plan found at 10x the budget"),
+    ("inside 3 sigma", "99.73% if Gaussian; 99% allows tails and correlation"),
+    ("NEES averaged", "95% chi2 band of one step's average over the executions"),
+    ("NEES inside its chi2", "95% chi2 band of the pooled final NEES"),
+    ("has seen no landmark", "drastic: at least half"),
+    ("not drastically", "less than a fifth"),
+    ("after the contact", "any drop: odometry alone only grows a variance"),
+    ("safety circle", "the paper's rule: no run enters"),
+    ("pathology shows", "both paired intervals clear of 0"),
+    ("prefers its plan", "paired interval below 0"),
+    ("closes >=", "half of the gap to the best plan found"),
+    ("beats random", "paired interval below 0, Holm-adjusted"),
+)
+
+
+def threshold_reason(claim: str) -> str:
+    """Why ``claim``'s threshold is what it is; a direction claim: its paired interval."""
+    for marker, why in THRESHOLD_REASONS:
+        if marker in claim:
+            return why
+    return "the direction: a paired 95% interval excluding 0"
+
+
 def paper_statement(experiment: str, claim: str) -> tuple[str, str] | None:
     """The paper's ``(quote, where)`` that ``claim`` checks, or ``None``: the project's own
     (the optimizer comparison, the goal-error decomposition of a scenario the paper is silent

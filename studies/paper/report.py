@@ -1010,9 +1010,9 @@ def write_controls_report(out: Path, main: list[Path]) -> Path:
         "",
         "## Claims",
         "",
-        "| experiment | the paper says | claim (check and threshold) | holds | mean | control | "
-        "mean under it | holds under it | verdict |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| experiment | the paper says | claim (check and threshold) | why this threshold "
+        "| holds | mean | control | mean under it | holds under it | verdict |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
 
     def yes(v) -> str:
@@ -1023,7 +1023,8 @@ def write_controls_report(out: Path, main: list[Path]) -> Path:
         said = C.paper_statement(r["experiment"], r["claim"])
         paper = f'"{said[0]}" ({said[1]})' if said else "(this project's check)"
         lines.append(
-            f"| {r['experiment']} | {paper} | {r['claim']} | {yes(r['holds'])} | "
+            f"| {r['experiment']} | {paper} | {r['claim']} | {C.threshold_reason(r['claim'])} | "
+            f"{yes(r['holds'])} | "
             f"{_cell(r['mean'])} | "
             f"{r['control'] or '(none)'} | {_cell(r['control_mean'])} | "
             f"{yes(r['control_holds']) if r['control'] else ''} | {verdict} |"
