@@ -953,6 +953,12 @@ def discrimination(verdicts: pd.DataFrame) -> pd.Series:
     return verdicts.groupby(["experiment", "claim"], sort=False).apply(one)
 
 
+def _shown(path) -> str:
+    """``path`` relative to the repository when it lies inside it."""
+    path, repo = Path(path).resolve(), Path(__file__).resolve().parents[2]
+    return str(path.relative_to(repo)) if path.is_relative_to(repo) else str(path)
+
+
 def write_controls_report(out: Path, main: list[Path]) -> Path:
     """``OUT/REPORT.md`` and ``OUT/controls.csv`` of the negative controls: every claim of the
     main study folders ``main`` (their ``claims.csv``; the first folder that has a claim gives
@@ -989,7 +995,7 @@ def write_controls_report(out: Path, main: list[Path]) -> Path:
         "some control makes it not hold; it **cannot discriminate** when no control targets it "
         "or it still holds under every one that does.",
         "",
-        f"Main study: {', '.join(f'`{Path(m)}`' for m in main)}.",
+        f"Main study: {', '.join(f'`{_shown(m)}`' for m in main)}.",
         "",
         f"**{int(counts.get('discriminates', 0))} claims discriminate, "
         f"{int(counts.get('cannot discriminate', 0))} cannot, "
@@ -1002,9 +1008,11 @@ def write_controls_report(out: Path, main: list[Path]) -> Path:
     ]
     for name, (control, _) in controls.items():
         overrides = " ".join(f"{k}={hydra_value(v)}" for k, v in control.overrides.items())
+        swaps = ", ".join(f"{a} runs {b}'s overrides" for a, b in control.placebo.items())
+        what = " ".join(x for x in (f"`{overrides}`" if overrides else "", swaps) if x)
         lines.append(
             f"| [{name}]({name}/REPORT.md) | {control.condition} | "
-            f"{', '.join(control.experiments)} | `{overrides}` |"
+            f"{', '.join(control.experiments)} | {what} |"
         )
     lines += [
         "",
