@@ -561,3 +561,14 @@ def test_a_placebo_control_runs_one_condition_under_both_labels_and_references_r
     reference = next(s for s in no_trace if s.variant == "cem_x10")
     assert "cost.w_trace" not in reference.overrides  # the yardstick keeps its own objective
     assert all(s.overrides.get("cost.w_trace") == 0.0 for s in no_trace if s.variant == "")
+
+
+def test_a_moved_study_folder_still_finds_its_jobs(tmp_path):
+    from studies.paper.report import _resolve
+
+    sweep = tmp_path / "moved" / "fig1" / "fig1_trace"
+    (sweep / "seed=0").mkdir(parents=True)
+    recorded = str(tmp_path / "original" / "fig1" / "fig1_trace" / "seed=0")  # where it ran
+    assert _resolve(sweep, recorded) == sweep / "seed=0"
+    assert _resolve(sweep, "seed=0") == sweep / "seed=0"
+    assert _resolve(sweep, str(tmp_path / "gone")) == tmp_path / "gone"  # nothing to find

@@ -72,10 +72,14 @@ def _sweep_rows(sweep_dir: Path) -> pd.DataFrame:
 
 
 def _resolve(sweep_dir: Path, run_dir: str) -> Path:
+    """A job's folder: ``run_dir`` as recorded, else (a study folder moved or copied since) the
+    folder of that name inside ``sweep_dir``.
+    """
     p = Path(run_dir)
-    if not run_dir or p.is_absolute():
+    if not run_dir or p.exists():
         return p
-    return p if p.exists() else sweep_dir / p
+    moved = sweep_dir / (p.name if p.is_absolute() else p)
+    return moved if moved.exists() else p
 
 
 def _log_error(sweep_dir: Path) -> str:
