@@ -351,3 +351,27 @@ def test_a_planner_blind_to_the_obstacle_is_still_judged_by_it(tmp_path):
     with pytest.raises(ValueError, match="planning.obstacles"):
         run(closed, tmp_path / "closed", verbose=False)
     assert not (tmp_path / "closed").exists()
+
+
+def test_ctrl_c_before_planning_began_still_leaves_an_interrupted_row(tmp_path):
+    """A Ctrl-C while the run is still being built (here: a plug-in optimizer whose constructor
+    receives it) is a row, never a gap in the sweep.
+    """
+    plugin = tmp_path / "myconf"
+    (plugin / "optimizer").mkdir(parents=True)
+    (plugin / "ctrlc.py").write_text(
+        "class CtrlC:\n    def __init__(self, population, max_iterations):\n"
+        "        raise KeyboardInterrupt\n"
+    )
+    (plugin / "optimizer" / "ctrlc.yaml").write_text(
+        "_target_: ctrlc.CtrlC\npopulation: 4\nmax_iterations: 2\n"
+    )
+    out = tmp_path / "run"
+    proc = cli(
+        ["--config-dir", str(plugin), "optimizer=ctrlc", *FAST, f"hydra.run.dir={out}"],
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 130, proc.stdout + proc.stderr
+    row = pd.read_parquet(out / "result.parquet").iloc[0]
+    assert row["status"] == "interrupted" and "Ctrl-C" in row["error"]
+    assert np.isnan(row["cost_total"])

@@ -56,10 +56,8 @@ def test_no_evaluated_trajectory_enters_the_obstacle(tmp_path, seed):
         compose_cfg(
             [
                 "experiment=fig11_obstacle",
-                "profile=reduced",
-                "optimizer.population=40",
-                "optimizer.max_iterations=10",
-                "evaluation.runs=20",
+                "profile=reduced",  # the preset's own optimizer budget: the start plan enters
+                "evaluation.runs=20",  # the circle, so a short search does not get round it
                 "output.figures=false",
                 f"seed={seed}",
             ],
@@ -68,7 +66,7 @@ def test_no_evaluated_trajectory_enters_the_obstacle(tmp_path, seed):
         tmp_path,
         verbose=False,
     )
-    # the straight start-target lines cross the safety circle; the plans go around it
+    # robot 2's start arc runs into the safety circle; the plans go around it
     assert row["min_obstacle_clearance"] > 0.0
     assert row["infeasible_fraction"] == 0.0
     assert np.isfinite(row["cost_total"])

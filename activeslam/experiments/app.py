@@ -652,6 +652,16 @@ def _job(cfg: DictConfig):
     try:
         run(cfg, out_dir, identity=identity)
     except KeyboardInterrupt:
+        if not (out_dir / "result.parquet").exists():  # Ctrl-C before the planner began
+            row = make_row(
+                plain,
+                choices,
+                error="interrupted (Ctrl-C) before planning began",
+                error_type="KeyboardInterrupt",
+                identity=identity,
+            )
+            row["status"] = "interrupted"
+            write_row(row, out_dir / "result.parquet")
         markers.write_marker(
             out_dir, **{**marker, "status": "interrupted", "finished_at": markers.now_iso()}
         )
