@@ -557,6 +557,10 @@ def test_a_placebo_control_runs_one_condition_under_both_labels_and_references_r
     assert (
         by["fig2_meet", "information_gain"].overrides == by["fig2_meet", "terminal_trace"].overrides
     )
+    methods = E.control_sweeps(E.CONTROLS["random_as_method"], "reduced", range(2))
+    by = {(s.preset, s.variant): s for s in methods}
+    assert by["fig1_trace", "cem"].overrides == by["fig1_trace", "random"].overrides
+    assert {s.variant for s in methods if (s.budget_factor or 1) > 1} == {"cem_x10"}
     no_trace = E.control_sweeps(E.CONTROLS["no_trace"], "reduced", range(2))
     reference = next(s for s in no_trace if s.variant == "cem_x10")
     assert "cost.w_trace" not in reference.overrides  # the yardstick keeps its own objective

@@ -153,6 +153,8 @@ class Control:
     #: a placebo: variant -> the variant whose runs it gets instead (under its own label), so
     #: that two "different" conditions are the same one
     placebo: dict = field(default_factory=dict)
+    #: the optimizer comparison's reference optimizers under this control (None: all)
+    references: tuple[str, ...] | None = None
 
 
 #: the negative controls, one condition each (``studies/paper/run.py controls``)
@@ -199,6 +201,16 @@ CONTROLS = {
             placebo={"information_gain": "terminal_trace"},
         ),
         Control(
+            "random_as_method",
+            "a placebo: every optimizer's runs are random's (same seeds), so none can beat it or "
+            "close any of the gap",
+            ("optimizers",),
+            {},
+            ("beats random", "closes >="),
+            placebo={o: "random" for o in COMPARED_OPTIMIZERS if o != "random"},
+            references=("cem",),
+        ),
+        Control(
             "obstacle_ignored",
             "the planner does not see the obstacle (planning.obstacles = false); the executions "
             "still meet it",
@@ -213,9 +225,12 @@ CONTROLS = {
 def control_sweeps(control: Control, profile: str, seeds, extra: dict | None = None) -> list:
     """The sweeps of ``control``: its experiments under its overrides (then ``extra``)."""
     out = []
+    refs = {} if control.references is None else {"reference_optimizers": control.references}
     for name in control.experiments:
-        treated = plan_sweeps(name, profile, seeds, extra={**control.overrides, **(extra or {})})
-        plain = {s.folder: s for s in plan_sweeps(name, profile, seeds, extra=extra)}
+        treated = plan_sweeps(
+            name, profile, seeds, extra={**control.overrides, **(extra or {})}, **refs
+        )
+        plain = {s.folder: s for s in plan_sweeps(name, profile, seeds, extra=extra, **refs)}
         # a reference run (the best plan found at 10x the budget) is the yardstick, not the
         # planner under test: it runs without the control's condition
         treated = [plain[s.folder] if (s.budget_factor or 1) > 1 else s for s in treated]
