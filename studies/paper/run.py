@@ -7,7 +7,7 @@
     python studies/paper/run.py controls --profile reduced --out DIR --main M1,M2
                                                            # the negative controls (issue 21)
 
-Experiments: fig1, fig2_3, fig4_7, fig8_10, fig11, costs, optimizers (see
+Experiments: fig1, fig1_left, fig2_3, fig4_7, fig8_10, fig11, costs, optimizers (see
 ``studies/paper/experiments.py``). Each is a set of Hydra multirun sweeps over the seeds
 (``python -m activeslam -m experiment=<preset> ... seed=0,1,...``) into
 ``OUT/<experiment>/<preset>[/<variant>]/``; the weights come from the presets in
