@@ -746,6 +746,14 @@ rules are in `studies/paper/claims.py`.
 """
 
 
+def _write_lines(path: Path, lines: list[str]) -> Path:
+    """``path`` with ``lines``, written whole or not at all (a temporary file, then renamed)."""
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text("\n".join(lines))
+    tmp.replace(path)
+    return path
+
+
 def _commit() -> str:
     import subprocess
 
@@ -869,11 +877,7 @@ def write_report(out: Path) -> Path:
                 f"{r['seed']} | {r['status']} | {err} |"
             )
         lines.append("")
-    path = out / "REPORT.md"
-    tmp = path.with_suffix(".md.tmp")
-    tmp.write_text("\n".join(lines))
-    tmp.replace(path)
-    return path
+    return _write_lines(out / "REPORT.md", lines)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1042,8 +1046,4 @@ def write_controls_report(out: Path, main: list[Path]) -> Path:
             f"{yes(r['control_holds']) if r['control'] else ''} | {verdict} |"
         )
     lines.append("")
-    path = out / "REPORT.md"
-    tmp = path.with_suffix(".md.tmp")
-    tmp.write_text("\n".join(lines))
-    tmp.replace(path)
-    return path
+    return _write_lines(out / "REPORT.md", lines)
