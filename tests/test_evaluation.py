@@ -151,7 +151,7 @@ class HandProblem:
         )
         self.calls = []
 
-    def simulate(self, thetas, rng, record=False):
+    def simulate(self, thetas, rng, record=False, truth_noise_scale=1.0):
         self.calls.append((np.array(thetas), record))
         return self.batch
 

@@ -73,8 +73,7 @@ def evaluate_plan(
     """
     rng = np.random.default_rng(seed)
     thetas = np.repeat(np.asarray(theta, float)[None], runs, axis=0)
-    mismatch = {} if wheel_noise_scale == 1.0 else {"truth_noise_scale": wheel_noise_scale}
-    batch = problem.simulate(thetas, rng, record=True, **mismatch)
+    batch = problem.simulate(thetas, rng, record=True, truth_noise_scale=wheel_noise_scale)
     return evaluation_metrics(problem, batch), batch
 
 
