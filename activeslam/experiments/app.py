@@ -260,7 +260,7 @@ def run(
     paths = _write_artifacts(out_dir, cfg, scenario, problem, result, batch, choices)
     if closed_loop_run is not None and cfg.get("output", {}).get("figures", True):
         paths |= _closed_loop_figures(
-            out_dir, problem, result.theta, closed_loop_run, runs, noise_seed, choices
+            out_dir, problem, result.theta, closed_loop_run, runs, noise_seed, choices, noise_scale
         )
     result.history.to_parquet(out_dir / "history.parquet", index=False)
     paths["history"] = out_dir / "history.parquet"
@@ -395,10 +395,12 @@ def _write_artifacts(out_dir, cfg, scenario, problem, result, batch, choices) ->
     return paths
 
 
-def _closed_loop_figures(out_dir, problem, theta, loop, runs, noise_seed, choices) -> dict:
+def _closed_loop_figures(
+    out_dir, problem, theta, loop, runs, noise_seed, choices, noise_scale=1.0
+) -> dict:
     """``replans.png`` (the first execution: its path, its plans, its beliefs at the replans)
     and ``over_time.png`` (goal distance and trace over time, this closed loop against the open
-    loop of the same initial plan on the same noise).
+    loop of the same initial plan on the same noise, ``evaluation.wheel_noise_scale`` included).
     """
     from activeslam.reporting import plotting
 
@@ -423,7 +425,7 @@ def _closed_loop_figures(out_dir, problem, theta, loop, runs, noise_seed, choice
             f"one execution, {len(planned) - 1} replans | {label}",
         )
     }
-    _, opened = evaluate_plan(problem, theta, runs, noise_seed)
+    _, opened = evaluate_plan(problem, theta, runs, noise_seed, noise_scale)
     times = np.arange(scenario.horizon_steps + 1) * scenario.dt
 
     def series(batch):
