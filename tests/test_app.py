@@ -208,20 +208,30 @@ def compose_and_build(overrides):
     return build(compose_cfg(overrides))
 
 
+def plugin_optimizer(folder: Path, module: str, cls: str, source: str) -> Path:
+    """A user's config folder with ``optimizer=<module>``: ``<module>.py`` holding ``source``
+    and its YAML building ``<module>.<cls>`` with a tiny budget.
+    """
+    (folder / "optimizer").mkdir(parents=True, exist_ok=True)
+    (folder / f"{module}.py").write_text(source)
+    (folder / "optimizer" / f"{module}.yaml").write_text(
+        f"_target_: {module}.{cls}\npopulation: 4\nmax_iterations: 2\n"
+    )
+    return folder
+
+
 def test_single_run_failure_of_any_kind_is_one_line_and_a_row(tmp_path):
     """A non-ValueError (a plug-in optimizer that raises) still gives one error line, exit 1, a
     failed row with its error_type, and the traceback in the run folder, not on the screen.
     """
-    plugin = tmp_path / "myconf"
-    (plugin / "optimizer").mkdir(parents=True)
-    (plugin / "boom.py").write_text(
+    plugin = plugin_optimizer(
+        tmp_path / "myconf",
+        "boom",
+        "Boom",
         "from activeslam.optimizers.cem import CrossEntropy\n"
         "class Boom(CrossEntropy):\n"
         "    def ask(self, rng):\n"
-        "        raise ZeroDivisionError('boom')\n"
-    )
-    (plugin / "optimizer" / "boom.yaml").write_text(
-        "_target_: boom.Boom\npopulation: 4\nmax_iterations: 2\n"
+        "        raise ZeroDivisionError('boom')\n",
     )
     (plugin / "optimizer" / "wrong.yaml").write_text(
         "_target_: collections.OrderedDict\npopulation: 4\nmax_iterations: 2\n"
@@ -357,14 +367,12 @@ def test_ctrl_c_before_planning_began_still_leaves_an_interrupted_row(tmp_path):
     """A Ctrl-C while the run is still being built (here: a plug-in optimizer whose constructor
     receives it) is a row, never a gap in the sweep.
     """
-    plugin = tmp_path / "myconf"
-    (plugin / "optimizer").mkdir(parents=True)
-    (plugin / "ctrlc.py").write_text(
+    plugin = plugin_optimizer(
+        tmp_path / "myconf",
+        "ctrlc",
+        "CtrlC",
         "class CtrlC:\n    def __init__(self, population, max_iterations):\n"
-        "        raise KeyboardInterrupt\n"
-    )
-    (plugin / "optimizer" / "ctrlc.yaml").write_text(
-        "_target_: ctrlc.CtrlC\npopulation: 4\nmax_iterations: 2\n"
+        "        raise KeyboardInterrupt\n",
     )
     out = tmp_path / "run"
     proc = cli(
